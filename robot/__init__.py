@@ -1,0 +1,38 @@
+"""The robot room: the MuJoCo world, the safety workspace, the scripted teacher and the robot protocol."""
+
+from __future__ import annotations
+
+from .errors import RobotError
+from .goal import GoalError, GoalSpec, at_goal, goal_error
+from .protocol import Robot
+from .safety import Cylinder, Plane, Sphere, TiltLimit, Workspace, load_workspace
+from .sim import HOME_JOINTS, SimConfig, SimRobot
+from .teacher import Phase, ScriptedTeacher, TeacherAction, TeacherConfig
+from .types import ZERO_TWIST, JointState, Observation, Pose, Twist
+
+__all__ = [
+    "HOME_JOINTS",
+    "ZERO_TWIST",
+    "Cylinder",
+    "GoalError",
+    "GoalSpec",
+    "JointState",
+    "Observation",
+    "Phase",
+    "Plane",
+    "Pose",
+    "Robot",
+    "RobotError",
+    "ScriptedTeacher",
+    "SimConfig",
+    "SimRobot",
+    "Sphere",
+    "TeacherAction",
+    "TeacherConfig",
+    "TiltLimit",
+    "Twist",
+    "Workspace",
+    "at_goal",
+    "goal_error",
+    "load_workspace",
+]

@@ -1,0 +1,140 @@
+"""The MuJoCo world as MJCF text: a UR5e-like arm from primitive geoms, a table and a cup.
+
+The arm's body frames follow the UR standard Denavit-Hartenberg table (as in MuJoCo Menagerie's UR5e and
+Universal Robots' published parameters), so forward kinematics match a real UR5e: body i+1 sits at
+Tz(d_i) Tx(a_i) Rx(alpha_i) in body i, whose hinge turns about its own z axis.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+
+class DHRow(NamedTuple):
+    """One standard DH row: a [m], d [m], alpha [rad]."""
+
+    a: float
+    d: float
+    alpha: float
+
+
+# Universal Robots' UR5e DH parameters.
+UR5E_DH: tuple[DHRow, ...] = (
+    DHRow(0.0, 0.1625, math.pi / 2),
+    DHRow(-0.425, 0.0, 0.0),
+    DHRow(-0.3922, 0.0, 0.0),
+    DHRow(0.0, 0.1333, math.pi / 2),
+    DHRow(0.0, 0.0997, -math.pi / 2),
+    DHRow(0.0, 0.0996, 0.0),
+)
+
+JOINT_NAMES: tuple[str, ...] = (
+    "shoulder_pan_joint",
+    "shoulder_lift_joint",
+    "elbow_joint",
+    "wrist_1_joint",
+    "wrist_2_joint",
+    "wrist_3_joint",
+)
+
+# UR5e joint ranges [rad]; the elbow is mechanically limited to +-pi.
+JOINT_LIMITS: tuple[tuple[float, float], ...] = (
+    (-2 * math.pi, 2 * math.pi),
+    (-2 * math.pi, 2 * math.pi),
+    (-math.pi, math.pi),
+    (-2 * math.pi, 2 * math.pi),
+    (-2 * math.pi, 2 * math.pi),
+    (-2 * math.pi, 2 * math.pi),
+)
+
+CUP_RADIUS_M = 0.04
+CUP_HEIGHT_M = 0.10
+
+_LINK_RGBA = "0.62 0.68 0.74 1"
+_JOINT_RGBA = "0.16 0.42 0.70 1"
+
+
+def _quat_rx(alpha: float) -> str:
+    """MJCF quaternion (w x y z) of a rotation by alpha about x."""
+    return f"{math.cos(alpha / 2):.9f} {math.sin(alpha / 2):.9f} 0 0"
+
+
+def _link_geom(a: float, d: float) -> str:
+    """A capsule from this body's origin to the next one's, a joint housing at the origin."""
+    housing = f'<geom type="cylinder" size="0.045 0.05" rgba="{_JOINT_RGBA}"/>'
+    if math.hypot(a, d) < 1e-6:
+        return housing
+    # The next origin is at (a, 0, d) in this body's frame.
+    return housing + (
+        f'<geom type="capsule" fromto="0 0 0 {a:.6f} 0 {d:.6f}" size="0.035" rgba="{_LINK_RGBA}"/>'
+    )
+
+
+def _arm_bodies(fovy_deg: float) -> str:
+    """Nested bodies of the six links, ending in the flange with its site and camera."""
+    opening, closing = [], []
+    pos, quat = "0 0 0", "1 0 0 0"
+    for i, (row, name, (lo, hi)) in enumerate(zip(UR5E_DH, JOINT_NAMES, JOINT_LIMITS, strict=True)):
+        opening.append(
+            f'<body name="link{i + 1}" pos="{pos}" quat="{quat}">'
+            f'<joint name="{name}" type="hinge" axis="0 0 1" range="{lo:.6f} {hi:.6f}"/>'
+            f"{_link_geom(row.a, row.d)}"
+        )
+        closing.append("</body>")
+        pos, quat = f"{row.a:.6f} 0 {row.d:.6f}", _quat_rx(row.alpha)
+    # The flange (UR "tool0"): z out of the tool. MuJoCo cameras look along their -z with +y up, so the
+    # camera is turned by pi about x to look along the flange's +z.
+    flange = (
+        f'<body name="flange" pos="{pos}" quat="{quat}">'
+        '<site name="flange" size="0.005"/>'
+        '<geom type="box" size="0.03 0.02 0.015" pos="0 0 0.015" rgba="0.15 0.15 0.15 1"/>'
+        f'<camera name="eye_in_hand" pos="0 0 0.031" quat="0 1 0 0" fovy="{fovy_deg:.3f}"/>'
+        "</body>"
+    )
+    return "".join(opening) + flange + "".join(reversed(closing))
+
+
+def world_mjcf(width: int, height: int, fovy_deg: float = 60.0) -> str:
+    """The MJCF of the cup scene.
+
+    Args:
+        width: camera width [px].
+        height: camera height [px].
+        fovy_deg: camera vertical field of view [deg].
+
+    Returns:
+        The MJCF document as a string (also stored in every recording as an attachment).
+    """
+    return f"""<mujoco model="demotape_cup_world">
+  <compiler angle="radian"/>
+  <option timestep="0.002" gravity="0 0 0"/>
+  <visual>
+    <global offwidth="{width}" offheight="{height}"/>
+    <quality shadowsize="0" offsamples="0"/>
+    <headlight ambient="0.45 0.45 0.45" diffuse="0.5 0.5 0.5" specular="0 0 0"/>
+  </visual>
+  <asset>
+    <texture name="grid" type="2d" builtin="checker" width="256" height="256"
+             rgb1="0.78 0.72 0.62" rgb2="0.70 0.64 0.54" mark="edge" markrgb="0.5 0.45 0.4"/>
+    <material name="table" texture="grid" texrepeat="12 12" reflectance="0"/>
+    <material name="floor" rgba="0.3 0.3 0.32 1" reflectance="0"/>
+  </asset>
+  <worldbody>
+    <light name="sun" directional="true" pos="0 0 3" dir="0 0 -1" castshadow="false" diffuse="0.4 0.4 0.4"/>
+    <geom name="floor" type="plane" size="4 4 0.1" pos="0 0 -0.75" material="floor" contype="0" conaffinity="0"/>
+    <geom name="table" type="box" size="1.0 1.0 0.02" pos="0.3 0 -0.02" material="table"
+          contype="0" conaffinity="0"/>
+    <body name="base" pos="0 0 0">
+      <geom type="cylinder" size="0.075 0.04" pos="0 0 0.04" rgba="{_JOINT_RGBA}" contype="0" conaffinity="0"/>
+      {_arm_bodies(fovy_deg)}
+    </body>
+    <body name="cup" mocap="true" pos="0.45 0 0">
+      <geom name="cup_wall" type="cylinder" size="{CUP_RADIUS_M} {CUP_HEIGHT_M / 2}"
+            pos="0 0 {CUP_HEIGHT_M / 2}" rgba="0.85 0.12 0.10 1" contype="0" conaffinity="0"/>
+      <geom name="cup_inside" type="cylinder" size="{CUP_RADIUS_M * 0.8} 0.001"
+            pos="0 0 {CUP_HEIGHT_M + 0.0005}" rgba="0.25 0.05 0.04 1" contype="0" conaffinity="0"/>
+    </body>
+  </worldbody>
+</mujoco>
+"""

@@ -1,0 +1,259 @@
+"""The MuJoCo world standing in for the real arm and cup: twist control and eye-in-hand rendering."""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import asdict, dataclass, field
+from types import TracebackType
+from typing import Any
+
+import numpy as np
+
+from ._geometry import quat_xyzw_from_matrix
+from ._mjcf import JOINT_LIMITS, JOINT_NAMES, world_mjcf
+from .errors import RobotError
+from .types import FloatArray, JointState, Observation, Pose, Twist
+
+# The UR "home" with the camera looking straight down about 0.49 m above the table.
+HOME_JOINTS: tuple[float, ...] = (math.pi, -math.pi / 2, math.pi / 2, -math.pi / 2, -math.pi / 2, 0.0)
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Settings of the simulated world.
+
+    Attributes:
+        camera_width: image width [px].
+        camera_height: image height [px].
+        fovy_deg: camera vertical field of view [deg].
+        rate_hz: control and camera rate [Hz] (the UR camera setup in the paper runs at 30 Hz).
+        max_joint_speed: joint speed limit [rad/s] (UR5e: pi).
+        damping: damped-least-squares damping [m or rad] of the differential IK.
+        max_linear_speed: end-effector linear speed limit [m/s] applied to every command.
+        max_angular_speed: end-effector angular speed limit [rad/s] applied to every command.
+        cup_xy: initial cup position on the table [m], base frame.
+        home_joints: initial joint positions [rad].
+    """
+
+    camera_width: int = 224
+    camera_height: int = 224
+    fovy_deg: float = 60.0
+    rate_hz: float = 30.0
+    max_joint_speed: float = math.pi
+    damping: float = 0.04
+    max_linear_speed: float = 0.25
+    max_angular_speed: float = 1.0
+    cup_xy: tuple[float, float] = (0.45, 0.0)
+    home_joints: tuple[float, ...] = field(default=HOME_JOINTS)
+
+    def __post_init__(self) -> None:
+        for name in ("camera_width", "camera_height"):
+            size = getattr(self, name)
+            if not 16 <= size <= 4096:
+                raise RobotError(f"SimConfig.{name} must be in [16, 4096] px, got {size}")
+        checks = {
+            "fovy_deg": 1.0 <= self.fovy_deg <= 170.0,
+            "rate_hz": 1.0 <= self.rate_hz <= 1000.0,
+            "max_joint_speed": self.max_joint_speed > 0,
+            "damping": self.damping >= 0,
+            "max_linear_speed": self.max_linear_speed > 0,
+            "max_angular_speed": self.max_angular_speed > 0,
+            "home_joints": len(self.home_joints) == len(JOINT_NAMES),
+        }
+        for name, ok in checks.items():
+            if not ok:
+                raise RobotError(f"SimConfig.{name} is out of range: {getattr(self, name)!r}")
+
+    def to_dict(self) -> dict[str, Any]:
+        """The config as plain JSON-able values."""
+        return asdict(self)
+
+
+# EGL renders offscreen without a display; MuJoCo reads the choice when it is first imported, so it is made
+# when this module is imported (a user's own MUJOCO_GL wins).
+os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
+
+
+def _import_mujoco() -> Any:
+    import mujoco
+
+    return mujoco
+
+
+class SimRobot:
+    """The simulated UR5e-like arm with an eye-in-hand camera, implementing `robot.protocol.Robot`.
+
+    The world is kinematic: a commanded twist becomes joint velocities through damped-least-squares
+    differential IK, clamped to the joint speed and position limits, integrated over one control period.
+    The session clock starts at `start_ns` and advances exactly one period per `command`.
+    """
+
+    def __init__(self, config: SimConfig | None = None, start_ns: int = 0) -> None:
+        self.config = config or SimConfig()
+        mujoco = _import_mujoco()
+        self._mj = mujoco
+        self.mjcf = world_mjcf(self.config.camera_width, self.config.camera_height, self.config.fovy_deg)
+        self.model = mujoco.MjModel.from_xml_string(self.mjcf)
+        self.data = mujoco.MjData(self.model)
+        self._site = self.model.site("flange").id
+        self._camera = self.model.camera("eye_in_hand").id
+        self._cup_mocap = int(self.model.body("cup").mocapid[0])
+        self._limits = np.array(JOINT_LIMITS, dtype=np.float64)
+        self._qvel = np.zeros(len(JOINT_NAMES))
+        self._jacp = np.zeros((3, self.model.nv))
+        self._jacr = np.zeros((3, self.model.nv))
+        self._renderer: Any = None
+        self._start_ns = int(start_ns)
+        self._tick = 0
+        self.set_joints(self.config.home_joints)
+        self.set_cup(self.config.cup_xy)
+
+    # -- protocol -------------------------------------------------------------------------------------
+
+    @property
+    def rate_hz(self) -> float:
+        """Control and camera rate [Hz]."""
+        return self.config.rate_hz
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """Joint names in JointState order."""
+        return JOINT_NAMES
+
+    @property
+    def tick(self) -> int:
+        """Number of control periods since the start."""
+        return self._tick
+
+    def now_ns(self) -> int:
+        """Session-clock time of the current tick [ns]: start + tick periods, with no drift."""
+        return self._start_ns + round(self._tick * 1e9 / self.config.rate_hz)
+
+    def observe(self) -> Observation:
+        """Renders the camera and reads the pose and joints at the current tick."""
+        return Observation(
+            stamp_ns=self.now_ns(),
+            image=self.render(),
+            ee_pose=self.ee_pose(),
+            joints=self.joint_state(),
+        )
+
+    def command(self, twist: Twist) -> Twist:
+        """Applies an end-effector-frame twist for one period; returns the twist after speed clamps."""
+        applied = self.clamp_twist(twist)
+        qdot = self._ik(applied.as_array())
+        dt = 1.0 / self.config.rate_hz
+        q = self.data.qpos[: len(JOINT_NAMES)]
+        q_new = np.clip(q + qdot * dt, self._limits[:, 0], self._limits[:, 1])
+        self._qvel = (q_new - q) / dt
+        self.data.qpos[: len(JOINT_NAMES)] = q_new
+        self._forward()
+        self._tick += 1
+        return applied
+
+    def close(self) -> None:
+        """Frees the offscreen renderer."""
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def __enter__(self) -> SimRobot:
+        return self
+
+    def __exit__(self, *exc: type[BaseException] | BaseException | TracebackType | None) -> None:
+        self.close()
+
+    # -- sim-only access (the teacher's privileged view, resets) ----------------------------------------
+
+    def clamp_twist(self, twist: Twist) -> Twist:
+        """Scales the linear and angular parts to the configured speed limits; non-finite becomes zero."""
+        if not twist.is_finite():
+            return Twist()
+        lin, ang = twist.linear, twist.angular
+        lin *= min(1.0, self.config.max_linear_speed / max(float(np.linalg.norm(lin)), 1e-12))
+        ang *= min(1.0, self.config.max_angular_speed / max(float(np.linalg.norm(ang)), 1e-12))
+        return Twist.from_array(np.concatenate([lin, ang]))
+
+    def set_joints(self, q: tuple[float, ...] | FloatArray) -> None:
+        """Teleports the arm to joint positions [rad] (clamped to the limits), at rest."""
+        q_arr = np.asarray(q, dtype=np.float64).reshape(len(JOINT_NAMES))
+        self.data.qpos[: len(JOINT_NAMES)] = np.clip(q_arr, self._limits[:, 0], self._limits[:, 1])
+        self._qvel = np.zeros(len(JOINT_NAMES))
+        self._forward()
+
+    def set_cup(self, xy: tuple[float, float] | FloatArray) -> None:
+        """Puts the cup on the table at (x, y) [m], base frame."""
+        self.data.mocap_pos[self._cup_mocap] = [float(xy[0]), float(xy[1]), 0.0]
+        self._forward()
+
+    def cup_position(self) -> FloatArray:
+        """The cup's base centre on the table [m], base frame (privileged: the teacher's eyes)."""
+        return np.array(self.data.mocap_pos[self._cup_mocap], dtype=np.float64)
+
+    def ee_rotation(self) -> FloatArray:
+        """The flange's 3x3 rotation in the base frame (columns: its x, y, z axes)."""
+        return np.array(self.data.site_xmat[self._site], dtype=np.float64).reshape(3, 3)
+
+    def ee_position(self) -> FloatArray:
+        """The flange position [m], base frame."""
+        return np.array(self.data.site_xpos[self._site], dtype=np.float64)
+
+    def ee_pose(self) -> Pose:
+        """The flange pose in the base frame."""
+        quat = quat_xyzw_from_matrix(self.ee_rotation())
+        return Pose(*(float(v) for v in self.ee_position()), *(float(v) for v in quat))
+
+    def joint_state(self) -> JointState:
+        """Joint positions [rad] and the velocities [rad/s] applied over the last period."""
+        return JointState(
+            names=JOINT_NAMES,
+            position=tuple(float(v) for v in self.data.qpos[: len(JOINT_NAMES)]),
+            velocity=tuple(float(v) for v in self._qvel),
+        )
+
+    def render(self) -> np.ndarray:
+        """The eye-in-hand camera frame, HxWx3 uint8 RGB."""
+        if self._renderer is None:
+            self._renderer = self._make_renderer()
+        self._renderer.update_scene(self.data, camera=self._camera)
+        return self._renderer.render()
+
+    # -- internals ------------------------------------------------------------------------------------
+
+    def _make_renderer(self) -> Any:
+        mj = self._mj
+        try:
+            renderer = mj.Renderer(self.model, self.config.camera_height, self.config.camera_width)
+        except Exception as err:  # noqa: BLE001 - GL back-end failures come in many types
+            raise RobotError(
+                f"cannot create the offscreen renderer (MUJOCO_GL={os.environ.get('MUJOCO_GL')}): {err}; "
+                "install EGL (libegl1), or import demotape before mujoco so MUJOCO_GL=egl takes effect"
+            ) from err
+        # Shadows, reflections and the skybox cost ~15x render time and teach the policy nothing.
+        for flag in (mj.mjtRndFlag.mjRND_SHADOW, mj.mjtRndFlag.mjRND_REFLECTION, mj.mjtRndFlag.mjRND_SKYBOX):
+            renderer.scene.flags[flag] = 0
+        return renderer
+
+    def _forward(self) -> None:
+        # Kinematics alone leave the Jacobian's motion subspaces (cdof, from comPos) and the camera pose
+        # (from camlight) stale; the full mj_forward would also run dynamics we do not use.
+        self._mj.mj_kinematics(self.model, self.data)
+        self._mj.mj_comPos(self.model, self.data)
+        self._mj.mj_camlight(self.model, self.data)
+
+    def _ik(self, twist_ee: FloatArray) -> FloatArray:
+        """Joint velocities [rad/s] realising an end-effector-frame twist, by damped least squares."""
+        mj = self._mj
+        mj.mj_jacSite(self.model, self.data, self._jacp, self._jacr, self._site)
+        jac = np.vstack([self._jacp, self._jacr])[:, : len(JOINT_NAMES)]
+        rot = self.ee_rotation()
+        target = np.concatenate([rot @ twist_ee[:3], rot @ twist_ee[3:]])
+        lam2 = self.config.damping**2
+        qdot = jac.T @ np.linalg.solve(jac @ jac.T + lam2 * np.eye(6), target)
+        # Scale the whole vector (not per joint) so the end-effector keeps its direction of motion.
+        peak = float(np.max(np.abs(qdot)))
+        if peak > self.config.max_joint_speed:
+            qdot *= self.config.max_joint_speed / peak
+        return qdot

@@ -1,0 +1,242 @@
+"""The scripted teacher: stands in for the human with a joystick and a record button.
+
+It sees the privileged cup position, as a human sees the cup. A session alternates two phases:
+
+- *reposition* (record button off, 5-20 s of session clock): the teacher may move the cup, then brings the
+  arm to a new, varied start pose and waits out the rest of the phase. In the paper this time was not
+  recorded but counted in the demo minutes; here it is captured with the button off.
+- *demo* (record button on): the teacher servos the camera above the cup through a joystick model
+  (reaction delay, stick lag, noise, deadzone, saturation at max speed, and so some overshoot) and releases
+  the button once the goal test has held for `goal_hold_s`.
+
+Everything random comes from one seeded generator: the same seed gives the same session.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import asdict, dataclass
+from enum import Enum
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from ._geometry import axis_angle, rotvec_to_matrix
+from .errors import RobotError
+from .goal import GoalSpec, at_goal
+from .safety import Workspace
+from .sim import SimRobot
+from .types import FloatArray, Observation, Twist
+
+
+@dataclass(frozen=True)
+class TeacherConfig:
+    """How the scripted teacher behaves; all times on the session clock.
+
+    Attributes:
+        max_linear: full-stick linear speed [m/s].
+        max_angular: full-stick angular speed [rad/s].
+        gain_linear: the teacher's proportional gain on position error [1/s].
+        gain_angular: proportional gain on orientation error [1/s].
+        deadzone: stick deadzone as a fraction of full deflection.
+        noise: hand tremor, std of stick deflection per tick as a fraction of full deflection.
+        reaction_delay_s: how stale the teacher's view of the error is [s].
+        stick_lag_s: first-order time constant of the hand on the stick [s].
+        goal_hold_s: how long the goal must hold before releasing the button [s].
+        demo_timeout_s: give up on a demo (release the button) after this long [s].
+        reposition_s: range of the paused repositioning time [s].
+        move_cup_probability: chance the cup is moved during a repositioning.
+        cup_x: range of cup positions along x [m] (base frame).
+        cup_y: range of cup positions along y [m].
+        start_offset_m: range of horizontal start offsets from the cup axis [m].
+        start_height_m: range of start heights above the cup rim [m].
+        start_tilt_deg: largest start tilt of the camera axis from straight down [deg].
+        start_yaw_deg: largest start yaw about the vertical from the home orientation [deg].
+    """
+
+    max_linear: float = 0.12
+    max_angular: float = 0.5
+    gain_linear: float = 1.2
+    gain_angular: float = 1.5
+    deadzone: float = 0.06
+    noise: float = 0.04
+    reaction_delay_s: float = 0.2
+    stick_lag_s: float = 0.12
+    goal_hold_s: float = 0.4
+    demo_timeout_s: float = 45.0
+    reposition_s: tuple[float, float] = (5.0, 20.0)
+    move_cup_probability: float = 0.5
+    cup_x: tuple[float, float] = (0.35, 0.58)
+    cup_y: tuple[float, float] = (-0.2, 0.2)
+    start_offset_m: tuple[float, float] = (0.03, 0.25)
+    start_height_m: tuple[float, float] = (0.15, 0.42)
+    start_tilt_deg: float = 30.0
+    start_yaw_deg: float = 90.0
+
+    def __post_init__(self) -> None:
+        positive = ("max_linear", "max_angular", "gain_linear", "gain_angular", "goal_hold_s", "demo_timeout_s")
+        for name in positive:
+            if not getattr(self, name) > 0:
+                raise RobotError(f"TeacherConfig.{name} must be > 0, got {getattr(self, name)}")
+        for name in ("deadzone", "move_cup_probability"):
+            if not 0 <= getattr(self, name) < 1:
+                raise RobotError(f"TeacherConfig.{name} must be in [0, 1), got {getattr(self, name)}")
+        for name in ("noise", "reaction_delay_s", "stick_lag_s"):
+            if getattr(self, name) < 0:
+                raise RobotError(f"TeacherConfig.{name} must be >= 0, got {getattr(self, name)}")
+        for name in ("reposition_s", "cup_x", "cup_y", "start_offset_m", "start_height_m"):
+            lo, hi = getattr(self, name)
+            if lo > hi:
+                raise RobotError(f"TeacherConfig.{name} must be (low, high), got {(lo, hi)}")
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain values, for metadata."""
+        return asdict(self)
+
+
+class Phase(Enum):
+    """What the teacher is doing."""
+
+    REPOSITION = "reposition"
+    DEMO = "demo"
+
+
+class TeacherAction(NamedTuple):
+    """The teacher's output at one tick: the joystick twist (end-effector frame) and the record button."""
+
+    twist: Twist
+    recording: bool
+
+
+class ScriptedTeacher:
+    """A seeded joystick teacher for the sim cup task (see the module docstring)."""
+
+    def __init__(
+        self,
+        sim: SimRobot,
+        workspace: Workspace,
+        goal: GoalSpec | None = None,
+        config: TeacherConfig | None = None,
+        seed: int = 0,
+    ) -> None:
+        self.sim = sim
+        self.workspace = workspace
+        self.goal = goal or GoalSpec()
+        self.config = config or TeacherConfig()
+        self._rng = np.random.default_rng(seed)
+        self._dt = 1.0 / sim.rate_hz
+        delay_ticks = round(self.config.reaction_delay_s * sim.rate_hz)
+        self._seen: deque[FloatArray] = deque(maxlen=delay_ticks + 1)
+        self._stick = np.zeros(6)
+        self._home_rot = sim.ee_rotation()
+        self.phase = Phase.REPOSITION
+        self.demos_started = 0
+        self.demos_succeeded = 0
+        self._phase_ticks = 0
+        self._hold_ticks = 0
+        self._begin_reposition(first=True)
+
+    # -- the per-tick decision ------------------------------------------------------------------------
+
+    def act(self, obs: Observation) -> TeacherAction:
+        """The joystick twist and button state for this tick, given what the robot reports."""
+        self._phase_ticks += 1
+        if self.phase is Phase.REPOSITION:
+            if self._phase_ticks * self._dt >= self._reposition_len:
+                self._begin_demo()
+                return TeacherAction(self._joystick(), True)
+            return TeacherAction(self._reposition_twist(), False)
+        if at_goal(obs.ee_pose, self.sim.cup_position(), self.goal):
+            self._hold_ticks += 1
+        else:
+            self._hold_ticks = 0
+        if self._hold_ticks * self._dt >= self.config.goal_hold_s:
+            self.demos_succeeded += 1
+            self._begin_reposition()
+            return TeacherAction(Twist(), False)
+        if self._phase_ticks * self._dt >= self.config.demo_timeout_s:
+            self._begin_reposition()
+            return TeacherAction(Twist(), False)
+        return TeacherAction(self._joystick(), True)
+
+    # -- phases ---------------------------------------------------------------------------------------
+
+    def _begin_demo(self) -> None:
+        self.phase = Phase.DEMO
+        self.demos_started += 1
+        self._phase_ticks = 0
+        self._hold_ticks = 0
+        self._seen.clear()
+        self._stick = np.zeros(6)
+
+    def _begin_reposition(self, first: bool = False) -> None:
+        cfg = self.config
+        self.phase = Phase.REPOSITION
+        self._phase_ticks = 0
+        lo, hi = cfg.reposition_s
+        self._reposition_len = float(self._rng.uniform(lo, hi))
+        if not first and self._rng.random() < cfg.move_cup_probability:
+            # The human picks the cup up and puts it down elsewhere.
+            self.sim.set_cup((self._rng.uniform(*cfg.cup_x), self._rng.uniform(*cfg.cup_y)))
+        self._start_pos, self._start_rot = self._sample_start()
+
+    def _sample_start(self) -> tuple[FloatArray, FloatArray]:
+        """A varied start pose near the cup, inside the workspace: position [m] and rotation."""
+        cfg = self.config
+        cup_top = self.goal.target(self.sim.cup_position()) - [0.0, 0.0, self.goal.height_m]
+        for _ in range(100):
+            r = self._rng.uniform(*cfg.start_offset_m)
+            phi = self._rng.uniform(-math.pi, math.pi)
+            h = self._rng.uniform(*cfg.start_height_m)
+            pos = cup_top + [r * math.cos(phi), r * math.sin(phi), h]
+            if self.workspace.distance(pos) < -0.02:
+                break
+        yaw = math.radians(self._rng.uniform(-cfg.start_yaw_deg, cfg.start_yaw_deg))
+        tilt = math.radians(self._rng.uniform(0.0, cfg.start_tilt_deg))
+        heading = self._rng.uniform(-math.pi, math.pi)
+        tilt_axis = np.array([math.cos(heading), math.sin(heading), 0.0])
+        rot = rotvec_to_matrix(tilt_axis * tilt) @ rotvec_to_matrix(np.array([0.0, 0.0, yaw])) @ self._home_rot
+        return pos, rot
+
+    # -- the two controllers --------------------------------------------------------------------------
+
+    def _pose_error_ee(self, target_pos: FloatArray, target_rot: FloatArray | None) -> FloatArray:
+        """Position and orientation error to a target, in the current end-effector frame."""
+        rot = self.sim.ee_rotation()
+        lin = rot.T @ (target_pos - self.sim.ee_position())
+        if target_rot is None:
+            # Only the tilt matters for the goal: turn the camera axis onto straight down, keep the yaw.
+            axis = rot[:, 2]
+            down = np.array([0.0, 0.0, -1.0])
+            cross = np.cross(axis, down)
+            sin = float(np.linalg.norm(cross))
+            angle = math.atan2(sin, float(np.dot(axis, down)))
+            ang_world = cross / sin * angle if sin > 1e-9 else np.zeros(3)
+        else:
+            ang_world = axis_angle(target_rot @ rot.T)
+        return np.concatenate([lin, rot.T @ ang_world])
+
+    def _reposition_twist(self) -> Twist:
+        """A brisk, clean move to the sampled start pose (the human positioning the arm)."""
+        err = self._pose_error_ee(self._start_pos, self._start_rot)
+        lin, ang = 2.0 * err[:3], 2.0 * err[3:]
+        lin *= min(1.0, 0.2 / max(float(np.linalg.norm(lin)), 1e-12))
+        ang *= min(1.0, 0.8 / max(float(np.linalg.norm(ang)), 1e-12))
+        return Twist.from_array(np.concatenate([lin, ang]))
+
+    def _joystick(self) -> Twist:
+        """The demo command: a delayed, lagging, noisy, dead-zoned, saturating 6-axis stick."""
+        cfg = self.config
+        self._seen.append(self._pose_error_ee(self.goal.target(self.sim.cup_position()), None))
+        err = self._seen[0]  # what the teacher reacts to: the view `reaction_delay_s` ago
+        scale = np.array([cfg.max_linear] * 3 + [cfg.max_angular] * 3)
+        gains = np.array([cfg.gain_linear] * 3 + [cfg.gain_angular] * 3)
+        wanted = np.clip(gains * err / scale, -1.0, 1.0)
+        alpha = 1.0 if cfg.stick_lag_s == 0 else min(1.0, self._dt / cfg.stick_lag_s)
+        self._stick += alpha * (wanted - self._stick)
+        stick = np.clip(self._stick + self._rng.normal(0.0, cfg.noise, 6), -1.0, 1.0)
+        live = np.abs(stick) > cfg.deadzone
+        # A joystick's deadzone rescales the live range so output is continuous at its edge.
+        out = np.where(live, (stick - np.sign(stick) * cfg.deadzone) / (1.0 - cfg.deadzone), 0.0)
+        return Twist.from_array(out * scale)

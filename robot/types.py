@@ -1,0 +1,110 @@
+"""Value types shared by every room: twists, poses, joint states, observations.
+
+Conventions (documented once, used everywhere):
+- Timestamps are int nanoseconds on the *session clock* (see docs/format.md).
+- A twist is (vx, vy, vz, wx, wy, wz) in [m/s] and [rad/s], in the end-effector frame unless a name says
+  otherwise.
+- Quaternions are (x, y, z, w), as in ROS and Rerun. MuJoCo's (w, x, y, z) never leaves robot/.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+import numpy.typing as npt
+
+FloatArray = npt.NDArray[np.float64]
+
+
+class Twist(NamedTuple):
+    """A 6-D twist: linear [m/s] then angular [rad/s], in the end-effector frame unless said."""
+
+    vx: float = 0.0
+    vy: float = 0.0
+    vz: float = 0.0
+    wx: float = 0.0
+    wy: float = 0.0
+    wz: float = 0.0
+
+    @classmethod
+    def from_array(cls, values: npt.ArrayLike) -> Twist:
+        """Builds a twist from any 6-element sequence."""
+        a = np.asarray(values, dtype=np.float64).reshape(6)
+        return cls(*(float(x) for x in a))
+
+    def as_array(self) -> FloatArray:
+        """The twist as a float64 array of 6."""
+        return np.array(self, dtype=np.float64)
+
+    @property
+    def linear(self) -> FloatArray:
+        """(vx, vy, vz) in [m/s]."""
+        return np.array(self[:3], dtype=np.float64)
+
+    @property
+    def angular(self) -> FloatArray:
+        """(wx, wy, wz) in [rad/s]."""
+        return np.array(self[3:], dtype=np.float64)
+
+    def is_finite(self) -> bool:
+        """True when every component is a finite number."""
+        return bool(np.all(np.isfinite(self)))
+
+    def __add__(self, other: object) -> Twist:  # type: ignore[override]
+        # NamedTuple's + would concatenate; twists add component-wise.
+        if not isinstance(other, Twist):
+            return NotImplemented
+        return Twist(*(a + b for a, b in zip(self, other, strict=True)))
+
+
+ZERO_TWIST = Twist()
+
+
+class Pose(NamedTuple):
+    """A rigid pose: position [m] and orientation as a unit quaternion (x, y, z, w), in a named frame."""
+
+    x: float
+    y: float
+    z: float
+    qx: float
+    qy: float
+    qz: float
+    qw: float
+
+    @property
+    def position(self) -> FloatArray:
+        """(x, y, z) in [m]."""
+        return np.array(self[:3], dtype=np.float64)
+
+    @property
+    def quat_xyzw(self) -> FloatArray:
+        """The orientation as (x, y, z, w)."""
+        return np.array(self[3:], dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class JointState:
+    """Joint positions [rad] and velocities [rad/s], in the order of `names`."""
+
+    names: tuple[str, ...]
+    position: tuple[float, ...]
+    velocity: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What the robot reports at one control tick.
+
+    Attributes:
+        stamp_ns: capture time on the session clock [ns].
+        image: the eye-in-hand camera frame, HxWx3 uint8 RGB.
+        ee_pose: end-effector (camera flange) pose in the robot base frame.
+        joints: joint positions and velocities.
+    """
+
+    stamp_ns: int
+    image: npt.NDArray[np.uint8]
+    ee_pose: Pose
+    joints: JointState

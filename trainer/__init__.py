@@ -1,0 +1,5 @@
+"""The trainer room: the paper's ResNet twist regressor, fit on a shard, exported for deployment (issue #4)."""
+
+from __future__ import annotations
+
+__all__: list[str] = []
