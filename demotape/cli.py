@@ -1,1 +1,202 @@
-def main(argv=None): return 0
+"""The `demotape` command line: parses arguments into a stage's config and calls one library function.
+
+Errors from the library become one line on stderr and exit code 2 (a traceback only with --debug);
+Ctrl-C exits with 130 after the running stage has saved what it had.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+import traceback
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from ._version import __version__
+
+EXIT_ERROR = 2
+EXIT_INTERRUPTED = 130
+
+_EPILOG = """\
+examples:
+  demotape record --out recordings --minutes 2      record a 2-minute scripted teleop session in the sim
+  demotape info recordings/teleop-*.mcap            what a recording (or any MCAP file) holds
+  demotape info FILE.mcap --json                    the same as one JSON object
+  demotape recover FILE.mcap.part -o FILE.mcap      salvage a crashed or truncated recording
+
+The file format is documented in docs/format.md; `demotape COMMAND --help` explains each command.
+"""
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
+    return value
+
+
+def _add_record(sub: Any) -> None:
+    p = sub.add_parser(
+        "record",
+        help="record a scripted-teacher teleop session in the sim to MCAP",
+        description="Records an M-minute (session clock) teleop session of the simulated eye-in-hand UR arm: "
+        "the scripted teacher repositions the arm and cup with the record button off, then servos the "
+        "camera above the cup with it on. Every 30 Hz tick is captured. The file opens in Foxglove, "
+        "Rerun (`rerun FILE.mcap`), rosbags and `ros2 bag`. The last line printed is the file's path.",
+    )
+    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="directory for the session file")
+    p.add_argument("--minutes", type=_positive_float, default=2.0, metavar="M",
+                   help="session length on the session clock [min] (default: %(default)s)")
+    p.add_argument("--seed", type=int, default=0, help="seeds the teacher: same seed, same session (default: 0)")
+    p.add_argument("--camera-size", type=int, default=224, metavar="N", help="square image size [px] (default: 224)")
+    p.add_argument("--jpeg-quality", type=int, default=90, metavar="Q", help="JPEG quality 1-100 (default: 90)")
+    p.add_argument("--workspace", type=Path, metavar="TOML",
+                   help="safety workspace file (default: the cup scene's, robot/default_workspace.toml)")
+    p.add_argument("--realtime", action="store_true",
+                   help="pace the sim to the wall clock, as hardware runs (default: as fast as it can)")
+    p.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd",
+                   help="MCAP chunk compression (default: zstd)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_record)
+
+
+def _add_info(sub: Any) -> None:
+    p = sub.add_parser(
+        "info",
+        help="summarise an MCAP file: duration, demos, per-topic counts and rates, metadata",
+        description="Reads every record of an MCAP file (no index needed, so files from any writer and "
+        "truncated files work) and prints its duration, recorded (record-button on) time, number of demos, "
+        "per-topic count, rate and largest gap, and the session metadata. Demo fields are null for files "
+        "without a /teleop/recording topic.",
+    )
+    p.add_argument("file", type=Path, metavar="FILE.mcap")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of tables")
+    p.set_defaults(func=_cmd_info)
+
+
+def _add_recover(sub: Any) -> None:
+    p = sub.add_parser(
+        "recover",
+        help="salvage a crashed or truncated recording into a valid, indexed MCAP",
+        description="Copies every complete message (and the schemas, channels, metadata and attachments) of "
+        "a truncated or crashed MCAP into a new, fully indexed file, and reports how many were kept and "
+        "where the source broke. The source is never modified.",
+    )
+    p.add_argument("file", type=Path, metavar="BROKEN.mcap[.part]")
+    p.add_argument("-o", "--output", type=Path, metavar="FIXED.mcap",
+                   help="output file (default: x.mcap.part -> x.mcap, x.mcap -> x.recovered.mcap)")
+    p.add_argument("--force", action="store_true", help="overwrite the output if it exists")
+    p.add_argument("--json", action="store_true", help="print the report as JSON")
+    p.set_defaults(func=_cmd_recover)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the `demotape` command."""
+    parser = argparse.ArgumentParser(
+        prog="demotape",
+        description="Robot learning from demonstration, centred on MCAP recordings.",
+        epilog=_EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--version", action="version", version=f"demotape {__version__}")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    _add_record(sub)
+    _add_info(sub)
+    _add_recover(sub)
+    return parser
+
+
+def _cmd_record(args: argparse.Namespace) -> int:
+    from demotape.recorder import RecordConfig, record_session
+
+    from ._console import progress_bar
+
+    config = RecordConfig(
+        out_dir=args.out,
+        minutes=args.minutes,
+        seed=args.seed,
+        camera_size=args.camera_size,
+        jpeg_quality=args.jpeg_quality,
+        realtime=args.realtime,
+        workspace=args.workspace,
+        compression=args.compression,
+    )
+    with progress_bar("recording", unit="s", scale=1 / 30, enabled=not args.quiet) as update:
+        result = record_session(config, progress=update)
+    print(
+        f"{result.frames} frames, {result.duration_s:.1f} s, {result.demos} demos, "
+        f"{result.recorded_s:.1f} s recorded" + (" (interrupted)" if result.interrupted else ""),
+        file=sys.stderr,
+    )
+    print(result.path)
+    return EXIT_INTERRUPTED if result.interrupted else 0
+
+
+def _cmd_info(args: argparse.Namespace) -> int:
+    from demotape.recorder.info import inspect_mcap
+
+    from ._console import print_info
+
+    info = inspect_mcap(args.file)
+    if args.json:
+        print(json.dumps(info, indent=2))
+    else:
+        print_info(info)
+    return 0
+
+
+def _cmd_recover(args: argparse.Namespace) -> int:
+    from demotape.recorder.recover import default_output, recover
+
+    report = recover(args.file, args.output or default_output(args.file), force=args.force)
+    if args.json:
+        print(json.dumps({**report._asdict(), "output": str(report.output)}, indent=2))
+        return 0
+    where = "source was complete" if report.source_complete else f"source broke at byte {report.broke_at}: {report.reason}"
+    print(f"kept {report.messages} messages ({where})", file=sys.stderr)
+    for topic, n in sorted(report.per_topic.items()):
+        print(f"  {topic}: {n}", file=sys.stderr)
+    if report.dropped:
+        print(f"  dropped {report.dropped} messages of undefined channels", file=sys.stderr)
+    print(report.output)
+    return 0
+
+
+def _library_errors() -> tuple[type[BaseException], ...]:
+    from demotape.recorder import RecorderError
+    from demotape.robot import RobotError
+
+    return (RecorderError, RobotError, OSError)
+
+
+def _raise_keyboard_interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Runs the CLI; returns the exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return EXIT_ERROR
+    # SIGTERM (a supervisor stopping us) ends a recording as cleanly as Ctrl-C does.
+    signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
+    func: Callable[[argparse.Namespace], int] = args.func
+    try:
+        return func(args)
+    except KeyboardInterrupt:
+        print("demotape: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except _library_errors() as err:
+        if args.debug:
+            traceback.print_exc()
+        print(f"demotape {args.command}: error: {err}", file=sys.stderr)
+        return EXIT_ERROR

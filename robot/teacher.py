@@ -55,10 +55,10 @@ class TeacherConfig:
         start_yaw_deg: largest start yaw about the vertical from the home orientation [deg].
     """
 
-    max_linear: float = 0.12
-    max_angular: float = 0.5
-    gain_linear: float = 1.2
-    gain_angular: float = 1.5
+    max_linear: float = 0.05
+    max_angular: float = 0.25
+    gain_linear: float = 0.7
+    gain_angular: float = 1.0
     deadzone: float = 0.06
     noise: float = 0.04
     reaction_delay_s: float = 0.2
@@ -69,8 +69,8 @@ class TeacherConfig:
     move_cup_probability: float = 0.5
     cup_x: tuple[float, float] = (0.35, 0.58)
     cup_y: tuple[float, float] = (-0.2, 0.2)
-    start_offset_m: tuple[float, float] = (0.03, 0.25)
-    start_height_m: tuple[float, float] = (0.15, 0.42)
+    start_offset_m: tuple[float, float] = (0.06, 0.32)
+    start_height_m: tuple[float, float] = (0.12, 0.45)
     start_tilt_deg: float = 30.0
     start_yaw_deg: float = 90.0
 

@@ -1,0 +1,155 @@
+"""`demotape info`: what an MCAP file holds. Works on any valid MCAP, not only demotape sessions."""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import ros2
+from ._scan import ScanState, scan
+from .errors import RecorderError
+from .topics import RECORDING
+from mcap.records import Attachment, Channel, Header, Message, Metadata, Schema
+
+
+def _button_stats(times: list[int], values: list[bool], end_ns: int) -> tuple[float, int]:
+    """Recorded (button-on) seconds and the number of off->on presses, from the button topic."""
+    order = np.argsort(np.asarray(times, dtype=np.int64), kind="stable")
+    t = np.asarray(times, dtype=np.int64)[order]
+    v = np.asarray(values, dtype=bool)[order]
+    # Each message's state holds until the next message; the last one until the end of the file.
+    until = np.append(t[1:], max(end_ns, int(t[-1])))
+    recorded_ns = int(np.sum((until - t)[v]))
+    presses = int(v[0]) + int(np.sum(v[1:] & ~v[:-1]))
+    return recorded_ns / 1e9, presses
+
+
+def _topic_stats(times: list[int]) -> dict[str, Any]:
+    t = np.sort(np.asarray(times, dtype=np.int64))
+    span = (int(t[-1]) - int(t[0])) / 1e9 if len(t) > 1 else 0.0
+    gaps = np.diff(t)
+    return {
+        "count": len(t),
+        "rate_hz": (len(t) - 1) / span if span > 0 else None,
+        "max_gap_s": float(gaps.max()) / 1e9 if len(gaps) else None,
+        "first_ns": int(t[0]),
+        "last_ns": int(t[-1]),
+    }
+
+
+def inspect_mcap(path: str | Path) -> dict[str, Any]:
+    """Summarises an MCAP file by reading every record (no index needed).
+
+    Returns:
+        A JSON-able dict: duration_s, recorded_s and demos (None when the file has no record-button
+        topic), topics (name -> count, rate_hz, max_gap_s, schema, message_encoding), metadata
+        (name -> map), attachments, plus profile, library, chunks, compression, start_ns, end_ns,
+        message_count and the file's integrity (complete, broke_at, reason).
+
+    Raises:
+        RecorderError: the file is missing, unreadable or not MCAP.
+    """
+    path = Path(path)
+    state = ScanState()
+    schemas: dict[int, Schema] = {}
+    channels: dict[int, Channel] = {}
+    times: dict[int, list[int]] = defaultdict(list)
+    metadata: dict[str, dict[str, str]] = {}
+    attachments: list[dict[str, Any]] = []
+    header: Header | None = None
+    button_t: list[int] = []
+    button_v: list[bool] = []
+    button_channels: set[int] = set()
+    try:
+        for rec in scan(path, state):
+            if isinstance(rec, Message):
+                times[rec.channel_id].append(rec.log_time)
+                if rec.channel_id in button_channels:
+                    try:
+                        button_v.append(bool(ros2.deserialize(rec.data, "std_msgs/msg/Bool").data))
+                        button_t.append(rec.log_time)
+                    except Exception:  # noqa: BLE001, S110 - a bad button message is skipped, not fatal
+                        pass
+            elif isinstance(rec, Channel):
+                channels[rec.id] = rec
+                schema = schemas.get(rec.schema_id)
+                if rec.topic == RECORDING.name and rec.message_encoding == "cdr" and (
+                    schema is not None and schema.name == RECORDING.msgtype
+                ):
+                    button_channels.add(rec.id)
+            elif isinstance(rec, Schema):
+                schemas[rec.id] = rec
+            elif isinstance(rec, Metadata):
+                metadata[rec.name] = dict(rec.metadata)
+            elif isinstance(rec, Attachment):
+                attachments.append({"name": rec.name, "media_type": rec.media_type, "size": len(rec.data)})
+            elif isinstance(rec, Header):
+                header = rec
+    except FileNotFoundError:
+        raise RecorderError(f"no such file: {path}") from None
+    except IsADirectoryError:
+        raise RecorderError(f"{path} is a directory, not an MCAP file") from None
+    except PermissionError:
+        raise RecorderError(f"cannot read {path}: permission denied") from None
+    if header is None:
+        raise RecorderError(f"{path} is not a readable MCAP file: {state.reason}")
+    return _summarise(path, state, header, schemas, channels, times, metadata, attachments, button_t, button_v)
+
+
+def _summarise(
+    path: Path,
+    state: ScanState,
+    header: Header,
+    schemas: dict[int, Schema],
+    channels: dict[int, Channel],
+    times: dict[int, list[int]],
+    metadata: dict[str, dict[str, str]],
+    attachments: list[dict[str, Any]],
+    button_t: list[int],
+    button_v: list[bool],
+) -> dict[str, Any]:
+    topics: dict[str, Any] = {}
+    by_topic: dict[str, list[int]] = defaultdict(list)
+    for cid, ch in channels.items():
+        by_topic[ch.topic].extend(times.get(cid, []))
+    for topic in sorted(by_topic):
+        cids = [cid for cid, ch in channels.items() if ch.topic == topic]
+        ch = channels[cids[0]]
+        schema = schemas.get(ch.schema_id)
+        entry: dict[str, Any] = {"count": 0, "rate_hz": None, "max_gap_s": None}
+        if by_topic[topic]:
+            entry = _topic_stats(by_topic[topic])
+        entry["schema"] = schema.name if schema is not None else None
+        entry["message_encoding"] = ch.message_encoding
+        topics[topic] = entry
+    all_first = [t["first_ns"] for t in topics.values() if t["count"]]
+    all_last = [t["last_ns"] for t in topics.values() if t["count"]]
+    start = min(all_first) if all_first else None
+    end = max(all_last) if all_last else None
+    recorded_s: float | None = None
+    demos: int | None = None
+    if button_t and end is not None:
+        recorded_s, demos = _button_stats(button_t, button_v, end)
+    return {
+        "file": str(path),
+        "size_bytes": path.stat().st_size,
+        "profile": header.profile,
+        "library": header.library,
+        "complete": state.complete,
+        "broke_at": state.broke_at,
+        "reason": state.reason,
+        "chunks": state.chunks,
+        "compression": sorted(state.compression),
+        "start_ns": start,
+        "end_ns": end,
+        "duration_s": (end - start) / 1e9 if start is not None and end is not None else 0.0,
+        "recorded_s": recorded_s,
+        "demos": demos,
+        "message_count": sum(t["count"] for t in topics.values()),
+        "topics": topics,
+        "metadata": metadata,
+        "attachments": attachments,
+    }

@@ -1,0 +1,120 @@
+"""ROS 2 message encoding for session files: `ros2msg` schemas and CDR payloads from rosbags' typestore.
+
+Readers of any ROS 2 MCAP (Foxglove, Rerun, ros2 bag, rosbags) decode these without demotape.
+"""
+
+from __future__ import annotations
+
+from functools import cache
+from typing import Any
+
+import numpy as np
+
+from demotape.robot import JointState, Pose, Twist
+
+from .errors import RecorderError
+
+# rosbag2 stores each channel's offered QoS; this is its serialisation of a reliable, volatile publisher
+# (the rosbag2 Humble layout), so `ros2 bag play` republishes with sensible QoS.
+OFFERED_QOS = """- history: 3
+  depth: 0
+  reliability: 1
+  durability: 2
+  deadline:
+    sec: 2147483647
+    nsec: 4294967295
+  lifespan:
+    sec: 2147483647
+    nsec: 4294967295
+  liveliness: 1
+  liveliness_lease_duration:
+    sec: 2147483647
+    nsec: 4294967295
+  avoid_ros_namespace_conventions: false"""
+
+
+@cache
+def typestore() -> Any:
+    """The ROS 2 Humble typestore (the message definitions recorded in every schema)."""
+    from rosbags.typesys import Stores, get_typestore
+
+    return get_typestore(Stores.ROS2_HUMBLE)
+
+
+def schema_text(msgtype: str) -> bytes:
+    """The `ros2msg` schema of a message type: its definition followed by its dependencies'."""
+    try:
+        text, _ = typestore().generate_msgdef(msgtype, ros_version=2)
+    except KeyError:
+        raise RecorderError(f"unknown ROS 2 message type {msgtype!r}") from None
+    return str(text).encode()
+
+
+def serialize(msg: Any, msgtype: str) -> bytes:
+    """CDR bytes of a message."""
+    return bytes(typestore().serialize_cdr(msg, msgtype))
+
+
+def deserialize(data: bytes | memoryview, msgtype: str) -> Any:
+    """A message object from CDR bytes."""
+    return typestore().deserialize_cdr(data, msgtype)
+
+
+def _header(stamp_ns: int, frame_id: str) -> Any:
+    t = typestore().types
+    sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+    return t["std_msgs/msg/Header"](t["builtin_interfaces/msg/Time"](sec=sec, nanosec=nsec), frame_id)
+
+
+def stamp_ns(msg: Any) -> int:
+    """A stamped message's header time [ns]."""
+    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+
+
+def compressed_image(stamp: int, frame_id: str, jpeg: bytes) -> bytes:
+    """CDR of a sensor_msgs/msg/CompressedImage holding JPEG bytes."""
+    t = typestore().types
+    msg = t["sensor_msgs/msg/CompressedImage"](_header(stamp, frame_id), "jpeg", np.frombuffer(jpeg, np.uint8))
+    return serialize(msg, "sensor_msgs/msg/CompressedImage")
+
+
+def twist_stamped(stamp: int, frame_id: str, twist: Twist) -> bytes:
+    """CDR of a geometry_msgs/msg/TwistStamped."""
+    t = typestore().types
+    vec = t["geometry_msgs/msg/Vector3"]
+    body = t["geometry_msgs/msg/Twist"](vec(*twist[:3]), vec(*twist[3:]))
+    return serialize(t["geometry_msgs/msg/TwistStamped"](_header(stamp, frame_id), body), "geometry_msgs/msg/TwistStamped")
+
+
+def twist_from_msg(msg: Any) -> Twist:
+    """The Twist of a TwistStamped (or a bare Twist) message."""
+    body = getattr(msg, "twist", msg)
+    return Twist(body.linear.x, body.linear.y, body.linear.z, body.angular.x, body.angular.y, body.angular.z)
+
+
+def pose_stamped(stamp: int, frame_id: str, pose: Pose) -> bytes:
+    """CDR of a geometry_msgs/msg/PoseStamped (quaternion x, y, z, w as in ROS)."""
+    t = typestore().types
+    body = t["geometry_msgs/msg/Pose"](
+        t["geometry_msgs/msg/Point"](pose.x, pose.y, pose.z),
+        t["geometry_msgs/msg/Quaternion"](pose.qx, pose.qy, pose.qz, pose.qw),
+    )
+    return serialize(t["geometry_msgs/msg/PoseStamped"](_header(stamp, frame_id), body), "geometry_msgs/msg/PoseStamped")
+
+
+def joint_state(stamp: int, joints: JointState) -> bytes:
+    """CDR of a sensor_msgs/msg/JointState (no efforts)."""
+    t = typestore().types
+    msg = t["sensor_msgs/msg/JointState"](
+        _header(stamp, ""),
+        list(joints.names),
+        np.asarray(joints.position, dtype=np.float64),
+        np.asarray(joints.velocity, dtype=np.float64),
+        np.zeros(0, dtype=np.float64),
+    )
+    return serialize(msg, "sensor_msgs/msg/JointState")
+
+
+def bool_msg(value: bool) -> bytes:
+    """CDR of a std_msgs/msg/Bool."""
+    return serialize(typestore().types["std_msgs/msg/Bool"](data=bool(value)), "std_msgs/msg/Bool")
