@@ -250,19 +250,19 @@ def record_session(config: RecordConfig, progress: Callable[[int, int], None] | 
         with SessionWriter(path, SIM_TELEOP_TOPICS, metadata, attachments, compression=config.compression) as w:
             ticks, recorded, interrupted = 0, 0, False
             pipe = _TickWriter(w, config.jpeg_quality)
-            wall0 = time.monotonic()
             try:
                 for ticks in range(1, ticks_total + 1):  # noqa: B007 - the count is used after the loop
                     obs = sim.observe()
+                    cup = tuple(float(v) for v in sim.cup_position())  # as imaged, before the teacher acts
                     action = teacher.act(obs)
                     safety = workspace.safety_twist(obs.ee_pose)
-                    cup = tuple(float(v) for v in sim.cup_position())
                     applied = sim.command(action.twist + safety)
                     pipe.put(_Tick(obs.stamp_ns, obs.image, obs.ee_pose, obs.joints, action.twist, safety,
                                    applied, action.recording, cup))  # type: ignore[arg-type]
                     recorded += action.recording
                     if config.realtime:
-                        time.sleep(max(0.0, wall0 + ticks / sim.rate_hz - time.monotonic()))
+                        # Session clock = wall clock, as on hardware: wait for the next tick's stamp.
+                        time.sleep(max(0.0, (sim.now_ns() - time.time_ns()) / 1e9))
                     if progress is not None and (ticks % 30 == 0 or ticks == ticks_total):
                         progress(ticks, ticks_total)
             except KeyboardInterrupt:

@@ -11,11 +11,10 @@ from .teacher import Phase, ScriptedTeacher, TeacherAction, TeacherConfig
 from .types import ZERO_TWIST, JointState, Observation, Pose, Twist
 
 __all__ = [
-    "HOME_JOINTS",
-    "ZERO_TWIST",
     "Cylinder",
     "GoalError",
     "GoalSpec",
+    "HOME_JOINTS",
     "JointState",
     "Observation",
     "Phase",
@@ -32,6 +31,7 @@ __all__ = [
     "TiltLimit",
     "Twist",
     "Workspace",
+    "ZERO_TWIST",
     "at_goal",
     "goal_error",
     "load_workspace",

@@ -1,0 +1,60 @@
+"""A recording killed with SIGKILL loses at most the last second, after `demotape recover`."""
+
+from __future__ import annotations
+
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from mcap.reader import make_reader
+
+from demotape.recorder.recover import recover
+
+PERIOD_NS = 1e9 / 30
+
+
+def _image_stamps(path: Path) -> np.ndarray:
+    with open(path, "rb") as f:
+        stamps = [m.log_time for _, _, m in make_reader(f).iter_messages(topics=["/camera/image/compressed"])]
+    return np.array(stamps, dtype=np.int64)
+
+
+def _record_and_kill(out: Path, after_s: float) -> tuple[Path, int]:
+    cmd = [sys.executable, "-m", "demotape", "record", "--out", str(out), "--minutes", "1",
+           "--realtime", "--quiet", "--camera-size", "64"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 60
+        while not list(out.glob("*.mcap.part")):
+            assert proc.poll() is None, proc.stderr.read().decode() if proc.stderr else ""
+            assert time.monotonic() < deadline, "recording never started"
+            time.sleep(0.02)
+        time.sleep(after_s)
+        killed_at = time.time_ns()
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    (part,) = out.glob("*.mcap.part")
+    return part, killed_at
+
+
+def test_sigkill_loses_at_most_the_last_second(tmp_path: Path) -> None:
+    rng = random.Random(1234)
+    for i in range(3):
+        out = tmp_path / f"kill{i}"
+        part, killed_at = _record_and_kill(out, rng.uniform(1.5, 4.0))
+        report = recover(part, out / "fixed.mcap")
+        stamps = _image_stamps(report.output)
+        assert len(stamps) > 0
+        # Every 30 Hz tick from the first frame on is there: no holes.
+        assert set(np.diff(stamps)) <= {33_333_333, 33_333_334}
+        # In realtime mode the session clock is the wall clock: every frame captured more than 1 s before
+        # the kill is present, so the last kept frame is at most 1 s (plus one period) older than the kill.
+        assert stamps[-1] >= killed_at - 1e9 - PERIOD_NS, (killed_at - stamps[-1]) / 1e9

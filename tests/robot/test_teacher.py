@@ -1,0 +1,105 @@
+"""The scripted teacher: reaches the goal from varied starts, pauses 5-20 s between demos, is deterministic."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from demotape.robot import (
+    GoalSpec,
+    Observation,
+    Pose,
+    ScriptedTeacher,
+    SimConfig,
+    SimRobot,
+    TeacherConfig,
+    at_goal,
+    goal_error,
+    load_workspace,
+)
+from demotape.robot._geometry import quat_xyzw_from_matrix, rotvec_to_matrix
+
+
+def _run(seed: int, seconds: float, config: TeacherConfig | None = None) -> tuple[ScriptedTeacher, list[tuple]]:
+    """Runs the teleop loop without rendering; returns the teacher and (t, recording, pose, cup) per tick."""
+    sim = SimRobot(SimConfig(camera_width=32, camera_height=32))
+    ws = load_workspace()
+    teacher = ScriptedTeacher(sim, ws, GoalSpec(), config, seed=seed)
+    log = []
+    for _ in range(round(seconds * sim.rate_hz)):
+        pose, cup = sim.ee_pose(), sim.cup_position().copy()  # as captured, before the teacher acts
+        action = teacher.act(Observation(sim.now_ns(), np.zeros((1, 1, 3), np.uint8), pose, sim.joint_state()))
+        log.append((sim.now_ns(), action.recording, pose, cup, action.twist))
+        sim.command(action.twist + ws.safety_twist(pose))
+    sim.close()
+    return teacher, log
+
+
+def _demos(log: list[tuple]) -> list[tuple[int, int]]:
+    rec = np.array([r for _, r, *_ in log], dtype=int)
+    edges = np.diff(np.r_[0, rec, 0])
+    return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_teacher_reaches_the_goal_from_varied_starts(seed: int) -> None:
+    teacher, log = _run(seed, 180.0)
+    demos = _demos(log)
+    assert len(demos) >= 5
+    starts = [log[a][2].position for a, _ in demos]
+    assert np.ptp(np.array(starts), axis=0).max() > 0.1  # the starts really vary
+    finished = demos[:-1]  # the last demo may be cut by the end of the session
+    assert teacher.demos_succeeded >= len(finished)
+    for a, b in finished:
+        _, _, pose, cup, _ = log[b - 1]
+        assert at_goal(pose, cup, GoalSpec()), goal_error(pose, cup)
+        _, _, start, cup0, _ = log[a]
+        assert not at_goal(start, cup0, GoalSpec())
+
+
+def test_repositioning_takes_five_to_twenty_seconds_with_the_button_off() -> None:
+    _, log = _run(3, 240.0)
+    demos = _demos(log)
+    gaps = [(demos[i + 1][0] - demos[i][1]) / 30.0 for i in range(len(demos) - 1)]
+    assert gaps and all(5.0 - 0.05 <= g <= 20.0 + 0.05 for g in gaps), gaps
+
+
+def test_the_cup_moves_only_while_paused() -> None:
+    _, log = _run(4, 240.0)
+    for (_, rec0, _, cup0, _), (_, rec1, _, cup1, _) in zip(log, log[1:], strict=False):
+        if not np.allclose(cup0, cup1):
+            assert not rec0 and not rec1
+    assert len({tuple(np.round(c, 4)) for *_, c, _ in log}) > 1
+
+
+def test_same_seed_same_session_other_seed_other_session() -> None:
+    _, a = _run(7, 30.0)
+    _, b = _run(7, 30.0)
+    _, c = _run(8, 30.0)
+    twists = lambda log: np.array([t for *_, t in log])  # noqa: E731
+    np.testing.assert_array_equal(twists(a), twists(b))
+    assert not np.array_equal(twists(a), twists(c))
+
+
+def test_joystick_respects_deadzone_and_full_stick_speed() -> None:
+    config = TeacherConfig()
+    _, log = _run(5, 120.0, config)
+    demo_twists = np.array([t for _, rec, _, _, t in log if rec])
+    assert np.abs(demo_twists[:, :3]).max() <= config.max_linear + 1e-12
+    assert np.abs(demo_twists[:, 3:]).max() <= config.max_angular + 1e-12
+    # Released sticks read exactly zero: the deadzone at work.
+    assert (demo_twists == 0).mean() > 0.05
+
+
+def test_goal_test_tolerances() -> None:
+    spec = GoalSpec()
+    cup = np.array([0.45, 0.0, 0.0])
+    above = spec.target(cup)
+    down_rot = rotvec_to_matrix(np.array([np.pi, 0.0, 0.0]))  # camera axis (z) onto world -z
+    down = quat_xyzw_from_matrix(down_rot)
+    assert at_goal(Pose(*above, *down), cup, spec)
+    assert not at_goal(Pose(above[0] + 0.03, above[1], above[2], *down), cup, spec)
+    assert not at_goal(Pose(above[0], above[1], above[2] + 0.2, *down), cup, spec)
+    tilted = quat_xyzw_from_matrix(rotvec_to_matrix(np.array([0.0, np.radians(15.0), 0.0])) @ down_rot)
+    assert not at_goal(Pose(*above, *tilted), cup, spec)
+    assert goal_error(Pose(*above, *tilted), cup).tilt_deg == pytest.approx(15.0, abs=1e-6)
