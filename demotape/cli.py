@@ -51,17 +51,39 @@ def _add_record(sub: Any) -> None:
         "Rerun (`rerun FILE.mcap`), rosbags and `ros2 bag`. The last line printed is the file's path.",
     )
     p.add_argument("--out", required=True, type=Path, metavar="DIR", help="directory for the session file")
-    p.add_argument("--minutes", type=_positive_float, default=2.0, metavar="M",
-                   help="session length on the session clock [min] (default: %(default)s)")
-    p.add_argument("--seed", type=int, default=0, help="seeds the teacher: same seed, same session (default: 0)")
-    p.add_argument("--camera-size", type=int, default=224, metavar="N", help="square image size [px] (default: 224)")
-    p.add_argument("--jpeg-quality", type=int, default=90, metavar="Q", help="JPEG quality 1-100 (default: 90)")
-    p.add_argument("--workspace", type=Path, metavar="TOML",
-                   help="safety workspace file (default: the cup scene's, robot/default_workspace.toml)")
-    p.add_argument("--realtime", action="store_true",
-                   help="pace the sim to the wall clock, as hardware runs (default: as fast as it can)")
-    p.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd",
-                   help="MCAP chunk compression (default: zstd)")
+    p.add_argument(
+        "--minutes",
+        type=_positive_float,
+        default=2.0,
+        metavar="M",
+        help="session length on the session clock [min] (default: %(default)s)",
+    )
+    p.add_argument(
+        "--seed", type=int, default=0, help="seeds the teacher: same seed, same session (default: 0)"
+    )
+    p.add_argument(
+        "--camera-size", type=int, default=224, metavar="N", help="square image size [px] (default: 224)"
+    )
+    p.add_argument(
+        "--jpeg-quality", type=int, default=90, metavar="Q", help="JPEG quality 1-100 (default: 90)"
+    )
+    p.add_argument(
+        "--workspace",
+        type=Path,
+        metavar="TOML",
+        help="safety workspace file (default: the cup scene's, robot/default_workspace.toml)",
+    )
+    p.add_argument(
+        "--realtime",
+        action="store_true",
+        help="pace the sim to the wall clock, as hardware runs (default: as fast as it can)",
+    )
+    p.add_argument(
+        "--compression",
+        choices=("zstd", "lz4", "none"),
+        default="zstd",
+        help="MCAP chunk compression (default: zstd)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_record)
 
@@ -89,8 +111,13 @@ def _add_recover(sub: Any) -> None:
         "where the source broke. The source is never modified.",
     )
     p.add_argument("file", type=Path, metavar="BROKEN.mcap[.part]")
-    p.add_argument("-o", "--output", type=Path, metavar="FIXED.mcap",
-                   help="output file (default: x.mcap.part -> x.mcap, x.mcap -> x.recovered.mcap)")
+    p.add_argument(
+        "-o",
+        "--output",
+        type=Path,
+        metavar="FIXED.mcap",
+        help="output file (default: x.mcap.part -> x.mcap, x.mcap -> x.recovered.mcap)",
+    )
     p.add_argument("--force", action="store_true", help="overwrite the output if it exists")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.set_defaults(func=_cmd_recover)
@@ -159,7 +186,11 @@ def _cmd_recover(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps({**report._asdict(), "output": str(report.output)}, indent=2))
         return 0
-    where = "source was complete" if report.source_complete else f"source broke at byte {report.broke_at}: {report.reason}"
+    where = (
+        "source was complete"
+        if report.source_complete
+        else f"source broke at byte {report.broke_at}: {report.reason}"
+    )
     print(f"kept {report.messages} messages ({where})", file=sys.stderr)
     for topic, n in sorted(report.per_topic.items()):
         print(f"  {topic}: {n}", file=sys.stderr)

@@ -95,7 +95,7 @@ def _parse(opcode: int, content: bytes) -> McapRecord | None:
     stream = ReadDataStream(BytesIO(content))
     if cls is Message:
         return Message.read(stream, len(content))
-    return cls.read(stream)  # type: ignore[attr-defined, no-any-return]
+    return cls.read(stream)  # type: ignore[attr-defined]
 
 
 def _records(data: bytes | memoryview | mmap.mmap, base: int) -> Iterator[tuple[int, int, bytes]]:
@@ -109,7 +109,7 @@ def _records(data: bytes | memoryview | mmap.mmap, base: int) -> Iterator[tuple[
             raise _Broken(
                 base + pos,
                 f"truncated record (opcode 0x{opcode:02x}) at byte {base + pos}: needs {length} bytes, "
-                f"{end - pos - _RECORD_HEAD.size} left"
+                f"{end - pos - _RECORD_HEAD.size} left",
             )
         start = pos + _RECORD_HEAD.size
         yield base + pos, opcode, bytes(data[start : start + length])
@@ -142,12 +142,14 @@ def _scan_bytes(data: bytes | mmap.mmap, state: ScanState) -> Iterator[McapRecor
         for offset, opcode, content in _records(memoryview(data)[len(MAGIC) :], len(MAGIC)):
             try:
                 record = _parse(opcode, content)
-            except Exception as err:  # noqa: BLE001 - any parse failure means the record is corrupt
-                raise _Broken(offset, f"corrupt record (opcode 0x{opcode:02x}) at byte {offset}: {err}") from None
+            except Exception as err:
+                raise _Broken(
+                    offset, f"corrupt record (opcode 0x{opcode:02x}) at byte {offset}: {err}"
+                ) from None
             if isinstance(record, Chunk):
                 try:
                     inner = _decompress(record)
-                except Exception as err:  # noqa: BLE001 - lz4/zstd raise their own types
+                except Exception as err:
                     raise _Broken(offset, f"chunk at byte {offset} does not decompress: {err}") from None
                 if record.uncompressed_crc and zlib.crc32(inner) != record.uncompressed_crc:
                     raise _Broken(offset, f"chunk at byte {offset} fails its CRC")
@@ -156,7 +158,7 @@ def _scan_bytes(data: bytes | mmap.mmap, state: ScanState) -> Iterator[McapRecor
                 try:
                     inner_records = list(_records(inner, 0))
                     parsed = [_parse(op, c) for _, op, c in inner_records]
-                except Exception as err:  # noqa: BLE001 - a chunk is kept whole or not at all
+                except Exception as err:
                     raise _Broken(offset, f"chunk at byte {offset} holds a corrupt record: {err}") from None
                 for inner_record in parsed:
                     if inner_record is not None:

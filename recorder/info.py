@@ -7,12 +7,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from mcap.records import Attachment, Channel, Header, Message, Metadata, Schema
 
 from . import ros2
 from ._scan import ScanState, scan
 from .errors import RecorderError
 from .topics import RECORDING
-from mcap.records import Attachment, Channel, Header, Message, Metadata, Schema
 
 
 def _button_stats(times: list[int], values: list[bool], end_ns: int) -> tuple[float, int]:
@@ -71,13 +71,15 @@ def inspect_mcap(path: str | Path) -> dict[str, Any]:
                     try:
                         button_v.append(bool(ros2.deserialize(rec.data, "std_msgs/msg/Bool").data))
                         button_t.append(rec.log_time)
-                    except Exception:  # noqa: BLE001, S110 - a bad button message is skipped, not fatal
+                    except Exception:
                         pass
             elif isinstance(rec, Channel):
                 channels[rec.id] = rec
                 schema = schemas.get(rec.schema_id)
-                if rec.topic == RECORDING.name and rec.message_encoding == "cdr" and (
-                    schema is not None and schema.name == RECORDING.msgtype
+                if (
+                    rec.topic == RECORDING.name
+                    and rec.message_encoding == "cdr"
+                    and (schema is not None and schema.name == RECORDING.msgtype)
                 ):
                     button_channels.add(rec.id)
             elif isinstance(rec, Schema):
@@ -96,7 +98,9 @@ def inspect_mcap(path: str | Path) -> dict[str, Any]:
         raise RecorderError(f"cannot read {path}: permission denied") from None
     if header is None:
         raise RecorderError(f"{path} is not a readable MCAP file: {state.reason}")
-    return _summarise(path, state, header, schemas, channels, times, metadata, attachments, button_t, button_v)
+    return _summarise(
+        path, state, header, schemas, channels, times, metadata, attachments, button_t, button_v
+    )
 
 
 def _summarise(

@@ -9,7 +9,6 @@ from functools import cache
 from typing import Any
 
 import numpy as np
-
 from demotape.robot import JointState, Pose, Twist
 
 from .errors import RecorderError
@@ -74,7 +73,9 @@ def stamp_ns(msg: Any) -> int:
 def compressed_image(stamp: int, frame_id: str, jpeg: bytes) -> bytes:
     """CDR of a sensor_msgs/msg/CompressedImage holding JPEG bytes."""
     t = typestore().types
-    msg = t["sensor_msgs/msg/CompressedImage"](_header(stamp, frame_id), "jpeg", np.frombuffer(jpeg, np.uint8))
+    msg = t["sensor_msgs/msg/CompressedImage"](
+        _header(stamp, frame_id), "jpeg", np.frombuffer(jpeg, np.uint8)
+    )
     return serialize(msg, "sensor_msgs/msg/CompressedImage")
 
 
@@ -83,7 +84,9 @@ def twist_stamped(stamp: int, frame_id: str, twist: Twist) -> bytes:
     t = typestore().types
     vec = t["geometry_msgs/msg/Vector3"]
     body = t["geometry_msgs/msg/Twist"](vec(*twist[:3]), vec(*twist[3:]))
-    return serialize(t["geometry_msgs/msg/TwistStamped"](_header(stamp, frame_id), body), "geometry_msgs/msg/TwistStamped")
+    return serialize(
+        t["geometry_msgs/msg/TwistStamped"](_header(stamp, frame_id), body), "geometry_msgs/msg/TwistStamped"
+    )
 
 
 def twist_from_msg(msg: Any) -> Twist:
@@ -99,7 +102,9 @@ def pose_stamped(stamp: int, frame_id: str, pose: Pose) -> bytes:
         t["geometry_msgs/msg/Point"](pose.x, pose.y, pose.z),
         t["geometry_msgs/msg/Quaternion"](pose.qx, pose.qy, pose.qz, pose.qw),
     )
-    return serialize(t["geometry_msgs/msg/PoseStamped"](_header(stamp, frame_id), body), "geometry_msgs/msg/PoseStamped")
+    return serialize(
+        t["geometry_msgs/msg/PoseStamped"](_header(stamp, frame_id), body), "geometry_msgs/msg/PoseStamped"
+    )
 
 
 def joint_state(stamp: int, joints: JointState) -> bytes:

@@ -17,12 +17,10 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any, Literal, NamedTuple
 
 import cv2
 import numpy as np
-
-from demotape._version import __version__
 from demotape.robot import (
     GoalSpec,
     JointState,
@@ -34,6 +32,8 @@ from demotape.robot import (
     Twist,
     load_workspace,
 )
+
+from demotape._version import __version__
 
 from . import ros2
 from .errors import RecorderError
@@ -83,7 +83,7 @@ class RecordConfig:
     jpeg_quality: int = 90
     realtime: bool = False
     workspace: Path | None = None
-    compression: str = "zstd"
+    compression: Literal["zstd", "lz4", "none"] = "zstd"
     task: str = "cup"
     teacher: TeacherConfig = field(default_factory=TeacherConfig)
 
@@ -95,7 +95,9 @@ class RecordConfig:
         if not 1 <= self.jpeg_quality <= 100:
             raise RecorderError(f"RecordConfig.jpeg_quality must be in [1, 100], got {self.jpeg_quality}")
         if self.compression not in ("zstd", "lz4", "none"):
-            raise RecorderError(f"RecordConfig.compression must be zstd, lz4 or none, got {self.compression!r}")
+            raise RecorderError(
+                f"RecordConfig.compression must be zstd, lz4 or none, got {self.compression!r}"
+            )
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-able values."""
@@ -167,7 +169,7 @@ class _TickWriter:
         try:
             while (tick := self._queue.get()) is not None:
                 self._write(tick)
-        except BaseException as err:  # noqa: BLE001 - handed to the control thread, which raises it
+        except BaseException as err:
             self.error = err
             while self._queue.get() is not None:  # unblock the producer until it notices
                 pass
@@ -232,11 +234,11 @@ def record_session(config: RecordConfig, progress: Callable[[int, int], None] | 
         RecorderError: the output cannot be written.
         RobotError: a bad workspace file or sim setting.
     """
+    workspace = load_workspace(config.workspace)
     try:
         config.out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as err:
         raise RecorderError(f"cannot create output directory {config.out_dir}: {err.strerror}") from None
-    workspace = load_workspace(config.workspace)
     started = datetime.now(UTC)
     session_id = uuid.uuid4().hex
     start_ns = time.time_ns()
@@ -247,18 +249,31 @@ def record_session(config: RecordConfig, progress: Callable[[int, int], None] | 
         path = config.out_dir / session_filename("teleop", started, session_id)
         metadata = {SESSION_METADATA: _session_metadata(config, sim, teacher, session_id, started)}
         attachments = [("world.xml", "application/xml", sim.mjcf.encode())]
-        with SessionWriter(path, SIM_TELEOP_TOPICS, metadata, attachments, compression=config.compression) as w:
+        with SessionWriter(
+            path, SIM_TELEOP_TOPICS, metadata, attachments, compression=config.compression
+        ) as w:
             ticks, recorded, interrupted = 0, 0, False
             pipe = _TickWriter(w, config.jpeg_quality)
             try:
-                for ticks in range(1, ticks_total + 1):  # noqa: B007 - the count is used after the loop
+                for ticks in range(1, ticks_total + 1):
                     obs = sim.observe()
-                    cup = tuple(float(v) for v in sim.cup_position())  # as imaged, before the teacher acts
+                    cx, cy, cz = (float(v) for v in sim.cup_position())  # as imaged, before the teacher acts
                     action = teacher.act(obs)
                     safety = workspace.safety_twist(obs.ee_pose)
                     applied = sim.command(action.twist + safety)
-                    pipe.put(_Tick(obs.stamp_ns, obs.image, obs.ee_pose, obs.joints, action.twist, safety,
-                                   applied, action.recording, cup))  # type: ignore[arg-type]
+                    pipe.put(
+                        _Tick(
+                            obs.stamp_ns,
+                            obs.image,
+                            obs.ee_pose,
+                            obs.joints,
+                            action.twist,
+                            safety,
+                            applied,
+                            action.recording,
+                            (cx, cy, cz),
+                        )
+                    )
                     recorded += action.recording
                     if config.realtime:
                         # Session clock = wall clock, as on hardware: wait for the next tick's stamp.
@@ -277,5 +292,11 @@ def record_session(config: RecordConfig, progress: Callable[[int, int], None] | 
                 "ended": "interrupted" if interrupted else "complete",
             }
             w.add_metadata(SUMMARY_METADATA, summary)
-    return RecordResult(path, w.counts[IMAGE.name], teacher.demos_started, recorded / sim.rate_hz,
-                        w.counts[IMAGE.name] / sim.rate_hz, interrupted)
+    return RecordResult(
+        path,
+        w.counts[IMAGE.name],
+        teacher.demos_started,
+        recorded / sim.rate_hz,
+        w.counts[IMAGE.name] / sim.rate_hz,
+        interrupted,
+    )

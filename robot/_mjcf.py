@@ -122,11 +122,13 @@ def world_mjcf(width: int, height: int, fovy_deg: float = 60.0) -> str:
   </asset>
   <worldbody>
     <light name="sun" directional="true" pos="0 0 3" dir="0 0 -1" castshadow="false" diffuse="0.4 0.4 0.4"/>
-    <geom name="floor" type="plane" size="4 4 0.1" pos="0 0 -0.75" material="floor" contype="0" conaffinity="0"/>
+    <geom name="floor" type="plane" size="4 4 0.1" pos="0 0 -0.75" material="floor"
+          contype="0" conaffinity="0"/>
     <geom name="table" type="box" size="1.0 1.0 0.02" pos="0.3 0 -0.02" material="table"
           contype="0" conaffinity="0"/>
     <body name="base" pos="0 0 0">
-      <geom type="cylinder" size="0.075 0.04" pos="0 0 0.04" rgba="{_JOINT_RGBA}" contype="0" conaffinity="0"/>
+      <geom type="cylinder" size="0.075 0.04" pos="0 0 0.04" rgba="{_JOINT_RGBA}"
+            contype="0" conaffinity="0"/>
       {_arm_bodies(fovy_deg)}
     </body>
     <body name="cup" mocap="true" pos="0.45 0 0">

@@ -1,4 +1,4 @@
-"""The goal test, "the camera is directly above the cup, looking into it", shared by teacher and deployment."""
+"""The goal test, "the camera is directly above the cup, looking into it": shared by teacher and deploy."""
 
 from __future__ import annotations
 
@@ -43,7 +43,7 @@ class GoalSpec:
 
     def target(self, cup_position: FloatArray) -> FloatArray:
         """The teacher's target flange position [m] above a cup standing at `cup_position`."""
-        return np.asarray(cup_position, dtype=np.float64) + [0.0, 0.0, CUP_HEIGHT_M + self.height_m]
+        return np.asarray(cup_position, dtype=np.float64) + np.array([0.0, 0.0, CUP_HEIGHT_M + self.height_m])
 
     def to_dict(self) -> dict[str, Any]:
         """Plain values, for metadata."""

@@ -245,7 +245,10 @@ class Workspace:
                 )
             for i, p in enumerate(raw.get("plane", [])):
                 volumes.append(
-                    Plane(tuple(_vec3(p["point"], f"plane[{i}].point")), tuple(_unit(p["normal"], f"plane[{i}].normal")))
+                    Plane(
+                        tuple(_vec3(p["point"], f"plane[{i}].point")),
+                        tuple(_unit(p["normal"], f"plane[{i}].normal")),
+                    )
                 )
             tilt = TiltLimit(**raw["tilt"]) if "tilt" in raw else None
         except KeyError as err:

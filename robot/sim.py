@@ -226,7 +226,7 @@ class SimRobot:
         mj = self._mj
         try:
             renderer = mj.Renderer(self.model, self.config.camera_height, self.config.camera_width)
-        except Exception as err:  # noqa: BLE001 - GL back-end failures come in many types
+        except Exception as err:
             raise RobotError(
                 f"cannot create the offscreen renderer (MUJOCO_GL={os.environ.get('MUJOCO_GL')}): {err}; "
                 "install EGL (libegl1), or import demotape before mujoco so MUJOCO_GL=egl takes effect"

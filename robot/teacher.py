@@ -75,7 +75,14 @@ class TeacherConfig:
     start_yaw_deg: float = 90.0
 
     def __post_init__(self) -> None:
-        positive = ("max_linear", "max_angular", "gain_linear", "gain_angular", "goal_hold_s", "demo_timeout_s")
+        positive = (
+            "max_linear",
+            "max_angular",
+            "gain_linear",
+            "gain_angular",
+            "goal_hold_s",
+            "demo_timeout_s",
+        )
         for name in positive:
             if not getattr(self, name) > 0:
                 raise RobotError(f"TeacherConfig.{name} must be > 0, got {getattr(self, name)}")
@@ -189,14 +196,16 @@ class ScriptedTeacher:
             r = self._rng.uniform(*cfg.start_offset_m)
             phi = self._rng.uniform(-math.pi, math.pi)
             h = self._rng.uniform(*cfg.start_height_m)
-            pos = cup_top + [r * math.cos(phi), r * math.sin(phi), h]
+            pos = cup_top + np.array([r * math.cos(phi), r * math.sin(phi), h])
             if self.workspace.distance(pos) < -0.02:
                 break
         yaw = math.radians(self._rng.uniform(-cfg.start_yaw_deg, cfg.start_yaw_deg))
         tilt = math.radians(self._rng.uniform(0.0, cfg.start_tilt_deg))
         heading = self._rng.uniform(-math.pi, math.pi)
         tilt_axis = np.array([math.cos(heading), math.sin(heading), 0.0])
-        rot = rotvec_to_matrix(tilt_axis * tilt) @ rotvec_to_matrix(np.array([0.0, 0.0, yaw])) @ self._home_rot
+        rot = (
+            rotvec_to_matrix(tilt_axis * tilt) @ rotvec_to_matrix(np.array([0.0, 0.0, yaw])) @ self._home_rot
+        )
         return pos, rot
 
     # -- the two controllers --------------------------------------------------------------------------

@@ -52,7 +52,7 @@ class Twist(NamedTuple):
         """True when every component is a finite number."""
         return bool(np.all(np.isfinite(self)))
 
-    def __add__(self, other: object) -> Twist:  # type: ignore[override]
+    def __add__(self, other: object) -> Twist:
         # NamedTuple's + would concatenate; twists add component-wise.
         if not isinstance(other, Twist):
             return NotImplemented

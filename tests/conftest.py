@@ -6,7 +6,6 @@ from collections.abc import Callable
 from pathlib import Path
 
 import pytest
-
 from demotape.recorder import RecordConfig, RecordResult, record_session
 
 

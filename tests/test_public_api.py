@@ -6,7 +6,14 @@ import importlib
 
 import pytest
 
-PACKAGES = ["demotape", "demotape.robot", "demotape.recorder", "demotape.dataset", "demotape.trainer", "demotape.player"]
+PACKAGES = [
+    "demotape",
+    "demotape.robot",
+    "demotape.recorder",
+    "demotape.dataset",
+    "demotape.trainer",
+    "demotape.player",
+]
 
 
 @pytest.mark.parametrize("name", PACKAGES)

@@ -1,4 +1,4 @@
-"""The trainer room: the paper's ResNet twist regressor, fit on a shard, exported for deployment (issue #4)."""
+"""The trainer room: the paper's ResNet twist regressor, fit on a shard, exported for deploy (issue #4)."""
 
 from __future__ import annotations
 

@@ -11,9 +11,8 @@ import time
 from pathlib import Path
 
 import numpy as np
-from mcap.reader import make_reader
-
 from demotape.recorder.recover import recover
+from mcap.reader import make_reader
 
 PERIOD_NS = 1e9 / 30
 
@@ -25,8 +24,20 @@ def _image_stamps(path: Path) -> np.ndarray:
 
 
 def _record_and_kill(out: Path, after_s: float) -> tuple[Path, int]:
-    cmd = [sys.executable, "-m", "demotape", "record", "--out", str(out), "--minutes", "1",
-           "--realtime", "--quiet", "--camera-size", "64"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "demotape",
+        "record",
+        "--out",
+        str(out),
+        "--minutes",
+        "1",
+        "--realtime",
+        "--quiet",
+        "--camera-size",
+        "64",
+    ]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     try:
         deadline = time.monotonic() + 60

@@ -1,4 +1,4 @@
-"""`info` summarises demotape sessions and MCAP files from other writers, counting exactly what was written."""
+"""`info` summarises demotape sessions and other writers' MCAP files, counting exactly what was written."""
 
 from __future__ import annotations
 
@@ -6,10 +6,9 @@ import json
 from pathlib import Path
 
 import pytest
-from mcap.writer import CompressionType, Writer
-
 from demotape.recorder import RecorderError, RecordResult
 from demotape.recorder.info import inspect_mcap
+from mcap.writer import CompressionType, Writer
 
 
 def _foreign(path: Path, chunked: bool, compression: CompressionType, counts: dict[str, int]) -> Path:
@@ -43,7 +42,9 @@ def test_info_of_a_session(session: RecordResult) -> None:
 
 @pytest.mark.parametrize("chunked", [True, False], ids=["chunked", "unchunked"])
 @pytest.mark.parametrize("compression", [CompressionType.NONE, CompressionType.LZ4, CompressionType.ZSTD])
-def test_info_counts_foreign_files_exactly(tmp_path: Path, chunked: bool, compression: CompressionType) -> None:
+def test_info_counts_foreign_files_exactly(
+    tmp_path: Path, chunked: bool, compression: CompressionType
+) -> None:
     counts = {"/a": 37, "/b": 5, "/empty": 0}
     info = inspect_mcap(_foreign(tmp_path / "f.mcap", chunked, compression, counts))
     assert {t: v["count"] for t, v in info["topics"].items()} == counts

@@ -4,18 +4,18 @@ from __future__ import annotations
 
 import json
 from collections import Counter
+from itertools import pairwise
 from pathlib import Path
 
 import cv2
 import mujoco
 import numpy as np
 import pytest
+from demotape.recorder import RecordResult, topics
+from demotape.recorder.ros2 import deserialize
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.rosbag2 import Reader as BagReader
-
-from demotape.recorder import RecordResult, topics
-from demotape.recorder.ros2 import deserialize
 
 EXPECTED_TOPICS = {t.name: t.msgtype for t in topics.SIM_TELEOP_TOPICS}
 PER_TICK = [t.name for t in topics.SIM_TELEOP_TOPICS if t not in (topics.RECORDING, topics.CUP_POSE)]
@@ -31,7 +31,9 @@ def test_mcap_library_decodes_every_message(session: RecordResult) -> None:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         summary = reader.get_summary()
         assert summary is not None and summary.statistics is not None
-        assert {c.topic: summary.schemas[c.schema_id].name for c in summary.channels.values()} == EXPECTED_TOPICS
+        assert {
+            c.topic: summary.schemas[c.schema_id].name for c in summary.channels.values()
+        } == EXPECTED_TOPICS
         assert all(c.message_encoding == "cdr" for c in summary.channels.values())
         assert all(s.encoding == "ros2msg" for s in summary.schemas.values())
         assert reader.get_header().profile == "ros2"
@@ -80,7 +82,7 @@ def test_record_button_marks_several_demos(session: RecordResult) -> None:
         for conn, t, raw in reader.messages(connections=conns):
             values.append((t, deserialize(raw, conn.msgtype).data))
     states = [v for _, v in values]
-    presses = int(states[0]) + sum(1 for a, b in zip(states, states[1:], strict=False) if b and not a)
+    presses = int(states[0]) + sum(1 for a, b in pairwise(states) if b and not a)
     assert presses == session.demos >= 2
     assert max(np.diff([t for t, _ in values])) <= 1_000_000_000  # at least 1 Hz
 

@@ -6,11 +6,10 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
-
 from demotape.robot import Cylinder, Plane, Pose, RobotError, Sphere, TiltLimit, Workspace, load_workspace
 from demotape.robot._geometry import quat_xyzw_from_matrix, rotvec_to_matrix
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 coord = st.floats(-1.5, 1.5, allow_nan=False)
 points = st.tuples(coord, coord, coord).map(np.array)
@@ -52,7 +51,9 @@ def test_zero_inside_and_points_back_inside_outside(ws: Workspace, p: np.ndarray
 @pytest.mark.parametrize("vol", [SPHERE, CYL, PLANE], ids=["sphere", "cylinder", "plane"])
 @settings(max_examples=150, deadline=None)
 @given(p=points)
-def test_magnitude_is_gain_times_distance_for_one_volume(vol: Sphere | Cylinder | Plane, p: np.ndarray) -> None:
+def test_magnitude_is_gain_times_distance_for_one_volume(
+    vol: Sphere | Cylinder | Plane, p: np.ndarray
+) -> None:
     ws = Workspace((vol,), gain=2.5, max_linear=100.0)
     d = vol.sdf(p)
     speed = float(np.linalg.norm(ws.linear_correction(p)))

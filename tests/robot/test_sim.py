@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 import pytest
-
 from demotape.robot import HOME_JOINTS, RobotError, SimConfig, SimRobot, Twist
 
 

@@ -1,10 +1,11 @@
-"""The scripted teacher: reaches the goal from varied starts, pauses 5-20 s between demos, is deterministic."""
+"""The scripted teacher: reaches the goal from varied starts, pauses 5-20 s between demos, is seeded."""
 
 from __future__ import annotations
 
+from itertools import pairwise
+
 import numpy as np
 import pytest
-
 from demotape.robot import (
     GoalSpec,
     Observation,
@@ -20,7 +21,9 @@ from demotape.robot import (
 from demotape.robot._geometry import quat_xyzw_from_matrix, rotvec_to_matrix
 
 
-def _run(seed: int, seconds: float, config: TeacherConfig | None = None) -> tuple[ScriptedTeacher, list[tuple]]:
+def _run(
+    seed: int, seconds: float, config: TeacherConfig | None = None
+) -> tuple[ScriptedTeacher, list[tuple]]:
     """Runs the teleop loop without rendering; returns the teacher and (t, recording, pose, cup) per tick."""
     sim = SimRobot(SimConfig(camera_width=32, camera_height=32))
     ws = load_workspace()
@@ -28,7 +31,9 @@ def _run(seed: int, seconds: float, config: TeacherConfig | None = None) -> tupl
     log = []
     for _ in range(round(seconds * sim.rate_hz)):
         pose, cup = sim.ee_pose(), sim.cup_position().copy()  # as captured, before the teacher acts
-        action = teacher.act(Observation(sim.now_ns(), np.zeros((1, 1, 3), np.uint8), pose, sim.joint_state()))
+        action = teacher.act(
+            Observation(sim.now_ns(), np.zeros((1, 1, 3), np.uint8), pose, sim.joint_state())
+        )
         log.append((sim.now_ns(), action.recording, pose, cup, action.twist))
         sim.command(action.twist + ws.safety_twist(pose))
     sim.close()
@@ -66,7 +71,7 @@ def test_repositioning_takes_five_to_twenty_seconds_with_the_button_off() -> Non
 
 def test_the_cup_moves_only_while_paused() -> None:
     _, log = _run(4, 240.0)
-    for (_, rec0, _, cup0, _), (_, rec1, _, cup1, _) in zip(log, log[1:], strict=False):
+    for (_, rec0, _, cup0, _), (_, rec1, _, cup1, _) in pairwise(log):
         if not np.allclose(cup0, cup1):
             assert not rec0 and not rec1
     assert len({tuple(np.round(c, 4)) for *_, c, _ in log}) > 1

@@ -1,0 +1,36 @@
+# demotape developer entry points. Each target bootstraps .venv on first use (idempotent).
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.demotape-installed
+# torch first and pinned: a bare torch requirement pulls a multi-GB CUDA build; 2.13.0 is the CPU wheel.
+TORCH  := torch==2.13.0
+
+.PHONY: demo test lint bench clean
+
+$(STAMP): pyproject.toml
+	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check $(TORCH)
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[dev]'
+	@touch $(STAMP)
+
+## demo: record a 2-minute scripted teleop session in the sim and print its info
+demo: $(STAMP)
+	@path=$$($(BIN)/demotape record --out recordings --minutes 2 | tail -n 1) && \
+	  $(BIN)/demotape info "$$path"
+
+## test: run the test suite
+test: $(STAMP)
+	$(BIN)/python -m pytest -q
+
+## lint: ruff and mypy on the library code
+lint: $(STAMP)
+	$(BIN)/ruff check demotape robot recorder dataset trainer player tests benchmarks
+	$(BIN)/mypy demotape robot recorder
+
+## bench: the recorder benchmark (20-minute session)
+bench: $(STAMP)
+	$(BIN)/python benchmarks/record_speed.py
+
+clean:
+	rm -rf $(VENV) recordings .pytest_cache

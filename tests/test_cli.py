@@ -1,0 +1,101 @@
+"""The `demotape` command as a user runs it: help, version, record -> info, errors as one line."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from demotape.recorder import RecordResult
+
+from demotape import __version__
+from demotape.cli import main
+
+
+def _run(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "demotape", *args], capture_output=True, text=True, timeout=120
+    )
+
+
+def test_version_and_help() -> None:
+    proc = _run("--version")
+    assert proc.returncode == 0 and proc.stdout.strip() == f"demotape {__version__}"
+    proc = _run("--help")
+    assert proc.returncode == 0
+    for command in ("record", "info", "recover"):
+        assert command in proc.stdout
+    assert "examples:" in proc.stdout
+
+
+@pytest.mark.parametrize("command", ["record", "info", "recover"])
+def test_each_command_has_help(command: str, capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exit_info:
+        main([command, "--help"])
+    assert exit_info.value.code == 0
+    assert "usage: demotape " + command in capsys.readouterr().out
+
+
+def test_no_command_prints_help_and_fails(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main([]) == 2
+    assert "usage:" in capsys.readouterr().out
+
+
+def test_record_prints_the_path_last_and_info_json_reads_it(tmp_path: Path) -> None:
+    proc = _run("record", "--out", str(tmp_path), "--minutes", "0.1", "--camera-size", "64", "--seed", "3")
+    assert proc.returncode == 0, proc.stderr
+    path = Path(proc.stdout.strip().splitlines()[-1])
+    assert path.parent == tmp_path and path.suffix == ".mcap" and path.exists()
+    info = _run("info", str(path), "--json")
+    assert info.returncode == 0, info.stderr
+    data = json.loads(info.stdout)
+    assert data["topics"]["/camera/image/compressed"]["count"] == 180
+    assert {"duration_s", "recorded_s", "demos", "topics", "metadata"} <= data.keys()
+    table = _run("info", str(path))
+    assert table.returncode == 0 and "/camera/image/compressed" in table.stdout
+
+
+def test_info_and_recover_tables(
+    session: RecordResult, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["info", str(session.path)]) == 0
+    assert "demotape.session" in capsys.readouterr().out
+    out = tmp_path / "r.mcap"
+    assert main(["recover", str(session.path), "-o", str(out)]) == 0
+    captured = capsys.readouterr()
+    assert captured.out.strip() == str(out) and "kept" in captured.err
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["info", "/no/such/file.mcap"], "no such file"),
+        (["recover", "/no/such/file.mcap"], "no such file"),
+        (["record", "--out", "/proc/forbidden", "--minutes", "0.01"], "cannot create output directory"),
+        (["record", "--out", "x", "--minutes", "0.01", "--camera-size", "3"], "camera_size"),
+        (
+            ["record", "--out", "x", "--minutes", "0.01", "--workspace", "/no/ws.toml"],
+            "workspace file not found",
+        ),
+    ],
+)
+def test_errors_are_one_line_with_exit_code_2(args: list[str], needle: str, tmp_path: Path) -> None:
+    proc = subprocess.run(
+        [sys.executable, "-m", "demotape", *args], capture_output=True, text=True, timeout=120, cwd=tmp_path
+    )
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0] and "Traceback" not in proc.stderr
+    assert not (tmp_path / "x").exists() or not any((tmp_path / "x").iterdir())
+
+
+def test_debug_shows_the_traceback(tmp_path: Path) -> None:
+    proc = _run("--debug", "info", str(tmp_path / "missing.mcap"))
+    assert proc.returncode == 2 and "Traceback" in proc.stderr
+
+
+def test_bad_minutes_is_a_usage_error() -> None:
+    proc = _run("record", "--out", "x", "--minutes", "-1")
+    assert proc.returncode == 2 and "must be > 0" in proc.stderr
