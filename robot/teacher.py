@@ -22,7 +22,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from ._geometry import axis_angle, rotvec_to_matrix
+from ._geometry import axis_angle, rotation_between, rotvec_to_matrix
 from .errors import RobotError
 from .goal import GoalSpec, at_goal
 from .safety import Workspace
@@ -189,23 +189,34 @@ class ScriptedTeacher:
         self._start_pos, self._start_rot = self._sample_start()
 
     def _sample_start(self) -> tuple[FloatArray, FloatArray]:
-        """A varied start pose near the cup, inside the workspace: position [m] and rotation."""
+        """A varied start pose near the cup with the cup in view, inside the workspace: position [m], rotation.
+
+        The camera is tilted towards the cup by up to `start_tilt_deg`, then jittered, so the cup is in the
+        image when the demo starts (a human starts where they can see what to servo to).
+        """
         cfg = self.config
-        cup_top = self.goal.target(self.sim.cup_position()) - [0.0, 0.0, self.goal.height_m]
-        for _ in range(100):
+        cup_top = self.goal.target(self.sim.cup_position()) - np.array([0.0, 0.0, self.goal.height_m])
+        # The cup stays within this angle [rad] of the camera axis (the half field of view is 30 degrees).
+        in_view = math.radians(cfg.start_tilt_deg + 15.0)
+        for _ in range(200):
             r = self._rng.uniform(*cfg.start_offset_m)
             phi = self._rng.uniform(-math.pi, math.pi)
             h = self._rng.uniform(*cfg.start_height_m)
             pos = cup_top + np.array([r * math.cos(phi), r * math.sin(phi), h])
-            if self.workspace.distance(pos) < -0.02:
+            if self.workspace.distance(pos) < -0.02 and math.atan2(r, h) <= in_view:
                 break
+        to_cup = (cup_top - pos) / np.linalg.norm(cup_top - pos)
+        towards = rotation_between(np.array([0.0, 0.0, -1.0]), to_cup)
+        angle = float(np.linalg.norm(towards))
+        tilt_max = math.radians(cfg.start_tilt_deg)
+        if angle > tilt_max:
+            towards *= tilt_max / angle
+        jitter = self._rng.normal(0.0, math.radians(5.0), 3) * np.array([1.0, 1.0, 0.0])
+        tilt = towards + jitter
+        if np.linalg.norm(tilt) > tilt_max:
+            tilt *= tilt_max / np.linalg.norm(tilt)
         yaw = math.radians(self._rng.uniform(-cfg.start_yaw_deg, cfg.start_yaw_deg))
-        tilt = math.radians(self._rng.uniform(0.0, cfg.start_tilt_deg))
-        heading = self._rng.uniform(-math.pi, math.pi)
-        tilt_axis = np.array([math.cos(heading), math.sin(heading), 0.0])
-        rot = (
-            rotvec_to_matrix(tilt_axis * tilt) @ rotvec_to_matrix(np.array([0.0, 0.0, yaw])) @ self._home_rot
-        )
+        rot = rotvec_to_matrix(tilt) @ rotvec_to_matrix(np.array([0.0, 0.0, yaw])) @ self._home_rot
         return pos, rot
 
     # -- the two controllers --------------------------------------------------------------------------
