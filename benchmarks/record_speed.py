@@ -19,10 +19,11 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-from demotape.recorder import RecordConfig, record_session
-from demotape.robot import SimConfig, SimRobot
 from mcap.reader import make_reader
 from mcap.writer import Writer
+
+from demotape.recorder import RecordConfig, record_session
+from demotape.robot import SimConfig, SimRobot
 
 
 def bare_loop(frames: int) -> float:

@@ -9,6 +9,7 @@ from functools import cache
 from typing import Any
 
 import numpy as np
+
 from demotape.robot import JointState, Pose, Twist
 
 from .errors import RecorderError

@@ -21,6 +21,8 @@ from typing import Any, Literal, NamedTuple
 
 import cv2
 import numpy as np
+
+from demotape._version import __version__
 from demotape.robot import (
     GoalSpec,
     JointState,
@@ -32,8 +34,6 @@ from demotape.robot import (
     Twist,
     load_workspace,
 )
-
-from demotape._version import __version__
 
 from . import ros2
 from .errors import RecorderError

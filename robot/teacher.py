@@ -189,7 +189,7 @@ class ScriptedTeacher:
         self._start_pos, self._start_rot = self._sample_start()
 
     def _sample_start(self) -> tuple[FloatArray, FloatArray]:
-        """A varied start pose near the cup with the cup in view, inside the workspace: position [m], rotation.
+        """A varied start pose near the cup, cup in view, inside the workspace: position [m], rotation.
 
         The camera is tilted towards the cup by up to `start_tilt_deg`, then jittered, so the cup is in the
         image when the demo starts (a human starts where they can see what to servo to).

@@ -6,6 +6,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import pytest
+
 from demotape.recorder import RecordConfig, RecordResult, record_session
 
 

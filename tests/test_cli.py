@@ -8,10 +8,10 @@ import sys
 from pathlib import Path
 
 import pytest
-from demotape.recorder import RecordResult
 
 from demotape import __version__
 from demotape.cli import main
+from demotape.recorder import RecordResult
 
 
 def _run(*args: str) -> subprocess.CompletedProcess[str]:

@@ -11,8 +11,9 @@ import time
 from pathlib import Path
 
 import numpy as np
-from demotape.recorder.recover import recover
 from mcap.reader import make_reader
+
+from demotape.recorder.recover import recover
 
 PERIOD_NS = 1e9 / 30
 
@@ -69,3 +70,37 @@ def test_sigkill_loses_at_most_the_last_second(tmp_path: Path) -> None:
         # In realtime mode the session clock is the wall clock: every frame captured more than 1 s before
         # the kill is present, so the last kept frame is at most 1 s (plus one period) older than the kill.
         assert stamps[-1] >= killed_at - 1e9 - PERIOD_NS, (killed_at - stamps[-1]) / 1e9
+
+
+def test_sigterm_finishes_a_complete_file(tmp_path: Path) -> None:
+    cmd = [
+        sys.executable,
+        "-m",
+        "demotape",
+        "record",
+        "--out",
+        str(tmp_path),
+        "--minutes",
+        "1",
+        "--realtime",
+        "--quiet",
+        "--camera-size",
+        "64",
+    ]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while not list(tmp_path.glob("*.mcap.part")):
+        assert proc.poll() is None and time.monotonic() < deadline
+        time.sleep(0.02)
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGTERM)
+    out, _ = proc.communicate(timeout=30)
+    assert proc.returncode == 130
+    path = Path(out.strip().splitlines()[-1])
+    assert path.exists() and not list(tmp_path.glob("*.part"))
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        meta = {m.name: m.metadata for m in reader.iter_metadata()}
+        assert reader.get_summary() is not None
+    assert meta["demotape.summary"]["ended"] == "interrupted"
+    assert len(_image_stamps(path)) == int(meta["demotape.summary"]["frames"]) > 0

@@ -6,9 +6,10 @@ import json
 from pathlib import Path
 
 import pytest
+from mcap.writer import CompressionType, Writer
+
 from demotape.recorder import RecorderError, RecordResult
 from demotape.recorder.info import inspect_mcap
-from mcap.writer import CompressionType, Writer
 
 
 def _foreign(path: Path, chunked: bool, compression: CompressionType, counts: dict[str, int]) -> Path:

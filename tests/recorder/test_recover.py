@@ -5,11 +5,12 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from mcap.reader import make_reader
+from rosbags.rosbag2 import Reader as BagReader
+
 from demotape.recorder import RecorderError, RecordResult
 from demotape.recorder.info import inspect_mcap
 from demotape.recorder.recover import default_output, recover
-from mcap.reader import make_reader
-from rosbags.rosbag2 import Reader as BagReader
 
 
 def _count_indexed(path: Path) -> int:

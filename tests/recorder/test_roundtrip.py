@@ -11,11 +11,12 @@ import cv2
 import mujoco
 import numpy as np
 import pytest
-from demotape.recorder import RecordResult, topics
-from demotape.recorder.ros2 import deserialize
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.rosbag2 import Reader as BagReader
+
+from demotape.recorder import RecordResult, topics
+from demotape.recorder.ros2 import deserialize
 
 EXPECTED_TOPICS = {t.name: t.msgtype for t in topics.SIM_TELEOP_TOPICS}
 PER_TICK = [t.name for t in topics.SIM_TELEOP_TOPICS if t not in (topics.RECORDING, topics.CUP_POSE)]

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+
 from demotape.robot import HOME_JOINTS, RobotError, SimConfig, SimRobot, Twist
 
 
