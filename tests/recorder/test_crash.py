@@ -24,35 +24,27 @@ def _image_stamps(path: Path) -> np.ndarray:
     return np.array(stamps, dtype=np.int64)
 
 
-def _record_and_kill(out: Path, after_s: float) -> tuple[Path, int]:
-    cmd = [
-        sys.executable,
-        "-m",
-        "demotape",
-        "record",
-        "--out",
-        str(out),
-        "--minutes",
-        "1",
-        "--realtime",
-        "--quiet",
-        "--camera-size",
-        "64",
-    ]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    try:
-        deadline = time.monotonic() + 60
-        while not list(out.glob("*.mcap.part")):
-            assert proc.poll() is None, proc.stderr.read().decode() if proc.stderr else ""
-            assert time.monotonic() < deadline, "recording never started"
-            time.sleep(0.02)
-        time.sleep(after_s)
-        killed_at = time.time_ns()
-        os.kill(proc.pid, signal.SIGKILL)
-        proc.wait(timeout=10)
-    finally:
-        if proc.poll() is None:
+def _start_recording(out: Path) -> subprocess.Popen[str]:
+    """Starts a realtime CLI recording and returns once its .part file exists."""
+    cmd = [sys.executable, "-m", "demotape", "record", "--out", str(out), "--minutes", "1", "--realtime"]
+    proc = subprocess.Popen(
+        [*cmd, "--quiet", "--camera-size", "64"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    deadline = time.monotonic() + 60
+    while not list(out.glob("*.mcap.part")):
+        if proc.poll() is not None or time.monotonic() > deadline:
             proc.kill()
+            raise AssertionError(f"recording never started: {proc.communicate()[1]}")
+        time.sleep(0.02)
+    return proc
+
+
+def _record_and_kill(out: Path, after_s: float) -> tuple[Path, int]:
+    proc = _start_recording(out)
+    time.sleep(after_s)
+    killed_at = time.time_ns()
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.communicate(timeout=10)
     (part,) = out.glob("*.mcap.part")
     return part, killed_at
 
@@ -73,25 +65,7 @@ def test_sigkill_loses_at_most_the_last_second(tmp_path: Path) -> None:
 
 
 def test_sigterm_finishes_a_complete_file(tmp_path: Path) -> None:
-    cmd = [
-        sys.executable,
-        "-m",
-        "demotape",
-        "record",
-        "--out",
-        str(tmp_path),
-        "--minutes",
-        "1",
-        "--realtime",
-        "--quiet",
-        "--camera-size",
-        "64",
-    ]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 60
-    while not list(tmp_path.glob("*.mcap.part")):
-        assert proc.poll() is None and time.monotonic() < deadline
-        time.sleep(0.02)
+    proc = _start_recording(tmp_path)
     time.sleep(1.0)
     proc.send_signal(signal.SIGTERM)
     out, _ = proc.communicate(timeout=30)
