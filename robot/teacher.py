@@ -57,8 +57,8 @@ class TeacherConfig:
 
     max_linear: float = 0.05
     max_angular: float = 0.25
-    gain_linear: float = 0.7
-    gain_angular: float = 1.0
+    gain_linear: float = 2.0
+    gain_angular: float = 2.5
     deadzone: float = 0.06
     noise: float = 0.04
     reaction_delay_s: float = 0.2

@@ -109,3 +109,15 @@ def test_goal_test_tolerances() -> None:
     tilted = quat_xyzw_from_matrix(rotvec_to_matrix(np.array([0.0, np.radians(15.0), 0.0])) @ down_rot)
     assert not at_goal(Pose(*above, *tilted), cup, spec)
     assert goal_error(Pose(*above, *tilted), cup).tilt_deg == pytest.approx(15.0, abs=1e-6)
+
+
+def test_delay_and_lag_make_the_teacher_overshoot_sometimes() -> None:
+    _, log = _run(2, 300.0)
+    spec = GoalSpec()
+    overshoots = []
+    for a, b in _demos(log)[:-1]:
+        err = np.array([spec.target(cup) - pose.position for _, _, pose, cup, _ in log[a:b]])
+        past = [(-np.sign(err[0, k]) * err[:, k]).max() for k in range(3) if abs(err[0, k]) > 0.02]
+        overshoots.append(max(past, default=0.0))
+    share = np.mean(np.array(overshoots) > 0.005)
+    assert 0.05 < share < 0.8, overshoots
