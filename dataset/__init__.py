@@ -1,5 +1,32 @@
-"""The dataset room: MCAP sessions and ROS 2 bags in, time-sliced training shards out (issue #3)."""
+"""The dataset room: MCAP sessions and ROS 2 bags in, time-sliced training shards out, loading for torch."""
 
 from __future__ import annotations
 
-__all__: list[str] = []
+from .errors import DatasetError
+from .loader import (
+    IMAGENET_MEAN,
+    IMAGENET_STD,
+    Augment,
+    ShardDataset,
+    decode_image,
+    make_loader,
+    normalize_image,
+)
+from .shard import Shard
+from .slicer import FORMAT_VERSION, ShardSummary, SliceConfig, slice_sessions
+
+__all__ = [
+    "FORMAT_VERSION",
+    "IMAGENET_MEAN",
+    "IMAGENET_STD",
+    "Augment",
+    "DatasetError",
+    "Shard",
+    "ShardDataset",
+    "ShardSummary",
+    "SliceConfig",
+    "decode_image",
+    "make_loader",
+    "normalize_image",
+    "slice_sessions",
+]

@@ -59,6 +59,87 @@ def progress_bar(
             bar.stop()
 
 
+@contextmanager
+def stage_progress(enabled: bool = True) -> Iterator[Callable[[str, int, int], None]]:
+    """A stderr progress bar over named stages; yields update(stage, done, total)."""
+    if not enabled:
+        yield lambda stage, done, total: None
+        return
+    bar = Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        TaskProgressColumn(),
+        TimeElapsedColumn(),
+        console=_err,
+        transient=True,
+    )
+    tasks: dict[str, Any] = {}
+    with bar:
+
+        def update(stage: str, done: int, total: int) -> None:
+            if stage not in tasks:
+                tasks[stage] = bar.add_task(stage, total=total)
+            bar.update(tasks[stage], completed=done, total=total)
+
+        yield update
+
+
+def print_table_one(shards: list[Any]) -> None:
+    """The paper's Table I analog for the shards `slice` wrote."""
+    table = Table(title="training sets")
+    for col in (
+        "training set",
+        "demo time (min)",
+        "images",
+        "train / val",
+        "demos",
+        "recorded (s)",
+        "dropped",
+    ):
+        table.add_column(col, justify="left" if col == "training set" else "right", no_wrap=True)
+    for s in shards:
+        dropped = ", ".join(f"{k} {v}" for k, v in s.dropped.items()) or "0"
+        table.add_row(
+            s.name,
+            f"{s.demo_minutes:g}",
+            str(s.images),
+            f"{s.train_images} / {s.val_images}",
+            str(s.demos),
+            f"{s.recorded_s:.1f}",
+            dropped,
+        )
+    _out.print(table)
+    for s in shards:
+        _out.print(str(s.path), highlight=False)
+
+
+def print_shard(summary: dict[str, Any]) -> None:
+    """`demotape dataset info` as text."""
+    s = summary
+    _out.print(
+        f"[bold]{s['name']}[/]  {s['path']}  (format {s['format_version']}, {s['files']} file(s), "
+        f"{s['bytes'] / 1e6:.1f} MB)"
+    )
+    img = s["image"] or {}
+    _out.print(
+        f"demo time {s['demo_minutes']:g} min   images {s['frames']} (train {s['frames_train']}, "
+        f"val {s['frames_val']})   demos {s['demos_train']} train / {s['demos_val']} val   "
+        f"recorded {s['recorded_seconds']:.1f} s   image {img.get('width')}x{img.get('height')} jpeg"
+    )
+    dropped = ", ".join(f"{k} {v}" for k, v in s["dropped"].items()) or "none"
+    _out.print(f"dropped: {dropped}")
+    names = ("vx", "vy", "vz", "wx", "wy", "wz")
+    _out.print(
+        "twist mean " + "  ".join(f"{n} {v:+.4f}" for n, v in zip(names, s["twist_mean"], strict=True))
+    )
+    _out.print("twist std  " + "  ".join(f"{n} {v:.4f}" for n, v in zip(names, s["twist_std"], strict=True)))
+    for src in s["sources"]:
+        _out.print(
+            f"source {src['path']} ({src['kind']}, session {src['session_id'][:8]}, {src['frames_used']} frames)",
+            highlight=False,
+        )
+
+
 def _fmt(value: float | None, spec: str) -> str:
     return "-" if value is None else format(value, spec)
 

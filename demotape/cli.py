@@ -26,6 +26,8 @@ examples:
   demotape info recordings/teleop-*.mcap            what a recording (or any MCAP file) holds
   demotape info FILE.mcap --json                    the same as one JSON object
   demotape recover FILE.mcap.part -o FILE.mcap      salvage a crashed or truncated recording
+  demotape slice recordings/*.mcap --out shards     nested shards cup-4 ... cup-20 (the paper's Table I)
+  demotape dataset info shards/cup-16               what a shard holds
 
 The file format is documented in docs/format.md; `demotape COMMAND --help` explains each command.
 """
@@ -123,6 +125,87 @@ def _add_recover(sub: Any) -> None:
     p.set_defaults(func=_cmd_recover)
 
 
+def _minutes_list(text: str) -> tuple[float, ...]:
+    try:
+        values = tuple(float(x) for x in text.split(",") if x.strip())
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected comma-separated minutes like 4,8,12, got {text!r}"
+        ) from None
+    if not values or any(not v > 0 for v in values):
+        raise argparse.ArgumentTypeError(f"minutes must be positive, got {text!r}")
+    return values
+
+
+def _add_slice(sub: Any) -> None:
+    p = sub.add_parser(
+        "slice",
+        help="slice recordings by demo minutes into nested training shards (Table I)",
+        description="Builds one shard NAME-M per M in --minutes from demotape sessions and ROS 2 bags: every "
+        "demo frame (record button on; in bags, every frame) whose demo clock is under M minutes, paired with "
+        "the teacher twist in force at its capture time. The demo clock is session-clock time from the first "
+        "frame of the earliest input and keeps running while paused (repositioning counts as demo time, as in "
+        "the paper); idle time between inputs counts up to --max-gap. See docs/dataset.md.",
+    )
+    p.add_argument(
+        "inputs",
+        nargs="+",
+        type=Path,
+        metavar="INPUT",
+        help="session .mcap files, bare ROS 2 .mcap files or rosbag2 directories",
+    )
+    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="directory for the shards")
+    p.add_argument(
+        "--minutes",
+        type=_minutes_list,
+        default=(4.0, 8.0, 12.0, 16.0, 20.0),
+        metavar="M,M,...",
+        help="shard lengths in demo minutes (default: 4,8,12,16,20)",
+    )
+    p.add_argument("--name", default="cup", help="shard name prefix (default: cup -> cup-4, cup-8, ...)")
+    p.add_argument(
+        "--fps",
+        type=_positive_float,
+        metavar="F",
+        help="keep F images per second of recorded time, evenly spaced (default: all)",
+    )
+    p.add_argument("--image-topic", metavar="T", help="image topic (default: demotape's, else the only one)")
+    p.add_argument(
+        "--twist-topic", metavar="T", help="teacher twist topic (default: /teleop/twist, else the only one)"
+    )
+    p.add_argument(
+        "--max-gap",
+        type=float,
+        default=120.0,
+        metavar="S",
+        help="idle seconds between inputs that count as demo time at most (default: 120)",
+    )
+    p.add_argument(
+        "--val-fraction",
+        type=float,
+        default=0.1,
+        metavar="X",
+        help="share of whole demos held out for validation (default: 0.1)",
+    )
+    p.add_argument("--seed", type=int, default=0, help="seeds the train/val split (default: 0)")
+    p.add_argument("--force", action="store_true", help="replace existing shards")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_slice)
+
+
+def _add_dataset(sub: Any) -> None:
+    p = sub.add_parser("dataset", help="inspect training shards", description="Inspect training shards.")
+    dsub = p.add_subparsers(dest="dataset_command", metavar="COMMAND", required=True)
+    info = dsub.add_parser(
+        "info",
+        help="a shard's manifest summary",
+        description="Prints a shard's manifest summary after checking its files against it.",
+    )
+    info.add_argument("shard", type=Path, metavar="DIR")
+    info.add_argument("--json", action="store_true", help="print one JSON object")
+    info.set_defaults(func=_cmd_dataset_info)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the `demotape` command."""
     parser = argparse.ArgumentParser(
@@ -137,6 +220,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_record(sub)
     _add_info(sub)
     _add_recover(sub)
+    _add_slice(sub)
+    _add_dataset(sub)
     return parser
 
 
@@ -200,11 +285,50 @@ def _cmd_recover(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_slice(args: argparse.Namespace) -> int:
+    from demotape.dataset import SliceConfig, slice_sessions
+
+    from ._console import print_table_one, stage_progress
+
+    config = SliceConfig(
+        inputs=tuple(args.inputs),
+        out_dir=args.out,
+        minutes=args.minutes,
+        name=args.name,
+        fps=args.fps,
+        image_topic=args.image_topic,
+        twist_topic=args.twist_topic,
+        max_gap_s=args.max_gap,
+        val_fraction=args.val_fraction,
+        seed=args.seed,
+        force=args.force,
+        command=("demotape", *sys.argv[1:]),
+    )
+    with stage_progress(enabled=not args.quiet) as update:
+        shards = slice_sessions(config, progress=update)
+    print_table_one(shards)
+    return 0
+
+
+def _cmd_dataset_info(args: argparse.Namespace) -> int:
+    from demotape.dataset import Shard
+
+    from ._console import print_shard
+
+    summary = Shard(args.shard, verify=True).summary()
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print_shard(summary)
+    return 0
+
+
 def _library_errors() -> tuple[type[BaseException], ...]:
+    from demotape.dataset import DatasetError
     from demotape.recorder import RecorderError
     from demotape.robot import RobotError
 
-    return (RecorderError, RobotError, OSError)
+    return (DatasetError, RecorderError, RobotError, OSError)
 
 
 def _raise_keyboard_interrupt(signum: int, frame: object) -> None:

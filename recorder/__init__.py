@@ -3,15 +3,19 @@
 from __future__ import annotations
 
 from .errors import RecorderError
-from .session import FORMAT_VERSION, RecordConfig, RecordResult, record_session
+from .reader import McapMessage, McapStream
+from .session import FORMAT_VERSION, SESSION_METADATA, RecordConfig, RecordResult, record_session
 from .topics import TopicSpec
 from .writer import SessionWriter
 
 __all__ = [
     "FORMAT_VERSION",
+    "McapMessage",
+    "McapStream",
     "RecordConfig",
     "RecordResult",
     "RecorderError",
+    "SESSION_METADATA",
     "SessionWriter",
     "TopicSpec",
     "record_session",

@@ -1,0 +1,303 @@
+"""Reading slice inputs: demotape sessions, bare ROS 2 MCAP files and rosbag2 directories.
+
+One pass per input collects the payloads of every topic of a usable type; topics are then chosen (by
+flag, by demotape's names, or by type when there is exactly one candidate) and only those are decoded.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from collections import defaultdict
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+import numpy.typing as npt
+
+from demotape.recorder import SESSION_METADATA, McapStream, RecorderError
+from demotape.recorder import topics as session_topics
+from demotape.recorder.ros2 import deserialize
+
+from .errors import DatasetError
+
+COMPRESSED_IMAGE = "sensor_msgs/msg/CompressedImage"
+RAW_IMAGE = "sensor_msgs/msg/Image"
+TWIST_STAMPED = "geometry_msgs/msg/TwistStamped"
+TWIST = "geometry_msgs/msg/Twist"
+POSE_STAMPED = "geometry_msgs/msg/PoseStamped"
+BOOL = "std_msgs/msg/Bool"
+IMAGE_TYPES = (COMPRESSED_IMAGE, RAW_IMAGE)
+TWIST_TYPES = (TWIST_STAMPED, TWIST)
+_USABLE = {*IMAGE_TYPES, *TWIST_TYPES, POSE_STAMPED, BOOL}
+_RAW_ENCODINGS = {"rgb8": cv2.COLOR_RGB2BGR, "bgr8": None, "mono8": None}
+RAW_JPEG_QUALITY = 95
+
+
+@dataclass
+class InputData:
+    """One input, decoded: sorted stamps [ns] and payloads of the chosen topics.
+
+    Attributes:
+        kind: "demotape" (a session file), "ros2-mcap" (a bare ROS 2 MCAP) or "rosbag2" (a bag directory).
+        image_topic, twist_topic, pose_topic, button_topic: the topics used (pose and button may be None).
+        images: JPEG bytes per image, in stamp order; bad ones are None (counted in `dropped`).
+        twists: (N, 6) float64, in twist stamp order.
+        poses: (N, 7) float64 (x, y, z, qx, qy, qz, qw), or empty.
+        dropped: frames dropped while reading, by reason.
+        warnings: one line each, for the user.
+    """
+
+    path: Path
+    kind: str
+    session_id: str
+    sha256: str
+    image_topic: str
+    twist_topic: str
+    pose_topic: str | None
+    button_topic: str | None
+    image_stamps: npt.NDArray[np.int64]
+    images: list[bytes | None]
+    twist_stamps: npt.NDArray[np.int64]
+    twists: npt.NDArray[np.float64]
+    pose_stamps: npt.NDArray[np.int64]
+    poses: npt.NDArray[np.float64]
+    button_stamps: npt.NDArray[np.int64] | None
+    button_on: npt.NDArray[np.bool_] | None
+    end_ns: int
+    dropped: dict[str, int] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def start_ns(self) -> int:
+        """Stamp of the first image [ns]."""
+        return int(self.image_stamps[0])
+
+
+@dataclass
+class _Raw:
+    kind: str
+    msgtypes: dict[str, str]
+    payloads: dict[str, list[tuple[int, bytes]]]
+    metadata: dict[str, dict[str, str]]
+    broken: str | None = None
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    files = sorted(p for p in path.iterdir() if p.is_file()) if path.is_dir() else [path]
+    for f in files:
+        with open(f, "rb") as fh:
+            while block := fh.read(1 << 20):
+                h.update(block)
+    return h.hexdigest()
+
+
+def _collect_mcap(path: Path) -> _Raw:
+    stream = McapStream(path)
+    msgtypes: dict[str, str] = {}
+    payloads: dict[str, list[tuple[int, bytes]]] = defaultdict(list)
+    for msg in stream:
+        if msg.schema in _USABLE and msg.encoding == "cdr":
+            msgtypes[msg.topic] = msg.schema
+            payloads[msg.topic].append((msg.log_time, msg.data))
+    kind = "demotape" if SESSION_METADATA in stream.metadata else "ros2-mcap"
+    broken = None if stream.state.complete else stream.state.reason
+    return _Raw(kind, msgtypes, payloads, stream.metadata, broken)
+
+
+def _collect_bag(path: Path) -> _Raw:
+    from rosbags.rosbag2 import Reader
+
+    try:
+        with Reader(path) as reader:
+            conns = [c for c in reader.connections if c.msgtype in _USABLE]
+            payloads: dict[str, list[tuple[int, bytes]]] = defaultdict(list)
+            for conn, stamp, raw in reader.messages(connections=conns):
+                payloads[conn.topic].append((int(stamp), bytes(raw)))
+            return _Raw("rosbag2", {c.topic: c.msgtype for c in conns}, payloads, {})
+    except Exception as err:
+        raise DatasetError(f"cannot read ROS 2 bag {path}: {err}") from None
+
+
+def _choose(raw: _Raw, types: tuple[str, ...], flag: str | None, preferred: str | None, what: str) -> str:
+    if flag is not None:
+        if flag not in raw.msgtypes:
+            listed = ", ".join(f"{t} ({m})" for t, m in sorted(raw.msgtypes.items())) or "none"
+            raise DatasetError(f"no {what} topic {flag!r}; usable topics: {listed}")
+        if raw.msgtypes[flag] not in types:
+            raise DatasetError(f"topic {flag!r} is {raw.msgtypes[flag]}, not one of {', '.join(types)}")
+        return flag
+    if preferred is not None and raw.msgtypes.get(preferred) in types:
+        return preferred
+    candidates = sorted(t for t, m in raw.msgtypes.items() if m in types)
+    if len(candidates) == 1:
+        return candidates[0]
+    if not candidates:
+        raise DatasetError(
+            f"no {what} topic (types {', '.join(types)}); topics: {', '.join(sorted(raw.msgtypes)) or 'none'}"
+        )
+    raise DatasetError(f"several {what} topics, choose one with --{what}-topic: {', '.join(candidates)}")
+
+
+def _stamp(msg: Any, log_time: int) -> int:
+    header = getattr(msg, "header", None)
+    if header is None:
+        return log_time
+    stamp = int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
+    return stamp or log_time
+
+
+def _jpeg_of(msg: Any, msgtype: str) -> bytes | None:
+    """JPEG bytes of an image message, copied untouched when already JPEG; None if unusable."""
+    if msgtype == COMPRESSED_IMAGE:
+        data = msg.data.tobytes()
+        if "jpeg" in msg.format.lower() or "jpg" in msg.format.lower():
+            # A whole JPEG starts with SOI and ends with EOI; a truncated one lacks the end.
+            return data if data[:2] == b"\xff\xd8" and data.rstrip(b"\x00")[-2:] == b"\xff\xd9" else None
+        image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
+    else:
+        if msg.encoding not in _RAW_ENCODINGS:
+            raise DatasetError(
+                f"raw image encoding {msg.encoding!r} unsupported; supported: {', '.join(_RAW_ENCODINGS)}"
+            )
+        channels = 1 if msg.encoding == "mono8" else 3
+        rows = np.asarray(msg.data, np.uint8).reshape(msg.height, msg.step)
+        image = rows[:, : msg.width * channels].reshape(msg.height, msg.width, channels)
+        code = _RAW_ENCODINGS[msg.encoding]
+        image = cv2.cvtColor(image, code) if code is not None else image
+    if image is None:
+        return None
+    ok, jpeg = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, RAW_JPEG_QUALITY])
+    return jpeg.tobytes() if ok else None
+
+
+def _sorted(stamps: list[int], what: str, warnings: list[str]) -> npt.NDArray[np.int64]:
+    """Stable sort order of stamps; warns once when they were not monotonic."""
+    arr = np.asarray(stamps, dtype=np.int64)
+    back = int(np.sum(np.diff(arr) < 0))
+    if back:
+        warnings.append(f"{back} {what} timestamps go backwards; sorted by stamp")
+    return np.argsort(arr, kind="stable")
+
+
+def _decode_images(
+    raw: _Raw, topic: str, warnings: list[str], dropped: dict[str, int]
+) -> tuple[Any, list[bytes | None]]:
+    msgtype = raw.msgtypes[topic]
+    stamps: list[int] = []
+    images: list[bytes | None] = []
+    for log_time, data in raw.payloads[topic]:
+        msg = deserialize(data, msgtype)
+        stamps.append(_stamp(msg, log_time))
+        images.append(_jpeg_of(msg, msgtype))
+    order = _sorted(stamps, "image", warnings)
+    arr = np.asarray(stamps, dtype=np.int64)[order]
+    imgs = [images[i] for i in order]
+    bad = sum(1 for im in imgs if im is None)
+    if bad:
+        warnings.append(f"{bad} images are not whole JPEG (or decodable) images; dropped")
+        dropped["bad_image"] = bad
+    return arr, imgs
+
+
+def _decode_twists(raw: _Raw, topic: str, warnings: list[str], dropped: dict[str, int]) -> tuple[Any, Any]:
+    msgtype = raw.msgtypes[topic]
+    stamps, values = [], []
+    for log_time, data in raw.payloads[topic]:
+        msg = deserialize(data, msgtype)
+        body = msg.twist if msgtype == TWIST_STAMPED else msg
+        stamps.append(_stamp(msg, log_time))
+        values.append(
+            (body.linear.x, body.linear.y, body.linear.z, body.angular.x, body.angular.y, body.angular.z)
+        )
+    order = _sorted(stamps, "twist", warnings)
+    arr = np.asarray(values, dtype=np.float64).reshape(-1, 6)[order]
+    finite = np.all(np.isfinite(arr), axis=1)
+    if not finite.all():
+        n = int((~finite).sum())
+        warnings.append(f"{n} twists are NaN or infinite; the images they pair with are dropped")
+    return np.asarray(stamps, dtype=np.int64)[order], arr
+
+
+def _decode_poses(raw: _Raw, topic: str | None, warnings: list[str]) -> tuple[Any, Any]:
+    if topic is None:
+        return np.zeros(0, np.int64), np.zeros((0, 7))
+    stamps, values = [], []
+    for log_time, data in raw.payloads[topic]:
+        msg = deserialize(data, POSE_STAMPED)
+        p, q = msg.pose.position, msg.pose.orientation
+        stamps.append(_stamp(msg, log_time))
+        values.append((p.x, p.y, p.z, q.x, q.y, q.z, q.w))
+    order = _sorted(stamps, "pose", warnings)
+    return np.asarray(stamps, dtype=np.int64)[order], np.asarray(values, dtype=np.float64).reshape(-1, 7)[
+        order
+    ]
+
+
+def read_input(path: Path, image_topic: str | None = None, twist_topic: str | None = None) -> InputData:
+    """Reads and decodes one slice input.
+
+    Raises:
+        DatasetError: not readable, a topic missing or ambiguous, or no images at all.
+    """
+    if not path.exists():
+        raise DatasetError(f"no such input: {path}")
+    try:
+        raw = _collect_bag(path) if path.is_dir() else _collect_mcap(path)
+    except RecorderError as err:
+        raise DatasetError(str(err)) from None
+    warnings: list[str] = []
+    dropped: dict[str, int] = {}
+    if raw.broken is not None:
+        warnings.append(f"truncated or incomplete file ({raw.broken}); using what is complete")
+    demotape = raw.kind == "demotape"
+    img_topic = _choose(
+        raw, IMAGE_TYPES, image_topic, session_topics.IMAGE.name if demotape else None, "image"
+    )
+    tw_topic = _choose(
+        raw, TWIST_TYPES, twist_topic, session_topics.TELEOP_TWIST.name if demotape else None, "twist"
+    )
+    pose_candidates = sorted(t for t, m in raw.msgtypes.items() if m == POSE_STAMPED)
+    pose_topic = (
+        session_topics.EE_POSE.name
+        if demotape and session_topics.EE_POSE.name in raw.msgtypes
+        else (pose_candidates[0] if len(pose_candidates) == 1 else None)
+    )
+    button = (
+        session_topics.RECORDING.name if demotape and session_topics.RECORDING.name in raw.msgtypes else None
+    )
+    image_stamps, images = _decode_images(raw, img_topic, warnings, dropped)
+    if len(image_stamps) == 0:
+        raise DatasetError(f"{path}: no images on {img_topic}")
+    twist_stamps, twists = _decode_twists(raw, tw_topic, warnings, dropped)
+    pose_stamps, poses = _decode_poses(raw, pose_topic, warnings)
+    button_stamps = button_on = None
+    if button is not None:
+        pairs = sorted((t, bool(deserialize(d, BOOL).data)) for t, d in raw.payloads[button])
+        button_stamps = np.array([t for t, _ in pairs], dtype=np.int64)
+        button_on = np.array([v for _, v in pairs], dtype=bool)
+    session = raw.metadata.get(SESSION_METADATA, {})
+    all_last = [max(t for t, _ in v) for v in raw.payloads.values() if v]
+    return InputData(
+        path=path,
+        kind=raw.kind,
+        session_id=session.get("session_id") or hashlib.sha256(str(path.resolve()).encode()).hexdigest()[:32],
+        sha256=_sha256(path),
+        image_topic=img_topic,
+        twist_topic=tw_topic,
+        pose_topic=pose_topic,
+        button_topic=button,
+        image_stamps=image_stamps,
+        images=images,
+        twist_stamps=twist_stamps,
+        twists=twists,
+        pose_stamps=pose_stamps,
+        poses=poses,
+        button_stamps=button_stamps,
+        button_on=button_on,
+        end_ns=max(int(image_stamps[-1]), *all_last),
+        dropped=dropped,
+        warnings=warnings,
+    )

@@ -1,0 +1,96 @@
+"""The slicing arithmetic, as pure functions on arrays: demo clock, demo frames, pairing, --fps, splits.
+
+All stamps are int64 nanoseconds on the session clock; see docs/dataset.md for the semantics.
+"""
+
+from __future__ import annotations
+
+import hashlib
+
+import numpy as np
+import numpy.typing as npt
+
+I64 = npt.NDArray[np.int64]
+
+
+def demo_clock_offsets(starts: list[int], ends: list[int], max_gap_ns: int) -> list[int]:
+    """Demo-clock time [ns] at each input's first frame; inputs must be ordered by start.
+
+    Inside an input the demo clock runs with the session clock; between inputs the idle time counts up to
+    `max_gap_ns` (an overlap counts as no gap).
+    """
+    offsets = [0]
+    for i in range(1, len(starts)):
+        gap = min(max(starts[i] - ends[i - 1], 0), max_gap_ns)
+        offsets.append(offsets[-1] + (ends[i - 1] - starts[i - 1]) + gap)
+    return offsets
+
+
+def latest_at_or_before(query: I64, stamps: I64) -> I64:
+    """Index of the latest stamp <= each query stamp (stamps sorted); -1 where there is none."""
+    return np.searchsorted(stamps, query, side="right").astype(np.int64) - 1
+
+
+def demo_index_from_button(image_stamps: I64, button_stamps: I64, button_on: npt.NDArray[np.bool_]) -> I64:
+    """Per image: the index of the demo it belongs to (0, 1, ...), or -1 if the button was off.
+
+    The button state at an image is the latest button message at or before it (off before the first).
+    Demo n is the n-th off->on press.
+    """
+    j = latest_at_or_before(image_stamps, button_stamps)
+    on = np.asarray(button_on, dtype=bool)
+    presses = np.cumsum(on & ~np.r_[False, on[:-1]]) - 1
+    out = np.full(len(image_stamps), -1, dtype=np.int64)
+    valid = j >= 0
+    jj = j[valid]
+    out[valid] = np.where(on[jj], presses[jj], -1)
+    return out
+
+
+def demo_index_from_gaps(image_stamps: I64, max_gap_ns: int) -> I64:
+    """Per image of a button-less bag: demos are the runs of frames without a gap over `max_gap_ns`."""
+    if len(image_stamps) == 0:
+        return np.zeros(0, dtype=np.int64)
+    return np.cumsum(np.r_[0, np.diff(image_stamps) > max_gap_ns]).astype(np.int64)
+
+
+def recorded_time_ns(image_stamps: I64, demo: I64, period_ns: int) -> tuple[I64, I64]:
+    """Per demo frame: recorded (button-on) time before it, and the time it stands for [ns].
+
+    A frame stands for the time to the next frame of the same demo; the last frame of a demo for one frame
+    period. The recorded clock stops between demos.
+    """
+    if len(image_stamps) == 0:
+        return image_stamps.copy(), image_stamps.copy()
+    dt = np.diff(image_stamps, append=image_stamps[-1] + period_ns)
+    same_next = np.r_[demo[1:] == demo[:-1], False]
+    step = np.where(same_next, dt, period_ns).astype(np.int64)
+    return np.cumsum(step) - step, step
+
+
+def fps_keep(recorded_ns: I64, fps: float | None) -> npt.NDArray[np.bool_]:
+    """Keeps the first frame at or after each multiple of 1/fps of recorded time (all with fps None)."""
+    if fps is None or len(recorded_ns) == 0:
+        return np.ones(len(recorded_ns), dtype=bool)
+    slot = np.floor(recorded_ns * (fps / 1e9)).astype(np.int64)
+    return np.r_[True, slot[1:] > slot[:-1]]
+
+
+def pair(image_stamps: I64, stamps: I64, max_age_ns: int) -> I64:
+    """Index of the message in force at each image (latest at or before, at most max_age old); else -1."""
+    j = latest_at_or_before(image_stamps, stamps)
+    ok = j >= 0
+    age = np.where(ok, image_stamps - stamps[np.maximum(j, 0)], max_age_ns + 1)
+    return np.where(ok & (age <= max_age_ns), j, -1)
+
+
+def val_demos(keys: list[tuple[str, int]], val_fraction: float, seed: int) -> set[tuple[str, int]]:
+    """The demos held out for validation: whole demos, chosen by a seeded hash so the choice is stable.
+
+    At least one demo goes to validation when val_fraction > 0 and there are two or more demos.
+    """
+    if val_fraction <= 0 or len(keys) < 2:
+        return set()
+    ranked = sorted(keys, key=lambda k: hashlib.sha256(f"{seed}:{k[0]}:{k[1]}".encode()).hexdigest())
+    n = min(len(keys) - 1, max(1, round(val_fraction * len(keys))))
+    return set(ranked[:n])

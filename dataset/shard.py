@@ -1,0 +1,115 @@
+"""Reading a shard back: its manifest (checked against the files it lists) and its Parquet table."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+from typing import Any
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from ._write import MANIFEST
+from .errors import DatasetError
+
+READABLE_VERSIONS = (1,)
+
+
+class Shard:
+    """A shard directory written by `demotape slice`.
+
+    Args:
+        path: the shard directory (holding manifest.json and part-*.parquet).
+        verify: check every file's size and sha256 against the manifest (reads the files once).
+
+    Raises:
+        DatasetError: not a shard, an unknown format version, or files that do not match the manifest.
+    """
+
+    def __init__(self, path: str | Path, verify: bool = False) -> None:
+        self.path = Path(path)
+        manifest_path = self.path / MANIFEST
+        if not self.path.is_dir():
+            raise DatasetError(f"no such shard directory: {self.path}")
+        try:
+            self.manifest: dict[str, Any] = json.loads(manifest_path.read_text())
+        except FileNotFoundError:
+            raise DatasetError(f"{self.path} is not a shard: no {MANIFEST}") from None
+        except (ValueError, UnicodeDecodeError) as err:
+            raise DatasetError(f"{manifest_path} is not valid JSON: {err}") from None
+        version = self.manifest.get("format_version")
+        if self.manifest.get("kind") != "demotape.shard" or version not in READABLE_VERSIONS:
+            raise DatasetError(
+                f"{manifest_path}: not a demotape shard manifest of a readable version "
+                f"(kind {self.manifest.get('kind')!r}, format_version {version!r}; readable: {READABLE_VERSIONS})"
+            )
+        for key in ("files", "twist", "frames"):
+            if key not in self.manifest:
+                raise DatasetError(f"{manifest_path} lacks {key!r}: tampered or truncated")
+        if verify:
+            self.verify()
+
+    @property
+    def name(self) -> str:
+        """The shard's name, e.g. cup-16."""
+        return str(self.manifest.get("name", self.path.name))
+
+    @property
+    def files(self) -> list[Path]:
+        """The Parquet files, in order."""
+        return [self.path / f["name"] for f in self.manifest["files"]]
+
+    def verify(self) -> None:
+        """Checks each listed file's size and sha256, and the total row count, against the manifest."""
+        rows = 0
+        for entry, path in zip(self.manifest["files"], self.files, strict=True):
+            if not path.is_file():
+                raise DatasetError(f"{self.path}: {entry['name']} listed in the manifest is missing")
+            h = hashlib.sha256()
+            with open(path, "rb") as f:
+                while block := f.read(1 << 20):
+                    h.update(block)
+            if path.stat().st_size != entry["bytes"] or h.hexdigest() != entry["sha256"]:
+                raise DatasetError(f"{path} does not match its manifest entry (size or sha256): modified?")
+            rows += int(entry["rows"])
+        if rows != self.manifest["frames"]:
+            raise DatasetError(
+                f"{self.path}: files hold {rows} rows, the manifest says {self.manifest['frames']}"
+            )
+
+    def table(self, columns: list[str] | None = None) -> pa.Table:
+        """The shard's rows (all files concatenated), optionally only some columns."""
+        try:
+            tables = [pq.read_table(p, columns=columns) for p in self.files]
+        except (OSError, pa.ArrowInvalid) as err:
+            raise DatasetError(f"cannot read shard {self.path}: {err}") from None
+        return pa.concat_tables(tables) if tables else pa.table({})
+
+    def summary(self) -> dict[str, Any]:
+        """What `demotape dataset info` shows."""
+        m = self.manifest
+        return {
+            "name": self.name,
+            "path": str(self.path),
+            "format_version": m["format_version"],
+            "demo_minutes": m.get("demo_minutes"),
+            "frames": m["frames"],
+            "frames_train": m.get("frames_train"),
+            "frames_val": m.get("frames_val"),
+            "recorded_seconds": m.get("recorded_seconds"),
+            "dropped": m.get("dropped", {}),
+            "demos_train": len(m.get("split", {}).get("train_demos", [])),
+            "demos_val": len(m.get("split", {}).get("val_demos", [])),
+            "image": m.get("image"),
+            "twist_mean": m["twist"].get("mean"),
+            "twist_std": m["twist"].get("std"),
+            "sources": [
+                {k: s.get(k) for k in ("path", "kind", "session_id", "frames_used")}
+                for s in m.get("sources", [])
+            ],
+            "files": len(m["files"]),
+            "bytes": sum(int(f["bytes"]) for f in m["files"]),
+            "created_at": m.get("created_at"),
+            "command": m.get("command"),
+        }

@@ -1,0 +1,350 @@
+"""`demotape slice`: nested training shards "the first M minutes of demonstration" (the paper's Table I).
+
+See docs/dataset.md for the demo-clock semantics.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from collections import Counter
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+import pyarrow as pa
+
+from demotape._version import __version__
+
+from . import _select
+from ._inputs import InputData, read_input
+from ._write import POSE_COLUMNS, SCHEMA, TWIST_COLUMNS, remove_stale_temporaries, write_shard
+from .errors import DatasetError
+
+FORMAT_VERSION = 1
+MAX_TWIST_AGE_NS = 100_000_000  # the twist in force at an image is at most 100 ms older than it
+DEFAULT_PERIOD_NS = round(1e9 / 30)
+
+
+@dataclass(frozen=True)
+class SliceConfig:
+    """Settings of `demotape slice`.
+
+    Attributes:
+        inputs: demotape session files, bare ROS 2 .mcap files or rosbag2 directories.
+        out_dir: where the shard directories go.
+        minutes: the demo-clock lengths of the shards [min], e.g. (4, 8, 12, 16, 20).
+        name: shard name prefix: shard M is `NAME-M`.
+        fps: keep images evenly spaced at this many per second of recorded time (None: all).
+        image_topic: image topic (default: demotape's, else the only image topic).
+        twist_topic: teacher twist topic (default: /teleop/twist, else the only twist topic).
+        max_gap_s: longest idle time between inputs that counts as demo time [s].
+        demo_gap_s: in button-less bags, an image gap longer than this starts a new demo [s].
+        val_fraction: share of demos held out for validation.
+        seed: seeds the train/val split.
+        force: replace existing shards.
+        command: the command line that asked for this (stored in the manifest).
+    """
+
+    inputs: tuple[Path, ...]
+    out_dir: Path
+    minutes: tuple[float, ...] = (4.0, 8.0, 12.0, 16.0, 20.0)
+    name: str = "cup"
+    fps: float | None = None
+    image_topic: str | None = None
+    twist_topic: str | None = None
+    max_gap_s: float = 120.0
+    demo_gap_s: float = 1.0
+    val_fraction: float = 0.1
+    seed: int = 0
+    force: bool = False
+    command: tuple[str, ...] = field(default_factory=tuple)
+
+    def __post_init__(self) -> None:
+        if not self.inputs:
+            raise DatasetError("SliceConfig.inputs: give at least one session file or bag")
+        if not self.minutes or any(not (m > 0 and math.isfinite(m)) for m in self.minutes):
+            raise DatasetError(f"SliceConfig.minutes must be positive numbers, got {self.minutes}")
+        if len(set(self.minutes)) != len(self.minutes):
+            raise DatasetError(f"SliceConfig.minutes has duplicates: {self.minutes}")
+        if self.fps is not None and not self.fps > 0:
+            raise DatasetError(f"SliceConfig.fps must be > 0, got {self.fps}")
+        if not 0 <= self.val_fraction < 1:
+            raise DatasetError(f"SliceConfig.val_fraction must be in [0, 1), got {self.val_fraction}")
+        if self.max_gap_s < 0 or self.demo_gap_s <= 0:
+            raise DatasetError("SliceConfig.max_gap_s must be >= 0 and demo_gap_s > 0")
+        if not self.name or "/" in self.name or self.name.startswith("."):
+            raise DatasetError(f"SliceConfig.name must be a plain file name, got {self.name!r}")
+
+    def shard_name(self, minutes: float) -> str:
+        """`NAME-M`, with M printed without a trailing .0."""
+        return f"{self.name}-{minutes:g}"
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON-able values."""
+        d = asdict(self)
+        d["inputs"] = [str(p) for p in self.inputs]
+        d["out_dir"] = str(self.out_dir)
+        d["command"] = list(self.command)
+        return d
+
+
+class ShardSummary(NamedTuple):
+    """One row of the Table I analog."""
+
+    name: str
+    path: Path
+    demo_minutes: float
+    images: int
+    train_images: int
+    val_images: int
+    demos: int
+    recorded_s: float
+    dropped: dict[str, int]
+
+
+@dataclass
+class _Frames:
+    """The candidate frames of all inputs, in demo-clock order (one entry per demo frame)."""
+
+    source: np.ndarray  # input index
+    index: np.ndarray  # image index within the input
+    clock: np.ndarray  # demo clock [ns]
+    demo: np.ndarray  # demo index within the session
+    step: np.ndarray  # recorded time the frame stands for [ns]
+    keep: np.ndarray  # kept by --fps
+    twist: np.ndarray  # paired twist index, -1 if none
+    pose: np.ndarray  # paired pose index, -1 if none
+    drop: list[str | None]  # why the frame is dropped, None if used
+
+
+def _period(stamps: np.ndarray) -> int:
+    return int(np.median(np.diff(stamps))) if len(stamps) > 1 else DEFAULT_PERIOD_NS
+
+
+def _demo_frames(inputs: list[InputData], config: SliceConfig) -> _Frames:
+    starts = [d.start_ns for d in inputs]
+    offsets = _select.demo_clock_offsets(starts, [d.end_ns for d in inputs], round(config.max_gap_s * 1e9))
+    parts: list[tuple[Any, ...]] = []
+    for i, d in enumerate(inputs):
+        if d.button_stamps is not None and d.button_on is not None:
+            demo = _select.demo_index_from_button(d.image_stamps, d.button_stamps, d.button_on)
+        else:
+            demo = _select.demo_index_from_gaps(d.image_stamps, round(config.demo_gap_s * 1e9))
+        idx = np.flatnonzero(demo >= 0)
+        stamps = d.image_stamps[idx]
+        _, step = _select.recorded_time_ns(stamps, demo[idx], _period(d.image_stamps))
+        twist = _select.pair(stamps, d.twist_stamps, MAX_TWIST_AGE_NS)
+        pose = (
+            _select.pair(stamps, d.pose_stamps, MAX_TWIST_AGE_NS)
+            if len(d.pose_stamps)
+            else np.full(len(idx), -1)
+        )
+        drop: list[str | None] = []
+        previous = None
+        for k, j in enumerate(idx):
+            t = int(d.image_stamps[j])
+            if t == previous:
+                drop.append("duplicate_stamp")
+            elif d.images[j] is None:
+                drop.append("bad_image")
+            elif twist[k] < 0:
+                drop.append("no_twist")
+            elif not np.all(np.isfinite(d.twists[twist[k]])):
+                drop.append("nonfinite_twist")
+            else:
+                drop.append(None)
+            previous = t
+        clock = offsets[i] + (stamps - starts[i])
+        parts.append((np.full(len(idx), i), idx, clock, demo[idx], step, twist, pose, drop))
+    source, index, clock, demo, step, twist, pose = (np.concatenate([p[k] for p in parts]) for k in range(7))
+    drops = [x for p in parts for x in p[7]]
+    recorded = np.cumsum(step) - step
+    keep = _select.fps_keep(recorded, config.fps)
+    return _Frames(source, index, clock, demo, step, keep, twist, pose, drops)
+
+
+def _table(inputs: list[InputData], frames: _Frames, rows: np.ndarray, split: list[str]) -> pa.Table:
+    src, idx = frames.source[rows], frames.index[rows]
+    twists = np.zeros((len(rows), 6))
+    poses = np.full((len(rows), 7), np.nan)
+    for s, d in enumerate(inputs):
+        mine = src == s
+        twists[mine] = d.twists[frames.twist[rows][mine]]
+        has_pose = mine & (frames.pose[rows] >= 0)
+        poses[has_pose] = d.poses[frames.pose[rows][has_pose]]
+    columns: dict[str, Any] = {
+        "stamp_ns": [int(inputs[s].image_stamps[j]) for s, j in zip(src, idx, strict=True)],
+        "demo_clock_ns": frames.clock[rows],
+        "session_id": [inputs[s].session_id for s in src],
+        "demo_index": frames.demo[rows].astype(np.int32),
+        "split": split,
+        "image": [inputs[s].images[j] for s, j in zip(src, idx, strict=True)],
+    }
+    for c, name in enumerate(TWIST_COLUMNS):
+        columns[name] = twists[:, c].astype(np.float32)
+    for c, name in enumerate(POSE_COLUMNS):
+        columns[f"pose_{name}"] = poses[:, c].astype(np.float32)
+    return pa.table(columns, schema=SCHEMA)
+
+
+def _source_entry(d: InputData, frames: _Frames, rows: np.ndarray, s: int) -> dict[str, Any]:
+    used = frames.index[rows][frames.source[rows] == s]
+    stamps = d.image_stamps[used]
+    return {
+        "path": str(d.path),
+        "kind": d.kind,
+        "sha256": d.sha256,
+        "session_id": d.session_id,
+        "topics": {
+            "image": d.image_topic,
+            "twist": d.twist_topic,
+            "pose": d.pose_topic,
+            "button": d.button_topic,
+        },
+        "start_ns": d.start_ns,
+        "end_ns": d.end_ns,
+        "used_range_ns": [int(stamps.min()), int(stamps.max())] if len(stamps) else None,
+        "frames_used": len(stamps),
+    }
+
+
+def _shard(
+    config: SliceConfig, inputs: list[InputData], frames: _Frames, minutes: float
+) -> tuple[pa.Table, dict[str, Any]]:
+    """The table and manifest of shard `minutes`."""
+    in_range = frames.clock < round(minutes * 60e9)
+    considered = in_range & frames.keep
+    used = considered & np.array([r is None for r in frames.drop], dtype=bool)
+    rows = np.flatnonzero(used)
+    dropped = Counter(r for r, c in zip(frames.drop, considered, strict=True) if c and r is not None)
+    keys = sorted(
+        {(inputs[s].session_id, int(k)) for s, k in zip(frames.source[rows], frames.demo[rows], strict=True)}
+    )
+    val = _select.val_demos(keys, config.val_fraction, config.seed)
+    split = [
+        "val" if (inputs[s].session_id, int(k)) in val else "train"
+        for s, k in zip(frames.source[rows], frames.demo[rows], strict=True)
+    ]
+    table = _table(inputs, frames, rows, split)
+    train = np.array([x == "train" for x in split], dtype=bool)
+    twists = np.stack([table.column(c).to_numpy() for c in TWIST_COLUMNS], axis=1).astype(np.float64)
+    fit = twists[train] if train.any() else twists
+    mean = fit.mean(axis=0) if len(fit) else np.zeros(6)
+    std = np.maximum(fit.std(axis=0), 1e-6) if len(fit) else np.ones(6)
+    first = next((im for im in table.column("image").to_pylist()[:1]), None)
+    manifest = {
+        "format_version": FORMAT_VERSION,
+        "kind": "demotape.shard",
+        "name": config.shard_name(minutes),
+        "created_at": datetime.now(UTC).isoformat().replace("+00:00", "Z"),
+        "demotape_version": __version__,
+        "command": list(config.command),
+        "config": config.to_dict(),
+        "demo_minutes": minutes,
+        "frames": len(rows),
+        "frames_train": int(train.sum()),
+        "frames_val": int((~train).sum()),
+        "recorded_seconds": float(frames.step[in_range].sum()) / 1e9,
+        "dropped": dict(sorted(dropped.items())),
+        "image": {"encoding": "jpeg", **_image_size(first)},
+        "twist": {
+            "columns": list(TWIST_COLUMNS),
+            "frame": "end-effector",
+            "units": "m/s, rad/s",
+            "mean": mean.tolist(),
+            "std": std.tolist(),
+            "computed_over": "train",
+        },
+        "split": {
+            "seed": config.seed,
+            "val_fraction": config.val_fraction,
+            "train_demos": [list(k) for k in keys if k not in val],
+            "val_demos": [list(k) for k in sorted(val)],
+        },
+        "sources": [_source_entry(d, frames, rows, s) for s, d in enumerate(inputs)],
+    }
+    return table, manifest
+
+
+def _image_size(jpeg: bytes | None) -> dict[str, int | None]:
+    if jpeg is None:
+        return {"width": None, "height": None}
+    import cv2
+
+    image = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR)
+    return (
+        {"width": int(image.shape[1]), "height": int(image.shape[0])}
+        if image is not None
+        else {"width": None, "height": None}
+    )
+
+
+def slice_sessions(
+    config: SliceConfig,
+    progress: Callable[[str, int, int], None] | None = None,
+    warn: Callable[[str], None] = lambda line: print(f"warning: {line}", file=sys.stderr),
+) -> list[ShardSummary]:
+    """Builds the shards `NAME-M` for every M in `config.minutes` (see docs/dataset.md).
+
+    Args:
+        config: what to slice.
+        progress: called as progress(stage, done, total).
+        warn: receives one line per problem found in the inputs.
+
+    Returns:
+        One summary per shard, in `config.minutes` order.
+
+    Raises:
+        DatasetError: an input cannot be used, nothing usable remains, or a shard exists without `force`.
+    """
+    targets = [config.out_dir / config.shard_name(m) for m in config.minutes]
+    existing = [str(t) for t in targets if t.exists()]
+    if existing and not config.force:
+        raise DatasetError(f"shard exists: {', '.join(existing)}; pass --force to replace")
+    inputs = []
+    for k, path in enumerate(config.inputs):
+        if progress:
+            progress("reading", k, len(config.inputs))
+        data = read_input(Path(path), config.image_topic, config.twist_topic)
+        for line in data.warnings:
+            warn(f"{path}: {line}")
+        inputs.append(data)
+    inputs.sort(key=lambda d: d.start_ns)
+    frames = _demo_frames(inputs, config)
+    if not any(r is None for r in frames.drop):
+        raise DatasetError(
+            "no usable demo frames in the inputs (no record-button-on frames with a paired twist)"
+        )
+    try:
+        config.out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise DatasetError(f"cannot create {config.out_dir}: {err.strerror}") from None
+    remove_stale_temporaries(config.out_dir)
+    summaries = []
+    for k, (minutes, target) in enumerate(zip(config.minutes, targets, strict=True)):
+        if progress:
+            progress("writing", k, len(targets))
+        table, manifest = _shard(config, inputs, frames, minutes)
+        if manifest["frames"] == 0:
+            warn(f"shard {target.name} has no frames: the first demo frame comes later than {minutes:g} min")
+        write_shard(target, table, manifest, config.force)
+        summaries.append(
+            ShardSummary(
+                target.name,
+                target,
+                minutes,
+                manifest["frames"],
+                manifest["frames_train"],
+                manifest["frames_val"],
+                len(manifest["split"]["train_demos"]) + len(manifest["split"]["val_demos"]),
+                manifest["recorded_seconds"],
+                manifest["dropped"],
+            )
+        )
+    if progress:
+        progress("writing", len(targets), len(targets))
+    return summaries
