@@ -16,11 +16,11 @@ from .shard import Shard
 from .slicer import FORMAT_VERSION, ShardSummary, SliceConfig, slice_sessions
 
 __all__ = [
+    "Augment",
+    "DatasetError",
     "FORMAT_VERSION",
     "IMAGENET_MEAN",
     "IMAGENET_STD",
-    "Augment",
-    "DatasetError",
     "Shard",
     "ShardDataset",
     "ShardSummary",
