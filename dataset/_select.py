@@ -72,7 +72,8 @@ def fps_keep(recorded_ns: I64, fps: float | None) -> npt.NDArray[np.bool_]:
     """Keeps the first frame at or after each multiple of 1/fps of recorded time (all with fps None)."""
     if fps is None or len(recorded_ns) == 0:
         return np.ones(len(recorded_ns), dtype=bool)
-    slot = np.floor(recorded_ns * (fps / 1e9)).astype(np.int64)
+    # 1 us of slack: 30 Hz stamps are whole nanoseconds, so three periods fall 1 ns short of 100 ms.
+    slot = np.floor((recorded_ns + 1_000) * (fps / 1e9)).astype(np.int64)
     return np.r_[True, slot[1:] > slot[:-1]]
 
 
