@@ -26,11 +26,14 @@ test: $(STAMP)
 ## lint: ruff and mypy on the library code
 lint: $(STAMP)
 	$(BIN)/ruff check demotape robot recorder dataset trainer player tests benchmarks
-	$(BIN)/mypy demotape robot recorder
+	$(BIN)/mypy demotape robot recorder dataset
 
-## bench: the recorder benchmark (20-minute session)
+## bench: the benchmarks (each records its own 20-minute session; several minutes in all)
 bench: $(STAMP)
 	$(BIN)/python benchmarks/record_speed.py
+	$(BIN)/python benchmarks/crash_loss.py
+	$(BIN)/python benchmarks/slice_speed.py
+	$(BIN)/python benchmarks/loader_speed.py
 
 clean:
 	rm -rf $(VENV) recordings .pytest_cache

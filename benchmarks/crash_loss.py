@@ -52,16 +52,12 @@ def kill_once(out: Path, after_s: float) -> float:
     (part,) = out.glob("*.mcap.part")
     report = recover(part, out / "fixed.mcap")
     with open(report.output, "rb") as f:
-        last = max(
-            m.log_time for _, _, m in make_reader(f).iter_messages(topics=["/camera/image/compressed"])
-        )
+        last = max(m.log_time for _, _, m in make_reader(f).iter_messages(topics=["/camera/image/compressed"]))
     return (killed_at - last) / 1e9
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--kills", type=int, default=20)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()

@@ -36,9 +36,7 @@ def bare_loop(frames: int) -> float:
         start = time.perf_counter()
         for k in range(frames):
             image = sim.render()  # update_scene + render of mujoco.Renderer, nothing else
-            _, jpeg = cv2.imencode(
-                ".jpg", cv2.cvtColor(image, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, 90]
-            )
+            _, jpeg = cv2.imencode(".jpg", cv2.cvtColor(image, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, 90])
             writer.add_message(channel, k, jpeg.tobytes(), k)
         writer.finish()
         return (time.perf_counter() - start) / frames
@@ -47,9 +45,7 @@ def bare_loop(frames: int) -> float:
 def check_file(path: Path, expected: int) -> tuple[int, int]:
     """(images, dropped ticks) read back from the file."""
     with open(path, "rb") as f:
-        stamps = np.array(
-            [m.log_time for _, _, m in make_reader(f).iter_messages(topics=["/camera/image/compressed"])]
-        )
+        stamps = np.array([m.log_time for _, _, m in make_reader(f).iter_messages(topics=["/camera/image/compressed"])])
     gaps = np.diff(stamps)
     period = 1e9 / 30
     dropped = int(np.sum(np.round(gaps / period) - 1)) + (expected - len(stamps))
@@ -57,9 +53,7 @@ def check_file(path: Path, expected: int) -> tuple[int, int]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--minutes", type=float, default=20.0)
     parser.add_argument("--baseline-frames", type=int, default=1800)
     parser.add_argument("--repeats", type=int, default=3, help="baseline repeats (median reported)")

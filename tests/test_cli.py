@@ -99,3 +99,20 @@ def test_debug_shows_the_traceback(tmp_path: Path) -> None:
 def test_bad_minutes_is_a_usage_error() -> None:
     proc = _run("record", "--out", "x", "--minutes", "-1")
     assert proc.returncode == 2 and "must be > 0" in proc.stderr
+
+
+def test_slice_prints_table_one_and_dataset_info_reads_a_shard(session: RecordResult, tmp_path: Path) -> None:
+    proc = _run("slice", str(session.path), "--out", str(tmp_path), "--minutes", "0.3,0.6", "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    assert "training set" in proc.stdout and "cup-0.3" in proc.stdout and "cup-0.6" in proc.stdout
+    info = _run("dataset", "info", str(tmp_path / "cup-0.6"), "--json")
+    assert info.returncode == 0, info.stderr
+    data = json.loads(info.stdout)
+    assert data["name"] == "cup-0.6" and data["frames"] > 0 and data["demo_minutes"] == 0.6
+    again = _run("slice", str(session.path), "--out", str(tmp_path), "--minutes", "0.3", "--quiet")
+    assert again.returncode == 2 and "--force" in again.stderr and len(again.stderr.strip().splitlines()) == 1
+
+
+def test_dataset_info_of_a_non_shard_is_one_line(tmp_path: Path) -> None:
+    proc = _run("dataset", "info", str(tmp_path))
+    assert proc.returncode == 2 and "not a shard" in proc.stderr and "Traceback" not in proc.stderr
