@@ -8,8 +8,10 @@ from .loader import (
     IMAGENET_STD,
     Augment,
     ShardDataset,
+    ShardLoader,
     decode_image,
     make_loader,
+    normalize_batch,
     normalize_image,
 )
 from .shard import Shard
@@ -23,10 +25,12 @@ __all__ = [
     "IMAGENET_STD",
     "Shard",
     "ShardDataset",
+    "ShardLoader",
     "ShardSummary",
     "SliceConfig",
     "decode_image",
     "make_loader",
+    "normalize_batch",
     "normalize_image",
     "slice_sessions",
 ]

@@ -209,9 +209,7 @@ def _decode_twists(raw: _Raw, topic: str, warnings: list[str], dropped: dict[str
         msg = deserialize(data, msgtype)
         body = msg.twist if msgtype == TWIST_STAMPED else msg
         stamps.append(_stamp(msg, log_time))
-        values.append(
-            (body.linear.x, body.linear.y, body.linear.z, body.angular.x, body.angular.y, body.angular.z)
-        )
+        values.append((body.linear.x, body.linear.y, body.linear.z, body.angular.x, body.angular.y, body.angular.z))
     order = _sorted(stamps, "twist", warnings)
     arr = np.asarray(values, dtype=np.float64).reshape(-1, 6)[order]
     finite = np.all(np.isfinite(arr), axis=1)
@@ -231,9 +229,7 @@ def _decode_poses(raw: _Raw, topic: str | None, warnings: list[str]) -> tuple[An
         stamps.append(_stamp(msg, log_time))
         values.append((p.x, p.y, p.z, q.x, q.y, q.z, q.w))
     order = _sorted(stamps, "pose", warnings)
-    return np.asarray(stamps, dtype=np.int64)[order], np.asarray(values, dtype=np.float64).reshape(-1, 7)[
-        order
-    ]
+    return np.asarray(stamps, dtype=np.int64)[order], np.asarray(values, dtype=np.float64).reshape(-1, 7)[order]
 
 
 def read_input(path: Path, image_topic: str | None = None, twist_topic: str | None = None) -> InputData:
@@ -253,21 +249,15 @@ def read_input(path: Path, image_topic: str | None = None, twist_topic: str | No
     if raw.broken is not None:
         warnings.append(f"truncated or incomplete file ({raw.broken}); using what is complete")
     demotape = raw.kind == "demotape"
-    img_topic = _choose(
-        raw, IMAGE_TYPES, image_topic, session_topics.IMAGE.name if demotape else None, "image"
-    )
-    tw_topic = _choose(
-        raw, TWIST_TYPES, twist_topic, session_topics.TELEOP_TWIST.name if demotape else None, "twist"
-    )
+    img_topic = _choose(raw, IMAGE_TYPES, image_topic, session_topics.IMAGE.name if demotape else None, "image")
+    tw_topic = _choose(raw, TWIST_TYPES, twist_topic, session_topics.TELEOP_TWIST.name if demotape else None, "twist")
     pose_candidates = sorted(t for t, m in raw.msgtypes.items() if m == POSE_STAMPED)
     pose_topic = (
         session_topics.EE_POSE.name
         if demotape and session_topics.EE_POSE.name in raw.msgtypes
         else (pose_candidates[0] if len(pose_candidates) == 1 else None)
     )
-    button = (
-        session_topics.RECORDING.name if demotape and session_topics.RECORDING.name in raw.msgtypes else None
-    )
+    button = session_topics.RECORDING.name if demotape and session_topics.RECORDING.name in raw.msgtypes else None
     image_stamps, images = _decode_images(raw, img_topic, warnings, dropped)
     if len(image_stamps) == 0:
         raise DatasetError(f"{path}: no images on {img_topic}")

@@ -1,13 +1,16 @@
-"""Loading a shard for training: a torch Dataset and DataLoader.
+"""Loading a shard for training: a torch Dataset and a DataLoader that yields normalised batches.
 
-Each item is (image, twist): the JPEG decoded with OpenCV, resized to the model input, RGB, normalised with
-ImageNet mean/std as a float32 CxHxW tensor; the twist normalised by the shard's training-split stats.
-Augmentation is photometric only (brightness, contrast, saturation, noise): flips or spatial warps would
-change what the twist means.
+`ShardDataset` items are (image, twist): the JPEG decoded with OpenCV, resized to the model input, as a
+3xHxW uint8 RGB tensor, and the twist normalised by the shard's training-split stats. `make_loader` batches
+them in worker processes and applies ImageNet mean/std to each batch in the consumer, so workers ship
+uint8 (a quarter of the bytes of float32) and normalisation runs once per batch, vectorised (on the
+training device when one is given). Augmentation is photometric only (brightness, contrast, saturation,
+noise): flips or spatial warps would change what the twist means.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -15,6 +18,7 @@ from typing import Any, Literal
 import cv2
 import numpy as np
 import numpy.typing as npt
+import pyarrow as pa
 
 from ._write import TWIST_COLUMNS
 from .errors import DatasetError
@@ -51,7 +55,7 @@ class Augment:
     noise: float = 0.01
 
 
-def decode_image(jpeg: bytes, size: int) -> npt.NDArray[np.uint8]:
+def decode_image(jpeg: bytes | memoryview, size: int) -> npt.NDArray[np.uint8]:
     """JPEG bytes -> size x size x 3 uint8 RGB (area interpolation when shrinking)."""
     image = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR)
     if image is None:
@@ -59,13 +63,25 @@ def decode_image(jpeg: bytes, size: int) -> npt.NDArray[np.uint8]:
     if image.shape[0] != size or image.shape[1] != size:
         shrink = image.shape[0] > size
         image = cv2.resize(image, (size, size), interpolation=cv2.INTER_AREA if shrink else cv2.INTER_LINEAR)
-    return np.asarray(cv2.cvtColor(image, cv2.COLOR_BGR2RGB), dtype=np.uint8)
+    return np.asarray(image[:, :, ::-1], dtype=np.uint8)  # BGR -> RGB as a view; the CHW copy comes later
 
 
 def normalize_image(rgb: npt.NDArray[np.uint8]) -> npt.NDArray[np.float32]:
-    """HxWx3 uint8 RGB -> 3xHxW float32, ImageNet-normalised."""
+    """HxWx3 uint8 RGB -> 3xHxW float32, ImageNet-normalised (the per-image form of `normalize_batch`)."""
     x = (rgb.astype(np.float32) / 255.0 - IMAGENET_MEAN) / IMAGENET_STD
     return np.ascontiguousarray(x.transpose(2, 0, 1))
+
+
+def normalize_batch(images: Any) -> Any:
+    """Bx3xHxW uint8 tensor -> float32, ImageNet-normalised, on the tensor's device."""
+    torch = _torch()
+    scale = torch.as_tensor(1.0 / (255.0 * IMAGENET_STD), device=images.device).view(1, 3, 1, 1)
+    shift = torch.as_tensor(-IMAGENET_MEAN / IMAGENET_STD, device=images.device).view(1, 3, 1, 1)
+    # One float copy (which also makes a channels-last batch contiguous), then in place: about 3x faster on
+    # CPU than (x.float() - mean) / std, which allocates twice and broadcasts over strided channels.
+    out = torch.empty(images.shape, dtype=torch.float32, device=images.device)
+    out.copy_(images)
+    return out.mul_(scale).add_(shift)
 
 
 def _augment(rgb: npt.NDArray[np.uint8], aug: Augment, rng: np.random.Generator) -> npt.NDArray[np.uint8]:
@@ -110,7 +126,13 @@ class ShardDataset:
         if split != "all":
             mask = np.array(table.column("split").to_pylist()) == split
             table = table.filter(mask)
-        self._images = table.column("image").combine_chunks()
+        # The JPEG bytes as one flat buffer plus offsets: items slice it without per-row Python objects,
+        # and forked workers share it copy-free.
+        images = table.column("image").cast(pa.large_binary()).combine_chunks()
+        self._offsets = np.frombuffer(images.buffers()[1], dtype=np.int64)[
+            images.offset : images.offset + len(images) + 1
+        ]
+        self._blob = np.frombuffer(images.buffers()[2], dtype=np.uint8) if len(images) else np.zeros(0, np.uint8)
         twists = np.stack([table.column(c).to_numpy() for c in TWIST_COLUMNS], axis=1).astype(np.float32)
         stats = self.shard.manifest["twist"]
         self.twist_mean = np.asarray(stats["mean"], dtype=np.float32)
@@ -127,19 +149,133 @@ class ShardDataset:
 
     def jpeg(self, index: int) -> bytes:
         """The stored JPEG bytes of row `index`."""
-        return bytes(self._images[index].as_py())
+        return self._blob[self._offsets[index] : self._offsets[index + 1]].tobytes()
+
+    def _decode_into(self, index: int, dst: npt.NDArray[np.uint8]) -> None:
+        """Decodes row `index` into dst (HxWx3 uint8 RGB), augmenting if asked."""
+        image = cv2.imdecode(self._blob[self._offsets[index] : self._offsets[index + 1]], cv2.IMREAD_COLOR)
+        if image is None:
+            raise DatasetError(f"row {index} of {self.shard.path} is not a decodable JPEG")
+        size = self.image_size
+        if image.shape[0] != size or image.shape[1] != size:
+            shrink = image.shape[0] > size
+            image = cv2.resize(image, (size, size), interpolation=cv2.INTER_AREA if shrink else cv2.INTER_LINEAR)
+        cv2.cvtColor(image, cv2.COLOR_BGR2RGB, dst=dst)  # the colour swap is the copy into the batch
+        if self.augment is not None:
+            dst[...] = _augment(dst, self.augment, self._generator())
+
+    def _generator(self) -> np.random.Generator:
+        if self._rng is None:
+            torch = _torch()
+            info = torch.utils.data.get_worker_info()
+            self._rng = np.random.default_rng([self.seed, info.id if info else 0, torch.initial_seed() % 2**32])
+        return self._rng
 
     def __getitem__(self, index: int) -> tuple[Any, Any]:
+        """(3xHxW uint8 RGB image, normalised twist); `make_loader` batches and normalises the images."""
+        images, targets = self.__getitems__([index])
+        return images[0], targets[0]
+
+    def __getitems__(self, indices: list[int]) -> tuple[Any, Any]:
+        """A whole batch at once: (Bx3xHxW uint8 RGB images, Bx6 normalised twists).
+
+        The images are decoded straight into one batch buffer (in shared memory inside a DataLoader
+        worker, so handing it to the consumer copies nothing), laid out channels-last.
+        """
         torch = _torch()
-        rgb = decode_image(self.jpeg(index), self.image_size)
-        if self.augment is not None:
-            if self._rng is None:
-                info = torch.utils.data.get_worker_info()
-                self._rng = np.random.default_rng(
-                    [self.seed, info.id if info else 0, torch.initial_seed() % 2**32]
-                )
-            rgb = _augment(rgb, self.augment, self._rng)
-        return torch.from_numpy(normalize_image(rgb)), torch.from_numpy(self._targets[index])
+        batch = torch.empty((len(indices), self.image_size, self.image_size, 3), dtype=torch.uint8)
+        if torch.utils.data.get_worker_info() is not None:
+            batch.share_memory_()
+        out = batch.numpy()
+        for k, index in enumerate(indices):
+            self._decode_into(int(index), out[k])
+        return batch.permute(0, 3, 1, 2), torch.from_numpy(self._targets[np.asarray(indices, dtype=np.int64)])
+
+
+def _batched(batch: Any) -> Any:
+    """The collate step for `ShardDataset.__getitems__`, which returns whole batches already."""
+    return batch
+
+
+class ShardLoader:
+    """Iterates (images, twists) batches: Bx3xHxW images and Bx6 float32 normalised twists.
+
+    Wraps a torch DataLoader or a decode thread pool (`.loader`) over a `ShardDataset`. With `normalize`
+    the images are float32, ImageNet-normalised per batch after moving to `device`; without, they stay
+    uint8 RGB, for a model that normalises its own input (the fast path on a CPU: the loader then does
+    only what a bare decode loop does, and the normalisation runs inside the model's forward).
+    """
+
+    def __init__(self, loader: Any, device: Any = None, normalize: bool = True) -> None:
+        self.loader = loader
+        self.device = device
+        self.normalize = normalize
+
+    @property
+    def dataset(self) -> ShardDataset:
+        """The dataset being loaded."""
+        return self.loader.dataset
+
+    def __len__(self) -> int:
+        return len(self.loader)
+
+    def __iter__(self) -> Iterator[tuple[Any, Any]]:
+        for images, twists in self.loader:
+            if self.device is not None:
+                images, twists = images.to(self.device, non_blocking=True), twists.to(self.device, non_blocking=True)
+            yield (normalize_batch(images) if self.normalize else images), twists
+
+
+class _ThreadBatches:
+    """Batches decoded by a pool of threads in this process (OpenCV's decode releases the GIL).
+
+    No pickling, shared memory or process start-up: on a 2-core machine this matches a bare decode loop,
+    where worker processes lose about a third to handing batches across processes.
+    """
+
+    def __init__(self, dataset: ShardDataset, batch_size: int, shuffle: bool, threads: int, seed: int, drop_last: bool):
+        from concurrent.futures import ThreadPoolExecutor
+
+        self.dataset = dataset
+        self.batch_size = batch_size
+        self.shuffle = shuffle
+        self.drop_last = drop_last
+        self._rng = np.random.default_rng(seed)
+        self._pool = ThreadPoolExecutor(max(1, threads), thread_name_prefix="demotape-decode")
+        # Batches are assembled on their own thread: a decode thread waiting on its own pool would starve it.
+        self._assembler = ThreadPoolExecutor(1, thread_name_prefix="demotape-batch")
+        self._threads = max(1, threads)
+
+    def __len__(self) -> int:
+        n, b = len(self.dataset), self.batch_size
+        return n // b if self.drop_last else -(-n // b)
+
+    def _batch(self, indices: npt.NDArray[np.int64]) -> Any:
+        torch = _torch()
+        size = self.dataset.image_size
+        out = np.empty((len(indices), size, size, 3), dtype=np.uint8)
+        parts = np.array_split(np.arange(len(indices)), self._threads)
+
+        def work(part: npt.NDArray[np.int64]) -> None:
+            for k in part:
+                self.dataset._decode_into(int(indices[k]), out[k])
+
+        list(self._pool.map(work, parts))
+        targets = torch.from_numpy(self.dataset._targets[indices])
+        return torch.from_numpy(out).permute(0, 3, 1, 2), targets
+
+    def __iter__(self) -> Iterator[tuple[Any, Any]]:
+        from concurrent.futures import Future
+
+        order = self._rng.permutation(len(self.dataset)) if self.shuffle else np.arange(len(self.dataset))
+        stops = range(0, len(order) - (self.batch_size - 1 if self.drop_last else 0), self.batch_size)
+        batches = [order[a : a + self.batch_size] for a in stops]
+        ahead: Future[Any] | None = None
+        for k in range(len(batches)):
+            # One batch decodes in the background while the consumer works on the previous one.
+            current = ahead.result() if ahead is not None else self._batch(batches[k])
+            ahead = self._assembler.submit(self._batch, batches[k + 1]) if k + 1 < len(batches) else None
+            yield current
 
 
 def make_loader(
@@ -149,12 +285,34 @@ def make_loader(
     workers: int = 2,
     seed: int = 0,
     drop_last: bool = False,
-) -> Any:
-    """A DataLoader over `dataset` with `workers` worker processes (0: in the main process), seeded."""
+    device: Any = None,
+    normalize: bool = True,
+    backend: Literal["process", "thread"] = "process",
+) -> ShardLoader:
+    """Batches of `dataset` decoded by `workers` worker processes or threads, seeded.
+
+    Args:
+        dataset: the shard split to load.
+        batch_size: images per batch.
+        shuffle: reshuffle every epoch (seeded by `seed`).
+        workers: decoding processes or threads; 0 decodes in this process.
+        seed: seeds the shuffle order.
+        drop_last: drop a last, smaller batch.
+        device: move batches there before normalising (e.g. "cuda").
+        normalize: ImageNet-normalise images to float32 (False: uint8 RGB for a self-normalising model).
+        backend: "process" (a torch DataLoader with worker processes) or "thread" (a decode thread pool in
+            this process: faster on a small CPU, see benchmarks/loader_speed.py).
+    """
     torch = _torch()
+    if backend not in ("process", "thread"):
+        raise DatasetError(f"backend must be 'process' or 'thread', got {backend!r}")
+    if batch_size < 1 or workers < 0:
+        raise DatasetError(f"batch_size must be >= 1 and workers >= 0, got {batch_size}, {workers}")
+    if backend == "thread":
+        return ShardLoader(_ThreadBatches(dataset, batch_size, shuffle, workers, seed, drop_last), device, normalize)
     generator = torch.Generator()
     generator.manual_seed(seed)
-    return torch.utils.data.DataLoader(
+    loader = torch.utils.data.DataLoader(
         dataset,
         batch_size=batch_size,
         shuffle=shuffle,
@@ -162,4 +320,6 @@ def make_loader(
         persistent_workers=workers > 0,
         generator=generator,
         drop_last=drop_last,
+        collate_fn=_batched,
     )
+    return ShardLoader(loader, device, normalize)

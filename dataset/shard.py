@@ -74,9 +74,7 @@ class Shard:
                 raise DatasetError(f"{path} does not match its manifest entry (size or sha256): modified?")
             rows += int(entry["rows"])
         if rows != self.manifest["frames"]:
-            raise DatasetError(
-                f"{self.path}: files hold {rows} rows, the manifest says {self.manifest['frames']}"
-            )
+            raise DatasetError(f"{self.path}: files hold {rows} rows, the manifest says {self.manifest['frames']}")
 
     def table(self, columns: list[str] | None = None) -> pa.Table:
         """The shard's rows (all files concatenated), optionally only some columns."""
@@ -105,8 +103,7 @@ class Shard:
             "twist_mean": m["twist"].get("mean"),
             "twist_std": m["twist"].get("std"),
             "sources": [
-                {k: s.get(k) for k in ("path", "kind", "session_id", "frames_used")}
-                for s in m.get("sources", [])
+                {k: s.get(k) for k in ("path", "kind", "session_id", "frames_used")} for s in m.get("sources", [])
             ],
             "files": len(m["files"]),
             "bytes": sum(int(f["bytes"]) for f in m["files"]),

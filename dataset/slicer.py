@@ -138,11 +138,7 @@ def _demo_frames(inputs: list[InputData], config: SliceConfig) -> _Frames:
         stamps = d.image_stamps[idx]
         _, step = _select.recorded_time_ns(stamps, demo[idx], _period(d.image_stamps))
         twist = _select.pair(stamps, d.twist_stamps, MAX_TWIST_AGE_NS)
-        pose = (
-            _select.pair(stamps, d.pose_stamps, MAX_TWIST_AGE_NS)
-            if len(d.pose_stamps)
-            else np.full(len(idx), -1)
-        )
+        pose = _select.pair(stamps, d.pose_stamps, MAX_TWIST_AGE_NS) if len(d.pose_stamps) else np.full(len(idx), -1)
         drop: list[str | None] = []
         previous = None
         for k, j in enumerate(idx):
@@ -221,9 +217,7 @@ def _shard(
     used = considered & np.array([r is None for r in frames.drop], dtype=bool)
     rows = np.flatnonzero(used)
     dropped = Counter(r for r, c in zip(frames.drop, considered, strict=True) if c and r is not None)
-    keys = sorted(
-        {(inputs[s].session_id, int(k)) for s, k in zip(frames.source[rows], frames.demo[rows], strict=True)}
-    )
+    keys = sorted({(inputs[s].session_id, int(k)) for s, k in zip(frames.source[rows], frames.demo[rows], strict=True)})
     val = _select.val_demos(keys, config.val_fraction, config.seed)
     split = [
         "val" if (inputs[s].session_id, int(k)) in val else "train"
@@ -316,9 +310,7 @@ def slice_sessions(
     inputs.sort(key=lambda d: d.start_ns)
     frames = _demo_frames(inputs, config)
     if not any(r is None for r in frames.drop):
-        raise DatasetError(
-            "no usable demo frames in the inputs (no record-button-on frames with a paired twist)"
-        )
+        raise DatasetError("no usable demo frames in the inputs (no record-button-on frames with a paired twist)")
     try:
         config.out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as err:

@@ -15,9 +15,7 @@ from demotape.recorder import RecordResult
 
 
 def _run(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "demotape", *args], capture_output=True, text=True, timeout=120
-    )
+    return subprocess.run([sys.executable, "-m", "demotape", *args], capture_output=True, text=True, timeout=120)
 
 
 def test_version_and_help() -> None:
@@ -57,9 +55,7 @@ def test_record_prints_the_path_last_and_info_json_reads_it(tmp_path: Path) -> N
     assert table.returncode == 0 and "/camera/image/compressed" in table.stdout
 
 
-def test_info_and_recover_tables(
-    session: RecordResult, tmp_path: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
+def test_info_and_recover_tables(session: RecordResult, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["info", str(session.path)]) == 0
     assert "demotape.session" in capsys.readouterr().out
     out = tmp_path / "r.mcap"

@@ -83,7 +83,9 @@ def messages(spec: Spec) -> list[tuple[str, str, int, bytes]]:
         if spec.extra_twist_topic:
             out.append(("/other_twist", "geometry_msgs/msg/TwistStamped", s, ros2.twist_stamped(s, "tool0", twist)))
         if spec.poses:
-            out.append(("/pose", "geometry_msgs/msg/PoseStamped", s, ros2.pose_stamped(s, "base", Pose(k, 0, 0, 0, 0, 0, 1))))
+            out.append(
+                ("/pose", "geometry_msgs/msg/PoseStamped", s, ros2.pose_stamped(s, "base", Pose(k, 0, 0, 0, 0, 0, 1)))
+            )
         for frame, state in spec.button or []:
             if frame == k:
                 out.append(("/teleop/recording", "std_msgs/msg/Bool", s, ros2.bool_msg(state)))

@@ -29,7 +29,7 @@ def test_truncated_session_uses_what_is_complete(session: RecordResult, tmp_path
     cut.write_bytes(data[: int(len(data) * 0.8)])
     (shard,), warnings = _run([cut], tmp_path / "out")
     assert any("truncated" in w for w in warnings)
-    assert 0 < shard.images
+    assert shard.images > 0
 
 
 def test_nan_twists_are_dropped_and_counted(ros2_mcap: Callable[..., Path], tmp_path: Path) -> None:

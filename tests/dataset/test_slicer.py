@@ -76,8 +76,12 @@ def test_manifest_records_provenance_stats_and_a_whole_demo_split(session: Recor
     (source,) = m["sources"]
     assert source["sha256"] == hashlib.sha256(session.path.read_bytes()).hexdigest()
     assert source["kind"] == "demotape" and source["session_id"][:8] in session.path.name
-    assert source["topics"] == {"image": "/camera/image/compressed", "twist": "/teleop/twist",
-                                "pose": "/robot/ee_pose", "button": "/teleop/recording"}
+    assert source["topics"] == {
+        "image": "/camera/image/compressed",
+        "twist": "/teleop/twist",
+        "pose": "/robot/ee_pose",
+        "button": "/teleop/recording",
+    }
     assert m["config"]["val_fraction"] == 0.3 and m["config"]["seed"] == 4
     table = shard.table()
     split = np.array(table.column("split").to_pylist())

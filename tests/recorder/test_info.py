@@ -43,9 +43,7 @@ def test_info_of_a_session(session: RecordResult) -> None:
 
 @pytest.mark.parametrize("chunked", [True, False], ids=["chunked", "unchunked"])
 @pytest.mark.parametrize("compression", [CompressionType.NONE, CompressionType.LZ4, CompressionType.ZSTD])
-def test_info_counts_foreign_files_exactly(
-    tmp_path: Path, chunked: bool, compression: CompressionType
-) -> None:
+def test_info_counts_foreign_files_exactly(tmp_path: Path, chunked: bool, compression: CompressionType) -> None:
     counts = {"/a": 37, "/b": 5, "/empty": 0}
     info = inspect_mcap(_foreign(tmp_path / "f.mcap", chunked, compression, counts))
     assert {t: v["count"] for t, v in info["topics"].items()} == counts

@@ -28,9 +28,7 @@ def test_recover_keeps_the_readable_prefix(session: RecordResult, tmp_path: Path
     broken.write_bytes(data[: int(len(data) * fraction)])
     before = inspect_mcap(broken)
     report = recover(broken, tmp_path / "fixed.mcap")
-    assert (
-        not report.source_complete and report.broke_at is not None and report.broke_at <= len(data) * fraction
-    )
+    assert not report.source_complete and report.broke_at is not None and report.broke_at <= len(data) * fraction
     assert report.messages == before["message_count"] == _count_indexed(report.output)
     with BagReader(report.output) as bag:
         assert sum(1 for _ in bag.messages()) == report.messages

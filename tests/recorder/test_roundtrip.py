@@ -32,9 +32,7 @@ def test_mcap_library_decodes_every_message(session: RecordResult) -> None:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         summary = reader.get_summary()
         assert summary is not None and summary.statistics is not None
-        assert {
-            c.topic: summary.schemas[c.schema_id].name for c in summary.channels.values()
-        } == EXPECTED_TOPICS
+        assert {c.topic: summary.schemas[c.schema_id].name for c in summary.channels.values()} == EXPECTED_TOPICS
         assert all(c.message_encoding == "cdr" for c in summary.channels.values())
         assert all(s.encoding == "ros2msg" for s in summary.schemas.values())
         assert reader.get_header().profile == "ros2"

@@ -52,9 +52,7 @@ def test_zero_inside_and_points_back_inside_outside(ws: Workspace, p: np.ndarray
 @pytest.mark.parametrize("vol", [SPHERE, CYL, PLANE], ids=["sphere", "cylinder", "plane"])
 @settings(max_examples=150, deadline=None)
 @given(p=points)
-def test_magnitude_is_gain_times_distance_for_one_volume(
-    vol: Sphere | Cylinder | Plane, p: np.ndarray
-) -> None:
+def test_magnitude_is_gain_times_distance_for_one_volume(vol: Sphere | Cylinder | Plane, p: np.ndarray) -> None:
     ws = Workspace((vol,), gain=2.5, max_linear=100.0)
     d = vol.sdf(p)
     speed = float(np.linalg.norm(ws.linear_correction(p)))

@@ -22,9 +22,7 @@ from demotape.robot import (
 from demotape.robot._geometry import quat_xyzw_from_matrix, rotvec_to_matrix
 
 
-def _run(
-    seed: int, seconds: float, config: TeacherConfig | None = None
-) -> tuple[ScriptedTeacher, list[tuple]]:
+def _run(seed: int, seconds: float, config: TeacherConfig | None = None) -> tuple[ScriptedTeacher, list[tuple]]:
     """Runs the teleop loop without rendering; returns the teacher and (t, recording, pose, cup) per tick."""
     sim = SimRobot(SimConfig(camera_width=32, camera_height=32))
     ws = load_workspace()
@@ -32,9 +30,7 @@ def _run(
     log = []
     for _ in range(round(seconds * sim.rate_hz)):
         pose, cup = sim.ee_pose(), sim.cup_position().copy()  # as captured, before the teacher acts
-        action = teacher.act(
-            Observation(sim.now_ns(), np.zeros((1, 1, 3), np.uint8), pose, sim.joint_state())
-        )
+        action = teacher.act(Observation(sim.now_ns(), np.zeros((1, 1, 3), np.uint8), pose, sim.joint_state()))
         log.append((sim.now_ns(), action.recording, pose, cup, action.twist))
         sim.command(action.twist + ws.safety_twist(pose))
     sim.close()
