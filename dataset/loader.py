@@ -142,7 +142,7 @@ class ShardDataset:
         self.image_size = image_size
         self.augment = augment
         self.seed = seed
-        self._rng: np.random.Generator | None = None
+        self.epoch = 0  # set by the loader; with seed and row, it seeds each item's augmentation
 
     def __len__(self) -> int:
         return len(self._targets)
@@ -162,14 +162,8 @@ class ShardDataset:
             image = cv2.resize(image, (size, size), interpolation=cv2.INTER_AREA if shrink else cv2.INTER_LINEAR)
         cv2.cvtColor(image, cv2.COLOR_BGR2RGB, dst=dst)  # the colour swap is the copy into the batch
         if self.augment is not None:
-            dst[...] = _augment(dst, self.augment, self._generator())
-
-    def _generator(self) -> np.random.Generator:
-        if self._rng is None:
-            torch = _torch()
-            info = torch.utils.data.get_worker_info()
-            self._rng = np.random.default_rng([self.seed, info.id if info else 0, torch.initial_seed() % 2**32])
-        return self._rng
+            # Seeded per (seed, epoch, row): the same run augments the same way, whichever thread or worker.
+            dst[...] = _augment(dst, self.augment, np.random.default_rng([self.seed, self.epoch, index]))
 
     def __getitem__(self, index: int) -> tuple[Any, Any]:
         """(3xHxW uint8 RGB image, normalised twist); `make_loader` batches and normalises the images."""
@@ -206,10 +200,11 @@ class ShardLoader:
     only what a bare decode loop does, and the normalisation runs inside the model's forward).
     """
 
-    def __init__(self, loader: Any, device: Any = None, normalize: bool = True) -> None:
+    def __init__(self, loader: Any, device: Any = None, normalize: bool = True, seed: int = 0) -> None:
         self.loader = loader
         self.device = device
         self.normalize = normalize
+        self._seed = seed
 
     @property
     def dataset(self) -> ShardDataset:
@@ -218,6 +213,16 @@ class ShardLoader:
 
     def __len__(self) -> int:
         return len(self.loader)
+
+    def set_epoch(self, epoch: int) -> None:
+        """Reseeds the shuffle order and the augmentation for `epoch` (call before iterating it)."""
+        self.dataset.epoch = epoch
+        if isinstance(self.loader, _ThreadBatches):
+            self.loader.epoch = epoch
+        elif hasattr(self.loader.sampler, "set_epoch"):
+            self.loader.sampler.set_epoch(epoch)
+        elif self.loader.generator is not None:
+            self.loader.generator.manual_seed(self._seed + epoch)
 
     def __iter__(self) -> Iterator[tuple[Any, Any]]:
         for images, twists in self.loader:
@@ -233,21 +238,35 @@ class _ThreadBatches:
     where worker processes lose about a third to handing batches across processes.
     """
 
-    def __init__(self, dataset: ShardDataset, batch_size: int, shuffle: bool, threads: int, seed: int, drop_last: bool):
+    def __init__(
+        self,
+        dataset: ShardDataset,
+        batch_size: int,
+        shuffle: bool,
+        threads: int,
+        seed: int,
+        drop_last: bool,
+        rank: int = 0,
+        world_size: int = 1,
+    ) -> None:
         from concurrent.futures import ThreadPoolExecutor
 
         self.dataset = dataset
         self.batch_size = batch_size
         self.shuffle = shuffle
         self.drop_last = drop_last
-        self._rng = np.random.default_rng(seed)
+        self.seed, self.epoch = seed, 0
+        self.rank, self.world_size = rank, world_size
         self._pool = ThreadPoolExecutor(max(1, threads), thread_name_prefix="demotape-decode")
         # Batches are assembled on their own thread: a decode thread waiting on its own pool would starve it.
         self._assembler = ThreadPoolExecutor(1, thread_name_prefix="demotape-batch")
         self._threads = max(1, threads)
 
+    def _rows(self) -> int:
+        return len(self.dataset) // self.world_size if self.world_size > 1 else len(self.dataset)
+
     def __len__(self) -> int:
-        n, b = len(self.dataset), self.batch_size
+        n, b = self._rows(), self.batch_size
         return n // b if self.drop_last else -(-n // b)
 
     def _batch(self, indices: npt.NDArray[np.int64]) -> Any:
@@ -267,7 +286,10 @@ class _ThreadBatches:
     def __iter__(self) -> Iterator[tuple[Any, Any]]:
         from concurrent.futures import Future
 
-        order = self._rng.permutation(len(self.dataset)) if self.shuffle else np.arange(len(self.dataset))
+        n = len(self.dataset)
+        order = np.random.default_rng([self.seed, self.epoch]).permutation(n) if self.shuffle else np.arange(n)
+        # Each rank takes every world_size-th row, all ranks the same count (DDP steps in lockstep).
+        order = order[self.rank :: self.world_size][: self._rows()]
         stops = range(0, len(order) - (self.batch_size - 1 if self.drop_last else 0), self.batch_size)
         batches = [order[a : a + self.batch_size] for a in stops]
         ahead: Future[Any] | None = None
@@ -288,6 +310,8 @@ def make_loader(
     device: Any = None,
     normalize: bool = True,
     backend: Literal["process", "thread"] = "process",
+    rank: int = 0,
+    world_size: int = 1,
 ) -> ShardLoader:
     """Batches of `dataset` decoded by `workers` worker processes or threads, seeded.
 
@@ -302,24 +326,34 @@ def make_loader(
         normalize: ImageNet-normalise images to float32 (False: uint8 RGB for a self-normalising model).
         backend: "process" (a torch DataLoader with worker processes) or "thread" (a decode thread pool in
             this process: faster on a small CPU, see benchmarks/loader_speed.py).
+        rank: this process's rank when training data-parallel (each rank loads its own part).
+        world_size: number of data-parallel processes.
     """
     torch = _torch()
     if backend not in ("process", "thread"):
         raise DatasetError(f"backend must be 'process' or 'thread', got {backend!r}")
     if batch_size < 1 or workers < 0:
         raise DatasetError(f"batch_size must be >= 1 and workers >= 0, got {batch_size}, {workers}")
+    if not 0 <= rank < world_size:
+        raise DatasetError(f"rank must be in [0, world_size), got {rank} of {world_size}")
     if backend == "thread":
-        return ShardLoader(_ThreadBatches(dataset, batch_size, shuffle, workers, seed, drop_last), device, normalize)
+        batches = _ThreadBatches(dataset, batch_size, shuffle, workers, seed, drop_last, rank, world_size)
+        return ShardLoader(batches, device, normalize, seed)
     generator = torch.Generator()
     generator.manual_seed(seed)
+    sampler = None
+    if world_size > 1:
+        sampler = torch.utils.data.DistributedSampler(dataset, world_size, rank, shuffle=shuffle, seed=seed)
     loader = torch.utils.data.DataLoader(
         dataset,
         batch_size=batch_size,
-        shuffle=shuffle,
+        shuffle=shuffle and sampler is None,
+        sampler=sampler,
         num_workers=workers,
-        persistent_workers=workers > 0,
+        # Workers re-fork each epoch so they see the epoch that seeds augmentation.
+        persistent_workers=False,
         generator=generator,
         drop_last=drop_last,
         collate_fn=_batched,
     )
-    return ShardLoader(loader, device, normalize)
+    return ShardLoader(loader, device, normalize, seed)
