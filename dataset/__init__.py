@@ -13,6 +13,7 @@ from .loader import (
     make_loader,
     normalize_batch,
     normalize_image,
+    resize_square,
 )
 from .shard import Shard
 from .slicer import FORMAT_VERSION, ShardSummary, SliceConfig, slice_sessions
@@ -32,5 +33,6 @@ __all__ = [
     "make_loader",
     "normalize_batch",
     "normalize_image",
+    "resize_square",
     "slice_sessions",
 ]

@@ -117,7 +117,7 @@ def _collect_bag(path: Path) -> _Raw:
             for conn, stamp, raw in reader.messages(connections=conns):
                 payloads[conn.topic].append((int(stamp), bytes(raw)))
             return _Raw("rosbag2", {c.topic: c.msgtype for c in conns}, payloads, {})
-    except Exception as err:
+    except Exception as err:  # rosbags raises many types for a bad bag
         raise DatasetError(f"cannot read ROS 2 bag {path}: {err}") from None
 
 

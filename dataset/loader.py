@@ -55,15 +55,25 @@ class Augment:
     noise: float = 0.01
 
 
+def resize_square(image: npt.NDArray[Any], size: int) -> npt.NDArray[np.uint8]:
+    """Resizes an HxWxC image to size x size (area interpolation when shrinking, bilinear when growing).
+
+    Training (the loader) and deployment (the trainer's Policy) both go through this, so a policy sees
+    images prepared exactly as in training.
+    """
+    if image.shape[0] == size and image.shape[1] == size:
+        return image
+    shrink = image.shape[0] > size
+    out = cv2.resize(image, (size, size), interpolation=cv2.INTER_AREA if shrink else cv2.INTER_LINEAR)
+    return np.asarray(out, dtype=np.uint8)
+
+
 def decode_image(jpeg: bytes | memoryview, size: int) -> npt.NDArray[np.uint8]:
-    """JPEG bytes -> size x size x 3 uint8 RGB (area interpolation when shrinking)."""
+    """JPEG bytes -> size x size x 3 uint8 RGB."""
     image = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR)
     if image is None:
         raise DatasetError("a shard image is not a decodable JPEG")
-    if image.shape[0] != size or image.shape[1] != size:
-        shrink = image.shape[0] > size
-        image = cv2.resize(image, (size, size), interpolation=cv2.INTER_AREA if shrink else cv2.INTER_LINEAR)
-    return np.asarray(image[:, :, ::-1], dtype=np.uint8)  # BGR -> RGB as a view; the CHW copy comes later
+    return np.asarray(resize_square(image, size)[:, :, ::-1], dtype=np.uint8)  # BGR -> RGB
 
 
 def normalize_image(rgb: npt.NDArray[np.uint8]) -> npt.NDArray[np.float32]:
@@ -156,11 +166,9 @@ class ShardDataset:
         image = cv2.imdecode(self._blob[self._offsets[index] : self._offsets[index + 1]], cv2.IMREAD_COLOR)
         if image is None:
             raise DatasetError(f"row {index} of {self.shard.path} is not a decodable JPEG")
-        size = self.image_size
-        if image.shape[0] != size or image.shape[1] != size:
-            shrink = image.shape[0] > size
-            image = cv2.resize(image, (size, size), interpolation=cv2.INTER_AREA if shrink else cv2.INTER_LINEAR)
-        cv2.cvtColor(image, cv2.COLOR_BGR2RGB, dst=dst)  # the colour swap is the copy into the batch
+        cv2.cvtColor(
+            resize_square(image, self.image_size), cv2.COLOR_BGR2RGB, dst=dst
+        )  # the colour swap is the copy into the batch
         if self.augment is not None:
             # Seeded per (seed, epoch, row): the same run augments the same way, whichever thread or worker.
             dst[...] = _augment(dst, self.augment, np.random.default_rng([self.seed, self.epoch, index]))

@@ -51,6 +51,11 @@ class Shard:
             self.verify()
 
     @property
+    def manifest_sha256(self) -> str:
+        """sha256 of manifest.json as stored (ties a model to the exact shard it was trained on)."""
+        return hashlib.sha256((self.path / MANIFEST).read_bytes()).hexdigest()
+
+    @property
     def name(self) -> str:
         """The shard's name, e.g. cup-16."""
         return str(self.manifest.get("name", self.path.name))

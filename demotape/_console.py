@@ -129,9 +129,7 @@ def print_shard(summary: dict[str, Any]) -> None:
     dropped = ", ".join(f"{k} {v}" for k, v in s["dropped"].items()) or "none"
     _out.print(f"dropped: {dropped}")
     names = ("vx", "vy", "vz", "wx", "wy", "wz")
-    _out.print(
-        "twist mean " + "  ".join(f"{n} {v:+.4f}" for n, v in zip(names, s["twist_mean"], strict=True))
-    )
+    _out.print("twist mean " + "  ".join(f"{n} {v:+.4f}" for n, v in zip(names, s["twist_mean"], strict=True)))
     _out.print("twist std  " + "  ".join(f"{n} {v:.4f}" for n, v in zip(names, s["twist_std"], strict=True)))
     for src in s["sources"]:
         _out.print(
@@ -162,9 +160,7 @@ def print_info(info: dict[str, Any]) -> None:
     for col in ("topic", "schema", "count", "rate (Hz)", "max gap (s)"):
         table.add_column(col, justify="left" if col in ("topic", "schema") else "right", no_wrap=True)
     for name, t in info["topics"].items():
-        table.add_row(
-            name, t["schema"] or "-", str(t["count"]), _fmt(t["rate_hz"], ".2f"), _fmt(t["max_gap_s"], ".3f")
-        )
+        table.add_row(name, t["schema"] or "-", str(t["count"]), _fmt(t["rate_hz"], ".2f"), _fmt(t["max_gap_s"], ".3f"))
     _out.print(table)
     for name, values in info["metadata"].items():
         meta = Table(title=f"metadata {name}", show_header=False)

@@ -28,6 +28,8 @@ examples:
   demotape recover FILE.mcap.part -o FILE.mcap      salvage a crashed or truncated recording
   demotape slice recordings/*.mcap --out shards     nested shards cup-4 ... cup-20 (the paper's Table I)
   demotape dataset info shards/cup-16               what a shard holds
+  demotape train shards/cup-16 --out runs/cup-16    fit the paper's ResNet twist regressor
+  demotape export runs/cup-16/model.pt --onnx p.onnx   export for deployment (checked against torch)
 
 The file format is documented in docs/format.md; `demotape COMMAND --help` explains each command.
 """
@@ -60,15 +62,9 @@ def _add_record(sub: Any) -> None:
         metavar="M",
         help="session length on the session clock [min] (default: %(default)s)",
     )
-    p.add_argument(
-        "--seed", type=int, default=0, help="seeds the teacher: same seed, same session (default: 0)"
-    )
-    p.add_argument(
-        "--camera-size", type=int, default=224, metavar="N", help="square image size [px] (default: 224)"
-    )
-    p.add_argument(
-        "--jpeg-quality", type=int, default=90, metavar="Q", help="JPEG quality 1-100 (default: 90)"
-    )
+    p.add_argument("--seed", type=int, default=0, help="seeds the teacher: same seed, same session (default: 0)")
+    p.add_argument("--camera-size", type=int, default=224, metavar="N", help="square image size [px] (default: 224)")
+    p.add_argument("--jpeg-quality", type=int, default=90, metavar="Q", help="JPEG quality 1-100 (default: 90)")
     p.add_argument(
         "--workspace",
         type=Path,
@@ -129,9 +125,7 @@ def _minutes_list(text: str) -> tuple[float, ...]:
     try:
         values = tuple(float(x) for x in text.split(",") if x.strip())
     except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"expected comma-separated minutes like 4,8,12, got {text!r}"
-        ) from None
+        raise argparse.ArgumentTypeError(f"expected comma-separated minutes like 4,8,12, got {text!r}") from None
     if not values or any(not v > 0 for v in values):
         raise argparse.ArgumentTypeError(f"minutes must be positive, got {text!r}")
     return values
@@ -170,9 +164,7 @@ def _add_slice(sub: Any) -> None:
         help="keep F images per second of recorded time, evenly spaced (default: all)",
     )
     p.add_argument("--image-topic", metavar="T", help="image topic (default: demotape's, else the only one)")
-    p.add_argument(
-        "--twist-topic", metavar="T", help="teacher twist topic (default: /teleop/twist, else the only one)"
-    )
+    p.add_argument("--twist-topic", metavar="T", help="teacher twist topic (default: /teleop/twist, else the only one)")
     p.add_argument(
         "--max-gap",
         type=float,
@@ -206,6 +198,54 @@ def _add_dataset(sub: Any) -> None:
     info.set_defaults(func=_cmd_dataset_info)
 
 
+def _add_train(sub: Any) -> None:
+    p = sub.add_parser(
+        "train",
+        help="train the paper's ResNet twist regressor on a shard",
+        description="Fits TwistNet (a ResNet trunk without pooling and classifier, a 1x1 reduction, new fully "
+        "connected layers, 6 outputs: the end-effector twist) on a shard's training split, validating on its "
+        "held-out demos each epoch. Writes RUN_DIR/metrics.csv, loss_curve.png, model.pt (best by validation "
+        "loss) and last.pt (for --resume). Under torchrun (WORLD_SIZE > 1) it trains data-parallel.",
+    )
+    p.add_argument("shard", type=Path, metavar="SHARD_DIR")
+    p.add_argument("--out", required=True, type=Path, metavar="RUN_DIR")
+    p.add_argument("--epochs", type=int, default=20, help="passes over the training split (default: 20)")
+    p.add_argument("--batch-size", type=int, default=32, help="images per step (default: 32)")
+    p.add_argument("--lr", type=float, default=1e-3, help="peak AdamW learning rate, cosine decay (default: 1e-3)")
+    p.add_argument("--image-size", type=int, default=224, help="model input [px], a multiple of 32 (default: 224)")
+    p.add_argument("--arch", choices=("resnet18", "resnet34"), default="resnet18")
+    p.add_argument(
+        "--pretrained",
+        type=Path,
+        metavar="PATH",
+        help="torchvision ImageNet weights (.pth or .safetensors) for the trunk (default: from scratch)",
+    )
+    p.add_argument("--device", choices=("auto", "cpu", "cuda"), default="auto")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--augment", action="store_true", help="photometric augmentation of training images")
+    p.add_argument("--workers", type=int, default=2, help="image decoding threads (default: 2)")
+    p.add_argument("--resume", action="store_true", help="continue RUN_DIR from its last completed epoch")
+    p.add_argument("--force", action="store_true", help="start over in a RUN_DIR that holds a run")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_train)
+
+
+def _add_export(sub: Any) -> None:
+    p = sub.add_parser(
+        "export",
+        help="export a trained policy to ONNX or TorchScript",
+        description="Exports RUN_DIR/model.pt with the twist de-normalisation built in: input `image` "
+        "(Bx3xSxS float32, ImageNet-normalised RGB), output `twist` (Bx6, m/s and rad/s). The export is run on "
+        "random inputs and must match the torch model within 1e-4, or nothing is written.",
+    )
+    p.add_argument("checkpoint", type=Path, metavar="RUN_DIR/model.pt")
+    target = p.add_mutually_exclusive_group(required=True)
+    target.add_argument("--onnx", type=Path, metavar="OUT.onnx")
+    target.add_argument("--torchscript", type=Path, metavar="OUT.pt")
+    p.add_argument("--force", action="store_true", help="overwrite the output")
+    p.set_defaults(func=_cmd_export)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the `demotape` command."""
     parser = argparse.ArgumentParser(
@@ -222,6 +262,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_recover(sub)
     _add_slice(sub)
     _add_dataset(sub)
+    _add_train(sub)
+    _add_export(sub)
     return parser
 
 
@@ -272,9 +314,7 @@ def _cmd_recover(args: argparse.Namespace) -> int:
         print(json.dumps({**report._asdict(), "output": str(report.output)}, indent=2))
         return 0
     where = (
-        "source was complete"
-        if report.source_complete
-        else f"source broke at byte {report.broke_at}: {report.reason}"
+        "source was complete" if report.source_complete else f"source broke at byte {report.broke_at}: {report.reason}"
     )
     print(f"kept {report.messages} messages ({where})", file=sys.stderr)
     for topic, n in sorted(report.per_topic.items()):
@@ -323,12 +363,59 @@ def _cmd_dataset_info(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_train(args: argparse.Namespace) -> int:
+    from demotape.trainer import TrainConfig, train
+
+    from ._console import stage_progress
+
+    config = TrainConfig(
+        shard=args.shard,
+        out_dir=args.out,
+        epochs=args.epochs,
+        batch_size=args.batch_size,
+        lr=args.lr,
+        image_size=args.image_size,
+        arch=args.arch,
+        pretrained=args.pretrained,
+        device=args.device,
+        seed=args.seed,
+        resume=args.resume,
+        force=args.force,
+        workers=args.workers,
+        augment=args.augment,
+    )
+    with stage_progress(enabled=not args.quiet) as update:
+        result = train(config, progress=update, say=lambda line: print(line, file=sys.stderr))
+    if result.metrics:
+        last = result.metrics[-1]
+        print(
+            f"epoch {last['epoch']}: train loss {last['train_loss']:.4f}, val loss {last['val_loss']:.4f}; "
+            f"best epoch {result.best_epoch} (val loss {result.best_val_loss:.4f})",
+            file=sys.stderr,
+        )
+    print(result.run_dir / "model.pt")
+    return 0
+
+
+def _cmd_export(args: argparse.Namespace) -> int:
+    from demotape.trainer import export_onnx, export_torchscript
+
+    if args.onnx is not None:
+        report = export_onnx(args.checkpoint, args.onnx, force=args.force)
+    else:
+        report = export_torchscript(args.checkpoint, args.torchscript, force=args.force)
+    print(f"{report.format}: max |export - torch| = {report.max_abs_diff:.2e}", file=sys.stderr)
+    print(report.path)
+    return 0
+
+
 def _library_errors() -> tuple[type[BaseException], ...]:
     from demotape.dataset import DatasetError
     from demotape.recorder import RecorderError
     from demotape.robot import RobotError
+    from demotape.trainer import TrainerError
 
-    return (DatasetError, RecorderError, RobotError, OSError)
+    return (DatasetError, RecorderError, RobotError, TrainerError, OSError)
 
 
 def _raise_keyboard_interrupt(signum: int, frame: object) -> None:

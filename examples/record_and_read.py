@@ -27,9 +27,7 @@ def main() -> None:
     typestore = get_typestore(Stores.ROS2_HUMBLE)
     button, twists = [], []
     with open(result.path, "rb") as f:
-        for schema, channel, message in make_reader(f).iter_messages(
-            topics=["/teleop/recording", "/teleop/twist"]
-        ):
+        for schema, channel, message in make_reader(f).iter_messages(topics=["/teleop/recording", "/teleop/twist"]):
             msg = typestore.deserialize_cdr(message.data, schema.name)
             if channel.topic == "/teleop/recording":
                 button.append((message.log_time, msg.data))

@@ -142,14 +142,12 @@ def _scan_bytes(data: bytes | mmap.mmap, state: ScanState) -> Iterator[McapRecor
         for offset, opcode, content in _records(memoryview(data)[len(MAGIC) :], len(MAGIC)):
             try:
                 record = _parse(opcode, content)
-            except Exception as err:
-                raise _Broken(
-                    offset, f"corrupt record (opcode 0x{opcode:02x}) at byte {offset}: {err}"
-                ) from None
+            except Exception as err:  # any parse failure means the record is corrupt
+                raise _Broken(offset, f"corrupt record (opcode 0x{opcode:02x}) at byte {offset}: {err}") from None
             if isinstance(record, Chunk):
                 try:
                     inner = _decompress(record)
-                except Exception as err:
+                except Exception as err:  # lz4 and zstd raise their own types
                     raise _Broken(offset, f"chunk at byte {offset} does not decompress: {err}") from None
                 if record.uncompressed_crc and zlib.crc32(inner) != record.uncompressed_crc:
                     raise _Broken(offset, f"chunk at byte {offset} fails its CRC")
@@ -158,7 +156,7 @@ def _scan_bytes(data: bytes | mmap.mmap, state: ScanState) -> Iterator[McapRecor
                 try:
                     inner_records = list(_records(inner, 0))
                     parsed = [_parse(op, c) for _, op, c in inner_records]
-                except Exception as err:
+                except Exception as err:  # a chunk is kept whole or not at all
                     raise _Broken(offset, f"chunk at byte {offset} holds a corrupt record: {err}") from None
                 for inner_record in parsed:
                     if inner_record is not None:

@@ -71,7 +71,7 @@ def inspect_mcap(path: str | Path) -> dict[str, Any]:
                     try:
                         button_v.append(bool(ros2.deserialize(rec.data, "std_msgs/msg/Bool").data))
                         button_t.append(rec.log_time)
-                    except Exception:
+                    except Exception:  # a bad button message is skipped, not fatal
                         pass
             elif isinstance(rec, Channel):
                 channels[rec.id] = rec
@@ -98,9 +98,7 @@ def inspect_mcap(path: str | Path) -> dict[str, Any]:
         raise RecorderError(f"cannot read {path}: permission denied") from None
     if header is None:
         raise RecorderError(f"{path} is not a readable MCAP file: {state.reason}")
-    return _summarise(
-        path, state, header, schemas, channels, times, metadata, attachments, button_t, button_v
-    )
+    return _summarise(path, state, header, schemas, channels, times, metadata, attachments, button_t, button_v)
 
 
 def _summarise(

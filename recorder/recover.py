@@ -100,9 +100,7 @@ def _copy(src: Path, out: object, state: ScanState) -> tuple[int | None, dict[st
         elif isinstance(rec, Channel):
             if rec.id not in channel_ids:
                 schema = schema_ids.get(rec.schema_id, 0)
-                channel_ids[rec.id] = writer.register_channel(
-                    rec.topic, rec.message_encoding, schema, rec.metadata
-                )
+                channel_ids[rec.id] = writer.register_channel(rec.topic, rec.message_encoding, schema, rec.metadata)
                 topics[rec.id] = rec.topic
         elif isinstance(rec, Message):
             cid = channel_ids.get(rec.channel_id)

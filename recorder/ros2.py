@@ -74,9 +74,7 @@ def stamp_ns(msg: Any) -> int:
 def compressed_image(stamp: int, frame_id: str, jpeg: bytes) -> bytes:
     """CDR of a sensor_msgs/msg/CompressedImage holding JPEG bytes."""
     t = typestore().types
-    msg = t["sensor_msgs/msg/CompressedImage"](
-        _header(stamp, frame_id), "jpeg", np.frombuffer(jpeg, np.uint8)
-    )
+    msg = t["sensor_msgs/msg/CompressedImage"](_header(stamp, frame_id), "jpeg", np.frombuffer(jpeg, np.uint8))
     return serialize(msg, "sensor_msgs/msg/CompressedImage")
 
 

@@ -95,9 +95,7 @@ class RecordConfig:
         if not 1 <= self.jpeg_quality <= 100:
             raise RecorderError(f"RecordConfig.jpeg_quality must be in [1, 100], got {self.jpeg_quality}")
         if self.compression not in ("zstd", "lz4", "none"):
-            raise RecorderError(
-                f"RecordConfig.compression must be zstd, lz4 or none, got {self.compression!r}"
-            )
+            raise RecorderError(f"RecordConfig.compression must be zstd, lz4 or none, got {self.compression!r}")
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-able values."""
@@ -169,7 +167,7 @@ class _TickWriter:
         try:
             while (tick := self._queue.get()) is not None:
                 self._write(tick)
-        except BaseException as err:
+        except BaseException as err:  # handed to the control thread, which raises it
             self.error = err
             while self._queue.get() is not None:  # unblock the producer until it notices
                 pass
@@ -249,9 +247,7 @@ def record_session(config: RecordConfig, progress: Callable[[int, int], None] | 
         path = config.out_dir / session_filename("teleop", started, session_id)
         metadata = {SESSION_METADATA: _session_metadata(config, sim, teacher, session_id, started)}
         attachments = [("world.xml", "application/xml", sim.mjcf.encode())]
-        with SessionWriter(
-            path, SIM_TELEOP_TOPICS, metadata, attachments, compression=config.compression
-        ) as w:
+        with SessionWriter(path, SIM_TELEOP_TOPICS, metadata, attachments, compression=config.compression) as w:
             ticks, recorded, interrupted = 0, 0, False
             pipe = _TickWriter(w, config.jpeg_quality)
             try:

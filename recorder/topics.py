@@ -16,16 +16,10 @@ class TopicSpec(NamedTuple):
 IMAGE = TopicSpec("/camera/image/compressed", "sensor_msgs/msg/CompressedImage", "eye-in-hand camera, JPEG")
 TELEOP_TWIST = TopicSpec("/teleop/twist", "geometry_msgs/msg/TwistStamped", "the teacher's command, ee frame")
 SAFETY_TWIST = TopicSpec("/safety/twist", "geometry_msgs/msg/TwistStamped", "the safety term, ee frame")
-ROBOT_TWIST = TopicSpec(
-    "/robot/twist", "geometry_msgs/msg/TwistStamped", "the twist applied (t_final), ee frame"
-)
-POLICY_TWIST = TopicSpec(
-    "/policy/twist", "geometry_msgs/msg/TwistStamped", "the network's output (deploy only)"
-)
+ROBOT_TWIST = TopicSpec("/robot/twist", "geometry_msgs/msg/TwistStamped", "the twist applied (t_final), ee frame")
+POLICY_TWIST = TopicSpec("/policy/twist", "geometry_msgs/msg/TwistStamped", "the network's output (deploy only)")
 EE_POSE = TopicSpec("/robot/ee_pose", "geometry_msgs/msg/PoseStamped", "flange pose in the base frame")
-JOINT_STATES = TopicSpec(
-    "/robot/joint_states", "sensor_msgs/msg/JointState", "joint positions and velocities"
-)
+JOINT_STATES = TopicSpec("/robot/joint_states", "sensor_msgs/msg/JointState", "joint positions and velocities")
 RECORDING = TopicSpec("/teleop/recording", "std_msgs/msg/Bool", "record button, on change and at 1 Hz")
 
 TELEOP_TOPICS: tuple[TopicSpec, ...] = (

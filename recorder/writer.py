@@ -70,9 +70,7 @@ class SessionWriter:
         try:
             self._file: IO[bytes] | None = open(self.part_path, "xb")  # noqa: SIM115 - closed in close()
         except FileExistsError:
-            raise RecorderError(
-                f"{self.part_path} exists: another recording is in progress or crashed"
-            ) from None
+            raise RecorderError(f"{self.part_path} exists: another recording is in progress or crashed") from None
         except OSError as err:
             raise RecorderError(f"cannot create {self.part_path}: {err.strerror}") from None
         self._clock = clock
@@ -122,10 +120,7 @@ class SessionWriter:
         if self._last_flush_log is None:
             self._last_flush_log = log_time_ns
         now = self._clock()
-        if (
-            log_time_ns - self._last_flush_log >= self._flush_ns
-            or now - self._last_flush_wall >= self._flush_s
-        ):
+        if log_time_ns - self._last_flush_log >= self._flush_ns or now - self._last_flush_wall >= self._flush_s:
             self._last_flush_log = log_time_ns
             self._last_flush_wall = now
             self._mcap.flush()

@@ -66,9 +66,7 @@ def _link_geom(a: float, d: float) -> str:
     if math.hypot(a, d) < 1e-6:
         return housing
     # The next origin is at (a, 0, d) in this body's frame.
-    return housing + (
-        f'<geom type="capsule" fromto="0 0 0 {a:.6f} 0 {d:.6f}" size="0.035" rgba="{_LINK_RGBA}"/>'
-    )
+    return housing + (f'<geom type="capsule" fromto="0 0 0 {a:.6f} 0 {d:.6f}" size="0.035" rgba="{_LINK_RGBA}"/>')
 
 
 def _arm_bodies(fovy_deg: float) -> str:

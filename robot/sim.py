@@ -226,7 +226,7 @@ class SimRobot:
         mj = self._mj
         try:
             renderer = mj.Renderer(self.model, self.config.camera_height, self.config.camera_width)
-        except Exception as err:
+        except Exception as err:  # GL back-ends fail with many exception types
             raise RobotError(
                 f"cannot create the offscreen renderer (MUJOCO_GL={os.environ.get('MUJOCO_GL')}): {err}; "
                 "install EGL (libegl1), or import demotape before mujoco so MUJOCO_GL=egl takes effect"

@@ -1,0 +1,68 @@
+"""Checkpoints: `model.pt` (best by validation loss) and `last.pt` (for --resume), written atomically."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from .errors import TrainerError
+
+FORMAT_VERSION = 1
+KIND = "demotape.policy"
+READABLE_VERSIONS = (1,)
+
+
+def save(path: Path, payload: dict[str, Any]) -> None:
+    """torch.save to `path.tmp`, fsync, rename: a checkpoint is complete or absent, never half written."""
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "wb") as f:
+        torch.save({"format_version": FORMAT_VERSION, "kind": KIND, **payload}, f)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def load(path: str | Path) -> dict[str, Any]:
+    """Reads a demotape checkpoint (weights only: no code runs on load).
+
+    Raises:
+        TrainerError: missing, corrupt, not a demotape checkpoint, or an unreadable format version.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise TrainerError(f"no such checkpoint: {path}")
+    try:
+        data = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as err:  # torch raises many types for a corrupt or foreign file
+        raise TrainerError(f"{path} is not a readable checkpoint: {str(err).splitlines()[0]}") from None
+    if not isinstance(data, dict) or data.get("kind") != KIND:
+        raise TrainerError(f"{path} is not a demotape policy checkpoint")
+    if data.get("format_version") not in READABLE_VERSIONS:
+        raise TrainerError(
+            f"{path} has format_version {data.get('format_version')!r}; this demotape reads {READABLE_VERSIONS}"
+        )
+    return data
+
+
+def load_pretrained(path: str | Path) -> dict[str, Any]:
+    """A torchvision ResNet state dict from a .pth/.pt or .safetensors file."""
+    path = Path(path)
+    if not path.is_file():
+        raise TrainerError(f"no such weights file: {path}")
+    try:
+        if path.suffix == ".safetensors":
+            from safetensors.torch import load_file
+
+            state = load_file(str(path))
+        else:
+            state = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as err:  # corrupt files raise assorted types
+        raise TrainerError(f"cannot read weights {path}: {str(err).splitlines()[0]}") from None
+    if isinstance(state, dict) and "state_dict" in state and isinstance(state["state_dict"], dict):
+        state = state["state_dict"]
+    if not isinstance(state, dict) or not all(isinstance(v, torch.Tensor) for v in state.values()):
+        raise TrainerError(f"{path} does not hold a state dict of tensors")
+    return {k.removeprefix("module."): v for k, v in state.items()}

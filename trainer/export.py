@@ -1,0 +1,97 @@
+"""`demotape export`: a checkpoint to ONNX or TorchScript, checked against the torch model on random inputs."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+import torch
+
+from .errors import TrainerError
+from .policy import Policy
+
+TOLERANCE = 1e-4
+
+
+class ExportReport(NamedTuple):
+    """What was written and how closely it matches the torch model (max |difference| [m/s or rad/s])."""
+
+    path: Path
+    format: str
+    max_abs_diff: float
+
+
+def _inputs(policy: Policy, n: int = 4, seed: int = 0) -> torch.Tensor:
+    g = torch.Generator().manual_seed(seed)
+    return torch.randn((n, 3, policy.image_size, policy.image_size), generator=g)
+
+
+def export_onnx(checkpoint: str | Path, out: str | Path, force: bool = False) -> ExportReport:
+    """Writes the policy as ONNX: input `image` (Bx3xSxS float32, ImageNet-normalised RGB), output `twist`
+    (Bx6, physical units); the image size and twist stats go in the model's metadata.
+
+    Raises:
+        TrainerError: the output exists (without force), or the export differs from torch beyond 1e-4.
+    """
+    out = Path(out)
+    if out.exists() and not force:
+        raise TrainerError(f"{out} exists; pass --force to overwrite it")
+    policy = Policy.load(checkpoint)
+    x = _inputs(policy)
+    tmp = out.with_name(out.name + ".tmp")
+    try:
+        import onnx
+        import onnxruntime
+    except ImportError:
+        raise TrainerError("ONNX export needs onnx and onnxruntime: pip install onnx onnxruntime") from None
+    torch.onnx.export(
+        policy.model,
+        (x,),
+        str(tmp),
+        input_names=["image"],
+        output_names=["twist"],
+        dynamic_axes={"image": {0: "batch"}, "twist": {0: "batch"}},
+        opset_version=17,
+        dynamo=False,
+    )
+    model = onnx.load(str(tmp))
+    meta = {
+        "demotape.image_size": str(policy.image_size),
+        "demotape.input": "RGB, ImageNet mean/std",
+        "demotape.output": "twist vx vy vz wx wy wz, end-effector frame, m/s rad/s",
+        "demotape.checkpoint": json.dumps({k: policy.meta.get(k) for k in ("shard", "epoch", "val_loss")}),
+    }
+    for key, value in meta.items():
+        model.metadata_props.add(key=key, value=value)
+    onnx.save(model, str(tmp))
+    session = onnxruntime.InferenceSession(str(tmp), providers=["CPUExecutionProvider"])
+    got = session.run(["twist"], {"image": x.numpy()})[0]
+    with torch.inference_mode():
+        want = policy.model(x).numpy()
+    diff = float(np.max(np.abs(got - want)))
+    if not diff <= TOLERANCE:
+        tmp.unlink(missing_ok=True)
+        raise TrainerError(f"ONNX output differs from torch by {diff:.2e} (> {TOLERANCE}); nothing written")
+    os.replace(tmp, out)
+    return ExportReport(out, "onnx", diff)
+
+
+def export_torchscript(checkpoint: str | Path, out: str | Path, force: bool = False) -> ExportReport:
+    """Writes the policy as TorchScript (same input and output as the ONNX export)."""
+    out = Path(out)
+    if out.exists() and not force:
+        raise TrainerError(f"{out} exists; pass --force to overwrite it")
+    policy = Policy.load(checkpoint)
+    x = _inputs(policy)
+    with torch.inference_mode():
+        traced = torch.jit.trace(policy.model, x)
+        diff = float((traced(x) - policy.model(x)).abs().max())
+    if not diff <= TOLERANCE:
+        raise TrainerError(f"TorchScript output differs from torch by {diff:.2e} (> {TOLERANCE}); nothing written")
+    tmp = out.with_name(out.name + ".tmp")
+    traced.save(str(tmp))
+    os.replace(tmp, out)
+    return ExportReport(out, "torchscript", diff)

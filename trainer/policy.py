@@ -1,0 +1,84 @@
+"""The Policy API: a trained TwistNet as a function from camera image to twist, in physical units."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import torch
+from torch import nn
+
+from demotape.dataset import normalize_image, resize_square
+
+from . import checkpoint
+from .errors import TrainerError
+from .model import ModelConfig, TwistNet
+
+
+class PhysicalTwistNet(nn.Module):
+    """TwistNet with the shard's de-normalisation built in: normalised image -> twist [m/s, rad/s]."""
+
+    def __init__(self, net: TwistNet, mean: Sequence[float], std: Sequence[float]) -> None:
+        super().__init__()
+        self.net = net
+        self.register_buffer("mean", torch.tensor(mean, dtype=torch.float32))
+        self.register_buffer("std", torch.tensor(std, dtype=torch.float32))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.net(x) * self.std + self.mean
+
+
+class Policy:
+    """A trained policy: `policy(image)` -> (vx, vy, vz, wx, wy, wz) in the end-effector frame.
+
+    Load with `Policy.load(RUN_DIR/model.pt)`. Images are HxWx3 uint8 RGB of any size: the policy resizes
+    and normalises them exactly as training did.
+    """
+
+    def __init__(self, model: PhysicalTwistNet, image_size: int, meta: dict[str, Any], device: torch.device) -> None:
+        self.model = model.eval()
+        self.image_size = image_size
+        self.meta = meta
+        self.device = device
+
+    @classmethod
+    def load(cls, path: str | Path, device: str = "cpu") -> Policy:
+        """Reads a checkpoint written by `demotape train`.
+
+        Raises:
+            TrainerError: not a readable demotape checkpoint, or weights that do not fit its architecture.
+        """
+        data = checkpoint.load(path)
+        try:
+            config = ModelConfig(**data["model"])
+            net = TwistNet(config)
+            net.load_state_dict(data["state_dict"])
+        except (KeyError, TypeError, RuntimeError) as err:
+            raise TrainerError(f"{path}: weights do not match the recorded architecture: {str(err)[:200]}") from None
+        model = PhysicalTwistNet(net, data["twist_mean"], data["twist_std"]).to(device)
+        meta = {k: v for k, v in data.items() if k != "state_dict"}
+        return cls(model, config.image_size, meta, torch.device(device))
+
+    def preprocess(self, images: Sequence[npt.NDArray[np.uint8]] | npt.NDArray[np.uint8]) -> torch.Tensor:
+        """uint8 RGB images -> the model's input batch (resized, ImageNet-normalised, Bx3xSxS float32)."""
+        arrays = [np.asarray(im) for im in images]
+        for im in arrays:
+            if im.ndim != 3 or im.shape[2] != 3 or im.dtype != np.uint8:
+                raise TrainerError(f"policy input must be HxWx3 uint8 RGB, got {im.shape} {im.dtype}")
+        batch = np.stack([normalize_image(resize_square(im, self.image_size)) for im in arrays])
+        return torch.from_numpy(batch).to(self.device)
+
+    def batch(self, images: Sequence[npt.NDArray[np.uint8]] | npt.NDArray[np.uint8]) -> npt.NDArray[np.float64]:
+        """Twists for many images at once: N x 6 float64 [m/s, rad/s] (offline replay)."""
+        if len(images) == 0:
+            return np.zeros((0, 6))
+        with torch.inference_mode():
+            out = self.model(self.preprocess(images))
+        return out.cpu().numpy().astype(np.float64)
+
+    def __call__(self, image: npt.NDArray[np.uint8]) -> npt.NDArray[np.float64]:
+        """The twist for one HxWx3 uint8 RGB image: a float64 array of 6 [m/s, rad/s]."""
+        return self.batch([image])[0]

@@ -1,0 +1,352 @@
+"""`demotape train`: fit the paper's TwistNet on a shard; seeded, resumable, data-parallel under torchrun."""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import torch
+from torch import nn
+
+from demotape._version import __version__
+from demotape.dataset import DatasetError, Shard, ShardDataset, make_loader
+
+from . import checkpoint
+from .errors import TrainerError
+from .model import ModelConfig, TwistNet
+from .resnet import load_torchvision_weights
+
+AXES = ("vx", "vy", "vz", "wx", "wy", "wz")
+METRICS = "metrics.csv"
+BEST, LAST, CURVE = "model.pt", "last.pt", "loss_curve.png"
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Settings of `demotape train`.
+
+    Attributes:
+        shard: the shard directory to train on.
+        out_dir: the run directory (metrics.csv, loss_curve.png, model.pt, last.pt).
+        epochs: passes over the training split.
+        batch_size: images per step (per process under torchrun).
+        lr: peak learning rate of AdamW (cosine decay over the epochs).
+        weight_decay: AdamW weight decay.
+        image_size: model input [px], a multiple of 32.
+        arch: "resnet18" or "resnet34".
+        pretrained: torchvision ImageNet weights (.pth or .safetensors) for the trunk; None trains from scratch.
+        device: "auto", "cpu" or "cuda".
+        seed: seeds weights, order, augmentation and dropout.
+        resume: continue from last.pt after the last completed epoch.
+        force: start over in an out_dir that holds a run.
+        workers: decoding threads.
+        augment: photometric augmentation of training images.
+        reduce_channels: channels of the 1x1 reduction.
+        hidden: hidden fully connected width.
+        base_width: trunk width (64 = real ResNet; smaller for tiny test models).
+        max_steps: cap on steps per epoch (quick runs and tests); None runs whole epochs.
+    """
+
+    shard: Path
+    out_dir: Path
+    epochs: int = 20
+    batch_size: int = 32
+    lr: float = 1e-3
+    weight_decay: float = 1e-4
+    image_size: int = 224
+    arch: str = "resnet18"
+    pretrained: Path | None = None
+    device: str = "auto"
+    seed: int = 0
+    resume: bool = False
+    force: bool = False
+    workers: int = 2
+    augment: bool = False
+    reduce_channels: int = 32
+    hidden: int = 256
+    base_width: int = 64
+    max_steps: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.epochs < 1 or self.batch_size < 1:
+            raise TrainerError(f"TrainConfig.epochs and batch_size must be >= 1, got {self.epochs}, {self.batch_size}")
+        if not (self.lr > 0 and math.isfinite(self.lr)):
+            raise TrainerError(f"TrainConfig.lr must be > 0, got {self.lr}")
+        if self.device not in ("auto", "cpu", "cuda"):
+            raise TrainerError(f"TrainConfig.device must be auto, cpu or cuda, got {self.device!r}")
+        if self.resume and self.force:
+            raise TrainerError("TrainConfig: --resume and --force contradict each other")
+        self.model_config()  # validates arch, image size, widths
+
+    def model_config(self) -> ModelConfig:
+        """The architecture this config trains."""
+        return ModelConfig(self.arch, self.image_size, self.reduce_channels, self.hidden, self.base_width)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain values."""
+        d = asdict(self)
+        for key in ("shard", "out_dir", "pretrained"):
+            d[key] = None if d[key] is None else str(d[key])
+        return d
+
+
+class TrainResult(NamedTuple):
+    """What a run produced."""
+
+    run_dir: Path
+    epochs: int
+    best_epoch: int
+    best_val_loss: float
+    metrics: list[dict[str, float]]
+
+
+class _Dist(NamedTuple):
+    rank: int
+    world: int
+
+
+def _dist_setup(device: torch.device) -> _Dist:
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    if world <= 1:
+        return _Dist(0, 1)
+    import torch.distributed as dist
+
+    if not dist.is_initialized():
+        dist.init_process_group("nccl" if device.type == "cuda" else "gloo")
+    return _Dist(dist.get_rank(), dist.get_world_size())
+
+
+def _device(name: str) -> torch.device:
+    if name == "cuda" and not torch.cuda.is_available():
+        raise TrainerError("--device cuda, but no CUDA device is available")
+    if name == "auto":
+        name = "cuda" if torch.cuda.is_available() else "cpu"
+    if name == "cuda" and "LOCAL_RANK" in os.environ:
+        return torch.device("cuda", int(os.environ["LOCAL_RANK"]))
+    return torch.device(name)
+
+
+def _prepare_run_dir(config: TrainConfig) -> None:
+    out = config.out_dir
+    has_run = (out / LAST).exists() or (out / BEST).exists()
+    if config.resume and not (out / LAST).exists():
+        raise TrainerError(f"--resume: {out / LAST} does not exist")
+    if has_run and not (config.resume or config.force):
+        raise TrainerError(f"{out} holds a run; pass --resume to continue it or --force to start over")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise TrainerError(f"cannot create {out}: {err.strerror}") from None
+    if config.force:
+        for name in (BEST, LAST, METRICS, CURVE):
+            (out / name).unlink(missing_ok=True)
+
+
+def _build_model(config: TrainConfig, say: Callable[[str], None]) -> TwistNet:
+    model = TwistNet(config.model_config())
+    if config.pretrained is None:
+        say("training from scratch: no --pretrained ImageNet weights given")
+        return model
+    try:
+        loaded = load_torchvision_weights(model.trunk, checkpoint.load_pretrained(config.pretrained))
+    except ValueError as err:
+        raise TrainerError(f"{config.pretrained}: {err}") from None
+    say(f"loaded {len(loaded)} trunk tensors from {config.pretrained}; new layers start random")
+    return model
+
+
+def _evaluate(model: nn.Module, loader: Any, std: torch.Tensor) -> tuple[float, list[float]]:
+    """Mean normalised MSE and per-axis MAE in physical units over a loader."""
+    model.eval()
+    total, count = 0.0, 0
+    abs_err = torch.zeros(6)
+    with torch.inference_mode():
+        for images, targets in loader:
+            pred = model(images)
+            total += float(nn.functional.mse_loss(pred, targets, reduction="sum")) / 6
+            abs_err += ((pred - targets).abs() * std.to(pred.device)).sum(dim=0).cpu()
+            count += len(images)
+    if count == 0:
+        return float("nan"), [float("nan")] * 6
+    return total / count, (abs_err / count).tolist()
+
+
+def _write_metrics(out: Path, rows: list[dict[str, float]]) -> None:
+    tmp = out / (METRICS + ".tmp")
+    with open(tmp, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    os.replace(tmp, out / METRICS)
+
+
+def _plot(out: Path, rows: list[dict[str, float]]) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4), dpi=100)
+    epochs = [r["epoch"] for r in rows]
+    ax.plot(epochs, [r["train_loss"] for r in rows], "o-", label="train")
+    ax.plot(epochs, [r["val_loss"] for r in rows], "s-", label="validation")
+    ax.set(xlabel="epoch", ylabel="MSE (normalised twist)", title=f"{out.name}: loss", yscale="log")
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out / (CURVE + ".tmp.png"))
+    plt.close(fig)
+    os.replace(out / (CURVE + ".tmp.png"), out / CURVE)
+
+
+def _payload(config: TrainConfig, shard: Shard, model: nn.Module, epoch: int, val_loss: float) -> dict[str, Any]:
+    raw = model.module if isinstance(model, nn.parallel.DistributedDataParallel) else model
+    return {
+        "demotape_version": __version__,
+        "model": config.model_config().to_dict(),
+        "train": config.to_dict(),
+        "image_size": config.image_size,
+        "twist_mean": shard.manifest["twist"]["mean"],
+        "twist_std": shard.manifest["twist"]["std"],
+        "shard": {"path": str(shard.path), "name": shard.name, "manifest_sha256": shard.manifest_sha256},
+        "epoch": epoch,
+        "val_loss": val_loss,
+        "state_dict": {k: v.detach().cpu() for k, v in raw.state_dict().items()},
+    }
+
+
+def train(
+    config: TrainConfig,
+    progress: Callable[[str, int, int], None] | None = None,
+    say: Callable[[str], None] = print,
+) -> TrainResult:
+    """Trains a TwistNet on `config.shard`; see TrainConfig. Returns the run's metrics.
+
+    Raises:
+        TrainerError: bad settings, an unreadable shard, checkpoint or weights file.
+    """
+    device = _device(config.device)
+    dist = _dist_setup(device)
+    if dist.rank == 0:
+        _prepare_run_dir(config)
+    torch.manual_seed(config.seed)
+    try:
+        shard = Shard(config.shard, verify=True)
+        train_ds = ShardDataset(
+            shard, "train", config.image_size, seed=config.seed, augment=_augment() if config.augment else None
+        )
+        val_ds = ShardDataset(shard, "val", config.image_size)
+    except DatasetError as err:
+        raise TrainerError(str(err)) from None
+    if len(train_ds) == 0:
+        raise TrainerError(f"{shard.path} has no training rows")
+    if len(val_ds) == 0 and dist.rank == 0:
+        say(f"{shard.name} has no validation demos: best model chosen by training loss")
+    train_loader = make_loader(
+        train_ds,
+        config.batch_size,
+        shuffle=True,
+        workers=config.workers,
+        seed=config.seed,
+        drop_last=len(train_ds) > config.batch_size,
+        device=device,
+        backend="thread",
+        rank=dist.rank,
+        world_size=dist.world,
+    )
+    val_loader = make_loader(val_ds, 64, shuffle=False, workers=config.workers, device=device, backend="thread")
+    model: nn.Module = _build_model(config, say if dist.rank == 0 else lambda line: None).to(device)
+    optimizer = torch.optim.AdamW(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
+    scheduler = torch.optim.lr_scheduler.CosineAnnealingLR(optimizer, T_max=config.epochs)
+    rows: list[dict[str, float]] = []
+    best = (math.inf, 0)
+    start_epoch = 1
+    if config.resume:
+        state = checkpoint.load(config.out_dir / LAST)
+        model.load_state_dict(state["state_dict"])
+        optimizer.load_state_dict(state["optimizer"])
+        scheduler.load_state_dict(state["scheduler"])
+        torch.set_rng_state(state["torch_rng"])
+        rows, best = state["metrics"], (state["best_val_loss"], state["best_epoch"])
+        start_epoch = int(state["epoch"]) + 1
+        if dist.rank == 0:
+            say(f"resuming after epoch {start_epoch - 1} of {config.epochs}")
+    if dist.world > 1:
+        model = nn.parallel.DistributedDataParallel(model)
+    std = torch.tensor(shard.manifest["twist"]["std"], dtype=torch.float32)
+    for epoch in range(start_epoch, config.epochs + 1):
+        row = _epoch(model, train_loader, optimizer, config, epoch, progress if dist.rank == 0 else None)
+        scheduler.step()
+        if dist.rank == 0:
+            val_loss, mae = _evaluate(model, val_loader, std) if len(val_ds) else (row["train_loss"], [math.nan] * 6)
+            row.update(val_loss=val_loss, **{f"val_mae_{a}": m for a, m in zip(AXES, mae, strict=True)})
+            rows.append(row)
+            if val_loss < best[0]:
+                best = (val_loss, epoch)
+                checkpoint.save(config.out_dir / BEST, _payload(config, shard, model, epoch, val_loss))
+            last = _payload(config, shard, model, epoch, val_loss)
+            last.update(
+                optimizer=optimizer.state_dict(),
+                scheduler=scheduler.state_dict(),
+                torch_rng=torch.get_rng_state(),
+                metrics=rows,
+                best_val_loss=best[0],
+                best_epoch=best[1],
+            )
+            checkpoint.save(config.out_dir / LAST, last)
+            _write_metrics(config.out_dir, rows)
+            _plot(config.out_dir, rows)
+        if dist.world > 1:
+            torch.distributed.barrier()
+    return TrainResult(config.out_dir, len(rows), best[1], best[0], rows)
+
+
+def _augment() -> Any:
+    from demotape.dataset import Augment
+
+    return Augment()
+
+
+def _epoch(
+    model: nn.Module,
+    loader: Any,
+    optimizer: torch.optim.Optimizer,
+    config: TrainConfig,
+    epoch: int,
+    progress: Callable[[str, int, int], None] | None,
+) -> dict[str, float]:
+    """One pass over the training split; returns its metrics row (loss, timing, data wait share)."""
+    model.train()
+    loader.set_epoch(epoch)
+    steps = len(loader) if config.max_steps is None else min(len(loader), config.max_steps)
+    total = waited = 0.0
+    start = tick = time.perf_counter()
+    done = 0
+    for step, (images, targets) in enumerate(loader, start=1):
+        waited += time.perf_counter() - tick
+        optimizer.zero_grad(set_to_none=True)
+        loss = nn.functional.mse_loss(model(images), targets)
+        loss.backward()
+        optimizer.step()
+        total += float(loss.detach()) * len(images)
+        done += len(images)
+        if progress is not None:
+            progress(f"epoch {epoch}/{config.epochs}", step, steps)
+        if step >= steps:
+            break
+        tick = time.perf_counter()
+    seconds = time.perf_counter() - start
+    return {
+        "epoch": epoch,
+        "train_loss": total / max(done, 1),
+        "lr": optimizer.param_groups[0]["lr"],
+        "epoch_seconds": seconds,
+        "images": done,
+        "data_wait_fraction": waited / seconds if seconds > 0 else 0.0,
+    }
