@@ -112,3 +112,24 @@ def test_slice_prints_table_one_and_dataset_info_reads_a_shard(session: RecordRe
 def test_dataset_info_of_a_non_shard_is_one_line(tmp_path: Path) -> None:
     proc = _run("dataset", "info", str(tmp_path))
     assert proc.returncode == 2 and "not a shard" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_train_then_export_from_the_command_line(tmp_path: Path) -> None:
+    from tests.trainer.conftest import write_toy_session
+
+    session = write_toy_session(tmp_path / "toy.mcap", frames=120)
+    assert _run("slice", str(session), "--out", str(tmp_path / "shards"), "--minutes", "1", "--quiet").returncode == 0
+    shard = tmp_path / "shards" / "cup-1"
+    proc = _run("train", str(shard), "--out", str(tmp_path / "run"), "--epochs", "1", "--image-size", "64",
+                "--batch-size", "16", "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    model = Path(proc.stdout.strip().splitlines()[-1])
+    assert model == tmp_path / "run" / "model.pt" and model.exists()
+    assert "training from scratch" in proc.stderr
+    again = _run("train", str(shard), "--out", str(tmp_path / "run"), "--epochs", "1", "--quiet")
+    assert again.returncode == 2 and "--resume" in again.stderr and "Traceback" not in again.stderr
+    exported = _run("export", str(model), "--onnx", str(tmp_path / "p.onnx"))
+    assert exported.returncode == 0, exported.stderr
+    assert (tmp_path / "p.onnx").exists() and "max |export - torch|" in exported.stderr
+    bad = _run("export", str(tmp_path / "missing.pt"), "--onnx", str(tmp_path / "q.onnx"))
+    assert bad.returncode == 2 and "no such checkpoint" in bad.stderr

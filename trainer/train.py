@@ -205,8 +205,14 @@ def _plot(out: Path, rows: list[dict[str, float]]) -> None:
     os.replace(out / (CURVE + ".tmp.png"), out / CURVE)
 
 
+def _unwrap(model: nn.Module) -> nn.Module:
+    """The model inside DistributedDataParallel: rank 0 alone evaluates and saves it, and the wrapper's
+    forward would wait for the other ranks to join a buffer broadcast."""
+    return model.module if isinstance(model, nn.parallel.DistributedDataParallel) else model
+
+
 def _payload(config: TrainConfig, shard: Shard, model: nn.Module, epoch: int, val_loss: float) -> dict[str, Any]:
-    raw = model.module if isinstance(model, nn.parallel.DistributedDataParallel) else model
+    raw = _unwrap(model)
     return {
         "demotape_version": __version__,
         "model": config.model_config().to_dict(),
@@ -284,10 +290,14 @@ def train(
         row = _epoch(model, train_loader, optimizer, config, epoch, progress if dist.rank == 0 else None)
         scheduler.step()
         if dist.rank == 0:
-            val_loss, mae = _evaluate(model, val_loader, std) if len(val_ds) else (row["train_loss"], [math.nan] * 6)
+            val_loss, mae = (
+                _evaluate(_unwrap(model), val_loader, std) if len(val_ds) else (row["train_loss"], [math.nan] * 6)
+            )
             row.update(val_loss=val_loss, **{f"val_mae_{a}": m for a, m in zip(AXES, mae, strict=True)})
             rows.append(row)
-            if val_loss < best[0]:
+            if not math.isfinite(val_loss):
+                say(f"epoch {epoch}: validation loss is {val_loss}: the model diverged (try a lower --lr)")
+            elif val_loss < best[0]:
                 best = (val_loss, epoch)
                 checkpoint.save(config.out_dir / BEST, _payload(config, shard, model, epoch, val_loss))
             last = _payload(config, shard, model, epoch, val_loss)
@@ -304,6 +314,8 @@ def train(
             _plot(config.out_dir, rows)
         if dist.world > 1:
             torch.distributed.barrier()
+    if dist.rank == 0 and best[1] == 0:
+        raise TrainerError("no epoch reached a finite validation loss: nothing saved as model.pt (try a lower --lr)")
     return TrainResult(config.out_dir, len(rows), best[1], best[0], rows)
 
 

@@ -1,0 +1,57 @@
+"""A learnable toy shard: a bright square whose horizontal position is the twist's vx (and -vy)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+from mcap.writer import Writer
+
+from demotape.dataset import SliceConfig, slice_sessions
+from demotape.recorder import ros2
+from demotape.robot import Twist
+
+PERIOD = round(1e9 / 30)
+
+
+def write_toy_session(path: Path, frames: int = 240, size: int = 64, seed: int = 0) -> Path:
+    """A demotape-like session: demos of 30 frames with 6-frame pauses; vx = square position - 0.5."""
+    rng = np.random.default_rng(seed)
+    t = ros2.typestore().types
+    with open(path, "wb") as f:
+        w = Writer(f)
+        w.start(profile="ros2", library="toy")
+        w.add_metadata("demotape.session", {"session_id": f"{seed:032d}", "format_version": "1"})
+        ids = {}
+        for topic, msgtype in (
+            ("/camera/image/compressed", "sensor_msgs/msg/CompressedImage"),
+            ("/teleop/twist", "geometry_msgs/msg/TwistStamped"),
+            ("/teleop/recording", "std_msgs/msg/Bool"),
+        ):
+            schema = w.register_schema(msgtype, "ros2msg", ros2.schema_text(msgtype))
+            ids[topic] = w.register_channel(topic, "cdr", schema)
+        for k in range(frames):
+            s = 1_000_000_000_000 + k * PERIOD
+            p = float(rng.uniform())
+            image = np.full((size, size, 3), 60, np.uint8)
+            col = int(p * (size - 12))
+            image[size // 2 - 6 : size // 2 + 6, col : col + 12] = 255
+            jpeg = cv2.imencode(".jpg", image)[1].tobytes()
+            w.add_message(ids["/camera/image/compressed"], s, ros2.compressed_image(s, "cam", jpeg), s)
+            w.add_message(ids["/teleop/twist"], s, ros2.twist_stamped(s, "tool0", Twist(p - 0.5, 0.5 - p)), s)
+            if k % 36 in (0, 30):
+                w.add_message(ids["/teleop/recording"], s, ros2.bool_msg(k % 36 == 0), s)
+        del t
+        w.finish()
+    return path
+
+
+@pytest.fixture(scope="session")
+def toy_shard(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A 64-px shard of about 200 frames, 7 demos, 2 of them held out."""
+    tmp = tmp_path_factory.mktemp("toy")
+    session = write_toy_session(tmp / "toy.mcap")
+    (summary,) = slice_sessions(SliceConfig((session,), tmp, (1.0,), name="toy", val_fraction=0.25))
+    return summary.path

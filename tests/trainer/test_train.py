@@ -1,0 +1,137 @@
+"""Training end to end on a tiny shard: run files, falling loss, seeded repeatability, resume, DDP."""
+
+from __future__ import annotations
+
+import csv
+import os
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from demotape.trainer import Policy, TrainConfig, TrainerError, train
+
+TIMING = {"epoch_seconds", "data_wait_fraction"}
+
+
+def _config(shard: Path, out: Path, **kwargs: object) -> TrainConfig:
+    base: dict[str, object] = dict(
+        shard=shard,
+        out_dir=out,
+        epochs=2,
+        batch_size=16,
+        image_size=64,
+        base_width=8,
+        hidden=32,
+        reduce_channels=8,
+        lr=3e-3,
+    )
+    base.update(kwargs)
+    return TrainConfig(**base)  # type: ignore[arg-type]
+
+
+def _losses(rows: list[dict[str, float]]) -> list[dict[str, float]]:
+    return [{k: v for k, v in r.items() if k not in TIMING} for r in rows]
+
+
+def test_a_tiny_shard_trains_end_to_end(toy_shard: Path, tmp_path: Path) -> None:
+    said: list[str] = []
+    result = train(_config(toy_shard, tmp_path / "run"), say=said.append)
+    run = tmp_path / "run"
+    assert sorted(p.name for p in run.iterdir()) == ["last.pt", "loss_curve.png", "metrics.csv", "model.pt"]
+    assert (run / "loss_curve.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    rows = list(csv.DictReader(open(run / "metrics.csv")))
+    assert [int(r["epoch"]) for r in rows] == [1, 2]
+    assert {"train_loss", "val_loss", "val_mae_vx", "val_mae_wz", "lr", "data_wait_fraction"} <= set(rows[0])
+    assert said == ["training from scratch: no --pretrained ImageNet weights given"]
+    policy = Policy.load(run / "model.pt")
+    assert policy.meta["epoch"] == result.best_epoch
+    assert policy.meta["shard"]["name"] == "toy-1"
+    twist = policy(np.zeros((100, 80, 3), np.uint8))
+    assert twist.shape == (6,) and twist.dtype == np.float64 and np.isfinite(twist).all()
+
+
+def test_loss_falls_on_a_learnable_target(toy_shard: Path, tmp_path: Path) -> None:
+    result = train(_config(toy_shard, tmp_path / "run", epochs=10), say=lambda line: None)
+    first, last = result.metrics[0]["train_loss"], result.metrics[-1]["train_loss"]
+    assert last < 0.4 * first, (first, last)
+    assert result.metrics[-1]["val_mae_vx"] < 0.2  # vx spans [-0.5, 0.5]
+
+
+def test_same_seed_same_metrics(toy_shard: Path, tmp_path: Path) -> None:
+    a = train(_config(toy_shard, tmp_path / "a", seed=5), say=lambda line: None)
+    b = train(_config(toy_shard, tmp_path / "b", seed=5), say=lambda line: None)
+    c = train(_config(toy_shard, tmp_path / "c", seed=6), say=lambda line: None)
+    assert _losses(a.metrics) == _losses(b.metrics)
+    assert _losses(a.metrics) != _losses(c.metrics)
+
+
+def test_resume_after_an_interrupt_continues_as_if_uninterrupted(toy_shard: Path, tmp_path: Path) -> None:
+    full = train(_config(toy_shard, tmp_path / "full", epochs=4), say=lambda line: None)
+
+    def interrupt(stage: str, done: int, total: int) -> None:
+        if stage.startswith("epoch 3/") and done == 2:
+            raise KeyboardInterrupt  # killed in the middle of epoch 3
+
+    with pytest.raises(KeyboardInterrupt):
+        train(_config(toy_shard, tmp_path / "cut", epochs=4), progress=interrupt, say=lambda line: None)
+    assert len(list(csv.DictReader(open(tmp_path / "cut" / "metrics.csv")))) == 2  # lost only epoch 3
+    resumed = train(_config(toy_shard, tmp_path / "cut", epochs=4, resume=True), say=lambda line: None)
+    assert _losses(resumed.metrics) == _losses(full.metrics)
+
+
+def test_an_existing_run_needs_resume_or_force(toy_shard: Path, tmp_path: Path) -> None:
+    train(_config(toy_shard, tmp_path / "run", epochs=1), say=lambda line: None)
+    with pytest.raises(TrainerError, match="--resume to continue it or --force"):
+        train(_config(toy_shard, tmp_path / "run", epochs=1), say=lambda line: None)
+    with pytest.raises(TrainerError, match="does not exist"):
+        train(_config(toy_shard, tmp_path / "other", epochs=1, resume=True), say=lambda line: None)
+    train(_config(toy_shard, tmp_path / "run", epochs=1, force=True), say=lambda line: None)
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def test_torchrun_trains_data_parallel_with_gloo(toy_shard: Path, tmp_path: Path) -> None:
+    out = tmp_path / "ddp"
+    cmd = [
+        sys.executable,
+        "-m",
+        "torch.distributed.run",
+        "--nproc-per-node",
+        "2",
+        "--master-addr",
+        "127.0.0.1",
+        "--master-port",
+        str(_free_port()),
+        "-m",
+        "demotape",
+        "train",
+        str(toy_shard),
+        "--out",
+        str(out),
+        "--epochs",
+        "1",
+        "--image-size",
+        "64",
+        "--batch-size",
+        "8",
+        "--device",
+        "cpu",
+        "--quiet",
+    ]
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    rows = list(csv.DictReader(open(out / "metrics.csv")))
+    assert len(rows) == 1
+    # Each of the 2 ranks saw half the training rows.
+    train_rows = Policy.load(out / "model.pt").meta["train"]
+    assert train_rows["batch_size"] == 8
+    assert int(rows[0]["images"]) <= 110
