@@ -33,6 +33,10 @@ def _config(shard: Path, out: Path, **kwargs: object) -> TrainConfig:
     return TrainConfig(**base)  # type: ignore[arg-type]
 
 
+def _metrics(path: Path) -> list[dict[str, str]]:
+    return list(csv.DictReader(path.read_text().splitlines()))
+
+
 def _losses(rows: list[dict[str, float]]) -> list[dict[str, float]]:
     return [{k: v for k, v in r.items() if k not in TIMING} for r in rows]
 
@@ -43,7 +47,7 @@ def test_a_tiny_shard_trains_end_to_end(toy_shard: Path, tmp_path: Path) -> None
     run = tmp_path / "run"
     assert sorted(p.name for p in run.iterdir()) == ["last.pt", "loss_curve.png", "metrics.csv", "model.pt"]
     assert (run / "loss_curve.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    rows = list(csv.DictReader(open(run / "metrics.csv")))
+    rows = _metrics(run / "metrics.csv")
     assert [int(r["epoch"]) for r in rows] == [1, 2]
     assert {"train_loss", "val_loss", "val_mae_vx", "val_mae_wz", "lr", "data_wait_fraction"} <= set(rows[0])
     assert said == ["training from scratch: no --pretrained ImageNet weights given"]
@@ -78,7 +82,7 @@ def test_resume_after_an_interrupt_continues_as_if_uninterrupted(toy_shard: Path
 
     with pytest.raises(KeyboardInterrupt):
         train(_config(toy_shard, tmp_path / "cut", epochs=4), progress=interrupt, say=lambda line: None)
-    assert len(list(csv.DictReader(open(tmp_path / "cut" / "metrics.csv")))) == 2  # lost only epoch 3
+    assert len(_metrics(tmp_path / "cut" / "metrics.csv")) == 2  # lost only epoch 3
     resumed = train(_config(toy_shard, tmp_path / "cut", epochs=4, resume=True), say=lambda line: None)
     assert _losses(resumed.metrics) == _losses(full.metrics)
 
@@ -129,7 +133,7 @@ def test_torchrun_trains_data_parallel_with_gloo(toy_shard: Path, tmp_path: Path
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env)
     assert proc.returncode == 0, proc.stderr[-2000:]
-    rows = list(csv.DictReader(open(out / "metrics.csv")))
+    rows = _metrics(out / "metrics.csv")
     assert len(rows) == 1
     # Each of the 2 ranks saw half the training rows.
     train_rows = Policy.load(out / "model.pt").meta["train"]
