@@ -120,8 +120,19 @@ def test_train_then_export_from_the_command_line(tmp_path: Path) -> None:
     session = write_toy_session(tmp_path / "toy.mcap", frames=120)
     assert _run("slice", str(session), "--out", str(tmp_path / "shards"), "--minutes", "1", "--quiet").returncode == 0
     shard = tmp_path / "shards" / "cup-1"
-    proc = _run("train", str(shard), "--out", str(tmp_path / "run"), "--epochs", "1", "--image-size", "64",
-                "--batch-size", "16", "--quiet")
+    proc = _run(
+        "train",
+        str(shard),
+        "--out",
+        str(tmp_path / "run"),
+        "--epochs",
+        "1",
+        "--image-size",
+        "64",
+        "--batch-size",
+        "16",
+        "--quiet",
+    )
     assert proc.returncode == 0, proc.stderr
     model = Path(proc.stdout.strip().splitlines()[-1])
     assert model == tmp_path / "run" / "model.pt" and model.exists()

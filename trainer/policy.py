@@ -31,22 +31,69 @@ class PhysicalTwistNet(nn.Module):
         return self.net(x) * self.std + self.mean
 
 
+RUNTIMES = ("torch", "onnxruntime")
+
+
 class Policy:
     """A trained policy: `policy(image)` -> (vx, vy, vz, wx, wy, wz) in the end-effector frame.
 
     Load with `Policy.load(RUN_DIR/model.pt)`. Images are HxWx3 uint8 RGB of any size: the policy resizes
-    and normalises them exactly as training did.
+    and normalises them exactly as training did. `model` is the torch module (BatchNorm as trained);
+    inference runs on BatchNorm-folded weights, in torch or, with runtime="onnxruntime", in ONNX Runtime
+    (about half the latency on a CPU; see benchmarks/infer_speed.py).
     """
 
-    def __init__(self, model: PhysicalTwistNet, image_size: int, meta: dict[str, Any], device: torch.device) -> None:
+    def __init__(
+        self,
+        model: PhysicalTwistNet,
+        image_size: int,
+        meta: dict[str, Any],
+        device: torch.device,
+        runtime: str = "torch",
+    ) -> None:
+        from .optimize import fuse_batchnorm
+
+        if runtime not in RUNTIMES:
+            raise TrainerError(f"runtime must be one of {', '.join(RUNTIMES)}, got {runtime!r}")
         self.model = model.eval()
         self.image_size = image_size
         self.meta = meta
         self.device = device
+        self.runtime = runtime
+        self._fused = fuse_batchnorm(self.model)
+        self._session = self._onnx_session() if runtime == "onnxruntime" else None
+
+    def _onnx_session(self) -> Any:
+        import io
+
+        try:
+            import onnxruntime
+        except ImportError:
+            raise TrainerError("runtime onnxruntime needs the onnxruntime package") from None
+        buffer = io.BytesIO()
+        x = torch.zeros(1, 3, self.image_size, self.image_size)
+        torch.onnx.export(
+            self._fused.cpu(),
+            (x,),
+            buffer,  # type: ignore[arg-type]  # a file object is accepted too
+            input_names=["image"],
+            output_names=["twist"],
+            dynamic_axes={"image": {0: "batch"}, "twist": {0: "batch"}},
+            opset_version=17,
+            dynamo=False,
+        )
+        options = onnxruntime.SessionOptions()
+        options.intra_op_num_threads = torch.get_num_threads()
+        return onnxruntime.InferenceSession(buffer.getvalue(), options, providers=["CPUExecutionProvider"])
 
     @classmethod
-    def load(cls, path: str | Path, device: str = "cpu") -> Policy:
+    def load(cls, path: str | Path, device: str = "cpu", runtime: str = "torch") -> Policy:
         """Reads a checkpoint written by `demotape train`.
+
+        Args:
+            path: RUN_DIR/model.pt.
+            device: torch device for the torch runtime.
+            runtime: "torch" or "onnxruntime" (CPU).
 
         Raises:
             TrainerError: not a readable demotape checkpoint, or weights that do not fit its architecture.
@@ -60,7 +107,7 @@ class Policy:
             raise TrainerError(f"{path}: weights do not match the recorded architecture: {str(err)[:200]}") from None
         model = PhysicalTwistNet(net, data["twist_mean"], data["twist_std"]).to(device)
         meta = {k: v for k, v in data.items() if k != "state_dict"}
-        return cls(model, config.image_size, meta, torch.device(device))
+        return cls(model, config.image_size, meta, torch.device(device), runtime)
 
     def preprocess(self, images: Sequence[npt.NDArray[np.uint8]] | npt.NDArray[np.uint8]) -> torch.Tensor:
         """uint8 RGB images -> the model's input batch (resized, ImageNet-normalised, Bx3xSxS float32)."""
@@ -75,8 +122,11 @@ class Policy:
         """Twists for many images at once: N x 6 float64 [m/s, rad/s] (offline replay)."""
         if len(images) == 0:
             return np.zeros((0, 6))
+        x = self.preprocess(images)
+        if self._session is not None:
+            return np.asarray(self._session.run(["twist"], {"image": x.cpu().numpy()})[0], dtype=np.float64)
         with torch.inference_mode():
-            out = self.model(self.preprocess(images))
+            out = self._fused(x)
         return out.cpu().numpy().astype(np.float64)
 
     def __call__(self, image: npt.NDArray[np.uint8]) -> npt.NDArray[np.float64]:

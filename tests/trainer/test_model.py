@@ -132,6 +132,19 @@ def test_policy_single_and_batch_calls_agree(run: Path) -> None:
         policy(np.zeros((64, 64), np.uint8))
 
 
+def test_runtimes_and_batchnorm_folding_agree(run: Path) -> None:
+    from demotape.trainer.optimize import fuse_batchnorm
+
+    torch_policy, ort_policy = Policy.load(run), Policy.load(run, runtime="onnxruntime")
+    images = np.random.default_rng(1).integers(0, 255, (4, 64, 64, 3), dtype=np.uint8)
+    np.testing.assert_allclose(torch_policy.batch(images), ort_policy.batch(images), atol=1e-4)
+    x = torch_policy.preprocess(images)
+    with torch.inference_mode():
+        torch.testing.assert_close(fuse_batchnorm(torch_policy.model)(x), torch_policy.model(x), atol=1e-4, rtol=0)
+    with pytest.raises(TrainerError, match="runtime"):
+        Policy.load(run, runtime="tensorrt")
+
+
 def test_onnx_and_torchscript_match_torch(run: Path, tmp_path: Path) -> None:
     import onnxruntime
 

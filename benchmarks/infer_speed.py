@@ -1,0 +1,100 @@
+"""Benchmark: CPU inference of the TwistNet (ResNet-18 variant) at 224x224, batch 1, 2 threads.
+
+Target (issue #4): <= 15 ms per frame. Each variant's median latency is printed with its ratio to the
+eager float32 baseline measured in the same run: inference_mode, channels_last, BatchNorm folded into the
+convolutions, and ONNX Runtime.
+
+    python benchmarks/infer_speed.py [--image-size 224] [--threads 2] [--iterations 100]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from demotape.trainer import ModelConfig, PhysicalTwistNet, TwistNet
+from demotape.trainer.optimize import fuse_batchnorm
+
+
+def latency_ms(fn: Callable[[], object], iterations: int) -> float:
+    for _ in range(10):
+        fn()
+    times = []
+    for _ in range(iterations):
+        start = time.perf_counter()
+        fn()
+        times.append((time.perf_counter() - start) * 1e3)
+    return statistics.median(times)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--image-size", type=int, default=224)
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--iterations", type=int, default=100)
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    torch.manual_seed(0)
+    model = PhysicalTwistNet(TwistNet(ModelConfig(image_size=args.image_size)), [0.0] * 6, [1.0] * 6).eval()
+    x = torch.randn(1, 3, args.image_size, args.image_size)
+    fused = fuse_batchnorm(model)
+    fused_cl = fuse_batchnorm(model).to(memory_format=torch.channels_last)
+    x_cl = x.contiguous(memory_format=torch.channels_last)
+    with torch.no_grad():
+        reference = model(x)
+        assert torch.allclose(fused(x), reference, atol=1e-4), "BN folding changed the output"
+
+    def eager() -> object:
+        with torch.no_grad():
+            return model(x)
+
+    def inference_mode() -> object:
+        with torch.inference_mode():
+            return model(x)
+
+    def channels_last() -> object:
+        with torch.inference_mode():
+            return fused_cl(x_cl)
+
+    def folded() -> object:
+        with torch.inference_mode():
+            return fused(x)
+
+    variants: dict[str, Callable[[], object]] = {
+        "eager (no_grad)": eager,
+        "inference_mode": inference_mode,
+        "BN folded + inference_mode": folded,
+        "BN folded + channels_last": channels_last,
+    }
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "m.onnx"
+        torch.onnx.export(
+            fused, (x,), str(path), input_names=["image"], output_names=["twist"], opset_version=17, dynamo=False
+        )
+        import onnxruntime
+
+        options = onnxruntime.SessionOptions()
+        options.intra_op_num_threads = args.threads
+        options.inter_op_num_threads = 1
+        session = onnxruntime.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+        feed = {"image": x.numpy()}
+        np.testing.assert_allclose(session.run(None, feed)[0], reference.numpy(), atol=1e-4)
+        variants["ONNX Runtime (BN folded)"] = lambda: session.run(None, feed)
+        results = {name: latency_ms(fn, args.iterations) for name, fn in variants.items()}
+    base = results["eager (no_grad)"]
+    print(f"TwistNet resnet18 at {args.image_size} px, batch 1, {args.threads} threads, median of {args.iterations}:")
+    for name, ms in results.items():
+        print(f"  {name:28s} {ms:6.2f} ms  (ratio to eager {ms / base:.2f})")
+    best = min(results, key=results.__getitem__)
+    print(f"best: {best} at {results[best]:.2f} ms (target <= 15 ms)")
+
+
+if __name__ == "__main__":
+    main()
