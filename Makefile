@@ -26,7 +26,7 @@ test: $(STAMP)
 ## lint: ruff and mypy on the library code
 lint: $(STAMP)
 	$(BIN)/ruff check demotape robot recorder dataset trainer player tests benchmarks
-	$(BIN)/mypy demotape robot recorder dataset
+	$(BIN)/mypy demotape robot recorder dataset trainer
 
 ## bench: the benchmarks (each records its own 20-minute session; several minutes in all)
 bench: $(STAMP)
@@ -34,6 +34,8 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/crash_loss.py
 	$(BIN)/python benchmarks/slice_speed.py
 	$(BIN)/python benchmarks/loader_speed.py
+	$(BIN)/python benchmarks/infer_speed.py
+	$(BIN)/python benchmarks/train_speed.py
 
 clean:
 	rm -rf $(VENV) recordings .pytest_cache
