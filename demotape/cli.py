@@ -222,6 +222,14 @@ def _add_train(sub: Any) -> None:
     )
     p.add_argument("--device", choices=("auto", "cpu", "cuda"), default="auto")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--reduce-channels",
+        type=int,
+        default=32,
+        metavar="C",
+        help="channels of the new 1x1 reduction convolution (default: 32)",
+    )
+    p.add_argument("--hidden", type=int, default=256, metavar="H", help="hidden fully connected width (default: 256)")
     p.add_argument("--augment", action="store_true", help="photometric augmentation of training images")
     p.add_argument("--workers", type=int, default=2, help="image decoding threads (default: 2)")
     p.add_argument("--resume", action="store_true", help="continue RUN_DIR from its last completed epoch")
@@ -383,6 +391,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
         force=args.force,
         workers=args.workers,
         augment=args.augment,
+        reduce_channels=args.reduce_channels,
+        hidden=args.hidden,
     )
     with stage_progress(enabled=not args.quiet) as update:
         result = train(config, progress=update, say=lambda line: print(line, file=sys.stderr))
