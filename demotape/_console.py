@@ -138,6 +138,27 @@ def print_shard(summary: dict[str, Any]) -> None:
         )
 
 
+def print_replay(report: dict[str, Any]) -> None:
+    """The replay's short table: per-axis MAE/RMSE overall, cosine similarities, the worst windows."""
+    axes = ("vx", "vy", "vz", "wx", "wy", "wz")
+    table = Table(title=f"policy vs teacher over {report['frames']} recorded frames")
+    table.add_column("", style="bold")
+    for a in axes:
+        table.add_column(a, justify="right")
+    table.add_row("MAE", *(f"{report['mae'][a]:.4f}" for a in axes))
+    table.add_row("RMSE", *(f"{report['rmse'][a]:.4f}" for a in axes))
+    _out.print(table)
+    _out.print(
+        f"cosine similarity: linear {_fmt(report['cosine_linear'], '.3f')}, "
+        f"angular {_fmt(report['cosine_angular'], '.3f')}"
+    )
+    for n, w in enumerate(report["worst_windows"][:5], start=1):
+        _out.print(
+            f"worst #{n}: error {w['mean_error']:.2f} in demo {w['demo']} of {w['session_id'][:8]} "
+            f"at {w['start_s']:.1f}-{w['end_s']:.1f} s"
+        )
+
+
 def _fmt(value: float | None, spec: str) -> str:
     return "-" if value is None else format(value, spec)
 

@@ -30,6 +30,8 @@ examples:
   demotape dataset info shards/cup-16               what a shard holds
   demotape train shards/cup-16 --out runs/cup-16    fit the paper's ResNet twist regressor
   demotape export runs/cup-16/model.pt --onnx p.onnx   export for deployment (checked against torch)
+  demotape view SESSION.mcap --save session.rrd     the session in Rerun (--spawn opens a viewer)
+  demotape replay SESSION.mcap --policy runs/cup-16/model.pt --out replay   policy vs teacher, offline
 
 The file format is documented in docs/format.md; `demotape COMMAND --help` explains each command.
 """
@@ -254,6 +256,42 @@ def _add_export(sub: Any) -> None:
     p.set_defaults(func=_cmd_export)
 
 
+def _add_view(sub: Any) -> None:
+    p = sub.add_parser(
+        "view",
+        help="log a session (and a policy's outputs) to Rerun with a default layout",
+        description="Logs a session to Rerun: the camera (JPEG passed through), teleop/safety/applied/policy twists "
+        "as time series (one panel for linear, one for angular), the 3-D world (end-effector trajectory and pose, "
+        "cup, safety workspace), the record button and demo boundaries; timelines session_time and frame. With "
+        "--policy the policy runs on every frame and its twist is shown beside the teacher's.",
+    )
+    p.add_argument("session", type=Path, metavar="SESSION.mcap")
+    p.add_argument("--policy", type=Path, metavar="RUN/model.pt", help="also show this policy's twist per frame")
+    out = p.add_mutually_exclusive_group()
+    out.add_argument("--save", type=Path, metavar="OUT.rrd", help="write an .rrd file (default: SESSION.rrd)")
+    out.add_argument("--spawn", action="store_true", help="open a Rerun viewer")
+    out.add_argument("--serve", action="store_true", help="serve over gRPC for a remote viewer (prints its URL)")
+    p.set_defaults(func=_cmd_view)
+
+
+def _add_replay(sub: Any) -> None:
+    p = sub.add_parser(
+        "replay",
+        help="run a policy offline over recorded frames and compare it with the teacher",
+        description="Runs the policy over every recorded (button-on) frame of the sessions (or over a shard "
+        "directory's validation split) and writes OUT_DIR/report.json (per-axis MAE/RMSE, cosine similarity of "
+        "the linear and angular parts, per demo, and the worst time windows), OUT_DIR/replay.rrd and "
+        "OUT_DIR/policy.mcap (/policy/twist on the images' timestamps, to overlay on the recording).",
+    )
+    p.add_argument("sessions", nargs="+", type=Path, metavar="SESSION.mcap|SHARD_DIR")
+    p.add_argument("--policy", required=True, type=Path, metavar="RUN/model.pt")
+    p.add_argument("--out", required=True, type=Path, metavar="OUT_DIR")
+    p.add_argument("--window", type=float, default=2.0, metavar="S", help="ranked error window [s] (default: 2.0)")
+    p.add_argument("--top", type=int, default=10, metavar="K", help="how many worst windows (default: 10)")
+    p.add_argument("--force", action="store_true", help="replace an earlier replay in OUT_DIR")
+    p.set_defaults(func=_cmd_replay)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the `demotape` command."""
     parser = argparse.ArgumentParser(
@@ -272,6 +310,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_dataset(sub)
     _add_train(sub)
     _add_export(sub)
+    _add_view(sub)
+    _add_replay(sub)
     return parser
 
 
@@ -419,13 +459,38 @@ def _cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_view(args: argparse.Namespace) -> int:
+    from demotape.player import view
+
+    save = args.save
+    if save is None and not (args.spawn or args.serve):
+        save = args.session.with_suffix(".rrd")
+    out = view(args.session, policy_path=args.policy, save=save, spawn=args.spawn, serve=args.serve)
+    if out is not None:
+        print(out)
+    return 0
+
+
+def _cmd_replay(args: argparse.Namespace) -> int:
+    from demotape.player import ReplayConfig, replay
+
+    from ._console import print_replay
+
+    result = replay(ReplayConfig(tuple(args.sessions), args.policy, args.out, args.window, args.top, args.force))
+    print_replay(result.report)
+    for path in (result.report_path, result.rrd_path, result.mcap_path):
+        print(path)
+    return 0
+
+
 def _library_errors() -> tuple[type[BaseException], ...]:
     from demotape.dataset import DatasetError
+    from demotape.player import PlayerError
     from demotape.recorder import RecorderError
     from demotape.robot import RobotError
     from demotape.trainer import TrainerError
 
-    return (DatasetError, RecorderError, RobotError, TrainerError, OSError)
+    return (DatasetError, PlayerError, RecorderError, RobotError, TrainerError, OSError)
 
 
 def _raise_keyboard_interrupt(signum: int, frame: object) -> None:

@@ -1,0 +1,7 @@
+"""The player room's base error."""
+
+from __future__ import annotations
+
+
+class PlayerError(Exception):
+    """Raised for a session that cannot be viewed or replayed, or an output that cannot be written."""

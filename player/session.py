@@ -1,0 +1,177 @@
+"""A demotape session read into arrays for viewing and replay (any ROS 2 MCAP with the session's topics)."""
+
+from __future__ import annotations
+
+import json
+from collections import defaultdict
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from demotape.recorder import SESSION_METADATA, McapStream, RecorderError, topics
+from demotape.recorder.ros2 import deserialize
+
+from .errors import PlayerError
+
+TWIST_TOPICS = {
+    "teleop": topics.TELEOP_TWIST.name,
+    "safety": topics.SAFETY_TWIST.name,
+    "applied": topics.ROBOT_TWIST.name,
+    "policy": topics.POLICY_TWIST.name,
+}
+
+
+@dataclass
+class Series:
+    """Stamps [ns, session clock] and values (N x k) of one topic, sorted by stamp."""
+
+    stamps: npt.NDArray[np.int64]
+    values: npt.NDArray[np.float64]
+
+
+@dataclass
+class SessionData:
+    """What the player needs of a session.
+
+    Attributes:
+        image_stamps: capture times [ns] of the camera frames.
+        images: their JPEG bytes.
+        twists: source name (teleop, safety, applied, policy) -> Series of (vx, vy, vz, wx, wy, wz).
+        ee_pose: Series of (x, y, z, qx, qy, qz, qw), base frame.
+        cup: Series of cup positions (x, y, z), or None.
+        button: Series of the record button (0/1), or None.
+        metadata: the `demotape.session` record (JSON values decoded), {} for foreign files.
+    """
+
+    path: Path
+    image_stamps: npt.NDArray[np.int64]
+    images: list[bytes]
+    twists: dict[str, Series]
+    ee_pose: Series | None
+    cup: Series | None
+    button: Series | None
+    metadata: dict[str, Any] = field(default_factory=dict)
+    summary: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def session_id(self) -> str:
+        """The session id (the file name for foreign files)."""
+        return str(self.metadata.get("session_id", self.path.stem))
+
+    def demo_index(self) -> npt.NDArray[np.int64]:
+        """Per image: its demo number (0, 1, ...) or -1 while the button is off (every frame is demo 0 without
+        a button)."""
+        if self.button is None:
+            return np.zeros(len(self.image_stamps), dtype=np.int64)
+        on = self.button.values[:, 0] > 0.5
+        j = np.searchsorted(self.button.stamps, self.image_stamps, side="right") - 1
+        presses = np.cumsum(on & ~np.r_[False, on[:-1]]) - 1
+        out = np.full(len(self.image_stamps), -1, dtype=np.int64)
+        ok = j >= 0
+        out[ok] = np.where(on[j[ok]], presses[j[ok]], -1)
+        return out
+
+
+def _stamp(msg: Any, log_time: int) -> int:
+    header = getattr(msg, "header", None)
+    if header is None:
+        return log_time
+    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec) or log_time
+
+
+def _series(rows: list[tuple[int, tuple[float, ...]]], width: int) -> Series:
+    rows.sort(key=lambda r: r[0])
+    stamps = np.array([r[0] for r in rows], dtype=np.int64)
+    values = np.array([r[1] for r in rows], dtype=np.float64).reshape(-1, width)
+    return Series(stamps, values)
+
+
+def _decode_metadata(raw: dict[str, str]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in raw.items():
+        try:
+            out[key] = json.loads(value) if value[:1] in "{[" else value
+        except ValueError:
+            out[key] = value
+    return out
+
+
+def load_session(path: str | Path) -> SessionData:
+    """Reads a session MCAP (truncated files too: what is complete).
+
+    Raises:
+        PlayerError: not readable, or no camera images.
+    """
+    path = Path(path)
+    wanted = {
+        topics.IMAGE.name,
+        topics.EE_POSE.name,
+        topics.RECORDING.name,
+        topics.CUP_POSE.name,
+        *TWIST_TOPICS.values(),
+    }
+    images: list[tuple[int, bytes]] = []
+    rows: dict[str, list[tuple[int, tuple[float, ...]]]] = defaultdict(list)
+    try:
+        stream = McapStream(path, topics=wanted)
+        for m in stream:
+            if m.encoding != "cdr" or m.schema is None:
+                continue
+            msg = deserialize(m.data, m.schema)
+            t = _stamp(msg, m.log_time)
+            if m.topic == topics.IMAGE.name:
+                images.append((t, msg.data.tobytes()))
+            elif m.topic in (topics.EE_POSE.name, topics.CUP_POSE.name):
+                p, q = msg.pose.position, msg.pose.orientation
+                rows[m.topic].append((t, (p.x, p.y, p.z, q.x, q.y, q.z, q.w)))
+            elif m.topic == topics.RECORDING.name:
+                rows[m.topic].append((t, (float(msg.data),)))
+            else:
+                b = getattr(msg, "twist", msg)
+                rows[m.topic].append((t, (b.linear.x, b.linear.y, b.linear.z, b.angular.x, b.angular.y, b.angular.z)))
+    except RecorderError as err:
+        raise PlayerError(str(err)) from None
+    if not images:
+        raise PlayerError(f"{path} has no images on {topics.IMAGE.name}")
+    images.sort(key=lambda r: r[0])
+    twists = {name: _series(rows[topic], 6) for name, topic in TWIST_TOPICS.items() if rows.get(topic)}
+    cup = _series(rows[topics.CUP_POSE.name], 7) if rows.get(topics.CUP_POSE.name) else None
+    return SessionData(
+        path=path,
+        image_stamps=np.array([t for t, _ in images], dtype=np.int64),
+        images=[b for _, b in images],
+        twists=twists,
+        ee_pose=_series(rows[topics.EE_POSE.name], 7) if rows.get(topics.EE_POSE.name) else None,
+        cup=Series(cup.stamps, cup.values[:, :3]) if cup is not None else None,
+        button=_series(rows[topics.RECORDING.name], 1) if rows.get(topics.RECORDING.name) else None,
+        metadata=_decode_metadata(stream.metadata.get(SESSION_METADATA, {})),
+        summary=stream.metadata.get("demotape.summary", {}),
+    )
+
+
+def decode_rgb(jpegs: list[bytes]) -> list[npt.NDArray[np.uint8]]:
+    """JPEG bytes -> HxWx3 uint8 RGB images (what a Policy takes)."""
+    import cv2
+
+    out = []
+    for jpeg in jpegs:
+        image = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR)
+        if image is None:
+            raise PlayerError("a camera frame is not a decodable JPEG")
+        out.append(np.asarray(cv2.cvtColor(image, cv2.COLOR_BGR2RGB), dtype=np.uint8))
+    return out
+
+
+def run_policy(
+    policy: Any, session: SessionData, frames: npt.NDArray[np.int64] | None = None, batch: int = 64
+) -> npt.NDArray[np.float64]:
+    """The policy's twist (N x 6, physical units) for the given camera frames (all by default)."""
+    index = np.arange(len(session.images)) if frames is None else frames
+    out = np.zeros((len(index), 6))
+    for a in range(0, len(index), batch):
+        part = index[a : a + batch]
+        out[a : a + len(part)] = policy.batch(decode_rgb([session.images[i] for i in part]))
+    return out
