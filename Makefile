@@ -26,7 +26,7 @@ test: $(STAMP)
 ## lint: ruff and mypy on the library code
 lint: $(STAMP)
 	$(BIN)/ruff check demotape robot recorder dataset trainer player tests benchmarks
-	$(BIN)/mypy demotape robot recorder dataset trainer
+	$(BIN)/mypy demotape robot recorder dataset trainer player
 
 ## bench: the benchmarks (each records its own 20-minute session; several minutes in all)
 bench: $(STAMP)
@@ -36,6 +36,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/loader_speed.py
 	$(BIN)/python benchmarks/infer_speed.py
 	$(BIN)/python benchmarks/train_speed.py
+	$(BIN)/python benchmarks/view_speed.py
 
 clean:
 	rm -rf $(VENV) recordings .pytest_cache

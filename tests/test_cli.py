@@ -144,3 +144,39 @@ def test_train_then_export_from_the_command_line(tmp_path: Path) -> None:
     assert (tmp_path / "p.onnx").exists() and "max |export - torch|" in exported.stderr
     bad = _run("export", str(tmp_path / "missing.pt"), "--onnx", str(tmp_path / "q.onnx"))
     assert bad.returncode == 2 and "no such checkpoint" in bad.stderr
+
+
+def test_view_and_replay_from_the_command_line(session: RecordResult, tmp_path: Path) -> None:
+    from tests.trainer.conftest import write_toy_session
+
+    toy = write_toy_session(tmp_path / "toy.mcap", frames=120)
+    assert _run("slice", str(toy), "--out", str(tmp_path / "sh"), "--minutes", "1", "--quiet").returncode == 0
+    trained = _run(
+        "train",
+        str(tmp_path / "sh" / "cup-1"),
+        "--out",
+        str(tmp_path / "run"),
+        "--epochs",
+        "1",
+        "--image-size",
+        "64",
+        "--quiet",
+    )
+    assert trained.returncode == 0, trained.stderr
+    viewed = _run("view", str(session.path), "--save", str(tmp_path / "s.rrd"))
+    assert viewed.returncode == 0, viewed.stderr
+    assert viewed.stdout.strip() == str(tmp_path / "s.rrd")
+    replayed = _run(
+        "replay",
+        str(session.path),
+        "--policy",
+        str(tmp_path / "run" / "model.pt"),
+        "--out",
+        str(tmp_path / "rep"),
+        "--top",
+        "3",
+    )
+    assert replayed.returncode == 0, replayed.stderr
+    assert "MAE" in replayed.stdout and replayed.stdout.strip().endswith("policy.mcap")
+    missing = _run("replay", str(session.path), "--policy", str(tmp_path / "nope.pt"), "--out", str(tmp_path / "r2"))
+    assert missing.returncode == 2 and "no such checkpoint" in missing.stderr and not (tmp_path / "r2").exists()

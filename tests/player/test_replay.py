@@ -1,0 +1,75 @@
+"""`replay`: report.json agrees with an independent computation from the files it wrote and read."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+
+from demotape.player import PlayerError, ReplayConfig, replay
+from demotape.recorder import RecordResult
+
+
+def _read(path: Path, topics: list[str]) -> dict[str, list[tuple[int, object]]]:
+    out: dict[str, list[tuple[int, object]]] = {t: [] for t in topics}
+    with open(path, "rb") as f:
+        for _, channel, message, msg in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
+            topics=topics
+        ):
+            out[channel.topic].append((message.log_time, msg))
+    return out
+
+
+def _vec(msg: object) -> list[float]:
+    t = msg.twist  # type: ignore[attr-defined]
+    return [t.linear.x, t.linear.y, t.linear.z, t.angular.x, t.angular.y, t.angular.z]
+
+
+def test_report_matches_an_independent_computation(session: RecordResult, policy_path: Path, tmp_path: Path) -> None:
+    result = replay(ReplayConfig((session.path,), policy_path, tmp_path / "out", window_s=1.0, top=3))
+    report = json.loads(result.report_path.read_text())
+    assert report == json.loads(json.dumps(result.report))
+    src = _read(session.path, ["/camera/image/compressed", "/teleop/twist", "/teleop/recording"])
+    button = src["/teleop/recording"]
+    images = [t for t, _ in src["/camera/image/compressed"]]
+    recorded = [t for t in images if [m.data for tb, m in button if tb <= t][-1:] == [True]]
+    teacher = {t: _vec(m) for t, m in src["/teleop/twist"]}
+    policy = {t: _vec(m) for t, m in _read(result.mcap_path, ["/policy/twist"])["/policy/twist"]}
+    assert sorted(policy) == recorded  # one policy twist per recorded frame, on the image's stamp
+    a = np.array([teacher[t] for t in recorded])
+    b = np.array([policy[t] for t in recorded])
+    assert report["frames"] == len(recorded) == result.report["frames"]
+    for k, axis in enumerate(("vx", "vy", "vz", "wx", "wy", "wz")):
+        assert report["mae"][axis] == pytest.approx(np.abs(b[:, k] - a[:, k]).mean(), abs=1e-6)
+        assert report["rmse"][axis] == pytest.approx(np.sqrt(((b[:, k] - a[:, k]) ** 2).mean()), abs=1e-6)
+    moving = (np.linalg.norm(a[:, :3], axis=1) > 1e-9) & (np.linalg.norm(b[:, :3], axis=1) > 1e-9)
+    cos = np.sum(a[moving, :3] * b[moving, :3], axis=1) / (
+        np.linalg.norm(a[moving, :3], axis=1) * np.linalg.norm(b[moving, :3], axis=1)
+    )
+    assert report["cosine_linear"] == pytest.approx(cos.mean(), abs=1e-6)
+    assert len(report["sessions"][0]["demos"]) == session.demos
+    assert sum(d["frames"] for d in report["sessions"][0]["demos"]) == len(recorded)
+    worst = report["worst_windows"]
+    assert 1 <= len(worst) <= 3
+    assert [w["mean_error"] for w in worst] == sorted((w["mean_error"] for w in worst), reverse=True)
+    assert all(w["end_ns"] - w["start_ns"] < 1e9 for w in worst)
+
+
+def test_replay_of_a_shard_validation_split(shard: Path, policy_path: Path, tmp_path: Path) -> None:
+    result = replay(ReplayConfig((shard,), policy_path, tmp_path / "out"))
+    manifest = json.loads((shard / "manifest.json").read_text())
+    assert result.report["frames"] == manifest["frames_val"]
+    assert result.rrd_path.exists() and result.mcap_path.exists()
+
+
+def test_replay_refuses_to_overwrite_without_force(session: RecordResult, policy_path: Path, tmp_path: Path) -> None:
+    config = ReplayConfig((session.path,), policy_path, tmp_path / "out")
+    replay(config)
+    with pytest.raises(PlayerError, match="--force"):
+        replay(config)
+    replay(ReplayConfig((session.path,), policy_path, tmp_path / "out", force=True))
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["policy.mcap", "replay.rrd", "report.json"]
