@@ -159,6 +159,23 @@ def print_replay(report: dict[str, Any]) -> None:
         )
 
 
+def print_deploy(report: dict[str, Any]) -> None:
+    """Success rate and time to goal per start pose and overall."""
+    table = Table(title="closed-loop deployment")
+    for col in ("pose", "trials", "successes", "success rate", "mean time to goal (s)"):
+        table.add_column(col, justify="left" if col == "pose" else "right")
+    for row in [*report["poses"], {"pose": "overall", **report["overall"]}]:
+        table.add_row(
+            row["pose"],
+            str(row["trials"]),
+            str(row["successes"]),
+            f"{100 * row['success_rate']:.0f}%",
+            _fmt(row["mean_time_to_goal_s"], ".1f"),
+        )
+    _out.print(table)
+    _out.print(f"closed loop ran at {report['overall']['loop_hz_median']:.0f} Hz (median over trials)")
+
+
 def _fmt(value: float | None, spec: str) -> str:
     return "-" if value is None else format(value, spec)
 

@@ -32,6 +32,7 @@ examples:
   demotape export runs/cup-16/model.pt --onnx p.onnx   export for deployment (checked against torch)
   demotape view SESSION.mcap --save session.rrd     the session in Rerun (--spawn opens a viewer)
   demotape replay SESSION.mcap --policy runs/cup-16/model.pt --out replay   policy vs teacher, offline
+  demotape deploy runs/cup-16/model.pt --out trials  closed loop in the sim: 9 poses x 2 trials
 
 The file format is documented in docs/format.md; `demotape COMMAND --help` explains each command.
 """
@@ -292,6 +293,45 @@ def _add_replay(sub: Any) -> None:
     p.set_defaults(func=_cmd_replay)
 
 
+def _trials(text: str) -> tuple[int | None, int]:
+    """`9x2` -> (9, 2): poses x trials per pose; a bare `2` means 2 trials of every pose."""
+    try:
+        if "x" in text:
+            poses, trials = text.lower().split("x")
+            return int(poses), int(trials)
+        return None, int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected POSESxTRIALS like 9x2, got {text!r}") from None
+
+
+def _add_deploy(sub: Any) -> None:
+    p = sub.add_parser(
+        "deploy",
+        help="closed-loop deployment of a policy in the sim (the paper's protocol)",
+        description="Runs the policy in closed loop at 30 Hz of session clock: image -> policy -> t_network; "
+        "t_final = t_network + t_safety, clamped to the speed limits. The cup is fixed; 9 start poses (5 close, 4 "
+        "further; --poses for another set) x 2 trials, seeded so a pose's trials differ. Success = the teacher's "
+        "goal test held within --timeout. Every trial is recorded as a deploy session; DIR/report.json and a "
+        "table give the success rate and time to goal per pose and overall.",
+    )
+    p.add_argument("policy", type=Path, metavar="RUN/model.pt")
+    p.add_argument("--out", required=True, type=Path, metavar="DIR")
+    p.add_argument(
+        "--trials",
+        type=_trials,
+        default=(None, 2),
+        metavar="POSESxN",
+        help="start poses x trials per pose (default: 9x2; the pose count must match the pose set)",
+    )
+    p.add_argument("--poses", type=Path, metavar="FILE", help="start poses, TOML [[pose]] tables or a JSON list")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--timeout", type=float, default=60.0, metavar="S", help="session seconds per trial (default: 60)")
+    p.add_argument("--runtime", choices=("onnxruntime", "torch"), default="onnxruntime")
+    p.add_argument("--force", action="store_true", help="replace an earlier report in DIR")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_deploy)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the `demotape` command."""
     parser = argparse.ArgumentParser(
@@ -312,6 +352,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_export(sub)
     _add_view(sub)
     _add_replay(sub)
+    _add_deploy(sub)
     return parser
 
 
@@ -480,6 +521,31 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     print_replay(result.report)
     for path in (result.report_path, result.rrd_path, result.mcap_path):
         print(path)
+    return 0
+
+
+def _cmd_deploy(args: argparse.Namespace) -> int:
+    from demotape.player import DeployConfig, PlayerError, deploy, load_poses
+
+    from ._console import print_deploy, stage_progress
+
+    n_poses, trials = args.trials
+    if n_poses is not None and n_poses != len(load_poses(args.poses)):
+        raise PlayerError(f"--trials {n_poses}x{trials}: the pose set has {len(load_poses(args.poses))} poses")
+    config = DeployConfig(
+        policy=args.policy,
+        out_dir=args.out,
+        trials=trials,
+        poses=args.poses,
+        seed=args.seed,
+        timeout_s=args.timeout,
+        runtime=args.runtime,
+        force=args.force,
+    )
+    with stage_progress(enabled=not args.quiet) as update:
+        report = deploy(config, progress=update)
+    print_deploy(report)
+    print(args.out / "report.json")
     return 0
 
 

@@ -2,17 +2,23 @@
 
 from __future__ import annotations
 
+from .deploy import DEFAULT_POSES, DeployConfig, TrialResult, deploy, load_poses
 from .errors import PlayerError
 from .replay import ReplayConfig, ReplayResult, metrics, replay
 from .session import SessionData, load_session
 from .view import blueprint, log_session, view
 
 __all__ = [
+    "DEFAULT_POSES",
+    "DeployConfig",
     "PlayerError",
     "ReplayConfig",
     "ReplayResult",
     "SessionData",
+    "TrialResult",
     "blueprint",
+    "deploy",
+    "load_poses",
     "load_session",
     "log_session",
     "metrics",

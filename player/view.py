@@ -222,7 +222,7 @@ def _log_button(rr: Any, rec: Any, session: SessionData) -> None:
             columns=rr.TextLog.columns(text=texts, level=["INFO"] * len(texts)),
             recording=rec,
         )
-    outcome = session.metadata.get("outcome")
+    outcome = session.summary.get("outcome")
     if outcome is not None:
         rec.log("events/outcome", rr.TextLog(f"trial outcome: {outcome}", level="INFO"), static=True)
 

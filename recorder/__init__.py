@@ -4,7 +4,17 @@ from __future__ import annotations
 
 from .errors import RecorderError
 from .reader import McapMessage, McapStream
-from .session import FORMAT_VERSION, SESSION_METADATA, RecordConfig, RecordResult, record_session
+from .session import (
+    FORMAT_VERSION,
+    SESSION_METADATA,
+    SUMMARY_METADATA,
+    RecordConfig,
+    RecordResult,
+    Tick,
+    TickWriter,
+    record_session,
+    session_filename,
+)
 from .topics import TopicSpec
 from .writer import SessionWriter
 
@@ -16,7 +26,11 @@ __all__ = [
     "RecordResult",
     "RecorderError",
     "SESSION_METADATA",
+    "SUMMARY_METADATA",
     "SessionWriter",
+    "Tick",
+    "TickWriter",
     "TopicSpec",
     "record_session",
+    "session_filename",
 ]

@@ -45,6 +45,7 @@ from .topics import (
     EE_POSE,
     IMAGE,
     JOINT_STATES,
+    POLICY_TWIST,
     RECORDING,
     ROBOT_TWIST,
     SAFETY_TWIST,
@@ -116,7 +117,9 @@ class RecordResult(NamedTuple):
     interrupted: bool
 
 
-class _Tick(NamedTuple):
+class Tick(NamedTuple):
+    """Everything captured and commanded at one control tick (stamps on the session clock [ns])."""
+
     stamp: int
     image: np.ndarray
     pose: Pose
@@ -126,6 +129,7 @@ class _Tick(NamedTuple):
     applied: Twist
     recording: bool
     cup: tuple[float, float, float]
+    policy: Twist | None = None  # deployment sessions: the network's output
 
 
 def session_filename(kind: str, started: datetime, session_id: str) -> str:
@@ -133,13 +137,13 @@ def session_filename(kind: str, started: datetime, session_id: str) -> str:
     return f"{kind}-{started.strftime('%Y%m%dT%H%M%SZ')}-{session_id[:8]}.mcap"
 
 
-class _TickWriter:
-    """Encodes and writes ticks on its own thread; errors surface in the control loop."""
+class TickWriter:
+    """Encodes and writes ticks on its own thread; errors surface in the control loop (`put`, `join`)."""
 
     def __init__(self, writer: SessionWriter, jpeg_quality: int) -> None:
         self._writer = writer
         self._jpeg = [cv2.IMWRITE_JPEG_QUALITY, jpeg_quality]
-        self._queue: queue.Queue[_Tick | None] = queue.Queue(maxsize=_QUEUE_TICKS)
+        self._queue: queue.Queue[Tick | None] = queue.Queue(maxsize=_QUEUE_TICKS)
         self._button: bool | None = None
         self._cup: tuple[float, float, float] | None = None
         self._last_button_ns = self._last_cup_ns = 0
@@ -147,7 +151,7 @@ class _TickWriter:
         self._thread = threading.Thread(target=self._run, name="demotape-writer", daemon=True)
         self._thread.start()
 
-    def put(self, tick: _Tick) -> None:
+    def put(self, tick: Tick) -> None:
         while True:
             if self.error is not None:
                 raise RecorderError(f"writing {self._writer.part_path} failed: {self.error}") from self.error
@@ -172,7 +176,7 @@ class _TickWriter:
             while self._queue.get() is not None:  # unblock the producer until it notices
                 pass
 
-    def _write(self, t: _Tick) -> None:
+    def _write(self, t: Tick) -> None:
         w, s = self._writer, t.stamp
         ok, jpeg = cv2.imencode(".jpg", cv2.cvtColor(t.image, cv2.COLOR_RGB2BGR), self._jpeg)
         if not ok:
@@ -181,6 +185,8 @@ class _TickWriter:
         w.write(TELEOP_TWIST.name, s, ros2.twist_stamped(s, EE_FRAME, t.teleop))
         w.write(SAFETY_TWIST.name, s, ros2.twist_stamped(s, EE_FRAME, t.safety))
         w.write(ROBOT_TWIST.name, s, ros2.twist_stamped(s, EE_FRAME, t.applied))
+        if t.policy is not None:
+            w.write(POLICY_TWIST.name, s, ros2.twist_stamped(s, EE_FRAME, t.policy))
         w.write(EE_POSE.name, s, ros2.pose_stamped(s, BASE_FRAME, t.pose))
         w.write(JOINT_STATES.name, s, ros2.joint_state(s, t.joints))
         if t.recording != self._button or s - self._last_button_ns >= 1_000_000_000:
@@ -249,7 +255,7 @@ def record_session(config: RecordConfig, progress: Callable[[int, int], None] | 
         attachments = [("world.xml", "application/xml", sim.mjcf.encode())]
         with SessionWriter(path, SIM_TELEOP_TOPICS, metadata, attachments, compression=config.compression) as w:
             ticks, recorded, interrupted = 0, 0, False
-            pipe = _TickWriter(w, config.jpeg_quality)
+            pipe = TickWriter(w, config.jpeg_quality)
             try:
                 for ticks in range(1, ticks_total + 1):
                     obs = sim.observe()
@@ -258,7 +264,7 @@ def record_session(config: RecordConfig, progress: Callable[[int, int], None] | 
                     safety = workspace.safety_twist(obs.ee_pose)
                     applied = sim.command(action.twist + safety)
                     pipe.put(
-                        _Tick(
+                        Tick(
                             obs.stamp_ns,
                             obs.image,
                             obs.ee_pose,

@@ -183,6 +183,34 @@ class SimRobot:
         self._qvel = np.zeros(len(JOINT_NAMES))
         self._forward()
 
+    def solve_ik(self, position: FloatArray, rotation: FloatArray, iterations: int = 400) -> FloatArray:
+        """Joint positions [rad] putting the flange at `position` [m] with `rotation` (3x3), base frame.
+
+        Iterates the same damped least squares the twist control uses, from the current joints, without
+        moving the arm or the clock (the arm is put back afterwards).
+
+        Raises:
+            RobotError: the pose is not reached within 1 mm and 0.5 degrees (out of reach or a singularity).
+        """
+        from ._geometry import axis_angle
+
+        start = self.data.qpos[: len(JOINT_NAMES)].copy()
+        n = len(JOINT_NAMES)
+        try:
+            for _ in range(iterations):
+                rot = self.ee_rotation()
+                err = np.concatenate([position - self.ee_position(), axis_angle(rotation @ rot.T)])
+                if np.linalg.norm(err[:3]) < 1e-3 and np.linalg.norm(err[3:]) < math.radians(0.5):
+                    return np.array(self.data.qpos[:n], dtype=np.float64)
+                twist_ee = np.concatenate([rot.T @ err[:3], rot.T @ err[3:]])
+                q = self.data.qpos[:n] + 0.5 * self._ik(twist_ee)  # half the error per iteration
+                self.data.qpos[:n] = np.clip(q, self._limits[:, 0], self._limits[:, 1])
+                self._forward()
+            raise RobotError(f"no joint solution reaches position {np.round(position, 3).tolist()}")
+        finally:
+            self.data.qpos[:n] = start
+            self._forward()
+
     def set_cup(self, xy: tuple[float, float] | FloatArray) -> None:
         """Puts the cup on the table at (x, y) [m], base frame."""
         self.data.mocap_pos[self._cup_mocap] = [float(xy[0]), float(xy[1]), 0.0]

@@ -1,0 +1,99 @@
+"""`deploy`: the closed loop in the sim, every trial a deploy session, a seeded and repeatable protocol."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+
+from demotape.player import DEFAULT_POSES, DeployConfig, PlayerError, deploy, load_poses
+from demotape.player.deploy import run_trial
+from demotape.recorder.info import inspect_mcap
+from demotape.recorder.ros2 import deserialize
+
+POSES = """
+[[pose]]
+name = "near"
+offset = [0.03, 0.0, 0.0]
+tilt = [0, 3]
+
+[[pose]]
+name = "side"
+offset = [-0.08, 0.06, 0.05]
+tilt = [-5, 0]
+yaw = 30
+"""
+
+
+@pytest.fixture
+def poses(tmp_path: Path) -> Path:
+    path = tmp_path / "poses.toml"
+    path.write_text(POSES)
+    return path
+
+
+def test_default_pose_set_is_five_close_and_four_far() -> None:
+    names = [p["name"] for p in DEFAULT_POSES]
+    assert len(names) == 9 and sum(n.startswith("close") for n in names) == 5
+    near = [np.linalg.norm(p["offset"]) for p in DEFAULT_POSES[:5]]
+    far = [np.linalg.norm(p["offset"]) for p in DEFAULT_POSES[5:]]
+    assert max(near) < min(far)
+
+
+def test_deploy_records_every_trial_and_reports(policy_path: Path, poses: Path, tmp_path: Path) -> None:
+    config = DeployConfig(policy_path, tmp_path / "out", trials=2, poses=poses, timeout_s=1.0, camera_size=64)
+    report = deploy(config)
+    assert json.loads((tmp_path / "out" / "report.json").read_text()) == json.loads(json.dumps(report))
+    assert report["overall"]["trials"] == 4 and [p["pose"] for p in report["poses"]] == ["near", "side"]
+    firsts = []
+    for trial in report["trials"]:
+        info = inspect_mcap(trial["path"])
+        assert info["complete"] and info["metadata"]["demotape.session"]["kind"] == "deploy"
+        n = info["topics"]["/camera/image/compressed"]["count"]
+        assert n == trial["steps"] and info["topics"]["/policy/twist"]["count"] == n
+        outcome = json.loads(info["metadata"]["demotape.summary"]["outcome"])
+        assert outcome["success"] == trial["success"] and outcome["pose"] == trial["pose"]
+        with open(trial["path"], "rb") as f:
+            firsts.append(next(m.data for _, _, m in make_reader(f).iter_messages(topics=["/robot/ee_pose"])))
+    assert firsts[0] != firsts[1]  # a pose's two trials start from different (seeded) perturbations
+    again = deploy(DeployConfig(policy_path, tmp_path / "again", trials=2, poses=poses, timeout_s=1.0, camera_size=64))
+    assert [t["final_offset_m"] for t in again["trials"]] == [t["final_offset_m"] for t in report["trials"]]
+    with pytest.raises(PlayerError, match="--force"):
+        deploy(config)
+
+
+class _NaNPolicy:
+    meta: dict[str, Any] = {}
+
+    def __call__(self, image: np.ndarray) -> np.ndarray:
+        return np.full(6, np.nan)
+
+
+def test_a_non_finite_policy_output_is_applied_as_zero_twist(tmp_path: Path) -> None:
+    config = DeployConfig(tmp_path / "unused.pt", tmp_path, timeout_s=0.5, camera_size=32)
+    result = run_trial(config, _NaNPolicy(), load_poses(None)[0], 0)
+    assert result.nonfinite_outputs == result.steps == 15 and not result.success
+    with open(result.path, "rb") as f:
+        joints = [
+            deserialize(m.data, "sensor_msgs/msg/JointState").position
+            for _, _, m in make_reader(f).iter_messages(topics=["/robot/joint_states"])
+        ]
+    # Zero twist, and the start pose is inside the workspace: the arm holds still.
+    np.testing.assert_allclose(np.array(joints), np.array(joints[:1]).repeat(len(joints), axis=0), atol=1e-12)
+    info = inspect_mcap(result.path)
+    assert info["topics"]["/policy/twist"]["count"] == result.steps
+
+
+def test_bad_pose_files_are_clear(tmp_path: Path) -> None:
+    bad = tmp_path / "p.toml"
+    bad.write_text("[[pose]]\nname = 'x'\n")
+    with pytest.raises(PlayerError, match="needs offset"):
+        load_poses(bad)
+    with pytest.raises(PlayerError, match="no such pose file"):
+        load_poses(tmp_path / "none.toml")
+    (tmp_path / "p.json").write_text(json.dumps([{"offset": [0.1, 0, 0]}]))
+    assert load_poses(tmp_path / "p.json")[0]["name"] == "pose-1"
