@@ -213,7 +213,7 @@ def run_trial(config: DeployConfig, policy: Any, pose: dict[str, Any], trial: in
         meta = {SESSION_METADATA: _metadata(config, sim, policy, session_id, started, pose, trial, workspace, goal)}
         cup = tuple(float(v) for v in sim.cup_position())
         with SessionWriter(
-            path, topics.DEPLOY_TOPICS + (topics.CUP_POSE,), meta, [("world.xml", "application/xml", sim.mjcf.encode())]
+            path, (*topics.DEPLOY_TOPICS, topics.CUP_POSE), meta, [("world.xml", "application/xml", sim.mjcf.encode())]
         ) as w:
             pipe = TickWriter(w, 90)
             held = nonfinite = 0

@@ -67,7 +67,8 @@ def test_deploy_records_every_trial_and_reports(policy_path: Path, poses: Path, 
 
 
 class _NaNPolicy:
-    meta: dict[str, Any] = {}
+    def __init__(self) -> None:
+        self.meta: dict[str, Any] = {}
 
     def __call__(self, image: np.ndarray) -> np.ndarray:
         return np.full(6, np.nan)
