@@ -14,10 +14,9 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[dev]'
 	@touch $(STAMP)
 
-## demo: record a 2-minute scripted teleop session in the sim and print its info
+## demo: the quickstart: record, slice, train, deploy, replay and view on the sim default (a few minutes)
 demo: $(STAMP)
-	@path=$$($(BIN)/demotape record --out recordings --minutes 2 | tail -n 1) && \
-	  $(BIN)/demotape info "$$path"
+	$(BIN)/demotape quickstart --out quickstart --force
 
 ## test: run the test suite
 test: $(STAMP)
@@ -39,4 +38,4 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/view_speed.py
 
 clean:
-	rm -rf $(VENV) recordings .pytest_cache
+	rm -rf $(VENV) recordings quickstart .pytest_cache

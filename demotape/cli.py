@@ -22,6 +22,7 @@ EXIT_INTERRUPTED = 130
 
 _EPILOG = """\
 examples:
+  demotape quickstart --out quickstart               the whole pipeline in a few minutes
   demotape record --out recordings --minutes 2      record a 2-minute scripted teleop session in the sim
   demotape info recordings/teleop-*.mcap            what a recording (or any MCAP file) holds
   demotape info FILE.mcap --json                    the same as one JSON object
@@ -332,6 +333,23 @@ def _add_deploy(sub: Any) -> None:
     p.set_defaults(func=_cmd_deploy)
 
 
+def _add_quickstart(sub: Any) -> None:
+    p = sub.add_parser(
+        "quickstart",
+        help="the whole pipeline on the sim default: record, slice, train, deploy, replay, view",
+        description="Records a few minutes of scripted demonstrations, slices one shard, trains a short CPU run, "
+        "deploys 3 closed-loop trials, replays the policy against the teacher and logs it all to Rerun; prints "
+        "each artifact's path and how to open it. A few minutes on a 2-core CPU.",
+    )
+    p.add_argument("--out", required=True, type=Path, metavar="DIR")
+    p.add_argument("--minutes", type=_positive_float, default=3.0, help="demonstration minutes (default: 3)")
+    p.add_argument("--image-size", type=int, default=96, help="policy input [px] (default: 96)")
+    p.add_argument("--epochs", type=int, default=8, help="training epochs (default: 8)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--force", action="store_true", help="replace an earlier quickstart in DIR")
+    p.set_defaults(func=_cmd_quickstart)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the `demotape` command."""
     parser = argparse.ArgumentParser(
@@ -353,6 +371,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_view(sub)
     _add_replay(sub)
     _add_deploy(sub)
+    _add_quickstart(sub)
     return parser
 
 
@@ -546,6 +565,24 @@ def _cmd_deploy(args: argparse.Namespace) -> int:
         report = deploy(config, progress=update)
     print_deploy(report)
     print(args.out / "report.json")
+    return 0
+
+
+def _cmd_quickstart(args: argparse.Namespace) -> int:
+    from demotape.player import QuickstartConfig, quickstart
+
+    config = QuickstartConfig(
+        out_dir=args.out,
+        minutes=args.minutes,
+        image_size=args.image_size,
+        epochs=args.epochs,
+        seed=args.seed,
+        force=args.force,
+    )
+    artifacts = quickstart(config, say=lambda line: print(line, file=sys.stderr))
+    print("\nartifacts:")
+    for a in artifacts:
+        print(f"  {a.what}: {a.path}\n      {a.open_with}")
     return 0
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from .deploy import DEFAULT_POSES, DeployConfig, TrialResult, deploy, load_poses
 from .errors import PlayerError
+from .quickstart import QuickstartConfig, quickstart
 from .replay import ReplayConfig, ReplayResult, metrics, replay
 from .session import SessionData, load_session
 from .view import blueprint, log_session, view
@@ -12,6 +13,7 @@ __all__ = [
     "DEFAULT_POSES",
     "DeployConfig",
     "PlayerError",
+    "QuickstartConfig",
     "ReplayConfig",
     "ReplayResult",
     "SessionData",
@@ -22,6 +24,7 @@ __all__ = [
     "load_session",
     "log_session",
     "metrics",
+    "quickstart",
     "replay",
     "view",
 ]
