@@ -350,6 +350,27 @@ def _add_quickstart(sub: Any) -> None:
     p.set_defaults(func=_cmd_quickstart)
 
 
+def _add_experiment(sub: Any) -> None:
+    p = sub.add_parser(
+        "experiment",
+        help="the paper's whole study in the sim (record, slice cup-4..20, train, deploy, results)",
+        description="Records 20 minutes of demonstrations, slices cup-4 ... cup-20, trains one policy per shard, "
+        "deploys each from 9 poses x 2 trials, and writes DIR/results.md (the Table I analog and success per shard "
+        "beside the paper's), results.json and success_vs_minutes.png. Resumable: a rerun skips finished stages.",
+    )
+    p.add_argument("--out", required=True, type=Path, metavar="DIR")
+    p.add_argument(
+        "--preset",
+        choices=("fast", "paper"),
+        default="fast",
+        help="fast: 64 px, 15 epochs (a CPU in about an hour); paper: 224 px, 30 epochs (a GPU)",
+    )
+    p.add_argument("--minutes", type=_minutes_list, default=(4.0, 8.0, 12.0, 16.0, 20.0), metavar="M,M,...")
+    p.add_argument("--poses", type=Path, metavar="FILE", help="deployment start poses (default: the 9 of the paper)")
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(func=_cmd_experiment)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the `demotape` command."""
     parser = argparse.ArgumentParser(
@@ -372,6 +393,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_replay(sub)
     _add_deploy(sub)
     _add_quickstart(sub)
+    _add_experiment(sub)
     return parser
 
 
@@ -583,6 +605,19 @@ def _cmd_quickstart(args: argparse.Namespace) -> int:
     print("\nartifacts:")
     for a in artifacts:
         print(f"  {a.what}: {a.path}\n      {a.open_with}")
+    return 0
+
+
+def _cmd_experiment(args: argparse.Namespace) -> int:
+    from demotape.player import ExperimentConfig, experiment
+
+    config = ExperimentConfig(
+        out_dir=args.out, preset=args.preset, minutes=args.minutes, poses=args.poses, seed=args.seed
+    )
+    rows = experiment(config, say=lambda line: print(line, file=sys.stderr))
+    for r in rows:
+        print(f"{r['name']}: {r['images']} images, success {100 * r['success_rate']:.0f}%")
+    print(args.out / "results.md")
     return 0
 
 

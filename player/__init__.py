@@ -4,14 +4,17 @@ from __future__ import annotations
 
 from .deploy import DEFAULT_POSES, DeployConfig, TrialResult, deploy, load_poses
 from .errors import PlayerError
+from .experiment import PRESETS, ExperimentConfig, experiment
 from .quickstart import QuickstartConfig, quickstart
 from .replay import ReplayConfig, ReplayResult, metrics, replay
 from .session import SessionData, load_session
 from .view import blueprint, log_session, view
 
 __all__ = [
+    "PRESETS",
     "DEFAULT_POSES",
     "DeployConfig",
+    "ExperimentConfig",
     "PlayerError",
     "QuickstartConfig",
     "ReplayConfig",
@@ -20,6 +23,7 @@ __all__ = [
     "TrialResult",
     "blueprint",
     "deploy",
+    "experiment",
     "load_poses",
     "load_session",
     "log_session",
