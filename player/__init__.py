@@ -11,10 +11,10 @@ from .session import SessionData, load_session
 from .view import blueprint, log_session, view
 
 __all__ = [
-    "PRESETS",
     "DEFAULT_POSES",
     "DeployConfig",
     "ExperimentConfig",
+    "PRESETS",
     "PlayerError",
     "QuickstartConfig",
     "ReplayConfig",
