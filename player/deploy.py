@@ -21,18 +21,27 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from demotape._version import __version__
 from demotape.recorder import (
-    FORMAT_VERSION,
     SESSION_METADATA,
     SUMMARY_METADATA,
     SessionWriter,
     Tick,
     TickWriter,
     session_filename,
+    sim_session_metadata,
     topics,
 )
-from demotape.robot import GoalSpec, RobotError, SimConfig, SimRobot, TeacherConfig, Twist, goal_error, load_workspace
+from demotape.robot import (
+    GoalSpec,
+    RobotError,
+    SimConfig,
+    SimRobot,
+    TeacherConfig,
+    Twist,
+    at_goal,
+    goal_error,
+    load_workspace,
+)
 from demotape.robot._geometry import rotvec_to_matrix
 
 from .errors import PlayerError
@@ -160,35 +169,19 @@ def _metadata(
     workspace: Any,
     goal: GoalSpec,
 ) -> dict[str, str]:
-    rate = sim.rate_hz
-    return {
-        "format_version": str(FORMAT_VERSION),
-        "session_id": session_id,
-        "kind": "deploy",
-        "task": "cup",
-        "robot": "sim:ur5e",
-        "started_at": started.isoformat().replace("+00:00", "Z"),
-        "clock": "sim: starts at the real start time, advances one period per tick",
-        "camera_width": str(sim.config.camera_width),
-        "camera_height": str(sim.config.camera_height),
-        "camera_fovy_deg": str(sim.config.fovy_deg),
-        "rates": json.dumps({"camera_hz": rate, "control_hz": rate, "recording_hz": 1.0}),
-        "seed": str(config.seed),
-        "safety_workspace": json.dumps(workspace.to_dict()),
-        "goal": json.dumps(goal.to_dict()),
-        "sim": json.dumps(sim.config.to_dict()),
-        "deploy_config": json.dumps(config.to_dict()),
-        "policy": json.dumps(
-            {
-                "path": str(config.policy),
-                "shard": policy.meta.get("shard"),
-                "epoch": policy.meta.get("epoch"),
-                "runtime": config.runtime,
-            }
-        ),
-        "trial": json.dumps({"pose": pose, "trial": trial}),
-        "demotape_version": __version__,
+    meta = sim_session_metadata("deploy", sim, session_id, started, config.seed, workspace, goal)
+    policy_info = {
+        "path": str(config.policy),
+        "shard": policy.meta.get("shard"),
+        "epoch": policy.meta.get("epoch"),
+        "runtime": config.runtime,
     }
+    meta.update(
+        deploy_config=json.dumps(config.to_dict()),
+        policy=json.dumps(policy_info),
+        trial=json.dumps({"pose": pose, "trial": trial}),
+    )
+    return meta
 
 
 def run_trial(config: DeployConfig, policy: Any, pose: dict[str, Any], trial: int) -> TrialResult:
@@ -243,7 +236,7 @@ def run_trial(config: DeployConfig, policy: Any, pose: dict[str, Any], trial: in
                         policy=net,
                     )
                 )
-                held = held + 1 if _at_goal(obs.ee_pose, sim.cup_position(), goal) else 0
+                held = held + 1 if at_goal(obs.ee_pose, sim.cup_position(), goal) else 0
                 if held >= hold_ticks:
                     success_tick = tick
                     break
@@ -277,12 +270,6 @@ def run_trial(config: DeployConfig, policy: Any, pose: dict[str, Any], trial: in
         loop_hz,
         path,
     )
-
-
-def _at_goal(pose: Any, cup: np.ndarray, goal: GoalSpec) -> bool:
-    from demotape.robot import at_goal
-
-    return at_goal(pose, cup, goal)
 
 
 def deploy(config: DeployConfig, progress: Callable[[str, int, int], None] | None = None) -> dict[str, Any]:

@@ -14,6 +14,7 @@ from .session import (
     TickWriter,
     record_session,
     session_filename,
+    sim_session_metadata,
 )
 from .topics import TopicSpec
 from .writer import SessionWriter
@@ -33,4 +34,5 @@ __all__ = [
     "TopicSpec",
     "record_session",
     "session_filename",
+    "sim_session_metadata",
 ]

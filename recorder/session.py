@@ -197,15 +197,20 @@ class TickWriter:
             self._cup, self._last_cup_ns = t.cup, s
 
 
-def _session_metadata(
-    config: RecordConfig, sim: SimRobot, teacher: ScriptedTeacher, session_id: str, started: datetime
+def sim_session_metadata(
+    kind: str, sim: SimRobot, session_id: str, started: datetime, seed: int, workspace: Any, goal: GoalSpec
 ) -> dict[str, str]:
+    """The `demotape.session` keys every sim session carries (docs/format.md), as MCAP metadata strings.
+
+    Stage-specific keys (the teacher and record config, or the deploy config and policy) are added by the
+    caller.
+    """
     rate = sim.rate_hz
     return {
         "format_version": str(FORMAT_VERSION),
         "session_id": session_id,
-        "kind": "teleop",
-        "task": config.task,
+        "kind": kind,
+        "task": "cup",
         "robot": "sim:ur5e",
         "started_at": started.isoformat().replace("+00:00", "Z"),
         "clock": "sim: starts at the real start time, advances one period per tick",
@@ -213,14 +218,22 @@ def _session_metadata(
         "camera_height": str(sim.config.camera_height),
         "camera_fovy_deg": str(sim.config.fovy_deg),
         "rates": json.dumps({"camera_hz": rate, "control_hz": rate, "recording_hz": 1.0}),
-        "seed": str(config.seed),
-        "safety_workspace": json.dumps(teacher.workspace.to_dict()),
-        "goal": json.dumps(teacher.goal.to_dict()),
-        "teacher": json.dumps(teacher.config.to_dict()),
+        "seed": str(seed),
+        "safety_workspace": json.dumps(workspace.to_dict()),
+        "goal": json.dumps(goal.to_dict()),
         "sim": json.dumps(sim.config.to_dict()),
-        "record_config": json.dumps(config.to_dict()),
         "demotape_version": __version__,
     }
+
+
+def _session_metadata(
+    config: RecordConfig, sim: SimRobot, teacher: ScriptedTeacher, session_id: str, started: datetime
+) -> dict[str, str]:
+    meta = sim_session_metadata("teleop", sim, session_id, started, config.seed, teacher.workspace, teacher.goal)
+    meta.update(
+        task=config.task, teacher=json.dumps(teacher.config.to_dict()), record_config=json.dumps(config.to_dict())
+    )
+    return meta
 
 
 def record_session(config: RecordConfig, progress: Callable[[int, int], None] | None = None) -> RecordResult:
