@@ -26,3 +26,15 @@ def sessions(inputs: list[Path] | None, out: Path, minutes: float = 20.0) -> lis
 
     print(f"recording a {minutes:g}-minute session to benchmark on (about {minutes * 6:.0f} s)...", flush=True)
     return [record_session(RecordConfig(out_dir=out, minutes=minutes)).path]
+
+
+def bare_mcap_iteration(paths: list[Path]) -> int:
+    """The baseline the reading benchmarks compare with: every message read by the mcap library, none decoded."""
+    from mcap.reader import make_reader
+
+    n = 0
+    for path in paths:
+        with open(path, "rb") as f:
+            for _ in make_reader(f).iter_messages():
+                n += 1
+    return n

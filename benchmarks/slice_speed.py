@@ -13,19 +13,9 @@ import shutil
 import tempfile
 from pathlib import Path
 
-from _common import median_seconds, sessions
-from mcap.reader import make_reader
+from _common import bare_mcap_iteration, median_seconds, sessions
 
 from demotape.dataset import SliceConfig, slice_sessions
-
-
-def bare_iteration(paths: list[Path]) -> int:
-    n = 0
-    for path in paths:
-        with open(path, "rb") as f:
-            for _ in make_reader(f).iter_messages():
-                n += 1
-    return n
 
 
 def main() -> None:
@@ -36,8 +26,8 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         paths = sessions(args.inputs, Path(tmp) / "rec")
         out = Path(tmp) / "shards"
-        messages = bare_iteration(paths)  # warms the page cache for both
-        bare = median_seconds(lambda: bare_iteration(paths), args.repeats)
+        messages = bare_mcap_iteration(paths)  # warms the page cache for both
+        bare = median_seconds(lambda: bare_mcap_iteration(paths), args.repeats)
 
         def run_slice() -> None:
             shutil.rmtree(out, ignore_errors=True)

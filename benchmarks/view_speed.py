@@ -13,8 +13,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from _common import median_seconds, sessions
-from mcap.reader import make_reader
+from _common import bare_mcap_iteration, median_seconds, sessions
 
 from demotape.player import view
 
@@ -27,12 +26,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         (path,) = sessions(args.inputs, Path(tmp) / "rec")[:1]
 
-        def bare() -> None:
-            with open(path, "rb") as f:
-                for _ in make_reader(f).iter_messages():
-                    pass
-
-        bare_s = median_seconds(bare, args.repeats)
+        bare_s = median_seconds(lambda: bare_mcap_iteration([path]), args.repeats)
         times = []
         for k in range(args.repeats):
             out = Path(tmp) / f"s{k}.rrd"
