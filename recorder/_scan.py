@@ -75,14 +75,38 @@ class _Broken(ValueError):
 
 
 def _decompress(chunk: Chunk) -> bytes:
+    """The chunk's records, every frame of them.
+
+    A compressed stream may hold several frames back to back (both formats allow it, and the reference readers
+    decode them all); the libraries' one-shot calls stop after the first.
+    """
     if chunk.compression == "zstd":
         import zstandard
 
-        return bytes(zstandard.decompress(chunk.data, chunk.uncompressed_size))
+        if chunk.uncompressed_size:  # the common case, one frame: the fast one-shot call
+            out = zstandard.decompress(chunk.data, chunk.uncompressed_size)
+            if len(out) == chunk.uncompressed_size:
+                return bytes(out)
+        # Several frames, or an empty chunk from a streaming encoder (its frame header has no content size).
+        # Read in pieces and stop past the stated size: that is enough to tell it is wrong, and a corrupt size
+        # never becomes one huge allocation.
+        reader = zstandard.ZstdDecompressor().stream_reader(bytes(chunk.data), read_across_frames=True)
+        parts, size = [], 0
+        while size <= chunk.uncompressed_size and (part := reader.read(1 << 20)):
+            parts.append(part)
+            size += len(part)
+        return b"".join(parts)
     if chunk.compression == "lz4":
         import lz4.frame
 
-        return bytes(lz4.frame.decompress(chunk.data))
+        parts, rest = [], bytes(chunk.data)
+        while rest:
+            frame = lz4.frame.LZ4FrameDecompressor()
+            parts.append(frame.decompress(rest))
+            if not frame.eof:
+                raise ValueError("truncated lz4 frame")
+            rest = frame.unused_data
+        return b"".join(parts)
     if chunk.compression == "":
         return bytes(chunk.data)
     raise ValueError(f"unsupported chunk compression {chunk.compression!r}")
@@ -149,6 +173,12 @@ def _scan_bytes(data: bytes | mmap.mmap, state: ScanState) -> Iterator[McapRecor
                     inner = _decompress(record)
                 except Exception as err:  # lz4 and zstd raise their own types
                     raise _Broken(offset, f"chunk at byte {offset} does not decompress: {err}") from None
+                if len(inner) != record.uncompressed_size:  # records lost (or invented) on the way
+                    raise _Broken(
+                        offset,
+                        f"chunk at byte {offset} decompresses to {len(inner)} bytes, not the "
+                        f"{record.uncompressed_size} its header says",
+                    )
                 if record.uncompressed_crc and zlib.crc32(inner) != record.uncompressed_crc:
                     raise _Broken(offset, f"chunk at byte {offset} fails its CRC")
                 state.chunks += 1
