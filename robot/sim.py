@@ -82,6 +82,15 @@ def _import_mujoco() -> Any:
     return mujoco
 
 
+def _clamp_norm(v: FloatArray, limit: float) -> FloatArray:
+    """v scaled down to norm `limit` if longer; the norm is taken without overflow for huge finite v."""
+    big = float(np.abs(v).max())
+    if big == 0.0:
+        return v
+    norm = big * float(np.linalg.norm(v / big))
+    return v if norm <= limit else v * (limit / norm)
+
+
 class SimRobot:
     """The simulated UR5e-like arm with an eye-in-hand camera, implementing `robot.protocol.Robot`.
 
@@ -171,9 +180,8 @@ class SimRobot:
         """Scales the linear and angular parts to the configured speed limits; non-finite becomes zero."""
         if not twist.is_finite():
             return Twist()
-        lin, ang = twist.linear, twist.angular
-        lin *= min(1.0, self.config.max_linear_speed / max(float(np.linalg.norm(lin)), 1e-12))
-        ang *= min(1.0, self.config.max_angular_speed / max(float(np.linalg.norm(ang)), 1e-12))
+        lin = _clamp_norm(twist.linear, self.config.max_linear_speed)
+        ang = _clamp_norm(twist.angular, self.config.max_angular_speed)
         return Twist.from_array(np.concatenate([lin, ang]))
 
     def set_joints(self, q: tuple[float, ...] | FloatArray) -> None:

@@ -7,6 +7,9 @@ import math
 import numpy as np
 import pytest
 
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
 from demotape.robot import HOME_JOINTS, RobotError, SimConfig, SimRobot, Twist
 
 
@@ -61,6 +64,41 @@ def test_speed_limits_clamp_the_applied_twist(sim: SimRobot) -> None:
     applied = sim.command(Twist(vx=5.0, wz=9.0))
     assert np.linalg.norm(applied.linear) == pytest.approx(sim.config.max_linear_speed)
     assert np.linalg.norm(applied.angular) == pytest.approx(sim.config.max_angular_speed)
+
+
+component = st.one_of(
+    st.floats(-50.0, 50.0, allow_nan=False),
+    st.sampled_from([float("nan"), float("inf"), -float("inf"), 0.0, 1e300]),
+)
+
+
+@pytest.fixture(scope="module")
+def tiny_sim() -> SimRobot:
+    with SimRobot(SimConfig(camera_width=16, camera_height=16)) as robot:
+        yield robot
+
+
+@settings(max_examples=300, deadline=None)
+@given(values=st.lists(component, min_size=6, max_size=6))
+def test_any_command_is_clamped_to_the_speed_limits_and_keeps_its_direction(
+    tiny_sim: SimRobot, values: list[float]
+) -> None:
+    wanted = Twist(*values)
+    applied = tiny_sim.clamp_twist(wanted)
+    if not all(math.isfinite(v) for v in values):
+        assert applied == Twist()  # anything non-finite: zero twist, not a partial one
+        return
+    for got, asked, limit in (
+        (applied.linear, wanted.linear, tiny_sim.config.max_linear_speed),
+        (applied.angular, wanted.angular, tiny_sim.config.max_angular_speed),
+    ):
+        assert np.linalg.norm(got) <= limit * (1 + 1e-9)
+        scale = np.abs(asked).max()
+        if scale == 0:
+            assert not got.any()
+            continue
+        unit = asked / scale / np.linalg.norm(asked / scale)  # no overflow for huge finite commands
+        np.testing.assert_allclose(got, unit * min(limit, scale * np.linalg.norm(asked / scale)), rtol=1e-9)
 
 
 def test_joint_speed_limit_holds(sim: SimRobot) -> None:
