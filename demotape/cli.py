@@ -86,6 +86,14 @@ def _add_record(sub: Any) -> None:
         default="zstd",
         help="MCAP chunk compression (default: zstd)",
     )
+    p.add_argument(
+        "--perturb",
+        type=float,
+        default=0.0,
+        metavar="F",
+        help="DART-style push during demos, std as a fraction of full stick: the arm drifts off and the teacher's "
+        "recorded corrections cover the states a policy's errors lead to (default: 0, off)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_record)
 
@@ -399,6 +407,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _cmd_record(args: argparse.Namespace) -> int:
     from demotape.recorder import RecordConfig, record_session
+    from demotape.robot import TeacherConfig
 
     from ._console import progress_bar
 
@@ -411,6 +420,7 @@ def _cmd_record(args: argparse.Namespace) -> int:
         realtime=args.realtime,
         workspace=args.workspace,
         compression=args.compression,
+        teacher=TeacherConfig(perturb=args.perturb),
     )
     with progress_bar("recording", unit="s", scale=1 / 30, enabled=not args.quiet) as update:
         result = record_session(config, progress=update)

@@ -275,7 +275,7 @@ def record_session(config: RecordConfig, progress: Callable[[int, int], None] | 
                     cx, cy, cz = (float(v) for v in sim.cup_position())  # as imaged, before the teacher acts
                     action = teacher.act(obs)
                     safety = workspace.safety_twist(obs.ee_pose)
-                    applied = sim.command(action.twist + safety)
+                    applied = sim.command(action.twist + action.disturbance + safety)
                     pipe.put(
                         Tick(
                             obs.stamp_ns,

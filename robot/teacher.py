@@ -53,6 +53,11 @@ class TeacherConfig:
         start_height_m: range of start heights above the cup rim [m].
         start_tilt_deg: largest start tilt of the camera axis from straight down [deg].
         start_yaw_deg: largest start yaw about the vertical from the home orientation [deg].
+        perturb: DART-style disturbance during demos, std of a slowly varying push as a fraction of full
+            stick (0 = off). It is added to the applied command but not to the recorded teleop twist, so the
+            arm drifts off the teacher's path and the demos show the teacher correcting it: the training
+            labels cover the states a policy's own errors lead to (Laskey et al., "DART", 2017).
+        perturb_tau_s: correlation time of the disturbance (an Ornstein-Uhlenbeck process) [s].
     """
 
     max_linear: float = 0.05
@@ -73,6 +78,8 @@ class TeacherConfig:
     start_height_m: tuple[float, float] = (0.12, 0.45)
     start_tilt_deg: float = 30.0
     start_yaw_deg: float = 90.0
+    perturb: float = 0.0
+    perturb_tau_s: float = 0.6
 
     def __post_init__(self) -> None:
         positive = (
@@ -82,6 +89,7 @@ class TeacherConfig:
             "gain_angular",
             "goal_hold_s",
             "demo_timeout_s",
+            "perturb_tau_s",
         )
         for name in positive:
             if not getattr(self, name) > 0:
@@ -89,7 +97,7 @@ class TeacherConfig:
         for name in ("deadzone", "move_cup_probability"):
             if not 0 <= getattr(self, name) < 1:
                 raise RobotError(f"TeacherConfig.{name} must be in [0, 1), got {getattr(self, name)}")
-        for name in ("noise", "reaction_delay_s", "stick_lag_s"):
+        for name in ("noise", "reaction_delay_s", "stick_lag_s", "perturb"):
             if getattr(self, name) < 0:
                 raise RobotError(f"TeacherConfig.{name} must be >= 0, got {getattr(self, name)}")
         for name in ("reposition_s", "cup_x", "cup_y", "start_offset_m", "start_height_m"):
@@ -110,10 +118,17 @@ class Phase(Enum):
 
 
 class TeacherAction(NamedTuple):
-    """The teacher's output at one tick: the joystick twist (end-effector frame) and the record button."""
+    """The teacher's output at one tick.
+
+    Attributes:
+        twist: the joystick twist (end-effector frame): what is recorded as the teleop command, the label.
+        recording: the record button.
+        disturbance: the DART push to add to the applied command (zero unless `perturb` > 0).
+    """
 
     twist: Twist
     recording: bool
+    disturbance: Twist = Twist()
 
 
 class ScriptedTeacher:
@@ -136,6 +151,7 @@ class ScriptedTeacher:
         delay_ticks = round(self.config.reaction_delay_s * sim.rate_hz)
         self._seen: deque[FloatArray] = deque(maxlen=delay_ticks + 1)
         self._stick = np.zeros(6)
+        self._push = np.zeros(6)
         self._home_rot = sim.ee_rotation()
         self.phase = Phase.REPOSITION
         self.demos_started = 0
@@ -152,7 +168,7 @@ class ScriptedTeacher:
         if self.phase is Phase.REPOSITION:
             if self._phase_ticks * self._dt >= self._reposition_len:
                 self._begin_demo()
-                return TeacherAction(self._joystick(), True)
+                return TeacherAction(self._joystick(), True, self._disturbance())
             return TeacherAction(self._reposition_twist(), False)
         if at_goal(obs.ee_pose, self.sim.cup_position(), self.goal):
             self._hold_ticks += 1
@@ -165,7 +181,7 @@ class ScriptedTeacher:
         if self._phase_ticks * self._dt >= self.config.demo_timeout_s:
             self._begin_reposition()
             return TeacherAction(Twist(), False)
-        return TeacherAction(self._joystick(), True)
+        return TeacherAction(self._joystick(), True, self._disturbance())
 
     # -- phases ---------------------------------------------------------------------------------------
 
@@ -176,6 +192,7 @@ class ScriptedTeacher:
         self._hold_ticks = 0
         self._seen.clear()
         self._stick = np.zeros(6)
+        self._push = np.zeros(6)
 
     def _begin_reposition(self, first: bool = False) -> None:
         cfg = self.config
@@ -244,6 +261,16 @@ class ScriptedTeacher:
         lin *= min(1.0, 0.2 / max(float(np.linalg.norm(lin)), 1e-12))
         ang *= min(1.0, 0.8 / max(float(np.linalg.norm(ang)), 1e-12))
         return Twist.from_array(np.concatenate([lin, ang]))
+
+    def _disturbance(self) -> Twist:
+        """The DART push for this tick: an Ornstein-Uhlenbeck process with std `perturb` of full stick."""
+        cfg = self.config
+        if cfg.perturb == 0:
+            return Twist()
+        a = self._dt / cfg.perturb_tau_s
+        self._push += -a * self._push + cfg.perturb * math.sqrt(2.0 * a) * self._rng.normal(0.0, 1.0, 6)
+        scale = np.array([cfg.max_linear] * 3 + [cfg.max_angular] * 3)
+        return Twist.from_array(np.clip(self._push, -1.0, 1.0) * scale)
 
     def _joystick(self) -> Twist:
         """The demo command: a delayed, lagging, noisy, dead-zoned, saturating 6-axis stick."""
