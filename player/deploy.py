@@ -21,6 +21,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from demotape._io import write_text_atomic
 from demotape.recorder import (
     SESSION_METADATA,
     SUMMARY_METADATA,
@@ -109,6 +110,8 @@ class DeployConfig:
         camera_size: rendered image size [px] (the policy resizes as in training).
         runtime: policy runtime, "onnxruntime" (fast on CPU) or "torch".
         cup_xy: the fixed cup position [m].
+        max_image_age_s: a tick whose camera frame is older than this commands zero twist (a frozen or
+            stalled camera must stop the arm, not let it act on an old view) [s].
         force: overwrite an earlier report in out_dir.
     """
 
@@ -121,6 +124,7 @@ class DeployConfig:
     camera_size: int = 224
     runtime: str = "onnxruntime"
     cup_xy: tuple[float, float] = (0.45, 0.0)
+    max_image_age_s: float = 0.2
     force: bool = False
 
     def __post_init__(self) -> None:
@@ -128,6 +132,8 @@ class DeployConfig:
             raise PlayerError(f"DeployConfig.trials must be >= 1, got {self.trials}")
         if not (self.timeout_s > 0 and math.isfinite(self.timeout_s)):
             raise PlayerError(f"DeployConfig.timeout_s must be > 0, got {self.timeout_s}")
+        if not self.max_image_age_s > 0:
+            raise PlayerError(f"DeployConfig.max_image_age_s must be > 0, got {self.max_image_age_s}")
 
     def to_dict(self) -> dict[str, Any]:
         """Plain values."""
@@ -148,6 +154,7 @@ class TrialResult(NamedTuple):
     final_tilt_deg: float
     steps: int
     nonfinite_outputs: int
+    stale_image_ticks: int
     loop_hz: float
     path: Path
 
@@ -209,23 +216,34 @@ def run_trial(config: DeployConfig, policy: Any, pose: dict[str, Any], trial: in
             path, (*topics.DEPLOY_TOPICS, topics.CUP_POSE), meta, [("world.xml", "application/xml", sim.mjcf.encode())]
         ) as w:
             pipe = TickWriter(w, 90)
-            held = nonfinite = 0
+            held = nonfinite = stale = 0
             success_tick: int | None = None
             start = time.perf_counter()
             max_ticks = round(config.timeout_s * sim.rate_hz)
+            max_age_ns = round(config.max_image_age_s * 1e9)
+            last_frame_ns: int | None = None
             for tick in range(max_ticks):
                 obs = sim.observe()
-                out = policy(obs.image)
-                if not np.all(np.isfinite(out)):
-                    nonfinite += 1
-                    out = np.zeros(6)
-                net = Twist.from_array(out)
-                safety = workspace.safety_twist(obs.ee_pose)
-                applied = sim.command(net + safety)
+                now = sim.now_ns()
+                if now - obs.stamp_ns > max_age_ns:
+                    # No new frame for too long: stop, whatever the policy or the workspace would say.
+                    stale += 1
+                    net = safety = Twist()
+                    applied = sim.command(Twist())
+                else:
+                    out = policy(obs.image)
+                    if not np.all(np.isfinite(out)):
+                        nonfinite += 1
+                        out = np.zeros(6)
+                    net = Twist.from_array(out)
+                    safety = workspace.safety_twist(obs.ee_pose)
+                    applied = sim.command(net + safety)
+                new_frame = obs.stamp_ns != last_frame_ns  # a frame is recorded once, when it arrives
+                last_frame_ns = obs.stamp_ns
                 pipe.put(
                     Tick(
-                        obs.stamp_ns,
-                        obs.image,
+                        now,
+                        obs.image if new_frame else None,
                         obs.ee_pose,
                         obs.joints,
                         Twist(),
@@ -234,6 +252,7 @@ def run_trial(config: DeployConfig, policy: Any, pose: dict[str, Any], trial: in
                         False,
                         cup,
                         policy=net,
+                        image_stamp=obs.stamp_ns,
                     )
                 )
                 held = held + 1 if at_goal(obs.ee_pose, sim.cup_position(), goal) else 0
@@ -251,6 +270,7 @@ def run_trial(config: DeployConfig, policy: Any, pose: dict[str, Any], trial: in
                 "final_height_m": final.height_m,
                 "final_tilt_deg": final.tilt_deg,
                 "nonfinite_policy_outputs": nonfinite,
+                "stale_image_ticks": stale,
                 "pose": pose["name"],
                 "trial": trial,
             }
@@ -267,6 +287,7 @@ def run_trial(config: DeployConfig, policy: Any, pose: dict[str, Any], trial: in
         final.tilt_deg,
         tick + 1,
         nonfinite,
+        stale,
         loop_hz,
         path,
     )
@@ -302,9 +323,7 @@ def deploy(config: DeployConfig, progress: Callable[[str, int, int], None] | Non
     if progress:
         progress("trials", total, total)
     report = _report(config, poses, results)
-    tmp = report_path.with_name(".report.json.tmp")
-    tmp.write_text(json.dumps(report, indent=2) + "\n")
-    tmp.replace(report_path)
+    write_text_atomic(report_path, json.dumps(report, indent=2) + "\n")
     return report
 
 

@@ -121,7 +121,7 @@ class Tick(NamedTuple):
     """Everything captured and commanded at one control tick (stamps on the session clock [ns])."""
 
     stamp: int
-    image: np.ndarray
+    image: np.ndarray | None  # None: no new camera frame this tick (a stalled camera in deployment)
     pose: Pose
     joints: JointState
     teleop: Twist
@@ -130,6 +130,7 @@ class Tick(NamedTuple):
     recording: bool
     cup: tuple[float, float, float]
     policy: Twist | None = None  # deployment sessions: the network's output
+    image_stamp: int | None = None  # the frame's capture time when it is not the tick's (a late camera)
 
 
 def session_filename(kind: str, started: datetime, session_id: str) -> str:
@@ -178,10 +179,12 @@ class TickWriter:
 
     def _write(self, t: Tick) -> None:
         w, s = self._writer, t.stamp
-        ok, jpeg = cv2.imencode(".jpg", cv2.cvtColor(t.image, cv2.COLOR_RGB2BGR), self._jpeg)
-        if not ok:
-            raise RecorderError("JPEG encoding failed")
-        w.write(IMAGE.name, s, ros2.compressed_image(s, CAMERA_FRAME, jpeg.tobytes()))
+        if t.image is not None:
+            ok, jpeg = cv2.imencode(".jpg", cv2.cvtColor(t.image, cv2.COLOR_RGB2BGR), self._jpeg)
+            if not ok:
+                raise RecorderError("JPEG encoding failed")
+            si = s if t.image_stamp is None else t.image_stamp
+            w.write(IMAGE.name, si, ros2.compressed_image(si, CAMERA_FRAME, jpeg.tobytes()))
         w.write(TELEOP_TWIST.name, s, ros2.twist_stamped(s, EE_FRAME, t.teleop))
         w.write(SAFETY_TWIST.name, s, ros2.twist_stamped(s, EE_FRAME, t.safety))
         w.write(ROBOT_TWIST.name, s, ros2.twist_stamped(s, EE_FRAME, t.applied))

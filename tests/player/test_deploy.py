@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib
 import json
 from pathlib import Path
 from typing import Any
@@ -14,6 +15,9 @@ from demotape.player import DEFAULT_POSES, DeployConfig, PlayerError, deploy, lo
 from demotape.player.deploy import run_trial
 from demotape.recorder.info import inspect_mcap
 from demotape.recorder.ros2 import deserialize
+from demotape.robot import Observation
+
+deploy_module = importlib.import_module("demotape.player.deploy")  # the package's `deploy` is the function
 
 POSES = """
 [[pose]]
@@ -98,3 +102,45 @@ def test_bad_pose_files_are_clear(tmp_path: Path) -> None:
         load_poses(tmp_path / "none.toml")
     (tmp_path / "p.json").write_text(json.dumps([{"offset": [0.1, 0, 0]}]))
     assert load_poses(tmp_path / "p.json")[0]["name"] == "pose-1"
+
+
+class _ConstantPolicy:
+    """Always asks to move along the camera's x axis at 3 cm/s."""
+
+    def __init__(self) -> None:
+        self.meta: dict[str, Any] = {}
+        self.calls = 0
+
+    def __call__(self, image: np.ndarray) -> np.ndarray:
+        self.calls += 1
+        return np.array([0.03, 0.0, 0.0, 0.0, 0.0, 0.0])
+
+
+class _FrozenCameraSim(deploy_module.SimRobot):
+    """A sim whose camera stops delivering new frames from tick 10 to tick 29: observe repeats tick 9's."""
+
+    def observe(self) -> Observation:
+        obs = super().observe()
+        tick = round((obs.stamp_ns - self._start_ns) * self.rate_hz / 1e9)
+        if tick == 9:
+            self.frozen = obs
+        return self.frozen if 10 <= tick < 30 else obs
+
+
+def test_no_new_image_for_over_0_2_s_commands_zero_twist(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(deploy_module, "SimRobot", _FrozenCameraSim)
+    config = DeployConfig(tmp_path / "unused.pt", tmp_path, timeout_s=40 / 30, camera_size=32)
+    policy = _ConstantPolicy()
+    result = run_trial(config, policy, load_poses(None)[5], 0)
+    # Ticks 10..15 see a frame at most 0.2 s old (6 periods) and act on it; ticks 16..29 stop the arm.
+    assert result.stale_image_ticks == 14 and policy.calls == result.steps - 14 == 26
+    with open(result.path, "rb") as f:
+        reader = make_reader(f)
+        applied = [
+            deserialize(m.data, "geometry_msgs/msg/TwistStamped").twist.linear.x
+            for _, _, m in reader.iter_messages(topics=["/robot/twist"])
+        ]
+    assert applied[16:30] == [0.0] * 14 and all(v != 0.0 for v in applied[:16] + applied[30:])
+    info = inspect_mcap(result.path)
+    assert info["topics"]["/camera/image/compressed"]["count"] == result.steps - 20  # frame 9 once, not 21 times
+    assert json.loads(info["metadata"]["demotape.summary"]["outcome"])["stale_image_ticks"] == 14
