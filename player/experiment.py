@@ -18,6 +18,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+from demotape._io import write_text_atomic
 from demotape.dataset import Shard, SliceConfig, slice_sessions
 from demotape.recorder import RecordConfig, record_session
 from demotape.trainer import TrainConfig, train
@@ -138,7 +139,7 @@ def _train(config: ExperimentConfig, shard: Path, say: Callable[[str], None]) ->
         ),
         say=lambda line: say(f"    {line}"),
     )
-    state.write_text(json.dumps({"complete": True}))
+    write_text_atomic(state, json.dumps({"complete": True}))
     return run / "model.pt"
 
 
@@ -167,9 +168,8 @@ def _deploy(config: ExperimentConfig, model: Path, name: str, say: Callable[[str
 def _results(config: ExperimentConfig, rows: list[dict[str, Any]]) -> None:
     s = config.settings()
     out = config.out_dir
-    (out / "results.json").write_text(
-        json.dumps({"preset": config.preset, "settings": asdict(s), "rows": rows}, indent=2) + "\n"
-    )
+    results = {"preset": config.preset, "settings": asdict(s), "rows": rows}
+    write_text_atomic(out / "results.json", json.dumps(results, indent=2) + "\n")
     lines = [
         f"# demotape experiment ({config.preset} preset)",
         "",
@@ -188,7 +188,7 @@ def _results(config: ExperimentConfig, rows: list[dict[str, Any]]) -> None:
             f"{'-' if paper is None else f'{100 * paper:.0f}%'} |"
         )
     lines += ["", "The paper reports success lowest at 4 minutes, rising with demo time, and 100% at 16 and 20.", ""]
-    (out / "results.md").write_text("\n".join(lines))
+    write_text_atomic(out / "results.md", "\n".join(lines))
     import matplotlib
 
     matplotlib.use("Agg")
