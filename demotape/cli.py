@@ -333,6 +333,12 @@ def _add_deploy(sub: Any) -> None:
         help="start poses x trials per pose (default: 9x2; the pose count must match the pose set)",
     )
     p.add_argument("--poses", type=Path, metavar="FILE", help="start poses, TOML [[pose]] tables or a JSON list")
+    p.add_argument(
+        "--workspace",
+        type=Path,
+        metavar="TOML",
+        help="safety workspace file (default: the cup scene's, robot/default_workspace.toml)",
+    )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--timeout", type=float, default=60.0, metavar="S", help="session seconds per trial (default: 60)")
     p.add_argument("--runtime", choices=("onnxruntime", "torch"), default="onnxruntime")
@@ -591,6 +597,7 @@ def _cmd_deploy(args: argparse.Namespace) -> int:
         seed=args.seed,
         timeout_s=args.timeout,
         runtime=args.runtime,
+        workspace=args.workspace,
         force=args.force,
     )
     with stage_progress(enabled=not args.quiet) as update:

@@ -110,6 +110,7 @@ class DeployConfig:
         camera_size: rendered image size [px] (the policy resizes as in training).
         runtime: policy runtime, "onnxruntime" (fast on CPU) or "torch".
         cup_xy: the fixed cup position [m].
+        workspace: safety workspace TOML file; None is the cup scene's default.
         max_image_age_s: a tick whose camera frame is older than this commands zero twist (a frozen or
             stalled camera must stop the arm, not let it act on an old view) [s].
         force: overwrite an earlier report in out_dir.
@@ -124,6 +125,7 @@ class DeployConfig:
     camera_size: int = 224
     runtime: str = "onnxruntime"
     cup_xy: tuple[float, float] = (0.45, 0.0)
+    workspace: Path | None = None
     max_image_age_s: float = 0.2
     force: bool = False
 
@@ -138,7 +140,7 @@ class DeployConfig:
     def to_dict(self) -> dict[str, Any]:
         """Plain values."""
         d = asdict(self)
-        for key in ("policy", "out_dir", "poses"):
+        for key in ("policy", "out_dir", "poses", "workspace"):
             d[key] = None if d[key] is None else str(d[key])
         return d
 
@@ -193,7 +195,11 @@ def _metadata(
 
 def run_trial(config: DeployConfig, policy: Any, pose: dict[str, Any], trial: int) -> TrialResult:
     """One closed-loop trial from a start pose; records it as a deploy session and returns its outcome."""
-    goal, workspace = GoalSpec(), load_workspace()
+    goal = GoalSpec()
+    try:
+        workspace = load_workspace(config.workspace)
+    except RobotError as err:
+        raise PlayerError(str(err)) from None
     hold_ticks = math.ceil(TeacherConfig().goal_hold_s * 30.0)
     # crc32, not hash(): str hashes change per process, and the trials must repeat from the seed.
     rng = np.random.default_rng([config.seed, zlib.crc32(pose["name"].encode()), trial])

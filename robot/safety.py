@@ -285,4 +285,7 @@ def load_workspace(path: str | Path | None = None) -> Workspace:
         raise RobotError(f"workspace file not found: {path}") from None
     except tomllib.TOMLDecodeError as err:
         raise RobotError(f"{where} is not valid TOML: {err}") from None
-    return Workspace.from_dict(raw)
+    try:
+        return Workspace.from_dict(raw)
+    except RobotError as err:
+        raise RobotError(f"{where}: {err}") from None

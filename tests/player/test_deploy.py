@@ -144,3 +144,16 @@ def test_no_new_image_for_over_0_2_s_commands_zero_twist(tmp_path: Path, monkeyp
     info = inspect_mcap(result.path)
     assert info["topics"]["/camera/image/compressed"]["count"] == result.steps - 20  # frame 9 once, not 21 times
     assert json.loads(info["metadata"]["demotape.summary"]["outcome"])["stale_image_ticks"] == 14
+
+
+def test_a_custom_workspace_is_used_and_recorded(tmp_path: Path) -> None:
+    ws = tmp_path / "ws.toml"
+    ws.write_text("gain = 3.0\n[[sphere]]\ncenter = [0.0, 0.0, 0.1625]\nradius = 0.8\n[tilt]\nmax_deg = 20.0\n")
+    config = DeployConfig(tmp_path / "unused.pt", tmp_path / "out", timeout_s=0.2, camera_size=32, workspace=ws)
+    config.out_dir.mkdir()
+    result = run_trial(config, _ConstantPolicy(), load_poses(None)[0], 0)
+    recorded = json.loads(inspect_mcap(result.path)["metadata"]["demotape.session"]["safety_workspace"])
+    assert recorded["gain"] == 3.0 and recorded["tilt"]["max_deg"] == 20.0
+    ws.write_text("[[sphere]]\nradius = 'big'\n")
+    with pytest.raises(PlayerError, match=r"ws\.toml: workspace volume"):
+        run_trial(config, _ConstantPolicy(), load_poses(None)[0], 0)
