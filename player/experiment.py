@@ -21,6 +21,7 @@ from typing import Any
 from demotape._io import write_text_atomic
 from demotape.dataset import Shard, SliceConfig, slice_sessions
 from demotape.recorder import RecordConfig, record_session
+from demotape.robot import TeacherConfig
 from demotape.trainer import TrainConfig, train
 
 from .deploy import DeployConfig, deploy
@@ -42,6 +43,10 @@ class Preset:
         fps: slice rate per second of recorded time; 16.6 makes the default teacher's 20 minutes (about
             205 s of button-on time) about the paper's 3399 images.
         lr: learning rate.
+        perturb: the teacher's DART push during demos (fraction of full stick; 0 = off).
+        checkpoint: which weights each shard deploys: "last" (the final epoch) or "best" (lowest validation
+            loss). With a few held-out demos the validation minimum is noisy and often an early, undertrained
+            epoch, so the study deploys the final one.
     """
 
     image_size: int
@@ -49,10 +54,18 @@ class Preset:
     batch_size: int = 32
     fps: float = 16.6
     lr: float = 1e-3
+    perturb: float = 0.0
+    checkpoint: str = "last"
+
+    def __post_init__(self) -> None:
+        if self.checkpoint not in ("last", "best"):
+            raise PlayerError(f"Preset.checkpoint must be 'last' or 'best', got {self.checkpoint!r}")
 
 
 PRESETS = {
-    "fast": Preset(image_size=64, epochs=15),  # fits the study in about an hour on a 2-core CPU
+    # Fits the study in about an hour on a 2-core CPU. DART demos are longer (the teacher corrects the push), so
+    # 20 minutes hold about 219 s of button-on time and 15.5 images per second keep Table I's counts.
+    "fast": Preset(image_size=64, epochs=15, fps=15.5, perturb=0.3),
     "paper": Preset(image_size=224, epochs=30),  # as the paper: 224 px, ResNet-18; meant for a GPU
 }
 
@@ -98,7 +111,10 @@ def _record(config: ExperimentConfig, say: Callable[[str], None]) -> Path:
     for stale in folder.glob("*.part") if folder.exists() else []:
         stale.unlink()  # a killed recording: start the session over, the study needs it whole
     say(f"1/5 recording {max(config.minutes):g} minutes of demonstrations")
-    return record_session(RecordConfig(out_dir=folder, minutes=max(config.minutes), seed=config.seed)).path
+    teacher = TeacherConfig(perturb=config.settings().perturb)
+    return record_session(
+        RecordConfig(out_dir=folder, minutes=max(config.minutes), seed=config.seed, teacher=teacher)
+    ).path
 
 
 def _slice(config: ExperimentConfig, session: Path, say: Callable[[str], None]) -> list[Path]:
@@ -120,9 +136,10 @@ def _train(config: ExperimentConfig, shard: Path, say: Callable[[str], None]) ->
     run = config.out_dir / "runs" / shard.name
     s = config.settings()
     state = run / "state.json"
+    weights = run / ("last.pt" if s.checkpoint == "last" else "model.pt")
     if state.exists() and json.loads(state.read_text()).get("complete"):
         say(f"3/5 training {shard.name}: done")
-        return run / "model.pt"
+        return weights
     resume = (run / "last.pt").exists()
     say(f"3/5 training {shard.name}{' (resuming)' if resume else ''}: {s.epochs} epochs at {s.image_size} px")
     train(
@@ -140,7 +157,7 @@ def _train(config: ExperimentConfig, shard: Path, say: Callable[[str], None]) ->
         say=lambda line: say(f"    {line}"),
     )
     write_text_atomic(state, json.dumps({"complete": True}))
-    return run / "model.pt"
+    return weights
 
 
 def _deploy(config: ExperimentConfig, model: Path, name: str, say: Callable[[str], None]) -> dict[str, Any]:
@@ -173,8 +190,9 @@ def _results(config: ExperimentConfig, rows: list[dict[str, Any]]) -> None:
     lines = [
         f"# demotape experiment ({config.preset} preset)",
         "",
-        f"Scripted teacher in the MuJoCo sim; {s.image_size} px, {s.epochs} epochs, slices at {s.fps:g} images per "
-        "second of recorded time; each policy deployed from 9 start poses x 2 trials.",
+        f"Scripted teacher in the MuJoCo sim (DART push {s.perturb:g} of full stick); {s.image_size} px, {s.epochs} "
+        f"epochs, slices at {s.fps:g} images per second of recorded time; each policy ({s.checkpoint} epoch's "
+        f"weights) deployed from 9 start poses x {config.trials} trials.",
         "",
         "| training set | demo time (min) | images | paper images | success | paper success |",
         "|---|---|---|---|---|---|",

@@ -5,7 +5,10 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from demotape.player import ExperimentConfig, experiment
+import pytest
+
+from demotape.player import ExperimentConfig, PlayerError, experiment
+from demotape.recorder.info import inspect_mcap
 
 POSES = '[{"name": "near", "offset": [0.03, 0.0, 0.0]}, {"name": "side", "offset": [-0.06, 0.05, 0.04]}]'
 
@@ -39,3 +42,13 @@ def test_experiment_runs_every_stage_and_resumes(tmp_path: Path) -> None:
         "4/5 deploying cup-0.6: 1 trials per pose",
     ]
     assert [r["images"] for r in rows2] == [r["images"] for r in rows]
+    # The fast preset records DART demos and deploys each run's final epoch.
+    teacher = json.loads(inspect_mcap(next(study.glob("recordings/*.mcap")))["metadata"]["demotape.session"]["teacher"])
+    assert teacher["perturb"] == 0.3
+    report = json.loads((study / "deploy" / "cup-0.3" / "report.json").read_text())
+    assert report["config"]["policy"] == str(study / "runs" / "cup-0.3" / "last.pt")
+
+
+def test_a_preset_checkpoint_must_be_last_or_best(tmp_path: Path) -> None:
+    with pytest.raises(PlayerError, match="'last' or 'best'"):
+        ExperimentConfig(tmp_path, overrides={"checkpoint": "final"}).settings()
