@@ -17,18 +17,20 @@ from .topics import RECORDING
 
 def _button_stats(times: list[int], values: list[bool], end_ns: int) -> tuple[float, int]:
     """Recorded (button-on) seconds and the number of off->on presses, from the button topic."""
-    order = np.argsort(np.asarray(times, dtype=np.int64), kind="stable")
-    t = np.asarray(times, dtype=np.int64)[order]
+    # MCAP log times are uint64: a foreign or corrupt file may use the top bit, which int64 cannot hold.
+    order = np.argsort(np.asarray(times, dtype=np.uint64), kind="stable")
+    t = np.asarray(times, dtype=np.uint64)[order]
     v = np.asarray(values, dtype=bool)[order]
     # Each message's state holds until the next message; the last one until the end of the file.
-    until = np.append(t[1:], max(end_ns, int(t[-1])))
+    until = np.empty_like(t)
+    until[:-1], until[-1] = t[1:], max(end_ns, int(t[-1]))
     recorded_ns = int(np.sum((until - t)[v]))
     presses = int(v[0]) + int(np.sum(v[1:] & ~v[:-1]))
     return recorded_ns / 1e9, presses
 
 
 def _topic_stats(times: list[int]) -> dict[str, Any]:
-    t = np.sort(np.asarray(times, dtype=np.int64))
+    t = np.sort(np.asarray(times, dtype=np.uint64))
     span = (int(t[-1]) - int(t[0])) / 1e9 if len(t) > 1 else 0.0
     gaps = np.diff(t)
     return {

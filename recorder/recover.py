@@ -88,8 +88,9 @@ def _copy(src: Path, out: object, state: ScanState) -> tuple[int | None, dict[st
     kept = dropped = 0
     for rec in scan(src, state):
         if isinstance(rec, Header):
-            writer = Writer(out, compression=CompressionType.ZSTD)  # type: ignore[arg-type]
-            writer.start(profile=rec.profile, library=rec.library)
+            if writer is None:  # a repeated header would restart the output mid-file
+                writer = Writer(out, compression=CompressionType.ZSTD)  # type: ignore[arg-type]
+                writer.start(profile=rec.profile, library=rec.library)
             continue
         if writer is None:
             # Every valid MCAP opens with a header; without one nothing after it can be trusted.
