@@ -24,7 +24,7 @@ test: $(STAMP)
 
 ## lint: ruff and mypy on the library code
 lint: $(STAMP)
-	$(BIN)/ruff check demotape robot recorder dataset trainer player tests benchmarks
+	$(BIN)/ruff check demotape robot recorder dataset trainer player tests benchmarks tools
 	$(BIN)/mypy demotape robot recorder dataset trainer player
 
 ## bench: the benchmarks (each records its own 20-minute session; several minutes in all)

@@ -6,6 +6,7 @@ flag, by demotape's names, or by type when there is exactly one candidate) and o
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 from collections import defaultdict
 from dataclasses import dataclass, field
@@ -33,6 +34,7 @@ TWIST_TYPES = (TWIST_STAMPED, TWIST)
 _USABLE = {*IMAGE_TYPES, *TWIST_TYPES, POSE_STAMPED, BOOL}
 _RAW_ENCODINGS = {"rgb8": cv2.COLOR_RGB2BGR, "bgr8": None, "mono8": None}
 RAW_JPEG_QUALITY = 95
+_MAX_STAMP_NS = 2**63 - 1
 
 
 @dataclass
@@ -163,6 +165,10 @@ def _jpeg_of(msg: Any, msgtype: str) -> bytes | None:
                 f"raw image encoding {msg.encoding!r} unsupported; supported: {', '.join(_RAW_ENCODINGS)}"
             )
         channels = 1 if msg.encoding == "mono8" else 3
+        if not (
+            msg.width and msg.height and msg.step >= msg.width * channels and len(msg.data) == msg.height * msg.step
+        ):
+            return None  # the pixels do not fill the size the header claims
         rows = np.asarray(msg.data, np.uint8).reshape(msg.height, msg.step)
         image = rows[:, : msg.width * channels].reshape(msg.height, msg.width, channels)
         code = _RAW_ENCODINGS[msg.encoding]
@@ -182,6 +188,28 @@ def _sorted(stamps: list[int], what: str, warnings: list[str]) -> npt.NDArray[np
     return np.argsort(arr, kind="stable")
 
 
+def _drop_unstorable_times(raw: _Raw, warnings: list[str]) -> None:
+    """Drops messages logged after 2^63 - 1 ns: MCAP allows them (uint64), int64 stamps cannot hold them."""
+    late = 0
+    for topic, items in raw.payloads.items():
+        kept = [(t, d) for t, d in items if t <= _MAX_STAMP_NS]
+        late += len(items) - len(kept)
+        raw.payloads[topic] = kept
+    if late:
+        warnings.append(f"{late} messages have log times beyond 2^63 - 1 ns (corrupt?); skipped")
+
+
+def _decoded(raw: _Raw, topic: str, msgtype: str, warnings: list[str]) -> list[tuple[int, Any]]:
+    """(log time, message) of each message of `topic` that decodes; warns once about those that do not."""
+    out = []
+    for log_time, data in raw.payloads[topic]:
+        with contextlib.suppress(RecorderError):
+            out.append((log_time, deserialize(data, msgtype)))
+    if len(out) < len(raw.payloads[topic]):
+        warnings.append(f"{len(raw.payloads[topic]) - len(out)} {topic} messages are not valid {msgtype}; skipped")
+    return out
+
+
 def _decode_images(
     raw: _Raw, topic: str, warnings: list[str], dropped: dict[str, int]
 ) -> tuple[Any, list[bytes | None]]:
@@ -189,7 +217,12 @@ def _decode_images(
     stamps: list[int] = []
     images: list[bytes | None] = []
     for log_time, data in raw.payloads[topic]:
-        msg = deserialize(data, msgtype)
+        try:
+            msg = deserialize(data, msgtype)
+        except RecorderError:  # a corrupt message is a bad frame, as a corrupt JPEG is
+            stamps.append(log_time)
+            images.append(None)
+            continue
         stamps.append(_stamp(msg, log_time))
         images.append(_jpeg_of(msg, msgtype))
     order = _sorted(stamps, "image", warnings)
@@ -205,8 +238,7 @@ def _decode_images(
 def _decode_twists(raw: _Raw, topic: str, warnings: list[str], dropped: dict[str, int]) -> tuple[Any, Any]:
     msgtype = raw.msgtypes[topic]
     stamps, values = [], []
-    for log_time, data in raw.payloads[topic]:
-        msg = deserialize(data, msgtype)
+    for log_time, msg in _decoded(raw, topic, msgtype, warnings):
         body = msg.twist if msgtype == TWIST_STAMPED else msg
         stamps.append(_stamp(msg, log_time))
         values.append((body.linear.x, body.linear.y, body.linear.z, body.angular.x, body.angular.y, body.angular.z))
@@ -223,8 +255,7 @@ def _decode_poses(raw: _Raw, topic: str | None, warnings: list[str]) -> tuple[An
     if topic is None:
         return np.zeros(0, np.int64), np.zeros((0, 7))
     stamps, values = [], []
-    for log_time, data in raw.payloads[topic]:
-        msg = deserialize(data, POSE_STAMPED)
+    for log_time, msg in _decoded(raw, topic, POSE_STAMPED, warnings):
         p, q = msg.pose.position, msg.pose.orientation
         stamps.append(_stamp(msg, log_time))
         values.append((p.x, p.y, p.z, q.x, q.y, q.z, q.w))
@@ -248,6 +279,7 @@ def read_input(path: Path, image_topic: str | None = None, twist_topic: str | No
     dropped: dict[str, int] = {}
     if raw.broken is not None:
         warnings.append(f"truncated or incomplete file ({raw.broken}); using what is complete")
+    _drop_unstorable_times(raw, warnings)
     demotape = raw.kind == "demotape"
     img_topic = _choose(raw, IMAGE_TYPES, image_topic, session_topics.IMAGE.name if demotape else None, "image")
     tw_topic = _choose(raw, TWIST_TYPES, twist_topic, session_topics.TELEOP_TWIST.name if demotape else None, "twist")
@@ -265,7 +297,7 @@ def read_input(path: Path, image_topic: str | None = None, twist_topic: str | No
     pose_stamps, poses = _decode_poses(raw, pose_topic, warnings)
     button_stamps = button_on = None
     if button is not None:
-        pairs = sorted((t, bool(deserialize(d, BOOL).data)) for t, d in raw.payloads[button])
+        pairs = sorted((t, bool(msg.data)) for t, msg in _decoded(raw, button, BOOL, warnings))
         button_stamps = np.array([t for t, _ in pairs], dtype=np.int64)
         button_on = np.array([v for _, v in pairs], dtype=bool)
     session = raw.metadata.get(SESSION_METADATA, {})

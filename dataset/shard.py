@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -14,6 +15,39 @@ from ._write import MANIFEST
 from .errors import DatasetError
 
 READABLE_VERSIONS = (1,)
+
+
+def _check_structure(manifest: dict[str, Any], path: Path) -> None:
+    """The keys and types every reader relies on; a tampered manifest fails here with one line."""
+    for key in ("files", "twist", "frames"):
+        if key not in manifest:
+            raise DatasetError(f"{path} lacks {key!r}: tampered or truncated")
+    files, twist, frames = manifest["files"], manifest["twist"], manifest["frames"]
+    if not isinstance(frames, int) or frames < 0:
+        raise DatasetError(f"{path}: 'frames' must be a count, got {frames!r}: tampered?")
+    if not isinstance(files, list):
+        raise DatasetError(f"{path}: 'files' must be a list, got {type(files).__name__}: tampered?")
+    for k, entry in enumerate(files):
+        if not (
+            isinstance(entry, dict)
+            and isinstance(entry.get("name"), str)
+            and Path(entry["name"]).name == entry["name"]  # a plain name: nothing outside the shard is read
+            and entry["name"] not in ("", ".", "..")
+            and isinstance(entry.get("rows"), int)
+            and isinstance(entry.get("bytes"), int)
+            and isinstance(entry.get("sha256"), str)
+        ):
+            raise DatasetError(f"{path}: files[{k}] needs a plain name, rows, bytes and sha256: tampered?")
+    for key in ("mean", "std"):
+        values = twist.get(key) if isinstance(twist, dict) else None
+        if not (
+            isinstance(values, list)
+            and len(values) == 6
+            and all(isinstance(v, int | float) and math.isfinite(v) for v in values)
+        ):
+            raise DatasetError(f"{path}: twist {key} must be 6 finite numbers, got {values!r}: tampered?")
+    if any(v <= 0 for v in twist["std"]):
+        raise DatasetError(f"{path}: twist std must be positive, got {twist['std']}: tampered?")
 
 
 class Shard:
@@ -38,15 +72,15 @@ class Shard:
             raise DatasetError(f"{self.path} is not a shard: no {MANIFEST}") from None
         except (ValueError, UnicodeDecodeError) as err:
             raise DatasetError(f"{manifest_path} is not valid JSON: {err}") from None
+        if not isinstance(self.manifest, dict):
+            raise DatasetError(f"{manifest_path} is not a shard manifest (a JSON {type(self.manifest).__name__})")
         version = self.manifest.get("format_version")
         if self.manifest.get("kind") != "demotape.shard" or version not in READABLE_VERSIONS:
             raise DatasetError(
                 f"{manifest_path}: not a demotape shard manifest of a readable version "
                 f"(kind {self.manifest.get('kind')!r}, format_version {version!r}; readable: {READABLE_VERSIONS})"
             )
-        for key in ("files", "twist", "frames"):
-            if key not in self.manifest:
-                raise DatasetError(f"{manifest_path} lacks {key!r}: tampered or truncated")
+        _check_structure(self.manifest, manifest_path)
         if verify:
             self.verify()
 

@@ -670,5 +670,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     except _library_errors() as err:
         if args.debug:
             traceback.print_exc()
-        print(f"demotape {args.command}: error: {err}", file=sys.stderr)
+        # One line whatever the message holds (a YAML or state-dict error quotes lines of its input).
+        print(f"demotape {args.command}: error: {' '.join(str(err).split())}", file=sys.stderr)
         return EXIT_ERROR

@@ -159,7 +159,8 @@ def _shard_sessions(path: Path) -> list[tuple[SessionData, npt.NDArray[np.int64]
     from .session import Series
 
     try:
-        table = Shard(path).table(["stamp_ns", "session_id", "demo_index", "split", "image", *AXES])
+        # Verified: a modified shard would be replayed without a word otherwise (Parquet has no checksums on).
+        table = Shard(path, verify=True).table(["stamp_ns", "session_id", "demo_index", "split", "image", *AXES])
     except DatasetError as err:
         raise PlayerError(str(err)) from None
     split = np.array(table.column("split").to_pylist())

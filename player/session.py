@@ -16,6 +16,7 @@ from demotape.recorder.ros2 import deserialize
 
 from .errors import PlayerError
 
+_MAX_STAMP_NS = 2**63 - 1
 TWIST_TOPICS = {
     "teleop": topics.TELEOP_TWIST.name,
     "safety": topics.SAFETY_TWIST.name,
@@ -106,22 +107,22 @@ def load_session(path: str | Path) -> SessionData:
         PlayerError: not readable, or no camera images.
     """
     path = Path(path)
-    wanted = {
-        topics.IMAGE.name,
-        topics.EE_POSE.name,
-        topics.RECORDING.name,
-        topics.CUP_POSE.name,
-        *TWIST_TOPICS.values(),
-    }
+    # Each topic is read only with the type the format gives it; a foreign type on a known name is skipped.
+    wanted = {spec.name: (spec.msgtype,) for spec in (topics.IMAGE, topics.EE_POSE, topics.RECORDING, topics.CUP_POSE)}
+    wanted |= {name: (topics.TELEOP_TWIST.msgtype, "geometry_msgs/msg/Twist") for name in TWIST_TOPICS.values()}
     images: list[tuple[int, bytes]] = []
     rows: dict[str, list[tuple[int, tuple[float, ...]]]] = defaultdict(list)
+    foreign: dict[str, str] = {}
     try:
-        stream = McapStream(path, topics=wanted)
+        stream = McapStream(path, topics=set(wanted))
         for m in stream:
-            if m.encoding != "cdr" or m.schema is None:
+            if m.encoding != "cdr" or m.schema not in wanted[m.topic]:
+                foreign[m.topic] = f"{m.schema or 'no schema'} ({m.encoding})"
                 continue
             msg = deserialize(m.data, m.schema)
             t = _stamp(msg, m.log_time)
+            if t > _MAX_STAMP_NS:  # a uint64 log time past int64 (corrupt): no stamp array can hold it
+                continue
             if m.topic == topics.IMAGE.name:
                 images.append((t, msg.data.tobytes()))
             elif m.topic in (topics.EE_POSE.name, topics.CUP_POSE.name):
@@ -135,7 +136,9 @@ def load_session(path: str | Path) -> SessionData:
     except RecorderError as err:
         raise PlayerError(str(err)) from None
     if not images:
-        raise PlayerError(f"{path} has no images on {topics.IMAGE.name}")
+        kind = foreign.get(topics.IMAGE.name)
+        found = f" (it carries {kind}, not {topics.IMAGE.msgtype})" if kind else ""
+        raise PlayerError(f"{path} has no images on {topics.IMAGE.name}{found}")
     images.sort(key=lambda r: r[0])
     twists = {name: _series(rows[topic], 6) for name, topic in TWIST_TOPICS.items() if rows.get(topic)}
     cup = _series(rows[topics.CUP_POSE.name], 7) if rows.get(topics.CUP_POSE.name) else None

@@ -262,6 +262,11 @@ def view(
     """
     from .session import load_session, run_policy
 
+    out = None if save is None else Path(save)
+    if out is not None and out.exists():
+        raise PlayerError(f"{out} exists; choose another name or delete it")
+    if out is not None and not out.parent.is_dir():
+        raise PlayerError(f"cannot write {out}: {out.parent} is not a directory")
     session = load_session(session_path)
     policy_twists = None
     if policy_path is not None:
@@ -274,20 +279,25 @@ def view(
         policy_twists = run_policy(policy, session)
     rec = new_recording(session.path.stem, session.session_id)
     bp = blueprint()
-    out: Path | None = None
-    if save is not None:
-        out = Path(save)
-        if out.exists():
-            raise PlayerError(f"{out} exists; choose another name or delete it")
-        tmp = out.with_name(out.name + ".part")
-        rec.save(str(tmp), default_blueprint=bp)
-    elif spawn:
-        rec.spawn(default_blueprint=bp)
-    elif serve:
-        print(rec.serve_grpc(default_blueprint=bp))
-    log_session(rec, session, policy_twists)
-    rec.flush()
-    if out is not None:
+    if out is None:
+        if spawn:
+            rec.spawn(default_blueprint=bp)
+        elif serve:
+            print(rec.serve_grpc(default_blueprint=bp))
+        log_session(rec, session, policy_twists)
+        rec.flush()
+        return None
+    tmp = out.with_name(out.name + ".part")
+    try:
+        try:
+            rec.save(str(tmp), default_blueprint=bp)
+        except RuntimeError as err:  # rerun reports I/O failures as RuntimeError
+            raise PlayerError(f"cannot write {out}: {err}") from None
+        log_session(rec, session, policy_twists)
+        rec.flush()
         rec.disconnect()
-        tmp.replace(out)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    tmp.replace(out)
     return out

@@ -56,8 +56,18 @@ def serialize(msg: Any, msgtype: str) -> bytes:
 
 
 def deserialize(data: bytes | memoryview, msgtype: str) -> Any:
-    """A message object from CDR bytes."""
-    return typestore().deserialize_cdr(data, msgtype)
+    """A message object from CDR bytes.
+
+    Raises:
+        RecorderError: the type is unknown, or the bytes are not a valid message of it.
+    """
+    store = typestore()
+    if msgtype not in store.types:
+        raise RecorderError(f"unknown ROS 2 message type {msgtype!r}")
+    try:
+        return store.deserialize_cdr(data, msgtype)
+    except Exception as err:  # rosbags' decoder raises assorted types on truncated or corrupt bytes
+        raise RecorderError(f"corrupt {msgtype} message ({len(data)} bytes): {type(err).__name__}: {err}") from None
 
 
 def _header(stamp_ns: int, frame_id: str) -> Any:

@@ -37,7 +37,8 @@ def load(path: str | Path) -> dict[str, Any]:
     try:
         data = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as err:  # torch raises many types for a corrupt or foreign file
-        raise TrainerError(f"{path} is not a readable checkpoint: {str(err).splitlines()[0]}") from None
+        detail = (str(err).splitlines() or [type(err).__name__])[0]
+        raise TrainerError(f"{path} is not a readable checkpoint (corrupt, truncated, not torch): {detail}") from None
     if not isinstance(data, dict) or data.get("kind") != KIND:
         raise TrainerError(f"{path} is not a demotape policy checkpoint")
     if data.get("format_version") not in READABLE_VERSIONS:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 import torch
@@ -29,16 +29,27 @@ def _inputs(policy: Policy, n: int = 4, seed: int = 0) -> torch.Tensor:
     return torch.randn((n, 3, policy.image_size, policy.image_size), generator=g)
 
 
+def _check_output(out: str | Path, force: bool) -> Path:
+    """Refuses an output that exists (without force) or whose directory does not, before any work."""
+    out = Path(out)
+    if out.exists() and not force:
+        raise TrainerError(f"{out} exists; pass --force to overwrite it")
+    if out.is_dir():
+        raise TrainerError(f"{out} is a directory; give a file name")
+    if not out.parent.is_dir():
+        raise TrainerError(f"cannot write {out}: {out.parent} is not a directory")
+    return out
+
+
 def export_onnx(checkpoint: str | Path, out: str | Path, force: bool = False) -> ExportReport:
     """Writes the policy as ONNX: input `image` (Bx3xSxS float32, ImageNet-normalised RGB), output `twist`
     (Bx6, physical units); the image size and twist stats go in the model's metadata.
 
     Raises:
-        TrainerError: the output exists (without force), or the export differs from torch beyond 1e-4.
+        TrainerError: an unreadable checkpoint, an output that exists (without force) or has no directory, or
+            an export that differs from torch beyond 1e-4.
     """
-    out = Path(out)
-    if out.exists() and not force:
-        raise TrainerError(f"{out} exists; pass --force to overwrite it")
+    out = _check_output(out, force)
     policy = Policy.load(checkpoint)
     x = _inputs(policy)
     tmp = out.with_name(out.name + ".tmp")
@@ -47,6 +58,20 @@ def export_onnx(checkpoint: str | Path, out: str | Path, force: bool = False) ->
         import onnxruntime
     except ImportError:
         raise TrainerError("ONNX export needs onnx and onnxruntime: pip install onnx onnxruntime") from None
+    try:
+        diff = _write_onnx(policy, x, tmp, onnx, onnxruntime)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    if not diff <= TOLERANCE:
+        tmp.unlink(missing_ok=True)
+        raise TrainerError(f"ONNX output differs from torch by {diff:.2e} (> {TOLERANCE}); nothing written")
+    os.replace(tmp, out)
+    return ExportReport(out, "onnx", diff)
+
+
+def _write_onnx(policy: Policy, x: torch.Tensor, tmp: Path, onnx: Any, onnxruntime: Any) -> float:
+    """Writes the ONNX model with its metadata to `tmp`; returns its largest difference from torch."""
     torch.onnx.export(
         policy.model,
         (x,),
@@ -71,19 +96,12 @@ def export_onnx(checkpoint: str | Path, out: str | Path, force: bool = False) ->
     got = session.run(["twist"], {"image": x.numpy()})[0]
     with torch.inference_mode():
         want = policy.model(x).numpy()
-    diff = float(np.max(np.abs(got - want)))
-    if not diff <= TOLERANCE:
-        tmp.unlink(missing_ok=True)
-        raise TrainerError(f"ONNX output differs from torch by {diff:.2e} (> {TOLERANCE}); nothing written")
-    os.replace(tmp, out)
-    return ExportReport(out, "onnx", diff)
+    return float(np.max(np.abs(got - want)))
 
 
 def export_torchscript(checkpoint: str | Path, out: str | Path, force: bool = False) -> ExportReport:
     """Writes the policy as TorchScript (same input and output as the ONNX export)."""
-    out = Path(out)
-    if out.exists() and not force:
-        raise TrainerError(f"{out} exists; pass --force to overwrite it")
+    out = _check_output(out, force)
     policy = Policy.load(checkpoint)
     x = _inputs(policy)
     with torch.inference_mode():
@@ -92,6 +110,10 @@ def export_torchscript(checkpoint: str | Path, out: str | Path, force: bool = Fa
     if not diff <= TOLERANCE:
         raise TrainerError(f"TorchScript output differs from torch by {diff:.2e} (> {TOLERANCE}); nothing written")
     tmp = out.with_name(out.name + ".tmp")
-    traced.save(str(tmp))
+    try:
+        traced.save(str(tmp))
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
     os.replace(tmp, out)
     return ExportReport(out, "torchscript", diff)

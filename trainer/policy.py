@@ -104,8 +104,13 @@ class Policy:
             net = TwistNet(config)
             net.load_state_dict(data["state_dict"])
         except (KeyError, TypeError, RuntimeError) as err:
-            raise TrainerError(f"{path}: weights do not match the recorded architecture: {str(err)[:200]}") from None
-        model = PhysicalTwistNet(net, data["twist_mean"], data["twist_std"]).to(device)
+            # load_state_dict lists every mismatch on its own line; one line of it names the problem.
+            detail = " ".join(str(err).split())[:200]
+            raise TrainerError(f"{path}: weights do not match the recorded architecture: {detail}") from None
+        stats = [data.get(key) for key in ("twist_mean", "twist_std")]
+        if not all(isinstance(v, list) and len(v) == 6 and all(isinstance(x, int | float) for x in v) for v in stats):
+            raise TrainerError(f"{path}: twist_mean and twist_std must hold 6 numbers each: not a usable checkpoint")
+        model = PhysicalTwistNet(net, *stats).to(device)  # type: ignore[arg-type]
         meta = {k: v for k, v in data.items() if k != "state_dict"}
         return cls(model, config.image_size, meta, torch.device(device), runtime)
 

@@ -132,13 +132,21 @@ def _device(name: str) -> torch.device:
     return torch.device(name)
 
 
-def _prepare_run_dir(config: TrainConfig) -> None:
+def _check_run_dir(config: TrainConfig) -> None:
     out = config.out_dir
     has_run = (out / LAST).exists() or (out / BEST).exists()
     if config.resume and not (out / LAST).exists():
         raise TrainerError(f"--resume: {out / LAST} does not exist")
     if has_run and not (config.resume or config.force):
         raise TrainerError(f"{out} holds a run; pass --resume to continue it or --force to start over")
+    existing = next(p for p in (out, *out.absolute().parents) if p.exists())
+    if not existing.is_dir():
+        raise TrainerError(f"cannot create {out}: {existing} is not a directory")
+
+
+def _prepare_run_dir(config: TrainConfig) -> None:
+    """Creates the run directory (clearing an old run with force), once the inputs have proven readable."""
+    out = config.out_dir
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as err:
@@ -240,7 +248,7 @@ def train(
     device = _device(config.device)
     dist = _dist_setup(device)
     if dist.rank == 0:
-        _prepare_run_dir(config)
+        _check_run_dir(config)
     torch.manual_seed(config.seed)
     try:
         shard = Shard(config.shard, verify=True)
@@ -268,6 +276,8 @@ def train(
     )
     val_loader = make_loader(val_ds, 64, shuffle=False, workers=config.workers, device=device, backend="thread")
     model: nn.Module = _build_model(config, say if dist.rank == 0 else lambda line: None).to(device)
+    if dist.rank == 0:
+        _prepare_run_dir(config)  # only now: a bad shard or weights file leaves no run directory behind
     optimizer = torch.optim.AdamW(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
     scheduler = torch.optim.lr_scheduler.CosineAnnealingLR(optimizer, T_max=config.epochs)
     rows: list[dict[str, float]] = []

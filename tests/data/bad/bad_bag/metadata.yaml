@@ -1,0 +1,2 @@
+rosbag2_bagfile_information:
+  version: [9
