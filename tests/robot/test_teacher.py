@@ -11,10 +11,12 @@ from demotape.robot import (
     GoalSpec,
     Observation,
     Pose,
+    RobotError,
     ScriptedTeacher,
     SimConfig,
     SimRobot,
     TeacherConfig,
+    Twist,
     at_goal,
     goal_error,
     load_workspace,
@@ -117,3 +119,34 @@ def test_delay_and_lag_make_the_teacher_overshoot_sometimes() -> None:
         overshoots.append(max(past, default=0.0))
     share = np.mean(np.array(overshoots) > 0.005)
     assert 0.05 < share < 0.8, overshoots
+
+
+def test_dart_push_acts_only_in_demos_and_stays_out_of_the_label() -> None:
+    sim = SimRobot(SimConfig(camera_width=32, camera_height=32))
+    ws = load_workspace()
+    plain = ScriptedTeacher(sim, ws, GoalSpec(), TeacherConfig(), seed=3)
+    assert all(plain.act(_observe(sim)).disturbance == Twist() for _ in range(600))  # off by default
+    sim.close()
+    sim = SimRobot(SimConfig(camera_width=32, camera_height=32))
+    teacher = ScriptedTeacher(sim, ws, GoalSpec(), TeacherConfig(perturb=0.3), seed=3)
+    pushes, idle = [], []
+    for _ in range(round(60 * sim.rate_hz)):
+        action = teacher.act(_observe(sim))
+        (pushes if action.recording else idle).append(action.disturbance.as_array())
+        sim.command(action.twist + action.disturbance + ws.safety_twist(sim.ee_pose()))
+    sim.close()
+    assert not np.any(idle)  # repositioning is clean
+    pushes_arr = np.array(pushes)
+    scale = np.array([0.05] * 3 + [0.25] * 3)  # full stick
+    std = (pushes_arr / scale).std(axis=0)
+    assert np.all((std > 0.15) & (std < 0.45)), std  # about `perturb` of full stick
+    # Slowly varying (0.6 s correlation), not white: neighbouring ticks are nearly the same push.
+    lag1 = np.corrcoef(pushes_arr[:-1, 0], pushes_arr[1:, 0])[0, 1]
+    assert lag1 > 0.9
+    assert teacher.demos_succeeded >= 1  # and the teacher still gets there, correcting the drift
+    with pytest.raises(RobotError, match="perturb"):
+        TeacherConfig(perturb=-0.1)
+
+
+def _observe(sim: SimRobot) -> Observation:
+    return Observation(sim.now_ns(), np.zeros((1, 1, 3), np.uint8), sim.ee_pose(), sim.joint_state())
