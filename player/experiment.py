@@ -46,7 +46,7 @@ class Preset:
         perturb: the teacher's DART push during demos (fraction of full stick; 0 = off).
         checkpoint: which weights each shard deploys: "last" (the final epoch) or "best" (lowest validation
             loss). With a few held-out demos the validation minimum is noisy and often an early, undertrained
-            epoch, so the study deploys the final one.
+            epoch; the final one gives every shard the same training (neither won clearly in closed loop).
     """
 
     image_size: int
