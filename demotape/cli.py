@@ -49,6 +49,16 @@ def _positive_float(text: str) -> float:
     return value
 
 
+def _add_workspace_argument(p: argparse.ArgumentParser) -> None:
+    """`--workspace TOML`, the same for every command that runs the sim's safety layer."""
+    p.add_argument(
+        "--workspace",
+        type=Path,
+        metavar="TOML",
+        help="safety workspace file (default: the cup scene's, robot/default_workspace.toml)",
+    )
+
+
 def _add_record(sub: Any) -> None:
     p = sub.add_parser(
         "record",
@@ -69,12 +79,7 @@ def _add_record(sub: Any) -> None:
     p.add_argument("--seed", type=int, default=0, help="seeds the teacher: same seed, same session (default: 0)")
     p.add_argument("--camera-size", type=int, default=224, metavar="N", help="square image size [px] (default: 224)")
     p.add_argument("--jpeg-quality", type=int, default=90, metavar="Q", help="JPEG quality 1-100 (default: 90)")
-    p.add_argument(
-        "--workspace",
-        type=Path,
-        metavar="TOML",
-        help="safety workspace file (default: the cup scene's, robot/default_workspace.toml)",
-    )
+    _add_workspace_argument(p)
     p.add_argument(
         "--realtime",
         action="store_true",
@@ -333,12 +338,7 @@ def _add_deploy(sub: Any) -> None:
         help="start poses x trials per pose (default: 9x2; the pose count must match the pose set)",
     )
     p.add_argument("--poses", type=Path, metavar="FILE", help="start poses, TOML [[pose]] tables or a JSON list")
-    p.add_argument(
-        "--workspace",
-        type=Path,
-        metavar="TOML",
-        help="safety workspace file (default: the cup scene's, robot/default_workspace.toml)",
-    )
+    _add_workspace_argument(p)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--timeout", type=float, default=60.0, metavar="S", help="session seconds per trial (default: 60)")
     p.add_argument("--runtime", choices=("onnxruntime", "torch"), default="onnxruntime")
@@ -377,7 +377,7 @@ def _add_experiment(sub: Any) -> None:
         "--preset",
         choices=("fast", "paper"),
         default="fast",
-        help="fast: 64 px, 15 epochs (a CPU in about an hour); paper: 224 px, 30 epochs (a GPU)",
+        help="fast: 64 px, 15 epochs, DART demos (a CPU in about an hour); paper: 224 px, 30 epochs (a GPU)",
     )
     p.add_argument("--minutes", type=_minutes_list, default=(4.0, 8.0, 12.0, 16.0, 20.0), metavar="M,M,...")
     p.add_argument("--poses", type=Path, metavar="FILE", help="deployment start poses (default: the 9 of the paper)")
