@@ -14,6 +14,7 @@ from .loader import (
     normalize_batch,
     normalize_image,
     resize_square,
+    rotate_twist,
 )
 from .shard import Shard
 from .slicer import FORMAT_VERSION, ShardSummary, SliceConfig, slice_sessions
@@ -34,5 +35,6 @@ __all__ = [
     "normalize_batch",
     "normalize_image",
     "resize_square",
+    "rotate_twist",
     "slice_sessions",
 ]

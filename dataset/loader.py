@@ -4,8 +4,9 @@
 3xHxW uint8 RGB tensor, and the twist normalised by the shard's training-split stats. `make_loader` batches
 them in worker processes and applies ImageNet mean/std to each batch in the consumer, so workers ship
 uint8 (a quarter of the bytes of float32) and normalisation runs once per batch, vectorised (on the
-training device when one is given). Augmentation is photometric only (brightness, contrast, saturation,
-noise): flips or spatial warps would change what the twist means.
+training device when one is given). Photometric augmentation (brightness, contrast, saturation, noise)
+leaves the label as it is; the one spatial augmentation, `rotate90`, turns the image and the twist together
+(see `rotate_twist`): a flip or a warp would change what the twist means.
 """
 
 from __future__ import annotations
@@ -94,6 +95,24 @@ def normalize_batch(images: Any) -> Any:
     return out.mul_(scale).add_(shift)
 
 
+def rotate_twist(twist: npt.NDArray[Any], quarter_turns: npt.NDArray[Any]) -> npt.NDArray[Any]:
+    """The end-effector twists (N x 6) that go with images turned by `np.rot90(image, k)` (k per row).
+
+    np.rot90 by k (counter-clockwise) is what the eye-in-hand camera sees after the flange yaws by
+    k x 90 degrees about its own z axis (the optical axis), and in the yawed frame a twist's x and y
+    components, linear and angular, turn the other way: each quarter turn maps (x, y) -> (y, -x); z stays.
+    The scripted teacher's command turns exactly so (it ignores yaw, and x and y share one full-stick
+    scale, deadzone and noise), so the pair is a demonstration the teacher could have given.
+    """
+    out = np.array(twist, dtype=np.float64, copy=True)
+    for k in (1, 2, 3):
+        rows = np.asarray(quarter_turns) % 4 == k
+        for x, y in ((0, 1), (3, 4)):
+            a, b = out[rows, x].copy(), out[rows, y].copy()
+            out[rows, x], out[rows, y] = ((b, -a), (-a, -b), (-b, a))[k - 1]
+    return out
+
+
 def _augment(rgb: npt.NDArray[np.uint8], aug: Augment, rng: np.random.Generator) -> npt.NDArray[np.uint8]:
     x = rgb.astype(np.float32)
     if aug.saturation:
@@ -117,6 +136,12 @@ class ShardDataset:
         image_size: model input size [px] (square).
         augment: photometric augmentation, or None.
         seed: seeds augmentation (each worker and epoch draws its own stream from it).
+        cache: keep each image's decoded, resized pixels after its first decode (len x S x S x 3 bytes), so
+            later epochs skip the JPEG decode; augmentation still applies per epoch on top of the cache
+            (the cache lives in this process: the thread backend shares it, forked workers each fill their own).
+        twist_std: the 6 scales targets are divided by (None: the shard's per-axis training-split std).
+        rotate90: turn each image by a random multiple of 90 degrees (seeded per seed, epoch and row) and
+            its twist with it (`rotate_twist`): four label-consistent views of every state.
     """
 
     def __init__(
@@ -126,6 +151,9 @@ class ShardDataset:
         image_size: int = 224,
         augment: Augment | None = None,
         seed: int = 0,
+        cache: bool = False,
+        twist_std: Any = None,
+        rotate90: bool = False,
     ) -> None:
         self.shard = shard if isinstance(shard, Shard) else Shard(shard)
         if split not in ("train", "val", "all"):
@@ -146,13 +174,16 @@ class ShardDataset:
         twists = np.stack([table.column(c).to_numpy() for c in TWIST_COLUMNS], axis=1).astype(np.float32)
         stats = self.shard.manifest["twist"]
         self.twist_mean = np.asarray(stats["mean"], dtype=np.float32)
-        self.twist_std = np.asarray(stats["std"], dtype=np.float32)
+        self.twist_std = np.asarray(stats["std"] if twist_std is None else twist_std, dtype=np.float32)
         self.twists = twists  # physical units [m/s, rad/s]
         self._targets = (twists - self.twist_mean) / self.twist_std
         self.image_size = image_size
         self.augment = augment
+        self.rotate90 = rotate90
         self.seed = seed
         self.epoch = 0  # set by the loader; with seed and row, it seeds each item's augmentation
+        self._cache = np.empty((len(self._targets), image_size, image_size, 3), np.uint8) if cache else None
+        self._cached = np.zeros(len(self._targets), dtype=bool)
 
     def __len__(self) -> int:
         return len(self._targets)
@@ -163,15 +194,37 @@ class ShardDataset:
 
     def _decode_into(self, index: int, dst: npt.NDArray[np.uint8]) -> None:
         """Decodes row `index` into dst (HxWx3 uint8 RGB), augmenting if asked."""
-        image = cv2.imdecode(self._blob[self._offsets[index] : self._offsets[index + 1]], cv2.IMREAD_COLOR)
-        if image is None:
-            raise DatasetError(f"row {index} of {self.shard.path} is not a decodable JPEG")
-        cv2.cvtColor(
-            resize_square(image, self.image_size), cv2.COLOR_BGR2RGB, dst=dst
-        )  # the colour swap is the copy into the batch
+        if self._cache is not None and self._cached[index]:
+            dst[...] = self._cache[index]
+        else:
+            image = cv2.imdecode(self._blob[self._offsets[index] : self._offsets[index + 1]], cv2.IMREAD_COLOR)
+            if image is None:
+                raise DatasetError(f"row {index} of {self.shard.path} is not a decodable JPEG")
+            cv2.cvtColor(
+                resize_square(image, self.image_size), cv2.COLOR_BGR2RGB, dst=dst
+            )  # the colour swap is the copy into the batch
+            if self._cache is not None:
+                self._cache[index] = dst
+                self._cached[index] = True
         if self.augment is not None:
             # Seeded per (seed, epoch, row): the same run augments the same way, whichever thread or worker.
             dst[...] = _augment(dst, self.augment, np.random.default_rng([self.seed, self.epoch, index]))
+        k = self._quarter_turns(np.array([index]))[0]
+        if k:
+            dst[...] = np.rot90(dst.copy(), k)
+
+    def _quarter_turns(self, indices: npt.NDArray[np.int64]) -> npt.NDArray[np.int64]:
+        """How many quarter turns `rotate90` gives each row this epoch (zeros when it is off)."""
+        if not self.rotate90:
+            return np.zeros(len(indices), dtype=np.int64)
+        return np.array([np.random.default_rng([self.seed, self.epoch, int(i), 90]).integers(4) for i in indices])
+
+    def targets(self, indices: npt.NDArray[np.int64]) -> npt.NDArray[np.float32]:
+        """The normalised twists of rows `indices`, turned with their images when `rotate90` is on."""
+        if not self.rotate90:
+            return self._targets[indices]
+        physical = rotate_twist(self.twists[indices], self._quarter_turns(indices))
+        return ((physical - self.twist_mean) / self.twist_std).astype(np.float32)
 
     def __getitem__(self, index: int) -> tuple[Any, Any]:
         """(3xHxW uint8 RGB image, normalised twist); `make_loader` batches and normalises the images."""
@@ -191,7 +244,7 @@ class ShardDataset:
         out = batch.numpy()
         for k, index in enumerate(indices):
             self._decode_into(int(index), out[k])
-        return batch.permute(0, 3, 1, 2), torch.from_numpy(self._targets[np.asarray(indices, dtype=np.int64)])
+        return batch.permute(0, 3, 1, 2), torch.from_numpy(self.targets(np.asarray(indices, dtype=np.int64)))
 
 
 def _batched(batch: Any) -> Any:
@@ -288,7 +341,7 @@ class _ThreadBatches:
                 self.dataset._decode_into(int(indices[k]), out[k])
 
         list(self._pool.map(work, parts))
-        targets = torch.from_numpy(self.dataset._targets[indices])
+        targets = torch.from_numpy(self.dataset.targets(indices))
         return torch.from_numpy(out).permute(0, 3, 1, 2), targets
 
     def __iter__(self) -> Iterator[tuple[Any, Any]]:

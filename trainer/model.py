@@ -29,6 +29,10 @@ class ModelConfig:
         hidden: width of the new hidden fully connected layer.
         base_width: trunk width (64 is the real ResNet; smaller for tiny test models).
         dropout: dropout before the output layer.
+        output_stride: the trunk's downsampling, 32 (the ResNet) or 16 (layer4 dilated instead of strided):
+            the feature map the head flattens is image_size / output_stride cells on a side. The point of
+            dropping global pooling is to keep where the cup is; at 64 px and stride 32 only 2 x 2 cells
+            are left of it, at stride 16 4 x 4.
     """
 
     arch: str = "resnet18"
@@ -37,10 +41,13 @@ class ModelConfig:
     hidden: int = 256
     base_width: int = 64
     dropout: float = 0.0
+    output_stride: int = 32
 
     def __post_init__(self) -> None:
         if self.arch not in STAGES:
             raise TrainerError(f"ModelConfig.arch must be one of {', '.join(STAGES)}, got {self.arch!r}")
+        if self.output_stride not in (16, 32):
+            raise TrainerError(f"ModelConfig.output_stride must be 16 or 32, got {self.output_stride}")
         if self.image_size < 32 or self.image_size % 32:
             raise TrainerError(f"ModelConfig.image_size must be a multiple of 32 (>= 32), got {self.image_size}")
         for name in ("reduce_channels", "hidden", "base_width"):
@@ -60,9 +67,9 @@ class TwistNet(nn.Module):
     def __init__(self, config: ModelConfig) -> None:
         super().__init__()
         self.config = config
-        self.trunk = ResNet(config.arch, config.base_width)
+        self.trunk = ResNet(config.arch, config.base_width, output_stride=config.output_stride)
         del self.trunk.fc, self.trunk.avgpool  # removed, as in the paper
-        cells = (config.image_size // 32) ** 2
+        cells = (config.image_size // config.output_stride) ** 2
         self.reduce = nn.Sequential(
             nn.Conv2d(self.trunk.out_channels, config.reduce_channels, 1, bias=False),
             nn.BatchNorm2d(config.reduce_channels),

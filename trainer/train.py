@@ -25,6 +25,8 @@ from .resnet import load_torchvision_weights
 AXES = ("vx", "vy", "vz", "wx", "wy", "wz")
 METRICS = "metrics.csv"
 BEST, LAST, CURVE = "model.pt", "last.pt", "loss_curve.png"
+PRECISIONS = ("fp32", "bf16")
+TARGET_SCALES = ("axis", "group")
 
 
 @dataclass(frozen=True)
@@ -51,6 +53,19 @@ class TrainConfig:
         hidden: hidden fully connected width.
         base_width: trunk width (64 = real ResNet; smaller for tiny test models).
         max_steps: cap on steps per epoch (quick runs and tests); None runs whole epochs.
+        output_stride: the trunk's downsampling, 32 or 16 (see ModelConfig).
+        precision: "fp32", or "bf16" (autocast: on a CPU with AMX-BF16 or a GPU, 1.5-2x the images/s;
+            the weights and the optimizer stay float32).
+        rotate90: turn each training image by a random multiple of 90 degrees and its twist with it: the
+            view after the flange yaws about the optical axis, with the command the teacher would give there
+            (exact for a teacher that ignores yaw; see `demotape.dataset.rotate_twist`).
+        target_scale: how targets are normalised: "axis" divides each twist component by its own std over
+            the training split; "group" divides the three linear components by one scale (their RMS std) and
+            the three angular ones by another, so a component the teacher barely uses (the sim teacher never
+            commands yaw: its wz is stick noise, std 0.002 rad/s) is not blown up to unit variance, where the
+            loss would spend a sixth of its weight on memorising noise.
+        cache_images: decode every image once and keep the decoded, resized pixels in memory for all epochs
+            (N x S x S x 3 bytes: 3400 images at 96 px are 94 MB); augmentation still runs per epoch.
     """
 
     shard: Path
@@ -72,6 +87,11 @@ class TrainConfig:
     hidden: int = 256
     base_width: int = 64
     max_steps: int | None = None
+    output_stride: int = 32
+    precision: str = "fp32"
+    cache_images: bool = False
+    target_scale: str = "axis"
+    rotate90: bool = False
 
     def __post_init__(self) -> None:
         if self.epochs < 1 or self.batch_size < 1:
@@ -80,13 +100,26 @@ class TrainConfig:
             raise TrainerError(f"TrainConfig.lr must be > 0, got {self.lr}")
         if self.device not in ("auto", "cpu", "cuda"):
             raise TrainerError(f"TrainConfig.device must be auto, cpu or cuda, got {self.device!r}")
+        if self.precision not in PRECISIONS:
+            raise TrainerError(f"TrainConfig.precision must be one of {', '.join(PRECISIONS)}, got {self.precision!r}")
+        if self.target_scale not in TARGET_SCALES:
+            raise TrainerError(
+                f"TrainConfig.target_scale must be one of {', '.join(TARGET_SCALES)}, got {self.target_scale!r}"
+            )
         if self.resume and self.force:
             raise TrainerError("TrainConfig: --resume and --force contradict each other")
         self.model_config()  # validates arch, image size, widths
 
     def model_config(self) -> ModelConfig:
         """The architecture this config trains."""
-        return ModelConfig(self.arch, self.image_size, self.reduce_channels, self.hidden, self.base_width)
+        return ModelConfig(
+            self.arch,
+            self.image_size,
+            self.reduce_channels,
+            self.hidden,
+            self.base_width,
+            output_stride=self.output_stride,
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """Plain values."""
@@ -169,14 +202,28 @@ def _build_model(config: TrainConfig, say: Callable[[str], None]) -> TwistNet:
     return model
 
 
-def _evaluate(model: nn.Module, loader: Any, std: torch.Tensor) -> tuple[float, list[float]]:
+def target_scale(std: list[float], how: str) -> list[float]:
+    """The 6 scales a run divides its targets by (see TrainConfig.target_scale)."""
+    if how == "axis":
+        return [float(v) for v in std]
+    lin, ang = (math.sqrt(sum(v * v for v in part) / 3) for part in (std[:3], std[3:]))
+    return [lin] * 3 + [ang] * 3
+
+
+def _autocast(config: TrainConfig, device: torch.device) -> Any:
+    """The forward pass's precision context."""
+    return torch.autocast(device.type, dtype=torch.bfloat16, enabled=config.precision == "bf16")
+
+
+def _evaluate(model: nn.Module, loader: Any, std: torch.Tensor, precision: Any) -> tuple[float, list[float]]:
     """Mean normalised MSE and per-axis MAE in physical units over a loader."""
     model.eval()
     total, count = 0.0, 0
     abs_err = torch.zeros(6)
     with torch.inference_mode():
         for images, targets in loader:
-            pred = model(images)
+            with precision:
+                pred = model(images).float()
             total += float(nn.functional.mse_loss(pred, targets, reduction="sum")) / 6
             abs_err += ((pred - targets).abs() * std.to(pred.device)).sum(dim=0).cpu()
             count += len(images)
@@ -227,7 +274,7 @@ def _payload(config: TrainConfig, shard: Shard, model: nn.Module, epoch: int, va
         "train": config.to_dict(),
         "image_size": config.image_size,
         "twist_mean": shard.manifest["twist"]["mean"],
-        "twist_std": shard.manifest["twist"]["std"],
+        "twist_std": target_scale(shard.manifest["twist"]["std"], config.target_scale),
         "shard": {"path": str(shard.path), "name": shard.name, "manifest_sha256": shard.manifest_sha256},
         "epoch": epoch,
         "val_loss": val_loss,
@@ -252,10 +299,19 @@ def train(
     torch.manual_seed(config.seed)
     try:
         shard = Shard(config.shard, verify=True)
+        augment = _augment() if config.augment else None
+        scale = target_scale(shard.manifest["twist"]["std"], config.target_scale)
         train_ds = ShardDataset(
-            shard, "train", config.image_size, seed=config.seed, augment=_augment() if config.augment else None
+            shard,
+            "train",
+            config.image_size,
+            augment,
+            config.seed,
+            cache=config.cache_images,
+            twist_std=scale,
+            rotate90=config.rotate90,
         )
-        val_ds = ShardDataset(shard, "val", config.image_size)
+        val_ds = ShardDataset(shard, "val", config.image_size, cache=config.cache_images, twist_std=scale)
     except DatasetError as err:
         raise TrainerError(str(err)) from None
     if len(train_ds) == 0:
@@ -276,6 +332,9 @@ def train(
     )
     val_loader = make_loader(val_ds, 64, shuffle=False, workers=config.workers, device=device, backend="thread")
     model: nn.Module = _build_model(config, say if dist.rank == 0 else lambda line: None).to(device)
+    if config.precision == "bf16":
+        # oneDNN's bf16 kernels (AMX on this class of CPU) run fastest on NHWC weights and activations.
+        model = model.to(memory_format=torch.channels_last)
     if dist.rank == 0:
         _prepare_run_dir(config)  # only now: a bad shard or weights file leaves no run directory behind
     optimizer = torch.optim.AdamW(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
@@ -295,13 +354,15 @@ def train(
             say(f"resuming after epoch {start_epoch - 1} of {config.epochs}")
     if dist.world > 1:
         model = nn.parallel.DistributedDataParallel(model)
-    std = torch.tensor(shard.manifest["twist"]["std"], dtype=torch.float32)
+    std = torch.tensor(scale, dtype=torch.float32)
     for epoch in range(start_epoch, config.epochs + 1):
         row = _epoch(model, train_loader, optimizer, config, epoch, progress if dist.rank == 0 else None)
         scheduler.step()
         if dist.rank == 0:
             val_loss, mae = (
-                _evaluate(_unwrap(model), val_loader, std) if len(val_ds) else (row["train_loss"], [math.nan] * 6)
+                _evaluate(_unwrap(model), val_loader, std, _autocast(config, device))
+                if len(val_ds)
+                else (row["train_loss"], [math.nan] * 6)
             )
             row.update(val_loss=val_loss, **{f"val_mae_{a}": m for a, m in zip(AXES, mae, strict=True)})
             rows.append(row)
@@ -353,7 +414,9 @@ def _epoch(
     for step, (images, targets) in enumerate(loader, start=1):
         waited += time.perf_counter() - tick
         optimizer.zero_grad(set_to_none=True)
-        loss = nn.functional.mse_loss(model(images), targets)
+        with _autocast(config, images.device):
+            pred = model(images)
+        loss = nn.functional.mse_loss(pred.float(), targets)
         loss.backward()
         optimizer.step()
         total += float(loss.detach()) * len(images)

@@ -17,6 +17,7 @@ from demotape.dataset import (
     ShardDataset,
     SliceConfig,
     make_loader,
+    rotate_twist,
     slice_sessions,
 )
 from demotape.recorder import RecordResult
@@ -89,3 +90,60 @@ def test_bad_arguments_are_clear(shard: Path, tmp_path: Path) -> None:
         ShardDataset(shard, image_size=4)
     with pytest.raises(DatasetError, match="not a shard"):
         ShardDataset(tmp_path)
+
+
+def test_a_quarter_turned_image_is_what_the_camera_sees_after_a_quarter_yaw(tmp_path: Path) -> None:
+    """rotate_twist against the world: render a pose and the same pose yawed by k x 90 degrees about the optical
+    axis; np.rot90(image, k) must be the second view, and rotate_twist must map the teacher's error there."""
+    from demotape.robot import GoalSpec, SimConfig, SimRobot, load_workspace
+    from demotape.robot._geometry import rotvec_to_matrix
+    from demotape.robot.teacher import ScriptedTeacher
+
+    goal = GoalSpec()
+    with SimRobot(SimConfig(camera_width=64, camera_height=64)) as sim:
+        teacher = ScriptedTeacher(sim, load_workspace(None))
+        tilted = rotvec_to_matrix(np.radians([7.0, -9.0, 0.0])) @ sim.ee_rotation()
+        target = goal.target(sim.cup_position()) + np.array([0.05, -0.03, 0.04])
+        views, errors = [], []
+        for k in range(4):
+            sim.set_joints(sim.solve_ik(target, tilted @ rotvec_to_matrix(np.array([0.0, 0.0, k * np.pi / 2]))))
+            views.append(sim.render().astype(np.int16))
+            errors.append(teacher._pose_error_ee(goal.target(sim.cup_position()), None))
+    for k in (1, 2, 3):
+        diffs = [np.abs(np.rot90(views[0], j) - views[k]).mean() for j in range(4)]
+        assert int(np.argmin(diffs)) == k and diffs[k] < 0.2 * min(d for j, d in enumerate(diffs) if j != k)
+        np.testing.assert_allclose(rotate_twist(errors[0][None], np.array([k]))[0], errors[k], atol=3e-3)
+
+
+def test_rotate90_turns_images_and_twists_together_seeded_per_epoch(shard: Path) -> None:
+    plain = ShardDataset(shard, "all", image_size=32)
+    turned = ShardDataset(shard, "all", image_size=32, rotate90=True, seed=3)
+    rows = np.arange(len(plain))
+    for epoch in (1, 2):
+        turned.epoch = epoch
+        ks = turned._quarter_turns(rows)
+        images, targets = turned.__getitems__(list(rows))
+        base, _ = plain.__getitems__(list(rows))
+        for i in rows[:12]:
+            np.testing.assert_array_equal(images[i].numpy(), np.rot90(base[i].numpy(), ks[i], axes=(1, 2)))
+        physical = targets.numpy() * turned.twist_std + turned.twist_mean
+        np.testing.assert_allclose(physical, rotate_twist(plain.twists, ks), atol=1e-5)
+        assert set(ks.tolist()) == {0, 1, 2, 3}  # every turn occurs
+        np.testing.assert_array_equal(ks, turned._quarter_turns(rows))  # same seed and epoch, same turns
+    turned.epoch = 1
+    assert not np.array_equal(ks, turned._quarter_turns(rows))  # another epoch, other turns
+
+
+def test_cached_images_equal_decoded_ones_and_augment_on_top(shard: Path) -> None:
+    rows = list(range(8))
+    fresh = ShardDataset(shard, "all", image_size=48, augment=Augment(), seed=1)
+    cached = ShardDataset(shard, "all", image_size=48, augment=Augment(), seed=1, cache=True)
+    for epoch in (0, 1):  # the first pass fills the cache, the second reads it
+        fresh.epoch = cached.epoch = epoch
+        np.testing.assert_array_equal(fresh.__getitems__(rows)[0].numpy(), cached.__getitems__(rows)[0].numpy())
+    assert cached._cached[rows].all()
+
+
+def test_twist_std_overrides_the_shards_scales(shard: Path) -> None:
+    ds = ShardDataset(shard, "all", image_size=32, twist_std=[2.0] * 6)
+    np.testing.assert_allclose(ds._targets, (ds.twists - ds.twist_mean) / 2.0, atol=1e-6)

@@ -65,6 +65,38 @@ def test_loss_falls_on_a_learnable_target(toy_shard: Path, tmp_path: Path) -> No
     assert result.metrics[-1]["val_mae_vx"] < 0.2  # vx spans [-0.5, 0.5]
 
 
+def test_the_fast_presets_options_train_and_save_group_scales(toy_shard: Path, tmp_path: Path) -> None:
+    """bf16 autocast, channels-last, the image cache, quarter turns, stride 16 and group scales together."""
+    from demotape.dataset import Shard
+    from demotape.trainer import checkpoint
+    from demotape.trainer.train import target_scale
+
+    config = _config(
+        toy_shard,
+        tmp_path / "run",
+        epochs=3,
+        precision="bf16",
+        cache_images=True,
+        rotate90=True,
+        output_stride=16,
+        target_scale="group",
+    )
+    result = train(config, say=lambda line: None)
+    assert all(np.isfinite(r["train_loss"]) for r in result.metrics)
+    assert result.metrics[-1]["train_loss"] < result.metrics[0]["train_loss"]
+    saved = checkpoint.load(tmp_path / "run" / "last.pt")
+    std = Shard(toy_shard).manifest["twist"]["std"]
+    lin, ang = np.sqrt(np.mean(np.square(std[:3]))), np.sqrt(np.mean(np.square(std[3:])))
+    np.testing.assert_allclose(saved["twist_std"], [lin] * 3 + [ang] * 3)
+    assert target_scale(std, "axis") == std
+    assert saved["model"]["output_stride"] == 16
+    assert Policy.load(tmp_path / "run" / "last.pt")(np.zeros((64, 64, 3), np.uint8)).shape == (6,)
+    with pytest.raises(TrainerError, match="precision must be one of fp32, bf16"):
+        _config(toy_shard, tmp_path / "x", precision="fp16")
+    with pytest.raises(TrainerError, match="target_scale must be one of axis, group"):
+        _config(toy_shard, tmp_path / "x", target_scale="unit")
+
+
 def test_same_seed_same_metrics(toy_shard: Path, tmp_path: Path) -> None:
     a = train(_config(toy_shard, tmp_path / "a", seed=5), say=lambda line: None)
     b = train(_config(toy_shard, tmp_path / "b", seed=5), say=lambda line: None)
