@@ -32,6 +32,14 @@ class PhysicalTwistNet(nn.Module):
 
 
 RUNTIMES = ("torch", "onnxruntime")
+AUTO = "auto"
+
+
+def best_runtime() -> str:
+    """The fastest runtime installed here: ONNX Runtime (about half torch's CPU latency), else torch."""
+    import importlib.util
+
+    return "onnxruntime" if importlib.util.find_spec("onnxruntime") is not None else "torch"
 
 
 class Policy:
@@ -39,8 +47,8 @@ class Policy:
 
     Load with `Policy.load(RUN_DIR/model.pt)`. Images are HxWx3 uint8 RGB of any size: the policy resizes
     and normalises them exactly as training did. `model` is the torch module (BatchNorm as trained);
-    inference runs on BatchNorm-folded weights, in torch or, with runtime="onnxruntime", in ONNX Runtime
-    (about half the latency on a CPU; see benchmarks/infer_speed.py).
+    inference runs on BatchNorm-folded weights, in ONNX Runtime where it is installed (about half torch's
+    latency on a CPU; see benchmarks/infer_speed.py), else in torch; `runtime` says which one runs.
     """
 
     def __init__(
@@ -49,12 +57,14 @@ class Policy:
         image_size: int,
         meta: dict[str, Any],
         device: torch.device,
-        runtime: str = "torch",
+        runtime: str = AUTO,
     ) -> None:
         from .optimize import fuse_batchnorm
 
+        if runtime == AUTO:
+            runtime = best_runtime() if device.type == "cpu" else "torch"
         if runtime not in RUNTIMES:
-            raise TrainerError(f"runtime must be one of {', '.join(RUNTIMES)}, got {runtime!r}")
+            raise TrainerError(f"runtime must be one of {AUTO}, {', '.join(RUNTIMES)}, got {runtime!r}")
         self.model = model.eval()
         self.image_size = image_size
         self.meta = meta
@@ -87,13 +97,14 @@ class Policy:
         return onnxruntime.InferenceSession(buffer.getvalue(), options, providers=["CPUExecutionProvider"])
 
     @classmethod
-    def load(cls, path: str | Path, device: str = "cpu", runtime: str = "torch") -> Policy:
+    def load(cls, path: str | Path, device: str = "cpu", runtime: str = AUTO) -> Policy:
         """Reads a checkpoint written by `demotape train`.
 
         Args:
             path: RUN_DIR/model.pt.
             device: torch device for the torch runtime.
-            runtime: "torch" or "onnxruntime" (CPU).
+            runtime: "auto" (ONNX Runtime on a CPU where it is installed, else torch; `policy.runtime` says
+                which), "torch" or "onnxruntime" (CPU).
 
         Raises:
             TrainerError: not a readable demotape checkpoint, or weights that do not fit its architecture.

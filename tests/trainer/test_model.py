@@ -103,7 +103,19 @@ def test_twistnet_keeps_the_spatial_layout_through_the_reduction(size: int, cell
     assert not hasattr(net.trunk, "fc") and not hasattr(net.trunk, "avgpool")
 
 
+@pytest.mark.parametrize(("size", "cells"), [(224, 196), (96, 36), (64, 16)])
+def test_output_stride_16_doubles_the_feature_maps_side_with_the_same_parameters(size: int, cells: int) -> None:
+    net = TwistNet(ModelConfig(image_size=size, base_width=8, reduce_channels=4, hidden=16, output_stride=16))
+    assert net.head[1].in_features == 4 * cells
+    assert net(torch.zeros(2, 3, size, size)).shape == (2, 6)
+    trunk16, trunk32 = ResNet(output_stride=16).state_dict(), ResNet().state_dict()
+    assert {k: v.shape for k, v in trunk16.items()} == {k: v.shape for k, v in trunk32.items()}
+    load_torchvision_weights(ResNet(output_stride=16), _fake_weights())  # ImageNet weights still load
+
+
 def test_model_config_errors_name_the_field() -> None:
+    with pytest.raises(TrainerError, match="output_stride must be 16 or 32"):
+        ModelConfig(output_stride=8)
     with pytest.raises(TrainerError, match="image_size must be a multiple of 32"):
         ModelConfig(image_size=100)
     with pytest.raises(TrainerError, match="arch"):
@@ -132,10 +144,23 @@ def test_policy_single_and_batch_calls_agree(run: Path) -> None:
         policy(np.zeros((64, 64), np.uint8))
 
 
+def test_policy_load_picks_the_fastest_installed_runtime_and_says_which(
+    run: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import importlib.util
+
+    assert Policy.load(run).runtime == "onnxruntime"  # installed with demotape's dependencies
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name: None if name == "onnxruntime" else real(name))
+    assert Policy.load(run).runtime == "torch"
+    with pytest.raises(TrainerError, match="runtime must be one of auto, torch, onnxruntime"):
+        Policy.load(run, runtime="tensorrt")
+
+
 def test_runtimes_and_batchnorm_folding_agree(run: Path) -> None:
     from demotape.trainer.optimize import fuse_batchnorm
 
-    torch_policy, ort_policy = Policy.load(run), Policy.load(run, runtime="onnxruntime")
+    torch_policy, ort_policy = Policy.load(run, runtime="torch"), Policy.load(run, runtime="onnxruntime")
     images = np.random.default_rng(1).integers(0, 255, (4, 64, 64, 3), dtype=np.uint8)
     np.testing.assert_allclose(torch_policy.batch(images), ort_policy.batch(images), atol=1e-4)
     x = torch_policy.preprocess(images)
