@@ -85,13 +85,24 @@ def pair(image_stamps: I64, stamps: I64, max_age_ns: int) -> I64:
     return np.where(ok & (age <= max_age_ns), j, -1)
 
 
-def val_demos(keys: list[tuple[str, int]], val_fraction: float, seed: int) -> set[tuple[str, int]]:
+def val_demos(
+    keys: list[tuple[str, int]], val_fraction: float, seed: int, content: dict[tuple[str, int], str] | None = None
+) -> set[tuple[str, int]]:
     """The demos held out for validation: whole demos, chosen by a seeded hash so the choice is stable.
 
-    At least one demo goes to validation when val_fraction > 0 and there are two or more demos.
+    `content` maps a demo's key to what the demo is (the slicer passes its start offset in the session and
+    its frame count): the hash then ranks demos by content, not by the session's random id, so the same
+    recording made twice from the same seed gets the same split. At least one demo goes to validation
+    when val_fraction > 0 and there are two or more demos.
     """
     if val_fraction <= 0 or len(keys) < 2:
         return set()
-    ranked = sorted(keys, key=lambda k: hashlib.sha256(f"{seed}:{k[0]}:{k[1]}".encode()).hexdigest())
+    content = content or {}
+
+    def rank(k: tuple[str, int]) -> str:
+        what = content.get(k, f"{k[0]}:{k[1]}")
+        return hashlib.sha256(f"{seed}:{what}".encode()).hexdigest()
+
+    ranked = sorted(keys, key=lambda k: (rank(k), k))
     n = min(len(keys) - 1, max(1, round(val_fraction * len(keys))))
     return set(ranked[:n])

@@ -208,6 +208,19 @@ def _source_entry(d: InputData, frames: _Frames, rows: np.ndarray, s: int) -> di
     }
 
 
+def _demo_content(inputs: list[InputData], frames: _Frames) -> dict[tuple[str, int], str]:
+    """What each demo is, independent of random session ids: its input's position in the inputs, its
+    first frame's offset from the input's start [ns] and its frame count (of all its frames, so a demo
+    reads the same in every shard that holds part of it)."""
+    out: dict[tuple[str, int], str] = {}
+    for s, d in enumerate(inputs):
+        mine = frames.source == s
+        for k in np.unique(frames.demo[mine]):
+            idx = frames.index[mine & (frames.demo == k)]
+            out[(d.session_id, int(k))] = f"{s}:{int(d.image_stamps[idx.min()]) - d.start_ns}:{len(idx)}"
+    return out
+
+
 def _shard(
     config: SliceConfig, inputs: list[InputData], frames: _Frames, minutes: float
 ) -> tuple[pa.Table, dict[str, Any]]:
@@ -218,7 +231,7 @@ def _shard(
     rows = np.flatnonzero(used)
     dropped = Counter(r for r, c in zip(frames.drop, considered, strict=True) if c and r is not None)
     keys = sorted({(inputs[s].session_id, int(k)) for s, k in zip(frames.source[rows], frames.demo[rows], strict=True)})
-    val = _select.val_demos(keys, config.val_fraction, config.seed)
+    val = _select.val_demos(keys, config.val_fraction, config.seed, _demo_content(inputs, frames))
     split = [
         "val" if (inputs[s].session_id, int(k)) in val else "train"
         for s, k in zip(frames.source[rows], frames.demo[rows], strict=True)
