@@ -62,10 +62,29 @@ DEFAULT_POSES: tuple[dict[str, Any], ...] = (
 )
 
 
+# A second set of the same spread (5 close, 4 further; other offsets, tilts and yaws), kept aside: no recipe
+# setting is chosen by its results here, so it tells whether a result holds off the poses it was tuned on.
+HOLDOUT_POSES: tuple[dict[str, Any], ...] = (
+    {"name": "hold-close-1", "offset": [-0.04, -0.06, 0.04], "tilt": [7, 4], "yaw": 30},
+    {"name": "hold-close-2", "offset": [0.07, 0.03, -0.03], "tilt": [-4, 7], "yaw": -15},
+    {"name": "hold-close-3", "offset": [0.02, 0.07, 0.06], "tilt": [-8, -3], "yaw": 55},
+    {"name": "hold-close-4", "offset": [-0.06, 0.02, -0.05], "tilt": [3, -7], "yaw": -50},
+    {"name": "hold-close-5", "offset": [0.04, -0.05, 0.01], "tilt": [-5, -6], "yaw": 10},
+    {"name": "hold-far-1", "offset": [-0.12, 0.17, 0.1], "tilt": [-12, -12], "yaw": -70},
+    {"name": "hold-far-2", "offset": [0.2, 0.05, -0.04], "tilt": [-6, 17], "yaw": 45},
+    {"name": "hold-far-3", "offset": [0.05, -0.2, 0.13], "tilt": [16, -5], "yaw": -35},
+    {"name": "hold-far-4", "offset": [-0.17, -0.12, 0.05], "tilt": [12, -14], "yaw": 75},
+)
+POSE_SETS = {"default": DEFAULT_POSES, "holdout": HOLDOUT_POSES}
+
+
 def load_poses(path: str | Path | None) -> list[dict[str, Any]]:
-    """The start poses: the default set, or a TOML (`[[pose]]` tables) / JSON (a list) file of them."""
+    """The start poses: a named set ("default", "holdout"; None is "default"), or a TOML (`[[pose]]`
+    tables) / JSON (a list) file of them."""
     if path is None:
         return [dict(p) for p in DEFAULT_POSES]
+    if str(path) in POSE_SETS:
+        return [dict(p) for p in POSE_SETS[str(path)]]
     path = Path(path)
     try:
         text = path.read_text()
@@ -104,11 +123,11 @@ class DeployConfig:
         policy: RUN_DIR/model.pt.
         out_dir: where the trial sessions and report.json go.
         trials: trials per start pose.
-        poses: start-pose file (None: the paper-like default set of 9).
+        poses: start-pose file or named set ("default", "holdout"; None: the paper-like default set of 9).
         seed: seeds the trial-level start noise (so a pose's trials differ).
         timeout_s: session-clock time a trial may take [s].
         camera_size: rendered image size [px] (the policy resizes as in training).
-        runtime: policy runtime, "onnxruntime" (fast on CPU) or "torch".
+        runtime: policy runtime: "auto" (ONNX Runtime where installed, else torch), "onnxruntime" or "torch".
         cup_xy: the fixed cup position [m].
         workspace: safety workspace TOML file; None is the cup scene's default.
         max_image_age_s: a tick whose camera frame is older than this commands zero twist (a frozen or
@@ -119,11 +138,11 @@ class DeployConfig:
     policy: Path
     out_dir: Path
     trials: int = 2
-    poses: Path | None = None
+    poses: Path | str | None = None
     seed: int = 0
     timeout_s: float = 60.0
     camera_size: int = 224
-    runtime: str = "onnxruntime"
+    runtime: str = "auto"
     cup_xy: tuple[float, float] = (0.45, 0.0)
     workspace: Path | None = None
     max_image_age_s: float = 0.2
@@ -183,7 +202,7 @@ def _metadata(
         "path": str(config.policy),
         "shard": policy.meta.get("shard"),
         "epoch": policy.meta.get("epoch"),
-        "runtime": config.runtime,
+        "runtime": policy.runtime,
     }
     meta.update(
         deploy_config=json.dumps(config.to_dict()),
