@@ -337,11 +337,21 @@ def _add_deploy(sub: Any) -> None:
         metavar="POSESxN",
         help="start poses x trials per pose (default: 9x2; the pose count must match the pose set)",
     )
-    p.add_argument("--poses", type=Path, metavar="FILE", help="start poses, TOML [[pose]] tables or a JSON list")
+    p.add_argument(
+        "--poses",
+        metavar="SET|FILE",
+        help="start poses: 'default' (the paper's 9), 'holdout' (a second 9 of the same spread, never tuned on), "
+        "or a file of TOML [[pose]] tables or a JSON list (default: default)",
+    )
     _add_workspace_argument(p)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--timeout", type=float, default=60.0, metavar="S", help="session seconds per trial (default: 60)")
-    p.add_argument("--runtime", choices=("onnxruntime", "torch"), default="onnxruntime")
+    p.add_argument(
+        "--runtime",
+        choices=("auto", "onnxruntime", "torch"),
+        default="auto",
+        help="policy runtime; auto: ONNX Runtime where installed (the fast one on a CPU), else torch (default: auto)",
+    )
     p.add_argument("--force", action="store_true", help="replace an earlier report in DIR")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_deploy)
@@ -356,9 +366,9 @@ def _add_quickstart(sub: Any) -> None:
         "each artifact's path and how to open it. A few minutes on a 2-core CPU.",
     )
     p.add_argument("--out", required=True, type=Path, metavar="DIR")
-    p.add_argument("--minutes", type=_positive_float, default=3.0, help="demonstration minutes (default: 3)")
+    p.add_argument("--minutes", type=_positive_float, default=6.0, help="demonstration minutes (default: 6)")
     p.add_argument("--image-size", type=int, default=96, help="policy input [px] (default: 96)")
-    p.add_argument("--epochs", type=int, default=8, help="training epochs (default: 8)")
+    p.add_argument("--epochs", type=int, default=20, help="training epochs (default: 20)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--force", action="store_true", help="replace an earlier quickstart in DIR")
     p.set_defaults(func=_cmd_quickstart)
@@ -368,20 +378,37 @@ def _add_experiment(sub: Any) -> None:
     p = sub.add_parser(
         "experiment",
         help="the paper's whole study in the sim (record, slice cup-4..20, train, deploy, results)",
-        description="Records 20 minutes of demonstrations, slices cup-4 ... cup-20, trains one policy per shard, "
-        "deploys each from 9 poses x 2 trials, and writes DIR/results.md (the Table I analog and success per shard "
-        "beside the paper's), results.json and success_vs_minutes.png. Resumable: a rerun skips finished stages.",
+        description="Records 20 minutes of demonstrations, slices cup-4 ... cup-20, trains one policy per shard and "
+        "seed, deploys each from 9 poses x 2 trials (the 16- and 20-minute ones also from 9 held-out poses), and "
+        "writes DIR/results.md (the Table I analog, success per shard as mean and range over the seeds beside the "
+        "paper's, the wall time of each stage), results.json and success_vs_minutes.png. Resumable: a rerun skips "
+        "finished stages. Reproducible: the same command and --seed give the same study, trial for trial.",
     )
     p.add_argument("--out", required=True, type=Path, metavar="DIR")
     p.add_argument(
         "--preset",
         choices=("fast", "paper"),
         default="fast",
-        help="fast: 64 px, 15 epochs, DART demos (a CPU in about an hour); paper: 224 px, 30 epochs (a GPU)",
+        help="fast: 96 px, half-width ResNet-18, 20 epochs, DART demos, quarter-turn augmentation (a 2-core CPU "
+        "in about 12 minutes per seed); paper: 224 px, the full ResNet-18, 30 epochs (a GPU)",
     )
     p.add_argument("--minutes", type=_minutes_list, default=(4.0, 8.0, 12.0, 16.0, 20.0), metavar="M,M,...")
-    p.add_argument("--poses", type=Path, metavar="FILE", help="deployment start poses (default: the 9 of the paper)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--poses", metavar="SET|FILE", help="deployment start poses: default, holdout or a file")
+    p.add_argument(
+        "--holdout-poses",
+        default="holdout",
+        metavar="SET|FILE",
+        help="a second pose set the 16- and 20-minute policies are also deployed from; 'none' skips it "
+        "(default: holdout, 9 poses never tuned on)",
+    )
+    p.add_argument("--seed", type=int, default=0, help="seeds the recording, the split, training and trials")
+    p.add_argument(
+        "--seeds",
+        type=int,
+        default=1,
+        metavar="N",
+        help="training runs per shard (seeds SEED ... SEED+N-1): results.md gives the mean and range (default: 1)",
+    )
     p.set_defaults(func=_cmd_experiment)
 
 
@@ -629,11 +656,18 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
     from demotape.player import ExperimentConfig, experiment
 
     config = ExperimentConfig(
-        out_dir=args.out, preset=args.preset, minutes=args.minutes, poses=args.poses, seed=args.seed
+        out_dir=args.out,
+        preset=args.preset,
+        minutes=args.minutes,
+        poses=args.poses,
+        seed=args.seed,
+        seeds=args.seeds,
+        holdout_poses=None if args.holdout_poses == "none" else args.holdout_poses,
     )
     rows = experiment(config, say=lambda line: print(line, file=sys.stderr))
     for r in rows:
-        print(f"{r['name']}: {r['images']} images, success {100 * r['success_rate']:.0f}%")
+        held = f", held-out poses {100 * r['holdout']['success_rate_mean']:.0f}%" if "holdout" in r else ""
+        print(f"{r['name']}: {r['images']} images, success {100 * r['default']['success_rate_mean']:.0f}%{held}")
     print(args.out / "results.md")
     return 0
 

@@ -1,18 +1,21 @@
-"""`demotape experiment`: the paper's whole study in the sim, one command, resumable.
+"""`demotape experiment`: the paper's whole study in the sim, one command, resumable and reproducible.
 
 1. record 20 minutes (session clock) of scripted-teacher demonstrations;
 2. slice cup-4 ... cup-20;
-3. train one policy per shard;
-4. deploy each with 9 poses x 2 trials;
-5. write results.md (the Table I analog and the success rate per shard beside the paper's), results.json
-   and success_vs_minutes.png.
-A rerun skips every stage whose outputs are complete (a training run interrupted mid-way resumes).
+3. train one policy per shard and training seed;
+4. deploy each from the 9 start poses x 2 trials, and the policies of the largest shards also from a second,
+   held-out pose set (never used to choose a setting);
+5. write results.md (the Table I analog, success per shard as mean and range over the seeds beside the
+   paper's, and the wall time of every stage), results.json and success_vs_minutes.png.
+A rerun skips every stage whose outputs are complete (a training run interrupted mid-way resumes). Every
+random choice comes from `seed` (the recording, the split, each training seed, each trial), never from a
+session id or the clock: the same command gives the same study, trial for trial.
 """
 
 from __future__ import annotations
 
 import json
-import os
+import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -24,12 +27,11 @@ from demotape.recorder import RecordConfig, record_session
 from demotape.robot import TeacherConfig
 from demotape.trainer import TrainConfig, train
 
+from ._study_report import write_results
 from .deploy import DeployConfig, deploy
 from .errors import PlayerError
 
-# Table I of Cosgun et al.; the paper's text gives success only as "lowest at 4 minutes, rising, 100% at 16 and 20".
-PAPER_IMAGES = {4: 672, 8: 1306, 12: 1997, 16: 2686, 20: 3399}
-PAPER_SUCCESS = {16: 1.0, 20: 1.0}
+STAGES = "stages.json"
 
 
 @dataclass(frozen=True)
@@ -40,22 +42,31 @@ class Preset:
         image_size: policy input [px].
         epochs: training epochs per shard.
         batch_size: training batch size.
-        fps: slice rate per second of recorded time; 16.6 makes the default teacher's 20 minutes (about
-            205 s of button-on time) about the paper's 3399 images.
+        fps: slice rate per second of recorded time; 15.5 keeps Table I's image counts with DART demos.
         lr: learning rate.
         perturb: the teacher's DART push during demos (fraction of full stick; 0 = off).
         checkpoint: which weights each shard deploys: "last" (the final epoch) or "best" (lowest validation
             loss). With a few held-out demos the validation minimum is noisy and often an early, undertrained
-            epoch; the final one gives every shard the same training (neither won clearly in closed loop).
+            epoch; the final one gives every shard the same training.
+        base_width: the ResNet-18 trunk's width (64 is the paper's; see docs/results for the fast preset's 32).
+        output_stride: the trunk's downsampling (16: layer4 dilated, twice the feature map's side).
+        precision: "fp32" or "bf16" (autocast).
+        target_scale: "axis" or "group" target normalisation (see TrainConfig).
+        rotate90: the quarter-turn augmentation (see TrainConfig).
     """
 
     image_size: int
     epochs: int
     batch_size: int = 32
-    fps: float = 16.6
+    fps: float = 15.5
     lr: float = 1e-3
-    perturb: float = 0.0
+    perturb: float = 0.3
     checkpoint: str = "last"
+    base_width: int = 64
+    output_stride: int = 32
+    precision: str = "fp32"
+    target_scale: str = "axis"
+    rotate90: bool = False
 
     def __post_init__(self) -> None:
         if self.checkpoint not in ("last", "best"):
@@ -63,10 +74,20 @@ class Preset:
 
 
 PRESETS = {
-    # Fits the study in about an hour on a 2-core CPU. DART demos are longer (the teacher corrects the push), so
-    # 20 minutes hold about 219 s of button-on time and 15.5 images per second keep Table I's counts.
-    "fast": Preset(image_size=64, epochs=15, fps=15.5, perturb=0.3),
-    "paper": Preset(image_size=224, epochs=30),  # as the paper: 224 px, ResNet-18; meant for a GPU
+    # A study in about 12 minutes per training seed on a 2-core CPU (docs/results/results.md: what each
+    # setting did, measured). 96 px through a half-width ResNet-18 with layer4 dilated keeps a 6 x 6 feature
+    # map; the quarter-turn augmentation is what took cup-16 from 12/18 to 18/18.
+    "fast": Preset(
+        image_size=96,
+        epochs=20,
+        base_width=32,
+        output_stride=16,
+        precision="bf16",
+        target_scale="group",
+        rotate90=True,
+    ),
+    # As the paper: 224 px, the full ResNet-18 (7 x 7 cells), 30 epochs; meant for a GPU.
+    "paper": Preset(image_size=224, epochs=30, fps=16.6, perturb=0.0),
 }
 
 
@@ -75,34 +96,63 @@ class ExperimentConfig:
     """Settings of `demotape experiment`.
 
     Attributes:
-        out_dir: the study directory (recordings/, shards/, runs/, deploy/, results.*).
+        out_dir: the study directory (recordings/, shards/, runs/, deploy/, results.*, stages.json).
         preset: "fast" or "paper".
         minutes: the shards' demo minutes.
-        poses: deployment start poses (None: the default 9).
+        poses: deployment start poses: a pose file, or a named set ("default"; None is "default").
         trials: trials per pose.
         timeout_s: session seconds per trial.
-        seed: seeds the teacher, the split, training and trial noise.
+        seed: seeds the teacher, the split, training (seed, seed + 1, ... for `seeds` runs) and trial noise.
+        seeds: training runs per shard, each with its own seed: the spread of the success rate over them is
+            the error bar a single run cannot give.
+        holdout_poses: a second pose set the shards in `holdout_minutes` are also deployed from (None: none).
+        holdout_minutes: which shards are deployed from `holdout_poses` too.
+        overrides: Preset fields to change.
     """
 
     out_dir: Path
     preset: str = "fast"
     minutes: tuple[float, ...] = (4.0, 8.0, 12.0, 16.0, 20.0)
-    poses: Path | None = None
+    poses: Path | str | None = None
     trials: int = 2
     timeout_s: float = 60.0
     seed: int = 0
+    seeds: int = 1
+    holdout_poses: Path | str | None = "holdout"
+    holdout_minutes: tuple[float, ...] = (16.0, 20.0)
     overrides: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if self.preset not in PRESETS:
             raise PlayerError(f"unknown preset {self.preset!r}; choose from {', '.join(PRESETS)}")
+        if self.seeds < 1:
+            raise PlayerError(f"ExperimentConfig.seeds must be >= 1, got {self.seeds}")
 
     def settings(self) -> Preset:
         """The preset with any overrides applied."""
         return Preset(**{**asdict(PRESETS[self.preset]), **self.overrides})
 
+    def train_seeds(self) -> list[int]:
+        """The training seeds: seed, seed + 1, ..."""
+        return [self.seed + k for k in range(self.seeds)]
 
-def _record(config: ExperimentConfig, say: Callable[[str], None]) -> Path:
+
+class _Stages:
+    """Wall time of every stage, kept in out_dir/stages.json so a resumed study keeps its earlier times."""
+
+    def __init__(self, out: Path) -> None:
+        self.path = out / STAGES
+        self.times: dict[str, float] = json.loads(self.path.read_text()) if self.path.exists() else {}
+
+    def run(self, name: str, work: Callable[[], Any]) -> Any:
+        start = time.perf_counter()
+        result = work()
+        self.times[name] = round(time.perf_counter() - start, 2)
+        write_text_atomic(self.path, json.dumps(self.times, indent=2) + "\n")
+        return result
+
+
+def _record(config: ExperimentConfig, stages: _Stages, say: Callable[[str], None]) -> Path:
     folder = config.out_dir / "recordings"
     done = sorted(folder.glob("teleop-*.mcap")) if folder.exists() else []
     if done:
@@ -112,12 +162,11 @@ def _record(config: ExperimentConfig, say: Callable[[str], None]) -> Path:
         stale.unlink()  # a killed recording: start the session over, the study needs it whole
     say(f"1/5 recording {max(config.minutes):g} minutes of demonstrations")
     teacher = TeacherConfig(perturb=config.settings().perturb)
-    return record_session(
-        RecordConfig(out_dir=folder, minutes=max(config.minutes), seed=config.seed, teacher=teacher)
-    ).path
+    record = RecordConfig(out_dir=folder, minutes=max(config.minutes), seed=config.seed, teacher=teacher)
+    return Path(stages.run("record", lambda: record_session(record).path))
 
 
-def _slice(config: ExperimentConfig, session: Path, say: Callable[[str], None]) -> list[Path]:
+def _slice(config: ExperimentConfig, session: Path, stages: _Stages, say: Callable[[str], None]) -> list[Path]:
     folder = config.out_dir / "shards"
     names = [SliceConfig((session,), folder, config.minutes).shard_name(m) for m in config.minutes]
     paths = [folder / n for n in names]
@@ -125,130 +174,111 @@ def _slice(config: ExperimentConfig, session: Path, say: Callable[[str], None]) 
         say("2/5 slicing: done")
         return paths
     say(f"2/5 slicing {', '.join(names)} at {config.settings().fps:g} images per recorded second")
-    slice_sessions(
-        SliceConfig((session,), folder, config.minutes, fps=config.settings().fps, seed=config.seed, force=True),
-        warn=lambda line: say(f"    warning: {line}"),
-    )
+    sliced = SliceConfig((session,), folder, config.minutes, fps=config.settings().fps, seed=config.seed, force=True)
+    stages.run("slice", lambda: slice_sessions(sliced, warn=lambda line: say(f"    warning: {line}")))
     return paths
 
 
-def _train(config: ExperimentConfig, shard: Path, say: Callable[[str], None]) -> Path:
-    run = config.out_dir / "runs" / shard.name
+def _train(config: ExperimentConfig, shard: Path, seed: int, stages: _Stages, say: Callable[[str], None]) -> Path:
+    run = config.out_dir / "runs" / shard.name / f"seed-{seed}"
     s = config.settings()
     state = run / "state.json"
     weights = run / ("last.pt" if s.checkpoint == "last" else "model.pt")
+    label = f"{shard.name} seed {seed}"
     if state.exists() and json.loads(state.read_text()).get("complete"):
-        say(f"3/5 training {shard.name}: done")
+        say(f"3/5 training {label}: done")
         return weights
     resume = (run / "last.pt").exists()
-    say(f"3/5 training {shard.name}{' (resuming)' if resume else ''}: {s.epochs} epochs at {s.image_size} px")
-    train(
-        TrainConfig(
-            shard,
-            run,
-            epochs=s.epochs,
-            batch_size=s.batch_size,
-            lr=s.lr,
-            image_size=s.image_size,
-            seed=config.seed,
-            resume=resume,
-            force=not resume,
-        ),
-        say=lambda line: say(f"    {line}"),
+    say(f"3/5 training {label}{' (resuming)' if resume else ''}: {s.epochs} epochs at {s.image_size} px")
+    train_config = TrainConfig(
+        shard,
+        run,
+        epochs=s.epochs,
+        batch_size=s.batch_size,
+        lr=s.lr,
+        image_size=s.image_size,
+        seed=seed,
+        resume=resume,
+        force=not resume,
+        base_width=s.base_width,
+        output_stride=s.output_stride,
+        precision=s.precision,
+        target_scale=s.target_scale,
+        rotate90=s.rotate90,
+        cache_images=True,
     )
+    stages.run(f"train/{shard.name}/seed-{seed}", lambda: train(train_config, say=lambda line: say(f"    {line}")))
     write_text_atomic(state, json.dumps({"complete": True}))
     return weights
 
 
-def _deploy(config: ExperimentConfig, model: Path, name: str, say: Callable[[str], None]) -> dict[str, Any]:
-    folder = config.out_dir / "deploy" / name
+def _deploy(
+    config: ExperimentConfig,
+    model: Path,
+    name: str,
+    seed: int,
+    poses: Path | str | None,
+    stages: _Stages,
+    say: Callable[[str], None],
+) -> dict[str, Any]:
+    pose_set = "default" if poses is None else Path(str(poses)).stem
+    folder = config.out_dir / "deploy" / name / f"seed-{seed}" / pose_set
     report = folder / "report.json"
+    label = f"{name} seed {seed}, {pose_set} poses"
     if report.exists():
-        say(f"4/5 deploying {name}: done")
+        say(f"4/5 deploying {label}: done")
         return dict(json.loads(report.read_text()))
-    say(f"4/5 deploying {name}: {config.trials} trials per pose")
+    say(f"4/5 deploying {label}: {config.trials} trials per pose")
     for old in folder.glob("deploy-*.mcap") if folder.exists() else []:
         old.unlink()  # trials of an interrupted deployment are rerun whole
-    return deploy(
-        DeployConfig(
-            model,
-            folder,
-            trials=config.trials,
-            poses=config.poses,
-            timeout_s=config.timeout_s,
-            seed=config.seed,
-            camera_size=224,
-        )
+    deploy_config = DeployConfig(
+        model, folder, trials=config.trials, poses=poses, timeout_s=config.timeout_s, seed=seed, camera_size=224
     )
+    return dict(stages.run(f"deploy/{name}/seed-{seed}/{pose_set}", lambda: deploy(deploy_config)))
 
 
-def _results(config: ExperimentConfig, rows: list[dict[str, Any]]) -> None:
-    s = config.settings()
-    out = config.out_dir
-    results = {"preset": config.preset, "settings": asdict(s), "rows": rows}
-    write_text_atomic(out / "results.json", json.dumps(results, indent=2) + "\n")
-    lines = [
-        f"# demotape experiment ({config.preset} preset)",
-        "",
-        f"Scripted teacher in the MuJoCo sim (DART push {s.perturb:g} of full stick); {s.image_size} px, {s.epochs} "
-        f"epochs, slices at {s.fps:g} images per second of recorded time; each policy ({s.checkpoint} epoch's "
-        f"weights) deployed from 9 start poses x {config.trials} trials.",
-        "",
-        "| training set | demo time (min) | images | paper images | success | paper success |",
-        "|---|---|---|---|---|---|",
-    ]
-    for r in rows:
-        m = int(r["minutes"]) if float(r["minutes"]).is_integer() else r["minutes"]
-        paper = PAPER_SUCCESS.get(m)
-        lines.append(
-            f"| {r['name']} | {m} | {r['images']} | {PAPER_IMAGES.get(m, '-')} | "
-            f"{100 * r['success_rate']:.0f}% ({r['successes']}/{r['trials']}) | "
-            f"{'-' if paper is None else f'{100 * paper:.0f}%'} |"
-        )
-    lines += ["", "The paper reports success lowest at 4 minutes, rising with demo time, and 100% at 16 and 20.", ""]
-    write_text_atomic(out / "results.md", "\n".join(lines))
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6, 4), dpi=100)
-    ax.plot([r["minutes"] for r in rows], [100 * r["success_rate"] for r in rows], "o-", label="demotape (sim)")
-    ax.plot(list(PAPER_SUCCESS), [100 * v for v in PAPER_SUCCESS.values()], "s", label="paper")
-    ax.set(
-        xlabel="demonstration time (min)",
-        ylabel="success rate (%)",
-        ylim=(-5, 105),
-        title=f"success vs demo minutes ({config.preset})",
-    )
-    ax.grid(True, alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
-    tmp = out / ".success_vs_minutes.png"
-    fig.savefig(tmp)
-    plt.close(fig)
-    os.replace(tmp, out / "success_vs_minutes.png")
+def _row(shard_path: Path, minutes: float, runs: list[dict[str, Any]]) -> dict[str, Any]:
+    """One shard's line of results: its data, each seed's outcome, and the totals over the seeds."""
+    shard = Shard(shard_path)
+    row: dict[str, Any] = {
+        "name": shard.name,
+        "minutes": minutes,
+        "images": shard.manifest["frames"],
+        "recorded_s": shard.manifest["recorded_seconds"],
+        "seeds": runs,
+    }
+    for key in ("default", "holdout"):
+        rates = [r[key]["success_rate"] for r in runs if key in r]
+        if rates:
+            row[key] = {
+                "successes": sum(r[key]["successes"] for r in runs if key in r),
+                "trials": sum(r[key]["trials"] for r in runs if key in r),
+                "success_rate_mean": sum(rates) / len(rates),
+                "success_rate_min": min(rates),
+                "success_rate_max": max(rates),
+            }
+    return row
 
 
 def experiment(config: ExperimentConfig, say: Callable[[str], None] = print) -> list[dict[str, Any]]:
-    """Runs (or resumes) the study; returns one row per shard (images, success rate, time to goal)."""
+    """Runs (or resumes) the study; returns one row per shard (images, each seed's success, the totals)."""
     config.out_dir.mkdir(parents=True, exist_ok=True)
-    session = _record(config, say)
-    shards = _slice(config, session, say)
+    stages = _Stages(config.out_dir)
+    session = _record(config, stages, say)
+    shards = _slice(config, session, stages, say)
     rows = []
     for shard_path, minutes in zip(shards, config.minutes, strict=True):
-        model = _train(config, shard_path, say)
-        report = _deploy(config, model, shard_path.name, say)
-        shard = Shard(shard_path)
-        rows.append(
-            {
-                "name": shard.name,
-                "minutes": minutes,
-                "images": shard.manifest["frames"],
-                "recorded_s": shard.manifest["recorded_seconds"],
-                **report["overall"],
-            }
-        )
+        runs = []
+        for seed in config.train_seeds():
+            model = _train(config, shard_path, seed, stages, say)
+            outcome: dict[str, Any] = {"seed": seed, "policy": str(model)}
+            for key, poses in (("default", config.poses), ("holdout", config.holdout_poses)):
+                if key == "holdout" and (poses is None or minutes not in config.holdout_minutes):
+                    continue
+                report = _deploy(config, model, shard_path.name, seed, poses, stages, say)
+                outcome[key] = report["overall"]
+            runs.append(outcome)
+        rows.append(_row(shard_path, minutes, runs))
     say("5/5 writing results.md, results.json, success_vs_minutes.png")
-    _results(config, rows)
+    write_results(config, rows, stages.times)
     return rows

@@ -64,3 +64,16 @@ def test_val_split_is_by_whole_demo_and_seeded() -> None:
     assert len(_select.val_demos(keys[:3], 0.1, seed=0)) == 1  # at least one when there are two or more
     assert _select.val_demos(keys[:1], 0.5, seed=0) == set()
     assert _select.val_demos(keys, 0.0, seed=0) == set()
+
+
+def test_val_split_follows_the_demos_content_not_the_session_id() -> None:
+    """Two recordings of one seed have different random session ids and the same demos: the same split."""
+    content = {k: f"0:{1000 * k}:{30 + k}" for k in range(20)}
+    splits = []
+    for session_id in ("a" * 32, "b" * 32, "c" * 32):
+        keys = [(session_id, k) for k in range(20)]
+        held = _select.val_demos(keys, 0.2, seed=0, content={(session_id, k): v for k, v in content.items()})
+        splits.append(sorted(k for _, k in held))
+    assert splits[0] == splits[1] == splits[2] and len(splits[0]) == 4
+    by_id = [sorted(k for _, k in _select.val_demos([(s * 32, k) for k in range(20)], 0.2, seed=0)) for s in "abc"]
+    assert len({tuple(s) for s in by_id}) > 1  # without content the id decides, and ids differ per recording

@@ -1,9 +1,11 @@
-"""`experiment` at tiny size: every stage, the results files, and a rerun that skips what is done."""
+"""`experiment` at tiny size: every stage, the results files, seeds, a rerun that skips what is done, and the
+same study from the same seed."""
 
 from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -11,44 +13,88 @@ from demotape.player import ExperimentConfig, PlayerError, experiment
 from demotape.recorder.info import inspect_mcap
 
 POSES = '[{"name": "near", "offset": [0.03, 0.0, 0.0]}, {"name": "side", "offset": [-0.06, 0.05, 0.04]}]'
+TINY = {"epochs": 1, "base_width": 8}
 
 
-def test_experiment_runs_every_stage_and_resumes(tmp_path: Path) -> None:
+def _config(tmp_path: Path, name: str, **kwargs: Any) -> ExperimentConfig:
     poses = tmp_path / "poses.json"
     poses.write_text(POSES)
-    config = ExperimentConfig(
-        tmp_path / "study", minutes=(0.3, 0.6), poses=poses, trials=1, timeout_s=1.0, overrides={"epochs": 1}
-    )
+    base: dict[str, Any] = dict(minutes=(0.3, 0.6), poses=poses, trials=1, timeout_s=1.0, overrides=TINY)
+    base.update(kwargs)
+    return ExperimentConfig(tmp_path / name, **base)
+
+
+def _outcomes(rows: list[dict[str, Any]]) -> list[Any]:
+    """Everything a study measured, without the paths and timings that differ between two directories."""
+    out = []
+    for r in rows:
+        for run in r["seeds"]:
+            for key in ("default", "holdout"):
+                if key in run:
+                    out.append((r["name"], r["images"], run["seed"], key, run[key]["successes"]))
+    return out
+
+
+def test_experiment_runs_every_stage_with_seeds_and_resumes(tmp_path: Path) -> None:
+    config = _config(tmp_path, "study", seeds=2, holdout_minutes=(0.6,))
     said: list[str] = []
     rows = experiment(config, say=said.append)
     assert [r["name"] for r in rows] == ["cup-0.3", "cup-0.6"]
-    assert rows[0]["images"] <= rows[1]["images"] and all(r["trials"] == 2 for r in rows)
+    assert rows[0]["images"] <= rows[1]["images"]
+    assert [run["seed"] for run in rows[0]["seeds"]] == [0, 1]
+    assert rows[0]["default"]["trials"] == 4 and "holdout" not in rows[0]  # 2 poses x 1 trial x 2 seeds
+    assert rows[1]["holdout"]["trials"] == 18  # the 9 held-out poses x 1 trial x 2 seeds
     study = tmp_path / "study"
-    for name in ("results.md", "results.json", "success_vs_minutes.png"):
+    for name in ("results.md", "results.json", "success_vs_minutes.png", "stages.json"):
         assert (study / name).exists(), name
     table = (study / "results.md").read_text()
-    assert "| cup-0.6 | 0.6 |" in table and "paper images" in table
-    assert json.loads((study / "results.json").read_text())["rows"] == json.loads(json.dumps(rows))
-    (study / "deploy" / "cup-0.6" / "report.json").unlink()  # as if killed during the last deployment
+    assert "| cup-0.6 | 0.6 |" in table and "paper images" in table and "held-out poses" in table
+    assert "## Where the time went" in table and "| train | 4 |" in table and "| deploy | 6 |" in table
+    results = json.loads((study / "results.json").read_text())
+    assert results["rows"] == json.loads(json.dumps(rows)) and results["seeds"] == [0, 1]
+    stages = json.loads((study / "stages.json").read_text())
+    assert {"record", "slice", "train/cup-0.3/seed-1", "deploy/cup-0.6/seed-0/holdout"} <= set(stages)
+    assert results["stage_seconds"] == stages
+    (study / "deploy" / "cup-0.6" / "seed-1" / "poses" / "report.json").unlink()  # killed in the last deploy
     again: list[str] = []
     rows2 = experiment(config, say=again.append)
     recording = next(study.glob("recordings/*.mcap")).name
-    assert again[:6] == [
+    assert again[:4] == [
         f"1/5 recording: done ({recording})",
         "2/5 slicing: done",
-        "3/5 training cup-0.3: done",
-        "4/5 deploying cup-0.3: done",
-        "3/5 training cup-0.6: done",
-        "4/5 deploying cup-0.6: 1 trials per pose",
+        "3/5 training cup-0.3 seed 0: done",
+        "4/5 deploying cup-0.3 seed 0, poses poses: done",
     ]
-    assert [r["images"] for r in rows2] == [r["images"] for r in rows]
+    assert "4/5 deploying cup-0.6 seed 1, poses poses: 1 trials per pose" in again
+    assert _outcomes(rows2) == _outcomes(rows)
+    assert json.loads((study / "stages.json").read_text())["record"] == stages["record"]  # kept, not re-timed
     # The fast preset records DART demos and deploys each run's final epoch.
     teacher = json.loads(inspect_mcap(next(study.glob("recordings/*.mcap")))["metadata"]["demotape.session"]["teacher"])
     assert teacher["perturb"] == 0.3
-    report = json.loads((study / "deploy" / "cup-0.3" / "report.json").read_text())
-    assert report["config"]["policy"] == str(study / "runs" / "cup-0.3" / "last.pt")
+    report = json.loads((study / "deploy" / "cup-0.3" / "seed-0" / "poses" / "report.json").read_text())
+    assert report["config"]["policy"] == str(study / "runs" / "cup-0.3" / "seed-0" / "last.pt")
 
 
-def test_a_preset_checkpoint_must_be_last_or_best(tmp_path: Path) -> None:
+def test_the_same_seed_gives_the_same_study_trial_for_trial(tmp_path: Path) -> None:
+    """Two studies from scratch with one seed: the same split, the same training, the same trials."""
+    a = experiment(_config(tmp_path, "a", minutes=(1.0,), holdout_poses=None), say=lambda line: None)
+    b = experiment(_config(tmp_path, "b", minutes=(1.0,), holdout_poses=None), say=lambda line: None)
+    manifests = [json.loads((tmp_path / s / "shards" / "cup-1" / "manifest.json").read_text()) for s in "ab"]
+    splits = [[d for _, d in m["split"]["val_demos"]] for m in manifests]
+    assert splits[0] and splits[0] == splits[1]  # the sessions' ids differ; the split does not
+    assert manifests[0]["sources"][0]["session_id"] != manifests[1]["sources"][0]["session_id"]
+    trials = []
+    for study in "ab":
+        report = json.loads((tmp_path / study / "deploy" / "cup-1" / "seed-0" / "poses" / "report.json").read_text())
+        trials.append([(t["pose"], t["steps"], t["final_offset_m"], t["final_tilt_deg"]) for t in report["trials"]])
+    assert trials[0] == trials[1]
+    metrics = [(tmp_path / s / "runs" / "cup-1" / "seed-0" / "metrics.csv").read_text().splitlines() for s in "ab"]
+    assert [line.split(",")[1] for line in metrics[0]] == [line.split(",")[1] for line in metrics[1]]  # train loss
+    assert _outcomes(a) == _outcomes(b)
+
+
+def test_preset_and_seed_errors_name_the_field(tmp_path: Path) -> None:
     with pytest.raises(PlayerError, match="'last' or 'best'"):
         ExperimentConfig(tmp_path, overrides={"checkpoint": "final"}).settings()
+    with pytest.raises(PlayerError, match="seeds must be >= 1"):
+        ExperimentConfig(tmp_path, seeds=0)

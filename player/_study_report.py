@@ -1,0 +1,129 @@
+"""The study's results files: results.json, results.md (tables) and success_vs_minutes.png."""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import asdict
+from typing import TYPE_CHECKING, Any
+
+from demotape._io import write_text_atomic
+
+if TYPE_CHECKING:
+    from .experiment import ExperimentConfig
+
+# Table I of Cosgun et al.; the paper's text gives success only as "lowest at 4 minutes, rising, 100% at 16 and 20".
+PAPER_IMAGES = {4: 672, 8: 1306, 12: 1997, 16: 2686, 20: 3399}
+PAPER_SUCCESS = {16: 1.0, 20: 1.0}
+
+
+def _minutes(value: float) -> int | float:
+    return int(value) if float(value).is_integer() else value
+
+
+def _success(cell: dict[str, Any] | None) -> str:
+    """'mean% (successes/trials; min-max%)' over the seeds."""
+    if cell is None:
+        return "-"
+    spread = f"{100 * cell['success_rate_min']:.0f}-{100 * cell['success_rate_max']:.0f}%"
+    return f"{100 * cell['success_rate_mean']:.0f}% ({cell['successes']}/{cell['trials']}; {spread})"
+
+
+def _per_seed(row: dict[str, Any], key: str) -> str:
+    return " / ".join(f"{r[key]['successes']}/{r[key]['trials']}" for r in row["seeds"] if key in r) or "-"
+
+
+def stage_table(times: dict[str, float]) -> list[str]:
+    """Markdown lines: wall time per kind of stage (record, slice, train, deploy) and in all."""
+    kinds: dict[str, list[float]] = {}
+    for name, seconds in times.items():
+        kinds.setdefault(name.split("/")[0], []).append(seconds)
+    lines = ["| stage | runs | wall time (s) | share |", "|---|---|---|---|"]
+    total = sum(times.values()) or 1.0
+    for kind in ("record", "slice", "train", "deploy"):
+        if kind in kinds:
+            t = sum(kinds[kind])
+            lines.append(f"| {kind} | {len(kinds[kind])} | {t:.0f} | {100 * t / total:.0f}% |")
+    lines.append(f"| **all** | {len(times)} | **{sum(times.values()):.0f}** ({sum(times.values()) / 60:.1f} min) | |")
+    return lines
+
+
+def write_results(config: ExperimentConfig, rows: list[dict[str, Any]], times: dict[str, float]) -> None:
+    """Writes out_dir/results.json, results.md and success_vs_minutes.png (each atomically)."""
+    s = config.settings()
+    out = config.out_dir
+    results = {
+        "preset": config.preset,
+        "settings": asdict(s),
+        "seeds": config.train_seeds(),
+        "trials_per_pose": config.trials,
+        "rows": rows,
+        "stage_seconds": times,
+    }
+    write_text_atomic(out / "results.json", json.dumps(results, indent=2) + "\n")
+    seeds = config.train_seeds()
+    lines = [
+        f"# demotape experiment ({config.preset} preset)",
+        "",
+        f"Scripted teacher in the MuJoCo sim (DART push {s.perturb:g} of full stick); {s.image_size} px, ResNet-18 "
+        f"width {s.base_width}, output stride {s.output_stride}, {s.epochs} epochs, {s.precision}"
+        f"{', quarter-turn augmentation' if s.rotate90 else ''}; slices at {s.fps:g} images per second of "
+        f"recorded time; each policy ({s.checkpoint} epoch's weights) deployed from 9 start poses x "
+        f"{config.trials} trials. {len(seeds)} training seed{'s' if len(seeds) > 1 else ''} per shard "
+        f"({', '.join(map(str, seeds))}); success is the mean over them, with the range.",
+        "",
+        "| training set | demo time (min) | images | paper images | success, default poses | per seed | "
+        "success, held-out poses | per seed | paper success |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        m = _minutes(r["minutes"])
+        paper = PAPER_SUCCESS.get(m)  # type: ignore[call-overload]
+        lines.append(
+            f"| {r['name']} | {m} | {r['images']} | {PAPER_IMAGES.get(m, '-')} | "  # type: ignore[call-overload]
+            f"{_success(r.get('default'))} | {_per_seed(r, 'default')} | "
+            f"{_success(r.get('holdout'))} | {_per_seed(r, 'holdout')} | "
+            f"{'-' if paper is None else f'{100 * paper:.0f}%'} |"
+        )
+    lines += [
+        "",
+        "The paper reports success lowest at 4 minutes, rising with demo time, and 100% at 16 and 20.",
+        "",
+        "## Where the time went",
+        "",
+        *stage_table(times),
+        "",
+    ]
+    write_text_atomic(out / "results.md", "\n".join(lines))
+    _plot(config, rows)
+
+
+def _plot(config: ExperimentConfig, rows: list[dict[str, Any]]) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4), dpi=100)
+    for key, style, label in (("default", "o-", "default poses"), ("holdout", "^--", "held-out poses")):
+        have = [r for r in rows if key in r]
+        if not have:
+            continue
+        mean = [100 * r[key]["success_rate_mean"] for r in have]
+        low = [m - 100 * r[key]["success_rate_min"] for m, r in zip(mean, have, strict=True)]
+        high = [100 * r[key]["success_rate_max"] - m for m, r in zip(mean, have, strict=True)]
+        ax.errorbar([r["minutes"] for r in have], mean, yerr=[low, high], fmt=style, capsize=4, label=label)
+    ax.plot(list(PAPER_SUCCESS), [100 * v for v in PAPER_SUCCESS.values()], "s", label="paper")
+    ax.set(
+        xlabel="demonstration time (min)",
+        ylabel="success rate (%), mean and range over seeds",
+        ylim=(-5, 105),
+        title=f"success vs demo minutes ({config.preset}, {config.seeds} seed{'s' if config.seeds > 1 else ''})",
+    )
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    tmp = config.out_dir / ".success_vs_minutes.png"
+    fig.savefig(tmp)
+    plt.close(fig)
+    os.replace(tmp, config.out_dir / "success_vs_minutes.png")
