@@ -1,8 +1,9 @@
 """Benchmark: CPU inference of the TwistNet (ResNet-18 variant) at 224x224, batch 1, 2 threads.
 
-Target (issue #4): <= 15 ms per frame. Each variant's median latency is printed with its ratio to the
-eager float32 baseline measured in the same run: inference_mode, channels_last, BatchNorm folded into the
-convolutions, and ONNX Runtime.
+Target (issues #4, #11): <= 15 ms per frame through the default API. Each variant's median latency is printed
+with its ratio to the eager float32 baseline measured in the same run: inference_mode, channels_last,
+BatchNorm folded into the convolutions, ONNX Runtime, and `Policy.load(path)` with its defaults called on a
+224 x 224 uint8 camera frame (what a user gets: resize, normalisation and the runtime it picks).
 
     python benchmarks/infer_speed.py [--image-size 224] [--threads 2] [--iterations 100]
 """
@@ -19,7 +20,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from demotape.trainer import ModelConfig, PhysicalTwistNet, TwistNet
+from demotape.trainer import ModelConfig, PhysicalTwistNet, Policy, TwistNet
+from demotape.trainer.checkpoint import save as save_checkpoint
 from demotape.trainer.optimize import fuse_batchnorm
 
 
@@ -87,6 +89,13 @@ def main() -> None:
         feed = {"image": x.numpy()}
         np.testing.assert_allclose(session.run(None, feed)[0], reference.numpy(), atol=1e-4)
         variants["ONNX Runtime (BN folded)"] = lambda: session.run(None, feed)
+        checkpoint = Path(tmp) / "model.pt"
+        payload = {"model": ModelConfig(image_size=args.image_size).to_dict(), "state_dict": model.net.state_dict()}
+        save_checkpoint(checkpoint, {**payload, "twist_mean": [0.0] * 6, "twist_std": [1.0] * 6})
+        policy = Policy.load(checkpoint)
+        frame = np.random.default_rng(0).integers(0, 255, (224, 224, 3), dtype=np.uint8)
+        np.testing.assert_allclose(policy(frame), policy.batch([frame])[0], atol=1e-4)
+        variants[f"Policy.load defaults ({policy.runtime})"] = lambda: policy(frame)
         results = {name: latency_ms(fn, args.iterations) for name, fn in variants.items()}
     base = results["eager (no_grad)"]
     print(f"TwistNet resnet18 at {args.image_size} px, batch 1, {args.threads} threads, median of {args.iterations}:")

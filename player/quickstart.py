@@ -15,10 +15,12 @@ from typing import NamedTuple
 
 from demotape.dataset import SliceConfig, slice_sessions
 from demotape.recorder import RecordConfig, record_session
+from demotape.robot import TeacherConfig
 from demotape.trainer import TrainConfig, train
 
 from .deploy import DEFAULT_POSES, DeployConfig, deploy
 from .errors import PlayerError
+from .experiment import PRESETS
 from .replay import ReplayConfig, replay
 from .view import view
 
@@ -27,11 +29,15 @@ QUICKSTART_POSES = ("close-1", "close-3", "far-1")
 
 @dataclass(frozen=True)
 class QuickstartConfig:
-    """Settings of `demotape quickstart` (the defaults take a few minutes on a 2-core CPU).
+    """Settings of `demotape quickstart` (the defaults take about 3 minutes on a 2-core CPU).
+
+    The recipe is the fast study preset's (DART demos, 96 px through a half-width ResNet-18 with layer4
+    dilated, bf16, quarter-turn augmentation) on 6 minutes of demonstrations: 3 start poses then reach the
+    goal where the same recipe on 3 minutes and a plain 96 px ResNet-18 did not.
 
     Attributes:
         out_dir: where everything goes.
-        minutes: demonstration minutes to record.
+        minutes: demonstration minutes to record (all of them make the one shard).
         image_size: training and policy input size [px].
         epochs: training epochs.
         timeout_s: session seconds per deployment trial.
@@ -40,9 +46,9 @@ class QuickstartConfig:
     """
 
     out_dir: Path
-    minutes: float = 3.0
+    minutes: float = 6.0
     image_size: int = 96
-    epochs: int = 8
+    epochs: int = 20
     timeout_s: float = 30.0
     seed: int = 0
     force: bool = False
@@ -67,19 +73,35 @@ def quickstart(config: QuickstartConfig, say: Callable[[str], None] = print) -> 
         if not config.force:
             raise PlayerError(f"{out} is not empty; pass --force to replace the quickstart there")
         shutil.rmtree(out)
+    recipe = PRESETS["fast"]
     say(f"1/6 recording {config.minutes:g} minutes of scripted-teacher demonstrations")
-    rec = record_session(RecordConfig(out_dir=out / "recordings", minutes=config.minutes, seed=config.seed))
+    teacher = TeacherConfig(perturb=recipe.perturb)
+    rec = record_session(
+        RecordConfig(out_dir=out / "recordings", minutes=config.minutes, seed=config.seed, teacher=teacher)
+    )
     say(f"2/6 slicing {rec.recorded_s:.0f} s of demonstrations into one shard")
     (shard,) = slice_sessions(
-        SliceConfig((rec.path,), out / "shards", (config.minutes,), fps=10.0, val_fraction=0.2, seed=config.seed),
+        SliceConfig((rec.path,), out / "shards", (config.minutes,), fps=recipe.fps, seed=config.seed),
         warn=lambda line: say(f"    warning: {line}"),
     )
     say(f"3/6 training {config.epochs} epochs at {config.image_size} px on {shard.train_images} images")
     run = train(
-        TrainConfig(shard.path, out / "run", epochs=config.epochs, image_size=config.image_size, seed=config.seed),
+        TrainConfig(
+            shard.path,
+            out / "run",
+            epochs=config.epochs,
+            image_size=config.image_size,
+            seed=config.seed,
+            base_width=recipe.base_width,
+            output_stride=recipe.output_stride,
+            precision=recipe.precision,
+            target_scale=recipe.target_scale,
+            rotate90=recipe.rotate90,
+            cache_images=True,
+        ),
         say=lambda line: say(f"    {line}"),
     )
-    model = run.run_dir / "model.pt"
+    model = run.run_dir / "last.pt"  # the final epoch, as the study deploys
     poses = out / "poses.json"
     poses.write_text(json.dumps([p for p in DEFAULT_POSES if p["name"] in QUICKSTART_POSES], indent=2))
     say(f"4/6 deploying: {len(QUICKSTART_POSES)} closed-loop trials")
