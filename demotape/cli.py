@@ -226,10 +226,17 @@ def _add_train(sub: Any) -> None:
     )
     p.add_argument("shard", type=Path, metavar="SHARD_DIR")
     p.add_argument("--out", required=True, type=Path, metavar="RUN_DIR")
-    p.add_argument("--epochs", type=int, default=20, help="passes over the training split (default: 20)")
-    p.add_argument("--batch-size", type=int, default=32, help="images per step (default: 32)")
-    p.add_argument("--lr", type=float, default=1e-3, help="peak AdamW learning rate, cosine decay (default: 1e-3)")
-    p.add_argument("--image-size", type=int, default=224, help="model input [px], a multiple of 32 (default: 224)")
+    p.add_argument(
+        "--preset",
+        choices=("fast", "paper"),
+        help="start from a study preset's training settings (fast: 96 px, half-width ResNet-18 with layer4 "
+        "dilated, bf16, quarter turns, group scales, 20 epochs; paper: 224 px ResNet-18, 30 epochs); any flag "
+        "given explicitly wins (default: none, TrainConfig's defaults)",
+    )
+    p.add_argument("--epochs", type=int, help="passes over the training split (default: 20)")
+    p.add_argument("--batch-size", type=int, help="images per step (default: 32)")
+    p.add_argument("--lr", type=float, help="peak AdamW learning rate, cosine decay (default: 1e-3)")
+    p.add_argument("--image-size", type=int, help="model input [px], a multiple of 32 (default: 224)")
     p.add_argument("--arch", choices=("resnet18", "resnet34"), default="resnet18")
     p.add_argument(
         "--pretrained",
@@ -247,7 +254,34 @@ def _add_train(sub: Any) -> None:
         help="channels of the new 1x1 reduction convolution (default: 32)",
     )
     p.add_argument("--hidden", type=int, default=256, metavar="H", help="hidden fully connected width (default: 256)")
+    p.add_argument("--base-width", type=int, metavar="W", help="trunk width; 64 is the real ResNet (default: 64)")
+    p.add_argument(
+        "--output-stride",
+        type=int,
+        choices=(16, 32),
+        help="trunk downsampling; 16 dilates layer4 for twice the feature map's side (default: 32)",
+    )
+    p.add_argument(
+        "--precision", choices=("fp32", "bf16"), help="bf16: autocast, 1.5-2x faster with AMX (default: fp32)"
+    )
+    p.add_argument(
+        "--target-scale",
+        choices=("axis", "group"),
+        help="normalise each twist component by its own std, or linear and angular by one each (default: axis)",
+    )
+    p.add_argument(
+        "--rotate90",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="quarter-turn each image and its twist with it: the view after a yaw about the optical axis",
+    )
     p.add_argument("--augment", action="store_true", help="photometric augmentation of training images")
+    p.add_argument(
+        "--cache-images",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="decode each image once and keep the resized pixels in memory for all epochs",
+    )
     p.add_argument("--workers", type=int, default=2, help="image decoding threads (default: 2)")
     p.add_argument("--resume", action="store_true", help="continue RUN_DIR from its last completed epoch")
     p.add_argument("--force", action="store_true", help="start over in a RUN_DIR that holds a run")
@@ -536,6 +570,36 @@ def _cmd_dataset_info(args: argparse.Namespace) -> int:
     return 0
 
 
+_PRESET_TRAIN_FIELDS = (
+    "epochs",
+    "batch_size",
+    "lr",
+    "image_size",
+    "base_width",
+    "output_stride",
+    "precision",
+    "target_scale",
+    "rotate90",
+)
+
+
+def _train_settings(args: argparse.Namespace) -> dict[str, Any]:
+    """The training settings: a flag given wins, then the --preset's value, then TrainConfig's default."""
+    from dataclasses import asdict
+
+    from demotape.player import PRESETS
+
+    settings: dict[str, Any] = {}
+    if args.preset:
+        preset = asdict(PRESETS[args.preset])
+        settings = {k: preset[k] for k in _PRESET_TRAIN_FIELDS}
+        settings["cache_images"] = True
+    for key in (*_PRESET_TRAIN_FIELDS, "cache_images"):
+        if getattr(args, key) is not None:
+            settings[key] = getattr(args, key)
+    return settings
+
+
 def _cmd_train(args: argparse.Namespace) -> int:
     from demotape.trainer import TrainConfig, train
 
@@ -544,10 +608,6 @@ def _cmd_train(args: argparse.Namespace) -> int:
     config = TrainConfig(
         shard=args.shard,
         out_dir=args.out,
-        epochs=args.epochs,
-        batch_size=args.batch_size,
-        lr=args.lr,
-        image_size=args.image_size,
         arch=args.arch,
         pretrained=args.pretrained,
         device=args.device,
@@ -558,6 +618,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
         augment=args.augment,
         reduce_channels=args.reduce_channels,
         hidden=args.hidden,
+        **_train_settings(args),
     )
     with stage_progress(enabled=not args.quiet) as update:
         result = train(config, progress=update, say=lambda line: print(line, file=sys.stderr))

@@ -180,3 +180,18 @@ def test_view_and_replay_from_the_command_line(session: RecordResult, tmp_path: 
     assert "MAE" in replayed.stdout and replayed.stdout.strip().endswith("policy.mcap")
     missing = _run("replay", str(session.path), "--policy", str(tmp_path / "nope.pt"), "--out", str(tmp_path / "r2"))
     assert missing.returncode == 2 and "no such checkpoint" in missing.stderr and not (tmp_path / "r2").exists()
+
+
+def test_train_preset_sets_the_recipe_and_explicit_flags_win() -> None:
+    from demotape.cli import _train_settings, build_parser
+
+    def settings(*flags: str) -> dict[str, object]:
+        return _train_settings(build_parser().parse_args(["train", "SHARD", "--out", "RUN", *flags]))
+
+    assert settings() == {}  # TrainConfig's own defaults
+    fast = settings("--preset", "fast")
+    assert fast["image_size"] == 96 and fast["output_stride"] == 16 and fast["rotate90"] is True
+    assert fast["precision"] == "bf16" and fast["cache_images"] is True and fast["base_width"] == 32
+    mixed = settings("--preset", "fast", "--image-size", "64", "--no-rotate90", "--epochs", "3")
+    assert (mixed["image_size"], mixed["rotate90"], mixed["epochs"], mixed["output_stride"]) == (64, False, 3, 16)
+    assert settings("--precision", "bf16") == {"precision": "bf16"}
