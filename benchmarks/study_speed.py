@@ -25,9 +25,9 @@ import torch
 from _common import sessions
 
 from demotape.dataset import SliceConfig, slice_sessions
-from demotape.player.experiment import PRESETS, Preset
 from demotape.player._study_report import stage_table
-from demotape.trainer import ModelConfig, TrainConfig, TwistNet, train
+from demotape.player.experiment import PRESETS, Preset
+from demotape.trainer import ModelConfig, TwistNet, train
 
 
 def bare_images_per_second(p: Preset, steps: int = 8) -> float:
@@ -79,19 +79,7 @@ def main() -> None:
             (path,) = sessions(None, Path(tmp) / "rec", minutes=4.0)
             (summary,) = slice_sessions(SliceConfig((path,), Path(tmp) / "shards", (4.0,), fps=p.fps), warn=print)
             shard = summary.path
-        config = TrainConfig(
-            shard,
-            Path(tmp) / "run",
-            epochs=args.epochs,
-            batch_size=p.batch_size,
-            image_size=p.image_size,
-            base_width=p.base_width,
-            output_stride=p.output_stride,
-            precision=p.precision,
-            target_scale=p.target_scale,
-            rotate90=p.rotate90,
-            cache_images=True,
-        )
+        config = p.train_config(shard, Path(tmp) / "run", epochs=args.epochs)
         rows = train(config, say=lambda line: None).metrics
     rates = [r["images"] / r["epoch_seconds"] for r in rows]
     bare = bare_images_per_second(p)

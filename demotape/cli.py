@@ -570,31 +570,15 @@ def _cmd_dataset_info(args: argparse.Namespace) -> int:
     return 0
 
 
-_PRESET_TRAIN_FIELDS = (
-    "epochs",
-    "batch_size",
-    "lr",
-    "image_size",
-    "base_width",
-    "output_stride",
-    "precision",
-    "target_scale",
-    "rotate90",
-)
-
-
 def _train_settings(args: argparse.Namespace) -> dict[str, Any]:
     """The training settings: a flag given wins, then the --preset's value, then TrainConfig's default."""
-    from dataclasses import asdict
-
-    from demotape.player import PRESETS
+    from demotape.player.experiment import PRESETS, TRAIN_FIELDS
 
     settings: dict[str, Any] = {}
     if args.preset:
-        preset = asdict(PRESETS[args.preset])
-        settings = {k: preset[k] for k in _PRESET_TRAIN_FIELDS}
+        settings = {k: getattr(PRESETS[args.preset], k) for k in TRAIN_FIELDS}
         settings["cache_images"] = True
-    for key in (*_PRESET_TRAIN_FIELDS, "cache_images"):
+    for key in (*TRAIN_FIELDS, "cache_images"):
         if getattr(args, key) is not None:
             settings[key] = getattr(args, key)
     return settings

@@ -13,8 +13,8 @@ if TYPE_CHECKING:
     from .experiment import ExperimentConfig
 
 # Table I of Cosgun et al.; the paper's text gives success only as "lowest at 4 minutes, rising, 100% at 16 and 20".
-PAPER_IMAGES = {4: 672, 8: 1306, 12: 1997, 16: 2686, 20: 3399}
-PAPER_SUCCESS = {16: 1.0, 20: 1.0}
+PAPER_IMAGES: dict[float, int] = {4: 672, 8: 1306, 12: 1997, 16: 2686, 20: 3399}
+PAPER_SUCCESS: dict[float, float] = {16: 1.0, 20: 1.0}
 
 
 def _minutes(value: float) -> int | float:
@@ -78,9 +78,9 @@ def write_results(config: ExperimentConfig, rows: list[dict[str, Any]], times: d
     ]
     for r in rows:
         m = _minutes(r["minutes"])
-        paper = PAPER_SUCCESS.get(m)  # type: ignore[call-overload]
+        paper = PAPER_SUCCESS.get(float(m))
         lines.append(
-            f"| {r['name']} | {m} | {r['images']} | {PAPER_IMAGES.get(m, '-')} | "  # type: ignore[call-overload]
+            f"| {r['name']} | {m} | {r['images']} | {PAPER_IMAGES.get(float(m), '-')} | "
             f"{_success(r.get('default'))} | {_per_seed(r, 'default')} | "
             f"{_success(r.get('holdout'))} | {_per_seed(r, 'holdout')} | "
             f"{'-' if paper is None else f'{100 * paper:.0f}%'} |"

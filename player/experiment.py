@@ -32,6 +32,18 @@ from .deploy import DeployConfig, deploy
 from .errors import PlayerError
 
 STAGES = "stages.json"
+# The Preset fields that are TrainConfig fields of the same name and meaning.
+TRAIN_FIELDS = (
+    "epochs",
+    "batch_size",
+    "lr",
+    "image_size",
+    "base_width",
+    "output_stride",
+    "precision",
+    "target_scale",
+    "rotate90",
+)
 
 
 @dataclass(frozen=True)
@@ -71,6 +83,12 @@ class Preset:
     def __post_init__(self) -> None:
         if self.checkpoint not in ("last", "best"):
             raise PlayerError(f"Preset.checkpoint must be 'last' or 'best', got {self.checkpoint!r}")
+
+    def train_config(self, shard: Path, out_dir: Path, **changes: Any) -> TrainConfig:
+        """The TrainConfig of this recipe (images cached: every epoch after the first skips the decode);
+        `changes` are TrainConfig fields to set besides (seed, resume, or another epochs or image size)."""
+        recipe = {k: getattr(self, k) for k in TRAIN_FIELDS}
+        return TrainConfig(shard, out_dir, **{**recipe, "cache_images": True, **changes})
 
 
 PRESETS = {
@@ -190,23 +208,7 @@ def _train(config: ExperimentConfig, shard: Path, seed: int, stages: _Stages, sa
         return weights
     resume = (run / "last.pt").exists()
     say(f"3/5 training {label}{' (resuming)' if resume else ''}: {s.epochs} epochs at {s.image_size} px")
-    train_config = TrainConfig(
-        shard,
-        run,
-        epochs=s.epochs,
-        batch_size=s.batch_size,
-        lr=s.lr,
-        image_size=s.image_size,
-        seed=seed,
-        resume=resume,
-        force=not resume,
-        base_width=s.base_width,
-        output_stride=s.output_stride,
-        precision=s.precision,
-        target_scale=s.target_scale,
-        rotate90=s.rotate90,
-        cache_images=True,
-    )
+    train_config = s.train_config(shard, run, seed=seed, resume=resume, force=not resume)
     stages.run(f"train/{shard.name}/seed-{seed}", lambda: train(train_config, say=lambda line: say(f"    {line}")))
     write_text_atomic(state, json.dumps({"complete": True}))
     return weights

@@ -16,7 +16,7 @@ from typing import NamedTuple
 from demotape.dataset import SliceConfig, slice_sessions
 from demotape.recorder import RecordConfig, record_session
 from demotape.robot import TeacherConfig
-from demotape.trainer import TrainConfig, train
+from demotape.trainer import train
 
 from .deploy import DEFAULT_POSES, DeployConfig, deploy
 from .errors import PlayerError
@@ -86,18 +86,8 @@ def quickstart(config: QuickstartConfig, say: Callable[[str], None] = print) -> 
     )
     say(f"3/6 training {config.epochs} epochs at {config.image_size} px on {shard.train_images} images")
     run = train(
-        TrainConfig(
-            shard.path,
-            out / "run",
-            epochs=config.epochs,
-            image_size=config.image_size,
-            seed=config.seed,
-            base_width=recipe.base_width,
-            output_stride=recipe.output_stride,
-            precision=recipe.precision,
-            target_scale=recipe.target_scale,
-            rotate90=recipe.rotate90,
-            cache_images=True,
+        recipe.train_config(
+            shard.path, out / "run", epochs=config.epochs, image_size=config.image_size, seed=config.seed
         ),
         say=lambda line: say(f"    {line}"),
     )

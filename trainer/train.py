@@ -334,7 +334,7 @@ def train(
     model: nn.Module = _build_model(config, say if dist.rank == 0 else lambda line: None).to(device)
     if config.precision == "bf16":
         # oneDNN's bf16 kernels (AMX on this class of CPU) run fastest on NHWC weights and activations.
-        model = model.to(memory_format=torch.channels_last)
+        model = model.to(memory_format=torch.channels_last)  # type: ignore[call-overload]
     if dist.rank == 0:
         _prepare_run_dir(config)  # only now: a bad shard or weights file leaves no run directory behind
     optimizer = torch.optim.AdamW(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
