@@ -202,7 +202,7 @@ def _metadata(
         "path": str(config.policy),
         "shard": policy.meta.get("shard"),
         "epoch": policy.meta.get("epoch"),
-        "runtime": policy.runtime,
+        "runtime": getattr(policy, "runtime", config.runtime),  # any callable with .meta may drive a trial
     }
     meta.update(
         deploy_config=json.dumps(config.to_dict()),

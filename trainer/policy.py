@@ -31,6 +31,25 @@ class PhysicalTwistNet(nn.Module):
         return self.net(x) * self.std + self.mean
 
 
+class _Uint8Input(nn.Module):
+    """Bx S x S x 3 uint8 RGB -> the wrapped model's twist: the ImageNet normalisation inside the graph, so ONNX
+    Runtime takes the camera's bytes as they are (one fused pass instead of numpy's float copies)."""
+
+    scale: torch.Tensor
+    shift: torch.Tensor
+
+    def __init__(self, net: nn.Module) -> None:
+        super().__init__()
+        from demotape.dataset import IMAGENET_MEAN, IMAGENET_STD
+
+        self.net = net
+        self.register_buffer("scale", torch.tensor(1.0 / (255.0 * IMAGENET_STD)).view(1, 3, 1, 1))
+        self.register_buffer("shift", torch.tensor(-IMAGENET_MEAN / IMAGENET_STD).view(1, 3, 1, 1))
+
+    def forward(self, rgb: torch.Tensor) -> torch.Tensor:
+        return self.net(rgb.permute(0, 3, 1, 2).float() * self.scale + self.shift)
+
+
 RUNTIMES = ("torch", "onnxruntime")
 AUTO = "auto"
 
@@ -81,19 +100,20 @@ class Policy:
         except ImportError:
             raise TrainerError("runtime onnxruntime needs the onnxruntime package") from None
         buffer = io.BytesIO()
-        x = torch.zeros(1, 3, self.image_size, self.image_size)
+        rgb = torch.zeros(1, self.image_size, self.image_size, 3, dtype=torch.uint8)
         torch.onnx.export(
-            self._fused.cpu(),
-            (x,),
+            _Uint8Input(self._fused).cpu(),
+            (rgb,),
             buffer,  # type: ignore[arg-type]  # a file object is accepted too
-            input_names=["image"],
+            input_names=["rgb"],
             output_names=["twist"],
-            dynamic_axes={"image": {0: "batch"}, "twist": {0: "batch"}},
+            dynamic_axes={"rgb": {0: "batch"}, "twist": {0: "batch"}},
             opset_version=17,
             dynamo=False,
         )
         options = onnxruntime.SessionOptions()
         options.intra_op_num_threads = torch.get_num_threads()
+        options.inter_op_num_threads = 1  # one graph, run op by op: a second pool would only contend
         return onnxruntime.InferenceSession(buffer.getvalue(), options, providers=["CPUExecutionProvider"])
 
     @classmethod
@@ -125,22 +145,26 @@ class Policy:
         meta = {k: v for k, v in data.items() if k != "state_dict"}
         return cls(model, config.image_size, meta, torch.device(device), runtime)
 
-    def preprocess(self, images: Sequence[npt.NDArray[np.uint8]] | npt.NDArray[np.uint8]) -> torch.Tensor:
-        """uint8 RGB images -> the model's input batch (resized, ImageNet-normalised, Bx3xSxS float32)."""
+    def _resized(self, images: Sequence[npt.NDArray[np.uint8]] | npt.NDArray[np.uint8]) -> list[npt.NDArray[np.uint8]]:
         arrays = [np.asarray(im) for im in images]
         for im in arrays:
             if im.ndim != 3 or im.shape[2] != 3 or im.dtype != np.uint8:
                 raise TrainerError(f"policy input must be HxWx3 uint8 RGB, got {im.shape} {im.dtype}")
-        batch = np.stack([normalize_image(resize_square(im, self.image_size)) for im in arrays])
+        return [resize_square(im, self.image_size) for im in arrays]
+
+    def preprocess(self, images: Sequence[npt.NDArray[np.uint8]] | npt.NDArray[np.uint8]) -> torch.Tensor:
+        """uint8 RGB images -> the model's input batch (resized, ImageNet-normalised, Bx3xSxS float32)."""
+        batch = np.stack([normalize_image(im) for im in self._resized(images)])
         return torch.from_numpy(batch).to(self.device)
 
     def batch(self, images: Sequence[npt.NDArray[np.uint8]] | npt.NDArray[np.uint8]) -> npt.NDArray[np.float64]:
         """Twists for many images at once: N x 6 float64 [m/s, rad/s] (offline replay)."""
         if len(images) == 0:
             return np.zeros((0, 6))
-        x = self.preprocess(images)
         if self._session is not None:
-            return np.asarray(self._session.run(["twist"], {"image": x.cpu().numpy()})[0], dtype=np.float64)
+            rgb = np.stack(self._resized(images))
+            return np.asarray(self._session.run(["twist"], {"rgb": rgb})[0], dtype=np.float64)
+        x = self.preprocess(images)
         with torch.inference_mode():
             out = self._fused(x)
         return out.cpu().numpy().astype(np.float64)
