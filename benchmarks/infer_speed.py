@@ -25,15 +25,21 @@ from demotape.trainer.checkpoint import save as save_checkpoint
 from demotape.trainer.optimize import fuse_batchnorm
 
 
-def latency_ms(fn: Callable[[], object], iterations: int) -> float:
-    for _ in range(10):
-        fn()
-    times = []
-    for _ in range(iterations):
-        start = time.perf_counter()
-        fn()
-        times.append((time.perf_counter() - start) * 1e3)
-    return statistics.median(times)
+def latencies_ms(variants: dict[str, Callable[[], object]], iterations: int, rounds: int = 5) -> dict[str, float]:
+    """Median latency of each variant over `rounds` rounds, each running every variant for a block of calls
+    in turn: the shared machine's slow and fast spells fall on every variant alike. Calls are not
+    interleaved one by one: ONNX Runtime's worker threads spin after a run and would tax the next
+    variant's call."""
+    times: dict[str, list[float]] = {name: [] for name in variants}
+    for _ in range(rounds):
+        for name, fn in variants.items():
+            for _ in range(5):  # warm the variant's caches and thread pool after the others ran
+                fn()
+            for _ in range(max(1, iterations // rounds)):
+                start = time.perf_counter()
+                fn()
+                times[name].append((time.perf_counter() - start) * 1e3)
+    return {name: statistics.median(ts) for name, ts in times.items()}
 
 
 def main() -> None:
@@ -96,13 +102,14 @@ def main() -> None:
         frame = np.random.default_rng(0).integers(0, 255, (224, 224, 3), dtype=np.uint8)
         np.testing.assert_allclose(policy(frame), policy.batch([frame])[0], atol=1e-4)
         variants[f"Policy.load defaults ({policy.runtime})"] = lambda: policy(frame)
-        results = {name: latency_ms(fn, args.iterations) for name, fn in variants.items()}
+        results = latencies_ms(variants, args.iterations)
     base = results["eager (no_grad)"]
     print(f"TwistNet resnet18 at {args.image_size} px, batch 1, {args.threads} threads, median of {args.iterations}:")
     for name, ms in results.items():
-        print(f"  {name:28s} {ms:6.2f} ms  (ratio to eager {ms / base:.2f})")
+        print(f"  {name:36s} {ms:6.2f} ms  (ratio to eager {ms / base:.2f})")
     best = min(results, key=results.__getitem__)
-    print(f"best: {best} at {results[best]:.2f} ms (target <= 15 ms)")
+    default = next(name for name in results if name.startswith("Policy.load"))
+    print(f"best: {best} at {results[best]:.2f} ms; the default API {results[default]:.2f} ms (target <= 15 ms)")
 
 
 if __name__ == "__main__":
