@@ -113,7 +113,9 @@ def _plot(config: ExperimentConfig, rows: list[dict[str, Any]]) -> None:
         low = [m - 100 * r[key]["success_rate_min"] for m, r in zip(mean, have, strict=True)]
         high = [100 * r[key]["success_rate_max"] - m for m, r in zip(mean, have, strict=True)]
         ax.errorbar([r["minutes"] for r in have], mean, yerr=[low, high], fmt=style, capsize=4, label=label)
-    ax.plot(list(PAPER_SUCCESS), [100 * v for v in PAPER_SUCCESS.values()], "s", label="paper")
+    paper = [100 * v for v in PAPER_SUCCESS.values()]
+    # Hollow and larger, so the paper's points stay visible where a curve passes through them.
+    ax.plot(list(PAPER_SUCCESS), paper, "s", markersize=12, markerfacecolor="none", markeredgewidth=1.5, label="paper")
     ax.set(
         xlabel="demonstration time (min)",
         ylabel="success rate (%), mean and range over seeds",
