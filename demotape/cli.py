@@ -424,7 +424,7 @@ def _add_experiment(sub: Any) -> None:
         choices=("fast", "paper"),
         default="fast",
         help="fast: 96 px, half-width ResNet-18, 20 epochs, DART demos, quarter-turn augmentation (a 2-core CPU "
-        "in about 12 minutes per seed); paper: 224 px, the full ResNet-18, 30 epochs (a GPU)",
+        "in about 13 minutes per seed plus 2 for the recording); paper: 224 px, the full ResNet-18, 30 epochs (a GPU)",
     )
     p.add_argument("--minutes", type=_minutes_list, default=(4.0, 8.0, 12.0, 16.0, 20.0), metavar="M,M,...")
     p.add_argument("--poses", metavar="SET|FILE", help="deployment start poses: default, holdout or a file")

@@ -92,9 +92,9 @@ class Preset:
 
 
 PRESETS = {
-    # A study in about 12 minutes per training seed on a 2-core CPU (docs/results/results.md: what each
-    # setting did, measured). 96 px through a half-width ResNet-18 with layer4 dilated keeps a 6 x 6 feature
-    # map; the quarter-turn augmentation is what took cup-16 from 12/18 to 18/18.
+    # About 13 minutes per training seed, plus 2 to record, on a 2-core CPU (docs/results/results.md: what
+    # each setting did, measured). 96 px through a half-width ResNet-18 with layer4 dilated keeps a 6 x 6
+    # feature map; the quarter-turn augmentation is what took cup-16 from 12/18 to 18/18.
     "fast": Preset(
         image_size=96,
         epochs=20,
