@@ -54,14 +54,8 @@ def bare_images_per_second(p: Preset, steps: int = 8) -> float:
 
 def print_stages(study: Path) -> None:
     times = json.loads((study / "stages.json").read_text())
-    seeds = json.loads((study / "results.json").read_text())["seeds"] if (study / "results.json").exists() else [0]
     print(f"stages of {study}:")
     print("\n".join(stage_table(times)))
-    shared = sum(v for k, v in times.items() if k in ("record", "slice"))
-    for seed in seeds:
-        # Keys are train/SHARD/seed-N and deploy/SHARD/seed-N/POSES.
-        own = sum(v for k, v in times.items() if k.split("/")[2:3] == [f"seed-{seed}"])
-        print(f"seed {seed}: {own / 60:.1f} min own stages, {(own + shared) / 60:.1f} min with record + slice")
 
 
 def main() -> None:

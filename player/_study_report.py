@@ -45,6 +45,12 @@ def stage_table(times: dict[str, float]) -> list[str]:
             t = sum(kinds[kind])
             lines.append(f"| {kind} | {len(kinds[kind])} | {t:.0f} | {100 * t / total:.0f}% |")
     lines.append(f"| **all** | {len(times)} | **{sum(times.values()):.0f}** ({sum(times.values()) / 60:.1f} min) | |")
+    shared = sum(v for k, v in times.items() if k in ("record", "slice"))
+    # Keys are train/SHARD/seed-N and deploy/SHARD/seed-N/POSES: a seed's own stages.
+    seeds = sorted({k.split("/")[2] for k in times if k.count("/") >= 2}, key=lambda s: int(s.split("-")[1]))
+    for seed in seeds:
+        own = sum(v for k, v in times.items() if k.split("/")[2:3] == [seed])
+        lines.append(f"| {seed} | | {own:.0f} + {shared:.0f} shared ({(own + shared) / 60:.1f} min) | |")
     return lines
 
 
@@ -93,6 +99,7 @@ def write_results(config: ExperimentConfig, rows: list[dict[str, Any]], times: d
         "",
         *stage_table(times),
         "",
+        "",  # a blank line after the table: notes appended below it stay out of it
     ]
     write_text_atomic(out / "results.md", "\n".join(lines))
     _plot(config, rows)

@@ -50,6 +50,7 @@ def test_experiment_runs_every_stage_with_seeds_and_resumes(tmp_path: Path) -> N
     table = (study / "results.md").read_text()
     assert "| cup-0.6 | 0.6 |" in table and "paper images" in table and "held-out poses" in table
     assert "## Where the time went" in table and "| train | 4 |" in table and "| deploy | 6 |" in table
+    assert "| seed-0 | |" in table and "| seed-1 | |" in table  # each seed's own wall time
     results = json.loads((study / "results.json").read_text())
     assert results["rows"] == json.loads(json.dumps(rows)) and results["seeds"] == [0, 1]
     stages = json.loads((study / "stages.json").read_text())
