@@ -386,6 +386,13 @@ def _add_deploy(sub: Any) -> None:
         default="auto",
         help="policy runtime; auto: ONNX Runtime where installed (the fast one on a CPU), else torch (default: auto)",
     )
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=1,
+        metavar="N",
+        help="run trials in N processes, the cores shared out between them; the same trials as one (default: 1)",
+    )
     p.add_argument("--force", action="store_true", help="replace an earlier report in DIR")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_deploy)
@@ -671,6 +678,7 @@ def _cmd_deploy(args: argparse.Namespace) -> int:
         runtime=args.runtime,
         workspace=args.workspace,
         force=args.force,
+        workers=args.workers,
     )
     with stage_progress(enabled=not args.quiet) as update:
         report = deploy(config, progress=update)

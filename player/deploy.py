@@ -133,6 +133,9 @@ class DeployConfig:
         max_image_age_s: a tick whose camera frame is older than this commands zero twist (a frozen or
             stalled camera must stop the arm, not let it act on an old view) [s].
         force: overwrite an earlier report in out_dir.
+        workers: trials run in this many processes at once, each with an equal share of the cores for
+            inference (1: in this process). Trials are seeded per (seed, pose, trial): any count gives the
+            same trials.
     """
 
     policy: Path
@@ -147,6 +150,7 @@ class DeployConfig:
     workspace: Path | None = None
     max_image_age_s: float = 0.2
     force: bool = False
+    workers: int = 1
 
     def __post_init__(self) -> None:
         if self.trials < 1:
@@ -155,6 +159,8 @@ class DeployConfig:
             raise PlayerError(f"DeployConfig.timeout_s must be > 0, got {self.timeout_s}")
         if not self.max_image_age_s > 0:
             raise PlayerError(f"DeployConfig.max_image_age_s must be > 0, got {self.max_image_age_s}")
+        if self.workers < 1:
+            raise PlayerError(f"DeployConfig.workers must be >= 1, got {self.workers}")
 
     def to_dict(self) -> dict[str, Any]:
         """Plain values."""
@@ -338,15 +344,22 @@ def deploy(config: DeployConfig, progress: Callable[[str, int, int], None] | Non
         config.out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as err:
         raise PlayerError(f"cannot create {config.out_dir}: {err.strerror}") from None
-    results: list[TrialResult] = []
-    total = len(poses) * config.trials
-    for pose in poses:
-        for trial in range(config.trials):
+    work = [(pose, trial) for pose in poses for trial in range(config.trials)]
+    total = len(work)
+    if progress:
+        progress("trials", 0, total)
+    if config.workers > 1:
+        from ._trial_pool import run_trials
+
+        done = list(run_trials(config, work, lambda n: progress("trials", n, total) if progress else None))
+        order = {(p["name"], t): k for k, (p, t) in enumerate(work)}
+        results = sorted(done, key=lambda r: order[(r.pose, r.trial)])
+    else:
+        results = []
+        for pose, trial in work:
+            results.append(run_trial(config, policy, pose, trial))
             if progress:
                 progress("trials", len(results), total)
-            results.append(run_trial(config, policy, pose, trial))
-    if progress:
-        progress("trials", total, total)
     report = _report(config, poses, results)
     write_text_atomic(report_path, json.dumps(report, indent=2) + "\n")
     return report

@@ -70,6 +70,52 @@ def test_deploy_records_every_trial_and_reports(policy_path: Path, poses: Path, 
         deploy(config)
 
 
+def test_trials_in_worker_processes_are_the_trials_of_one_process(
+    policy_path: Path, poses: Path, tmp_path: Path
+) -> None:
+    one = deploy(DeployConfig(policy_path, tmp_path / "one", trials=2, poses=poses, timeout_s=1.0, camera_size=64))
+    seen: list[int] = []
+    two = deploy(
+        DeployConfig(policy_path, tmp_path / "two", trials=2, poses=poses, timeout_s=1.0, camera_size=64, workers=2),
+        progress=lambda stage, done, total: seen.append(done),
+    )
+    assert [(t["pose"], t["trial"], t["steps"]) for t in two["trials"]] == [
+        (t["pose"], t["trial"], t["steps"]) for t in one["trials"]
+    ]
+    np.testing.assert_allclose(
+        [t["final_offset_m"] for t in two["trials"]], [t["final_offset_m"] for t in one["trials"]], atol=1e-9
+    )
+    assert seen[0] == 0 and seen[-1] == 4 and sorted(seen) == seen
+    assert all(Path(t["path"]).parent == tmp_path / "two" for t in two["trials"])
+    with pytest.raises(PlayerError, match="workers must be >= 1"):
+        DeployConfig(policy_path, tmp_path, workers=0)
+
+
+def test_the_held_out_pose_set_has_the_default_sets_spread_and_other_poses() -> None:
+    held = load_poses("holdout")
+    assert len(held) == 9 and sum(p["name"].startswith("hold-close") for p in held) == 5
+    near = [np.linalg.norm(p["offset"]) for p in held[:5]]
+    far = [np.linalg.norm(p["offset"]) for p in held[5:]]
+    assert max(near) < min(far)
+    assert not {tuple(p["offset"]) for p in held} & {tuple(p["offset"]) for p in DEFAULT_POSES}
+    assert load_poses("default") == load_poses(None)
+
+
+@pytest.mark.parametrize("pose_set", ["default", "holdout"])
+def test_the_cup_is_in_view_at_every_start_pose(pose_set: str) -> None:
+    from demotape.player.deploy import _start_rotation
+    from demotape.robot import GoalSpec, SimConfig, SimRobot
+
+    goal = GoalSpec()
+    for pose in load_poses(pose_set):
+        with SimRobot(SimConfig(camera_width=96, camera_height=96)) as sim:
+            target = goal.target(sim.cup_position()) + np.asarray(pose["offset"])
+            sim.set_joints(sim.solve_ik(target, _start_rotation(sim, pose, np.zeros(6))))
+            image = sim.observe().image
+        red = (image[:, :, 0] > 150) & (image[:, :, 1] < 80)  # the cup's wall and rim
+        assert red.sum() >= 20, f"{pose['name']}: the cup is not in view at the start"
+
+
 class _NaNPolicy:
     def __init__(self) -> None:
         self.meta: dict[str, Any] = {}
