@@ -192,8 +192,9 @@ class ShardDataset:
         """The stored JPEG bytes of row `index`."""
         return self._blob[self._offsets[index] : self._offsets[index + 1]].tobytes()
 
-    def _decode_into(self, index: int, dst: npt.NDArray[np.uint8]) -> None:
-        """Decodes row `index` into dst (HxWx3 uint8 RGB), augmenting if asked."""
+    def _decode_into(self, index: int, dst: npt.NDArray[np.uint8], quarter_turns: int = 0) -> None:
+        """Decodes row `index` into dst (HxWx3 uint8 RGB), augmenting if asked, then turns it by
+        `quarter_turns` (the batch draws them once, for the images and their twists alike)."""
         if self._cache is not None and self._cached[index]:
             dst[...] = self._cache[index]
         else:
@@ -209,9 +210,8 @@ class ShardDataset:
         if self.augment is not None:
             # Seeded per (seed, epoch, row): the same run augments the same way, whichever thread or worker.
             dst[...] = _augment(dst, self.augment, np.random.default_rng([self.seed, self.epoch, index]))
-        k = self._quarter_turns(np.array([index]))[0]
-        if k:
-            dst[...] = np.rot90(dst.copy(), k)
+        if quarter_turns:
+            dst[...] = np.rot90(dst.copy(), quarter_turns)
 
     def _quarter_turns(self, indices: npt.NDArray[np.int64]) -> npt.NDArray[np.int64]:
         """How many quarter turns `rotate90` gives each row this epoch (zeros when it is off)."""
@@ -219,11 +219,11 @@ class ShardDataset:
             return np.zeros(len(indices), dtype=np.int64)
         return np.array([np.random.default_rng([self.seed, self.epoch, int(i), 90]).integers(4) for i in indices])
 
-    def targets(self, indices: npt.NDArray[np.int64]) -> npt.NDArray[np.float32]:
-        """The normalised twists of rows `indices`, turned with their images when `rotate90` is on."""
-        if not self.rotate90:
+    def targets(self, indices: npt.NDArray[np.int64], quarter_turns: npt.NDArray[np.int64]) -> npt.NDArray[np.float32]:
+        """The normalised twists of rows `indices`, turned by `quarter_turns` with their images."""
+        if not quarter_turns.any():
             return self._targets[indices]
-        physical = rotate_twist(self.twists[indices], self._quarter_turns(indices))
+        physical = rotate_twist(self.twists[indices], quarter_turns)
         return ((physical - self.twist_mean) / self.twist_std).astype(np.float32)
 
     def __getitem__(self, index: int) -> tuple[Any, Any]:
@@ -242,9 +242,11 @@ class ShardDataset:
         if torch.utils.data.get_worker_info() is not None:
             batch.share_memory_()
         out = batch.numpy()
-        for k, index in enumerate(indices):
-            self._decode_into(int(index), out[k])
-        return batch.permute(0, 3, 1, 2), torch.from_numpy(self.targets(np.asarray(indices, dtype=np.int64)))
+        rows = np.asarray(indices, dtype=np.int64)
+        turns = self._quarter_turns(rows)
+        for k, index in enumerate(rows):
+            self._decode_into(int(index), out[k], int(turns[k]))
+        return batch.permute(0, 3, 1, 2), torch.from_numpy(self.targets(rows, turns))
 
 
 def _batched(batch: Any) -> Any:
@@ -335,13 +337,14 @@ class _ThreadBatches:
         size = self.dataset.image_size
         out = np.empty((len(indices), size, size, 3), dtype=np.uint8)
         parts = np.array_split(np.arange(len(indices)), self._threads)
+        turns = self.dataset._quarter_turns(indices)
 
         def work(part: npt.NDArray[np.int64]) -> None:
             for k in part:
-                self.dataset._decode_into(int(indices[k]), out[k])
+                self.dataset._decode_into(int(indices[k]), out[k], int(turns[k]))
 
         list(self._pool.map(work, parts))
-        targets = torch.from_numpy(self.dataset.targets(indices))
+        targets = torch.from_numpy(self.dataset.targets(indices, turns))
         return torch.from_numpy(out).permute(0, 3, 1, 2), targets
 
     def __iter__(self) -> Iterator[tuple[Any, Any]]:

@@ -222,7 +222,11 @@ def _demo_content(inputs: list[InputData], frames: _Frames) -> dict[tuple[str, i
 
 
 def _shard(
-    config: SliceConfig, inputs: list[InputData], frames: _Frames, minutes: float
+    config: SliceConfig,
+    inputs: list[InputData],
+    frames: _Frames,
+    minutes: float,
+    content: dict[tuple[str, int], str],
 ) -> tuple[pa.Table, dict[str, Any]]:
     """The table and manifest of shard `minutes`."""
     in_range = frames.clock < round(minutes * 60e9)
@@ -231,7 +235,7 @@ def _shard(
     rows = np.flatnonzero(used)
     dropped = Counter(r for r, c in zip(frames.drop, considered, strict=True) if c and r is not None)
     keys = sorted({(inputs[s].session_id, int(k)) for s, k in zip(frames.source[rows], frames.demo[rows], strict=True)})
-    val = _select.val_demos(keys, config.val_fraction, config.seed, _demo_content(inputs, frames))
+    val = _select.val_demos(keys, config.val_fraction, config.seed, content)
     split = [
         "val" if (inputs[s].session_id, int(k)) in val else "train"
         for s, k in zip(frames.source[rows], frames.demo[rows], strict=True)
@@ -330,10 +334,11 @@ def slice_sessions(
         raise DatasetError(f"cannot create {config.out_dir}: {err.strerror}") from None
     remove_stale_temporaries(config.out_dir)
     summaries = []
+    content = _demo_content(inputs, frames)  # the same for every shard: a demo's key is all its frames
     for k, (minutes, target) in enumerate(zip(config.minutes, targets, strict=True)):
         if progress:
             progress("writing", k, len(targets))
-        table, manifest = _shard(config, inputs, frames, minutes)
+        table, manifest = _shard(config, inputs, frames, minutes, content)
         if manifest["frames"] == 0:
             warn(f"shard {target.name} has no frames: the first demo frame comes later than {minutes:g} min")
         write_shard(target, table, manifest, config.force)

@@ -266,7 +266,9 @@ def _unwrap(model: nn.Module) -> nn.Module:
     return model.module if isinstance(model, nn.parallel.DistributedDataParallel) else model
 
 
-def _payload(config: TrainConfig, shard: Shard, model: nn.Module, epoch: int, val_loss: float) -> dict[str, Any]:
+def _payload(
+    config: TrainConfig, shard: Shard, scale: list[float], model: nn.Module, epoch: int, val_loss: float
+) -> dict[str, Any]:
     raw = _unwrap(model)
     return {
         "demotape_version": __version__,
@@ -274,7 +276,7 @@ def _payload(config: TrainConfig, shard: Shard, model: nn.Module, epoch: int, va
         "train": config.to_dict(),
         "image_size": config.image_size,
         "twist_mean": shard.manifest["twist"]["mean"],
-        "twist_std": target_scale(shard.manifest["twist"]["std"], config.target_scale),
+        "twist_std": scale,
         "shard": {"path": str(shard.path), "name": shard.name, "manifest_sha256": shard.manifest_sha256},
         "epoch": epoch,
         "val_loss": val_loss,
@@ -370,8 +372,8 @@ def train(
                 say(f"epoch {epoch}: validation loss is {val_loss}: the model diverged (try a lower --lr)")
             elif val_loss < best[0]:
                 best = (val_loss, epoch)
-                checkpoint.save(config.out_dir / BEST, _payload(config, shard, model, epoch, val_loss))
-            last = _payload(config, shard, model, epoch, val_loss)
+                checkpoint.save(config.out_dir / BEST, _payload(config, shard, scale, model, epoch, val_loss))
+            last = _payload(config, shard, scale, model, epoch, val_loss)
             last.update(
                 optimizer=optimizer.state_dict(),
                 scheduler=scheduler.state_dict(),
