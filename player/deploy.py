@@ -25,15 +25,18 @@ from demotape._io import write_text_atomic
 from demotape.recorder import (
     SESSION_METADATA,
     SUMMARY_METADATA,
+    LoopConfig,
     SessionWriter,
-    Tick,
     TickWriter,
+    run_loop,
     session_filename,
     sim_session_metadata,
     topics,
 )
 from demotape.robot import (
+    Command,
     GoalSpec,
+    Observation,
     RobotError,
     SimConfig,
     SimRobot,
@@ -218,6 +221,21 @@ def _metadata(
     return meta
 
 
+class PolicySource:
+    """A policy as the loop's command source: image -> twist; a non-finite output becomes zero (counted)."""
+
+    def __init__(self, policy: Callable[[np.ndarray], np.ndarray]) -> None:
+        self.policy = policy
+        self.nonfinite = 0
+
+    def act(self, obs: Observation) -> Command:
+        out = self.policy(obs.image)
+        if not np.all(np.isfinite(out)):
+            self.nonfinite += 1
+            out = np.zeros(6)
+        return Command(policy=Twist.from_array(out))
+
+
 def run_trial(config: DeployConfig, policy: Any, pose: dict[str, Any], trial: int) -> TrialResult:
     """One closed-loop trial from a start pose; records it as a deploy session and returns its outcome."""
     goal = GoalSpec()
@@ -247,51 +265,23 @@ def run_trial(config: DeployConfig, policy: Any, pose: dict[str, Any], trial: in
             path, (*topics.DEPLOY_TOPICS, topics.CUP_POSE), meta, [("world.xml", "application/xml", sim.mjcf.encode())]
         ) as w:
             pipe = TickWriter(w, 90)
-            held = nonfinite = stale = 0
-            success_tick: int | None = None
-            start = time.perf_counter()
-            max_ticks = round(config.timeout_s * sim.rate_hz)
-            max_age_ns = round(config.max_image_age_s * 1e9)
-            last_frame_ns: int | None = None
-            for tick in range(max_ticks):
-                obs = sim.observe()
-                now = sim.now_ns()
-                if now - obs.stamp_ns > max_age_ns:
-                    # No new frame for too long: stop, whatever the policy or the workspace would say.
-                    stale += 1
-                    net = safety = Twist()
-                    applied = sim.command(Twist())
-                else:
-                    out = policy(obs.image)
-                    if not np.all(np.isfinite(out)):
-                        nonfinite += 1
-                        out = np.zeros(6)
-                    net = Twist.from_array(out)
-                    safety = workspace.safety_twist(obs.ee_pose)
-                    applied = sim.command(net + safety)
-                new_frame = obs.stamp_ns != last_frame_ns  # a frame is recorded once, when it arrives
-                last_frame_ns = obs.stamp_ns
-                pipe.put(
-                    Tick(
-                        now,
-                        obs.image if new_frame else None,
-                        obs.ee_pose,
-                        obs.joints,
-                        Twist(),
-                        safety,
-                        applied,
-                        False,
-                        cup,
-                        policy=net,
-                        image_stamp=obs.stamp_ns,
-                    )
-                )
+            source = PolicySource(policy)
+            held = 0
+
+            def at_goal_held(obs: Any, command: Any) -> bool:
+                nonlocal held
                 held = held + 1 if at_goal(obs.ee_pose, sim.cup_position(), goal) else 0
-                if held >= hold_ticks:
-                    success_tick = tick
-                    break
-            loop_hz = (tick + 1) / max(time.perf_counter() - start, 1e-9)
+                return held >= hold_ticks
+
+            loop = LoopConfig(
+                round(config.timeout_s * sim.rate_hz), max_image_age_s=config.max_image_age_s, intervention=True
+            )
+            stats = run_loop(sim, source, workspace, pipe, loop, cup=lambda: cup, until=at_goal_held)
             pipe.join()
+            if stats.interrupted:
+                raise KeyboardInterrupt
+            success_tick = stats.ticks - 1 if stats.stopped_by_until else None
+            nonfinite, stale = source.nonfinite, stats.stale_ticks
             final = goal_error(sim.ee_pose(), sim.cup_position())
             ttg = None if success_tick is None else (success_tick + 1) / sim.rate_hz
             outcome = {
@@ -316,10 +306,10 @@ def run_trial(config: DeployConfig, policy: Any, pose: dict[str, Any], trial: in
         ttg,
         final.offset_m,
         final.tilt_deg,
-        tick + 1,
+        stats.ticks,
         nonfinite,
         stale,
-        loop_hz,
+        stats.loop_hz,
         path,
     )
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from .errors import RecorderError
+from .loop import LoopConfig, LoopStats, run_loop
 from .reader import McapMessage, McapStream
 from .session import (
     FORMAT_VERSION,
@@ -10,17 +11,18 @@ from .session import (
     SUMMARY_METADATA,
     RecordConfig,
     RecordResult,
-    Tick,
-    TickWriter,
     record_session,
     session_filename,
     sim_session_metadata,
 )
+from .tick import Tick, TickObserver, TickWriter
 from .topics import TopicSpec
 from .writer import SessionWriter
 
 __all__ = [
     "FORMAT_VERSION",
+    "LoopConfig",
+    "LoopStats",
     "McapMessage",
     "McapStream",
     "RecordConfig",
@@ -30,9 +32,11 @@ __all__ = [
     "SUMMARY_METADATA",
     "SessionWriter",
     "Tick",
+    "TickObserver",
     "TickWriter",
     "TopicSpec",
     "record_session",
+    "run_loop",
     "session_filename",
     "sim_session_metadata",
 ]

@@ -132,3 +132,8 @@ def joint_state(stamp: int, joints: JointState) -> bytes:
 def bool_msg(value: bool) -> bytes:
     """CDR of a std_msgs/msg/Bool."""
     return serialize(typestore().types["std_msgs/msg/Bool"](data=bool(value)), "std_msgs/msg/Bool")
+
+
+def string_msg(value: str) -> bytes:
+    """CDR of a std_msgs/msg/String."""
+    return serialize(typestore().types["std_msgs/msg/String"](data=str(value)), "std_msgs/msg/String")

@@ -1,16 +1,13 @@
 """Recording a scripted-teacher teleop session in the sim: one session, one MCAP file.
 
-The control loop (render, teacher, safety, IK) runs on the calling thread; JPEG encoding, CDR serialisation
-and writing run on a second thread, fed through a short bounded queue, so the two cores overlap and no tick
-is ever dropped (the loop waits for the writer instead).
+The session runs the shared control loop (`loop.run_loop`) with the teacher as its command source; encoding
+and writing run on the TickWriter's thread.
 """
 
 from __future__ import annotations
 
 import json
 import math
-import queue
-import threading
 import time
 import uuid
 from collections.abc import Callable
@@ -19,45 +16,26 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any, Literal, NamedTuple
 
-import cv2
-import numpy as np
-
 from demotape._version import __version__
 from demotape.robot import (
     GoalSpec,
-    JointState,
-    Pose,
     ScriptedTeacher,
     SimConfig,
     SimRobot,
     TeacherConfig,
-    Twist,
+    TeacherSource,
     load_workspace,
 )
 
-from . import ros2
 from .errors import RecorderError
-from .topics import (
-    BASE_FRAME,
-    CAMERA_FRAME,
-    CUP_POSE,
-    EE_FRAME,
-    EE_POSE,
-    IMAGE,
-    JOINT_STATES,
-    POLICY_TWIST,
-    RECORDING,
-    ROBOT_TWIST,
-    SAFETY_TWIST,
-    SIM_TELEOP_TOPICS,
-    TELEOP_TWIST,
-)
+from .loop import LoopConfig, run_loop
+from .tick import TickWriter
+from .topics import IMAGE, SIM_TELEOP_TOPICS
 from .writer import SessionWriter
 
 FORMAT_VERSION = 1
 SESSION_METADATA = "demotape.session"
 SUMMARY_METADATA = "demotape.summary"
-_QUEUE_TICKS = 6  # ~0.2 s at 30 Hz: bounds what a crash can lose beyond the writer's own flush interval
 
 
 @dataclass(frozen=True)
@@ -117,87 +95,9 @@ class RecordResult(NamedTuple):
     interrupted: bool
 
 
-class Tick(NamedTuple):
-    """Everything captured and commanded at one control tick (stamps on the session clock [ns])."""
-
-    stamp: int
-    image: np.ndarray | None  # None: no new camera frame this tick (a stalled camera in deployment)
-    pose: Pose
-    joints: JointState
-    teleop: Twist
-    safety: Twist
-    applied: Twist
-    recording: bool
-    cup: tuple[float, float, float]
-    policy: Twist | None = None  # deployment sessions: the network's output
-    image_stamp: int | None = None  # the frame's capture time when it is not the tick's (a late camera)
-
-
 def session_filename(kind: str, started: datetime, session_id: str) -> str:
     """`KIND-YYYYmmddTHHMMSSZ-ID8.mcap`: sorts by start time, unique per session."""
     return f"{kind}-{started.strftime('%Y%m%dT%H%M%SZ')}-{session_id[:8]}.mcap"
-
-
-class TickWriter:
-    """Encodes and writes ticks on its own thread; errors surface in the control loop (`put`, `join`)."""
-
-    def __init__(self, writer: SessionWriter, jpeg_quality: int) -> None:
-        self._writer = writer
-        self._jpeg = [cv2.IMWRITE_JPEG_QUALITY, jpeg_quality]
-        self._queue: queue.Queue[Tick | None] = queue.Queue(maxsize=_QUEUE_TICKS)
-        self._button: bool | None = None
-        self._cup: tuple[float, float, float] | None = None
-        self._last_button_ns = self._last_cup_ns = 0
-        self.error: BaseException | None = None
-        self._thread = threading.Thread(target=self._run, name="demotape-writer", daemon=True)
-        self._thread.start()
-
-    def put(self, tick: Tick) -> None:
-        while True:
-            if self.error is not None:
-                raise RecorderError(f"writing {self._writer.part_path} failed: {self.error}") from self.error
-            try:
-                self._queue.put(tick, timeout=0.5)
-                return
-            except queue.Full:
-                continue
-
-    def join(self) -> None:
-        self._queue.put(None)
-        self._thread.join()
-        if self.error is not None:
-            raise RecorderError(f"writing {self._writer.part_path} failed: {self.error}") from self.error
-
-    def _run(self) -> None:
-        try:
-            while (tick := self._queue.get()) is not None:
-                self._write(tick)
-        except BaseException as err:  # handed to the control thread, which raises it
-            self.error = err
-            while self._queue.get() is not None:  # unblock the producer until it notices
-                pass
-
-    def _write(self, t: Tick) -> None:
-        w, s = self._writer, t.stamp
-        if t.image is not None:
-            ok, jpeg = cv2.imencode(".jpg", cv2.cvtColor(t.image, cv2.COLOR_RGB2BGR), self._jpeg)
-            if not ok:
-                raise RecorderError("JPEG encoding failed")
-            si = s if t.image_stamp is None else t.image_stamp
-            w.write(IMAGE.name, si, ros2.compressed_image(si, CAMERA_FRAME, jpeg.tobytes()))
-        w.write(TELEOP_TWIST.name, s, ros2.twist_stamped(s, EE_FRAME, t.teleop))
-        w.write(SAFETY_TWIST.name, s, ros2.twist_stamped(s, EE_FRAME, t.safety))
-        w.write(ROBOT_TWIST.name, s, ros2.twist_stamped(s, EE_FRAME, t.applied))
-        if t.policy is not None:
-            w.write(POLICY_TWIST.name, s, ros2.twist_stamped(s, EE_FRAME, t.policy))
-        w.write(EE_POSE.name, s, ros2.pose_stamped(s, BASE_FRAME, t.pose))
-        w.write(JOINT_STATES.name, s, ros2.joint_state(s, t.joints))
-        if t.recording != self._button or s - self._last_button_ns >= 1_000_000_000:
-            w.write(RECORDING.name, s, ros2.bool_msg(t.recording))
-            self._button, self._last_button_ns = t.recording, s
-        if t.cup != self._cup or s - self._last_cup_ns >= 1_000_000_000:
-            w.write(CUP_POSE.name, s, ros2.pose_stamped(s, BASE_FRAME, Pose(*t.cup, 0.0, 0.0, 0.0, 1.0)))
-            self._cup, self._last_cup_ns = t.cup, s
 
 
 def sim_session_metadata(
@@ -270,51 +170,31 @@ def record_session(config: RecordConfig, progress: Callable[[int, int], None] | 
         metadata = {SESSION_METADATA: _session_metadata(config, sim, teacher, session_id, started)}
         attachments = [("world.xml", "application/xml", sim.mjcf.encode())]
         with SessionWriter(path, SIM_TELEOP_TOPICS, metadata, attachments, compression=config.compression) as w:
-            ticks, recorded, interrupted = 0, 0, False
             pipe = TickWriter(w, config.jpeg_quality)
-            try:
-                for ticks in range(1, ticks_total + 1):
-                    obs = sim.observe()
-                    cx, cy, cz = (float(v) for v in sim.cup_position())  # as imaged, before the teacher acts
-                    action = teacher.act(obs)
-                    safety = workspace.safety_twist(obs.ee_pose)
-                    applied = sim.command(action.twist + action.disturbance + safety)
-                    pipe.put(
-                        Tick(
-                            obs.stamp_ns,
-                            obs.image,
-                            obs.ee_pose,
-                            obs.joints,
-                            action.twist,
-                            safety,
-                            applied,
-                            action.recording,
-                            (cx, cy, cz),
-                        )
-                    )
-                    recorded += action.recording
-                    if config.realtime:
-                        # Session clock = wall clock, as on hardware: wait for the next tick's stamp.
-                        time.sleep(max(0.0, (sim.now_ns() - time.time_ns()) / 1e9))
-                    if progress is not None and (ticks % 30 == 0 or ticks == ticks_total):
-                        progress(ticks, ticks_total)
-            except KeyboardInterrupt:
-                interrupted = True
+            stats = run_loop(
+                sim,
+                TeacherSource(teacher),
+                workspace,
+                pipe,
+                LoopConfig(ticks_total, realtime=config.realtime),
+                cup=lambda: tuple(float(v) for v in sim.cup_position()),  # type: ignore[return-value]
+                progress=progress,
+            )
             pipe.join()
             summary = {
                 "frames": str(w.counts[IMAGE.name]),
                 "demos": str(teacher.demos_started),
                 "demos_reached_goal": str(teacher.demos_succeeded),
-                "recorded_s": f"{recorded / sim.rate_hz:.3f}",
+                "recorded_s": f"{stats.recorded_ticks / sim.rate_hz:.3f}",
                 "duration_s": f"{w.counts[IMAGE.name] / sim.rate_hz:.3f}",
-                "ended": "interrupted" if interrupted else "complete",
+                "ended": "interrupted" if stats.interrupted else "complete",
             }
             w.add_metadata(SUMMARY_METADATA, summary)
     return RecordResult(
         path,
         w.counts[IMAGE.name],
         teacher.demos_started,
-        recorded / sim.rate_hz,
+        stats.recorded_ticks / sim.rate_hz,
         w.counts[IMAGE.name] / sim.rate_hz,
-        interrupted,
+        stats.interrupted,
     )

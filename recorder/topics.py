@@ -22,6 +22,13 @@ EE_POSE = TopicSpec("/robot/ee_pose", "geometry_msgs/msg/PoseStamped", "flange p
 JOINT_STATES = TopicSpec("/robot/joint_states", "sensor_msgs/msg/JointState", "joint positions and velocities")
 RECORDING = TopicSpec("/teleop/recording", "std_msgs/msg/Bool", "record button, on change and at 1 Hz")
 
+# Every session may carry events (a device lost or back, a takeover, a robot fault), as JSON text
+# {"kind": ..., "message": ...}; deploy sessions also mark the operator's takeovers (HG-DAgger corrections).
+EVENTS = TopicSpec("/events", "std_msgs/msg/String", "session events as JSON {kind, message}")
+INTERVENTION = TopicSpec(
+    "/teleop/intervention", "std_msgs/msg/Bool", "operator has taken over from the policy, on change and at 1 Hz"
+)
+
 TELEOP_TOPICS: tuple[TopicSpec, ...] = (
     IMAGE,
     TELEOP_TWIST,
@@ -30,8 +37,9 @@ TELEOP_TOPICS: tuple[TopicSpec, ...] = (
     EE_POSE,
     JOINT_STATES,
     RECORDING,
+    EVENTS,
 )
-DEPLOY_TOPICS: tuple[TopicSpec, ...] = (*TELEOP_TOPICS, POLICY_TWIST)
+DEPLOY_TOPICS: tuple[TopicSpec, ...] = (*TELEOP_TOPICS, POLICY_TWIST, INTERVENTION)
 
 # Frame ids in message headers. The flange frame (UR "tool0") is also the camera's optical frame up to a
 # 31 mm offset along z: x right, y down, z forward, as ROS optical frames are.

@@ -23,6 +23,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from ._geometry import axis_angle, rotation_between, rotvec_to_matrix
+from .command import Command
 from .errors import RobotError
 from .goal import GoalSpec, at_goal
 from .safety import Workspace
@@ -287,3 +288,15 @@ class ScriptedTeacher:
         # A joystick's deadzone rescales the live range so output is continuous at its edge.
         out = np.where(live, (stick - np.sign(stick) * cfg.deadzone) / (1.0 - cfg.deadzone), 0.0)
         return Twist.from_array(out * scale)
+
+
+class TeacherSource:
+    """The scripted teacher as a command source of the control loop (`demotape record`)."""
+
+    def __init__(self, teacher: ScriptedTeacher) -> None:
+        self.teacher = teacher
+
+    def act(self, obs: Observation) -> Command:
+        """The teacher's stick and button (and its DART push, applied but not recorded as the command)."""
+        a = self.teacher.act(obs)
+        return Command(a.twist, a.recording, disturbance=a.disturbance)

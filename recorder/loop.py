@@ -1,0 +1,172 @@
+"""The one control loop every session runs: observe -> command source -> t_final = t_command + t_safety ->
+robot -> recorder.
+
+`record` (the scripted teacher), `teleop` (a person's device), `deploy` (a policy, optionally with an operator
+ready to take over) and every robot backend are configurations of `run_loop`; none has a loop of its own.
+The loop runs on the calling thread; encoding and writing run on the TickWriter's thread.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from demotape.robot import Command, CommandSource, Event, Observation, Robot, Twist, Workspace
+
+from .errors import RecorderError
+from .tick import Tick, TickWriter
+
+
+@dataclass(frozen=True)
+class LoopConfig:
+    """How a session's loop runs.
+
+    Attributes:
+        max_ticks: the session ends after this many ticks (or earlier, when `until` says so).
+        realtime: pace each tick to the robot's clock (a sim shown to a person; hardware paces itself).
+        max_image_age_s: a tick whose newest camera frame is older than this commands zero twist and does not
+            ask the source: a frozen or stalled camera must stop the arm, not let it act on an old view [s].
+        intervention: record /teleop/intervention (deploy sessions, where an operator may take over).
+    """
+
+    max_ticks: int
+    realtime: bool = False
+    max_image_age_s: float = 0.2
+    intervention: bool = False
+
+    def __post_init__(self) -> None:
+        if self.max_ticks < 1:
+            raise RecorderError(f"LoopConfig.max_ticks must be >= 1, got {self.max_ticks}")
+        if not self.max_image_age_s > 0:
+            raise RecorderError(f"LoopConfig.max_image_age_s must be > 0, got {self.max_image_age_s}")
+
+
+class LoopStats(NamedTuple):
+    """What a loop did.
+
+    Attributes:
+        ticks: ticks run.
+        recorded_ticks: ticks with the record button on.
+        stale_ticks: ticks stopped for an old camera frame.
+        takeover_ticks: ticks the operator drove (deploy with takeover).
+        takeovers: takeover segments started.
+        wall_s: wall time of the loop [s].
+        tick_s: each tick's own work (observe to handing the tick to the writer), excluding pacing [s].
+        interrupted: a KeyboardInterrupt ended the loop (the file is still finished by the caller).
+        stopped_by_until: `until` ended the loop.
+    """
+
+    ticks: int
+    recorded_ticks: int
+    stale_ticks: int
+    takeover_ticks: int
+    takeovers: int
+    wall_s: float
+    tick_s: np.ndarray
+    interrupted: bool
+    stopped_by_until: bool
+
+    @property
+    def loop_hz(self) -> float:
+        """Ticks per wall-clock second."""
+        return self.ticks / max(self.wall_s, 1e-9)
+
+
+def _events(*parts: Any) -> tuple[Event, ...]:
+    out: list[Event] = []
+    for part in parts:
+        poll = getattr(part, "poll_events", None)
+        if poll is not None:
+            out.extend(poll())
+    return tuple(out)
+
+
+def run_loop(
+    robot: Robot,
+    source: CommandSource,
+    workspace: Workspace,
+    pipe: TickWriter,
+    config: LoopConfig,
+    *,
+    cup: Callable[[], tuple[float, float, float]] | None = None,
+    until: Callable[[Observation, Command], bool] | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> LoopStats:
+    """Runs ticks until `config.max_ticks`, `until(obs, command)` is true, or Ctrl-C.
+
+    Args:
+        robot: any `Robot` backend.
+        source: what commands the arm; `poll_events()` on the source or the robot, where present, is asked
+            once a tick and its events recorded on /events.
+        workspace: the safety workspace; its twist is added to every command.
+        pipe: the session's writer thread.
+        config: tick count, pacing, stale-frame rule.
+        cup: the cup position as imaged (sim only: the teacher's privileged view, recorded on /world/cup_pose).
+        until: asked after each tick; True ends the session (a deploy trial held at the goal).
+        progress: called as progress(ticks_done, max_ticks) every 30 ticks.
+    """
+    max_age_ns = round(config.max_image_age_s * 1e9)
+    tick_s = np.zeros(config.max_ticks)
+    ticks = recorded = stale = taken = takeovers = 0
+    was_taken = interrupted = stopped = False
+    last_frame_ns: int | None = None
+    recording = policy_off = False
+    start = time.perf_counter()
+    try:
+        while ticks < config.max_ticks:
+            t0 = time.perf_counter()
+            obs = robot.observe()
+            now = robot.now_ns()
+            cup_now = cup() if cup is not None else None  # as imaged, before anything acts
+            if now - obs.stamp_ns > max_age_ns:
+                stale += 1
+                # Zero twist; a policy session keeps its /policy/twist series whole (zero while stopped).
+                command = Command(recording=recording, policy=None if policy_off else Twist())
+                safety = Twist()
+                applied = robot.command(Twist())
+            else:
+                command = source.act(obs)
+                safety = workspace.safety_twist(obs.ee_pose)
+                drive = command.drive()
+                applied = robot.command((drive if drive.is_finite() else Twist()) + safety)
+            recording, policy_off = command.recording, command.policy is None
+            new_frame = obs.stamp_ns != last_frame_ns  # a frame is recorded once, when it arrives
+            last_frame_ns = obs.stamp_ns
+            pipe.put(
+                Tick(
+                    now,
+                    obs.image if new_frame else None,
+                    obs.ee_pose,
+                    obs.joints,
+                    command.teleop,
+                    safety,
+                    applied,
+                    command.recording,
+                    cup_now,
+                    policy=command.policy,
+                    image_stamp=obs.stamp_ns,
+                    intervention=command.takeover if config.intervention else None,
+                    events=_events(source, robot),
+                )
+            )
+            ticks += 1
+            recorded += command.recording
+            taken += command.takeover
+            takeovers += command.takeover and not was_taken
+            was_taken = command.takeover
+            tick_s[ticks - 1] = time.perf_counter() - t0
+            if config.realtime:
+                time.sleep(max(0.0, (robot.now_ns() - time.time_ns()) / 1e9))
+            if progress is not None and (ticks % 30 == 0 or ticks == config.max_ticks):
+                progress(ticks, config.max_ticks)
+            if until is not None and until(obs, command):
+                stopped = True
+                break
+    except KeyboardInterrupt:
+        interrupted = True
+    wall = time.perf_counter() - start
+    return LoopStats(ticks, recorded, stale, taken, takeovers, wall, tick_s[:ticks], interrupted, stopped)

@@ -1,0 +1,150 @@
+"""One control tick as the recorder sees it, and the thread that encodes and writes ticks.
+
+The control loop hands each tick to `TickWriter.put`; JPEG encoding, CDR serialisation and writing run on the
+writer's own thread, fed through a short bounded queue, so the two cores overlap and no tick is ever dropped
+(the loop waits for the writer instead).
+"""
+
+from __future__ import annotations
+
+import json
+import queue
+import threading
+from collections.abc import Callable
+from typing import NamedTuple
+
+import cv2
+import numpy as np
+
+from demotape.robot import Event, JointState, Pose, Twist
+
+from . import ros2
+from .errors import RecorderError
+from .topics import (
+    BASE_FRAME,
+    CAMERA_FRAME,
+    CUP_POSE,
+    EE_FRAME,
+    EE_POSE,
+    EVENTS,
+    IMAGE,
+    INTERVENTION,
+    JOINT_STATES,
+    POLICY_TWIST,
+    RECORDING,
+    ROBOT_TWIST,
+    SAFETY_TWIST,
+    TELEOP_TWIST,
+)
+from .writer import SessionWriter
+
+_QUEUE_TICKS = 6  # ~0.2 s at 30 Hz: bounds what a crash can lose beyond the writer's own flush interval
+
+
+class Tick(NamedTuple):
+    """Everything captured and commanded at one control tick (stamps on the session clock [ns])."""
+
+    stamp: int
+    image: np.ndarray | None  # None: no new camera frame this tick (a stalled camera in deployment)
+    pose: Pose
+    joints: JointState
+    teleop: Twist
+    safety: Twist
+    applied: Twist
+    recording: bool
+    cup: tuple[float, float, float] | None  # sim only: the cup as imaged
+    policy: Twist | None = None  # deployment sessions: the network's output
+    image_stamp: int | None = None  # the frame's capture time when it is not the tick's (a late camera)
+    intervention: bool | None = None  # deployment sessions: the operator has taken over
+    events: tuple[Event, ...] = ()
+
+
+# Called on the writer thread after each tick is written, with the tick and its JPEG bytes (None when the
+# tick has no new frame): how a live view sees the session without slowing the control loop.
+TickObserver = Callable[[Tick, bytes | None], None]
+
+
+class TickWriter:
+    """Encodes and writes ticks on its own thread; errors surface in the control loop (`put`, `join`).
+
+    Args:
+        writer: the session file.
+        jpeg_quality: JPEG quality of the camera topic.
+        observer: called on the writer thread after each tick (a live view); its errors are reported once
+            and then it is dropped: a failing view never stops a recording.
+    """
+
+    def __init__(self, writer: SessionWriter, jpeg_quality: int, observer: TickObserver | None = None) -> None:
+        self._writer = writer
+        self._jpeg = [cv2.IMWRITE_JPEG_QUALITY, jpeg_quality]
+        self._queue: queue.Queue[Tick | None] = queue.Queue(maxsize=_QUEUE_TICKS)
+        self._observer = observer
+        self.observer_error: BaseException | None = None
+        self._button: bool | None = None
+        self._intervention: bool | None = None
+        self._cup: tuple[float, float, float] | None = None
+        self._last_button_ns = self._last_cup_ns = self._last_intervention_ns = 0
+        self.error: BaseException | None = None
+        self._thread = threading.Thread(target=self._run, name="demotape-writer", daemon=True)
+        self._thread.start()
+
+    def put(self, tick: Tick) -> None:
+        while True:
+            if self.error is not None:
+                raise RecorderError(f"writing {self._writer.part_path} failed: {self.error}") from self.error
+            try:
+                self._queue.put(tick, timeout=0.5)
+                return
+            except queue.Full:
+                continue
+
+    def join(self) -> None:
+        self._queue.put(None)
+        self._thread.join()
+        if self.error is not None:
+            raise RecorderError(f"writing {self._writer.part_path} failed: {self.error}") from self.error
+
+    def _run(self) -> None:
+        try:
+            while (tick := self._queue.get()) is not None:
+                self._write(tick)
+        except BaseException as err:  # handed to the control thread, which raises it
+            self.error = err
+            while self._queue.get() is not None:  # unblock the producer until it notices
+                pass
+
+    def _write(self, t: Tick) -> None:
+        w, s = self._writer, t.stamp
+        jpeg: bytes | None = None
+        if t.image is not None:
+            ok, encoded = cv2.imencode(".jpg", cv2.cvtColor(t.image, cv2.COLOR_RGB2BGR), self._jpeg)
+            if not ok:
+                raise RecorderError("JPEG encoding failed")
+            jpeg = encoded.tobytes()
+            si = s if t.image_stamp is None else t.image_stamp
+            w.write(IMAGE.name, si, ros2.compressed_image(si, CAMERA_FRAME, jpeg))
+        w.write(TELEOP_TWIST.name, s, ros2.twist_stamped(s, EE_FRAME, t.teleop))
+        w.write(SAFETY_TWIST.name, s, ros2.twist_stamped(s, EE_FRAME, t.safety))
+        w.write(ROBOT_TWIST.name, s, ros2.twist_stamped(s, EE_FRAME, t.applied))
+        if t.policy is not None:
+            w.write(POLICY_TWIST.name, s, ros2.twist_stamped(s, EE_FRAME, t.policy))
+        w.write(EE_POSE.name, s, ros2.pose_stamped(s, BASE_FRAME, t.pose))
+        w.write(JOINT_STATES.name, s, ros2.joint_state(s, t.joints))
+        if t.recording != self._button or s - self._last_button_ns >= 1_000_000_000:
+            w.write(RECORDING.name, s, ros2.bool_msg(t.recording))
+            self._button, self._last_button_ns = t.recording, s
+        if t.intervention is not None and (
+            t.intervention != self._intervention or s - self._last_intervention_ns >= 1_000_000_000
+        ):
+            w.write(INTERVENTION.name, s, ros2.bool_msg(t.intervention))
+            self._intervention, self._last_intervention_ns = t.intervention, s
+        for event in t.events:
+            w.write(EVENTS.name, s, ros2.string_msg(json.dumps({"kind": event.kind, "message": event.message})))
+        if t.cup is not None and (t.cup != self._cup or s - self._last_cup_ns >= 1_000_000_000):
+            w.write(CUP_POSE.name, s, ros2.pose_stamped(s, BASE_FRAME, Pose(*t.cup, 0.0, 0.0, 0.0, 1.0)))
+            self._cup, self._last_cup_ns = t.cup, s
+        if self._observer is not None:
+            try:
+                self._observer(t, jpeg)
+            except Exception as err:  # a broken view must not cost the recording
+                self.observer_error, self._observer = err, None
