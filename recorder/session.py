@@ -100,6 +100,12 @@ def session_filename(kind: str, started: datetime, session_id: str) -> str:
     return f"{kind}-{started.strftime('%Y%m%dT%H%M%SZ')}-{session_id[:8]}.mcap"
 
 
+def sim_cup(sim: SimRobot) -> tuple[float, float, float]:
+    """The sim cup's position [m] as a plain tuple (what /world/cup_pose records)."""
+    x, y, z = (float(v) for v in sim.cup_position())
+    return x, y, z
+
+
 def sim_session_metadata(
     kind: str, sim: SimRobot, session_id: str, started: datetime, seed: int, workspace: Any, goal: GoalSpec
 ) -> dict[str, str]:
@@ -177,7 +183,7 @@ def record_session(config: RecordConfig, progress: Callable[[int, int], None] | 
                 workspace,
                 pipe,
                 LoopConfig(ticks_total, realtime=config.realtime),
-                cup=lambda: tuple(float(v) for v in sim.cup_position()),  # type: ignore[return-value]
+                cup=lambda: sim_cup(sim),
                 progress=progress,
             )
             pipe.join()
