@@ -24,12 +24,11 @@ import numpy as np
 from demotape._io import write_text_atomic
 from demotape.recorder import (
     SESSION_METADATA,
-    SUMMARY_METADATA,
     LoopConfig,
-    SessionWriter,
-    TickWriter,
-    run_loop,
+    LoopStats,
+    run_session,
     session_filename,
+    sim_cup,
     sim_session_metadata,
     topics,
 )
@@ -260,55 +259,65 @@ def run_trial(config: DeployConfig, policy: Any, pose: dict[str, Any], trial: in
             raise PlayerError(f"start pose {pose['name']}: {err}") from None
         path = config.out_dir / session_filename("deploy", started, session_id)
         meta = {SESSION_METADATA: _metadata(config, sim, policy, session_id, started, pose, trial, workspace, goal)}
-        cup = tuple(float(v) for v in sim.cup_position())
-        with SessionWriter(
-            path, (*topics.DEPLOY_TOPICS, topics.CUP_POSE), meta, [("world.xml", "application/xml", sim.mjcf.encode())]
-        ) as w:
-            pipe = TickWriter(w, 90)
-            source = PolicySource(policy)
-            held = 0
+        cup = sim_cup(sim)
+        source = PolicySource(policy)
+        held = 0
 
-            def at_goal_held(obs: Any, command: Any) -> bool:
-                nonlocal held
-                held = held + 1 if at_goal(obs.ee_pose, sim.cup_position(), goal) else 0
-                return held >= hold_ticks
+        def at_goal_held(obs: Observation, command: Command) -> bool:
+            nonlocal held
+            held = held + 1 if at_goal(obs.ee_pose, sim.cup_position(), goal) else 0
+            return held >= hold_ticks
 
-            loop = LoopConfig(
-                round(config.timeout_s * sim.rate_hz), max_image_age_s=config.max_image_age_s, intervention=True
-            )
-            stats = run_loop(sim, source, workspace, pipe, loop, cup=lambda: cup, until=at_goal_held)
-            pipe.join()
-            if stats.interrupted:
-                raise KeyboardInterrupt
-            success_tick = stats.ticks - 1 if stats.stopped_by_until else None
-            nonfinite, stale = source.nonfinite, stats.stale_ticks
+        def outcome(stats: LoopStats) -> dict[str, str]:
             final = goal_error(sim.ee_pose(), sim.cup_position())
-            ttg = None if success_tick is None else (success_tick + 1) / sim.rate_hz
-            outcome = {
-                "success": success_tick is not None,
-                "time_to_goal_s": ttg,
-                "final_offset_m": final.offset_m,
-                "final_height_m": final.height_m,
-                "final_tilt_deg": final.tilt_deg,
-                "nonfinite_policy_outputs": nonfinite,
-                "stale_image_ticks": stale,
-                "pose": pose["name"],
-                "trial": trial,
+            ttg = stats.ticks / sim.rate_hz if stats.stopped_by_until else None
+            return {
+                "outcome": json.dumps(
+                    {
+                        "success": stats.stopped_by_until,
+                        "time_to_goal_s": ttg,
+                        "final_offset_m": final.offset_m,
+                        "final_height_m": final.height_m,
+                        "final_tilt_deg": final.tilt_deg,
+                        "nonfinite_policy_outputs": source.nonfinite,
+                        "stale_image_ticks": stats.stale_ticks,
+                        "pose": pose["name"],
+                        "trial": trial,
+                    }
+                )
             }
-            w.add_metadata(
-                SUMMARY_METADATA,
-                {"frames": str(w.counts[topics.IMAGE.name]), "ended": "complete", "outcome": json.dumps(outcome)},
-            )
+
+        loop = LoopConfig(
+            round(config.timeout_s * sim.rate_hz), max_image_age_s=config.max_image_age_s, intervention=True
+        )
+        done = run_session(
+            sim,
+            source,
+            workspace,
+            path,
+            (*topics.DEPLOY_TOPICS, topics.CUP_POSE),
+            meta,
+            loop,
+            attachments=[("world.xml", "application/xml", sim.mjcf.encode())],
+            cup=lambda: cup,
+            until=at_goal_held,
+            summary=outcome,
+        )
+        if done.stats.interrupted:
+            raise KeyboardInterrupt
+        stats = done.stats
+        final = goal_error(sim.ee_pose(), sim.cup_position())
+        ttg = stats.ticks / sim.rate_hz if stats.stopped_by_until else None
     return TrialResult(
         pose["name"],
         trial,
-        success_tick is not None,
+        stats.stopped_by_until,
         ttg,
         final.offset_m,
         final.tilt_deg,
         stats.ticks,
-        nonfinite,
-        stale,
+        source.nonfinite,
+        stats.stale_ticks,
         stats.loop_hz,
         path,
     )

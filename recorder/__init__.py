@@ -3,16 +3,16 @@
 from __future__ import annotations
 
 from .errors import RecorderError
-from .loop import LoopConfig, LoopStats, run_loop
+from .loop import SUMMARY_METADATA, LoopConfig, LoopStats, SessionOutcome, run_loop, run_session
 from .reader import McapMessage, McapStream
 from .session import (
     FORMAT_VERSION,
     SESSION_METADATA,
-    SUMMARY_METADATA,
     RecordConfig,
     RecordResult,
     record_session,
     session_filename,
+    sim_cup,
     sim_session_metadata,
 )
 from .tick import Tick, TickObserver, TickWriter
@@ -30,6 +30,7 @@ __all__ = [
     "RecorderError",
     "SESSION_METADATA",
     "SUMMARY_METADATA",
+    "SessionOutcome",
     "SessionWriter",
     "Tick",
     "TickObserver",
@@ -37,6 +38,8 @@ __all__ = [
     "TopicSpec",
     "record_session",
     "run_loop",
+    "run_session",
     "session_filename",
+    "sim_cup",
     "sim_session_metadata",
 ]

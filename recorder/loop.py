@@ -9,16 +9,21 @@ The loop runs on the calling thread; encoding and writing run on the TickWriter'
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
-from typing import Any, NamedTuple
+from pathlib import Path
+from typing import Any, Literal, NamedTuple
 
 import numpy as np
 
 from demotape.robot import Command, CommandSource, Event, Observation, Robot, Twist, Workspace
 
 from .errors import RecorderError
-from .tick import Tick, TickWriter
+from .tick import Tick, TickObserver, TickWriter
+from .topics import IMAGE, TopicSpec
+from .writer import SessionWriter
+
+SUMMARY_METADATA = "demotape.summary"
 
 
 @dataclass(frozen=True)
@@ -170,3 +175,58 @@ def run_loop(
         interrupted = True
     wall = time.perf_counter() - start
     return LoopStats(ticks, recorded, stale, taken, takeovers, wall, tick_s[:ticks], interrupted, stopped)
+
+
+class SessionOutcome(NamedTuple):
+    """A finished session file and what its loop did."""
+
+    path: Path
+    frames: int
+    stats: LoopStats
+
+
+def run_session(
+    robot: Robot,
+    source: CommandSource,
+    workspace: Workspace,
+    path: Path,
+    topics: Iterable[TopicSpec],
+    metadata: Mapping[str, Mapping[str, str]],
+    loop: LoopConfig,
+    *,
+    attachments: Iterable[tuple[str, str, bytes]] = (),
+    compression: Literal["zstd", "lz4", "none"] = "zstd",
+    jpeg_quality: int = 90,
+    observer: TickObserver | None = None,
+    cup: Callable[[], tuple[float, float, float]] | None = None,
+    until: Callable[[Observation, Command], bool] | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    summary: Callable[[LoopStats], Mapping[str, str]] | None = None,
+) -> SessionOutcome:
+    """One session file around one loop: opens the writer, runs `run_loop`, writes the summary record
+    (frames, recorded and total time, takeovers, how it ended, plus `summary(stats)`), closes the file.
+
+    A KeyboardInterrupt ends the loop early and the file is still finished (`stats.interrupted`); any other
+    error still leaves a complete file, with what was captured, before it propagates.
+    """
+    with SessionWriter(path, topics, metadata, attachments, compression=compression) as w:
+        pipe = TickWriter(w, jpeg_quality, observer)
+        try:
+            stats = run_loop(robot, source, workspace, pipe, loop, cup=cup, until=until, progress=progress)
+        finally:
+            pipe.join()
+        frames = w.counts[IMAGE.name]
+        rate = robot.rate_hz
+        record = {
+            "frames": str(frames),
+            "recorded_s": f"{stats.recorded_ticks / rate:.3f}",
+            "duration_s": f"{stats.ticks / rate:.3f}",
+            "takeovers": str(stats.takeovers),
+            "takeover_s": f"{stats.takeover_ticks / rate:.3f}",
+            "stale_image_ticks": str(stats.stale_ticks),
+            "ended": "interrupted" if stats.interrupted else "complete",
+        }
+        if summary is not None:
+            record.update(summary(stats))
+        w.add_metadata(SUMMARY_METADATA, record)
+    return SessionOutcome(path, frames, stats)

@@ -28,14 +28,11 @@ from demotape.robot import (
 )
 
 from .errors import RecorderError
-from .loop import LoopConfig, run_loop
-from .tick import TickWriter
-from .topics import IMAGE, SIM_TELEOP_TOPICS
-from .writer import SessionWriter
+from .loop import LoopConfig, run_session
+from .topics import SIM_TELEOP_TOPICS
 
 FORMAT_VERSION = 1
 SESSION_METADATA = "demotape.session"
-SUMMARY_METADATA = "demotape.summary"
 
 
 @dataclass(frozen=True)
@@ -175,32 +172,30 @@ def record_session(config: RecordConfig, progress: Callable[[int, int], None] | 
         path = config.out_dir / session_filename("teleop", started, session_id)
         metadata = {SESSION_METADATA: _session_metadata(config, sim, teacher, session_id, started)}
         attachments = [("world.xml", "application/xml", sim.mjcf.encode())]
-        with SessionWriter(path, SIM_TELEOP_TOPICS, metadata, attachments, compression=config.compression) as w:
-            pipe = TickWriter(w, config.jpeg_quality)
-            stats = run_loop(
-                sim,
-                TeacherSource(teacher),
-                workspace,
-                pipe,
-                LoopConfig(ticks_total, realtime=config.realtime),
-                cup=lambda: sim_cup(sim),
-                progress=progress,
-            )
-            pipe.join()
-            summary = {
-                "frames": str(w.counts[IMAGE.name]),
+        done = run_session(
+            sim,
+            TeacherSource(teacher),
+            workspace,
+            path,
+            SIM_TELEOP_TOPICS,
+            metadata,
+            LoopConfig(ticks_total, realtime=config.realtime),
+            attachments=attachments,
+            compression=config.compression,
+            jpeg_quality=config.jpeg_quality,
+            cup=lambda: sim_cup(sim),
+            progress=progress,
+            summary=lambda _: {
                 "demos": str(teacher.demos_started),
                 "demos_reached_goal": str(teacher.demos_succeeded),
-                "recorded_s": f"{stats.recorded_ticks / sim.rate_hz:.3f}",
-                "duration_s": f"{w.counts[IMAGE.name] / sim.rate_hz:.3f}",
-                "ended": "interrupted" if stats.interrupted else "complete",
-            }
-            w.add_metadata(SUMMARY_METADATA, summary)
+            },
+        )
+    rate = sim_config.rate_hz
     return RecordResult(
         path,
-        w.counts[IMAGE.name],
+        done.frames,
         teacher.demos_started,
-        stats.recorded_ticks / sim.rate_hz,
-        w.counts[IMAGE.name] / sim.rate_hz,
-        stats.interrupted,
+        done.stats.recorded_ticks / rate,
+        done.frames / rate,
+        done.stats.interrupted,
     )
