@@ -24,6 +24,8 @@ _EPILOG = """\
 examples:
   demotape quickstart --out quickstart               the whole pipeline in a few minutes
   demotape record --out recordings --minutes 2      record a 2-minute scripted teleop session in the sim
+  demotape teleop --out recordings --view spawn     drive the sim arm with a gamepad, watch it live
+  demotape devices                                  the gamepads and SpaceMice demotape can see
   demotape info recordings/teleop-*.mcap            what a recording (or any MCAP file) holds
   demotape info FILE.mcap --json                    the same as one JSON object
   demotape recover FILE.mcap.part -o FILE.mcap      salvage a crashed or truncated recording
@@ -101,6 +103,72 @@ def _add_record(sub: Any) -> None:
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_record)
+
+
+def _add_view_mode_argument(p: argparse.ArgumentParser) -> None:
+    """`--view spawn|serve|none`: a live Rerun view while the session records."""
+    p.add_argument(
+        "--view",
+        choices=("spawn", "serve", "none"),
+        default="none",
+        help="live Rerun view while recording: spawn opens a viewer here; serve hosts gRPC + the web viewer "
+        "for a headless or remote machine and prints the URL; none (default)",
+    )
+    p.add_argument("--grpc-port", type=int, default=None, metavar="PORT", help="gRPC port for --view serve")
+    p.add_argument(
+        "--web-port", type=int, default=None, metavar="PORT", help="web viewer port for --view serve (0: none)"
+    )
+
+
+def _add_teleop(sub: Any) -> None:
+    p = sub.add_parser(
+        "teleop",
+        help="a person drives the arm with a gamepad or SpaceMouse; records one session to MCAP",
+        description="Records a teleop session driven by a person: the same world, safety workspace, 30 Hz loop "
+        "and file contract as `record`, with a gamepad (SDL) or 3Dconnexion SpaceMouse (HID) as the command "
+        "source. Press the record button to start a demonstration and again to end it; hold the deadman "
+        "button to move (released: zero twist). A device that disappears commands zero twist at once and is "
+        "picked up again when it returns. The session runs until --minutes or Ctrl-C; the last line printed "
+        "is the file's path. Mappings and buttons: docs/teleop.md; see `demotape devices` for names.",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="examples:\n"
+        "  demotape devices                                  which gamepads and SpaceMice are attached\n"
+        "  demotape teleop --out recordings --view spawn     drive with the first gamepad, watch live\n"
+        "  demotape teleop --out rec --device spacemouse --minutes 10\n"
+        "  demotape teleop --out rec --map my_pad.toml --view serve   headless: open the printed URL\n",
+    )
+    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="directory for the session file")
+    p.add_argument(
+        "--device", choices=("gamepad", "spacemouse"), default="gamepad", help="input device (default: gamepad)"
+    )
+    p.add_argument(
+        "--device-name", default="", metavar="NAME", help="which device: a part of its name (default: the first)"
+    )
+    p.add_argument(
+        "--map", type=Path, metavar="TOML", help="device mapping (default: robot/gamepad.toml or spacemouse.toml)"
+    )
+    p.add_argument(
+        "--minutes",
+        type=_positive_float,
+        default=None,
+        metavar="M",
+        help="session length [min] (default: until Ctrl-C)",
+    )
+    p.add_argument("--camera-size", type=int, default=224, metavar="N", help="square image size [px] (default: 224)")
+    _add_workspace_argument(p)
+    _add_view_mode_argument(p)
+    p.set_defaults(func=_cmd_teleop)
+
+
+def _add_devices(sub: Any) -> None:
+    p = sub.add_parser(
+        "devices",
+        help="list the gamepads and SpaceMice demotape can see",
+        description="Lists attached gamepads (through SDL's GameController API) and 3Dconnexion SpaceMice "
+        "(through HID), each with the name to pass as `teleop --device-name` or `deploy --takeover-device`.",
+    )
+    p.add_argument("--json", action="store_true", help="one JSON object instead of text")
+    p.set_defaults(func=_cmd_devices)
 
 
 def _add_info(sub: Any) -> None:
@@ -465,6 +533,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     _add_record(sub)
+    _add_teleop(sub)
+    _add_devices(sub)
     _add_info(sub)
     _add_recover(sub)
     _add_slice(sub)
@@ -505,6 +575,78 @@ def _cmd_record(args: argparse.Namespace) -> int:
     )
     print(result.path)
     return EXIT_INTERRUPTED if result.interrupted else 0
+
+
+def _live_view(args: argparse.Namespace, name: str, workspace: Path | None) -> Any:
+    """The live view the --view flags ask for, or None."""
+    if args.view == "none":
+        return None
+    from demotape.player.live import LiveView
+    from demotape.robot import load_workspace
+
+    view = LiveView(args.view, name, load_workspace(workspace).to_dict(), args.grpc_port, args.web_port)
+    if view.url:
+        print(f"live view: {view.web_url or view.url}  (or: rerun --connect {view.url})", file=sys.stderr)
+    return view
+
+
+def _cmd_teleop(args: argparse.Namespace) -> int:
+    from demotape.recorder.teleop import TeleopConfig, teleop_session
+
+    from ._console import progress_bar
+
+    config = TeleopConfig(
+        out_dir=args.out,
+        device=args.device,
+        device_name=args.device_name,
+        mapping=args.map,
+        minutes=args.minutes,
+        camera_size=args.camera_size,
+        workspace=args.workspace,
+    )
+    view = _live_view(args, "teleop", args.workspace)
+    print("press the record button to start a demonstration, Ctrl-C to end the session", file=sys.stderr)
+    with progress_bar("teleop", unit="s", scale=1 / 30, enabled=args.minutes is not None) as update:
+        result = teleop_session(config, observer=view, progress=update)
+    if view is not None:
+        view.close()
+    print(
+        f"{result.frames} frames, {result.duration_s:.1f} s, {result.demos} demos, "
+        f"{result.recorded_s:.1f} s recorded" + (" (ended with Ctrl-C)" if result.interrupted else ""),
+        file=sys.stderr,
+    )
+    print(result.path)
+    return 0
+
+
+def _cmd_devices(args: argparse.Namespace) -> int:
+    from demotape.robot import RobotError
+
+    found: dict[str, Any] = {}
+    for kind in ("gamepad", "spacemouse"):
+        try:
+            if kind == "gamepad":
+                from demotape.robot.gamepad import list_gamepads
+
+                found[kind] = [{"name": n} for n in list_gamepads()]
+            else:
+                from demotape.robot.spacemouse import list_spacemice
+
+                found[kind] = [{"name": n, "path": p} for n, p in list_spacemice()]
+        except RobotError as err:
+            found[kind] = {"error": str(err)}
+    if args.json:
+        print(json.dumps(found, indent=2))
+        return 0
+    for kind, items in found.items():
+        if isinstance(items, dict):
+            print(f"{kind}: unavailable: {items['error']}")
+        elif not items:
+            print(f"{kind}: none attached")
+        for item in items if isinstance(items, list) else []:
+            extra = f"  ({item['path']})" if "path" in item else ""
+            print(f"{kind}: {item['name']}{extra}    --device {kind} --device-name {json.dumps(item['name'])}")
+    return 0
 
 
 def _cmd_info(args: argparse.Namespace) -> int:

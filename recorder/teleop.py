@@ -1,0 +1,179 @@
+"""`demotape teleop`: a person at the controls (gamepad or SpaceMouse), one session, one MCAP file.
+
+The same world, safety workspace, 30 Hz loop and file contract as `record`; the command source is the
+person's device through its mapping, and the session's metadata names the device and the mapping. The sim
+runs in real time (a person is watching); a real backend paces itself.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+import uuid
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any, NamedTuple
+
+from demotape.robot import GoalSpec, Robot, SimConfig, SimRobot, load_workspace
+from demotape.robot.device_source import DeviceSource
+from demotape.robot.gamepad import InputDevice
+from demotape.robot.input_mapping import DEVICE_NAMES, load_mapping
+
+from .errors import RecorderError
+from .loop import LoopConfig, run_session
+from .session import SESSION_METADATA, session_filename, sim_cup, sim_session_metadata
+from .tick import TickObserver
+from .topics import SIM_TELEOP_TOPICS, TELEOP_TOPICS
+
+# Without --minutes a session runs until Ctrl-C, at most this long.
+MAX_MINUTES = 8 * 60.0
+
+
+@dataclass(frozen=True)
+class TeleopConfig:
+    """Settings of `demotape teleop`.
+
+    Attributes:
+        out_dir: directory the session file goes to (created if missing).
+        device: "gamepad" or "spacemouse".
+        device_name: which one (a substring of the name `demotape devices` lists; "" for the first).
+        mapping: the mapping TOML; None is the shipped default for the device.
+        minutes: session length [min]; None runs until Ctrl-C (at most MAX_MINUTES).
+        realtime: pace the sim to the wall clock (a person is at the controls; off only for tests).
+        camera_size: square sim camera image size [px].
+        jpeg_quality: JPEG quality of the camera topic (1-100).
+        workspace: safety workspace TOML; None is the cup scene's default.
+        task: task name stored in the metadata.
+    """
+
+    out_dir: Path
+    device: str = "gamepad"
+    device_name: str = ""
+    mapping: Path | None = None
+    minutes: float | None = None
+    realtime: bool = True
+    camera_size: int = 224
+    jpeg_quality: int = 90
+    workspace: Path | None = None
+    task: str = "cup"
+
+    def __post_init__(self) -> None:
+        if self.device not in DEVICE_NAMES:
+            raise RecorderError(f"TeleopConfig.device must be one of {', '.join(DEVICE_NAMES)}, got {self.device!r}")
+        if self.minutes is not None and not (self.minutes > 0 and math.isfinite(self.minutes)):
+            raise RecorderError(f"TeleopConfig.minutes must be > 0, got {self.minutes}")
+        if not 1 <= self.jpeg_quality <= 100:
+            raise RecorderError(f"TeleopConfig.jpeg_quality must be in [1, 100], got {self.jpeg_quality}")
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON-able values."""
+        d = asdict(self)
+        for key in ("out_dir", "mapping", "workspace"):
+            d[key] = None if d[key] is None else str(d[key])
+        return d
+
+
+class TeleopResult(NamedTuple):
+    """What a teleop session produced."""
+
+    path: Path
+    frames: int
+    demos: int
+    recorded_s: float
+    duration_s: float
+    interrupted: bool
+    tick_ms_median: float
+
+
+def open_device(kind: str, name: str = "", require: bool = True) -> InputDevice:
+    """A gamepad (SDL) or SpaceMouse (HID) by kind and name."""
+    if kind == "gamepad":
+        from demotape.robot.gamepad import Gamepad
+
+        return Gamepad(name, require=require)
+    if kind == "spacemouse":
+        from demotape.robot.spacemouse import SpaceMouse
+
+        return SpaceMouse(name, require=require)
+    raise RecorderError(f"unknown input device {kind!r} (known: {', '.join(DEVICE_NAMES)})")
+
+
+def teleop_session(
+    config: TeleopConfig,
+    device: InputDevice | None = None,
+    robot: Robot | None = None,
+    observer: TickObserver | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> TeleopResult:
+    """Records one teleop session driven by a person's device.
+
+    Args:
+        config: what to record.
+        device: the device (None: open `config.device` / `config.device_name`).
+        robot: the backend (None: the sim, which this function also closes).
+        observer: a live view, called on the writer thread with each tick (see TickWriter).
+        progress: called as progress(ticks_done, ticks_total) every 30 ticks.
+
+    Raises:
+        RecorderError / RobotError: a bad mapping, a missing device, an unwritable output.
+    """
+    mapping = load_mapping(config.device, config.mapping)
+    workspace = load_workspace(config.workspace)
+    try:
+        config.out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise RecorderError(f"cannot create output directory {config.out_dir}: {err.strerror}") from None
+    device = device or open_device(config.device, config.device_name)
+    source = DeviceSource(device, mapping)
+    own_robot = robot is None
+    sim = SimRobot(SimConfig(config.camera_size, config.camera_size), start_ns=time.time_ns()) if own_robot else None
+    bot: Robot = sim if sim is not None else robot
+    started = datetime.now(UTC)
+    session_id = uuid.uuid4().hex
+    path = config.out_dir / session_filename("teleop", started, session_id)
+    operator = {"device": config.device, "name": device.name, "mapping": mapping.to_dict()}
+    minutes = config.minutes if config.minutes is not None else MAX_MINUTES
+    loop = LoopConfig(round(minutes * 60.0 * bot.rate_hz), realtime=config.realtime and sim is not None)
+    try:
+        if sim is not None:
+            meta = sim_session_metadata("teleop", sim, session_id, started, 0, workspace, GoalSpec())
+            attachments = [("world.xml", "application/xml", sim.mjcf.encode())]
+            topics, cup = SIM_TELEOP_TOPICS, (lambda: sim_cup(sim))
+        else:
+            describe = getattr(bot, "metadata", dict)
+            meta = {"format_version": "1", "session_id": session_id, "kind": "teleop", **describe()}
+            attachments, topics, cup = [], TELEOP_TOPICS, None
+        meta.update(task=config.task, operator=json.dumps(operator), teleop_config=json.dumps(config.to_dict()))
+        done = run_session(
+            bot,
+            source,
+            workspace,
+            path,
+            topics,
+            {SESSION_METADATA: meta},
+            loop,
+            attachments=attachments,
+            jpeg_quality=config.jpeg_quality,
+            observer=observer,
+            cup=cup,
+            progress=progress,
+            summary=lambda _: {"demos": str(source.demos_started)},
+        )
+    finally:
+        source.close()
+        if sim is not None:
+            sim.close()
+    rate = bot.rate_hz
+    ticks_ms = sorted(done.stats.tick_s * 1e3)
+    return TeleopResult(
+        path,
+        done.frames,
+        source.demos_started,
+        done.stats.recorded_ticks / rate,
+        done.stats.ticks / rate,
+        done.stats.interrupted,
+        float(ticks_ms[len(ticks_ms) // 2]) if ticks_ms else 0.0,
+    )
