@@ -43,6 +43,8 @@ class InputData:
 
     Attributes:
         kind: "demotape" (a session file), "ros2-mcap" (a bare ROS 2 MCAP) or "rosbag2" (a bag directory).
+        session_kind: a demotape session's kind: "teleop" (demonstrations) or "deploy" (whose record-button-on
+            segments are an operator's corrections during takeover).
         image_topic, twist_topic, pose_topic, button_topic: the topics used (pose and button may be None).
         images: JPEG bytes per image, in stamp order; bad ones are None (counted in `dropped`).
         twists: (N, 6) float64, in twist stamp order.
@@ -70,6 +72,7 @@ class InputData:
     end_ns: int
     dropped: dict[str, int] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
+    session_kind: str = ""  # a demotape session's kind ("teleop", "deploy"); "" for other inputs
 
     @property
     def start_ns(self) -> int:
@@ -322,4 +325,5 @@ def read_input(path: Path, image_topic: str | None = None, twist_topic: str | No
         end_ns=max(int(image_stamps[-1]), *all_last),
         dropped=dropped,
         warnings=warnings,
+        session_kind=session.get("kind", ""),
     )

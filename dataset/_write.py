@@ -28,6 +28,7 @@ SCHEMA = pa.schema(
         pa.field("session_id", pa.string()),
         pa.field("demo_index", pa.int32()),
         pa.field("split", pa.string()),
+        pa.field("origin", pa.string()),  # "demo" (teleop session) or "correction" (a takeover in deployment)
         pa.field("image", pa.binary()),
         *(pa.field(c, pa.float32()) for c in TWIST_COLUMNS),
         *(pa.field(f"pose_{c}", pa.float32()) for c in POSE_COLUMNS),

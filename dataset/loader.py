@@ -142,6 +142,8 @@ class ShardDataset:
         twist_std: the 6 scales targets are divided by (None: the shard's per-axis training-split std).
         rotate90: turn each image by a random multiple of 90 degrees (seeded per seed, epoch and row) and
             its twist with it (`rotate_twist`): four label-consistent views of every state.
+        correction_weight: sampling weight of rows whose origin is "correction" (an operator's takeover in
+            deployment), as IWR re-weights interventions: each such row appears round(W) times per epoch.
     """
 
     def __init__(
@@ -154,16 +156,24 @@ class ShardDataset:
         cache: bool = False,
         twist_std: Any = None,
         rotate90: bool = False,
+        correction_weight: float = 1.0,
     ) -> None:
         self.shard = shard if isinstance(shard, Shard) else Shard(shard)
+        if not (correction_weight >= 1 and round(correction_weight) == correction_weight):
+            raise DatasetError(f"correction_weight must be a whole number >= 1, got {correction_weight}")
         if split not in ("train", "val", "all"):
             raise DatasetError(f"split must be train, val or all, got {split!r}")
         if not 16 <= image_size <= 1024:
             raise DatasetError(f"image_size must be in [16, 1024] px, got {image_size}")
-        table = self.shard.table(["image", "split", *TWIST_COLUMNS])
+        origin = ["origin"] if "origin" in self.shard.table_columns() else []
+        table = self.shard.table(["image", "split", *TWIST_COLUMNS, *origin])
         if split != "all":
             mask = np.array(table.column("split").to_pylist()) == split
             table = table.filter(mask)
+        self.corrections = int((np.array(table.column("origin").to_pylist()) == "correction").sum()) if origin else 0
+        if correction_weight > 1 and self.corrections:
+            correction = np.array(table.column("origin").to_pylist()) == "correction"
+            table = table.take(np.repeat(np.arange(table.num_rows), np.where(correction, int(correction_weight), 1)))
         # The JPEG bytes as one flat buffer plus offsets: items slice it without per-row Python objects,
         # and forked workers share it copy-free.
         images = table.column("image").cast(pa.large_binary()).combine_chunks()

@@ -123,6 +123,15 @@ class Shard:
             raise DatasetError(f"cannot read shard {self.path}: {err}") from None
         return pa.concat_tables(tables) if tables else pa.table({})
 
+    def table_columns(self) -> list[str]:
+        """The column names its files hold (older shards lack some, e.g. `origin`)."""
+        if not self.files:
+            return []
+        try:
+            return list(pq.read_schema(self.files[0]).names)
+        except (OSError, pa.ArrowInvalid) as err:
+            raise DatasetError(f"cannot read shard {self.path}: {err}") from None
+
     def summary(self) -> dict[str, Any]:
         """What `demotape dataset info` shows."""
         m = self.manifest

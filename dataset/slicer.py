@@ -25,6 +25,7 @@ from ._write import POSE_COLUMNS, SCHEMA, TWIST_COLUMNS, remove_stale_temporarie
 from .errors import DatasetError
 
 FORMAT_VERSION = 1
+ORIGIN_DEMO, ORIGIN_CORRECTION = "demo", "correction"
 MAX_TWIST_AGE_NS = 100_000_000  # the twist in force at an image is at most 100 ms older than it
 DEFAULT_PERIOD_NS = round(1e9 / 30)
 
@@ -45,6 +46,12 @@ class SliceConfig:
         demo_gap_s: in button-less bags, an image gap longer than this starts a new demo [s].
         val_fraction: share of demos held out for validation.
         seed: seeds the train/val split.
+        corrections: use the record-button-on segments of deploy sessions (an operator's corrections during
+            takeover) as demonstrations; their rows are marked `origin = "correction"` and their time counts
+            on the demo clock like any demonstration's (human time).
+        extend: an existing shard to extend (DAgger's aggregation): the new shard holds every row of it,
+            then every demonstration and correction of the inputs after it on the demo clock; it is named
+            `name` and `minutes` is not used.
         force: replace existing shards.
         command: the command line that asked for this (stored in the manifest).
     """
@@ -60,6 +67,8 @@ class SliceConfig:
     demo_gap_s: float = 1.0
     val_fraction: float = 0.1
     seed: int = 0
+    corrections: bool = True
+    extend: Path | None = None
     force: bool = False
     command: tuple[str, ...] = field(default_factory=tuple)
 
@@ -88,6 +97,7 @@ class SliceConfig:
         d = asdict(self)
         d["inputs"] = [str(p) for p in self.inputs]
         d["out_dir"] = str(self.out_dir)
+        d["extend"] = None if self.extend is None else str(self.extend)
         d["command"] = list(self.command)
         return d
 
@@ -178,6 +188,7 @@ def _table(inputs: list[InputData], frames: _Frames, rows: np.ndarray, split: li
         "session_id": [inputs[s].session_id for s in src],
         "demo_index": frames.demo[rows].astype(np.int32),
         "split": split,
+        "origin": [ORIGIN_CORRECTION if inputs[s].session_kind == "deploy" else ORIGIN_DEMO for s in src],
         "image": [inputs[s].images[j] for s, j in zip(src, idx, strict=True)],
     }
     for c, name in enumerate(TWIST_COLUMNS):
@@ -229,7 +240,7 @@ def _shard(
     content: dict[tuple[str, int], str],
 ) -> tuple[pa.Table, dict[str, Any]]:
     """The table and manifest of shard `minutes`."""
-    in_range = frames.clock < round(minutes * 60e9)
+    in_range = frames.clock < (round(minutes * 60e9) if math.isfinite(minutes) else np.iinfo(np.int64).max)
     considered = in_range & frames.keep
     used = considered & np.array([r is None for r in frames.drop], dtype=bool)
     rows = np.flatnonzero(used)
@@ -242,10 +253,8 @@ def _shard(
     ]
     table = _table(inputs, frames, rows, split)
     train = np.array([x == "train" for x in split], dtype=bool)
-    twists = np.stack([table.column(c).to_numpy() for c in TWIST_COLUMNS], axis=1).astype(np.float64)
-    fit = twists[train] if train.any() else twists
-    mean = fit.mean(axis=0) if len(fit) else np.zeros(6)
-    std = np.maximum(fit.std(axis=0), 1e-6) if len(fit) else np.ones(6)
+    mean, std = twist_stats(table)
+    correction = np.array([inputs[s].session_kind == "deploy" for s in frames.source], dtype=bool)
     first = next((im for im in table.column("image").to_pylist()[:1]), None)
     manifest = {
         "format_version": FORMAT_VERSION,
@@ -260,6 +269,10 @@ def _shard(
         "frames_train": int(train.sum()),
         "frames_val": int((~train).sum()),
         "recorded_seconds": float(frames.step[in_range].sum()) / 1e9,
+        "corrections": {
+            "frames": int(correction[rows].sum()),
+            "recorded_seconds": float(frames.step[in_range & correction].sum()) / 1e9,
+        },
         "dropped": dict(sorted(dropped.items())),
         "image": {"encoding": "jpeg", **_image_size(first)},
         "twist": {
@@ -279,6 +292,16 @@ def _shard(
         "sources": [_source_entry(d, frames, rows, s) for s, d in enumerate(inputs)],
     }
     return table, manifest
+
+
+def twist_stats(table: pa.Table) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and std of the twist columns over the train rows (all rows when none are train)."""
+    train = np.array([x == "train" for x in table.column("split").to_pylist()], dtype=bool)
+    twists = np.stack([table.column(c).to_numpy() for c in TWIST_COLUMNS], axis=1).astype(np.float64)
+    fit = twists[train] if train.any() else twists
+    mean = fit.mean(axis=0) if len(fit) else np.zeros(6)
+    std = np.maximum(fit.std(axis=0), 1e-6) if len(fit) else np.ones(6)
+    return mean, std
 
 
 def _image_size(jpeg: bytes | None) -> dict[str, int | None]:
@@ -312,7 +335,11 @@ def slice_sessions(
     Raises:
         DatasetError: an input cannot be used, nothing usable remains, or a shard exists without `force`.
     """
-    targets = [config.out_dir / config.shard_name(m) for m in config.minutes]
+    targets = (
+        [config.out_dir / config.name]
+        if config.extend is not None
+        else [config.out_dir / config.shard_name(m) for m in config.minutes]
+    )
     existing = [str(t) for t in targets if t.exists()]
     if existing and not config.force:
         raise DatasetError(f"shard exists: {', '.join(existing)}; pass --force to replace")
@@ -324,6 +351,10 @@ def slice_sessions(
         for line in data.warnings:
             warn(f"{path}: {line}")
         inputs.append(data)
+    if not config.corrections:
+        inputs = [d for d in inputs if d.session_kind != "deploy"]
+        if not inputs:
+            raise DatasetError("every input is a deploy session and --no-corrections leaves their corrections out")
     inputs.sort(key=lambda d: d.start_ns)
     frames = _demo_frames(inputs, config)
     if not any(r is None for r in frames.drop):
@@ -335,10 +366,17 @@ def slice_sessions(
     remove_stale_temporaries(config.out_dir)
     summaries = []
     content = _demo_content(inputs, frames)  # the same for every shard: a demo's key is all its frames
-    for k, (minutes, target) in enumerate(zip(config.minutes, targets, strict=True)):
+    plan = [(math.inf, targets[0])] if config.extend is not None else list(zip(config.minutes, targets, strict=True))
+    for k, (minutes, target) in enumerate(plan):
         if progress:
             progress("writing", k, len(targets))
-        table, manifest = _shard(config, inputs, frames, minutes, content)
+        if config.extend is not None:
+            from ._extend import extend_shard
+
+            table, manifest = extend_shard(config, *_shard(config, inputs, frames, minutes, content))
+            minutes = manifest["demo_minutes"]
+        else:
+            table, manifest = _shard(config, inputs, frames, minutes, content)
         if manifest["frames"] == 0:
             warn(f"shard {target.name} has no frames: the first demo frame comes later than {minutes:g} min")
         write_shard(target, table, manifest, config.force)

@@ -174,6 +174,13 @@ def print_deploy(report: dict[str, Any]) -> None:
         )
     _out.print(table)
     _out.print(f"closed loop ran at {report['overall']['loop_hz_median']:.0f} Hz (median over trials)")
+    overall = report["overall"]
+    if report["config"].get("takeover"):
+        _out.print(
+            f"takeovers ({report['config']['takeover']}): {overall['takeovers']} in "
+            f"{overall['trials_with_takeover']} of {overall['trials']} trials, {overall['takeover_s']:.1f} s of "
+            "corrections (record button on: `demotape slice` picks them up)"
+        )
 
 
 def _fmt(value: float | None, spec: str) -> str:

@@ -265,6 +265,20 @@ def _add_slice(sub: Any) -> None:
         help="share of whole demos held out for validation (default: 0.1)",
     )
     p.add_argument("--seed", type=int, default=0, help="seeds the train/val split (default: 0)")
+    p.add_argument(
+        "--no-corrections",
+        dest="corrections",
+        action="store_false",
+        help="leave out the corrections of deploy sessions (an operator's takeovers, record button on); by "
+        "default they are demonstrations whose rows are marked origin=correction and whose time is human time",
+    )
+    p.add_argument(
+        "--extend",
+        type=Path,
+        metavar="SHARD",
+        help="DAgger's aggregation: one new shard named --name holding every row of SHARD, then every "
+        "demonstration and correction of the inputs (--minutes is not used)",
+    )
     p.add_argument("--force", action="store_true", help="replace existing shards")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_slice)
@@ -344,6 +358,14 @@ def _add_train(sub: Any) -> None:
         help="quarter-turn each image and its twist with it: the view after a yaw about the optical axis",
     )
     p.add_argument("--augment", action="store_true", help="photometric augmentation of training images")
+    p.add_argument(
+        "--correction-weight",
+        type=int,
+        default=1,
+        metavar="W",
+        help="each correction row (an operator's takeover in deployment, sliced from deploy sessions) is seen W "
+        "times per epoch, as IWR weights interventions (default: 1, the same as a demonstration)",
+    )
     p.add_argument(
         "--cache-images",
         action=argparse.BooleanOptionalAction,
@@ -461,6 +483,25 @@ def _add_deploy(sub: Any) -> None:
         metavar="N",
         help="run trials in N processes, the cores shared out between them; the same trials as one (default: 1)",
     )
+    p.add_argument(
+        "--takeover",
+        choices=("teacher", "gamepad", "spacemouse"),
+        default=None,
+        help="HG-DAgger: an operator may take over from the policy and their corrections are recorded as "
+        "demonstrations (record button on, /teleop/intervention marks them). gamepad/spacemouse: a person "
+        "holds the takeover button to drive (trials then run in real time); teacher: the scripted teacher takes "
+        "over by the rule in docs/teleop.md (cup leaving the image centre, tilt past the demos' range, or no "
+        "progress for 3 s) and hands back at the goal. The report counts takeovers and their time",
+    )
+    p.add_argument("--takeover-device", default="", metavar="NAME", help="which gamepad or SpaceMouse (default: first)")
+    p.add_argument("--takeover-map", type=Path, metavar="TOML", help="its mapping (default: the shipped one)")
+    p.add_argument(
+        "--realtime",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="pace trials to the wall clock (default: on when a person takes over, else as fast as it can)",
+    )
+    _add_view_mode_argument(p)
     p.add_argument("--force", action="store_true", help="replace an earlier report in DIR")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_deploy)
@@ -697,6 +738,8 @@ def _cmd_slice(args: argparse.Namespace) -> int:
         max_gap_s=args.max_gap,
         val_fraction=args.val_fraction,
         seed=args.seed,
+        corrections=args.corrections,
+        extend=args.extend,
         force=args.force,
         command=("demotape", *sys.argv[1:]),
     )
@@ -749,6 +792,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
         force=args.force,
         workers=args.workers,
         augment=args.augment,
+        correction_weight=args.correction_weight,
         reduce_channels=args.reduce_channels,
         hidden=args.hidden,
         **_train_settings(args),
@@ -821,9 +865,18 @@ def _cmd_deploy(args: argparse.Namespace) -> int:
         workspace=args.workspace,
         force=args.force,
         workers=args.workers,
+        takeover=args.takeover,
+        takeover_device=args.takeover_device,
+        takeover_map=args.takeover_map,
+        realtime=args.realtime,
     )
+    if args.view != "none" and args.workers > 1:
+        raise PlayerError("--view shows one trial at a time: use it with --workers 1")
+    view = _live_view(args, "deploy", args.workspace)
     with stage_progress(enabled=not args.quiet) as update:
-        report = deploy(config, progress=update)
+        report = deploy(config, progress=update, observer=view)
+    if view is not None:
+        view.close()
     print_deploy(report)
     print(args.out / "report.json")
     return 0

@@ -46,6 +46,7 @@ from demotape.robot import (
     load_workspace,
 )
 from demotape.robot._geometry import rotvec_to_matrix
+from demotape.robot.takeover import TakeoverRule, TakeoverSource, TeacherTakeover
 
 from .errors import PlayerError
 
@@ -78,6 +79,7 @@ HOLDOUT_POSES: tuple[dict[str, Any], ...] = (
     {"name": "hold-far-4", "offset": [-0.17, -0.12, 0.05], "tilt": [12, -14], "yaw": 75},
 )
 POSE_SETS = {"default": DEFAULT_POSES, "holdout": HOLDOUT_POSES}
+TAKEOVERS = (None, "teacher", "gamepad", "spacemouse")
 
 
 def load_poses(path: str | Path | None) -> list[dict[str, Any]]:
@@ -106,14 +108,18 @@ def load_poses(path: str | Path | None) -> list[dict[str, Any]]:
             raise PlayerError(f"{path}: pose {i} needs offset = [x, y, z] (and optional tilt = [x, y], yaw)") from None
         if len(offset) != 3 or len(tilt) != 2:
             raise PlayerError(f"{path}: pose {i}: offset has 3 numbers, tilt 2")
-        poses.append(
-            {
-                "name": str(p.get("name", f"pose-{i + 1}")),
-                "offset": offset,
-                "tilt": tilt,
-                "yaw": float(p.get("yaw", 0.0)),
-            }
-        )
+        pose = {
+            "name": str(p.get("name", f"pose-{i + 1}")),
+            "offset": offset,
+            "tilt": tilt,
+            "yaw": float(p.get("yaw", 0.0)),
+        }
+        if "cup_xy" in p:
+            try:
+                pose["cup_xy"] = [float(v) for v in p["cup_xy"]][:2]
+            except (TypeError, ValueError):
+                raise PlayerError(f"{path}: pose {i}: cup_xy = [x, y] [m]") from None
+        poses.append(pose)
     return poses
 
 
@@ -138,6 +144,12 @@ class DeployConfig:
         workers: trials run in this many processes at once, each with an equal share of the cores for
             inference (1: in this process). Trials are seeded per (seed, pose, trial): any count gives the
             same trials.
+        takeover: who may take over from the policy (HG-DAgger): None, "teacher" (the scripted teacher by
+            its documented rule, robot/takeover.py), "gamepad" or "spacemouse" (a person holding the takeover
+            button). The corrections are recorded as demonstrations.
+        takeover_device: which device (a part of its name; "" for the first).
+        takeover_map: the device's mapping TOML (None: the shipped default).
+        realtime: pace trials to the wall clock (on by default when a person takes over).
     """
 
     policy: Path
@@ -153,6 +165,10 @@ class DeployConfig:
     max_image_age_s: float = 0.2
     force: bool = False
     workers: int = 1
+    takeover: str | None = None
+    takeover_device: str = ""
+    takeover_map: Path | None = None
+    realtime: bool | None = None
 
     def __post_init__(self) -> None:
         if self.trials < 1:
@@ -163,11 +179,20 @@ class DeployConfig:
             raise PlayerError(f"DeployConfig.max_image_age_s must be > 0, got {self.max_image_age_s}")
         if self.workers < 1:
             raise PlayerError(f"DeployConfig.workers must be >= 1, got {self.workers}")
+        if self.takeover not in TAKEOVERS:
+            raise PlayerError(f"DeployConfig.takeover must be one of {TAKEOVERS[1:]} or None, got {self.takeover!r}")
+        if self.takeover in ("gamepad", "spacemouse") and self.workers > 1:
+            raise PlayerError("DeployConfig: a person taking over needs workers = 1 (one trial at a time)")
+
+    @property
+    def paced(self) -> bool:
+        """Whether trials run in real time."""
+        return self.realtime if self.realtime is not None else self.takeover in ("gamepad", "spacemouse")
 
     def to_dict(self) -> dict[str, Any]:
         """Plain values."""
         d = asdict(self)
-        for key in ("policy", "out_dir", "poses", "workspace"):
+        for key in ("policy", "out_dir", "poses", "workspace", "takeover_map"):
             d[key] = None if d[key] is None else str(d[key])
         return d
 
@@ -186,6 +211,8 @@ class TrialResult(NamedTuple):
     stale_image_ticks: int
     loop_hz: float
     path: Path
+    takeovers: int = 0
+    takeover_s: float = 0.0
 
 
 def _start_rotation(sim: SimRobot, pose: dict[str, Any], jitter: np.ndarray) -> np.ndarray:
@@ -217,6 +244,10 @@ def _metadata(
         policy=json.dumps(policy_info),
         trial=json.dumps({"pose": pose, "trial": trial}),
     )
+    if config.takeover == "teacher":
+        meta["takeover"] = json.dumps({"by": "teacher", "rule": TakeoverRule().to_dict()})
+    elif config.takeover is not None:
+        meta["takeover"] = json.dumps({"by": "person", "device": config.takeover, "name": config.takeover_device})
     return meta
 
 
@@ -235,8 +266,36 @@ class PolicySource:
         return Command(policy=Twist.from_array(out))
 
 
-def run_trial(config: DeployConfig, policy: Any, pose: dict[str, Any], trial: int) -> TrialResult:
-    """One closed-loop trial from a start pose; records it as a deploy session and returns its outcome."""
+def _operator(config: DeployConfig, sim: SimRobot, workspace: Any, goal: GoalSpec, seed: list[int], device: Any) -> Any:
+    if config.takeover is None:
+        return None
+    if config.takeover == "teacher":
+        seed_int = int(np.random.default_rng(seed).integers(2**31))
+        return TeacherTakeover(sim, workspace, goal, seed=seed_int)
+    from demotape.robot.device_source import DeviceSource
+    from demotape.robot.input_mapping import load_mapping
+
+    try:
+        mapping = load_mapping(config.takeover, config.takeover_map)
+    except RobotError as err:
+        raise PlayerError(str(err)) from None
+    return DeviceSource(device, mapping)
+
+
+def run_trial(
+    config: DeployConfig,
+    policy: Any,
+    pose: dict[str, Any],
+    trial: int,
+    device: Any = None,
+    observer: Any = None,
+) -> TrialResult:
+    """One closed-loop trial from a start pose; records it as a deploy session and returns its outcome.
+
+    Args:
+        device: the person's input device when `config.takeover` names one (opened once for all trials).
+        observer: a live view of the trial (a TickWriter observer).
+    """
     goal = GoalSpec()
     try:
         workspace = load_workspace(config.workspace)
@@ -244,12 +303,17 @@ def run_trial(config: DeployConfig, policy: Any, pose: dict[str, Any], trial: in
         raise PlayerError(str(err)) from None
     hold_ticks = math.ceil(TeacherConfig().goal_hold_s * 30.0)
     # crc32, not hash(): str hashes change per process, and the trials must repeat from the seed.
-    rng = np.random.default_rng([config.seed, zlib.crc32(pose["name"].encode()), trial])
+    trial_seed = [config.seed, zlib.crc32(pose["name"].encode()), trial]
+    rng = np.random.default_rng(trial_seed)
     jitter = np.concatenate([rng.normal(0, 0.01, 3), rng.normal(0, 2.0, 3)])  # [m], [deg]
     started = datetime.now(UTC)
     session_id = uuid.uuid4().hex
     with SimRobot(
-        SimConfig(camera_width=config.camera_size, camera_height=config.camera_size, cup_xy=config.cup_xy),
+        SimConfig(
+            camera_width=config.camera_size,
+            camera_height=config.camera_size,
+            cup_xy=tuple(pose.get("cup_xy", config.cup_xy)),
+        ),
         start_ns=time.time_ns(),
     ) as sim:
         target = goal.target(sim.cup_position()) + np.asarray(pose["offset"]) + jitter[:3]
@@ -260,7 +324,9 @@ def run_trial(config: DeployConfig, policy: Any, pose: dict[str, Any], trial: in
         path = config.out_dir / session_filename("deploy", started, session_id)
         meta = {SESSION_METADATA: _metadata(config, sim, policy, session_id, started, pose, trial, workspace, goal)}
         cup = sim_cup(sim)
-        source = PolicySource(policy)
+        policy_source = PolicySource(policy)
+        operator = _operator(config, sim, workspace, goal, trial_seed, device)
+        source = policy_source if operator is None else TakeoverSource(policy_source, operator)
         held = 0
 
         def at_goal_held(obs: Observation, command: Command) -> bool:
@@ -279,7 +345,9 @@ def run_trial(config: DeployConfig, policy: Any, pose: dict[str, Any], trial: in
                         "final_offset_m": final.offset_m,
                         "final_height_m": final.height_m,
                         "final_tilt_deg": final.tilt_deg,
-                        "nonfinite_policy_outputs": source.nonfinite,
+                        "nonfinite_policy_outputs": policy_source.nonfinite,
+                        "takeovers": stats.takeovers,
+                        "takeover_s": stats.takeover_ticks / sim.rate_hz,
                         "stale_image_ticks": stats.stale_ticks,
                         "pose": pose["name"],
                         "trial": trial,
@@ -288,7 +356,10 @@ def run_trial(config: DeployConfig, policy: Any, pose: dict[str, Any], trial: in
             }
 
         loop = LoopConfig(
-            round(config.timeout_s * sim.rate_hz), max_image_age_s=config.max_image_age_s, intervention=True
+            round(config.timeout_s * sim.rate_hz),
+            realtime=config.paced,
+            max_image_age_s=config.max_image_age_s,
+            intervention=True,
         )
         done = run_session(
             sim,
@@ -302,6 +373,7 @@ def run_trial(config: DeployConfig, policy: Any, pose: dict[str, Any], trial: in
             cup=lambda: cup,
             until=at_goal_held,
             summary=outcome,
+            observer=observer,
         )
         if done.stats.interrupted:
             raise KeyboardInterrupt
@@ -316,14 +388,18 @@ def run_trial(config: DeployConfig, policy: Any, pose: dict[str, Any], trial: in
         final.offset_m,
         final.tilt_deg,
         stats.ticks,
-        source.nonfinite,
+        policy_source.nonfinite,
         stats.stale_ticks,
         stats.loop_hz,
         path,
+        stats.takeovers,
+        stats.takeover_ticks / sim.rate_hz,
     )
 
 
-def deploy(config: DeployConfig, progress: Callable[[str, int, int], None] | None = None) -> dict[str, Any]:
+def deploy(
+    config: DeployConfig, progress: Callable[[str, int, int], None] | None = None, observer: Any = None
+) -> dict[str, Any]:
     """Runs every pose x trial, records each trial, writes out_dir/report.json; returns the report.
 
     Raises:
@@ -354,11 +430,23 @@ def deploy(config: DeployConfig, progress: Callable[[str, int, int], None] | Non
         order = {(p["name"], t): k for k, (p, t) in enumerate(work)}
         results = sorted(done, key=lambda r: order[(r.pose, r.trial)])
     else:
+        device = None
+        if config.takeover in ("gamepad", "spacemouse"):
+            from demotape.recorder.teleop import open_device
+
+            try:
+                device = open_device(config.takeover, config.takeover_device)
+            except RobotError as err:
+                raise PlayerError(str(err)) from None
         results = []
-        for pose, trial in work:
-            results.append(run_trial(config, policy, pose, trial))
-            if progress:
-                progress("trials", len(results), total)
+        try:
+            for pose, trial in work:
+                results.append(run_trial(config, policy, pose, trial, device, observer))
+                if progress:
+                    progress("trials", len(results), total)
+        finally:
+            if device is not None:
+                device.close()
     report = _report(config, poses, results)
     write_text_atomic(report_path, json.dumps(report, indent=2) + "\n")
     return report
@@ -378,7 +466,13 @@ def _report(config: DeployConfig, poses: list[dict[str, Any]], results: list[Tri
         "format_version": 1,
         "kind": "demotape.deploy",
         "config": config.to_dict(),
-        "overall": {**summary(results), "loop_hz_median": float(np.median([r.loop_hz for r in results]))},
+        "overall": {
+            **summary(results),
+            "loop_hz_median": float(np.median([r.loop_hz for r in results])),
+            "takeovers": sum(r.takeovers for r in results),
+            "takeover_s": sum(r.takeover_s for r in results),
+            "trials_with_takeover": sum(r.takeovers > 0 for r in results),
+        },
         "poses": [{"pose": p["name"], **summary([r for r in results if r.pose == p["name"]])} for p in poses],
         "trials": [{**r._asdict(), "path": str(r.path)} for r in results],
     }

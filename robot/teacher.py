@@ -26,7 +26,7 @@ from ._geometry import axis_angle, rotation_between, rotvec_to_matrix
 from .command import Command
 from .errors import RobotError
 from .goal import GoalSpec, at_goal
-from .safety import Workspace
+from .safety import Workspace, load_workspace
 from .sim import SimRobot
 from .types import FloatArray, Observation, Twist
 
@@ -184,6 +184,15 @@ class ScriptedTeacher:
             return TeacherAction(Twist(), False)
         return TeacherAction(self._joystick(), True, self._disturbance())
 
+    def servo(self, fresh: bool = False) -> Twist:
+        """The demonstration stick towards the goal for this tick, without the phase machine: what the
+        teacher does when it takes over from a policy. `fresh` forgets the stick's lag and reaction history
+        (a new correction starts from a centred stick)."""
+        if fresh:
+            self._seen.clear()
+            self._stick = np.zeros(6)
+        return self._joystick()
+
     # -- phases ---------------------------------------------------------------------------------------
 
     def _begin_demo(self) -> None:
@@ -234,6 +243,7 @@ class ScriptedTeacher:
         if np.linalg.norm(tilt) > tilt_max:
             tilt *= tilt_max / np.linalg.norm(tilt)
         yaw = math.radians(self._rng.uniform(-cfg.start_yaw_deg, cfg.start_yaw_deg))
+        self.start_tilt_yaw = (tilt[:2].copy(), yaw)  # [rad]: rot = R(tilt) R(yaw about z) R(home)
         rot = rotvec_to_matrix(tilt) @ rotvec_to_matrix(np.array([0.0, 0.0, yaw])) @ self._home_rot
         return pos, rot
 
@@ -288,6 +298,32 @@ class ScriptedTeacher:
         # A joystick's deadzone rescales the live range so output is continuous at its edge.
         out = np.where(live, (stick - np.sign(stick) * cfg.deadzone) / (1.0 - cfg.deadzone), 0.0)
         return Twist.from_array(out * scale)
+
+
+def sample_demo_starts(n: int, seed: int, config: TeacherConfig | None = None) -> list[dict[str, Any]]:
+    """`n` start poses drawn as the teacher draws its demonstrations' starts (cup position, offset, tilt,
+    yaw), as deploy pose dicts with the cup's position: the training start distribution, for DAgger rounds
+    (never the evaluation poses)."""
+    out = []
+    with SimRobot() as sim:
+        teacher = ScriptedTeacher(sim, load_workspace(), GoalSpec(), config or TeacherConfig(), seed=seed)
+        cfg = teacher.config
+        for i in range(n):
+            cup = (float(teacher._rng.uniform(*cfg.cup_x)), float(teacher._rng.uniform(*cfg.cup_y)))
+            sim.set_cup(cup)
+            pos, _ = teacher._sample_start()
+            tilt, yaw = teacher.start_tilt_yaw
+            offset = pos - teacher.goal.target(sim.cup_position())
+            out.append(
+                {
+                    "name": f"train-{i + 1}",
+                    "offset": [float(v) for v in offset],
+                    "tilt": [math.degrees(float(tilt[0])), math.degrees(float(tilt[1]))],
+                    "yaw": math.degrees(yaw),
+                    "cup_xy": list(cup),
+                }
+            )
+    return out
 
 
 class TeacherSource:

@@ -66,6 +66,9 @@ class TrainConfig:
             loss would spend a sixth of its weight on memorising noise.
         cache_images: decode every image once and keep the decoded, resized pixels in memory for all epochs
             (N x S x S x 3 bytes: 3400 images at 96 px are 94 MB); augmentation still runs per epoch.
+        correction_weight: how much more an operator's correction row (origin "correction", from a takeover
+            in deployment) counts than a demonstration row: each appears this many times per epoch (IWR's
+            intervention re-weighting, by sampling). A whole number >= 1; 1 treats them alike.
     """
 
     shard: Path
@@ -92,6 +95,7 @@ class TrainConfig:
     cache_images: bool = False
     target_scale: str = "axis"
     rotate90: bool = False
+    correction_weight: float = 1.0
 
     def __post_init__(self) -> None:
         if self.epochs < 1 or self.batch_size < 1:
@@ -108,6 +112,10 @@ class TrainConfig:
             )
         if self.resume and self.force:
             raise TrainerError("TrainConfig: --resume and --force contradict each other")
+        if not (self.correction_weight >= 1 and round(self.correction_weight) == self.correction_weight):
+            raise TrainerError(
+                f"TrainConfig.correction_weight must be a whole number >= 1, got {self.correction_weight}"
+            )
         self.model_config()  # validates arch, image size, widths
 
     def model_config(self) -> ModelConfig:
@@ -312,6 +320,7 @@ def train(
             cache=config.cache_images,
             twist_std=scale,
             rotate90=config.rotate90,
+            correction_weight=config.correction_weight,
         )
         val_ds = ShardDataset(shard, "val", config.image_size, cache=config.cache_images, twist_std=scale)
     except DatasetError as err:
