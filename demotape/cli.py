@@ -551,6 +551,13 @@ def _add_experiment(sub: Any) -> None:
         help="a second pose set the 16- and 20-minute policies are also deployed from; 'none' skips it "
         "(default: holdout, 9 poses never tuned on)",
     )
+    p.add_argument(
+        "--holdout-minutes",
+        type=_minutes_list,
+        default=(16.0, 20.0),
+        metavar="M,M,...",
+        help="the shards also deployed from --holdout-poses (default: 16,20)",
+    )
     p.add_argument("--seed", type=int, default=0, help="seeds the recording, the split, training and trials")
     p.add_argument(
         "--seeds",
@@ -558,6 +565,32 @@ def _add_experiment(sub: Any) -> None:
         default=1,
         metavar="N",
         help="training runs per shard (seeds SEED ... SEED+N-1): results.md gives the mean and range (default: 1)",
+    )
+    p.add_argument(
+        "--dagger",
+        type=int,
+        default=0,
+        metavar="N",
+        help="after each shard's first training, N HG-DAgger rounds: deploy with the scripted teacher ready to take "
+        "over from start poses drawn like the demos', aggregate its corrections, retrain, evaluate; results.md "
+        "shows success against human minutes for BC and DAgger side by side (default: 0, none)",
+    )
+    p.add_argument(
+        "--dagger-trials", type=int, default=18, metavar="T", help="collection trials per round (default: 18)"
+    )
+    p.add_argument(
+        "--dagger-minutes",
+        type=_minutes_list,
+        default=(),
+        metavar="M,M,...",
+        help="shards DAgger starts from (default: all)",
+    )
+    p.add_argument(
+        "--correction-weight",
+        type=int,
+        default=1,
+        metavar="W",
+        help="correction rows count W times in DAgger retraining (IWR-style; default: 1)",
     )
     p.set_defaults(func=_cmd_experiment)
 
@@ -911,6 +944,11 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
         seed=args.seed,
         seeds=args.seeds,
         holdout_poses=None if args.holdout_poses == "none" else args.holdout_poses,
+        holdout_minutes=args.holdout_minutes,
+        dagger=args.dagger,
+        dagger_trials=args.dagger_trials,
+        dagger_minutes=args.dagger_minutes,
+        correction_weight=args.correction_weight,
     )
     rows = experiment(config, say=lambda line: print(line, file=sys.stderr))
     for r in rows:

@@ -9,6 +9,8 @@ from typing import TYPE_CHECKING, Any
 
 from demotape._io import write_text_atomic
 
+from ._dagger import dagger_lines, plot_dagger
+
 if TYPE_CHECKING:
     from .experiment import ExperimentConfig
 
@@ -40,7 +42,7 @@ def stage_table(times: dict[str, float]) -> list[str]:
         kinds.setdefault(name.split("/")[0], []).append(seconds)
     lines = ["| stage | runs | wall time (s) | share |", "|---|---|---|---|"]
     total = sum(times.values()) or 1.0
-    for kind in ("record", "slice", "train", "deploy"):
+    for kind in ("record", "slice", "train", "deploy", "dagger-collect", "dagger-slice", "dagger-train"):
         if kind in kinds:
             t = sum(kinds[kind])
             lines.append(f"| {kind} | {len(kinds[kind])} | {t:.0f} | {100 * t / total:.0f}% |")
@@ -54,8 +56,14 @@ def stage_table(times: dict[str, float]) -> list[str]:
     return lines
 
 
-def write_results(config: ExperimentConfig, rows: list[dict[str, Any]], times: dict[str, float]) -> None:
-    """Writes out_dir/results.json, results.md and success_vs_minutes.png (each atomically)."""
+def write_results(
+    config: ExperimentConfig,
+    rows: list[dict[str, Any]],
+    times: dict[str, float],
+    dagger: list[dict[str, Any]] | None = None,
+) -> None:
+    """Writes out_dir/results.json, results.md and success_vs_minutes.png (each atomically); with DAgger
+    rounds, their table in results.md and dagger_vs_bc.png."""
     s = config.settings()
     out = config.out_dir
     results = {
@@ -66,6 +74,9 @@ def write_results(config: ExperimentConfig, rows: list[dict[str, Any]], times: d
         "rows": rows,
         "stage_seconds": times,
     }
+    if dagger:
+        results["dagger"] = dagger
+        results["correction_weight"] = config.correction_weight
     write_text_atomic(out / "results.json", json.dumps(results, indent=2) + "\n")
     seeds = config.train_seeds()
     lines = [
@@ -94,6 +105,7 @@ def write_results(config: ExperimentConfig, rows: list[dict[str, Any]], times: d
     lines += [
         "",
         "The paper reports success lowest at 4 minutes, rising with demo time, and 100% at 16 and 20.",
+        *(dagger_lines(rows, dagger, config.correction_weight) if dagger else []),
         "",
         "## Where the time went",
         "",
@@ -103,6 +115,8 @@ def write_results(config: ExperimentConfig, rows: list[dict[str, Any]], times: d
     ]
     write_text_atomic(out / "results.md", "\n".join(lines))
     _plot(config, rows)
+    if dagger:
+        plot_dagger(out, rows, dagger)
 
 
 def _plot(config: ExperimentConfig, rows: list[dict[str, Any]]) -> None:

@@ -126,6 +126,10 @@ class ExperimentConfig:
         holdout_poses: a second pose set the shards in `holdout_minutes` are also deployed from (None: none).
         holdout_minutes: which shards are deployed from `holdout_poses` too.
         overrides: Preset fields to change.
+        dagger: HG-DAgger rounds after each shard's first training (0: none; player/_dagger.py).
+        dagger_trials: collection trials per round (one per start pose drawn like the demos').
+        dagger_minutes: the shards DAgger starts from (empty: all).
+        correction_weight: how many times a correction row counts in DAgger retraining (TrainConfig).
     """
 
     out_dir: Path
@@ -139,12 +143,20 @@ class ExperimentConfig:
     holdout_poses: Path | str | None = "holdout"
     holdout_minutes: tuple[float, ...] = (16.0, 20.0)
     overrides: dict[str, Any] = field(default_factory=dict)
+    dagger: int = 0
+    dagger_trials: int = 18
+    dagger_minutes: tuple[float, ...] = ()
+    correction_weight: float = 1.0
 
     def __post_init__(self) -> None:
         if self.preset not in PRESETS:
             raise PlayerError(f"unknown preset {self.preset!r}; choose from {', '.join(PRESETS)}")
         if self.seeds < 1:
             raise PlayerError(f"ExperimentConfig.seeds must be >= 1, got {self.seeds}")
+        if self.dagger < 0 or self.dagger_trials < 1:
+            raise PlayerError("ExperimentConfig.dagger must be >= 0 and dagger_trials >= 1")
+        if any(m not in self.minutes for m in self.dagger_minutes):
+            raise PlayerError(f"ExperimentConfig.dagger_minutes {self.dagger_minutes} must be among {self.minutes}")
 
     def settings(self) -> Preset:
         """The preset with any overrides applied."""
@@ -268,7 +280,7 @@ def experiment(config: ExperimentConfig, say: Callable[[str], None] = print) -> 
     stages = _Stages(config.out_dir)
     session = _record(config, stages, say)
     shards = _slice(config, session, stages, say)
-    rows = []
+    rows, dagger_rows = [], []
     for shard_path, minutes in zip(shards, config.minutes, strict=True):
         runs = []
         for seed in config.train_seeds():
@@ -280,7 +292,14 @@ def experiment(config: ExperimentConfig, say: Callable[[str], None] = print) -> 
                 report = _deploy(config, model, shard_path.name, seed, poses, stages, say)
                 outcome[key] = report["overall"]
             runs.append(outcome)
+            if config.dagger and (not config.dagger_minutes or minutes in config.dagger_minutes):
+                from ._dagger import run_dagger
+
+                def evaluate(m: Path, name: str, poses: Path | str | None, seed: int = seed) -> dict[str, Any]:
+                    return _deploy(config, m, name, seed, poses, stages, say)
+
+                dagger_rows += run_dagger(config, shard_path, minutes, seed, model, stages, say, evaluate)
         rows.append(_row(shard_path, minutes, runs))
     say("5/5 writing results.md, results.json, success_vs_minutes.png")
-    write_results(config, rows, stages.times)
+    write_results(config, rows, stages.times, dagger_rows)
     return rows

@@ -99,3 +99,41 @@ def test_preset_and_seed_errors_name_the_field(tmp_path: Path) -> None:
         ExperimentConfig(tmp_path, overrides={"checkpoint": "final"}).settings()
     with pytest.raises(PlayerError, match="seeds must be >= 1"):
         ExperimentConfig(tmp_path, seeds=0)
+
+
+def test_dagger_rounds_aggregate_corrections_and_report_human_minutes(tmp_path: Path) -> None:
+    config = _config(
+        tmp_path,
+        "dagger",
+        minutes=(0.3,),
+        timeout_s=3.0,
+        holdout_poses=None,
+        dagger=1,
+        dagger_trials=2,
+        correction_weight=2,
+    )
+    said: list[str] = []
+    rows = experiment(config, say=said.append)
+    study = tmp_path / "dagger"
+    results = json.loads((study / "results.json").read_text())
+    (d,) = results["dagger"]
+    assert (d["shard"], d["seed"], d["round"]) == ("cup-0.3", 0, 1)
+    assert d["collect"]["trials"] == 2 and d["default"]["trials"] == 2
+    assert d["human_minutes"] == pytest.approx(0.3 + d["correction_s"] / 60)
+    if d["collect"]["takeovers"]:
+        shard = json.loads(
+            (study / "dagger" / "cup-0.3" / "seed-0" / "round-1" / "cup-0.3-dagger1" / "manifest.json").read_text()
+        )
+        assert shard["frames"] == rows[0]["images"] + shard["corrections"]["frames"] and d["correction_s"] > 0
+        assert shard["extends"]["name"] == "cup-0.3"
+        assert (study / "dagger" / "cup-0.3" / "seed-0" / "round-1" / "run" / "last.pt").exists()
+    table = (study / "results.md").read_text()
+    assert "## DAgger: success against human minutes" in table and "| cup-0.3 | 0 | 1 |" in table
+    assert (study / "dagger_vs_bc.png").exists()
+    assert any(k.startswith("dagger-collect/") for k in results["stage_seconds"])
+    again: list[str] = []
+    experiment(config, say=again.append)  # everything done: nothing reruns, nothing is re-timed
+    assert "    cup-0.3 seed 0 DAgger round 1/1: collection done" in again
+    assert not any("collecting" in line for line in again)
+    assert json.loads((study / "results.json").read_text())["dagger"] == results["dagger"]
+    assert json.loads((study / "stages.json").read_text()) == results["stage_seconds"]

@@ -1,0 +1,235 @@
+"""`experiment --dagger N`: HG-DAgger rounds after each shard's first training, with the scripted teacher
+taking over (robot/takeover.py) as the person would.
+
+Each round of a shard and training seed:
+1. collect: the current policy is deployed with the teacher ready to take over, from start poses drawn as the
+   teacher draws its demonstrations' (the training distribution: cup anywhere on its area, never the
+   evaluation poses); the teacher's corrections are recorded as demonstrations;
+2. aggregate: a new shard = the previous one + the round's corrections (`slice --extend`);
+3. retrain on it from scratch with the same recipe and seed;
+4. evaluate from the study's pose set, as the plain behaviour-cloning policies are.
+Human time = the shard's demo minutes + every correction second so far: the x axis of the BC curve.
+Every step leaves files and is skipped on a rerun once they are complete.
+"""
+
+from __future__ import annotations
+
+import json
+import zlib
+from collections.abc import Callable
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from demotape._io import write_text_atomic
+from demotape.dataset import Shard, SliceConfig, slice_sessions
+from demotape.robot.teacher import sample_demo_starts
+from demotape.trainer import train
+
+from .deploy import DeployConfig, deploy
+
+if TYPE_CHECKING:
+    from .experiment import ExperimentConfig, _Stages
+
+
+def _collect(config: ExperimentConfig, model: Path, folder: Path, seed: int, name: str, r: int) -> dict[str, Any]:
+    for old in folder.glob("deploy-*.mcap") if folder.exists() else []:
+        old.unlink()
+    folder.mkdir(parents=True, exist_ok=True)
+    poses = sample_demo_starts(config.dagger_trials, seed=zlib.crc32(f"{config.seed}/{seed}/{name}/{r}".encode()))
+    write_text_atomic(folder / "poses.json", json.dumps(poses, indent=2) + "\n")
+    collect = DeployConfig(
+        model,
+        folder,
+        trials=1,
+        poses=folder / "poses.json",
+        timeout_s=config.timeout_s,
+        seed=seed,
+        camera_size=224,
+        takeover="teacher",
+        force=True,
+    )
+    return deploy(collect)
+
+
+def _aggregate(config: ExperimentConfig, base: Path, collected: Path, target: Path) -> Path:
+    sessions = tuple(sorted(collected.glob("deploy-*.mcap")))
+    extend = SliceConfig(
+        sessions,
+        target.parent,
+        name=target.name,
+        fps=config.settings().fps,
+        seed=config.seed,
+        val_fraction=0.0,  # every correction trains; the base shard keeps its own validation demos
+        extend=base,
+        force=True,
+    )
+    slice_sessions(extend, warn=lambda line: None)
+    return target
+
+
+def run_dagger(
+    config: ExperimentConfig,
+    shard: Path,
+    minutes: float,
+    seed: int,
+    model: Path,
+    stages: _Stages,
+    say: Callable[[str], None],
+    evaluate: Callable[[Path, str, Path | str | None], dict[str, Any]],
+) -> list[dict[str, Any]]:
+    """The DAgger rounds of one shard and seed; one result row per round (human minutes, success)."""
+    rows = []
+    current_shard, current_model = shard, model
+    for r in range(1, config.dagger + 1):
+        row = _round(config, shard, minutes, seed, r, current_shard, current_model, stages, say)
+        current_shard, current_model = Path(row.pop("shard_path")), Path(row["policy"])
+        row["default"] = evaluate(current_model, f"{shard.name}-dagger{r}", config.poses)["overall"]
+        if r == config.dagger and config.holdout_poses is not None:
+            row["holdout"] = evaluate(current_model, f"{shard.name}-dagger{r}", config.holdout_poses)["overall"]
+        rows.append(row)
+    return rows
+
+
+def _round(
+    config: ExperimentConfig,
+    shard: Path,
+    minutes: float,
+    seed: int,
+    r: int,
+    base: Path,
+    model: Path,
+    stages: _Stages,
+    say: Callable[[str], None],
+) -> dict[str, Any]:
+    """Collect, aggregate and retrain once; the round's row (without its evaluation)."""
+    s = config.settings()
+    folder = config.out_dir / "dagger" / shard.name / f"seed-{seed}" / f"round-{r}"
+    label = f"{shard.name} seed {seed} DAgger round {r}/{config.dagger}"
+    key = f"{shard.name}/seed-{seed}/round-{r}"
+    report = folder / "collect" / "report.json"
+    if report.exists():
+        say(f"    {label}: collection done")
+        collected = dict(json.loads(report.read_text()))
+    else:
+        say(f"    {label}: collecting {config.dagger_trials} trials with the teacher ready to take over")
+        collected = stages.run(
+            f"dagger-collect/{key}", lambda: _collect(config, model, folder / "collect", seed, shard.name, r)
+        )
+    if not collected["overall"]["takeovers"]:
+        say(f"    {label}: the teacher never took over; nothing to aggregate, the policy stays")
+        manifest = Shard(base).manifest
+        return {
+            "shard": shard.name,
+            "shard_path": str(base),
+            "minutes": minutes,
+            "seed": seed,
+            "round": r,
+            "human_minutes": minutes + manifest.get("corrections", {}).get("recorded_seconds", 0.0) / 60.0,
+            "correction_s": manifest.get("corrections", {}).get("recorded_seconds", 0.0),
+            "images": manifest["frames"],
+            "collect": collected["overall"],
+            "policy": str(model),
+        }
+    target = folder / f"{shard.name}-dagger{r}"
+    if not (target / "manifest.json").exists():
+        stages.run(f"dagger-slice/{key}", lambda: _aggregate(config, base, folder / "collect", target))
+    run = folder / "run"
+    state = run / "state.json"
+    if state.exists() and json.loads(state.read_text()).get("complete"):
+        say(f"    {label}: retraining done")
+    else:
+        say(f"    {label}: retraining on the aggregate ({s.epochs} epochs)")
+        resume = (run / "last.pt").exists()
+        tc = s.train_config(
+            target, run, seed=seed, resume=resume, force=not resume, correction_weight=config.correction_weight
+        )
+        stages.run(f"dagger-train/{key}", lambda: train(tc, say=lambda line: None))
+        write_text_atomic(state, json.dumps({"complete": True}))
+    manifest = Shard(target).manifest
+    return {
+        "shard": shard.name,
+        "shard_path": str(target),
+        "minutes": minutes,
+        "seed": seed,
+        "round": r,
+        "human_minutes": minutes + manifest["corrections"]["recorded_seconds"] / 60.0,
+        "correction_s": manifest["corrections"]["recorded_seconds"],
+        "images": manifest["frames"],
+        "collect": collected["overall"],
+        "policy": str(run / ("last.pt" if s.checkpoint == "last" else "model.pt")),
+    }
+
+
+def _frac(cell: dict[str, Any] | None) -> str:
+    return "-" if cell is None else f"{cell['successes']}/{cell['trials']}"
+
+
+def dagger_lines(bc_rows: list[dict[str, Any]], dagger: list[dict[str, Any]], weight: float) -> list[str]:
+    """results.md's DAgger section: success against human minutes, BC and DAgger side by side."""
+    lines = [
+        "",
+        "## DAgger: success against human minutes",
+        "",
+        "After each shard's first training, HG-DAgger rounds with the scripted teacher taking over "
+        "(docs/teleop.md: the cup leaving the image centre, the tilt past the demos' range, or no progress "
+        "for 3 s; it corrects to the goal and hands back), from start poses drawn like the demos' (cup "
+        f"anywhere on its area; never the evaluation poses); corrections weighted {weight:g}x in training. "
+        "Human minutes = demo minutes + every correction second.",
+        "",
+        "| start | seed | round | human minutes | corrections (s) | takeovers in collection | images | "
+        "success, default poses | success, held-out poses |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for bc in bc_rows:
+        for run in bc["seeds"]:
+            mine = [d for d in dagger if d["shard"] == bc["name"] and d["seed"] == run["seed"]]
+            if not mine:
+                continue
+            d0 = run["default"]
+            h0 = run.get("holdout")
+            lines.append(
+                f"| {bc['name']} | {run['seed']} | 0 (BC) | {bc['minutes']:g} | 0 | - | {bc['images']} | "
+                f"{_frac(d0)} | {_frac(h0)} |"
+            )
+            for d in mine:
+                h = d.get("holdout")
+                lines.append(
+                    f"| {bc['name']} | {d['seed']} | {d['round']} | {d['human_minutes']:.2f} | "
+                    f"{d['correction_s']:.0f} | {d['collect']['takeovers']} | {d['images']} | "
+                    f"{_frac(d['default'])} | {_frac(h)} |"
+                )
+    return lines
+
+
+def plot_dagger(out: Path, bc_rows: list[dict[str, Any]], dagger: list[dict[str, Any]]) -> None:
+    """dagger_vs_bc.png: success against human minutes, the BC curve and each shard's DAgger rounds."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=120)
+    ax.plot(
+        [r["minutes"] for r in bc_rows],
+        [100 * r["default"]["success_rate_mean"] for r in bc_rows],
+        "o-",
+        color="0.4",
+        label="behaviour cloning (mean over seeds)",
+    )
+    for name in dict.fromkeys(d["shard"] for d in dagger):
+        bc = next(r for r in bc_rows if r["name"] == name)
+        xs, ys = [bc["minutes"]], [100 * bc["default"]["success_rate_mean"]]
+        for r in range(1, max(d["round"] for d in dagger) + 1):
+            mine = [d for d in dagger if d["shard"] == name and d["round"] == r]
+            if mine:
+                xs.append(sum(d["human_minutes"] for d in mine) / len(mine))
+                ys.append(100 * sum(d["default"]["success_rate"] for d in mine) / len(mine))
+        ax.plot(xs, ys, "s--", label=f"DAgger from {name}")
+    ax.set(xlabel="human minutes (demos + corrections)", ylabel="success, default poses [%]", ylim=(0, 105))
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right", fontsize=8)
+    fig.tight_layout()
+    tmp = out / ".dagger_vs_bc.png.tmp"
+    fig.savefig(tmp, format="png")
+    plt.close(fig)
+    tmp.replace(out / "dagger_vs_bc.png")
