@@ -10,6 +10,8 @@ from __future__ import annotations
 import json
 from typing import Any
 
+import numpy as np
+
 from demotape.recorder import Tick
 
 from .errors import PlayerError
@@ -28,6 +30,8 @@ class LiveView:
         workspace: the safety workspace as `Workspace.to_dict()`, drawn once.
         grpc_port: the gRPC port for "serve" (None: Rerun's default, 9876).
         web_port: the web viewer's HTTP port for "serve" (None: Rerun's default, 9090); 0 serves no web viewer.
+        batch: plots, pose and button are sent every `batch` ticks (5: six updates a second); camera frames
+            as they come.
     """
 
     def __init__(
@@ -37,6 +41,7 @@ class LiveView:
         workspace: dict[str, Any] | None = None,
         grpc_port: int | None = None,
         web_port: int | None = None,
+        batch: int = 5,
     ) -> None:
         if mode not in ("spawn", "serve"):
             raise PlayerError(f"live view mode must be spawn or serve, got {mode!r}")
@@ -82,32 +87,63 @@ class LiveView:
             _log_workspace(rr, self.rec, workspace)
         self._frame = 0
         self._cup: tuple[float, float, float] | None = None
+        self._pending: list[Tick] = []
+        self.batch = batch
         self.ticks = 0
 
     def __call__(self, tick: Tick, jpeg: bytes | None) -> None:
-        """Logs one tick (the TickWriter observer signature)."""
+        """Logs one tick (the TickWriter observer signature): the camera frame at once, the rest in batches
+        of `batch` ticks through `send_columns` (a few calls per batch instead of a dozen per tick)."""
         rr, rec = self._rr, self.rec
-        rec.set_time("session_time", timestamp=tick.stamp * 1e-9)
         if jpeg is not None:
+            rec.set_time("session_time", timestamp=tick.stamp * 1e-9)
             rec.set_time("frame", sequence=self._frame)
             self._frame += 1
             rec.log("camera/image", rr.EncodedImage(contents=jpeg, media_type="image/jpeg"))
-        twists = {"teleop": tick.teleop, "safety": tick.safety, "applied": tick.applied}
-        if tick.policy is not None:
-            twists["policy"] = tick.policy
-        for source, twist in twists.items():
-            rec.log(f"twist/linear/{source}", rr.Scalars(list(twist[:3])))
-            rec.log(f"twist/angular/{source}", rr.Scalars(list(twist[3:])))
-        rec.log("recording", rr.Scalars([float(tick.recording)]))
-        p = tick.pose
-        rec.log("world/ee", rr.Transform3D(translation=[p.x, p.y, p.z], quaternion=[p.qx, p.qy, p.qz, p.qw]))
-        if tick.cup is not None and tick.cup != self._cup:
-            rec.log("world/cup", rr.Transform3D(translation=list(tick.cup)))
-            self._cup = tick.cup
-        for event in tick.events:
-            rec.log("events", rr.TextLog(json.dumps({"kind": event.kind, "message": event.message}), level="INFO"))
+        self._pending.append(tick)
         self.ticks += 1
+        if len(self._pending) >= self.batch or tick.events:
+            self.flush_batch()
+
+    def flush_batch(self) -> None:
+        """Sends the buffered ticks' twists, button, pose, cup and events."""
+        if not self._pending:
+            return
+        rr, rec, ticks = self._rr, self.rec, self._pending
+        self._pending = []
+        stamps = np.array([t.stamp for t in ticks], dtype=np.int64)
+        times = [rr.TimeColumn("session_time", timestamp=stamps.astype("datetime64[ns]"))]
+        series = {"teleop": [t.teleop for t in ticks], "safety": [t.safety for t in ticks]}
+        series["applied"] = [t.applied for t in ticks]
+        with_policy = [t.policy for t in ticks if t.policy is not None]
+        for source, values in series.items():
+            self._send_twists(source, times, np.asarray(values, dtype=np.float64))
+        if len(with_policy) == len(ticks):
+            self._send_twists("policy", times, np.asarray(with_policy, dtype=np.float64))
+        rec.send_columns(
+            "recording", indexes=times, columns=rr.Scalars.columns(scalars=[float(t.recording) for t in ticks])
+        )
+        poses = np.array([t.pose for t in ticks], dtype=np.float64)
+        rec.send_columns(
+            "world/ee",
+            indexes=times,
+            columns=rr.Transform3D.columns(translation=poses[:, :3], quaternion=poses[:, 3:7]),
+        )
+        for t in ticks:
+            if t.cup is not None and t.cup != self._cup:
+                rec.set_time("session_time", timestamp=t.stamp * 1e-9)
+                rec.log("world/cup", rr.Transform3D(translation=list(t.cup)))
+                self._cup = t.cup
+            for event in t.events:
+                rec.set_time("session_time", timestamp=t.stamp * 1e-9)
+                rec.log("events", rr.TextLog(json.dumps({"kind": event.kind, "message": event.message}), level="INFO"))
+
+    def _send_twists(self, source: str, times: list[Any], values: np.ndarray) -> None:
+        rr = self._rr
+        for group, cols in (("linear", values[:, :3]), ("angular", values[:, 3:])):
+            self.rec.send_columns(f"twist/{group}/{source}", indexes=times, columns=rr.Scalars.columns(scalars=cols))
 
     def close(self) -> None:
-        """Flushes what was logged (a served stream stays up until the process exits)."""
+        """Sends what is buffered and flushes (a served stream stays up until the process exits)."""
+        self.flush_batch()
         self.rec.flush()

@@ -23,7 +23,7 @@ from demotape.robot.gamepad import InputDevice
 from demotape.robot.input_mapping import DEVICE_NAMES, load_mapping
 
 from .errors import RecorderError
-from .loop import LoopConfig, run_session
+from .loop import LoopConfig, LoopStats, run_session
 from .session import SESSION_METADATA, session_filename, sim_cup, sim_session_metadata
 from .tick import TickObserver
 from .topics import SIM_TELEOP_TOPICS, TELEOP_TOPICS
@@ -85,7 +85,7 @@ class TeleopResult(NamedTuple):
     recorded_s: float
     duration_s: float
     interrupted: bool
-    tick_ms_median: float
+    stats: LoopStats
 
 
 def open_device(kind: str, name: str = "", require: bool = True) -> InputDevice:
@@ -167,7 +167,6 @@ def teleop_session(
         if sim is not None:
             sim.close()
     rate = bot.rate_hz
-    ticks_ms = sorted(done.stats.tick_s * 1e3)
     return TeleopResult(
         path,
         done.frames,
@@ -175,5 +174,5 @@ def teleop_session(
         done.stats.recorded_ticks / rate,
         done.stats.ticks / rate,
         done.stats.interrupted,
-        float(ticks_ms[len(ticks_ms) // 2]) if ticks_ms else 0.0,
+        done.stats,
     )
