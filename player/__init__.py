@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-from .deploy import DEFAULT_POSES, DeployConfig, TrialResult, deploy, load_poses
+from .deploy import DeployConfig, TrialResult, deploy
 from .errors import PlayerError
 from .experiment import PRESETS, ExperimentConfig, experiment
+from .poses import DEFAULT_POSES, HOLDOUT_POSES, load_poses
 from .quickstart import QuickstartConfig, quickstart
 from .replay import ReplayConfig, ReplayResult, metrics, replay
 from .session import SessionData, load_session
@@ -14,6 +15,7 @@ __all__ = [
     "DEFAULT_POSES",
     "DeployConfig",
     "ExperimentConfig",
+    "HOLDOUT_POSES",
     "PRESETS",
     "PlayerError",
     "QuickstartConfig",

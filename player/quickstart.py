@@ -18,9 +18,10 @@ from demotape.recorder import RecordConfig, record_session
 from demotape.robot import TeacherConfig
 from demotape.trainer import train
 
-from .deploy import DEFAULT_POSES, DeployConfig, deploy
+from .deploy import DeployConfig, deploy
 from .errors import PlayerError
 from .experiment import PRESETS
+from .poses import DEFAULT_POSES
 from .replay import ReplayConfig, replay
 from .view import view
 

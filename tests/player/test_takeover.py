@@ -16,7 +16,8 @@ from mcap_ros2.decoder import DecoderFactory
 
 from demotape.dataset import DatasetError, Shard, ShardDataset, SliceConfig, slice_sessions
 from demotape.player import DeployConfig, deploy
-from demotape.player.deploy import DEFAULT_POSES, run_trial
+from demotape.player.deploy import run_trial
+from demotape.player.poses import DEFAULT_POSES
 from demotape.recorder import topics
 from demotape.trainer import Policy
 
