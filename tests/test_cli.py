@@ -195,3 +195,36 @@ def test_train_preset_sets_the_recipe_and_explicit_flags_win() -> None:
     mixed = settings("--preset", "fast", "--image-size", "64", "--no-rotate90", "--epochs", "3")
     assert (mixed["image_size"], mixed["rotate90"], mixed["epochs"], mixed["output_stride"]) == (64, False, 3, 16)
     assert settings("--precision", "bf16") == {"precision": "bf16"}
+
+
+def test_teleop_and_devices_as_a_user_meets_them(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    pytest.importorskip("sdl2", reason="needs pysdl2 and pysdl2-dll")
+    from demotape.robot.gamepad import VirtualGamepad
+
+    # No pad attached: one line that says what to do.
+    proc = _run("teleop", "--out", str(tmp_path), "--minutes", "0.05", "--device-name", "No Such Pad")
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines()[-1] == (
+        "demotape teleop: error: no gamepad matching 'No Such Pad' is attached (seen: none); see `demotape devices`"
+    )
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[buttons]\nrecord = "a"\ndeadman = "a"\n')
+    proc = _run("teleop", "--out", str(tmp_path), "--map", str(bad))
+    assert proc.returncode == 2 and f"{bad}: buttons.deadman: button 'a' is already used" in proc.stderr
+    pad = VirtualGamepad()  # SDL devices are per process: `devices` in this process sees it
+    try:
+        assert main(["devices", "--json"]) == 0
+        found = json.loads(capsys.readouterr().out)
+        assert {"name": "Virtual Controller"} in found["gamepad"] and found["spacemouse"] == []
+        assert main(["devices"]) == 0
+        assert '--device gamepad --device-name "Virtual Controller"' in capsys.readouterr().out
+    finally:
+        pad.detach()
+
+
+def test_deploy_takeover_by_a_missing_device_is_one_line(tmp_path: Path) -> None:
+    pytest.importorskip("sdl2", reason="needs pysdl2 and pysdl2-dll")
+    policy = tmp_path / "model.pt"
+    proc = _run("deploy", str(policy), "--out", str(tmp_path / "d"), "--takeover", "gamepad", "--workers", "2")
+    assert proc.returncode == 2
+    assert "a person taking over needs workers = 1" in proc.stderr.strip().splitlines()[-1]
