@@ -642,13 +642,18 @@ def _cmd_record(args: argparse.Namespace) -> int:
     )
     with progress_bar("recording", unit="s", scale=1 / 30, enabled=not args.quiet) as update:
         result = record_session(config, progress=update)
+    _print_session(result, " (interrupted)")
+    return EXIT_INTERRUPTED if result.interrupted else 0
+
+
+def _print_session(result: Any, interrupted: str) -> None:
+    """A session's counts on stderr, then its path, the last line on stdout."""
     print(
         f"{result.frames} frames, {result.duration_s:.1f} s, {result.demos} demos, "
-        f"{result.recorded_s:.1f} s recorded" + (" (interrupted)" if result.interrupted else ""),
+        f"{result.recorded_s:.1f} s recorded" + (interrupted if result.interrupted else ""),
         file=sys.stderr,
     )
     print(result.path)
-    return EXIT_INTERRUPTED if result.interrupted else 0
 
 
 def _live_view(args: argparse.Namespace, name: str, workspace: Path | None) -> Any:
@@ -684,12 +689,7 @@ def _cmd_teleop(args: argparse.Namespace) -> int:
         result = teleop_session(config, observer=view, progress=update)
     if view is not None:
         view.close()
-    print(
-        f"{result.frames} frames, {result.duration_s:.1f} s, {result.demos} demos, "
-        f"{result.recorded_s:.1f} s recorded" + (" (ended with Ctrl-C)" if result.interrupted else ""),
-        file=sys.stderr,
-    )
-    print(result.path)
+    _print_session(result, " (ended with Ctrl-C)")
     return 0
 
 

@@ -115,21 +115,10 @@ def _round(
         collected = stages.run(
             f"dagger-collect/{key}", lambda: _collect(config, model, folder / "collect", seed, shard.name, r)
         )
+    row = {"shard": shard.name, "minutes": minutes, "seed": seed, "round": r, "collect": collected["overall"]}
     if not collected["overall"]["takeovers"]:
         say(f"    {label}: the teacher never took over; nothing to aggregate, the policy stays")
-        manifest = Shard(base).manifest
-        return {
-            "shard": shard.name,
-            "shard_path": str(base),
-            "minutes": minutes,
-            "seed": seed,
-            "round": r,
-            "human_minutes": minutes + manifest.get("corrections", {}).get("recorded_seconds", 0.0) / 60.0,
-            "correction_s": manifest.get("corrections", {}).get("recorded_seconds", 0.0),
-            "images": manifest["frames"],
-            "collect": collected["overall"],
-            "policy": str(model),
-        }
+        return {**row, **_data(base), "policy": str(model)}
     target = folder / f"{shard.name}-dagger{r}"
     if not (target / "manifest.json").exists():
         stages.run(f"dagger-slice/{key}", lambda: _aggregate(config, base, folder / "collect", target))
@@ -145,18 +134,18 @@ def _round(
         )
         stages.run(f"dagger-train/{key}", lambda: train(tc, say=lambda line: None))
         write_text_atomic(state, json.dumps({"complete": True}))
-    manifest = Shard(target).manifest
+    return {**row, **_data(target), "policy": str(run / ("last.pt" if s.checkpoint == "last" else "model.pt"))}
+
+
+def _data(shard: Path) -> dict[str, Any]:
+    """A round's training set: its path, images and human minutes (the demo minutes plus the corrections)."""
+    manifest = Shard(shard).manifest
+    corrections = manifest.get("corrections", {}).get("recorded_seconds", 0.0)
     return {
-        "shard": shard.name,
-        "shard_path": str(target),
-        "minutes": minutes,
-        "seed": seed,
-        "round": r,
-        "human_minutes": minutes + manifest["corrections"]["recorded_seconds"] / 60.0,
-        "correction_s": manifest["corrections"]["recorded_seconds"],
+        "shard_path": str(shard),
+        "human_minutes": float(manifest["demo_minutes"]),
+        "correction_s": corrections,
         "images": manifest["frames"],
-        "collect": collected["overall"],
-        "policy": str(run / ("last.pt" if s.checkpoint == "last" else "model.pt")),
     }
 
 

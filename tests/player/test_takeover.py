@@ -4,15 +4,12 @@ sliced as demonstrations with exact counts, aggregated into a shard and weighted
 from __future__ import annotations
 
 import json
-from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
-from mcap.reader import make_reader
-from mcap_ros2.decoder import DecoderFactory
 
 from demotape.dataset import DatasetError, Shard, ShardDataset, SliceConfig, slice_sessions
 from demotape.player import DeployConfig, deploy
@@ -20,16 +17,7 @@ from demotape.player.deploy import run_trial
 from demotape.player.poses import DEFAULT_POSES
 from demotape.recorder import topics
 from demotape.trainer import Policy
-
-
-def _read(path: Path) -> dict[str, list[tuple[int, Any]]]:
-    out: dict[str, list[tuple[int, Any]]] = defaultdict(list)
-    with open(path, "rb") as f:
-        for _, channel, message, decoded in make_reader(
-            f, decoder_factories=[DecoderFactory()]
-        ).iter_decoded_messages():
-            out[channel.topic].append((message.log_time, decoded))
-    return out
+from tests._mcap import read_topics
 
 
 def _state_per_tick(msgs: dict[str, list[tuple[int, Any]]], topic: str) -> list[bool]:
@@ -60,7 +48,7 @@ def test_the_teacher_takes_over_and_its_corrections_are_recorded(teacher_run: di
     overall = teacher_run["overall"]
     assert overall["takeovers"] >= 1 and overall["takeover_s"] > 0  # a 5-step policy drifts: the teacher steps in
     for trial in teacher_run["trials"]:
-        msgs = _read(Path(trial["path"]))
+        msgs = read_topics(Path(trial["path"]))
         taken = _state_per_tick(msgs, topics.INTERVENTION.name)
         recording = _state_per_tick(msgs, topics.RECORDING.name)
         assert taken == recording  # a correction is recorded exactly while the operator drives
@@ -77,7 +65,7 @@ def test_the_teacher_takes_over_and_its_corrections_are_recorded(teacher_run: di
 def test_slice_picks_up_the_corrections_with_exact_counts(teacher_run: dict[str, Any], tmp_path: Path) -> None:
     paths = tuple(Path(t["path"]) for t in teacher_run["trials"] if t["takeovers"])
     (summary,) = slice_sessions(SliceConfig(paths, tmp_path, (10.0,), val_fraction=0))
-    expected = sum(sum(_state_per_tick(_read(p), topics.RECORDING.name)) for p in paths)
+    expected = sum(sum(_state_per_tick(read_topics(p), topics.RECORDING.name)) for p in paths)
     assert summary.images == expected
     shard = Shard(summary.path)
     assert shard.manifest["corrections"]["frames"] == expected
@@ -128,7 +116,7 @@ def test_a_scripted_gamepad_takeover_is_recorded_tick_for_tick(policy_path: Path
         result = run_trial(config, Policy.load(policy_path), dict(DEFAULT_POSES[0]), 0, device=pad)
     finally:
         pad.close()
-    msgs = _read(result.path)
+    msgs = read_topics(result.path)
     taken = _state_per_tick(msgs, topics.INTERVENTION.name)
     assert [i for i, v in enumerate(taken) if v] == list(range(10, 40))
     assert result.takeovers == 1 and result.takeover_s == pytest.approx(1.0)

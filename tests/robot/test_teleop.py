@@ -5,14 +5,12 @@ from __future__ import annotations
 
 import json
 import struct
-from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
 from mcap.reader import make_reader
-from mcap_ros2.decoder import DecoderFactory
 
 from demotape.dataset import SliceConfig, slice_sessions
 from demotape.recorder import topics
@@ -22,6 +20,7 @@ from demotape.robot.device_source import DeviceSource
 from demotape.robot.gamepad import DeviceState, Gamepad, VirtualGamepad
 from demotape.robot.input_mapping import load_mapping, shape
 from demotape.robot.spacemouse import SpaceMouseParser
+from tests._mcap import read_topics
 
 pytest.importorskip("sdl2", reason="gamepad tests need pysdl2 and pysdl2-dll (pip install 'demotape[teleop]')")
 
@@ -65,16 +64,6 @@ class ScriptedPad:
             self.virtual.detach()
 
 
-def _read(path: Path) -> dict[str, list[tuple[int, Any]]]:
-    out: dict[str, list[tuple[int, Any]]] = defaultdict(list)
-    with open(path, "rb") as f:
-        for _, channel, message, decoded in make_reader(
-            f, decoder_factories=[DecoderFactory()]
-        ).iter_decoded_messages():
-            out[channel.topic].append((message.log_time, decoded))
-    return out
-
-
 SCRIPT: dict[int, list[tuple[Any, ...]]] = {
     3: [("button", "rightshoulder", True), ("axis", "leftx", 0.8)],
     5: [("button", "a", True)],  # record on
@@ -97,7 +86,7 @@ def teleop_run(tmp_path_factory: pytest.TempPathFactory) -> Any:
     pad = ScriptedPad(SCRIPT)
     config = TeleopConfig(out_dir=out, minutes=60 / 30 / 60, realtime=False, camera_size=64)
     result = teleop_session(config, device=pad)
-    return result, _read(result.path)
+    return result, read_topics(result.path)
 
 
 def test_twists_follow_the_axes_through_the_mapping(teleop_run: Any) -> None:
