@@ -156,6 +156,7 @@ def run_loop(
                     image_stamp=obs.stamp_ns,
                     intervention=command.takeover if config.intervention else None,
                     events=_events(source, robot),
+                    jpeg=obs.jpeg if new_frame else None,
                 )
             )
             ticks += 1

@@ -57,6 +57,7 @@ class Tick(NamedTuple):
     image_stamp: int | None = None  # the frame's capture time when it is not the tick's (a late camera)
     intervention: bool | None = None  # deployment sessions: the operator has taken over
     events: tuple[Event, ...] = ()
+    jpeg: bytes | None = None  # the camera's own JPEG of `image`, recorded as is (no decode and re-encode)
 
 
 # Called on the writer thread after each tick is written, with the tick and its JPEG bytes (None when the
@@ -117,10 +118,13 @@ class TickWriter:
         w, s = self._writer, t.stamp
         jpeg: bytes | None = None
         if t.image is not None:
-            ok, encoded = cv2.imencode(".jpg", cv2.cvtColor(t.image, cv2.COLOR_RGB2BGR), self._jpeg)
-            if not ok:
-                raise RecorderError("JPEG encoding failed")
-            jpeg = encoded.tobytes()
+            if t.jpeg is not None:
+                jpeg = t.jpeg
+            else:
+                ok, encoded = cv2.imencode(".jpg", cv2.cvtColor(t.image, cv2.COLOR_RGB2BGR), self._jpeg)
+                if not ok:
+                    raise RecorderError("JPEG encoding failed")
+                jpeg = encoded.tobytes()
             si = s if t.image_stamp is None else t.image_stamp
             w.write(IMAGE.name, si, ros2.compressed_image(si, CAMERA_FRAME, jpeg))
         w.write(TELEOP_TWIST.name, s, ros2.twist_stamped(s, EE_FRAME, t.teleop))

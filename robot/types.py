@@ -102,9 +102,12 @@ class Observation:
         image: the eye-in-hand camera frame, HxWx3 uint8 RGB.
         ee_pose: end-effector (camera flange) pose in the robot base frame.
         joints: joint positions and velocities.
+        jpeg: the frame as the camera sent it, when the camera already gives JPEG: recorded as these bytes
+            instead of re-encoding `image` (None: the recorder encodes `image`).
     """
 
     stamp_ns: int
     image: npt.NDArray[np.uint8]
     ee_pose: Pose
     joints: JointState
+    jpeg: bytes | None = None
