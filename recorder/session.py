@@ -132,6 +132,36 @@ def sim_session_metadata(
     }
 
 
+def robot_session_metadata(
+    kind: str, robot: Any, session_id: str, started: datetime, workspace: Any, task: str = "cup"
+) -> dict[str, str]:
+    """The `demotape.session` keys of a session on a robot other than the sim (docs/format.md).
+
+    `robot.metadata()`, where the backend has it, gives the backend's name, the controller's model and serial
+    where it reports them, its settings and the camera's (stored as JSON under `robot_backend`).
+    """
+    info: dict[str, Any] = robot.metadata() if hasattr(robot, "metadata") else {}
+    camera = info.get("camera", {})
+    rate = robot.rate_hz
+    meta = {
+        "format_version": str(FORMAT_VERSION),
+        "session_id": session_id,
+        "kind": kind,
+        "task": task,
+        "robot": str(info.get("robot", type(robot).__name__)),
+        "started_at": started.isoformat().replace("+00:00", "Z"),
+        "clock": "wall: UNIX epoch; a frame is stamped when it arrives from the camera",
+        "rates": json.dumps({"camera_hz": rate, "control_hz": rate, "recording_hz": 1.0}),
+        "safety_workspace": json.dumps(workspace.to_dict()),
+        "robot_backend": json.dumps(info),
+        "demotape_version": __version__,
+    }
+    for key in ("width", "height", "fovy_deg"):
+        if camera.get(key) is not None:
+            meta[f"camera_{key}"] = str(camera[key])
+    return meta
+
+
 def _session_metadata(
     config: RecordConfig, sim: SimRobot, teacher: ScriptedTeacher, session_id: str, started: datetime
 ) -> dict[str, str]:

@@ -1,7 +1,10 @@
-"""The robot room: the MuJoCo world, the safety workspace, the scripted teacher and the robot protocol."""
+"""The robot room: the MuJoCo world, the safety workspace, the scripted teacher, the robot protocol and the
+real backends (a UR arm over RTDE, an OpenCV wrist camera)."""
 
 from __future__ import annotations
 
+from .backends import BACKENDS, open_robot
+from .camera import CameraConfig, Frame, OpenCVCamera
 from .command import Command, CommandSource, Event
 from .errors import RobotError
 from .goal import GoalError, GoalSpec, at_goal, goal_error
@@ -10,22 +13,29 @@ from .safety import Cylinder, Plane, Sphere, TiltLimit, Workspace, load_workspac
 from .sim import HOME_JOINTS, SimConfig, SimRobot
 from .teacher import Phase, ScriptedTeacher, TeacherAction, TeacherConfig, TeacherSource
 from .types import ZERO_TWIST, JointState, Observation, Pose, Twist
+from .ur import RtdeLink, UrRobot, connect_rtde
+from .ur_config import UrConfig, load_ur_config
 
 __all__ = [
+    "BACKENDS",
+    "CameraConfig",
     "Command",
     "CommandSource",
     "Cylinder",
     "Event",
+    "Frame",
     "GoalError",
     "GoalSpec",
     "HOME_JOINTS",
     "JointState",
     "Observation",
+    "OpenCVCamera",
     "Phase",
     "Plane",
     "Pose",
     "Robot",
     "RobotError",
+    "RtdeLink",
     "ScriptedTeacher",
     "SimConfig",
     "SimRobot",
@@ -35,9 +45,14 @@ __all__ = [
     "TeacherSource",
     "TiltLimit",
     "Twist",
+    "UrConfig",
+    "UrRobot",
     "Workspace",
     "ZERO_TWIST",
     "at_goal",
+    "connect_rtde",
     "goal_error",
+    "load_ur_config",
     "load_workspace",
+    "open_robot",
 ]

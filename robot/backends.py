@@ -1,0 +1,51 @@
+"""Opening a robot backend by name: the sim (default) or a UR arm with its wrist camera.
+
+`demotape deploy|teleop --robot ur --robot-config FILE.toml --camera /dev/video0` come through here.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Literal
+
+from .camera import OpenCVCamera
+from .errors import RobotError
+from .protocol import Robot
+from .sim import SimConfig, SimRobot
+from .ur import RtdeLink, UrRobot
+from .ur_config import load_ur_config
+
+BACKENDS = ("sim", "ur")
+
+
+def open_robot(
+    kind: Literal["sim", "ur"] | str = "sim",
+    robot_config: str | Path | None = None,
+    camera: str | None = None,
+    *,
+    sim: SimConfig | None = None,
+    link: RtdeLink | None = None,
+) -> Robot:
+    """Opens a backend; close it with `close()`.
+
+    Args:
+        kind: "sim" (MuJoCo; the session clock starts now) or "ur" (ur_rtde and an OpenCV camera).
+        robot_config: the robot TOML (required for "ur"; see robot/ur5e_example.toml).
+        camera: replaces the TOML's camera.source: a /dev/video device or a video file ("ur" only).
+        sim: the sim's settings ("sim" only; None: the defaults).
+        link: already open controller interfaces ("ur" only; None connects with ur_rtde).
+
+    Raises:
+        RobotError: an unknown kind, a missing or bad robot TOML, an unreachable controller or camera.
+    """
+    if kind == "sim":
+        if robot_config is not None or camera is not None:
+            raise RobotError("--robot-config and --camera are for --robot ur; the sim renders its own camera")
+        return SimRobot(sim, start_ns=time.time_ns())
+    if kind == "ur":
+        if robot_config is None:
+            raise RobotError("--robot ur needs --robot-config FILE.toml (a template: robot/ur5e_example.toml)")
+        config = load_ur_config(robot_config, camera_source=camera)
+        return UrRobot(config, OpenCVCamera(config.camera), link=link)
+    raise RobotError(f"unknown robot backend {kind!r}; available: {', '.join(BACKENDS)}")

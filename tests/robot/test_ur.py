@@ -1,0 +1,211 @@
+"""UrRobot through the one control loop (recorder.run_session) against the fake controller, with a video
+file as the wrist camera: the session files pass the sim sessions' checks, and every fault stops the arm
+within one tick without losing what was recorded."""
+
+from __future__ import annotations
+
+import json
+import uuid
+from collections import Counter
+from collections.abc import Callable
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+from rosbags.rosbag2 import Reader as BagReader
+
+from demotape.recorder import SESSION_METADATA, LoopConfig, SessionOutcome, robot_session_metadata, run_session
+from demotape.recorder import topics as T
+from demotape.recorder.info import inspect_mcap
+from demotape.recorder.ros2 import deserialize
+from demotape.robot import Command, Observation, SimRobot, Twist, UrRobot, load_workspace
+from demotape.robot._geometry import matrix_from_quat_xyzw
+
+from .fake_rtde import FakeController, tcp_transform
+
+PER_TICK = [T.TELEOP_TWIST.name, T.SAFETY_TWIST.name, T.ROBOT_TWIST.name, T.EE_POSE.name, T.JOINT_STATES.name]
+TWIST = Twist(0.03, -0.02, 0.01, 0.0, 0.0, 0.1)  # ee frame: inside the default workspace for 1-2 s
+
+
+class PatternSource:
+    """A scripted operator: a fixed twist with the record button on; `at[k]` runs before tick k's command."""
+
+    def __init__(self, at: dict[int, Callable[[], None]] | None = None) -> None:
+        self.at = at or {}
+        self.ticks = 0
+
+    def act(self, obs: Observation) -> Command:
+        if self.ticks in self.at:
+            self.at[self.ticks]()
+        self.ticks += 1
+        return Command(teleop=TWIST, recording=True)
+
+
+def record(robot: UrRobot, out: Path, source: Any, ticks: int) -> SessionOutcome:
+    workspace = load_workspace(None)
+    started, sid = datetime.now(UTC), uuid.uuid4().hex
+    meta = {SESSION_METADATA: robot_session_metadata("teleop", robot, sid, started, workspace)}
+    return run_session(robot, source, workspace, out / "s.mcap", T.TELEOP_TOPICS, meta, LoopConfig(ticks))
+
+
+def messages(path: Path) -> dict[str, list[tuple[int, Any]]]:
+    """Every message decoded by the mcap library's own ROS 2 decoder, per topic: (log_time, message)."""
+    out: dict[str, list[tuple[int, Any]]] = {}
+    with open(path, "rb") as f:
+        for _, channel, message, decoded in make_reader(
+            f, decoder_factories=[DecoderFactory()]
+        ).iter_decoded_messages():
+            out.setdefault(channel.topic, []).append((message.log_time, decoded))
+    return out
+
+
+def twists(msgs: dict[str, list[tuple[int, Any]]], topic: str) -> np.ndarray:
+    return np.array([[m.twist.linear.x, m.twist.linear.y, m.twist.linear.z, m.twist.angular.x,
+                      m.twist.angular.y, m.twist.angular.z] for _, m in msgs[topic]])  # fmt: skip
+
+
+def test_ur_session_passes_the_sim_session_checks(
+    ur: Callable[..., tuple[UrRobot, FakeController]], tmp_path: Path
+) -> None:
+    robot, fake = ur()
+    done = record(robot, tmp_path, PatternSource(), 45)
+    with open(done.path, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        summary = reader.get_summary()
+        assert summary is not None and reader.get_header().profile == "ros2"
+        assert {c.topic: summary.schemas[c.schema_id].name for c in summary.channels.values()} == {
+            t.name: t.msgtype for t in T.TELEOP_TOPICS
+        }
+        for _, _, message, decoded in reader.iter_decoded_messages():
+            if hasattr(decoded, "header"):
+                stamp = decoded.header.stamp.sec * 1_000_000_000 + decoded.header.stamp.nanosec
+                assert stamp == message.log_time == message.publish_time
+    counts: Counter[str] = Counter()
+    with BagReader(done.path) as bag:
+        for conn, _, raw in bag.messages():
+            deserialize(raw, conn.msgtype)
+            counts[conn.topic] += 1
+    assert all(counts[t] == 45 for t in PER_TICK)
+    assert 40 <= counts[T.IMAGE.name] == done.frames <= 45  # one image per new camera frame
+    info = inspect_mcap(done.path)
+    assert info["complete"] and info["metadata"]["demotape.summary"]["ended"] == "complete"
+    meta = info["metadata"][SESSION_METADATA]
+    backend = json.loads(meta["robot_backend"])
+    assert meta["robot"] == "ur:ur5e" and backend["serial"] == fake.serial and backend["model"] == "UR5e"
+    assert backend["camera"]["fourcc"] == "MJPG" and (meta["camera_width"], meta["camera_height"]) == ("64", "48")
+
+
+def test_the_arm_moves_as_commanded_in_the_ee_frame(
+    ur: Callable[..., tuple[UrRobot, FakeController]], tmp_path: Path
+) -> None:
+    robot, fake = ur()
+    msgs = messages(record(robot, tmp_path, PatternSource(), 40).path)
+    poses = [m.pose for _, m in msgs[T.EE_POSE.name]]
+    # The recorded pose is the fake arm's TCP by the UR5e DH kinematics.
+    end = tcp_transform(fake.q, fake.tcp)
+    last = poses[-1]
+    assert np.allclose([last.position.x, last.position.y, last.position.z], end[:3, 3], atol=0.01)
+    # speedL got the ee twist rotated into the base frame by the TCP orientation of that tick.
+    first = poses[0]
+    rot = matrix_from_quat_xyzw(
+        np.array([first.orientation.x, first.orientation.y, first.orientation.z, first.orientation.w])
+    )
+    _, xd = fake.speedl_sent()[0]
+    assert np.allclose(xd, np.concatenate([rot @ TWIST.linear, rot @ TWIST.angular]), atol=1e-6)
+    # ... and the camera moved along its own +x (image right) in the base frame.
+    p0 = np.array([first.position.x, first.position.y, first.position.z])
+    p1 = np.array([last.position.x, last.position.y, last.position.z])
+    along = rot.T @ (p1 - p0)
+    assert along[0] > 0.02 and along[1] < -0.01  # vx > 0, vy < 0 commanded
+
+
+def test_ur_pose_matches_the_sim_kinematics() -> None:
+    # The fake integrates with the same UR5e DH table the sim's MuJoCo model is built from.
+    sim = SimRobot()
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        q = sim.config.home_joints + rng.normal(0, 0.3, 6)
+        sim.set_joints(q)
+        assert np.allclose(tcp_transform(q, np.zeros(6))[:3, 3], sim.ee_position(), atol=1e-6)
+        assert np.allclose(tcp_transform(q, np.zeros(6))[:3, :3], sim.ee_rotation(), atol=1e-6)
+    sim.close()
+
+
+def test_speeds_are_capped_and_nonfinite_becomes_zero(ur: Callable[..., tuple[UrRobot, FakeController]]) -> None:
+    robot, _ = ur()
+    robot.observe()
+    fast = robot.command(Twist(1.0, 0.0, 0.0, 0.0, 0.0, 5.0))
+    assert np.isclose(np.linalg.norm(fast.linear), 0.1) and np.isclose(np.linalg.norm(fast.angular), 0.5)
+    assert robot.command(Twist(float("nan"), 0, 0, 0, 0, 0)) == Twist()
+
+
+@pytest.mark.parametrize("fault", ["protective_stop", "emergency_stop", "connection_lost"])
+def test_each_fault_stops_the_arm_within_one_tick_and_loses_nothing(
+    ur: Callable[..., tuple[UrRobot, FakeController]], tmp_path: Path, fault: str
+) -> None:
+    robot, fake = ur()
+    k = 12
+    done = record(robot, tmp_path, PatternSource({k: lambda: fake.inject(fault)}), 30)
+    msgs = messages(done.path)
+    applied = twists(msgs, T.ROBOT_TWIST.name)
+    assert len(applied) == 30 and all(len(msgs[t]) == 30 for t in PER_TICK)  # every tick, before and after
+    assert np.all(np.abs(applied[:k]).sum(axis=1) > 0) and np.all(applied[k:] == 0)  # zero from tick k on
+    (event,) = [json.loads(m.data) for _, m in msgs[T.EVENTS.name]]
+    assert event["kind"] == fault and "\n" not in event["message"]
+    assert msgs[T.EVENTS.name][0][0] == msgs[T.ROBOT_TWIST.name][k][0]  # recorded at the tick it stopped
+    # Nothing moving reached the controller after the fault, and the session closed it cleanly.
+    sent = fake.speedl_sent()
+    assert len(sent) == k
+    assert inspect_mcap(done.path)["complete"]
+    robot.close()
+    if fault != "connection_lost":
+        assert fake.names()[-4:].count("stopScript") == 1 and "speedStop" in fake.names()[-5:]
+
+
+def test_a_stalled_host_trips_the_watchdog_and_the_arm_stops(
+    ur: Callable[..., tuple[UrRobot, FakeController]], tmp_path: Path
+) -> None:
+    robot, fake = ur()
+
+    def stall() -> None:
+        fake.latency_s = 0.15  # each command now takes longer than the 10 Hz watchdog allows
+
+    done = record(robot, tmp_path, PatternSource({10: stall, 11: lambda: setattr(fake, "latency_s", 0.0)}), 20)
+    assert fake.watchdog_tripped and not fake.program_running
+    msgs = messages(done.path)
+    kinds = [json.loads(m.data)["kind"] for _, m in msgs[T.EVENTS.name]]
+    assert kinds == ["script_stopped"]
+    applied = twists(msgs, T.ROBOT_TWIST.name)
+    assert np.all(applied[12:] == 0)
+
+
+def test_interrupt_finishes_the_file_and_close_stops_the_arm(
+    ur: Callable[..., tuple[UrRobot, FakeController]], tmp_path: Path
+) -> None:
+    robot, fake = ur()
+
+    def ctrl_c() -> None:
+        raise KeyboardInterrupt
+
+    with robot:
+        done = record(robot, tmp_path, PatternSource({15: ctrl_c}), 30)
+    assert done.stats.interrupted and done.stats.ticks == 15
+    info = inspect_mcap(done.path)
+    assert info["complete"] and info["metadata"]["demotape.summary"]["ended"] == "interrupted"
+    assert fake.names()[-4:][:2] == ["speedStop", "stopScript"]
+    assert np.allclose(fake.speed, 0)
+
+
+def test_a_camera_that_stops_stops_the_arm(ur: Callable[..., tuple[UrRobot, FakeController]], tmp_path: Path) -> None:
+    robot, fake = ur(frames=20)  # the file ends after 20 frames: a stalled camera
+    done = record(robot, tmp_path, PatternSource(), 34)
+    msgs = messages(done.path)
+    assert done.frames == 20 and done.stats.stale_ticks > 0
+    applied = twists(msgs, T.ROBOT_TWIST.name)
+    assert np.all(applied[-done.stats.stale_ticks :] == 0)
+    assert np.all(np.abs(applied[:18]).sum(axis=1) > 0)
+    assert fake.speedl_sent()[-1][1] == [0.0] * 6
