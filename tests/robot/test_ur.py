@@ -209,3 +209,18 @@ def test_a_camera_that_stops_stops_the_arm(ur: Callable[..., tuple[UrRobot, Fake
     assert np.all(applied[-done.stats.stale_ticks :] == 0)
     assert np.all(np.abs(applied[:18]).sum(axis=1) > 0)
     assert fake.speedl_sent()[-1][1] == [0.0] * 6
+
+
+def test_camera_jpeg_is_recorded_unchanged(
+    ur: Callable[..., tuple[UrRobot, FakeController]], video: Callable[..., Path], tmp_path: Path
+) -> None:
+    from .test_camera import avi_frames
+
+    robot, _ = ur()
+    done = record(robot, tmp_path, PatternSource(), 20)
+    recorded = [bytes(m.data) for _, m in messages(done.path)[T.IMAGE.name]]
+    chunks = avi_frames(video(90))
+    # Each recorded image is one of the file's frames byte for byte, in order (a frame that came while the
+    # loop was busy is skipped: the loop takes the newest).
+    where = [chunks.index(jpeg) for jpeg in recorded]
+    assert len(recorded) >= 15 and where == sorted(set(where))
