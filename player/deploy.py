@@ -32,9 +32,11 @@ from demotape.recorder import (
     topics,
 )
 from demotape.robot import (
+    BACKENDS,
     Command,
     GoalSpec,
     Observation,
+    Robot,
     RobotError,
     SimConfig,
     SimRobot,
@@ -80,6 +82,10 @@ class DeployConfig:
         takeover_device: which device (a part of its name; "" for the first).
         takeover_map: the device's mapping TOML (None: the shipped default).
         realtime: pace trials to the wall clock (on by default when a person takes over).
+        robot: the backend, "sim" or "ur". On a real arm ("ur") one trial runs from wherever the arm is,
+            until the timeout or Ctrl-C, and success is not judged (player/_robot_trial.py).
+        robot_config: the robot TOML ("ur" only).
+        camera: replaces the robot TOML's camera source ("ur" only).
     """
 
     policy: Path
@@ -99,6 +105,9 @@ class DeployConfig:
     takeover_device: str = ""
     takeover_map: Path | None = None
     realtime: bool | None = None
+    robot: str = "sim"
+    robot_config: Path | None = None
+    camera: str | None = None
 
     def __post_init__(self) -> None:
         if self.trials < 1:
@@ -113,6 +122,10 @@ class DeployConfig:
             raise PlayerError(f"DeployConfig.takeover must be one of {TAKEOVERS[1:]} or None, got {self.takeover!r}")
         if self.takeover in ("gamepad", "spacemouse") and self.workers > 1:
             raise PlayerError("DeployConfig: a person taking over needs workers = 1 (one trial at a time)")
+        if self.robot not in BACKENDS:
+            raise PlayerError(f"DeployConfig.robot must be one of {', '.join(BACKENDS)}, got {self.robot!r}")
+        if self.robot != "sim" and self.takeover is not None:
+            raise PlayerError("DeployConfig.takeover runs in the sim only: a real-arm trial runs the policy alone")
 
     @property
     def paced(self) -> bool:
@@ -122,7 +135,7 @@ class DeployConfig:
     def to_dict(self) -> dict[str, Any]:
         """Plain values."""
         d = asdict(self)
-        for key in ("policy", "out_dir", "poses", "workspace", "takeover_map"):
+        for key in ("policy", "out_dir", "poses", "workspace", "takeover_map", "robot_config"):
             d[key] = None if d[key] is None else str(d[key])
         return d
 
@@ -328,14 +341,25 @@ def run_trial(
 
 
 def deploy(
-    config: DeployConfig, progress: Callable[[str, int, int], None] | None = None, observer: Any = None
+    config: DeployConfig,
+    progress: Callable[[str, int, int], None] | None = None,
+    observer: Any = None,
+    *,
+    robot: Robot | None = None,
 ) -> dict[str, Any]:
     """Runs every pose x trial, records each trial, writes out_dir/report.json; returns the report.
+
+    With `config.robot` other than "sim" (or an open real `robot` given), one trial runs on that arm instead.
 
     Raises:
         PlayerError: an unreadable policy or pose file, an unreachable start pose, or an existing report.
     """
     from demotape.trainer import Policy, TrainerError
+
+    if config.robot != "sim" or robot is not None:
+        from ._robot_trial import deploy_on_robot
+
+        return deploy_on_robot(config, robot, progress)
 
     report_path = config.out_dir / "report.json"
     if report_path.exists() and not config.force:

@@ -1,0 +1,207 @@
+"""`demotape deploy --robot ur`: one closed-loop trial on a real arm, recorded as a deploy session.
+
+On a real arm there is no teleport to a start pose and no privileged cup: the trial starts where the operator
+left the arm and runs the same loop as in the sim (image -> policy -> t_final = t_network + t_safety, capped
+at the robot TOML's speeds) until the timeout or Ctrl-C. Success is not judged (the goal test needs the cup's
+position, which only the sim knows): the report says so, and the session file shows what happened.
+"""
+
+from __future__ import annotations
+
+import json
+import uuid
+from collections.abc import Callable
+from datetime import UTC, datetime
+from typing import Any
+
+from demotape._io import write_text_atomic
+from demotape.recorder import (
+    SESSION_METADATA,
+    LoopConfig,
+    LoopStats,
+    robot_session_metadata,
+    run_session,
+    session_filename,
+    topics,
+)
+from demotape.robot import (
+    Event,
+    Observation,
+    Robot,
+    RobotError,
+    Twist,
+    Workspace,
+    load_ur_config,
+    load_workspace,
+    open_robot,
+)
+
+from .errors import PlayerError
+
+NOT_JUDGED = (
+    "success is not judged on a real arm: the goal test needs the cup's position, which only the sim knows; "
+    "look at the session file (demotape view) to see where the camera ended"
+)
+
+
+def _workspace(config: Any, robot: Robot | None) -> Workspace:
+    """The cell's safety workspace: --workspace, else the robot TOML's `robot.workspace`; never the sim's."""
+    path = config.workspace
+    if path is None:
+        ur = getattr(robot, "config", None) if robot is not None else None
+        if ur is None and config.robot_config is not None:
+            ur = load_ur_config(config.robot_config)
+        path = getattr(ur, "workspace", None)
+    if path is None:
+        raise PlayerError(
+            "a real arm needs its cell's safety workspace: pass --workspace FILE.toml or set robot.workspace in the "
+            "robot TOML (docs/hardware.md, 'Choosing the safety workspace')"
+        )
+    return load_workspace(path)
+
+
+class _LoggedRobot:
+    """The robot as the loop sees it, keeping a copy of its events (faults) for the report."""
+
+    def __init__(self, robot: Robot) -> None:
+        self.robot = robot
+        self.events: list[Event] = []
+
+    @property
+    def rate_hz(self) -> float:
+        return self.robot.rate_hz
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        return self.robot.joint_names
+
+    def now_ns(self) -> int:
+        return self.robot.now_ns()
+
+    def observe(self) -> Observation:
+        return self.robot.observe()
+
+    def command(self, twist: Twist) -> Twist:
+        return self.robot.command(twist)
+
+    def close(self) -> None:
+        self.robot.close()
+
+    def poll_events(self) -> list[Event]:
+        poll = getattr(self.robot, "poll_events", None)
+        got = list(poll()) if poll is not None else []
+        self.events.extend(got)
+        return got
+
+
+def run_robot_trial(
+    config: Any, policy: Any, robot: Robot, workspace: Workspace, progress: Callable[[int, int], None] | None = None
+) -> dict[str, Any]:
+    """One trial from wherever the arm is; records it as a deploy session and returns its outcome.
+
+    Args:
+        config: the DeployConfig (timeout, stale-frame rule, output directory).
+        policy: image -> twist callable with a `.meta` dict (a trainer Policy).
+        robot: the open backend (not closed here).
+        workspace: the cell's safety workspace, base frame.
+        progress: called as progress(ticks_done, max_ticks).
+    """
+    from .deploy import PolicySource
+
+    started, session_id = datetime.now(UTC), uuid.uuid4().hex
+    meta = robot_session_metadata("deploy", robot, session_id, started, workspace)
+    meta.update(
+        deploy_config=json.dumps(config.to_dict()),
+        policy=json.dumps(
+            {
+                "path": str(config.policy),
+                "shard": policy.meta.get("shard"),
+                "epoch": policy.meta.get("epoch"),
+                "runtime": getattr(policy, "runtime", config.runtime),
+            }
+        ),
+        trial=json.dumps({"start": "where the operator left the arm", "trial": 0}),
+    )
+    # A policy's first call is slow (allocation, thread pools); made now, it cannot trip the arm's watchdog.
+    policy(robot.observe().image)
+    source = PolicySource(policy)
+    log = _LoggedRobot(robot)
+
+    def outcome(stats: LoopStats) -> dict[str, str]:
+        judged = {"success": None, "note": NOT_JUDGED, "events": [e.kind for e in log.events]}
+        return {"outcome": json.dumps({**judged, "nonfinite_policy_outputs": source.nonfinite})}
+
+    done = run_session(
+        log,
+        source,
+        workspace,
+        config.out_dir / session_filename("deploy", started, session_id),
+        topics.DEPLOY_TOPICS,
+        {SESSION_METADATA: meta},
+        LoopConfig(round(config.timeout_s * robot.rate_hz), max_image_age_s=config.max_image_age_s, intervention=True),
+        progress=progress,
+        summary=outcome,
+    )
+    stats = done.stats
+    return {
+        "path": str(done.path),
+        "success": None,
+        "ended": "interrupted" if stats.interrupted else "timeout",
+        "steps": stats.ticks,
+        "duration_s": stats.ticks / robot.rate_hz,
+        "frames": done.frames,
+        "events": [{"kind": e.kind, "message": e.message} for e in log.events],
+        "nonfinite_outputs": source.nonfinite,
+        "stale_image_ticks": stats.stale_ticks,
+        "loop_hz": stats.loop_hz,
+    }
+
+
+def deploy_on_robot(
+    config: Any, robot: Robot | None = None, progress: Callable[[str, int, int], None] | None = None
+) -> dict[str, Any]:
+    """One trial on `config.robot` (or the given open `robot`); writes out_dir/report.json and returns it.
+
+    Raises:
+        PlayerError: no safety workspace, an unreadable policy, an existing report, or a backend that fails.
+    """
+    from demotape.trainer import Policy, TrainerError
+
+    report_path = config.out_dir / "report.json"
+    if report_path.exists() and not config.force:
+        raise PlayerError(f"{report_path} exists; pass --force to replace it")
+    try:
+        workspace = _workspace(config, robot)
+        policy = Policy.load(config.policy, runtime=config.runtime)
+    except (RobotError, TrainerError) as err:
+        raise PlayerError(str(err)) from None
+    try:
+        config.out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise PlayerError(f"cannot create {config.out_dir}: {err.strerror}") from None
+    owned = robot is None
+    try:
+        if robot is None:
+            robot = open_robot(config.robot, config.robot_config, config.camera)
+
+        def ticks(done: int, total: int) -> None:
+            if progress is not None:
+                progress("trial", done, total)
+
+        trial = run_robot_trial(config, policy, robot, workspace, ticks)
+    except RobotError as err:
+        raise PlayerError(str(err)) from None
+    finally:
+        if owned and robot is not None:
+            robot.close()
+    report = {
+        "format_version": 1,
+        "kind": "demotape.deploy",
+        "config": config.to_dict(),
+        "robot": config.robot,
+        "success_judged": False,
+        "note": NOT_JUDGED,
+        "trials": [trial],
+    }
+    write_text_atomic(report_path, json.dumps(report, indent=2) + "\n")
+    return report
