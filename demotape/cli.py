@@ -61,6 +61,34 @@ def _add_workspace_argument(p: argparse.ArgumentParser) -> None:
     )
 
 
+# robot.backends.BACKENDS, spelled out so that `--help` does not import the robot room (tests/test_cli.py checks).
+_ROBOTS = ("sim", "ur")
+
+
+def _add_robot_arguments(p: argparse.ArgumentParser) -> None:
+    """`--robot`, `--robot-config`, `--camera`: the arm a session runs on (the sim unless said); open it with
+    `demotape.robot.open_robot(args.robot, args.robot_config, args.camera)`."""
+    p.add_argument(
+        "--robot",
+        choices=_ROBOTS,
+        default="sim",
+        help="the arm: sim (MuJoCo, the default) or ur (a UR arm over RTDE with a wrist camera; needs "
+        "pip install 'demotape[ur]', --robot-config and a safety workspace; docs/hardware.md)",
+    )
+    p.add_argument(
+        "--robot-config",
+        type=Path,
+        metavar="FILE.toml",
+        help="--robot ur: the robot TOML (host, speed limits, the camera's TCP pose, payload, camera); "
+        "template: robot/ur5e_example.toml",
+    )
+    p.add_argument(
+        "--camera",
+        metavar="DEVICE|FILE",
+        help="--robot ur: the wrist camera, /dev/video0 or a video file (default: the TOML's camera.source)",
+    )
+
+
 def _add_record(sub: Any) -> None:
     p = sub.add_parser(
         "record",
@@ -68,7 +96,8 @@ def _add_record(sub: Any) -> None:
         description="Records an M-minute (session clock) teleop session of the simulated eye-in-hand UR arm: "
         "the scripted teacher repositions the arm and cup with the record button off, then servos the "
         "camera above the cup with it on. Every 30 Hz tick is captured. The file opens in Foxglove, "
-        "Rerun (`rerun FILE.mcap`), rosbags and `ros2 bag`. The last line printed is the file's path.",
+        "Rerun (`rerun FILE.mcap`), rosbags and `ros2 bag`. The last line printed is the file's path. "
+        "Sim only: the scripted teacher needs the sim's cup position; on a real arm a person teleoperates.",
     )
     p.add_argument("--out", required=True, type=Path, metavar="DIR", help="directory for the session file")
     p.add_argument(
@@ -450,7 +479,9 @@ def _add_deploy(sub: Any) -> None:
         "t_final = t_network + t_safety, clamped to the speed limits. The cup is fixed; 9 start poses (5 close, 4 "
         "further; --poses for another set) x 2 trials, seeded so a pose's trials differ. Success = the teacher's "
         "goal test held within --timeout. Every trial is recorded as a deploy session; DIR/report.json and a "
-        "table give the success rate and time to goal per pose and overall.",
+        "table give the success rate and time to goal per pose and overall. With --robot ur, one trial runs on "
+        "the real arm from wherever it stands (no start poses, no cup) until --timeout or Ctrl-C; success is "
+        "not judged there (the goal test needs the sim's cup), the session file shows what happened.",
     )
     p.add_argument("policy", type=Path, metavar="RUN/model.pt")
     p.add_argument("--out", required=True, type=Path, metavar="DIR")
@@ -504,6 +535,7 @@ def _add_deploy(sub: Any) -> None:
     _add_view_mode_argument(p)
     p.add_argument("--force", action="store_true", help="replace an earlier report in DIR")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_robot_arguments(p)
     p.set_defaults(func=_cmd_deploy)
 
 
@@ -885,6 +917,8 @@ def _cmd_deploy(args: argparse.Namespace) -> int:
     from ._console import print_deploy, stage_progress
 
     n_poses, trials = args.trials
+    if args.robot != "sim" and (args.poses is not None or n_poses is not None or args.workers != 1):
+        raise PlayerError("--poses, --trials POSESxN and --workers are for the sim; a real arm runs one trial")
     if n_poses is not None and n_poses != len(load_poses(args.poses)):
         raise PlayerError(f"--trials {n_poses}x{trials}: the pose set has {len(load_poses(args.poses))} poses")
     config = DeployConfig(
@@ -902,6 +936,9 @@ def _cmd_deploy(args: argparse.Namespace) -> int:
         takeover_device=args.takeover_device,
         takeover_map=args.takeover_map,
         realtime=args.realtime,
+        robot=args.robot,
+        robot_config=args.robot_config,
+        camera=args.camera,
     )
     if args.view != "none" and args.workers > 1:
         raise PlayerError("--view shows one trial at a time: use it with --workers 1")
@@ -910,7 +947,12 @@ def _cmd_deploy(args: argparse.Namespace) -> int:
         report = deploy(config, progress=update, observer=view)
     if view is not None:
         view.close()
-    print_deploy(report)
+    if report.get("success_judged") is False:
+        for trial in report["trials"]:
+            print(f"{trial['path']}: {trial['duration_s']:.1f} s, ended by {trial['ended']}, events "
+                  f"{[e['kind'] for e in trial['events']] or 'none'}; {report['note']}", file=sys.stderr)  # fmt: skip
+    else:
+        print_deploy(report)
     print(args.out / "report.json")
     return 0
 

@@ -50,7 +50,7 @@ def _workspace(config: Any, robot: Robot | None) -> Workspace:
     if path is None:
         ur = getattr(robot, "config", None) if robot is not None else None
         if ur is None and config.robot_config is not None:
-            ur = load_ur_config(config.robot_config)
+            ur = load_ur_config(config.robot_config, camera_source=config.camera)
         path = getattr(ur, "workspace", None)
     if path is None:
         raise PlayerError(
@@ -95,7 +95,12 @@ class _LoggedRobot:
 
 
 def run_robot_trial(
-    config: Any, policy: Any, robot: Robot, workspace: Workspace, progress: Callable[[int, int], None] | None = None
+    config: Any,
+    policy: Any,
+    robot: Robot,
+    workspace: Workspace,
+    progress: Callable[[int, int], None] | None = None,
+    observer: Any = None,
 ) -> dict[str, Any]:
     """One trial from wherever the arm is; records it as a deploy session and returns its outcome.
 
@@ -105,6 +110,7 @@ def run_robot_trial(
         robot: the open backend (not closed here).
         workspace: the cell's safety workspace, base frame.
         progress: called as progress(ticks_done, max_ticks).
+        observer: a live view of the trial (a TickWriter observer).
     """
     from .deploy import PolicySource
 
@@ -140,6 +146,7 @@ def run_robot_trial(
         {SESSION_METADATA: meta},
         LoopConfig(round(config.timeout_s * robot.rate_hz), max_image_age_s=config.max_image_age_s, intervention=True),
         progress=progress,
+        observer=observer,
         summary=outcome,
     )
     stats = done.stats
@@ -158,7 +165,10 @@ def run_robot_trial(
 
 
 def deploy_on_robot(
-    config: Any, robot: Robot | None = None, progress: Callable[[str, int, int], None] | None = None
+    config: Any,
+    robot: Robot | None = None,
+    progress: Callable[[str, int, int], None] | None = None,
+    observer: Any = None,
 ) -> dict[str, Any]:
     """One trial on `config.robot` (or the given open `robot`); writes out_dir/report.json and returns it.
 
@@ -188,7 +198,7 @@ def deploy_on_robot(
             if progress is not None:
                 progress("trial", done, total)
 
-        trial = run_robot_trial(config, policy, robot, workspace, ticks)
+        trial = run_robot_trial(config, policy, robot, workspace, ticks, observer)
     except RobotError as err:
         raise PlayerError(str(err)) from None
     finally:

@@ -359,7 +359,7 @@ def deploy(
     if config.robot != "sim" or robot is not None:
         from ._robot_trial import deploy_on_robot
 
-        return deploy_on_robot(config, robot, progress)
+        return deploy_on_robot(config, robot, progress, observer)
 
     report_path = config.out_dir / "report.json"
     if report_path.exists() and not config.force:

@@ -27,18 +27,21 @@ from tests.robot.fake_rtde import FakeController
 WORKSPACE = Path(__file__).parents[2] / "robot" / "default_workspace.toml"
 
 
-@pytest.fixture(scope="module")
-def tiny_policy(tmp_path_factory: pytest.TempPathFactory) -> Path:
+def save_tiny_policy(path: Path) -> Path:
     """A random-init 64 px TwistNet saved as a checkpoint (no training: only the loop is under test)."""
     torch.manual_seed(0)
     config = ModelConfig(image_size=64, base_width=8, hidden=16, reduce_channels=4)
-    path = tmp_path_factory.mktemp("tiny-policy") / "model.pt"
     checkpoint.save(
         path,
         {"model": asdict(config), "state_dict": TwistNet(config).state_dict(), "twist_mean": [0.0] * 6,
          "twist_std": [0.02, 0.02, 0.02, 0.1, 0.1, 0.1], "epoch": 0, "shard": None},
     )  # fmt: skip
     return path
+
+
+@pytest.fixture(scope="module")
+def tiny_policy(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return save_tiny_policy(tmp_path_factory.mktemp("tiny-policy") / "model.pt")
 
 
 @pytest.fixture

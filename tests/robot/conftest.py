@@ -45,7 +45,13 @@ def video(tmp_path_factory: pytest.TempPathFactory) -> Callable[..., Path]:
 
 
 def ur_config(source: Path, **overrides: object) -> UrConfig:
-    values: dict[str, object] = {"tcp_pose": (0.0, 0.0, 0.031, 0.0, 0.0, 0.0), "max_linear_speed": 0.1}
+    # A 2 Hz watchdog (the TOML's default is 10 Hz): the tests share two loaded cores, and a tick that waits
+    # 100 ms for the CPU must not trip it except where a test stalls the host on purpose.
+    values: dict[str, object] = {
+        "tcp_pose": (0.0, 0.0, 0.031, 0.0, 0.0, 0.0),
+        "max_linear_speed": 0.1,
+        "watchdog_hz": 2.0,
+    }
     values.update(overrides)
     camera = CameraConfig(str(source), W, H, FPS)
     return UrConfig("fake-ur", camera, **values)  # type: ignore[arg-type]

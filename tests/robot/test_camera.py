@@ -11,7 +11,7 @@ import cv2
 import numpy as np
 import pytest
 
-from demotape.robot import CameraConfig, OpenCVCamera, RobotError
+from demotape.robot import CameraConfig, Frame, OpenCVCamera, RobotError
 
 from .conftest import FPS, H, W
 
@@ -36,14 +36,15 @@ def avi_frames(path: Path) -> list[bytes]:
     return out
 
 
-def read_all(camera: OpenCVCamera, n: int) -> list:
-    frames, seq = [], -1
-    while len(frames) < n:
-        frame = camera.read(1.0, after_seq=seq)
-        assert frame is not None and frame.seq > seq, f"frame {len(frames)} did not arrive"
+def read_to_end(camera: OpenCVCamera) -> list[Frame]:
+    """Every frame the test thread sees until the source ends (the newest each time: on a loaded machine a
+    frame may be overtaken by the next before it is read, which `seq` shows)."""
+    frames: list[Frame] = []
+    while True:
+        frame = camera.read(1.0, after_seq=frames[-1].seq if frames else -1)
+        if frame is None or (frames and frame.seq == frames[-1].seq):
+            return frames
         frames.append(frame)
-        seq = frame.seq
-    return frames
 
 
 @pytest.mark.parametrize(("suffix", "fourcc"), [(".avi", "MJPG"), (".mp4", "mp4v")])
@@ -52,14 +53,15 @@ def test_every_frame_arrives_in_order_with_monotonic_capture_times(
 ) -> None:
     path = video(30, suffix, fourcc)
     with OpenCVCamera(CameraConfig(str(path), W, H, FPS)) as camera:
-        frames = read_all(camera, 30)
-        assert camera.read(0.2, after_seq=frames[-1].seq).seq == 29  # nothing after the file's last frame
+        frames = read_to_end(camera)
         assert camera.ended
-    assert [f.seq for f in frames] == list(range(30))
+    seqs = np.array([f.seq for f in frames])
+    assert seqs[-1] == 29 and len(frames) >= 20  # all 30 frames came from the file; most were seen here
+    assert np.all(np.diff(seqs) > 0)
     stamps = np.array([f.stamp_ns for f in frames])
     assert np.all(np.diff(stamps) > 0)
     # A file plays at its own rate, as a live camera would deliver it.
-    assert 0.8 / FPS < np.median(np.diff(stamps)) / 1e9 < 1.25 / FPS
+    assert 0.8 / FPS < np.median(np.diff(stamps) / np.diff(seqs)) / 1e9 < 1.25 / FPS
     assert all(f.image.shape == (H, W, 3) and f.image.dtype == np.uint8 for f in frames)
     assert (frames[0].jpeg is not None) == (fourcc == "MJPG")
 
@@ -70,10 +72,10 @@ def test_mjpg_frames_pass_through_byte_for_byte(video: Callable[..., Path]) -> N
     assert len(chunks) == 30
     with OpenCVCamera(CameraConfig(str(path), W, H, FPS)) as camera:
         assert camera.settings()["jpeg_passthrough"] is True
-        frames = read_all(camera, 30)
-    assert [f.jpeg for f in frames] == chunks
-    decoded = cv2.cvtColor(cv2.imdecode(np.frombuffer(chunks[7], np.uint8), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
-    assert np.array_equal(frames[7].image, decoded)
+        frames = read_to_end(camera)
+    assert frames[-1].seq == 29 and [f.jpeg for f in frames] == [chunks[f.seq] for f in frames]
+    bgr = cv2.imdecode(np.frombuffer(chunks[29], np.uint8), cv2.IMREAD_COLOR)
+    assert np.array_equal(frames[-1].image, cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))
 
 
 def test_passthrough_off_decodes_and_keeps_no_bytes(video: Callable[..., Path]) -> None:

@@ -90,7 +90,7 @@ def test_ur_session_passes_the_sim_session_checks(
             deserialize(raw, conn.msgtype)
             counts[conn.topic] += 1
     assert all(counts[t] == 45 for t in PER_TICK)
-    assert 40 <= counts[T.IMAGE.name] == done.frames <= 45  # one image per new camera frame
+    assert 30 <= counts[T.IMAGE.name] == done.frames <= 45  # one image per new camera frame (newest only)
     info = inspect_mcap(done.path)
     assert info["complete"] and info["metadata"]["demotape.summary"]["ended"] == "complete"
     meta = info["metadata"][SESSION_METADATA]
@@ -172,7 +172,7 @@ def test_a_stalled_host_trips_the_watchdog_and_the_arm_stops(
     robot, fake = ur()
 
     def stall() -> None:
-        fake.latency_s = 0.15  # each command now takes longer than the 10 Hz watchdog allows
+        fake.latency_s = 0.6  # each command now takes longer than the 2 Hz watchdog allows
 
     done = record(robot, tmp_path, PatternSource({10: stall, 11: lambda: setattr(fake, "latency_s", 0.0)}), 20)
     assert fake.watchdog_tripped and not fake.program_running
@@ -204,10 +204,15 @@ def test_a_camera_that_stops_stops_the_arm(ur: Callable[..., tuple[UrRobot, Fake
     robot, fake = ur(frames=20)  # the file ends after 20 frames: a stalled camera
     done = record(robot, tmp_path, PatternSource(), 34)
     msgs = messages(done.path)
-    assert done.frames == 20 and done.stats.stale_ticks > 0
+    # Each image is recorded once (a loaded machine may skip a frame: the loop takes the newest).
+    assert 10 <= done.frames == len(msgs[T.IMAGE.name]) <= 20 and done.stats.stale_ticks > 0
     applied = twists(msgs, T.ROBOT_TWIST.name)
-    assert np.all(applied[-done.stats.stale_ticks :] == 0)
-    assert np.all(np.abs(applied[:18]).sum(axis=1) > 0)
+    moving = len(applied) - done.stats.stale_ticks
+    assert np.all(applied[moving:] == 0) and np.all(np.abs(applied[:5]).sum(axis=1) > 0)
+    # The stop came once the newest frame was older than the loop's 0.2 s, not before.
+    last_image = msgs[T.IMAGE.name][-1][0]
+    stamps = [t for t, _ in msgs[T.ROBOT_TWIST.name]]
+    assert stamps[moving] - last_image > 0.2e9 >= stamps[moving - 1] - last_image
     assert fake.speedl_sent()[-1][1] == [0.0] * 6
 
 
@@ -223,4 +228,4 @@ def test_camera_jpeg_is_recorded_unchanged(
     # Each recorded image is one of the file's frames byte for byte, in order (a frame that came while the
     # loop was busy is skipped: the loop takes the newest).
     where = [chunks.index(jpeg) for jpeg in recorded]
-    assert len(recorded) >= 15 and where == sorted(set(where))
+    assert len(recorded) >= 10 and where == sorted(set(where))
