@@ -36,6 +36,7 @@ examples:
   demotape view SESSION.mcap --save session.rrd     the session in Rerun (--spawn opens a viewer)
   demotape replay SESSION.mcap --policy runs/cup-16/model.pt --out replay   policy vs teacher, offline
   demotape deploy runs/cup-16/model.pt --out trials  closed loop in the sim: 9 poses x 2 trials
+  demotape deploy runs/cup-16/model.pt --out t --robot ur --robot-config lab.toml   one trial on a real UR arm
 
 The file format is documented in docs/format.md; `demotape COMMAND --help` explains each command.
 """
