@@ -13,6 +13,10 @@ class Robot(Protocol):
 
     A real backend blocks in `observe` until the next camera frame; the sim renders its current state.
     `command` applies a twist for one control period (the sim advances its clock by one period).
+
+    Optional, asked for with getattr by the loop and the session metadata: `poll_events() -> list[Event]`
+    (faults since the last call, recorded on /events) and `metadata() -> dict` (backend name, controller
+    model and serial, camera settings; see `ur.UrRobot`).
     """
 
     @property

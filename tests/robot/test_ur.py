@@ -5,6 +5,10 @@ within one tick without losing what was recorded."""
 from __future__ import annotations
 
 import json
+import os
+import signal
+import sys
+import threading
 import uuid
 from collections import Counter
 from collections.abc import Callable
@@ -18,11 +22,12 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.rosbag2 import Reader as BagReader
 
+from demotape.cli import _raise_keyboard_interrupt, main
 from demotape.recorder import SESSION_METADATA, LoopConfig, SessionOutcome, robot_session_metadata, run_session
 from demotape.recorder import topics as T
 from demotape.recorder.info import inspect_mcap
 from demotape.recorder.ros2 import deserialize
-from demotape.robot import Command, Observation, SimRobot, Twist, UrRobot, load_workspace
+from demotape.robot import Command, Observation, RobotError, SimRobot, Twist, UrRobot, connect_rtde, load_workspace
 from demotape.robot._geometry import matrix_from_quat_xyzw
 
 from .fake_rtde import FakeController, tcp_transform
@@ -32,17 +37,20 @@ TWIST = Twist(0.03, -0.02, 0.01, 0.0, 0.0, 0.1)  # ee frame: inside the default 
 
 
 class PatternSource:
-    """A scripted operator: a fixed twist with the record button on; `at[k]` runs before tick k's command."""
+    """A scripted operator: a fixed twist, the record button on during `demo` ticks; `at[k]` runs before tick
+    k's command (a fault injected there must stop that very tick)."""
 
-    def __init__(self, at: dict[int, Callable[[], None]] | None = None) -> None:
+    def __init__(self, at: dict[int, Callable[[], None]] | None = None, demo: range | None = None) -> None:
         self.at = at or {}
+        self.demo = demo
         self.ticks = 0
 
     def act(self, obs: Observation) -> Command:
         if self.ticks in self.at:
             self.at[self.ticks]()
+        recording = self.demo is None or self.ticks in self.demo
         self.ticks += 1
-        return Command(teleop=TWIST, recording=True)
+        return Command(teleop=TWIST, recording=recording)
 
 
 def record(robot: UrRobot, out: Path, source: Any, ticks: int) -> SessionOutcome:
@@ -69,10 +77,10 @@ def twists(msgs: dict[str, list[tuple[int, Any]]], topic: str) -> np.ndarray:
 
 
 def test_ur_session_passes_the_sim_session_checks(
-    ur: Callable[..., tuple[UrRobot, FakeController]], tmp_path: Path
+    ur: Callable[..., tuple[UrRobot, FakeController]], tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     robot, fake = ur()
-    done = record(robot, tmp_path, PatternSource(), 45)
+    done = record(robot, tmp_path, PatternSource(demo=range(5, 35)), 45)
     with open(done.path, "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         summary = reader.get_summary()
@@ -91,8 +99,10 @@ def test_ur_session_passes_the_sim_session_checks(
             counts[conn.topic] += 1
     assert all(counts[t] == 45 for t in PER_TICK)
     assert 30 <= counts[T.IMAGE.name] == done.frames <= 45  # one image per new camera frame (newest only)
-    info = inspect_mcap(done.path)
+    assert main(["info", str(done.path), "--json"]) == 0  # what a lab runs on its file
+    info = json.loads(capsys.readouterr().out)
     assert info["complete"] and info["metadata"]["demotape.summary"]["ended"] == "complete"
+    assert info["demos"] == 1 and info["recorded_s"] == pytest.approx(1.0, abs=0.1)
     meta = info["metadata"][SESSION_METADATA]
     backend = json.loads(meta["robot_backend"])
     assert meta["robot"] == "ur:ur5e" and backend["serial"] == fake.serial and backend["model"] == "UR5e"
@@ -229,3 +239,37 @@ def test_camera_jpeg_is_recorded_unchanged(
     # loop was busy is skipped: the loop takes the newest).
     where = [chunks.index(jpeg) for jpeg in recorded]
     assert len(recorded) >= 10 and where == sorted(set(where))
+
+
+def test_sigterm_finishes_the_file_and_stops_the_arm(
+    ur: Callable[..., tuple[UrRobot, FakeController]], tmp_path: Path
+) -> None:
+    robot, fake = ur()
+    previous = signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)  # as the CLI's main() installs it
+    timer = threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGTERM))
+    try:
+        timer.start()
+        with robot:
+            done = record(robot, tmp_path, PatternSource(), 90)
+    finally:
+        timer.cancel()
+        signal.signal(signal.SIGTERM, previous)
+    assert done.stats.interrupted and 5 < done.stats.ticks < 90
+    assert inspect_mcap(done.path)["metadata"]["demotape.summary"]["ended"] == "interrupted"
+    assert fake.names()[-4:][:2] == ["speedStop", "stopScript"] and not fake.program_running
+
+
+def test_a_slow_link_within_the_watchdog_keeps_the_arm_moving(
+    ur: Callable[..., tuple[UrRobot, FakeController]], tmp_path: Path
+) -> None:
+    robot, fake = ur()
+    fake.latency_s = 0.02  # 20 ms per command (speedL and the kick): a slow network, well within 2 Hz
+    done = record(robot, tmp_path, PatternSource(), 20)
+    assert T.EVENTS.name not in messages(done.path) and not fake.watchdog_tripped
+    assert np.all(np.abs(twists(messages(done.path), T.ROBOT_TWIST.name)).sum(axis=1) > 0)
+
+
+def test_without_ur_rtde_the_error_names_the_extra(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setitem(sys.modules, "rtde_control", None)  # as if the wheel were not installed
+    with pytest.raises(RobotError, match=r"pip install 'demotape\[ur\]'"):
+        connect_rtde("192.168.1.102")
