@@ -119,7 +119,10 @@ def run_loop(
     ticks = recorded = stale = taken = takeovers = 0
     was_taken = interrupted = stopped = False
     last_frame_ns: int | None = None
-    recording = policy_off = False
+    # Until the source has acted, a stale tick guesses whether a policy runs from the session kind: deploy
+    # sessions (intervention) record /policy/twist, others have no such channel (a real camera's first frame
+    # may already be stale).
+    recording, policy_off = False, not config.intervention
     start = time.perf_counter()
     try:
         while ticks < config.max_ticks:
