@@ -125,6 +125,9 @@ class UrRobot:
             self._setup()
             self._pose, self._joints = self._read_state()
             self._controller_s = float(self.link.receive.getTimestamp())
+            # The first observe waits for a frame taken after this point, not one from before the session.
+            newest = camera.read(0.0)
+            self._seq = newest.seq if newest is not None else -1
         except BaseException:
             camera.close()
             raise

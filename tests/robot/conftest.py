@@ -45,12 +45,13 @@ def video(tmp_path_factory: pytest.TempPathFactory) -> Callable[..., Path]:
 
 
 def ur_config(source: Path, **overrides: object) -> UrConfig:
-    # A 2 Hz watchdog (the TOML's default is 10 Hz): the tests share two loaded cores, and a tick that waits
-    # 100 ms for the CPU must not trip it except where a test stalls the host on purpose.
+    # A 0.5 Hz watchdog (the TOML's default is 10 Hz): on two shared cores at load 6, ticks of 100-500 ms
+    # happen (benchmarks/ur_loop_speed.py) and would trip it; only the test that stalls the host on purpose
+    # arms a fast one.
     values: dict[str, object] = {
         "tcp_pose": (0.0, 0.0, 0.031, 0.0, 0.0, 0.0),
         "max_linear_speed": 0.1,
-        "watchdog_hz": 2.0,
+        "watchdog_hz": 0.5,
     }
     values.update(overrides)
     camera = CameraConfig(str(source), W, H, FPS)

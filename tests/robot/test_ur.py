@@ -102,7 +102,7 @@ def test_ur_session_passes_the_sim_session_checks(
     assert main(["info", str(done.path), "--json"]) == 0  # what a lab runs on its file
     info = json.loads(capsys.readouterr().out)
     assert info["complete"] and info["metadata"]["demotape.summary"]["ended"] == "complete"
-    assert info["demos"] == 1 and info["recorded_s"] == pytest.approx(1.0, abs=0.1)
+    assert info["demos"] == 1 and info["recorded_s"] >= 0.9  # 30 ticks of 1/30 s, or longer on a loaded host
     meta = info["metadata"][SESSION_METADATA]
     backend = json.loads(meta["robot_backend"])
     assert meta["robot"] == "ur:ur5e" and backend["serial"] == fake.serial and backend["model"] == "UR5e"
@@ -163,13 +163,15 @@ def test_each_fault_stops_the_arm_within_one_tick_and_loses_nothing(
     msgs = messages(done.path)
     applied = twists(msgs, T.ROBOT_TWIST.name)
     assert len(applied) == 30 and all(len(msgs[t]) == 30 for t in PER_TICK)  # every tick, before and after
-    assert np.all(np.abs(applied[:k]).sum(axis=1) > 0) and np.all(applied[k:] == 0)  # zero from tick k on
+    # Zero from tick k on; before it the arm moved on every tick but those the loop stopped for a late frame
+    # (a loaded host).
+    assert np.all(applied[k:] == 0) and np.sum(np.abs(applied[:k]).sum(axis=1) == 0) <= done.stats.stale_ticks
     (event,) = [json.loads(m.data) for _, m in msgs[T.EVENTS.name]]
     assert event["kind"] == fault and "\n" not in event["message"]
     assert msgs[T.EVENTS.name][0][0] == msgs[T.ROBOT_TWIST.name][k][0]  # recorded at the tick it stopped
     # Nothing moving reached the controller after the fault, and the session closed it cleanly.
     sent = fake.speedl_sent()
-    assert len(sent) == k
+    assert len(sent) == k and sum(not any(xd) for _, xd in sent) <= done.stats.stale_ticks
     assert inspect_mcap(done.path)["complete"]
     robot.close()
     if fault != "connection_lost":
@@ -179,10 +181,10 @@ def test_each_fault_stops_the_arm_within_one_tick_and_loses_nothing(
 def test_a_stalled_host_trips_the_watchdog_and_the_arm_stops(
     ur: Callable[..., tuple[UrRobot, FakeController]], tmp_path: Path
 ) -> None:
-    robot, fake = ur()
+    robot, fake = ur(watchdog_hz=5.0)
 
     def stall() -> None:
-        fake.latency_s = 0.6  # each command now takes longer than the 2 Hz watchdog allows
+        fake.latency_s = 0.5  # each command now takes longer than the 5 Hz watchdog allows
 
     done = record(robot, tmp_path, PatternSource({10: stall, 11: lambda: setattr(fake, "latency_s", 0.0)}), 20)
     assert fake.watchdog_tripped and not fake.program_running
@@ -203,7 +205,7 @@ def test_interrupt_finishes_the_file_and_close_stops_the_arm(
 
     with robot:
         done = record(robot, tmp_path, PatternSource({15: ctrl_c}), 30)
-    assert done.stats.interrupted and done.stats.ticks == 15
+    assert done.stats.interrupted and done.stats.ticks == 15 + done.stats.stale_ticks  # a stale tick asks no source
     info = inspect_mcap(done.path)
     assert info["complete"] and info["metadata"]["demotape.summary"]["ended"] == "interrupted"
     assert fake.names()[-4:][:2] == ["speedStop", "stopScript"]
@@ -216,13 +218,12 @@ def test_a_camera_that_stops_stops_the_arm(ur: Callable[..., tuple[UrRobot, Fake
     msgs = messages(done.path)
     # Each image is recorded once (a loaded machine may skip a frame: the loop takes the newest).
     assert 10 <= done.frames == len(msgs[T.IMAGE.name]) <= 20 and done.stats.stale_ticks > 0
-    applied = twists(msgs, T.ROBOT_TWIST.name)
-    moving = len(applied) - done.stats.stale_ticks
-    assert np.all(applied[moving:] == 0) and np.all(np.abs(applied[:5]).sum(axis=1) > 0)
-    # The stop came once the newest frame was older than the loop's 0.2 s, not before.
-    last_image = msgs[T.IMAGE.name][-1][0]
-    stamps = [t for t, _ in msgs[T.ROBOT_TWIST.name]]
-    assert stamps[moving] - last_image > 0.2e9 >= stamps[moving - 1] - last_image
+    stopped = np.abs(twists(msgs, T.ROBOT_TWIST.name)).sum(axis=1) == 0
+    # The arm stopped exactly on the ticks whose newest frame was older than the loop's 0.2 s.
+    images = np.array([t for t, _ in msgs[T.IMAGE.name]])
+    ticks = np.array([t for t, _ in msgs[T.ROBOT_TWIST.name]])
+    age = ticks - images[np.searchsorted(images, ticks, side="right") - 1]
+    assert np.array_equal(stopped, age > 0.2e9) and stopped[-1] and not stopped[0]
     assert fake.speedl_sent()[-1][1] == [0.0] * 6
 
 
@@ -246,11 +247,10 @@ def test_sigterm_finishes_the_file_and_stops_the_arm(
 ) -> None:
     robot, fake = ur()
     previous = signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)  # as the CLI's main() installs it
-    timer = threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGTERM))
+    timer = threading.Timer(0.2, os.kill, (os.getpid(), signal.SIGTERM))  # a supervisor stopping us mid-session
     try:
-        timer.start()
         with robot:
-            done = record(robot, tmp_path, PatternSource(), 90)
+            done = record(robot, tmp_path, PatternSource({5: timer.start}), 90)
     finally:
         timer.cancel()
         signal.signal(signal.SIGTERM, previous)
@@ -263,10 +263,11 @@ def test_a_slow_link_within_the_watchdog_keeps_the_arm_moving(
     ur: Callable[..., tuple[UrRobot, FakeController]], tmp_path: Path
 ) -> None:
     robot, fake = ur()
-    fake.latency_s = 0.02  # 20 ms per command (speedL and the kick): a slow network, well within 2 Hz
+    fake.latency_s = 0.02  # 20 ms per command (speedL and the kick): a slow network
     done = record(robot, tmp_path, PatternSource(), 20)
     assert T.EVENTS.name not in messages(done.path) and not fake.watchdog_tripped
-    assert np.all(np.abs(twists(messages(done.path), T.ROBOT_TWIST.name)).sum(axis=1) > 0)
+    stopped = np.abs(twists(messages(done.path), T.ROBOT_TWIST.name)).sum(axis=1) == 0
+    assert np.sum(stopped) == done.stats.stale_ticks < 10  # only a late frame (a loaded host) stops a tick
 
 
 def test_without_ur_rtde_the_error_names_the_extra(monkeypatch: pytest.MonkeyPatch) -> None:
