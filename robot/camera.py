@@ -124,7 +124,8 @@ class OpenCVCamera:
         self._thread.start()
         if self.read(first_frame_timeout_s) is None:
             self.close()
-            raise RobotError(f"camera {config.source} gave no frame within {first_frame_timeout_s:g} s")
+            hint = "; its frames are not JPEG: set camera.jpeg_passthrough = false" if self.read_failures else ""
+            raise RobotError(f"camera {config.source} gave no frame within {first_frame_timeout_s:g} s{hint}")
 
     # -- opening and settings ---------------------------------------------------------------------------
 
