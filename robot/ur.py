@@ -194,10 +194,10 @@ class UrRobot:
         if frame is None:
             raise RobotError(f"camera {self.config.camera.source} has delivered no frame")
         self._seq = frame.seq
-        if self.fault is None or self.fault.kind != "connection_lost":
-            self._check_link()
-        if self.fault is None or self.fault.kind != "connection_lost":
-            self._pose, self._joints = self._read_state()
+        if self._linked():
+            self._checked(self._check_link)
+        if self._linked():
+            self._checked(self._read_latest_state)
         return Observation(frame.stamp_ns, frame.image, self._pose, self._joints, jpeg=frame.jpeg)
 
     def command(self, twist: Twist) -> Twist:
@@ -207,8 +207,9 @@ class UrRobot:
             The twist sent, after the speed caps (non-finite: zero); zero once a fault has stopped the arm.
         """
         if self.fault is None:
-            self._check_link()
-            self._check_safety()
+            self._checked(self._check_link)
+        if self.fault is None:
+            self._checked(self._check_safety)
         if self.fault is not None:
             return Twist()
         applied = self.clamp_twist(twist)
@@ -223,9 +224,9 @@ class UrRobot:
             self._latch("connection_lost", f"speedL failed: {err}")
             return Twist()
         if not ok:  # say why where the controller tells us; else the bare refusal
-            self._check_link()
+            self._checked(self._check_link)
             if self.fault is None:
-                self._check_safety()
+                self._checked(self._check_safety)
             self._latch("command_rejected", "the controller rejected speedL")
             return Twist()
         return applied
@@ -295,6 +296,19 @@ class UrRobot:
         if kind != "connection_lost":
             with contextlib.suppress(RuntimeError):
                 self.link.control.speedStop(self.config.stop_deceleration)
+
+    def _linked(self) -> bool:
+        return self.fault is None or self.fault.kind != "connection_lost"
+
+    def _checked(self, check: Callable[[], None]) -> None:
+        """Runs a read of the controller's state; ur_rtde raises RuntimeError when the link is gone."""
+        try:
+            check()
+        except RuntimeError as err:
+            self._latch("connection_lost", f"RTDE read failed: {err}")
+
+    def _read_latest_state(self) -> None:
+        self._pose, self._joints = self._read_state()
 
     def _check_link(self) -> None:
         ctl, rcv = self.link.control, self.link.receive

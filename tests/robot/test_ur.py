@@ -274,3 +274,16 @@ def test_without_ur_rtde_the_error_names_the_extra(monkeypatch: pytest.MonkeyPat
     monkeypatch.setitem(sys.modules, "rtde_control", None)  # as if the wheel were not installed
     with pytest.raises(RobotError, match=r"pip install 'demotape\[ur\]'"):
         connect_rtde("192.168.1.102")
+
+
+def test_a_read_that_raises_is_a_lost_connection(ur: Callable[..., tuple[UrRobot, FakeController]]) -> None:
+    robot, _ = ur()
+
+    def broken() -> list[float]:
+        raise RuntimeError("RTDE receive: socket closed")
+
+    robot.observe()
+    robot.link.receive.getActualTCPPose = broken  # ur_rtde raises RuntimeError where the link is gone
+    robot.observe()  # the last pose is kept
+    assert robot.command(TWIST) == Twist()
+    assert [e.kind for e in robot.poll_events()] == ["connection_lost"]
