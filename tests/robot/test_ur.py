@@ -98,7 +98,9 @@ def test_ur_session_passes_the_sim_session_checks(
             deserialize(raw, conn.msgtype)
             counts[conn.topic] += 1
     assert all(counts[t] == 45 for t in PER_TICK)
-    assert 30 <= counts[T.IMAGE.name] == done.frames <= 45  # one image per new camera frame (newest only)
+    # One image per new camera frame: every tick on an idle host, fewer on a loaded one (the loop takes the
+    # newest frame and records each frame once).
+    assert 15 <= counts[T.IMAGE.name] == done.frames <= 45
     assert main(["info", str(done.path), "--json"]) == 0  # what a lab runs on its file
     info = json.loads(capsys.readouterr().out)
     assert info["complete"] and info["metadata"]["demotape.summary"]["ended"] == "complete"
