@@ -9,6 +9,7 @@ import os
 import signal
 import sys
 import threading
+import time
 import uuid
 from collections import Counter
 from collections.abc import Callable
@@ -160,17 +161,25 @@ def test_each_fault_stops_the_arm_within_one_tick_and_loses_nothing(
     ur: Callable[..., tuple[UrRobot, FakeController]], tmp_path: Path, fault: str
 ) -> None:
     robot, fake = ur()
-    k = 12
-    done = record(robot, tmp_path, PatternSource({k: lambda: fake.inject(fault)}), 30)
+    injected: list[int] = []
+
+    def inject() -> None:
+        injected.append(time.time_ns())  # the session clock of this backend
+        fake.inject(fault)
+
+    done = record(robot, tmp_path, PatternSource({12: inject}), 30)
     msgs = messages(done.path)
     applied = twists(msgs, T.ROBOT_TWIST.name)
     assert len(applied) == 30 and all(len(msgs[t]) == 30 for t in PER_TICK)  # every tick, before and after
+    # The tick whose source injected the fault (a stale tick asks no source, so count by time, not acts).
+    stamps = np.array([t for t, _ in msgs[T.ROBOT_TWIST.name]])
+    k = int(np.searchsorted(stamps, injected[0], side="right")) - 1
     # Zero from tick k on; before it the arm moved on every tick but those the loop stopped for a late frame
     # (a loaded host).
     assert np.all(applied[k:] == 0) and np.sum(np.abs(applied[:k]).sum(axis=1) == 0) <= done.stats.stale_ticks
     (event,) = [json.loads(m.data) for _, m in msgs[T.EVENTS.name]]
     assert event["kind"] == fault and "\n" not in event["message"]
-    assert msgs[T.EVENTS.name][0][0] == msgs[T.ROBOT_TWIST.name][k][0]  # recorded at the tick it stopped
+    assert msgs[T.EVENTS.name][0][0] == stamps[k]  # recorded at the tick it stopped
     # Nothing moving reached the controller after the fault, and the session closed it cleanly.
     sent = fake.speedl_sent()
     assert len(sent) == k and sum(not any(xd) for _, xd in sent) <= done.stats.stale_ticks
@@ -185,7 +194,10 @@ def test_a_stalled_host_trips_the_watchdog_and_the_arm_stops(
 ) -> None:
     robot, fake = ur(watchdog_hz=5.0)
 
+    stalled: list[int] = []
+
     def stall() -> None:
+        stalled.append(time.time_ns())
         fake.latency_s = 0.5  # each command now takes longer than the 5 Hz watchdog allows
 
     done = record(robot, tmp_path, PatternSource({10: stall, 11: lambda: setattr(fake, "latency_s", 0.0)}), 20)
@@ -193,8 +205,9 @@ def test_a_stalled_host_trips_the_watchdog_and_the_arm_stops(
     msgs = messages(done.path)
     kinds = [json.loads(m.data)["kind"] for _, m in msgs[T.EVENTS.name]]
     assert kinds == ["script_stopped"]
-    applied = twists(msgs, T.ROBOT_TWIST.name)
-    assert np.all(applied[12:] == 0)
+    stamps = np.array([t for t, _ in msgs[T.ROBOT_TWIST.name]])
+    k = int(np.searchsorted(stamps, stalled[0], side="right")) - 1
+    assert np.all(twists(msgs, T.ROBOT_TWIST.name)[k:] == 0)  # the stalled tick's own command came back refused
 
 
 def test_interrupt_finishes_the_file_and_close_stops_the_arm(
