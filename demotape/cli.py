@@ -165,7 +165,8 @@ def _add_teleop(sub: Any) -> None:
         "  demotape devices                                  which gamepads and SpaceMice are attached\n"
         "  demotape teleop --out recordings --view spawn     drive with the first gamepad, watch live\n"
         "  demotape teleop --out rec --device spacemouse --minutes 10\n"
-        "  demotape teleop --out rec --map my_pad.toml --view serve   headless: open the printed URL\n",
+        "  demotape teleop --out rec --map my_pad.toml --view serve   headless: open the printed URL\n"
+        "  demotape teleop --out rec --robot ur --robot-config lab.toml --camera /dev/video0   a real UR arm\n",
     )
     p.add_argument("--out", required=True, type=Path, metavar="DIR", help="directory for the session file")
     p.add_argument(
@@ -187,6 +188,7 @@ def _add_teleop(sub: Any) -> None:
     p.add_argument("--camera-size", type=int, default=224, metavar="N", help="square image size [px] (default: 224)")
     _add_workspace_argument(p)
     _add_view_mode_argument(p)
+    _add_robot_arguments(p)
     p.set_defaults(func=_cmd_teleop)
 
 
@@ -699,9 +701,11 @@ def _live_view(args: argparse.Namespace, name: str, workspace: Path | None) -> A
 
 def _cmd_teleop(args: argparse.Namespace) -> int:
     from demotape.recorder.teleop import TeleopConfig, teleop_session
+    from demotape.robot import open_robot, workspace_path
 
     from ._console import progress_bar
 
+    workspace = workspace_path(args.robot, args.robot_config, args.workspace, args.camera)
     config = TeleopConfig(
         out_dir=args.out,
         device=args.device,
@@ -709,12 +713,17 @@ def _cmd_teleop(args: argparse.Namespace) -> int:
         mapping=args.map,
         minutes=args.minutes,
         camera_size=args.camera_size,
-        workspace=args.workspace,
+        workspace=workspace,
     )
-    view = _live_view(args, "teleop", args.workspace)
-    print("press the record button to start a demonstration, Ctrl-C to end the session", file=sys.stderr)
-    with progress_bar("teleop", unit="s", scale=1 / 30, enabled=args.minutes is not None) as update:
-        result = teleop_session(config, observer=view, progress=update)
+    robot = None if args.robot == "sim" else open_robot(args.robot, args.robot_config, args.camera)
+    try:
+        view = _live_view(args, "teleop", workspace)
+        print("press the record button to start a demonstration, Ctrl-C to end the session", file=sys.stderr)
+        with progress_bar("teleop", unit="s", scale=1 / 30, enabled=args.minutes is not None) as update:
+            result = teleop_session(config, robot=robot, observer=view, progress=update)
+    finally:
+        if robot is not None:  # speedStop and the script's stop, also after Ctrl-C and SIGTERM
+            robot.close()
     if view is not None:
         view.close()
     print(
@@ -914,6 +923,7 @@ def _cmd_replay(args: argparse.Namespace) -> int:
 
 def _cmd_deploy(args: argparse.Namespace) -> int:
     from demotape.player import DeployConfig, PlayerError, deploy, load_poses
+    from demotape.robot import workspace_path
 
     from ._console import print_deploy, stage_progress
 
@@ -943,7 +953,7 @@ def _cmd_deploy(args: argparse.Namespace) -> int:
     )
     if args.view != "none" and args.workers > 1:
         raise PlayerError("--view shows one trial at a time: use it with --workers 1")
-    view = _live_view(args, "deploy", args.workspace)
+    view = _live_view(args, "deploy", workspace_path(args.robot, args.robot_config, args.workspace, args.camera))
     with stage_progress(enabled=not args.quiet) as update:
         report = deploy(config, progress=update, observer=view)
     if view is not None:

@@ -30,10 +30,11 @@ from demotape.robot import (
     Robot,
     RobotError,
     Twist,
+    UrConfig,
     Workspace,
-    load_ur_config,
     load_workspace,
     open_robot,
+    workspace_path,
 )
 
 from .errors import PlayerError
@@ -46,18 +47,10 @@ NOT_JUDGED = (
 
 def _workspace(config: Any, robot: Robot | None) -> Workspace:
     """The cell's safety workspace: --workspace, else the robot TOML's `robot.workspace`; never the sim's."""
-    path = config.workspace
-    if path is None:
-        ur = getattr(robot, "config", None) if robot is not None else None
-        if ur is None and config.robot_config is not None:
-            ur = load_ur_config(config.robot_config, camera_source=config.camera)
-        path = getattr(ur, "workspace", None)
-    if path is None:
-        raise PlayerError(
-            "a real arm needs its cell's safety workspace: pass --workspace FILE.toml or set robot.workspace in the "
-            "robot TOML (docs/hardware.md, 'Choosing the safety workspace')"
-        )
-    return load_workspace(path)
+    ur = getattr(robot, "config", None)
+    if config.workspace is None and isinstance(ur, UrConfig) and ur.workspace is not None:
+        return load_workspace(ur.workspace)  # an open arm given by the caller
+    return load_workspace(workspace_path(config.robot, config.robot_config, config.workspace, config.camera))
 
 
 class _LoggedRobot:

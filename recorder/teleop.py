@@ -24,7 +24,7 @@ from demotape.robot.input_mapping import DEVICE_NAMES, load_mapping
 
 from .errors import RecorderError
 from .loop import LoopConfig, LoopStats, run_session
-from .session import SESSION_METADATA, session_filename, sim_cup, sim_session_metadata
+from .session import SESSION_METADATA, robot_session_metadata, session_filename, sim_cup, sim_session_metadata
 from .tick import TickObserver
 from .topics import SIM_TELEOP_TOPICS, TELEOP_TOPICS
 
@@ -143,8 +143,7 @@ def teleop_session(
             attachments = [("world.xml", "application/xml", sim.mjcf.encode())]
             topics, cup = SIM_TELEOP_TOPICS, (lambda: sim_cup(sim))
         else:
-            describe = getattr(bot, "metadata", dict)
-            meta = {"format_version": "1", "session_id": session_id, "kind": "teleop", **describe()}
+            meta = robot_session_metadata("teleop", bot, session_id, started, workspace, config.task)
             attachments, topics, cup = [], TELEOP_TOPICS, None
         meta.update(task=config.task, operator=json.dumps(operator), teleop_config=json.dumps(config.to_dict()))
         done = run_session(

@@ -3,7 +3,7 @@ real backends (a UR arm over RTDE, an OpenCV wrist camera)."""
 
 from __future__ import annotations
 
-from .backends import BACKENDS, open_robot
+from .backends import BACKENDS, open_robot, workspace_path
 from .camera import CameraConfig, Frame, OpenCVCamera
 from .command import Command, CommandSource, Event
 from .errors import RobotError
@@ -55,4 +55,5 @@ __all__ = [
     "load_ur_config",
     "load_workspace",
     "open_robot",
+    "workspace_path",
 ]

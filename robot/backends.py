@@ -49,3 +49,26 @@ def open_robot(
         config = load_ur_config(robot_config, camera_source=camera)
         return UrRobot(config, OpenCVCamera(config.camera), link=link)
     raise RobotError(f"unknown robot backend {kind!r}; available: {', '.join(BACKENDS)}")
+
+
+def workspace_path(
+    kind: str, robot_config: str | Path | None = None, override: str | Path | None = None, camera: str | None = None
+) -> Path | None:
+    """The safety workspace file a session on `kind` uses.
+
+    The sim: `override` (None: the cup scene's default). A real arm: `override` (--workspace), else the robot
+    TOML's `robot.workspace`; never the sim's default, which knows nothing of a real cell. `camera` stands in
+    for a robot TOML without camera.source, as in `open_robot`.
+
+    Raises:
+        RobotError: a real arm with neither.
+    """
+    if override is not None or kind == "sim":
+        return None if override is None else Path(override)
+    found = load_ur_config(robot_config, camera).workspace if robot_config is not None else None
+    if found is None:
+        raise RobotError(
+            "a real arm needs its cell's safety workspace: pass --workspace FILE.toml or set robot.workspace in "
+            "the robot TOML (docs/hardware.md, 'Choosing the safety workspace')"
+        )
+    return found
