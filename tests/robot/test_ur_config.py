@@ -56,3 +56,16 @@ def test_open_robot_builds_the_sim_by_default_and_refuses_what_does_not_fit(tmp_
         open_robot("kuka")
     with pytest.raises(RobotError, match="robot config not found"):
         open_robot("ur", tmp_path / "none.toml")
+
+
+def test_a_real_arm_never_falls_back_to_the_sims_workspace(tmp_path: Path) -> None:
+    from demotape.robot import workspace_path
+
+    assert workspace_path("sim") is None  # the cup scene's default
+    assert workspace_path("sim", override="cell.toml") == Path("cell.toml")
+    assert workspace_path("ur", EXAMPLE) == EXAMPLE.parent / "lab_workspace.toml"
+    assert workspace_path("ur", EXAMPLE, override="mine.toml") == Path("mine.toml")
+    bare = tmp_path / "bare.toml"
+    bare.write_text("[robot]\nhost = 'h'\n")
+    with pytest.raises(RobotError, match="needs its cell's safety workspace"):
+        workspace_path("ur", bare, camera="/dev/video0")
