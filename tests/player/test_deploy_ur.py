@@ -46,7 +46,7 @@ def tiny_policy(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 @pytest.fixture
 def ur_robot(tmp_path: Path) -> Callable[..., tuple[UrRobot, FakeController]]:
-    def _open(frames: int = 60) -> tuple[UrRobot, FakeController]:
+    def _open(frames: int = 300) -> tuple[UrRobot, FakeController]:
         fake = FakeController()
         config = ur_config(write_video(tmp_path / "cam.avi", frames))
         return UrRobot(config, OpenCVCamera(config.camera), link=RtdeLink(*fake.interfaces())), fake

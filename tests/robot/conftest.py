@@ -32,10 +32,10 @@ def write_video(path: Path, frames: int, fourcc: str = "MJPG") -> Path:
 
 @pytest.fixture(scope="session")
 def video(tmp_path_factory: pytest.TempPathFactory) -> Callable[..., Path]:
-    """Factory: video(frames=90, suffix='.avi', fourcc='MJPG') -> a cached video file."""
+    """Factory: video(frames=300, suffix='.avi', fourcc='MJPG') -> a cached video file."""
     cache: dict[tuple[int, str, str], Path] = {}
 
-    def _video(frames: int = 90, suffix: str = ".avi", fourcc: str = "MJPG") -> Path:
+    def _video(frames: int = 300, suffix: str = ".avi", fourcc: str = "MJPG") -> Path:
         key = (frames, suffix, fourcc)
         if key not in cache:
             cache[key] = write_video(tmp_path_factory.mktemp("video") / f"cam{suffix}", frames, fourcc)
@@ -60,10 +60,10 @@ def ur_config(source: Path, **overrides: object) -> UrConfig:
 
 @pytest.fixture
 def ur(video: Callable[..., Path]) -> Iterator[Callable[..., tuple[UrRobot, FakeController]]]:
-    """Factory: ur(frames=90, **UrConfig overrides) -> (a UrRobot on a fake controller, the controller)."""
+    """Factory: ur(frames=300, **UrConfig overrides) -> (a UrRobot on a fake controller, the controller)."""
     opened: list[UrRobot] = []
 
-    def _ur(frames: int = 90, suffix: str = ".avi", **overrides: object) -> tuple[UrRobot, FakeController]:
+    def _ur(frames: int = 300, suffix: str = ".avi", **overrides: object) -> tuple[UrRobot, FakeController]:
         controller = FakeController()
         config = ur_config(video(frames, suffix), **overrides)
         robot = UrRobot(config, OpenCVCamera(config.camera), link=RtdeLink(*controller.interfaces()))

@@ -83,7 +83,7 @@ def test_every_call_urrobot_makes_fits_the_installed_ur_rtde(video: Callable[...
         fake = FakeController()
         control, receive, dash = fake.interfaces()
         link = RtdeLink(Spy(control, "control", log), Spy(receive, "receive", log), Spy(dash, "dashboard", log))
-        config = ur_config(video(90), payload_mass_kg=0.3, payload_cog=(0.0, 0.0, 0.02))
+        config = ur_config(video(300), payload_mass_kg=0.3, payload_cog=(0.0, 0.0, 0.02))
         with UrRobot(config, OpenCVCamera(config.camera), link=link) as robot:
             for k in range(4):
                 robot.observe()

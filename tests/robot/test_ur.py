@@ -250,7 +250,7 @@ def test_camera_jpeg_is_recorded_unchanged(
     robot, _ = ur()
     done = record(robot, tmp_path, PatternSource(), 20)
     recorded = [bytes(m.data) for _, m in messages(done.path)[T.IMAGE.name]]
-    chunks = avi_frames(video(90))
+    chunks = avi_frames(video(300))
     # Each recorded image is one of the file's frames byte for byte, in order (a frame that came while the
     # loop was busy is skipped: the loop takes the newest).
     where = [chunks.index(jpeg) for jpeg in recorded]
