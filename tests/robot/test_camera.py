@@ -60,8 +60,10 @@ def test_every_frame_arrives_in_order_with_monotonic_capture_times(
     assert np.all(np.diff(seqs) > 0)
     stamps = np.array([f.stamp_ns for f in frames])
     assert np.all(np.diff(stamps) > 0)
-    # A file plays at its own rate, as a live camera would deliver it.
-    assert 0.8 / FPS < np.median(np.diff(stamps) / np.diff(seqs)) / 1e9 < 1.25 / FPS
+    # A file plays at its own rate, as a live camera would deliver it: on average over the file (a loaded
+    # host delays single frames and the reader catches up, so frame-to-frame gaps are not the contract).
+    rate = (stamps[-1] - stamps[0]) / (seqs[-1] - seqs[0]) / 1e9
+    assert 0.8 / FPS < rate < 1.25 / FPS
     assert all(f.image.shape == (H, W, 3) and f.image.dtype == np.uint8 for f in frames)
     assert (frames[0].jpeg is not None) == (fourcc == "MJPG")
 
