@@ -24,6 +24,7 @@ from demotape.robot import HOME_JOINTS
 from demotape.robot._geometry import axis_angle, rotvec_to_matrix
 from demotape.robot._mjcf import UR5E_DH
 
+_MAX_STEPS = 40
 _STEP_S = 0.002
 NORMAL, PROTECTIVE_STOP, ROBOT_EMERGENCY_STOP = 1, 3, 7
 
@@ -114,13 +115,23 @@ class FakeController:
         self._integrate(now)
 
     def _integrate(self, until: float) -> None:
-        while self._last + _STEP_S <= until:
-            self._last += _STEP_S
-            step = np.clip(self.target - self.speed, -self.acceleration * _STEP_S, self.acceleration * _STEP_S)
+        steps = int((until - self._last) / _STEP_S)
+        if steps <= 0:
+            return
+        if not self.speed.any() and not self.target.any():  # at rest: nothing moves, nothing to integrate
+            self._last += steps * _STEP_S
+            self.qd[:] = 0.0
+            return
+        # 500 Hz while the host keeps up; after a stall, at most _MAX_STEPS longer steps (a loaded host must
+        # not fall further behind integrating the time it lost).
+        dt = _STEP_S if steps <= _MAX_STEPS else steps * _STEP_S / _MAX_STEPS
+        for _ in range(min(steps, _MAX_STEPS)):
+            self._last += dt
+            step = np.clip(self.target - self.speed, -self.acceleration * dt, self.acceleration * dt)
             self.speed += step
             jac = jacobian(self.q, self.tcp)
             self.qd = jac.T @ np.linalg.solve(jac @ jac.T + 1e-6 * np.eye(6), self.speed)
-            self.q += self.qd * _STEP_S
+            self.q += self.qd * dt
 
     def tcp_pose(self) -> list[float]:
         t = tcp_transform(self.q, self.tcp)
