@@ -8,7 +8,7 @@ from .experiment import PRESETS, ExperimentConfig, experiment
 from .quickstart import QuickstartConfig, quickstart
 from .replay import ReplayConfig, ReplayResult, metrics, replay
 from .session import SessionData, load_session
-from .view import blueprint, log_session, view
+from .view import blueprint, log_session, log_static, log_tick, session_blueprint, view
 
 __all__ = [
     "DEFAULT_POSES",
@@ -27,8 +27,11 @@ __all__ = [
     "load_poses",
     "load_session",
     "log_session",
+    "log_static",
+    "log_tick",
     "metrics",
     "quickstart",
     "replay",
+    "session_blueprint",
     "view",
 ]

@@ -250,51 +250,73 @@ def _write_policy_mcap(path: Path, frames: list[Frames], config: ReplayConfig) -
             w.write(topics.POLICY_TWIST.name, stamp, ros2.twist_stamped(stamp, topics.EE_FRAME, Twist(*twist)))
 
 
-def _write_rrd(path: Path, frames: list[Frames], errors: list[npt.NDArray[np.float64]], report: dict[str, Any]) -> None:
-    import rerun as rr
+def replay_blueprint() -> Any:
+    """The replay layout: the six axes (policy vs teleop, units in the titles), the frame error and the worst
+    windows as a table."""
     import rerun.blueprint as rrb
 
+    from .view import twist_panels
+
+    return rrb.Blueprint(
+        rrb.Vertical(
+            rrb.Horizontal(*twist_panels("replay")),
+            rrb.Horizontal(
+                rrb.TimeSeriesView(name="frame error [1]", origin="replay/error"),
+                rrb.TextDocumentView(name="worst windows", origin="replay/worst_table"),
+            ),
+            row_shares=[3, 1],
+        ),
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+        rrb.TimePanel(state="collapsed"),
+    )
+
+
+def _worst_table(report: dict[str, Any]) -> str:
+    rows = [
+        f"| {n + 1} | {w['mean_error']:.2f} | {w['session_id'][:8]} | {w['demo']} "
+        f"| {w['start_s']:.1f}-{w['end_s']:.1f} |"
+        for n, w in enumerate(report["worst_windows"])
+    ]
+    head = "| # | mean error | session | demo | time [s] |\n|---|---|---|---|---|"
+    return "\n".join([f"### worst {report['window_s']:g} s windows", "", head, *rows])
+
+
+def _write_rrd(path: Path, frames: list[Frames], errors: list[npt.NDArray[np.float64]], report: dict[str, Any]) -> None:
+    from ._rr import break_gaps, new_recording, rerun
     from .view import SOURCES
 
-    rec = rr.RecordingStream("demotape", recording_id="replay")
-    views = [rrb.TimeSeriesView(name=f"{a}", origin=f"replay/{a}") for a in AXES]
-    bp = rrb.Blueprint(
-        rrb.Vertical(
-            rrb.Grid(*views),
-            rrb.TimeSeriesView(name="frame error", origin="replay/error"),
-            rrb.TextLogView(name="worst windows", origin="replay/worst"),
-            row_shares=[4, 2, 1],
-        )
-    )
-    rec.save(str(path), default_blueprint=bp)
+    rr = rerun()
+    rec = new_recording("replay", "replay")
+    rec.save(str(path), default_blueprint=replay_blueprint())
     for axis in AXES:
         for source in ("teleop", "policy"):
             rec.log(
                 f"replay/{axis}/{source}",
-                rr.SeriesLines(
-                    names=[f"{'teacher' if source == 'teleop' else 'policy'} {axis}"], colors=[SOURCES[source]]
-                ),
+                rr.SeriesLines(names=[source], colors=[SOURCES[source]]),
                 static=True,
             )
     rec.log("replay/error", rr.SeriesLines(names=["frame error"], colors=[(90, 90, 90)]), static=True)
     for f, e in zip(frames, errors, strict=True):
-        stamps = f.session.image_stamps[f.frame]
+        # A line joins two frames only inside one demo and within 3 frame steps: no line across a window's gap,
+        # and none into another session's frames (a NaN row just before and after each session's).
+        stamps, values = break_gaps(
+            f.session.image_stamps[f.frame], np.column_stack([f.teacher, f.policy, e]), groups=f.demo
+        )
+        stamps = np.r_[stamps[0] - 1, stamps, stamps[-1] + 1]
+        values = np.vstack([np.full((1, 13), np.nan), values, np.full((1, 13), np.nan)])
         times = [rr.TimeColumn("session_time", timestamp=stamps.astype("datetime64[ns]"))]
         for k, axis in enumerate(AXES):
-            rr.send_columns(
-                f"replay/{axis}/teleop",
-                indexes=times,
-                columns=rr.Scalars.columns(scalars=f.teacher[:, k]),
-                recording=rec,
-            )
-            rr.send_columns(
-                f"replay/{axis}/policy",
-                indexes=times,
-                columns=rr.Scalars.columns(scalars=f.policy[:, k]),
-                recording=rec,
-            )
-        rr.send_columns("replay/error", indexes=times, columns=rr.Scalars.columns(scalars=e), recording=rec)
+            for source, col in (("teleop", k), ("policy", 6 + k)):
+                rr.send_columns(
+                    f"replay/{axis}/{source}",
+                    indexes=times,
+                    columns=rr.Scalars.columns(scalars=values[:, col]),
+                    recording=rec,
+                )
+        rr.send_columns("replay/error", indexes=times, columns=rr.Scalars.columns(scalars=values[:, 12]), recording=rec)
     worst = report["worst_windows"]
+    rec.log("replay/worst_table", rr.TextDocument(_worst_table(report), media_type=rr.MediaType.MARKDOWN), static=True)
     if worst:
         texts = [
             f"#{n + 1}: mean error {w['mean_error']:.2f}, demo {w['demo']} of {w['session_id'][:8]}, "

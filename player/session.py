@@ -45,6 +45,8 @@ class SessionData:
         cup: Series of cup positions (x, y, z), or None.
         button: Series of the record button (0/1), or None.
         metadata: the `demotape.session` record (JSON values decoded), {} for foreign files.
+        summary: the `demotape.summary` record, {} for crashed and foreign files.
+        joints: Series of the six joint positions [rad] in UR order, or None.
     """
 
     path: Path
@@ -56,6 +58,7 @@ class SessionData:
     button: Series | None
     metadata: dict[str, Any] = field(default_factory=dict)
     summary: dict[str, str] = field(default_factory=dict)
+    joints: Series | None = None
 
     @property
     def session_id(self) -> str:
@@ -100,15 +103,16 @@ def _decode_metadata(raw: dict[str, str]) -> dict[str, Any]:
     return out
 
 
-def load_session(path: str | Path) -> SessionData:
-    """Reads a session MCAP (truncated files too: what is complete).
+def load_session(path: str | Path, joints: bool = True) -> SessionData:
+    """Reads a session MCAP (truncated files too: what is complete); `joints=False` skips the joint states.
 
     Raises:
         PlayerError: not readable, or no camera images.
     """
     path = Path(path)
     # Each topic is read only with the type the format gives it; a foreign type on a known name is skipped.
-    wanted = {spec.name: (spec.msgtype,) for spec in (topics.IMAGE, topics.EE_POSE, topics.RECORDING, topics.CUP_POSE)}
+    specs = (topics.IMAGE, topics.EE_POSE, topics.RECORDING, topics.CUP_POSE, topics.JOINT_STATES)
+    wanted = {spec.name: (spec.msgtype,) for spec in specs if joints or spec is not topics.JOINT_STATES}
     wanted |= {name: (topics.TELEOP_TWIST.msgtype, "geometry_msgs/msg/Twist") for name in TWIST_TOPICS.values()}
     images: list[tuple[int, bytes]] = []
     rows: dict[str, list[tuple[int, tuple[float, ...]]]] = defaultdict(list)
@@ -128,6 +132,10 @@ def load_session(path: str | Path) -> SessionData:
             elif m.topic in (topics.EE_POSE.name, topics.CUP_POSE.name):
                 p, q = msg.pose.position, msg.pose.orientation
                 rows[m.topic].append((t, (p.x, p.y, p.z, q.x, q.y, q.z, q.w)))
+            elif m.topic == topics.JOINT_STATES.name:
+                position = _ur_order(msg)
+                if position is not None:
+                    rows[m.topic].append((t, position))
             elif m.topic == topics.RECORDING.name:
                 rows[m.topic].append((t, (float(msg.data),)))
             else:
@@ -152,7 +160,19 @@ def load_session(path: str | Path) -> SessionData:
         button=_series(rows[topics.RECORDING.name], 1) if rows.get(topics.RECORDING.name) else None,
         metadata=_decode_metadata(stream.metadata.get(SESSION_METADATA, {})),
         summary=stream.metadata.get("demotape.summary", {}),
+        joints=_series(rows[topics.JOINT_STATES.name], 6) if rows.get(topics.JOINT_STATES.name) else None,
     )
+
+
+def _ur_order(msg: Any) -> tuple[float, ...] | None:
+    """The six UR joint positions of a JointState in UR order (by name when named), or None if not six."""
+    from demotape.robot._mjcf import JOINT_NAMES
+
+    position = [float(p) for p in msg.position]
+    names = list(msg.name)
+    if names and set(JOINT_NAMES) <= set(names):
+        return tuple(position[names.index(n)] for n in JOINT_NAMES)
+    return tuple(position) if len(position) == len(JOINT_NAMES) else None
 
 
 def decode_rgb(jpegs: list[bytes]) -> list[npt.NDArray[np.uint8]]:

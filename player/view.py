@@ -1,7 +1,10 @@
-"""`demotape view`: a session (and optionally a policy's outputs) logged to Rerun with a default blueprint.
+"""`demotape view`: a session (and optionally a policy's outputs) logged to Rerun with a default blueprint;
+a deploy run's or a study's directory as a report of its trials (`_trials_view.py`).
 
-Everything is logged in bulk with `send_columns` (one call per entity), so a 20-minute session saves to
-.rrd in seconds. Two timelines: `session_time` (the capture stamp) and `frame` (the camera frame index).
+A session is logged in bulk with `send_columns` (one call per entity), so a 20-minute session saves to .rrd
+in seconds. Two timelines: `session_time` (the capture stamp) and `frame` (the camera frame index). A live
+logger (teleop in progress) logs the same entities row by row with `log_static` and `log_tick`, and shows
+them with `session_blueprint()`; docs/player.md lists the entity paths.
 """
 
 from __future__ import annotations
@@ -12,50 +15,153 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from . import _scene
+from ._rr import break_gaps, new_recording, rerun, save_rrd, show
 from .errors import PlayerError
 from .session import Series, SessionData
 
-# Fixed names and colours, so every view of every session reads the same way.
+# Fixed names and colours (and line widths: the applied twist is drawn wide and pale under the others, which it
+# mostly equals), so every view of every session reads the same way.
 SOURCES: dict[str, tuple[int, int, int]] = {
     "teleop": (31, 119, 180),
     "safety": (255, 127, 14),
     "applied": (44, 160, 44),
     "policy": (214, 39, 40),
 }
-AXES = {"linear": ("vx", "vy", "vz"), "angular": ("wx", "wy", "wz")}
-_SHADE = (1.0, 0.7, 0.45)  # x, y, z of one source: the same hue, darker per axis
+_STYLE: dict[str, tuple[tuple[int, int, int, int], float]] = {
+    "applied": ((44, 160, 44, 100), 3.0),
+    "teleop": ((31, 119, 180, 255), 1.5),
+    "policy": ((214, 39, 40, 255), 1.5),
+    "safety": ((255, 127, 14, 255), 1.0),
+}
+TWIST_AXES: tuple[str, ...] = ("vx", "vy", "vz", "wx", "wy", "wz")
+UNITS = {"vx": "m/s", "vy": "m/s", "vz": "m/s", "wx": "rad/s", "wy": "rad/s", "wz": "rad/s"}
+EVENTS = "events"
+BUTTON = "recording"
 
 
-def _rr() -> Any:
-    try:
-        import rerun as rr
-    except ImportError:
-        raise PlayerError("viewing needs rerun-sdk 0.41: pip install 'rerun-sdk[catalog]==0.41.*'") from None
-    return rr
+def twist_path(axis: str, source: str) -> str:
+    """The entity of one twist component of one source, e.g. twist/vx/teleop."""
+    return f"twist/{axis}/{source}"
 
 
-def blueprint(title: str = "demotape session") -> Any:
-    """The default layout: camera and 3-D world on the left; linear, angular and button plots on the right."""
+def twist_panels(prefix: str = "twist") -> list[Any]:
+    """Two columns of per-axis plots (linear left, angular right), units in the titles."""
+    import rerun.blueprint as rrb
+
+    def panel(axis: str) -> Any:
+        return rrb.TimeSeriesView(
+            name=f"{axis} [{UNITS[axis]}]",
+            origin=f"{prefix}/{axis}",
+            plot_legend=rrb.PlotLegend(corner="LeftTop", visible=True),
+        )
+
+    return [rrb.Vertical(*[panel(a) for a in TWIST_AXES[:3]]), rrb.Vertical(*[panel(a) for a in TWIST_AXES[3:]])]
+
+
+def session_blueprint() -> Any:
+    """The session layout: the camera and the 3-D world (arm, camera frustum, cup, workspace) on the left; the
+    six twist axes, the record button and the demo events on the right."""
     import rerun.blueprint as rrb
 
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(
-                rrb.Spatial2DView(name="camera", origin="camera"),
-                rrb.Spatial3DView(name="world", origin="world"),
+                rrb.Spatial2DView(name="camera", origin=_scene.CAMERA),
+                rrb.Spatial3DView(name="world", origin=_scene.WORLD, eye_controls=_scene.eye()),
+                row_shares=[2, 3],
             ),
             rrb.Vertical(
-                rrb.TimeSeriesView(name="linear twist [m/s]", origin="twist/linear"),
-                rrb.TimeSeriesView(name="angular twist [rad/s]", origin="twist/angular"),
-                rrb.TimeSeriesView(name="record button", origin="recording"),
-                rrb.TextLogView(name="events", origin="events"),
-                row_shares=[3, 3, 1, 1],
+                rrb.Horizontal(*twist_panels()),
+                rrb.Horizontal(
+                    rrb.TimeSeriesView(name="record button", origin=BUTTON),
+                    rrb.TextLogView(name="events", origin=EVENTS),
+                ),
+                row_shares=[5, 2],
             ),
-            column_shares=[1, 1],
+            column_shares=[2, 3],
         ),
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
         rrb.TimePanel(state="collapsed"),
-        collapse_panels=False,
     )
+
+
+def blueprint() -> Any:
+    """The session layout (kept for callers of the first API; see `session_blueprint`)."""
+    return session_blueprint()
+
+
+def log_static(rec: Any, metadata: dict[str, Any], image_size: tuple[int, int], arm: bool = True) -> None:
+    """What does not change over a session: series styles, the world frame, the workspace, the cup's body, the
+    arm's geoms and the camera.
+
+    Args:
+        rec: the recording stream.
+        metadata: the session's `demotape.session` record ({} for foreign files).
+        image_size: (width, height) of the camera images [px].
+        arm: draw the arm (a session without joint states has none to place).
+    """
+    rr = rerun()
+    for axis in TWIST_AXES:
+        for source, (colour, width) in _STYLE.items():
+            rec.log(
+                twist_path(axis, source), rr.SeriesLines(names=[source], colors=[colour], widths=[width]), static=True
+            )
+    rec.log(BUTTON, rr.SeriesLines(names=["record button"], colors=[(120, 120, 120)]), static=True)
+    rec.log(_scene.WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    fovy = float(metadata.get("camera_fovy_deg", 60.0))
+    _scene.log_camera_static(rr, rec, image_size[0], image_size[1], fovy)
+    _scene.log_cup_static(rr, rec)
+    if arm:
+        _scene.log_arm_static(rr, rec)
+    workspace = metadata.get("safety_workspace")
+    if isinstance(workspace, dict):
+        _scene.log_workspace(rr, rec, workspace)
+
+
+def log_tick(
+    rec: Any,
+    stamp_ns: int,
+    frame: int,
+    *,
+    image_jpeg: bytes | None = None,
+    twists: dict[str, npt.ArrayLike] | None = None,
+    ee_pose: npt.ArrayLike | None = None,
+    joints: npt.ArrayLike | None = None,
+    cup: npt.ArrayLike | None = None,
+    recording: bool | None = None,
+) -> None:
+    """One tick row by row, on the same entities as `log_session` (for a live view).
+
+    Args:
+        stamp_ns: the tick's capture time [ns, session clock].
+        frame: the camera frame index.
+        image_jpeg: the camera frame's JPEG bytes.
+        twists: source (teleop, safety, applied, policy) -> (vx, vy, vz, wx, wy, wz) [m/s, rad/s], ee frame.
+        ee_pose: flange (x, y, z, qx, qy, qz, qw), base frame.
+        joints: the six joint positions [rad].
+        cup: the cup's base centre (x, y, z) [m].
+        recording: the record button.
+    """
+    rr = rerun()
+    rec.set_time("session_time", timestamp=np.datetime64(int(stamp_ns), "ns"))
+    rec.set_time("frame", sequence=int(frame))
+    if image_jpeg is not None:
+        rec.log(_scene.IMAGE, rr.EncodedImage(contents=image_jpeg, media_type="image/jpeg"))
+    for source, twist in (twists or {}).items():
+        for axis, value in zip(TWIST_AXES, np.asarray(twist, dtype=np.float64), strict=True):
+            rec.log(twist_path(axis, source), rr.Scalars(float(value)))
+    if ee_pose is not None:
+        p = np.asarray(ee_pose, dtype=np.float64)
+        rec.log(_scene.EE, rr.Transform3D(translation=p[:3], quaternion=p[3:7]))
+    if joints is not None:
+        for body, (t, q) in _scene.arm_transforms(np.asarray(joints, dtype=np.float64)[None]).items():
+            rec.log(_scene.arm_path(body), rr.Transform3D(translation=t[0], quaternion=q[0]))
+    if cup is not None:
+        rec.log(_scene.CUP, rr.Transform3D(translation=np.asarray(cup, dtype=np.float64)))
+    if recording is not None:
+        rec.log(BUTTON, rr.Scalars(float(recording)))
 
 
 def _frames_of(session: SessionData, stamps: npt.NDArray[np.int64]) -> npt.NDArray[np.int64]:
@@ -72,134 +178,63 @@ def _times(rr: Any, session: SessionData, stamps: npt.NDArray[np.int64]) -> list
 
 def _log_twists(rr: Any, rec: Any, session: SessionData, twists: dict[str, Series]) -> None:
     for source, series in twists.items():
-        colour = SOURCES.get(source, (128, 128, 128))
-        for group, names in AXES.items():
-            path = f"twist/{group}/{source}"
-            cols = series.values[:, :3] if group == "linear" else series.values[:, 3:]
-            shades = [[int(c * s) for c in colour] for s in _SHADE]
-            rec.log(path, rr.SeriesLines(names=[f"{source} {n}" for n in names], colors=shades), static=True)
+        if source not in _STYLE:
+            colour = SOURCES.get(source, (128, 128, 128))
+            for axis in TWIST_AXES:
+                rec.log(twist_path(axis, source), rr.SeriesLines(names=[source], colors=[colour]), static=True)
+        stamps, values = break_gaps(series.stamps, series.values)
+        times = _times(rr, session, stamps)
+        for k, axis in enumerate(TWIST_AXES):
             rr.send_columns(
-                path,
-                indexes=_times(rr, session, series.stamps),
-                columns=rr.Scalars.columns(scalars=cols),
-                recording=rec,
+                twist_path(axis, source), indexes=times, columns=rr.Scalars.columns(scalars=values[:, k]), recording=rec
             )
 
 
-def _log_camera(rr: Any, rec: Any, session: SessionData) -> None:
+def _log_world(rr: Any, rec: Any, session: SessionData, arm: bool) -> None:
     rr.send_columns(
-        "camera/image",
+        _scene.IMAGE,
         indexes=_times(rr, session, session.image_stamps),
         columns=rr.EncodedImage.columns(blob=session.images, media_type=["image/jpeg"] * len(session.images)),
         recording=rec,
     )
-
-
-def _log_world(rr: Any, rec: Any, session: SessionData) -> None:
-    rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     if session.ee_pose is not None:
         p = session.ee_pose
         rec.log(
-            "world/ee_trajectory", rr.LineStrips3D([p.values[:, :3]], radii=0.002, colors=[(90, 90, 90)]), static=True
+            f"{_scene.WORLD}/ee_trajectory",
+            rr.LineStrips3D([p.values[:, :3]], radii=0.002, colors=[(90, 90, 90)]),
+            static=True,
         )
         rr.send_columns(
-            "world/ee",
+            _scene.EE,
             indexes=_times(rr, session, p.stamps),
             columns=rr.Transform3D.columns(translation=p.values[:, :3], quaternion=p.values[:, 3:7]),
             recording=rec,
         )
-        rec.log(
-            "world/ee/axes",
-            rr.Arrows3D(vectors=np.eye(3) * 0.08, colors=[(255, 0, 0), (0, 255, 0), (0, 0, 255)]),
-            static=True,
-        )
+    if arm and session.joints is not None:
+        times = _times(rr, session, session.joints.stamps)
+        for body, (t, q) in _scene.arm_transforms(session.joints.values).items():
+            rr.send_columns(
+                _scene.arm_path(body),
+                indexes=times,
+                columns=rr.Transform3D.columns(translation=t, quaternion=q),
+                recording=rec,
+            )
     if session.cup is not None:
-        from demotape.robot._mjcf import CUP_HEIGHT_M, CUP_RADIUS_M
-
         c = session.cup
         rr.send_columns(
-            "world/cup",
+            _scene.CUP,
             indexes=_times(rr, session, c.stamps),
             columns=rr.Transform3D.columns(translation=c.values),
             recording=rec,
         )
-        rec.log(
-            "world/cup/body",
-            rr.Cylinders3D(
-                lengths=[CUP_HEIGHT_M], radii=[CUP_RADIUS_M], centers=[[0, 0, CUP_HEIGHT_M / 2]], colors=[(217, 31, 26)]
-            ),
-            static=True,
-        )
-    workspace = session.metadata.get("safety_workspace")
-    if isinstance(workspace, dict):
-        _log_workspace(rr, rec, workspace)
-
-
-def _log_workspace(rr: Any, rec: Any, ws: dict[str, Any]) -> None:
-    """The safety volumes as translucent wireframes: spheres, cylinders, and planes as 1.6 m squares."""
-    colour = (120, 200, 255, 80)
-    spheres = ws.get("sphere", [])
-    if spheres:
-        rec.log(
-            "world/workspace/spheres",
-            rr.Ellipsoids3D(
-                centers=[s["center"] for s in spheres],
-                radii=[s["radius"] for s in spheres],
-                colors=[colour],
-                fill_mode="majorwireframe",
-            ),
-            static=True,
-        )
-    cylinders = ws.get("cylinder", [])
-    if cylinders:
-        quats = [_quat_z_to(np.asarray(c.get("axis", [0, 0, 1]), dtype=float)) for c in cylinders]
-        rec.log(
-            "world/workspace/cylinders",
-            rr.Cylinders3D(
-                centers=[c["center"] for c in cylinders],
-                lengths=[2 * c["half_length"] for c in cylinders],
-                radii=[c["radius"] for c in cylinders],
-                quaternions=quats,
-                colors=[colour],
-                fill_mode="majorwireframe",
-            ),
-            static=True,
-        )
-    planes = ws.get("plane", [])
-    if planes:
-        quats = [_quat_z_to(np.asarray(p["normal"], dtype=float)) for p in planes]
-        rec.log(
-            "world/workspace/planes",
-            rr.Boxes3D(
-                centers=[p["point"] for p in planes],
-                half_sizes=[[0.8, 0.8, 0.0005]] * len(planes),
-                quaternions=quats,
-                colors=[colour],
-                fill_mode="majorwireframe",
-            ),
-            static=True,
-        )
-
-
-def _quat_z_to(axis: npt.NDArray[np.float64]) -> list[float]:
-    """Quaternion (x, y, z, w) turning +z onto `axis`."""
-    a = axis / np.linalg.norm(axis)
-    z = np.array([0.0, 0.0, 1.0])
-    c = float(np.dot(z, a))
-    if c < -0.999999:
-        return [1.0, 0.0, 0.0, 0.0]
-    v = np.cross(z, a)
-    q = np.array([v[0], v[1], v[2], 1.0 + c])
-    return (q / np.linalg.norm(q)).tolist()
 
 
 def _log_button(rr: Any, rec: Any, session: SessionData) -> None:
     if session.button is None:
         return
     b = session.button
-    rec.log("recording", rr.SeriesLines(names=["record button"], colors=[(120, 120, 120)]), static=True)
     rr.send_columns(
-        "recording",
+        BUTTON,
         indexes=_times(rr, session, b.stamps),
         columns=rr.Scalars.columns(scalars=b.values[:, 0]),
         recording=rec,
@@ -217,57 +252,86 @@ def _log_button(rr: Any, rec: Any, session: SessionData) -> None:
         stamps.append(session.image_stamps[i])
     if texts:
         rr.send_columns(
-            "events",
+            EVENTS,
             indexes=_times(rr, session, np.array(stamps, dtype=np.int64)),
             columns=rr.TextLog.columns(text=texts, level=["INFO"] * len(texts)),
             recording=rec,
         )
     outcome = session.summary.get("outcome")
     if outcome is not None:
-        rec.log("events/outcome", rr.TextLog(f"trial outcome: {outcome}", level="INFO"), static=True)
+        rec.log(f"{EVENTS}/outcome", rr.TextLog(f"trial outcome: {outcome}", level="INFO"), static=True)
 
 
-def log_session(rec: Any, session: SessionData, policy_twists: npt.NDArray[np.float64] | None = None) -> None:
-    """Logs a session (and a policy's twist per camera frame, if given) into a Rerun recording."""
-    rr = _rr()
+def _image_size(session: SessionData) -> tuple[int, int]:
+    """(width, height) [px] from the metadata, else from the first frame."""
+    meta = session.metadata
+    if "camera_width" in meta and "camera_height" in meta:
+        return int(meta["camera_width"]), int(meta["camera_height"])
+    from .session import decode_rgb
+
+    h, w = decode_rgb(session.images[:1])[0].shape[:2]
+    return w, h
+
+
+def log_session(
+    rec: Any, session: SessionData, policy_twists: npt.NDArray[np.float64] | None = None, arm: bool = True
+) -> None:
+    """Logs a session (and a policy's twist per camera frame, if given) into a Rerun recording.
+
+    Args:
+        rec: the recording stream.
+        session: the session.
+        policy_twists: N x 6, one per camera frame.
+        arm: draw the arm from the joint states (when the session has them).
+    """
+    rr = rerun()
     twists = dict(session.twists)
     if policy_twists is not None:
         twists["policy"] = Series(session.image_stamps, np.asarray(policy_twists, dtype=np.float64))
-    _log_camera(rr, rec, session)
+    log_static(rec, session.metadata, _image_size(session), arm=arm and session.joints is not None)
+    _log_world(rr, rec, session, arm)
     _log_twists(rr, rec, session, twists)
-    _log_world(rr, rec, session)
     _log_button(rr, rec, session)
 
 
-def new_recording(name: str, recording_id: str | None = None) -> Any:
-    """A Rerun recording stream that does not touch the global one."""
-    rr = _rr()
-    return rr.RecordingStream("demotape", recording_id=recording_id or name)
-
-
 def view(
-    session_path: str | Path,
+    path: str | Path,
     policy_path: str | Path | None = None,
     save: str | Path | None = None,
     spawn: bool = False,
     serve: bool = False,
+    arm: bool = True,
 ) -> Path | None:
-    """Logs a session to Rerun: saved to `save` (.rrd), or a spawned viewer, or a gRPC server.
+    """Logs a session, a deploy run's directory or a study's directory to Rerun: saved to `save` (.rrd), or a
+    spawned viewer, or a gRPC server.
+
+    Args:
+        path: a session MCAP, a deploy output directory (report.json and trial MCAPs) or an experiment
+            directory (results.json).
+        policy_path: a checkpoint whose twist is shown per frame (sessions only).
+        save: the .rrd to write.
+        spawn: open a viewer instead.
+        serve: serve over gRPC instead.
+        arm: draw the arm from the joint states (sessions; off only to measure what it costs).
 
     Returns:
         The .rrd path when saving.
 
     Raises:
-        PlayerError: an unreadable session or policy, or an output that exists.
+        PlayerError: an unreadable input or policy, or an output that exists.
     """
+    out = None if save is None else Path(save)
+    if Path(path).is_dir():
+        if policy_path is not None:
+            raise PlayerError("--policy applies to a session file, not a directory")
+        from ._trials_view import view_dir
+
+        return view_dir(Path(path), out, spawn, serve)
     from .session import load_session, run_policy
 
-    out = None if save is None else Path(save)
-    if out is not None and out.exists():
+    if out is not None and out.exists():  # before the (slow) reading and policy run
         raise PlayerError(f"{out} exists; choose another name or delete it")
-    if out is not None and not out.parent.is_dir():
-        raise PlayerError(f"cannot write {out}: {out.parent} is not a directory")
-    session = load_session(session_path)
+    session = load_session(path, joints=arm)
     policy_twists = None
     if policy_path is not None:
         from demotape.trainer import Policy, TrainerError
@@ -277,27 +341,13 @@ def view(
         except TrainerError as err:
             raise PlayerError(str(err)) from None
         policy_twists = run_policy(policy, session)
-    rec = new_recording(session.path.stem, session.session_id)
-    bp = blueprint()
+    rec = new_recording("session", session.session_id)
+    bp = session_blueprint()
+
+    def fill() -> None:
+        log_session(rec, session, policy_twists, arm=arm)
+
     if out is None:
-        if spawn:
-            rec.spawn(default_blueprint=bp)
-        elif serve:
-            print(rec.serve_grpc(default_blueprint=bp))
-        log_session(rec, session, policy_twists)
-        rec.flush()
+        show(rec, bp, fill, spawn, serve)
         return None
-    tmp = out.with_name(out.name + ".part")
-    try:
-        try:
-            rec.save(str(tmp), default_blueprint=bp)
-        except RuntimeError as err:  # rerun reports I/O failures as RuntimeError
-            raise PlayerError(f"cannot write {out}: {err}") from None
-        log_session(rec, session, policy_twists)
-        rec.flush()
-        rec.disconnect()
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    tmp.replace(out)
-    return out
+    return save_rrd(out, rec, bp, fill)

@@ -73,3 +73,50 @@ def test_replay_refuses_to_overwrite_without_force(session: RecordResult, policy
         replay(config)
     replay(ReplayConfig((session.path,), policy_path, tmp_path / "out", force=True))
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["policy.mcap", "replay.rrd", "report.json"]
+
+
+def _series(rrd: Path, entity: str) -> tuple[np.ndarray, np.ndarray]:
+    """(stamps [ns], values) of one scalar entity of an .rrd, in time order."""
+    from rerun.chunk import RrdReader
+
+    stamps, values = [], []
+    for chunk in RrdReader(rrd).store().stream().to_chunks():
+        if chunk.entity_path == entity and not chunk.is_static:
+            batch = chunk.to_record_batch()
+            stamps += [int(t.value) for t in batch.column("session_time")]
+            values += [v[0] for v in batch.column("Scalars:scalars").to_pylist()]
+    order = np.argsort(stamps, kind="stable")
+    return np.array(stamps)[order], np.array(values, dtype=float)[order]
+
+
+@pytest.mark.parametrize("source", ["teleop", "policy"])
+def test_replay_series_have_no_sample_bridging_two_windows(
+    session: RecordResult, policy_path: Path, tmp_path: Path, source: str
+) -> None:
+    from demotape.player import load_session
+
+    result = replay(ReplayConfig((session.path,), policy_path, tmp_path / "out"))
+    data = load_session(session.path)
+    demo = dict(zip(data.image_stamps.tolist(), data.demo_index().tolist(), strict=True))
+    frame = {int(t): k for k, t in enumerate(data.image_stamps)}
+    assert session.demos > 1
+    for entity in [f"/replay/{axis}/{source}" for axis in ("vx", "wz")] + ["/replay/error"]:
+        stamps, values = _series(result.rrd_path, entity)
+        finite = np.isfinite(values)
+        assert finite.sum() == result.report["frames"], entity
+        joined = 0
+        for k in range(len(stamps) - 1):  # two neighbours in time that the plot joins by a line
+            if finite[k] and finite[k + 1]:
+                a, b = int(stamps[k]), int(stamps[k + 1])
+                assert demo[a] == demo[b] and frame[b] - frame[a] <= 3, (entity, a, b)
+                joined += 1
+        assert joined >= result.report["frames"] - 2 * session.demos, entity  # lines inside each window remain
+
+
+def test_a_shard_replay_draws_no_line_across_a_gap(shard: Path, policy_path: Path, tmp_path: Path) -> None:
+    result = replay(ReplayConfig((shard,), policy_path, tmp_path / "out"))
+    stamps, values = _series(result.rrd_path, "/replay/vy/teleop")
+    finite = np.isfinite(values)
+    assert finite.sum() == result.report["frames"]
+    steps = np.diff(stamps)[finite[:-1] & finite[1:]]
+    assert len(steps) and steps.max() <= 3 * np.median(steps)

@@ -1,0 +1,309 @@
+"""`demotape view DIR` of a deploy run (report.json and its trial MCAPs) or of a study (results.json).
+
+A deploy run: every trial's flange path in one 3-D scene, green for a success and red for a failure, with a
+moving marker per trial on the `trial_time` timeline (seconds since the trial's start), the goal region over
+the cup, each trial's offset from the cup axis over trial time, and a table of the trials, failures first.
+A study: its success-vs-minutes plot and results.md, and per shard (a tab each) its trials from every seed
+in the same way.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+import numpy.typing as npt
+
+from ._rr import new_recording, rerun, save_rrd, show
+from .errors import PlayerError
+
+OUTCOME_COLOURS = {True: (44, 160, 44), False: (214, 39, 40)}
+_GOAL_OFFSET_M = 0.025  # robot.GoalSpec's default max_offset_m; drawn as the plots' threshold line
+
+
+class Trial(NamedTuple):
+    """One trial of a deploy report with its flange path (stamps [ns], positions N x 3 [m], base frame)."""
+
+    label: str
+    row: dict[str, Any]
+    stamps: npt.NDArray[np.int64]
+    positions: npt.NDArray[np.float64]
+
+
+def _read_json(path: Path) -> dict[str, Any]:
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError) as err:
+        raise PlayerError(f"cannot read {path}: {err}") from None
+    if not isinstance(data, dict):
+        raise PlayerError(f"{path} is not a JSON object")
+    return data
+
+
+def _trajectory(path: Path) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]]:
+    """The flange positions of a deploy session, read from /robot/ee_pose alone."""
+    from demotape.recorder import McapStream, RecorderError, topics
+    from demotape.recorder.ros2 import deserialize
+
+    rows = []
+    try:
+        for m in McapStream(path, topics={topics.EE_POSE.name}):
+            if m.encoding == "cdr" and m.schema == topics.EE_POSE.msgtype:
+                p = deserialize(m.data, m.schema).pose.position
+                rows.append((m.log_time, p.x, p.y, p.z))
+    except RecorderError as err:
+        raise PlayerError(str(err)) from None
+    rows.sort()
+    return np.array([r[0] for r in rows], dtype=np.int64), np.array([r[1:] for r in rows]).reshape(-1, 3)
+
+
+def load_trials(folder: Path) -> tuple[dict[str, Any], list[Trial]]:
+    """A deploy run's report and its trials (each MCAP found where the report says, or beside the report).
+
+    Raises:
+        PlayerError: no deploy report in `folder`, or a trial's MCAP missing.
+    """
+    report = _read_json(folder / "report.json")
+    if report.get("kind") != "demotape.deploy":
+        raise PlayerError(f"{folder / 'report.json'} is not a deploy report (kind {report.get('kind')!r})")
+    trials = []
+    for row in report.get("trials", []):
+        path = Path(row["path"])
+        if not path.is_file():
+            path = folder / path.name  # the run was moved or copied
+        if not path.is_file():
+            raise PlayerError(f"trial {row['pose']} #{row['trial']}: no {Path(row['path']).name} in {folder}")
+        stamps, positions = _trajectory(path)
+        trials.append(Trial(f"{row['pose']}-{row['trial']}", row, stamps, positions))
+    return report, trials
+
+
+def _fmt(value: float | None, scale: float = 1.0, digits: int = 1) -> str:
+    return "-" if value is None else f"{value * scale:.{digits}f}"
+
+
+def trials_table(trials: list[Trial], title: str) -> str:
+    """A markdown table of the trials, failures first (the furthest from the goal on top)."""
+    ordered = sorted(trials, key=lambda t: (t.row["success"], -float(t.row["final_offset_m"])))
+    ok = sum(t.row["success"] for t in trials)
+    times = [t.row["time_to_goal_s"] for t in trials if t.row["time_to_goal_s"] is not None]
+    mean = f"; mean time to goal {np.mean(times):.1f} s" if times else ""
+    lines = [
+        f"### {title}",
+        "",
+        f"{ok} of {len(trials)} trials reached the goal{mean}.",
+        "",
+        "| trial | outcome | final offset [cm] | final tilt [deg] | time to goal [s] | ticks |",
+        "|---|---|---|---|---|---|",
+    ]
+    for t in ordered:
+        r = t.row
+        outcome = "success" if r["success"] else "**FAILURE**"
+        lines.append(
+            f"| {t.label} | {outcome} | {_fmt(r['final_offset_m'], 100)} | {_fmt(r['final_tilt_deg'])} "
+            f"| {_fmt(r['time_to_goal_s'])} | {r['steps']} |"
+        )
+    return "\n".join(lines)
+
+
+def _log_scene(rr: Any, rec: Any, root: str, cup_xy: tuple[float, float]) -> None:
+    """The world frame, the cup and the goal region above it (a translucent cylinder)."""
+    from demotape.robot import GoalSpec
+    from demotape.robot._mjcf import CUP_HEIGHT_M, CUP_RADIUS_M
+
+    goal = GoalSpec()
+    rec.log(root, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    rim = CUP_HEIGHT_M
+    rec.log(
+        f"{root}/cup",
+        rr.Cylinders3D(
+            lengths=[CUP_HEIGHT_M],
+            radii=[CUP_RADIUS_M],
+            centers=[[*cup_xy, rim / 2]],
+            colors=[(217, 31, 26)],
+            fill_mode="solid",
+        ),
+        static=True,
+    )
+    rec.log(
+        f"{root}/goal",
+        rr.Cylinders3D(
+            lengths=[goal.max_height_m - goal.min_height_m],
+            radii=[goal.max_offset_m],
+            centers=[[*cup_xy, rim + (goal.min_height_m + goal.max_height_m) / 2]],
+            colors=[(250, 220, 60, 160)],
+            fill_mode="majorwireframe",
+        ),
+        static=True,
+    )
+
+
+def log_trials(rr: Any, rec: Any, root: str, trials: list[Trial], cup_xy: tuple[float, float]) -> None:
+    """Each trial's path (static), a marker moving along it and its offset from the cup axis on trial_time."""
+    for t in trials:
+        colour = OUTCOME_COLOURS[bool(t.row["success"])]
+        path = f"{root}/world/trials/{t.label}"
+        rec.log(path, rr.LineStrips3D([t.positions], radii=0.0015, colors=[colour]), static=True)
+        rec.log(
+            f"{path}/start",
+            rr.Points3D([t.positions[0]], radii=0.006, colors=[colour], labels=[t.label], show_labels=False),
+            static=True,
+        )
+        seconds = (t.stamps - t.stamps[0]) / 1e9
+        times = [rr.TimeColumn("trial_time", duration=seconds)]
+        rr.send_columns(f"{path}/now", indexes=times, columns=rr.Points3D.columns(positions=t.positions), recording=rec)
+        rec.log(f"{path}/now", rr.Points3D.from_fields(radii=0.01, colors=[colour]), static=True)
+        offset = np.hypot(t.positions[:, 0] - cup_xy[0], t.positions[:, 1] - cup_xy[1]) * 100
+        rec.log(f"{root}/offset/{t.label}", rr.SeriesLines(names=[t.label], colors=[colour]), static=True)
+        rr.send_columns(
+            f"{root}/offset/{t.label}", indexes=times, columns=rr.Scalars.columns(scalars=offset), recording=rec
+        )
+    if trials:
+        end = max(float((t.stamps[-1] - t.stamps[0]) / 1e9) for t in trials)
+        rec.log(f"{root}/offset/goal", rr.SeriesLines(names=["goal 2.5 cm"], colors=[(250, 220, 60)]), static=True)
+        rr.send_columns(
+            f"{root}/offset/goal",
+            indexes=[rr.TimeColumn("trial_time", duration=[0.0, end])],
+            columns=rr.Scalars.columns(scalars=[_GOAL_OFFSET_M * 100] * 2),
+            recording=rec,
+        )
+
+
+def _trials_views(root: str, title: str) -> Any:
+    import rerun.blueprint as rrb
+
+    from ._scene import eye
+
+    return rrb.Horizontal(
+        rrb.Spatial3DView(
+            name=f"{title}: trials (green success, red failure)",
+            origin=f"{root}/world",
+            eye_controls=eye(position=(0.95, -0.75, 0.75), look_target=(0.45, 0.0, 0.3)),
+        ),
+        rrb.Vertical(
+            rrb.TextDocumentView(name=f"{title}: trials, failures first", origin=f"{root}/table"),
+            rrb.TimeSeriesView(
+                name="offset from the cup axis [cm] over trial time [s]",
+                origin=f"{root}/offset",
+                plot_legend=rrb.PlotLegend(visible=False),
+            ),
+            row_shares=[3, 2],
+        ),
+        column_shares=[3, 2],
+    )
+
+
+def _blueprint(*views: Any) -> Any:
+    import rerun.blueprint as rrb
+
+    return rrb.Blueprint(
+        *views,
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+        rrb.TimePanel(state="collapsed"),
+    )
+
+
+def _cup_xy(report: dict[str, Any]) -> tuple[float, float]:
+    cup = report.get("config", {}).get("cup_xy", (0.45, 0.0))
+    return float(cup[0]), float(cup[1])
+
+
+def _log_deploy(rec: Any, folder: Path) -> None:
+    rr = rerun()
+    report, trials = load_trials(folder)
+    cup = _cup_xy(report)
+    _log_scene(rr, rec, "deploy/world", cup)
+    log_trials(rr, rec, "deploy", trials, cup)
+    table = trials_table(trials, f"deploy run {folder.name}")
+    rec.log("deploy/table", rr.TextDocument(table, media_type=rr.MediaType.MARKDOWN), static=True)
+
+
+def _study_trials(folder: Path, row: dict[str, Any]) -> tuple[dict[str, Any] | None, list[Trial]]:
+    """Every seed's default-pose trials of one shard (labels prefixed by the seed)."""
+    report, out = None, []
+    for seed in row.get("seeds", []):
+        run = folder / "deploy" / row["name"] / f"seed-{seed['seed']}" / "default"
+        if not (run / "report.json").is_file():
+            continue
+        report, trials = load_trials(run)
+        out += [t._replace(label=f"s{seed['seed']}-{t.label}") for t in trials]
+    return report, out
+
+
+def _log_results(rr: Any, rec: Any, folder: Path) -> None:
+    """The study's own success-vs-minutes plot (success_vs_minutes.png) and its results.md tables."""
+    png = folder / "success_vs_minutes.png"
+    if png.is_file():
+        rec.log("study/success", rr.EncodedImage(path=png), static=True)
+    md = folder / "results.md"
+    text = md.read_text() if md.is_file() else f"no results.md in {folder}"
+    rec.log("study/results", rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN), static=True)
+
+
+def _log_study(rec: Any, folder: Path, results: dict[str, Any]) -> None:
+    rr = rerun()
+    rows = results.get("rows", [])
+    _log_results(rr, rec, folder)
+    for row in rows:
+        report, trials = _study_trials(folder, row)
+        root = f"study/{row['name']}"
+        cup = _cup_xy(report or {})
+        _log_scene(rr, rec, f"{root}/world", cup)
+        log_trials(rr, rec, root, trials, cup)
+        title = f"{row['name']} ({row['minutes']:g} demo minutes, {row.get('images', '?')} images), default poses"
+        rec.log(
+            f"{root}/table", rr.TextDocument(trials_table(trials, title), media_type=rr.MediaType.MARKDOWN), static=True
+        )
+
+
+def _study_blueprint(rows: list[dict[str, Any]]) -> Any:
+    import rerun.blueprint as rrb
+
+    # The curve is the study's own plot, an image: a time-series view plots over the active timeline, and
+    # that is trial_time for the trials below.
+    curve = rrb.Horizontal(
+        rrb.Spatial2DView(name="success rate over demo minutes", origin="study/success"),
+        rrb.TextDocumentView(name="results.md", origin="study/results"),
+    )
+    tabs = [_trials_views(f"study/{r['name']}", r["name"]) for r in rows]
+    for tab, row in zip(tabs, rows, strict=True):
+        tab.name = row["name"]
+    return _blueprint(rrb.Vertical(curve, rrb.Tabs(*tabs), row_shares=[2, 3]))
+
+
+def view_dir(folder: Path, out: Path | None, spawn: bool, serve: bool) -> Path | None:
+    """Logs a deploy run's or a study's directory (see the module docstring).
+
+    Raises:
+        PlayerError: the directory holds neither a deploy report nor study results, or a file is unreadable.
+    """
+    if (folder / "report.json").is_file():
+        kind = "deploy"
+        bp = _blueprint(_trials_views("deploy", folder.name))
+
+        def fill() -> None:
+            _log_deploy(rec, folder)
+
+    elif (folder / "results.json").is_file():
+        kind = "experiment"
+        results = _read_json(folder / "results.json")
+        bp = _study_blueprint(results.get("rows", []))
+
+        def fill() -> None:
+            _log_study(rec, folder, results)
+
+    else:
+        raise PlayerError(
+            f"{folder} is neither a deploy run (report.json) nor a study (results.json); "
+            "`demotape view` takes a session .mcap, a deploy --out directory or an experiment --out directory"
+        )
+    rec = new_recording(kind, folder.resolve().name)
+    if out is None:
+        show(rec, bp, fill, spawn, serve)
+        return None
+    if out.exists():
+        raise PlayerError(f"{out} exists; choose another name or delete it")
+    return save_rrd(out, rec, bp, fill)
