@@ -217,7 +217,10 @@ def _log_deploy(rec: Any, folder: Path) -> None:
     cup = _cup_xy(report)
     _log_scene(rr, rec, "deploy/world", cup)
     log_trials(rr, rec, "deploy", trials, cup)
-    table = trials_table(trials, f"deploy run {folder.name}")
+    config = report.get("config", {})
+    policy = "/".join(Path(str(config.get("policy", "?"))).parts[-3:])
+    poses = config.get("poses") or "default"
+    table = trials_table(trials, f"deploy run {folder.name}: policy {policy}, poses {poses}")
     rec.log("deploy/table", rr.TextDocument(table, media_type=rr.MediaType.MARKDOWN), static=True)
 
 
