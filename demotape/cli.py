@@ -308,13 +308,15 @@ def _add_export(sub: Any) -> None:
 def _add_view(sub: Any) -> None:
     p = sub.add_parser(
         "view",
-        help="log a session (and a policy's outputs) to Rerun with a default layout",
-        description="Logs a session to Rerun: the camera (JPEG passed through), teleop/safety/applied/policy twists "
-        "as time series (one panel for linear, one for angular), the 3-D world (end-effector trajectory and pose, "
-        "cup, safety workspace), the record button and demo boundaries; timelines session_time and frame. With "
-        "--policy the policy runs on every frame and its twist is shown beside the teacher's.",
+        help="log a session, a deploy run or a study to Rerun with a default layout",
+        description="Logs a session to Rerun: the camera (JPEG passed through) and, in the 3-D world, the arm from "
+        "the joint states, the camera as a pinhole with its image, the end-effector path, cup and safety workspace; "
+        "teleop/safety/applied/policy twists one plot per axis; the record button and demo boundaries; timelines "
+        "session_time and frame. With --policy the policy runs on every frame and its twist is shown beside the "
+        "teacher's. A deploy --out directory shows every trial (failures first, paths coloured by outcome); an "
+        "experiment --out directory its success curve and each shard's trials.",
     )
-    p.add_argument("session", type=Path, metavar="SESSION.mcap")
+    p.add_argument("session", type=Path, metavar="SESSION.mcap|DIR")
     p.add_argument("--policy", type=Path, metavar="RUN/model.pt", help="also show this policy's twist per frame")
     out = p.add_mutually_exclusive_group()
     out.add_argument("--save", type=Path, metavar="OUT.rrd", help="write an .rrd file (default: SESSION.rrd)")
@@ -641,7 +643,8 @@ def _cmd_view(args: argparse.Namespace) -> int:
 
     save = args.save
     if save is None and not (args.spawn or args.serve):
-        save = args.session.with_suffix(".rrd")
+        path = args.session
+        save = path.parent / f"{path.name}.rrd" if path.is_dir() else path.with_suffix(".rrd")
     out = view(args.session, policy_path=args.policy, save=save, spawn=args.spawn, serve=args.serve)
     if out is not None:
         print(out)
