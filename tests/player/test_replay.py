@@ -120,3 +120,17 @@ def test_a_shard_replay_draws_no_line_across_a_gap(shard: Path, policy_path: Pat
     assert finite.sum() == result.report["frames"]
     steps = np.diff(stamps)[finite[:-1] & finite[1:]]
     assert len(steps) and steps.max() <= 3 * np.median(steps)
+
+
+def test_replay_legends_name_their_entities(session: RecordResult, policy_path: Path, tmp_path: Path) -> None:
+    from rerun.chunk import RrdReader
+
+    result = replay(ReplayConfig((session.path,), policy_path, tmp_path / "out"))
+    names = {}
+    for chunk in RrdReader(result.rrd_path).store().stream().to_chunks():
+        batch = chunk.to_record_batch()
+        if chunk.is_static and "SeriesLines:names" in batch.schema.names:
+            names[chunk.entity_path] = batch.column("SeriesLines:names").to_pylist()[0]
+    for axis in ("vx", "vy", "vz", "wx", "wy", "wz"):
+        for source in ("teleop", "policy"):
+            assert names[f"/replay/{axis}/{source}"] == [source]  # the entity says teleop, so does the legend

@@ -232,3 +232,14 @@ def test_view_refuses_to_overwrite_and_reports_bad_inputs(session: RecordResult,
         load_session(bad)
     with pytest.raises(PlayerError, match="neither a deploy run"):
         view(tmp_path, save=tmp_path / "d.rrd")
+
+
+def test_the_cli_saves_a_directorys_view_beside_it(deploy_dir: Path, tmp_path: Path) -> None:
+    run = tmp_path / "run-0.3"  # a dot in the name is not a suffix to replace
+    shutil.copytree(deploy_dir, run)
+    done = subprocess.run(
+        [sys.executable, "-m", "demotape", "view", str(run)], capture_output=True, text=True, timeout=300
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == str(tmp_path / "run-0.3.rrd")
+    _verify(tmp_path / "run-0.3.rrd")
