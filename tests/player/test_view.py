@@ -154,6 +154,8 @@ def test_views_of_different_kinds_opened_together_keep_their_own_layouts(
         replay(ReplayConfig((session.path,), policy_path, tmp_path / "replay")).rrd_path,
         view(deploy_dir, save=tmp_path / "deploy.rrd"),
     ]
+    for path in files:
+        _verify(path)
     # What one viewer holds with the three files open: `rerun rrd merge` puts their stores side by side.
     merged = tmp_path / "all.rrd"
     with open(merged, "wb") as f:
