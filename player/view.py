@@ -87,9 +87,16 @@ def session_blueprint() -> Any:
     )
 
 
-def blueprint() -> Any:
-    """The session layout (kept for callers of the first API; see `session_blueprint`)."""
+def blueprint(title: str = "demotape session") -> Any:
+    """The session layout (the first API's name; the title is no longer used): see `session_blueprint`."""
     return session_blueprint()
+
+
+# The first API's names, kept so callers written against it (player/live.py of issue #12) still import;
+# new code logs through log_static / log_tick, whose entity paths the session blueprint shows.
+AXES = {"linear": TWIST_AXES[:3], "angular": TWIST_AXES[3:]}
+_rr = rerun
+_log_workspace = _scene.log_workspace
 
 
 def log_static(rec: Any, metadata: dict[str, Any], image_size: tuple[int, int], arm: bool = True) -> None:
