@@ -14,8 +14,10 @@ import numpy as np
 
 from demotape.recorder import Tick
 
+from . import _scene
+from ._rr import rerun
 from .errors import PlayerError
-from .view import AXES, SOURCES, _log_workspace, _rr, blueprint
+from .view import TWIST_AXES, log_static, session_blueprint, twist_path
 
 VIEW_MODES = ("spawn", "serve", "none")
 
@@ -45,11 +47,11 @@ class LiveView:
     ) -> None:
         if mode not in ("spawn", "serve"):
             raise PlayerError(f"live view mode must be spawn or serve, got {mode!r}")
-        rr = self._rr = _rr()
-        self.rec = rr.RecordingStream("demotape_live", recording_id=name)
+        rr = self._rr = rerun()
+        self.rec = rr.RecordingStream("demotape-live", recording_id=name)
         self.url: str | None = None
         self.web_url: str | None = None
-        bp = blueprint(f"{name} (live)")
+        bp = session_blueprint()
         if mode == "spawn":
             self.rec.spawn(default_blueprint=bp)
         else:
@@ -57,34 +59,8 @@ class LiveView:
             if web_port != 0:
                 rr.serve_web_viewer(web_port=web_port, open_browser=False, connect_to=self.url)
                 self.web_url = f"http://localhost:{web_port or 9090}/?url={self.url}"
-        self.rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-        self.rec.log("recording", rr.SeriesLines(names=["record button"], colors=[(120, 120, 120)]), static=True)
-        for source, colour in SOURCES.items():
-            for group, names in AXES.items():
-                shades = [[int(c * s) for c in colour] for s in (1.0, 0.7, 0.45)]
-                self.rec.log(
-                    f"twist/{group}/{source}",
-                    rr.SeriesLines(names=[f"{source} {n}" for n in names], colors=shades),
-                    static=True,
-                )
-        self.rec.log(
-            "world/ee/axes",
-            rr.Arrows3D(
-                vectors=[[0.08, 0, 0], [0, 0.08, 0], [0, 0, 0.08]], colors=[(255, 0, 0), (0, 255, 0), (0, 0, 255)]
-            ),
-            static=True,
-        )
-        from demotape.robot._mjcf import CUP_HEIGHT_M, CUP_RADIUS_M
-
-        self.rec.log(
-            "world/cup/body",
-            rr.Cylinders3D(
-                lengths=[CUP_HEIGHT_M], radii=[CUP_RADIUS_M], centers=[[0, 0, CUP_HEIGHT_M / 2]], colors=[(217, 31, 26)]
-            ),
-            static=True,
-        )
-        if workspace is not None:
-            _log_workspace(rr, self.rec, workspace)
+        self._workspace = workspace
+        self._static_done = False
         self._frame = 0
         self._cup: tuple[float, float, float] | None = None
         self._pending: list[Tick] = []
@@ -95,11 +71,16 @@ class LiveView:
         """Logs one tick (the TickWriter observer signature): the camera frame at once, the rest in batches
         of `batch` ticks through `send_columns` (a few calls per batch instead of a dozen per tick)."""
         rr, rec = self._rr, self.rec
+        if not self._static_done:  # the camera's size comes with the first tick
+            height, width = (224, 224) if tick.image is None else tick.image.shape[:2]
+            meta = {} if self._workspace is None else {"safety_workspace": self._workspace}
+            log_static(rec, meta, (width, height))
+            self._static_done = True
         if jpeg is not None:
             rec.set_time("session_time", timestamp=tick.stamp * 1e-9)
             rec.set_time("frame", sequence=self._frame)
             self._frame += 1
-            rec.log("camera/image", rr.EncodedImage(contents=jpeg, media_type="image/jpeg"))
+            rec.log(_scene.IMAGE, rr.EncodedImage(contents=jpeg, media_type="image/jpeg"))
         self._pending.append(tick)
         self.ticks += 1
         if len(self._pending) >= self.batch or tick.events:
@@ -129,6 +110,13 @@ class LiveView:
             indexes=times,
             columns=rr.Transform3D.columns(translation=poses[:, :3], quaternion=poses[:, 3:7]),
         )
+        joints = np.array([t.joints.position for t in ticks], dtype=np.float64)
+        for body, (translation, quat) in _scene.arm_transforms(joints).items():
+            rec.send_columns(
+                _scene.arm_path(body),
+                indexes=times,
+                columns=rr.Transform3D.columns(translation=translation, quaternion=quat),
+            )
         for t in ticks:
             if t.cup is not None and t.cup != self._cup:
                 rec.set_time("session_time", timestamp=t.stamp * 1e-9)
@@ -140,8 +128,10 @@ class LiveView:
 
     def _send_twists(self, source: str, times: list[Any], values: np.ndarray) -> None:
         rr = self._rr
-        for group, cols in (("linear", values[:, :3]), ("angular", values[:, 3:])):
-            self.rec.send_columns(f"twist/{group}/{source}", indexes=times, columns=rr.Scalars.columns(scalars=cols))
+        for k, axis in enumerate(TWIST_AXES):
+            self.rec.send_columns(
+                twist_path(axis, source), indexes=times, columns=rr.Scalars.columns(scalars=values[:, k])
+            )
 
     def close(self) -> None:
         """Sends what is buffered and flushes (a served stream stays up until the process exits)."""

@@ -53,8 +53,8 @@ def test_served_session_streams_its_entities_to_a_client(tmp_path: Path) -> None
         warnings.simplefilter("ignore")  # a stream saved by a client has no footer; it is read by scanning
         for chunk in RrdReader(client_rrd).stream().to_chunks():
             rows[str(chunk.entity_path)] = rows.get(str(chunk.entity_path), 0) + chunk.num_rows
-    assert rows.get("/camera/image") == result.frames == 60
+    assert rows.get("/world/ee/camera/image") == result.frames == 60
     # 60 ticks plus the one static row that names and colours the series
-    assert rows.get("/twist/linear/teleop") == 61 and rows.get("/recording") == 61
+    assert rows.get("/twist/vx/teleop") == 61 and rows.get("/world/arm/link3") == 60 and rows.get("/recording") == 61
     assert rows.get("/world/ee") == 60 and "/world/workspace" not in rows  # no workspace given here
     assert rows.get("/events", 0) >= 5  # device lost / back, demo start / end / start
