@@ -450,6 +450,30 @@ def _add_experiment(sub: Any) -> None:
         metavar="N",
         help="training runs per shard (seeds SEED ... SEED+N-1): results.md gives the mean and range (default: 1)",
     )
+    p.add_argument(
+        "--executor",
+        choices=("local", "ray"),
+        default="local",
+        help="local: the stages on this machine; ray: each stage a Ray task on a Ray instance started here or "
+        "on --ray-address (pip install 'demotape[ray]'); the same results either way (default: local)",
+    )
+    p.add_argument(
+        "--ray-address", metavar="ADDR", help="a Ray cluster to run on ('auto', HOST:6379, ray://HOST:10001)"
+    )
+    p.add_argument(
+        "--workers",
+        type=int,
+        metavar="N",
+        help="local: run tasks in N processes (default: 1, this process); ray: the cores of the Ray instance "
+        "started here (default: all)",
+    )
+    p.add_argument(
+        "--train-cpus",
+        type=int,
+        metavar="N",
+        help="cores (and torch threads) each training asks for (default: what a local run trains with)",
+    )
+    p.add_argument("--train-gpus", type=float, default=0.0, metavar="N", help="GPUs each training asks for (ray)")
     p.set_defaults(func=_cmd_experiment)
 
 
@@ -705,9 +729,13 @@ def _cmd_quickstart(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cmd_experiment(args: argparse.Namespace) -> int:
-    from demotape.player import ExperimentConfig, experiment
+_POSE_SETS = (("default", "success"), ("holdout", "held-out poses"))
 
+
+def _cmd_experiment(args: argparse.Namespace) -> int:
+    from demotape.player import ExecutorConfig, ExperimentConfig, experiment
+
+    executor = ExecutorConfig(args.executor, args.ray_address, args.workers, args.train_cpus, args.train_gpus)
     config = ExperimentConfig(
         out_dir=args.out,
         preset=args.preset,
@@ -716,11 +744,12 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
         seed=args.seed,
         seeds=args.seeds,
         holdout_poses=None if args.holdout_poses == "none" else args.holdout_poses,
+        executor=executor,
     )
     rows = experiment(config, say=lambda line: print(line, file=sys.stderr))
     for r in rows:
-        held = f", held-out poses {100 * r['holdout']['success_rate_mean']:.0f}%" if "holdout" in r else ""
-        print(f"{r['name']}: {r['images']} images, success {100 * r['default']['success_rate_mean']:.0f}%{held}")
+        rates = [f"{what} {100 * r[key]['success_rate_mean']:.0f}%" for key, what in _POSE_SETS if key in r]
+        print(f"{r['name']}: {r['images']} images, {', '.join(rates) or 'no result (results.md: failed tasks)'}")
     print(args.out / "results.md")
     return 0
 

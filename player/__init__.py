@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from ._executor import ExecutorConfig
 from .deploy import DEFAULT_POSES, DeployConfig, TrialResult, deploy, load_poses
 from .errors import PlayerError
 from .experiment import PRESETS, ExperimentConfig, experiment
@@ -13,6 +14,7 @@ from .view import blueprint, log_session, view
 __all__ = [
     "DEFAULT_POSES",
     "DeployConfig",
+    "ExecutorConfig",
     "ExperimentConfig",
     "PRESETS",
     "PlayerError",

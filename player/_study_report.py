@@ -54,8 +54,14 @@ def stage_table(times: dict[str, float]) -> list[str]:
     return lines
 
 
-def write_results(config: ExperimentConfig, rows: list[dict[str, Any]], times: dict[str, float]) -> None:
-    """Writes out_dir/results.json, results.md and success_vs_minutes.png (each atomically)."""
+def write_results(
+    config: ExperimentConfig,
+    rows: list[dict[str, Any]],
+    times: dict[str, float],
+    failures: list[dict[str, str]] | None = None,
+) -> None:
+    """Writes out_dir/results.json, results.md and success_vs_minutes.png (each atomically); `failures` are
+    the tasks that failed on a worker ({"task", "error"}), listed in both."""
     s = config.settings()
     out = config.out_dir
     results = {
@@ -65,6 +71,7 @@ def write_results(config: ExperimentConfig, rows: list[dict[str, Any]], times: d
         "trials_per_pose": config.trials,
         "rows": rows,
         "stage_seconds": times,
+        "failures": failures or [],
     }
     write_text_atomic(out / "results.json", json.dumps(results, indent=2) + "\n")
     seeds = config.train_seeds()
@@ -95,6 +102,7 @@ def write_results(config: ExperimentConfig, rows: list[dict[str, Any]], times: d
         "",
         "The paper reports success lowest at 4 minutes, rising with demo time, and 100% at 16 and 20.",
         "",
+        *_failure_lines(failures or []),
         "## Where the time went",
         "",
         *stage_table(times),
@@ -103,6 +111,22 @@ def write_results(config: ExperimentConfig, rows: list[dict[str, Any]], times: d
     ]
     write_text_atomic(out / "results.md", "\n".join(lines))
     _plot(config, rows)
+
+
+def _failure_lines(failures: list[dict[str, str]]) -> list[str]:
+    if not failures:
+        return []
+    lines = [
+        "## Tasks that failed",
+        "",
+        "Each failed twice on a worker; the cells they feed are missing above. A rerun of the same command runs "
+        "them again.",
+        "",
+        "| task | error |",
+        "|---|---|",
+    ]
+    lines += [f"| {f['task']} | {f['error'].replace('|', '/')} |" for f in failures]
+    return [*lines, ""]
 
 
 def _plot(config: ExperimentConfig, rows: list[dict[str, Any]]) -> None:

@@ -45,6 +45,7 @@ from demotape.robot import (
 )
 from demotape.robot._geometry import rotvec_to_matrix
 
+from ._executor import ExecutorConfig
 from .errors import PlayerError
 
 # The paper's protocol: the cup fixed, 9 start poses, 5 close to the cup and 4 further away. Each pose is the
@@ -324,13 +325,27 @@ def run_trial(config: DeployConfig, policy: Any, pose: dict[str, Any], trial: in
     )
 
 
-def deploy(config: DeployConfig, progress: Callable[[str, int, int], None] | None = None) -> dict[str, Any]:
+def deploy(
+    config: DeployConfig,
+    progress: Callable[[str, int, int], None] | None = None,
+    executor: ExecutorConfig | None = None,
+) -> dict[str, Any]:
     """Runs every pose x trial, records each trial, writes out_dir/report.json; returns the report.
 
+    Args:
+        config: the deployment.
+        progress: called as progress("trials", done, total).
+        executor: where the trials run (None: config.workers processes here, each with an equal share of the
+            cores; one is this process).
+
     Raises:
-        PlayerError: an unreadable policy or pose file, an unreachable start pose, or an existing report.
+        PlayerError: an unreadable policy or pose file, an unreachable start pose, an existing report, or a
+            trial that failed twice on a worker.
     """
     from demotape.trainer import Policy, TrainerError
+
+    from ._executor import run_tasks, threads_per_worker
+    from ._trials import remember, trial_tasks
 
     report_path = config.out_dir / "report.json"
     if report_path.exists() and not config.force:
@@ -344,24 +359,30 @@ def deploy(config: DeployConfig, progress: Callable[[str, int, int], None] | Non
         config.out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as err:
         raise PlayerError(f"cannot create {config.out_dir}: {err.strerror}") from None
-    work = [(pose, trial) for pose in poses for trial in range(config.trials)]
-    total = len(work)
-    if progress:
-        progress("trials", 0, total)
-    if config.workers > 1:
-        from ._trial_pool import run_trials
+    executor = executor or ExecutorConfig(workers=config.workers)
+    remember(config, policy)  # trials run in this process use it as it is
+    threads = 1 if executor.kind == "ray" else threads_per_worker(executor.workers or 1)
+    *trials, _ = trial_tasks(config, poses, "deploy", None if executor.inline() else threads)
+    results: list[TrialResult] = []
 
-        done = list(run_trials(config, work, lambda n: progress("trials", n, total) if progress else None))
-        order = {(p["name"], t): k for k, (p, t) in enumerate(work)}
-        results = sorted(done, key=lambda r: order[(r.pose, r.trial)])
-    else:
-        results = []
-        for pose, trial in work:
-            results.append(run_trial(config, policy, pose, trial))
-            if progress:
-                progress("trials", len(results), total)
-    report = _report(config, poses, results)
-    write_text_atomic(report_path, json.dumps(report, indent=2) + "\n")
+    def done(task: Any, result: TrialResult, seconds: float) -> None:
+        results.append(result)
+        if progress:
+            progress("trials", len(results), len(trials))
+
+    if progress:
+        progress("trials", 0, len(trials))
+    failed = run_tasks(trials, executor, done, say=lambda line: None)
+    if failed:
+        raise PlayerError(f"{len(failed)} of {len(trials)} trials failed twice; {failed[0].key}: {failed[0].error}")
+    return finish(config, poses, results)
+
+
+def finish(config: DeployConfig, poses: list[dict[str, Any]], results: list[TrialResult]) -> dict[str, Any]:
+    """The report of `results` (in any order) in pose and trial order, written to out_dir/report.json."""
+    order = {(p["name"], t): k * config.trials + t for k, p in enumerate(poses) for t in range(config.trials)}
+    report = _report(config, poses, sorted(results, key=lambda r: order[(r.pose, r.trial)]))
+    write_text_atomic(config.out_dir / "report.json", json.dumps(report, indent=2) + "\n")
     return report
 
 

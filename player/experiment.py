@@ -15,7 +15,6 @@ session id or the clock: the same command gives the same study, trial for trial.
 from __future__ import annotations
 
 import json
-import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -27,8 +26,10 @@ from demotape.recorder import RecordConfig, record_session
 from demotape.robot import TeacherConfig
 from demotape.trainer import TrainConfig, train
 
+from ._executor import ExecutorConfig, Failed, Need, Task, run_tasks
 from ._study_report import write_results
-from .deploy import DeployConfig, deploy
+from ._trials import trial_tasks
+from .deploy import DeployConfig, load_poses
 from .errors import PlayerError
 
 STAGES = "stages.json"
@@ -126,6 +127,7 @@ class ExperimentConfig:
         holdout_poses: a second pose set the shards in `holdout_minutes` are also deployed from (None: none).
         holdout_minutes: which shards are deployed from `holdout_poses` too.
         overrides: Preset fields to change.
+        executor: where the stages run (this process, local processes, or Ray) and what each asks for.
     """
 
     out_dir: Path
@@ -139,6 +141,7 @@ class ExperimentConfig:
     holdout_poses: Path | str | None = "holdout"
     holdout_minutes: tuple[float, ...] = (16.0, 20.0)
     overrides: dict[str, Any] = field(default_factory=dict)
+    executor: ExecutorConfig = field(default_factory=ExecutorConfig)
 
     def __post_init__(self) -> None:
         if self.preset not in PRESETS:
@@ -156,73 +159,103 @@ class ExperimentConfig:
 
 
 class _Stages:
-    """Wall time of every stage, kept in out_dir/stages.json so a resumed study keeps its earlier times."""
+    """Wall time of every stage, kept in out_dir/stages.json so a resumed study keeps its earlier times. A
+    deployment's time is its trials' and its report's, summed: what it takes in sequence, wherever it ran."""
 
     def __init__(self, out: Path) -> None:
         self.path = out / STAGES
         self.times: dict[str, float] = json.loads(self.path.read_text()) if self.path.exists() else {}
+        self.timed: set[str] = set()  # the stages timed in this run (a stage run again starts from 0)
 
-    def run(self, name: str, work: Callable[[], Any]) -> Any:
-        start = time.perf_counter()
-        result = work()
-        self.times[name] = round(time.perf_counter() - start, 2)
+    def add(self, name: str, seconds: float) -> None:
+        earlier = self.times.get(name, 0.0) if name in self.timed else 0.0
+        self.times[name] = round(earlier + seconds, 2)
+        self.timed.add(name)
         write_text_atomic(self.path, json.dumps(self.times, indent=2) + "\n")
-        return result
 
 
-def _record(config: ExperimentConfig, stages: _Stages, say: Callable[[str], None]) -> Path:
+def _record(config: ExperimentConfig, tasks: list[Task], say: Callable[[str], None]) -> Path | Need:
     folder = config.out_dir / "recordings"
     done = sorted(folder.glob("teleop-*.mcap")) if folder.exists() else []
     if done:
         say(f"1/5 recording: done ({done[0].name})")
         return done[0]
+    note = f"1/5 recording {max(config.minutes):g} minutes of demonstrations"
+    tasks.append(Task("record", _record_task, (config,), stage="record", note=note))
+    return Need("record")
+
+
+def _record_task(config: ExperimentConfig, *, say: Callable[[str], None]) -> Path:
+    folder = config.out_dir / "recordings"
     for stale in folder.glob("*.part") if folder.exists() else []:
         stale.unlink()  # a killed recording: start the session over, the study needs it whole
-    say(f"1/5 recording {max(config.minutes):g} minutes of demonstrations")
     teacher = TeacherConfig(perturb=config.settings().perturb)
     record = RecordConfig(out_dir=folder, minutes=max(config.minutes), seed=config.seed, teacher=teacher)
-    return Path(stages.run("record", lambda: record_session(record).path))
+    return record_session(record).path
 
 
-def _slice(config: ExperimentConfig, session: Path, stages: _Stages, say: Callable[[str], None]) -> list[Path]:
+def _slice(config: ExperimentConfig, session: Path | Need, tasks: list[Task], say: Callable[[str], None]) -> list[Path]:
     folder = config.out_dir / "shards"
-    names = [SliceConfig((session,), folder, config.minutes).shard_name(m) for m in config.minutes]
+    # The names depend on the settings, not on the session (which may not be recorded yet).
+    names = [SliceConfig((Path("session.mcap"),), folder, config.minutes).shard_name(m) for m in config.minutes]
     paths = [folder / n for n in names]
     if all((p / "manifest.json").exists() for p in paths):
         say("2/5 slicing: done")
         return paths
-    say(f"2/5 slicing {', '.join(names)} at {config.settings().fps:g} images per recorded second")
-    sliced = SliceConfig((session,), folder, config.minutes, fps=config.settings().fps, seed=config.seed, force=True)
-    stages.run("slice", lambda: slice_sessions(sliced, warn=lambda line: say(f"    warning: {line}")))
+    note = f"2/5 slicing {', '.join(names)} at {config.settings().fps:g} images per recorded second"
+    tasks.append(Task("slice", _slice_task, (config, session), stage="slice", note=note))
     return paths
 
 
-def _train(config: ExperimentConfig, shard: Path, seed: int, stages: _Stages, say: Callable[[str], None]) -> Path:
-    run = config.out_dir / "runs" / shard.name / f"seed-{seed}"
+def _slice_task(config: ExperimentConfig, session: Path, *, say: Callable[[str], None]) -> None:
     s = config.settings()
-    state = run / "state.json"
-    weights = run / ("last.pt" if s.checkpoint == "last" else "model.pt")
+    sliced = SliceConfig((session,), config.out_dir / "shards", config.minutes, fps=s.fps, seed=config.seed, force=True)
+    slice_sessions(sliced, warn=lambda line: say(f"    warning: {line}"))
+
+
+def _weights(config: ExperimentConfig, shard: str, seed: int) -> Path:
+    run = config.out_dir / "runs" / shard / f"seed-{seed}"
+    return run / ("last.pt" if config.settings().checkpoint == "last" else "model.pt")
+
+
+def _train(
+    config: ExperimentConfig, shard: Path, seed: int, tasks: list[Task], say: Callable[[str], None]
+) -> Path | Need:
+    state = config.out_dir / "runs" / shard.name / f"seed-{seed}" / "state.json"
     label = f"{shard.name} seed {seed}"
     if state.exists() and json.loads(state.read_text()).get("complete"):
         say(f"3/5 training {label}: done")
-        return weights
-    resume = (run / "last.pt").exists()
-    say(f"3/5 training {label}{' (resuming)' if resume else ''}: {s.epochs} epochs at {s.image_size} px")
-    train_config = s.train_config(shard, run, seed=seed, resume=resume, force=not resume)
-    stages.run(f"train/{shard.name}/seed-{seed}", lambda: train(train_config, say=lambda line: say(f"    {line}")))
-    write_text_atomic(state, json.dumps({"complete": True}))
-    return weights
+        return _weights(config, shard.name, seed)
+    s = config.settings()
+    resume = (state.parent / "last.pt").exists()
+    note = f"3/5 training {label}{' (resuming)' if resume else ''}: {s.epochs} epochs at {s.image_size} px"
+    key = f"train/{shard.name}/seed-{seed}"
+    threads = config.executor.training_threads()
+    after = tuple(t.key for t in tasks if t.key == "slice")
+    args = (config, shard, seed)
+    gpus = config.executor.train_gpus
+    tasks.append(Task(key, _train_task, args, key, threads, gpus, threads, after, note))
+    return Need(key)
+
+
+def _train_task(config: ExperimentConfig, shard: Path, seed: int, *, say: Callable[[str], None]) -> Path:
+    run = config.out_dir / "runs" / shard.name / f"seed-{seed}"
+    resume = (run / "last.pt").exists()  # here, not when planned: a retried task resumes its first attempt
+    train_config = config.settings().train_config(shard, run, seed=seed, resume=resume, force=not resume)
+    train(train_config, say=lambda line: say(f"    {line}"))
+    write_text_atomic(run / "state.json", json.dumps({"complete": True}))
+    return _weights(config, shard.name, seed)
 
 
 def _deploy(
     config: ExperimentConfig,
-    model: Path,
+    model: Path | Need,
     name: str,
     seed: int,
     poses: Path | str | None,
-    stages: _Stages,
+    tasks: list[Task],
     say: Callable[[str], None],
-) -> dict[str, Any]:
+) -> dict[str, Any] | Need:
     pose_set = "default" if poses is None else Path(str(poses)).stem
     folder = config.out_dir / "deploy" / name / f"seed-{seed}" / pose_set
     report = folder / "report.json"
@@ -230,13 +263,19 @@ def _deploy(
     if report.exists():
         say(f"4/5 deploying {label}: done")
         return dict(json.loads(report.read_text()))
-    say(f"4/5 deploying {label}: {config.trials} trials per pose")
-    for old in folder.glob("deploy-*.mcap") if folder.exists() else []:
+    for old in folder.glob("deploy-*.mcap*") if folder.exists() else []:
         old.unlink()  # trials of an interrupted deployment are rerun whole
+    folder.mkdir(parents=True, exist_ok=True)
+    policy = _weights(config, name, seed)
     deploy_config = DeployConfig(
-        model, folder, trials=config.trials, poses=poses, timeout_s=config.timeout_s, seed=seed, camera_size=224
+        policy, folder, trials=config.trials, poses=poses, timeout_s=config.timeout_s, seed=seed, camera_size=224
     )
-    return dict(stages.run(f"deploy/{name}/seed-{seed}/{pose_set}", lambda: deploy(deploy_config)))
+    key = f"deploy/{name}/seed-{seed}/{pose_set}"
+    note = f"4/5 deploying {label}: {config.trials} trials per pose"
+    # A trial on a worker gets 1 core and 1 thread; here it keeps this process's threads, as it always did.
+    threads = None if config.executor.inline() else 1
+    tasks += trial_tasks(deploy_config, load_poses(poses), key, threads, model, note, clean=True)
+    return Need(key)
 
 
 def _row(shard_path: Path, minutes: float, runs: list[dict[str, Any]]) -> dict[str, Any]:
@@ -263,24 +302,52 @@ def _row(shard_path: Path, minutes: float, runs: list[dict[str, Any]]) -> dict[s
 
 
 def experiment(config: ExperimentConfig, say: Callable[[str], None] = print) -> list[dict[str, Any]]:
-    """Runs (or resumes) the study; returns one row per shard (images, each seed's success, the totals)."""
+    """Runs (or resumes) the study; returns one row per shard (images, each seed's success, the totals).
+    A task that fails twice on a worker (ray, or local processes) is reported in results.md and results.json
+    with its error, and the shards and seeds it leaves out have no result there; in this process it raises."""
     config.out_dir.mkdir(parents=True, exist_ok=True)
     stages = _Stages(config.out_dir)
-    session = _record(config, stages, say)
-    shards = _slice(config, session, stages, say)
-    rows = []
-    for shard_path, minutes in zip(shards, config.minutes, strict=True):
-        runs = []
+    tasks: list[Task] = []
+    session = _record(config, tasks, say)
+    shards = _slice(config, session, tasks, say)
+    plan: list[tuple[int, int, str, dict[str, Any] | Need]] = []
+    for i, (shard_path, minutes) in enumerate(zip(shards, config.minutes, strict=True)):
         for seed in config.train_seeds():
-            model = _train(config, shard_path, seed, stages, say)
-            outcome: dict[str, Any] = {"seed": seed, "policy": str(model)}
+            model = _train(config, shard_path, seed, tasks, say)
             for key, poses in (("default", config.poses), ("holdout", config.holdout_poses)):
                 if key == "holdout" and (poses is None or minutes not in config.holdout_minutes):
                     continue
-                report = _deploy(config, model, shard_path.name, seed, poses, stages, say)
-                outcome[key] = report["overall"]
+                plan.append((i, seed, key, _deploy(config, model, shard_path.name, seed, poses, tasks, say)))
+    results: dict[str, Any] = {}
+
+    def done(task: Task, result: Any, seconds: float) -> None:
+        results[task.key] = result
+        if task.stage:
+            stages.add(task.stage, seconds)
+        if task.stage == task.key and not config.executor.inline():
+            say(f"    done: {task.key} ({stages.times[task.key]:.0f} s)")
+
+    failed = run_tasks(tasks, config.executor, done, say)
+    rows = []
+    for i, (shard_path, minutes) in enumerate(zip(shards, config.minutes, strict=True)):
+        runs = []
+        for seed in config.train_seeds():
+            outcome: dict[str, Any] = {"seed": seed, "policy": str(_weights(config, shard_path.name, seed))}
+            for n, s, key, report in plan:
+                got = results.get(report.key) if isinstance(report, Need) else report
+                if (n, s) == (i, seed) and got is not None:
+                    outcome[key] = got["overall"]
             runs.append(outcome)
         rows.append(_row(shard_path, minutes, runs))
     say("5/5 writing results.md, results.json, success_vs_minutes.png")
-    write_results(config, rows, stages.times)
+    write_results(config, rows, stages.times, _failures(failed))
     return rows
+
+
+def _failures(failed: list[Failed]) -> list[dict[str, str]]:
+    """The failed tasks, their trials folded into their deployment (one line per deployment)."""
+    out: dict[str, str] = {}
+    for f in failed:
+        key = f.key if f.key.startswith(("record", "slice", "train")) else "/".join(f.key.split("/")[:4])
+        out.setdefault(key, f.error if key == f.key else f"{f.key.split('/', 4)[-1]}: {f.error}")
+    return [{"task": k, "error": e} for k, e in out.items()]

@@ -203,3 +203,13 @@ def test_a_custom_workspace_is_used_and_recorded(tmp_path: Path) -> None:
     ws.write_text("[[sphere]]\nradius = 'big'\n")
     with pytest.raises(PlayerError, match=r"ws\.toml: workspace volume"):
         run_trial(config, _ConstantPolicy(), load_poses(None)[0], 0)
+
+
+def test_a_trial_that_fails_twice_in_a_worker_process_is_reported(policy_path: Path, tmp_path: Path) -> None:
+    poses = tmp_path / "poses.json"
+    poses.write_text('[{"name": "near", "offset": [0.03, 0.0, 0.0]}, {"name": "gone", "offset": [3.0, 0.0, 0.0]}]')
+    out = tmp_path / "out"
+    config = DeployConfig(policy_path, out, trials=1, poses=poses, timeout_s=0.5, camera_size=64, workers=2)
+    with pytest.raises(PlayerError, match="1 of 2 trials failed twice; deploy/gone/0: PlayerError: start pose gone"):
+        deploy(config)
+    assert not (out / "report.json").exists()

@@ -1,0 +1,97 @@
+"""Deployment trials as tasks (`_executor.py`): one task per trial, then one that writes the report.
+
+Trials are independent and seeded per (seed, pose, trial), so where and in what order they run changes
+nothing. A worker keeps the last policy it loaded, so the trials of one policy on one worker load it once.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from ._executor import Need, Task
+
+if TYPE_CHECKING:
+    from .deploy import DeployConfig, TrialResult
+
+_LOADED: dict[tuple[str, str, int, int], Any] = {}  # the last policy this process loaded, by its file and threads
+
+
+def _key(config: DeployConfig) -> tuple[str, str, int, int]:
+    import torch
+
+    # ONNX Runtime's session takes torch's thread count when loaded (trainer/policy.py), so it is in the key.
+    return str(config.policy), config.runtime, torch.get_num_threads(), Path(config.policy).stat().st_mtime_ns
+
+
+def remember(config: DeployConfig, policy: Any) -> None:
+    """Keeps a policy this process loaded already, so trials run here do not load it again."""
+    _LOADED.clear()
+    _LOADED[_key(config)] = policy
+
+
+def _policy(config: DeployConfig) -> Any:
+    key = _key(config)
+    if key not in _LOADED:
+        from demotape.trainer import Policy
+
+        remember(config, Policy.load(config.policy, runtime=config.runtime))
+    return _LOADED[key]
+
+
+def trial_task(
+    config: DeployConfig, pose: dict[str, Any], trial: int, policy: Path | None = None, *, say: Any
+) -> TrialResult:
+    """One trial; `policy` (the result of its training task) replaces config.policy where given."""
+    from .deploy import run_trial
+
+    if policy is not None:
+        config = replace(config, policy=Path(policy))
+    return run_trial(config, _policy(config), pose, trial)
+
+
+def report_task(
+    config: DeployConfig, poses: list[dict[str, Any]], *results: TrialResult, say: Any, clean: bool = False
+) -> dict[str, Any]:
+    """Writes out_dir/report.json from the trials' results; with `clean`, first removes the trial files of
+    attempts that did not finish (a worker killed mid-trial) so the folder holds the report's trials only."""
+    from .deploy import finish
+
+    if clean:
+        kept = {Path(r.path).name for r in results}
+        for stray in config.out_dir.glob("deploy-*.mcap*"):
+            if stray.name not in kept:
+                stray.unlink()
+    return finish(config, poses, list(results))
+
+
+def trial_tasks(
+    config: DeployConfig,
+    poses: list[dict[str, Any]],
+    name: str,
+    threads: int | None,
+    policy: Path | Need | None = None,
+    note: str | None = None,
+    clean: bool = False,
+) -> list[Task]:
+    """Every (pose, trial) of `config` as a task of 1 core and `threads` inference threads, then the report
+    task `name` (also each trial's stage); `policy` is the trained weights (or the task that makes them)."""
+    trials = [
+        Task(
+            f"{name}/{pose['name']}/{k}",
+            trial_task,
+            (config, pose, k, policy),
+            stage=name,
+            threads=threads,
+            note=note if not (i or k) else None,
+        )
+        for i, pose in enumerate(poses)
+        for k in range(config.trials)
+    ]
+    report = Task(name, _report_clean if clean else report_task, (config, poses, *(Need(t.key) for t in trials)))
+    return [*trials, replace(report, stage=name)]
+
+
+def _report_clean(config: DeployConfig, poses: list[dict[str, Any]], *results: TrialResult, say: Any) -> dict[str, Any]:
+    return report_task(config, poses, *results, say=say, clean=True)
