@@ -301,23 +301,33 @@ def _row(shard_path: Path, minutes: float, runs: list[dict[str, Any]]) -> dict[s
     return row
 
 
-def experiment(config: ExperimentConfig, say: Callable[[str], None] = print) -> list[dict[str, Any]]:
-    """Runs (or resumes) the study; returns one row per shard (images, each seed's success, the totals).
-    A task that fails twice on a worker (ray, or local processes) is reported in results.md and results.json
-    with its error, and the shards and seeds it leaves out have no result there; in this process it raises."""
-    config.out_dir.mkdir(parents=True, exist_ok=True)
-    stages = _Stages(config.out_dir)
+Planned = tuple[int, int, str, dict[str, Any] | Need]  # shard index, seed, pose set, its report or task
+
+
+def plan(config: ExperimentConfig, say: Callable[[str], None] = print) -> tuple[list[Task], list[Path], list[Planned]]:
+    """The study's tasks still to run, in the order one process runs them (what is done is said and left
+    out), the shard paths, and where each deployment's report comes from."""
     tasks: list[Task] = []
     session = _record(config, tasks, say)
     shards = _slice(config, session, tasks, say)
-    plan: list[tuple[int, int, str, dict[str, Any] | Need]] = []
+    planned: list[Planned] = []
     for i, (shard_path, minutes) in enumerate(zip(shards, config.minutes, strict=True)):
         for seed in config.train_seeds():
             model = _train(config, shard_path, seed, tasks, say)
             for key, poses in (("default", config.poses), ("holdout", config.holdout_poses)):
                 if key == "holdout" and (poses is None or minutes not in config.holdout_minutes):
                     continue
-                plan.append((i, seed, key, _deploy(config, model, shard_path.name, seed, poses, tasks, say)))
+                planned.append((i, seed, key, _deploy(config, model, shard_path.name, seed, poses, tasks, say)))
+    return tasks, shards, planned
+
+
+def experiment(config: ExperimentConfig, say: Callable[[str], None] = print) -> list[dict[str, Any]]:
+    """Runs (or resumes) the study; returns one row per shard (images, each seed's success, the totals).
+    A task that fails twice on a worker (ray, or local processes) is reported in results.md and results.json
+    with its error, and the shards and seeds it leaves out have no result there; in this process it raises."""
+    config.out_dir.mkdir(parents=True, exist_ok=True)
+    stages = _Stages(config.out_dir)
+    tasks, shards, planned = plan(config, say)
     results: dict[str, Any] = {}
 
     def done(task: Task, result: Any, seconds: float) -> None:
@@ -333,7 +343,7 @@ def experiment(config: ExperimentConfig, say: Callable[[str], None] = print) -> 
         runs = []
         for seed in config.train_seeds():
             outcome: dict[str, Any] = {"seed": seed, "policy": str(_weights(config, shard_path.name, seed))}
-            for n, s, key, report in plan:
+            for n, s, key, report in planned:
                 got = results.get(report.key) if isinstance(report, Need) else report
                 if (n, s) == (i, seed) and got is not None:
                     outcome[key] = got["overall"]
