@@ -749,7 +749,8 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
     rows = experiment(config, say=lambda line: print(line, file=sys.stderr))
     for r in rows:
         rates = [f"{what} {100 * r[key]['success_rate_mean']:.0f}%" for key, what in _POSE_SETS if key in r]
-        print(f"{r['name']}: {r['images']} images, {', '.join(rates) or 'no result (results.md: failed tasks)'}")
+        images = "" if r["images"] is None else f"{r['images']} images, "
+        print(f"{r['name']}: {images}{', '.join(rates) or 'no result (results.md: failed tasks)'}")
     print(args.out / "results.md")
     return 0
 

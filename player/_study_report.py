@@ -92,8 +92,9 @@ def write_results(
     for r in rows:
         m = _minutes(r["minutes"])
         paper = PAPER_SUCCESS.get(float(m))
+        images = "-" if r["images"] is None else r["images"]  # None: its slicing failed
         lines.append(
-            f"| {r['name']} | {m} | {r['images']} | {PAPER_IMAGES.get(float(m), '-')} | "
+            f"| {r['name']} | {m} | {images} | {PAPER_IMAGES.get(float(m), '-')} | "
             f"{_success(r.get('default'))} | {_per_seed(r, 'default')} | "
             f"{_success(r.get('holdout'))} | {_per_seed(r, 'holdout')} | "
             f"{'-' if paper is None else f'{100 * paper:.0f}%'} |"

@@ -279,13 +279,14 @@ def _deploy(
 
 
 def _row(shard_path: Path, minutes: float, runs: list[dict[str, Any]]) -> dict[str, Any]:
-    """One shard's line of results: its data, each seed's outcome, and the totals over the seeds."""
-    shard = Shard(shard_path)
+    """One shard's line of results: its data, each seed's outcome, and the totals over the seeds (images
+    and recorded_s None where the recording or the slicing failed on a worker)."""
+    manifest = Shard(shard_path).manifest if (shard_path / "manifest.json").exists() else {}
     row: dict[str, Any] = {
-        "name": shard.name,
+        "name": shard_path.name,
         "minutes": minutes,
-        "images": shard.manifest["frames"],
-        "recorded_s": shard.manifest["recorded_seconds"],
+        "images": manifest.get("frames"),
+        "recorded_s": manifest.get("recorded_seconds"),
         "seeds": runs,
     }
     for key in ("default", "holdout"):

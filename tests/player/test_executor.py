@@ -191,6 +191,12 @@ def test_a_task_that_fails_twice_is_reported_and_the_rest_completes(
     assert any("train/cup-0.3/seed-0 failed twice" in line for line in said)
 
 
+def test_local_worker_processes_give_the_local_study(local_study: Path, tmp_path: Path) -> None:
+    study = _recorded(local_study, tmp_path / "pool")
+    experiment(_config(study, ExecutorConfig(workers=2)), say=lambda line: None)
+    assert _measured(study) == _measured(local_study)
+
+
 def test_the_ray_executor_without_ray_names_the_extra(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(importlib.util, "find_spec", lambda name, *args: None)
     with pytest.raises(PlayerError, match=r"pip install 'demotape\[ray\]'"):
