@@ -24,6 +24,8 @@ _EPILOG = """\
 examples:
   demotape quickstart --out quickstart               the whole pipeline in a few minutes
   demotape record --out recordings --minutes 2      record a 2-minute scripted teleop session in the sim
+  demotape teleop --out recordings --view spawn     drive the sim arm with a gamepad, watch it live
+  demotape devices                                  the gamepads and SpaceMice demotape can see
   demotape info recordings/teleop-*.mcap            what a recording (or any MCAP file) holds
   demotape info FILE.mcap --json                    the same as one JSON object
   demotape recover FILE.mcap.part -o FILE.mcap      salvage a crashed or truncated recording
@@ -101,6 +103,72 @@ def _add_record(sub: Any) -> None:
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_record)
+
+
+def _add_view_mode_argument(p: argparse.ArgumentParser) -> None:
+    """`--view spawn|serve|none`: a live Rerun view while the session records."""
+    p.add_argument(
+        "--view",
+        choices=("spawn", "serve", "none"),
+        default="none",
+        help="live Rerun view while recording: spawn opens a viewer here; serve hosts gRPC + the web viewer "
+        "for a headless or remote machine and prints the URL; none (default)",
+    )
+    p.add_argument("--grpc-port", type=int, default=None, metavar="PORT", help="gRPC port for --view serve")
+    p.add_argument(
+        "--web-port", type=int, default=None, metavar="PORT", help="web viewer port for --view serve (0: none)"
+    )
+
+
+def _add_teleop(sub: Any) -> None:
+    p = sub.add_parser(
+        "teleop",
+        help="a person drives the arm with a gamepad or SpaceMouse; records one session to MCAP",
+        description="Records a teleop session driven by a person: the same world, safety workspace, 30 Hz loop "
+        "and file contract as `record`, with a gamepad (SDL) or 3Dconnexion SpaceMouse (HID) as the command "
+        "source. Press the record button to start a demonstration and again to end it; hold the deadman "
+        "button to move (released: zero twist). A device that disappears commands zero twist at once and is "
+        "picked up again when it returns. The session runs until --minutes or Ctrl-C; the last line printed "
+        "is the file's path. Mappings and buttons: docs/teleop.md; see `demotape devices` for names.",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="examples:\n"
+        "  demotape devices                                  which gamepads and SpaceMice are attached\n"
+        "  demotape teleop --out recordings --view spawn     drive with the first gamepad, watch live\n"
+        "  demotape teleop --out rec --device spacemouse --minutes 10\n"
+        "  demotape teleop --out rec --map my_pad.toml --view serve   headless: open the printed URL\n",
+    )
+    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="directory for the session file")
+    p.add_argument(
+        "--device", choices=("gamepad", "spacemouse"), default="gamepad", help="input device (default: gamepad)"
+    )
+    p.add_argument(
+        "--device-name", default="", metavar="NAME", help="which device: a part of its name (default: the first)"
+    )
+    p.add_argument(
+        "--map", type=Path, metavar="TOML", help="device mapping (default: robot/gamepad.toml or spacemouse.toml)"
+    )
+    p.add_argument(
+        "--minutes",
+        type=_positive_float,
+        default=None,
+        metavar="M",
+        help="session length [min] (default: until Ctrl-C)",
+    )
+    p.add_argument("--camera-size", type=int, default=224, metavar="N", help="square image size [px] (default: 224)")
+    _add_workspace_argument(p)
+    _add_view_mode_argument(p)
+    p.set_defaults(func=_cmd_teleop)
+
+
+def _add_devices(sub: Any) -> None:
+    p = sub.add_parser(
+        "devices",
+        help="list the gamepads and SpaceMice demotape can see",
+        description="Lists attached gamepads (through SDL's GameController API) and 3Dconnexion SpaceMice "
+        "(through HID), each with the name to pass as `teleop --device-name` or `deploy --takeover-device`.",
+    )
+    p.add_argument("--json", action="store_true", help="one JSON object instead of text")
+    p.set_defaults(func=_cmd_devices)
 
 
 def _add_info(sub: Any) -> None:
@@ -197,6 +265,20 @@ def _add_slice(sub: Any) -> None:
         help="share of whole demos held out for validation (default: 0.1)",
     )
     p.add_argument("--seed", type=int, default=0, help="seeds the train/val split (default: 0)")
+    p.add_argument(
+        "--no-corrections",
+        dest="corrections",
+        action="store_false",
+        help="leave out the corrections of deploy sessions (an operator's takeovers, record button on); by "
+        "default they are demonstrations whose rows are marked origin=correction and whose time is human time",
+    )
+    p.add_argument(
+        "--extend",
+        type=Path,
+        metavar="SHARD",
+        help="DAgger's aggregation: one new shard named --name holding every row of SHARD, then every "
+        "demonstration and correction of the inputs (--minutes is not used)",
+    )
     p.add_argument("--force", action="store_true", help="replace existing shards")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_slice)
@@ -276,6 +358,14 @@ def _add_train(sub: Any) -> None:
         help="quarter-turn each image and its twist with it: the view after a yaw about the optical axis",
     )
     p.add_argument("--augment", action="store_true", help="photometric augmentation of training images")
+    p.add_argument(
+        "--correction-weight",
+        type=int,
+        default=1,
+        metavar="W",
+        help="each correction row (an operator's takeover in deployment, sliced from deploy sessions) is seen W "
+        "times per epoch, as IWR weights interventions (default: 1, the same as a demonstration)",
+    )
     p.add_argument(
         "--cache-images",
         action=argparse.BooleanOptionalAction,
@@ -393,6 +483,25 @@ def _add_deploy(sub: Any) -> None:
         metavar="N",
         help="run trials in N processes, the cores shared out between them; the same trials as one (default: 1)",
     )
+    p.add_argument(
+        "--takeover",
+        choices=("teacher", "gamepad", "spacemouse"),
+        default=None,
+        help="HG-DAgger: an operator may take over from the policy and their corrections are recorded as "
+        "demonstrations (record button on, /teleop/intervention marks them). gamepad/spacemouse: a person "
+        "holds the takeover button to drive (trials then run in real time); teacher: the scripted teacher takes "
+        "over by the rule in docs/teleop.md (cup leaving the image centre, tilt past the demos' range, or no "
+        "progress for 3 s) and hands back at the goal. The report counts takeovers and their time",
+    )
+    p.add_argument("--takeover-device", default="", metavar="NAME", help="which gamepad or SpaceMouse (default: first)")
+    p.add_argument("--takeover-map", type=Path, metavar="TOML", help="its mapping (default: the shipped one)")
+    p.add_argument(
+        "--realtime",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="pace trials to the wall clock (default: on when a person takes over, else as fast as it can)",
+    )
+    _add_view_mode_argument(p)
     p.add_argument("--force", action="store_true", help="replace an earlier report in DIR")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_deploy)
@@ -442,6 +551,13 @@ def _add_experiment(sub: Any) -> None:
         help="a second pose set the 16- and 20-minute policies are also deployed from; 'none' skips it "
         "(default: holdout, 9 poses never tuned on)",
     )
+    p.add_argument(
+        "--holdout-minutes",
+        type=_minutes_list,
+        default=(16.0, 20.0),
+        metavar="M,M,...",
+        help="the shards also deployed from --holdout-poses (default: 16,20)",
+    )
     p.add_argument("--seed", type=int, default=0, help="seeds the recording, the split, training and trials")
     p.add_argument(
         "--seeds",
@@ -449,6 +565,32 @@ def _add_experiment(sub: Any) -> None:
         default=1,
         metavar="N",
         help="training runs per shard (seeds SEED ... SEED+N-1): results.md gives the mean and range (default: 1)",
+    )
+    p.add_argument(
+        "--dagger",
+        type=int,
+        default=0,
+        metavar="N",
+        help="after each shard's first training, N HG-DAgger rounds: deploy with the scripted teacher ready to take "
+        "over from start poses drawn like the demos', aggregate its corrections, retrain, evaluate; results.md "
+        "shows success against human minutes for BC and DAgger side by side (default: 0, none)",
+    )
+    p.add_argument(
+        "--dagger-trials", type=int, default=18, metavar="T", help="collection trials per round (default: 18)"
+    )
+    p.add_argument(
+        "--dagger-minutes",
+        type=_minutes_list,
+        default=(),
+        metavar="M,M,...",
+        help="shards DAgger starts from (default: all)",
+    )
+    p.add_argument(
+        "--correction-weight",
+        type=int,
+        default=1,
+        metavar="W",
+        help="correction rows count W times in DAgger retraining (IWR-style; default: 1)",
     )
     p.add_argument(
         "--executor",
@@ -489,6 +631,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     _add_record(sub)
+    _add_teleop(sub)
+    _add_devices(sub)
     _add_info(sub)
     _add_recover(sub)
     _add_slice(sub)
@@ -529,6 +673,78 @@ def _cmd_record(args: argparse.Namespace) -> int:
     )
     print(result.path)
     return EXIT_INTERRUPTED if result.interrupted else 0
+
+
+def _live_view(args: argparse.Namespace, name: str, workspace: Path | None) -> Any:
+    """The live view the --view flags ask for, or None."""
+    if args.view == "none":
+        return None
+    from demotape.player.live import LiveView
+    from demotape.robot import load_workspace
+
+    view = LiveView(args.view, name, load_workspace(workspace).to_dict(), args.grpc_port, args.web_port)
+    if view.url:
+        print(f"live view: {view.web_url or view.url}  (or: rerun --connect {view.url})", file=sys.stderr)
+    return view
+
+
+def _cmd_teleop(args: argparse.Namespace) -> int:
+    from demotape.recorder.teleop import TeleopConfig, teleop_session
+
+    from ._console import progress_bar
+
+    config = TeleopConfig(
+        out_dir=args.out,
+        device=args.device,
+        device_name=args.device_name,
+        mapping=args.map,
+        minutes=args.minutes,
+        camera_size=args.camera_size,
+        workspace=args.workspace,
+    )
+    view = _live_view(args, "teleop", args.workspace)
+    print("press the record button to start a demonstration, Ctrl-C to end the session", file=sys.stderr)
+    with progress_bar("teleop", unit="s", scale=1 / 30, enabled=args.minutes is not None) as update:
+        result = teleop_session(config, observer=view, progress=update)
+    if view is not None:
+        view.close()
+    print(
+        f"{result.frames} frames, {result.duration_s:.1f} s, {result.demos} demos, "
+        f"{result.recorded_s:.1f} s recorded" + (" (ended with Ctrl-C)" if result.interrupted else ""),
+        file=sys.stderr,
+    )
+    print(result.path)
+    return 0
+
+
+def _cmd_devices(args: argparse.Namespace) -> int:
+    from demotape.robot import RobotError
+
+    found: dict[str, Any] = {}
+    for kind in ("gamepad", "spacemouse"):
+        try:
+            if kind == "gamepad":
+                from demotape.robot.gamepad import list_gamepads
+
+                found[kind] = [{"name": n} for n in list_gamepads()]
+            else:
+                from demotape.robot.spacemouse import list_spacemice
+
+                found[kind] = [{"name": n, "path": p} for n, p in list_spacemice()]
+        except RobotError as err:
+            found[kind] = {"error": str(err)}
+    if args.json:
+        print(json.dumps(found, indent=2))
+        return 0
+    for kind, items in found.items():
+        if isinstance(items, dict):
+            print(f"{kind}: unavailable: {items['error']}")
+        elif not items:
+            print(f"{kind}: none attached")
+        for item in items if isinstance(items, list) else []:
+            extra = f"  ({item['path']})" if "path" in item else ""
+            print(f"{kind}: {item['name']}{extra}    --device {kind} --device-name {json.dumps(item['name'])}")
+    return 0
 
 
 def _cmd_info(args: argparse.Namespace) -> int:
@@ -579,6 +795,8 @@ def _cmd_slice(args: argparse.Namespace) -> int:
         max_gap_s=args.max_gap,
         val_fraction=args.val_fraction,
         seed=args.seed,
+        corrections=args.corrections,
+        extend=args.extend,
         force=args.force,
         command=("demotape", *sys.argv[1:]),
     )
@@ -631,6 +849,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
         force=args.force,
         workers=args.workers,
         augment=args.augment,
+        correction_weight=args.correction_weight,
         reduce_channels=args.reduce_channels,
         hidden=args.hidden,
         **_train_settings(args),
@@ -703,9 +922,18 @@ def _cmd_deploy(args: argparse.Namespace) -> int:
         workspace=args.workspace,
         force=args.force,
         workers=args.workers,
+        takeover=args.takeover,
+        takeover_device=args.takeover_device,
+        takeover_map=args.takeover_map,
+        realtime=args.realtime,
     )
+    if args.view != "none" and args.workers > 1:
+        raise PlayerError("--view shows one trial at a time: use it with --workers 1")
+    view = _live_view(args, "deploy", args.workspace)
     with stage_progress(enabled=not args.quiet) as update:
-        report = deploy(config, progress=update)
+        report = deploy(config, progress=update, observer=view)
+    if view is not None:
+        view.close()
     print_deploy(report)
     print(args.out / "report.json")
     return 0
@@ -744,6 +972,11 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
         seed=args.seed,
         seeds=args.seeds,
         holdout_poses=None if args.holdout_poses == "none" else args.holdout_poses,
+        holdout_minutes=args.holdout_minutes,
+        dagger=args.dagger,
+        dagger_trials=args.dagger_trials,
+        dagger_minutes=args.dagger_minutes,
+        correction_weight=args.correction_weight,
         executor=executor,
     )
     rows = experiment(config, say=lambda line: print(line, file=sys.stderr))

@@ -10,7 +10,6 @@ from __future__ import annotations
 import json
 import math
 import time
-import tomllib
 import uuid
 import zlib
 from collections.abc import Callable
@@ -24,16 +23,18 @@ import numpy as np
 from demotape._io import write_text_atomic
 from demotape.recorder import (
     SESSION_METADATA,
-    SUMMARY_METADATA,
-    SessionWriter,
-    Tick,
-    TickWriter,
+    LoopConfig,
+    LoopStats,
+    run_session,
     session_filename,
+    sim_cup,
     sim_session_metadata,
     topics,
 )
 from demotape.robot import (
+    Command,
     GoalSpec,
+    Observation,
     RobotError,
     SimConfig,
     SimRobot,
@@ -44,76 +45,13 @@ from demotape.robot import (
     load_workspace,
 )
 from demotape.robot._geometry import rotvec_to_matrix
+from demotape.robot.takeover import TakeoverRule, TakeoverSource, TeacherTakeover
 
 from ._executor import ExecutorConfig
 from .errors import PlayerError
+from .poses import load_poses
 
-# The paper's protocol: the cup fixed, 9 start poses, 5 close to the cup and 4 further away. Each pose is the
-# flange's offset from the goal above the cup [m] (base frame), its tilt about x and y and yaw [deg].
-DEFAULT_POSES: tuple[dict[str, Any], ...] = (
-    {"name": "close-1", "offset": [0.06, 0.0, 0.03], "tilt": [0, 8], "yaw": 0},
-    {"name": "close-2", "offset": [-0.05, 0.05, 0.0], "tilt": [-6, 0], "yaw": 20},
-    {"name": "close-3", "offset": [0.0, -0.07, 0.05], "tilt": [8, 0], "yaw": -25},
-    {"name": "close-4", "offset": [0.05, 0.06, -0.04], "tilt": [5, -5], "yaw": 40},
-    {"name": "close-5", "offset": [-0.07, -0.03, 0.06], "tilt": [0, -8], "yaw": -40},
-    {"name": "far-1", "offset": [0.18, 0.1, 0.12], "tilt": [-10, 15], "yaw": 60},
-    {"name": "far-2", "offset": [-0.15, 0.15, 0.08], "tilt": [-15, -10], "yaw": -60},
-    {"name": "far-3", "offset": [0.15, -0.16, 0.15], "tilt": [15, 10], "yaw": 80},
-    {"name": "far-4", "offset": [-0.2, -0.08, -0.05], "tilt": [5, -18], "yaw": -80},
-)
-
-
-# A second set of the same spread (5 close, 4 further; other offsets, tilts and yaws), kept aside: no recipe
-# setting is chosen by its results here, so it tells whether a result holds off the poses it was tuned on.
-HOLDOUT_POSES: tuple[dict[str, Any], ...] = (
-    {"name": "hold-close-1", "offset": [-0.04, -0.06, 0.04], "tilt": [7, 4], "yaw": 30},
-    {"name": "hold-close-2", "offset": [0.07, 0.03, -0.03], "tilt": [-4, 7], "yaw": -15},
-    {"name": "hold-close-3", "offset": [0.02, 0.07, 0.06], "tilt": [-8, -3], "yaw": 55},
-    {"name": "hold-close-4", "offset": [-0.06, 0.02, -0.05], "tilt": [3, -7], "yaw": -50},
-    {"name": "hold-close-5", "offset": [0.04, -0.05, 0.01], "tilt": [-5, -6], "yaw": 10},
-    {"name": "hold-far-1", "offset": [-0.12, 0.17, 0.1], "tilt": [-12, -12], "yaw": -70},
-    {"name": "hold-far-2", "offset": [0.2, 0.05, -0.04], "tilt": [-6, 17], "yaw": 45},
-    {"name": "hold-far-3", "offset": [0.05, -0.2, 0.13], "tilt": [16, -5], "yaw": -35},
-    {"name": "hold-far-4", "offset": [-0.17, -0.12, 0.05], "tilt": [12, -14], "yaw": 75},
-)
-POSE_SETS = {"default": DEFAULT_POSES, "holdout": HOLDOUT_POSES}
-
-
-def load_poses(path: str | Path | None) -> list[dict[str, Any]]:
-    """The start poses: a named set ("default", "holdout"; None is "default"), or a TOML (`[[pose]]`
-    tables) / JSON (a list) file of them."""
-    if path is None:
-        return [dict(p) for p in DEFAULT_POSES]
-    if str(path) in POSE_SETS:
-        return [dict(p) for p in POSE_SETS[str(path)]]
-    path = Path(path)
-    try:
-        text = path.read_text()
-        raw = json.loads(text) if path.suffix == ".json" else tomllib.loads(text).get("pose")
-    except FileNotFoundError:
-        raise PlayerError(f"no such pose file: {path}") from None
-    except (ValueError, tomllib.TOMLDecodeError) as err:
-        raise PlayerError(f"{path} is not a valid pose file: {err}") from None
-    if not isinstance(raw, list) or not raw:
-        raise PlayerError(f"{path}: expected a non-empty list of poses ([[pose]] in TOML)")
-    poses = []
-    for i, p in enumerate(raw):
-        try:
-            offset = [float(v) for v in p["offset"]]
-            tilt = [float(v) for v in p.get("tilt", [0.0, 0.0])]
-        except (KeyError, TypeError, ValueError):
-            raise PlayerError(f"{path}: pose {i} needs offset = [x, y, z] (and optional tilt = [x, y], yaw)") from None
-        if len(offset) != 3 or len(tilt) != 2:
-            raise PlayerError(f"{path}: pose {i}: offset has 3 numbers, tilt 2")
-        poses.append(
-            {
-                "name": str(p.get("name", f"pose-{i + 1}")),
-                "offset": offset,
-                "tilt": tilt,
-                "yaw": float(p.get("yaw", 0.0)),
-            }
-        )
-    return poses
+TAKEOVERS = (None, "teacher", "gamepad", "spacemouse")
 
 
 @dataclass(frozen=True)
@@ -137,6 +75,12 @@ class DeployConfig:
         workers: trials run in this many processes at once, each with an equal share of the cores for
             inference (1: in this process). Trials are seeded per (seed, pose, trial): any count gives the
             same trials.
+        takeover: who may take over from the policy (HG-DAgger): None, "teacher" (the scripted teacher by
+            its documented rule, robot/takeover.py), "gamepad" or "spacemouse" (a person holding the takeover
+            button). The corrections are recorded as demonstrations.
+        takeover_device: which device (a part of its name; "" for the first).
+        takeover_map: the device's mapping TOML (None: the shipped default).
+        realtime: pace trials to the wall clock (on by default when a person takes over).
     """
 
     policy: Path
@@ -152,6 +96,10 @@ class DeployConfig:
     max_image_age_s: float = 0.2
     force: bool = False
     workers: int = 1
+    takeover: str | None = None
+    takeover_device: str = ""
+    takeover_map: Path | None = None
+    realtime: bool | None = None
 
     def __post_init__(self) -> None:
         if self.trials < 1:
@@ -162,11 +110,20 @@ class DeployConfig:
             raise PlayerError(f"DeployConfig.max_image_age_s must be > 0, got {self.max_image_age_s}")
         if self.workers < 1:
             raise PlayerError(f"DeployConfig.workers must be >= 1, got {self.workers}")
+        if self.takeover not in TAKEOVERS:
+            raise PlayerError(f"DeployConfig.takeover must be one of {TAKEOVERS[1:]} or None, got {self.takeover!r}")
+        if self.takeover in ("gamepad", "spacemouse") and self.workers > 1:
+            raise PlayerError("DeployConfig: a person taking over needs workers = 1 (one trial at a time)")
+
+    @property
+    def paced(self) -> bool:
+        """Whether trials run in real time."""
+        return self.realtime if self.realtime is not None else self.takeover in ("gamepad", "spacemouse")
 
     def to_dict(self) -> dict[str, Any]:
         """Plain values."""
         d = asdict(self)
-        for key in ("policy", "out_dir", "poses", "workspace"):
+        for key in ("policy", "out_dir", "poses", "workspace", "takeover_map"):
             d[key] = None if d[key] is None else str(d[key])
         return d
 
@@ -185,6 +142,8 @@ class TrialResult(NamedTuple):
     stale_image_ticks: int
     loop_hz: float
     path: Path
+    takeovers: int = 0
+    takeover_s: float = 0.0
 
 
 def _start_rotation(sim: SimRobot, pose: dict[str, Any], jitter: np.ndarray) -> np.ndarray:
@@ -216,11 +175,58 @@ def _metadata(
         policy=json.dumps(policy_info),
         trial=json.dumps({"pose": pose, "trial": trial}),
     )
+    if config.takeover == "teacher":
+        meta["takeover"] = json.dumps({"by": "teacher", "rule": TakeoverRule().to_dict()})
+    elif config.takeover is not None:
+        meta["takeover"] = json.dumps({"by": "person", "device": config.takeover, "name": config.takeover_device})
     return meta
 
 
-def run_trial(config: DeployConfig, policy: Any, pose: dict[str, Any], trial: int) -> TrialResult:
-    """One closed-loop trial from a start pose; records it as a deploy session and returns its outcome."""
+class PolicySource:
+    """A policy as the loop's command source: image -> twist; a non-finite output becomes zero (counted)."""
+
+    def __init__(self, policy: Callable[[np.ndarray], np.ndarray]) -> None:
+        self.policy = policy
+        self.nonfinite = 0
+
+    def act(self, obs: Observation) -> Command:
+        out = self.policy(obs.image)
+        if not np.all(np.isfinite(out)):
+            self.nonfinite += 1
+            out = np.zeros(6)
+        return Command(policy=Twist.from_array(out))
+
+
+def _operator(config: DeployConfig, sim: SimRobot, workspace: Any, goal: GoalSpec, seed: list[int], device: Any) -> Any:
+    if config.takeover is None:
+        return None
+    if config.takeover == "teacher":
+        seed_int = int(np.random.default_rng(seed).integers(2**31))
+        return TeacherTakeover(sim, workspace, goal, seed=seed_int)
+    from demotape.robot.device_source import DeviceSource
+    from demotape.robot.input_mapping import load_mapping
+
+    try:
+        mapping = load_mapping(config.takeover, config.takeover_map)
+    except RobotError as err:
+        raise PlayerError(str(err)) from None
+    return DeviceSource(device, mapping)
+
+
+def run_trial(
+    config: DeployConfig,
+    policy: Any,
+    pose: dict[str, Any],
+    trial: int,
+    device: Any = None,
+    observer: Any = None,
+) -> TrialResult:
+    """One closed-loop trial from a start pose; records it as a deploy session and returns its outcome.
+
+    Args:
+        device: the person's input device when `config.takeover` names one (opened once for all trials).
+        observer: a live view of the trial (a TickWriter observer).
+    """
     goal = GoalSpec()
     try:
         workspace = load_workspace(config.workspace)
@@ -228,12 +234,17 @@ def run_trial(config: DeployConfig, policy: Any, pose: dict[str, Any], trial: in
         raise PlayerError(str(err)) from None
     hold_ticks = math.ceil(TeacherConfig().goal_hold_s * 30.0)
     # crc32, not hash(): str hashes change per process, and the trials must repeat from the seed.
-    rng = np.random.default_rng([config.seed, zlib.crc32(pose["name"].encode()), trial])
+    trial_seed = [config.seed, zlib.crc32(pose["name"].encode()), trial]
+    rng = np.random.default_rng(trial_seed)
     jitter = np.concatenate([rng.normal(0, 0.01, 3), rng.normal(0, 2.0, 3)])  # [m], [deg]
     started = datetime.now(UTC)
     session_id = uuid.uuid4().hex
     with SimRobot(
-        SimConfig(camera_width=config.camera_size, camera_height=config.camera_size, cup_xy=config.cup_xy),
+        SimConfig(
+            camera_width=config.camera_size,
+            camera_height=config.camera_size,
+            cup_xy=tuple(pose.get("cup_xy", config.cup_xy)),
+        ),
         start_ns=time.time_ns(),
     ) as sim:
         target = goal.target(sim.cup_position()) + np.asarray(pose["offset"]) + jitter[:3]
@@ -243,91 +254,84 @@ def run_trial(config: DeployConfig, policy: Any, pose: dict[str, Any], trial: in
             raise PlayerError(f"start pose {pose['name']}: {err}") from None
         path = config.out_dir / session_filename("deploy", started, session_id)
         meta = {SESSION_METADATA: _metadata(config, sim, policy, session_id, started, pose, trial, workspace, goal)}
-        cup = tuple(float(v) for v in sim.cup_position())
-        with SessionWriter(
-            path, (*topics.DEPLOY_TOPICS, topics.CUP_POSE), meta, [("world.xml", "application/xml", sim.mjcf.encode())]
-        ) as w:
-            pipe = TickWriter(w, 90)
-            held = nonfinite = stale = 0
-            success_tick: int | None = None
-            start = time.perf_counter()
-            max_ticks = round(config.timeout_s * sim.rate_hz)
-            max_age_ns = round(config.max_image_age_s * 1e9)
-            last_frame_ns: int | None = None
-            for tick in range(max_ticks):
-                obs = sim.observe()
-                now = sim.now_ns()
-                if now - obs.stamp_ns > max_age_ns:
-                    # No new frame for too long: stop, whatever the policy or the workspace would say.
-                    stale += 1
-                    net = safety = Twist()
-                    applied = sim.command(Twist())
-                else:
-                    out = policy(obs.image)
-                    if not np.all(np.isfinite(out)):
-                        nonfinite += 1
-                        out = np.zeros(6)
-                    net = Twist.from_array(out)
-                    safety = workspace.safety_twist(obs.ee_pose)
-                    applied = sim.command(net + safety)
-                new_frame = obs.stamp_ns != last_frame_ns  # a frame is recorded once, when it arrives
-                last_frame_ns = obs.stamp_ns
-                pipe.put(
-                    Tick(
-                        now,
-                        obs.image if new_frame else None,
-                        obs.ee_pose,
-                        obs.joints,
-                        Twist(),
-                        safety,
-                        applied,
-                        False,
-                        cup,
-                        policy=net,
-                        image_stamp=obs.stamp_ns,
-                    )
-                )
-                held = held + 1 if at_goal(obs.ee_pose, sim.cup_position(), goal) else 0
-                if held >= hold_ticks:
-                    success_tick = tick
-                    break
-            loop_hz = (tick + 1) / max(time.perf_counter() - start, 1e-9)
-            pipe.join()
+        cup = sim_cup(sim)
+        policy_source = PolicySource(policy)
+        operator = _operator(config, sim, workspace, goal, trial_seed, device)
+        source = policy_source if operator is None else TakeoverSource(policy_source, operator)
+        held = 0
+
+        def at_goal_held(obs: Observation, command: Command) -> bool:
+            nonlocal held
+            held = held + 1 if at_goal(obs.ee_pose, sim.cup_position(), goal) else 0
+            return held >= hold_ticks
+
+        def outcome(stats: LoopStats) -> dict[str, str]:
             final = goal_error(sim.ee_pose(), sim.cup_position())
-            ttg = None if success_tick is None else (success_tick + 1) / sim.rate_hz
-            outcome = {
-                "success": success_tick is not None,
-                "time_to_goal_s": ttg,
-                "final_offset_m": final.offset_m,
-                "final_height_m": final.height_m,
-                "final_tilt_deg": final.tilt_deg,
-                "nonfinite_policy_outputs": nonfinite,
-                "stale_image_ticks": stale,
-                "pose": pose["name"],
-                "trial": trial,
+            ttg = stats.ticks / sim.rate_hz if stats.stopped_by_until else None
+            return {
+                "outcome": json.dumps(
+                    {
+                        "success": stats.stopped_by_until,
+                        "time_to_goal_s": ttg,
+                        "final_offset_m": final.offset_m,
+                        "final_height_m": final.height_m,
+                        "final_tilt_deg": final.tilt_deg,
+                        "nonfinite_policy_outputs": policy_source.nonfinite,
+                        "takeovers": stats.takeovers,
+                        "takeover_s": stats.takeover_ticks / sim.rate_hz,
+                        "stale_image_ticks": stats.stale_ticks,
+                        "pose": pose["name"],
+                        "trial": trial,
+                    }
+                )
             }
-            w.add_metadata(
-                SUMMARY_METADATA,
-                {"frames": str(w.counts[topics.IMAGE.name]), "ended": "complete", "outcome": json.dumps(outcome)},
-            )
+
+        loop = LoopConfig(
+            round(config.timeout_s * sim.rate_hz),
+            realtime=config.paced,
+            max_image_age_s=config.max_image_age_s,
+            intervention=True,
+        )
+        done = run_session(
+            sim,
+            source,
+            workspace,
+            path,
+            (*topics.DEPLOY_TOPICS, topics.CUP_POSE),
+            meta,
+            loop,
+            attachments=[("world.xml", "application/xml", sim.mjcf.encode())],
+            cup=lambda: cup,
+            until=at_goal_held,
+            summary=outcome,
+            observer=observer,
+        )
+        if done.stats.interrupted:
+            raise KeyboardInterrupt
+        stats = done.stats
+        final = goal_error(sim.ee_pose(), sim.cup_position())
+        ttg = stats.ticks / sim.rate_hz if stats.stopped_by_until else None
     return TrialResult(
         pose["name"],
         trial,
-        success_tick is not None,
+        stats.stopped_by_until,
         ttg,
         final.offset_m,
         final.tilt_deg,
-        tick + 1,
-        nonfinite,
-        stale,
-        loop_hz,
+        stats.ticks,
+        policy_source.nonfinite,
+        stats.stale_ticks,
+        stats.loop_hz,
         path,
+        stats.takeovers,
+        stats.takeover_ticks / sim.rate_hz,
     )
 
 
 def deploy(
     config: DeployConfig,
     progress: Callable[[str, int, int], None] | None = None,
+    observer: Any = None,
     executor: ExecutorConfig | None = None,
 ) -> dict[str, Any]:
     """Runs every pose x trial, records each trial, writes out_dir/report.json; returns the report.
@@ -335,6 +339,8 @@ def deploy(
     Args:
         config: the deployment.
         progress: called as progress("trials", done, total).
+        observer: a live view of the trials (a TickWriter observer); with it, or a person taking over, the
+            trials run in this process one after another.
         executor: where the trials run (None: config.workers processes here, each with an equal share of the
             cores; one is this process).
 
@@ -372,10 +378,32 @@ def deploy(
 
     if progress:
         progress("trials", 0, len(trials))
+    if config.takeover in ("gamepad", "spacemouse") or observer is not None:
+        # A person's device and a live view belong to this process: one trial after another, here.
+        _run_here(config, policy, trials, observer, done)
+        return finish(config, poses, results)
     failed = run_tasks(trials, executor, done, say=lambda line: None)
     if failed:
         raise PlayerError(f"{len(failed)} of {len(trials)} trials failed twice; {failed[0].key}: {failed[0].error}")
     return finish(config, poses, results)
+
+
+def _run_here(config: DeployConfig, policy: Any, trials: list[Any], observer: Any, done: Callable[..., None]) -> None:
+    device = None
+    if config.takeover in ("gamepad", "spacemouse"):
+        from demotape.recorder.teleop import open_device
+
+        try:
+            device = open_device(config.takeover, config.takeover_device)
+        except RobotError as err:
+            raise PlayerError(str(err)) from None
+    try:
+        for task in trials:
+            _, pose, trial, _ = task.args
+            done(task, run_trial(config, policy, pose, trial, device, observer), 0.0)
+    finally:
+        if device is not None:
+            device.close()
 
 
 def finish(config: DeployConfig, poses: list[dict[str, Any]], results: list[TrialResult]) -> dict[str, Any]:
@@ -400,7 +428,13 @@ def _report(config: DeployConfig, poses: list[dict[str, Any]], results: list[Tri
         "format_version": 1,
         "kind": "demotape.deploy",
         "config": config.to_dict(),
-        "overall": {**summary(results), "loop_hz_median": float(np.median([r.loop_hz for r in results]))},
+        "overall": {
+            **summary(results),
+            "loop_hz_median": float(np.median([r.loop_hz for r in results])),
+            "takeovers": sum(r.takeovers for r in results),
+            "takeover_s": sum(r.takeover_s for r in results),
+            "trials_with_takeover": sum(r.takeovers > 0 for r in results),
+        },
         "poses": [{"pose": p["name"], **summary([r for r in results if r.pose == p["name"]])} for p in poses],
         "trials": [{**r._asdict(), "path": str(r.path)} for r in results],
     }

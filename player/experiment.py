@@ -15,6 +15,7 @@ session id or the clock: the same command gives the same study, trial for trial.
 from __future__ import annotations
 
 import json
+import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -29,8 +30,9 @@ from demotape.trainer import TrainConfig, train
 from ._executor import ExecutorConfig, Failed, Need, Task, run_tasks
 from ._study_report import write_results
 from ._trials import trial_tasks
-from .deploy import DeployConfig, load_poses
+from .deploy import DeployConfig
 from .errors import PlayerError
+from .poses import load_poses
 
 STAGES = "stages.json"
 # The Preset fields that are TrainConfig fields of the same name and meaning.
@@ -127,6 +129,10 @@ class ExperimentConfig:
         holdout_poses: a second pose set the shards in `holdout_minutes` are also deployed from (None: none).
         holdout_minutes: which shards are deployed from `holdout_poses` too.
         overrides: Preset fields to change.
+        dagger: HG-DAgger rounds after each shard's first training (0: none; player/_dagger.py).
+        dagger_trials: collection trials per round (one per start pose drawn like the demos').
+        dagger_minutes: the shards DAgger starts from (empty: all).
+        correction_weight: how many times a correction row counts in DAgger retraining (TrainConfig).
         executor: where the stages run (this process, local processes, or Ray) and what each asks for.
     """
 
@@ -141,6 +147,10 @@ class ExperimentConfig:
     holdout_poses: Path | str | None = "holdout"
     holdout_minutes: tuple[float, ...] = (16.0, 20.0)
     overrides: dict[str, Any] = field(default_factory=dict)
+    dagger: int = 0
+    dagger_trials: int = 18
+    dagger_minutes: tuple[float, ...] = ()
+    correction_weight: float = 1.0
     executor: ExecutorConfig = field(default_factory=ExecutorConfig)
 
     def __post_init__(self) -> None:
@@ -148,6 +158,10 @@ class ExperimentConfig:
             raise PlayerError(f"unknown preset {self.preset!r}; choose from {', '.join(PRESETS)}")
         if self.seeds < 1:
             raise PlayerError(f"ExperimentConfig.seeds must be >= 1, got {self.seeds}")
+        if self.dagger < 0 or self.dagger_trials < 1:
+            raise PlayerError("ExperimentConfig.dagger must be >= 0 and dagger_trials >= 1")
+        if any(m not in self.minutes for m in self.dagger_minutes):
+            raise PlayerError(f"ExperimentConfig.dagger_minutes {self.dagger_minutes} must be among {self.minutes}")
 
     def settings(self) -> Preset:
         """The preset with any overrides applied."""
@@ -172,6 +186,14 @@ class _Stages:
         self.times[name] = round(earlier + seconds, 2)
         self.timed.add(name)
         write_text_atomic(self.path, json.dumps(self.times, indent=2) + "\n")
+
+    def run(self, name: str, work: Callable[[], Any]) -> Any:
+        """Runs `work` in this process and times it as stage `name` (the DAgger rounds' steps)."""
+        start = time.perf_counter()
+        result = work()
+        self.times[name] = round(time.perf_counter() - start, 2)
+        write_text_atomic(self.path, json.dumps(self.times, indent=2) + "\n")
+        return result
 
 
 def _record(config: ExperimentConfig, tasks: list[Task], say: Callable[[str], None]) -> Path | Need:
@@ -266,7 +288,7 @@ def _deploy(
     for old in folder.glob("deploy-*.mcap*") if folder.exists() else []:
         old.unlink()  # trials of an interrupted deployment are rerun whole
     folder.mkdir(parents=True, exist_ok=True)
-    policy = _weights(config, name, seed)
+    policy = model if isinstance(model, Path) else _weights(config, name, seed)
     deploy_config = DeployConfig(
         policy, folder, trials=config.trials, poses=poses, timeout_s=config.timeout_s, seed=seed, camera_size=224
     )
@@ -350,9 +372,61 @@ def experiment(config: ExperimentConfig, say: Callable[[str], None] = print) -> 
                     outcome[key] = got["overall"]
             runs.append(outcome)
         rows.append(_row(shard_path, minutes, runs))
+    dagger_rows = _dagger_rounds(config, shards, stages, say) if config.dagger else []
     say("5/5 writing results.md, results.json, success_vs_minutes.png")
-    write_results(config, rows, stages.times, _failures(failed))
+    write_results(config, rows, stages.times, dagger_rows, _failures(failed))
     return rows
+
+
+def _dagger_rounds(
+    config: ExperimentConfig, shards: list[Path], stages: _Stages, say: Callable[[str], None]
+) -> list[dict[str, Any]]:
+    """The DAgger rounds of every shard and seed whose training is done, after the graph: each round needs
+    the one before, so they run one after another here (their evaluations on the study's executor)."""
+    from ._dagger import run_dagger
+
+    rows: list[dict[str, Any]] = []
+    for shard_path, minutes in zip(shards, config.minutes, strict=True):
+        if config.dagger_minutes and minutes not in config.dagger_minutes:
+            continue
+        for seed in config.train_seeds():
+            state = config.out_dir / "runs" / shard_path.name / f"seed-{seed}" / "state.json"
+            if not state.exists():
+                continue  # its training failed on a worker: listed under the failed tasks
+
+            def evaluate(m: Path, name: str, poses: Path | str | None, seed: int = seed) -> dict[str, Any]:
+                return _deploy_now(config, m, name, seed, poses, stages, say)
+
+            model = _weights(config, shard_path.name, seed)
+            rows += run_dagger(config, shard_path, minutes, seed, model, stages, say, evaluate)
+    return rows
+
+
+def _deploy_now(
+    config: ExperimentConfig,
+    model: Path,
+    name: str,
+    seed: int,
+    poses: Path | str | None,
+    stages: _Stages,
+    say: Callable[[str], None],
+) -> dict[str, Any]:
+    """One deployment planned and run at once on the study's executor; its report."""
+    tasks: list[Task] = []
+    report = _deploy(config, model, name, seed, poses, tasks, say)
+    if not isinstance(report, Need):
+        return report
+    results: dict[str, Any] = {}
+
+    def done(task: Task, result: Any, seconds: float) -> None:
+        results[task.key] = result
+        if task.stage:
+            stages.add(task.stage, seconds)
+
+    failed = run_tasks(tasks, config.executor, done, say)
+    if failed:
+        raise PlayerError(f"{failed[0].key} failed twice: {failed[0].error}")
+    return dict(results[report.key])
 
 
 def _failures(failed: list[Failed]) -> list[dict[str, str]]:

@@ -3,24 +3,26 @@
 from __future__ import annotations
 
 from .errors import RecorderError
+from .loop import SUMMARY_METADATA, LoopConfig, LoopStats, SessionOutcome, run_loop, run_session
 from .reader import McapMessage, McapStream
 from .session import (
     FORMAT_VERSION,
     SESSION_METADATA,
-    SUMMARY_METADATA,
     RecordConfig,
     RecordResult,
-    Tick,
-    TickWriter,
     record_session,
     session_filename,
+    sim_cup,
     sim_session_metadata,
 )
+from .tick import Tick, TickObserver, TickWriter
 from .topics import TopicSpec
 from .writer import SessionWriter
 
 __all__ = [
     "FORMAT_VERSION",
+    "LoopConfig",
+    "LoopStats",
     "McapMessage",
     "McapStream",
     "RecordConfig",
@@ -28,11 +30,16 @@ __all__ = [
     "RecorderError",
     "SESSION_METADATA",
     "SUMMARY_METADATA",
+    "SessionOutcome",
     "SessionWriter",
     "Tick",
+    "TickObserver",
     "TickWriter",
     "TopicSpec",
     "record_session",
+    "run_loop",
+    "run_session",
     "session_filename",
+    "sim_cup",
     "sim_session_metadata",
 ]
