@@ -8,6 +8,7 @@ study directory, which on a cluster is a filesystem every node mounts at the sam
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -33,6 +34,10 @@ def run_on_ray(tasks: Sequence[Task], executor: ExecutorConfig, done: Done, say:
     started = not ray.is_initialized()
     if started:
         local = executor.address is None
+        if local:
+            # Ray starts its workers 15 nice levels below the driver; here they do all of the study's work, so
+            # they run at the driver's priority (on a shared machine the default starves them).
+            os.environ.setdefault("RAY_worker_niceness", "0")
         ray.init(
             address=executor.address,
             num_cpus=executor.workers if local else None,
@@ -80,7 +85,10 @@ def _submit_and_wait(ray: Any, tasks: Sequence[Task], done: Done, say: Callable[
             say(f"{task.note} (queued)")
     errors: dict[str, str] = {}
     while pending:
-        ready, _ = ray.wait(list(pending), num_returns=1)
+        # A timeout, so that Ctrl-C and SIGTERM reach this process between waits (a bare wait blocks them).
+        ready, _ = ray.wait(list(pending), num_returns=1, timeout=1.0)
+        if not ready:
+            continue
         task, value = pending.pop(ready[0])
         try:
             result, took = ray.get([value, ready[0]])

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -230,11 +230,10 @@ def _train(
     resume = (state.parent / "last.pt").exists()
     note = f"3/5 training {label}{' (resuming)' if resume else ''}: {s.epochs} epochs at {s.image_size} px"
     key = f"train/{shard.name}/seed-{seed}"
-    threads = config.executor.training_threads()
+    threads = config.executor.training_threads()  # its cores too: the threads never outnumber them
     after = tuple(t.key for t in tasks if t.key == "slice")
-    args = (config, shard, seed)
-    gpus = config.executor.train_gpus
-    tasks.append(Task(key, _train_task, args, key, threads, gpus, threads, after, note))
+    train_task = Task(key, _train_task, (config, shard, seed), key, threads, config.executor.train_gpus, threads)
+    tasks.append(replace(train_task, after=after, note=note))
     return Need(key)
 
 
