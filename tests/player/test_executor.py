@@ -89,12 +89,16 @@ def _recorded(local_study: Path, out: Path) -> Path:
 
 
 def _busy_ray_workers() -> list[tuple[int, str]]:
-    """(pid, title) of the Ray workers running a study task: Ray titles them ray::KEY while they do."""
+    """(pid, title) of the workers of this test's Ray instance (its raylet is a child of this process) that
+    run a study task: Ray titles them ray::KEY while they do. Other Ray instances on the machine are left be."""
     import psutil
 
     found = []
-    for p in psutil.process_iter(["cmdline"]):
-        title = " ".join(p.info["cmdline"] or []).strip()
+    for p in psutil.Process().children(recursive=True):
+        try:
+            title = " ".join(p.cmdline()).strip()
+        except psutil.Error:
+            continue  # ended meanwhile
         if title.startswith(("ray::record", "ray::slice", "ray::train/", "ray::deploy/")):
             found.append((p.pid, title))
     return found
@@ -147,11 +151,10 @@ def test_workers_killed_mid_training_and_mid_trial_are_retried(
 @needs_ray
 def test_a_killed_driver_is_rerun_and_resumes(local_study: Path, ray_cluster: str, tmp_path: Path) -> None:
     study = _recorded(local_study, tmp_path / "driver")
-    script = (
-        "import ray, sys; sys.path.insert(0, sys.argv[2]); from test_executor import _config; "
+    script = (  # a second driver, joining the cluster by its address as --ray-address does
+        "import sys; sys.path.insert(0, sys.argv[2]); from test_executor import _config; "
         "from demotape.player import ExecutorConfig, experiment; from pathlib import Path; "
-        "ray.init(address=sys.argv[1], log_to_driver=False); "
-        "experiment(_config(Path(sys.argv[3]), ExecutorConfig('ray')), say=lambda line: None)"
+        "experiment(_config(Path(sys.argv[3]), ExecutorConfig('ray', sys.argv[1])), say=lambda line: None)"
     )
     args = [sys.executable, "-c", script, ray_cluster, str(Path(__file__).parent), str(study)]
     driver = subprocess.Popen(args)
