@@ -32,9 +32,11 @@ from demotape.recorder import (
     topics,
 )
 from demotape.robot import (
+    BACKENDS,
     Command,
     GoalSpec,
     Observation,
+    Robot,
     RobotError,
     SimConfig,
     SimRobot,
@@ -81,6 +83,10 @@ class DeployConfig:
         takeover_device: which device (a part of its name; "" for the first).
         takeover_map: the device's mapping TOML (None: the shipped default).
         realtime: pace trials to the wall clock (on by default when a person takes over).
+        robot: the backend, "sim" or "ur". On a real arm ("ur") one trial runs from wherever the arm is,
+            until the timeout or Ctrl-C, and success is not judged (player/_robot_trial.py).
+        robot_config: the robot TOML ("ur" only).
+        camera: replaces the robot TOML's camera source ("ur" only).
     """
 
     policy: Path
@@ -100,6 +106,9 @@ class DeployConfig:
     takeover_device: str = ""
     takeover_map: Path | None = None
     realtime: bool | None = None
+    robot: str = "sim"
+    robot_config: Path | None = None
+    camera: str | None = None
 
     def __post_init__(self) -> None:
         if self.trials < 1:
@@ -114,6 +123,10 @@ class DeployConfig:
             raise PlayerError(f"DeployConfig.takeover must be one of {TAKEOVERS[1:]} or None, got {self.takeover!r}")
         if self.takeover in ("gamepad", "spacemouse") and self.workers > 1:
             raise PlayerError("DeployConfig: a person taking over needs workers = 1 (one trial at a time)")
+        if self.robot not in BACKENDS:
+            raise PlayerError(f"DeployConfig.robot must be one of {', '.join(BACKENDS)}, got {self.robot!r}")
+        if self.robot != "sim" and self.takeover is not None:
+            raise PlayerError("DeployConfig.takeover runs in the sim only: a real-arm trial runs the policy alone")
 
     @property
     def paced(self) -> bool:
@@ -123,7 +136,7 @@ class DeployConfig:
     def to_dict(self) -> dict[str, Any]:
         """Plain values."""
         d = asdict(self)
-        for key in ("policy", "out_dir", "poses", "workspace", "takeover_map"):
+        for key in ("policy", "out_dir", "poses", "workspace", "takeover_map", "robot_config"):
             d[key] = None if d[key] is None else str(d[key])
         return d
 
@@ -332,23 +345,33 @@ def deploy(
     config: DeployConfig,
     progress: Callable[[str, int, int], None] | None = None,
     observer: Any = None,
+    *,
+    robot: Robot | None = None,
     executor: ExecutorConfig | None = None,
 ) -> dict[str, Any]:
     """Runs every pose x trial, records each trial, writes out_dir/report.json; returns the report.
+
+    With `config.robot` other than "sim" (or an open real `robot` given), one trial runs on that arm instead.
 
     Args:
         config: the deployment.
         progress: called as progress("trials", done, total).
         observer: a live view of the trials (a TickWriter observer); with it, or a person taking over, the
             trials run in this process one after another.
-        executor: where the trials run (None: config.workers processes here, each with an equal share of the
-            cores; one is this process).
+        robot: an open real arm to run the trial on.
+        executor: where the sim's trials run (None: config.workers processes here, each with an equal share of
+            the cores; one is this process).
 
     Raises:
         PlayerError: an unreadable policy or pose file, an unreachable start pose, an existing report, or a
             trial that failed twice on a worker.
     """
     from demotape.trainer import Policy, TrainerError
+
+    if config.robot != "sim" or robot is not None:
+        from ._robot_trial import deploy_on_robot
+
+        return deploy_on_robot(config, robot, progress, observer)
 
     from ._executor import run_tasks, threads_per_worker
     from ._trials import remember, trial_tasks
