@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from ._executor import ExecutorConfig
 from .deploy import DeployConfig, TrialResult, deploy
 from .errors import PlayerError
 from .experiment import PRESETS, ExperimentConfig, experiment
@@ -14,6 +15,7 @@ from .view import blueprint, log_session, log_static, log_tick, session_blueprin
 __all__ = [
     "DEFAULT_POSES",
     "DeployConfig",
+    "ExecutorConfig",
     "ExperimentConfig",
     "HOLDOUT_POSES",
     "PRESETS",

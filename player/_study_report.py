@@ -61,9 +61,11 @@ def write_results(
     rows: list[dict[str, Any]],
     times: dict[str, float],
     dagger: list[dict[str, Any]] | None = None,
+    failures: list[dict[str, str]] | None = None,
 ) -> None:
     """Writes out_dir/results.json, results.md and success_vs_minutes.png (each atomically); with DAgger
-    rounds, their table in results.md and dagger_vs_bc.png."""
+    rounds, their table in results.md and dagger_vs_bc.png; `failures` are the tasks that failed on a worker
+    ({"task", "error"}), listed in both."""
     s = config.settings()
     out = config.out_dir
     results = {
@@ -73,6 +75,7 @@ def write_results(
         "trials_per_pose": config.trials,
         "rows": rows,
         "stage_seconds": times,
+        "failures": failures or [],
     }
     if dagger:
         results["dagger"] = dagger
@@ -96,8 +99,9 @@ def write_results(
     for r in rows:
         m = _minutes(r["minutes"])
         paper = PAPER_SUCCESS.get(float(m))
+        images = "-" if r["images"] is None else r["images"]  # None: its slicing failed
         lines.append(
-            f"| {r['name']} | {m} | {r['images']} | {PAPER_IMAGES.get(float(m), '-')} | "
+            f"| {r['name']} | {m} | {images} | {PAPER_IMAGES.get(float(m), '-')} | "
             f"{_success(r.get('default'))} | {_per_seed(r, 'default')} | "
             f"{_success(r.get('holdout'))} | {_per_seed(r, 'holdout')} | "
             f"{'-' if paper is None else f'{100 * paper:.0f}%'} |"
@@ -107,6 +111,7 @@ def write_results(
         "The paper reports success lowest at 4 minutes, rising with demo time, and 100% at 16 and 20.",
         *(dagger_lines(rows, dagger, config.correction_weight) if dagger else []),
         "",
+        *_failure_lines(failures or []),
         "## Where the time went",
         "",
         *stage_table(times),
@@ -117,6 +122,22 @@ def write_results(
     _plot(config, rows)
     if dagger:
         plot_dagger(out, rows, dagger)
+
+
+def _failure_lines(failures: list[dict[str, str]]) -> list[str]:
+    if not failures:
+        return []
+    lines = [
+        "## Tasks that failed",
+        "",
+        "Each failed twice on a worker; the cells they feed are missing above. A rerun of the same command runs "
+        "them again.",
+        "",
+        "| task | error |",
+        "|---|---|",
+    ]
+    lines += [f"| {f['task']} | {f['error'].replace('|', '/')} |" for f in failures]
+    return [*lines, ""]
 
 
 def _plot(config: ExperimentConfig, rows: list[dict[str, Any]]) -> None:

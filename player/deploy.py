@@ -49,6 +49,7 @@ from demotape.robot import (
 from demotape.robot._geometry import rotvec_to_matrix
 from demotape.robot.takeover import TakeoverRule, TakeoverSource, TeacherTakeover
 
+from ._executor import ExecutorConfig
 from .errors import PlayerError
 from .poses import load_poses
 
@@ -346,13 +347,24 @@ def deploy(
     observer: Any = None,
     *,
     robot: Robot | None = None,
+    executor: ExecutorConfig | None = None,
 ) -> dict[str, Any]:
     """Runs every pose x trial, records each trial, writes out_dir/report.json; returns the report.
 
     With `config.robot` other than "sim" (or an open real `robot` given), one trial runs on that arm instead.
 
+    Args:
+        config: the deployment.
+        progress: called as progress("trials", done, total).
+        observer: a live view of the trials (a TickWriter observer); with it, or a person taking over, the
+            trials run in this process one after another.
+        robot: an open real arm to run the trial on.
+        executor: where the sim's trials run (None: config.workers processes here, each with an equal share of
+            the cores; one is this process).
+
     Raises:
-        PlayerError: an unreadable policy or pose file, an unreachable start pose, or an existing report.
+        PlayerError: an unreadable policy or pose file, an unreachable start pose, an existing report, or a
+            trial that failed twice on a worker.
     """
     from demotape.trainer import Policy, TrainerError
 
@@ -360,6 +372,9 @@ def deploy(
         from ._robot_trial import deploy_on_robot
 
         return deploy_on_robot(config, robot, progress, observer)
+
+    from ._executor import run_tasks, threads_per_worker
+    from ._trials import remember, trial_tasks
 
     report_path = config.out_dir / "report.json"
     if report_path.exists() and not config.force:
@@ -373,36 +388,52 @@ def deploy(
         config.out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as err:
         raise PlayerError(f"cannot create {config.out_dir}: {err.strerror}") from None
-    work = [(pose, trial) for pose in poses for trial in range(config.trials)]
-    total = len(work)
+    executor = executor or ExecutorConfig(workers=config.workers)
+    remember(config, policy)  # trials run in this process use it as it is
+    threads = 1 if executor.kind == "ray" else threads_per_worker(executor.workers or 1)
+    *trials, _ = trial_tasks(config, poses, "deploy", None if executor.inline() else threads)
+    results: list[TrialResult] = []
+
+    def done(task: Any, result: TrialResult, seconds: float) -> None:
+        results.append(result)
+        if progress:
+            progress("trials", len(results), len(trials))
+
     if progress:
-        progress("trials", 0, total)
-    if config.workers > 1:
-        from ._trial_pool import run_trials
+        progress("trials", 0, len(trials))
+    if config.takeover in ("gamepad", "spacemouse") or observer is not None:
+        # A person's device and a live view belong to this process: one trial after another, here.
+        _run_here(config, policy, trials, observer, done)
+        return finish(config, poses, results)
+    failed = run_tasks(trials, executor, done, say=lambda line: None)
+    if failed:
+        raise PlayerError(f"{len(failed)} of {len(trials)} trials failed twice; {failed[0].key}: {failed[0].error}")
+    return finish(config, poses, results)
 
-        done = list(run_trials(config, work, lambda n: progress("trials", n, total) if progress else None))
-        order = {(p["name"], t): k for k, (p, t) in enumerate(work)}
-        results = sorted(done, key=lambda r: order[(r.pose, r.trial)])
-    else:
-        device = None
-        if config.takeover in ("gamepad", "spacemouse"):
-            from demotape.recorder.teleop import open_device
 
-            try:
-                device = open_device(config.takeover, config.takeover_device)
-            except RobotError as err:
-                raise PlayerError(str(err)) from None
-        results = []
+def _run_here(config: DeployConfig, policy: Any, trials: list[Any], observer: Any, done: Callable[..., None]) -> None:
+    device = None
+    if config.takeover in ("gamepad", "spacemouse"):
+        from demotape.recorder.teleop import open_device
+
         try:
-            for pose, trial in work:
-                results.append(run_trial(config, policy, pose, trial, device, observer))
-                if progress:
-                    progress("trials", len(results), total)
-        finally:
-            if device is not None:
-                device.close()
-    report = _report(config, poses, results)
-    write_text_atomic(report_path, json.dumps(report, indent=2) + "\n")
+            device = open_device(config.takeover, config.takeover_device)
+        except RobotError as err:
+            raise PlayerError(str(err)) from None
+    try:
+        for task in trials:
+            _, pose, trial, _ = task.args
+            done(task, run_trial(config, policy, pose, trial, device, observer), 0.0)
+    finally:
+        if device is not None:
+            device.close()
+
+
+def finish(config: DeployConfig, poses: list[dict[str, Any]], results: list[TrialResult]) -> dict[str, Any]:
+    """The report of `results` (in any order) in pose and trial order, written to out_dir/report.json."""
+    order = {(p["name"], t): k * config.trials + t for k, p in enumerate(poses) for t in range(config.trials)}
+    report = _report(config, poses, sorted(results, key=lambda r: order[(r.pose, r.trial)]))
+    write_text_atomic(config.out_dir / "report.json", json.dumps(report, indent=2) + "\n")
     return report
 
 

@@ -17,7 +17,7 @@ from __future__ import annotations
 import json
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -27,9 +27,12 @@ from demotape.recorder import RecordConfig, record_session
 from demotape.robot import TeacherConfig
 from demotape.trainer import TrainConfig, train
 
+from ._executor import ExecutorConfig, Failed, Need, Task, run_tasks
 from ._study_report import write_results
-from .deploy import DeployConfig, deploy
+from ._trials import trial_tasks
+from .deploy import DeployConfig
 from .errors import PlayerError
+from .poses import load_poses
 
 STAGES = "stages.json"
 # The Preset fields that are TrainConfig fields of the same name and meaning.
@@ -130,6 +133,7 @@ class ExperimentConfig:
         dagger_trials: collection trials per round (one per start pose drawn like the demos').
         dagger_minutes: the shards DAgger starts from (empty: all).
         correction_weight: how many times a correction row counts in DAgger retraining (TrainConfig).
+        executor: where the stages run (this process, local processes, or Ray) and what each asks for.
     """
 
     out_dir: Path
@@ -147,6 +151,7 @@ class ExperimentConfig:
     dagger_trials: int = 18
     dagger_minutes: tuple[float, ...] = ()
     correction_weight: float = 1.0
+    executor: ExecutorConfig = field(default_factory=ExecutorConfig)
 
     def __post_init__(self) -> None:
         if self.preset not in PRESETS:
@@ -168,13 +173,22 @@ class ExperimentConfig:
 
 
 class _Stages:
-    """Wall time of every stage, kept in out_dir/stages.json so a resumed study keeps its earlier times."""
+    """Wall time of every stage, kept in out_dir/stages.json so a resumed study keeps its earlier times. A
+    deployment's time is its trials' and its report's, summed: what it takes in sequence, wherever it ran."""
 
     def __init__(self, out: Path) -> None:
         self.path = out / STAGES
         self.times: dict[str, float] = json.loads(self.path.read_text()) if self.path.exists() else {}
+        self.timed: set[str] = set()  # the stages timed in this run (a stage run again starts from 0)
+
+    def add(self, name: str, seconds: float) -> None:
+        earlier = self.times.get(name, 0.0) if name in self.timed else 0.0
+        self.times[name] = round(earlier + seconds, 2)
+        self.timed.add(name)
+        write_text_atomic(self.path, json.dumps(self.times, indent=2) + "\n")
 
     def run(self, name: str, work: Callable[[], Any]) -> Any:
+        """Runs `work` in this process and times it as stage `name` (the DAgger rounds' steps)."""
         start = time.perf_counter()
         result = work()
         self.times[name] = round(time.perf_counter() - start, 2)
@@ -182,59 +196,87 @@ class _Stages:
         return result
 
 
-def _record(config: ExperimentConfig, stages: _Stages, say: Callable[[str], None]) -> Path:
+def _record(config: ExperimentConfig, tasks: list[Task], say: Callable[[str], None]) -> Path | Need:
     folder = config.out_dir / "recordings"
     done = sorted(folder.glob("teleop-*.mcap")) if folder.exists() else []
     if done:
         say(f"1/5 recording: done ({done[0].name})")
         return done[0]
+    note = f"1/5 recording {max(config.minutes):g} minutes of demonstrations"
+    tasks.append(Task("record", _record_task, (config,), stage="record", note=note))
+    return Need("record")
+
+
+def _record_task(config: ExperimentConfig, *, say: Callable[[str], None]) -> Path:
+    folder = config.out_dir / "recordings"
     for stale in folder.glob("*.part") if folder.exists() else []:
         stale.unlink()  # a killed recording: start the session over, the study needs it whole
-    say(f"1/5 recording {max(config.minutes):g} minutes of demonstrations")
     teacher = TeacherConfig(perturb=config.settings().perturb)
     record = RecordConfig(out_dir=folder, minutes=max(config.minutes), seed=config.seed, teacher=teacher)
-    return Path(stages.run("record", lambda: record_session(record).path))
+    return record_session(record).path
 
 
-def _slice(config: ExperimentConfig, session: Path, stages: _Stages, say: Callable[[str], None]) -> list[Path]:
+def _slice(config: ExperimentConfig, session: Path | Need, tasks: list[Task], say: Callable[[str], None]) -> list[Path]:
     folder = config.out_dir / "shards"
-    names = [SliceConfig((session,), folder, config.minutes).shard_name(m) for m in config.minutes]
+    # The names depend on the settings, not on the session (which may not be recorded yet).
+    names = [SliceConfig((Path("session.mcap"),), folder, config.minutes).shard_name(m) for m in config.minutes]
     paths = [folder / n for n in names]
     if all((p / "manifest.json").exists() for p in paths):
         say("2/5 slicing: done")
         return paths
-    say(f"2/5 slicing {', '.join(names)} at {config.settings().fps:g} images per recorded second")
-    sliced = SliceConfig((session,), folder, config.minutes, fps=config.settings().fps, seed=config.seed, force=True)
-    stages.run("slice", lambda: slice_sessions(sliced, warn=lambda line: say(f"    warning: {line}")))
+    note = f"2/5 slicing {', '.join(names)} at {config.settings().fps:g} images per recorded second"
+    tasks.append(Task("slice", _slice_task, (config, session), stage="slice", note=note))
     return paths
 
 
-def _train(config: ExperimentConfig, shard: Path, seed: int, stages: _Stages, say: Callable[[str], None]) -> Path:
-    run = config.out_dir / "runs" / shard.name / f"seed-{seed}"
+def _slice_task(config: ExperimentConfig, session: Path, *, say: Callable[[str], None]) -> None:
     s = config.settings()
-    state = run / "state.json"
-    weights = run / ("last.pt" if s.checkpoint == "last" else "model.pt")
+    sliced = SliceConfig((session,), config.out_dir / "shards", config.minutes, fps=s.fps, seed=config.seed, force=True)
+    slice_sessions(sliced, warn=lambda line: say(f"    warning: {line}"))
+
+
+def _weights(config: ExperimentConfig, shard: str, seed: int) -> Path:
+    run = config.out_dir / "runs" / shard / f"seed-{seed}"
+    return run / ("last.pt" if config.settings().checkpoint == "last" else "model.pt")
+
+
+def _train(
+    config: ExperimentConfig, shard: Path, seed: int, tasks: list[Task], say: Callable[[str], None]
+) -> Path | Need:
+    state = config.out_dir / "runs" / shard.name / f"seed-{seed}" / "state.json"
     label = f"{shard.name} seed {seed}"
     if state.exists() and json.loads(state.read_text()).get("complete"):
         say(f"3/5 training {label}: done")
-        return weights
-    resume = (run / "last.pt").exists()
-    say(f"3/5 training {label}{' (resuming)' if resume else ''}: {s.epochs} epochs at {s.image_size} px")
-    train_config = s.train_config(shard, run, seed=seed, resume=resume, force=not resume)
-    stages.run(f"train/{shard.name}/seed-{seed}", lambda: train(train_config, say=lambda line: say(f"    {line}")))
-    write_text_atomic(state, json.dumps({"complete": True}))
-    return weights
+        return _weights(config, shard.name, seed)
+    s = config.settings()
+    resume = (state.parent / "last.pt").exists()
+    note = f"3/5 training {label}{' (resuming)' if resume else ''}: {s.epochs} epochs at {s.image_size} px"
+    key = f"train/{shard.name}/seed-{seed}"
+    threads = config.executor.training_threads()  # its cores too: the threads never outnumber them
+    after = tuple(t.key for t in tasks if t.key == "slice")
+    train_task = Task(key, _train_task, (config, shard, seed), key, threads, config.executor.train_gpus, threads)
+    tasks.append(replace(train_task, after=after, note=note))
+    return Need(key)
+
+
+def _train_task(config: ExperimentConfig, shard: Path, seed: int, *, say: Callable[[str], None]) -> Path:
+    run = config.out_dir / "runs" / shard.name / f"seed-{seed}"
+    resume = (run / "last.pt").exists()  # here, not when planned: a retried task resumes its first attempt
+    train_config = config.settings().train_config(shard, run, seed=seed, resume=resume, force=not resume)
+    train(train_config, say=lambda line: say(f"    {line}"))
+    write_text_atomic(run / "state.json", json.dumps({"complete": True}))
+    return _weights(config, shard.name, seed)
 
 
 def _deploy(
     config: ExperimentConfig,
-    model: Path,
+    model: Path | Need,
     name: str,
     seed: int,
     poses: Path | str | None,
-    stages: _Stages,
+    tasks: list[Task],
     say: Callable[[str], None],
-) -> dict[str, Any]:
+) -> dict[str, Any] | Need:
     pose_set = "default" if poses is None else Path(str(poses)).stem
     folder = config.out_dir / "deploy" / name / f"seed-{seed}" / pose_set
     report = folder / "report.json"
@@ -242,23 +284,30 @@ def _deploy(
     if report.exists():
         say(f"4/5 deploying {label}: done")
         return dict(json.loads(report.read_text()))
-    say(f"4/5 deploying {label}: {config.trials} trials per pose")
-    for old in folder.glob("deploy-*.mcap") if folder.exists() else []:
+    for old in folder.glob("deploy-*.mcap*") if folder.exists() else []:
         old.unlink()  # trials of an interrupted deployment are rerun whole
+    folder.mkdir(parents=True, exist_ok=True)
+    policy = model if isinstance(model, Path) else _weights(config, name, seed)
     deploy_config = DeployConfig(
-        model, folder, trials=config.trials, poses=poses, timeout_s=config.timeout_s, seed=seed, camera_size=224
+        policy, folder, trials=config.trials, poses=poses, timeout_s=config.timeout_s, seed=seed, camera_size=224
     )
-    return dict(stages.run(f"deploy/{name}/seed-{seed}/{pose_set}", lambda: deploy(deploy_config)))
+    key = f"deploy/{name}/seed-{seed}/{pose_set}"
+    note = f"4/5 deploying {label}: {config.trials} trials per pose"
+    # A trial on a worker gets 1 core and 1 thread; here it keeps this process's threads, as it always did.
+    threads = None if config.executor.inline() else 1
+    tasks += trial_tasks(deploy_config, load_poses(poses), key, threads, model, note, clean=True)
+    return Need(key)
 
 
 def _row(shard_path: Path, minutes: float, runs: list[dict[str, Any]]) -> dict[str, Any]:
-    """One shard's line of results: its data, each seed's outcome, and the totals over the seeds."""
-    shard = Shard(shard_path)
+    """One shard's line of results: its data, each seed's outcome, and the totals over the seeds (images
+    and recorded_s None where the recording or the slicing failed on a worker)."""
+    manifest = Shard(shard_path).manifest if (shard_path / "manifest.json").exists() else {}
     row: dict[str, Any] = {
-        "name": shard.name,
+        "name": shard_path.name,
         "minutes": minutes,
-        "images": shard.manifest["frames"],
-        "recorded_s": shard.manifest["recorded_seconds"],
+        "images": manifest.get("frames"),
+        "recorded_s": manifest.get("recorded_seconds"),
         "seeds": runs,
     }
     for key in ("default", "holdout"):
@@ -274,32 +323,115 @@ def _row(shard_path: Path, minutes: float, runs: list[dict[str, Any]]) -> dict[s
     return row
 
 
-def experiment(config: ExperimentConfig, say: Callable[[str], None] = print) -> list[dict[str, Any]]:
-    """Runs (or resumes) the study; returns one row per shard (images, each seed's success, the totals)."""
-    config.out_dir.mkdir(parents=True, exist_ok=True)
-    stages = _Stages(config.out_dir)
-    session = _record(config, stages, say)
-    shards = _slice(config, session, stages, say)
-    rows, dagger_rows = [], []
-    for shard_path, minutes in zip(shards, config.minutes, strict=True):
-        runs = []
+Planned = tuple[int, int, str, dict[str, Any] | Need]  # shard index, seed, pose set, its report or task
+
+
+def plan(config: ExperimentConfig, say: Callable[[str], None] = print) -> tuple[list[Task], list[Path], list[Planned]]:
+    """The study's tasks still to run, in the order one process runs them (what is done is said and left
+    out), the shard paths, and where each deployment's report comes from."""
+    tasks: list[Task] = []
+    session = _record(config, tasks, say)
+    shards = _slice(config, session, tasks, say)
+    planned: list[Planned] = []
+    for i, (shard_path, minutes) in enumerate(zip(shards, config.minutes, strict=True)):
         for seed in config.train_seeds():
-            model = _train(config, shard_path, seed, stages, say)
-            outcome: dict[str, Any] = {"seed": seed, "policy": str(model)}
+            model = _train(config, shard_path, seed, tasks, say)
             for key, poses in (("default", config.poses), ("holdout", config.holdout_poses)):
                 if key == "holdout" and (poses is None or minutes not in config.holdout_minutes):
                     continue
-                report = _deploy(config, model, shard_path.name, seed, poses, stages, say)
-                outcome[key] = report["overall"]
+                planned.append((i, seed, key, _deploy(config, model, shard_path.name, seed, poses, tasks, say)))
+    return tasks, shards, planned
+
+
+def experiment(config: ExperimentConfig, say: Callable[[str], None] = print) -> list[dict[str, Any]]:
+    """Runs (or resumes) the study; returns one row per shard (images, each seed's success, the totals).
+    A task that fails twice on a worker (ray, or local processes) is reported in results.md and results.json
+    with its error, and the shards and seeds it leaves out have no result there; in this process it raises."""
+    config.out_dir.mkdir(parents=True, exist_ok=True)
+    stages = _Stages(config.out_dir)
+    tasks, shards, planned = plan(config, say)
+    results: dict[str, Any] = {}
+
+    def done(task: Task, result: Any, seconds: float) -> None:
+        results[task.key] = result
+        if task.stage:
+            stages.add(task.stage, seconds)
+        if task.stage == task.key and not config.executor.inline():
+            say(f"    done: {task.key} ({stages.times[task.key]:.0f} s)")
+
+    failed = run_tasks(tasks, config.executor, done, say)
+    rows = []
+    for i, (shard_path, minutes) in enumerate(zip(shards, config.minutes, strict=True)):
+        runs = []
+        for seed in config.train_seeds():
+            outcome: dict[str, Any] = {"seed": seed, "policy": str(_weights(config, shard_path.name, seed))}
+            for n, s, key, report in planned:
+                got = results.get(report.key) if isinstance(report, Need) else report
+                if (n, s) == (i, seed) and got is not None:
+                    outcome[key] = got["overall"]
             runs.append(outcome)
-            if config.dagger and (not config.dagger_minutes or minutes in config.dagger_minutes):
-                from ._dagger import run_dagger
-
-                def evaluate(m: Path, name: str, poses: Path | str | None, seed: int = seed) -> dict[str, Any]:
-                    return _deploy(config, m, name, seed, poses, stages, say)
-
-                dagger_rows += run_dagger(config, shard_path, minutes, seed, model, stages, say, evaluate)
         rows.append(_row(shard_path, minutes, runs))
+    dagger_rows = _dagger_rounds(config, shards, stages, say) if config.dagger else []
     say("5/5 writing results.md, results.json, success_vs_minutes.png")
-    write_results(config, rows, stages.times, dagger_rows)
+    write_results(config, rows, stages.times, dagger_rows, _failures(failed))
     return rows
+
+
+def _dagger_rounds(
+    config: ExperimentConfig, shards: list[Path], stages: _Stages, say: Callable[[str], None]
+) -> list[dict[str, Any]]:
+    """The DAgger rounds of every shard and seed whose training is done, after the graph: each round needs
+    the one before, so they run one after another here (their evaluations on the study's executor)."""
+    from ._dagger import run_dagger
+
+    rows: list[dict[str, Any]] = []
+    for shard_path, minutes in zip(shards, config.minutes, strict=True):
+        if config.dagger_minutes and minutes not in config.dagger_minutes:
+            continue
+        for seed in config.train_seeds():
+            state = config.out_dir / "runs" / shard_path.name / f"seed-{seed}" / "state.json"
+            if not state.exists():
+                continue  # its training failed on a worker: listed under the failed tasks
+
+            def evaluate(m: Path, name: str, poses: Path | str | None, seed: int = seed) -> dict[str, Any]:
+                return _deploy_now(config, m, name, seed, poses, stages, say)
+
+            model = _weights(config, shard_path.name, seed)
+            rows += run_dagger(config, shard_path, minutes, seed, model, stages, say, evaluate)
+    return rows
+
+
+def _deploy_now(
+    config: ExperimentConfig,
+    model: Path,
+    name: str,
+    seed: int,
+    poses: Path | str | None,
+    stages: _Stages,
+    say: Callable[[str], None],
+) -> dict[str, Any]:
+    """One deployment planned and run at once on the study's executor; its report."""
+    tasks: list[Task] = []
+    report = _deploy(config, model, name, seed, poses, tasks, say)
+    if not isinstance(report, Need):
+        return report
+    results: dict[str, Any] = {}
+
+    def done(task: Task, result: Any, seconds: float) -> None:
+        results[task.key] = result
+        if task.stage:
+            stages.add(task.stage, seconds)
+
+    failed = run_tasks(tasks, config.executor, done, say)
+    if failed:
+        raise PlayerError(f"{failed[0].key} failed twice: {failed[0].error}")
+    return dict(results[report.key])
+
+
+def _failures(failed: list[Failed]) -> list[dict[str, str]]:
+    """The failed tasks, their trials folded into their deployment (one line per deployment)."""
+    out: dict[str, str] = {}
+    for f in failed:
+        key = f.key if f.key.startswith(("record", "slice", "train")) else "/".join(f.key.split("/")[:4])
+        out.setdefault(key, f.error if key == f.key else f"{f.key.split('/', 4)[-1]}: {f.error}")
+    return [{"task": k, "error": e} for k, e in out.items()]
