@@ -13,7 +13,7 @@ import numpy as np
 from ._geometry import quat_xyzw_from_matrix
 from ._mjcf import JOINT_LIMITS, JOINT_NAMES, world_mjcf
 from .errors import RobotError
-from .types import FloatArray, JointState, Observation, Pose, Twist
+from .types import FloatArray, JointState, Observation, Pose, Twist, clamp_twist
 
 # The UR "home" with the camera looking straight down about 0.49 m above the table.
 HOME_JOINTS: tuple[float, ...] = (math.pi, -math.pi / 2, math.pi / 2, -math.pi / 2, -math.pi / 2, 0.0)
@@ -80,15 +80,6 @@ def _import_mujoco() -> Any:
     import mujoco
 
     return mujoco
-
-
-def _clamp_norm(v: FloatArray, limit: float) -> FloatArray:
-    """v scaled down to norm `limit` if longer; the norm is taken without overflow for huge finite v."""
-    big = float(np.abs(v).max())
-    if big == 0.0:
-        return v
-    norm = big * float(np.linalg.norm(v / big))
-    return v if norm <= limit else v * (limit / norm)
 
 
 class SimRobot:
@@ -178,11 +169,7 @@ class SimRobot:
 
     def clamp_twist(self, twist: Twist) -> Twist:
         """Scales the linear and angular parts to the configured speed limits; non-finite becomes zero."""
-        if not twist.is_finite():
-            return Twist()
-        lin = _clamp_norm(twist.linear, self.config.max_linear_speed)
-        ang = _clamp_norm(twist.angular, self.config.max_angular_speed)
-        return Twist.from_array(np.concatenate([lin, ang]))
+        return clamp_twist(twist, self.config.max_linear_speed, self.config.max_angular_speed)
 
     def set_joints(self, q: tuple[float, ...] | FloatArray) -> None:
         """Teleports the arm to joint positions [rad] (clamped to the limits), at rest."""

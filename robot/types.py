@@ -62,6 +62,25 @@ class Twist(NamedTuple):
 ZERO_TWIST = Twist()
 
 
+def _clamp_norm(v: FloatArray, limit: float) -> FloatArray:
+    """v scaled down to norm `limit` if longer; the norm is taken without overflow for huge finite v."""
+    big = float(np.abs(v).max())
+    if big == 0.0:
+        return v
+    norm = big * float(np.linalg.norm(v / big))
+    return v if norm <= limit else v * (limit / norm)
+
+
+def clamp_twist(twist: Twist, max_linear: float, max_angular: float) -> Twist:
+    """The twist with its linear and angular parts scaled down to the speed limits [m/s], [rad/s] (direction
+    kept); a non-finite twist becomes zero. Every backend clamps its commands with this."""
+    if not twist.is_finite():
+        return Twist()
+    lin = _clamp_norm(twist.linear, max_linear)
+    ang = _clamp_norm(twist.angular, max_angular)
+    return Twist.from_array(np.concatenate([lin, ang]))
+
+
 class Pose(NamedTuple):
     """A rigid pose: position [m] and orientation as a unit quaternion (x, y, z, w), in a named frame."""
 

@@ -33,7 +33,7 @@ from ._mjcf import JOINT_NAMES
 from .camera import OpenCVCamera
 from .command import Event
 from .errors import RobotError
-from .types import JointState, Observation, Pose, Twist
+from .types import JointState, Observation, Pose, Twist, clamp_twist
 from .ur_config import UrConfig
 
 log = logging.getLogger("demotape.robot.ur")
@@ -85,11 +85,6 @@ def pose_from_ur(values: Any) -> Pose:
     v = np.asarray(values, dtype=np.float64).reshape(6)
     q = quat_xyzw_from_matrix(rotvec_to_matrix(v[3:]))
     return Pose(*(float(x) for x in v[:3]), *(float(x) for x in q))
-
-
-def _clamp_norm(v: np.ndarray, limit: float) -> np.ndarray:
-    n = float(np.linalg.norm(v))
-    return v if n <= limit else v * (limit / n)
 
 
 class UrRobot:
@@ -266,11 +261,7 @@ class UrRobot:
 
     def clamp_twist(self, twist: Twist) -> Twist:
         """Caps the linear and angular parts at the TOML's speeds (direction kept); non-finite becomes zero."""
-        if not twist.is_finite():
-            return Twist()
-        lin = _clamp_norm(twist.linear, self.config.max_linear_speed)
-        ang = _clamp_norm(twist.angular, self.config.max_angular_speed)
-        return Twist.from_array(np.concatenate([lin, ang]))
+        return clamp_twist(twist, self.config.max_linear_speed, self.config.max_angular_speed)
 
     def metadata(self) -> dict[str, Any]:
         """The backend for the session metadata: name, controller model and serial (where the dashboard
