@@ -32,7 +32,7 @@ class LiveView:
         workspace: the safety workspace as `Workspace.to_dict()`, drawn once.
         grpc_port: the gRPC port for "serve" (None: Rerun's default, 9876).
         web_port: the web viewer's HTTP port for "serve" (None: Rerun's default, 9090); 0 serves no web viewer.
-        batch: plots, pose and button are sent every `batch` ticks (5: six updates a second); camera frames
+        batch: plots, pose, arm and button are sent every `batch` ticks (10: three updates a second); frames
             as they come.
     """
 
@@ -43,7 +43,7 @@ class LiveView:
         workspace: dict[str, Any] | None = None,
         grpc_port: int | None = None,
         web_port: int | None = None,
-        batch: int = 5,
+        batch: int = 10,
     ) -> None:
         if mode not in ("spawn", "serve"):
             raise PlayerError(f"live view mode must be spawn or serve, got {mode!r}")
