@@ -7,7 +7,6 @@ paths and blueprint are those of `demotape view`, so the live view and the saved
 
 from __future__ import annotations
 
-import json
 from typing import Any
 
 import numpy as np
@@ -124,7 +123,7 @@ class LiveView:
                 self._cup = t.cup
             for event in t.events:
                 rec.set_time("session_time", timestamp=t.stamp * 1e-9)
-                rec.log("events", rr.TextLog(json.dumps({"kind": event.kind, "message": event.message}), level="INFO"))
+                rec.log("events", rr.TextLog(f"{event.kind}: {event.message}", level="INFO"))
 
     def _send_twists(self, source: str, times: list[Any], values: np.ndarray) -> None:
         rr = self._rr
