@@ -277,7 +277,7 @@ def read_input(path: Path, image_topic: str | None = None, twist_topic: str | No
     try:
         raw = _collect_bag(path) if path.is_dir() else _collect_mcap(path)
     except RecorderError as err:
-        raise DatasetError(str(err)) from None
+        raise DatasetError(str(err)) from err
     warnings: list[str] = []
     dropped: dict[str, int] = {}
     if raw.broken is not None:

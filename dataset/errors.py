@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from demotape.errors import DemotapeError
 
-class DatasetError(Exception):
+
+class DatasetError(DemotapeError):
     """Raised for inputs that cannot be sliced, shards that cannot be written or read."""

@@ -3,5 +3,6 @@
 from __future__ import annotations
 
 from ._version import __version__
+from .errors import DemotapeError
 
-__all__ = ["__version__"]
+__all__ = ["DemotapeError", "__version__"]

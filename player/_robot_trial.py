@@ -177,7 +177,7 @@ def deploy_on_robot(
         workspace = _workspace(config, robot)
         policy = Policy.load(config.policy, runtime=config.runtime)
     except (RobotError, TrainerError) as err:
-        raise PlayerError(str(err)) from None
+        raise PlayerError(str(err)) from err
     try:
         config.out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as err:
@@ -193,7 +193,7 @@ def deploy_on_robot(
 
         trial = run_robot_trial(config, policy, robot, workspace, ticks, observer)
     except RobotError as err:
-        raise PlayerError(str(err)) from None
+        raise PlayerError(str(err)) from err
     finally:
         if owned and robot is not None:
             robot.close()

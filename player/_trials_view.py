@@ -54,7 +54,7 @@ def _trajectory(path: Path) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float
                 p = deserialize(m.data, m.schema).pose.position
                 rows.append((m.log_time, p.x, p.y, p.z))
     except RecorderError as err:
-        raise PlayerError(str(err)) from None
+        raise PlayerError(str(err)) from err
     rows.sort()
     return np.array([r[0] for r in rows], dtype=np.int64), np.array([r[1:] for r in rows]).reshape(-1, 3)
 

@@ -222,7 +222,7 @@ def _operator(config: DeployConfig, sim: SimRobot, workspace: Any, goal: GoalSpe
     try:
         mapping = load_mapping(config.takeover, config.takeover_map)
     except RobotError as err:
-        raise PlayerError(str(err)) from None
+        raise PlayerError(str(err)) from err
     return DeviceSource(device, mapping)
 
 
@@ -244,7 +244,7 @@ def run_trial(
     try:
         workspace = load_workspace(config.workspace)
     except RobotError as err:
-        raise PlayerError(str(err)) from None
+        raise PlayerError(str(err)) from err
     hold_ticks = math.ceil(TeacherConfig().goal_hold_s * 30.0)
     # crc32, not hash(): str hashes change per process, and the trials must repeat from the seed.
     trial_seed = [config.seed, zlib.crc32(pose["name"].encode()), trial]
@@ -383,7 +383,7 @@ def deploy(
     try:
         policy = Policy.load(config.policy, runtime=config.runtime)
     except TrainerError as err:
-        raise PlayerError(str(err)) from None
+        raise PlayerError(str(err)) from err
     try:
         config.out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as err:
@@ -419,7 +419,7 @@ def _run_here(config: DeployConfig, policy: Any, trials: list[Any], observer: An
         try:
             device = open_device(config.takeover, config.takeover_device)
         except RobotError as err:
-            raise PlayerError(str(err)) from None
+            raise PlayerError(str(err)) from err
     try:
         for task in trials:
             _, pose, trial, _ = task.args

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from demotape.errors import DemotapeError
 
-class PlayerError(Exception):
+
+class PlayerError(DemotapeError):
     """Raised for a session that cannot be viewed or replayed, or an output that cannot be written."""

@@ -162,7 +162,7 @@ def _shard_sessions(path: Path) -> list[tuple[SessionData, npt.NDArray[np.int64]
         # Verified: a modified shard would be replayed without a word otherwise (Parquet has no checksums on).
         table = Shard(path, verify=True).table(["stamp_ns", "session_id", "demo_index", "split", "image", *AXES])
     except DatasetError as err:
-        raise PlayerError(str(err)) from None
+        raise PlayerError(str(err)) from err
     split = np.array(table.column("split").to_pylist())
     sids = np.array(table.column("session_id").to_pylist())
     out = []
@@ -351,7 +351,7 @@ def replay(config: ReplayConfig) -> ReplayResult:
     try:
         policy = Policy.load(config.policy)
     except TrainerError as err:
-        raise PlayerError(str(err)) from None
+        raise PlayerError(str(err)) from err
     frames = _gather(config, policy)
     report, errors = _report(config, frames, policy)
     try:

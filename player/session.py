@@ -142,7 +142,7 @@ def load_session(path: str | Path, joints: bool = True) -> SessionData:
                 b = getattr(msg, "twist", msg)
                 rows[m.topic].append((t, (b.linear.x, b.linear.y, b.linear.z, b.angular.x, b.angular.y, b.angular.z)))
     except RecorderError as err:
-        raise PlayerError(str(err)) from None
+        raise PlayerError(str(err)) from err
     if not images:
         kind = foreign.get(topics.IMAGE.name)
         found = f" (it carries {kind}, not {topics.IMAGE.msgtype})" if kind else ""

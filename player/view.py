@@ -346,7 +346,7 @@ def view(
         try:
             policy = Policy.load(policy_path)
         except TrainerError as err:
-            raise PlayerError(str(err)) from None
+            raise PlayerError(str(err)) from err
         policy_twists = run_policy(policy, session)
     rec = new_recording("session", session.session_id)
     bp = session_blueprint()

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from demotape.errors import DemotapeError
 
-class RecorderError(Exception):
+
+class RecorderError(DemotapeError):
     """Raised for a recording that cannot be written, read or recovered."""

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from demotape.errors import DemotapeError
 
-class RobotError(Exception):
+
+class RobotError(DemotapeError):
     """Raised for a bad robot, world, workspace or teacher configuration or state."""

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from demotape.errors import DemotapeError
 
-class TrainerError(Exception):
+
+class TrainerError(DemotapeError):
     """Raised for a bad training config, an unusable checkpoint or a failed export."""

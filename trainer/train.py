@@ -324,7 +324,7 @@ def train(
         )
         val_ds = ShardDataset(shard, "val", config.image_size, cache=config.cache_images, twist_std=scale)
     except DatasetError as err:
-        raise TrainerError(str(err)) from None
+        raise TrainerError(str(err)) from err
     if len(train_ds) == 0:
         raise TrainerError(f"{shard.path} has no training rows")
     if len(val_ds) == 0 and dist.rank == 0:
