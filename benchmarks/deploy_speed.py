@@ -16,9 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from demotape.player import DeployConfig
-from demotape.player.deploy import run_trial
-from demotape.player.poses import load_poses
+from demotape.lab import DeployConfig, load_poses, run_trial
 from demotape.trainer import ModelConfig, Policy, TwistNet
 from demotape.trainer import checkpoint as ckpt
 

@@ -21,14 +21,13 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from demotape.player import DeployConfig, ExecutorConfig, deploy
-from demotape.player.experiment import PRESETS
-from demotape.trainer import ModelConfig, TwistNet
+from demotape.lab import DeployConfig, ExecutorConfig, deploy
+from demotape.trainer import RECIPES, ModelConfig, TwistNet
 from demotape.trainer import checkpoint as ckpt
 
 
 def random_policy(path: Path) -> Path:
-    p = PRESETS["fast"]
+    p = RECIPES["fast"]
     model = ModelConfig(image_size=p.image_size, base_width=p.base_width, output_stride=p.output_stride)
     payload = {"model": model.to_dict(), "state_dict": TwistNet(model).state_dict(), "epoch": 0, "shard": None}
     ckpt.save(path, {**payload, "twist_mean": [0.0] * 6, "twist_std": [0.01] * 6})

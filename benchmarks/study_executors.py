@@ -18,7 +18,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from demotape.player import ExecutorConfig, ExperimentConfig, experiment
+from demotape.lab import ExecutorConfig, ExperimentConfig, experiment
 
 POSES = '[{"name": "near", "offset": [0.03, 0.0, 0.0]}, {"name": "side", "offset": [-0.06, 0.05, 0.04]}]'
 

@@ -25,13 +25,13 @@ import torch
 from _common import sessions
 
 from demotape.dataset import SliceConfig, slice_sessions
-from demotape.player._study_report import stage_table
-from demotape.player.experiment import PRESETS, Preset
-from demotape.trainer import ModelConfig, TwistNet, train
+from demotape.lab import PRESETS
+from demotape.lab._study_report import stage_table
+from demotape.trainer import ModelConfig, Recipe, TwistNet, train
 
 
-def bare_images_per_second(p: Preset, steps: int = 8) -> float:
-    """Images/s of a bare training step of the preset's model (random data, no loader)."""
+def bare_images_per_second(p: Recipe, steps: int = 8) -> float:
+    """Images/s of a bare training step of the recipe's model (random data, no loader)."""
     torch.manual_seed(0)
     config = ModelConfig(image_size=p.image_size, base_width=p.base_width, output_stride=p.output_stride)
     model = TwistNet(config).train()
@@ -76,10 +76,11 @@ def main() -> None:
         config = p.train_config(shard, Path(tmp) / "run", epochs=args.epochs)
         rows = train(config, say=lambda line: None).metrics
     rates = [r["images"] / r["epoch_seconds"] for r in rows]
-    bare = bare_images_per_second(p)
+    bare = bare_images_per_second(p.recipe)
     later = statistics.median(rates[1:]) if len(rates) > 1 else rates[0]
     print(
-        f"fast preset ({p.image_size} px, width {p.base_width}, stride {p.output_stride}, {p.precision}): "
+        f"fast preset ({p.recipe.image_size} px, width {p.recipe.base_width}, stride {p.recipe.output_stride}, "
+        f"{p.recipe.precision}): "
         f"train {rates[0]:.0f} images/s in epoch 1 (decoding), {later:.0f} images/s after (cached); "
         f"bare loop {bare:.0f} images/s; ratio {later / bare:.2f}"
     )

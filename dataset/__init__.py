@@ -2,22 +2,28 @@
 
 from __future__ import annotations
 
-from .errors import DatasetError
-from .loader import (
-    IMAGENET_MEAN,
-    IMAGENET_STD,
-    Augment,
-    ShardDataset,
-    ShardLoader,
-    decode_image,
-    make_loader,
-    normalize_batch,
-    normalize_image,
-    resize_square,
-    rotate_twist,
-)
-from .shard import Shard
-from .slicer import FORMAT_VERSION, ShardSummary, SliceConfig, slice_sessions
+from typing import TYPE_CHECKING
+
+from demotape._lazy import exports
+
+if TYPE_CHECKING:
+    from .config import SliceConfig
+    from .errors import DatasetError
+    from .loader import (
+        IMAGENET_MEAN,
+        IMAGENET_STD,
+        Augment,
+        ShardDataset,
+        ShardLoader,
+        decode_image,
+        make_loader,
+        normalize_batch,
+        normalize_image,
+        resize_square,
+        rotate_twist,
+    )
+    from .shard import Shard
+    from .slicer import FORMAT_VERSION, ShardSummary, slice_sessions
 
 __all__ = [
     "Augment",
@@ -38,3 +44,5 @@ __all__ = [
     "rotate_twist",
     "slice_sessions",
 ]
+
+__getattr__, __dir__ = exports(__name__, __file__)

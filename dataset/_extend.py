@@ -6,16 +6,14 @@ after it on the demo clock, so the clock still counts human time: the base's min
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import pyarrow as pa
 
-from ._write import SCHEMA
+from ._write import SCHEMA, twist_stats
+from .config import SliceConfig
 from .shard import Shard
-
-if TYPE_CHECKING:
-    from .slicer import SliceConfig
 
 _GAP_NS = 1_000_000_000  # the new rows start this long after the base's last on the demo clock
 
@@ -29,8 +27,6 @@ def _with_origin(table: pa.Table) -> pa.Table:
 
 def extend_shard(config: SliceConfig, table: pa.Table, manifest: dict[str, Any]) -> tuple[pa.Table, dict[str, Any]]:
     """The base shard `config.extend` followed by `table` (the inputs' rows, as `_shard` made them)."""
-    from .slicer import twist_stats
-
     assert config.extend is not None
     base = Shard(config.extend)
     old = _with_origin(base.table())

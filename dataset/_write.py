@@ -10,6 +10,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
@@ -102,3 +103,13 @@ def remove_stale_temporaries(out_dir: Path) -> None:
     """Deletes temporaries a killed slice left (`.NAME-M.tmp-*`), which are never shards."""
     for stale in out_dir.glob(".*.tmp-*"):
         shutil.rmtree(stale, ignore_errors=True)
+
+
+def twist_stats(table: pa.Table) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and std of the twist columns over the train rows (all rows when none are train)."""
+    train = np.array([x == "train" for x in table.column("split").to_pylist()], dtype=bool)
+    twists = np.stack([table.column(c).to_numpy() for c in TWIST_COLUMNS], axis=1).astype(np.float64)
+    fit = twists[train] if train.any() else twists
+    mean = fit.mean(axis=0) if len(fit) else np.zeros(6)
+    std = np.maximum(fit.std(axis=0), 1e-6) if len(fit) else np.ones(6)
+    return mean, std

@@ -9,7 +9,7 @@ import math
 import sys
 from collections import Counter
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -20,8 +20,10 @@ import pyarrow as pa
 from demotape._version import __version__
 
 from . import _select
+from ._extend import extend_shard
 from ._inputs import InputData, read_input
-from ._write import POSE_COLUMNS, SCHEMA, TWIST_COLUMNS, remove_stale_temporaries, write_shard
+from ._write import POSE_COLUMNS, SCHEMA, TWIST_COLUMNS, remove_stale_temporaries, twist_stats, write_shard
+from .config import SliceConfig
 from .errors import DatasetError
 
 FORMAT_VERSION = 1
@@ -30,76 +32,6 @@ MAX_TWIST_AGE_NS = 100_000_000  # the twist in force at an image is at most 100 
 DEFAULT_PERIOD_NS = round(1e9 / 30)
 
 
-@dataclass(frozen=True)
-class SliceConfig:
-    """Settings of `demotape slice`.
-
-    Attributes:
-        inputs: demotape session files, bare ROS 2 .mcap files or rosbag2 directories.
-        out_dir: where the shard directories go.
-        minutes: the demo-clock lengths of the shards [min], e.g. (4, 8, 12, 16, 20).
-        name: shard name prefix: shard M is `NAME-M`.
-        fps: keep images evenly spaced at this many per second of recorded time (None: all).
-        image_topic: image topic (default: demotape's, else the only image topic).
-        twist_topic: teacher twist topic (default: /teleop/twist, else the only twist topic).
-        max_gap_s: longest idle time between inputs that counts as demo time [s].
-        demo_gap_s: in button-less bags, an image gap longer than this starts a new demo [s].
-        val_fraction: share of demos held out for validation.
-        seed: seeds the train/val split.
-        corrections: use the record-button-on segments of deploy sessions (an operator's corrections during
-            takeover) as demonstrations; their rows are marked `origin = "correction"` and their time counts
-            on the demo clock like any demonstration's (human time).
-        extend: an existing shard to extend (DAgger's aggregation): the new shard holds every row of it,
-            then every demonstration and correction of the inputs after it on the demo clock; it is named
-            `name` and `minutes` is not used.
-        force: replace existing shards.
-        command: the command line that asked for this (stored in the manifest).
-    """
-
-    inputs: tuple[Path, ...]
-    out_dir: Path
-    minutes: tuple[float, ...] = (4.0, 8.0, 12.0, 16.0, 20.0)
-    name: str = "cup"
-    fps: float | None = None
-    image_topic: str | None = None
-    twist_topic: str | None = None
-    max_gap_s: float = 120.0
-    demo_gap_s: float = 1.0
-    val_fraction: float = 0.1
-    seed: int = 0
-    corrections: bool = True
-    extend: Path | None = None
-    force: bool = False
-    command: tuple[str, ...] = field(default_factory=tuple)
-
-    def __post_init__(self) -> None:
-        if not self.inputs:
-            raise DatasetError("SliceConfig.inputs: give at least one session file or bag")
-        if not self.minutes or any(not (m > 0 and math.isfinite(m)) for m in self.minutes):
-            raise DatasetError(f"SliceConfig.minutes must be positive numbers, got {self.minutes}")
-        if len(set(self.minutes)) != len(self.minutes):
-            raise DatasetError(f"SliceConfig.minutes has duplicates: {self.minutes}")
-        if self.fps is not None and not self.fps > 0:
-            raise DatasetError(f"SliceConfig.fps must be > 0, got {self.fps}")
-        if not 0 <= self.val_fraction < 1:
-            raise DatasetError(f"SliceConfig.val_fraction must be in [0, 1), got {self.val_fraction}")
-        if self.max_gap_s < 0 or self.demo_gap_s <= 0:
-            raise DatasetError("SliceConfig.max_gap_s must be >= 0 and demo_gap_s > 0")
-        if not self.name or "/" in self.name or self.name.startswith("."):
-            raise DatasetError(f"SliceConfig.name must be a plain file name, got {self.name!r}")
-
-    def shard_name(self, minutes: float) -> str:
-        """`NAME-M`, with M printed without a trailing .0."""
-        return f"{self.name}-{minutes:g}"
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain JSON-able values."""
-        d = asdict(self)
-        d["inputs"] = [str(p) for p in self.inputs]
-        d["out_dir"] = str(self.out_dir)
-        d["extend"] = None if self.extend is None else str(self.extend)
-        d["command"] = list(self.command)
-        return d
 
 
 class ShardSummary(NamedTuple):
@@ -294,14 +226,6 @@ def _shard(
     return table, manifest
 
 
-def twist_stats(table: pa.Table) -> tuple[np.ndarray, np.ndarray]:
-    """Mean and std of the twist columns over the train rows (all rows when none are train)."""
-    train = np.array([x == "train" for x in table.column("split").to_pylist()], dtype=bool)
-    twists = np.stack([table.column(c).to_numpy() for c in TWIST_COLUMNS], axis=1).astype(np.float64)
-    fit = twists[train] if train.any() else twists
-    mean = fit.mean(axis=0) if len(fit) else np.zeros(6)
-    std = np.maximum(fit.std(axis=0), 1e-6) if len(fit) else np.ones(6)
-    return mean, std
 
 
 def _image_size(jpeg: bytes | None) -> dict[str, int | None]:
@@ -371,8 +295,6 @@ def slice_sessions(
         if progress:
             progress("writing", k, len(targets))
         if config.extend is not None:
-            from ._extend import extend_shard
-
             table, manifest = extend_shard(config, *_shard(config, inputs, frames, minutes, content))
             minutes = manifest["demo_minutes"]
         else:

@@ -865,7 +865,8 @@ def _cmd_dataset_info(args: argparse.Namespace) -> int:
 
 def _train_settings(args: argparse.Namespace) -> dict[str, Any]:
     """The training settings: a flag given wins, then the --preset's value, then TrainConfig's default."""
-    from demotape.player.experiment import PRESETS, TRAIN_FIELDS
+    from demotape.trainer.recipes import RECIPE_FIELDS as TRAIN_FIELDS
+    from demotape.trainer.recipes import RECIPES as PRESETS
 
     settings: dict[str, Any] = {}
     if args.preset:
@@ -924,7 +925,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
 
 
 def _cmd_view(args: argparse.Namespace) -> int:
-    from demotape.player import view
+    from demotape.lab import view
 
     save = args.save
     if save is None and not (args.spawn or args.serve):
@@ -949,7 +950,7 @@ def _cmd_replay(args: argparse.Namespace) -> int:
 
 
 def _cmd_deploy(args: argparse.Namespace) -> int:
-    from demotape.player import DeployConfig, PlayerError, deploy, load_poses
+    from demotape.lab import DeployConfig, LabError as PlayerError, deploy, load_poses
     from demotape.robot import workspace_path
 
     from ._console import print_deploy, stage_progress
@@ -996,7 +997,7 @@ def _cmd_deploy(args: argparse.Namespace) -> int:
 
 
 def _cmd_quickstart(args: argparse.Namespace) -> int:
-    from demotape.player import QuickstartConfig, quickstart
+    from demotape.lab import QuickstartConfig, quickstart
 
     config = QuickstartConfig(
         out_dir=args.out,
@@ -1017,7 +1018,7 @@ _POSE_SETS = (("default", "success"), ("holdout", "held-out poses"))
 
 
 def _cmd_experiment(args: argparse.Namespace) -> int:
-    from demotape.player import ExecutorConfig, ExperimentConfig, experiment
+    from demotape.lab import ExecutorConfig, ExperimentConfig, experiment
 
     executor = ExecutorConfig(args.executor, args.ray_address, args.workers, args.train_cpus, args.train_gpus)
     config = ExperimentConfig(

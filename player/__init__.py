@@ -1,41 +1,33 @@
-"""The player room: Rerun views of sessions and policies, offline policy replay (closed-loop deploy: #6)."""
+"""The player room: playback. Rerun views of sessions (recorded and live) and offline replay of a policy
+against the teacher. Deployment, studies and the quickstart are the lab's (`demotape.lab`)."""
 
 from __future__ import annotations
 
-from ._executor import ExecutorConfig
-from .deploy import DeployConfig, TrialResult, deploy
-from .errors import PlayerError
-from .experiment import PRESETS, ExperimentConfig, experiment
-from .poses import DEFAULT_POSES, HOLDOUT_POSES, load_poses
-from .quickstart import QuickstartConfig, quickstart
-from .replay import ReplayConfig, ReplayResult, metrics, replay
-from .session import SessionData, load_session
-from .view import blueprint, log_session, log_static, log_tick, session_blueprint, view
+from typing import TYPE_CHECKING
+
+from demotape._lazy import exports
+
+if TYPE_CHECKING:
+    from .config import ReplayConfig
+    from .errors import PlayerError
+    from .replay import ReplayResult, metrics, replay
+    from .session import SessionData, load_session
+    from .view import blueprint, log_session, log_static, log_tick, session_blueprint, view
 
 __all__ = [
-    "DEFAULT_POSES",
-    "DeployConfig",
-    "ExecutorConfig",
-    "ExperimentConfig",
-    "HOLDOUT_POSES",
-    "PRESETS",
     "PlayerError",
-    "QuickstartConfig",
     "ReplayConfig",
     "ReplayResult",
     "SessionData",
-    "TrialResult",
     "blueprint",
-    "deploy",
-    "experiment",
-    "load_poses",
     "load_session",
     "log_session",
     "log_static",
     "log_tick",
     "metrics",
-    "quickstart",
     "replay",
     "session_blueprint",
     "view",
 ]
+
+__getattr__, __dir__ = exports(__name__, __file__)

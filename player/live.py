@@ -13,9 +13,9 @@ import numpy as np
 
 from demotape.recorder import Tick
 
-from . import _scene
-from ._rr import rerun
+from . import scene
 from .errors import PlayerError
+from .rr import rerun
 from .view import TWIST_AXES, log_static, session_blueprint, twist_path
 
 VIEW_MODES = ("spawn", "serve", "none")
@@ -79,7 +79,7 @@ class LiveView:
             rec.set_time("session_time", timestamp=tick.stamp * 1e-9)
             rec.set_time("frame", sequence=self._frame)
             self._frame += 1
-            rec.log(_scene.IMAGE, rr.EncodedImage(contents=jpeg, media_type="image/jpeg"))
+            rec.log(scene.IMAGE, rr.EncodedImage(contents=jpeg, media_type="image/jpeg"))
         self._pending.append(tick)
         self.ticks += 1
         if len(self._pending) >= self.batch or tick.events:
@@ -110,9 +110,9 @@ class LiveView:
             columns=rr.Transform3D.columns(translation=poses[:, :3], quaternion=poses[:, 3:7]),
         )
         joints = np.array([t.joints.position for t in ticks], dtype=np.float64)
-        for body, (translation, quat) in _scene.arm_transforms(joints).items():
+        for body, (translation, quat) in scene.arm_transforms(joints).items():
             rec.send_columns(
-                _scene.arm_path(body),
+                scene.arm_path(body),
                 indexes=times,
                 columns=rr.Transform3D.columns(translation=translation, quaternion=quat),
             )

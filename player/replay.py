@@ -8,15 +8,14 @@ at most 100 ms old, as in training). The frame error used to rank time windows i
 from __future__ import annotations
 
 import json
-import math
 import os
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
 
+from .config import ReplayConfig
 from .errors import PlayerError
 from .session import SessionData, load_session, run_policy
 
@@ -116,31 +115,6 @@ def worst_windows(
     ]
 
 
-@dataclass(frozen=True)
-class ReplayConfig:
-    """Settings of `demotape replay`.
-
-    Attributes:
-        sessions: session MCAP files to replay.
-        policy: RUN_DIR/model.pt.
-        out_dir: where report.json, replay.rrd and policy.mcap go (must not hold a replay, without force).
-        window_s: length of the ranked error windows [s].
-        top: how many worst windows to report.
-        force: overwrite an earlier replay in out_dir.
-    """
-
-    sessions: tuple[Path, ...]
-    policy: Path
-    out_dir: Path
-    window_s: float = 2.0
-    top: int = 10
-    force: bool = False
-
-    def __post_init__(self) -> None:
-        if not self.sessions:
-            raise PlayerError("ReplayConfig.sessions: give at least one session")
-        if not (self.window_s > 0 and math.isfinite(self.window_s)) or self.top < 1:
-            raise PlayerError(f"ReplayConfig: window must be > 0 s and top >= 1, got {self.window_s}, {self.top}")
 
 
 class ReplayResult(NamedTuple):
@@ -283,7 +257,7 @@ def _worst_table(report: dict[str, Any]) -> str:
 
 
 def _write_rrd(path: Path, frames: list[Frames], errors: list[npt.NDArray[np.float64]], report: dict[str, Any]) -> None:
-    from ._rr import break_gaps, new_recording, rerun
+    from .rr import break_gaps, new_recording, rerun
     from .view import SOURCES
 
     rr = rerun()

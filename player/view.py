@@ -1,5 +1,5 @@
-"""`demotape view`: a session (and optionally a policy's outputs) logged to Rerun with a default blueprint;
-a deploy run's or a study's directory as a report of its trials (`_trials_view.py`).
+"""`demotape view SESSION.mcap`: a session (and optionally a policy's outputs) logged to Rerun with a default
+blueprint. (A deploy run's or a study's directory is the lab's view: `demotape.lab.view`.)
 
 A session is logged in bulk with `send_columns` (one call per entity), so a 20-minute session saves to .rrd
 in seconds. Two timelines: `session_time` (the capture stamp) and `frame` (the camera frame index). A live
@@ -15,9 +15,9 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from . import _scene
-from ._rr import break_gaps, new_recording, rerun, save_rrd, show
+from . import scene
 from .errors import PlayerError
+from .rr import break_gaps, new_recording, rerun, save_rrd, show
 from .session import Series, SessionData
 
 # Fixed names and colours (and line widths: the applied twist is drawn wide and pale under the others, which it
@@ -67,8 +67,8 @@ def session_blueprint() -> Any:
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(
-                rrb.Spatial2DView(name="camera", origin=_scene.CAMERA),
-                rrb.Spatial3DView(name="world", origin=_scene.WORLD, eye_controls=_scene.eye()),
+                rrb.Spatial2DView(name="camera", origin=scene.CAMERA),
+                rrb.Spatial3DView(name="world", origin=scene.WORLD, eye_controls=scene.eye()),
                 row_shares=[2, 3],
             ),
             rrb.Vertical(
@@ -96,7 +96,7 @@ def blueprint(title: str = "demotape session") -> Any:
 # new code logs through log_static / log_tick, whose entity paths the session blueprint shows.
 AXES = {"linear": TWIST_AXES[:3], "angular": TWIST_AXES[3:]}
 _rr = rerun
-_log_workspace = _scene.log_workspace
+_log_workspace = scene.log_workspace
 
 
 def log_static(rec: Any, metadata: dict[str, Any], image_size: tuple[int, int], arm: bool = True) -> None:
@@ -116,15 +116,15 @@ def log_static(rec: Any, metadata: dict[str, Any], image_size: tuple[int, int], 
                 twist_path(axis, source), rr.SeriesLines(names=[source], colors=[colour], widths=[width]), static=True
             )
     rec.log(BUTTON, rr.SeriesLines(names=["record button"], colors=[(120, 120, 120)]), static=True)
-    rec.log(_scene.WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    rec.log(scene.WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     fovy = float(metadata.get("camera_fovy_deg", 60.0))
-    _scene.log_camera_static(rr, rec, image_size[0], image_size[1], fovy)
-    _scene.log_cup_static(rr, rec)
+    scene.log_camera_static(rr, rec, image_size[0], image_size[1], fovy)
+    scene.log_cup_static(rr, rec)
     if arm:
-        _scene.log_arm_static(rr, rec)
+        scene.log_arm_static(rr, rec)
     workspace = metadata.get("safety_workspace")
     if isinstance(workspace, dict):
-        _scene.log_workspace(rr, rec, workspace)
+        scene.log_workspace(rr, rec, workspace)
 
 
 def log_tick(
@@ -155,18 +155,18 @@ def log_tick(
     rec.set_time("session_time", timestamp=np.datetime64(int(stamp_ns), "ns"))
     rec.set_time("frame", sequence=int(frame))
     if image_jpeg is not None:
-        rec.log(_scene.IMAGE, rr.EncodedImage(contents=image_jpeg, media_type="image/jpeg"))
+        rec.log(scene.IMAGE, rr.EncodedImage(contents=image_jpeg, media_type="image/jpeg"))
     for source, twist in (twists or {}).items():
         for axis, value in zip(TWIST_AXES, np.asarray(twist, dtype=np.float64), strict=True):
             rec.log(twist_path(axis, source), rr.Scalars(float(value)))
     if ee_pose is not None:
         p = np.asarray(ee_pose, dtype=np.float64)
-        rec.log(_scene.EE, rr.Transform3D(translation=p[:3], quaternion=p[3:7]))
+        rec.log(scene.EE, rr.Transform3D(translation=p[:3], quaternion=p[3:7]))
     if joints is not None:
-        for body, (t, q) in _scene.arm_transforms(np.asarray(joints, dtype=np.float64)[None]).items():
-            rec.log(_scene.arm_path(body), rr.Transform3D(translation=t[0], quaternion=q[0]))
+        for body, (t, q) in scene.arm_transforms(np.asarray(joints, dtype=np.float64)[None]).items():
+            rec.log(scene.arm_path(body), rr.Transform3D(translation=t[0], quaternion=q[0]))
     if cup is not None:
-        rec.log(_scene.CUP, rr.Transform3D(translation=np.asarray(cup, dtype=np.float64)))
+        rec.log(scene.CUP, rr.Transform3D(translation=np.asarray(cup, dtype=np.float64)))
     if recording is not None:
         rec.log(BUTTON, rr.Scalars(float(recording)))
 
@@ -199,7 +199,7 @@ def _log_twists(rr: Any, rec: Any, session: SessionData, twists: dict[str, Serie
 
 def _log_world(rr: Any, rec: Any, session: SessionData, arm: bool) -> None:
     rr.send_columns(
-        _scene.IMAGE,
+        scene.IMAGE,
         indexes=_times(rr, session, session.image_stamps),
         columns=rr.EncodedImage.columns(blob=session.images, media_type=["image/jpeg"] * len(session.images)),
         recording=rec,
@@ -207,21 +207,21 @@ def _log_world(rr: Any, rec: Any, session: SessionData, arm: bool) -> None:
     if session.ee_pose is not None:
         p = session.ee_pose
         rec.log(
-            f"{_scene.WORLD}/ee_trajectory",
+            f"{scene.WORLD}/ee_trajectory",
             rr.LineStrips3D([p.values[:, :3]], radii=0.002, colors=[(90, 90, 90)]),
             static=True,
         )
         rr.send_columns(
-            _scene.EE,
+            scene.EE,
             indexes=_times(rr, session, p.stamps),
             columns=rr.Transform3D.columns(translation=p.values[:, :3], quaternion=p.values[:, 3:7]),
             recording=rec,
         )
     if arm and session.joints is not None:
         times = _times(rr, session, session.joints.stamps)
-        for body, (t, q) in _scene.arm_transforms(session.joints.values).items():
+        for body, (t, q) in scene.arm_transforms(session.joints.values).items():
             rr.send_columns(
-                _scene.arm_path(body),
+                scene.arm_path(body),
                 indexes=times,
                 columns=rr.Transform3D.columns(translation=t, quaternion=q),
                 recording=rec,
@@ -229,7 +229,7 @@ def _log_world(rr: Any, rec: Any, session: SessionData, arm: bool) -> None:
     if session.cup is not None:
         c = session.cup
         rr.send_columns(
-            _scene.CUP,
+            scene.CUP,
             indexes=_times(rr, session, c.stamps),
             columns=rr.Transform3D.columns(translation=c.values),
             recording=rec,
@@ -309,12 +309,10 @@ def view(
     serve: bool = False,
     arm: bool = True,
 ) -> Path | None:
-    """Logs a session, a deploy run's directory or a study's directory to Rerun: saved to `save` (.rrd), or a
-    spawned viewer, or a gRPC server.
+    """Logs a session to Rerun: saved to `save` (.rrd), or a spawned viewer, or a gRPC server.
 
     Args:
-        path: a session MCAP, a deploy output directory (report.json and trial MCAPs) or an experiment
-            directory (results.json).
+        path: a session MCAP.
         policy_path: a checkpoint whose twist is shown per frame (sessions only).
         save: the .rrd to write.
         spawn: open a viewer instead.
@@ -329,11 +327,10 @@ def view(
     """
     out = None if save is None else Path(save)
     if Path(path).is_dir():
-        if policy_path is not None:
-            raise PlayerError("--policy applies to a session file, not a directory")
-        from ._trials_view import view_dir
-
-        return view_dir(Path(path), out, spawn, serve)
+        raise PlayerError(
+            f"{path} is a directory: a deploy run's or a study's view is the lab's, demotape.lab.view "
+            "(the `demotape view` command takes either)"
+        )
     from .session import load_session, run_policy
 
     if out is not None and out.exists():  # before the (slow) reading and policy run

@@ -2,23 +2,28 @@
 
 from __future__ import annotations
 
-from .errors import RecorderError
-from .loop import SUMMARY_METADATA, LoopConfig, LoopStats, SessionOutcome, run_loop, run_session
-from .reader import McapMessage, McapStream
-from .session import (
-    FORMAT_VERSION,
-    SESSION_METADATA,
-    RecordConfig,
-    RecordResult,
-    record_session,
-    robot_session_metadata,
-    session_filename,
-    sim_cup,
-    sim_session_metadata,
-)
-from .tick import Tick, TickObserver, TickWriter
-from .topics import TopicSpec
-from .writer import SessionWriter
+from typing import TYPE_CHECKING
+
+from demotape._lazy import exports
+
+if TYPE_CHECKING:
+    from .config import RecordConfig
+    from .errors import RecorderError
+    from .loop import SUMMARY_METADATA, LoopConfig, LoopStats, SessionOutcome, run_loop, run_session
+    from .reader import McapMessage, McapStream
+    from .session import (
+        FORMAT_VERSION,
+        SESSION_METADATA,
+        RecordResult,
+        record_session,
+        robot_session_metadata,
+        session_filename,
+        sim_cup,
+        sim_session_metadata,
+    )
+    from .tick import Tick, TickObserver, TickWriter
+    from .topics import TopicSpec
+    from .writer import SessionWriter
 
 __all__ = [
     "FORMAT_VERSION",
@@ -45,3 +50,5 @@ __all__ = [
     "sim_cup",
     "sim_session_metadata",
 ]
+
+__getattr__, __dir__ = exports(__name__, __file__)

@@ -7,14 +7,12 @@ and writing run on the TickWriter's thread.
 from __future__ import annotations
 
 import json
-import math
 import time
 import uuid
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any, Literal, NamedTuple
+from typing import Any, NamedTuple
 
 from demotape._version import __version__
 from demotape.robot import (
@@ -22,11 +20,11 @@ from demotape.robot import (
     ScriptedTeacher,
     SimConfig,
     SimRobot,
-    TeacherConfig,
     TeacherSource,
     load_workspace,
 )
 
+from .config import RecordConfig
 from .errors import RecorderError
 from .loop import LoopConfig, run_session
 from .topics import SIM_TELEOP_TOPICS
@@ -35,50 +33,6 @@ FORMAT_VERSION = 1
 SESSION_METADATA = "demotape.session"
 
 
-@dataclass(frozen=True)
-class RecordConfig:
-    """Settings of `demotape record`.
-
-    Attributes:
-        out_dir: directory the session file goes to (created if missing).
-        minutes: session length on the session clock [min].
-        seed: seeds the teacher (and so the whole session).
-        camera_size: square camera image size [px].
-        jpeg_quality: JPEG quality of the camera topic (1-100).
-        realtime: pace the sim to the wall clock, as hardware runs (otherwise as fast as it can).
-        workspace: safety workspace TOML file; None is the default for the cup scene.
-        compression: MCAP chunk compression, "zstd", "lz4" or "none".
-        task: task name stored in the metadata.
-        teacher: the scripted teacher's settings.
-    """
-
-    out_dir: Path
-    minutes: float = 2.0
-    seed: int = 0
-    camera_size: int = 224
-    jpeg_quality: int = 90
-    realtime: bool = False
-    workspace: Path | None = None
-    compression: Literal["zstd", "lz4", "none"] = "zstd"
-    task: str = "cup"
-    teacher: TeacherConfig = field(default_factory=TeacherConfig)
-
-    def __post_init__(self) -> None:
-        if not (self.minutes > 0 and math.isfinite(self.minutes)):
-            raise RecorderError(f"RecordConfig.minutes must be > 0, got {self.minutes}")
-        if not 16 <= self.camera_size <= 4096:
-            raise RecorderError(f"RecordConfig.camera_size must be in [16, 4096] px, got {self.camera_size}")
-        if not 1 <= self.jpeg_quality <= 100:
-            raise RecorderError(f"RecordConfig.jpeg_quality must be in [1, 100], got {self.jpeg_quality}")
-        if self.compression not in ("zstd", "lz4", "none"):
-            raise RecorderError(f"RecordConfig.compression must be zstd, lz4 or none, got {self.compression!r}")
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain JSON-able values."""
-        d = asdict(self)
-        d["out_dir"] = str(self.out_dir)
-        d["workspace"] = None if self.workspace is None else str(self.workspace)
-        return d
 
 
 class RecordResult(NamedTuple):

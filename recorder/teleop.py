@@ -8,72 +8,24 @@ runs in real time (a person is watching); a real backend paces itself.
 from __future__ import annotations
 
 import json
-import math
 import time
 import uuid
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 from demotape.robot import GoalSpec, Robot, SimConfig, SimRobot, load_workspace
 from demotape.robot.device_source import DeviceSource
 from demotape.robot.gamepad import InputDevice
 from demotape.robot.input_mapping import DEVICE_NAMES, load_mapping
 
+from .config import MAX_MINUTES, TeleopConfig
 from .errors import RecorderError
 from .loop import LoopConfig, LoopStats, run_session
 from .session import SESSION_METADATA, robot_session_metadata, session_filename, sim_cup, sim_session_metadata
 from .tick import TickObserver
 from .topics import SIM_TELEOP_TOPICS, TELEOP_TOPICS
-
-# Without --minutes a session runs until Ctrl-C, at most this long.
-MAX_MINUTES = 8 * 60.0
-
-
-@dataclass(frozen=True)
-class TeleopConfig:
-    """Settings of `demotape teleop`.
-
-    Attributes:
-        out_dir: directory the session file goes to (created if missing).
-        device: "gamepad" or "spacemouse".
-        device_name: which one (a substring of the name `demotape devices` lists; "" for the first).
-        mapping: the mapping TOML; None is the shipped default for the device.
-        minutes: session length [min]; None runs until Ctrl-C (at most MAX_MINUTES).
-        realtime: pace the sim to the wall clock (a person is at the controls; off only for tests).
-        camera_size: square sim camera image size [px].
-        jpeg_quality: JPEG quality of the camera topic (1-100).
-        workspace: safety workspace TOML; None is the cup scene's default.
-        task: task name stored in the metadata.
-    """
-
-    out_dir: Path
-    device: str = "gamepad"
-    device_name: str = ""
-    mapping: Path | None = None
-    minutes: float | None = None
-    realtime: bool = True
-    camera_size: int = 224
-    jpeg_quality: int = 90
-    workspace: Path | None = None
-    task: str = "cup"
-
-    def __post_init__(self) -> None:
-        if self.device not in DEVICE_NAMES:
-            raise RecorderError(f"TeleopConfig.device must be one of {', '.join(DEVICE_NAMES)}, got {self.device!r}")
-        if self.minutes is not None and not (self.minutes > 0 and math.isfinite(self.minutes)):
-            raise RecorderError(f"TeleopConfig.minutes must be > 0, got {self.minutes}")
-        if not 1 <= self.jpeg_quality <= 100:
-            raise RecorderError(f"TeleopConfig.jpeg_quality must be in [1, 100], got {self.jpeg_quality}")
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain JSON-able values."""
-        d = asdict(self)
-        for key in ("out_dir", "mapping", "workspace"):
-            d[key] = None if d[key] is None else str(d[key])
-        return d
 
 
 class TeleopResult(NamedTuple):

@@ -3,18 +3,25 @@ real backends (a UR arm over RTDE, an OpenCV wrist camera)."""
 
 from __future__ import annotations
 
-from .backends import BACKENDS, open_robot, workspace_path
-from .camera import CameraConfig, Frame, OpenCVCamera
-from .command import Command, CommandSource, Event
-from .errors import RobotError
-from .goal import GoalError, GoalSpec, at_goal, goal_error
-from .protocol import Robot
-from .safety import Cylinder, Plane, Sphere, TiltLimit, Workspace, load_workspace
-from .sim import HOME_JOINTS, SimConfig, SimRobot
-from .teacher import Phase, ScriptedTeacher, TeacherAction, TeacherConfig, TeacherSource
-from .types import ZERO_TWIST, JointState, Observation, Pose, Twist
-from .ur import RtdeLink, UrRobot, connect_rtde
-from .ur_config import UrConfig, load_ur_config
+from typing import TYPE_CHECKING
+
+from demotape._lazy import exports
+
+if TYPE_CHECKING:
+    from .backends import open_robot, workspace_path
+    from .camera import CameraConfig, Frame, OpenCVCamera
+    from .command import Command, CommandSource, Event
+    from .config import BACKENDS, TeacherConfig
+    from .errors import RobotError
+    from .goal import GoalError, GoalSpec, at_goal, goal_error
+    from .policy_source import PolicyFn, PolicySource
+    from .protocol import Robot
+    from .safety import Cylinder, Plane, Sphere, TiltLimit, Workspace, load_workspace
+    from .sim import HOME_JOINTS, SimConfig, SimRobot
+    from .teacher import Phase, ScriptedTeacher, TeacherAction, TeacherSource
+    from .types import ZERO_TWIST, JointState, Observation, Pose, Twist
+    from .ur import RtdeLink, UrRobot, connect_rtde
+    from .ur_config import UrConfig, load_ur_config
 
 __all__ = [
     "BACKENDS",
@@ -32,6 +39,8 @@ __all__ = [
     "OpenCVCamera",
     "Phase",
     "Plane",
+    "PolicyFn",
+    "PolicySource",
     "Pose",
     "Robot",
     "RobotError",
@@ -57,3 +66,5 @@ __all__ = [
     "open_robot",
     "workspace_path",
 ]
+
+__getattr__, __dir__ = exports(__name__, __file__)

@@ -10,13 +10,12 @@ from pathlib import Path
 from typing import Literal
 
 from .camera import OpenCVCamera
+from .config import BACKENDS
 from .errors import RobotError
 from .protocol import Robot
 from .sim import SimConfig, SimRobot
 from .ur import RtdeLink, UrRobot
 from .ur_config import load_ur_config
-
-BACKENDS = ("sim", "ur")
 
 
 def open_robot(

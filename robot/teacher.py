@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import asdict, dataclass
 from enum import Enum
 from typing import Any, NamedTuple
 
@@ -24,91 +23,11 @@ import numpy as np
 
 from ._geometry import axis_angle, rotation_between, rotvec_to_matrix
 from .command import Command
-from .errors import RobotError
+from .config import TeacherConfig
 from .goal import GoalSpec, at_goal
 from .safety import Workspace, load_workspace
 from .sim import SimRobot
 from .types import FloatArray, Observation, Twist
-
-
-@dataclass(frozen=True)
-class TeacherConfig:
-    """How the scripted teacher behaves; all times on the session clock.
-
-    Attributes:
-        max_linear: full-stick linear speed [m/s].
-        max_angular: full-stick angular speed [rad/s].
-        gain_linear: the teacher's proportional gain on position error [1/s].
-        gain_angular: proportional gain on orientation error [1/s].
-        deadzone: stick deadzone as a fraction of full deflection.
-        noise: hand tremor, std of stick deflection per tick as a fraction of full deflection.
-        reaction_delay_s: how stale the teacher's view of the error is [s].
-        stick_lag_s: first-order time constant of the hand on the stick [s].
-        goal_hold_s: how long the goal must hold before releasing the button [s].
-        demo_timeout_s: give up on a demo (release the button) after this long [s].
-        reposition_s: range of the paused repositioning time [s].
-        move_cup_probability: chance the cup is moved during a repositioning.
-        cup_x: range of cup positions along x [m] (base frame).
-        cup_y: range of cup positions along y [m].
-        start_offset_m: range of horizontal start offsets from the cup axis [m].
-        start_height_m: range of start heights above the cup rim [m].
-        start_tilt_deg: largest start tilt of the camera axis from straight down [deg].
-        start_yaw_deg: largest start yaw about the vertical from the home orientation [deg].
-        perturb: DART-style disturbance during demos, std of a slowly varying push as a fraction of full
-            stick (0 = off). It is added to the applied command but not to the recorded teleop twist, so the
-            arm drifts off the teacher's path and the demos show the teacher correcting it: the training
-            labels cover the states a policy's own errors lead to (Laskey et al., "DART", 2017).
-        perturb_tau_s: correlation time of the disturbance (an Ornstein-Uhlenbeck process) [s].
-    """
-
-    max_linear: float = 0.05
-    max_angular: float = 0.25
-    gain_linear: float = 2.0
-    gain_angular: float = 2.5
-    deadzone: float = 0.06
-    noise: float = 0.04
-    reaction_delay_s: float = 0.2
-    stick_lag_s: float = 0.12
-    goal_hold_s: float = 0.4
-    demo_timeout_s: float = 45.0
-    reposition_s: tuple[float, float] = (5.0, 20.0)
-    move_cup_probability: float = 0.5
-    cup_x: tuple[float, float] = (0.35, 0.58)
-    cup_y: tuple[float, float] = (-0.2, 0.2)
-    start_offset_m: tuple[float, float] = (0.06, 0.32)
-    start_height_m: tuple[float, float] = (0.12, 0.45)
-    start_tilt_deg: float = 30.0
-    start_yaw_deg: float = 90.0
-    perturb: float = 0.0
-    perturb_tau_s: float = 0.6
-
-    def __post_init__(self) -> None:
-        positive = (
-            "max_linear",
-            "max_angular",
-            "gain_linear",
-            "gain_angular",
-            "goal_hold_s",
-            "demo_timeout_s",
-            "perturb_tau_s",
-        )
-        for name in positive:
-            if not getattr(self, name) > 0:
-                raise RobotError(f"TeacherConfig.{name} must be > 0, got {getattr(self, name)}")
-        for name in ("deadzone", "move_cup_probability"):
-            if not 0 <= getattr(self, name) < 1:
-                raise RobotError(f"TeacherConfig.{name} must be in [0, 1), got {getattr(self, name)}")
-        for name in ("noise", "reaction_delay_s", "stick_lag_s", "perturb"):
-            if getattr(self, name) < 0:
-                raise RobotError(f"TeacherConfig.{name} must be >= 0, got {getattr(self, name)}")
-        for name in ("reposition_s", "cup_x", "cup_y", "start_offset_m", "start_height_m"):
-            lo, hi = getattr(self, name)
-            if lo > hi:
-                raise RobotError(f"TeacherConfig.{name} must be (low, high), got {(lo, hi)}")
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain values, for metadata."""
-        return asdict(self)
 
 
 class Phase(Enum):

@@ -8,7 +8,7 @@ import pytest
 
 from demotape.cli import _ROBOTS, main
 from demotape.robot import BACKENDS
-from tests.player.test_deploy_ur import save_tiny_policy
+from tests.lab.test_deploy_ur import save_tiny_policy
 from tests.robot.conftest import write_video
 
 

@@ -36,7 +36,7 @@ def test_ingest_rosbag(tmp_path: Path) -> None:
 @pytest.mark.parametrize("name", ["tight_workspace.toml", "poses.toml"])
 def test_config_examples_load(name: str) -> None:
     if name == "poses.toml":
-        from demotape.player import load_poses
+        from demotape.lab import load_poses
 
         assert [p["name"] for p in load_poses(EXAMPLES / name)] == ["above-high", "left", "behind-tilted"]
     else:

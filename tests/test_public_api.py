@@ -13,6 +13,7 @@ PACKAGES = [
     "demotape.dataset",
     "demotape.trainer",
     "demotape.player",
+    "demotape.lab",
 ]
 
 
@@ -28,6 +29,6 @@ def test_all_names_resolve_and_are_sorted(name: str) -> None:
 def test_installing_does_not_shadow_generic_top_level_modules() -> None:
     import importlib.util
 
-    for generic in ("robot", "recorder", "dataset", "trainer", "player"):
+    for generic in ("robot", "recorder", "dataset", "trainer", "player", "lab"):
         spec = importlib.util.find_spec(generic)
         assert spec is None or "demotape" not in (spec.origin or ""), generic

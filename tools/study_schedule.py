@@ -19,9 +19,7 @@ import json
 import tempfile
 from pathlib import Path
 
-from demotape.player import ExecutorConfig, ExperimentConfig
-from demotape.player._executor import Task
-from demotape.player.experiment import plan
+from demotape.lab import ExecutorConfig, ExperimentConfig, Task, plan
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -2,19 +2,28 @@
 
 from __future__ import annotations
 
-from .errors import TrainerError
-from .export import ExportReport, export_onnx, export_torchscript
-from .model import ModelConfig, TwistNet
-from .optimize import fuse_batchnorm
-from .policy import PhysicalTwistNet, Policy
-from .resnet import ResNet, load_torchvision_weights
-from .train import TrainConfig, TrainResult, train
+from typing import TYPE_CHECKING
+
+from demotape._lazy import exports
+
+if TYPE_CHECKING:
+    from .config import ModelConfig, TrainConfig
+    from .errors import TrainerError
+    from .export import ExportReport, export_onnx, export_torchscript
+    from .model import TwistNet
+    from .optimize import fuse_batchnorm
+    from .policy import PhysicalTwistNet, Policy
+    from .recipes import RECIPES, Recipe, recipe
+    from .resnet import ResNet, load_torchvision_weights
+    from .train import TrainResult, train
 
 __all__ = [
     "ExportReport",
     "ModelConfig",
     "PhysicalTwistNet",
     "Policy",
+    "RECIPES",
+    "Recipe",
     "ResNet",
     "TrainConfig",
     "TrainResult",
@@ -24,5 +33,8 @@ __all__ = [
     "export_torchscript",
     "fuse_batchnorm",
     "load_torchvision_weights",
+    "recipe",
     "train",
 ]
+
+__getattr__, __dir__ = exports(__name__, __file__)

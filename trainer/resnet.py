@@ -13,7 +13,7 @@ from typing import Any
 import torch
 from torch import nn
 
-STAGES = {"resnet18": (2, 2, 2, 2), "resnet34": (3, 4, 6, 3)}
+from .config import STAGES
 
 
 class BasicBlock(nn.Module):

@@ -7,7 +7,6 @@ import math
 import os
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -18,123 +17,14 @@ from demotape._version import __version__
 from demotape.dataset import DatasetError, Shard, ShardDataset, make_loader
 
 from . import checkpoint
+from .config import BEST, CURVE, LAST, METRICS, TrainConfig
 from .errors import TrainerError
-from .model import ModelConfig, TwistNet
+from .model import TwistNet
 from .resnet import load_torchvision_weights
 
 AXES = ("vx", "vy", "vz", "wx", "wy", "wz")
-METRICS = "metrics.csv"
-BEST, LAST, CURVE = "model.pt", "last.pt", "loss_curve.png"
-PRECISIONS = ("fp32", "bf16")
-TARGET_SCALES = ("axis", "group")
 
 
-@dataclass(frozen=True)
-class TrainConfig:
-    """Settings of `demotape train`.
-
-    Attributes:
-        shard: the shard directory to train on.
-        out_dir: the run directory (metrics.csv, loss_curve.png, model.pt, last.pt).
-        epochs: passes over the training split.
-        batch_size: images per step (per process under torchrun).
-        lr: peak learning rate of AdamW (cosine decay over the epochs).
-        weight_decay: AdamW weight decay.
-        image_size: model input [px], a multiple of 32.
-        arch: "resnet18" or "resnet34".
-        pretrained: torchvision ImageNet weights (.pth or .safetensors) for the trunk; None trains from scratch.
-        device: "auto", "cpu" or "cuda".
-        seed: seeds weights, order, augmentation and dropout.
-        resume: continue from last.pt after the last completed epoch.
-        force: start over in an out_dir that holds a run.
-        workers: decoding threads.
-        augment: photometric augmentation of training images.
-        reduce_channels: channels of the 1x1 reduction.
-        hidden: hidden fully connected width.
-        base_width: trunk width (64 = real ResNet; smaller for tiny test models).
-        max_steps: cap on steps per epoch (quick runs and tests); None runs whole epochs.
-        output_stride: the trunk's downsampling, 32 or 16 (see ModelConfig).
-        precision: "fp32", or "bf16" (autocast: on a CPU with AMX-BF16 or a GPU, 1.5-2x the images/s;
-            the weights and the optimizer stay float32).
-        rotate90: turn each training image by a random multiple of 90 degrees and its twist with it: the
-            view after the flange yaws about the optical axis, with the command the teacher would give there
-            (exact for a teacher that ignores yaw; see `demotape.dataset.rotate_twist`).
-        target_scale: how targets are normalised: "axis" divides each twist component by its own std over
-            the training split; "group" divides the three linear components by one scale (their RMS std) and
-            the three angular ones by another, so a component the teacher barely uses (the sim teacher never
-            commands yaw: its wz is stick noise, std 0.002 rad/s) is not blown up to unit variance, where the
-            loss would spend a sixth of its weight on memorising noise.
-        cache_images: decode every image once and keep the decoded, resized pixels in memory for all epochs
-            (N x S x S x 3 bytes: 3400 images at 96 px are 94 MB); augmentation still runs per epoch.
-        correction_weight: how much more an operator's correction row (origin "correction", from a takeover
-            in deployment) counts than a demonstration row: each appears this many times per epoch (IWR's
-            intervention re-weighting, by sampling). A whole number >= 1; 1 treats them alike.
-    """
-
-    shard: Path
-    out_dir: Path
-    epochs: int = 20
-    batch_size: int = 32
-    lr: float = 1e-3
-    weight_decay: float = 1e-4
-    image_size: int = 224
-    arch: str = "resnet18"
-    pretrained: Path | None = None
-    device: str = "auto"
-    seed: int = 0
-    resume: bool = False
-    force: bool = False
-    workers: int = 2
-    augment: bool = False
-    reduce_channels: int = 32
-    hidden: int = 256
-    base_width: int = 64
-    max_steps: int | None = None
-    output_stride: int = 32
-    precision: str = "fp32"
-    cache_images: bool = False
-    target_scale: str = "axis"
-    rotate90: bool = False
-    correction_weight: float = 1.0
-
-    def __post_init__(self) -> None:
-        if self.epochs < 1 or self.batch_size < 1:
-            raise TrainerError(f"TrainConfig.epochs and batch_size must be >= 1, got {self.epochs}, {self.batch_size}")
-        if not (self.lr > 0 and math.isfinite(self.lr)):
-            raise TrainerError(f"TrainConfig.lr must be > 0, got {self.lr}")
-        if self.device not in ("auto", "cpu", "cuda"):
-            raise TrainerError(f"TrainConfig.device must be auto, cpu or cuda, got {self.device!r}")
-        if self.precision not in PRECISIONS:
-            raise TrainerError(f"TrainConfig.precision must be one of {', '.join(PRECISIONS)}, got {self.precision!r}")
-        if self.target_scale not in TARGET_SCALES:
-            raise TrainerError(
-                f"TrainConfig.target_scale must be one of {', '.join(TARGET_SCALES)}, got {self.target_scale!r}"
-            )
-        if self.resume and self.force:
-            raise TrainerError("TrainConfig: --resume and --force contradict each other")
-        if not (self.correction_weight >= 1 and round(self.correction_weight) == self.correction_weight):
-            raise TrainerError(
-                f"TrainConfig.correction_weight must be a whole number >= 1, got {self.correction_weight}"
-            )
-        self.model_config()  # validates arch, image size, widths
-
-    def model_config(self) -> ModelConfig:
-        """The architecture this config trains."""
-        return ModelConfig(
-            self.arch,
-            self.image_size,
-            self.reduce_channels,
-            self.hidden,
-            self.base_width,
-            output_stride=self.output_stride,
-        )
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain values."""
-        d = asdict(self)
-        for key in ("shard", "out_dir", "pretrained"):
-            d[key] = None if d[key] is None else str(d[key])
-        return d
 
 
 class TrainResult(NamedTuple):

@@ -18,7 +18,7 @@ from typing import Any
 
 import pytest
 
-from demotape.player import ExecutorConfig, ExperimentConfig, PlayerError, experiment
+from demotape.lab import ExecutorConfig, ExperimentConfig, LabError, experiment
 
 needs_ray = pytest.mark.skipif(
     importlib.util.find_spec("ray") is None, reason="Ray is not installed (pip install 'demotape[ray]')"
@@ -153,7 +153,7 @@ def test_a_killed_driver_is_rerun_and_resumes(local_study: Path, ray_cluster: st
     study = _recorded(local_study, tmp_path / "driver")
     script = (  # a second driver, joining the cluster by its address as --ray-address does
         "import sys; sys.path.insert(0, sys.argv[2]); from test_executor import _config; "
-        "from demotape.player import ExecutorConfig, experiment; from pathlib import Path; "
+        "from demotape.lab import ExecutorConfig, experiment; from pathlib import Path; "
         "experiment(_config(Path(sys.argv[3]), ExecutorConfig('ray', sys.argv[1])), say=lambda line: None)"
     )
     args = [sys.executable, "-c", script, ray_cluster, str(Path(__file__).parent), str(study)]
@@ -202,14 +202,14 @@ def test_local_worker_processes_give_the_local_study(local_study: Path, tmp_path
 
 def test_the_ray_executor_without_ray_names_the_extra(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(importlib.util, "find_spec", lambda name, *args: None)
-    with pytest.raises(PlayerError, match=r"pip install 'demotape\[ray\]'"):
+    with pytest.raises(LabError, match=r"pip install 'demotape\[ray\]'"):
         ExecutorConfig("ray")
 
 
 def test_executor_settings_name_the_field() -> None:
-    with pytest.raises(PlayerError, match="unknown executor 'dask'; choose from local, ray"):
+    with pytest.raises(LabError, match="unknown executor 'dask'; choose from local, ray"):
         ExecutorConfig("dask")
-    with pytest.raises(PlayerError, match=r"address .* needs the ray executor"):
+    with pytest.raises(LabError, match=r"address .* needs the ray executor"):
         ExecutorConfig("local", address="auto")
-    with pytest.raises(PlayerError, match="workers must be >= 1"):
+    with pytest.raises(LabError, match="workers must be >= 1"):
         ExecutorConfig(workers=0)

@@ -11,7 +11,7 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from .errors import PlayerError
+from .errors import LabError
 
 # The paper's protocol: the cup fixed, 9 start poses, 5 close to the cup and 4 further away. Each pose is the
 # flange's offset from the goal above the cup [m] (base frame), its tilt about x and y and yaw [deg].
@@ -56,20 +56,20 @@ def load_poses(path: str | Path | None) -> list[dict[str, Any]]:
         text = path.read_text()
         raw = json.loads(text) if path.suffix == ".json" else tomllib.loads(text).get("pose")
     except FileNotFoundError:
-        raise PlayerError(f"no such pose file: {path}") from None
+        raise LabError(f"no such pose file: {path}") from None
     except (ValueError, tomllib.TOMLDecodeError) as err:
-        raise PlayerError(f"{path} is not a valid pose file: {err}") from None
+        raise LabError(f"{path} is not a valid pose file: {err}") from None
     if not isinstance(raw, list) or not raw:
-        raise PlayerError(f"{path}: expected a non-empty list of poses ([[pose]] in TOML)")
+        raise LabError(f"{path}: expected a non-empty list of poses ([[pose]] in TOML)")
     poses = []
     for i, p in enumerate(raw):
         try:
             offset = [float(v) for v in p["offset"]]
             tilt = [float(v) for v in p.get("tilt", [0.0, 0.0])]
         except (KeyError, TypeError, ValueError):
-            raise PlayerError(f"{path}: pose {i} needs offset = [x, y, z] (and optional tilt = [x, y], yaw)") from None
+            raise LabError(f"{path}: pose {i} needs offset = [x, y, z] (and optional tilt = [x, y], yaw)") from None
         if len(offset) != 3 or len(tilt) != 2:
-            raise PlayerError(f"{path}: pose {i}: offset has 3 numbers, tilt 2")
+            raise LabError(f"{path}: pose {i}: offset has 3 numbers, tilt 2")
         pose = {
             "name": str(p.get("name", f"pose-{i + 1}")),
             "offset": offset,
@@ -80,6 +80,6 @@ def load_poses(path: str | Path | None) -> list[dict[str, Any]]:
             try:
                 pose["cup_xy"] = [float(v) for v in p["cup_xy"]][:2]
             except (TypeError, ValueError):
-                raise PlayerError(f"{path}: pose {i}: cup_xy = [x, y] [m]") from None
+                raise LabError(f"{path}: pose {i}: cup_xy = [x, y] [m]") from None
         poses.append(pose)
     return poses

@@ -9,50 +9,24 @@ from __future__ import annotations
 import json
 import shutil
 from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 from typing import NamedTuple
 
 from demotape.dataset import SliceConfig, slice_sessions
+from demotape.player import ReplayConfig, replay, view
 from demotape.recorder import RecordConfig, record_session
 from demotape.robot import TeacherConfig
 from demotape.trainer import train
+from demotape.trainer.config import LAST
 
-from .deploy import DeployConfig, deploy
-from .errors import PlayerError
-from .experiment import PRESETS
+from .config import PRESETS, DeployConfig, QuickstartConfig
+from .deploy import deploy
+from .errors import LabError
 from .poses import DEFAULT_POSES
-from .replay import ReplayConfig, replay
-from .view import view
 
 QUICKSTART_POSES = ("close-1", "close-3", "far-1")
 
 
-@dataclass(frozen=True)
-class QuickstartConfig:
-    """Settings of `demotape quickstart` (the defaults take about 3 minutes on a 2-core CPU).
-
-    The recipe is the fast study preset's (DART demos, 96 px through a half-width ResNet-18 with layer4
-    dilated, bf16, quarter-turn augmentation) on 6 minutes of demonstrations: 3 start poses then reach the
-    goal where the same recipe on 3 minutes and a plain 96 px ResNet-18 did not.
-
-    Attributes:
-        out_dir: where everything goes.
-        minutes: demonstration minutes to record (all of them make the one shard).
-        image_size: training and policy input size [px].
-        epochs: training epochs.
-        timeout_s: session seconds per deployment trial.
-        seed: seeds the teacher, the split and training.
-        force: replace an earlier quickstart in out_dir.
-    """
-
-    out_dir: Path
-    minutes: float = 6.0
-    image_size: int = 96
-    epochs: int = 20
-    timeout_s: float = 30.0
-    seed: int = 0
-    force: bool = False
 
 
 class Artifact(NamedTuple):
@@ -67,12 +41,12 @@ def quickstart(config: QuickstartConfig, say: Callable[[str], None] = print) -> 
     """Runs the pipeline end to end; returns the artifacts in the order they were made.
 
     Raises:
-        PlayerError: out_dir holds an earlier quickstart (without force), or a stage fails.
+        LabError: out_dir holds an earlier quickstart (without force), or a stage fails.
     """
     out = config.out_dir
     if out.exists() and any(out.iterdir()):
         if not config.force:
-            raise PlayerError(f"{out} is not empty; pass --force to replace the quickstart there")
+            raise LabError(f"{out} is not empty; pass --force to replace the quickstart there")
         shutil.rmtree(out)
     recipe = PRESETS["fast"]
     say(f"1/6 recording {config.minutes:g} minutes of scripted-teacher demonstrations")
@@ -92,7 +66,7 @@ def quickstart(config: QuickstartConfig, say: Callable[[str], None] = print) -> 
         ),
         say=lambda line: say(f"    {line}"),
     )
-    model = run.run_dir / "last.pt"  # the final epoch, as the study deploys
+    model = run.run_dir / LAST  # the final epoch, as the study deploys
     poses = out / "poses.json"
     poses.write_text(json.dumps([p for p in DEFAULT_POSES if p["name"] in QUICKSTART_POSES], indent=2))
     say(f"4/6 deploying: {len(QUICKSTART_POSES)} closed-loop trials")

@@ -14,7 +14,7 @@ import pytest
 import torch
 from rosbags.rosbag2 import Reader as BagReader
 
-from demotape.player import DeployConfig, PlayerError, deploy
+from demotape.lab import DeployConfig, LabError, deploy
 from demotape.recorder import topics
 from demotape.recorder.info import inspect_mcap
 from demotape.recorder.ros2 import deserialize
@@ -106,5 +106,5 @@ def test_a_real_arm_without_its_workspace_is_refused(tiny_policy: Path, tmp_path
     lab = tmp_path / "lab.toml"
     lab.write_text("[robot]\nhost = '10.0.0.2'\n[camera]\nsource = '/dev/video0'\n")
     config = DeployConfig(tiny_policy, tmp_path / "trials", robot="ur", robot_config=lab)
-    with pytest.raises(PlayerError, match="needs its cell's safety workspace"):
+    with pytest.raises(LabError, match="needs its cell's safety workspace"):
         deploy(config)

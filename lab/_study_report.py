@@ -4,15 +4,12 @@ from __future__ import annotations
 
 import json
 import os
-from dataclasses import asdict
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from demotape._io import write_text_atomic
 
-from ._dagger import dagger_lines, plot_dagger
-
-if TYPE_CHECKING:
-    from .experiment import ExperimentConfig
+from ._dagger_report import dagger_lines, plot_dagger
+from .config import ExperimentConfig
 
 # Table I of Cosgun et al.; the paper's text gives success only as "lowest at 4 minutes, rising, 100% at 16 and 20".
 PAPER_IMAGES: dict[float, int] = {4: 672, 8: 1306, 12: 1997, 16: 2686, 20: 3399}
@@ -67,10 +64,11 @@ def write_results(
     rounds, their table in results.md and dagger_vs_bc.png; `failures` are the tasks that failed on a worker
     ({"task", "error"}), listed in both."""
     s = config.settings()
+    r = s.recipe
     out = config.out_dir
     results = {
         "preset": config.preset,
-        "settings": asdict(s),
+        "settings": s.to_dict(),
         "seeds": config.train_seeds(),
         "trials_per_pose": config.trials,
         "rows": rows,
@@ -85,9 +83,9 @@ def write_results(
     lines = [
         f"# demotape experiment ({config.preset} preset)",
         "",
-        f"Scripted teacher in the MuJoCo sim (DART push {s.perturb:g} of full stick); {s.image_size} px, ResNet-18 "
-        f"width {s.base_width}, output stride {s.output_stride}, {s.epochs} epochs, {s.precision}"
-        f"{', quarter-turn augmentation' if s.rotate90 else ''}; slices at {s.fps:g} images per second of "
+        f"Scripted teacher in the MuJoCo sim (DART push {s.perturb:g} of full stick); {r.image_size} px, ResNet-18 "
+        f"width {r.base_width}, output stride {r.output_stride}, {r.epochs} epochs, {r.precision}"
+        f"{', quarter-turn augmentation' if r.rotate90 else ''}; slices at {s.fps:g} images per second of "
         f"recorded time; each policy ({s.checkpoint} epoch's weights) deployed from 9 start poses x "
         f"{config.trials} trials. {len(seeds)} training seed{'s' if len(seeds) > 1 else ''} per shard "
         f"({', '.join(map(str, seeds))}); success is the mean over them, with the range.",

@@ -16,8 +16,10 @@ from typing import Any, NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from ._rr import new_recording, rerun, save_rrd, show
-from .errors import PlayerError
+from demotape.player.rr import new_recording, rerun, save_rrd, show
+from demotape.player.scene import eye
+
+from .errors import LabError
 
 OUTCOME_COLOURS = {True: (44, 160, 44), False: (214, 39, 40)}
 _GOAL_OFFSET_M = 0.025  # robot.GoalSpec's default max_offset_m; drawn as the plots' threshold line
@@ -36,9 +38,9 @@ def _read_json(path: Path) -> dict[str, Any]:
     try:
         data = json.loads(path.read_text())
     except (OSError, ValueError) as err:
-        raise PlayerError(f"cannot read {path}: {err}") from None
+        raise LabError(f"cannot read {path}: {err}") from None
     if not isinstance(data, dict):
-        raise PlayerError(f"{path} is not a JSON object")
+        raise LabError(f"{path} is not a JSON object")
     return data
 
 
@@ -54,7 +56,7 @@ def _trajectory(path: Path) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float
                 p = deserialize(m.data, m.schema).pose.position
                 rows.append((m.log_time, p.x, p.y, p.z))
     except RecorderError as err:
-        raise PlayerError(str(err)) from err
+        raise LabError(str(err)) from err
     rows.sort()
     return np.array([r[0] for r in rows], dtype=np.int64), np.array([r[1:] for r in rows]).reshape(-1, 3)
 
@@ -63,18 +65,18 @@ def load_trials(folder: Path) -> tuple[dict[str, Any], list[Trial]]:
     """A deploy run's report and its trials (each MCAP found where the report says, or beside the report).
 
     Raises:
-        PlayerError: no deploy report in `folder`, or a trial's MCAP missing.
+        LabError: no deploy report in `folder`, or a trial's MCAP missing.
     """
     report = _read_json(folder / "report.json")
     if report.get("kind") != "demotape.deploy":
-        raise PlayerError(f"{folder / 'report.json'} is not a deploy report (kind {report.get('kind')!r})")
+        raise LabError(f"{folder / 'report.json'} is not a deploy report (kind {report.get('kind')!r})")
     trials = []
     for row in report.get("trials", []):
         path = Path(row["path"])
         if not path.is_file():
             path = folder / path.name  # the run was moved or copied
         if not path.is_file():
-            raise PlayerError(f"trial {row['pose']} #{row['trial']}: no {Path(row['path']).name} in {folder}")
+            raise LabError(f"trial {row['pose']} #{row['trial']}: no {Path(row['path']).name} in {folder}")
         stamps, positions = _trajectory(path)
         trials.append(Trial(f"{row['pose']}-{row['trial']}", row, stamps, positions))
     return report, trials
@@ -174,7 +176,6 @@ def log_trials(rr: Any, rec: Any, root: str, trials: list[Trial], cup_xy: tuple[
 def _trials_views(root: str, title: str) -> Any:
     import rerun.blueprint as rrb
 
-    from ._scene import eye
 
     return rrb.Horizontal(
         rrb.Spatial3DView(
@@ -281,7 +282,7 @@ def view_dir(folder: Path, out: Path | None, spawn: bool, serve: bool) -> Path |
     """Logs a deploy run's or a study's directory (see the module docstring).
 
     Raises:
-        PlayerError: the directory holds neither a deploy report nor study results, or a file is unreadable.
+        LabError: the directory holds neither a deploy report nor study results, or a file is unreadable.
     """
     if (folder / "report.json").is_file():
         kind = "deploy"
@@ -299,7 +300,7 @@ def view_dir(folder: Path, out: Path | None, spawn: bool, serve: bool) -> Path |
             _log_study(rec, folder, results)
 
     else:
-        raise PlayerError(
+        raise LabError(
             f"{folder} is neither a deploy run (report.json) nor a study (results.json); "
             "`demotape view` takes a session .mcap, a deploy --out directory or an experiment --out directory"
         )
@@ -308,5 +309,5 @@ def view_dir(folder: Path, out: Path | None, spawn: bool, serve: bool) -> Path |
         show(rec, bp, fill, spawn, serve)
         return None
     if out.exists():
-        raise PlayerError(f"{out} exists; choose another name or delete it")
+        raise LabError(f"{out} exists; choose another name or delete it")
     return save_rrd(out, rec, bp, fill)

@@ -27,6 +27,7 @@ from demotape.recorder import (
 from demotape.robot import (
     Event,
     Observation,
+    PolicySource,
     Robot,
     RobotError,
     Twist,
@@ -37,7 +38,9 @@ from demotape.robot import (
     workspace_path,
 )
 
-from .errors import PlayerError
+from ._policy import DeployedPolicy, policy_info
+from .config import DeployConfig
+from .errors import LabError
 
 NOT_JUDGED = (
     "success is not judged on a real arm: the goal test needs the cup's position, which only the sim knows; "
@@ -45,7 +48,7 @@ NOT_JUDGED = (
 )
 
 
-def _workspace(config: Any, robot: Robot | None) -> Workspace:
+def _workspace(config: DeployConfig, robot: Robot | None) -> Workspace:
     """The cell's safety workspace: --workspace, else the robot TOML's `robot.workspace`; never the sim's."""
     ur = getattr(robot, "config", None)
     if config.workspace is None and isinstance(ur, UrConfig) and ur.workspace is not None:
@@ -88,8 +91,8 @@ class _LoggedRobot:
 
 
 def run_robot_trial(
-    config: Any,
-    policy: Any,
+    config: DeployConfig,
+    policy: DeployedPolicy,
     robot: Robot,
     workspace: Workspace,
     progress: Callable[[int, int], None] | None = None,
@@ -105,20 +108,11 @@ def run_robot_trial(
         progress: called as progress(ticks_done, max_ticks).
         observer: a live view of the trial (a TickWriter observer).
     """
-    from .deploy import PolicySource
-
     started, session_id = datetime.now(UTC), uuid.uuid4().hex
     meta = robot_session_metadata("deploy", robot, session_id, started, workspace)
     meta.update(
         deploy_config=json.dumps(config.to_dict()),
-        policy=json.dumps(
-            {
-                "path": str(config.policy),
-                "shard": policy.meta.get("shard"),
-                "epoch": policy.meta.get("epoch"),
-                "runtime": getattr(policy, "runtime", config.runtime),
-            }
-        ),
+        policy=json.dumps(policy_info(config, policy)),
         trial=json.dumps({"start": "where the operator left the arm", "trial": 0}),
     )
     # A policy's first call is slow (allocation, thread pools); made now, it cannot trip the arm's watchdog.
@@ -158,7 +152,7 @@ def run_robot_trial(
 
 
 def deploy_on_robot(
-    config: Any,
+    config: DeployConfig,
     robot: Robot | None = None,
     progress: Callable[[str, int, int], None] | None = None,
     observer: Any = None,
@@ -166,22 +160,22 @@ def deploy_on_robot(
     """One trial on `config.robot` (or the given open `robot`); writes out_dir/report.json and returns it.
 
     Raises:
-        PlayerError: no safety workspace, an unreadable policy, an existing report, or a backend that fails.
+        LabError: no safety workspace, an unreadable policy, an existing report, or a backend that fails.
     """
     from demotape.trainer import Policy, TrainerError
 
     report_path = config.out_dir / "report.json"
     if report_path.exists() and not config.force:
-        raise PlayerError(f"{report_path} exists; pass --force to replace it")
+        raise LabError(f"{report_path} exists; pass --force to replace it")
     try:
         workspace = _workspace(config, robot)
         policy = Policy.load(config.policy, runtime=config.runtime)
     except (RobotError, TrainerError) as err:
-        raise PlayerError(str(err)) from err
+        raise LabError(str(err)) from err
     try:
         config.out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as err:
-        raise PlayerError(f"cannot create {config.out_dir}: {err.strerror}") from None
+        raise LabError(f"cannot create {config.out_dir}: {err.strerror}") from None
     owned = robot is None
     try:
         if robot is None:
@@ -193,7 +187,7 @@ def deploy_on_robot(
 
         trial = run_robot_trial(config, policy, robot, workspace, ticks, observer)
     except RobotError as err:
-        raise PlayerError(str(err)) from err
+        raise LabError(str(err)) from err
     finally:
         if owned and robot is not None:
             robot.close()

@@ -12,9 +12,8 @@ import pyarrow.parquet as pq
 import pytest
 
 from demotape.dataset import DatasetError, Shard, ShardDataset, SliceConfig, slice_sessions
-from demotape.player import DeployConfig, deploy
-from demotape.player.deploy import run_trial
-from demotape.player.poses import DEFAULT_POSES
+from demotape.lab import DeployConfig, deploy, run_trial
+from demotape.lab.poses import DEFAULT_POSES
 from demotape.recorder import topics
 from demotape.trainer import Policy
 from tests._mcap import read_topics

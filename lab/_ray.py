@@ -12,19 +12,19 @@ import os
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from ._executor import RAY_MISSING, RETRIES, Done, ExecutorConfig, Failed, Need, Task, call, failure_report
-from .errors import PlayerError
+from .errors import LabError
+from .tasks import RAY_MISSING, RETRIES, Done, ExecutorConfig, Failed, Need, Task, call, failure_report
 
 # A local instance's object store holds a study's small results only; Ray's default takes 30% of the memory.
 OBJECT_STORE_BYTES = 128 * 1024**2
 
 
 def import_ray() -> Any:
-    """The ray module, or a PlayerError that names the extra to install."""
+    """The ray module, or a LabError that names the extra to install."""
     try:
         import ray
     except ImportError:
-        raise PlayerError(RAY_MISSING) from None
+        raise LabError(RAY_MISSING) from None
     return ray
 
 
@@ -59,7 +59,7 @@ def _check_fits(ray: Any, tasks: Sequence[Task]) -> None:
     for task in tasks:
         if not any(r.get("CPU", 0) >= task.cpus and r.get("GPU", 0) >= task.gpus for r in nodes):
             most = max((r.get("CPU", 0) for r in nodes), default=0)
-            raise PlayerError(
+            raise LabError(
                 f"task {task.key} asks for {task.cpus} cores and {task.gpus:g} GPUs; no Ray node has them "
                 f"(the largest has {most:g} cores): lower --train-cpus or add a node"
             )

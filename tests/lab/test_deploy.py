@@ -11,13 +11,12 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
-from demotape.player import DEFAULT_POSES, DeployConfig, PlayerError, deploy, load_poses
-from demotape.player.deploy import run_trial
+from demotape.lab import DEFAULT_POSES, DeployConfig, LabError, deploy, load_poses, run_trial
 from demotape.recorder.info import inspect_mcap
 from demotape.recorder.ros2 import deserialize
 from demotape.robot import Observation
 
-deploy_module = importlib.import_module("demotape.player.deploy")  # the package's `deploy` is the function
+deploy_module = importlib.import_module("demotape.lab._sim_trial")  # where a trial opens its SimRobot
 
 POSES = """
 [[pose]]
@@ -66,7 +65,7 @@ def test_deploy_records_every_trial_and_reports(policy_path: Path, poses: Path, 
     assert firsts[0] != firsts[1]  # a pose's two trials start from different (seeded) perturbations
     again = deploy(DeployConfig(policy_path, tmp_path / "again", trials=2, poses=poses, timeout_s=1.0, camera_size=64))
     assert [t["final_offset_m"] for t in again["trials"]] == [t["final_offset_m"] for t in report["trials"]]
-    with pytest.raises(PlayerError, match="--force"):
+    with pytest.raises(LabError, match="--force"):
         deploy(config)
 
 
@@ -87,7 +86,7 @@ def test_trials_in_worker_processes_are_the_trials_of_one_process(
     )
     assert seen[0] == 0 and seen[-1] == 4 and sorted(seen) == seen
     assert all(Path(t["path"]).parent == tmp_path / "two" for t in two["trials"])
-    with pytest.raises(PlayerError, match="workers must be >= 1"):
+    with pytest.raises(LabError, match="workers must be >= 1"):
         DeployConfig(policy_path, tmp_path, workers=0)
 
 
@@ -103,7 +102,7 @@ def test_the_held_out_pose_set_has_the_default_sets_spread_and_other_poses() -> 
 
 @pytest.mark.parametrize("pose_set", ["default", "holdout"])
 def test_the_cup_is_in_view_at_every_start_pose(pose_set: str) -> None:
-    from demotape.player.deploy import _start_rotation
+    from demotape.lab._sim_trial import _start_rotation
     from demotape.robot import GoalSpec, SimConfig, SimRobot
 
     goal = GoalSpec()
@@ -142,9 +141,9 @@ def test_a_non_finite_policy_output_is_applied_as_zero_twist(tmp_path: Path) -> 
 def test_bad_pose_files_are_clear(tmp_path: Path) -> None:
     bad = tmp_path / "p.toml"
     bad.write_text("[[pose]]\nname = 'x'\n")
-    with pytest.raises(PlayerError, match="needs offset"):
+    with pytest.raises(LabError, match="needs offset"):
         load_poses(bad)
-    with pytest.raises(PlayerError, match="no such pose file"):
+    with pytest.raises(LabError, match="no such pose file"):
         load_poses(tmp_path / "none.toml")
     (tmp_path / "p.json").write_text(json.dumps([{"offset": [0.1, 0, 0]}]))
     assert load_poses(tmp_path / "p.json")[0]["name"] == "pose-1"
@@ -201,7 +200,7 @@ def test_a_custom_workspace_is_used_and_recorded(tmp_path: Path) -> None:
     recorded = json.loads(inspect_mcap(result.path)["metadata"]["demotape.session"]["safety_workspace"])
     assert recorded["gain"] == 3.0 and recorded["tilt"]["max_deg"] == 20.0
     ws.write_text("[[sphere]]\nradius = 'big'\n")
-    with pytest.raises(PlayerError, match=r"ws\.toml: workspace volume"):
+    with pytest.raises(LabError, match=r"ws\.toml: workspace volume"):
         run_trial(config, _ConstantPolicy(), load_poses(None)[0], 0)
 
 
@@ -210,6 +209,6 @@ def test_a_trial_that_fails_twice_in_a_worker_process_is_reported(policy_path: P
     poses.write_text('[{"name": "near", "offset": [0.03, 0.0, 0.0]}, {"name": "gone", "offset": [3.0, 0.0, 0.0]}]')
     out = tmp_path / "out"
     config = DeployConfig(policy_path, out, trials=1, poses=poses, timeout_s=0.5, camera_size=64, workers=2)
-    with pytest.raises(PlayerError, match="1 of 2 trials failed twice; deploy/gone/0: PlayerError: start pose gone"):
+    with pytest.raises(LabError, match="1 of 2 trials failed twice; deploy/gone/0: LabError: start pose gone"):
         deploy(config)
     assert not (out / "report.json").exists()

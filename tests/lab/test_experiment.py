@@ -9,7 +9,7 @@ from typing import Any
 
 import pytest
 
-from demotape.player import ExperimentConfig, PlayerError, experiment
+from demotape.lab import ExperimentConfig, LabError, experiment
 from demotape.recorder.info import inspect_mcap
 
 POSES = '[{"name": "near", "offset": [0.03, 0.0, 0.0]}, {"name": "side", "offset": [-0.06, 0.05, 0.04]}]'
@@ -95,9 +95,9 @@ def test_the_same_seed_gives_the_same_study_trial_for_trial(tmp_path: Path) -> N
 
 
 def test_preset_and_seed_errors_name_the_field(tmp_path: Path) -> None:
-    with pytest.raises(PlayerError, match="'last' or 'best'"):
+    with pytest.raises(LabError, match="'last' or 'best'"):
         ExperimentConfig(tmp_path, overrides={"checkpoint": "final"}).settings()
-    with pytest.raises(PlayerError, match="seeds must be >= 1"):
+    with pytest.raises(LabError, match="seeds must be >= 1"):
         ExperimentConfig(tmp_path, seeds=0)
 
 

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from demotape.player import PlayerError, QuickstartConfig, quickstart
+from demotape.lab import LabError, QuickstartConfig, quickstart
 
 
 def test_quickstart_makes_every_artifact(tmp_path: Path) -> None:
@@ -23,5 +23,5 @@ def test_quickstart_makes_every_artifact(tmp_path: Path) -> None:
     ]
     assert all(a.path.exists() for a in artifacts)
     assert [line[:3] for line in lines if line[:1].isdigit()] == ["1/6", "2/6", "3/6", "4/6", "5/6", "6/6"]
-    with pytest.raises(PlayerError, match="--force"):
+    with pytest.raises(LabError, match="--force"):
         quickstart(config, say=lines.append)

@@ -8,14 +8,16 @@ from __future__ import annotations
 
 from dataclasses import replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
-from ._executor import Need, Task
+from ._deploy_report import finish
+from ._policy import DeployedPolicy
+from ._sim_trial import TrialResult, run_trial
+from .config import DeployConfig
+from .tasks import Need, Task
 
-if TYPE_CHECKING:
-    from .deploy import DeployConfig, TrialResult
-
-_LOADED: dict[tuple[str, str, int, int], Any] = {}  # the last policy this process loaded, by its file and threads
+# The last policy this process loaded, by its file and threads.
+_LOADED: dict[tuple[str, str, int, int], DeployedPolicy] = {}
 
 
 def _key(config: DeployConfig) -> tuple[str, str, int, int]:
@@ -25,13 +27,13 @@ def _key(config: DeployConfig) -> tuple[str, str, int, int]:
     return str(config.policy), config.runtime, torch.get_num_threads(), Path(config.policy).stat().st_mtime_ns
 
 
-def remember(config: DeployConfig, policy: Any) -> None:
+def remember(config: DeployConfig, policy: DeployedPolicy) -> None:
     """Keeps a policy this process loaded already, so trials run here do not load it again."""
     _LOADED.clear()
     _LOADED[_key(config)] = policy
 
 
-def _policy(config: DeployConfig) -> Any:
+def _policy(config: DeployConfig) -> DeployedPolicy:
     key = _key(config)
     if key not in _LOADED:
         from demotape.trainer import Policy
@@ -44,8 +46,6 @@ def trial_task(
     config: DeployConfig, pose: dict[str, Any], trial: int, policy: Path | None = None, *, say: Any
 ) -> TrialResult:
     """One trial; `policy` (the result of its training task) replaces config.policy where given."""
-    from .deploy import run_trial
-
     if policy is not None:
         config = replace(config, policy=Path(policy))
     return run_trial(config, _policy(config), pose, trial)
@@ -56,8 +56,6 @@ def report_task(
 ) -> dict[str, Any]:
     """Writes out_dir/report.json from the trials' results; with `clean`, first removes the trial files of
     attempts that did not finish (a worker killed mid-trial) so the folder holds the report's trials only."""
-    from .deploy import finish
-
     if clean:
         kept = {Path(r.path).name for r in results}
         for stray in config.out_dir.glob("deploy-*.mcap*"):

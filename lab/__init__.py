@@ -1,0 +1,48 @@
+"""The lab room: the application layer above the player. Closed-loop deployment (sim trials and a real-arm
+trial, pose sets, reports), the executor (task model, process pool, Ray), the study (presets, stages, DAgger,
+results), the deploy and study views, and the quickstart. It may import every room; nothing imports it."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from demotape._lazy import exports
+
+if TYPE_CHECKING:
+    from ._sim_trial import TrialResult, run_trial
+    from .config import PRESETS, DeployConfig, ExperimentConfig, Preset, QuickstartConfig
+    from .deploy import deploy
+    from .errors import LabError
+    from .executor import run_tasks
+    from .poses import DEFAULT_POSES, HOLDOUT_POSES, load_poses
+    from .quickstart import Artifact, quickstart
+    from .study import experiment, plan
+    from .tasks import ExecutorConfig, Failed, Need, Task
+    from .view import view
+
+__all__ = [
+    "Artifact",
+    "DEFAULT_POSES",
+    "DeployConfig",
+    "ExecutorConfig",
+    "ExperimentConfig",
+    "Failed",
+    "HOLDOUT_POSES",
+    "LabError",
+    "Need",
+    "PRESETS",
+    "Preset",
+    "QuickstartConfig",
+    "Task",
+    "TrialResult",
+    "deploy",
+    "experiment",
+    "load_poses",
+    "plan",
+    "quickstart",
+    "run_tasks",
+    "run_trial",
+    "view",
+]
+
+__getattr__, __dir__ = exports(__name__, __file__)

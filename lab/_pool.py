@@ -1,0 +1,82 @@
+"""The local executor with N workers: spawned processes ("spawn": MuJoCo's EGL context does not survive a fork),
+N cores shared out by the cores each task asks for. A task that fails (an error, or its worker killed) is
+retried once; a second failure is reported instead of ending the whole run.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+from collections.abc import Callable, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from typing import Any
+
+from .tasks import RETRIES, Done, Failed, Task, call, failure_report, resolve
+
+
+def run_pool(tasks: Sequence[Task], workers: int, done: Done, say: Callable[[str], None]) -> list[Failed]:
+    """The tasks on `workers` spawned processes; a task starts once its inputs are done and its cores free
+    (a task asking for more cores than the pool has takes all of them)."""
+    results: dict[str, Any] = {}
+    errors: dict[str, str] = {}
+    attempts: dict[str, int] = {}
+    waiting = list(tasks)
+    running: dict[Future[tuple[Any, float]], Task] = {}
+    pool = _pool(workers)
+    try:
+        while waiting or running:
+            free = workers - sum(min(t.cpus, workers) for t in running.values())
+            for task in list(waiting):
+                needs = task.needs()
+                if any(k in errors for k in needs):
+                    waiting.remove(task)
+                    errors[task.key] = "not run"  # failure_report names the input that failed
+                elif all(k in results for k in needs) and min(task.cpus, workers) <= free:
+                    waiting.remove(task)
+                    free -= min(task.cpus, workers)
+                    attempts[task.key] = attempts.get(task.key, 0) + 1
+                    if task.note and attempts[task.key] == 1:
+                        say(task.note)
+                    running[pool.submit(call, task.fn, task.threads, *resolve(task.args, results))] = task
+            if not running:
+                continue  # tasks were settled as not run; look again
+            finished, _ = wait(running, return_when=FIRST_COMPLETED)
+            for future in finished:
+                task = running.pop(future)
+                try:
+                    value, seconds = future.result()
+                except BrokenProcessPool:
+                    # A worker died (killed, out of memory): every task in flight is lost with the pool.
+                    pool.shutdown(cancel_futures=True)
+                    pool = _pool(workers)
+                    for lost in [task, *running.values()]:
+                        _retry_or_fail(lost, attempts, errors, waiting, "its worker process died", say)
+                    running.clear()
+                    break
+                except Exception as err:
+                    # The worker boundary, like the CLI's top level: a task's error, whatever its type, is
+                    # reported with the task instead of ending every other task of the study.
+                    _retry_or_fail(task, attempts, errors, waiting, f"{type(err).__name__}: {err}", say)
+                    continue
+                results[task.key] = value
+                done(task, value, seconds)
+    finally:
+        pool.shutdown(cancel_futures=True)
+    return failure_report(tasks, errors)
+
+
+def _pool(workers: int) -> ProcessPoolExecutor:
+    return ProcessPoolExecutor(workers, multiprocessing.get_context("spawn"))
+
+
+def _retry_or_fail(
+    task: Task, attempts: dict[str, int], errors: dict[str, str], waiting: list[Task], error: str, say: Any
+) -> None:
+    if attempts.get(task.key, 0) <= RETRIES:
+        say(f"    {task.key} failed ({error}); retrying")
+        waiting.insert(0, task)
+    else:
+        errors[task.key] = error
+        say(f"    {task.key} failed again: {error}")
+
+

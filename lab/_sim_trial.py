@@ -1,0 +1,228 @@
+"""One closed-loop trial in the sim from a start pose, recorded as a deploy session (`demotape deploy`).
+
+At 30 Hz of session clock: image -> policy -> t_network; t_final = t_network + t_safety, clamped to the
+robot's speed limits; a non-finite policy output becomes zero twist (and is counted). Success is the
+teacher's goal test held for its hold time, within the timeout.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+import uuid
+import zlib
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from demotape.recorder import (
+    SESSION_METADATA,
+    LoopConfig,
+    LoopStats,
+    run_session,
+    session_filename,
+    sim_cup,
+    sim_session_metadata,
+    topics,
+)
+from demotape.robot import (
+    Command,
+    GoalSpec,
+    Observation,
+    PolicySource,
+    RobotError,
+    SimConfig,
+    SimRobot,
+    TeacherConfig,
+    at_goal,
+    goal_error,
+    load_workspace,
+)
+from demotape.robot._geometry import rotvec_to_matrix
+from demotape.robot.takeover import TakeoverRule, TakeoverSource, TeacherTakeover
+
+from ._policy import DeployedPolicy, policy_info
+from .config import DeployConfig
+from .errors import LabError
+
+
+class TrialResult(NamedTuple):
+    """One trial's outcome."""
+
+    pose: str
+    trial: int
+    success: bool
+    time_to_goal_s: float | None
+    final_offset_m: float
+    final_tilt_deg: float
+    steps: int
+    nonfinite_outputs: int
+    stale_image_ticks: int
+    loop_hz: float
+    path: Path
+    takeovers: int = 0
+    takeover_s: float = 0.0
+
+
+def _start_rotation(sim: SimRobot, pose: dict[str, Any], jitter: np.ndarray) -> np.ndarray:
+    tilt = np.radians([pose["tilt"][0] + jitter[3], pose["tilt"][1] + jitter[4], 0.0])
+    yaw = np.radians([0.0, 0.0, pose["yaw"] + jitter[5]])
+    return np.asarray(rotvec_to_matrix(tilt) @ rotvec_to_matrix(yaw) @ sim.ee_rotation())
+
+
+def _metadata(
+    config: DeployConfig,
+    sim: SimRobot,
+    policy: DeployedPolicy,
+    session_id: str,
+    started: datetime,
+    pose: dict[str, Any],
+    trial: int,
+    workspace: Any,
+    goal: GoalSpec,
+) -> dict[str, str]:
+    meta = sim_session_metadata("deploy", sim, session_id, started, config.seed, workspace, goal)
+    meta.update(
+        deploy_config=json.dumps(config.to_dict()),
+        policy=json.dumps(policy_info(config, policy)),
+        trial=json.dumps({"pose": pose, "trial": trial}),
+    )
+    if config.takeover == "teacher":
+        meta["takeover"] = json.dumps({"by": "teacher", "rule": TakeoverRule().to_dict()})
+    elif config.takeover is not None:
+        meta["takeover"] = json.dumps({"by": "person", "device": config.takeover, "name": config.takeover_device})
+    return meta
+
+
+def _operator(config: DeployConfig, sim: SimRobot, workspace: Any, goal: GoalSpec, seed: list[int], device: Any) -> Any:
+    if config.takeover is None:
+        return None
+    if config.takeover == "teacher":
+        seed_int = int(np.random.default_rng(seed).integers(2**31))
+        return TeacherTakeover(sim, workspace, goal, seed=seed_int)
+    from demotape.robot.device_source import DeviceSource
+    from demotape.robot.input_mapping import load_mapping
+
+    try:
+        mapping = load_mapping(config.takeover, config.takeover_map)
+    except RobotError as err:
+        raise LabError(str(err)) from err
+    return DeviceSource(device, mapping)
+
+
+def run_trial(
+    config: DeployConfig,
+    policy: DeployedPolicy,
+    pose: dict[str, Any],
+    trial: int,
+    device: Any = None,
+    observer: Any = None,
+) -> TrialResult:
+    """One closed-loop trial from a start pose; records it as a deploy session and returns its outcome.
+
+    Args:
+        device: the person's input device when `config.takeover` names one (opened once for all trials).
+        observer: a live view of the trial (a TickWriter observer).
+    """
+    goal = GoalSpec()
+    try:
+        workspace = load_workspace(config.workspace)
+    except RobotError as err:
+        raise LabError(str(err)) from err
+    hold_ticks = math.ceil(TeacherConfig().goal_hold_s * 30.0)
+    # crc32, not hash(): str hashes change per process, and the trials must repeat from the seed.
+    trial_seed = [config.seed, zlib.crc32(pose["name"].encode()), trial]
+    rng = np.random.default_rng(trial_seed)
+    jitter = np.concatenate([rng.normal(0, 0.01, 3), rng.normal(0, 2.0, 3)])  # [m], [deg]
+    started = datetime.now(UTC)
+    session_id = uuid.uuid4().hex
+    with SimRobot(
+        SimConfig(
+            camera_width=config.camera_size,
+            camera_height=config.camera_size,
+            cup_xy=tuple(pose.get("cup_xy", config.cup_xy)),
+        ),
+        start_ns=time.time_ns(),
+    ) as sim:
+        target = goal.target(sim.cup_position()) + np.asarray(pose["offset"]) + jitter[:3]
+        try:
+            sim.set_joints(sim.solve_ik(target, _start_rotation(sim, pose, jitter)))
+        except RobotError as err:
+            raise LabError(f"start pose {pose['name']}: {err}") from None
+        path = config.out_dir / session_filename("deploy", started, session_id)
+        meta = {SESSION_METADATA: _metadata(config, sim, policy, session_id, started, pose, trial, workspace, goal)}
+        cup = sim_cup(sim)
+        policy_source = PolicySource(policy)
+        operator = _operator(config, sim, workspace, goal, trial_seed, device)
+        source = policy_source if operator is None else TakeoverSource(policy_source, operator)
+        held = 0
+
+        def at_goal_held(obs: Observation, command: Command) -> bool:
+            nonlocal held
+            held = held + 1 if at_goal(obs.ee_pose, sim.cup_position(), goal) else 0
+            return held >= hold_ticks
+
+        def outcome(stats: LoopStats) -> dict[str, str]:
+            final = goal_error(sim.ee_pose(), sim.cup_position())
+            ttg = stats.ticks / sim.rate_hz if stats.stopped_by_until else None
+            return {
+                "outcome": json.dumps(
+                    {
+                        "success": stats.stopped_by_until,
+                        "time_to_goal_s": ttg,
+                        "final_offset_m": final.offset_m,
+                        "final_height_m": final.height_m,
+                        "final_tilt_deg": final.tilt_deg,
+                        "nonfinite_policy_outputs": policy_source.nonfinite,
+                        "takeovers": stats.takeovers,
+                        "takeover_s": stats.takeover_ticks / sim.rate_hz,
+                        "stale_image_ticks": stats.stale_ticks,
+                        "pose": pose["name"],
+                        "trial": trial,
+                    }
+                )
+            }
+
+        loop = LoopConfig(
+            round(config.timeout_s * sim.rate_hz),
+            realtime=config.paced,
+            max_image_age_s=config.max_image_age_s,
+            intervention=True,
+        )
+        done = run_session(
+            sim,
+            source,
+            workspace,
+            path,
+            (*topics.DEPLOY_TOPICS, topics.CUP_POSE),
+            meta,
+            loop,
+            attachments=[("world.xml", "application/xml", sim.mjcf.encode())],
+            cup=lambda: cup,
+            until=at_goal_held,
+            summary=outcome,
+            observer=observer,
+        )
+        if done.stats.interrupted:
+            raise KeyboardInterrupt
+        stats = done.stats
+        final = goal_error(sim.ee_pose(), sim.cup_position())
+        ttg = stats.ticks / sim.rate_hz if stats.stopped_by_until else None
+    return TrialResult(
+        pose["name"],
+        trial,
+        stats.stopped_by_until,
+        ttg,
+        final.offset_m,
+        final.tilt_deg,
+        stats.ticks,
+        policy_source.nonfinite,
+        stats.stale_ticks,
+        stats.loop_hz,
+        path,
+        stats.takeovers,
+        stats.takeover_ticks / sim.rate_hz,
+    )

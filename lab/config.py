@@ -1,0 +1,245 @@
+"""The lab's settings, importable without torch, MuJoCo or rerun (the CLI derives `deploy`'s, `experiment`'s
+and `quickstart`'s flags from them): a deployment, a study and its presets, the quickstart."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+from demotape.robot.config import BACKENDS
+from demotape.trainer.config import CHECKPOINTS, TrainConfig
+from demotape.trainer.recipes import RECIPE_FIELDS, RECIPES, Recipe
+
+from .errors import LabError
+from .tasks import ExecutorConfig
+
+STAGES = "stages.json"  # a study's wall time per stage
+
+
+TAKEOVERS = (None, "teacher", "gamepad", "spacemouse")
+
+
+@dataclass(frozen=True)
+class DeployConfig:
+    """Settings of `demotape deploy`.
+
+    Attributes:
+        policy: RUN_DIR/model.pt.
+        out_dir: where the trial sessions and report.json go.
+        trials: trials per start pose.
+        poses: start-pose file or named set ("default", "holdout"; None: the paper-like default set of 9).
+        seed: seeds the trial-level start noise (so a pose's trials differ).
+        timeout_s: session-clock time a trial may take [s].
+        camera_size: rendered image size [px] (the policy resizes as in training).
+        runtime: policy runtime: "auto" (ONNX Runtime where installed, else torch), "onnxruntime" or "torch".
+        cup_xy: the fixed cup position [m].
+        workspace: safety workspace TOML file; None is the cup scene's default.
+        max_image_age_s: a tick whose camera frame is older than this commands zero twist (a frozen or
+            stalled camera must stop the arm, not let it act on an old view) [s].
+        force: overwrite an earlier report in out_dir.
+        workers: trials run in this many processes at once, each with an equal share of the cores for
+            inference (1: in this process). Trials are seeded per (seed, pose, trial): any count gives the
+            same trials.
+        takeover: who may take over from the policy (HG-DAgger): None, "teacher" (the scripted teacher by
+            its documented rule, robot/takeover.py), "gamepad" or "spacemouse" (a person holding the takeover
+            button). The corrections are recorded as demonstrations.
+        takeover_device: which device (a part of its name; "" for the first).
+        takeover_map: the device's mapping TOML (None: the shipped default).
+        realtime: pace trials to the wall clock (on by default when a person takes over).
+        robot: the backend, "sim" or "ur". On a real arm ("ur") one trial runs from wherever the arm is,
+            until the timeout or Ctrl-C, and success is not judged (lab/_robot_trial.py).
+        robot_config: the robot TOML ("ur" only).
+        camera: replaces the robot TOML's camera source ("ur" only).
+    """
+
+    policy: Path
+    out_dir: Path
+    trials: int = 2
+    poses: Path | str | None = None
+    seed: int = 0
+    timeout_s: float = 60.0
+    camera_size: int = 224
+    runtime: str = "auto"
+    cup_xy: tuple[float, float] = (0.45, 0.0)
+    workspace: Path | None = None
+    max_image_age_s: float = 0.2
+    force: bool = False
+    workers: int = 1
+    takeover: str | None = None
+    takeover_device: str = ""
+    takeover_map: Path | None = None
+    realtime: bool | None = None
+    robot: str = "sim"
+    robot_config: Path | None = None
+    camera: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.trials < 1:
+            raise LabError(f"DeployConfig.trials must be >= 1, got {self.trials}")
+        if not (self.timeout_s > 0 and math.isfinite(self.timeout_s)):
+            raise LabError(f"DeployConfig.timeout_s must be > 0, got {self.timeout_s}")
+        if not self.max_image_age_s > 0:
+            raise LabError(f"DeployConfig.max_image_age_s must be > 0, got {self.max_image_age_s}")
+        if self.workers < 1:
+            raise LabError(f"DeployConfig.workers must be >= 1, got {self.workers}")
+        if self.takeover not in TAKEOVERS:
+            raise LabError(f"DeployConfig.takeover must be one of {TAKEOVERS[1:]} or None, got {self.takeover!r}")
+        if self.takeover in ("gamepad", "spacemouse") and self.workers > 1:
+            raise LabError("DeployConfig: a person taking over needs workers = 1 (one trial at a time)")
+        if self.robot not in BACKENDS:
+            raise LabError(f"DeployConfig.robot must be one of {', '.join(BACKENDS)}, got {self.robot!r}")
+        if self.robot != "sim" and self.takeover is not None:
+            raise LabError("DeployConfig.takeover runs in the sim only: a real-arm trial runs the policy alone")
+
+    @property
+    def paced(self) -> bool:
+        """Whether trials run in real time."""
+        return self.realtime if self.realtime is not None else self.takeover in ("gamepad", "spacemouse")
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain values."""
+        d = asdict(self)
+        for key in ("policy", "out_dir", "poses", "workspace", "takeover_map", "robot_config"):
+            d[key] = None if d[key] is None else str(d[key])
+        return d
+
+
+# The Preset fields that are TrainConfig fields of the same name and meaning.
+@dataclass(frozen=True)
+class Preset:
+    """A study preset: a trainer recipe and how the study records and slices its demonstrations.
+
+    Attributes:
+        recipe: the training settings (`demotape.trainer.recipes`).
+        fps: slice rate per second of recorded time; 15.5 keeps Table I's image counts with DART demos.
+        perturb: the teacher's DART push during demos (fraction of full stick; 0 = off).
+        checkpoint: which weights each shard deploys: "last" (the final epoch) or "best" (lowest validation
+            loss). With a few held-out demos the validation minimum is noisy and often an early, undertrained
+            epoch; the final one gives every shard the same training.
+    """
+
+    recipe: Recipe
+    fps: float = 15.5
+    perturb: float = 0.3
+    checkpoint: str = "last"
+
+    def __post_init__(self) -> None:
+        if self.checkpoint not in CHECKPOINTS:
+            raise LabError(f"Preset.checkpoint must be 'last' or 'best', got {self.checkpoint!r}")
+
+    def with_changes(self, changes: dict[str, Any]) -> Preset:
+        """This preset with some fields changed, recipe fields and study fields named alike (flat)."""
+        unknown = set(changes) - set(RECIPE_FIELDS) - {"fps", "perturb", "checkpoint"}
+        if unknown:
+            raise LabError(f"unknown preset field(s) {', '.join(sorted(unknown))}")
+        recipe = replace(self.recipe, **{k: v for k, v in changes.items() if k in RECIPE_FIELDS})
+        return replace(self, recipe=recipe, **{k: v for k, v in changes.items() if k not in RECIPE_FIELDS})
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain values, flat: the recipe's fields beside the study's (results.json's `settings`)."""
+        return {**asdict(self.recipe), "fps": self.fps, "perturb": self.perturb, "checkpoint": self.checkpoint}
+
+    def weights(self, run: Path) -> Path:
+        """The checkpoint of a run directory this preset deploys."""
+        return run / CHECKPOINTS[self.checkpoint]
+
+    def train_config(self, shard: Path, out_dir: Path, **changes: Any) -> TrainConfig:
+        """The TrainConfig of this preset's recipe (see `Recipe.train_config`)."""
+        return self.recipe.train_config(shard, out_dir, **changes)
+
+
+PRESETS = {
+    # The fast recipe on DART demos (a 2-core CPU in about 13 minutes per seed plus 2 for the recording).
+    "fast": Preset(RECIPES["fast"]),
+    # As the paper: its recipe (224 px, the full ResNet-18, 30 epochs; a GPU), no DART push.
+    "paper": Preset(RECIPES["paper"], fps=16.6, perturb=0.0),
+}
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    """Settings of `demotape experiment`.
+
+    Attributes:
+        out_dir: the study directory (recordings/, shards/, runs/, deploy/, results.*, stages.json).
+        preset: "fast" or "paper".
+        minutes: the shards' demo minutes.
+        poses: deployment start poses: a pose file, or a named set ("default"; None is "default").
+        trials: trials per pose.
+        timeout_s: session seconds per trial.
+        seed: seeds the teacher, the split, training (seed, seed + 1, ... for `seeds` runs) and trial noise.
+        seeds: training runs per shard, each with its own seed: the spread of the success rate over them is
+            the error bar a single run cannot give.
+        holdout_poses: a second pose set the shards in `holdout_minutes` are also deployed from (None: none).
+        holdout_minutes: which shards are deployed from `holdout_poses` too.
+        overrides: Preset fields to change.
+        dagger: HG-DAgger rounds after each shard's first training (0: none; player/_dagger.py).
+        dagger_trials: collection trials per round (one per start pose drawn like the demos').
+        dagger_minutes: the shards DAgger starts from (empty: all).
+        correction_weight: how many times a correction row counts in DAgger retraining (TrainConfig).
+        executor: where the stages run (this process, local processes, or Ray) and what each asks for.
+    """
+
+    out_dir: Path
+    preset: str = "fast"
+    minutes: tuple[float, ...] = (4.0, 8.0, 12.0, 16.0, 20.0)
+    poses: Path | str | None = None
+    trials: int = 2
+    timeout_s: float = 60.0
+    seed: int = 0
+    seeds: int = 1
+    holdout_poses: Path | str | None = "holdout"
+    holdout_minutes: tuple[float, ...] = (16.0, 20.0)
+    overrides: dict[str, Any] = field(default_factory=dict)
+    dagger: int = 0
+    dagger_trials: int = 18
+    dagger_minutes: tuple[float, ...] = ()
+    correction_weight: float = 1.0
+    executor: ExecutorConfig = field(default_factory=ExecutorConfig)
+
+    def __post_init__(self) -> None:
+        if self.preset not in PRESETS:
+            raise LabError(f"unknown preset {self.preset!r}; choose from {', '.join(PRESETS)}")
+        if self.seeds < 1:
+            raise LabError(f"ExperimentConfig.seeds must be >= 1, got {self.seeds}")
+        if self.dagger < 0 or self.dagger_trials < 1:
+            raise LabError("ExperimentConfig.dagger must be >= 0 and dagger_trials >= 1")
+        if any(m not in self.minutes for m in self.dagger_minutes):
+            raise LabError(f"ExperimentConfig.dagger_minutes {self.dagger_minutes} must be among {self.minutes}")
+
+    def settings(self) -> Preset:
+        """The preset with any overrides applied."""
+        return PRESETS[self.preset].with_changes(self.overrides)
+
+    def train_seeds(self) -> list[int]:
+        """The training seeds: seed, seed + 1, ..."""
+        return [self.seed + k for k in range(self.seeds)]
+
+
+@dataclass(frozen=True)
+class QuickstartConfig:
+    """Settings of `demotape quickstart` (the defaults take about 3 minutes on a 2-core CPU).
+
+    The recipe is the fast study preset's (DART demos, 96 px through a half-width ResNet-18 with layer4
+    dilated, bf16, quarter-turn augmentation) on 6 minutes of demonstrations: 3 start poses then reach the
+    goal where the same recipe on 3 minutes and a plain 96 px ResNet-18 did not.
+
+    Attributes:
+        out_dir: where everything goes.
+        minutes: demonstration minutes to record (all of them make the one shard).
+        image_size: training and policy input size [px].
+        epochs: training epochs.
+        timeout_s: session seconds per deployment trial.
+        seed: seeds the teacher, the split and training.
+        force: replace an earlier quickstart in out_dir.
+    """
+
+    out_dir: Path
+    minutes: float = 6.0
+    image_size: int = 96
+    epochs: int = 20
+    timeout_s: float = 30.0
+    seed: int = 0
+    force: bool = False

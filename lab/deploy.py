@@ -1,0 +1,110 @@
+"""`demotape deploy`: the paper's closed-loop protocol in the sim, every trial recorded as a deploy session.
+
+At 30 Hz of session clock: image -> policy -> t_network; t_final = t_network + t_safety, clamped to the
+robot's speed limits; a non-finite policy output becomes zero twist (and is counted). Success is the
+teacher's goal test held for its hold time, within the timeout.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+from demotape.robot import Robot, RobotError
+
+from ._deploy_report import finish
+from ._robot_trial import deploy_on_robot
+from ._sim_trial import TrialResult, run_trial
+from ._trials import remember, trial_tasks
+from .config import DeployConfig
+from .errors import LabError
+from .executor import run_tasks
+from .poses import load_poses
+from .tasks import ExecutorConfig, Task, threads_per_worker
+
+
+def deploy(
+    config: DeployConfig,
+    progress: Callable[[str, int, int], None] | None = None,
+    observer: Any = None,
+    *,
+    robot: Robot | None = None,
+    executor: ExecutorConfig | None = None,
+) -> dict[str, Any]:
+    """Runs every pose x trial, records each trial, writes out_dir/report.json; returns the report.
+
+    With `config.robot` other than "sim" (or an open real `robot` given), one trial runs on that arm instead.
+
+    Args:
+        config: the deployment.
+        progress: called as progress("trials", done, total).
+        observer: a live view of the trials (a TickWriter observer); with it, or a person taking over, the
+            trials run in this process one after another.
+        robot: an open real arm to run the trial on.
+        executor: where the sim's trials run (None: config.workers processes here, each with an equal share of
+            the cores; one is this process).
+
+    Raises:
+        LabError: an unreadable policy or pose file, an unreachable start pose, an existing report, or a
+            trial that failed twice on a worker.
+    """
+    from demotape.trainer import Policy, TrainerError
+
+    if config.robot != "sim" or robot is not None:
+        return deploy_on_robot(config, robot, progress, observer)
+
+    report_path = config.out_dir / "report.json"
+    if report_path.exists() and not config.force:
+        raise LabError(f"{report_path} exists; pass --force to replace it")
+    poses = load_poses(config.poses)
+    try:
+        policy = Policy.load(config.policy, runtime=config.runtime)
+    except TrainerError as err:
+        raise LabError(str(err)) from err
+    try:
+        config.out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise LabError(f"cannot create {config.out_dir}: {err.strerror}") from None
+    executor = executor or ExecutorConfig(workers=config.workers)
+    remember(config, policy)  # trials run in this process use it as it is
+    threads = 1 if executor.kind == "ray" else threads_per_worker(executor.workers or 1)
+    *trials, _ = trial_tasks(config, poses, "deploy", None if executor.inline() else threads)
+    results: list[TrialResult] = []
+
+    def done(task: Task, result: TrialResult, seconds: float) -> None:
+        results.append(result)
+        if progress:
+            progress("trials", len(results), len(trials))
+
+    if progress:
+        progress("trials", 0, len(trials))
+    if config.takeover in ("gamepad", "spacemouse") or observer is not None:
+        # A person's device and a live view belong to this process: one trial after another, here.
+        _run_here(config, policy, trials, observer, done)
+        return finish(config, poses, results)
+    failed = run_tasks(trials, executor, done, say=lambda line: None)
+    if failed:
+        raise LabError(f"{len(failed)} of {len(trials)} trials failed twice; {failed[0].key}: {failed[0].error}")
+    return finish(config, poses, results)
+
+
+def _run_here(config: DeployConfig, policy: Any, trials: list[Any], observer: Any, done: Callable[..., None]) -> None:
+    device = None
+    if config.takeover in ("gamepad", "spacemouse"):
+        from demotape.recorder.teleop import open_device
+
+        try:
+            device = open_device(config.takeover, config.takeover_device)
+        except RobotError as err:
+            raise LabError(str(err)) from err
+    try:
+        for task in trials:
+            _, pose, trial, _ = task.args
+            done(task, run_trial(config, policy, pose, trial, device, observer), 0.0)
+    finally:
+        if device is not None:
+            device.close()
+
+
+
+

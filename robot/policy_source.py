@@ -1,0 +1,41 @@
+"""A learned policy as the control loop's command source, beside the teacher, device and takeover sources.
+
+The policy comes in through `PolicyFn`: anything that maps one camera image to a twist. The trainer's
+`Policy` is one; robot/ never imports it (nor torch), so the world side stays free of the learning side.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+
+from .command import Command
+from .types import FloatArray, Observation, Twist
+
+
+class PolicyFn(Protocol):
+    """Image (H x W x 3 uint8 RGB, the camera's) -> twist (6 floats: vx, vy, vz [m/s], wx, wy, wz [rad/s],
+    end-effector frame)."""
+
+    def __call__(self, image: np.ndarray) -> FloatArray: ...
+
+
+class PolicySource:
+    """A policy as the loop's command source: image -> twist; a non-finite output becomes zero (counted).
+
+    Attributes:
+        policy: the image-to-twist function.
+        nonfinite: how many ticks the policy gave a non-finite twist (commanded as zero instead).
+    """
+
+    def __init__(self, policy: PolicyFn) -> None:
+        self.policy = policy
+        self.nonfinite = 0
+
+    def act(self, obs: Observation) -> Command:
+        out = self.policy(obs.image)
+        if not np.all(np.isfinite(out)):
+            self.nonfinite += 1
+            out = np.zeros(6)
+        return Command(policy=Twist.from_array(out))

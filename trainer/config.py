@@ -1,0 +1,170 @@
+"""The trainer room's settings and file names, importable without torch (the CLI derives `train`'s flags from
+`TrainConfig`; the lab reads a run's files by these names)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+from .errors import TrainerError
+
+# A run directory's files: the best checkpoint by validation loss, the last epoch's (resumable), the loss
+# curve, the per-epoch metrics, and the marker a study writes once a run is complete.
+BEST, LAST, CURVE, METRICS, COMPLETE = "model.pt", "last.pt", "loss_curve.png", "metrics.csv", "state.json"
+CHECKPOINTS = {"best": BEST, "last": LAST}
+STAGES = {"resnet18": (2, 2, 2, 2), "resnet34": (3, 4, 6, 3)}  # residual blocks per stage
+PRECISIONS = ("fp32", "bf16")
+TARGET_SCALES = ("axis", "group")
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """Architecture of a TwistNet.
+
+    Attributes:
+        arch: trunk, "resnet18" or "resnet34".
+        image_size: square input size [px]; a multiple of 32.
+        reduce_channels: output channels of the new 1x1 convolution.
+        hidden: width of the new hidden fully connected layer.
+        base_width: trunk width (64 is the real ResNet; smaller for tiny test models).
+        dropout: dropout before the output layer.
+        output_stride: the trunk's downsampling, 32 (the ResNet) or 16 (layer4 dilated instead of strided):
+            the feature map the head flattens is image_size / output_stride cells on a side. The point of
+            dropping global pooling is to keep where the cup is; at 64 px and stride 32 only 2 x 2 cells
+            are left of it, at stride 16 4 x 4.
+    """
+
+    arch: str = "resnet18"
+    image_size: int = 224
+    reduce_channels: int = 32
+    hidden: int = 256
+    base_width: int = 64
+    dropout: float = 0.0
+    output_stride: int = 32
+
+    def __post_init__(self) -> None:
+        if self.arch not in STAGES:
+            raise TrainerError(f"ModelConfig.arch must be one of {', '.join(STAGES)}, got {self.arch!r}")
+        if self.output_stride not in (16, 32):
+            raise TrainerError(f"ModelConfig.output_stride must be 16 or 32, got {self.output_stride}")
+        if self.image_size < 32 or self.image_size % 32:
+            raise TrainerError(f"ModelConfig.image_size must be a multiple of 32 (>= 32), got {self.image_size}")
+        for name in ("reduce_channels", "hidden", "base_width"):
+            if getattr(self, name) < 1:
+                raise TrainerError(f"ModelConfig.{name} must be >= 1, got {getattr(self, name)}")
+        if not 0 <= self.dropout < 1:
+            raise TrainerError(f"ModelConfig.dropout must be in [0, 1), got {self.dropout}")
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain values."""
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Settings of `demotape train`.
+
+    Attributes:
+        shard: the shard directory to train on.
+        out_dir: the run directory (metrics.csv, loss_curve.png, model.pt, last.pt).
+        epochs: passes over the training split.
+        batch_size: images per step (per process under torchrun).
+        lr: peak learning rate of AdamW (cosine decay over the epochs).
+        weight_decay: AdamW weight decay.
+        image_size: model input [px], a multiple of 32.
+        arch: "resnet18" or "resnet34".
+        pretrained: torchvision ImageNet weights (.pth or .safetensors) for the trunk; None trains from scratch.
+        device: "auto", "cpu" or "cuda".
+        seed: seeds weights, order, augmentation and dropout.
+        resume: continue from last.pt after the last completed epoch.
+        force: start over in an out_dir that holds a run.
+        workers: decoding threads.
+        augment: photometric augmentation of training images.
+        reduce_channels: channels of the 1x1 reduction.
+        hidden: hidden fully connected width.
+        base_width: trunk width (64 = real ResNet; smaller for tiny test models).
+        max_steps: cap on steps per epoch (quick runs and tests); None runs whole epochs.
+        output_stride: the trunk's downsampling, 32 or 16 (see ModelConfig).
+        precision: "fp32", or "bf16" (autocast: on a CPU with AMX-BF16 or a GPU, 1.5-2x the images/s;
+            the weights and the optimizer stay float32).
+        rotate90: turn each training image by a random multiple of 90 degrees and its twist with it: the
+            view after the flange yaws about the optical axis, with the command the teacher would give there
+            (exact for a teacher that ignores yaw; see `demotape.dataset.rotate_twist`).
+        target_scale: how targets are normalised: "axis" divides each twist component by its own std over
+            the training split; "group" divides the three linear components by one scale (their RMS std) and
+            the three angular ones by another, so a component the teacher barely uses (the sim teacher never
+            commands yaw: its wz is stick noise, std 0.002 rad/s) is not blown up to unit variance, where the
+            loss would spend a sixth of its weight on memorising noise.
+        cache_images: decode every image once and keep the decoded, resized pixels in memory for all epochs
+            (N x S x S x 3 bytes: 3400 images at 96 px are 94 MB); augmentation still runs per epoch.
+        correction_weight: how much more an operator's correction row (origin "correction", from a takeover
+            in deployment) counts than a demonstration row: each appears this many times per epoch (IWR's
+            intervention re-weighting, by sampling). A whole number >= 1; 1 treats them alike.
+    """
+
+    shard: Path
+    out_dir: Path
+    epochs: int = 20
+    batch_size: int = 32
+    lr: float = 1e-3
+    weight_decay: float = 1e-4
+    image_size: int = 224
+    arch: str = "resnet18"
+    pretrained: Path | None = None
+    device: str = "auto"
+    seed: int = 0
+    resume: bool = False
+    force: bool = False
+    workers: int = 2
+    augment: bool = False
+    reduce_channels: int = 32
+    hidden: int = 256
+    base_width: int = 64
+    max_steps: int | None = None
+    output_stride: int = 32
+    precision: str = "fp32"
+    cache_images: bool = False
+    target_scale: str = "axis"
+    rotate90: bool = False
+    correction_weight: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.epochs < 1 or self.batch_size < 1:
+            raise TrainerError(f"TrainConfig.epochs and batch_size must be >= 1, got {self.epochs}, {self.batch_size}")
+        if not (self.lr > 0 and math.isfinite(self.lr)):
+            raise TrainerError(f"TrainConfig.lr must be > 0, got {self.lr}")
+        if self.device not in ("auto", "cpu", "cuda"):
+            raise TrainerError(f"TrainConfig.device must be auto, cpu or cuda, got {self.device!r}")
+        if self.precision not in PRECISIONS:
+            raise TrainerError(f"TrainConfig.precision must be one of {', '.join(PRECISIONS)}, got {self.precision!r}")
+        if self.target_scale not in TARGET_SCALES:
+            raise TrainerError(
+                f"TrainConfig.target_scale must be one of {', '.join(TARGET_SCALES)}, got {self.target_scale!r}"
+            )
+        if self.resume and self.force:
+            raise TrainerError("TrainConfig: --resume and --force contradict each other")
+        if not (self.correction_weight >= 1 and round(self.correction_weight) == self.correction_weight):
+            raise TrainerError(
+                f"TrainConfig.correction_weight must be a whole number >= 1, got {self.correction_weight}"
+            )
+        self.model_config()  # validates arch, image size, widths
+
+    def model_config(self) -> ModelConfig:
+        """The architecture this config trains."""
+        return ModelConfig(
+            self.arch,
+            self.image_size,
+            self.reduce_channels,
+            self.hidden,
+            self.base_width,
+            output_stride=self.output_stride,
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain values."""
+        d = asdict(self)
+        for key in ("shard", "out_dir", "pretrained"):
+            d[key] = None if d[key] is None else str(d[key])
+        return d

@@ -1,0 +1,82 @@
+"""Training recipes: named sets of `TrainConfig` settings, measured on this project's studies.
+
+A recipe is the training half of a study preset (`demotape.lab.PRESETS` adds how the demos are recorded and
+sliced); `demotape train --preset NAME` starts from one, and any flag given explicitly wins.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+from typing import Any
+
+from .config import TrainConfig
+from .errors import TrainerError
+
+
+@dataclass(frozen=True)
+class Recipe:
+    """The `TrainConfig` settings of a recipe (each field is the TrainConfig field of the same name).
+
+    Attributes:
+        image_size: policy input [px].
+        epochs: training epochs.
+        batch_size: training batch size.
+        lr: peak learning rate.
+        base_width: the ResNet-18 trunk's width (64 is the paper's; the fast recipe's 32: docs/results).
+        output_stride: the trunk's downsampling (16: layer4 dilated, twice the feature map's side).
+        precision: "fp32" or "bf16" (autocast).
+        target_scale: "axis" or "group" target normalisation.
+        rotate90: the quarter-turn augmentation.
+    """
+
+    image_size: int
+    epochs: int
+    batch_size: int = 32
+    lr: float = 1e-3
+    base_width: int = 64
+    output_stride: int = 32
+    precision: str = "fp32"
+    target_scale: str = "axis"
+    rotate90: bool = False
+
+    def settings(self) -> dict[str, Any]:
+        """The TrainConfig fields this recipe sets, images cached (every epoch after the first skips the decode)."""
+        return {**asdict(self), "cache_images": True}
+
+    def train_config(self, shard: Path, out_dir: Path, **changes: Any) -> TrainConfig:
+        """The TrainConfig of this recipe; `changes` are TrainConfig fields to set besides (seed, resume, or
+        another epochs or image size)."""
+        return TrainConfig(shard, out_dir, **{**self.settings(), **changes})
+
+
+RECIPE_FIELDS = tuple(f.name for f in fields(Recipe))
+
+RECIPES = {
+    # About 13 minutes per training seed on a 2-core CPU (docs/results/results.md: what each setting did,
+    # measured). 96 px through a half-width ResNet-18 with layer4 dilated keeps a 6 x 6 feature map; the
+    # quarter-turn augmentation is what took cup-16 from 12/18 to 18/18.
+    "fast": Recipe(
+        image_size=96,
+        epochs=20,
+        base_width=32,
+        output_stride=16,
+        precision="bf16",
+        target_scale="group",
+        rotate90=True,
+    ),
+    # As the paper: 224 px, the full ResNet-18 (7 x 7 cells), 30 epochs; meant for a GPU.
+    "paper": Recipe(image_size=224, epochs=30),
+}
+
+
+def recipe(name: str) -> Recipe:
+    """The recipe `name`.
+
+    Raises:
+        TrainerError: an unknown name (the message lists the known ones).
+    """
+    try:
+        return RECIPES[name]
+    except KeyError:
+        raise TrainerError(f"unknown recipe {name!r}; choose from {', '.join(RECIPES)}") from None
