@@ -4,6 +4,7 @@ scripted teacher's (`TeacherConfig`, used by `teacher.ScriptedTeacher`) and the 
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from pathlib import Path
 from typing import Any
 
 from .errors import RobotError
@@ -89,3 +90,24 @@ class TeacherConfig:
     def to_dict(self) -> dict[str, Any]:
         """Plain values, for metadata."""
         return asdict(self)
+
+
+@dataclass(frozen=True)
+class RobotSelection:
+    """Which arm a session runs on (`--robot`, `--robot-config`, `--camera`; `backends.open_robot` opens it).
+
+    Attributes:
+        robot: the backend, "sim" (MuJoCo, the default) or "ur" (a UR arm over RTDE with a wrist camera; needs
+            pip install 'demotape[ur]', a robot TOML and a safety workspace; docs/hardware.md).
+        robot_config: the robot TOML for "ur" (host, speed limits, the camera's TCP pose, payload, camera);
+            template: robot/ur5e_example.toml.
+        camera: for "ur": the wrist camera, /dev/video0 or a video file (default: the TOML's camera.source).
+    """
+
+    robot: str = "sim"
+    robot_config: Path | None = None
+    camera: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.robot not in BACKENDS:
+            raise RobotError(f"unknown robot backend {self.robot!r}; available: {', '.join(BACKENDS)}")

@@ -183,7 +183,8 @@ def test_view_and_replay_from_the_command_line(session: RecordResult, tmp_path: 
 
 
 def test_train_preset_sets_the_recipe_and_explicit_flags_win() -> None:
-    from demotape.cli import _train_settings, build_parser
+    from demotape.cli import build_parser
+    from demotape.cli.trainer import train_settings as _train_settings
 
     def settings(*flags: str) -> dict[str, object]:
         return _train_settings(build_parser().parse_args(["train", "SHARD", "--out", "RUN", *flags]))

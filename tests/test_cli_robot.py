@@ -6,14 +6,15 @@ from pathlib import Path
 
 import pytest
 
-from demotape.cli import _ROBOTS, main
+from demotape.cli import main
+from demotape.cli.robot import ROBOT_FLAGS
 from demotape.robot import BACKENDS
 from tests.lab.test_deploy_ur import save_tiny_policy
 from tests.robot.conftest import write_video
 
 
 def test_the_cli_offers_every_backend() -> None:
-    assert _ROBOTS == BACKENDS
+    assert tuple(ROBOT_FLAGS[0].choices or ()) == BACKENDS
 
 
 def test_record_says_it_is_sim_only(capsys: pytest.CaptureFixture[str]) -> None:

@@ -17,6 +17,8 @@ CHECKPOINTS = {"best": BEST, "last": LAST}
 STAGES = {"resnet18": (2, 2, 2, 2), "resnet34": (3, 4, 6, 3)}  # residual blocks per stage
 PRECISIONS = ("fp32", "bf16")
 TARGET_SCALES = ("axis", "group")
+RUNTIMES = ("torch", "onnxruntime")  # where a Policy runs; AUTO picks the fastest installed
+AUTO = "auto"
 
 
 @dataclass(frozen=True)

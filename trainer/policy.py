@@ -14,8 +14,9 @@ from torch import nn
 from demotape.dataset import normalize_image, resize_square
 
 from . import checkpoint
+from .config import AUTO, RUNTIMES, ModelConfig
 from .errors import TrainerError
-from .model import ModelConfig, TwistNet
+from .model import TwistNet
 
 
 class PhysicalTwistNet(nn.Module):
@@ -50,8 +51,6 @@ class _Uint8Input(nn.Module):
         return self.net(rgb.permute(0, 3, 1, 2).float() * self.scale + self.shift)
 
 
-RUNTIMES = ("torch", "onnxruntime")
-AUTO = "auto"
 
 
 def best_runtime() -> str:

@@ -1,0 +1,88 @@
+"""The `demotape` command line: parses arguments into a stage's config and calls one library function.
+
+One module per room registers its subcommands (`robot`, `recorder`, `dataset`, `trainer`, `player`, `lab`);
+each derives its options from the stage's config dataclass (`_fields.py`). Every demotape error is a
+`DemotapeError`: it becomes one line on stderr and exit code 2 (the traceback, with its chained causes, only
+with --debug); Ctrl-C exits with 130 after the running stage has saved what it had.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import traceback
+from collections.abc import Callable, Sequence
+
+from demotape._version import __version__
+from demotape.errors import DemotapeError
+
+from . import dataset, lab, player, recorder, robot, trainer
+
+EXIT_ERROR = 2
+EXIT_INTERRUPTED = 130
+ROOMS = (recorder, robot, dataset, trainer, player, lab)  # the order `demotape --help` lists their commands
+
+_EPILOG = """\
+examples:
+  demotape quickstart --out quickstart               the whole pipeline in a few minutes
+  demotape record --out recordings --minutes 2      record a 2-minute scripted teleop session in the sim
+  demotape teleop --out recordings --view spawn     drive the sim arm with a gamepad, watch it live
+  demotape devices                                  the gamepads and SpaceMice demotape can see
+  demotape info recordings/teleop-*.mcap            what a recording (or any MCAP file) holds
+  demotape info FILE.mcap --json                    the same as one JSON object
+  demotape recover FILE.mcap.part -o FILE.mcap      salvage a crashed or truncated recording
+  demotape slice recordings/*.mcap --out shards     nested shards cup-4 ... cup-20 (the paper's Table I)
+  demotape dataset info shards/cup-16               what a shard holds
+  demotape train shards/cup-16 --out runs/cup-16    fit the paper's ResNet twist regressor
+  demotape export runs/cup-16/model.pt --onnx p.onnx   export for deployment (checked against torch)
+  demotape view SESSION.mcap --save session.rrd     the session in Rerun (--spawn opens a viewer)
+  demotape replay SESSION.mcap --policy runs/cup-16/model.pt --out replay   policy vs teacher, offline
+  demotape deploy runs/cup-16/model.pt --out trials  closed loop in the sim: 9 poses x 2 trials
+  demotape deploy runs/cup-16/model.pt --out t --robot ur --robot-config lab.toml   one trial on a real UR arm
+
+The file format is documented in docs/format.md; `demotape COMMAND --help` explains each command.
+"""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the `demotape` command (building it imports no heavy room)."""
+    parser = argparse.ArgumentParser(
+        prog="demotape",
+        description="Robot learning from demonstration, centred on MCAP recordings.",
+        epilog=_EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--version", action="version", version=f"demotape {__version__}")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks (with their causes) on errors")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for room in ROOMS:
+        room.register(sub)
+    return parser
+
+
+def _raise_keyboard_interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Runs the CLI; returns the exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return EXIT_ERROR
+    # SIGTERM (a supervisor stopping us) ends a recording as cleanly as Ctrl-C does.
+    signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
+    func: Callable[[argparse.Namespace], int] = args.func
+    try:
+        return func(args)
+    except KeyboardInterrupt:
+        print("demotape: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except (DemotapeError, OSError) as err:
+        if args.debug:
+            traceback.print_exc()
+        # One line whatever the message holds (a YAML or state-dict error quotes lines of its input).
+        print(f"demotape {args.command}: error: {' '.join(str(err).split())}", file=sys.stderr)
+        return EXIT_ERROR

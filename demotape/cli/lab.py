@@ -1,0 +1,179 @@
+"""`demotape deploy`, `quickstart`, `experiment`: closed-loop trials, the whole pipeline, the paper's study."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+from demotape.lab.config import PRESETS, TAKEOVERS, DeployConfig, ExperimentConfig, QuickstartConfig
+from demotape.lab.tasks import EXECUTORS, ExecutorConfig
+
+from ._fields import Flag, add_flags, positive_float, values
+from .recorder import add_view_mode_arguments, live_view
+from .robot import ROBOT_FLAGS, WORKSPACE
+
+
+def _trials(text: str) -> tuple[int | None, int]:
+    """`9x2` -> (9, 2): poses x trials per pose; a bare `2` means 2 trials of every pose."""
+    try:
+        if "x" in text:
+            poses, trials = text.lower().split("x")
+            return int(poses), int(trials)
+        return None, int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected POSESxTRIALS like 9x2, got {text!r}") from None
+
+
+DEPLOY = (
+    Flag("policy", "policy", metavar="RUN/model.pt"),
+    Flag("out_dir", "--out", metavar="DIR"),
+    Flag(
+        "trials",
+        parse=_trials,
+        convert=lambda given: given[1] if isinstance(given, tuple) else given,  # the default is the field's int
+        metavar="POSESxN",
+        help="start poses x trials per pose (default: 9x2; the pose count must match the pose set)",
+    ),
+    Flag("poses", metavar="SET|FILE"),
+    WORKSPACE,
+    Flag("seed"),
+    Flag("timeout_s", "--timeout", metavar="S"),
+    Flag("runtime", choices=("auto", "onnxruntime", "torch")),
+    Flag("workers", metavar="N"),
+    Flag("takeover", choices=TAKEOVERS[1:]),
+    Flag("takeover_device", metavar="NAME"),
+    Flag("takeover_map", metavar="TOML"),
+    Flag("realtime"),
+    Flag("force"),
+    *ROBOT_FLAGS,
+)
+QUICKSTART = (
+    Flag("out_dir", "--out", metavar="DIR"),
+    Flag("minutes", parse=positive_float),
+    Flag("image_size"),
+    Flag("epochs"),
+    Flag("seed"),
+    Flag("force"),
+)
+EXPERIMENT = (
+    Flag("out_dir", "--out", metavar="DIR"),
+    Flag("preset", choices=tuple(PRESETS)),
+    Flag("minutes", metavar="M,M,..."),
+    Flag("poses", metavar="SET|FILE"),
+    Flag("holdout_poses", metavar="SET|FILE", convert=lambda v: None if v == "none" else v),
+    Flag("holdout_minutes", metavar="M,M,..."),
+    Flag("seed"),
+    Flag("seeds", metavar="N"),
+    Flag("dagger", metavar="N"),
+    Flag("dagger_trials", metavar="T"),
+    Flag("dagger_minutes", metavar="M,M,..."),
+    Flag("correction_weight", metavar="W"),
+)
+EXECUTOR = (
+    Flag("kind", "--executor", choices=EXECUTORS),
+    Flag("address", "--ray-address", metavar="ADDR"),
+    Flag("workers", metavar="N"),
+    Flag("train_cpus", metavar="N"),
+    Flag("train_gpus", metavar="N"),
+)
+
+
+def register(sub: Any) -> None:
+    """Adds the lab's commands."""
+    p = sub.add_parser(
+        "deploy",
+        help="closed-loop deployment of a policy in the sim (the paper's protocol)",
+        description="Runs the policy in closed loop at 30 Hz of session clock: image -> policy -> t_network; "
+        "t_final = t_network + t_safety, clamped to the speed limits. The cup is fixed; 9 start poses (5 close, 4 "
+        "further; --poses for another set) x 2 trials, seeded so a pose's trials differ. Success = the teacher's "
+        "goal test held within --timeout. Every trial is recorded as a deploy session; DIR/report.json and a "
+        "table give the success rate and time to goal per pose and overall. With --robot ur, one trial runs on "
+        "the real arm from wherever it stands (no start poses, no cup) until --timeout or Ctrl-C; success is "
+        "not judged there (the goal test needs the sim's cup), the session file shows what happened.",
+    )
+    add_flags(p, DeployConfig, DEPLOY)
+    add_view_mode_arguments(p)
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_deploy)
+
+    p = sub.add_parser(
+        "quickstart",
+        help="the whole pipeline on the sim default: record, slice, train, deploy, replay, view",
+        description="Records a few minutes of scripted demonstrations, slices one shard, trains a short CPU run, "
+        "deploys 3 closed-loop trials, replays the policy against the teacher and logs it all to Rerun; prints "
+        "each artifact's path and how to open it. A few minutes on a 2-core CPU.",
+    )
+    add_flags(p, QuickstartConfig, QUICKSTART)
+    p.set_defaults(func=_quickstart)
+
+    p = sub.add_parser(
+        "experiment",
+        help="the paper's whole study in the sim (record, slice cup-4..20, train, deploy, results)",
+        description="Records 20 minutes of demonstrations, slices cup-4 ... cup-20, trains one policy per shard and "
+        "seed, deploys each from 9 poses x 2 trials (the 16- and 20-minute ones also from 9 held-out poses), and "
+        "writes DIR/results.md (the Table I analog, success per shard as mean and range over the seeds beside the "
+        "paper's, the wall time of each stage), results.json and success_vs_minutes.png. Resumable: a rerun skips "
+        "finished stages. Reproducible: the same command and --seed give the same study, trial for trial.",
+    )
+    add_flags(p, ExperimentConfig, EXPERIMENT)
+    add_flags(p, ExecutorConfig, EXECUTOR)
+    p.set_defaults(func=_experiment)
+
+
+def _deploy(args: argparse.Namespace) -> int:
+    from demotape._console import print_deploy, stage_progress
+    from demotape.lab import LabError, deploy, load_poses
+    from demotape.robot import workspace_path
+
+    config = DeployConfig(**values(args, DeployConfig))
+    n_poses, trials = args.trials if isinstance(args.trials, tuple) else (None, args.trials)
+    if config.robot != "sim" and (config.poses is not None or n_poses is not None or config.workers != 1):
+        raise LabError("--poses, --trials POSESxN and --workers are for the sim; a real arm runs one trial")
+    if n_poses is not None and n_poses != len(load_poses(config.poses)):
+        raise LabError(f"--trials {n_poses}x{trials}: the pose set has {len(load_poses(config.poses))} poses")
+    if args.view != "none" and config.workers > 1:
+        raise LabError("--view shows one trial at a time: use it with --workers 1")
+    workspace = workspace_path(config.robot, config.robot_config, config.workspace, config.camera)
+    view = live_view(args, "deploy", workspace)
+    with stage_progress(enabled=not args.quiet) as update:
+        report = deploy(config, progress=update, observer=view)
+    if view is not None:
+        view.close()
+    if report.get("success_judged") is False:
+        for trial in report["trials"]:
+            print(f"{trial['path']}: {trial['duration_s']:.1f} s, ended by {trial['ended']}, events "
+                  f"{[e['kind'] for e in trial['events']] or 'none'}; {report['note']}", file=sys.stderr)  # fmt: skip
+    else:
+        print_deploy(report)
+    print(config.out_dir / "report.json")
+    return 0
+
+
+def _quickstart(args: argparse.Namespace) -> int:
+    from demotape.lab import quickstart
+
+    artifacts = quickstart(
+        QuickstartConfig(**values(args, QuickstartConfig)), say=lambda line: print(line, file=sys.stderr)
+    )
+    print("\nartifacts:")
+    for a in artifacts:
+        print(f"  {a.what}: {a.path}\n      {a.open_with}")
+    return 0
+
+
+_POSE_SETS = (("default", "success"), ("holdout", "held-out poses"))
+
+
+def _experiment(args: argparse.Namespace) -> int:
+    from demotape.lab import experiment
+
+    executor = ExecutorConfig(**values(args, ExecutorConfig))
+    config = ExperimentConfig(**values(args, ExperimentConfig), executor=executor)
+    rows = experiment(config, say=lambda line: print(line, file=sys.stderr))
+    for r in rows:
+        rates = [f"{what} {100 * r[key]['success_rate_mean']:.0f}%" for key, what in _POSE_SETS if key in r]
+        images = "" if r["images"] is None else f"{r['images']} images, "
+        print(f"{r['name']}: {images}{', '.join(rates) or 'no result (results.md: failed tasks)'}")
+    print(config.out_dir / "results.md")
+    return 0

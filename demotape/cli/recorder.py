@@ -1,0 +1,211 @@
+"""`demotape record`, `teleop`, `info`, `recover`: sessions to MCAP, and reading them back."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from demotape.recorder.config import RecordConfig, TeleopConfig
+from demotape.robot.config import RobotSelection, TeacherConfig
+from demotape.robot.input_mapping import DEVICE_NAMES
+
+from ._fields import Flag, add_flags, positive_float, values
+from .robot import ROBOT_FLAGS, WORKSPACE
+
+RECORD = (
+    Flag("out_dir", "--out", metavar="DIR"),
+    Flag("minutes", parse=positive_float, metavar="M"),
+    Flag("seed"),
+    Flag("camera_size", metavar="N"),
+    Flag("jpeg_quality", metavar="Q"),
+    WORKSPACE,
+    Flag("realtime"),
+    Flag("compression"),
+)
+TEACHER = (Flag("perturb", metavar="F"),)
+TELEOP = (
+    Flag("out_dir", "--out", metavar="DIR"),
+    Flag("device", choices=tuple(DEVICE_NAMES)),
+    Flag("device_name", metavar="NAME"),
+    Flag("mapping", "--map", metavar="TOML"),
+    Flag("minutes", parse=positive_float, metavar="M"),
+    Flag("camera_size", metavar="N"),
+    WORKSPACE,
+)
+
+
+def register(sub: Any) -> None:
+    """Adds the recorder room's commands."""
+    p = sub.add_parser(
+        "record",
+        help="record a scripted-teacher teleop session in the sim to MCAP",
+        description="Records an M-minute (session clock) teleop session of the simulated eye-in-hand UR arm: "
+        "the scripted teacher repositions the arm and cup with the record button off, then servos the "
+        "camera above the cup with it on. Every 30 Hz tick is captured. The file opens in Foxglove, "
+        "Rerun (`rerun FILE.mcap`), rosbags and `ros2 bag`. The last line printed is the file's path. "
+        "Sim only: the scripted teacher needs the sim's cup position; on a real arm a person teleoperates.",
+    )
+    add_flags(p, RecordConfig, RECORD)
+    add_flags(p, TeacherConfig, TEACHER)
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_record)
+
+    p = sub.add_parser(
+        "teleop",
+        help="a person drives the arm with a gamepad or SpaceMouse; records one session to MCAP",
+        description="Records a teleop session driven by a person: the same world, safety workspace, 30 Hz loop "
+        "and file contract as `record`, with a gamepad (SDL) or 3Dconnexion SpaceMouse (HID) as the command "
+        "source. Press the record button to start a demonstration and again to end it; hold the deadman "
+        "button to move (released: zero twist). A device that disappears commands zero twist at once and is "
+        "picked up again when it returns. The session runs until --minutes or Ctrl-C; the last line printed "
+        "is the file's path. Mappings and buttons: docs/teleop.md; see `demotape devices` for names.",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="examples:\n"
+        "  demotape devices                                  which gamepads and SpaceMice are attached\n"
+        "  demotape teleop --out recordings --view spawn     drive with the first gamepad, watch live\n"
+        "  demotape teleop --out rec --device spacemouse --minutes 10\n"
+        "  demotape teleop --out rec --map my_pad.toml --view serve   headless: open the printed URL\n"
+        "  demotape teleop --out rec --robot ur --robot-config lab.toml --camera /dev/video0   a real UR arm\n",
+    )
+    add_flags(p, TeleopConfig, TELEOP)
+    add_view_mode_arguments(p)
+    add_flags(p, RobotSelection, ROBOT_FLAGS)
+    p.set_defaults(func=_teleop)
+
+    p = sub.add_parser(
+        "info",
+        help="summarise an MCAP file: duration, demos, per-topic counts and rates, metadata",
+        description="Reads every record of an MCAP file (no index needed, so files from any writer and "
+        "truncated files work) and prints its duration, recorded (record-button on) time, number of demos, "
+        "per-topic count, rate and largest gap, and the session metadata. Demo fields are null for files "
+        "without a /teleop/recording topic.",
+    )
+    p.add_argument("file", type=Path, metavar="FILE.mcap")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of tables")
+    p.set_defaults(func=_info)
+
+    p = sub.add_parser(
+        "recover",
+        help="salvage a crashed or truncated recording into a valid, indexed MCAP",
+        description="Copies every complete message (and the schemas, channels, metadata and attachments) of "
+        "a truncated or crashed MCAP into a new, fully indexed file, and reports how many were kept and "
+        "where the source broke. The source is never modified.",
+    )
+    p.add_argument("file", type=Path, metavar="BROKEN.mcap[.part]")
+    p.add_argument(
+        "-o",
+        "--output",
+        type=Path,
+        metavar="FIXED.mcap",
+        help="output file (default: x.mcap.part -> x.mcap, x.mcap -> x.recovered.mcap)",
+    )
+    p.add_argument("--force", action="store_true", help="overwrite the output if it exists")
+    p.add_argument("--json", action="store_true", help="print the report as JSON")
+    p.set_defaults(func=_recover)
+
+
+def add_view_mode_arguments(p: argparse.ArgumentParser) -> None:
+    """`--view spawn|serve|none`: a live Rerun view while the session records (the live view takes no config)."""
+    p.add_argument(
+        "--view",
+        choices=("spawn", "serve", "none"),
+        default="none",
+        help="live Rerun view while recording: spawn opens a viewer here; serve hosts gRPC + the web viewer "
+        "for a headless or remote machine and prints the URL; none (default)",
+    )
+    p.add_argument("--grpc-port", type=int, default=None, metavar="PORT", help="gRPC port for --view serve")
+    p.add_argument(
+        "--web-port", type=int, default=None, metavar="PORT", help="web viewer port for --view serve (0: none)"
+    )
+
+
+def live_view(args: argparse.Namespace, name: str, workspace: Path | None) -> Any:
+    """The live view the --view flags ask for, or None."""
+    if args.view == "none":
+        return None
+    from demotape.player.live import LiveView
+    from demotape.robot import load_workspace
+
+    view = LiveView(args.view, name, load_workspace(workspace).to_dict(), args.grpc_port, args.web_port)
+    if view.url:
+        print(f"live view: {view.web_url or view.url}  (or: rerun --connect {view.url})", file=sys.stderr)
+    return view
+
+
+def print_session(result: Any, interrupted: str) -> None:
+    """A session's counts on stderr, then its path, the last line on stdout."""
+    print(
+        f"{result.frames} frames, {result.duration_s:.1f} s, {result.demos} demos, "
+        f"{result.recorded_s:.1f} s recorded" + (interrupted if result.interrupted else ""),
+        file=sys.stderr,
+    )
+    print(result.path)
+
+
+def _record(args: argparse.Namespace) -> int:
+    from demotape._console import progress_bar
+    from demotape.recorder import record_session
+
+    config = RecordConfig(**values(args, RecordConfig), teacher=TeacherConfig(**values(args, TeacherConfig)))
+    with progress_bar("recording", unit="s", scale=1 / 30, enabled=not args.quiet) as update:
+        result = record_session(config, progress=update)
+    print_session(result, " (interrupted)")
+    return 130 if result.interrupted else 0
+
+
+def _teleop(args: argparse.Namespace) -> int:
+    from demotape._console import progress_bar
+    from demotape.recorder.teleop import teleop_session
+    from demotape.robot import open_robot, workspace_path
+
+    arm = RobotSelection(**values(args, RobotSelection))
+    given = values(args, TeleopConfig)
+    workspace = workspace_path(arm.robot, arm.robot_config, given["workspace"], arm.camera)
+    config = TeleopConfig(**{**given, "workspace": workspace})
+    robot = None if arm.robot == "sim" else open_robot(arm.robot, arm.robot_config, arm.camera)
+    try:
+        view = live_view(args, "teleop", workspace)
+        print("press the record button to start a demonstration, Ctrl-C to end the session", file=sys.stderr)
+        with progress_bar("teleop", unit="s", scale=1 / 30, enabled=config.minutes is not None) as update:
+            result = teleop_session(config, robot=robot, observer=view, progress=update)
+    finally:
+        if robot is not None:  # speedStop and the script's stop, also after Ctrl-C and SIGTERM
+            robot.close()
+    if view is not None:
+        view.close()
+    print_session(result, " (ended with Ctrl-C)")
+    return 0
+
+
+def _info(args: argparse.Namespace) -> int:
+    from demotape._console import print_info
+    from demotape.recorder.info import inspect_mcap
+
+    info = inspect_mcap(args.file)
+    if args.json:
+        print(json.dumps(info, indent=2))
+    else:
+        print_info(info)
+    return 0
+
+
+def _recover(args: argparse.Namespace) -> int:
+    from demotape.recorder.recover import default_output, recover
+
+    report = recover(args.file, args.output or default_output(args.file), force=args.force)
+    if args.json:
+        print(json.dumps({**report._asdict(), "output": str(report.output)}, indent=2))
+        return 0
+    where = (
+        "source was complete" if report.source_complete else f"source broke at byte {report.broke_at}: {report.reason}"
+    )
+    print(f"kept {report.messages} messages ({where})", file=sys.stderr)
+    for topic, n in sorted(report.per_topic.items()):
+        print(f"  {topic}: {n}", file=sys.stderr)
+    if report.dropped:
+        print(f"  dropped {report.dropped} messages of undefined channels", file=sys.stderr)
+    print(report.output)
+    return 0

@@ -1,0 +1,114 @@
+"""`demotape train` and `demotape export`: the paper's ResNet fit on a shard, and exported for deployment."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from demotape.trainer.config import BEST, PRECISIONS, STAGES, TARGET_SCALES, TrainConfig
+from demotape.trainer.recipes import RECIPES
+
+from ._fields import Flag, add_flags, values
+
+TRAIN = (
+    Flag("shard", "shard", metavar="SHARD_DIR"),
+    Flag("out_dir", "--out", metavar="RUN_DIR"),
+    # unset: `--preset` fills what is not given (a flag given explicitly wins)
+    Flag("epochs", unset=True),
+    Flag("batch_size", unset=True),
+    Flag("lr", unset=True),
+    Flag("image_size", unset=True),
+    Flag("arch", choices=tuple(STAGES)),
+    Flag("pretrained", metavar="PATH"),
+    Flag("device", choices=("auto", "cpu", "cuda")),
+    Flag("seed"),
+    Flag("reduce_channels", metavar="C"),
+    Flag("hidden", metavar="H"),
+    Flag("base_width", metavar="W", unset=True),
+    Flag("output_stride", choices=(16, 32), unset=True),
+    Flag("precision", choices=PRECISIONS, unset=True),
+    Flag("target_scale", choices=TARGET_SCALES, unset=True),
+    Flag("rotate90", unset=True),
+    Flag("augment"),
+    Flag("correction_weight", metavar="W"),
+    Flag("cache_images", unset=True),
+    Flag("workers"),
+    Flag("resume"),
+    Flag("force"),
+)
+
+
+def register(sub: Any) -> None:
+    """Adds the trainer room's commands."""
+    p = sub.add_parser(
+        "train",
+        help="train the paper's ResNet twist regressor on a shard",
+        description="Fits TwistNet (a ResNet trunk without pooling and classifier, a 1x1 reduction, new fully "
+        "connected layers, 6 outputs: the end-effector twist) on a shard's training split, validating on its "
+        "held-out demos each epoch. Writes RUN_DIR/metrics.csv, loss_curve.png, model.pt (best by validation "
+        "loss) and last.pt (for --resume). Under torchrun (WORLD_SIZE > 1) it trains data-parallel.",
+    )
+    p.add_argument(
+        "--preset",
+        choices=tuple(RECIPES),
+        help="start from a recipe's settings (demotape.trainer.recipes; fast: 96 px, half-width ResNet-18 with "
+        "layer4 dilated, bf16, quarter turns, group scales, 20 epochs; paper: 224 px ResNet-18, 30 epochs), images "
+        "cached; any flag given explicitly wins (default: none, TrainConfig's defaults)",
+    )
+    add_flags(p, TrainConfig, TRAIN)
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_train)
+
+    p = sub.add_parser(
+        "export",
+        help="export a trained policy to ONNX or TorchScript",
+        description="Exports RUN_DIR/model.pt with the twist de-normalisation built in: input `image` "
+        "(Bx3xSxS float32, ImageNet-normalised RGB), output `twist` (Bx6, m/s and rad/s). The export is run on "
+        "random inputs and must match the torch model within 1e-4, or nothing is written.",
+    )
+    p.add_argument("checkpoint", type=Path, metavar=f"RUN_DIR/{BEST}")
+    target = p.add_mutually_exclusive_group(required=True)
+    target.add_argument("--onnx", type=Path, metavar="OUT.onnx")
+    target.add_argument("--torchscript", type=Path, metavar="OUT.pt")
+    p.add_argument("--force", action="store_true", help="overwrite the output")
+    p.set_defaults(func=_export)
+
+
+def train_settings(args: argparse.Namespace) -> dict[str, Any]:
+    """The recipe's TrainConfig fields: a flag given wins, then the --preset's value (and what neither sets is
+    TrainConfig's default)."""
+    preset = RECIPES[args.preset].settings() if args.preset else {}
+    given = {f.field: getattr(args, f.field) for f in TRAIN if f.unset and getattr(args, f.field) is not None}
+    return {**preset, **given}
+
+
+def _train(args: argparse.Namespace) -> int:
+    from demotape._console import stage_progress
+    from demotape.trainer import train
+
+    config = TrainConfig(**{**values(args, TrainConfig, skip_unset=True), **train_settings(args)})
+    with stage_progress(enabled=not args.quiet) as update:
+        result = train(config, progress=update, say=lambda line: print(line, file=sys.stderr))
+    if result.metrics:
+        last = result.metrics[-1]
+        print(
+            f"epoch {last['epoch']}: train loss {last['train_loss']:.4f}, val loss {last['val_loss']:.4f}; "
+            f"best epoch {result.best_epoch} (val loss {result.best_val_loss:.4f})",
+            file=sys.stderr,
+        )
+    print(result.run_dir / BEST)
+    return 0
+
+
+def _export(args: argparse.Namespace) -> int:
+    from demotape.trainer import export_onnx, export_torchscript
+
+    if args.onnx is not None:
+        report = export_onnx(args.checkpoint, args.onnx, force=args.force)
+    else:
+        report = export_torchscript(args.checkpoint, args.torchscript, force=args.force)
+    print(f"{report.format}: max |export - torch| = {report.max_abs_diff:.2e}", file=sys.stderr)
+    print(report.path)
+    return 0
