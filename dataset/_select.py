@@ -10,6 +10,8 @@ import hashlib
 import numpy as np
 import numpy.typing as npt
 
+from demotape.recorder.demos import demo_at
+
 I64 = npt.NDArray[np.int64]
 
 
@@ -35,16 +37,9 @@ def demo_index_from_button(image_stamps: I64, button_stamps: I64, button_on: npt
     """Per image: the index of the demo it belongs to (0, 1, ...), or -1 if the button was off.
 
     The button state at an image is the latest button message at or before it (off before the first).
-    Demo n is the n-th off->on press.
+    Demo n is the n-th off->on press (the rule is `demotape.recorder.demos`'s).
     """
-    j = latest_at_or_before(image_stamps, button_stamps)
-    on = np.asarray(button_on, dtype=bool)
-    presses = np.cumsum(on & ~np.r_[False, on[:-1]]) - 1
-    out = np.full(len(image_stamps), -1, dtype=np.int64)
-    valid = j >= 0
-    jj = j[valid]
-    out[valid] = np.where(on[jj], presses[jj], -1)
-    return out
+    return demo_at(image_stamps, button_stamps, button_on)
 
 
 def demo_index_from_gaps(image_stamps: I64, max_gap_ns: int) -> I64:

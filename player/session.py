@@ -12,6 +12,7 @@ import numpy as np
 import numpy.typing as npt
 
 from demotape.recorder import SESSION_METADATA, McapStream, RecorderError, topics
+from demotape.recorder.demos import demo_at
 from demotape.recorder.ros2 import deserialize
 
 from .errors import PlayerError
@@ -70,13 +71,7 @@ class SessionData:
         a button)."""
         if self.button is None:
             return np.zeros(len(self.image_stamps), dtype=np.int64)
-        on = self.button.values[:, 0] > 0.5
-        j = np.searchsorted(self.button.stamps, self.image_stamps, side="right") - 1
-        presses = np.cumsum(on & ~np.r_[False, on[:-1]]) - 1
-        out = np.full(len(self.image_stamps), -1, dtype=np.int64)
-        ok = j >= 0
-        out[ok] = np.where(on[j[ok]], presses[j[ok]], -1)
-        return out
+        return demo_at(self.image_stamps, self.button.stamps, self.button.values[:, 0] > 0.5)
 
 
 def _stamp(msg: Any, log_time: int) -> int:

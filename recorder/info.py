@@ -11,22 +11,18 @@ from mcap.records import Attachment, Channel, Header, Message, Metadata, Schema
 
 from . import ros2
 from ._scan import ScanState, scan
+from .demos import demo_intervals
 from .errors import RecorderError
 from .topics import RECORDING
 
 
 def _button_stats(times: list[int], values: list[bool], end_ns: int) -> tuple[float, int]:
-    """Recorded (button-on) seconds and the number of off->on presses, from the button topic."""
+    """Recorded (button-on) seconds and the number of demos, from the button topic."""
     # MCAP log times are uint64: a foreign or corrupt file may use the top bit, which int64 cannot hold.
-    order = np.argsort(np.asarray(times, dtype=np.uint64), kind="stable")
-    t = np.asarray(times, dtype=np.uint64)[order]
-    v = np.asarray(values, dtype=bool)[order]
-    # Each message's state holds until the next message; the last one until the end of the file.
-    until = np.empty_like(t)
-    until[:-1], until[-1] = t[1:], max(end_ns, int(t[-1]))
-    recorded_ns = int(np.sum((until - t)[v]))
-    presses = int(v[0]) + int(np.sum(v[1:] & ~v[:-1]))
-    return recorded_ns / 1e9, presses
+    t = np.asarray(times, dtype=np.uint64)
+    order = np.argsort(t, kind="stable")
+    starts, ends = demo_intervals(t[order], np.asarray(values, dtype=bool)[order], end_ns)
+    return int(np.sum(ends - starts)) / 1e9, len(starts)
 
 
 def _topic_stats(times: list[int]) -> dict[str, Any]:
