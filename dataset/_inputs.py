@@ -19,7 +19,7 @@ import numpy.typing as npt
 
 from demotape.recorder import SESSION_METADATA, McapStream, RecorderError
 from demotape.recorder import topics as session_topics
-from demotape.recorder.ros2 import deserialize
+from demotape.recorder.ros2 import deserialize, stamp_ns
 
 from .errors import DatasetError
 
@@ -146,14 +146,6 @@ def _choose(raw: _Raw, types: tuple[str, ...], flag: str | None, preferred: str 
     raise DatasetError(f"several {what} topics, choose one with --{what}-topic: {', '.join(candidates)}")
 
 
-def _stamp(msg: Any, log_time: int) -> int:
-    header = getattr(msg, "header", None)
-    if header is None:
-        return log_time
-    stamp = int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
-    return stamp or log_time
-
-
 def _jpeg_of(msg: Any, msgtype: str) -> bytes | None:
     """JPEG bytes of an image message, copied untouched when already JPEG; None if unusable."""
     if msgtype == COMPRESSED_IMAGE:
@@ -226,7 +218,7 @@ def _decode_images(
             stamps.append(log_time)
             images.append(None)
             continue
-        stamps.append(_stamp(msg, log_time))
+        stamps.append(stamp_ns(msg, log_time))
         images.append(_jpeg_of(msg, msgtype))
     order = _sorted(stamps, "image", warnings)
     arr = np.asarray(stamps, dtype=np.int64)[order]
@@ -243,7 +235,7 @@ def _decode_twists(raw: _Raw, topic: str, warnings: list[str], dropped: dict[str
     stamps, values = [], []
     for log_time, msg in _decoded(raw, topic, msgtype, warnings):
         body = msg.twist if msgtype == TWIST_STAMPED else msg
-        stamps.append(_stamp(msg, log_time))
+        stamps.append(stamp_ns(msg, log_time))
         values.append((body.linear.x, body.linear.y, body.linear.z, body.angular.x, body.angular.y, body.angular.z))
     order = _sorted(stamps, "twist", warnings)
     arr = np.asarray(values, dtype=np.float64).reshape(-1, 6)[order]
@@ -260,7 +252,7 @@ def _decode_poses(raw: _Raw, topic: str | None, warnings: list[str]) -> tuple[An
     stamps, values = [], []
     for log_time, msg in _decoded(raw, topic, POSE_STAMPED, warnings):
         p, q = msg.pose.position, msg.pose.orientation
-        stamps.append(_stamp(msg, log_time))
+        stamps.append(stamp_ns(msg, log_time))
         values.append((p.x, p.y, p.z, q.x, q.y, q.z, q.w))
     order = _sorted(stamps, "pose", warnings)
     return np.asarray(stamps, dtype=np.int64)[order], np.asarray(values, dtype=np.float64).reshape(-1, 7)[order]

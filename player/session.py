@@ -13,7 +13,7 @@ import numpy.typing as npt
 
 from demotape.recorder import SESSION_METADATA, McapStream, RecorderError, topics
 from demotape.recorder.demos import demo_at
-from demotape.recorder.ros2 import deserialize
+from demotape.recorder.ros2 import deserialize, stamp_ns
 
 from .errors import PlayerError
 
@@ -74,13 +74,6 @@ class SessionData:
         return demo_at(self.image_stamps, self.button.stamps, self.button.values[:, 0] > 0.5)
 
 
-def _stamp(msg: Any, log_time: int) -> int:
-    header = getattr(msg, "header", None)
-    if header is None:
-        return log_time
-    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec) or log_time
-
-
 def _series(rows: list[tuple[int, tuple[float, ...]]], width: int) -> Series:
     rows.sort(key=lambda r: r[0])
     stamps = np.array([r[0] for r in rows], dtype=np.int64)
@@ -119,7 +112,7 @@ def load_session(path: str | Path, joints: bool = True) -> SessionData:
                 foreign[m.topic] = f"{m.schema or 'no schema'} ({m.encoding})"
                 continue
             msg = deserialize(m.data, m.schema)
-            t = _stamp(msg, m.log_time)
+            t = stamp_ns(msg, m.log_time)
             if t > _MAX_STAMP_NS:  # a uint64 log time past int64 (corrupt): no stamp array can hold it
                 continue
             if m.topic == topics.IMAGE.name:

@@ -76,9 +76,18 @@ def _header(stamp_ns: int, frame_id: str) -> Any:
     return t["std_msgs/msg/Header"](t["builtin_interfaces/msg/Time"](sec=sec, nanosec=nsec), frame_id)
 
 
-def stamp_ns(msg: Any) -> int:
-    """A stamped message's header time [ns]."""
-    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+def stamp_ns(msg: Any, log_time: int | None = None) -> int:
+    """A stamped message's header time [ns]; with `log_time`, the message's log time [ns] where it has no
+    header or a zero stamp (a publisher that never set it).
+
+    Raises:
+        AttributeError: the message has no header and no `log_time` is given.
+    """
+    header = getattr(msg, "header", None)
+    if header is None and log_time is not None:
+        return log_time
+    stamp = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+    return stamp if log_time is None else stamp or log_time
 
 
 def compressed_image(stamp: int, frame_id: str, jpeg: bytes) -> bytes:
