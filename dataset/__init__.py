@@ -17,7 +17,7 @@ from .loader import (
     rotate_twist,
 )
 from .shard import Shard
-from .slicer import FORMAT_VERSION, ShardSummary, SliceConfig, slice_sessions
+from .slicer import FORMAT_VERSION, MAX_TWIST_AGE_NS, ShardSummary, SliceConfig, slice_sessions
 
 __all__ = [
     "Augment",
@@ -25,6 +25,7 @@ __all__ = [
     "FORMAT_VERSION",
     "IMAGENET_MEAN",
     "IMAGENET_STD",
+    "MAX_TWIST_AGE_NS",
     "Shard",
     "ShardDataset",
     "ShardLoader",

@@ -17,11 +17,12 @@ from typing import Any, NamedTuple
 import numpy as np
 import numpy.typing as npt
 
+from demotape.dataset import MAX_TWIST_AGE_NS
+
 from .errors import PlayerError
 from .session import SessionData, load_session, run_policy
 
 AXES = ("vx", "vy", "vz", "wx", "wy", "wz")
-MAX_TWIST_AGE_NS = 100_000_000
 
 
 class Frames(NamedTuple):
