@@ -14,11 +14,14 @@ import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
+from demotape.robot import TWIST_AXES
+
 from .errors import DatasetError
 
 MAX_FILE_BYTES = 256 * 1024 * 1024
 MANIFEST = "manifest.json"
-TWIST_COLUMNS = ("vx", "vy", "vz", "wx", "wy", "wz")
+# The shard's twist columns are named after the twist's axes: renaming Twist's fields changes the format.
+TWIST_COLUMNS = TWIST_AXES
 POSE_COLUMNS = ("x", "y", "z", "qx", "qy", "qz", "qw")
 
 SCHEMA = pa.schema(

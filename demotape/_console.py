@@ -19,6 +19,8 @@ from rich.progress import (
 )
 from rich.table import Table
 
+from demotape.robot import TWIST_AXES
+
 _err = Console(stderr=True)
 # Piped output (files, grep, CI logs) gets a wide console so topic names are never cut.
 _out = Console(width=None if sys.stdout.isatty() else 160)
@@ -128,9 +130,8 @@ def print_shard(summary: dict[str, Any]) -> None:
     )
     dropped = ", ".join(f"{k} {v}" for k, v in s["dropped"].items()) or "none"
     _out.print(f"dropped: {dropped}")
-    names = ("vx", "vy", "vz", "wx", "wy", "wz")
-    _out.print("twist mean " + "  ".join(f"{n} {v:+.4f}" for n, v in zip(names, s["twist_mean"], strict=True)))
-    _out.print("twist std  " + "  ".join(f"{n} {v:.4f}" for n, v in zip(names, s["twist_std"], strict=True)))
+    _out.print("twist mean " + "  ".join(f"{n} {v:+.4f}" for n, v in zip(TWIST_AXES, s["twist_mean"], strict=True)))
+    _out.print("twist std  " + "  ".join(f"{n} {v:.4f}" for n, v in zip(TWIST_AXES, s["twist_std"], strict=True)))
     for src in s["sources"]:
         _out.print(
             f"source {src['path']} ({src['kind']}, session {src['session_id'][:8]}, {src['frames_used']} frames)",
@@ -140,13 +141,12 @@ def print_shard(summary: dict[str, Any]) -> None:
 
 def print_replay(report: dict[str, Any]) -> None:
     """The replay's short table: per-axis MAE/RMSE overall, cosine similarities, the worst windows."""
-    axes = ("vx", "vy", "vz", "wx", "wy", "wz")
     table = Table(title=f"policy vs teacher over {report['frames']} recorded frames")
     table.add_column("", style="bold")
-    for a in axes:
+    for a in TWIST_AXES:
         table.add_column(a, justify="right")
-    table.add_row("MAE", *(f"{report['mae'][a]:.4f}" for a in axes))
-    table.add_row("RMSE", *(f"{report['rmse'][a]:.4f}" for a in axes))
+    table.add_row("MAE", *(f"{report['mae'][a]:.4f}" for a in TWIST_AXES))
+    table.add_row("RMSE", *(f"{report['rmse'][a]:.4f}" for a in TWIST_AXES))
     _out.print(table)
     _out.print(
         f"cosine similarity: linear {_fmt(report['cosine_linear'], '.3f')}, "

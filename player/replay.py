@@ -18,11 +18,12 @@ import numpy as np
 import numpy.typing as npt
 
 from demotape.dataset import MAX_TWIST_AGE_NS
+from demotape.robot import TWIST_AXES
 
 from .errors import PlayerError
 from .session import SessionData, load_session, run_policy
 
-AXES = ("vx", "vy", "vz", "wx", "wy", "wz")
+AXES = TWIST_AXES
 
 
 class Frames(NamedTuple):

@@ -15,6 +15,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from demotape.robot import TWIST_AXES
+
 from . import _scene
 from ._rr import break_gaps, new_recording, rerun, save_rrd, show
 from .errors import PlayerError
@@ -34,8 +36,7 @@ _STYLE: dict[str, tuple[tuple[int, int, int, int], float]] = {
     "policy": ((214, 39, 40, 255), 1.5),
     "safety": ((255, 127, 14, 255), 1.0),
 }
-TWIST_AXES: tuple[str, ...] = ("vx", "vy", "vz", "wx", "wy", "wz")
-UNITS = {"vx": "m/s", "vy": "m/s", "vz": "m/s", "wx": "rad/s", "wy": "rad/s", "wz": "rad/s"}
+UNITS = dict(zip(TWIST_AXES, 3 * ("m/s",) + 3 * ("rad/s",), strict=True))
 EVENTS = "events"
 BUTTON = "recording"
 

@@ -12,7 +12,7 @@ from .protocol import Robot
 from .safety import Cylinder, Plane, Sphere, TiltLimit, Workspace, load_workspace
 from .sim import HOME_JOINTS, SimConfig, SimRobot
 from .teacher import Phase, ScriptedTeacher, TeacherAction, TeacherConfig, TeacherSource
-from .types import ZERO_TWIST, JointState, Observation, Pose, Twist
+from .types import TWIST_AXES, ZERO_TWIST, JointState, Observation, Pose, Twist
 from .ur import RtdeLink, UrRobot, connect_rtde
 from .ur_config import UrConfig, load_ur_config
 
@@ -40,6 +40,7 @@ __all__ = [
     "SimConfig",
     "SimRobot",
     "Sphere",
+    "TWIST_AXES",
     "TeacherAction",
     "TeacherConfig",
     "TeacherSource",

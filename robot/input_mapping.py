@@ -20,9 +20,9 @@ from typing import Any
 import numpy as np
 
 from .errors import RobotError
-from .types import Twist
+from .types import TWIST_AXES, Twist
 
-COMPONENTS = ("vx", "vy", "vz", "wx", "wy", "wz")
+COMPONENTS = TWIST_AXES  # a mapping drives the twist axes by name
 FUNCTIONS = ("record", "deadman", "takeover", "speed_up", "speed_down")
 
 # SDL GameController names (SDL_GameControllerGetStringForAxis / ...ForButton), and a SpaceMouse's.

@@ -60,6 +60,8 @@ class Twist(NamedTuple):
 
 
 ZERO_TWIST = Twist()
+# The axis names, in order: what mappings, shard columns, plots and reports call the six components.
+TWIST_AXES: tuple[str, ...] = Twist._fields
 
 
 def _clamp_norm(v: FloatArray, limit: float) -> FloatArray:

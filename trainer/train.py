@@ -16,13 +16,13 @@ from torch import nn
 
 from demotape._version import __version__
 from demotape.dataset import DatasetError, Shard, ShardDataset, make_loader
+from demotape.robot import TWIST_AXES
 
 from . import checkpoint
 from .errors import TrainerError
 from .model import ModelConfig, TwistNet
 from .resnet import load_torchvision_weights
 
-AXES = ("vx", "vy", "vz", "wx", "wy", "wz")
 METRICS = "metrics.csv"
 BEST, LAST, CURVE = "model.pt", "last.pt", "loss_curve.png"
 PRECISIONS = ("fp32", "bf16")
@@ -375,7 +375,7 @@ def train(
                 if len(val_ds)
                 else (row["train_loss"], [math.nan] * 6)
             )
-            row.update(val_loss=val_loss, **{f"val_mae_{a}": m for a, m in zip(AXES, mae, strict=True)})
+            row.update(val_loss=val_loss, **{f"val_mae_{a}": m for a, m in zip(TWIST_AXES, mae, strict=True)})
             rows.append(row)
             if not math.isfinite(val_loss):
                 say(f"epoch {epoch}: validation loss is {val_loss}: the model diverged (try a lower --lr)")
