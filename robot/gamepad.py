@@ -14,6 +14,8 @@ from typing import Any, NamedTuple, Protocol
 from .errors import RobotError
 from .input_mapping import GAMEPAD_AXES, GAMEPAD_BUTTONS
 
+_TRIGGERS = ("lefttrigger", "righttrigger")
+
 
 class DeviceState(NamedTuple):
     """One reading of an input device: axes in [-1, 1] (triggers [0, 1]) and buttons, by mapping name."""
@@ -164,8 +166,12 @@ class VirtualGamepad:
         _pump(s)
 
     def set_axis(self, name: str, value: float) -> None:
-        """Moves an axis to `value` in [-1, 1]."""
-        raw = round(max(-1.0, min(1.0, value)) * 32767)
+        """Moves an axis to `value` in [-1, 1] (a trigger: in [0, 1]), which `Gamepad` then reads back."""
+        if name in _TRIGGERS:
+            # SDL maps the joystick's whole range -32768..32767 onto a trigger's 0..1: 0 is half pressed.
+            raw = round(-32768 + max(0.0, min(1.0, value)) * 65535)
+        else:
+            raw = round(max(-1.0, min(1.0, value)) * 32767)
         self._s.SDL_JoystickSetVirtualAxis(self._joystick, self._axes[name], raw)
 
     def set_button(self, name: str, pressed: bool) -> None:

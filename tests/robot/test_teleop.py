@@ -132,6 +132,22 @@ def test_slice_turns_a_teleop_session_into_a_shard(teleop_run: Any, tmp_path: Pa
     assert (summary.images, summary.demos) == (35, 2)  # 25 frames of the first demo, 10 of the second
 
 
+@pytest.mark.parametrize("trigger", ["lefttrigger", "righttrigger"])
+def test_a_virtual_trigger_reads_back_as_set(trigger: str) -> None:
+    # SDL maps the joystick's whole range onto a trigger's 0..1, so a naive 0 would read half pressed.
+    virtual = VirtualGamepad()
+    pad = Gamepad()
+    try:
+        for value in (0.0, 0.5, 1.0, 0.0):
+            virtual.set_axis(trigger, value)
+            state = pad.poll()
+            assert state is not None
+            assert state.axes[trigger] == pytest.approx(value, abs=1 / 32767)  # SDL's 16-bit quantisation
+    finally:
+        pad.close()
+        virtual.detach()
+
+
 def _metadata(path: Path) -> dict[str, str]:
     with open(path, "rb") as f:
         for record in make_reader(f).iter_metadata():
