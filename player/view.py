@@ -30,11 +30,12 @@ SOURCES: dict[str, tuple[int, int, int]] = {
     "applied": (44, 160, 44),
     "policy": (214, 39, 40),
 }
-_STYLE: dict[str, tuple[tuple[int, int, int, int], float]] = {
-    "applied": ((44, 160, 44, 100), 3.0),
-    "teleop": ((31, 119, 180, 255), 1.5),
-    "policy": ((214, 39, 40, 255), 1.5),
-    "safety": ((255, 127, 14, 255), 1.0),
+# Opacity and width [px] per source; the colour is always SOURCES' (one table, so the two cannot drift apart).
+_STYLE: dict[str, tuple[int, float]] = {
+    "applied": (100, 3.0),
+    "teleop": (255, 1.5),
+    "policy": (255, 1.5),
+    "safety": (255, 1.0),
 }
 UNITS = dict(zip(TWIST_AXES, 3 * ("m/s",) + 3 * ("rad/s",), strict=True))
 EVENTS = "events"
@@ -112,7 +113,8 @@ def log_static(rec: Any, metadata: dict[str, Any], image_size: tuple[int, int], 
     """
     rr = rerun()
     for axis in TWIST_AXES:
-        for source, (colour, width) in _STYLE.items():
+        for source, (alpha, width) in _STYLE.items():
+            colour = (*SOURCES[source], alpha)
             rec.log(
                 twist_path(axis, source), rr.SeriesLines(names=[source], colors=[colour], widths=[width]), static=True
             )

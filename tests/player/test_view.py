@@ -110,6 +110,25 @@ def test_view_with_a_policy_adds_its_twist_per_frame(session: RecordResult, poli
     assert all(rows[f"/twist/{a}/policy"] == session.frames + 1 for a in TWIST_AXES)
 
 
+def test_every_twist_source_has_its_own_colour(tmp_path: Path) -> None:
+    rec = new_recording("session", "colours")
+    rec.save(str(tmp_path / "colours.rrd"))
+    log_static(rec, {}, (64, 64), arm=False)
+    rec.flush()
+    rec.disconnect()
+    colours: dict[str, set[tuple[int, int, int]]] = {}
+    for chunk in RrdReader(tmp_path / "colours.rrd").store().stream().to_chunks():
+        if chunk.entity_path.startswith("/twist/"):
+            (packed,) = np.ravel(chunk.to_record_batch().column("SeriesLines:colors").to_pylist())
+            rgb = ((packed >> 24) & 255, (packed >> 16) & 255, (packed >> 8) & 255)  # packed as 0xRRGGBBAA
+            colours.setdefault(chunk.entity_path.rsplit("/", 1)[1], set()).add(rgb)
+    assert set(colours) == {"teleop", "safety", "applied", "policy"}
+    assert all(len(c) == 1 for c in colours.values()), colours  # one colour per source on every axis
+    rgbs = [np.array(next(iter(c)), dtype=float) for c in colours.values()]
+    # Far enough apart to tell two thin lines apart, not merely unequal.
+    assert min(np.linalg.norm(a - b) for i, a in enumerate(rgbs) for b in rgbs[i + 1 :]) > 60, colours
+
+
 def test_a_live_logger_logs_the_session_views_entities(session: RecordResult, tmp_path: Path) -> None:
     data = load_session(session.path)
     assert data.ee_pose is not None and data.joints is not None and data.cup is not None
