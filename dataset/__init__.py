@@ -23,7 +23,7 @@ if TYPE_CHECKING:
         rotate_twist,
     )
     from .shard import Shard
-    from .slicer import FORMAT_VERSION, ShardSummary, slice_sessions
+    from .slicer import FORMAT_VERSION, MAX_TWIST_AGE_NS, ShardSummary, slice_sessions
 
 __all__ = [
     "Augment",
@@ -31,6 +31,7 @@ __all__ = [
     "FORMAT_VERSION",
     "IMAGENET_MEAN",
     "IMAGENET_STD",
+    "MAX_TWIST_AGE_NS",
     "Shard",
     "ShardDataset",
     "ShardLoader",

@@ -32,8 +32,6 @@ MAX_TWIST_AGE_NS = 100_000_000  # the twist in force at an image is at most 100 
 DEFAULT_PERIOD_NS = round(1e9 / 30)
 
 
-
-
 class ShardSummary(NamedTuple):
     """One row of the Table I analog."""
 
@@ -224,8 +222,6 @@ def _shard(
         "sources": [_source_entry(d, frames, rows, s) for s, d in enumerate(inputs)],
     }
     return table, manifest
-
-
 
 
 def _image_size(jpeg: bytes | None) -> dict[str, int | None]:

@@ -147,9 +147,3 @@ def _data(shard: Path) -> dict[str, Any]:
         "correction_s": corrections,
         "images": manifest["frames"],
     }
-
-
-
-
-
-

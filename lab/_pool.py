@@ -78,5 +78,3 @@ def _retry_or_fail(
     else:
         errors[task.key] = error
         say(f"    {task.key} failed again: {error}")
-
-

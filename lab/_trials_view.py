@@ -176,7 +176,6 @@ def log_trials(rr: Any, rec: Any, root: str, trials: list[Trial], cup_xy: tuple[
 def _trials_views(root: str, title: str) -> Any:
     import rerun.blueprint as rrb
 
-
     return rrb.Horizontal(
         rrb.Spatial3DView(
             name=f"{title}: trials (green success, red failure)",

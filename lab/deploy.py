@@ -104,7 +104,3 @@ def _run_here(config: DeployConfig, policy: Any, trials: list[Any], observer: An
     finally:
         if device is not None:
             device.close()
-
-
-
-

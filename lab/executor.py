@@ -55,5 +55,3 @@ def run_tasks(tasks: Sequence[Task], executor: ExecutorConfig, done: Done, say: 
 
         return run_on_ray(tasks, executor, done, say)
     return run_pool(tasks, executor.workers or 1, done, say)
-
-

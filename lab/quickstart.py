@@ -27,8 +27,6 @@ from .poses import DEFAULT_POSES
 QUICKSTART_POSES = ("close-1", "close-3", "far-1")
 
 
-
-
 class Artifact(NamedTuple):
     """One output of the quickstart and how to look at it."""
 

@@ -15,12 +15,14 @@ from typing import Any, NamedTuple
 import numpy as np
 import numpy.typing as npt
 
+from demotape.dataset import MAX_TWIST_AGE_NS
+from demotape.robot import TWIST_AXES
+
 from .config import ReplayConfig
 from .errors import PlayerError
 from .session import SessionData, load_session, run_policy
 
-AXES = ("vx", "vy", "vz", "wx", "wy", "wz")
-MAX_TWIST_AGE_NS = 100_000_000
+AXES = TWIST_AXES
 
 
 class Frames(NamedTuple):
@@ -113,8 +115,6 @@ def worst_windows(
         }
         for err, start, end, f, demo in chosen
     ]
-
-
 
 
 class ReplayResult(NamedTuple):

@@ -12,7 +12,8 @@ import numpy as np
 import numpy.typing as npt
 
 from demotape.recorder import SESSION_METADATA, McapStream, RecorderError, topics
-from demotape.recorder.ros2 import deserialize
+from demotape.recorder.demos import demo_at
+from demotape.recorder.ros2 import deserialize, stamp_ns
 
 from .errors import PlayerError
 
@@ -70,20 +71,7 @@ class SessionData:
         a button)."""
         if self.button is None:
             return np.zeros(len(self.image_stamps), dtype=np.int64)
-        on = self.button.values[:, 0] > 0.5
-        j = np.searchsorted(self.button.stamps, self.image_stamps, side="right") - 1
-        presses = np.cumsum(on & ~np.r_[False, on[:-1]]) - 1
-        out = np.full(len(self.image_stamps), -1, dtype=np.int64)
-        ok = j >= 0
-        out[ok] = np.where(on[j[ok]], presses[j[ok]], -1)
-        return out
-
-
-def _stamp(msg: Any, log_time: int) -> int:
-    header = getattr(msg, "header", None)
-    if header is None:
-        return log_time
-    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec) or log_time
+        return demo_at(self.image_stamps, self.button.stamps, self.button.values[:, 0] > 0.5)
 
 
 def _series(rows: list[tuple[int, tuple[float, ...]]], width: int) -> Series:
@@ -124,7 +112,7 @@ def load_session(path: str | Path, joints: bool = True) -> SessionData:
                 foreign[m.topic] = f"{m.schema or 'no schema'} ({m.encoding})"
                 continue
             msg = deserialize(m.data, m.schema)
-            t = _stamp(msg, m.log_time)
+            t = stamp_ns(msg, m.log_time)
             if t > _MAX_STAMP_NS:  # a uint64 log time past int64 (corrupt): no stamp array can hold it
                 continue
             if m.topic == topics.IMAGE.name:

@@ -33,8 +33,6 @@ FORMAT_VERSION = 1
 SESSION_METADATA = "demotape.session"
 
 
-
-
 class RecordResult(NamedTuple):
     """What a recording produced."""
 

@@ -19,7 +19,7 @@ if TYPE_CHECKING:
     from .safety import Cylinder, Plane, Sphere, TiltLimit, Workspace, load_workspace
     from .sim import HOME_JOINTS, SimConfig, SimRobot
     from .teacher import Phase, ScriptedTeacher, TeacherAction, TeacherSource
-    from .types import ZERO_TWIST, JointState, Observation, Pose, Twist
+    from .types import TWIST_AXES, ZERO_TWIST, JointState, Observation, Pose, Twist
     from .ur import RtdeLink, UrRobot, connect_rtde
     from .ur_config import UrConfig, load_ur_config
 
@@ -49,6 +49,7 @@ __all__ = [
     "SimConfig",
     "SimRobot",
     "Sphere",
+    "TWIST_AXES",
     "TeacherAction",
     "TeacherConfig",
     "TeacherSource",

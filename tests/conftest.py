@@ -34,6 +34,7 @@ def session(record: Callable[..., RecordResult]) -> RecordResult:
 def session_path(session: RecordResult) -> Path:
     return session.path
 
+
 @pytest.fixture(scope="session")
 def shard(session: RecordResult, tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("player-shards")

@@ -144,8 +144,13 @@ def test_a_room_imports_only_the_rooms_to_its_left() -> None:
 
 
 def test_nothing_below_the_cli_imports_it() -> None:
-    assert [m for m, imported in GRAPH.items() if m != "demotape.__main__" and not m.startswith("demotape.cli") and any(
-        i.startswith("demotape.cli") for i in imported)] == []
+    assert [
+        m
+        for m, imported in GRAPH.items()
+        if m != "demotape.__main__"
+        and not m.startswith("demotape.cli")
+        and any(i.startswith("demotape.cli") for i in imported)
+    ] == []
 
 
 @pytest.mark.parametrize("module", sorted(GRAPH))

@@ -51,8 +51,6 @@ class _Uint8Input(nn.Module):
         return self.net(rgb.permute(0, 3, 1, 2).float() * self.scale + self.shift)
 
 
-
-
 def best_runtime() -> str:
     """The fastest runtime installed here: ONNX Runtime (about half torch's CPU latency), else torch."""
     import importlib.util
