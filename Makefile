@@ -25,8 +25,8 @@ test: $(STAMP)
 
 ## lint: ruff and mypy on the library code
 lint: $(STAMP)
-	$(BIN)/ruff check demotape robot recorder dataset trainer player tests benchmarks tools
-	$(BIN)/mypy demotape robot recorder dataset trainer player
+	$(BIN)/ruff check demotape robot recorder dataset trainer player lab tests benchmarks tools
+	$(BIN)/mypy demotape robot recorder dataset trainer player lab
 
 ## bench: the benchmarks (each records its own 20-minute session; several minutes in all)
 bench: $(STAMP)

@@ -50,7 +50,7 @@ def exports(package: str, init_file: str) -> tuple[Callable[[str], Any], Callabl
     table = _type_checking_imports(Path(init_file).read_text(encoding="utf-8"))
     module_object = sys.modules[package]
     module_object.__class__ = _Package
-    module_object._exports = table
+    setattr(module_object, "_exports", table)  # noqa: B010 (the attribute only a _Package has)
 
     def __getattr__(name: str) -> Any:
         try:

@@ -145,7 +145,7 @@ def add_flags(parser: argparse.ArgumentParser, cls: type, flags: Sequence[Flag])
         kwargs: dict[str, Any] = {"help": text.replace("%", "%%")}
         option = flag.option()
         if not option.startswith("-"):
-            parser.add_argument(flag.field, type=parse, nargs=flag.nargs, metavar=flag.metavar, **kwargs)
+            parser.add_argument(flag.field, type=parse or str, nargs=flag.nargs, metavar=flag.metavar, **kwargs)
             continue
         kwargs.update(dest=flag.field, metavar=flag.metavar, required=flag.required or default is MISSING)
         if parse is None:  # a bool field
