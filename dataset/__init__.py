@@ -23,7 +23,7 @@ if TYPE_CHECKING:
         rotate_twist,
     )
     from .shard import Shard
-    from .slicer import FORMAT_VERSION, MAX_TWIST_AGE_NS, ShardSummary, slice_sessions
+    from .slicer import FORMAT_VERSION, MAX_TWIST_AGE_NS, ShardSummary, slice_sessions, twist_in_force
 
 __all__ = [
     "Augment",
@@ -44,6 +44,7 @@ __all__ = [
     "resize_square",
     "rotate_twist",
     "slice_sessions",
+    "twist_in_force",
 ]
 
 __getattr__, __dir__ = exports(__name__, __file__)

@@ -32,6 +32,13 @@ MAX_TWIST_AGE_NS = 100_000_000  # the twist in force at an image is at most 100 
 DEFAULT_PERIOD_NS = round(1e9 / 30)
 
 
+def twist_in_force(image_stamps: np.ndarray, twist_stamps: np.ndarray) -> np.ndarray:
+    """Per image (stamps [ns]): the index of the twist in force at its capture, the latest at or before it and
+    at most MAX_TWIST_AGE_NS older; -1 where there is none. The slicer's rule, which replay applies too so
+    that a policy is compared with the labels it was trained on."""
+    return _select.pair(image_stamps, twist_stamps, MAX_TWIST_AGE_NS)
+
+
 class ShardSummary(NamedTuple):
     """One row of the Table I analog."""
 
@@ -77,7 +84,7 @@ def _demo_frames(inputs: list[InputData], config: SliceConfig) -> _Frames:
         idx = np.flatnonzero(demo >= 0)
         stamps = d.image_stamps[idx]
         _, step = _select.recorded_time_ns(stamps, demo[idx], _period(d.image_stamps))
-        twist = _select.pair(stamps, d.twist_stamps, MAX_TWIST_AGE_NS)
+        twist = twist_in_force(stamps, d.twist_stamps)
         pose = _select.pair(stamps, d.pose_stamps, MAX_TWIST_AGE_NS) if len(d.pose_stamps) else np.full(len(idx), -1)
         drop: list[str | None] = []
         previous = None

@@ -15,7 +15,7 @@ from typing import Any, NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from demotape.dataset import MAX_TWIST_AGE_NS
+from demotape.dataset import twist_in_force
 from demotape.robot import TWIST_AXES
 
 from .config import ReplayConfig
@@ -44,9 +44,8 @@ def teacher_frames(
     demo = session.demo_index()
     frames = np.flatnonzero(demo >= 0)
     tw = session.twists["teleop"]
-    j = np.searchsorted(tw.stamps, session.image_stamps[frames], side="right") - 1
+    j = twist_in_force(session.image_stamps[frames], tw.stamps)
     ok = j >= 0
-    ok[ok] &= session.image_stamps[frames[ok]] - tw.stamps[j[ok]] <= MAX_TWIST_AGE_NS
     ok &= np.all(np.isfinite(tw.values[np.maximum(j, 0)]), axis=1)
     return frames[ok], demo[frames[ok]], tw.values[j[ok]]
 

@@ -70,7 +70,7 @@ def test_every_flag_agrees_with_its_config_field(command: str) -> None:
                 got = flag.convert(action.default) if flag.convert else action.default
                 assert got == default, f"{command} {flag.option()}: default {got!r} != {cls.__name__}.{field.name}"
             if base is bool:
-                assert action.type is None and action.nargs == 0 or isinstance(action, argparse.BooleanOptionalAction)
+                assert (action.type is None and action.nargs == 0) or isinstance(action, argparse.BooleanOptionalAction)
             else:  # a custom parser too must give the field's type (an int parser on a float field fails)
                 text, want = _sample(hints[flag.field])
                 value = action.type(text) if action.type else text
