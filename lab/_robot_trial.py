@@ -24,6 +24,7 @@ from demotape.recorder import (
     session_filename,
     topics,
 )
+from demotape.recorder.tick import TickObserver
 from demotape.robot import (
     Event,
     Observation,
@@ -96,7 +97,7 @@ def run_robot_trial(
     robot: Robot,
     workspace: Workspace,
     progress: Callable[[int, int], None] | None = None,
-    observer: Any = None,
+    observer: TickObserver | None = None,
 ) -> dict[str, Any]:
     """One trial from wherever the arm is; records it as a deploy session and returns its outcome.
 
@@ -155,7 +156,7 @@ def deploy_on_robot(
     config: DeployConfig,
     robot: Robot | None = None,
     progress: Callable[[str, int, int], None] | None = None,
-    observer: Any = None,
+    observer: TickObserver | None = None,
 ) -> dict[str, Any]:
     """One trial on `config.robot` (or the given open `robot`); writes out_dir/report.json and returns it.
 

@@ -28,8 +28,10 @@ from demotape.recorder import (
     sim_session_metadata,
     topics,
 )
+from demotape.recorder.tick import TickObserver
 from demotape.robot import (
     Command,
+    CommandSource,
     GoalSpec,
     Observation,
     PolicySource,
@@ -37,11 +39,13 @@ from demotape.robot import (
     SimConfig,
     SimRobot,
     TeacherConfig,
+    Workspace,
     at_goal,
     goal_error,
     load_workspace,
 )
 from demotape.robot._geometry import rotvec_to_matrix
+from demotape.robot.gamepad import InputDevice
 from demotape.robot.takeover import TakeoverRule, TakeoverSource, TeacherTakeover
 
 from ._policy import DeployedPolicy, policy_info
@@ -81,7 +85,7 @@ def _metadata(
     started: datetime,
     pose: dict[str, Any],
     trial: int,
-    workspace: Any,
+    workspace: Workspace,
     goal: GoalSpec,
 ) -> dict[str, str]:
     meta = sim_session_metadata("deploy", sim, session_id, started, config.seed, workspace, goal)
@@ -97,7 +101,14 @@ def _metadata(
     return meta
 
 
-def _operator(config: DeployConfig, sim: SimRobot, workspace: Any, goal: GoalSpec, seed: list[int], device: Any) -> Any:
+def _operator(
+    config: DeployConfig,
+    sim: SimRobot,
+    workspace: Workspace,
+    goal: GoalSpec,
+    seed: list[int],
+    device: InputDevice | None,
+) -> CommandSource | None:
     if config.takeover is None:
         return None
     if config.takeover == "teacher":
@@ -118,8 +129,8 @@ def run_trial(
     policy: DeployedPolicy,
     pose: dict[str, Any],
     trial: int,
-    device: Any = None,
-    observer: Any = None,
+    device: InputDevice | None = None,
+    observer: TickObserver | None = None,
 ) -> TrialResult:
     """One closed-loop trial from a start pose; records it as a deploy session and returns its outcome.
 

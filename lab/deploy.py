@@ -10,9 +10,11 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+from demotape.recorder.tick import TickObserver
 from demotape.robot import Robot, RobotError
 
 from ._deploy_report import finish
+from ._policy import DeployedPolicy
 from ._robot_trial import deploy_on_robot
 from ._sim_trial import TrialResult, run_trial
 from ._trials import remember, trial_tasks
@@ -26,7 +28,7 @@ from .tasks import ExecutorConfig, Task, threads_per_worker
 def deploy(
     config: DeployConfig,
     progress: Callable[[str, int, int], None] | None = None,
-    observer: Any = None,
+    observer: TickObserver | None = None,
     *,
     robot: Robot | None = None,
     executor: ExecutorConfig | None = None,
@@ -88,7 +90,13 @@ def deploy(
     return finish(config, poses, results)
 
 
-def _run_here(config: DeployConfig, policy: Any, trials: list[Any], observer: Any, done: Callable[..., None]) -> None:
+def _run_here(
+    config: DeployConfig,
+    policy: DeployedPolicy,
+    trials: list[Task],
+    observer: TickObserver | None,
+    done: Callable[[Task, TrialResult, float], None],
+) -> None:
     device = None
     if config.takeover in ("gamepad", "spacemouse"):
         from demotape.recorder.teleop import open_device
