@@ -28,6 +28,7 @@ from demotape.dataset import SliceConfig, slice_sessions
 from demotape.lab import PRESETS
 from demotape.lab._study_report import stage_table
 from demotape.trainer import ModelConfig, Recipe, TwistNet, train
+from demotape.trainer.train import native_bf16
 
 
 def bare_images_per_second(p: Recipe, steps: int = 8) -> float:
@@ -36,14 +37,15 @@ def bare_images_per_second(p: Recipe, steps: int = 8) -> float:
     config = ModelConfig(image_size=p.image_size, base_width=p.base_width, output_stride=p.output_stride)
     model = TwistNet(config).train()
     x, y = torch.randn(p.batch_size, 3, p.image_size, p.image_size), torch.randn(p.batch_size, 6)
-    if p.precision == "bf16":
+    bf16 = p.precision == "bf16" or (p.precision == "auto" and native_bf16(torch.device("cpu")))
+    if bf16:
         model = model.to(memory_format=torch.channels_last)
     opt = torch.optim.AdamW(model.parameters(), lr=1e-3)
     times = []
     for k in range(steps + 2):
         start = time.perf_counter()
         opt.zero_grad(set_to_none=True)
-        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=p.precision == "bf16"):
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
             pred = model(x)
         torch.nn.functional.mse_loss(pred.float(), y).backward()
         opt.step()

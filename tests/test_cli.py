@@ -192,7 +192,7 @@ def test_train_preset_sets_the_recipe_and_explicit_flags_win() -> None:
     assert settings() == {}  # TrainConfig's own defaults
     fast = settings("--preset", "fast")
     assert fast["image_size"] == 96 and fast["output_stride"] == 16 and fast["rotate90"] is True
-    assert fast["precision"] == "bf16" and fast["cache_images"] is True and fast["base_width"] == 32
+    assert fast["precision"] == "auto" and fast["cache_images"] is True and fast["base_width"] == 32
     mixed = settings("--preset", "fast", "--image-size", "64", "--no-rotate90", "--epochs", "3")
     assert (mixed["image_size"], mixed["rotate90"], mixed["epochs"], mixed["output_stride"]) == (64, False, 3, 16)
     assert settings("--precision", "bf16") == {"precision": "bf16"}

@@ -15,7 +15,7 @@ from .errors import TrainerError
 BEST, LAST, CURVE, METRICS, COMPLETE = "model.pt", "last.pt", "loss_curve.png", "metrics.csv", "state.json"
 CHECKPOINTS = {"best": BEST, "last": LAST}
 STAGES = {"resnet18": (2, 2, 2, 2), "resnet34": (3, 4, 6, 3)}  # residual blocks per stage
-PRECISIONS = ("fp32", "bf16")
+PRECISIONS = ("fp32", "bf16", "auto")  # auto: bf16 where the device runs it natively, else fp32
 TARGET_SCALES = ("axis", "group")
 RUNTIMES = ("torch", "onnxruntime")  # where a Policy runs; AUTO picks the fastest installed
 AUTO = "auto"
@@ -89,8 +89,9 @@ class TrainConfig:
         base_width: trunk width (64 = real ResNet; smaller for tiny test models).
         max_steps: cap on steps per epoch (quick runs and tests); None runs whole epochs.
         output_stride: the trunk's downsampling, 32 or 16 (see ModelConfig).
-        precision: "fp32", or "bf16" (autocast: on a CPU with AMX-BF16 or a GPU, 1.5-2x the images/s;
-            the weights and the optimizer stay float32).
+        precision: "fp32", "bf16" (autocast: on a CPU with AMX-BF16 or a GPU, 1.5-2x the images/s; the
+            weights and the optimizer stay float32; elsewhere torch emulates it, about 10x slower), or "auto"
+            (bf16 where the device runs it natively, else fp32; the run records which).
         rotate90: turn each training image by a random multiple of 90 degrees and its twist with it: the
             view after the flange yaws about the optical axis, with the command the teacher would give there
             (exact for a teacher that ignores yaw; see `demotape.dataset.rotate_twist`).

@@ -25,7 +25,7 @@ class Recipe:
         lr: peak learning rate.
         base_width: the ResNet-18 trunk's width (64 is the paper's; the fast recipe's 32: docs/results).
         output_stride: the trunk's downsampling (16: layer4 dilated, twice the feature map's side).
-        precision: "fp32" or "bf16" (autocast).
+        precision: "fp32", "bf16" (autocast) or "auto" (bf16 where the hardware runs it, else fp32).
         target_scale: "axis" or "group" target normalisation.
         rotate90: the quarter-turn augmentation.
     """
@@ -61,7 +61,7 @@ RECIPES = {
         epochs=20,
         base_width=32,
         output_stride=16,
-        precision="bf16",
+        precision="auto",  # bf16 with AMX (what the committed studies trained in), fp32 elsewhere
         target_scale="group",
         rotate90=True,
     ),

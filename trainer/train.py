@@ -7,6 +7,7 @@ import math
 import os
 import time
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -105,6 +106,26 @@ def target_scale(std: list[float], how: str) -> list[float]:
     return [lin] * 3 + [ang] * 3
 
 
+def native_bf16(device: torch.device) -> bool:
+    """Whether `device` runs bf16 in hardware: a GPU with bf16, or a CPU with AMX or AVX512-BF16. Elsewhere
+    torch emulates it, about 10x slower than fp32 (measured on an AVX2-only CPU)."""
+    if device.type == "cuda":
+        return bool(torch.cuda.is_bf16_supported())
+    return bool(torch.cpu._is_amx_tile_supported() or torch.cpu._is_avx512_bf16_supported())
+
+
+def resolve_precision(config: TrainConfig, device: torch.device, say: Callable[[str], None]) -> str:
+    """The precision a run trains in: "auto" is bf16 where the device runs it natively, else fp32; an
+    explicit bf16 on a device that emulates it is kept, with a warning."""
+    native = native_bf16(device)
+    if config.precision == "auto":
+        return "bf16" if native else "fp32"
+    if config.precision == "bf16" and not native:
+        say(f"warning: bf16 on this {device.type} is emulated (no AMX or AVX512-BF16), about 10x slower than fp32; "
+            "--precision auto picks fp32 here")  # fmt: skip
+    return config.precision
+
+
 def _autocast(config: TrainConfig, device: torch.device) -> Any:
     """The forward pass's precision context."""
     return torch.autocast(device.type, dtype=torch.bfloat16, enabled=config.precision == "bf16")
@@ -191,6 +212,8 @@ def train(
     """
     device = _device(config.device)
     dist = _dist_setup(device)
+    # The run's checkpoint and metadata record the precision it trained in, never "auto".
+    config = replace(config, precision=resolve_precision(config, device, say if dist.rank == 0 else lambda line: None))
     if dist.rank == 0:
         _check_run_dir(config)
     torch.manual_seed(config.seed)

@@ -171,3 +171,23 @@ def test_torchrun_trains_data_parallel_with_gloo(toy_shard: Path, tmp_path: Path
     train_rows = Policy.load(out / "model.pt").meta["train"]
     assert train_rows["batch_size"] == 8
     assert int(rows[0]["images"]) <= 110
+
+
+@pytest.mark.parametrize(("native", "expected"), [(True, "bf16"), (False, "fp32")])
+def test_auto_precision_is_bf16_only_where_the_hardware_runs_it(
+    native: bool, expected: str, toy_shard: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Emulated bf16 is ~10x slower than fp32 (an AVX2-only CPU): auto picks fp32 there, and the checkpoint
+    records what the run trained in, never "auto"."""
+    from demotape.trainer import checkpoint
+    from demotape.trainer import train as train_module
+
+    monkeypatch.setattr(sys.modules["demotape.trainer.train"], "native_bf16", lambda device: native)
+    said: list[str] = []
+    train_module(_config(toy_shard, tmp_path / "run", epochs=1, precision="auto"), say=said.append)
+    assert checkpoint.load(tmp_path / "run" / "last.pt")["train"]["precision"] == expected
+    assert not any("emulated" in line for line in said)
+    if not native:
+        said.clear()
+        train_module(_config(toy_shard, tmp_path / "bf16", epochs=1, precision="bf16"), say=said.append)
+        assert any("emulated" in line and "--precision auto" in line for line in said)
