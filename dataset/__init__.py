@@ -1,4 +1,5 @@
-"""The dataset room: MCAP sessions and ROS 2 bags in, time-sliced training shards out, loading for torch."""
+"""The dataset room: MCAP sessions and ROS 2 bags in, time-sliced training shards out, loading for torch, and
+shards out as LeRobot datasets."""
 
 from __future__ import annotations
 
@@ -7,8 +8,9 @@ from typing import TYPE_CHECKING
 from demotape._lazy import exports
 
 if TYPE_CHECKING:
-    from .config import SliceConfig
+    from .config import ExportConfig, SliceConfig
     from .errors import DatasetError
+    from .lerobot_export import ExportReport, export_lerobot
     from .loader import (
         IMAGENET_MEAN,
         IMAGENET_STD,
@@ -28,6 +30,8 @@ if TYPE_CHECKING:
 __all__ = [
     "Augment",
     "DatasetError",
+    "ExportConfig",
+    "ExportReport",
     "FORMAT_VERSION",
     "IMAGENET_MEAN",
     "IMAGENET_STD",
@@ -38,6 +42,7 @@ __all__ = [
     "ShardSummary",
     "SliceConfig",
     "decode_image",
+    "export_lerobot",
     "make_loader",
     "normalize_batch",
     "normalize_image",

@@ -1,12 +1,12 @@
-"""The dataset room's settings (`SliceConfig`), importable without pyarrow: the CLI derives `slice`'s flags
-from it."""
+"""The dataset room's settings (`SliceConfig`, `ExportConfig`), importable without pyarrow: the CLI derives
+`slice`'s and `dataset export`'s flags from them."""
 
 from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from .errors import DatasetError
 
@@ -81,3 +81,43 @@ class SliceConfig:
         d["extend"] = None if self.extend is None else str(self.extend)
         d["command"] = list(self.command)
         return d
+
+
+@dataclass(frozen=True)
+class ExportConfig:
+    """Settings of `demotape dataset export`.
+
+    Attributes:
+        shard: the shard directory to export.
+        out_dir: the dataset directory to write (must not exist, unless `force`).
+        to: the format: `lerobot`, a LeRobotDataset v3.0 (docs/dataset.md, "LeRobot").
+        images: store the recorded JPEG bytes unchanged in an image column instead of encoding a video.
+        fps: the dataset's frame rate [Hz], an integer as LeRobot requires (default: the highest rate at which
+            every grid slot of every demo holds a recorded frame).
+        task: the task string of every episode (default: the shard's name prefix, e.g. `cup`).
+        vcodec: the video codec (libsvtav1 is LeRobot's default; h264 decodes almost anywhere).
+        crf: the video quality (lower: better and larger).
+        force: replace an existing dataset directory.
+    """
+
+    shard: Path
+    out_dir: Path
+    to: Literal["lerobot"]
+    images: bool = False
+    fps: int | None = None
+    task: str | None = None
+    vcodec: Literal["libsvtav1", "h264"] = "libsvtav1"
+    crf: int = 30
+    force: bool = False
+
+    def __post_init__(self) -> None:
+        if self.to != "lerobot":
+            raise DatasetError(f"ExportConfig.to must be 'lerobot', got {self.to!r}")
+        if self.fps is not None and not (isinstance(self.fps, int) and self.fps > 0):
+            raise DatasetError(f"ExportConfig.fps must be a positive integer, got {self.fps!r}")
+        if self.task is not None and not self.task.strip():
+            raise DatasetError("ExportConfig.task must not be blank")
+        if self.vcodec not in ("libsvtav1", "h264"):
+            raise DatasetError(f"ExportConfig.vcodec must be libsvtav1 or h264, got {self.vcodec!r}")
+        if not 0 <= self.crf <= 63:
+            raise DatasetError(f"ExportConfig.crf must be in [0, 63], got {self.crf}")
