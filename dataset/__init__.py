@@ -1,5 +1,5 @@
-"""The dataset room: MCAP sessions and ROS 2 bags in, time-sliced training shards out, loading for torch, and
-shards out as LeRobot datasets."""
+"""The dataset room: MCAP sessions, ROS 2 bags and LeRobot datasets in, time-sliced training shards out, loading for
+torch, and shards out as LeRobot datasets."""
 
 from __future__ import annotations
 
@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING
 from demotape._lazy import exports
 
 if TYPE_CHECKING:
+    from ._lerobot_read import describe_lerobot
     from .config import ExportConfig, SliceConfig
     from .errors import DatasetError
     from .lerobot_export import ExportReport, export_lerobot
@@ -42,6 +43,7 @@ __all__ = [
     "ShardSummary",
     "SliceConfig",
     "decode_image",
+    "describe_lerobot",
     "export_lerobot",
     "make_loader",
     "normalize_batch",

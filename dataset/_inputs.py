@@ -42,7 +42,8 @@ class InputData:
     """One input, decoded: sorted stamps [ns] and payloads of the chosen topics.
 
     Attributes:
-        kind: "demotape" (a session file), "ros2-mcap" (a bare ROS 2 MCAP) or "rosbag2" (a bag directory).
+        kind: "demotape" (a session file), "ros2-mcap" (a bare ROS 2 MCAP), "rosbag2" (a bag directory) or
+            "lerobot" (a LeRobot v3.0 dataset directory).
         session_kind: a demotape session's kind: "teleop" (demonstrations) or "deploy" (whose record-button-on
             segments are an operator's corrections during takeover).
         image_topic, twist_topic, pose_topic, button_topic: the topics used (pose and button may be None).
@@ -51,6 +52,8 @@ class InputData:
         poses: (N, 7) float64 (x, y, z, qx, qy, qz, qw), or empty.
         dropped: frames dropped while reading, by reason.
         warnings: one line each, for the user.
+        corrections: per image, whether it is an operator's correction (a LeRobot `intervention` flag); None
+            when the input says nothing per frame.
     """
 
     path: Path
@@ -73,6 +76,13 @@ class InputData:
     dropped: dict[str, int] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
     session_kind: str = ""  # a demotape session's kind ("teleop", "deploy"); "" for other inputs
+    corrections: npt.NDArray[np.bool_] | None = None
+
+    def is_correction(self, index: npt.NDArray[np.int64]) -> npt.NDArray[np.bool_]:
+        """Whether each of these images is a correction: every demo frame of a deploy session, else as flagged."""
+        if self.session_kind == "deploy":
+            return np.ones(len(index), dtype=bool)
+        return self.corrections[index] if self.corrections is not None else np.zeros(len(index), dtype=bool)
 
     @property
     def start_ns(self) -> int:

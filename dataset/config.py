@@ -16,7 +16,8 @@ class SliceConfig:
     """Settings of `demotape slice`.
 
     Attributes:
-        inputs: demotape session files, bare ROS 2 .mcap files or rosbag2 directories.
+        inputs: demotape session files, bare ROS 2 .mcap files, rosbag2 directories or LeRobot v3.0 dataset
+            directories (each episode a demo).
         out_dir: where the shard directories go.
         minutes: the demo-clock lengths of the shards [min], e.g. (4, 8, 12, 16, 20).
         name: shard name prefix: shard M is `NAME-M`.
@@ -33,6 +34,10 @@ class SliceConfig:
         extend: an existing shard to extend (DAgger's aggregation): the new shard holds every row of it,
             then every demonstration and correction of the inputs after it on the demo clock; it is named
             `name` and `minutes` is not used.
+        lerobot_action: LeRobot inputs: the feature holding the teacher twist, optionally with the indices or
+            names of its (vx, vy, vz, wx, wy, wz) components, e.g. `action:0,1,2,3,4,5` (default: `action`,
+            used only when it is 6-D and named vx ... wz).
+        lerobot_image: LeRobot inputs: the camera feature (default: the only image or video feature).
         force: replace existing shards.
         command: the command line that asked for this (stored in the manifest).
     """
@@ -50,6 +55,8 @@ class SliceConfig:
     seed: int = 0
     corrections: bool = True
     extend: Path | None = None
+    lerobot_action: str | None = None
+    lerobot_image: str | None = None
     force: bool = False
     command: tuple[str, ...] = field(default_factory=tuple)
 
@@ -68,6 +75,8 @@ class SliceConfig:
             raise DatasetError("SliceConfig.max_gap_s must be >= 0 and demo_gap_s > 0")
         if not self.name or "/" in self.name or self.name.startswith("."):
             raise DatasetError(f"SliceConfig.name must be a plain file name, got {self.name!r}")
+        if self.lerobot_action is not None and not self.lerobot_action.split(":", 1)[0]:
+            raise DatasetError(f"SliceConfig.lerobot_action must name a feature, got {self.lerobot_action!r}")
 
     def shard_name(self, minutes: float) -> str:
         """`NAME-M`, with M printed without a trailing .0."""

@@ -22,6 +22,8 @@ from demotape._version import __version__
 from . import _select
 from ._extend import extend_shard
 from ._inputs import InputData, read_input
+from ._lerobot_input import read_lerobot
+from ._lerobot_read import is_lerobot
 from ._write import POSE_COLUMNS, SCHEMA, TWIST_COLUMNS, remove_stale_temporaries, twist_stats, write_shard
 from .config import SliceConfig
 from .errors import DatasetError
@@ -68,6 +70,22 @@ class _Frames:
     drop: list[str | None]  # why the frame is dropped, None if used
 
 
+def _read(path: Path, config: SliceConfig) -> InputData:
+    """One input: a LeRobot dataset directory, else a session, a bare ROS 2 MCAP or a rosbag2 directory."""
+    if is_lerobot(path):
+        return read_lerobot(path, config.lerobot_image, config.lerobot_action)
+    return read_input(path, config.image_topic, config.twist_topic)
+
+
+def _is_correction(inputs: list[InputData], source: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """Per frame (input, image index): whether it is an operator's correction."""
+    out = np.zeros(len(source), dtype=bool)
+    for s, d in enumerate(inputs):
+        mine = source == s
+        out[mine] = d.is_correction(index[mine])
+    return out
+
+
 def _period(stamps: np.ndarray) -> int:
     return int(np.median(np.diff(stamps))) if len(stamps) > 1 else DEFAULT_PERIOD_NS
 
@@ -81,6 +99,8 @@ def _demo_frames(inputs: list[InputData], config: SliceConfig) -> _Frames:
             demo = _select.demo_index_from_button(d.image_stamps, d.button_stamps, d.button_on)
         else:
             demo = _select.demo_index_from_gaps(d.image_stamps, round(config.demo_gap_s * 1e9))
+        if not config.corrections and d.corrections is not None:
+            demo = np.where(d.corrections, -1, demo)  # flagged frames are left out like deploy sessions
         idx = np.flatnonzero(demo >= 0)
         stamps = d.image_stamps[idx]
         _, step = _select.recorded_time_ns(stamps, demo[idx], _period(d.image_stamps))
@@ -125,7 +145,7 @@ def _table(inputs: list[InputData], frames: _Frames, rows: np.ndarray, split: li
         "session_id": [inputs[s].session_id for s in src],
         "demo_index": frames.demo[rows].astype(np.int32),
         "split": split,
-        "origin": [ORIGIN_CORRECTION if inputs[s].session_kind == "deploy" else ORIGIN_DEMO for s in src],
+        "origin": [ORIGIN_CORRECTION if c else ORIGIN_DEMO for c in _is_correction(inputs, src, idx)],
         "image": [inputs[s].images[j] for s, j in zip(src, idx, strict=True)],
     }
     for c, name in enumerate(TWIST_COLUMNS):
@@ -191,7 +211,7 @@ def _shard(
     table = _table(inputs, frames, rows, split)
     train = np.array([x == "train" for x in split], dtype=bool)
     mean, std = twist_stats(table)
-    correction = np.array([inputs[s].session_kind == "deploy" for s in frames.source], dtype=bool)
+    correction = _is_correction(inputs, frames.source, frames.index)
     first = next((im for im in table.column("image").to_pylist()[:1]), None)
     manifest = {
         "format_version": FORMAT_VERSION,
@@ -274,7 +294,7 @@ def slice_sessions(
     for k, path in enumerate(config.inputs):
         if progress:
             progress("reading", k, len(config.inputs))
-        data = read_input(Path(path), config.image_topic, config.twist_topic)
+        data = _read(Path(path), config)
         for line in data.warnings:
             warn(f"{path}: {line}")
         inputs.append(data)

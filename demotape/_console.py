@@ -218,6 +218,36 @@ def print_info(info: dict[str, Any]) -> None:
         _out.print(f"attachment {att['name']} ({att['media_type']}, {att['size']} bytes)")
 
 
+def print_lerobot(summary: dict[str, Any]) -> None:
+    """`demotape info DIR` of a LeRobot dataset as text."""
+    s = summary
+    _out.print(
+        f"[bold]{s['path']}[/]  (LeRobot {s['codebase_version']}, {s['files']['data']} data file(s), "
+        f"{s['files']['videos']} video file(s), {s['files']['bytes'] / 1e6:.1f} MB)",
+        highlight=False,
+    )
+    splits = ", ".join(f"{k} {v}" for k, v in s["splits"].items()) or "none"
+    _out.print(
+        f"episodes {s['episodes']}   frames {s['frames']} at {s['fps']} fps ({s['seconds']:.1f} s)   splits {splits}"
+    )
+    _out.print(f"tasks: {'; '.join(s['tasks']) or 'none'}")
+    table = Table(title="features")
+    for col in ("feature", "dtype", "shape", "names"):
+        table.add_column(col, no_wrap=col != "names", overflow="fold")
+    for name, f in s["features"].items():
+        table.add_row(name, f["dtype"], str(list(f["shape"])), ", ".join(f["names"] or []) or "-")
+    _out.print(table)
+    _out.print(f"action: {s['action']}", highlight=False)
+    if s["demotape"]:
+        r = s["demotape"].get("resampling") or {}
+        _out.print(
+            f"exported by demotape from shard {(s['demotape'].get('shard') or {}).get('name')}: "
+            f"{r.get('frames')} of {r.get('shard_frames')} frames at {r.get('fps')} fps, "
+            f"largest capture-time offset {r.get('max_offset_ms')} ms",
+            highlight=False,
+        )
+
+
 def _compact(value: str) -> str:
     """A JSON value on one line, shortened; anything else as it is."""
     try:

@@ -77,13 +77,14 @@ def register(sub: Any) -> None:
 
     p = sub.add_parser(
         "info",
-        help="summarise an MCAP file: duration, demos, per-topic counts and rates, metadata",
+        help="summarise an MCAP file (or a LeRobot dataset directory): duration, demos, topics, metadata",
         description="Reads every record of an MCAP file (no index needed, so files from any writer and "
         "truncated files work) and prints its duration, recorded (record-button on) time, number of demos, "
         "per-topic count, rate and largest gap, and the session metadata. Demo fields are null for files "
-        "without a /teleop/recording topic.",
+        "without a /teleop/recording topic. Given a LeRobot v3.0 dataset directory, prints its episodes, "
+        "frames, fps, features, files, and whether `slice` takes its action as a twist.",
     )
-    p.add_argument("file", type=Path, metavar="FILE.mcap")
+    p.add_argument("file", type=Path, metavar="FILE.mcap|DIR")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of tables")
     p.set_defaults(func=_info)
 
@@ -181,7 +182,17 @@ def _teleop(args: argparse.Namespace) -> int:
 
 
 def _info(args: argparse.Namespace) -> int:
-    from demotape._console import print_info
+    from demotape._console import print_info, print_lerobot
+
+    if args.file.is_dir() and (args.file / "meta").is_dir():
+        from demotape.dataset import describe_lerobot
+
+        summary = describe_lerobot(args.file)
+        if args.json:
+            print(json.dumps(summary, indent=2))
+        else:
+            print_lerobot(summary)
+        return 0
     from demotape.recorder.info import inspect_mcap
 
     info = inspect_mcap(args.file)

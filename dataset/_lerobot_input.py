@@ -1,0 +1,99 @@
+"""A LeRobotDataset v3.0 as one slice input (`InputData`): each episode a demo, on one clock from 0."""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+import numpy as np
+
+from . import _lerobot_read as read
+from . import _lerobot_spec as spec
+from ._inputs import InputData
+from .errors import DatasetError
+
+
+def _clock(data_episode: np.ndarray, timestamps: np.ndarray, fps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Stamps [ns] of every frame, and the record-button changes that make each episode one demo.
+
+    Episode e starts a frame period after e - 1's last frame plus a period (where its button goes off).
+    """
+    period = round(1e9 / fps)
+    relative = np.round(timestamps.astype(np.float64) * 1e9).astype(np.int64)
+    stamps = np.zeros(len(relative), np.int64)
+    button_stamps, button_on = [], []
+    offset = 0
+    for e in np.unique(data_episode):
+        mine = data_episode == e
+        stamps[mine] = offset + relative[mine] - relative[mine].min()
+        last = int(stamps[mine].max())
+        button_stamps += [offset, last + period // 2]
+        button_on += [True, False]
+        offset = last + 2 * period
+    return stamps, np.asarray(button_stamps, np.int64), np.asarray(button_on, bool)
+
+
+def read_lerobot(path: Path, image_flag: str | None = None, action_flag: str | None = None) -> InputData:
+    """Reads and decodes a LeRobot v3.0 dataset directory as a slice input (see `_lerobot_read`).
+
+    Args:
+        path: the dataset directory.
+        image_flag: the camera feature (--lerobot-image).
+        action_flag: the twist feature, optionally with its components (--lerobot-action).
+
+    Raises:
+        DatasetError: not a v3.0 dataset, a feature missing, an action that is not a twist, unreadable files.
+    """
+    info = read.load_info(path)
+    feats = info["features"]
+    image_key = read.choose_image(path, feats, image_flag)
+    action_key, components = read.choose_action(path, feats, action_flag)
+    state = feats.get(spec.STATE_KEY)
+    is_pose = state is not None and read._names(state) == list(spec.STATE_NAMES)
+    flag = feats.get(spec.INTERVENTION_KEY, {}).get("dtype") == "bool"
+    episodes = read.read_episodes(path)
+    columns = ["episode_index", "frame_index", "timestamp", action_key]
+    columns += [spec.STATE_KEY] * is_pose + [spec.INTERVENTION_KEY] * flag
+    columns += [image_key] if feats[image_key]["dtype"] == "image" else []
+    data = read.read_frames(path, info, episodes, list(dict.fromkeys(columns)))
+    if data.num_rows == 0:
+        raise DatasetError(f"{path}: no frames")
+    episode = data.column("episode_index").to_numpy()
+    stamps, button_stamps, button_on = _clock(episode, data.column("timestamp").to_numpy(), info["fps"])
+    images = (
+        read.stored_images(data.column(image_key))
+        if feats[image_key]["dtype"] == "image"
+        else read.video_images(path, info, image_key, episodes, data)
+    )
+    action = np.asarray(data.column(action_key).combine_chunks().flatten(), np.float64).reshape(data.num_rows, -1)
+    warnings = [] if is_pose or state is None else [f"{spec.STATE_KEY} is not the ee pose {spec.STATE_NAMES}; no pose"]
+    bad = sum(im is None for im in images)
+    if bad:
+        warnings.append(f"{bad} images do not decode; dropped")
+    poses = (
+        np.asarray(data.column(spec.STATE_KEY).combine_chunks().flatten(), np.float64).reshape(-1, 7)
+        if is_pose
+        else np.zeros((0, 7))
+    )
+    return InputData(
+        path=path,
+        kind="lerobot",
+        session_id=hashlib.sha256(str(path.resolve()).encode()).hexdigest()[:32],
+        sha256=read.dataset_sha256(path),
+        image_topic=image_key,
+        twist_topic=action_flag or action_key,
+        pose_topic=spec.STATE_KEY if is_pose else None,
+        button_topic=None,
+        image_stamps=stamps,
+        images=images,
+        twist_stamps=stamps,
+        twists=action[:, components],
+        pose_stamps=stamps if is_pose else np.zeros(0, np.int64),
+        poses=poses,
+        button_stamps=button_stamps,
+        button_on=button_on,
+        end_ns=int(stamps.max()) + round(1e9 / info["fps"]),
+        dropped={"bad_image": bad} if bad else {},
+        warnings=warnings,
+        corrections=data.column(spec.INTERVENTION_KEY).to_numpy(zero_copy_only=False).astype(bool) if flag else None,
+    )
