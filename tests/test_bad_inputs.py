@@ -19,6 +19,7 @@ import pytest
 
 from demotape.cli import main
 from demotape.recorder import RecordResult
+from tests._lerobot import BROKEN, broken
 
 BAD = Path(__file__).resolve().parent / "data" / "bad"
 TOO_BIG = str(1 << 63)
@@ -85,6 +86,8 @@ def built(tmp_path_factory: pytest.TempPathFactory, record: Callable[..., Record
     (summary,) = slice_sessions(SliceConfig((toy,), built / "shards", (1.0,), val_fraction=0.25), warn=lambda _: None)
     summary.path.rename(built / "shard")
     _shards(built)
+    for kind in BROKEN:
+        broken(kind, built / f"lerobot_{kind}")
     tiny = {"image_size": 64, "batch_size": 16, "base_width": 8, "hidden": 32, "reduce_channels": 8, "max_steps": 3}
     train(TrainConfig(built / "shard", built / "run", epochs=1, **tiny), say=lambda _: None)
     shutil.copy(built / "run" / "model.pt", built / "model.pt")
@@ -173,6 +176,41 @@ ERRORS = [
     pytest.param(["slice", "<out>/none.mcap", "--out", "<out>"], "no such input", id="slice-missing-input"),
     pytest.param(["slice", "<bad_bag>", "--out", "<out>"], "cannot read ROS 2 bag", id="slice-bad-bag"),
     pytest.param(["slice", "<toy.mcap>", "--out", "<empty.mcap>/shards"], "cannot create", id="slice-out-in-a-file"),
+    # slice: LeRobot datasets that are not v3.0, lack a feature, hold no twist, or are cut short
+    pytest.param(["slice", "<lerobot_no_info>", "--out", "<out>"], "no meta/info.json", id="slice-lerobot-no-info"),
+    pytest.param(["slice", "<lerobot_v21>", "--out", "<out>"], "is a LeRobot v2.1 dataset", id="slice-lerobot-v21"),
+    pytest.param(
+        ["slice", "<lerobot_no_action>", "--out", "<out>"], "no feature 'action'", id="slice-lerobot-no-action"
+    ),
+    pytest.param(
+        ["slice", "<lerobot_joint_action>", "--out", "<out>"], "not a twist named", id="slice-lerobot-joint-action"
+    ),
+    pytest.param(
+        ["slice", "<lerobot_seven_d_action>", "--out", "<out>", "--lerobot-action", "action:0,1,2"],
+        "must pick 6",
+        id="slice-lerobot-mapping-of-three",
+    ),
+    pytest.param(
+        ["slice", "<lerobot_truncated_parquet>", "--out", "<out>"], "cannot read", id="slice-lerobot-truncated-parquet"
+    ),
+    pytest.param(["slice", "<lerobot_truncated_mp4>", "--out", "<out>"], "truncated", id="slice-lerobot-truncated-mp4"),
+    pytest.param(["info", "<lerobot_v21>"], "is a LeRobot v2.1 dataset", id="info-lerobot-v21"),
+    # dataset export: a tampered shard, an output that exists, a rate the frames cannot fill
+    pytest.param(
+        ["dataset", "export", "<shard_part_modified>", "--to", "lerobot", "--out", "<out>"],
+        "does not match",
+        id="dataset-export-tampered-shard",
+    ),
+    pytest.param(
+        ["dataset", "export", "<shard>", "--to", "lerobot", "--out", "<shard_frames>"],
+        "exists; pass --force",
+        id="dataset-export-output-exists",
+    ),
+    pytest.param(
+        ["dataset", "export", "<shard>", "--to", "lerobot", "--out", "<out>", "--fps", "60"],
+        "grid slots without a recorded frame",
+        id="dataset-export-fps-too-high",
+    ),
     # dataset info: missing, not a shard, tampered manifest or files
     pytest.param(["dataset", "info", "<out>"], "no such shard directory", id="dataset-info-missing-dir"),
     pytest.param(["dataset", "info", "<bad_bag>"], "not a shard", id="dataset-info-not-a-shard"),

@@ -16,7 +16,7 @@ import pytest
 from demotape.cli import build_parser
 from demotape.cli._fields import MISSING, _parts
 
-HEAVY = ("torch", "mujoco", "rerun", "pyarrow", "cv2", "onnxruntime", "matplotlib", "rosbags", "mcap", "ray")
+HEAVY = ("torch", "mujoco", "rerun", "pyarrow", "cv2", "onnxruntime", "matplotlib", "rosbags", "mcap", "ray", "av")
 
 
 def _subparsers(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:
@@ -45,9 +45,20 @@ def _sample(annotation: Any) -> tuple[str, type | tuple[type, ...]]:
 
 def test_the_commands_users_type_today_are_all_there() -> None:
     expected = {"record", "teleop", "devices", "info", "recover", "slice", "dataset", "dataset info", "train"}
+    expected |= {"dataset export"}
     expected |= {"export", "view", "replay", "deploy", "quickstart", "experiment"}
     assert set(COMMANDS) == expected
-    assert set(DERIVED) == {"record", "teleop", "slice", "train", "replay", "deploy", "quickstart", "experiment"}
+    assert set(DERIVED) == {
+        "record",
+        "teleop",
+        "slice",
+        "dataset export",
+        "train",
+        "replay",
+        "deploy",
+        "quickstart",
+        "experiment",
+    }
 
 
 @pytest.mark.parametrize("command", sorted(DERIVED))
@@ -88,7 +99,9 @@ def test_correction_weight_is_the_float_its_field_is() -> None:
     assert args.correction_weight == 2.5
 
 
-@pytest.mark.parametrize("command", ["", "record", "teleop", "slice", "train", "replay", "deploy", "experiment"])
+@pytest.mark.parametrize(
+    "command", ["", "record", "teleop", "info", "slice", "dataset export", "train", "replay", "deploy", "experiment"]
+)
 def test_help_imports_no_heavy_room(command: str) -> None:
     code = (
         "import sys\nfrom demotape.cli import main\n"

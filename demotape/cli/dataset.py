@@ -1,4 +1,5 @@
-"""`demotape slice` and `demotape dataset info`: recordings into time-sliced shards, and a shard's summary."""
+"""`demotape slice`, `demotape dataset info` and `demotape dataset export`: recordings (and LeRobot datasets) into
+time-sliced shards, a shard's summary, and a shard as a LeRobot dataset."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from demotape.dataset.config import SliceConfig
+from demotape.dataset.config import ExportConfig, SliceConfig
 
 from ._fields import Flag, add_flags, positive_float, values
 
@@ -25,6 +26,19 @@ SLICE = (
     Flag("seed"),
     Flag("corrections"),
     Flag("extend", metavar="SHARD"),
+    Flag("lerobot_action", metavar="KEY[:I,...]"),
+    Flag("lerobot_image", metavar="KEY"),
+    Flag("force"),
+)
+EXPORT = (
+    Flag("shard", "shard", metavar="SHARD"),
+    Flag("to"),
+    Flag("out_dir", "--out", metavar="DIR"),
+    Flag("images"),
+    Flag("fps", metavar="N"),
+    Flag("task", metavar="TEXT"),
+    Flag("vcodec"),
+    Flag("crf", metavar="Q"),
     Flag("force"),
 )
 
@@ -34,8 +48,9 @@ def register(sub: Any) -> None:
     p = sub.add_parser(
         "slice",
         help="slice recordings by demo minutes into nested training shards (Table I)",
-        description="Builds one shard NAME-M per M in --minutes from demotape sessions and ROS 2 bags: every "
-        "demo frame (record button on; in bags, every frame) whose demo clock is under M minutes, paired with "
+        description="Builds one shard NAME-M per M in --minutes from demotape sessions, ROS 2 bags and LeRobot "
+        "v3.0 datasets: every demo frame (record button on; in bags, every frame; in LeRobot datasets, each "
+        "episode is a demo) whose demo clock is under M minutes, paired with "
         "the teacher twist in force at its capture time. The demo clock is session-clock time from the first "
         "frame of the earliest input and keeps running while paused (repositioning counts as demo time, as in "
         "the paper); idle time between inputs counts up to --max-gap. See docs/dataset.md.",
@@ -54,6 +69,20 @@ def register(sub: Any) -> None:
     info.add_argument("shard", type=Path, metavar="DIR")
     info.add_argument("--json", action="store_true", help="print one JSON object")
     info.set_defaults(func=_dataset_info)
+    export = dsub.add_parser(
+        "export",
+        help="write a shard as a LeRobotDataset v3.0 (one episode per demo)",
+        description="Writes a shard as a LeRobotDataset v3.0 directory: one episode per demo (train demos, then "
+        "validation demos, as LeRobot splits), the camera as observation.images.wrist (a video, or with --images "
+        "the recorded JPEG bytes), action = the teacher twist (vx ... wz, end-effector frame), observation.state "
+        "= the ee pose, the intervention flag, the task string. LeRobot needs timestamp = frame_index / fps at an "
+        "integer fps: each demo is put on such a grid from its first frame, a slot keeping the frame captured "
+        "nearest its time; frames are never invented or repeated, and what was left out is reported. See "
+        "docs/dataset.md, 'LeRobot'.",
+    )
+    add_flags(export, ExportConfig, EXPORT)
+    export.add_argument("--quiet", action="store_true", help="no progress bar")
+    export.set_defaults(func=_dataset_export)
 
 
 def _slice(args: argparse.Namespace) -> int:
@@ -76,4 +105,21 @@ def _dataset_info(args: argparse.Namespace) -> int:
         print(json.dumps(summary, indent=2))
     else:
         print_shard(summary)
+    return 0
+
+
+def _dataset_export(args: argparse.Namespace) -> int:
+    from demotape._console import stage_progress
+    from demotape.dataset import export_lerobot
+
+    config = ExportConfig(**values(args, ExportConfig))
+    with stage_progress(enabled=not args.quiet) as update:
+        report = export_lerobot(config, progress=update)
+    print(
+        f"{report.episodes} episodes, {report.frames} frames at {report.fps} fps ({report.seconds:.1f} s), "
+        f"camera {report.camera}; of the shard's {report.shard_frames} frames {report.left_out} left out by the "
+        f"grid, the largest capture-time offset {report.max_offset_ms:.1f} ms",
+        file=sys.stderr,
+    )
+    print(report.path)
     return 0
