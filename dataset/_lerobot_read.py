@@ -171,6 +171,15 @@ def read_frames(path: Path, info: dict[str, Any], episodes: pa.Table, columns: l
     data = pa.concat_tables(tables).sort_by([("episode_index", "ascending"), ("frame_index", "ascending")])
     episode = data.column("episode_index").to_numpy()
     frame = data.column("frame_index").to_numpy()
+    stray = sorted(set(np.unique(episode).tolist()) - {int(r["episode_index"]) for r in rows})
+    if stray:
+        raise DatasetError(f"{path}: the data holds episode {stray[0]}, which {spec.EPISODES_DIR} does not list")
+    stamps = data.column("timestamp").to_numpy()
+    back = np.flatnonzero((np.diff(stamps) < 0) & (np.diff(episode) == 0))
+    if len(back):
+        raise DatasetError(
+            f"{path}: episode {episode[back[0]]}'s timestamps go backwards at frame {frame[back[0]] + 1}"
+        )
     for r in rows:
         mine = frame[episode == r["episode_index"]]
         if len(mine) != r["length"] or not np.array_equal(mine, np.arange(r["length"])):
@@ -269,8 +278,10 @@ def describe_lerobot(path: Path) -> dict[str, Any]:
         if "tasks" in episodes.column_names
         else []
     )
-    record = path / spec.DEMOTAPE
-    demotape = json.loads(record.read_text()) if record.is_file() else None
+    try:
+        demotape = json.loads((path / spec.DEMOTAPE).read_text())
+    except (OSError, ValueError, UnicodeDecodeError):
+        demotape = None  # not a demotape export, or its record is unreadable: LeRobot's files are what counts
     return {
         "path": str(path),
         "kind": "lerobot",

@@ -38,6 +38,17 @@ def _v21(root: Path) -> None:
     (root / "meta/episodes.jsonl").write_text('{"episode_index": 0, "tasks": ["x"], "length": 12}\n')
 
 
+def _backwards(root: Path) -> None:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(root / DATA)
+    stamps = table.column("timestamp").to_numpy().copy()
+    stamps[[3, 4]] = stamps[[4, 3]]  # two frames of episode 0 swap times
+    column = table.schema.get_field_index("timestamp")
+    pq.write_table(table.set_column(column, "timestamp", pa.array(stamps)), root / DATA)
+
+
 def _joint_action(info: dict[str, Any]) -> None:
     info["features"]["action"]["names"] = [f"joint_{k}.pos" for k in range(6)]
 
@@ -52,6 +63,7 @@ BROKEN: dict[str, Callable[[Path], None]] = {
     "truncated_parquet": _truncate(DATA, 0.5),
     "truncated_mp4": _truncate(MP4, 0.6),
     "no_mp4": lambda root: (root / MP4).unlink(),
+    "timestamps_backwards": _backwards,
 }
 
 

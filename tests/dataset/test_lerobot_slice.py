@@ -136,6 +136,7 @@ def test_export_then_slice_gives_the_same_demos_seconds_and_rows(
         ("truncated_parquet", "cannot read"),
         ("truncated_mp4", "truncated or not a video?"),
         ("no_mp4", "file-000.mp4 is missing"),
+        ("timestamps_backwards", "episode 0's timestamps go backwards at frame 4"),
     ],
 )
 def test_a_broken_dataset_is_one_error_and_nothing_is_written(kind: str, needle: str, tmp_path: Path) -> None:
