@@ -33,6 +33,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/record_speed.py
 	$(BIN)/python benchmarks/crash_loss.py
 	$(BIN)/python benchmarks/slice_speed.py
+	$(BIN)/python benchmarks/lerobot_export_speed.py
 	$(BIN)/python benchmarks/loader_speed.py
 	$(BIN)/python benchmarks/infer_speed.py
 	$(BIN)/python benchmarks/train_speed.py
