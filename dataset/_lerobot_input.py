@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import hashlib
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+import pyarrow as pa
 
 from . import _lerobot_read as read
 from . import _lerobot_spec as spec
@@ -31,6 +33,18 @@ def _clock(data_episode: np.ndarray, timestamps: np.ndarray, fps: int) -> tuple[
         button_on += [True, False]
         offset = last + 2 * period
     return stamps, np.asarray(button_stamps, np.int64), np.asarray(button_on, bool)
+
+
+def _vectors(data: pa.Table, key: str) -> np.ndarray:
+    """A list-valued column as an (N, D) float64 array."""
+    return np.asarray(data.column(key).combine_chunks().flatten(), np.float64).reshape(data.num_rows, -1)
+
+
+def _images(path: Path, info: dict[str, Any], key: str, episodes: pa.Table, data: pa.Table) -> list[bytes | None]:
+    """Each frame's camera image as JPEG, from the Parquet's image column or the video files."""
+    if info["features"][key]["dtype"] == "image":
+        return read.stored_images(data.column(key))
+    return read.video_images(path, info, key, episodes, data)
 
 
 def read_lerobot(path: Path, image_flag: str | None = None, action_flag: str | None = None) -> InputData:
@@ -60,21 +74,13 @@ def read_lerobot(path: Path, image_flag: str | None = None, action_flag: str | N
         raise DatasetError(f"{path}: no frames")
     episode = data.column("episode_index").to_numpy()
     stamps, button_stamps, button_on = _clock(episode, data.column("timestamp").to_numpy(), info["fps"])
-    images = (
-        read.stored_images(data.column(image_key))
-        if feats[image_key]["dtype"] == "image"
-        else read.video_images(path, info, image_key, episodes, data)
-    )
-    action = np.asarray(data.column(action_key).combine_chunks().flatten(), np.float64).reshape(data.num_rows, -1)
+    images = _images(path, info, image_key, episodes, data)
+    action = _vectors(data, action_key)
     warnings = [] if is_pose or state is None else [f"{spec.STATE_KEY} is not the ee pose {spec.STATE_NAMES}; no pose"]
     bad = sum(im is None for im in images)
     if bad:
         warnings.append(f"{bad} images do not decode; dropped")
-    poses = (
-        np.asarray(data.column(spec.STATE_KEY).combine_chunks().flatten(), np.float64).reshape(-1, 7)
-        if is_pose
-        else np.zeros((0, 7))
-    )
+    poses = _vectors(data, spec.STATE_KEY) if is_pose else np.zeros((0, 7))
     return InputData(
         path=path,
         kind="lerobot",
