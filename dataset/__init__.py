@@ -1,4 +1,5 @@
-"""The dataset room: MCAP sessions and ROS 2 bags in, time-sliced training shards out, loading for torch."""
+"""The dataset room: MCAP sessions, ROS 2 bags and LeRobot datasets in, time-sliced training shards out, loading for
+torch, and shards out as LeRobot datasets."""
 
 from __future__ import annotations
 
@@ -7,8 +8,10 @@ from typing import TYPE_CHECKING
 from demotape._lazy import exports
 
 if TYPE_CHECKING:
-    from .config import SliceConfig
+    from ._lerobot_read import describe_lerobot
+    from .config import ExportConfig, SliceConfig
     from .errors import DatasetError
+    from .lerobot_export import ExportReport, export_lerobot
     from .loader import (
         IMAGENET_MEAN,
         IMAGENET_STD,
@@ -28,6 +31,8 @@ if TYPE_CHECKING:
 __all__ = [
     "Augment",
     "DatasetError",
+    "ExportConfig",
+    "ExportReport",
     "FORMAT_VERSION",
     "IMAGENET_MEAN",
     "IMAGENET_STD",
@@ -38,6 +43,8 @@ __all__ = [
     "ShardSummary",
     "SliceConfig",
     "decode_image",
+    "describe_lerobot",
+    "export_lerobot",
     "make_loader",
     "normalize_batch",
     "normalize_image",
