@@ -19,6 +19,8 @@ import numpy.typing as npt
 
 from demotape.recorder import SESSION_METADATA, McapStream, RecorderError
 from demotape.recorder import topics as session_topics
+from demotape.recorder.demos import demo_intervals
+from demotape.recorder.edits import EditLog, load_edits, unknown_demos
 from demotape.recorder.ros2 import deserialize, stamp_ns
 
 from .errors import DatasetError
@@ -51,6 +53,7 @@ class InputData:
         poses: (N, 7) float64 (x, y, z, qx, qy, qz, qw), or empty.
         dropped: frames dropped while reading, by reason.
         warnings: one line each, for the user.
+        edits: a demotape session's demo edits (its sidecar), None when it has none.
     """
 
     path: Path
@@ -73,6 +76,7 @@ class InputData:
     dropped: dict[str, int] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
     session_kind: str = ""  # a demotape session's kind ("teleop", "deploy"); "" for other inputs
+    edits: EditLog | None = None
 
     @property
     def start_ns(self) -> int:
@@ -258,6 +262,23 @@ def _decode_poses(raw: _Raw, topic: str | None, warnings: list[str]) -> tuple[An
     return np.asarray(stamps, dtype=np.int64)[order], np.asarray(values, dtype=np.float64).reshape(-1, 7)[order]
 
 
+def _edits(path: Path, session_id: str | None, button_on: Any, warnings: list[str]) -> EditLog | None:
+    """A demotape session's edits (None without any); warns about demos they name that the file lacks."""
+    if not session_id:
+        return None
+    try:
+        log = load_edits(path, session_id)
+    except RecorderError as err:
+        raise DatasetError(str(err)) from err
+    if not log.edits:
+        return None
+    demos = 0 if button_on is None else len(demo_intervals(np.zeros(len(button_on), np.int64), button_on, 0)[0])
+    missing = unknown_demos(log.state(), demos)
+    if missing:
+        warnings.append(f"{log.path} names demos {missing} the file does not have ({demos} demos); ignored")
+    return log
+
+
 def read_input(path: Path, image_topic: str | None = None, twist_topic: str | None = None) -> InputData:
     """Reads and decodes one slice input.
 
@@ -296,6 +317,7 @@ def read_input(path: Path, image_topic: str | None = None, twist_topic: str | No
         button_stamps = np.array([t for t, _ in pairs], dtype=np.int64)
         button_on = np.array([v for _, v in pairs], dtype=bool)
     session = raw.metadata.get(SESSION_METADATA, {})
+    edits = _edits(path, session.get("session_id") if demotape else None, button_on, warnings)
     all_last = [max(t for t, _ in v) for v in raw.payloads.values() if v]
     return InputData(
         path=path,
@@ -318,4 +340,5 @@ def read_input(path: Path, image_topic: str | None = None, twist_topic: str | No
         dropped=dropped,
         warnings=warnings,
         session_kind=session.get("kind", ""),
+        edits=edits,
     )

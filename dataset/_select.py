@@ -15,16 +15,20 @@ from demotape.recorder.demos import demo_at
 I64 = npt.NDArray[np.int64]
 
 
-def demo_clock_offsets(starts: list[int], ends: list[int], max_gap_ns: int) -> list[int]:
+def demo_clock_offsets(
+    starts: list[int], ends: list[int], max_gap_ns: int, removed: list[int] | None = None
+) -> list[int]:
     """Demo-clock time [ns] at each input's first frame; inputs must be ordered by start.
 
-    Inside an input the demo clock runs with the session clock; between inputs the idle time counts up to
-    `max_gap_ns` (an overlap counts as no gap).
+    Inside an input the demo clock runs with the session clock, less the stretches its demo edits take out
+    (`removed[i]` [ns] in all); between inputs the idle time counts up to `max_gap_ns` (an overlap counts as
+    no gap).
     """
+    cut = removed or [0] * len(starts)
     offsets = [0]
     for i in range(1, len(starts)):
         gap = min(max(starts[i] - ends[i - 1], 0), max_gap_ns)
-        offsets.append(offsets[-1] + (ends[i - 1] - starts[i - 1]) + gap)
+        offsets.append(offsets[-1] + (ends[i - 1] - starts[i - 1] - cut[i - 1]) + gap)
     return offsets
 
 

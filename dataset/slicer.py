@@ -5,6 +5,7 @@ See docs/dataset.md for the demo-clock semantics.
 
 from __future__ import annotations
 
+import hashlib
 import math
 import sys
 from collections import Counter
@@ -18,6 +19,8 @@ import numpy as np
 import pyarrow as pa
 
 from demotape._version import __version__
+from demotape.recorder.demos import demo_intervals
+from demotape.recorder.edits import apply_edits, removed_before, removed_intervals
 
 from . import _select
 from ._extend import extend_shard
@@ -72,15 +75,31 @@ def _period(stamps: np.ndarray) -> int:
     return int(np.median(np.diff(stamps))) if len(stamps) > 1 else DEFAULT_PERIOD_NS
 
 
+def _edited_demos(d: InputData, config: SliceConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per image: its demo after the input's edits (-1: not a demo frame); and the session-clock stretches
+    [a, b) [ns] the edits take out, clipped to the input."""
+    none = np.zeros(0, dtype=np.int64)
+    if d.button_stamps is None or d.button_on is None:
+        return _select.demo_index_from_gaps(d.image_stamps, round(config.demo_gap_s * 1e9)), none, none
+    demo = _select.demo_index_from_button(d.image_stamps, d.button_stamps, d.button_on)
+    if d.edits is None:
+        return demo, none, none
+    edits = d.edits.state()
+    starts, ends = demo_intervals(d.button_stamps, d.button_on, d.end_ns)
+    a, b = removed_intervals(starts, ends, edits)
+    a, b = np.clip(a, d.start_ns, d.end_ns), np.clip(b, d.start_ns, d.end_ns)
+    return apply_edits(d.image_stamps, demo, starts, edits), a, b
+
+
 def _demo_frames(inputs: list[InputData], config: SliceConfig) -> _Frames:
     starts = [d.start_ns for d in inputs]
-    offsets = _select.demo_clock_offsets(starts, [d.end_ns for d in inputs], round(config.max_gap_s * 1e9))
+    edited = [_edited_demos(d, config) for d in inputs]
+    removed = [int(np.sum(b - a)) for _, a, b in edited]
+    ends = [d.end_ns for d in inputs]
+    offsets = _select.demo_clock_offsets(starts, ends, round(config.max_gap_s * 1e9), removed)
     parts: list[tuple[Any, ...]] = []
     for i, d in enumerate(inputs):
-        if d.button_stamps is not None and d.button_on is not None:
-            demo = _select.demo_index_from_button(d.image_stamps, d.button_stamps, d.button_on)
-        else:
-            demo = _select.demo_index_from_gaps(d.image_stamps, round(config.demo_gap_s * 1e9))
+        demo, cut_a, cut_b = edited[i]
         idx = np.flatnonzero(demo >= 0)
         stamps = d.image_stamps[idx]
         _, step = _select.recorded_time_ns(stamps, demo[idx], _period(d.image_stamps))
@@ -101,7 +120,8 @@ def _demo_frames(inputs: list[InputData], config: SliceConfig) -> _Frames:
             else:
                 drop.append(None)
             previous = t
-        clock = offsets[i] + (stamps - starts[i])
+        # Dropped demos and trimmed-off parts do not count on the demo clock.
+        clock = offsets[i] + (stamps - starts[i]) - removed_before(stamps, cut_a, cut_b)
         parts.append((np.full(len(idx), i), idx, clock, demo[idx], step, twist, pose, drop))
     source, index, clock, demo, step, twist, pose = (np.concatenate([p[k] for p in parts]) for k in range(7))
     drops = [x for p in parts for x in p[7]]
@@ -153,6 +173,19 @@ def _source_entry(d: InputData, frames: _Frames, rows: np.ndarray, s: int) -> di
         "end_ns": d.end_ns,
         "used_range_ns": [int(stamps.min()), int(stamps.max())] if len(stamps) else None,
         "frames_used": len(stamps),
+        "edits": _edits_entry(d),
+    }
+
+
+def _edits_entry(d: InputData) -> dict[str, Any] | None:
+    """The demo edits applied to an input, whole (so the shard can be rebuilt from the sessions and these)."""
+    if d.edits is None or d.edits.path is None:
+        return None
+    return {
+        "sidecar": str(d.edits.path),
+        "sha256": hashlib.sha256(d.edits.path.read_bytes()).hexdigest(),
+        **d.edits.state().to_dict(),
+        "log": [e.to_dict() for e in d.edits.edits],
     }
 
 

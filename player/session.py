@@ -12,7 +12,8 @@ import numpy as np
 import numpy.typing as npt
 
 from demotape.recorder import SESSION_METADATA, McapStream, RecorderError, topics
-from demotape.recorder.demos import demo_at
+from demotape.recorder.demos import demo_at, demo_intervals
+from demotape.recorder.edits import DemoEdits, apply_edits, load_edits
 from demotape.recorder.ros2 import deserialize, stamp_ns
 
 from .errors import PlayerError
@@ -48,6 +49,7 @@ class SessionData:
         metadata: the `demotape.session` record (JSON values decoded), {} for foreign files.
         summary: the `demotape.summary` record, {} for crashed and foreign files.
         joints: Series of the six joint positions [rad] in UR order, or None.
+        edits: the session's demo edits (its sidecar, docs/format.md), applied by `demo_index`.
     """
 
     path: Path
@@ -60,18 +62,29 @@ class SessionData:
     metadata: dict[str, Any] = field(default_factory=dict)
     summary: dict[str, str] = field(default_factory=dict)
     joints: Series | None = None
+    edits: DemoEdits = field(default_factory=DemoEdits)
 
     @property
     def session_id(self) -> str:
         """The session id (the file name for foreign files)."""
         return str(self.metadata.get("session_id", self.path.stem))
 
-    def demo_index(self) -> npt.NDArray[np.int64]:
+    def demo_intervals(self) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+        """Each demo's [start, end) [ns] as recorded (empty without a button)."""
+        if self.button is None:
+            return np.zeros(0, np.int64), np.zeros(0, np.int64)
+        end = int(self.image_stamps[-1]) if len(self.image_stamps) else 0
+        return demo_intervals(self.button.stamps, self.button.values[:, 0] > 0.5, end)
+
+    def demo_index(self, edited: bool = True) -> npt.NDArray[np.int64]:
         """Per image: its demo number (0, 1, ...) or -1 while the button is off (every frame is demo 0 without
-        a button)."""
+        a button); with `edited`, -1 also where the session's edits drop or trim the frame away."""
         if self.button is None:
             return np.zeros(len(self.image_stamps), dtype=np.int64)
-        return demo_at(self.image_stamps, self.button.stamps, self.button.values[:, 0] > 0.5)
+        demo = demo_at(self.image_stamps, self.button.stamps, self.button.values[:, 0] > 0.5)
+        if not edited or not self.edits:
+            return demo
+        return apply_edits(self.image_stamps, demo, self.demo_intervals()[0], self.edits)
 
 
 def _series(rows: list[tuple[int, tuple[float, ...]]], width: int) -> Series:
@@ -136,6 +149,13 @@ def load_session(path: str | Path, joints: bool = True) -> SessionData:
         found = f" (it carries {kind}, not {topics.IMAGE.msgtype})" if kind else ""
         raise PlayerError(f"{path} has no images on {topics.IMAGE.name}{found}")
     images.sort(key=lambda r: r[0])
+    metadata = _decode_metadata(stream.metadata.get(SESSION_METADATA, {}))
+    edits = DemoEdits()
+    if metadata.get("session_id"):
+        try:
+            edits = load_edits(path, str(metadata["session_id"])).state()
+        except RecorderError as err:
+            raise PlayerError(str(err)) from err
     twists = {name: _series(rows[topic], 6) for name, topic in TWIST_TOPICS.items() if rows.get(topic)}
     cup = _series(rows[topics.CUP_POSE.name], 7) if rows.get(topics.CUP_POSE.name) else None
     return SessionData(
@@ -146,9 +166,10 @@ def load_session(path: str | Path, joints: bool = True) -> SessionData:
         ee_pose=_series(rows[topics.EE_POSE.name], 7) if rows.get(topics.EE_POSE.name) else None,
         cup=Series(cup.stamps, cup.values[:, :3]) if cup is not None else None,
         button=_series(rows[topics.RECORDING.name], 1) if rows.get(topics.RECORDING.name) else None,
-        metadata=_decode_metadata(stream.metadata.get(SESSION_METADATA, {})),
+        metadata=metadata,
         summary=stream.metadata.get("demotape.summary", {}),
         joints=_series(rows[topics.JOINT_STATES.name], 6) if rows.get(topics.JOINT_STATES.name) else None,
+        edits=edits,
     )
 
 

@@ -260,7 +260,10 @@ def _log_button(rr: Any, rec: Any, session: SessionData) -> None:
         else:
             continue
         stamps.append(session.image_stamps[i])
+    _edit_texts(session, texts, stamps)
     if texts:
+        order = np.argsort(np.array(stamps, dtype=np.int64), kind="stable")
+        texts, stamps = [texts[i] for i in order], [stamps[i] for i in order]
         rr.send_columns(
             EVENTS,
             indexes=_times(rr, session, np.array(stamps, dtype=np.int64)),
@@ -270,6 +273,19 @@ def _log_button(rr: Any, rec: Any, session: SessionData) -> None:
     outcome = session.summary.get("outcome")
     if outcome is not None:
         rec.log(f"{EVENTS}/outcome", rr.TextLog(f"trial outcome: {outcome}", level="INFO"), static=True)
+
+
+def _edit_texts(session: SessionData, texts: list[str], stamps: list[int]) -> None:
+    """One line per edited demo at its start: dropped, or trimmed to its kept window (the edits' sidecar)."""
+    starts, _ = session.demo_intervals()
+    for d in sorted(session.edits.dropped):
+        if d < len(starts):
+            texts.append(f"demo {d} dropped (edits)")
+            stamps.append(int(starts[d]))
+    for d, (lo, hi) in sorted(session.edits.trims.items()):
+        if d < len(starts) and d not in session.edits.dropped:
+            texts.append(f"demo {d} trimmed to {lo:g}-{hi:g} s (edits)")
+            stamps.append(int(starts[d]))
 
 
 def _image_size(session: SessionData) -> tuple[int, int]:

@@ -9,11 +9,10 @@ from demotape._lazy import exports
 if TYPE_CHECKING:
     from .config import RecordConfig
     from .errors import RecorderError
-    from .loop import SUMMARY_METADATA, LoopConfig, LoopStats, SessionOutcome, run_loop, run_session
+    from .loop import LoopConfig, LoopStats, SessionOutcome, run_loop, run_session
     from .reader import McapMessage, McapStream
     from .session import (
         FORMAT_VERSION,
-        SESSION_METADATA,
         RecordResult,
         record_session,
         robot_session_metadata,
@@ -22,7 +21,7 @@ if TYPE_CHECKING:
         sim_session_metadata,
     )
     from .tick import Tick, TickObserver, TickWriter
-    from .topics import TopicSpec
+    from .topics import SESSION_METADATA, SUMMARY_METADATA, TopicSpec
     from .writer import SessionWriter
 
 __all__ = [

@@ -12,8 +12,9 @@ from mcap.records import Attachment, Channel, Header, Message, Metadata, Schema
 from . import ros2
 from ._scan import ScanState, scan
 from .demos import demo_intervals
+from .edits import load_edits, removed_intervals
 from .errors import RecorderError
-from .topics import RECORDING
+from .topics import RECORDING, SESSION_METADATA
 
 
 def _button_stats(times: list[int], values: list[bool], end_ns: int) -> tuple[float, int]:
@@ -96,7 +97,28 @@ def inspect_mcap(path: str | Path) -> dict[str, Any]:
         raise RecorderError(f"cannot read {path}: permission denied") from None
     if header is None:
         raise RecorderError(f"{path} is not a readable MCAP file: {state.reason}")
-    return _summarise(path, state, header, schemas, channels, times, metadata, attachments, button_t, button_v)
+    info = _summarise(path, state, header, schemas, channels, times, metadata, attachments, button_t, button_v)
+    return _with_edits(info, path, button_t, button_v)
+
+
+def _with_edits(info: dict[str, Any], path: Path, times: list[int], values: list[bool]) -> dict[str, Any]:
+    """Applies a session's edits (its sidecar) to `demos` and `recorded_s`; keeps the recorded counts beside."""
+    info.update(demos_as_recorded=info["demos"], recorded_s_as_recorded=info["recorded_s"], edits=None)
+    session_id = info["metadata"].get(SESSION_METADATA, {}).get("session_id")
+    if not session_id or info["demos"] is None:
+        return info
+    log = load_edits(path, session_id)
+    state = log.state()
+    if not log.edits:
+        return info
+    t = np.asarray(times, dtype=np.int64)
+    order = np.argsort(t, kind="stable")
+    starts, ends = demo_intervals(t[order], np.asarray(values, dtype=bool)[order], int(info["end_ns"]))
+    a, b = removed_intervals(starts, ends, state)
+    info["recorded_s"] = float(info["recorded_s"]) - int(np.sum(b - a)) / 1e9
+    info["demos"] = len(starts) - len([d for d in state.dropped if d < len(starts)])
+    info["edits"] = {"sidecar": str(log.path), "entries": len(log.edits), **state.to_dict()}
+    return info
 
 
 def _summarise(

@@ -20,10 +20,8 @@ from demotape.robot import Command, CommandSource, Event, Observation, Robot, Tw
 
 from .errors import RecorderError
 from .tick import Tick, TickObserver, TickWriter
-from .topics import IMAGE, TopicSpec
+from .topics import IMAGE, SUMMARY_METADATA, TopicSpec
 from .writer import SessionWriter
-
-SUMMARY_METADATA = "demotape.summary"
 
 
 @dataclass(frozen=True)

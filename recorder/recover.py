@@ -10,7 +10,10 @@ from typing import NamedTuple
 from mcap.records import Attachment, Channel, Header, Message, Metadata, Schema
 from mcap.writer import CompressionType, Writer
 
+from demotape._io import write_text_atomic
+
 from ._scan import ScanState, scan
+from .edits import sidecar_path
 from .errors import RecorderError
 from .writer import PART_SUFFIX
 
@@ -26,6 +29,7 @@ class RecoverReport(NamedTuple):
         source_complete: the source was already a complete file (recover then re-indexes it).
         broke_at: byte offset in the source where reading stopped (None if complete).
         reason: why reading stopped there.
+        edits: the output's edits sidecar (the source's, carried over), None when the source has none.
     """
 
     output: Path
@@ -35,6 +39,7 @@ class RecoverReport(NamedTuple):
     source_complete: bool
     broke_at: int | None
     reason: str | None
+    edits: Path | None = None
 
 
 def default_output(src: Path) -> Path:
@@ -50,10 +55,12 @@ def recover(src: str | Path, dst: str | Path, force: bool = False) -> RecoverRep
     """Copies every readable record of `src` into a new, fully indexed MCAP at `dst`.
 
     Schemas, channels (with their metadata), messages (log time, publish time, sequence), metadata
-    records and attachments are kept in file order; the first unreadable byte ends the copy.
+    records and attachments are kept in file order; the first unreadable byte ends the copy. The source's
+    demo edits (its `.edits.json` sidecar) go with it: `x.mcap.part` and `x.mcap` share one; any other output
+    name gets a copy of it.
 
     Raises:
-        RecorderError: `src` is missing or not MCAP at all, or `dst` exists (without `force`).
+        RecorderError: `src` is missing or not MCAP at all, or `dst` (or its sidecar) exists (without `force`).
     """
     src, dst = Path(src), Path(dst)
     if not src.is_file():
@@ -62,6 +69,10 @@ def recover(src: str | Path, dst: str | Path, force: bool = False) -> RecoverRep
         raise RecorderError(f"output {dst} is the input; choose another name")
     if dst.exists() and not force:
         raise RecorderError(f"{dst} exists; pass --force to overwrite it")
+    edits_src, edits_dst = sidecar_path(src), sidecar_path(dst)
+    carry = edits_src.is_file() and edits_src.resolve() != edits_dst.resolve()
+    if carry and edits_dst.exists() and not force:
+        raise RecorderError(f"{edits_dst} exists; pass --force to overwrite it with {edits_src.name}")
     tmp = dst.with_name(dst.name + ".recovering")
     state = ScanState()
     try:
@@ -76,7 +87,10 @@ def recover(src: str | Path, dst: str | Path, force: bool = False) -> RecoverRep
         tmp.unlink(missing_ok=True)
         raise RecorderError(f"{src} is not a recoverable MCAP file: {state.reason}")
     os.replace(tmp, dst)
-    return RecoverReport(dst, kept, per_topic, dropped, state.complete, state.broke_at, state.reason)
+    if carry:
+        write_text_atomic(edits_dst, edits_src.read_text())
+    edits = edits_dst if edits_dst.is_file() else None
+    return RecoverReport(dst, kept, per_topic, dropped, state.complete, state.broke_at, state.reason, edits)
 
 
 def _copy(src: Path, out: object, state: ScanState) -> tuple[int | None, dict[str, int], int]:

@@ -4,6 +4,11 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+# The metadata records of a session file (docs/format.md): the session's settings, written first, and its
+# summary, written at the end (absent from a crashed file).
+SESSION_METADATA = "demotape.session"
+SUMMARY_METADATA = "demotape.summary"
+
 
 class TopicSpec(NamedTuple):
     """A topic of a session file: its name, ROS 2 message type and what it carries."""
