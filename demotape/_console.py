@@ -183,6 +183,11 @@ def print_deploy(report: dict[str, Any]) -> None:
         )
 
 
+def warn_line(line: str) -> None:
+    """One warning line on stderr (above a progress bar, when one runs)."""
+    _err.print(f"[yellow]warning: {line}[/]")
+
+
 def _fmt(value: float | None, spec: str) -> str:
     return "-" if value is None else format(value, spec)
 
@@ -201,6 +206,14 @@ def print_info(info: dict[str, Any]) -> None:
         f"demos {demos}   messages {info['message_count']}   chunks {info['chunks']} "
         f"({', '.join(info['compression']) or 'unchunked'})"
     )
+    edits = info.get("edits")
+    if edits:
+        trimmed = ", ".join(f"{d} to {lo:g}-{hi:g} s" for d, (lo, hi) in edits["trimmed"].items()) or "none"
+        _out.print(
+            f"edits ({edits['sidecar']}): dropped {', '.join(map(str, edits['dropped'])) or 'none'}; "
+            f"trimmed {trimmed}; as recorded: {info['demos_as_recorded']} demos, "
+            f"{info['recorded_s_as_recorded']:.2f} s"
+        )
     table = Table(title="topics")
     for col in ("topic", "schema", "count", "rate (Hz)", "max gap (s)"):
         table.add_column(col, justify="left" if col in ("topic", "schema") else "right", no_wrap=True)
@@ -226,3 +239,51 @@ def _compact(value: str) -> str:
         return value
     text = json.dumps(parsed, separators=(",", ":")) if isinstance(parsed, dict | list) else value
     return text if len(text) <= 300 else text[:297] + "..."
+
+
+def _num(value: Any, spec: str) -> str:
+    return "-" if value is None else format(value, spec)
+
+
+def print_demos(report: Any) -> None:
+    """Prints `dataset.check`'s demo rows, one table per session."""
+    for r in report.inputs:
+        table = Table(title=f"{r.path} ({len(r.demos)} demos)")
+        for col in ("demo", "start (s)", "duration (s)", "kept (s)", "frames", "speed (m/s)", "status", "flags"):
+            table.add_column(col, justify="left" if col in ("status", "flags") else "right", no_wrap=col != "flags")
+        for row in r.demos:
+            table.add_row(
+                str(row["demo"]),
+                f"{row['start_s']:.2f}",
+                f"{row['duration_s']:.2f}",
+                f"{row['kept_s']:.2f}",
+                str(row["frames"]),
+                _num(row["speed_mps"], ".3f"),
+                row["status"],
+                ", ".join(row["flags"]) or "-",
+            )
+        _out.print(table)
+
+
+def print_check(report: Any) -> None:
+    """Prints `dataset.check`'s findings as one table, then a one-line verdict."""
+    n = sum(len(r.findings) for r in report.inputs)
+    if n:
+        table = Table(title="check")
+        for col in ("input", "check", "demo", "from (s)", "to (s)", "what"):
+            table.add_column(col, justify="right" if col in ("demo", "from (s)", "to (s)") else "left")
+        for r in report.inputs:
+            label = r.path.name if r.kind == "session" else f"{r.path.name}:{r.session_id[:8]}"
+            for f in r.findings:
+                table.add_row(
+                    label,
+                    f.check,
+                    "-" if f.demo is None else str(f.demo),
+                    _num(f.start_s, ".2f"),
+                    _num(f.end_s, ".2f"),
+                    f.detail,
+                )
+        _out.print(table)
+    inputs = len(report.inputs)
+    verdict = f"{n} findings in {sum(1 for r in report.inputs if r.findings)} of {inputs} inputs" if n else "clean"
+    _err.print(f"check: {verdict} ({inputs} inputs)")

@@ -106,3 +106,71 @@ class TeleopConfig:
         for key in ("out_dir", "mapping", "workspace"):
             d[key] = None if d[key] is None else str(d[key])
         return d
+
+
+@dataclass(frozen=True)
+class CheckConfig:
+    """The thresholds of `demotape check` and of teleop's live camera warnings: the one place they are set
+    (docs/cli.md lists them). The twist/image pairing rule is not a threshold: it is the slicer's
+    (`dataset.MAX_TWIST_AGE_NS`, 100 ms).
+
+    Attributes:
+        frozen_s: camera frames that do not change for longer than this while the arm moves are a frozen
+            camera [s].
+        frozen_diff: frames whose 1/8-scale grey images differ from the stretch's first by less than this mean
+            absolute value count as unchanged (0: only identical JPEG bytes do) [grey levels, 0-255].
+        frozen_motion_m: the flange must move at least this far during a stretch of unchanged frames for them
+            to be frozen rather than a robot at rest [m].
+        min_rate_fraction: a camera rate below this fraction of the configured one over `rate_window_s` is a
+            sag.
+        rate_window_s: the window the camera rate is measured over [s].
+        max_gap_s: a longer interval between two camera frames is a gap [s].
+        max_jitter_ms: frame intervals further than this from the configured period are jitter [ms].
+        jitter_fraction: jitter is reported when more than this fraction of the intervals have it.
+        idle_s: a stretch of a demo longer than this with the operator's stick at rest is idle [s].
+        idle_speed: a teleop twist slower than this is at rest: linear part [m/s].
+        idle_angular: ... and angular part [rad/s].
+        outlier_z: a demo whose duration, path length or jerk is further than this many robust standard
+            deviations (median and MAD of the logarithm) from the session's demos is an outlier.
+        outlier_ratio: ... and at least this many times (or this fraction of) the median.
+        min_demos: outliers are looked for in sessions with at least this many demos.
+        min_kept_s: `--fix-suggest` drops a demo rather than trim it to less than this [s].
+    """
+
+    frozen_s: float = 0.5
+    frozen_diff: float = 0.5
+    frozen_motion_m: float = 0.005
+    min_rate_fraction: float = 0.8
+    rate_window_s: float = 1.0
+    max_gap_s: float = 0.2
+    max_jitter_ms: float = 8.0
+    jitter_fraction: float = 0.01
+    idle_s: float = 1.5
+    idle_speed: float = 1e-3
+    idle_angular: float = 5e-3
+    outlier_z: float = 3.5
+    outlier_ratio: float = 2.0
+    min_demos: int = 6
+    min_kept_s: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ("frozen_s", "rate_window_s", "max_gap_s", "max_jitter_ms", "idle_s", "outlier_z"):
+            value = getattr(self, name)
+            if not (value > 0 and math.isfinite(value)):
+                raise RecorderError(f"CheckConfig.{name} must be > 0, got {value}")
+        for name in ("frozen_diff", "frozen_motion_m", "idle_speed", "idle_angular", "min_kept_s"):
+            value = getattr(self, name)
+            if not (value >= 0 and math.isfinite(value)):
+                raise RecorderError(f"CheckConfig.{name} must be >= 0, got {value}")
+        if not 0 < self.min_rate_fraction <= 1:
+            raise RecorderError(f"CheckConfig.min_rate_fraction must be in (0, 1], got {self.min_rate_fraction}")
+        if not 0 <= self.jitter_fraction < 1:
+            raise RecorderError(f"CheckConfig.jitter_fraction must be in [0, 1), got {self.jitter_fraction}")
+        if not self.outlier_ratio >= 1:
+            raise RecorderError(f"CheckConfig.outlier_ratio must be >= 1, got {self.outlier_ratio}")
+        if self.min_demos < 3:
+            raise RecorderError(f"CheckConfig.min_demos must be >= 3, got {self.min_demos}")
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON-able values."""
+        return asdict(self)

@@ -45,9 +45,11 @@ def _sample(annotation: Any) -> tuple[str, type | tuple[type, ...]]:
 
 def test_the_commands_users_type_today_are_all_there() -> None:
     expected = {"record", "teleop", "devices", "info", "recover", "slice", "dataset", "dataset info", "train"}
-    expected |= {"export", "view", "replay", "deploy", "quickstart", "experiment"}
+    expected |= {"export", "view", "replay", "deploy", "quickstart", "experiment", "check", "demos"}
+    expected |= {f"demos {c}" for c in ("list", "drop", "trim", "keep", "undo")}
     assert set(COMMANDS) == expected
-    assert set(DERIVED) == {"record", "teleop", "slice", "train", "replay", "deploy", "quickstart", "experiment"}
+    derived = {"record", "teleop", "slice", "train", "replay", "deploy", "quickstart", "experiment", "check"}
+    assert set(DERIVED) == derived
 
 
 @pytest.mark.parametrize("command", sorted(DERIVED))
@@ -88,7 +90,9 @@ def test_correction_weight_is_the_float_its_field_is() -> None:
     assert args.correction_weight == 2.5
 
 
-@pytest.mark.parametrize("command", ["", "record", "teleop", "slice", "train", "replay", "deploy", "experiment"])
+@pytest.mark.parametrize(
+    "command", ["", "record", "teleop", "slice", "train", "replay", "deploy", "experiment", "check", "demos drop"]
+)
 def test_help_imports_no_heavy_room(command: str) -> None:
     code = (
         "import sys\nfrom demotape.cli import main\n"

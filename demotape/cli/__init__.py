@@ -34,6 +34,9 @@ examples:
   demotape recover FILE.mcap.part -o FILE.mcap      salvage a crashed or truncated recording
   demotape slice recordings/*.mcap --out shards     nested shards cup-4 ... cup-20 (the paper's Table I)
   demotape dataset info shards/cup-16               what a shard holds
+  demotape check recordings/*.mcap --fix-suggest    a quality report, and the edits that would fix it
+  demotape demos recordings/teleop-*.mcap           each demo: start, duration, speed, quality flags
+  demotape demos drop SESSION.mcap 3 7              leave demos out (the recording is never rewritten)
   demotape train shards/cup-16 --out runs/cup-16    fit the paper's ResNet twist regressor
   demotape export runs/cup-16/model.pt --onnx p.onnx   export for deployment (checked against torch)
   demotape view SESSION.mcap --save session.rrd     the session in Rerun (--spawn opens a viewer)
@@ -68,7 +71,7 @@ def _raise_keyboard_interrupt(signum: int, frame: object) -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     """Runs the CLI; returns the exit code."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(dataset.default_subcommand(list(sys.argv[1:] if argv is None else argv)))
     if args.command is None:
         parser.print_help()
         return EXIT_ERROR

@@ -1,0 +1,421 @@
+"""What `check` reads of a session file or a shard: arrays in stamp order, plus what file order hid.
+
+One pass over a session (the recorder's tolerant `McapStream`, so crashed and foreign files read too) decodes
+the camera's header stamps and bytes, the operator's twist, the flange pose, the record button and (sim) the
+cup; a shard's rows give the same arrays per source session. Demos and their kept windows come from the
+record button through `recorder.demos` and the session's edits (`recorder.edits`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections import defaultdict
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import cv2
+import numpy as np
+import numpy.typing as npt
+
+from demotape.recorder import McapStream, RecorderError, topics
+from demotape.recorder.config import CheckConfig
+from demotape.recorder.demos import demo_at, demo_intervals
+from demotape.recorder.edits import DemoEdits, apply_edits, load_edits
+from demotape.recorder.ros2 import deserialize, stamp_ns
+from demotape.recorder.writer import PART_SUFFIX
+from demotape.robot import GoalSpec
+
+from .errors import DatasetError
+
+I64 = npt.NDArray[np.int64]
+F64 = npt.NDArray[np.float64]
+_TOPICS = {
+    topics.IMAGE.name: topics.IMAGE.msgtype,
+    topics.TELEOP_TWIST.name: topics.TELEOP_TWIST.msgtype,
+    topics.EE_POSE.name: topics.EE_POSE.msgtype,
+    topics.RECORDING.name: topics.RECORDING.msgtype,
+    topics.CUP_POSE.name: topics.CUP_POSE.msgtype,
+}
+
+
+class Finding(NamedTuple):
+    """One thing `check` found.
+
+    Attributes:
+        check: what kind (`frozen`, `rate_sag`, `gap`, `jitter`, `stamps_backwards`, `duplicate_stamps`,
+            `pairing`, `idle`, `idle_demo`, `outlier_duration`, `outlier_path`, `outlier_jerk`,
+            `goal_not_reached`, `wrong_way`, `incomplete`, `no_metadata`, `no_summary`, `shard_files`).
+        detail: one line for a person.
+        demo: the demo it lies in (None: outside demos, or the whole input).
+        start_s: where it starts, after the input's first stamp [s] (None: the whole input or demo).
+        end_s: where it ends [s].
+        whole_demo: it is about the demo as a whole (fixed by dropping it).
+    """
+
+    check: str
+    detail: str
+    demo: int | None = None
+    start_s: float | None = None
+    end_s: float | None = None
+    whole_demo: bool = False
+
+
+class Demo(NamedTuple):
+    """A demo as `check` sees it: its number, its recorded [start, end) and its kept window [ns]."""
+
+    demo: int
+    start_ns: int
+    end_ns: int
+    kept_start_ns: int
+    kept_end_ns: int
+
+
+@dataclass
+class CheckInput:
+    """One session (a file, or one source session of a shard) in stamp order.
+
+    Attributes:
+        path: the file (a shard: the shard directory).
+        kind: "session" or "shard".
+        session_id: the session id (a file's name where it has none).
+        t0: the first stamp [ns]; findings' seconds count from it.
+        frames: image stamps [ns], sorted; `hashes` and `thumbs` (N x h x w grey, or None) alongside.
+        twist_t, twist: the operator's twist stamps [ns] and values (N x 6) [m/s, rad/s].
+        pose_t, pose: the flange pose stamps [ns] and values (N x 7, x y z qx qy qz qw) [m].
+        cup_t, cup: the cup's position stamps and values (N x 3) [m], sim only (empty otherwise).
+        goal: the goal test's thresholds (sim sessions), or None.
+        rate_hz: the configured camera rate [Hz] (None: estimated from the stamps).
+        demos: the demos the edits keep.
+        frame_demo: per frame, its demo after the edits (-1: not a demo frame).
+        edits: the edits applied.
+        demos_recorded: how many demos the recording has.
+        findings: what reading found (an incomplete file, missing metadata, stamps out of order).
+        pair_twists: the twist/image pairing is checked (sessions; a shard's rows are already paired).
+        recorded: every demo's [start, end) as recorded [ns], dropped ones included.
+    """
+
+    path: Path
+    kind: str
+    session_id: str
+    t0: int
+    frames: I64
+    hashes: npt.NDArray[np.uint64]
+    thumbs: npt.NDArray[np.uint8] | None
+    twist_t: I64
+    twist: F64
+    pose_t: I64
+    pose: F64
+    cup_t: I64
+    cup: F64
+    goal: GoalSpec | None
+    rate_hz: float | None
+    demos: list[Demo]
+    frame_demo: I64
+    edits: DemoEdits = field(default_factory=DemoEdits)
+    demos_recorded: int = 0
+    findings: list[Finding] = field(default_factory=list)
+    pair_twists: bool = True
+    recorded: list[tuple[int, int]] = field(default_factory=list)
+
+    def seconds(self, stamp: int) -> float:
+        """A stamp as seconds after the input's first [s]."""
+        return (int(stamp) - self.t0) / 1e9
+
+
+def _hash(data: bytes) -> int:
+    return int.from_bytes(hashlib.blake2b(data, digest_size=8).digest(), "little")
+
+
+def _thumb(data: bytes) -> npt.NDArray[np.uint8] | None:
+    # JPEG decodes at 1/8 scale from the DC coefficients alone: a tenth of a full decode's cost.
+    image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_REDUCED_GRAYSCALE_8)
+    return None if image is None else np.asarray(image, dtype=np.uint8)
+
+
+def _thumbs(images: list[bytes], config: CheckConfig) -> npt.NDArray[np.uint8] | None:
+    if config.frozen_diff <= 0 or not images:
+        return None
+    out = [_thumb(b) for b in images]
+    shape = next((x.shape for x in out if x is not None), None)
+    if shape is None:
+        return None
+    blank = np.zeros(shape, np.uint8)
+    return np.stack([x if x is not None and x.shape == shape else blank for x in out]).astype(np.uint8)
+
+
+def _backwards(name: str, stamps: list[int], t0: int) -> list[Finding]:
+    """Findings for header stamps that go backwards (or repeat, for images) in file order."""
+    s = np.asarray(stamps, dtype=np.int64)
+    d = np.diff(s)
+    out = []
+    back = np.flatnonzero(d < 0)
+    if len(back):
+        k = int(back[0]) + 1
+        out.append(
+            Finding(
+                "stamps_backwards",
+                f"{len(back)} {name} stamps go back in time (first by {-int(d[k - 1]) / 1e6:.1f} ms)",
+                start_s=(int(s[k]) - t0) / 1e9,
+                end_s=(int(s[k - 1]) - t0) / 1e9,
+            )
+        )
+    same = np.flatnonzero(d == 0)
+    if name == "image" and len(same):
+        k = int(same[0]) + 1
+        out.append(
+            Finding(
+                "duplicate_stamps",
+                f"{len(same)} images repeat the stamp before them (the slicer drops them)",
+                start_s=(int(s[k]) - t0) / 1e9,
+            )
+        )
+    return out
+
+
+def _sorted(rows: list[tuple[int, Any]], width: int) -> tuple[I64, F64]:
+    """(stamps, values) of (stamp, values) rows, in stamp order."""
+    t = np.asarray([r[0] for r in rows], dtype=np.int64)
+    order = np.argsort(t, kind="stable")
+    return t[order], np.asarray([r[1] for r in rows], dtype=np.float64).reshape(-1, width)[order]
+
+
+def kept_demos(starts: I64, ends: I64, edits: DemoEdits) -> list[Demo]:
+    """The demos the edits keep, each with its kept window."""
+    out = []
+    for d, (s, e) in enumerate(zip(starts.tolist(), ends.tolist(), strict=True)):
+        if d in edits.dropped:
+            continue
+        lo, hi = edits.trims.get(d, (0.0, (e - s) / 1e9))
+        out.append(Demo(d, s, e, min(s + round(lo * 1e9), e), min(s + round(hi * 1e9), e)))
+    return out
+
+
+def _metadata_findings(stream: McapStream, path: Path) -> list[Finding]:
+    out = []
+    if not stream.state.complete or path.name.endswith(PART_SUFFIX):
+        out.append(
+            Finding(
+                "incomplete",
+                f"the file does not end cleanly ({stream.state.reason}): crashed or truncated; `demotape recover` it",
+            )
+        )
+    if topics.SESSION_METADATA not in stream.metadata:
+        out.append(Finding("no_metadata", f"no {topics.SESSION_METADATA} metadata: not a demotape session"))
+    elif topics.SUMMARY_METADATA not in stream.metadata:
+        out.append(Finding("no_summary", f"no {topics.SUMMARY_METADATA} record: the recording crashed"))
+    return out
+
+
+def read_session(path: Path, config: CheckConfig) -> CheckInput:
+    """Reads a session file for `check`.
+
+    Raises:
+        DatasetError: not a readable MCAP file, no camera images, or a sidecar that cannot be used.
+    """
+    rows: dict[str, list[tuple[int, Any]]] = defaultdict(list)
+    images: list[bytes] = []
+    first = None
+    try:
+        stream = McapStream(path)
+        for m in stream:
+            first = m.log_time if first is None else min(first, m.log_time)
+            if _TOPICS.get(m.topic) != m.schema or m.encoding != "cdr":
+                continue
+            try:
+                msg = deserialize(m.data, m.schema)
+            except RecorderError:
+                continue  # a corrupt message: the slicer skips it too
+            t = stamp_ns(msg, m.log_time)
+            if m.topic == topics.IMAGE.name:
+                images.append(msg.data.tobytes())
+                rows[m.topic].append((t, None))
+            elif m.topic == topics.TELEOP_TWIST.name:
+                v, w = msg.twist.linear, msg.twist.angular
+                rows[m.topic].append((t, (v.x, v.y, v.z, w.x, w.y, w.z)))
+            elif m.topic == topics.RECORDING.name:
+                rows[m.topic].append((t, bool(msg.data)))
+            else:
+                p, q = msg.pose.position, msg.pose.orientation
+                rows[m.topic].append((t, (p.x, p.y, p.z, q.x, q.y, q.z, q.w)))
+    except RecorderError as err:
+        raise DatasetError(str(err)) from err
+    if not images:
+        raise DatasetError(f"{path}: no images on {topics.IMAGE.name}: nothing to check")
+    meta = stream.metadata.get(topics.SESSION_METADATA, {})
+    return _session_input(path, config, stream, meta, rows, images, int(first or 0))
+
+
+def _session_input(
+    path: Path,
+    config: CheckConfig,
+    stream: McapStream,
+    meta: dict[str, str],
+    rows: dict[str, list[tuple[int, Any]]],
+    images: list[bytes],
+    t0: int,
+) -> CheckInput:
+    findings = _metadata_findings(stream, path)
+    names = {topics.IMAGE.name: "image", topics.TELEOP_TWIST.name: "twist", topics.EE_POSE.name: "pose"}
+    for topic, name in names.items():
+        findings += _backwards(name, [t for t, _ in rows[topic]], t0)
+    image_t = np.asarray([t for t, _ in rows[topics.IMAGE.name]], dtype=np.int64)
+    order = np.argsort(image_t, kind="stable")
+    frames = image_t[order]
+    images = [images[i] for i in order]
+    twist_t, twist = _sorted(rows[topics.TELEOP_TWIST.name], 6)
+    pose_t, pose = _sorted(rows[topics.EE_POSE.name], 7)
+    cup_t, cup = _sorted(rows[topics.CUP_POSE.name], 7)
+    button = sorted(rows[topics.RECORDING.name], key=lambda r: r[0])
+    session_id = meta.get("session_id", "")
+    edits = DemoEdits()
+    if session_id:
+        try:
+            edits = load_edits(path, session_id).state()
+        except RecorderError as err:
+            raise DatasetError(str(err)) from err
+    end = max(int(frames[-1]), *(int(r[-1][0]) for r in rows.values() if r))
+    if button:
+        b_t = np.array([t for t, _ in button], dtype=np.int64)
+        b_on = np.array([v for _, v in button], dtype=bool)
+        starts, ends = demo_intervals(b_t, b_on, end)
+        frame_demo = apply_edits(frames, demo_at(frames, b_t, b_on), starts, edits)
+    else:
+        starts = ends = np.zeros(0, np.int64)
+        frame_demo = np.full(len(frames), -1, dtype=np.int64)
+    return CheckInput(
+        path=path,
+        kind="session",
+        session_id=session_id or path.name,
+        t0=t0,
+        frames=frames,
+        hashes=np.array([_hash(b) for b in images], dtype=np.uint64),
+        thumbs=_thumbs(images, config),
+        twist_t=twist_t,
+        twist=twist,
+        pose_t=pose_t,
+        pose=pose,
+        cup_t=cup_t,
+        cup=cup[:, :3],
+        goal=_goal(meta),
+        rate_hz=_rate(meta),
+        demos=kept_demos(starts, ends, edits),
+        frame_demo=frame_demo,
+        edits=edits,
+        demos_recorded=len(starts),
+        findings=findings,
+        recorded=list(zip(starts.tolist(), ends.tolist(), strict=True)),
+    )
+
+
+def _goal(meta: dict[str, str]) -> GoalSpec | None:
+    try:
+        return GoalSpec(**json.loads(meta["goal"])) if "goal" in meta else None
+    except (ValueError, TypeError):
+        return None
+
+
+def _rate(meta: dict[str, str]) -> float | None:
+    try:
+        rate = float(json.loads(meta["rates"])["camera_hz"]) if "rates" in meta else None
+    except (ValueError, TypeError, KeyError):
+        return None
+    return rate if rate is not None and rate > 0 else None
+
+
+def read_shard(path: Path, config: CheckConfig) -> list[CheckInput]:
+    """A shard's rows for `check`, one input per source session (its demos are the rows' demos).
+
+    Raises:
+        DatasetError: not a shard (a manifest that does not read); files that do not match the manifest are a
+            finding, not an error.
+    """
+    from .shard import Shard
+
+    shard = Shard(path)
+    problems = []
+    try:
+        shard.verify()
+    except DatasetError as err:
+        problems.append(Finding("shard_files", f"files do not match the manifest: {err}"))
+        return [_empty_shard_input(path, problems)]
+    columns = ["stamp_ns", "session_id", "demo_index", "image", "vx", "vy", "vz", "wx", "wy", "wz"]
+    columns += ["pose_x", "pose_y", "pose_z", "pose_qx", "pose_qy", "pose_qz", "pose_qw"]
+    table = shard.table(columns)
+    sids = np.array(table.column("session_id").to_pylist())
+    stamps_all = table.column("stamp_ns").to_numpy().astype(np.int64)
+    fps = shard.manifest.get("config", {}).get("fps")
+    out = []
+    for sid in dict.fromkeys(sids.tolist()):
+        rows = np.flatnonzero(sids == sid)
+        stored = stamps_all[rows]
+        findings = list(problems) + _backwards("image", stored.tolist(), int(stored.min()))
+        rows = rows[np.argsort(stored, kind="stable")]
+        t = stamps_all[rows]
+        demo = table.column("demo_index").to_numpy()[rows].astype(np.int64)
+        images = [table.column("image")[int(r)].as_py() for r in rows]
+        twist = np.stack([table.column(c).to_numpy()[rows] for c in columns[4:10]], axis=1).astype(np.float64)
+        pose = np.stack([table.column(c).to_numpy()[rows] for c in columns[10:]], axis=1).astype(np.float64)
+        period = int(np.median(np.diff(t))) if len(t) > 1 else 0
+        demos = [
+            Demo(
+                int(d),
+                int(t[demo == d][0]),
+                int(t[demo == d][-1]) + period,
+                int(t[demo == d][0]),
+                int(t[demo == d][-1]) + period,
+            )
+            for d in dict.fromkeys(demo.tolist())
+        ]
+        out.append(
+            CheckInput(
+                path,
+                "shard",
+                str(sid),
+                int(t[0]),
+                t,
+                np.array([_hash(b) for b in images], dtype=np.uint64),
+                _thumbs(images, config),
+                t,
+                twist,
+                t,
+                pose,
+                np.zeros(0, np.int64),
+                np.zeros((0, 3)),
+                None,
+                float(fps) if fps else None,
+                demos,
+                demo,
+                demos_recorded=len(demos),
+                findings=findings,
+                pair_twists=False,
+                recorded=[(d.start_ns, d.end_ns) for d in demos],
+            )
+        )
+    return out or [_empty_shard_input(path, problems)]
+
+
+def _empty_shard_input(path: Path, findings: list[Finding]) -> CheckInput:
+    none = np.zeros(0, np.int64)
+    return CheckInput(
+        path,
+        "shard",
+        path.name,
+        0,
+        none,
+        np.zeros(0, np.uint64),
+        None,
+        none,
+        np.zeros((0, 6)),
+        none,
+        np.zeros((0, 7)),
+        none,
+        np.zeros((0, 3)),
+        None,
+        None,
+        [],
+        none,
+        findings=findings,
+        pair_twists=False,
+    )
