@@ -132,6 +132,10 @@ class LiveView:
                 twist_path(axis, source), indexes=times, columns=rr.Scalars.columns(scalars=values[:, k])
             )
 
+    def warn(self, line: str) -> None:
+        """Shows a warning (the camera monitor's: a rate drop, a freeze) in the events panel, at once."""
+        self.rec.log("events/camera", self._rr.TextLog(line, level="WARN"))
+
     def close(self) -> None:
         """Sends what is buffered and flushes (a served stream stays up until the process exits)."""
         self.flush_batch()

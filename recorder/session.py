@@ -25,12 +25,12 @@ from demotape.robot import (
 )
 
 from .config import RecordConfig
+from .discard import DiscardingSource, KeyPresses
 from .errors import RecorderError
 from .loop import LoopConfig, run_session
-from .topics import SIM_TELEOP_TOPICS
+from .topics import SESSION_METADATA, SIM_TELEOP_TOPICS
 
 FORMAT_VERSION = 1
-SESSION_METADATA = "demotape.session"
 
 
 class RecordResult(NamedTuple):
@@ -42,6 +42,7 @@ class RecordResult(NamedTuple):
     recorded_s: float
     duration_s: float
     interrupted: bool
+    discarded: tuple[int, ...] = ()  # demos dropped with the discard key (in the edits sidecar)
 
 
 def session_filename(kind: str, started: datetime, session_id: str) -> str:
@@ -124,12 +125,15 @@ def _session_metadata(
     return meta
 
 
-def record_session(config: RecordConfig, progress: Callable[[int, int], None] | None = None) -> RecordResult:
+def record_session(
+    config: RecordConfig, progress: Callable[[int, int], None] | None = None, keys: KeyPresses | None = None
+) -> RecordResult:
     """Records one scripted-teacher teleop session in the sim.
 
     Args:
         config: what to record.
         progress: called as progress(ticks_done, ticks_total) every few ticks.
+        keys: a terminal's discard keys (a person watching drops the latest demo), or None.
 
     Returns:
         The file written and its counts. A KeyboardInterrupt ends the session early: what was captured is
@@ -154,9 +158,10 @@ def record_session(config: RecordConfig, progress: Callable[[int, int], None] | 
         path = config.out_dir / session_filename("teleop", started, session_id)
         metadata = {SESSION_METADATA: _session_metadata(config, sim, teacher, session_id, started)}
         attachments = [("world.xml", "application/xml", sim.mjcf.encode())]
+        source = DiscardingSource(TeacherSource(teacher), path, session_id, keys)
         done = run_session(
             sim,
-            TeacherSource(teacher),
+            source,
             workspace,
             path,
             SIM_TELEOP_TOPICS,
@@ -180,4 +185,5 @@ def record_session(config: RecordConfig, progress: Callable[[int, int], None] | 
         done.stats.recorded_ticks / rate,
         done.frames / rate,
         done.stats.interrupted,
+        tuple(source.discarded),
     )

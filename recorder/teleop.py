@@ -21,8 +21,10 @@ from demotape.robot.gamepad import InputDevice
 from demotape.robot.input_mapping import DEVICE_NAMES, load_mapping
 
 from .config import MAX_MINUTES, TeleopConfig
+from .discard import DiscardingSource, KeyPresses
 from .errors import RecorderError
 from .loop import LoopConfig, LoopStats, run_session
+from .monitor import CameraMonitor, chain
 from .session import SESSION_METADATA, robot_session_metadata, session_filename, sim_cup, sim_session_metadata
 from .tick import TickObserver
 from .topics import SIM_TELEOP_TOPICS, TELEOP_TOPICS
@@ -38,6 +40,8 @@ class TeleopResult(NamedTuple):
     duration_s: float
     interrupted: bool
     stats: LoopStats
+    discarded: tuple[int, ...] = ()  # demos dropped with the discard button or key (in the edits sidecar)
+    warnings: tuple[tuple[int, str], ...] = ()  # the live camera warnings given: (tick stamp [ns], line)
 
 
 def open_device(kind: str, name: str = "", require: bool = True) -> InputDevice:
@@ -59,6 +63,8 @@ def teleop_session(
     robot: Robot | None = None,
     observer: TickObserver | None = None,
     progress: Callable[[int, int], None] | None = None,
+    keys: KeyPresses | None = None,
+    warn: Callable[[str], None] | None = None,
 ) -> TeleopResult:
     """Records one teleop session driven by a person's device.
 
@@ -68,6 +74,8 @@ def teleop_session(
         robot: the backend (None: the sim, which this function also closes).
         observer: a live view, called on the writer thread with each tick (see TickWriter).
         progress: called as progress(ticks_done, ticks_total) every 30 ticks.
+        keys: the terminal's discard keys (besides the mapping's discard button), or None.
+        warn: receives the live camera warnings (rate below the configured one, frozen frames), or None.
 
     Raises:
         RecorderError / RobotError: a bad mapping, a missing device, an unwritable output.
@@ -79,7 +87,7 @@ def teleop_session(
     except OSError as err:
         raise RecorderError(f"cannot create output directory {config.out_dir}: {err.strerror}") from None
     device = device or open_device(config.device, config.device_name)
-    source = DeviceSource(device, mapping)
+    source = DeviceSource(device, mapping, discard=True)
     own_robot = robot is None
     sim = SimRobot(SimConfig(config.camera_size, config.camera_size), start_ns=time.time_ns()) if own_robot else None
     bot: Robot = sim if sim is not None else robot
@@ -89,6 +97,8 @@ def teleop_session(
     operator = {"device": config.device, "name": device.name, "mapping": mapping.to_dict()}
     minutes = config.minutes if config.minutes is not None else MAX_MINUTES
     loop = LoopConfig(round(minutes * 60.0 * bot.rate_hz), realtime=config.realtime and sim is not None)
+    discarding = DiscardingSource(source, path, session_id, keys)
+    monitor = CameraMonitor(bot.rate_hz, warn) if warn is not None else None
     try:
         if sim is not None:
             meta = sim_session_metadata("teleop", sim, session_id, started, 0, workspace, GoalSpec())
@@ -100,7 +110,7 @@ def teleop_session(
         meta.update(task=config.task, operator=json.dumps(operator), teleop_config=json.dumps(config.to_dict()))
         done = run_session(
             bot,
-            source,
+            discarding,
             workspace,
             path,
             topics,
@@ -108,7 +118,7 @@ def teleop_session(
             loop,
             attachments=attachments,
             jpeg_quality=config.jpeg_quality,
-            observer=observer,
+            observer=chain(monitor, observer),
             cup=cup,
             progress=progress,
             summary=lambda _: {"demos": str(source.demos_started)},
@@ -126,4 +136,6 @@ def teleop_session(
         done.stats.ticks / rate,
         done.stats.interrupted,
         done.stats,
+        tuple(discarding.discarded),
+        tuple(monitor.warnings) if monitor is not None else (),
     )

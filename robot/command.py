@@ -22,6 +22,8 @@ class Command(NamedTuple):
         policy: the network's output, recorded on /policy/twist; None when no policy runs.
         takeover: the operator's twist replaces the policy's this tick (HG-DAgger intervention).
         disturbance: an unrecorded push added to the applied twist (DART noise during scripted demos).
+        discard: the operator asked to discard the latest demonstration this tick (the discard button); the
+            recorder marks it dropped in the session's edits (it stays in the file).
     """
 
     teleop: Twist = Twist()
@@ -29,6 +31,7 @@ class Command(NamedTuple):
     policy: Twist | None = None
     takeover: bool = False
     disturbance: Twist = Twist()
+    discard: bool = False
 
     def drive(self) -> Twist:
         """The twist the source asks the arm to move by, before the safety term: the policy's unless the

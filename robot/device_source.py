@@ -5,6 +5,8 @@ Rules (docs/teleop.md):
 - `deadman`, where mapped, must be held for any motion: released, the twist is zero (the demo state stays);
 - `speed_up` / `speed_down` scale the full-stick speeds by the mapping's step within its range;
 - `takeover` held marks the command as the operator's (deploy with an operator at the controls);
+- `discard` (teleop, `discard=True`) asks for the latest demonstration to be dropped: a demo in progress
+  ends there, and the command carries `discard` for the recorder to mark it in the session's edits;
 - a device that disappears commands zero twist at once and ends a demonstration in progress (the session
   keeps recording); it is picked up again when it returns. Both are recorded as events.
 """
@@ -24,9 +26,16 @@ class DeviceSource:
         device: the device (`Gamepad`, `SpaceMouse`, or any `InputDevice`).
         mapping: its mapping; None is the shipped default for `mapping_device`.
         mapping_device: "gamepad" or "spacemouse" (which default mapping to load).
+        discard: the discard button acts (teleop; off in deploy, where it may share the takeover button).
     """
 
-    def __init__(self, device: InputDevice, mapping: Mapping | None = None, mapping_device: str = "gamepad") -> None:
+    def __init__(
+        self,
+        device: InputDevice,
+        mapping: Mapping | None = None,
+        mapping_device: str = "gamepad",
+        discard: bool = False,
+    ) -> None:
         self.device = device
         self.mapping = mapping or load_mapping(mapping_device)
         self.scale = self.mapping.scale
@@ -34,6 +43,7 @@ class DeviceSource:
         self.takeover = False
         self.connected = True
         self.demos_started = 0
+        self.discard = discard
         self._pressed: dict[str, bool] = {}
         self._events: list[Event] = []
         self.last_state: DeviceState | None = None
@@ -78,6 +88,10 @@ class DeviceSource:
             self.recording = not self.recording
             self.demos_started += self.recording
             self._events.append(Event("demo_start" if self.recording else "demo_end", "record button"))
+        discard = self.discard and self._edge(state, "discard")
+        if discard and self.recording:
+            self.recording = False
+            self._events.append(Event("demo_end", "demonstration ended: discard button"))
         lo, hi = self.mapping.scale_range
         if self._edge(state, "speed_up"):
             self.scale = min(hi, self.scale * self.mapping.step)
@@ -88,7 +102,7 @@ class DeviceSource:
         self.takeover = self._held(state, "takeover")
         live = not self.mapping.buttons.get("deadman") or self._held(state, "deadman")
         twist = self.mapping.twist(state.axes, state.buttons, self.scale) if live else Twist()
-        return Command(twist, self.recording, takeover=self.takeover)
+        return Command(twist, self.recording, takeover=self.takeover, discard=discard)
 
     def _seed_buttons(self, state: DeviceState) -> None:
         for function in self.mapping.buttons:

@@ -5,7 +5,9 @@ module). Each twist component (vx vy vz wx wy wz, end-effector frame) is driven 
 second axis (the two triggers), or by a pair of buttons; each has a sign, a deadzone and an expo curve. Full
 stick is the `[speed]` section's speed times the current speed scale. The buttons: `record` (press toggles
 the demo, as the paper's operator did), `deadman` (while released: zero twist; "" for none), `takeover`
-(held: the operator drives instead of the policy), `speed_up` / `speed_down` (scale the speeds by `step`).
+(held: the operator drives instead of the policy), `speed_up` / `speed_down` (scale the speeds by `step`),
+`discard` (teleop: drop the latest demonstration; it may share a button with `takeover`, which acts only in
+deploy --takeover).
 """
 
 from __future__ import annotations
@@ -23,7 +25,9 @@ from .errors import RobotError
 from .types import TWIST_AXES, Twist
 
 COMPONENTS = TWIST_AXES  # a mapping drives the twist axes by name
-FUNCTIONS = ("record", "deadman", "takeover", "speed_up", "speed_down")
+FUNCTIONS = ("record", "deadman", "takeover", "speed_up", "speed_down", "discard")
+# Functions that never act in the same session may share a button: discard in teleop, takeover in deploy.
+_SHARED = frozenset({"buttons.takeover", "buttons.discard"})
 
 # SDL GameController names (SDL_GameControllerGetStringForAxis / ...ForButton), and a SpaceMouse's.
 GAMEPAD_AXES = ("leftx", "lefty", "rightx", "righty", "lefttrigger", "righttrigger")
@@ -246,7 +250,7 @@ def _parse(raw: dict[str, Any], device: str, where: str) -> Mapping:
     used = [(f"buttons.{f}", b) for f, b in buttons.items() if b]
     used += [(f"axes.{c}.buttons", b) for c, m in zip(COMPONENTS, components, strict=True) for b in m.buttons if b]
     for key, button in used:
-        if button in claimed:
+        if button in claimed and {key, claimed[button]} != _SHARED:
             raise _fail(where, key, f"button {button!r} is already used by {claimed[button]}")
         claimed[button] = key
     speed = raw.get("speed", {})

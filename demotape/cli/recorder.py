@@ -142,7 +142,23 @@ def print_session(result: Any, interrupted: str) -> None:
         f"{result.recorded_s:.1f} s recorded" + (interrupted if result.interrupted else ""),
         file=sys.stderr,
     )
+    if result.discarded:
+        print(
+            f"discarded demos {', '.join(map(str, result.discarded))} (kept in the file, dropped in its "
+            "edits: `demotape demos` lists them, `demotape demos keep` restores them)",
+            file=sys.stderr,
+        )
     print(result.path)
+
+
+def terminal_keys() -> Any:
+    """The discard keys (Backspace or d) of the terminal, when stdin is one; None otherwise."""
+    if not sys.stdin.isatty():
+        return None
+    from demotape.recorder.discard import KeyPresses
+
+    print("press Backspace (or d) to discard the latest demonstration", file=sys.stderr)
+    return KeyPresses()
 
 
 def _record(args: argparse.Namespace) -> int:
@@ -150,14 +166,19 @@ def _record(args: argparse.Namespace) -> int:
     from demotape.recorder import record_session
 
     config = RecordConfig(**values(args, RecordConfig), teacher=TeacherConfig(**values(args, TeacherConfig)))
-    with progress_bar("recording", unit="s", scale=1 / 30, enabled=not args.quiet) as update:
-        result = record_session(config, progress=update)
+    keys = terminal_keys()
+    try:
+        with progress_bar("recording", unit="s", scale=1 / 30, enabled=not args.quiet) as update:
+            result = record_session(config, progress=update, keys=keys)
+    finally:
+        if keys is not None:
+            keys.close()
     print_session(result, " (interrupted)")
     return 130 if result.interrupted else 0
 
 
 def _teleop(args: argparse.Namespace) -> int:
-    from demotape._console import progress_bar
+    from demotape._console import progress_bar, warn_line
     from demotape.recorder.teleop import teleop_session
     from demotape.robot import open_robot, workspace_path
 
@@ -166,12 +187,22 @@ def _teleop(args: argparse.Namespace) -> int:
     workspace = workspace_path(arm.robot, arm.robot_config, given["workspace"], arm.camera)
     config = TeleopConfig(**{**given, "workspace": workspace})
     robot = None if arm.robot == "sim" else open_robot(arm.robot, arm.robot_config, arm.camera)
+    keys = None
     try:
         view = live_view(args, "teleop", workspace)
         print("press the record button to start a demonstration, Ctrl-C to end the session", file=sys.stderr)
+        keys = terminal_keys()
+
+        def warn(line: str) -> None:
+            warn_line(line)
+            if view is not None:
+                view.warn(line)
+
         with progress_bar("teleop", unit="s", scale=1 / 30, enabled=config.minutes is not None) as update:
-            result = teleop_session(config, robot=robot, observer=view, progress=update)
+            result = teleop_session(config, robot=robot, observer=view, progress=update, keys=keys, warn=warn)
     finally:
+        if keys is not None:
+            keys.close()
         if robot is not None:  # speedStop and the script's stop, also after Ctrl-C and SIGTERM
             robot.close()
     if view is not None:
@@ -197,7 +228,8 @@ def _recover(args: argparse.Namespace) -> int:
 
     report = recover(args.file, args.output or default_output(args.file), force=args.force)
     if args.json:
-        print(json.dumps({**report._asdict(), "output": str(report.output)}, indent=2))
+        edits = None if report.edits is None else str(report.edits)
+        print(json.dumps({**report._asdict(), "output": str(report.output), "edits": edits}, indent=2))
         return 0
     where = (
         "source was complete" if report.source_complete else f"source broke at byte {report.broke_at}: {report.reason}"
@@ -207,5 +239,7 @@ def _recover(args: argparse.Namespace) -> int:
         print(f"  {topic}: {n}", file=sys.stderr)
     if report.dropped:
         print(f"  dropped {report.dropped} messages of undefined channels", file=sys.stderr)
+    if report.edits is not None:
+        print(f"  demo edits: {report.edits}", file=sys.stderr)
     print(report.output)
     return 0

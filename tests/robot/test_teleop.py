@@ -226,3 +226,137 @@ def test_bad_mappings_name_the_file_and_key(tmp_path: Path, text: str, message: 
 def test_a_device_that_is_not_there_is_one_line() -> None:
     with pytest.raises(RobotError, match=r"no gamepad matching 'Nonexistent Pad 9000' is attached"):
         Gamepad("Nonexistent Pad 9000")
+
+
+DISCARD_SCRIPT: dict[int, list[tuple[Any, ...]]] = {
+    5: [("button", "a", True)],  # demo 0 starts
+    6: [("button", "a", False)],
+    15: [("button", "y", True)],  # discard while it records: it ends here and is dropped
+    16: [("button", "y", False)],
+    25: [("button", "a", True)],  # demo 1, kept
+    26: [("button", "a", False)],
+    40: [("button", "a", True)],
+    41: [("button", "a", False)],
+    45: [("button", "a", True)],  # demo 2, ended, then discarded
+    46: [("button", "a", False)],
+    55: [("button", "a", True)],
+    56: [("button", "a", False)],
+    57: [("button", "y", True)],
+    58: [("button", "y", False), ("button", "y", True)],  # SDL sees the release and a second press
+}
+
+
+def test_the_discard_button_drops_the_latest_demo_and_keeps_it_in_the_file(tmp_path: Path) -> None:
+    from demotape.recorder.curate import session_demos
+    from demotape.recorder.edits import load_edits
+
+    pad = ScriptedPad(DISCARD_SCRIPT)
+    config = TeleopConfig(out_dir=tmp_path, minutes=60 / 30 / 60, realtime=False, camera_size=64)
+    result = teleop_session(config, device=pad)
+    assert result.discarded == (0, 2)
+    demos = session_demos(result.path)
+    assert len(demos.starts) == 3  # every demo is still in the recording
+    log = load_edits(result.path, demos.session_id)
+    assert log.state().dropped == {0, 2} and {e.by for e in log.edits} == {"discard button"}
+    msgs = read_topics(result.path)
+    stamps = [t for t, _ in msgs[topics.TELEOP_TWIST.name]]
+    events = [(stamps.index(t), json.loads(m.data)["kind"]) for t, m in msgs[topics.EVENTS.name]]
+    assert (15, "demo_discarded") in events and (57, "demo_discarded") in events
+    assert (15, "demo_end") in events
+    (summary,) = slice_sessions(SliceConfig(inputs=(result.path,), out_dir=tmp_path, minutes=(0.5,), val_fraction=0))
+    assert (summary.images, summary.demos) == (15, 1)  # demo 1's 15 frames only
+
+
+class _Keys:
+    """Discard keys pressed on the given calls (one call a tick)."""
+
+    def __init__(self, at: set[int]) -> None:
+        self.at, self.calls = at, 0
+
+    def pressed(self) -> bool:
+        self.calls += 1
+        return self.calls - 1 in self.at
+
+
+def test_a_discard_key_drops_the_scripted_teachers_latest_demo(tmp_path: Path) -> None:
+    from demotape.recorder import RecordConfig, record_session
+    from demotape.recorder.curate import session_demos
+    from demotape.recorder.edits import load_edits
+
+    result = record_session(RecordConfig(out_dir=tmp_path, minutes=20 / 60, camera_size=64, seed=1), keys=_Keys({599}))  # type: ignore[arg-type]
+    demos = session_demos(result.path)
+    latest = len(demos.starts) - 1
+    assert latest >= 0 and result.discarded == (latest,)
+    (edit,) = load_edits(result.path, demos.session_id).edits
+    assert (edit.op, edit.demos, edit.by) == ("drop", (latest,), "discard key")
+
+
+def test_key_presses_read_a_terminal_s_discard_keys() -> None:
+    import os
+    import time
+
+    from demotape.recorder.discard import KeyPresses
+
+    read, write = os.pipe()
+    keys = KeyPresses(read)
+    try:
+        assert not keys.pressed()
+        os.write(write, b"xd")
+        deadline = time.monotonic() + 2.0
+        while not keys.pressed():
+            assert time.monotonic() < deadline
+            time.sleep(0.01)
+        assert not keys.pressed()
+    finally:
+        keys.close()
+        os.close(write)
+        os.close(read)
+
+
+class FaultyCamera:
+    """The sim with a camera that stalls (no new frame: the last one again, with its stamp) for `stall` ticks
+    and then freezes (new stamps, the same image) for `freeze` ticks."""
+
+    def __init__(self, stall: range, freeze: range) -> None:
+        from demotape.robot import SimConfig, SimRobot
+
+        self.sim = SimRobot(SimConfig(64, 64))
+        self.stall, self.freeze = stall, freeze
+        self.k = 0
+        self.last: Any = None
+        self.stamps: dict[int, int] = {}
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.sim, name)
+
+    def observe(self) -> Any:
+        import dataclasses
+
+        obs = self.sim.observe()
+        self.stamps[self.k] = obs.stamp_ns
+        if self.k in self.stall and self.last is not None:
+            obs = self.last
+        elif self.k in self.freeze and self.last is not None:
+            obs = dataclasses.replace(obs, image=self.last.image, jpeg=None)
+        else:
+            self.last = obs
+        if self.k == self.freeze.start:
+            self.last = obs
+        self.k += 1
+        return obs
+
+
+def test_live_warnings_come_within_a_second_of_a_rate_drop_and_a_freeze(tmp_path: Path) -> None:
+    moving = {0: [("button", "rightshoulder", True), ("axis", "leftx", 0.8)], 100: [("axis", "leftx", -0.8)]}
+    camera = FaultyCamera(stall=range(40, 80), freeze=range(110, 150))
+    lines: list[str] = []
+    config = TeleopConfig(out_dir=tmp_path, minutes=180 / 30 / 60, realtime=False, camera_size=64)
+    try:
+        result = teleop_session(config, device=ScriptedPad(moving), robot=camera, warn=lines.append)  # type: ignore[arg-type]
+    finally:
+        camera.sim.close()
+    assert [line for _, line in result.warnings] == lines
+    said = {line.split(" ")[1]: stamp for stamp, line in result.warnings}
+    assert said["at"] - camera.stamps[40] <= 1_000_000_000  # "camera at N Hz, below the configured 30 Hz"
+    assert said["frozen:"] - camera.stamps[110] <= 1_000_000_000
+    assert any("back at" in line for line in lines) and any("change again" in line for line in lines)
