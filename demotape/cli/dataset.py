@@ -119,7 +119,8 @@ def _register_demos(sub: Any) -> None:
 def default_subcommand(argv: list[str]) -> list[str]:
     """`demotape demos SESSION...` is `demotape demos list SESSION...`."""
     k = next((i for i, a in enumerate(argv) if not a.startswith("-")), None)
-    if k is not None and argv[k] == "demos" and k + 1 < len(argv) and argv[k + 1] not in (*DEMOS_COMMANDS, "-h"):
+    keep = (*DEMOS_COMMANDS, "-h", "--help")
+    if k is not None and argv[k] == "demos" and k + 1 < len(argv) and argv[k + 1] not in keep:
         return [*argv[: k + 1], "list", *argv[k + 1 :]]
     return argv
 
