@@ -45,20 +45,12 @@ def _sample(annotation: Any) -> tuple[str, type | tuple[type, ...]]:
 
 def test_the_commands_users_type_today_are_all_there() -> None:
     expected = {"record", "teleop", "devices", "info", "recover", "slice", "dataset", "dataset info", "train"}
-    expected |= {"dataset export"}
+    expected |= {"dataset export", "check", "demos"}
+    expected |= {f"demos {c}" for c in ("list", "drop", "trim", "keep", "undo")}
     expected |= {"export", "view", "replay", "deploy", "quickstart", "experiment"}
     assert set(COMMANDS) == expected
-    assert set(DERIVED) == {
-        "record",
-        "teleop",
-        "slice",
-        "dataset export",
-        "train",
-        "replay",
-        "deploy",
-        "quickstart",
-        "experiment",
-    }
+    derived = {"record", "teleop", "slice", "dataset export", "train", "replay", "deploy", "quickstart"}
+    assert set(DERIVED) == derived | {"experiment", "check"}
 
 
 @pytest.mark.parametrize("command", sorted(DERIVED))
@@ -100,7 +92,21 @@ def test_correction_weight_is_the_float_its_field_is() -> None:
 
 
 @pytest.mark.parametrize(
-    "command", ["", "record", "teleop", "info", "slice", "dataset export", "train", "replay", "deploy", "experiment"]
+    "command",
+    [
+        "",
+        "record",
+        "teleop",
+        "info",
+        "slice",
+        "dataset export",
+        "train",
+        "replay",
+        "deploy",
+        "experiment",
+        "check",
+        "demos drop",
+    ],
 )
 def test_help_imports_no_heavy_room(command: str) -> None:
     code = (
