@@ -34,6 +34,21 @@ def av_module() -> Any:
     return av
 
 
+def _scheduling() -> tuple[int, Any] | None:
+    """This thread's scheduling policy and priority (None where the OS has no such call)."""
+    if not hasattr(os, "sched_getscheduler"):
+        return None
+    return os.sched_getscheduler(0), os.sched_getparam(0)
+
+
+def _restore(saved: tuple[int, Any] | None) -> None:
+    """Puts this thread back on `saved`'s policy. SVT-AV1, run as root, moves the thread that opens it to
+    SCHED_FIFO 99; left there, every process started afterwards (a Ray worker, a test's subprocess) inherits
+    real-time priority and busy threads starve the machine (the suite hung on it)."""
+    if saved is not None and (os.sched_getscheduler(0), os.sched_getparam(0)) != saved:
+        os.sched_setscheduler(0, saved[0], saved[1])
+
+
 def codec_options(vcodec: str, crf: int) -> dict[str, str]:
     """The encoder options LeRobot 0.7 passes for this codec."""
     options = {"g": str(GOP), "crf": str(crf)}
@@ -61,6 +76,7 @@ class VideoWriter:
         self.path = path
         self.frames = 0
         self._av = av
+        self._sched = _scheduling()
         self._container = av.open(str(path), "w", options={"movflags": "faststart"})
         self._stream = self._container.add_stream(vcodec, rate=fps, options=codec_options(vcodec, crf))
         self._stream.pix_fmt = PIX_FMT
@@ -73,6 +89,7 @@ class VideoWriter:
         if keyframe:
             frame.pict_type = self._av.video.frame.PictureType.I
         self._container.mux(self._stream.encode(frame))
+        _restore(self._sched)  # the encoder starts on the first frame
         self.frames += 1
 
     def bytes_written(self) -> int:
@@ -83,6 +100,7 @@ class VideoWriter:
         """Flushes and closes the file; returns the stream's `video.*` info as LeRobot records it."""
         self._container.mux(self._stream.encode(None))
         self._container.close()
+        _restore(self._sched)
         return {"codec": self._stream.codec_context.codec.canonical_name, "pix_fmt": PIX_FMT}
 
 

@@ -9,7 +9,6 @@ renamed. See docs/dataset.md, "LeRobot".
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import tempfile
 from collections.abc import Callable
@@ -22,6 +21,7 @@ import numpy.typing as npt
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from demotape._io import publish_dir
 from demotape._version import __version__
 
 from . import _lerobot_spec as spec
@@ -248,19 +248,9 @@ def _demotape_json(
 
 def _publish(tmp: Path, final: Path, force: bool) -> None:
     """fsyncs every file of `tmp` and renames it to `final` (replacing it only with `force`)."""
-    for path in sorted(tmp.rglob("*")):
-        if path.is_file():
-            with open(path, "rb") as f:
-                os.fsync(f.fileno())
-    if final.exists():
-        if not force:
-            raise DatasetError(f"{final} exists; pass --force to replace it")
-        old = final.with_name(f".{final.name}.old-{os.getpid()}")
-        os.replace(final, old)
-        os.replace(tmp, final)
-        shutil.rmtree(old)
-    else:
-        os.replace(tmp, final)
+    if final.exists() and not force:
+        raise DatasetError(f"{final} exists; pass --force to replace it")
+    publish_dir(tmp, final)
 
 
 def export_lerobot(config: ExportConfig, progress: Progress | None = None) -> ExportReport:

@@ -316,4 +316,4 @@ def print_check(report: Any) -> None:
         _out.print(table)
     inputs = len(report.inputs)
     verdict = f"{n} findings in {sum(1 for r in report.inputs if r.findings)} of {inputs} inputs" if n else "clean"
-    _err.print(f"check: {verdict} ({inputs} inputs)")
+    _err.print(f"check: {verdict} ({inputs} input{'' if inputs == 1 else 's'})")

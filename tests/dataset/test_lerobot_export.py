@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import os
 import subprocess
 from pathlib import Path
 
@@ -19,6 +20,8 @@ from tests._lerobot import VIDEO
 from tests._rrd import RERUN
 
 KEY = "observation.images.wrist"
+# How this process was scheduled when the tests were collected, before any export ran.
+START = (os.sched_getscheduler(0), os.sched_getparam(0)) if hasattr(os, "sched_getscheduler") else None
 
 
 @pytest.fixture(scope="module")
@@ -202,3 +205,11 @@ def test_rerun_opens_the_export_one_recording_per_episode(
     for store in stores:
         entities = {c.entity_path for c in reader.store(store=store).stream().to_chunks()}
         assert {"/action", "/observation.state", f"/{KEY}"} <= entities
+
+
+@pytest.mark.skipif(not hasattr(os, "sched_getscheduler"), reason="no POSIX scheduling calls here")
+def test_a_video_export_leaves_this_process_s_scheduling_as_it_was(shard: Path, tmp_path: Path) -> None:
+    """SVT-AV1 run as root puts the thread that opens it on SCHED_FIFO 99; every process started after (Ray
+    workers, subprocesses) inherited it and busy ones starved the machine. The export puts it back."""
+    export_lerobot(ExportConfig(shard, tmp_path / "out", "lerobot"))
+    assert (os.sched_getscheduler(0), os.sched_getparam(0)) == START  # also after the module's other exports
