@@ -113,7 +113,10 @@ class Cylinder:
             return r_dir if dr > da else a_dir
         v = max(dr, 0.0) * r_dir + max(da, 0.0) * a_dir
         n = float(np.linalg.norm(v))
-        return v / n if n > 1e-12 else a_dir
+        if n > 1e-12:
+            return v / n
+        # Outside by a rounding error only (on the side wall, 5.6e-17 m): the side it is on, not the axis.
+        return r_dir if dr > da and rn > 1e-12 else a_dir
 
 
 Volume = Sphere | Plane | Cylinder

@@ -44,8 +44,10 @@ def test_zero_inside_and_points_back_inside_outside(ws: Workspace, p: np.ndarray
         return
     v = IDENTITY_DOWN @ twist.linear  # back to the base frame
     assert np.linalg.norm(v) > 0
-    # A small step along the safety velocity gets closer to (or into) the allowed region.
-    step = p + v / np.linalg.norm(v) * min(1e-3, d / 2)
+    # A small step along the safety velocity gets closer to (or into) the allowed region. At least 1 um: a
+    # point on a boundary can be "outside" by rounding alone (5.6e-17 m, found by hypothesis on a fresh
+    # machine), and a step of half that moves nothing in float64.
+    step = p + v / np.linalg.norm(v) * min(1e-3, max(d / 2, 1e-6))
     assert ws.distance(step) < d
 
 
@@ -122,3 +124,13 @@ def test_workspace_file_errors_are_clear(tmp_path: object) -> None:
     path.write_text("[[sphere]]\ncenter = [0, 0, 0]\nradius = -1\n")
     with pytest.raises(RobotError, match="sizes must be > 0"):
         load_workspace(path)
+
+
+def test_a_point_outside_a_cylinder_by_rounding_alone_is_pushed_back_through_its_side() -> None:
+    """Hypothesis found it on a fresh machine: 5.6e-17 m outside the side wall, the push went along the axis."""
+    ws = Workspace((CYL,), gain=1.5, max_linear=10.0)
+    p = np.array([0.1, 0.0, 0.5])
+    assert 0 < ws.distance(p) < 1e-12
+    v = IDENTITY_DOWN @ ws.safety_twist(_pose(p)).linear
+    assert v[0] > 0 and abs(v[2]) <= abs(v[0])
+    assert ws.distance(p + v / np.linalg.norm(v) * 1e-6) < ws.distance(p)
