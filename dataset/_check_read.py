@@ -311,7 +311,7 @@ def _session_input(
 
 def _goal(meta: dict[str, str]) -> GoalSpec | None:
     try:
-        return GoalSpec(**json.loads(meta["goal"])) if "goal" in meta else None
+        return GoalSpec.from_dict(json.loads(meta["goal"])) if "goal" in meta else None
     except (ValueError, TypeError):
         return None
 

@@ -312,7 +312,7 @@ def _goal_distance(c: CheckInput, stamp: int) -> tuple[float, bool] | None:
     if jp < 0 or jc < 0:
         return None
     pose, cup = c.pose[jp], c.cup[jc]
-    distance = float(np.linalg.norm(pose[:3] - c.goal.target(cup)))
+    distance = float(np.linalg.norm(pose[:3] - c.goal.aim(cup)))
     return distance, at_goal(Pose(*(float(x) for x in pose)), cup, c.goal)
 
 

@@ -46,7 +46,9 @@ from demotape.robot import (
 )
 from demotape.robot._geometry import rotvec_to_matrix
 from demotape.robot.gamepad import InputDevice
+from demotape.robot.goal import _clean
 from demotape.robot.takeover import TakeoverRule, TakeoverSource, TeacherTakeover
+from demotape.robot.teacher import start_base
 
 from ._policy import DeployedPolicy, policy_info
 from .config import DeployConfig
@@ -71,10 +73,18 @@ class TrialResult(NamedTuple):
     takeover_s: float = 0.0
 
 
-def _start_rotation(sim: SimRobot, pose: dict[str, Any], jitter: np.ndarray) -> np.ndarray:
-    tilt = np.radians([pose["tilt"][0] + jitter[3], pose["tilt"][1] + jitter[4], 0.0])
-    yaw = np.radians([0.0, 0.0, pose["yaw"] + jitter[5]])
-    return np.asarray(rotvec_to_matrix(tilt) @ rotvec_to_matrix(yaw) @ sim.ee_rotation())
+def _start_pose(sim: SimRobot, goal: GoalSpec, pose: dict[str, Any], jitter: np.ndarray) -> tuple[Any, Any]:
+    """The start position [m] and rotation of a pose: its offset from the goal and its tilt about the goal's
+    x and y (the goal frame), its yaw about the optical axis, from the arm at home (sim) turned onto the view."""
+    frame = goal.frame(sim.cup_position(), sim.cup_yaw())
+    o = np.asarray(pose["offset"], dtype=np.float64)
+    position = goal.aim(sim.cup_position(), sim.cup_yaw()) + (o[0] * frame.u + o[1] * frame.v + o[2] * frame.up)
+    position = position + jitter[:3]
+    tx, ty = math.radians(pose["tilt"][0] + jitter[3]), math.radians(pose["tilt"][1] + jitter[4])
+    tilt = _clean(tx * frame.u + ty * frame.v)
+    yaw = _clean(frame.up * math.radians(pose["yaw"] + jitter[5]))
+    base = start_base(goal, frame, sim.ee_rotation())
+    return position, np.asarray(rotvec_to_matrix(tilt) @ rotvec_to_matrix(yaw) @ base)
 
 
 def _metadata(
@@ -158,9 +168,9 @@ def run_trial(
         ),
         start_ns=time.time_ns(),
     ) as sim:
-        target = goal.target(sim.cup_position()) + np.asarray(pose["offset"]) + jitter[:3]
+        target, rotation = _start_pose(sim, goal, pose, jitter)
         try:
-            sim.set_joints(sim.solve_ik(target, _start_rotation(sim, pose, jitter)))
+            sim.set_joints(sim.solve_ik(target, rotation))
         except RobotError as err:
             raise LabError(f"start pose {pose['name']}: {err}") from None
         path = config.out_dir / session_filename("deploy", started, session_id)

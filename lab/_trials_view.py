@@ -132,9 +132,9 @@ def _log_scene(rr: Any, rec: Any, root: str, cup_xy: tuple[float, float]) -> Non
     rec.log(
         f"{root}/goal",
         rr.Cylinders3D(
-            lengths=[goal.max_height_m - goal.min_height_m],
+            lengths=[goal.max_standoff_m - goal.min_standoff_m],
             radii=[goal.max_offset_m],
-            centers=[[*cup_xy, rim + (goal.min_height_m + goal.max_height_m) / 2]],
+            centers=[[*cup_xy, rim + (goal.min_standoff_m + goal.max_standoff_m) / 2]],
             colors=[(250, 220, 60, 160)],
             fill_mode="majorwireframe",
         ),

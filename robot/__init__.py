@@ -18,6 +18,7 @@ if TYPE_CHECKING:
     from .protocol import Robot
     from .safety import Cylinder, Plane, Sphere, TiltLimit, Workspace, load_workspace
     from .sim import HOME_JOINTS, SimConfig, SimRobot
+    from .task import DEFAULT_TASK, Task, TaskError, builtin_names, load_task, task_from_dict
     from .teacher import Phase, ScriptedTeacher, TeacherAction, TeacherSource
     from .types import TWIST_AXES, ZERO_TWIST, JointState, Observation, Pose, Twist
     from .ur import RtdeLink, UrRobot, connect_rtde
@@ -25,6 +26,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "BACKENDS",
+    "DEFAULT_TASK",
     "CameraConfig",
     "Command",
     "CommandSource",
@@ -50,6 +52,8 @@ __all__ = [
     "SimRobot",
     "Sphere",
     "TWIST_AXES",
+    "Task",
+    "TaskError",
     "TeacherAction",
     "TeacherConfig",
     "TeacherSource",
@@ -60,11 +64,14 @@ __all__ = [
     "Workspace",
     "ZERO_TWIST",
     "at_goal",
+    "builtin_names",
     "connect_rtde",
     "goal_error",
+    "load_task",
     "load_ur_config",
     "load_workspace",
     "open_robot",
+    "task_from_dict",
     "workspace_path",
 ]
 

@@ -1,4 +1,4 @@
-"""The MuJoCo world as MJCF text: a UR5e-like arm from primitive geoms, a table and a cup.
+"""The MuJoCo world as MJCF text: a UR5e-like arm from primitive geoms, a table and a task's objects.
 
 The arm's body frames follow the UR standard Denavit-Hartenberg table (as in MuJoCo Menagerie's UR5e and
 Universal Robots' published parameters), so forward kinematics match a real UR5e: body i+1 sits at
@@ -8,7 +8,11 @@ Tz(d_i) Tx(a_i) Rx(alpha_i) in body i, whose hinge turns about its own z axis.
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, NamedTuple
+
+if TYPE_CHECKING:
+    from .task_spec import Part, SceneObject
 
 
 class DHRow(NamedTuple):
@@ -48,6 +52,7 @@ JOINT_LIMITS: tuple[tuple[float, float], ...] = (
     (-2 * math.pi, 2 * math.pi),
 )
 
+# The cup task's cup (robot/tasks/cup.toml): what the views draw for a session without a task spec.
 CUP_RADIUS_M = 0.04
 CUP_HEIGHT_M = 0.10
 
@@ -93,18 +98,63 @@ def _arm_bodies(fovy_deg: float) -> str:
     return "".join(opening) + flange + "".join(reversed(closing))
 
 
-def world_mjcf(width: int, height: int, fovy_deg: float = 60.0) -> str:
-    """The MJCF of the cup scene.
+def _num(x: float) -> str:
+    """A number as MJCF text: the shortest form that reads back to the same float."""
+    text = repr(float(x))
+    return text[:-2] if text.endswith(".0") else text
+
+
+def _nums(values: Sequence[float]) -> str:
+    return " ".join(_num(v) for v in values)
+
+
+def _geom_size(part: Part) -> str:
+    if part.shape == "box":
+        return _nums([s / 2 for s in part.size])
+    if part.shape == "cylinder":
+        return _nums([part.size[0], part.size[1] / 2])
+    return _nums(part.size)
+
+
+def yaw_quat(yaw_rad: float) -> tuple[float, float, float, float]:
+    """The MJCF (w, x, y, z) quaternion of a turn about the vertical."""
+    return (math.cos(yaw_rad / 2), 0.0, 0.0, math.sin(yaw_rad / 2))
+
+
+def _object_body(obj: SceneObject) -> str:
+    """A scene object as a mocap body (the teacher moves it between demos) of non-colliding geoms."""
+    geoms = []
+    for i, part in enumerate(obj.parts):
+        name = f"{obj.name}_{'body' if i == 0 else part.name}"
+        geoms.append(
+            f'<geom name="{name}" type="{part.shape}" size="{_geom_size(part)}" pos="{_nums(part.center)}" '
+            f'rgba="{_nums(part.rgba)}" contype="0" conaffinity="0"/>'
+        )
+    if obj.mjcf:
+        geoms.append(obj.mjcf.strip())
+    quat = "" if obj.yaw_deg == 0 else f' quat="{_nums(yaw_quat(math.radians(obj.yaw_deg)))}"'
+    inner = "\n      ".join(geoms)
+    return f'    <body name="{obj.name}" mocap="true" pos="{_nums(obj.position)} 0"{quat}>\n      {inner}\n    </body>'
+
+
+def world_mjcf(width: int, height: int, fovy_deg: float = 60.0, objects: Sequence[SceneObject] | None = None) -> str:
+    """The MJCF of a task's scene: the arm, the table, the lights and the task's objects.
 
     Args:
         width: camera width [px].
         height: camera height [px].
         fovy_deg: camera vertical field of view [deg].
+        objects: the scene's objects (default: the cup task's cup).
 
     Returns:
         The MJCF document as a string (also stored in every recording as an attachment).
     """
-    return f"""<mujoco model="demotape_cup_world">
+    if objects is None:
+        from .task import load_task
+
+        objects = load_task("cup").objects
+    bodies = "\n".join(_object_body(o) for o in objects)
+    return f"""<mujoco model="demotape_world">
   <compiler angle="radian"/>
   <option timestep="0.002" gravity="0 0 0"/>
   <visual>
@@ -129,12 +179,7 @@ def world_mjcf(width: int, height: int, fovy_deg: float = 60.0) -> str:
             contype="0" conaffinity="0"/>
       {_arm_bodies(fovy_deg)}
     </body>
-    <body name="cup" mocap="true" pos="0.45 0 0">
-      <geom name="cup_wall" type="cylinder" size="{CUP_RADIUS_M} {CUP_HEIGHT_M / 2}"
-            pos="0 0 {CUP_HEIGHT_M / 2}" rgba="0.85 0.12 0.10 1" contype="0" conaffinity="0"/>
-      <geom name="cup_inside" type="cylinder" size="{CUP_RADIUS_M * 0.8} 0.001"
-            pos="0 0 {CUP_HEIGHT_M + 0.0005}" rgba="0.25 0.05 0.04 1" contype="0" conaffinity="0"/>
-    </body>
+{bodies}
   </worldbody>
 </mujoco>
 """

@@ -1,4 +1,15 @@
-"""The goal test, "the camera is directly above the cup, looking into it": shared by teacher and deploy."""
+"""The goal test of a task, "the camera at this pose relative to the target": shared by teacher and deploy.
+
+A goal is a camera pose in the target object's frame: the camera looks along `view` at `point`, from
+`standoff_m` away (the teacher's aim; anything in [min_standoff_m, max_standoff_m] counts), within
+`max_offset_m` of the line of sight, its optical axis within `max_tilt_deg` of `view`, and, where the task
+says yaw about the optical axis matters (`yaw_axis`), its x axis within `max_yaw_deg` of that direction.
+
+The paper's cup (the default): look straight down into the cup from 25 cm above its rim.
+
+All arithmetic for a target at yaw 0 with a view along a base axis is exact component selection, so the cup
+task measures bit for bit what the original cup-only test measured (tests/robot/test_task_golden.py).
+"""
 
 from __future__ import annotations
 
@@ -9,73 +20,215 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from ._geometry import matrix_from_quat_xyzw
-from ._mjcf import CUP_HEIGHT_M
 from .errors import RobotError
 from .types import FloatArray, Pose
+
+Vec3 = tuple[float, float, float]
+
+# The pre-task sessions' "goal" metadata keys (cup only) and what they are now.
+_LEGACY_KEYS = {
+    "height_m": "standoff_m",
+    "min_height_m": "min_standoff_m",
+    "max_height_m": "max_standoff_m",
+}
+
+
+def _clean(v: FloatArray) -> FloatArray:
+    """`v` with -0.0 made 0.0 (so a product with it never changes a later sum's sign of zero)."""
+    return np.where(v == 0.0, 0.0, v)
+
+
+def _dot(a: FloatArray, b: FloatArray) -> float:
+    """A 3-vector dot product in plain float arithmetic (no fused multiply-add: exact for unit axes)."""
+    return float(a[0]) * float(b[0]) + float(a[1]) * float(b[1]) + float(a[2]) * float(b[2])
+
+
+def yaw_matrix(yaw_rad: float) -> FloatArray:
+    """Rotation about the base z axis (an object standing on the table turned by `yaw_rad`)."""
+    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _turn(yaw_rad: float, v: FloatArray) -> FloatArray:
+    """`v` (object frame) in the base frame of an object at yaw `yaw_rad` (exactly `v` at yaw 0)."""
+    if yaw_rad == 0.0:
+        return np.asarray(v, dtype=np.float64)
+    return np.asarray(yaw_matrix(yaw_rad) @ np.asarray(v, dtype=np.float64))
+
+
+class GoalFrame(NamedTuple):
+    """The goal's geometry in the base frame for a target at one pose.
+
+    Attributes:
+        point: what the camera looks at [m].
+        view: the optical axis at the goal (unit).
+        u: first unit axis across the view (the goal frame's x).
+        v: second unit axis across the view (its y; u, v, up right-handed).
+        up: -view, cleaned of negative zeros (the goal frame's z: back towards the camera).
+        yaw_ref: the camera x axis at the goal when yaw matters, else None.
+    """
+
+    point: FloatArray
+    view: FloatArray
+    u: FloatArray
+    v: FloatArray
+    up: FloatArray
+    yaw_ref: FloatArray | None
+
+
+def _across(view: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Two unit axes across `view`: u from base x (or y when the view is along x), v = up x u."""
+    up = -view
+    seed = np.array([1.0, 0.0, 0.0]) if abs(float(view[0])) < 0.9 else np.array([0.0, 1.0, 0.0])
+    u = seed - _dot(seed, up) * up
+    u = _clean(u / float(np.linalg.norm(u)))
+    v = _clean(np.cross(up, u))
+    return u, v
 
 
 @dataclass(frozen=True)
 class GoalSpec:
-    """Where "above the cup" is and how close counts.
+    """Where the goal is and how close counts (the `[goal]` table of a task spec, docs/tasks.md).
 
     Attributes:
-        height_m: the teacher's target height of the flange above the cup rim [m].
-        max_offset_m: largest horizontal distance from the cup axis [m].
-        min_height_m: lowest flange height above the rim [m].
-        max_height_m: highest flange height above the rim [m].
-        max_tilt_deg: largest angle between the camera axis and straight down [deg].
+        target: the scene object the goal is relative to.
+        point: what the camera looks at, in the target's frame [m] (z up from where it stands).
+        view: the camera's optical axis at the goal, in the target's frame (normalised).
+        standoff_m: the teacher's distance from `point` along the view [m].
+        min_standoff_m: the nearest distance that counts [m].
+        max_standoff_m: the farthest distance that counts [m].
+        max_offset_m: largest distance of the camera from the line of sight through `point` [m].
+        max_tilt_deg: largest angle between the optical axis and `view` [deg].
+        yaw_axis: the camera's x axis at the goal, in the target's frame, when the yaw about the optical
+            axis matters (None: any yaw counts).
+        max_yaw_deg: largest angle between the camera's x axis and `yaw_axis` [deg] (when yaw matters).
+        hold_s: how long the goal must hold to count [s].
+        time_limit_s: a deploy trial's time limit [s].
     """
 
-    height_m: float = 0.25
+    target: str = "cup"
+    point: Vec3 = (0.0, 0.0, 0.10)
+    view: Vec3 = (0.0, 0.0, -1.0)
+    standoff_m: float = 0.25
+    min_standoff_m: float = 0.15
+    max_standoff_m: float = 0.35
     max_offset_m: float = 0.025
-    min_height_m: float = 0.15
-    max_height_m: float = 0.35
     max_tilt_deg: float = 10.0
+    yaw_axis: Vec3 | None = None
+    max_yaw_deg: float = 15.0
+    hold_s: float = 0.4
+    time_limit_s: float = 60.0
 
     def __post_init__(self) -> None:
-        if not 0 < self.min_height_m <= self.height_m <= self.max_height_m:
+        if not 0 < self.min_standoff_m <= self.standoff_m <= self.max_standoff_m:
             raise RobotError(
-                "GoalSpec needs 0 < min_height_m <= height_m <= max_height_m, got "
-                f"{self.min_height_m}, {self.height_m}, {self.max_height_m}"
+                "GoalSpec needs 0 < min_standoff_m <= standoff_m <= max_standoff_m, got "
+                f"{self.min_standoff_m}, {self.standoff_m}, {self.max_standoff_m}"
             )
-        if self.max_offset_m <= 0 or not 0 < self.max_tilt_deg < 90:
-            raise RobotError(f"GoalSpec max_offset_m must be > 0 and max_tilt_deg in (0, 90): {self}")
+        if self.max_offset_m <= 0 or not 0 < self.max_tilt_deg < 90 or not 0 < self.max_yaw_deg < 180:
+            raise RobotError(f"GoalSpec max_offset_m > 0, max_tilt_deg in (0, 90), max_yaw_deg in (0, 180): {self}")
+        norm = math.sqrt(sum(c * c for c in self.view))
+        if not norm > 1e-9:
+            raise RobotError(f"GoalSpec.view must be a non-zero vector, got {self.view}")
+        object.__setattr__(self, "view", tuple(float(c) / norm for c in self.view))
+        if self.yaw_axis is not None:
+            ax = np.asarray(self.yaw_axis, dtype=np.float64)
+            ax = ax - _dot(ax, np.asarray(self.view)) * np.asarray(self.view)
+            if not float(np.linalg.norm(ax)) > 1e-6:
+                raise RobotError(f"GoalSpec.yaw_axis {self.yaw_axis} must not be along the view {self.view}")
+            object.__setattr__(self, "yaw_axis", tuple(float(c) for c in ax / float(np.linalg.norm(ax))))
 
-    def target(self, cup_position: FloatArray) -> FloatArray:
-        """The teacher's target flange position [m] above a cup standing at `cup_position`."""
-        return np.asarray(cup_position, dtype=np.float64) + np.array([0.0, 0.0, CUP_HEIGHT_M + self.height_m])
+    @property
+    def yaw_matters(self) -> bool:
+        """True when the camera's turn about its optical axis is part of the goal."""
+        return self.yaw_axis is not None
+
+    def frame(self, target_position: FloatArray, target_yaw: float = 0.0) -> GoalFrame:
+        """The goal's point and axes in the base frame for a target standing at `target_position` [m],
+        turned by `target_yaw` [rad] about the vertical."""
+        pos = np.asarray(target_position, dtype=np.float64)
+        point = pos + _turn(target_yaw, np.asarray(self.point))
+        view = _turn(target_yaw, np.asarray(self.view))
+        u, v = _across(view)
+        ref = None if self.yaw_axis is None else _turn(target_yaw, np.asarray(self.yaw_axis))
+        return GoalFrame(point, view, u, v, _clean(-view), ref)
+
+    def aim(self, target_position: FloatArray, target_yaw: float = 0.0) -> FloatArray:
+        """The teacher's flange position [m] for a target at `target_position` (and yaw [rad])."""
+        local = np.asarray(self.point) - self.standoff_m * np.asarray(self.view)
+        return np.asarray(target_position, dtype=np.float64) + _turn(target_yaw, local)
+
+    def rotation(self, frame: GoalFrame) -> FloatArray | None:
+        """The goal's full flange rotation (columns x, y, z) when yaw matters, else None (only the view)."""
+        if frame.yaw_ref is None:
+            return None
+        z = frame.view
+        y = np.cross(z, frame.yaw_ref)
+        return np.column_stack([frame.yaw_ref, y / float(np.linalg.norm(y)), z])
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain values, for metadata."""
-        return asdict(self)
+        """Plain values, for metadata (tuples as lists)."""
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
+
+    @classmethod
+    def from_dict(cls, raw: dict[str, Any]) -> GoalSpec:
+        """A goal from `to_dict`'s layout, or from a pre-task session's cup-only "goal" metadata."""
+        known = {f for f in cls.__dataclass_fields__}
+        values: dict[str, Any] = {}
+        for key, value in raw.items():
+            key = _LEGACY_KEYS.get(key, key)
+            if key in known:
+                values[key] = tuple(value) if isinstance(value, list) else value
+        return cls(**values)
 
 
 class GoalError(NamedTuple):
-    """How far a pose is from the goal: horizontal offset [m], height above the rim [m], tilt [deg]."""
+    """How far a pose is from the goal.
+
+    Attributes:
+        offset_m: distance from the line of sight [m] (the cup: horizontal distance from its axis).
+        height_m: distance from the point along the view [m] (the cup: height above its rim).
+        tilt_deg: angle between the optical axis and the view [deg].
+        yaw_deg: angle between the camera's x axis and the goal's (0 when yaw does not matter) [deg].
+    """
 
     offset_m: float
     height_m: float
     tilt_deg: float
+    yaw_deg: float = 0.0
 
 
-def goal_error(pose: Pose, cup_position: FloatArray) -> GoalError:
-    """Measures a flange pose (base frame) against a cup standing at `cup_position` [m]."""
+def goal_error(
+    pose: Pose, target_position: FloatArray, goal: GoalSpec | None = None, target_yaw: float = 0.0
+) -> GoalError:
+    """Measures a flange pose (base frame) against `goal` for a target at `target_position` [m] and yaw [rad]."""
+    goal = goal or GoalSpec()
+    frame = goal.frame(target_position, target_yaw)
     p = pose.position
-    cup = np.asarray(cup_position, dtype=np.float64)
-    axis = matrix_from_quat_xyzw(pose.quat_xyzw)[:, 2]
-    tilt = math.degrees(math.acos(float(np.clip(-axis[2], -1.0, 1.0))))
+    pos = np.asarray(target_position, dtype=np.float64)
+    # (p - position) - point, in this order: the cup's original test computed its height so.
+    d = (np.asarray(p, dtype=np.float64) - pos) - _turn(target_yaw, np.asarray(goal.point))
+    rot = matrix_from_quat_xyzw(pose.quat_xyzw)
+    axis = rot[:, 2]
+    tilt = math.degrees(math.acos(float(np.clip(_dot(axis, frame.view), -1.0, 1.0))))
+    yaw = 0.0
+    if frame.yaw_ref is not None:
+        x = rot[:, 0]
+        yaw = abs(math.degrees(math.atan2(_dot(np.cross(frame.yaw_ref, x), frame.view), _dot(x, frame.yaw_ref))))
     return GoalError(
-        offset_m=float(np.hypot(p[0] - cup[0], p[1] - cup[1])),
-        height_m=float(p[2] - cup[2] - CUP_HEIGHT_M),
+        offset_m=float(np.hypot(_dot(d, frame.u), _dot(d, frame.v))),
+        height_m=-_dot(d, frame.view),
         tilt_deg=tilt,
+        yaw_deg=yaw,
     )
 
 
-def at_goal(pose: Pose, cup_position: FloatArray, spec: GoalSpec) -> bool:
-    """True when the camera is directly above the cup, looking into it, within `spec`'s tolerances."""
-    err = goal_error(pose, cup_position)
+def at_goal(pose: Pose, target_position: FloatArray, spec: GoalSpec, target_yaw: float = 0.0) -> bool:
+    """True when the camera is at `spec`'s goal within its tolerances."""
+    err = goal_error(pose, target_position, spec, target_yaw)
     return (
         err.offset_m <= spec.max_offset_m
-        and spec.min_height_m <= err.height_m <= spec.max_height_m
+        and spec.min_standoff_m <= err.height_m <= spec.max_standoff_m
         and err.tilt_deg <= spec.max_tilt_deg
+        and (not spec.yaw_matters or err.yaw_deg <= spec.max_yaw_deg)
     )

@@ -124,17 +124,22 @@ Volume = Sphere | Plane | Cylinder
 
 @dataclass(frozen=True)
 class TiltLimit:
-    """Bounds the angle between the camera axis (flange +z) and straight down.
+    """Bounds the angle between the camera axis (flange +z) and a direction (straight down by default).
 
     Attributes:
         max_deg: largest allowed tilt [deg].
         gain: angular safety speed per radian beyond the limit [1/s].
         max_angular: cap on the angular safety speed [rad/s].
+        axis: the direction the camera axis is held near (unit; a side-view task's view, say).
     """
 
     max_deg: float = 45.0
     gain: float = 2.0
     max_angular: float = 0.8
+    axis: tuple[float, float, float] = (0.0, 0.0, -1.0)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "axis", tuple(float(v) for v in _unit(self.axis, "tilt.axis")))
 
 
 @dataclass(frozen=True)
@@ -194,7 +199,7 @@ class Workspace:
         """Safety angular velocity [rad/s] in the base frame for a flange rotation (zero within the tilt)."""
         if self.tilt is None:
             return np.zeros(3)
-        rotvec = rotation_between(rot[:, 2], DOWN)
+        rotvec = rotation_between(rot[:, 2], np.asarray(self.tilt.axis))
         excess = float(np.linalg.norm(rotvec)) - math.radians(self.tilt.max_deg)
         if excess <= 0:
             return np.zeros(3)
@@ -223,7 +228,9 @@ class Workspace:
             if items:
                 out[kind] = [{k: list(x) if isinstance(x, tuple) else x for k, x in i.items()} for i in items]
         if self.tilt is not None:
-            out["tilt"] = asdict(self.tilt)
+            out["tilt"] = {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self.tilt).items()}
+            if self.tilt.axis == TiltLimit().axis:
+                del out["tilt"]["axis"]  # straight down: the layout sessions had before tilt axes
         return out
 
     @classmethod

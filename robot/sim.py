@@ -4,15 +4,16 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from types import TracebackType
 from typing import Any
 
 import numpy as np
 
 from ._geometry import quat_xyzw_from_matrix
-from ._mjcf import JOINT_LIMITS, JOINT_NAMES, world_mjcf
+from ._mjcf import JOINT_LIMITS, JOINT_NAMES, world_mjcf, yaw_quat
 from .errors import RobotError
+from .task import Task, load_task
 from .types import FloatArray, JointState, Observation, Pose, Twist, clamp_twist
 
 # The UR "home" with the camera looking straight down about 0.49 m above the table.
@@ -32,7 +33,8 @@ class SimConfig:
         damping: damped-least-squares damping [m or rad] of the differential IK.
         max_linear_speed: end-effector linear speed limit [m/s] applied to every command.
         max_angular_speed: end-effector angular speed limit [rad/s] applied to every command.
-        cup_xy: initial cup position on the table [m], base frame.
+        cup_xy: initial position of the task's target object on the table [m], base frame (None: where the
+            task's scene puts it).
         home_joints: initial joint positions [rad].
     """
 
@@ -44,7 +46,7 @@ class SimConfig:
     damping: float = 0.04
     max_linear_speed: float = 0.25
     max_angular_speed: float = 1.0
-    cup_xy: tuple[float, float] = (0.45, 0.0)
+    cup_xy: tuple[float, float] | None = None
     home_joints: tuple[float, ...] = field(default=HOME_JOINTS)
 
     def __post_init__(self) -> None:
@@ -69,6 +71,14 @@ class SimConfig:
         """The config as plain JSON-able values."""
         return asdict(self)
 
+    def resolved(self, task: Task) -> SimConfig:
+        """This config with the task's defaults filled in (the target's position, the task's home)."""
+        cup = self.cup_xy if self.cup_xy is not None else tuple(task.target.position)
+        home = (
+            task.home_joints if task.home_joints is not None and self.home_joints == HOME_JOINTS else self.home_joints
+        )
+        return replace(self, cup_xy=(float(cup[0]), float(cup[1])), home_joints=tuple(home))
+
 
 # EGL renders offscreen without a display; MuJoCo reads the choice when it is first imported, so it is made
 # when this module is imported (a user's own MUJOCO_GL wins).
@@ -87,19 +97,27 @@ class SimRobot:
 
     The world is kinematic: a commanded twist becomes joint velocities through damped-least-squares
     differential IK, clamped to the joint speed and position limits, integrated over one control period.
-    The session clock starts at `start_ns` and advances exactly one period per `command`.
+    The session clock starts at `start_ns` and advances exactly one period per `command`. The scene is the
+    task's (default: the cup task); every scene object is a mocap body the teacher may move.
     """
 
-    def __init__(self, config: SimConfig | None = None, start_ns: int = 0) -> None:
-        self.config = config or SimConfig()
+    def __init__(self, config: SimConfig | None = None, start_ns: int = 0, task: Task | None = None) -> None:
+        self.task = task or load_task()
+        if not self.task.sim:
+            raise RobotError(f"task {self.task.name} has no sim scene (sim = false): run it on a real arm")
+        self.config = (config or SimConfig()).resolved(self.task)
         mujoco = _import_mujoco()
         self._mj = mujoco
-        self.mjcf = world_mjcf(self.config.camera_width, self.config.camera_height, self.config.fovy_deg)
+        self.mjcf = world_mjcf(
+            self.config.camera_width, self.config.camera_height, self.config.fovy_deg, self.task.objects
+        )
         self.model = mujoco.MjModel.from_xml_string(self.mjcf)
         self.data = mujoco.MjData(self.model)
         self._site = self.model.site("flange").id
         self._camera = self.model.camera("eye_in_hand").id
-        self._cup_mocap = int(self.model.body("cup").mocapid[0])
+        self._mocap = {o.name: int(self.model.body(o.name).mocapid[0]) for o in self.task.objects}
+        self._yaw = {o.name: math.radians(o.yaw_deg) for o in self.task.objects}
+        self._target = self.task.goal.target
         self._limits = np.array(JOINT_LIMITS, dtype=np.float64)
         self._qvel = np.zeros(len(JOINT_NAMES))
         self._jacp = np.zeros((3, self.model.nv))
@@ -108,6 +126,9 @@ class SimRobot:
         self._start_ns = int(start_ns)
         self._tick = 0
         self.set_joints(self.config.home_joints)
+        for obj in self.task.objects:
+            self.set_object(obj.name, obj.position, math.radians(obj.yaw_deg))
+        assert self.config.cup_xy is not None
         self.set_cup(self.config.cup_xy)
 
     # -- protocol -------------------------------------------------------------------------------------
@@ -206,14 +227,30 @@ class SimRobot:
             self.data.qpos[:n] = start
             self._forward()
 
-    def set_cup(self, xy: tuple[float, float] | FloatArray) -> None:
-        """Puts the cup on the table at (x, y) [m], base frame."""
-        self.data.mocap_pos[self._cup_mocap] = [float(xy[0]), float(xy[1]), 0.0]
+    def set_object(self, name: str, xy: tuple[float, float] | FloatArray, yaw_rad: float | None = None) -> None:
+        """Puts a scene object on the table at (x, y) [m], base frame, turned by `yaw_rad` (None: as it was)."""
+        mocap = self._mocap[name]
+        self.data.mocap_pos[mocap] = [float(xy[0]), float(xy[1]), 0.0]
+        if yaw_rad is not None:
+            self._yaw[name] = float(yaw_rad)
+            self.data.mocap_quat[mocap] = yaw_quat(float(yaw_rad))
         self._forward()
 
+    def object_pose(self, name: str) -> tuple[FloatArray, float]:
+        """A scene object's base centre on the table [m] and its yaw [rad] (privileged: the teacher's eyes)."""
+        return np.array(self.data.mocap_pos[self._mocap[name]], dtype=np.float64), self._yaw[name]
+
+    def set_cup(self, xy: tuple[float, float] | FloatArray, yaw_rad: float | None = None) -> None:
+        """Puts the task's target object (the cup task's cup) on the table at (x, y) [m], base frame."""
+        self.set_object(self._target, xy, yaw_rad)
+
     def cup_position(self) -> FloatArray:
-        """The cup's base centre on the table [m], base frame (privileged: the teacher's eyes)."""
-        return np.array(self.data.mocap_pos[self._cup_mocap], dtype=np.float64)
+        """The target object's base centre on the table [m], base frame (privileged: the teacher's eyes)."""
+        return np.array(self.data.mocap_pos[self._mocap[self._target]], dtype=np.float64)
+
+    def cup_yaw(self) -> float:
+        """The target object's turn about the vertical [rad]."""
+        return self._yaw[self._target]
 
     def ee_rotation(self) -> FloatArray:
         """The flange's 3x3 rotation in the base frame (columns: its x, y, z axes)."""

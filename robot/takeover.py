@@ -56,7 +56,7 @@ class TakeoverRule:
 
 
 class TeacherTakeover:
-    """The scripted teacher as the operator of a deploy trial (sim only: it sees the cup's true position)."""
+    """The scripted teacher as the operator of a deploy trial (sim only: it sees the target's true pose)."""
 
     def __init__(
         self,
@@ -82,11 +82,11 @@ class TeacherTakeover:
         r = self.rule
         rot = self.sim.ee_rotation()
         axis = rot[:, 2]
-        tilt = math.degrees(math.acos(float(np.clip(-axis[2], -1.0, 1.0))))
+        frame = self.teacher.frame()
+        tilt = math.degrees(math.acos(float(np.clip(axis @ frame.view, -1.0, 1.0))))
         if tilt > r.max_tilt_deg:
             return f"tilt {tilt:.0f} deg > {r.max_tilt_deg:.0f}"
-        cup_top = self.goal.target(self.sim.cup_position()) - np.array([0.0, 0.0, self.goal.height_m])
-        to_cup = cup_top - self.sim.ee_position()
+        to_cup = frame.point - self.sim.ee_position()
         angle = math.degrees(math.acos(float(np.clip(axis @ to_cup / max(np.linalg.norm(to_cup), 1e-9), -1, 1))))
         if angle > r.max_cup_angle_deg:
             return f"cup {angle:.0f} deg off the image centre"
@@ -97,8 +97,8 @@ class TeacherTakeover:
 
     def act(self, obs: Observation) -> Command:
         """The teacher's stick while it has taken over; otherwise a zero command that leaves the policy be."""
-        goal_now = at_goal(obs.ee_pose, self.sim.cup_position(), self.goal)
-        self._distance.append(float(np.linalg.norm(self.goal.target(self.sim.cup_position()) - self.sim.ee_position())))
+        goal_now = at_goal(obs.ee_pose, self.sim.cup_position(), self.goal, self.sim.cup_yaw())
+        self._distance.append(float(np.linalg.norm(self.teacher.aim() - self.sim.ee_position())))
         if self.active:
             if goal_now:
                 self.active = False

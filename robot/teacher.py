@@ -1,11 +1,12 @@
 """The scripted teacher: stands in for the human with a joystick and a record button.
 
-It sees the privileged cup position, as a human sees the cup. A session alternates two phases:
+It sees the privileged pose of the task's target (the cup task's cup), as a human sees it. A session
+alternates two phases:
 
-- *reposition* (record button off, 5-20 s of session clock): the teacher may move the cup, then brings the
-  arm to a new, varied start pose and waits out the rest of the phase. In the paper this time was not
-  recorded but counted in the demo minutes; here it is captured with the button off.
-- *demo* (record button on): the teacher servos the camera above the cup through a joystick model
+- *reposition* (record button off, 5-20 s of session clock): the teacher may move the task's movable objects,
+  then brings the arm to a new, varied start pose and waits out the rest of the phase. In the paper this time
+  was not recorded but counted in the demo minutes; here it is captured with the button off.
+- *demo* (record button on): the teacher servos the camera to the task's goal through a joystick model
   (reaction delay, stick lag, noise, deadzone, saturation at max speed, and so some overshoot) and releases
   the button once the goal test has held for `goal_hold_s`.
 
@@ -24,9 +25,10 @@ import numpy as np
 from ._geometry import axis_angle, rotation_between, rotvec_to_matrix
 from .command import Command
 from .config import TeacherConfig
-from .goal import GoalSpec, at_goal
-from .safety import Workspace, load_workspace
+from .goal import GoalFrame, GoalSpec, _clean, at_goal
+from .safety import Workspace
 from .sim import SimRobot
+from .task import Task, load_task
 from .types import FloatArray, Observation, Twist
 
 
@@ -51,8 +53,20 @@ class TeacherAction(NamedTuple):
     disturbance: Twist = Twist()
 
 
+def start_base(goal: GoalSpec, frame: GoalFrame, home_rot: FloatArray) -> FloatArray:
+    """The rotation start poses are tilted and turned from: the goal's own when yaw matters, else the home
+    rotation turned onto the view (the home itself when it already looks along the view, as the cup's does)."""
+    full = goal.rotation(frame)
+    if full is not None:
+        return full
+    turn = rotation_between(home_rot[:, 2], frame.view)
+    if float(np.linalg.norm(turn)) < math.radians(1.0):
+        return home_rot
+    return np.asarray(rotvec_to_matrix(turn) @ home_rot)
+
+
 class ScriptedTeacher:
-    """A seeded joystick teacher for the sim cup task (see the module docstring)."""
+    """A seeded joystick teacher for a sim task (see the module docstring)."""
 
     def __init__(
         self,
@@ -90,7 +104,7 @@ class ScriptedTeacher:
                 self._begin_demo()
                 return TeacherAction(self._joystick(), True, self._disturbance())
             return TeacherAction(self._reposition_twist(), False)
-        if at_goal(obs.ee_pose, self.sim.cup_position(), self.goal):
+        if at_goal(obs.ee_pose, self.sim.cup_position(), self.goal, self.sim.cup_yaw()):
             self._hold_ticks += 1
         else:
             self._hold_ticks = 0
@@ -130,40 +144,70 @@ class ScriptedTeacher:
         lo, hi = cfg.reposition_s
         self._reposition_len = float(self._rng.uniform(lo, hi))
         if not first and self._rng.random() < cfg.move_cup_probability:
-            # The human picks the cup up and puts it down elsewhere.
-            self.sim.set_cup((self._rng.uniform(*cfg.cup_x), self._rng.uniform(*cfg.cup_y)))
+            # The human picks the objects up and puts them down elsewhere.
+            self._move_objects()
         self._start_pos, self._start_rot = self._sample_start()
 
-    def _sample_start(self) -> tuple[FloatArray, FloatArray]:
-        """A varied start pose near the cup, cup in view, inside the workspace: position [m], rotation.
+    def _move_objects(self) -> None:
+        """The target within the teacher's cup_x / cup_y (and its movable yaw), then every other movable object."""
+        cfg = self.config
+        for obj in self.sim.task.objects:
+            mov = obj.movable
+            is_target = obj.name == self.goal.target
+            if mov is None and not is_target:
+                continue
+            if is_target:
+                x, y = self._rng.uniform(*cfg.cup_x), self._rng.uniform(*cfg.cup_y)
+            else:
+                assert mov is not None
+                here = self.sim.object_pose(obj.name)[0]
+                x = self._rng.uniform(*mov.x) if mov.x else float(here[0])
+                y = self._rng.uniform(*mov.y) if mov.y else float(here[1])
+            yaw = math.radians(self._rng.uniform(*mov.yaw_deg)) if mov is not None and mov.yaw_deg else None
+            self.sim.set_object(obj.name, (x, y), yaw)
 
-        The camera is tilted towards the cup by up to `start_tilt_deg`, then jittered, so the cup is in the
-        image when the demo starts (a human starts where they can see what to servo to).
+    def frame(self) -> GoalFrame:
+        """The goal's frame for the target where it stands now."""
+        return self.goal.frame(self.sim.cup_position(), self.sim.cup_yaw())
+
+    def aim(self) -> FloatArray:
+        """The teacher's flange target [m] for the target where it stands now."""
+        return self.goal.aim(self.sim.cup_position(), self.sim.cup_yaw())
+
+    def _sample_start(self) -> tuple[FloatArray, FloatArray]:
+        """A varied start pose near the goal, target in view, inside the workspace: position [m], rotation.
+
+        The position is drawn in the goal's frame (a distance across the view, a distance back along it);
+        the camera is tilted towards the goal point by up to `start_tilt_deg`, then jittered, so the target is
+        in the image when the demo starts (a human starts where they can see what to servo to).
         """
         cfg = self.config
-        cup_top = self.goal.target(self.sim.cup_position()) - np.array([0.0, 0.0, self.goal.height_m])
-        # The cup stays within this angle [rad] of the camera axis (the half field of view is 30 degrees).
+        frame = self.frame()
+        look = self.aim() + self.goal.standoff_m * frame.view  # the goal point, as the teacher aims at it
+        # The target stays within this angle [rad] of the camera axis (the half field of view is 30 degrees).
         in_view = math.radians(cfg.start_tilt_deg + 15.0)
         for _ in range(200):
             r = self._rng.uniform(*cfg.start_offset_m)
             phi = self._rng.uniform(-math.pi, math.pi)
             h = self._rng.uniform(*cfg.start_height_m)
-            pos = cup_top + np.array([r * math.cos(phi), r * math.sin(phi), h])
+            pos = look + (r * math.cos(phi) * frame.u + r * math.sin(phi) * frame.v + h * frame.up)
             if self.workspace.distance(pos) < -0.02 and math.atan2(r, h) <= in_view:
                 break
-        to_cup = (cup_top - pos) / np.linalg.norm(cup_top - pos)
-        towards = rotation_between(np.array([0.0, 0.0, -1.0]), to_cup)
+        to_look = (look - pos) / np.linalg.norm(look - pos)
+        towards = rotation_between(frame.view, to_look)
         angle = float(np.linalg.norm(towards))
         tilt_max = math.radians(cfg.start_tilt_deg)
         if angle > tilt_max:
             towards *= tilt_max / angle
-        jitter = self._rng.normal(0.0, math.radians(5.0), 3) * np.array([1.0, 1.0, 0.0])
-        tilt = towards + jitter
+        j = self._rng.normal(0.0, math.radians(5.0), 3)
+        tilt = towards + (j[0] * frame.u + j[1] * frame.v)
         if np.linalg.norm(tilt) > tilt_max:
             tilt *= tilt_max / np.linalg.norm(tilt)
         yaw = math.radians(self._rng.uniform(-cfg.start_yaw_deg, cfg.start_yaw_deg))
-        self.start_tilt_yaw = (tilt[:2].copy(), yaw)  # [rad]: rot = R(tilt) R(yaw about z) R(home)
-        rot = rotvec_to_matrix(tilt) @ rotvec_to_matrix(np.array([0.0, 0.0, yaw])) @ self._home_rot
+        # [rad]: rot = R(tilt) R(yaw about the optical axis) R(base); the tilt about the goal's x and y.
+        self.start_tilt_yaw = (np.array([float(np.dot(tilt, frame.u)), float(np.dot(tilt, frame.v))]), yaw)
+        base = start_base(self.goal, frame, self._home_rot)
+        rot = rotvec_to_matrix(tilt) @ rotvec_to_matrix(_clean(frame.up * yaw)) @ base
         return pos, rot
 
     # -- the two controllers --------------------------------------------------------------------------
@@ -173,9 +217,9 @@ class ScriptedTeacher:
         rot = self.sim.ee_rotation()
         lin = rot.T @ (target_pos - self.sim.ee_position())
         if target_rot is None:
-            # Only the tilt matters for the goal: turn the camera axis onto straight down, keep the yaw.
+            # Only the tilt matters for the goal: turn the camera axis onto the view, keep the yaw.
             axis = rot[:, 2]
-            down = np.array([0.0, 0.0, -1.0])
+            down = self.frame().view
             cross = np.cross(axis, down)
             sin = float(np.linalg.norm(cross))
             angle = math.atan2(sin, float(np.dot(axis, down)))
@@ -205,7 +249,7 @@ class ScriptedTeacher:
     def _joystick(self) -> Twist:
         """The demo command: a delayed, lagging, noisy, dead-zoned, saturating 6-axis stick."""
         cfg = self.config
-        self._seen.append(self._pose_error_ee(self.goal.target(self.sim.cup_position()), None))
+        self._seen.append(self._pose_error_ee(self.aim(), self.goal.rotation(self.frame())))
         err = self._seen[0]  # what the teacher reacts to: the view `reaction_delay_s` ago
         scale = np.array([cfg.max_linear] * 3 + [cfg.max_angular] * 3)
         gains = np.array([cfg.gain_linear] * 3 + [cfg.gain_angular] * 3)
@@ -219,24 +263,29 @@ class ScriptedTeacher:
         return Twist.from_array(out * scale)
 
 
-def sample_demo_starts(n: int, seed: int, config: TeacherConfig | None = None) -> list[dict[str, Any]]:
-    """`n` start poses drawn as the teacher draws its demonstrations' starts (cup position, offset, tilt,
-    yaw), as deploy pose dicts with the cup's position: the training start distribution, for DAgger rounds
-    (never the evaluation poses)."""
+def sample_demo_starts(
+    n: int, seed: int, config: TeacherConfig | None = None, task: Task | None = None
+) -> list[dict[str, Any]]:
+    """`n` start poses drawn as the teacher draws its demonstrations' starts (target position, offset, tilt,
+    yaw), as deploy pose dicts with the target's position: the training start distribution, for DAgger rounds
+    (never the evaluation poses). The offset is in the goal's frame, as deploy reads it."""
+    task = task or load_task()
     out = []
-    with SimRobot() as sim:
-        teacher = ScriptedTeacher(sim, load_workspace(), GoalSpec(), config or TeacherConfig(), seed=seed)
+    with SimRobot(task=task) as sim:
+        teacher = ScriptedTeacher(sim, task.workspace(), task.goal, config or task.teacher_config(), seed=seed)
         cfg = teacher.config
         for i in range(n):
             cup = (float(teacher._rng.uniform(*cfg.cup_x)), float(teacher._rng.uniform(*cfg.cup_y)))
             sim.set_cup(cup)
             pos, _ = teacher._sample_start()
             tilt, yaw = teacher.start_tilt_yaw
-            offset = pos - teacher.goal.target(sim.cup_position())
+            frame = teacher.frame()
+            d = pos - teacher.aim()
+            offset = [float(np.dot(d, frame.u)), float(np.dot(d, frame.v)), float(np.dot(d, frame.up))]
             out.append(
                 {
                     "name": f"train-{i + 1}",
-                    "offset": [float(v) for v in offset],
+                    "offset": offset,
                     "tilt": [math.degrees(float(tilt[0])), math.degrees(float(tilt[1]))],
                     "yaw": math.degrees(yaw),
                     "cup_xy": list(cup),

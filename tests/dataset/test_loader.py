@@ -103,12 +103,12 @@ def test_a_quarter_turned_image_is_what_the_camera_sees_after_a_quarter_yaw(tmp_
     with SimRobot(SimConfig(camera_width=64, camera_height=64)) as sim:
         teacher = ScriptedTeacher(sim, load_workspace(None))
         tilted = rotvec_to_matrix(np.radians([7.0, -9.0, 0.0])) @ sim.ee_rotation()
-        target = goal.target(sim.cup_position()) + np.array([0.05, -0.03, 0.04])
+        target = goal.aim(sim.cup_position()) + np.array([0.05, -0.03, 0.04])
         views, errors = [], []
         for k in range(4):
             sim.set_joints(sim.solve_ik(target, tilted @ rotvec_to_matrix(np.array([0.0, 0.0, k * np.pi / 2]))))
             views.append(sim.render().astype(np.int16))
-            errors.append(teacher._pose_error_ee(goal.target(sim.cup_position()), None))
+            errors.append(teacher._pose_error_ee(goal.aim(sim.cup_position()), None))
     for k in (1, 2, 3):
         diffs = [np.abs(np.rot90(views[0], j) - views[k]).mean() for j in range(4)]
         assert int(np.argmin(diffs)) == k and diffs[k] < 0.2 * min(d for j, d in enumerate(diffs) if j != k)

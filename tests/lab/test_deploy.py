@@ -108,7 +108,7 @@ def test_the_cup_is_in_view_at_every_start_pose(pose_set: str) -> None:
     goal = GoalSpec()
     for pose in load_poses(pose_set):
         with SimRobot(SimConfig(camera_width=96, camera_height=96)) as sim:
-            target = goal.target(sim.cup_position()) + np.asarray(pose["offset"])
+            target = goal.aim(sim.cup_position()) + np.asarray(pose["offset"])
             sim.set_joints(sim.solve_ik(target, _start_rotation(sim, pose, np.zeros(6))))
             image = sim.observe().image
         red = (image[:, :, 0] > 150) & (image[:, :, 1] < 80)  # the cup's wall and rim

@@ -98,7 +98,7 @@ def test_joystick_respects_deadzone_and_full_stick_speed() -> None:
 def test_goal_test_tolerances() -> None:
     spec = GoalSpec()
     cup = np.array([0.45, 0.0, 0.0])
-    above = spec.target(cup)
+    above = spec.aim(cup)
     down_rot = rotvec_to_matrix(np.array([np.pi, 0.0, 0.0]))  # camera axis (z) onto world -z
     down = quat_xyzw_from_matrix(down_rot)
     assert at_goal(Pose(*above, *down), cup, spec)
@@ -114,7 +114,7 @@ def test_delay_and_lag_make_the_teacher_overshoot_sometimes() -> None:
     spec = GoalSpec()
     overshoots = []
     for a, b in _demos(log)[:-1]:
-        err = np.array([spec.target(cup) - pose.position for _, _, pose, cup, _ in log[a:b]])
+        err = np.array([spec.aim(cup) - pose.position for _, _, pose, cup, _ in log[a:b]])
         past = [(-np.sign(err[0, k]) * err[:, k]).max() for k in range(3) if abs(err[0, k]) > 0.02]
         overshoots.append(max(past, default=0.0))
     share = np.mean(np.array(overshoots) > 0.005)

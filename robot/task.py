@@ -1,0 +1,88 @@
+"""A task as data: the scene, the target, the goal, the demo starts and the evaluation poses (docs/tasks.md).
+
+`load_task("cup")` gives a built-in (robot/tasks/NAME.toml); `load_task("my_task.toml")` reads a file. Every
+bad value is reported on a line of its own naming the file, the key and what is valid (`TaskError`), and
+nothing downstream starts on a bad spec. This module imports no simulator: the CLI and every room read
+tasks without MuJoCo.
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from ._task_check import build_task, parse_task
+from .task_spec import (
+    DEFAULT_TASK,
+    SHAPES,
+    TASK_FORMAT_VERSION,
+    Movable,
+    Part,
+    SceneObject,
+    StartSpec,
+    Task,
+    TaskError,
+    task_to_dict,
+)
+
+__all__ = [
+    "DEFAULT_TASK",
+    "SHAPES",
+    "TASK_FORMAT_VERSION",
+    "Movable",
+    "Part",
+    "SceneObject",
+    "StartSpec",
+    "Task",
+    "TaskError",
+    "builtin_names",
+    "builtin_text",
+    "load_task",
+    "task_from_dict",
+    "task_to_dict",
+]
+
+
+def builtin_names() -> list[str]:
+    """The built-in tasks' names, sorted."""
+    folder = resources.files(__package__).joinpath("tasks")
+    return sorted(p.name[: -len(".toml")] for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def builtin_text(name: str) -> str:
+    """A built-in task's TOML text.
+
+    Raises:
+        TaskError: no built-in task has that name.
+    """
+    if name not in builtin_names():
+        raise TaskError([f"no built-in task {name!r}; built in: {', '.join(builtin_names())} (or give a TOML file)"])
+    return resources.files(__package__).joinpath("tasks", f"{name}.toml").read_text()
+
+
+def load_task(ref: str | Path | None = None) -> Task:
+    """A task from a built-in name or a TOML file (None: the paper's cup task).
+
+    Raises:
+        TaskError: the name or file is unknown, or the spec has bad values (one line each).
+    """
+    ref = DEFAULT_TASK if ref is None else ref
+    text = str(ref)
+    if not text.endswith(".toml") and "/" not in text and text in builtin_names():
+        return parse_task(builtin_text(text), f"builtin:{text}", None)
+    path = Path(ref)
+    if not path.exists():
+        if path.suffix != ".toml" and "/" not in text:
+            raise TaskError([f"no task {text!r}: built in are {', '.join(builtin_names())}, or give a TOML file"])
+        raise TaskError([f"{path}: no such task file"])
+    try:
+        raw_text = path.read_text()
+    except (OSError, UnicodeDecodeError) as err:
+        raise TaskError([f"{path}: cannot read: {err}"]) from err
+    return parse_task(raw_text, str(path), path.parent)
+
+
+def task_from_dict(raw: dict[str, Any]) -> Task:
+    """A task back from `Task.to_dict()` (a session's, shard's or checkpoint's copy), validated again."""
+    return build_task(raw, str(raw.get("source") or "stored task"), None, stored=True)

@@ -1,0 +1,224 @@
+"""A task spec's types and its stored layout (docs/tasks.md); `task.load_task` reads and validates one.
+
+The TOML layout is also the stored one: `task_to_dict` writes it, `_task_check.build_task` reads it back, so
+a session's copy of its task is a spec file's content. No simulator is imported here.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass, replace
+from typing import Any
+
+from .config import TeacherConfig
+from .errors import RobotError
+from .goal import GoalSpec
+
+TASK_FORMAT_VERSION = 1
+DEFAULT_TASK = "cup"
+SHAPES = ("box", "cylinder", "sphere")
+
+
+class TaskError(RobotError):
+    """A task spec that cannot be used; `lines` holds one line per bad value."""
+
+    def __init__(self, lines: list[str]) -> None:
+        super().__init__("\n".join(lines))
+        self.lines = lines
+
+
+@dataclass(frozen=True)
+class Part:
+    """A primitive geom of an object, in the object's frame (z up from where it stands on the table).
+
+    Attributes:
+        name: the geom's name (unique within the object).
+        shape: "box", "cylinder" (axis along z) or "sphere".
+        size: box: x, y, z extents [m]; cylinder: radius, height [m]; sphere: radius [m].
+        center: the geom's centre in the object's frame [m].
+        rgba: colour, 4 numbers in [0, 1].
+    """
+
+    name: str
+    shape: str
+    size: tuple[float, ...]
+    center: tuple[float, float, float]
+    rgba: tuple[float, float, float, float]
+
+
+@dataclass(frozen=True)
+class Movable:
+    """How far the teacher may move an object between demos (each range [low, high]; None: fixed).
+
+    Attributes:
+        x: range of the object's x on the table [m], base frame.
+        y: range of its y [m].
+        yaw_deg: range of its turn about the vertical [deg].
+    """
+
+    x: tuple[float, float] | None = None
+    y: tuple[float, float] | None = None
+    yaw_deg: tuple[float, float] | None = None
+
+
+@dataclass(frozen=True)
+class SceneObject:
+    """One object standing on the table.
+
+    Attributes:
+        name: unique in the scene (the goal's `target` names one).
+        parts: its geoms; the first is the object's body (standing on the table), the rest are details.
+        position: where it stands on the table, (x, y) [m], base frame.
+        yaw_deg: its turn about the vertical [deg].
+        movable: how the teacher may move it between demos, or None.
+        mjcf: extra MJCF geoms (text of the file the spec named), added to the body as they are.
+    """
+
+    name: str
+    parts: tuple[Part, ...]
+    position: tuple[float, float]
+    yaw_deg: float = 0.0
+    movable: Movable | None = None
+    mjcf: str | None = None
+
+
+@dataclass(frozen=True)
+class StartSpec:
+    """Where the scripted teacher starts its demos, in the goal's frame.
+
+    Attributes:
+        lateral_m: range of the start's distance across the view from the line of sight [m].
+        standoff_m: range of its distance from the goal point along the view [m].
+        tilt_deg: largest start tilt of the optical axis from the view [deg].
+        yaw_deg: largest start turn about the optical axis [deg].
+        move_probability: chance the movable objects move between two demos.
+    """
+
+    lateral_m: tuple[float, float] = (0.06, 0.32)
+    standoff_m: tuple[float, float] = (0.12, 0.45)
+    tilt_deg: float = 30.0
+    yaw_deg: float = 90.0
+    move_probability: float = 0.5
+
+
+@dataclass(frozen=True)
+class Task:
+    """A task spec, validated (see `load_task`).
+
+    Attributes:
+        name: the task's name (what sessions, shards and checkpoints carry).
+        description: one line for `demotape tasks`.
+        objects: the scene's objects.
+        goal: the goal test, relative to the target object.
+        start: the demo start distribution.
+        poses: the evaluation start poses by set name ("default", "holdout", ...), as deploy pose dicts.
+        safety: the safety workspace in the workspace TOML layout, or None for the default workspace.
+        home_joints: the arm's joints at the start of a session [rad], or None for the sim's home.
+        sim: False for a task with no sim scene (a real arm only: success is the operator's judgement).
+        source: where the spec came from ("builtin:NAME" or a file path).
+    """
+
+    name: str
+    description: str
+    objects: tuple[SceneObject, ...]
+    goal: GoalSpec
+    start: StartSpec
+    poses: dict[str, tuple[dict[str, Any], ...]]
+    safety: dict[str, Any] | None = None
+    home_joints: tuple[float, ...] | None = None
+    sim: bool = True
+    source: str = ""
+
+    @property
+    def target(self) -> SceneObject:
+        """The goal's target object."""
+        return next(o for o in self.objects if o.name == self.goal.target)
+
+    def pose_set(self, name: str) -> list[dict[str, Any]]:
+        """One of the task's pose sets as fresh dicts.
+
+        Raises:
+            TaskError: the task has no set of that name.
+        """
+        if name not in self.poses:
+            raise TaskError([f"task {self.name}: no pose set {name!r}; it has {', '.join(sorted(self.poses))}"])
+        return [dict(p) for p in self.poses[name]]
+
+    def teacher_config(self, base: TeacherConfig | None = None) -> TeacherConfig:
+        """`base` (default: today's teacher) with this task's start distribution, target range and hold."""
+        base = base or TeacherConfig()
+        mov = self.target.movable or Movable()
+        x, y = self.target.position
+        return replace(
+            base,
+            cup_x=mov.x or (x, x),
+            cup_y=mov.y or (y, y),
+            start_offset_m=self.start.lateral_m,
+            start_height_m=self.start.standoff_m,
+            start_tilt_deg=self.start.tilt_deg,
+            start_yaw_deg=self.start.yaw_deg,
+            move_cup_probability=self.start.move_probability,
+            goal_hold_s=self.goal.hold_s,
+        )
+
+    def workspace(self) -> Any:
+        """The task's safety workspace (`safety.Workspace`)."""
+        from .safety import Workspace, load_workspace
+
+        return load_workspace() if self.safety is None else Workspace.from_dict(self.safety)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The whole spec in its TOML layout as plain values (what sessions, shards and checkpoints store)."""
+        return json.loads(json.dumps(task_to_dict(self)))
+
+    def digest(self) -> str:
+        """A short content hash of the spec (`source` left out: the same spec from two paths is one task)."""
+        d = self.to_dict()
+        d.pop("source", None)
+        return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:12]
+
+    def identity(self) -> dict[str, str]:
+        """What a shard or checkpoint records of the task: name, digest, source."""
+        return {"name": self.name, "digest": self.digest(), "source": self.source}
+
+
+def task_to_dict(task: Task) -> dict[str, Any]:
+    """The task in its TOML layout as plain values (stored in sessions, shards and checkpoints)."""
+    objects = []
+    for o in task.objects:
+        body, *parts = o.parts
+        d: dict[str, Any] = {
+            "name": o.name,
+            "shape": body.shape,
+            "size": list(body.size),
+            "rgba": list(body.rgba),
+            "position": list(o.position),
+            "yaw_deg": o.yaw_deg,
+        }
+        if o.movable is not None:
+            d["movable"] = {k: list(v) for k, v in vars(o.movable).items() if v is not None}
+        if parts:
+            d["part"] = [
+                {"name": p.name, "shape": p.shape, "size": list(p.size), "center": list(p.center), "rgba": list(p.rgba)}
+                for p in parts
+            ]
+        if o.mjcf is not None:
+            d["mjcf_text"] = o.mjcf
+        objects.append(d)
+    out: dict[str, Any] = {
+        "format_version": TASK_FORMAT_VERSION,
+        "name": task.name,
+        "description": task.description,
+        "sim": task.sim,
+        "scene": {"object": objects},
+        "goal": {k: v for k, v in task.goal.to_dict().items() if v is not None},
+        "start": {k: list(v) if isinstance(v, tuple) else v for k, v in vars(task.start).items()},
+        "poses": {k: [dict(p) for p in v] for k, v in task.poses.items()},
+        "source": task.source,
+    }
+    if task.home_joints is not None:
+        out["home_joints"] = list(task.home_joints)
+    if task.safety is not None:
+        out["safety"] = task.safety
+    return out
