@@ -22,6 +22,7 @@ from typing import Any
 
 from demotape._io import write_text_atomic
 from demotape.dataset import Shard, SliceConfig, slice_sessions
+from demotape.robot import load_task
 from demotape.robot.teacher import sample_demo_starts
 from demotape.trainer import train
 from demotape.trainer.config import COMPLETE, LAST
@@ -35,7 +36,9 @@ def _collect(config: ExperimentConfig, model: Path, folder: Path, seed: int, nam
     for old in folder.glob("deploy-*.mcap") if folder.exists() else []:
         old.unlink()
     folder.mkdir(parents=True, exist_ok=True)
-    poses = sample_demo_starts(config.dagger_trials, seed=zlib.crc32(f"{config.seed}/{seed}/{name}/{r}".encode()))
+    poses = sample_demo_starts(
+        config.dagger_trials, seed=zlib.crc32(f"{config.seed}/{seed}/{name}/{r}".encode()), task=load_task(config.task)
+    )
     write_text_atomic(folder / "poses.json", json.dumps(poses, indent=2) + "\n")
     collect = DeployConfig(
         model,
@@ -47,6 +50,7 @@ def _collect(config: ExperimentConfig, model: Path, folder: Path, seed: int, nam
         camera_size=224,
         takeover="teacher",
         force=True,
+        task=config.task,
     )
     return deploy(collect)
 

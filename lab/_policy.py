@@ -5,9 +5,10 @@ from __future__ import annotations
 
 from typing import Any, Protocol
 
-from demotape.robot import PolicyFn
+from demotape.robot import PolicyFn, Task, TaskError, load_task, task_from_dict
 
 from .config import DeployConfig
+from .errors import LabError
 
 
 class DeployedPolicy(PolicyFn, Protocol):
@@ -23,4 +24,45 @@ def policy_info(config: DeployConfig, policy: DeployedPolicy) -> dict[str, Any]:
         "shard": policy.meta.get("shard"),
         "epoch": policy.meta.get("epoch"),
         "runtime": getattr(policy, "runtime", config.runtime),  # any callable with .meta may drive a trial
+        "task": trained_task(policy.meta).identity(),
     }
+
+
+def trained_task(meta: dict[str, Any]) -> Task:
+    """The task a checkpoint was trained on (its metadata's copy of the spec); the cup task for checkpoints
+    from before tasks were data."""
+    stored = meta.get("task")
+    if isinstance(stored, dict) and isinstance(stored.get("spec"), dict):
+        try:
+            return task_from_dict(stored["spec"])
+        except TaskError as err:
+            raise LabError(f"the checkpoint's task spec does not load here: {err}") from err
+    return load_task()
+
+
+def deploy_task(config: DeployConfig, policy: DeployedPolicy) -> Task:
+    """The task a deployment runs: `config.task` where given, else the one the policy was trained on.
+
+    Raises:
+        LabError: the task does not load, or differs from the policy's and `config.force_task` is off.
+    """
+    trained = trained_task(policy.meta)
+    if config.task is None:
+        return trained
+    try:
+        task = load_task(config.task)
+    except TaskError as err:
+        raise LabError(str(err)) from err
+    if task.digest() != trained.digest() and not config.force_task:
+        if task.name != trained.name:
+            why = f"the policy was trained on task {trained.name!r}, not {task.name!r}"
+        else:
+            why = (
+                f"task {task.name!r} here differs from the spec the policy was trained on "
+                f"(digest {task.digest()} vs {trained.digest()})"
+            )
+        raise LabError(
+            f"{why}: its goal and scene are another task's, so its trials would not measure it; "
+            "pass --force-task to run it anyway"
+        )
+    return task

@@ -26,6 +26,7 @@ from demotape.recorder import (
     session_filename,
     sim_cup,
     sim_session_metadata,
+    task_workspace,
     topics,
 )
 from demotape.recorder.tick import TickObserver
@@ -38,11 +39,9 @@ from demotape.robot import (
     RobotError,
     SimConfig,
     SimRobot,
-    TeacherConfig,
     Workspace,
     at_goal,
     goal_error,
-    load_workspace,
 )
 from demotape.robot._geometry import rotvec_to_matrix
 from demotape.robot.gamepad import InputDevice
@@ -50,7 +49,7 @@ from demotape.robot.goal import _clean
 from demotape.robot.takeover import TakeoverRule, TakeoverSource, TeacherTakeover
 from demotape.robot.teacher import start_base
 
-from ._policy import DeployedPolicy, policy_info
+from ._policy import DeployedPolicy, deploy_task, policy_info
 from .config import DeployConfig
 from .errors import LabError
 
@@ -148,12 +147,14 @@ def run_trial(
         device: the person's input device when `config.takeover` names one (opened once for all trials).
         observer: a live view of the trial (a TickWriter observer).
     """
-    goal = GoalSpec()
+    task = deploy_task(config, policy)
+    goal = task.goal
     try:
-        workspace = load_workspace(config.workspace)
+        workspace = task_workspace(task, config.workspace)
     except RobotError as err:
         raise LabError(str(err)) from err
-    hold_ticks = math.ceil(TeacherConfig().goal_hold_s * 30.0)
+    hold_ticks = math.ceil(goal.hold_s * 30.0)
+    timeout_s = config.timeout_s if config.timeout_s is not None else goal.time_limit_s
     # crc32, not hash(): str hashes change per process, and the trials must repeat from the seed.
     trial_seed = [config.seed, zlib.crc32(pose["name"].encode()), trial]
     rng = np.random.default_rng(trial_seed)
@@ -164,9 +165,10 @@ def run_trial(
         SimConfig(
             camera_width=config.camera_size,
             camera_height=config.camera_size,
-            cup_xy=tuple(pose.get("cup_xy", config.cup_xy)),
+            cup_xy=pose.get("cup_xy", config.cup_xy),
         ),
         start_ns=time.time_ns(),
+        task=task,
     ) as sim:
         target, rotation = _start_pose(sim, goal, pose, jitter)
         try:
@@ -183,11 +185,11 @@ def run_trial(
 
         def at_goal_held(obs: Observation, command: Command) -> bool:
             nonlocal held
-            held = held + 1 if at_goal(obs.ee_pose, sim.cup_position(), goal) else 0
+            held = held + 1 if at_goal(obs.ee_pose, sim.cup_position(), goal, sim.cup_yaw()) else 0
             return held >= hold_ticks
 
         def outcome(stats: LoopStats) -> dict[str, str]:
-            final = goal_error(sim.ee_pose(), sim.cup_position())
+            final = goal_error(sim.ee_pose(), sim.cup_position(), goal, sim.cup_yaw())
             ttg = stats.ticks / sim.rate_hz if stats.stopped_by_until else None
             return {
                 "outcome": json.dumps(
@@ -197,6 +199,7 @@ def run_trial(
                         "final_offset_m": final.offset_m,
                         "final_height_m": final.height_m,
                         "final_tilt_deg": final.tilt_deg,
+                        "final_yaw_deg": final.yaw_deg,
                         "nonfinite_policy_outputs": policy_source.nonfinite,
                         "takeovers": stats.takeovers,
                         "takeover_s": stats.takeover_ticks / sim.rate_hz,
@@ -208,7 +211,7 @@ def run_trial(
             }
 
         loop = LoopConfig(
-            round(config.timeout_s * sim.rate_hz),
+            round(timeout_s * sim.rate_hz),
             realtime=config.paced,
             max_image_age_s=config.max_image_age_s,
             intervention=True,
@@ -230,7 +233,7 @@ def run_trial(
         if done.stats.interrupted:
             raise KeyboardInterrupt
         stats = done.stats
-        final = goal_error(sim.ee_pose(), sim.cup_position())
+        final = goal_error(sim.ee_pose(), sim.cup_position(), goal, sim.cup_yaw())
         ttg = stats.ticks / sim.rate_hz if stats.stopped_by_until else None
     return TrialResult(
         pose["name"],

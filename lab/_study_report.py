@@ -67,6 +67,7 @@ def write_results(
     r = s.recipe
     out = config.out_dir
     results = {
+        "task": config.task,
         "preset": config.preset,
         "settings": s.to_dict(),
         "seeds": config.train_seeds(),
@@ -81,7 +82,7 @@ def write_results(
     write_text_atomic(out / "results.json", json.dumps(results, indent=2) + "\n")
     seeds = config.train_seeds()
     lines = [
-        f"# demotape experiment ({config.preset} preset)",
+        f"# demotape experiment ({config.preset} preset, task {config.task})",
         "",
         f"Scripted teacher in the MuJoCo sim (DART push {s.perturb:g} of full stick); {r.image_size} px, ResNet-18 "
         f"width {r.base_width}, output stride {r.output_stride}, {r.epochs} epochs, {r.precision}"

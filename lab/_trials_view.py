@@ -207,7 +207,7 @@ def _blueprint(*views: Any) -> Any:
 
 
 def _cup_xy(report: dict[str, Any]) -> tuple[float, float]:
-    cup = report.get("config", {}).get("cup_xy", (0.45, 0.0))
+    cup = report.get("config", {}).get("cup_xy") or (0.45, 0.0)
     return float(cup[0]), float(cup[1])
 
 

@@ -29,13 +29,14 @@ class DeployConfig:
         policy: RUN_DIR/model.pt.
         out_dir: where the trial sessions and report.json go.
         trials: trials per start pose.
-        poses: start-pose file or named set ("default", "holdout"; None: the paper-like default set of 9).
+        poses: start-pose file or one of the task's named sets ("default", "holdout"; None: "default").
         seed: seeds the trial-level start noise (so a pose's trials differ).
-        timeout_s: session-clock time a trial may take [s].
+        timeout_s: session-clock time a trial may take [s] (None: the task's goal.time_limit_s).
         camera_size: rendered image size [px] (the policy resizes as in training).
         runtime: policy runtime: "auto" (ONNX Runtime where installed, else torch), "onnxruntime" or "torch".
-        cup_xy: the fixed cup position [m].
-        workspace: safety workspace TOML file; None is the cup scene's default.
+        cup_xy: the task target's fixed position [m] (None: where the task's scene puts it).
+        workspace: safety workspace TOML file; None is the task's own (the cup scene's default unless the
+            task has a [safety] table).
         max_image_age_s: a tick whose camera frame is older than this commands zero twist (a frozen or
             stalled camera must stop the arm, not let it act on an old view) [s].
         force: overwrite an earlier report in out_dir.
@@ -52,6 +53,9 @@ class DeployConfig:
             until the timeout or Ctrl-C, and success is not judged (lab/_robot_trial.py).
         robot_config: the robot TOML ("ur" only).
         camera: replaces the robot TOML's camera source ("ur" only).
+        task: the task whose scene, goal and poses the trials use: a built-in name or a task TOML (None: the
+            task the policy was trained on).
+        force_task: run a policy in a task other than the one it was trained on (refused otherwise).
     """
 
     policy: Path
@@ -59,10 +63,10 @@ class DeployConfig:
     trials: int = 2
     poses: Path | str | None = None
     seed: int = 0
-    timeout_s: float = 60.0
+    timeout_s: float | None = None
     camera_size: int = 224
     runtime: str = "auto"
-    cup_xy: tuple[float, float] = (0.45, 0.0)
+    cup_xy: tuple[float, float] | None = None
     workspace: Path | None = None
     max_image_age_s: float = 0.2
     force: bool = False
@@ -74,11 +78,13 @@ class DeployConfig:
     robot: str = "sim"
     robot_config: Path | None = None
     camera: str | None = None
+    task: str | None = None
+    force_task: bool = False
 
     def __post_init__(self) -> None:
         if self.trials < 1:
             raise LabError(f"DeployConfig.trials must be >= 1, got {self.trials}")
-        if not (self.timeout_s > 0 and math.isfinite(self.timeout_s)):
+        if self.timeout_s is not None and not (self.timeout_s > 0 and math.isfinite(self.timeout_s)):
             raise LabError(f"DeployConfig.timeout_s must be > 0, got {self.timeout_s}")
         if not self.max_image_age_s > 0:
             raise LabError(f"DeployConfig.max_image_age_s must be > 0, got {self.max_image_age_s}")
@@ -166,9 +172,10 @@ class ExperimentConfig:
         out_dir: the study directory (recordings/, shards/, runs/, deploy/, results.*, stages.json).
         preset: "fast" or "paper".
         minutes: the shards' demo minutes.
-        poses: deployment start poses: a pose file, or a named set ("default"; None is "default").
+        task: the task taught and tested: a built-in name (`demotape tasks`) or a task TOML (docs/tasks.md).
+        poses: deployment start poses: a pose file, or one of the task's named sets (None is "default").
         trials: trials per pose.
-        timeout_s: session seconds per trial.
+        timeout_s: session seconds per trial (None: the task's goal.time_limit_s).
         seed: seeds the teacher, the split, training (seed, seed + 1, ... for `seeds` runs) and trial noise.
         seeds: training runs per shard, each with its own seed: the spread of the success rate over them is
             the error bar a single run cannot give.
@@ -185,9 +192,10 @@ class ExperimentConfig:
     out_dir: Path
     preset: str = "fast"
     minutes: tuple[float, ...] = (4.0, 8.0, 12.0, 16.0, 20.0)
+    task: str = "cup"
     poses: Path | str | None = None
     trials: int = 2
-    timeout_s: float = 60.0
+    timeout_s: float | None = None
     seed: int = 0
     seeds: int = 1
     holdout_poses: Path | str | None = "holdout"
@@ -234,6 +242,7 @@ class QuickstartConfig:
         timeout_s: session seconds per deployment trial.
         seed: seeds the teacher, the split and training.
         force: replace an earlier quickstart in out_dir.
+        task: the task: a built-in name (`demotape tasks`) or a task TOML (docs/tasks.md).
     """
 
     out_dir: Path
@@ -243,3 +252,4 @@ class QuickstartConfig:
     timeout_s: float = 30.0
     seed: int = 0
     force: bool = False
+    task: str = "cup"

@@ -14,7 +14,7 @@ from demotape.recorder.tick import TickObserver
 from demotape.robot import Robot, RobotError
 
 from ._deploy_report import finish
-from ._policy import DeployedPolicy
+from ._policy import DeployedPolicy, deploy_task
 from ._robot_trial import deploy_on_robot
 from ._sim_trial import TrialResult, run_trial
 from ._trials import remember, trial_tasks
@@ -58,11 +58,11 @@ def deploy(
     report_path = config.out_dir / "report.json"
     if report_path.exists() and not config.force:
         raise LabError(f"{report_path} exists; pass --force to replace it")
-    poses = load_poses(config.poses)
     try:
         policy = Policy.load(config.policy, runtime=config.runtime)
     except TrainerError as err:
         raise LabError(str(err)) from err
+    poses = load_poses(config.poses, deploy_task(config, policy))
     try:
         config.out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as err:

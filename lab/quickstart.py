@@ -15,14 +15,13 @@ from typing import NamedTuple
 from demotape.dataset import SliceConfig, slice_sessions
 from demotape.player import ReplayConfig, replay, view
 from demotape.recorder import RecordConfig, record_session
-from demotape.robot import TeacherConfig
+from demotape.robot import TaskError, TeacherConfig, load_task
 from demotape.trainer import train
 from demotape.trainer.config import LAST
 
 from .config import PRESETS, DeployConfig, QuickstartConfig
 from .deploy import deploy
 from .errors import LabError
-from .poses import DEFAULT_POSES
 
 QUICKSTART_POSES = ("close-1", "close-3", "far-1")
 
@@ -46,11 +45,17 @@ def quickstart(config: QuickstartConfig, say: Callable[[str], None] = print) -> 
         if not config.force:
             raise LabError(f"{out} is not empty; pass --force to replace the quickstart there")
         shutil.rmtree(out)
+    try:
+        task = load_task(config.task)
+    except TaskError as err:
+        raise LabError(str(err)) from err
     recipe = PRESETS["fast"]
     say(f"1/6 recording {config.minutes:g} minutes of scripted-teacher demonstrations")
     teacher = TeacherConfig(perturb=recipe.perturb)
     rec = record_session(
-        RecordConfig(out_dir=out / "recordings", minutes=config.minutes, seed=config.seed, teacher=teacher)
+        RecordConfig(
+            out_dir=out / "recordings", minutes=config.minutes, seed=config.seed, teacher=teacher, task=config.task
+        )
     )
     say(f"2/6 slicing {rec.recorded_s:.0f} s of demonstrations into one shard")
     (shard,) = slice_sessions(
@@ -66,10 +71,14 @@ def quickstart(config: QuickstartConfig, say: Callable[[str], None] = print) -> 
     )
     model = run.run_dir / LAST  # the final epoch, as the study deploys
     poses = out / "poses.json"
-    poses.write_text(json.dumps([p for p in DEFAULT_POSES if p["name"] in QUICKSTART_POSES], indent=2))
-    say(f"4/6 deploying: {len(QUICKSTART_POSES)} closed-loop trials")
+    task_poses = task.pose_set("default")
+    chosen = [p for p in task_poses if p["name"] in QUICKSTART_POSES] or task_poses[: len(QUICKSTART_POSES)]
+    poses.write_text(json.dumps(chosen, indent=2))
+    say(f"4/6 deploying: {len(chosen)} closed-loop trials")
     report = deploy(
-        DeployConfig(model, out / "deploy", trials=1, poses=poses, timeout_s=config.timeout_s, seed=config.seed)
+        DeployConfig(
+            model, out / "deploy", trials=1, poses=poses, timeout_s=config.timeout_s, seed=config.seed, task=config.task
+        )
     )
     overall = report["overall"]
     say(f"    {overall['successes']}/{overall['trials']} reached the goal; loop {overall['loop_hz_median']:.0f} Hz")

@@ -23,7 +23,7 @@ from typing import Any
 from demotape._io import write_text_atomic
 from demotape.dataset import Shard, SliceConfig, slice_sessions
 from demotape.recorder import RecordConfig, record_session
-from demotape.robot import TeacherConfig
+from demotape.robot import TaskError, TeacherConfig, load_task
 from demotape.trainer import train
 from demotape.trainer.config import COMPLETE, LAST
 
@@ -36,6 +36,14 @@ from .errors import LabError
 from .executor import run_tasks
 from .poses import load_poses
 from .tasks import Failed, Need, Task
+
+
+def _task(config: ExperimentConfig) -> Any:
+    """The study's task (`robot.Task`), or a LabError naming what is wrong with its spec."""
+    try:
+        return load_task(config.task)
+    except TaskError as err:
+        raise LabError(str(err)) from err
 
 
 def _record(config: ExperimentConfig, tasks: list[Task], say: Callable[[str], None]) -> Path | Need:
@@ -54,14 +62,19 @@ def _record_task(config: ExperimentConfig, *, say: Callable[[str], None]) -> Pat
     for stale in folder.glob("*.part") if folder.exists() else []:
         stale.unlink()  # a killed recording: start the session over, the study needs it whole
     teacher = TeacherConfig(perturb=config.settings().perturb)
-    record = RecordConfig(out_dir=folder, minutes=max(config.minutes), seed=config.seed, teacher=teacher)
+    record = RecordConfig(
+        out_dir=folder, minutes=max(config.minutes), seed=config.seed, teacher=teacher, task=config.task
+    )
     return record_session(record).path
 
 
 def _slice(config: ExperimentConfig, session: Path | Need, tasks: list[Task], say: Callable[[str], None]) -> list[Path]:
     folder = config.out_dir / "shards"
     # The names depend on the settings, not on the session (which may not be recorded yet).
-    names = [SliceConfig((Path("session.mcap"),), folder, config.minutes).shard_name(m) for m in config.minutes]
+    name = _task(config).name
+    names = [
+        SliceConfig((Path("session.mcap"),), folder, config.minutes, name=name).shard_name(m) for m in config.minutes
+    ]
     paths = [folder / n for n in names]
     if all((p / "manifest.json").exists() for p in paths):
         say("2/5 slicing: done")
@@ -73,7 +86,15 @@ def _slice(config: ExperimentConfig, session: Path | Need, tasks: list[Task], sa
 
 def _slice_task(config: ExperimentConfig, session: Path, *, say: Callable[[str], None]) -> None:
     s = config.settings()
-    sliced = SliceConfig((session,), config.out_dir / "shards", config.minutes, fps=s.fps, seed=config.seed, force=True)
+    sliced = SliceConfig(
+        (session,),
+        config.out_dir / "shards",
+        config.minutes,
+        fps=s.fps,
+        seed=config.seed,
+        force=True,
+        name=_task(config).name,
+    )
     slice_sessions(sliced, warn=lambda line: say(f"    warning: {line}"))
 
 
@@ -130,13 +151,21 @@ def _deploy(
     folder.mkdir(parents=True, exist_ok=True)
     policy = model if isinstance(model, Path) else _weights(config, name, seed)
     deploy_config = DeployConfig(
-        policy, folder, trials=config.trials, poses=poses, timeout_s=config.timeout_s, seed=seed, camera_size=224
+        policy,
+        folder,
+        trials=config.trials,
+        poses=poses,
+        timeout_s=config.timeout_s,
+        seed=seed,
+        camera_size=224,
+        task=config.task,
     )
     key = f"deploy/{name}/seed-{seed}/{pose_set}"
     note = f"4/5 deploying {label}: {config.trials} trials per pose"
     # A trial on a worker gets 1 core and 1 thread; here it keeps this process's threads, as it always did.
     threads = None if config.executor.inline() else 1
-    tasks += trial_tasks(deploy_config, load_poses(poses), key, threads, model, note, clean=True)
+    pose_list = load_poses(poses, _task(config))
+    tasks += trial_tasks(deploy_config, pose_list, key, threads, model, note, clean=True)
     return Need(key)
 
 

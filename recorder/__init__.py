@@ -19,6 +19,8 @@ if TYPE_CHECKING:
         session_filename,
         sim_cup,
         sim_session_metadata,
+        task_metadata,
+        task_workspace,
     )
     from .tick import Tick, TickObserver, TickWriter
     from .topics import SESSION_METADATA, SUMMARY_METADATA, TopicSpec
@@ -48,6 +50,8 @@ __all__ = [
     "session_filename",
     "sim_cup",
     "sim_session_metadata",
+    "task_metadata",
+    "task_workspace",
 ]
 
 __getattr__, __dir__ = exports(__name__, __file__)

@@ -25,9 +25,11 @@ class RecordConfig:
         camera_size: square camera image size [px].
         jpeg_quality: JPEG quality of the camera topic (1-100).
         realtime: pace the sim to the wall clock, as hardware runs (otherwise as fast as it can).
-        workspace: safety workspace TOML file; None is the default for the cup scene.
+        workspace: safety workspace TOML file; None is the task's own (the cup scene's default unless the task
+            has a [safety] table).
         compression: MCAP chunk compression, "zstd", "lz4" or "none".
-        task: task name stored in the metadata.
+        task: the task, a built-in name (`demotape tasks` lists them) or a task TOML file (docs/tasks.md): its
+            scene, goal, demo starts and safety workspace; stored whole in the session's metadata.
         teacher: the scripted teacher's settings.
     """
 
@@ -77,8 +79,10 @@ class TeleopConfig:
         realtime: pace the sim to the wall clock (a person is at the controls; off only for tests).
         camera_size: square sim camera image size [px].
         jpeg_quality: JPEG quality of the camera topic (1-100).
-        workspace: safety workspace TOML; None is the cup scene's default.
-        task: task name stored in the metadata.
+        workspace: safety workspace TOML; None is the task's own (the cup scene's default unless the task has
+            a [safety] table).
+        task: the task, a built-in name (`demotape tasks` lists them) or a task TOML file (docs/tasks.md): its
+            scene, goal, demo starts and safety workspace; stored whole in the session's metadata.
     """
 
     out_dir: Path

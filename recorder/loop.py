@@ -95,7 +95,7 @@ def run_loop(
     pipe: TickWriter,
     config: LoopConfig,
     *,
-    cup: Callable[[], tuple[float, float, float]] | None = None,
+    cup: Callable[[], tuple[float, ...]] | None = None,
     until: Callable[[Observation, Command], bool] | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> LoopStats:
@@ -200,7 +200,7 @@ def run_session(
     compression: Literal["zstd", "lz4", "none"] = "zstd",
     jpeg_quality: int = 90,
     observer: TickObserver | None = None,
-    cup: Callable[[], tuple[float, float, float]] | None = None,
+    cup: Callable[[], tuple[float, ...]] | None = None,
     until: Callable[[Observation, Command], bool] | None = None,
     progress: Callable[[int, int], None] | None = None,
     summary: Callable[[LoopStats], Mapping[str, str]] | None = None,

@@ -7,6 +7,7 @@ and writing run on the TickWriter's thread.
 from __future__ import annotations
 
 import json
+import math
 import time
 import uuid
 from collections.abc import Callable
@@ -20,7 +21,10 @@ from demotape.robot import (
     ScriptedTeacher,
     SimConfig,
     SimRobot,
+    Task,
     TeacherSource,
+    Workspace,
+    load_task,
     load_workspace,
 )
 
@@ -50,10 +54,24 @@ def session_filename(kind: str, started: datetime, session_id: str) -> str:
     return f"{kind}-{started.strftime('%Y%m%dT%H%M%SZ')}-{session_id[:8]}.mcap"
 
 
-def sim_cup(sim: SimRobot) -> tuple[float, float, float]:
-    """The sim cup's position [m] as a plain tuple (what /world/cup_pose records)."""
+def sim_cup(sim: SimRobot) -> tuple[float, ...]:
+    """The task target's pose as a plain tuple (what /world/cup_pose records): its position [m], and where it
+    is turned about the vertical, its quaternion (x, y, z, w) after it."""
     x, y, z = (float(v) for v in sim.cup_position())
-    return x, y, z
+    yaw = sim.cup_yaw()
+    if yaw == 0.0:
+        return x, y, z
+    return x, y, z, 0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)
+
+
+def task_metadata(task: Task) -> dict[str, str]:
+    """The session keys naming the task: its name, the whole spec (JSON of its TOML layout) and its digest."""
+    return {"task": task.name, "task_spec": json.dumps(task.to_dict()), "task_digest": task.digest()}
+
+
+def task_workspace(task: Task, path: Path | None) -> Workspace:
+    """The safety workspace of a session: the file given, else the task's own."""
+    return load_workspace(path) if path is not None else task.workspace()
 
 
 def sim_session_metadata(
@@ -69,7 +87,7 @@ def sim_session_metadata(
         "format_version": str(FORMAT_VERSION),
         "session_id": session_id,
         "kind": kind,
-        "task": "cup",
+        **task_metadata(sim.task),
         "robot": "sim:ur5e",
         "started_at": started.isoformat().replace("+00:00", "Z"),
         "clock": "sim: starts at the real start time, advances one period per tick",
@@ -86,7 +104,7 @@ def sim_session_metadata(
 
 
 def robot_session_metadata(
-    kind: str, robot: Any, session_id: str, started: datetime, workspace: Any, task: str = "cup"
+    kind: str, robot: Any, session_id: str, started: datetime, workspace: Any, task: Task | None = None
 ) -> dict[str, str]:
     """The `demotape.session` keys of a session on a robot other than the sim (docs/format.md).
 
@@ -100,7 +118,7 @@ def robot_session_metadata(
         "format_version": str(FORMAT_VERSION),
         "session_id": session_id,
         "kind": kind,
-        "task": task,
+        **task_metadata(task or load_task()),
         "robot": str(info.get("robot", type(robot).__name__)),
         "started_at": started.isoformat().replace("+00:00", "Z"),
         "clock": "wall: UNIX epoch; a frame is stamped when it arrives from the camera",
@@ -119,9 +137,7 @@ def _session_metadata(
     config: RecordConfig, sim: SimRobot, teacher: ScriptedTeacher, session_id: str, started: datetime
 ) -> dict[str, str]:
     meta = sim_session_metadata("teleop", sim, session_id, started, config.seed, teacher.workspace, teacher.goal)
-    meta.update(
-        task=config.task, teacher=json.dumps(teacher.config.to_dict()), record_config=json.dumps(config.to_dict())
-    )
+    meta.update(teacher=json.dumps(teacher.config.to_dict()), record_config=json.dumps(config.to_dict()))
     return meta
 
 
@@ -143,7 +159,8 @@ def record_session(
         RecorderError: the output cannot be written.
         RobotError: a bad workspace file or sim setting.
     """
-    workspace = load_workspace(config.workspace)
+    task = load_task(config.task)
+    workspace = task_workspace(task, config.workspace)
     try:
         config.out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as err:
@@ -153,8 +170,8 @@ def record_session(
     start_ns = time.time_ns()
     sim_config = SimConfig(camera_width=config.camera_size, camera_height=config.camera_size)
     ticks_total = round(config.minutes * 60.0 * sim_config.rate_hz)
-    with SimRobot(sim_config, start_ns=start_ns) as sim:
-        teacher = ScriptedTeacher(sim, workspace, GoalSpec(), config.teacher, seed=config.seed)
+    with SimRobot(sim_config, start_ns=start_ns, task=task) as sim:
+        teacher = ScriptedTeacher(sim, workspace, task.goal, task.teacher_config(config.teacher), seed=config.seed)
         path = config.out_dir / session_filename("teleop", started, session_id)
         metadata = {SESSION_METADATA: _session_metadata(config, sim, teacher, session_id, started)}
         attachments = [("world.xml", "application/xml", sim.mjcf.encode())]

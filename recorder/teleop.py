@@ -15,7 +15,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import NamedTuple
 
-from demotape.robot import GoalSpec, Robot, SimConfig, SimRobot, load_workspace
+from demotape.robot import Robot, SimConfig, SimRobot, load_task
 from demotape.robot.device_source import DeviceSource
 from demotape.robot.gamepad import InputDevice
 from demotape.robot.input_mapping import DEVICE_NAMES, load_mapping
@@ -25,7 +25,14 @@ from .discard import DiscardingSource, KeyPresses
 from .errors import RecorderError
 from .loop import LoopConfig, LoopStats, run_session
 from .monitor import CameraMonitor, chain
-from .session import SESSION_METADATA, robot_session_metadata, session_filename, sim_cup, sim_session_metadata
+from .session import (
+    SESSION_METADATA,
+    robot_session_metadata,
+    session_filename,
+    sim_cup,
+    sim_session_metadata,
+    task_workspace,
+)
 from .tick import TickObserver
 from .topics import SIM_TELEOP_TOPICS, TELEOP_TOPICS
 
@@ -81,7 +88,8 @@ def teleop_session(
         RecorderError / RobotError: a bad mapping, a missing device, an unwritable output.
     """
     mapping = load_mapping(config.device, config.mapping)
-    workspace = load_workspace(config.workspace)
+    task = load_task(config.task)
+    workspace = task_workspace(task, config.workspace)
     try:
         config.out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as err:
@@ -89,7 +97,11 @@ def teleop_session(
     device = device or open_device(config.device, config.device_name)
     source = DeviceSource(device, mapping, discard=True)
     own_robot = robot is None
-    sim = SimRobot(SimConfig(config.camera_size, config.camera_size), start_ns=time.time_ns()) if own_robot else None
+    sim = (
+        SimRobot(SimConfig(config.camera_size, config.camera_size), start_ns=time.time_ns(), task=task)
+        if own_robot
+        else None
+    )
     bot: Robot = sim if sim is not None else robot
     started = datetime.now(UTC)
     session_id = uuid.uuid4().hex
@@ -101,13 +113,13 @@ def teleop_session(
     monitor = CameraMonitor(bot.rate_hz, warn) if warn is not None else None
     try:
         if sim is not None:
-            meta = sim_session_metadata("teleop", sim, session_id, started, 0, workspace, GoalSpec())
+            meta = sim_session_metadata("teleop", sim, session_id, started, 0, workspace, task.goal)
             attachments = [("world.xml", "application/xml", sim.mjcf.encode())]
             topics, cup = SIM_TELEOP_TOPICS, (lambda: sim_cup(sim))
         else:
-            meta = robot_session_metadata("teleop", bot, session_id, started, workspace, config.task)
+            meta = robot_session_metadata("teleop", bot, session_id, started, workspace, task)
             attachments, topics, cup = [], TELEOP_TOPICS, None
-        meta.update(task=config.task, operator=json.dumps(operator), teleop_config=json.dumps(config.to_dict()))
+        meta.update(operator=json.dumps(operator), teleop_config=json.dumps(config.to_dict()))
         done = run_session(
             bot,
             discarding,

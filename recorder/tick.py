@@ -52,7 +52,7 @@ class Tick(NamedTuple):
     safety: Twist
     applied: Twist
     recording: bool
-    cup: tuple[float, float, float] | None  # sim only: the cup as imaged
+    cup: tuple[float, ...] | None  # sim only: the task target as imaged: (x, y, z) or with its quaternion after
     policy: Twist | None = None  # deployment sessions: the network's output
     image_stamp: int | None = None  # the frame's capture time when it is not the tick's (a late camera)
     intervention: bool | None = None  # deployment sessions: the operator has taken over
@@ -83,7 +83,7 @@ class TickWriter:
         self.observer_error: BaseException | None = None
         self._button: bool | None = None
         self._intervention: bool | None = None
-        self._cup: tuple[float, float, float] | None = None
+        self._cup: tuple[float, ...] | None = None
         self._last_button_ns = self._last_cup_ns = self._last_intervention_ns = 0
         self.error: BaseException | None = None
         self._thread = threading.Thread(target=self._run, name="demotape-writer", daemon=True)
@@ -145,7 +145,8 @@ class TickWriter:
         for event in t.events:
             w.write(EVENTS.name, s, ros2.string_msg(json.dumps({"kind": event.kind, "message": event.message})))
         if t.cup is not None and (t.cup != self._cup or s - self._last_cup_ns >= 1_000_000_000):
-            w.write(CUP_POSE.name, s, ros2.pose_stamped(s, BASE_FRAME, Pose(*t.cup, 0.0, 0.0, 0.0, 1.0)))
+            cup = Pose(*t.cup) if len(t.cup) == 7 else Pose(*t.cup, 0.0, 0.0, 0.0, 1.0)
+            w.write(CUP_POSE.name, s, ros2.pose_stamped(s, BASE_FRAME, cup))
             self._cup, self._last_cup_ns = t.cup, s
         if self._observer is not None:
             try:

@@ -26,11 +26,11 @@ if TYPE_CHECKING:
 
 __all__ = [
     "BACKENDS",
-    "DEFAULT_TASK",
     "CameraConfig",
     "Command",
     "CommandSource",
     "Cylinder",
+    "DEFAULT_TASK",
     "Event",
     "Frame",
     "GoalError",

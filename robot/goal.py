@@ -77,12 +77,15 @@ class GoalFrame(NamedTuple):
 
 
 def _across(view: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Two unit axes across `view`: u from base x (or y when the view is along x), v = up x u."""
+    """Two unit axes across `view`: u from base x (or y when the view is along x), v = up x u, turned half
+    a turn about the view where that makes v point down the world (so a side view's v is "up")."""
     up = -view
     seed = np.array([1.0, 0.0, 0.0]) if abs(float(view[0])) < 0.9 else np.array([0.0, 1.0, 0.0])
     u = seed - _dot(seed, up) * up
     u = _clean(u / float(np.linalg.norm(u)))
     v = _clean(np.cross(up, u))
+    if float(v[2]) < -1e-9:  # a side view: v points up the world, as an image's "up" would
+        u, v = _clean(-u), _clean(-v)
     return u, v
 
 

@@ -35,6 +35,8 @@ DEPLOY = (
         metavar="POSESxN",
         help="start poses x trials per pose (default: 9x2; the pose count must match the pose set)",
     ),
+    Flag("task", metavar="NAME|FILE"),
+    Flag("force_task"),
     Flag("poses", metavar="SET|FILE"),
     WORKSPACE,
     Flag("seed"),
@@ -54,12 +56,14 @@ QUICKSTART = (
     Flag("image_size"),
     Flag("epochs"),
     Flag("seed"),
+    Flag("task", metavar="NAME|FILE"),
     Flag("force"),
 )
 EXPERIMENT = (
     Flag("out_dir", "--out", metavar="DIR"),
     Flag("preset", choices=tuple(PRESETS)),
     Flag("minutes", metavar="M,M,..."),
+    Flag("task", metavar="NAME|FILE"),
     Flag("poses", metavar="SET|FILE"),
     Flag("holdout_poses", metavar="SET|FILE", convert=lambda v: None if v == "none" else v),
     Flag("holdout_minutes", metavar="M,M,..."),

@@ -21,6 +21,7 @@ RECORD = (
     Flag("seed"),
     Flag("camera_size", metavar="N"),
     Flag("jpeg_quality", metavar="Q"),
+    Flag("task", metavar="NAME|FILE"),
     WORKSPACE,
     Flag("realtime"),
     Flag("compression"),
@@ -33,6 +34,7 @@ TELEOP = (
     Flag("mapping", "--map", metavar="TOML"),
     Flag("minutes", parse=positive_float, metavar="M"),
     Flag("camera_size", metavar="N"),
+    Flag("task", metavar="NAME|FILE"),
     WORKSPACE,
 )
 
@@ -43,8 +45,8 @@ def register(sub: Any) -> None:
         "record",
         help="record a scripted-teacher teleop session in the sim to MCAP",
         description="Records an M-minute (session clock) teleop session of the simulated eye-in-hand UR arm: "
-        "the scripted teacher repositions the arm and cup with the record button off, then servos the "
-        "camera above the cup with it on. Every 30 Hz tick is captured. The file opens in Foxglove, "
+        "the scripted teacher repositions the arm and the task's objects with the record button off, then "
+        "servos the camera to the task's goal with it on (--task: the cup by default; `demotape tasks`). Every 30 Hz tick is captured. The file opens in Foxglove, "
         "Rerun (`rerun FILE.mcap`), rosbags and `ros2 bag`. The last line printed is the file's path. "
         "Sim only: the scripted teacher needs the sim's cup position; on a real arm a person teleoperates.",
     )

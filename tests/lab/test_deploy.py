@@ -14,7 +14,7 @@ from mcap.reader import make_reader
 from demotape.lab import DEFAULT_POSES, DeployConfig, LabError, deploy, load_poses, run_trial
 from demotape.recorder.info import inspect_mcap
 from demotape.recorder.ros2 import deserialize
-from demotape.robot import Observation
+from demotape.robot import Observation, builtin_names, load_task
 
 deploy_module = importlib.import_module("demotape.lab._sim_trial")  # where a trial opens its SimRobot
 
@@ -102,17 +102,34 @@ def test_the_held_out_pose_set_has_the_default_sets_spread_and_other_poses() -> 
 
 @pytest.mark.parametrize("pose_set", ["default", "holdout"])
 def test_the_cup_is_in_view_at_every_start_pose(pose_set: str) -> None:
-    from demotape.lab._sim_trial import _start_rotation
+    from demotape.lab._sim_trial import _start_pose
     from demotape.robot import GoalSpec, SimConfig, SimRobot
 
     goal = GoalSpec()
     for pose in load_poses(pose_set):
         with SimRobot(SimConfig(camera_width=96, camera_height=96)) as sim:
-            target = goal.aim(sim.cup_position()) + np.asarray(pose["offset"])
-            sim.set_joints(sim.solve_ik(target, _start_rotation(sim, pose, np.zeros(6))))
+            sim.set_joints(sim.solve_ik(*_start_pose(sim, goal, pose, np.zeros(6))))
             image = sim.observe().image
         red = (image[:, :, 0] > 150) & (image[:, :, 1] < 80)  # the cup's wall and rim
         assert red.sum() >= 20, f"{pose['name']}: the cup is not in view at the start"
+
+
+@pytest.mark.parametrize("task_name", builtin_names())
+def test_every_built_in_start_pose_is_reachable_with_the_goal_in_view(task_name: str) -> None:
+    """The goal point lies within the half field of view (30 degrees) at every start pose of every set."""
+    from demotape.lab._sim_trial import _start_pose
+    from demotape.robot import SimConfig, SimRobot
+
+    task = load_task(task_name)
+    for set_name in ("default", "holdout"):
+        for pose in load_poses(set_name, task):
+            with SimRobot(SimConfig(camera_width=32, camera_height=32), task=task) as sim:
+                sim.set_joints(sim.solve_ik(*_start_pose(sim, task.goal, pose, np.zeros(6))))
+                frame = task.goal.frame(sim.cup_position(), sim.cup_yaw())
+                to_point = frame.point - sim.ee_position()
+                axis = sim.ee_rotation()[:, 2]
+                angle = np.degrees(np.arccos(axis @ to_point / np.linalg.norm(to_point)))
+            assert angle < 30.0, f"{task_name} {set_name} {pose['name']}: the goal point is {angle:.0f} deg off axis"
 
 
 class _NaNPolicy:
