@@ -39,10 +39,11 @@ from demotape.robot import (
     workspace_path,
 )
 
-from ._policy import DeployedPolicy, policy_info
+from ._policy import DeployedPolicy, deploy_task, policy_info
 from .config import DeployConfig
 from .errors import LabError
 
+JUDGED = "success judged by the operator at the arm (real arms have no goal test: only the sim knows the target)"
 NOT_JUDGED = (
     "success is not judged on a real arm: the goal test needs the cup's position, which only the sim knows; "
     "look at the session file (demotape view) to see where the camera ended"
@@ -98,6 +99,7 @@ def run_robot_trial(
     workspace: Workspace,
     progress: Callable[[int, int], None] | None = None,
     observer: TickObserver | None = None,
+    judge: Callable[[], bool | None] | None = None,
 ) -> dict[str, Any]:
     """One trial from wherever the arm is; records it as a deploy session and returns its outcome.
 
@@ -108,9 +110,12 @@ def run_robot_trial(
         workspace: the cell's safety workspace, base frame.
         progress: called as progress(ticks_done, max_ticks).
         observer: a live view of the trial (a TickWriter observer).
+        judge: asks the operator whether the arm reached the task's goal (None: not judged), after the arm
+            stops and before the session file is finished, so the answer is in it.
     """
     started, session_id = datetime.now(UTC), uuid.uuid4().hex
-    meta = robot_session_metadata("deploy", robot, session_id, started, workspace)
+    task = deploy_task(config, policy)
+    meta = robot_session_metadata("deploy", robot, session_id, started, workspace, task)
     meta.update(
         deploy_config=json.dumps(config.to_dict()),
         policy=json.dumps(policy_info(config, policy)),
@@ -121,9 +126,15 @@ def run_robot_trial(
     source = PolicySource(policy)
     log = _LoggedRobot(robot)
 
+    verdict: list[bool | None] = [None]
+
     def outcome(stats: LoopStats) -> dict[str, str]:
-        judged = {"success": None, "note": NOT_JUDGED, "events": [e.kind for e in log.events]}
+        verdict[0] = judge() if judge is not None else None
+        note = NOT_JUDGED if verdict[0] is None else JUDGED
+        judged = {"success": verdict[0], "note": note, "events": [e.kind for e in log.events]}
         return {"outcome": json.dumps({**judged, "nonfinite_policy_outputs": source.nonfinite})}
+
+    timeout_s = config.timeout_s if config.timeout_s is not None else task.goal.time_limit_s
 
     done = run_session(
         log,
@@ -132,7 +143,7 @@ def run_robot_trial(
         config.out_dir / session_filename("deploy", started, session_id),
         topics.DEPLOY_TOPICS,
         {SESSION_METADATA: meta},
-        LoopConfig(round(config.timeout_s * robot.rate_hz), max_image_age_s=config.max_image_age_s, intervention=True),
+        LoopConfig(round(timeout_s * robot.rate_hz), max_image_age_s=config.max_image_age_s, intervention=True),
         progress=progress,
         observer=observer,
         summary=outcome,
@@ -140,7 +151,7 @@ def run_robot_trial(
     stats = done.stats
     return {
         "path": str(done.path),
-        "success": None,
+        "success": verdict[0],
         "ended": "interrupted" if stats.interrupted else "timeout",
         "steps": stats.ticks,
         "duration_s": stats.ticks / robot.rate_hz,
@@ -157,8 +168,10 @@ def deploy_on_robot(
     robot: Robot | None = None,
     progress: Callable[[str, int, int], None] | None = None,
     observer: TickObserver | None = None,
+    judge: Callable[[], bool | None] | None = None,
 ) -> dict[str, Any]:
-    """One trial on `config.robot` (or the given open `robot`); writes out_dir/report.json and returns it.
+    """One trial on `config.robot` (or the given open `robot`); writes out_dir/report.json and returns it;
+    `judge` asks the operator whether it reached the goal (see run_robot_trial).
 
     Raises:
         LabError: no safety workspace, an unreadable policy, an existing report, or a backend that fails.
@@ -186,7 +199,7 @@ def deploy_on_robot(
             if progress is not None:
                 progress("trial", done, total)
 
-        trial = run_robot_trial(config, policy, robot, workspace, ticks, observer)
+        trial = run_robot_trial(config, policy, robot, workspace, ticks, observer, judge)
     except RobotError as err:
         raise LabError(str(err)) from err
     finally:
@@ -197,8 +210,8 @@ def deploy_on_robot(
         "kind": "demotape.deploy",
         "config": config.to_dict(),
         "robot": config.robot,
-        "success_judged": False,
-        "note": NOT_JUDGED,
+        "success_judged": trial["success"] is not None,
+        "note": NOT_JUDGED if trial["success"] is None else JUDGED,
         "trials": [trial],
     }
     write_text_atomic(report_path, json.dumps(report, indent=2) + "\n")

@@ -32,6 +32,8 @@ def deploy(
     *,
     robot: Robot | None = None,
     executor: ExecutorConfig | None = None,
+    expect_poses: int | None = None,
+    judge: Callable[[], bool | None] | None = None,
 ) -> dict[str, Any]:
     """Runs every pose x trial, records each trial, writes out_dir/report.json; returns the report.
 
@@ -45,6 +47,9 @@ def deploy(
         robot: an open real arm to run the trial on.
         executor: where the sim's trials run (None: config.workers processes here, each with an equal share of
             the cores; one is this process).
+        expect_poses: the pose count the caller expects (`--trials 9x2`): another count is refused.
+        judge: on a real arm, asks the operator whether the trial reached the task's goal (True / False / None
+            for not judged); without it a real-arm trial is not judged.
 
     Raises:
         LabError: an unreadable policy or pose file, an unreachable start pose, an existing report, or a
@@ -53,7 +58,7 @@ def deploy(
     from demotape.trainer import Policy, TrainerError
 
     if config.robot != "sim" or robot is not None:
-        return deploy_on_robot(config, robot, progress, observer)
+        return deploy_on_robot(config, robot, progress, observer, judge)
 
     report_path = config.out_dir / "report.json"
     if report_path.exists() and not config.force:
@@ -63,6 +68,8 @@ def deploy(
     except TrainerError as err:
         raise LabError(str(err)) from err
     poses = load_poses(config.poses, deploy_task(config, policy))
+    if expect_poses is not None and expect_poses != len(poses):
+        raise LabError(f"--trials {expect_poses}x{config.trials}: the pose set has {len(poses)} poses")
     try:
         config.out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as err:

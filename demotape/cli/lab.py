@@ -127,21 +127,20 @@ def register(sub: Any) -> None:
 
 def _deploy(args: argparse.Namespace) -> int:
     from demotape._console import print_deploy, stage_progress
-    from demotape.lab import LabError, deploy, load_poses
+    from demotape.lab import LabError, deploy
     from demotape.robot import workspace_path
 
     config = DeployConfig(**values(args, DeployConfig))
-    n_poses, trials = args.trials if isinstance(args.trials, tuple) else (None, args.trials)
+    n_poses = args.trials[0] if isinstance(args.trials, tuple) else None
     if config.robot != "sim" and (config.poses is not None or n_poses is not None or config.workers != 1):
         raise LabError("--poses, --trials POSESxN and --workers are for the sim; a real arm runs one trial")
-    if n_poses is not None and n_poses != len(load_poses(config.poses)):
-        raise LabError(f"--trials {n_poses}x{trials}: the pose set has {len(load_poses(config.poses))} poses")
     if args.view != "none" and config.workers > 1:
         raise LabError("--view shows one trial at a time: use it with --workers 1")
     workspace = workspace_path(config.robot, config.robot_config, config.workspace, config.camera)
     view = live_view(args, "deploy", workspace)
     with stage_progress(enabled=not args.quiet) as update:
-        report = deploy(config, progress=update, observer=view)
+        judge = _ask_operator if config.robot != "sim" and sys.stdin.isatty() else None
+        report = deploy(config, progress=update, observer=view, expect_poses=n_poses, judge=judge)
     if view is not None:
         view.close()
     if report.get("success_judged") is False:
@@ -152,6 +151,14 @@ def _deploy(args: argparse.Namespace) -> int:
         print_deploy(report)
     print(config.out_dir / "report.json")
     return 0
+
+
+def _ask_operator() -> bool | None:
+    """The operator's judgement of a real-arm trial: reached the task's goal or not (Enter: not judged)."""
+    while True:
+        answer = input("Did the arm reach the task's goal? [y]es / [n]o / Enter: not judged: ").strip().lower()
+        if answer in ("", "y", "yes", "n", "no"):
+            return None if not answer else answer.startswith("y")
 
 
 def _quickstart(args: argparse.Namespace) -> int:

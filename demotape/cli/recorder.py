@@ -46,9 +46,10 @@ def register(sub: Any) -> None:
         help="record a scripted-teacher teleop session in the sim to MCAP",
         description="Records an M-minute (session clock) teleop session of the simulated eye-in-hand UR arm: "
         "the scripted teacher repositions the arm and the task's objects with the record button off, then "
-        "servos the camera to the task's goal with it on (--task: the cup by default; `demotape tasks`). Every 30 Hz tick is captured. The file opens in Foxglove, "
-        "Rerun (`rerun FILE.mcap`), rosbags and `ros2 bag`. The last line printed is the file's path. "
-        "Sim only: the scripted teacher needs the sim's cup position; on a real arm a person teleoperates.",
+        "servos the camera to the task's goal with it on (--task: the cup by default; `demotape tasks`). "
+        "Every 30 Hz tick is captured. The file opens in Foxglove, Rerun (`rerun FILE.mcap`), rosbags and "
+        "`ros2 bag`. The last line printed is the file's path. Sim only: the scripted teacher needs the sim's "
+        "target pose; on a real arm a person teleoperates.",
     )
     add_flags(p, RecordConfig, RECORD)
     add_flags(p, TeacherConfig, TEACHER)
