@@ -137,7 +137,7 @@ def _deploy(args: argparse.Namespace) -> int:
     if args.view != "none" and config.workers > 1:
         raise LabError("--view shows one trial at a time: use it with --workers 1")
     workspace = workspace_path(config.robot, config.robot_config, config.workspace, config.camera)
-    view = live_view(args, "deploy", workspace)
+    view = live_view(args, "deploy", workspace, config.task)
     with stage_progress(enabled=not args.quiet) as update:
         judge = _ask_operator if config.robot != "sim" and sys.stdin.isatty() else None
         report = deploy(config, progress=update, observer=view, expect_poses=n_poses, judge=judge)

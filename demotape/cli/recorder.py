@@ -126,14 +126,15 @@ def add_view_mode_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
-def live_view(args: argparse.Namespace, name: str, workspace: Path | None) -> Any:
-    """The live view the --view flags ask for, or None."""
+def live_view(args: argparse.Namespace, name: str, workspace: Path | None, task: str | None = None) -> Any:
+    """The live view the --view flags ask for, or None; it draws `workspace`, else the task's own."""
     if args.view == "none":
         return None
     from demotape.player.live import LiveView
-    from demotape.robot import load_workspace
+    from demotape.robot import load_task, load_workspace
 
-    view = LiveView(args.view, name, load_workspace(workspace).to_dict(), args.grpc_port, args.web_port)
+    shown = load_workspace(workspace) if workspace is not None or task is None else load_task(task).workspace()
+    view = LiveView(args.view, name, shown.to_dict(), args.grpc_port, args.web_port)
     if view.url:
         print(f"live view: {view.web_url or view.url}  (or: rerun --connect {view.url})", file=sys.stderr)
     return view
@@ -193,7 +194,7 @@ def _teleop(args: argparse.Namespace) -> int:
     robot = None if arm.robot == "sim" else open_robot(arm.robot, arm.robot_config, arm.camera)
     keys = None
     try:
-        view = live_view(args, "teleop", workspace)
+        view = live_view(args, "teleop", workspace, config.task)
         print("press the record button to start a demonstration, Ctrl-C to end the session", file=sys.stderr)
         keys = terminal_keys()
 
