@@ -9,6 +9,7 @@ from demotape._lazy import exports
 
 if TYPE_CHECKING:
     from ._lerobot_read import describe_lerobot
+    from ._task import session_task
     from .config import ExportConfig, SliceConfig
     from .errors import DatasetError
     from .lerobot_export import ExportReport, export_lerobot
@@ -50,6 +51,7 @@ __all__ = [
     "normalize_image",
     "resize_square",
     "rotate_twist",
+    "session_task",
     "slice_sessions",
     "twist_in_force",
 ]

@@ -27,6 +27,7 @@ from demotape.recorder.ros2 import deserialize, stamp_ns
 from demotape.recorder.writer import PART_SUFFIX
 from demotape.robot import GoalSpec
 
+from ._task import session_goal
 from .errors import DatasetError
 
 I64 = npt.NDArray[np.int64]
@@ -84,8 +85,9 @@ class CheckInput:
         frames: image stamps [ns], sorted; `hashes` and `thumbs` (N x h x w grey, or None) alongside.
         twist_t, twist: the operator's twist stamps [ns] and values (N x 6) [m/s, rad/s].
         pose_t, pose: the flange pose stamps [ns] and values (N x 7, x y z qx qy qz qw) [m].
-        cup_t, cup: the cup's position stamps and values (N x 3) [m], sim only (empty otherwise).
-        goal: the goal test's thresholds (sim sessions), or None.
+        cup_t, cup: the task's target (the cup task's cup) position stamps and values (N x 3) [m], sim only
+            (empty otherwise), from /world/cup_pose.
+        goal: the goal test of the session's task (sim sessions), or None.
         rate_hz: the configured camera rate [Hz] (None: estimated from the stamps).
         demos: the demos the edits keep.
         frame_demo: per frame, its demo after the edits (-1: not a demo frame).
@@ -94,6 +96,8 @@ class CheckInput:
         findings: what reading found (an incomplete file, missing metadata, stamps out of order).
         pair_twists: the twist/image pairing is checked (sessions; a shard's rows are already paired).
         recorded: every demo's [start, end) as recorded [ns], dropped ones included.
+        cup_yaw: the target's turn about the vertical at each `cup_t` [rad], from its pose's quaternion (0 for
+            an identity quaternion, what recordings without a turned target hold).
     """
 
     path: Path
@@ -118,6 +122,7 @@ class CheckInput:
     findings: list[Finding] = field(default_factory=list)
     pair_twists: bool = True
     recorded: list[tuple[int, int]] = field(default_factory=list)
+    cup_yaw: F64 = field(default_factory=lambda: np.zeros(0))
 
     def seconds(self, stamp: int) -> float:
         """A stamp as seconds after the input's first [s]."""
@@ -298,7 +303,8 @@ def _session_input(
         pose=pose,
         cup_t=cup_t,
         cup=cup[:, :3],
-        goal=_goal(meta),
+        cup_yaw=_yaw(cup[:, 3:]),
+        goal=session_goal(meta, str(path)),
         rate_hz=_rate(meta),
         demos=kept_demos(starts, ends, edits),
         frame_demo=frame_demo,
@@ -309,11 +315,10 @@ def _session_input(
     )
 
 
-def _goal(meta: dict[str, str]) -> GoalSpec | None:
-    try:
-        return GoalSpec.from_dict(json.loads(meta["goal"])) if "goal" in meta else None
-    except (ValueError, TypeError):
-        return None
+def _yaw(quat_xyzw: F64) -> F64:
+    """The turn about the vertical [rad] of each quaternion (x, y, z, w): an object standing on the table."""
+    x, y, z, w = (quat_xyzw[:, k] for k in range(4))
+    return np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
 def _rate(meta: dict[str, str]) -> float | None:

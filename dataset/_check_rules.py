@@ -306,14 +306,16 @@ def outliers(c: CheckInput, config: CheckConfig) -> list[Finding]:
 
 
 def _goal_distance(c: CheckInput, stamp: int) -> tuple[float, bool] | None:
-    """Distance [m] from the flange to the goal's target above the cup at `stamp`, and the goal test there."""
+    """Distance [m] from the flange to the teacher's aim for the target at `stamp` (the cup task: above the
+    cup), and the goal test there, with the target's recorded yaw (0 where the input holds none)."""
     assert c.goal is not None
     jp, jc = np.searchsorted(c.pose_t, stamp, side="right") - 1, np.searchsorted(c.cup_t, stamp, side="right") - 1
     if jp < 0 or jc < 0:
         return None
     pose, cup = c.pose[jp], c.cup[jc]
-    distance = float(np.linalg.norm(pose[:3] - c.goal.aim(cup)))
-    return distance, at_goal(Pose(*(float(x) for x in pose)), cup, c.goal)
+    yaw = float(c.cup_yaw[jc]) if jc < len(c.cup_yaw) else 0.0
+    distance = float(np.linalg.norm(pose[:3] - c.goal.aim(cup, yaw)))
+    return distance, at_goal(Pose(*(float(x) for x in pose)), cup, c.goal, yaw)
 
 
 def goal(c: CheckInput, config: CheckConfig) -> list[Finding]:

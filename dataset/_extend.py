@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
+from ._task import entry_task, refuse_mixed
 from ._write import SCHEMA, twist_stats
 from .config import SliceConfig
 from .shard import Shard
@@ -29,6 +30,12 @@ def extend_shard(config: SliceConfig, table: pa.Table, manifest: dict[str, Any])
     """The base shard `config.extend` followed by `table` (the inputs' rows, as `_shard` made them)."""
     assert config.extend is not None
     base = Shard(config.extend)
+    sources = manifest["sources"]
+    refuse_mixed(
+        (f"shard {base.path}", base.task()),
+        (sources[0]["path"] if sources else "the inputs", entry_task(manifest["task"])),
+        "a shard and inputs",
+    )
     old = _with_origin(base.table())
     old_clock = old.column("demo_clock_ns").to_numpy()
     shift = (int(old_clock.max()) + _GAP_NS) if len(old_clock) else 0

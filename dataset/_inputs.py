@@ -22,7 +22,9 @@ from demotape.recorder import topics as session_topics
 from demotape.recorder.demos import demo_intervals
 from demotape.recorder.edits import EditLog, load_edits, unknown_demos
 from demotape.recorder.ros2 import deserialize, stamp_ns
+from demotape.robot.task import Task
 
+from ._task import legacy_task, session_task
 from .errors import DatasetError
 
 COMPRESSED_IMAGE = "sensor_msgs/msg/CompressedImage"
@@ -57,6 +59,8 @@ class InputData:
         corrections: per image, whether it is an operator's correction (a LeRobot `intervention` flag); None
             when the input says nothing per frame.
         edits: a demotape session's demo edits (its sidecar), None when it has none.
+        task: the task the input is of: a session's `task_spec`; the cup task for sessions without one and
+            for inputs without demotape metadata.
     """
 
     path: Path
@@ -81,6 +85,7 @@ class InputData:
     session_kind: str = ""  # a demotape session's kind ("teleop", "deploy"); "" for other inputs
     corrections: npt.NDArray[np.bool_] | None = None
     edits: EditLog | None = None
+    task: Task = field(default_factory=legacy_task)
 
     def is_correction(self, index: npt.NDArray[np.int64]) -> npt.NDArray[np.bool_]:
         """Whether each of these images is a correction: every demo frame of a deploy session, else as flagged."""
@@ -301,12 +306,14 @@ def read_input(path: Path, image_topic: str | None = None, twist_topic: str | No
         raw = _collect_bag(path) if path.is_dir() else _collect_mcap(path)
     except RecorderError as err:
         raise DatasetError(str(err)) from err
+    demotape = raw.kind == "demotape"
+    # Before anything is decoded: a session whose stored task does not read is refused at once.
+    task = session_task(raw.metadata.get(SESSION_METADATA, {}), str(path)) if demotape else legacy_task()
     warnings: list[str] = []
     dropped: dict[str, int] = {}
     if raw.broken is not None:
         warnings.append(f"truncated or incomplete file ({raw.broken}); using what is complete")
     _drop_unstorable_times(raw, warnings)
-    demotape = raw.kind == "demotape"
     img_topic = _choose(raw, IMAGE_TYPES, image_topic, session_topics.IMAGE.name if demotape else None, "image")
     tw_topic = _choose(raw, TWIST_TYPES, twist_topic, session_topics.TELEOP_TWIST.name if demotape else None, "twist")
     pose_candidates = sorted(t for t, m in raw.msgtypes.items() if m == POSE_STAMPED)
@@ -351,4 +358,5 @@ def read_input(path: Path, image_topic: str | None = None, twist_topic: str | No
         warnings=warnings,
         session_kind=session.get("kind", ""),
         edits=edits,
+        task=task,
     )

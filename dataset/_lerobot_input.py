@@ -3,15 +3,19 @@
 from __future__ import annotations
 
 import hashlib
+import json
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pyarrow as pa
 
+from demotape.robot.task import Task
+
 from . import _lerobot_read as read
 from . import _lerobot_spec as spec
 from ._inputs import InputData
+from ._task import entry_task, legacy_task
 from .errors import DatasetError
 
 
@@ -47,6 +51,18 @@ def _images(path: Path, info: dict[str, Any], key: str, episodes: pa.Table, data
     return read.video_images(path, info, key, episodes, data)
 
 
+def _task(path: Path) -> Task:
+    """The task a demotape export records in meta/demotape.json; the cup task for any other dataset."""
+    try:
+        record = json.loads((path / spec.DEMOTAPE).read_text())
+    except (OSError, ValueError, UnicodeDecodeError):
+        return legacy_task()  # not a demotape export (or its record is unreadable): LeRobot's files are what counts
+    entry = record.get("task") if isinstance(record, dict) else None
+    if not (isinstance(entry, dict) and isinstance(entry.get("spec"), dict)):
+        return legacy_task()
+    return entry_task(entry, str(path / spec.DEMOTAPE))
+
+
 def read_lerobot(path: Path, image_flag: str | None = None, action_flag: str | None = None) -> InputData:
     """Reads and decodes a LeRobot v3.0 dataset directory as a slice input (see `_lerobot_read`).
 
@@ -59,6 +75,7 @@ def read_lerobot(path: Path, image_flag: str | None = None, action_flag: str | N
         DatasetError: not a v3.0 dataset, a feature missing, an action that is not a twist, unreadable files.
     """
     info = read.load_info(path)
+    task = _task(path)
     feats = info["features"]
     image_key = read.choose_image(path, feats, image_flag)
     action_key, components = read.choose_action(path, feats, action_flag)
@@ -102,4 +119,5 @@ def read_lerobot(path: Path, image_flag: str | None = None, action_flag: str | N
         dropped={"bad_image": bad} if bad else {},
         warnings=warnings,
         corrections=data.column(spec.INTERVENTION_KEY).to_numpy(zero_copy_only=False).astype(bool) if flag else None,
+        task=task,
     )

@@ -302,7 +302,7 @@ def describe_lerobot(path: Path) -> dict[str, Any]:
             "bytes": sum(p.stat().st_size for p in files),
         },
         "demotape": (
-            {k: demotape.get(k) for k in ("shard", "resampling", "demotape_version")}
+            {k: demotape.get(k) for k in ("shard", "task", "resampling", "demotape_version")}
             if isinstance(demotape, dict)
             else None
         ),

@@ -11,6 +11,9 @@ from typing import Any
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from demotape.robot.task import Task
+
+from ._task import entry_task, manifest_task
 from ._write import MANIFEST
 from .errors import DatasetError
 
@@ -81,6 +84,11 @@ class Shard:
                 f"(kind {self.manifest.get('kind')!r}, format_version {version!r}; readable: {READABLE_VERSIONS})"
             )
         _check_structure(self.manifest, manifest_path)
+        try:
+            self.task_entry: dict[str, Any] = manifest_task(self.manifest)
+        except DatasetError as err:
+            raise DatasetError(f"{manifest_path}: {err}") from None
+        self._task: Task | None = None
         if verify:
             self.verify()
 
@@ -88,6 +96,17 @@ class Shard:
     def manifest_sha256(self) -> str:
         """sha256 of manifest.json as stored (ties a model to the exact shard it was trained on)."""
         return hashlib.sha256((self.path / MANIFEST).read_bytes()).hexdigest()
+
+    def task(self) -> Task:
+        """The task of the shard's sessions (the manifest's `task`; the cup task for shards sliced before shards
+        recorded one), validated again.
+
+        Raises:
+            DatasetError: the stored spec is not a usable task.
+        """
+        if self._task is None:
+            self._task = entry_task(self.task_entry, str(self.path / MANIFEST))
+        return self._task
 
     @property
     def name(self) -> str:
@@ -139,6 +158,7 @@ class Shard:
             "name": self.name,
             "path": str(self.path),
             "format_version": m["format_version"],
+            "task": {k: self.task_entry.get(k) for k in ("name", "digest", "source")},
             "demo_minutes": m.get("demo_minutes"),
             "frames": m["frames"],
             "frames_train": m.get("frames_train"),

@@ -27,6 +27,7 @@ from ._extend import extend_shard
 from ._inputs import InputData, read_input
 from ._lerobot_input import read_lerobot
 from ._lerobot_read import is_lerobot
+from ._task import refuse_mixed, task_entry
 from ._write import POSE_COLUMNS, SCHEMA, TWIST_COLUMNS, remove_stale_temporaries, twist_stats, write_shard
 from .config import SliceConfig
 from .errors import DatasetError
@@ -254,6 +255,7 @@ def _shard(
         "demotape_version": __version__,
         "command": list(config.command),
         "config": config.to_dict(),
+        "task": task_entry(inputs[0].task),
         "demo_minutes": minutes,
         "frames": len(rows),
         "frames_train": int(train.sum()),
@@ -330,6 +332,8 @@ def slice_sessions(
         data = _read(Path(path), config)
         for line in data.warnings:
             warn(f"{path}: {line}")
+        if inputs:  # at the first input of another task, before reading the rest
+            refuse_mixed((str(inputs[0].path), inputs[0].task), (str(path), data.task))
         inputs.append(data)
     if not config.corrections:
         inputs = [d for d in inputs if d.session_kind != "deploy"]

@@ -128,6 +128,8 @@ def print_shard(summary: dict[str, Any]) -> None:
         f"val {s['frames_val']})   demos {s['demos_train']} train / {s['demos_val']} val   "
         f"recorded {s['recorded_seconds']:.1f} s   image {img.get('width')}x{img.get('height')} jpeg"
     )
+    task = s.get("task") or {}
+    _out.print(f"task {task.get('name')} (digest {task.get('digest')}, from {task.get('source')})", highlight=False)
     dropped = ", ".join(f"{k} {v}" for k, v in s["dropped"].items()) or "none"
     _out.print(f"dropped: {dropped}")
     _out.print("twist mean " + "  ".join(f"{n} {v:+.4f}" for n, v in zip(TWIST_AXES, s["twist_mean"], strict=True)))

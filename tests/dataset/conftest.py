@@ -36,6 +36,7 @@ class Spec:
     extra_twist_topic: bool = False
     poses: bool = True
     session_id: str | None = None  # writes demotape.session metadata when set
+    metadata: dict[str, str] = field(default_factory=dict)  # more demotape.session keys (a task's)
     skip_twists: tuple[int, ...] = field(default_factory=tuple)
 
     def stamp(self, k: int) -> int:
@@ -104,7 +105,8 @@ def ros2_mcap(tmp_path: Path) -> Callable[..., Path]:
             w = Writer(f)
             w.start(profile="ros2", library="test")
             if spec.session_id:
-                w.add_metadata("demotape.session", {"session_id": spec.session_id, "format_version": "1"})
+                meta = {"session_id": spec.session_id, "format_version": "1", **spec.metadata}
+                w.add_metadata("demotape.session", meta)
             channels: dict[str, int] = {}
             for topic, msgtype, log_time, data in messages(spec):
                 if topic not in channels:
