@@ -4,7 +4,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any
 
@@ -105,6 +105,11 @@ class TrainConfig:
         correction_weight: how much more an operator's correction row (origin "correction", from a takeover
             in deployment) counts than a demonstration row: each appears this many times per epoch (IWR's
             intervention re-weighting, by sampling). A whole number >= 1; 1 treats them alike.
+        from_recipe: the fields whose values a recipe chose rather than the caller (`train --preset` without
+            the flag, `Recipe.train_config` without the field): where the shard's task rules such a setting
+            out (rotate90 on a task whose goal fixes the yaw about the optical axis), the trainer turns it off,
+            says why and records it in the checkpoint's `adapted`; a setting asked for explicitly that the task
+            rules out is refused.
     """
 
     shard: Path
@@ -132,6 +137,7 @@ class TrainConfig:
     target_scale: str = "axis"
     rotate90: bool = False
     correction_weight: float = 1.0
+    from_recipe: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if self.epochs < 1 or self.batch_size < 1:
@@ -152,6 +158,10 @@ class TrainConfig:
             raise TrainerError(
                 f"TrainConfig.correction_weight must be a whole number >= 1, got {self.correction_weight}"
             )
+        object.__setattr__(self, "from_recipe", tuple(self.from_recipe))
+        unknown = sorted(set(self.from_recipe) - {f.name for f in fields(self)})
+        if unknown:
+            raise TrainerError(f"TrainConfig.from_recipe names no TrainConfig field: {', '.join(unknown)}")
         self.model_config()  # validates arch, image size, widths
 
     def model_config(self) -> ModelConfig:
@@ -170,4 +180,5 @@ class TrainConfig:
         d = asdict(self)
         for key in ("shard", "out_dir", "pretrained"):
             d[key] = None if d[key] is None else str(d[key])
+        d["from_recipe"] = list(self.from_recipe)
         return d

@@ -46,8 +46,11 @@ class Recipe:
 
     def train_config(self, shard: Path, out_dir: Path, **changes: Any) -> TrainConfig:
         """The TrainConfig of this recipe; `changes` are TrainConfig fields to set besides (seed, resume, or
-        another epochs or image size)."""
-        return TrainConfig(shard, out_dir, **{**self.settings(), **changes})
+        another epochs or image size). The recipe's settings not in `changes` are marked `from_recipe`, so the
+        trainer may adapt them to the shard's task (a caller that asked for them itself passes `from_recipe`)."""
+        settings = self.settings()
+        chosen = tuple(k for k in settings if k not in changes)
+        return TrainConfig(shard, out_dir, **{**settings, "from_recipe": chosen, **changes})
 
 
 RECIPE_FIELDS = tuple(f.name for f in fields(Recipe))

@@ -19,6 +19,7 @@ from demotape.dataset import DatasetError, Shard, ShardDataset, make_loader
 from demotape.robot import TWIST_AXES
 
 from . import checkpoint
+from ._adapt import adapt_to_task
 from .config import BEST, CURVE, LAST, METRICS, TrainConfig
 from .errors import TrainerError
 from .model import TwistNet
@@ -183,7 +184,13 @@ def _unwrap(model: nn.Module) -> nn.Module:
 
 
 def _payload(
-    config: TrainConfig, shard: Shard, scale: list[float], model: nn.Module, epoch: int, val_loss: float
+    config: TrainConfig,
+    shard: Shard,
+    scale: list[float],
+    model: nn.Module,
+    epoch: int,
+    val_loss: float,
+    adapted: dict[str, str],
 ) -> dict[str, Any]:
     raw = _unwrap(model)
     return {
@@ -194,6 +201,8 @@ def _payload(
         "twist_mean": shard.manifest["twist"]["mean"],
         "twist_std": scale,
         "shard": {"path": str(shard.path), "name": shard.name, "manifest_sha256": shard.manifest_sha256},
+        "task": shard.task_entry,
+        "adapted": adapted,
         "epoch": epoch,
         "val_loss": val_loss,
         "state_dict": {k: v.detach().cpu() for k, v in raw.state_dict().items()},
@@ -208,7 +217,8 @@ def train(
     """Trains a TwistNet on `config.shard`; see TrainConfig. Returns the run's metrics.
 
     Raises:
-        TrainerError: bad settings, an unreadable shard, checkpoint or weights file.
+        TrainerError: bad settings, an unreadable shard, checkpoint or weights file, or an explicitly asked
+            setting the shard's task rules out (rotate90 where the goal fixes the yaw; see `_adapt.py`).
     """
     device = _device(config.device)
     dist = _dist_setup(device)
@@ -219,6 +229,11 @@ def train(
     torch.manual_seed(config.seed)
     try:
         shard = Shard(config.shard, verify=True)
+        task = shard.task()
+    except DatasetError as err:
+        raise TrainerError(str(err)) from err
+    config, adapted = adapt_to_task(config, task, say if dist.rank == 0 else lambda line: None)
+    try:
         augment = _augment() if config.augment else None
         scale = target_scale(shard.manifest["twist"]["std"], config.target_scale)
         train_ds = ShardDataset(
@@ -291,8 +306,8 @@ def train(
                 say(f"epoch {epoch}: validation loss is {val_loss}: the model diverged (try a lower --lr)")
             elif val_loss < best[0]:
                 best = (val_loss, epoch)
-                checkpoint.save(config.out_dir / BEST, _payload(config, shard, scale, model, epoch, val_loss))
-            last = _payload(config, shard, scale, model, epoch, val_loss)
+                checkpoint.save(config.out_dir / BEST, _payload(config, shard, scale, model, epoch, val_loss, adapted))
+            last = _payload(config, shard, scale, model, epoch, val_loss, adapted)
             last.update(
                 optimizer=optimizer.state_dict(),
                 scheduler=scheduler.state_dict(),

@@ -78,10 +78,12 @@ def register(sub: Any) -> None:
 
 def train_settings(args: argparse.Namespace) -> dict[str, Any]:
     """The recipe's TrainConfig fields: a flag given wins, then the --preset's value (and what neither sets is
-    TrainConfig's default)."""
+    TrainConfig's default); with a preset, `from_recipe` names the fields it chose (the trainer may adapt those
+    to the shard's task, never a flag given)."""
     preset = RECIPES[args.preset].settings() if args.preset else {}
     given = {f.field: getattr(args, f.field) for f in TRAIN if f.unset and getattr(args, f.field) is not None}
-    return {**preset, **given}
+    chosen = {"from_recipe": tuple(k for k in preset if k not in given)} if preset else {}
+    return {**preset, **given, **chosen}
 
 
 def _train(args: argparse.Namespace) -> int:

@@ -12,18 +12,22 @@ from mcap.writer import Writer
 from demotape.dataset import SliceConfig, slice_sessions
 from demotape.recorder import ros2
 from demotape.robot import Twist
+from tests._tasks import session_keys, yaw_task
 
 PERIOD = round(1e9 / 30)
 
 
-def write_toy_session(path: Path, frames: int = 240, size: int = 64, seed: int = 0) -> Path:
-    """A demotape-like session: demos of 30 frames with 6-frame pauses; vx = square position - 0.5."""
+def write_toy_session(
+    path: Path, frames: int = 240, size: int = 64, seed: int = 0, metadata: dict[str, str] | None = None
+) -> Path:
+    """A demotape-like session: demos of 30 frames with 6-frame pauses; vx = square position - 0.5 (`metadata`:
+    more `demotape.session` keys, e.g. a task's)."""
     rng = np.random.default_rng(seed)
     t = ros2.typestore().types
     with open(path, "wb") as f:
         w = Writer(f)
         w.start(profile="ros2", library="toy")
-        w.add_metadata("demotape.session", {"session_id": f"{seed:032d}", "format_version": "1"})
+        w.add_metadata("demotape.session", {"session_id": f"{seed:032d}", "format_version": "1", **(metadata or {})})
         ids = {}
         for topic, msgtype in (
             ("/camera/image/compressed", "sensor_msgs/msg/CompressedImage"),
@@ -54,4 +58,13 @@ def toy_shard(tmp_path_factory: pytest.TempPathFactory) -> Path:
     tmp = tmp_path_factory.mktemp("toy")
     session = write_toy_session(tmp / "toy.mcap")
     (summary,) = slice_sessions(SliceConfig((session,), tmp, (1.0,), name="toy", val_fraction=0.25))
+    return summary.path
+
+
+@pytest.fixture(scope="session")
+def yaw_shard(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The toy shard, recorded as a task whose goal fixes the yaw about the optical axis."""
+    tmp = tmp_path_factory.mktemp("toy-yaw")
+    session = write_toy_session(tmp / "toy.mcap", frames=120, metadata=session_keys(yaw_task()))
+    (summary,) = slice_sessions(SliceConfig((session,), tmp, (1.0,), name="yaw", val_fraction=0.25))
     return summary.path

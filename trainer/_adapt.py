@@ -1,0 +1,48 @@
+"""A run's settings against its shard's task: a recipe's setting the task rules out is turned off and said so,
+one asked for explicitly is refused (docs/trainer.md, "Tasks").
+
+Today one setting depends on the task: `rotate90` turns an image by a quarter turn about the optical axis and
+the twist with it, which shows the policy the view after a quarter yaw with the command the teacher would give
+there. That holds only where the yaw about the optical axis is not part of the goal (`GoalSpec.yaw_matters`
+False, as for the cup); where the goal fixes it, the turned image wants a yaw back that the turned label does
+not have, so the augmentation would teach the wrong yaw.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import replace
+
+from demotape.robot.task import Task
+
+from .config import TrainConfig
+from .errors import TrainerError
+
+
+def _rotate90_reason(task: Task) -> str:
+    return (
+        f"task {task.name}'s goal fixes the yaw about the optical axis (goal.yaw_axis); "
+        "a quarter turn would teach the wrong yaw"
+    )
+
+
+def adapt_to_task(config: TrainConfig, task: Task, say: Callable[[str], None]) -> tuple[TrainConfig, dict[str, str]]:
+    """`config` fitted to the shard's `task`, and what was changed (setting -> why), for the checkpoint's meta.
+
+    A setting the task rules out that came from a recipe (`config.from_recipe`) is turned off, with one line
+    through `say`; one asked for explicitly raises.
+
+    Raises:
+        TrainerError: an explicitly asked setting the task rules out.
+    """
+    adapted: dict[str, str] = {}
+    if config.rotate90 and task.goal.yaw_matters:
+        reason = _rotate90_reason(task)
+        if "rotate90" not in config.from_recipe:
+            raise TrainerError(
+                f"rotate90 was asked for, but {reason}: train this shard without --rotate90 (rotate90=False)"
+            )
+        config = replace(config, rotate90=False)
+        adapted["rotate90"] = f"off: {reason}"
+        say(f"rotate90 off (the recipe's quarter-turn augmentation): {reason}")
+    return config, adapted
