@@ -33,6 +33,7 @@ class LiveView:
         web_port: the web viewer's HTTP port for "serve" (None: Rerun's default, 9090); 0 serves no web viewer.
         batch: plots, pose, arm and button are sent every `batch` ticks (10: three updates a second); frames
             as they come.
+        task: the session's task spec (`Task.to_dict()`) whose objects are drawn; None draws the cup task's.
     """
 
     def __init__(
@@ -43,9 +44,12 @@ class LiveView:
         grpc_port: int | None = None,
         web_port: int | None = None,
         batch: int = 10,
+        task: dict[str, Any] | None = None,
     ) -> None:
         if mode not in ("spawn", "serve"):
             raise PlayerError(f"live view mode must be spawn or serve, got {mode!r}")
+        if task is not None:
+            scene.session_task({"task_spec": task}, name)  # a bad spec fails here, not on the writer thread
         rr = self._rr = rerun()
         self.rec = rr.RecordingStream("demotape-live", recording_id=name)
         self.url: str | None = None
@@ -59,6 +63,7 @@ class LiveView:
                 rr.serve_web_viewer(web_port=web_port, open_browser=False, connect_to=self.url)
                 self.web_url = f"http://localhost:{web_port or 9090}/?url={self.url}"
         self._workspace = workspace
+        self._task = task
         self._static_done = False
         self._frame = 0
         self._cup: tuple[float, float, float] | None = None
@@ -72,7 +77,9 @@ class LiveView:
         rr, rec = self._rr, self.rec
         if not self._static_done:  # the camera's size comes with the first tick
             height, width = (224, 224) if tick.image is None else tick.image.shape[:2]
-            meta = {} if self._workspace is None else {"safety_workspace": self._workspace}
+            meta: dict[str, Any] = {} if self._workspace is None else {"safety_workspace": self._workspace}
+            if self._task is not None:
+                meta["task_spec"] = self._task
             log_static(rec, meta, (width, height))
             self._static_done = True
         if jpeg is not None:

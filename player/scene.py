@@ -1,5 +1,10 @@
-"""The 3-D scene of a session: the arm, the flange with its camera (a Pinhole with the image on it), the cup
-and the safety workspace. Entity paths are listed in docs/player.md.
+"""The 3-D scene of a session: the arm, the flange with its camera (a Pinhole with the image on it), the task's
+objects and the safety workspace. Entity paths are listed in docs/player.md.
+
+The objects are drawn from the session's task spec (`task_spec` metadata; the cup task for sessions without
+one): each part a box, cylinder or sphere in its object's frame. The goal's target stands under `world/cup`,
+placed over time by the recorded /world/cup_pose (the target's pose, whatever the task); the other objects
+stand where the spec puts them (their moves are not recorded).
 
 Every part has a static half (logged once: geoms, the pinhole, wireframes) and a per-tick half (transforms,
 images), logged in bulk with `send_columns` by the session view and row by row by a live logger.
@@ -8,17 +13,23 @@ images), logged in bulk with `send_columns` by the session view and row by row b
 from __future__ import annotations
 
 from collections import defaultdict
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
+
+from .errors import PlayerError
+
+if TYPE_CHECKING:
+    from demotape.robot.task import SceneObject, Task
 
 WORLD = "world"
 EE = "world/ee"
 CAMERA = "world/ee/camera"  # the Pinhole, at the camera's place in the flange frame
 IMAGE = "world/ee/camera/image"
 ARM = "world/arm"
-CUP = "world/cup"
+CUP = "world/cup"  # the task's target object (the cup task's cup), placed by /world/cup_pose
+OBJECTS = "world/objects"  # the task's other objects, by name
 _IMAGE_PLANE_M = 0.2  # how far in front of the camera the image is drawn in 3-D
 
 
@@ -119,21 +130,62 @@ def log_camera_static(rr: Any, rec: Any, width: int, height: int, fovy_deg: floa
     )
 
 
-def log_cup_static(rr: Any, rec: Any) -> None:
-    """The cup's body, in the cup's frame (its base centre)."""
-    from demotape.robot._mjcf import CUP_HEIGHT_M, CUP_RADIUS_M
+def session_task(metadata: dict[str, Any], where: str = "session") -> Task:
+    """The task a session is of (its `task_spec`; the cup task for sessions without one).
 
-    rec.log(
-        f"{CUP}/body",
-        rr.Cylinders3D(
-            lengths=[CUP_HEIGHT_M],
-            radii=[CUP_RADIUS_M],
-            centers=[[0, 0, CUP_HEIGHT_M / 2]],
-            colors=[(217, 31, 26)],
-            fill_mode="solid",
-        ),
-        static=True,
-    )
+    Raises:
+        PlayerError: a stored spec that is not a usable task.
+    """
+    from demotape.dataset import DatasetError
+    from demotape.dataset import session_task as read_task
+
+    try:
+        return read_task(metadata, where)
+    except DatasetError as err:
+        raise PlayerError(str(err)) from err
+
+
+def yaw_quat(yaw_rad: float) -> list[float]:
+    """Quaternion (x, y, z, w) of a turn about the vertical by `yaw_rad`."""
+    return [0.0, 0.0, float(np.sin(yaw_rad / 2)), float(np.cos(yaw_rad / 2))]
+
+
+def object_path(task: Task, obj: SceneObject, root: str = WORLD) -> str:
+    """The entity of one of the task's objects: `ROOT/cup` for the goal's target, `ROOT/objects/NAME` else."""
+    return f"{root}/cup" if obj.name == task.goal.target else f"{root}/objects/{obj.name}"
+
+
+def _rgba(rgba: tuple[float, ...]) -> tuple[int, int, int, int]:
+    return (*_rgb(rgba), round(rgba[3] * 255))
+
+
+def log_object_parts(rr: Any, rec: Any, path: str, obj: SceneObject) -> None:
+    """An object's parts, each at `PATH/PART` in the object's frame (z up from where it stands on the table)."""
+    for part in obj.parts:
+        colors, centers = [_rgba(part.rgba)], [part.center]
+        if part.shape == "box":
+            arch = rr.Boxes3D(
+                half_sizes=[[v / 2 for v in part.size]], centers=centers, colors=colors, fill_mode="solid"
+            )
+        elif part.shape == "cylinder":
+            radius, height = part.size
+            arch = rr.Cylinders3D(lengths=[height], radii=[radius], centers=centers, colors=colors, fill_mode="solid")
+        else:
+            r = part.size[0]
+            arch = rr.Ellipsoids3D(half_sizes=[[r, r, r]], centers=centers, colors=colors, fill_mode="solid")
+        rec.log(f"{path}/{part.name}", arch, static=True)
+
+
+def log_task_static(rr: Any, rec: Any, task: Task, root: str = WORLD) -> None:
+    """The task's objects: the target's parts in its frame (`ROOT/cup`, which the recorded target pose
+    places), every other object's parts and its place on the table as the spec gives it."""
+    for obj in task.objects:
+        path = object_path(task, obj, root)
+        log_object_parts(rr, rec, path, obj)
+        if obj.name != task.goal.target:
+            x, y = obj.position
+            pose = rr.Transform3D(translation=[x, y, 0.0], quaternion=yaw_quat(float(np.radians(obj.yaw_deg))))
+            rec.log(path, pose, static=True)
 
 
 def log_workspace(rr: Any, rec: Any, ws: dict[str, Any]) -> None:
@@ -159,7 +211,7 @@ def log_workspace(rr: Any, rec: Any, ws: dict[str, Any]) -> None:
                 centers=[c["center"] for c in cylinders],
                 lengths=[2 * c["half_length"] for c in cylinders],
                 radii=[c["radius"] for c in cylinders],
-                quaternions=[_quat_z_to(np.asarray(c.get("axis", [0, 0, 1]), dtype=float)) for c in cylinders],
+                quaternions=[quat_z_to(np.asarray(c.get("axis", [0, 0, 1]), dtype=float)) for c in cylinders],
                 colors=[colour],
                 fill_mode="majorwireframe",
             ),
@@ -172,7 +224,7 @@ def log_workspace(rr: Any, rec: Any, ws: dict[str, Any]) -> None:
             rr.Boxes3D(
                 centers=[p["point"] for p in planes],
                 half_sizes=[[0.8, 0.8, 0.0005]] * len(planes),
-                quaternions=[_quat_z_to(np.asarray(p["normal"], dtype=float)) for p in planes],
+                quaternions=[quat_z_to(np.asarray(p["normal"], dtype=float)) for p in planes],
                 colors=[colour],
                 fill_mode="majorwireframe",
             ),
@@ -180,7 +232,7 @@ def log_workspace(rr: Any, rec: Any, ws: dict[str, Any]) -> None:
         )
 
 
-def _quat_z_to(axis: npt.NDArray[np.float64]) -> list[float]:
+def quat_z_to(axis: npt.NDArray[np.float64]) -> list[float]:
     """Quaternion (x, y, z, w) turning +z onto `axis`."""
     a = axis / np.linalg.norm(axis)
     z = np.array([0.0, 0.0, 1.0])

@@ -44,12 +44,13 @@ class SessionData:
         images: their JPEG bytes.
         twists: source name (teleop, safety, applied, policy) -> Series of (vx, vy, vz, wx, wy, wz).
         ee_pose: Series of (x, y, z, qx, qy, qz, qw), base frame.
-        cup: Series of cup positions (x, y, z), or None.
+        cup: Series of the task's target positions (x, y, z) (the cup task's cup; /world/cup_pose), or None.
         button: Series of the record button (0/1), or None.
         metadata: the `demotape.session` record (JSON values decoded), {} for foreign files.
         summary: the `demotape.summary` record, {} for crashed and foreign files.
         joints: Series of the six joint positions [rad] in UR order, or None.
         edits: the session's demo edits (its sidecar, docs/format.md), applied by `demo_index`.
+        cup_quat: Series of the target's orientations (qx, qy, qz, qw) beside `cup`, or None.
     """
 
     path: Path
@@ -63,6 +64,7 @@ class SessionData:
     summary: dict[str, str] = field(default_factory=dict)
     joints: Series | None = None
     edits: DemoEdits = field(default_factory=DemoEdits)
+    cup_quat: Series | None = None
 
     @property
     def session_id(self) -> str:
@@ -170,6 +172,7 @@ def load_session(path: str | Path, joints: bool = True) -> SessionData:
         summary=stream.metadata.get("demotape.summary", {}),
         joints=_series(rows[topics.JOINT_STATES.name], 6) if rows.get(topics.JOINT_STATES.name) else None,
         edits=edits,
+        cup_quat=Series(cup.stamps, cup.values[:, 3:]) if cup is not None else None,
     )
 
 

@@ -102,14 +102,17 @@ _log_workspace = scene.log_workspace
 
 
 def log_static(rec: Any, metadata: dict[str, Any], image_size: tuple[int, int], arm: bool = True) -> None:
-    """What does not change over a session: series styles, the world frame, the workspace, the cup's body, the
-    arm's geoms and the camera.
+    """What does not change over a session: series styles, the world frame, the workspace, the task's objects
+    (the session's `task_spec`; the cup for sessions without one), the arm's geoms and the camera.
 
     Args:
         rec: the recording stream.
         metadata: the session's `demotape.session` record ({} for foreign files).
         image_size: (width, height) of the camera images [px].
         arm: draw the arm (a session without joint states has none to place).
+
+    Raises:
+        PlayerError: the session's stored task is not a usable task.
     """
     rr = rerun()
     for axis in TWIST_AXES:
@@ -122,7 +125,7 @@ def log_static(rec: Any, metadata: dict[str, Any], image_size: tuple[int, int], 
     rec.log(scene.WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     fovy = float(metadata.get("camera_fovy_deg", 60.0))
     scene.log_camera_static(rr, rec, image_size[0], image_size[1], fovy)
-    scene.log_cup_static(rr, rec)
+    scene.log_task_static(rr, rec, scene.session_task(metadata))
     if arm:
         scene.log_arm_static(rr, rec)
     workspace = metadata.get("safety_workspace")
@@ -151,7 +154,8 @@ def log_tick(
         twists: source (teleop, safety, applied, policy) -> (vx, vy, vz, wx, wy, wz) [m/s, rad/s], ee frame.
         ee_pose: flange (x, y, z, qx, qy, qz, qw), base frame.
         joints: the six joint positions [rad].
-        cup: the cup's base centre (x, y, z) [m].
+        cup: the task's target (the cup task's cup): its base centre (x, y, z) [m], optionally followed by its
+            orientation (qx, qy, qz, qw).
         recording: the record button.
     """
     rr = rerun()
@@ -169,7 +173,8 @@ def log_tick(
         for body, (t, q) in scene.arm_transforms(np.asarray(joints, dtype=np.float64)[None]).items():
             rec.log(scene.arm_path(body), rr.Transform3D(translation=t[0], quaternion=q[0]))
     if cup is not None:
-        rec.log(scene.CUP, rr.Transform3D(translation=np.asarray(cup, dtype=np.float64)))
+        c = np.asarray(cup, dtype=np.float64)
+        rec.log(scene.CUP, rr.Transform3D(translation=c[:3], quaternion=c[3:7] if len(c) == 7 else None))
     if recording is not None:
         rec.log(BUTTON, rr.Scalars(float(recording)))
 
@@ -231,10 +236,11 @@ def _log_world(rr: Any, rec: Any, session: SessionData, arm: bool) -> None:
             )
     if session.cup is not None:
         c = session.cup
+        quat = session.cup_quat.values if session.cup_quat is not None else None
         rr.send_columns(
             scene.CUP,
             indexes=_times(rr, session, c.stamps),
-            columns=rr.Transform3D.columns(translation=c.values),
+            columns=rr.Transform3D.columns(translation=c.values, quaternion=quat),
             recording=rec,
         )
 

@@ -30,3 +30,15 @@ def static_text(path: Path, entity: str) -> str:
             value = chunk.to_record_batch().column("TextDocument:text").to_pylist()[0]
             return str(value[0] if isinstance(value, list) else value)
     raise AssertionError(f"no {entity} in {path}")
+
+
+def components(path: Path, entity: str) -> dict[str, list[object]]:
+    """The columns (`Archetype:component` -> rows) logged on one entity, chunks concatenated."""
+    out: dict[str, list[object]] = {}
+    for chunk in RrdReader(path).store().stream().to_chunks():
+        if chunk.entity_path == entity:
+            batch = chunk.to_record_batch()
+            for name in batch.schema.names:
+                if ":" in name:
+                    out.setdefault(name, []).extend(batch.column(name).to_pylist())
+    return out

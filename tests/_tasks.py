@@ -5,6 +5,7 @@ metadata keys that carry a task."""
 from __future__ import annotations
 
 import json
+from pathlib import Path
 from typing import Any
 
 from demotape.robot.task import Task, load_task, task_from_dict
@@ -64,3 +65,47 @@ def side_task() -> Task:
 def session_keys(task: Task) -> dict[str, str]:
     """The `demotape.session` metadata keys that carry a task (docs/format.md)."""
     return {"task": task.name, "task_spec": json.dumps(task.to_dict()), "task_digest": task.digest()}
+
+
+def write_task_session(path: Path, task: Task, frames: int = 12, target_yaw_deg: float = 0.0) -> Path:
+    """A small demotape session of `task` (its metadata keys): 30 Hz camera frames, the flange closing in on the
+    goal, the target's pose on /world/cup_pose (turned by `target_yaw_deg`), one demo."""
+    import cv2
+    import numpy as np
+    from mcap.writer import Writer
+
+    from demotape.recorder import ros2
+    from demotape.robot import Pose, Twist
+
+    x, y = task.target.position
+    yaw = float(np.radians(target_yaw_deg))
+    target = Pose(x, y, 0.0, 0.0, 0.0, float(np.sin(yaw / 2)), float(np.cos(yaw / 2)))
+    aim = task.goal.aim(np.array([x, y, 0.0]), yaw)
+    jpeg = cv2.imencode(".jpg", np.full((32, 32, 3), 90, np.uint8))[1].tobytes()
+    topics = {
+        "/camera/image/compressed": "sensor_msgs/msg/CompressedImage",
+        "/teleop/twist": "geometry_msgs/msg/TwistStamped",
+        "/robot/ee_pose": "geometry_msgs/msg/PoseStamped",
+        "/world/cup_pose": "geometry_msgs/msg/PoseStamped",
+        "/teleop/recording": "std_msgs/msg/Bool",
+    }
+    with open(path, "wb") as f:
+        w = Writer(f)
+        w.start(profile="ros2", library="test")
+        meta = {"session_id": path.stem.ljust(32, "0")[:32], "format_version": "1", "kind": "deploy"}
+        w.add_metadata("demotape.session", meta | session_keys(task))
+        ids = {
+            t: w.register_channel(t, "cdr", w.register_schema(m, "ros2msg", ros2.schema_text(m)))
+            for t, m in topics.items()
+        }
+        for k in range(frames):
+            s = 10**12 + k * round(1e9 / 30)
+            p = aim + (frames - 1 - k) * np.array([0.01, 0.005, 0.0])
+            w.add_message(ids["/camera/image/compressed"], s, ros2.compressed_image(s, "cam", jpeg), s)
+            w.add_message(ids["/teleop/twist"], s, ros2.twist_stamped(s, "tool0", Twist(-0.3, -0.15)), s)
+            w.add_message(ids["/robot/ee_pose"], s, ros2.pose_stamped(s, "base", Pose(*p, 0.0, 1.0, 0.0, 0.0)), s)
+            if k == 0:
+                w.add_message(ids["/world/cup_pose"], s, ros2.pose_stamped(s, "base", target), s)
+                w.add_message(ids["/teleop/recording"], s, ros2.bool_msg(True), s)
+        w.finish()
+    return path
