@@ -1,37 +1,44 @@
 """`demotape view DIR` of a deploy run (report.json and its trial MCAPs) or of a study (results.json).
 
 A deploy run: every trial's flange path in one 3-D scene, green for a success and red for a failure, with a
-moving marker per trial on the `trial_time` timeline (seconds since the trial's start), the goal region over
-the cup, each trial's offset from the cup axis over trial time, and a table of the trials, failures first.
-A study: its success-vs-minutes plot and results.md, and per shard (a tab each) its trials from every seed
-in the same way.
+moving marker per trial on the `trial_time` timeline (seconds since the trial's start), the task's objects
+(from the trials' `task_spec`; the cup for sessions without one) and the goal region (the standoff range along
+the goal's view, as wide as its offset tolerance), each trial's offset from the goal's line of sight over trial
+time, and a table of the trials, failures first. A study: its success-vs-minutes plot and results.md, and per
+shard (a tab each) its trials from every seed in the same way.
 """
 
 from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
 
 from demotape.player.rr import new_recording, rerun, save_rrd, show
-from demotape.player.scene import eye
+from demotape.player.scene import eye, log_object_parts, object_path, quat_z_to, yaw_quat
 
 from .errors import LabError
 
+if TYPE_CHECKING:
+    from demotape.robot.task import Task
+
 OUTCOME_COLOURS = {True: (44, 160, 44), False: (214, 39, 40)}
-_GOAL_OFFSET_M = 0.025  # robot.GoalSpec's default max_offset_m; drawn as the plots' threshold line
 
 
 class Trial(NamedTuple):
-    """One trial of a deploy report with its flange path (stamps [ns], positions N x 3 [m], base frame)."""
+    """One trial of a deploy report with its flange path (stamps [ns], positions N x 3 [m], base frame), its
+    session's task and where its target stood (the first /world/cup_pose: base centre [m], yaw [rad]; None
+    where the session has none)."""
 
     label: str
     row: dict[str, Any]
     stamps: npt.NDArray[np.int64]
     positions: npt.NDArray[np.float64]
+    task: Task | None = None
+    target: tuple[npt.NDArray[np.float64], float] | None = None
 
 
 def _read_json(path: Path) -> dict[str, Any]:
@@ -44,21 +51,35 @@ def _read_json(path: Path) -> dict[str, Any]:
     return data
 
 
-def _trajectory(path: Path) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]]:
-    """The flange positions of a deploy session, read from /robot/ee_pose alone."""
+def _read_trial(path: Path, tasks: dict[str, Task]) -> tuple[Any, Any, Task, Any]:
+    """A deploy session's flange positions (/robot/ee_pose), its task (`tasks` caches them by spec) and the
+    first pose of its target (/world/cup_pose)."""
+    from demotape.dataset import DatasetError, session_task
     from demotape.recorder import McapStream, RecorderError, topics
     from demotape.recorder.ros2 import deserialize
 
-    rows = []
+    rows, target = [], None
     try:
-        for m in McapStream(path, topics={topics.EE_POSE.name}):
-            if m.encoding == "cdr" and m.schema == topics.EE_POSE.msgtype:
-                p = deserialize(m.data, m.schema).pose.position
-                rows.append((m.log_time, p.x, p.y, p.z))
-    except RecorderError as err:
+        stream = McapStream(path, topics={topics.EE_POSE.name, topics.CUP_POSE.name})
+        for m in stream:
+            if m.encoding != "cdr" or m.schema != topics.EE_POSE.msgtype:
+                continue
+            pose = deserialize(m.data, m.schema).pose
+            if m.topic == topics.EE_POSE.name:
+                rows.append((m.log_time, pose.position.x, pose.position.y, pose.position.z))
+            elif target is None:
+                q = pose.orientation
+                yaw = float(np.arctan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z)))
+                target = (np.array([pose.position.x, pose.position.y, pose.position.z]), yaw)
+        meta = stream.metadata.get(topics.SESSION_METADATA, {})
+        key = meta.get("task_spec", "")
+        if key not in tasks:
+            tasks[key] = session_task(meta, str(path))
+    except (RecorderError, DatasetError) as err:
         raise LabError(str(err)) from err
     rows.sort()
-    return np.array([r[0] for r in rows], dtype=np.int64), np.array([r[1:] for r in rows]).reshape(-1, 3)
+    stamps = np.array([r[0] for r in rows], dtype=np.int64)
+    return stamps, np.array([r[1:] for r in rows]).reshape(-1, 3), tasks[key], target
 
 
 def load_trials(folder: Path) -> tuple[dict[str, Any], list[Trial]]:
@@ -71,14 +92,15 @@ def load_trials(folder: Path) -> tuple[dict[str, Any], list[Trial]]:
     if report.get("kind") != "demotape.deploy":
         raise LabError(f"{folder / 'report.json'} is not a deploy report (kind {report.get('kind')!r})")
     trials = []
+    tasks: dict[str, Task] = {}
     for row in report.get("trials", []):
         path = Path(row["path"])
         if not path.is_file():
             path = folder / path.name  # the run was moved or copied
         if not path.is_file():
             raise LabError(f"trial {row['pose']} #{row['trial']}: no {Path(row['path']).name} in {folder}")
-        stamps, positions = _trajectory(path)
-        trials.append(Trial(f"{row['pose']}-{row['trial']}", row, stamps, positions))
+        stamps, positions, task, target = _read_trial(path, tasks)
+        trials.append(Trial(f"{row['pose']}-{row['trial']}", row, stamps, positions, task, target))
     return report, trials
 
 
@@ -110,40 +132,72 @@ def trials_table(trials: list[Trial], title: str) -> str:
     return "\n".join(lines)
 
 
-def _log_scene(rr: Any, rec: Any, root: str, cup_xy: tuple[float, float]) -> None:
-    """The world frame, the cup and the goal region above it (a translucent cylinder)."""
-    from demotape.robot import GoalSpec
-    from demotape.robot._mjcf import CUP_HEIGHT_M, CUP_RADIUS_M
+class Scene(NamedTuple):
+    """What a deploy run's trials ran against: the task and where its target stood (base centre [m], yaw [rad])."""
 
-    goal = GoalSpec()
+    task: Task
+    position: npt.NDArray[np.float64]
+    yaw: float
+
+    def offset_m(self, positions: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        """Each position's distance from the goal's line of sight [m] (the cup task: from the cup's axis)."""
+        frame = self.task.goal.frame(self.position, self.yaw)
+        d = positions - frame.point
+        return np.asarray(np.hypot(d @ frame.u, d @ frame.v))
+
+
+def _scene(report: dict[str, Any], trials: list[Trial]) -> Scene:
+    """The first trial's task and target pose; for runs without them, the cup task at the report's cup_xy."""
+    from demotape.dataset import session_task
+
+    first = next((t.task for t in trials if t.task is not None), None)
+    task = first if first is not None else session_task({})  # no trials: the cup task
+    placed = next((t.target for t in trials if t.target is not None), None)
+    if placed is not None:
+        return Scene(task, placed[0], placed[1])
+    x, y = report.get("config", {}).get("cup_xy") or task.target.position
+    return Scene(task, np.array([float(x), float(y), 0.0]), float(np.radians(task.target.yaw_deg)))
+
+
+def _log_scene(rr: Any, rec: Any, root: str, scene: Scene) -> None:
+    """The world frame, the task's objects and the goal region: a translucent cylinder along the goal's view
+    over its standoff range, as wide as its offset tolerance (and, where the yaw matters, the goal's camera x)."""
+    task, goal = scene.task, scene.task.goal
     rec.log(root, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-    rim = CUP_HEIGHT_M
-    rec.log(
-        f"{root}/cup",
-        rr.Cylinders3D(
-            lengths=[CUP_HEIGHT_M],
-            radii=[CUP_RADIUS_M],
-            centers=[[*cup_xy, rim / 2]],
-            colors=[(217, 31, 26)],
-            fill_mode="solid",
-        ),
-        static=True,
-    )
+    for obj in task.objects:
+        path = object_path(task, obj, root)
+        log_object_parts(rr, rec, path, obj)
+        if obj.name == task.goal.target:
+            where, yaw = scene.position, scene.yaw
+        else:
+            where, yaw = np.array([*obj.position, 0.0]), float(np.radians(obj.yaw_deg))
+        rec.log(path, rr.Transform3D(translation=where, quaternion=yaw_quat(yaw)), static=True)
+    frame = goal.frame(scene.position, scene.yaw)
+    lo, hi = goal.min_standoff_m, goal.max_standoff_m
     rec.log(
         f"{root}/goal",
         rr.Cylinders3D(
-            lengths=[goal.max_standoff_m - goal.min_standoff_m],
+            lengths=[hi - lo],
             radii=[goal.max_offset_m],
-            centers=[[*cup_xy, rim + (goal.min_standoff_m + goal.max_standoff_m) / 2]],
+            centers=[frame.point + frame.up * (lo + hi) / 2],
+            quaternions=[quat_z_to(frame.up)],
             colors=[(250, 220, 60, 160)],
             fill_mode="majorwireframe",
         ),
         static=True,
     )
+    if frame.yaw_ref is not None:
+        aim = goal.aim(scene.position, scene.yaw)
+        rec.log(
+            f"{root}/goal/yaw",
+            rr.Arrows3D(origins=[aim], vectors=[0.08 * frame.yaw_ref], colors=[(250, 220, 60)]),
+            static=True,
+        )
 
 
-def log_trials(rr: Any, rec: Any, root: str, trials: list[Trial], cup_xy: tuple[float, float]) -> None:
-    """Each trial's path (static), a marker moving along it and its offset from the cup axis on trial_time."""
+def log_trials(rr: Any, rec: Any, root: str, trials: list[Trial], scene: Scene) -> None:
+    """Each trial's path (static), a marker moving along it and its offset from the goal's line of sight on
+    trial_time."""
     for t in trials:
         colour = OUTCOME_COLOURS[bool(t.row["success"])]
         path = f"{root}/world/trials/{t.label}"
@@ -157,18 +211,21 @@ def log_trials(rr: Any, rec: Any, root: str, trials: list[Trial], cup_xy: tuple[
         times = [rr.TimeColumn("trial_time", duration=seconds)]
         rr.send_columns(f"{path}/now", indexes=times, columns=rr.Points3D.columns(positions=t.positions), recording=rec)
         rec.log(f"{path}/now", rr.Points3D.from_fields(radii=0.01, colors=[colour]), static=True)
-        offset = np.hypot(t.positions[:, 0] - cup_xy[0], t.positions[:, 1] - cup_xy[1]) * 100
+        offset = scene.offset_m(t.positions) * 100
         rec.log(f"{root}/offset/{t.label}", rr.SeriesLines(names=[t.label], colors=[colour]), static=True)
         rr.send_columns(
             f"{root}/offset/{t.label}", indexes=times, columns=rr.Scalars.columns(scalars=offset), recording=rec
         )
     if trials:
         end = max(float((t.stamps[-1] - t.stamps[0]) / 1e9) for t in trials)
-        rec.log(f"{root}/offset/goal", rr.SeriesLines(names=["goal 2.5 cm"], colors=[(250, 220, 60)]), static=True)
+        limit = scene.task.goal.max_offset_m * 100
+        rec.log(
+            f"{root}/offset/goal", rr.SeriesLines(names=[f"goal {limit:g} cm"], colors=[(250, 220, 60)]), static=True
+        )
         rr.send_columns(
             f"{root}/offset/goal",
             indexes=[rr.TimeColumn("trial_time", duration=[0.0, end])],
-            columns=rr.Scalars.columns(scalars=[_GOAL_OFFSET_M * 100] * 2),
+            columns=rr.Scalars.columns(scalars=[limit] * 2),
             recording=rec,
         )
 
@@ -185,7 +242,7 @@ def _trials_views(root: str, title: str) -> Any:
         rrb.Vertical(
             rrb.TextDocumentView(name=f"{title}: trials, failures first", origin=f"{root}/table"),
             rrb.TimeSeriesView(
-                name="offset from the cup axis [cm] over trial time [s]",
+                name="offset from the goal's line of sight [cm] over trial time [s]",
                 origin=f"{root}/offset",
                 plot_legend=rrb.PlotLegend(visible=False),
             ),
@@ -206,17 +263,12 @@ def _blueprint(*views: Any) -> Any:
     )
 
 
-def _cup_xy(report: dict[str, Any]) -> tuple[float, float]:
-    cup = report.get("config", {}).get("cup_xy", (0.45, 0.0))
-    return float(cup[0]), float(cup[1])
-
-
 def _log_deploy(rec: Any, folder: Path) -> None:
     rr = rerun()
     report, trials = load_trials(folder)
-    cup = _cup_xy(report)
-    _log_scene(rr, rec, "deploy/world", cup)
-    log_trials(rr, rec, "deploy", trials, cup)
+    scene = _scene(report, trials)
+    _log_scene(rr, rec, "deploy/world", scene)
+    log_trials(rr, rec, "deploy", trials, scene)
     config = report.get("config", {})
     policy = "/".join(Path(str(config.get("policy", "?"))).parts[-3:])
     poses = config.get("poses") or "default"
@@ -253,9 +305,9 @@ def _log_study(rec: Any, folder: Path, results: dict[str, Any]) -> None:
     for row in rows:
         report, trials = _study_trials(folder, row)
         root = f"study/{row['name']}"
-        cup = _cup_xy(report or {})
-        _log_scene(rr, rec, f"{root}/world", cup)
-        log_trials(rr, rec, root, trials, cup)
+        scene = _scene(report or {}, trials)
+        _log_scene(rr, rec, f"{root}/world", scene)
+        log_trials(rr, rec, root, trials, scene)
         title = f"{row['name']} ({row['minutes']:g} demo minutes, {row.get('images', '?')} images), default poses"
         rec.log(
             f"{root}/table", rr.TextDocument(trials_table(trials, title), media_type=rr.MediaType.MARKDOWN), static=True

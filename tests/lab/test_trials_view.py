@@ -10,16 +10,20 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 from rerun.chunk import RrdReader
 
 from demotape.lab import DeployConfig, LabError, deploy, view
 from demotape.player import ReplayConfig, replay
 from demotape.recorder import RecordResult
+from demotape.robot.task import Task
 from tests._rrd import RERUN
+from tests._rrd import components as _components
 from tests._rrd import rows as _rows
 from tests._rrd import static_text as _static_text
 from tests._rrd import verify as _verify
+from tests._tasks import side_task, write_task_session
 
 POSES = '[{"name": "near", "offset": [0.03, 0.0, 0.0]}, {"name": "far", "offset": [0.2, 0.1, 0.1], "tilt": [0, 15]}]'
 
@@ -131,3 +135,62 @@ def test_the_cli_saves_a_directorys_view_beside_it(deploy_dir: Path, tmp_path: P
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == str(tmp_path / "run-0.3.rrd")
     _verify(tmp_path / "run-0.3.rrd")
+
+
+def _task_run(folder: Path, task: Task, yaw_deg: float) -> dict[str, Any]:
+    """A deploy run of `task` written in code: two trials of a few ticks closing in on the goal."""
+    folder.mkdir()
+    trials = []
+    for k in range(2):
+        path = write_task_session(folder / f"deploy-{k}.mcap", task, frames=8 + k, target_yaw_deg=yaw_deg)
+        trials.append({"path": str(path), "pose": "p", "trial": k, "success": bool(k), "steps": 8 + k})
+        trials[-1] |= {"final_offset_m": 0.01, "final_tilt_deg": 2.0, "time_to_goal_s": None}
+    report = {"kind": "demotape.deploy", "config": {"policy": "run/model.pt"}, "trials": trials}
+    (folder / "report.json").write_text(json.dumps(report))
+    return report
+
+
+def test_view_of_a_deploy_run_of_another_task_draws_its_objects_and_goal(tmp_path: Path) -> None:
+    from demotape.robot import Pose, goal_error
+
+    task, yaw = side_task(), 30.0
+    _task_run(tmp_path / "run", task, yaw)
+    out = view(tmp_path / "run", save=tmp_path / "run.rrd")
+    assert out is not None
+    _verify(out)
+    rows = _rows(out)
+    for entity in ("cup/body", "cup/marker", "objects/ball/body", "objects/can/lid", "goal", "goal/yaw"):
+        assert rows[f"/deploy/world/{entity}"] == 1, entity
+    # The goal region: along the view (the shelf's +x, turned 30 degrees), over the standoff range.
+    target = np.array([0.55, 0.0, 0.0])
+    frame = task.goal.frame(target, np.radians(yaw))
+    region = _components(out, "/deploy/world/goal")
+    np.testing.assert_allclose(region["Cylinders3D:centers"][0], [frame.point + frame.up * 0.21], atol=1e-6)
+    assert region["Cylinders3D:lengths"][0] == [pytest.approx(0.18)]
+    assert region["Cylinders3D:radii"][0] == [pytest.approx(0.03)]
+    axis = _rotate_z(np.asarray(region["Cylinders3D:quaternions"][0][0]))
+    np.testing.assert_allclose(axis, frame.up, atol=1e-6)
+    # Each trial's offset from the goal's line of sight, as the goal test measures it.
+    session = write_task_session(tmp_path / "again.mcap", task, frames=9, target_yaw_deg=yaw)
+    path = _trial_positions(session)
+    expected = [goal_error(Pose(*p, 0.0, 0.0, 0.0, 1.0), target, task.goal, np.radians(yaw)).offset_m for p in path]
+    offsets = [v[0] for v in _components(out, "/deploy/offset/p-1")["Scalars:scalars"]]
+    np.testing.assert_allclose(offsets, np.array(expected) * 100, atol=1e-4)
+    assert offsets[-1] == pytest.approx(0.0, abs=1e-4)
+    assert abs(offsets[0] - np.hypot(*(path[0] - target)[:2]) * 100) > 5  # not the cup's distance from its axis
+    assert _components(out, "/deploy/offset/goal")["SeriesLines:names"] == [["goal 3 cm"]]
+
+
+def _rotate_z(q: np.ndarray) -> np.ndarray:
+    """+z turned by the quaternion (x, y, z, w)."""
+    from demotape.robot._geometry import matrix_from_quat_xyzw
+
+    return matrix_from_quat_xyzw(q)[:, 2]
+
+
+def _trial_positions(path: Path) -> np.ndarray:
+    from demotape.player import load_session
+
+    pose = load_session(path).ee_pose
+    assert pose is not None
+    return pose.values[:, :3]
