@@ -15,24 +15,37 @@ from typing import Any
 
 import numpy as np
 
-from .goal import GoalSpec, _across
+from .errors import RobotError
+from .goal import GoalSpec
 from .task_spec import SHAPES, TASK_FORMAT_VERSION, Movable, Part, SceneObject, StartSpec, Task, TaskError
 
 SHOULDER = (0.0, 0.0, 0.1625)  # the UR5e's shoulder in the base frame [m]
 REACH_M = 0.85  # the UR5e's reach from the shoulder [m]
 TABLE_X, TABLE_Y = (-0.7, 1.3), (-1.0, 1.0)  # the sim table's top [m]
 SIZE_COUNT = {"box": 3, "cylinder": 2, "sphere": 1}
+SIZE_MEANING = {"box": "x, y, z extents", "cylinder": "radius, height", "sphere": "radius"}
+# The sim's bodies (robot/_mjcf.py): an object of the same name would not compile.
+RESERVED = ("base", "flange", "link1", "link2", "link3", "link4", "link5", "link6", "world")
 _NAME = re.compile(r"^[a-z0-9][a-z0-9_-]{0,63}$")
 _MISSING = object()
 
 
+def _is_number(v: Any) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+
+
 class _Reader:
-    """Typed, range-checked reads of one table; each bad value appends one line to `errors`."""
+    """Typed, range-checked reads of one table; each bad value appends one line to `errors`.
+
+    A value that is missing is reported with the rule it must follow; a table that is missing (reported where
+    it was required) or not a table is one line, and its keys are then not reported one by one.
+    """
 
     def __init__(self, where: str, errors: list[str], table: Any, prefix: str, known: set[str]) -> None:
         self.where, self.errors, self.prefix = where, errors, prefix
         self.table = table if isinstance(table, dict) else {}
-        if not isinstance(table, dict):
+        self.absent = not isinstance(table, dict)
+        if self.absent and table is not _MISSING and table is not None:
             self.bad("", table, "must be a table")
         for key in sorted(set(self.table) - known):
             self.errors.append(f"{where}: unknown key {prefix}{key}; valid keys: {', '.join(sorted(known))}")
@@ -42,67 +55,81 @@ class _Reader:
         shown = "" if value is _MISSING else f" = {value!r}"
         self.errors.append(f"{self.where}: {name}{shown}: {rule}")
 
-    def get(self, key: str, default: Any = _MISSING) -> Any:
+    def get(self, key: str, default: Any = _MISSING, rule: str = "") -> Any:
+        """The value (None in an absent table); a missing required one is reported with its `rule`."""
+        if self.absent:
+            return None
         value = self.table.get(key, default)
         if value is _MISSING:
-            self.bad(key, _MISSING, "is required")
+            self.bad(key, _MISSING, f"is required; it {rule}" if rule else "is required")
+            return None
         return value
 
-    def number(self, key: str, default: Any, lo: float, hi: float, unit: str = "", open_lo: bool = False) -> Any:
-        value = self.get(key, default)
-        if value is _MISSING or value is None:
-            return value
-        ok = isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
-        if ok and (value > lo if open_lo else value >= lo) and value <= hi:
+    def number(
+        self, key: str, default: Any, lo: float, hi: float, unit: str = "", open_lo: bool = False, open_hi: bool = False
+    ) -> Any:
+        rule = f"must be a number in {'(' if open_lo else '['}{lo:g}, {hi:g}{')' if open_hi else ']'}{unit}"
+        value = self.get(key, default, rule)
+        if value is None:
+            return None
+        if _is_number(value) and (value > lo if open_lo else value >= lo) and (value < hi if open_hi else value <= hi):
             return float(value)
-        self.bad(key, value, f"must be a number in {'(' if open_lo else '['}{lo:g}, {hi:g}]{unit}")
+        self.bad(key, value, rule)
         return None
 
     def numbers(self, key: str, default: Any, count: int, lo: float, hi: float, unit: str = "") -> Any:
-        value = self.get(key, default)
-        if value is _MISSING or value is None:
-            return value
-        ok = isinstance(value, list) and len(value) == count
-        ok = ok and all(isinstance(v, int | float) and not isinstance(v, bool) and lo <= v <= hi for v in value)
-        if ok:
+        rule = f"must be {count} number{'s' if count > 1 else ''} in [{lo:g}, {hi:g}]{unit}"
+        value = self.get(key, default, rule)
+        if value is None:
+            return None
+        if isinstance(value, list) and len(value) == count and all(_is_number(v) and lo <= v <= hi for v in value):
             return tuple(float(v) for v in value)
-        self.bad(key, value, f"must be {count} number{'s' if count > 1 else ''} in [{lo:g}, {hi:g}]{unit}")
+        self.bad(key, value, rule)
         return None
+
+    def direction(self, key: str, default: Any) -> Any:
+        """3 numbers in [-1, 1], not all zero (a direction; normalised where it is used)."""
+        value = self.numbers(key, default, 3, -1.0, 1.0)
+        if value is not None and math.hypot(*value) < 1e-6:
+            self.bad(key, list(value), "must be a non-zero direction")
+            return None
+        return value
 
     def span(self, key: str, default: Any, lo: float, hi: float, unit: str = "") -> Any:
         value = self.numbers(key, default, 2, lo, hi, unit)
-        if value is not None and value is not _MISSING and value[0] > value[1]:
+        if value is not None and value[0] > value[1]:
             self.bad(key, list(value), "must be [low, high] with low <= high")
             return None
         return value
 
     def text(self, key: str, default: Any = _MISSING, pattern: re.Pattern[str] | None = None) -> Any:
-        value = self.get(key, default)
-        if value is _MISSING or value is None:
-            return value
+        rule = "must be text" if pattern is None else "must be lowercase letters, digits, - or _ (1-64)"
+        value = self.get(key, default, rule)
+        if value is None:
+            return None
         if not isinstance(value, str) or (pattern is not None and not pattern.match(value)):
-            rule = "must be text" if pattern is None else "must be lowercase letters, digits, - or _ (1-64)"
             self.bad(key, value, rule)
             return None
         return value
 
     def flag(self, key: str, default: bool) -> Any:
         value = self.get(key, default)
+        if value is None:
+            return None
         if not isinstance(value, bool):
             self.bad(key, value, "must be true or false")
             return None
         return value
 
     def tables(self, key: str, required: bool) -> list[Any]:
-        value = self.get(key, _MISSING if required else [])
-        if value is _MISSING:
+        rule = "must be a non-empty list of tables"
+        if key not in self.table and not required:
+            return []
+        value = self.get(key, _MISSING, f"{rule} ([[{self.prefix}{key}]])")
+        if value is None:
             return []
         if not isinstance(value, list) or not value or not all(isinstance(v, dict) for v in value):
-            self.bad(
-                key,
-                value if not isinstance(value, list) else f"{len(value)} entries",
-                "must be a non-empty list of tables",
-            )
+            self.bad(key, value if not isinstance(value, list) else f"{len(value)} entries", rule)
             return []
         return value
 
@@ -117,12 +144,13 @@ def parse_task(text: str, where: str, base_dir: Path | None) -> Task:
 
 
 def _part(r: _Reader, shape_key: str = "shape") -> tuple[Any, Any, Any]:
-    shape = r.get(shape_key)
-    if shape is not _MISSING and shape not in SHAPES:
-        r.bad(shape_key, shape, f"must be one of {', '.join(SHAPES)}")
+    rule = f"must be one of {', '.join(SHAPES)}"
+    shape = r.get(shape_key, _MISSING, rule)
+    if shape is not None and shape not in SHAPES:
+        r.bad(shape_key, shape, rule)
         shape = None
     count = SIZE_COUNT.get(shape, 0) if isinstance(shape, str) else 0
-    size = r.numbers("size", _MISSING, count, 0.002, 1.0, " m") if count else None
+    size = r.numbers("size", _MISSING, count, 0.002, 1.0, f" m ({shape}: {SIZE_MEANING.get(shape)})") if count else None
     rgba = r.numbers("rgba", [0.6, 0.6, 0.6, 1.0], 4, 0.0, 1.0)
     return shape, size, rgba
 
@@ -139,10 +167,10 @@ def _object(raw: Any, i: int, where: str, errors: list[str], base_dir: Path | No
     r = _Reader(where, errors, raw, f"scene.object[{i}].", keys)
     n0 = len(errors)
     name = r.text("name", pattern=_NAME)
+    if name in RESERVED:
+        r.bad("name", name, f"must not be the name of one of the arm's bodies: {', '.join(RESERVED)}")
     shape, size, rgba = _part(r)
-    position = r.numbers("position", _MISSING, 2, -1.0, 1.3, " m (on the table)")
-    if position is not None and position is not _MISSING and not TABLE_Y[0] <= position[1] <= TABLE_Y[1]:
-        r.bad("position", list(position), f"y must be in [{TABLE_Y[0]:g}, {TABLE_Y[1]:g}] m (on the table)")
+    position = _on_table(r, "position", _MISSING)
     yaw = r.number("yaw_deg", 0.0, -180.0, 180.0, " deg")
     movable = None
     if "movable" in r.table:
@@ -153,25 +181,44 @@ def _object(raw: Any, i: int, where: str, errors: list[str], base_dir: Path | No
             m.span("yaw_deg", None, -180.0, 180.0, " deg"),
         )
     parts: list[Part] = []
+    taken = {"body": "the object's own body geom"}
     for j, p in enumerate(r.tables("part", required=False)):
         pr = _Reader(where, errors, p, f"{r.prefix}part[{j}].", {"name", "shape", "size", "center", "rgba"})
         pname = pr.text("name", f"part{j + 1}", pattern=_NAME)
+        if pname in taken:  # the sim names each geom OBJECT_PART
+            pr.bad("name", pname, f"must be unique in the object; {taken[pname]} has it")
+        taken.setdefault(pname, f"{r.prefix}part[{j}]")
         pshape, psize, prgba = _part(pr)
         center = pr.numbers("center", _MISSING, 3, -1.0, 1.0, " m")
         if len(errors) == n0:
             parts.append(Part(pname, pshape, psize, center, prgba))
-    mjcf = r.table.get("mjcf_text")
+    mjcf = r.text("mjcf_text", None)  # the stored layout's copy of the fragment file
     if "mjcf" in r.table:
         mjcf = _mjcf_file(r, base_dir)
     if mjcf is not None:
         try:
             ET.fromstring(f"<body>{mjcf}</body>")
         except ET.ParseError as err:
-            r.bad("mjcf", r.table.get("mjcf", "(stored)"), f"is not an MJCF fragment of geoms: {err}")
+            key = "mjcf" if "mjcf" in r.table else "mjcf_text"
+            r.bad(key, r.table[key] if key == "mjcf" else _MISSING, f"is not an MJCF fragment of geoms: {err}")
     if len(errors) > n0:
         return None
     body = Part("body", shape, size, _body_center(shape, size), rgba)
     return SceneObject(name, (body, *parts), position, yaw, movable, mjcf)
+
+
+def _on_table(r: _Reader, key: str, default: Any) -> Any:
+    """An (x, y) [m] on the sim table's top, base frame."""
+    x, y = TABLE_X, TABLE_Y
+    rule = f"must be [x, y] on the table: x in [{x[0]:g}, {x[1]:g}] m, y in [{y[0]:g}, {y[1]:g}] m"
+    value = r.get(key, default, rule)
+    if value is None:
+        return None
+    ok = isinstance(value, list) and len(value) == 2 and all(_is_number(v) for v in value)
+    if ok and x[0] <= value[0] <= x[1] and y[0] <= value[1] <= y[1]:
+        return (float(value[0]), float(value[1]))
+    r.bad(key, value, rule)
+    return None
 
 
 def _mjcf_file(r: _Reader, base_dir: Path | None) -> str | None:
@@ -182,23 +229,26 @@ def _mjcf_file(r: _Reader, base_dir: Path | None) -> str | None:
     try:
         return path.read_text()
     except (OSError, UnicodeDecodeError) as err:
-        r.bad("mjcf", value, f"must be a readable MJCF fragment file ({getattr(err, 'strerror', err)})")
+        why = getattr(err, "strerror", None) or err
+        r.bad("mjcf", value, f"must be an MJCF fragment file, relative to the spec's folder ({path}: {why})")
         return None
 
 
 def _poses(r: _Reader, where: str, errors: list[str]) -> dict[str, tuple[dict[str, Any], ...]]:
     sets: dict[str, tuple[dict[str, Any], ...]] = {}
-    raw = r.get("poses")
-    if raw is _MISSING:
+    rule = "must be a table of pose sets ([[poses.default]], [[poses.holdout]], ...)"
+    raw = r.get("poses", _MISSING, rule)
+    if raw is None:
         return sets
     if not isinstance(raw, dict):
-        r.bad("poses", raw, "must be a table of pose sets ([[poses.default]], [[poses.holdout]])")
+        r.bad("poses", raw, rule)
         return sets
     if "default" not in raw:
         r.bad("poses.default", _MISSING, "is required (a list of [[poses.default]] tables)")
     sr = _Reader(where, errors, raw, "poses.", set(raw))
     for set_name in raw:
         out = []
+        names: dict[Any, str] = {}
         for i, p in enumerate(sr.tables(set_name, required=True)):
             keys = {"name", "offset", "tilt", "yaw", "cup_xy"}
             pr = _Reader(where, errors, p, f"poses.{set_name}[{i}].", keys)
@@ -209,7 +259,12 @@ def _poses(r: _Reader, where: str, errors: list[str]) -> dict[str, tuple[dict[st
                 "yaw": pr.number("yaw", 0.0, -180.0, 180.0, " deg"),
             }
             if "cup_xy" in p:
-                pose["cup_xy"] = pr.numbers("cup_xy", _MISSING, 2, -1.0, 1.3, " m")
+                pose["cup_xy"] = _on_table(pr, "cup_xy", _MISSING)
+            if (
+                pose["name"] is not None and pose["name"] in names
+            ):  # a deploy report keys its rows, and a trial its seed, by the pose's name
+                pr.bad("name", pose["name"], f"must be unique in poses.{set_name}; {names[pose['name']]} has it")
+            names.setdefault(pose["name"], f"poses.{set_name}[{i}]")
             out.append({k: list(v) if isinstance(v, tuple) else v for k, v in pose.items()})
         sets[set_name] = tuple(out)
     return sets
@@ -219,12 +274,12 @@ def _goal(r: _Reader, names: set[str]) -> GoalSpec | None:
     n0 = len(r.errors)
     d = GoalSpec()
     target = r.text("target")
-    if target is not None and target is not _MISSING and names and target not in names:
+    if target is not None and names and target not in names:
         r.bad("target", target, f"must name a scene object: {', '.join(sorted(names))}")
     values = {
         "target": target,
         "point": r.numbers("point", _MISSING, 3, -1.0, 1.0, " m"),
-        "view": r.numbers("view", _MISSING, 3, -1.0, 1.0),
+        "view": r.direction("view", _MISSING),
         "standoff_m": r.number("standoff_m", _MISSING, 0.02, 1.0, " m"),
         "min_standoff_m": r.number("min_standoff_m", _MISSING, 0.01, 1.0, " m"),
         "max_standoff_m": r.number("max_standoff_m", _MISSING, 0.02, 1.2, " m"),
@@ -236,17 +291,18 @@ def _goal(r: _Reader, names: set[str]) -> GoalSpec | None:
         "time_limit_s": r.number("time_limit_s", d.time_limit_s, 1.0, 600.0, " s"),
     }
     view = values["view"]
-    if isinstance(view, tuple) and math.hypot(*view) < 1e-6:
-        r.bad("view", list(view), "must be a non-zero direction")
     lo, mid, hi = values["min_standoff_m"], values["standoff_m"], values["max_standoff_m"]
-    if all(isinstance(v, float) for v in (lo, mid, hi)) and not lo <= mid <= hi:
+    if isinstance(lo, float) and isinstance(hi, float) and lo > hi:
+        r.bad("min_standoff_m", lo, f"must be at most goal.max_standoff_m = {hi:g} m")
+    elif all(isinstance(v, float) for v in (lo, mid, hi)) and not lo <= mid <= hi:
         r.bad("standoff_m", mid, f"must lie in [min_standoff_m, max_standoff_m] = [{lo:g}, {hi:g}] m")
     yaw_axis = values["yaw_axis"]
     if isinstance(yaw_axis, tuple) and isinstance(view, tuple) and math.hypot(*view) > 1e-6:
         v = np.asarray(view) / math.hypot(*view)
         if float(np.linalg.norm(np.asarray(yaw_axis) - np.dot(yaw_axis, v) * v)) < 1e-3:
-            r.bad("yaw_axis", list(yaw_axis), "must point across the view (the camera's x axis), not along it")
-    if len(r.errors) > n0:
+            rule = "must be a direction across goal.view (the camera's x axis at the goal), not zero or along the view"
+            r.bad("yaw_axis", list(yaw_axis), rule)
+    if r.absent or len(r.errors) > n0:
         return None
     return GoalSpec(**values)
 
@@ -261,7 +317,60 @@ def _start(r: _Reader) -> StartSpec | None:
         r.number("yaw_deg", d.yaw_deg, 0.0, 180.0, " deg"),
         r.number("move_probability", d.move_probability, 0.0, 1.0, ""),
     )
-    return start if len(r.errors) == n0 else None
+    return None if r.absent or len(r.errors) > n0 else start
+
+
+_VOLUME_KEYS = {
+    "sphere": ("center", "radius"),
+    "cylinder": ("center", "axis", "radius", "half_length"),
+    "plane": ("point", "normal"),
+}
+
+
+def _safety(r: _Reader, where: str, errors: list[str]) -> Any:
+    """The `[safety]` table (the workspace TOML layout of robot/default_workspace.toml), or None without one."""
+    raw = r.get("safety", None)
+    if raw is None:
+        return None
+    n0 = len(errors)
+    s = _Reader(where, errors, raw, "safety.", {"combine", "gain", "max_linear", "tilt", *_VOLUME_KEYS})
+    if s.absent:
+        return None
+    combine = s.text("combine", "intersection")
+    if isinstance(combine, str) and combine not in ("intersection", "union"):
+        s.bad("combine", combine, "must be one of intersection, union")
+    s.number("gain", 2.0, 0.0, 100.0, " 1/s", open_lo=True)
+    s.number("max_linear", 0.25, 0.0, 2.0, " m/s", open_lo=True)
+    volumes = 0
+    for kind, keys in _VOLUME_KEYS.items():
+        for i, table in enumerate(s.tables(kind, required=False)):
+            volumes += 1
+            v = _Reader(where, errors, table, f"safety.{kind}[{i}].", set(keys))
+            for key in keys:
+                if key in ("center", "point"):
+                    v.numbers(key, _MISSING, 3, -3.0, 3.0, " m")
+                elif key in ("axis", "normal"):
+                    v.direction(key, [0.0, 0.0, 1.0] if key == "axis" else _MISSING)
+                else:
+                    v.number(key, _MISSING, 0.0, 3.0, " m", open_lo=True)
+    if not volumes and len(errors) == n0:
+        s.bad("", _MISSING, "must hold at least one [[safety.sphere]], [[safety.cylinder]] or [[safety.plane]]")
+    if "tilt" in s.table:
+        t = _Reader(where, errors, s.table["tilt"], "safety.tilt.", {"max_deg", "gain", "max_angular", "axis"})
+        t.number("max_deg", 45.0, 0.0, 180.0, " deg", open_lo=True, open_hi=True)
+        t.number("gain", 2.0, 0.0, 100.0, " 1/s", open_lo=True)
+        t.number("max_angular", 0.8, 0.0, 10.0, " rad/s", open_lo=True)
+        t.direction("axis", [0.0, 0.0, -1.0])
+    if len(errors) > n0:
+        return None
+    from .safety import Workspace
+
+    try:
+        Workspace.from_dict(raw)
+    except RobotError as err:  # anything the key checks above let through
+        errors.append(f"{where}: safety: {err}")
+        return None
+    return raw
 
 
 def build_task(raw: dict[str, Any], where: str, base_dir: Path | None, stored: bool = False) -> Task:
@@ -269,36 +378,40 @@ def build_task(raw: dict[str, Any], where: str, base_dir: Path | None, stored: b
     errors: list[str] = []
     top = {"format_version", "name", "description", "sim", "home_joints", "scene", "goal", "start", "safety"}
     r = _Reader(where, errors, raw, "", top | {"poses", "source"})
-    version = r.get("format_version")
-    if version is not _MISSING and version != TASK_FORMAT_VERSION:
-        r.bad(
-            "format_version",
-            version,
-            f"must be {TASK_FORMAT_VERSION} (this demotape reads task format {TASK_FORMAT_VERSION})",
-        )
+    rule = f"must be {TASK_FORMAT_VERSION} (this demotape reads task format {TASK_FORMAT_VERSION})"
+    version = r.get("format_version", _MISSING, rule)
+    if version is not None and not (type(version) is int and version == TASK_FORMAT_VERSION):
+        r.bad("format_version", version, rule)
     name = r.text("name", pattern=_NAME)
     description = r.text("description", "")
     sim = r.flag("sim", True)
     home = r.numbers("home_joints", None, 6, -2 * math.pi, 2 * math.pi, " rad")
     scene = _Reader(where, errors, r.get("scene", {}), "scene.", {"object"})
-    objects = [_object(o, i, where, errors, base_dir) for i, o in enumerate(scene.tables("object", required=bool(sim)))]
-    names = [o.name for o in objects if o is not None]
-    for dup in sorted({n for n in names if names.count(n) > 1}):
-        errors.append(f"{where}: scene.object name {dup!r} is used twice; names must be unique")
-    goal = _goal(_Reader(where, errors, r.get("goal"), "goal.", set(GoalSpec.__dataclass_fields__)), set(names))
+    raw_objects = scene.tables("object", required=bool(sim))
+    objects = [_object(o, i, where, errors, base_dir) for i, o in enumerate(raw_objects)]
+    # Every object's name, a bad object's too: the goal's target check then does not repeat its error.
+    first: dict[str, int] = {}
+    for i, o in enumerate(raw_objects):
+        n = o.get("name")
+        if isinstance(n, str) and n in first:
+            errors.append(
+                f"{where}: scene.object[{i}].name = {n!r}: must be unique in the scene; scene.object[{first[n]}] has it"
+            )
+        elif isinstance(n, str):
+            first[n] = i
+    goal = _goal(
+        _Reader(
+            where,
+            errors,
+            r.get("goal", _MISSING, "must be a table ([goal]: target, point, view, the standoffs)"),
+            "goal.",
+            set(GoalSpec.__dataclass_fields__),
+        ),
+        set(first),
+    )
     start = _start(_Reader(where, errors, r.get("start", {}), "start.", set(StartSpec.__dataclass_fields__)))
     poses = _poses(r, where, errors)
-    safety = r.get("safety", None)
-    workspace = None
-    if safety is not None:
-        from .safety import Workspace
-
-        try:
-            workspace = Workspace.from_dict(safety) if isinstance(safety, dict) else None
-            if workspace is None:
-                r.bad("safety", safety, "must be a table in the workspace TOML layout (docs/architecture.md)")
-        except Exception as err:  # the workspace reports its own kinds of bad value
-            errors.append(f"{where}: safety: {err}")
+    safety = _safety(r, where, errors)
     if errors:
         raise TaskError(errors)
     assert goal is not None and start is not None
@@ -321,15 +434,15 @@ def build_task(raw: dict[str, Any], where: str, base_dir: Path | None, stored: b
     return task
 
 
-def _target_placements(task: Task) -> list[tuple[tuple[float, float], float]]:
-    """The target at its position and at the corners of its movable range: ((x, y), yaw [rad])."""
+def _target_placements(task: Task) -> list[tuple[tuple[float, float], float, bool]]:
+    """The target at its position and at the corners of its movable range: ((x, y), yaw [rad], is a corner)."""
     t = task.target
     mov = t.movable or Movable()
     xs = mov.x or (t.position[0],)
     ys = mov.y or (t.position[1],)
     yaws = mov.yaw_deg or (t.yaw_deg,)
-    out = [(t.position, math.radians(t.yaw_deg))]
-    out += [((x, y), math.radians(a)) for x in xs for y in ys for a in yaws]
+    out = [(t.position, math.radians(t.yaw_deg), False)]
+    out += [((x, y), math.radians(a), True) for x in xs for y in ys for a in yaws]
     return out
 
 
@@ -337,23 +450,40 @@ def _check_geometry(task: Task, where: str, errors: list[str]) -> None:
     """The goal within the arm's reach and the workspace; the demo starts and the poses inside too."""
     ws = task.workspace()
     shoulder = np.asarray(SHOULDER)
+    at_shoulder = f"from the shoulder ({', '.join(f'{c:g}' for c in SHOULDER)}) m"
     goal = task.goal
-    for (x, y), yaw in _target_placements(task):
+    key = f"scene.object[{next(i for i, o in enumerate(task.objects) if o.name == goal.target)}]"
+    for (x, y), yaw, corner in _target_placements(task):
         p = goal.aim(np.array([x, y, 0.0]), yaw)
+        if corner:
+            mov = {k: list(v) for k, v in vars(task.target.movable).items() if v is not None}
+            head = f"{key}.movable = {mov}: with the target at ({x:g}, {y:g}) m, yaw {math.degrees(yaw):g} deg,"
+        else:
+            head = f"{key}.position = [{x:g}, {y:g}]: with the target there"
         reach = float(np.linalg.norm(p - shoulder))
-        at = f"target at ({x:g}, {y:g}) m, yaw {math.degrees(yaw):g} deg"
         if reach > REACH_M:
             errors.append(
-                f"{where}: goal: the camera's goal for the {at} is {reach:.2f} m from the shoulder; the arm reaches "
-                f"{REACH_M:g} m (move scene.object '{task.target.name}' or shorten goal.standoff_m)"
+                f"{where}: {head} the camera's goal is {reach:.2f} m {at_shoulder}; it must be within the arm's reach, "
+                f"{REACH_M:g} m (move the target or shorten goal.standoff_m)"
             )
             return
         if not ws.contains(p):
             errors.append(
-                f"{where}: goal: the camera's goal for the {at} ({', '.join(f'{v:.2f}' for v in p)}) m is outside "
-                "the safety workspace (widen [safety] or change the goal)"
+                f"{where}: {head} the camera's goal ({', '.join(f'{v:.2f}' for v in p)}) m is {ws.distance(p):.3f} m "
+                "outside the safety workspace ([safety], or the default workspace without one); it must be inside "
+                "(move the target, change the goal or widen [safety])"
             )
             return
+        if ws.tilt is not None:
+            view = goal.frame(np.array([x, y, 0.0]), yaw).view
+            angle = math.degrees(math.acos(float(np.clip(np.dot(view, ws.tilt.axis), -1.0, 1.0))))
+            if angle > ws.tilt.max_deg:
+                errors.append(
+                    f"{where}: goal.view = {list(goal.view)}: {head.split(': ', 1)[1]} the camera's axis at the goal "
+                    f"is {angle:.1f} deg from the safety tilt limit's axis {list(ws.tilt.axis)}; it must be within "
+                    f"safety.tilt.max_deg = {ws.tilt.max_deg:g} deg (set [safety.tilt] axis to the view, or widen it)"
+                )
+                return
     rng = np.random.default_rng(0)
     x, y = task.target.position
     frame = goal.frame(np.array([x, y, 0.0]), math.radians(task.target.yaw_deg))
@@ -370,18 +500,20 @@ def _check_geometry(task: Task, where: str, errors: list[str]) -> None:
         inside += ws.distance(pos) < -0.02 and float(np.linalg.norm(pos - shoulder)) <= REACH_M
     if inside < 0.05 * n:
         errors.append(
-            f"{where}: start: only {inside} of {n} demo starts drawn from start.lateral_m {list(task.start.lateral_m)} "
-            f"and start.standoff_m {list(task.start.standoff_m)} lie inside the safety workspace and the arm's reach "
-            "(need 5%): narrow the ranges or widen [safety]"
+            f"{where}: start.lateral_m = {list(task.start.lateral_m)}, "
+            f"start.standoff_m = {list(task.start.standoff_m)}: only {inside} of {n} demo starts drawn from them "
+            f"lie 2 cm inside the safety workspace and within the arm's reach, {REACH_M:g} m; at least 5% must "
+            "(narrow the ranges or widen [safety])"
         )
-    u, v = _across(frame.view)
     for set_name, poses in task.poses.items():
         for i, pose in enumerate(poses):
+            at = np.array([*(pose.get("cup_xy") or task.target.position), 0.0])  # deploy moves the target there
+            f = goal.frame(at, math.radians(task.target.yaw_deg))
             o = pose["offset"]
-            p = goal.aim(np.array([x, y, 0.0]), math.radians(task.target.yaw_deg))
-            p = p + o[0] * u + o[1] * v + o[2] * frame.up
-            if float(np.linalg.norm(p - shoulder)) > REACH_M:
+            p = goal.aim(at, math.radians(task.target.yaw_deg)) + o[0] * f.u + o[1] * f.v + o[2] * f.up
+            reach = float(np.linalg.norm(p - shoulder))
+            if reach > REACH_M:
                 errors.append(
-                    f"{where}: poses.{set_name}[{i}].offset = {o}: the start is "
-                    f"{float(np.linalg.norm(p - shoulder)):.2f} m from the shoulder; the arm reaches {REACH_M:g} m"
+                    f"{where}: poses.{set_name}[{i}].offset = {o}: the start is {reach:.2f} m {at_shoulder}; it must "
+                    f"be within the arm's reach, {REACH_M:g} m"
                 )
