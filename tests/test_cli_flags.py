@@ -48,6 +48,7 @@ def test_the_commands_users_type_today_are_all_there() -> None:
     expected |= {"dataset export", "check", "demos"}
     expected |= {f"demos {c}" for c in ("list", "drop", "trim", "keep", "undo")}
     expected |= {"export", "view", "replay", "deploy", "quickstart", "experiment"}
+    expected |= {"tasks", "tasks list", "tasks show", "tasks check"}
     assert set(COMMANDS) == expected
     derived = {"record", "teleop", "slice", "dataset export", "train", "replay", "deploy", "quickstart"}
     assert set(DERIVED) == derived | {"experiment", "check"}
@@ -106,6 +107,8 @@ def test_correction_weight_is_the_float_its_field_is() -> None:
         "experiment",
         "check",
         "demos drop",
+        "tasks",
+        "tasks check",
     ],
 )
 def test_help_imports_no_heavy_room(command: str) -> None:

@@ -1,6 +1,7 @@
 """The `demotape` command line: parses arguments into a stage's config and calls one library function.
 
-One module per room registers its subcommands (`robot`, `recorder`, `dataset`, `trainer`, `player`, `lab`);
+One module per room registers its subcommands (`robot`, `recorder`, `dataset`, `trainer`, `player`, `lab`;
+`curate` and `tasks` beside them);
 each derives its options from the stage's config dataclass (`_fields.py`). Every demotape error is a
 `DemotapeError`: it becomes one line on stderr and exit code 2 (the traceback, with its chained causes, only
 with --debug); Ctrl-C exits with 130 after the running stage has saved what it had.
@@ -17,11 +18,11 @@ from collections.abc import Callable, Sequence
 from demotape._version import __version__
 from demotape.errors import DemotapeError
 
-from . import curate, dataset, lab, player, recorder, robot, trainer
+from . import curate, dataset, lab, player, recorder, robot, tasks, trainer
 
 EXIT_ERROR = 2
 EXIT_INTERRUPTED = 130
-ROOMS = (recorder, robot, dataset, curate, trainer, player, lab)  # the order `demotape --help` lists them
+ROOMS = (recorder, robot, tasks, dataset, curate, trainer, player, lab)  # the order `demotape --help` lists them
 
 _EPILOG = """\
 examples:
@@ -29,6 +30,8 @@ examples:
   demotape record --out recordings --minutes 2      record a 2-minute scripted teleop session in the sim
   demotape teleop --out recordings --view spawn     drive the sim arm with a gamepad, watch it live
   demotape devices                                  the gamepads and SpaceMice demotape can see
+  demotape tasks                                    the built-in tasks (docs/tasks.md); tasks show NAME prints one
+  demotape tasks check my_task.toml                 validate a task spec: one line per bad value
   demotape info recordings/teleop-*.mcap            what a recording (or any MCAP file) holds
   demotape info FILE.mcap --json                    the same as one JSON object
   demotape recover FILE.mcap.part -o FILE.mcap      salvage a crashed or truncated recording
