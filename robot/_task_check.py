@@ -10,6 +10,7 @@ import math
 import re
 import tomllib
 import xml.etree.ElementTree as ET
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -437,13 +438,13 @@ def build_task(raw: dict[str, Any], where: str, base_dir: Path | None, stored: b
 def _target_placements(task: Task) -> list[tuple[tuple[float, float], float, bool]]:
     """The target at its position and at the corners of its movable range: ((x, y), yaw [rad], is a corner)."""
     t = task.target
-    mov = t.movable or Movable()
-    xs = mov.x or (t.position[0],)
-    ys = mov.y or (t.position[1],)
-    yaws = mov.yaw_deg or (t.yaw_deg,)
     out = [(t.position, math.radians(t.yaw_deg), False)]
-    out += [((x, y), math.radians(a), True) for x in xs for y in ys for a in yaws]
-    return out
+    if t.movable is None:
+        return out
+    xs = t.movable.x or (t.position[0],)
+    ys = t.movable.y or (t.position[1],)
+    yaws = t.movable.yaw_deg or (t.yaw_deg,)
+    return out + [((x, y), math.radians(a), True) for x in xs for y in ys for a in yaws]
 
 
 def _check_geometry(task: Task, where: str, errors: list[str]) -> None:
@@ -456,7 +457,7 @@ def _check_geometry(task: Task, where: str, errors: list[str]) -> None:
     for (x, y), yaw, corner in _target_placements(task):
         p = goal.aim(np.array([x, y, 0.0]), yaw)
         if corner:
-            mov = {k: list(v) for k, v in vars(task.target.movable).items() if v is not None}
+            mov = {k: list(v) for k, v in asdict(task.target.movable).items() if v is not None}
             head = f"{key}.movable = {mov}: with the target at ({x:g}, {y:g}) m, yaw {math.degrees(yaw):g} deg,"
         else:
             head = f"{key}.position = [{x:g}, {y:g}]: with the target there"
