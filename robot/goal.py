@@ -130,13 +130,19 @@ class GoalSpec:
         norm = math.sqrt(sum(c * c for c in self.view))
         if not norm > 1e-9:
             raise RobotError(f"GoalSpec.view must be a non-zero vector, got {self.view}")
-        object.__setattr__(self, "view", tuple(float(c) / norm for c in self.view))
+        # Normalising is idempotent: a unit vector (a stored task's, normalised when it was first read) is kept
+        # bit for bit, as dividing again by its norm may move its last digit and so the task's digest.
+        unit = abs(norm - 1.0) <= 1e-12
+        object.__setattr__(self, "view", tuple(float(c) / (1.0 if unit else norm) for c in self.view))
         if self.yaw_axis is not None:
-            ax = np.asarray(self.yaw_axis, dtype=np.float64)
-            ax = ax - _dot(ax, np.asarray(self.view)) * np.asarray(self.view)
+            given = np.asarray(self.yaw_axis, dtype=np.float64)
+            along = _dot(given, np.asarray(self.view))
+            ax = given - along * np.asarray(self.view)
             if not float(np.linalg.norm(ax)) > 1e-6:
                 raise RobotError(f"GoalSpec.yaw_axis {self.yaw_axis} must not be along the view {self.view}")
-            object.__setattr__(self, "yaw_axis", tuple(float(c) for c in ax / float(np.linalg.norm(ax))))
+            if abs(along) > 1e-12 or abs(float(np.linalg.norm(given)) - 1.0) > 1e-12:
+                given = ax / float(np.linalg.norm(ax))  # else already a unit vector across the view
+            object.__setattr__(self, "yaw_axis", tuple(float(c) for c in given))
 
     @property
     def yaw_matters(self) -> bool:
