@@ -44,10 +44,14 @@ __all__ = [
 ]
 
 
+def _builtin_dir() -> Path:
+    """robot/tasks/: the built-in specs and the files they name (an `mjcf` fragment is relative to it)."""
+    return Path(str(resources.files(__package__).joinpath("tasks")))
+
+
 def builtin_names() -> list[str]:
     """The built-in tasks' names, sorted."""
-    folder = resources.files(__package__).joinpath("tasks")
-    return sorted(p.name[: -len(".toml")] for p in folder.iterdir() if p.name.endswith(".toml"))
+    return sorted(p.name[: -len(".toml")] for p in _builtin_dir().iterdir() if p.name.endswith(".toml"))
 
 
 def builtin_text(name: str) -> str:
@@ -58,7 +62,7 @@ def builtin_text(name: str) -> str:
     """
     if name not in builtin_names():
         raise TaskError([f"no built-in task {name!r}; built in: {', '.join(builtin_names())} (or give a TOML file)"])
-    return resources.files(__package__).joinpath("tasks", f"{name}.toml").read_text()
+    return (_builtin_dir() / f"{name}.toml").read_text()
 
 
 def load_task(ref: str | Path | None = None) -> Task:
@@ -70,7 +74,7 @@ def load_task(ref: str | Path | None = None) -> Task:
     ref = DEFAULT_TASK if ref is None else ref
     text = str(ref)
     if not text.endswith(".toml") and "/" not in text and text in builtin_names():
-        return parse_task(builtin_text(text), f"builtin:{text}", None)
+        return parse_task(builtin_text(text), f"builtin:{text}", _builtin_dir())
     path = Path(ref)
     if not path.exists():
         if path.suffix != ".toml" and "/" not in text:

@@ -344,6 +344,19 @@ def test_an_mjcf_fragment_file_is_read_relative_to_the_spec_and_stored_with_the_
     assert task_from_dict(stored).digest() == task.digest() != CUP_DIGEST
 
 
+def test_a_builtin_s_mjcf_fragment_is_read_from_the_builtin_folder(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import demotape.robot.task as task_module
+
+    (tmp_path / "mug.toml").write_text(_with("position = [0.45, 0.0]", 'position = [0.45, 0.0]\nmjcf = "handle.xml"'))
+    (tmp_path / "handle.xml").write_text('<geom name="cup_handle" type="sphere" size="0.01"/>')
+    monkeypatch.setattr(task_module, "_builtin_dir", lambda: tmp_path)
+    monkeypatch.chdir(tmp_path.parent)  # not where the fragment is
+    assert builtin_names() == ["mug"]
+    assert load_task("mug").target.mjcf == '<geom name="cup_handle" type="sphere" size="0.01"/>'
+
+
 def test_an_mjcf_fragment_becomes_geoms_of_the_object_in_the_sim(tmp_path: Path) -> None:
     from demotape.robot import SimConfig, SimRobot
 
