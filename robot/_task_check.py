@@ -456,7 +456,7 @@ def _check_geometry(task: Task, where: str, errors: list[str]) -> None:
     key = f"scene.object[{next(i for i, o in enumerate(task.objects) if o.name == goal.target)}]"
     for (x, y), yaw, corner in _target_placements(task):
         p = goal.aim(np.array([x, y, 0.0]), yaw)
-        if corner:
+        if corner and task.target.movable is not None:
             mov = {k: list(v) for k, v in asdict(task.target.movable).items() if v is not None}
             head = f"{key}.movable = {mov}: with the target at ({x:g}, {y:g}) m, yaw {math.degrees(yaw):g} deg,"
         else:
