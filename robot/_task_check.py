@@ -1,7 +1,8 @@
 """Reading and validating a task spec (robot/task.py): one line per bad value, naming file, key and what is valid.
 
-The TOML layout (docs/tasks.md) is also the stored layout: `task_to_dict` writes it and `build_task` reads it
-back, so a session's copy of its task is a spec file's content.
+Each value is checked here, then a sim task's geometry in `_task_geometry.py`. The TOML layout (docs/tasks.md)
+is also the stored layout: `task_to_dict` writes it and `build_task` reads it back, so a session's copy of its
+task is a spec file's content.
 """
 
 from __future__ import annotations
@@ -10,18 +11,16 @@ import math
 import re
 import tomllib
 import xml.etree.ElementTree as ET
-from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from ._task_geometry import check_geometry
 from .errors import RobotError
 from .goal import GoalSpec
 from .task_spec import SHAPES, TASK_FORMAT_VERSION, Movable, Part, SceneObject, StartSpec, Task, TaskError
 
-SHOULDER = (0.0, 0.0, 0.1625)  # the UR5e's shoulder in the base frame [m]
-REACH_M = 0.85  # the UR5e's reach from the shoulder [m]
 TABLE_X, TABLE_Y = (-0.7, 1.3), (-1.0, 1.0)  # the sim table's top [m]
 SIZE_COUNT = {"box": 3, "cylinder": 2, "sphere": 1}
 SIZE_MEANING = {"box": "x, y, z extents", "cylinder": "radius, height", "sphere": "radius"}
@@ -429,92 +428,7 @@ def build_task(raw: dict[str, Any], where: str, base_dir: Path | None, stored: b
         where if not stored else str(raw.get("source") or where),
     )
     if sim:
-        _check_geometry(task, where, errors)
+        check_geometry(task, where, errors)
     if errors:
         raise TaskError(errors)
     return task
-
-
-def _target_placements(task: Task) -> list[tuple[tuple[float, float], float, bool]]:
-    """The target at its position and at the corners of its movable range: ((x, y), yaw [rad], is a corner)."""
-    t = task.target
-    out = [(t.position, math.radians(t.yaw_deg), False)]
-    if t.movable is None:
-        return out
-    xs = t.movable.x or (t.position[0],)
-    ys = t.movable.y or (t.position[1],)
-    yaws = t.movable.yaw_deg or (t.yaw_deg,)
-    return out + [((x, y), math.radians(a), True) for x in xs for y in ys for a in yaws]
-
-
-def _check_geometry(task: Task, where: str, errors: list[str]) -> None:
-    """The goal within the arm's reach and the workspace; the demo starts and the poses inside too."""
-    ws = task.workspace()
-    shoulder = np.asarray(SHOULDER)
-    at_shoulder = f"from the shoulder ({', '.join(f'{c:g}' for c in SHOULDER)}) m"
-    goal = task.goal
-    key = f"scene.object[{next(i for i, o in enumerate(task.objects) if o.name == goal.target)}]"
-    for (x, y), yaw, corner in _target_placements(task):
-        p = goal.aim(np.array([x, y, 0.0]), yaw)
-        if corner and task.target.movable is not None:
-            mov = {k: list(v) for k, v in asdict(task.target.movable).items() if v is not None}
-            head = f"{key}.movable = {mov}: with the target at ({x:g}, {y:g}) m, yaw {math.degrees(yaw):g} deg,"
-        else:
-            head = f"{key}.position = [{x:g}, {y:g}]: with the target there"
-        reach = float(np.linalg.norm(p - shoulder))
-        if reach > REACH_M:
-            errors.append(
-                f"{where}: {head} the camera's goal is {reach:.2f} m {at_shoulder}; it must be within the arm's reach, "
-                f"{REACH_M:g} m (move the target or shorten goal.standoff_m)"
-            )
-            return
-        if not ws.contains(p):
-            errors.append(
-                f"{where}: {head} the camera's goal ({', '.join(f'{v:.2f}' for v in p)}) m is {ws.distance(p):.3f} m "
-                "outside the safety workspace ([safety], or the default workspace without one); it must be inside "
-                "(move the target, change the goal or widen [safety])"
-            )
-            return
-        if ws.tilt is not None:
-            view = goal.frame(np.array([x, y, 0.0]), yaw).view
-            angle = math.degrees(math.acos(float(np.clip(np.dot(view, ws.tilt.axis), -1.0, 1.0))))
-            if angle > ws.tilt.max_deg:
-                errors.append(
-                    f"{where}: goal.view = {list(goal.view)}: {head.split(': ', 1)[1]} the camera's axis at the goal "
-                    f"is {angle:.1f} deg from the safety tilt limit's axis {list(ws.tilt.axis)}; it must be within "
-                    f"safety.tilt.max_deg = {ws.tilt.max_deg:g} deg (set [safety.tilt] axis to the view, or widen it)"
-                )
-                return
-    rng = np.random.default_rng(0)
-    x, y = task.target.position
-    frame = goal.frame(np.array([x, y, 0.0]), math.radians(task.target.yaw_deg))
-    look = goal.aim(np.array([x, y, 0.0]), math.radians(task.target.yaw_deg)) + goal.standoff_m * frame.view
-    inside = 0
-    n = 300
-    for _ in range(n):
-        r, phi, h = (
-            rng.uniform(*task.start.lateral_m),
-            rng.uniform(-math.pi, math.pi),
-            rng.uniform(*task.start.standoff_m),
-        )
-        pos = look + r * math.cos(phi) * frame.u + r * math.sin(phi) * frame.v + h * frame.up
-        inside += ws.distance(pos) < -0.02 and float(np.linalg.norm(pos - shoulder)) <= REACH_M
-    if inside < 0.05 * n:
-        errors.append(
-            f"{where}: start.lateral_m = {list(task.start.lateral_m)}, "
-            f"start.standoff_m = {list(task.start.standoff_m)}: only {inside} of {n} demo starts drawn from them "
-            f"lie 2 cm inside the safety workspace and within the arm's reach, {REACH_M:g} m; at least 5% must "
-            "(narrow the ranges or widen [safety])"
-        )
-    for set_name, poses in task.poses.items():
-        for i, pose in enumerate(poses):
-            at = np.array([*(pose.get("cup_xy") or task.target.position), 0.0])  # deploy moves the target there
-            f = goal.frame(at, math.radians(task.target.yaw_deg))
-            o = pose["offset"]
-            p = goal.aim(at, math.radians(task.target.yaw_deg)) + o[0] * f.u + o[1] * f.v + o[2] * f.up
-            reach = float(np.linalg.norm(p - shoulder))
-            if reach > REACH_M:
-                errors.append(
-                    f"{where}: poses.{set_name}[{i}].offset = {o}: the start is {reach:.2f} m {at_shoulder}; it must "
-                    f"be within the arm's reach, {REACH_M:g} m"
-                )
