@@ -248,7 +248,12 @@ BAD = [
         "must be an MJCF fragment file, relative to the spec's folder",
         id="mjcf-file-missing",
     ),
-    pytest.param(CUP + "\n[goal\n", "not valid TOML", "(at line 137", id="malformed-toml"),
+    pytest.param(
+        CUP + '\nbroken = "unterminated\n',
+        "not valid TOML",
+        f"(at line {CUP.count(chr(10)) + 2}, column 23)",  # the line after cup.toml's last
+        id="malformed-toml",
+    ),
 ]
 
 
@@ -437,7 +442,7 @@ def test_tasks_show_of_a_bad_spec_prints_its_lines_and_fails(
         f"{path}: goal.time_limit_s = 0: must be a number in [1, 600] s",
     ]
     assert main(["tasks", "show", "nosuchtask"]) == 2
-    assert "built in are cup" in capsys.readouterr().err.replace("cup,", "cup")
+    assert "no task 'nosuchtask': built in are cup" in capsys.readouterr().err
 
 
 def test_tasks_check_reports_each_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
