@@ -28,7 +28,7 @@ def trained(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     out = tmp_path_factory.mktemp("green-box")
     rec = record_session(RecordConfig(out / "rec", minutes=0.6, seed=0, camera_size=64, task=str(SPEC)))
     assert rec.demos >= 2
-    (shard,) = slice_sessions(SliceConfig((rec.path,), out / "shards", (0.2,), val_fraction=0.5, name="green-box"))
+    (shard,) = slice_sessions(SliceConfig((rec.path,), out / "shards", (1.0,), val_fraction=0.5, name="green-box"))
     config = TrainConfig(
         shard.path, out / "run", epochs=1, image_size=32, batch_size=8, base_width=8, hidden=16, reduce_channels=8
     )
