@@ -325,7 +325,7 @@ def slice_sessions(
     existing = [str(t) for t in targets if t.exists()]
     if existing and not config.force:
         raise DatasetError(f"shard exists: {', '.join(existing)}; pass --force to replace")
-    inputs = []
+    inputs: list[InputData] = []
     for k, path in enumerate(config.inputs):
         if progress:
             progress("reading", k, len(config.inputs))

@@ -87,7 +87,7 @@ class TeacherTakeover:
         if tilt > r.max_tilt_deg:
             return f"tilt {tilt:.0f} deg > {r.max_tilt_deg:.0f}"
         to_cup = frame.point - self.sim.ee_position()
-        angle = math.degrees(math.acos(float(np.clip(axis @ to_cup / max(np.linalg.norm(to_cup), 1e-9), -1, 1))))
+        angle = math.degrees(math.acos(float(np.clip(axis @ to_cup / max(float(np.linalg.norm(to_cup)), 1e-9), -1, 1))))
         if angle > r.max_cup_angle_deg:
             return f"cup {angle:.0f} deg off the image centre"
         d = self._distance

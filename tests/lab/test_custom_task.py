@@ -20,7 +20,8 @@ SPEC = Path(__file__).parent.parent / "data" / "tasks" / "green_box.toml"
 
 def _session_meta(path: Path) -> dict[str, str]:
     with open(path, "rb") as f:
-        return {k: v for m in make_reader(f).iter_metadata() if m.name == "demotape.session" for k, v in m.metadata.items()}
+        records = [m for m in make_reader(f).iter_metadata() if m.name == "demotape.session"]
+    return {k: v for m in records for k, v in m.metadata.items()}
 
 
 @pytest.fixture(scope="module")
@@ -53,7 +54,7 @@ def test_its_policy_deploys_in_its_own_task_by_default(trained: tuple[Path, Path
 
 
 def test_another_task_is_refused_unless_forced(trained: tuple[Path, Path], tmp_path: Path) -> None:
-    with pytest.raises(LabError, match="trained on task 'green-box', not 'cup'.*--force-task"):
+    with pytest.raises(LabError, match=r"trained on task 'green-box', not 'cup'.*--force-task"):
         deploy(DeployConfig(trained[1], tmp_path / "a", trials=1, timeout_s=0.5, camera_size=64, task="cup"))
     config = DeployConfig(
         trained[1], tmp_path / "b", trials=1, timeout_s=0.5, camera_size=64, task="cup", force_task=True
