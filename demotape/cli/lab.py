@@ -113,9 +113,10 @@ def register(sub: Any) -> None:
 
     p = sub.add_parser(
         "experiment",
-        help="the paper's whole study in the sim (record, slice cup-4..20, train, deploy, results)",
-        description="Records 20 minutes of demonstrations, slices cup-4 ... cup-20, trains one policy per shard and "
-        "seed, deploys each from 9 poses x 2 trials (the 16- and 20-minute ones also from 9 held-out poses), and "
+        help="the paper's whole study in the sim, for any task (record, slice, train, deploy, results)",
+        description="Records 20 minutes of demonstrations of a task (--task, default the paper's cup), slices "
+        "TASK-4 ... TASK-20, trains one policy per shard and seed, deploys each from the task's default poses x 2 "
+        "trials (the 16- and 20-minute ones also from its held-out poses), and "
         "writes DIR/results.md (the Table I analog, success per shard as mean and range over the seeds beside the "
         "paper's, the wall time of each stage), results.json and success_vs_minutes.png. Resumable: a rerun skips "
         "finished stages. Reproducible: the same command and --seed give the same study, trial for trial.",
