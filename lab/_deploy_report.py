@@ -8,20 +8,25 @@ from typing import Any
 import numpy as np
 
 from demotape._io import write_text_atomic
+from demotape.robot import Task as TaskSpec
 
 from ._sim_trial import TrialResult
 from .config import DeployConfig
 
 
-def finish(config: DeployConfig, poses: list[dict[str, Any]], results: list[TrialResult]) -> dict[str, Any]:
+def finish(
+    config: DeployConfig, task: TaskSpec, poses: list[dict[str, Any]], results: list[TrialResult]
+) -> dict[str, Any]:
     """The report of `results` (in any order) in pose and trial order, written to out_dir/report.json."""
     order = {(p["name"], t): k * config.trials + t for k, p in enumerate(poses) for t in range(config.trials)}
-    report = _report(config, poses, sorted(results, key=lambda r: order[(r.pose, r.trial)]))
+    report = _report(config, task, poses, sorted(results, key=lambda r: order[(r.pose, r.trial)]))
     write_text_atomic(config.out_dir / "report.json", json.dumps(report, indent=2) + "\n")
     return report
 
 
-def _report(config: DeployConfig, poses: list[dict[str, Any]], results: list[TrialResult]) -> dict[str, Any]:
+def _report(
+    config: DeployConfig, task: TaskSpec, poses: list[dict[str, Any]], results: list[TrialResult]
+) -> dict[str, Any]:
     def summary(rs: list[TrialResult]) -> dict[str, Any]:
         times = [r.time_to_goal_s for r in rs if r.time_to_goal_s is not None]
         return {
@@ -35,6 +40,7 @@ def _report(config: DeployConfig, poses: list[dict[str, Any]], results: list[Tri
         "format_version": 1,
         "kind": "demotape.deploy",
         "config": config.to_dict(),
+        "task": {"name": task.name, "digest": task.digest()},
         "overall": {
             **summary(results),
             "loop_hz_median": float(np.median([r.loop_hz for r in results])),

@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from ._deploy_report import finish
-from ._policy import DeployedPolicy
+from ._policy import DeployedPolicy, deploy_task
 from ._sim_trial import TrialResult, run_trial
 from .config import DeployConfig
 from .tasks import Need, Task
@@ -61,7 +61,7 @@ def report_task(
         for stray in config.out_dir.glob("deploy-*.mcap*"):
             if stray.name not in kept:
                 stray.unlink()
-    return finish(config, poses, list(results))
+    return finish(config, deploy_task(config, _policy(config)), poses, list(results))
 
 
 def trial_tasks(

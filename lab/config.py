@@ -50,7 +50,7 @@ class DeployConfig:
         takeover_map: the device's mapping TOML (None: the shipped default).
         realtime: pace trials to the wall clock (on by default when a person takes over).
         robot: the backend, "sim" or "ur". On a real arm ("ur") one trial runs from wherever the arm is,
-            until the timeout or Ctrl-C, and success is not judged (lab/_robot_trial.py).
+            until the timeout or Ctrl-C; success is the operator's judgement, where asked (lab/_robot_trial.py).
         robot_config: the robot TOML ("ur" only).
         camera: replaces the robot TOML's camera source ("ur" only).
         task: the task whose scene, goal and poses the trials use: a built-in name or a task TOML (None: the

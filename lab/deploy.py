@@ -67,7 +67,8 @@ def deploy(
         policy = Policy.load(config.policy, runtime=config.runtime)
     except TrainerError as err:
         raise LabError(str(err)) from err
-    poses = load_poses(config.poses, deploy_task(config, policy))
+    task_spec = deploy_task(config, policy)
+    poses = load_poses(config.poses, task_spec)
     if expect_poses is not None and expect_poses != len(poses):
         raise LabError(f"--trials {expect_poses}x{config.trials}: the pose set has {len(poses)} poses")
     try:
@@ -90,11 +91,11 @@ def deploy(
     if config.takeover in ("gamepad", "spacemouse") or observer is not None:
         # A person's device and a live view belong to this process: one trial after another, here.
         _run_here(config, policy, trials, observer, done)
-        return finish(config, poses, results)
+        return finish(config, task_spec, poses, results)
     failed = run_tasks(trials, executor, done, say=lambda line: None)
     if failed:
         raise LabError(f"{len(failed)} of {len(trials)} trials failed twice; {failed[0].key}: {failed[0].error}")
-    return finish(config, poses, results)
+    return finish(config, task_spec, poses, results)
 
 
 def _run_here(

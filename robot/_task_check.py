@@ -180,6 +180,21 @@ def _object(raw: Any, i: int, where: str, errors: list[str], base_dir: Path | No
             m.span("y", None, TABLE_Y[0], TABLE_Y[1], " m"),
             m.span("yaw_deg", None, -180.0, 180.0, " deg"),
         )
+        # Deployment puts the object at its position: outside the range the demos moved it over, it is a
+        # place no demo saw.
+        at = {"x": position[0], "y": position[1], "yaw_deg": yaw} if position not in (None, _MISSING) else {}
+        for axis, value in at.items():
+            span = getattr(movable, axis)
+            if span is not None and value is not None and not span[0] <= value <= span[1]:
+                key = "yaw_deg" if axis == "yaw_deg" else "position"
+                shown = value if axis == "yaw_deg" else list(position)
+                unit = " deg" if axis == "yaw_deg" else " m"
+                r.bad(
+                    key,
+                    shown,
+                    f"must lie in movable.{axis} = [{span[0]:g}, {span[1]:g}]{unit}, the range the demos move it "
+                    "over (deployment starts it here)",
+                )
     parts: list[Part] = []
     taken = {"body": "the object's own body geom"}
     for j, p in enumerate(r.tables("part", required=False)):

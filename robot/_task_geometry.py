@@ -10,7 +10,9 @@ from dataclasses import asdict
 
 import numpy as np
 
+from .safety import Workspace
 from .task_spec import Task
+from .types import FloatArray
 
 SHOULDER = (0.0, 0.0, 0.1625)  # the UR5e's shoulder in the base frame [m]
 REACH_M = 0.85  # the UR5e's reach from the shoulder [m]
@@ -26,6 +28,23 @@ def _target_placements(task: Task) -> list[tuple[tuple[float, float], float, boo
     ys = t.movable.y or (t.position[1],)
     yaws = t.movable.yaw_deg or (t.yaw_deg,)
     return out + [((x, y), math.radians(a), True) for x in xs for y in ys for a in yaws]
+
+
+def _outside(ws: Workspace, p: FloatArray) -> str:
+    """Which of the workspace's volumes a point is outside of, and whether it is under the table, as a clause."""
+    names = {"Sphere": "sphere", "Cylinder": "cylinder", "Plane": "plane"}
+    counts: dict[str, int] = {}
+    out = []
+    for volume in ws.volumes:
+        kind = names.get(type(volume).__name__, type(volume).__name__.lower())
+        index = counts.get(kind, 0)
+        counts[kind] = index + 1
+        if volume.sdf(p) > 0:
+            out.append(f"safety.{kind}[{index}] by {volume.sdf(p):.3f} m")
+    clause = f": outside {', '.join(out)}" if out and ws.combine == "intersection" else ""
+    if float(p[2]) < 0:
+        clause += " (it is under the table: does goal.view point up? It points from the camera to the target)"
+    return clause
 
 
 def check_geometry(task: Task, where: str, errors: list[str]) -> None:
@@ -52,8 +71,8 @@ def check_geometry(task: Task, where: str, errors: list[str]) -> None:
         if not ws.contains(p):
             errors.append(
                 f"{where}: {head} the camera's goal ({', '.join(f'{v:.2f}' for v in p)}) m is {ws.distance(p):.3f} m "
-                "outside the safety workspace ([safety], or the default workspace without one); it must be inside "
-                "(move the target, change the goal or widen [safety])"
+                f"outside the safety workspace ([safety], or the default workspace without one){_outside(ws, p)}; "
+                "it must be inside (move the target, change the goal or widen [safety])"
             )
             return
         if ws.tilt is not None:

@@ -33,7 +33,7 @@ DEPLOY = (
         parse=_trials,
         convert=lambda given: given[1] if isinstance(given, tuple) else given,  # the default is the field's int
         metavar="POSESxN",
-        help="start poses x trials per pose (default: 9x2; the pose count must match the pose set)",
+        help="trials per start pose: N, or POSESxN to check the pose set has POSES poses too (the cup's default: 9x2)",
     ),
     Flag("task", metavar="NAME|FILE"),
     Flag("force_task"),
@@ -89,12 +89,15 @@ def register(sub: Any) -> None:
         "deploy",
         help="closed-loop deployment of a policy in the sim (the paper's protocol)",
         description="Runs the policy in closed loop at 30 Hz of session clock: image -> policy -> t_network; "
-        "t_final = t_network + t_safety, clamped to the speed limits. The cup is fixed; 9 start poses (5 close, 4 "
-        "further; --poses for another set) x 2 trials, seeded so a pose's trials differ. Success = the teacher's "
-        "goal test held within --timeout. Every trial is recorded as a deploy session; DIR/report.json and a "
-        "table give the success rate and time to goal per pose and overall. With --robot ur, one trial runs on "
-        "the real arm from wherever it stands (no start poses, no cup) until --timeout or Ctrl-C; success is "
-        "not judged there (the goal test needs the sim's cup), the session file shows what happened.",
+        "t_final = t_network + t_safety, clamped to the speed limits, in its task's scene (the task it was "
+        "trained on unless --task says another). The task's targets stand where its spec puts them; each start "
+        "pose of the task's pose set (--poses: default, holdout or a file; the cup's has 9: 5 close, 4 further) "
+        "x --trials trials, seeded so a pose's trials differ. Success = the task's goal test held within "
+        "--timeout. Every trial is recorded as a deploy session; DIR/report.json and a table give the success "
+        "rate and time to goal per pose and overall. With --robot ur, one trial runs on the real arm from "
+        "wherever it stands (no start poses, no sim scene) until --timeout or Ctrl-C; at a terminal the "
+        "operator then says whether it reached the goal (y/n, Enter: not judged), which goes into the session "
+        "and the report.",
     )
     add_flags(p, DeployConfig, DEPLOY)
     add_view_mode_arguments(p)

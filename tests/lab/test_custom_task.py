@@ -50,6 +50,7 @@ def test_its_policy_deploys_in_its_own_task_by_default(trained: tuple[Path, Path
     report = deploy(DeployConfig(trained[1], tmp_path, trials=1, timeout_s=1.0, camera_size=64))
     assert report["overall"]["trials"] == 2  # the spec's own two poses
     assert [t["pose"] for t in report["trials"]] == ["near", "far"]
+    assert report["task"] == {"name": "green-box", "digest": load_task(SPEC).digest()}
     assert _session_meta(Path(report["trials"][0]["path"]))["task"] == "green-box"
 
 

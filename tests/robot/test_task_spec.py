@@ -177,10 +177,16 @@ BAD = [
         id="move-probability",
     ),
     pytest.param(
-        _with("position = [0.45, 0.0]", "position = [1.2, 0.0]"),
-        "scene.object[0].position = [1.2, 0]",
+        _with("standoff_m = 0.25 ", "standoff_m = 0.9 ").replace("max_standoff_m = 0.35", "max_standoff_m = 0.95"),
+        "scene.object[0].position = [0.45, 0]",
         "it must be within the arm's reach, 0.85 m",
         id="goal-out-of-reach",
+    ),
+    pytest.param(
+        _with("position = [0.45, 0.0]", "position = [0.62, 0.0]"),
+        "scene.object[0].position = [0.62, 0.0]",
+        "must lie in movable.x = [0.35, 0.58] m",
+        id="position-outside-its-movable-range",
     ),
     pytest.param(
         _with("x = [0.35, 0.58]", "x = [0.35, 1.2]"),
@@ -191,7 +197,7 @@ BAD = [
     pytest.param(
         CUP + "\n[safety]\n[[safety.sphere]]\ncenter = [0.0, 0.0, 0.1625]\nradius = 0.3\n",
         "scene.object[0].position = [0.45, 0]",
-        "outside the safety workspace",
+        "outside the safety workspace ([safety], or the default workspace without one): outside safety.sphere[0]",
         id="goal-outside-the-workspace",
     ),
     pytest.param(
@@ -404,8 +410,9 @@ def test_the_worked_example_of_docs_tasks_md_validates_as_the_doc_says(
     assert main(["tasks", "check", "green-box.toml"]) == 0
     out, _ = capsys.readouterr()
     assert out in doc  # the output the doc shows, digest included
-    # ... and the line the doc says the check gives for the box at (1.2, 0).
-    Path("green-box.toml").write_text(_doc_example().replace("position = [0.48, 0.05]", "position = [1.2, 0.0]"))
+    # ... and the line the doc says the check gives for the box at (1.2, 0), its movable range moved with it.
+    far = _doc_example().replace("position = [0.48, 0.05]", "position = [1.2, 0.0]")
+    Path("green-box.toml").write_text(far.replace("x = [0.42, 0.55]", "x = [1.15, 1.25]"))
     with pytest.raises(TaskError) as caught:
         load_task("green-box.toml")
     (line,) = caught.value.lines
