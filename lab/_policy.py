@@ -40,6 +40,14 @@ def trained_task(meta: dict[str, Any]) -> Task:
     return load_task()
 
 
+def given_task(config: DeployConfig) -> Task:
+    """The task `config.task` names (not None), or a LabError with the lines that say what is wrong with it."""
+    try:
+        return load_task(str(config.task))
+    except TaskError as err:
+        raise LabError(str(err)) from err
+
+
 def deploy_task(config: DeployConfig, policy: DeployedPolicy) -> Task:
     """The task a deployment runs: `config.task` where given, else the one the policy was trained on.
 
@@ -49,10 +57,7 @@ def deploy_task(config: DeployConfig, policy: DeployedPolicy) -> Task:
     trained = trained_task(policy.meta)
     if config.task is None:
         return trained
-    try:
-        task = load_task(config.task)
-    except TaskError as err:
-        raise LabError(str(err)) from err
+    task = given_task(config)
     if task.digest() != trained.digest() and not config.force_task:
         if task.name != trained.name:
             why = f"the policy was trained on task {trained.name!r}, not {task.name!r}"

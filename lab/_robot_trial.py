@@ -2,9 +2,9 @@
 
 On a real arm there is no teleport to a start pose and no privileged cup: the trial starts where the operator
 left the arm and runs the same loop as in the sim (image -> policy -> t_final = t_network + t_safety, capped
-at the robot TOML's speeds) until the timeout or Ctrl-C. There is no goal test (it needs the target's position, which only the sim
-knows): the operator judges success at the terminal where one is (`judge`), else the report says it was not
-judged; the session file shows what happened either way.
+at the robot TOML's speeds) until the timeout or Ctrl-C. There is no goal test (it needs the target's
+position, which only the sim knows): the operator judges success at the terminal where one is (`judge`), else
+the report says it was not judged; the session file shows what happened either way.
 """
 
 from __future__ import annotations

@@ -14,7 +14,7 @@ from demotape.recorder.tick import TickObserver
 from demotape.robot import Robot, RobotError
 
 from ._deploy_report import finish
-from ._policy import DeployedPolicy, deploy_task
+from ._policy import DeployedPolicy, deploy_task, given_task
 from ._robot_trial import deploy_on_robot
 from ._sim_trial import TrialResult, run_trial
 from ._trials import remember, trial_tasks
@@ -60,6 +60,8 @@ def deploy(
     if config.robot != "sim" or robot is not None:
         return deploy_on_robot(config, robot, progress, observer, judge)
 
+    if config.task is not None:
+        given_task(config)  # a bad spec is refused before the policy loads or anything is written
     report_path = config.out_dir / "report.json"
     if report_path.exists() and not config.force:
         raise LabError(f"{report_path} exists; pass --force to replace it")

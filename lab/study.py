@@ -217,6 +217,7 @@ def experiment(config: ExperimentConfig, say: Callable[[str], None] = print) -> 
     """Runs (or resumes) the study; returns one row per shard (images, each seed's success, the totals).
     A task that fails twice on a worker (ray, or local processes) is reported in results.md and results.json
     with its error, and the shards and seeds it leaves out have no result there; in this process it raises."""
+    _task(config)  # a bad spec is refused before anything is written
     config.out_dir.mkdir(parents=True, exist_ok=True)
     stages = Stages(config.out_dir)
     tasks, shards, planned = plan(config, say)

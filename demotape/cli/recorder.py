@@ -185,12 +185,14 @@ def _record(args: argparse.Namespace) -> int:
 def _teleop(args: argparse.Namespace) -> int:
     from demotape._console import progress_bar, warn_line
     from demotape.recorder.teleop import teleop_session
-    from demotape.robot import open_robot, workspace_path
+    from demotape.robot import load_task, open_robot, workspace_path
 
     arm = RobotSelection(**values(args, RobotSelection))
     given = values(args, TeleopConfig)
     workspace = workspace_path(arm.robot, arm.robot_config, given["workspace"], arm.camera)
     config = TeleopConfig(**{**given, "workspace": workspace})
+    if config.task is not None:
+        load_task(config.task)  # a bad spec is refused before a device, an arm or a file is opened
     robot = None if arm.robot == "sim" else open_robot(arm.robot, arm.robot_config, arm.camera)
     keys = None
     try:
