@@ -45,7 +45,8 @@ def _from_spec(raw: dict[str, Any], where: str) -> Task:
     try:
         return task_from_dict(raw)
     except TaskError as err:
-        raise DatasetError(f"{where}: its stored task is not usable:\n{err}") from err
+        # One line (a reader's error is one line): the spec's bad values joined.
+        raise DatasetError(f"{where}: its stored task is not usable: {'; '.join(err.lines)}") from err
 
 
 def session_task(metadata: Mapping[str, Any], where: str = "session") -> Task:

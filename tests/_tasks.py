@@ -57,9 +57,9 @@ def side_task() -> Task:
         _obj("ball", "sphere", [0.03], [0.4, 0.25], dot),
         _obj("can", "cylinder", [0.03, 0.12], [0.35, -0.25], lid),
     ]
-    return task_from_dict(
-        cup_dict() | {"name": "sidetest", "scene": {"object": objects}, "goal": goal, "source": "test"}
-    )
+    side = {"name": "sidetest", "scene": {"object": objects}, "goal": goal, "source": "test"}
+    # A side view needs a workspace whose tilt limit is about the view, not straight down: the shelf's.
+    return task_from_dict(cup_dict() | side | {"safety": load_task("shelf").to_dict()["safety"]})
 
 
 def session_keys(task: Task) -> dict[str, str]:

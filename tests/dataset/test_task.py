@@ -74,7 +74,7 @@ def test_a_session_naming_a_task_without_its_spec_or_with_a_broken_one_is_refuse
     spec = yaw_task().to_dict()
     spec["goal"]["max_tilt_deg"] = 120.0
     broken = ros2_mcap(session_id="b" * 32, metadata={"task": "mugtest", "task_spec": json.dumps(spec)})
-    with pytest.raises(DatasetError, match=r"its stored task is not usable:\n.*goal.max_tilt_deg"):
+    with pytest.raises(DatasetError, match=r"its stored task is not usable: .*goal.max_tilt_deg"):
         _slice((broken,), tmp_path)
 
 
