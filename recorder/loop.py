@@ -98,6 +98,7 @@ def run_loop(
     cup: Callable[[], tuple[float, ...]] | None = None,
     until: Callable[[Observation, Command], bool] | None = None,
     progress: Callable[[int, int], None] | None = None,
+    scene: Callable[[], str | None] | None = None,
 ) -> LoopStats:
     """Runs ticks until `config.max_ticks`, `until(obs, command)` is true, or Ctrl-C.
 
@@ -111,6 +112,7 @@ def run_loop(
         cup: the cup position as imaged (sim only: the teacher's privileged view, recorded on /world/cup_pose).
         until: asked after each tick; True ends the session (a deploy trial held at the goal).
         progress: called as progress(ticks_done, max_ticks) every 30 ticks.
+        scene: the scene as imaged, JSON (a varied sim scene: recorded on /scene at each change).
     """
     max_age_ns = round(config.max_image_age_s * 1e9)
     tick_s = np.zeros(config.max_ticks)
@@ -128,6 +130,7 @@ def run_loop(
             obs = robot.observe()
             now = robot.now_ns()
             cup_now = cup() if cup is not None else None  # as imaged, before anything acts
+            scene_now = scene() if scene is not None else None
             if now - obs.stamp_ns > max_age_ns:
                 stale += 1
                 # Zero twist; a policy session keeps its /policy/twist series whole (zero while stopped).
@@ -158,6 +161,7 @@ def run_loop(
                     intervention=command.takeover if config.intervention else None,
                     events=_events(source, robot),
                     jpeg=obs.jpeg if new_frame else None,
+                    scene=scene_now,
                 )
             )
             ticks += 1
@@ -204,6 +208,7 @@ def run_session(
     until: Callable[[Observation, Command], bool] | None = None,
     progress: Callable[[int, int], None] | None = None,
     summary: Callable[[LoopStats], Mapping[str, str]] | None = None,
+    scene: Callable[[], str | None] | None = None,
 ) -> SessionOutcome:
     """One session file around one loop: opens the writer, runs `run_loop`, writes the summary record
     (frames, recorded and total time, takeovers, how it ended, plus `summary(stats)`), closes the file.
@@ -214,7 +219,7 @@ def run_session(
     with SessionWriter(path, topics, metadata, attachments, compression=compression) as w:
         pipe = TickWriter(w, jpeg_quality, observer)
         try:
-            stats = run_loop(robot, source, workspace, pipe, loop, cup=cup, until=until, progress=progress)
+            stats = run_loop(robot, source, workspace, pipe, loop, cup=cup, until=until, progress=progress, scene=scene)
         finally:
             pipe.join()
         frames = w.counts[IMAGE.name]

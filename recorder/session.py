@@ -18,6 +18,7 @@ from typing import Any, NamedTuple
 from demotape._version import __version__
 from demotape.robot import (
     GoalSpec,
+    Scene,
     ScriptedTeacher,
     SimConfig,
     SimRobot,
@@ -32,7 +33,7 @@ from .config import RecordConfig
 from .discard import DiscardingSource, KeyPresses
 from .errors import RecorderError
 from .loop import LoopConfig, run_session
-from .topics import SESSION_METADATA, SIM_TELEOP_TOPICS
+from .topics import SCENE, SESSION_METADATA, SIM_TELEOP_TOPICS
 
 FORMAT_VERSION = 1
 
@@ -69,6 +70,21 @@ def task_metadata(task: Task) -> dict[str, str]:
     return {"task": task.name, "task_spec": json.dumps(task.to_dict()), "task_digest": task.digest()}
 
 
+def scene_json(scene: Callable[[], Scene | None]) -> Callable[[], str | None]:
+    """The scene shown now as `/scene` JSON (`Scene.to_dict()`), serialised once per scene: a loop's `scene`."""
+    last: list[Any] = [None, None]
+
+    def now() -> str | None:
+        shown = scene()
+        if shown is None:
+            return None
+        if shown is not last[0]:
+            last[:] = [shown, json.dumps(shown.to_dict())]
+        return str(last[1])
+
+    return now
+
+
 def task_workspace(task: Task, path: Path | None) -> Workspace:
     """The safety workspace of a session: the file given, else the task's own."""
     return load_workspace(path) if path is not None else task.workspace()
@@ -83,7 +99,7 @@ def sim_session_metadata(
     caller.
     """
     rate = sim.rate_hz
-    return {
+    meta = {
         "format_version": str(FORMAT_VERSION),
         "session_id": session_id,
         "kind": kind,
@@ -101,6 +117,9 @@ def sim_session_metadata(
         "sim": json.dumps(sim.config.to_dict()),
         "demotape_version": __version__,
     }
+    if sim.task.variation is not None:  # what the scene was varied in; the /scene topic has what it showed
+        meta["variation"] = json.dumps(sim.task.variation.to_dict())
+    return meta
 
 
 def robot_session_metadata(
@@ -176,12 +195,13 @@ def record_session(
         metadata = {SESSION_METADATA: _session_metadata(config, sim, teacher, session_id, started)}
         attachments = [("world.xml", "application/xml", sim.mjcf.encode())]
         source = DiscardingSource(TeacherSource(teacher), path, session_id, keys)
+        varied = sim.scene is not None
         done = run_session(
             sim,
             source,
             workspace,
             path,
-            SIM_TELEOP_TOPICS,
+            (*SIM_TELEOP_TOPICS, SCENE) if varied else SIM_TELEOP_TOPICS,
             metadata,
             LoopConfig(ticks_total, realtime=config.realtime),
             attachments=attachments,
@@ -193,6 +213,7 @@ def record_session(
                 "demos": str(teacher.demos_started),
                 "demos_reached_goal": str(teacher.demos_succeeded),
             },
+            scene=scene_json(lambda: teacher.scene) if varied else None,
         )
     rate = sim_config.rate_hz
     return RecordResult(

@@ -34,6 +34,7 @@ from .topics import (
     RECORDING,
     ROBOT_TWIST,
     SAFETY_TWIST,
+    SCENE,
     TELEOP_TWIST,
 )
 from .writer import SessionWriter
@@ -58,6 +59,7 @@ class Tick(NamedTuple):
     intervention: bool | None = None  # deployment sessions: the operator has taken over
     events: tuple[Event, ...] = ()
     jpeg: bytes | None = None  # the camera's own JPEG of `image`, recorded as is (no decode and re-encode)
+    scene: str | None = None  # a varied sim scene: the scene as imaged, JSON (recorded on /scene at each change)
 
 
 # Called on the writer thread after each tick is written, with the tick and its JPEG bytes (None when the
@@ -84,6 +86,7 @@ class TickWriter:
         self._button: bool | None = None
         self._intervention: bool | None = None
         self._cup: tuple[float, ...] | None = None
+        self._scene: str | None = None
         self._last_button_ns = self._last_cup_ns = self._last_intervention_ns = 0
         self.error: BaseException | None = None
         self._thread = threading.Thread(target=self._run, name="demotape-writer", daemon=True)
@@ -148,6 +151,9 @@ class TickWriter:
             cup = Pose(*t.cup) if len(t.cup) == 7 else Pose(*t.cup, 0.0, 0.0, 0.0, 1.0)
             w.write(CUP_POSE.name, s, ros2.pose_stamped(s, BASE_FRAME, cup))
             self._cup, self._last_cup_ns = t.cup, s
+        if t.scene is not None and t.scene != self._scene:
+            w.write(SCENE.name, s, ros2.string_msg(t.scene))
+            self._scene = t.scene
         if self._observer is not None:
             try:
                 self._observer(t, jpeg)

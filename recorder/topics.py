@@ -55,3 +55,7 @@ CAMERA_FRAME = "eye_in_hand_optical"
 # Sim only: where the cup is (the teacher's privileged view), on change and at 1 Hz.
 CUP_POSE = TopicSpec("/world/cup_pose", "geometry_msgs/msg/PoseStamped", "cup base pose (sim only)")
 SIM_TELEOP_TOPICS: tuple[TopicSpec, ...] = (*TELEOP_TOPICS, CUP_POSE)
+
+# Sim sessions of a varied scene only (a task with [variation], a deployment condition): the scene's concrete
+# values as JSON text (`robot.Scene.to_dict()`), when the session starts and at every change.
+SCENE = TopicSpec("/scene", "std_msgs/msg/String", "the scene shown, JSON, on change (varied scenes only)")

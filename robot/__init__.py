@@ -17,8 +17,9 @@ if TYPE_CHECKING:
     from .policy_source import PolicyFn, PolicySource
     from .protocol import Robot
     from .safety import Cylinder, Plane, Sphere, TiltLimit, Workspace, load_workspace
+    from .scene import CameraFx, Distractor, Light, Scene, Surface, VariationSpec
     from .sim import HOME_JOINTS, SimConfig, SimRobot
-    from .task import DEFAULT_TASK, Task, TaskError, builtin_names, load_task, task_from_dict
+    from .task import DEFAULT_TASK, Task, TaskError, builtin_names, load_task, scene_from_dict, task_from_dict
     from .teacher import Phase, ScriptedTeacher, TeacherAction, TeacherSource
     from .types import TWIST_AXES, ZERO_TWIST, JointState, Observation, Pose, Twist
     from .ur import RtdeLink, UrRobot, connect_rtde
@@ -27,16 +28,19 @@ if TYPE_CHECKING:
 __all__ = [
     "BACKENDS",
     "CameraConfig",
+    "CameraFx",
     "Command",
     "CommandSource",
     "Cylinder",
     "DEFAULT_TASK",
+    "Distractor",
     "Event",
     "Frame",
     "GoalError",
     "GoalSpec",
     "HOME_JOINTS",
     "JointState",
+    "Light",
     "Observation",
     "OpenCVCamera",
     "Phase",
@@ -47,10 +51,12 @@ __all__ = [
     "Robot",
     "RobotError",
     "RtdeLink",
+    "Scene",
     "ScriptedTeacher",
     "SimConfig",
     "SimRobot",
     "Sphere",
+    "Surface",
     "TWIST_AXES",
     "Task",
     "TaskError",
@@ -61,6 +67,7 @@ __all__ = [
     "Twist",
     "UrConfig",
     "UrRobot",
+    "VariationSpec",
     "Workspace",
     "ZERO_TWIST",
     "at_goal",
@@ -71,6 +78,7 @@ __all__ = [
     "load_ur_config",
     "load_workspace",
     "open_robot",
+    "scene_from_dict",
     "task_from_dict",
     "workspace_path",
 ]

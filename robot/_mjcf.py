@@ -137,7 +137,13 @@ def _object_body(obj: SceneObject) -> str:
     return f'    <body name="{obj.name}" mocap="true" pos="{_nums(obj.position)} 0"{quat}>\n      {inner}\n    </body>'
 
 
-def world_mjcf(width: int, height: int, fovy_deg: float = 60.0, objects: Sequence[SceneObject] | None = None) -> str:
+def world_mjcf(
+    width: int,
+    height: int,
+    fovy_deg: float = 60.0,
+    objects: Sequence[SceneObject] | None = None,
+    scene_slots: int | None = None,
+) -> str:
     """The MJCF of a task's scene: the arm, the table, the lights and the task's objects.
 
     Args:
@@ -145,6 +151,8 @@ def world_mjcf(width: int, height: int, fovy_deg: float = 60.0, objects: Sequenc
         height: camera height [px].
         fovy_deg: camera vertical field of view [deg].
         objects: the scene's objects (default: the cup task's cup).
+        scene_slots: None for the task's one scene; else a world that scene variation can change, with this
+            many hidden distractor bodies (robot/_scene_look.py).
 
     Returns:
         The MJCF document as a string (also stored in every recording as an attachment).
@@ -154,6 +162,13 @@ def world_mjcf(width: int, height: int, fovy_deg: float = 60.0, objects: Sequenc
 
         objects = load_task("cup").objects
     bodies = "\n".join(_object_body(o) for o in objects)
+    extra_assets = ""
+    if scene_slots is not None:
+        from ._scene_look import assets_mjcf, distractor_bodies_mjcf
+
+        extra_assets = "\n    " + assets_mjcf()
+        if scene_slots:
+            bodies += "\n" + distractor_bodies_mjcf(scene_slots)
     return f"""<mujoco model="demotape_world">
   <compiler angle="radian"/>
   <option timestep="0.002" gravity="0 0 0"/>
@@ -166,7 +181,7 @@ def world_mjcf(width: int, height: int, fovy_deg: float = 60.0, objects: Sequenc
     <texture name="grid" type="2d" builtin="checker" width="256" height="256"
              rgb1="0.78 0.72 0.62" rgb2="0.70 0.64 0.54" mark="edge" markrgb="0.5 0.45 0.4"/>
     <material name="table" texture="grid" texrepeat="12 12" reflectance="0"/>
-    <material name="floor" rgba="0.3 0.3 0.32 1" reflectance="0"/>
+    <material name="floor" rgba="0.3 0.3 0.32 1" reflectance="0"/>{extra_assets}
   </asset>
   <worldbody>
     <light name="sun" directional="true" pos="0 0 3" dir="0 0 -1" castshadow="false" diffuse="0.4 0.4 0.4"/>

@@ -6,15 +6,19 @@ import math
 import os
 from dataclasses import asdict, dataclass, field, replace
 from types import TracebackType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ._geometry import quat_xyzw_from_matrix
 from ._mjcf import JOINT_LIMITS, JOINT_NAMES, world_mjcf, yaw_quat
 from .errors import RobotError
+from .scene import Scene
 from .task import Task, load_task
 from .types import FloatArray, JointState, Observation, Pose, Twist, clamp_twist
+
+if TYPE_CHECKING:
+    from ._scene_look import SceneLook
 
 # The UR "home" with the camera looking straight down about 0.49 m above the table.
 HOME_JOINTS: tuple[float, ...] = (math.pi, -math.pi / 2, math.pi / 2, -math.pi / 2, -math.pi / 2, 0.0)
@@ -98,21 +102,36 @@ class SimRobot:
     The world is kinematic: a commanded twist becomes joint velocities through damped-least-squares
     differential IK, clamped to the joint speed and position limits, integrated over one control period.
     The session clock starts at `start_ns` and advances exactly one period per `command`. The scene is the
-    task's (default: the cup task); every scene object is a mocap body the teacher may move.
+    task's (default: the cup task); every scene object is a mocap body the teacher may move. With
+    `scene_slots` (or a task with `[variation]`) the scene can change (`apply_scene`: robot/_scene_look.py).
     """
 
-    def __init__(self, config: SimConfig | None = None, start_ns: int = 0, task: Task | None = None) -> None:
+    def __init__(
+        self,
+        config: SimConfig | None = None,
+        start_ns: int = 0,
+        task: Task | None = None,
+        scene_slots: int | None = None,
+    ) -> None:
         self.task = task or load_task()
         if not self.task.sim:
             raise RobotError(f"task {self.task.name} has no sim scene (sim = false): run it on a real arm")
         self.config = (config or SimConfig()).resolved(self.task)
         mujoco = _import_mujoco()
         self._mj = mujoco
+        variation = self.task.variation
+        if variation is not None or scene_slots is not None:  # a world scene variation can change
+            scene_slots = max(scene_slots or 0, 0 if variation is None else variation.max_distractors)
         self.mjcf = world_mjcf(
-            self.config.camera_width, self.config.camera_height, self.config.fovy_deg, self.task.objects
+            self.config.camera_width, self.config.camera_height, self.config.fovy_deg, self.task.objects, scene_slots
         )
         self.model = mujoco.MjModel.from_xml_string(self.mjcf)
         self.data = mujoco.MjData(self.model)
+        self._look: SceneLook | None = None
+        if scene_slots is not None:
+            from ._scene_look import SceneLook
+
+            self._look = SceneLook(self.model, self.data, self.task, scene_slots)
         self._site = self.model.site("flange").id
         self._camera = self.model.camera("eye_in_hand").id
         self._mocap = {o.name: int(self.model.body(o.name).mocapid[0]) for o in self.task.objects}
@@ -278,7 +297,26 @@ class SimRobot:
         if self._renderer is None:
             self._renderer = self._make_renderer()
         self._renderer.update_scene(self.data, camera=self._camera)
-        return self._renderer.render()
+        image = self._renderer.render()
+        return image if self._look is None else self._look.image(image)
+
+    @property
+    def scene(self) -> Scene | None:
+        """The scene shown now (None: a sim without scene variation, showing the task's one scene)."""
+        return None if self._look is None else self._look.scene
+
+    def apply_scene(self, scene: Scene) -> None:
+        """Shows `scene` (lights, surfaces, target, distractors around the target where it stands now, camera).
+
+        Raises:
+            RobotError: the sim was built without scene variation (`scene_slots`), or holds too few distractors.
+        """
+        if self._look is None:
+            raise RobotError(
+                "this sim shows the task's one scene: build it with scene_slots (or a task with [variation])"
+            )
+        self._look.apply(scene, self.cup_position())
+        self._forward()
 
     # -- internals ------------------------------------------------------------------------------------
 

@@ -70,7 +70,9 @@ class TeacherTakeover:
         self.sim = sim
         self.goal = goal or GoalSpec()
         self.rule = rule or TakeoverRule()
-        self.teacher = ScriptedTeacher(sim, workspace, self.goal, config or TeacherConfig(perturb=0.0), seed=seed)
+        self.teacher = ScriptedTeacher(
+            sim, workspace, self.goal, config or TeacherConfig(perturb=0.0), seed=seed, vary_scene=False
+        )
         self.active = False
         self.reason = ""
         self._bad = 0

@@ -13,6 +13,8 @@ from pathlib import Path
 from typing import Any
 
 from ._task_check import build_task, parse_task
+from ._variation_check import read_scene
+from .scene import Scene
 from .task_spec import (
     DEFAULT_TASK,
     SHAPES,
@@ -39,6 +41,7 @@ __all__ = [
     "builtin_names",
     "builtin_text",
     "load_task",
+    "scene_from_dict",
     "task_from_dict",
     "task_to_dict",
 ]
@@ -90,3 +93,16 @@ def load_task(ref: str | Path | None = None) -> Task:
 def task_from_dict(raw: dict[str, Any]) -> Task:
     """A task back from `Task.to_dict()` (a session's, shard's or checkpoint's copy), validated again."""
     return build_task(raw, str(raw.get("source") or "stored task"), None, stored=True)
+
+
+def scene_from_dict(raw: dict[str, Any], where: str = "scene") -> Scene:
+    """A concrete scene from `Scene.to_dict()`'s layout (a `/scene` message, a deployment condition), validated.
+
+    Raises:
+        TaskError: a bad value (one line each, named from `where`).
+    """
+    errors: list[str] = []
+    scene = read_scene(raw, where, errors)
+    if errors or scene is None:
+        raise TaskError(errors or [f"{where}: must be a table"])
+    return scene

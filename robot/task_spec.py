@@ -14,6 +14,7 @@ from typing import Any
 from .config import TeacherConfig
 from .errors import RobotError
 from .goal import GoalSpec
+from .scene import VariationSpec
 
 TASK_FORMAT_VERSION = 1
 DEFAULT_TASK = "cup"
@@ -117,6 +118,7 @@ class Task:
         home_joints: the arm's joints at the start of a session [rad], or None for the sim's home.
         sim: False for a task with no sim scene (a real arm only: success is the operator's judgement).
         source: where the spec came from ("builtin:NAME" or a file path).
+        variation: the ranges the scene varies in between demos (`[variation]`), or None: one scene.
     """
 
     name: str
@@ -129,6 +131,7 @@ class Task:
     home_joints: tuple[float, ...] | None = None
     sim: bool = True
     source: str = ""
+    variation: VariationSpec | None = None
 
     @property
     def target(self) -> SceneObject:
@@ -221,4 +224,6 @@ def task_to_dict(task: Task) -> dict[str, Any]:
         out["home_joints"] = list(task.home_joints)
     if task.safety is not None:
         out["safety"] = task.safety
+    if task.variation is not None:  # left out when absent: a task without variation keeps its digest
+        out["variation"] = task.variation.to_dict()
     return out

@@ -10,7 +10,9 @@ alternates two phases:
   (reaction delay, stick lag, noise, deadzone, saturation at max speed, and so some overshoot) and releases
   the button once the goal test has held for `goal_hold_s`.
 
-Everything random comes from one seeded generator: the same seed gives the same session.
+Everything random comes from one seeded generator: the same seed gives the same session. A task with
+`[variation]` also shows a new scene (light, surfaces, target, distractors, camera) at every reposition, drawn
+from a second stream of the same seed, so varying the scene leaves every other draw as it was.
 """
 
 from __future__ import annotations
@@ -23,10 +25,12 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from ._geometry import axis_angle, rotation_between, rotvec_to_matrix
+from ._scene_draw import draw_scene, object_footprints
 from .command import Command
 from .config import TeacherConfig
 from .goal import GoalFrame, GoalSpec, _clean, at_goal
 from .safety import Workspace
+from .scene import Scene
 from .sim import SimRobot
 from .task import Task, load_task
 from .types import FloatArray, Observation, Twist
@@ -65,8 +69,15 @@ def start_base(goal: GoalSpec, frame: GoalFrame, home_rot: FloatArray) -> FloatA
     return np.asarray(rotvec_to_matrix(turn) @ home_rot)
 
 
+SCENE_STREAM = 0x5CE7E  # the scene draws' generator is seeded (seed, SCENE_STREAM)
+
+
 class ScriptedTeacher:
-    """A seeded joystick teacher for a sim task (see the module docstring)."""
+    """A seeded joystick teacher for a sim task (see the module docstring).
+
+    `vary_scene` (with a task that has `[variation]`): draw a new scene at every reposition (`scene`); off, the
+    sim keeps the scene it shows (a teacher taking over in a deployment never changes the scene).
+    """
 
     def __init__(
         self,
@@ -75,12 +86,16 @@ class ScriptedTeacher:
         goal: GoalSpec | None = None,
         config: TeacherConfig | None = None,
         seed: int = 0,
+        vary_scene: bool = True,
     ) -> None:
         self.sim = sim
         self.workspace = workspace
         self.goal = goal or GoalSpec()
         self.config = config or TeacherConfig()
         self._rng = np.random.default_rng(seed)
+        vary = vary_scene and sim.task.variation is not None
+        self._scene_rng = np.random.default_rng([seed, SCENE_STREAM]) if vary else None
+        self.scene: Scene | None = sim.scene
         self._dt = 1.0 / sim.rate_hz
         delay_ticks = round(self.config.reaction_delay_s * sim.rate_hz)
         self._seen: deque[FloatArray] = deque(maxlen=delay_ticks + 1)
@@ -146,7 +161,19 @@ class ScriptedTeacher:
         if not first and self._rng.random() < cfg.move_cup_probability:
             # The human picks the objects up and puts them down elsewhere.
             self._move_objects()
+        if self._scene_rng is not None:
+            self._new_scene()
         self._start_pos, self._start_rot = self._sample_start()
+
+    def _new_scene(self) -> None:
+        """A scene drawn from the task's variation around the target where it now stands, shown by the sim."""
+        task = self.sim.task
+        assert task.variation is not None and self._scene_rng is not None
+        positions = {o.name: self.sim.object_pose(o.name)[0] for o in task.objects}
+        target = (self.sim.cup_position(), self.sim.cup_yaw())
+        scene = draw_scene(task.variation, self._scene_rng, task, target, object_footprints(task, positions))
+        self.sim.apply_scene(scene)
+        self.scene = scene
 
     def _move_objects(self) -> None:
         """The target within the teacher's cup_x / cup_y (and its movable yaw), then every other movable object."""
@@ -272,7 +299,9 @@ def sample_demo_starts(
     task = task or load_task()
     out = []
     with SimRobot(task=task) as sim:
-        teacher = ScriptedTeacher(sim, task.workspace(), task.goal, config or task.teacher_config(), seed=seed)
+        teacher = ScriptedTeacher(
+            sim, task.workspace(), task.goal, config or task.teacher_config(), seed=seed, vary_scene=False
+        )
         cfg = teacher.config
         for i in range(n):
             cup = (float(teacher._rng.uniform(*cfg.cup_x)), float(teacher._rng.uniform(*cfg.cup_y)))
