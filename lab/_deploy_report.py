@@ -1,4 +1,5 @@
-"""A deployment's report.json: success and time to goal per pose and overall, and every trial's outcome."""
+"""A deployment's report.json: success and time to goal per pose and overall, and every trial's outcome; under
+conditions (`deploy --conditions`) also success per condition, and a report.md table of it."""
 
 from __future__ import annotations
 
@@ -10,38 +11,94 @@ import numpy as np
 from demotape._io import write_text_atomic
 
 from ._sim_trial import TrialResult
+from .conditions import Condition
 from .config import DeployConfig
 
 
-def finish(config: DeployConfig, poses: list[dict[str, Any]], results: list[TrialResult]) -> dict[str, Any]:
-    """The report of `results` (in any order) in pose and trial order, written to out_dir/report.json."""
-    order = {(p["name"], t): k * config.trials + t for k, p in enumerate(poses) for t in range(config.trials)}
-    report = _report(config, poses, sorted(results, key=lambda r: order[(r.pose, r.trial)]))
+def finish(
+    config: DeployConfig,
+    poses: list[dict[str, Any]],
+    results: list[TrialResult],
+    conditions: list[Condition] | None = None,
+) -> dict[str, Any]:
+    """The report of `results` (in any order) in condition, pose and trial order, written to out_dir/report.json
+    (and, under conditions, out_dir/report.md)."""
+    names = [None] if conditions is None else [c.name for c in conditions]
+    order = {
+        (c, p["name"], t): (j * len(poses) + k) * config.trials + t
+        for j, c in enumerate(names)
+        for k, p in enumerate(poses)
+        for t in range(config.trials)
+    }
+    ordered = sorted(results, key=lambda r: order[(r.condition, r.pose, r.trial)])
+    report = _report(config, poses, ordered)
+    if conditions is not None:
+        report["conditions"] = [
+            {
+                "condition": c.name,
+                "description": c.description,
+                **_summary([r for r in ordered if r.condition == c.name]),
+                "scene": c.scene.to_dict(),
+            }
+            for c in conditions
+        ]
+        write_text_atomic(config.out_dir / "report.md", _markdown(config, report))
     write_text_atomic(config.out_dir / "report.json", json.dumps(report, indent=2) + "\n")
     return report
 
 
-def _report(config: DeployConfig, poses: list[dict[str, Any]], results: list[TrialResult]) -> dict[str, Any]:
-    def summary(rs: list[TrialResult]) -> dict[str, Any]:
-        times = [r.time_to_goal_s for r in rs if r.time_to_goal_s is not None]
-        return {
-            "trials": len(rs),
-            "successes": sum(r.success for r in rs),
-            "success_rate": sum(r.success for r in rs) / len(rs) if rs else None,
-            "mean_time_to_goal_s": float(np.mean(times)) if times else None,
-        }
+def _summary(rs: list[TrialResult]) -> dict[str, Any]:
+    times = [r.time_to_goal_s for r in rs if r.time_to_goal_s is not None]
+    return {
+        "trials": len(rs),
+        "successes": sum(r.success for r in rs),
+        "success_rate": sum(r.success for r in rs) / len(rs) if rs else None,
+        "mean_time_to_goal_s": float(np.mean(times)) if times else None,
+    }
 
+
+def _trial(r: TrialResult) -> dict[str, Any]:
+    d = {**r._asdict(), "path": str(r.path)}
+    if d["condition"] is None:  # left out: a deployment without conditions reports what it did before them
+        del d["condition"]
+    return d
+
+
+def _report(config: DeployConfig, poses: list[dict[str, Any]], results: list[TrialResult]) -> dict[str, Any]:
     return {
         "format_version": 1,
         "kind": "demotape.deploy",
         "config": config.to_dict(),
         "overall": {
-            **summary(results),
+            **_summary(results),
             "loop_hz_median": float(np.median([r.loop_hz for r in results])),
             "takeovers": sum(r.takeovers for r in results),
             "takeover_s": sum(r.takeover_s for r in results),
             "trials_with_takeover": sum(r.takeovers > 0 for r in results),
         },
-        "poses": [{"pose": p["name"], **summary([r for r in results if r.pose == p["name"]])} for p in poses],
-        "trials": [{**r._asdict(), "path": str(r.path)} for r in results],
+        "poses": [{"pose": p["name"], **_summary([r for r in results if r.pose == p["name"]])} for p in poses],
+        "trials": [_trial(r) for r in results],
     }
+
+
+def _markdown(config: DeployConfig, report: dict[str, Any]) -> str:
+    """Success per condition beside the overall, with each condition's mean final offset."""
+    trials = report["trials"]
+    lines = [
+        f"# Deployment under conditions `{config.conditions}`",
+        "",
+        f"Policy `{config.policy}`, {len(report['poses'])} poses x {config.trials} trials per condition.",
+        "",
+        "| condition | what | successes | mean final offset | mean time to goal |",
+        "|---|---|---|---|---|",
+    ]
+    rows = [*report["conditions"], {"condition": "all", "description": "every condition", **report["overall"]}]
+    for row in rows:
+        kept = [t for t in trials if row["condition"] in ("all", t.get("condition"))]
+        offset = float(np.mean([t["final_offset_m"] for t in kept])) * 100 if kept else float("nan")
+        ttg = row["mean_time_to_goal_s"]
+        lines.append(
+            f"| {row['condition']} | {row['description']} | {row['successes']}/{row['trials']} | {offset:.1f} cm | "
+            f"{'-' if ttg is None else f'{ttg:.1f} s'} |"
+        )
+    return "\n".join(lines) + "\n"

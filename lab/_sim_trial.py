@@ -12,6 +12,7 @@ import math
 import time
 import uuid
 import zlib
+from dataclasses import replace
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -23,6 +24,7 @@ from demotape.recorder import (
     LoopConfig,
     LoopStats,
     run_session,
+    scene_json,
     session_filename,
     sim_cup,
     sim_session_metadata,
@@ -50,6 +52,7 @@ from demotape.robot.takeover import TakeoverRule, TakeoverSource, TeacherTakeove
 from demotape.robot.teacher import start_base
 
 from ._policy import DeployedPolicy, deploy_task, policy_info
+from .conditions import Condition
 from .config import DeployConfig
 from .errors import LabError
 
@@ -70,6 +73,7 @@ class TrialResult(NamedTuple):
     path: Path
     takeovers: int = 0
     takeover_s: float = 0.0
+    condition: str | None = None  # the deployment condition's name (deploy --conditions), or None
 
 
 def _start_pose(sim: SimRobot, goal: GoalSpec, pose: dict[str, Any], jitter: np.ndarray) -> tuple[Any, Any]:
@@ -140,12 +144,14 @@ def run_trial(
     trial: int,
     device: InputDevice | None = None,
     observer: TickObserver | None = None,
+    condition: Condition | None = None,
 ) -> TrialResult:
     """One closed-loop trial from a start pose; records it as a deploy session and returns its outcome.
 
     Args:
         device: the person's input device when `config.takeover` names one (opened once for all trials).
         observer: a live view of the trial (a TickWriter observer).
+        condition: the scene change the trial runs under (its camera noise seeded by the trial), or None.
     """
     task = deploy_task(config, policy)
     goal = task.goal
@@ -169,7 +175,11 @@ def run_trial(
         ),
         start_ns=time.time_ns(),
         task=task,
+        scene_slots=None if condition is None else len(condition.scene.distractors),
     ) as sim:
+        if condition is not None:  # its own stream: the trial's other draws stay as without conditions
+            noise_seed = int(np.random.default_rng([*trial_seed, 0x5CE7E]).integers(2**31))
+            sim.apply_scene(replace(condition.scene, seed=noise_seed))
         target, rotation = _start_pose(sim, goal, pose, jitter)
         try:
             sim.set_joints(sim.solve_ik(target, rotation))
@@ -177,6 +187,9 @@ def run_trial(
             raise LabError(f"start pose {pose['name']}: {err}") from None
         path = config.out_dir / session_filename("deploy", started, session_id)
         meta = {SESSION_METADATA: _metadata(config, sim, policy, session_id, started, pose, trial, workspace, goal)}
+        if condition is not None:
+            meta[SESSION_METADATA]["condition"] = json.dumps(condition.to_dict())
+        shown = sim.scene  # a varied scene (a condition, a task with [variation]) is recorded on /scene
         cup = sim_cup(sim)
         policy_source = PolicySource(policy)
         operator = _operator(config, sim, workspace, goal, trial_seed, device)
@@ -206,6 +219,7 @@ def run_trial(
                         "stale_image_ticks": stats.stale_ticks,
                         "pose": pose["name"],
                         "trial": trial,
+                        **({} if condition is None else {"condition": condition.name}),
                     }
                 )
             }
@@ -221,7 +235,7 @@ def run_trial(
             source,
             workspace,
             path,
-            (*topics.DEPLOY_TOPICS, topics.CUP_POSE),
+            (*topics.DEPLOY_TOPICS, topics.CUP_POSE, *((topics.SCENE,) if shown is not None else ())),
             meta,
             loop,
             attachments=[("world.xml", "application/xml", sim.mjcf.encode())],
@@ -229,6 +243,7 @@ def run_trial(
             until=at_goal_held,
             summary=outcome,
             observer=observer,
+            scene=None if shown is None else scene_json(lambda: shown),
         )
         if done.stats.interrupted:
             raise KeyboardInterrupt
@@ -249,4 +264,5 @@ def run_trial(
         path,
         stats.takeovers,
         stats.takeover_ticks / sim.rate_hz,
+        None if condition is None else condition.name,
     )

@@ -13,6 +13,7 @@ from typing import Any
 from ._deploy_report import finish
 from ._policy import DeployedPolicy
 from ._sim_trial import TrialResult, run_trial
+from .conditions import Condition
 from .config import DeployConfig
 from .tasks import Need, Task
 
@@ -43,12 +44,19 @@ def _policy(config: DeployConfig) -> DeployedPolicy:
 
 
 def trial_task(
-    config: DeployConfig, pose: dict[str, Any], trial: int, policy: Path | None = None, *, say: Any
+    config: DeployConfig,
+    pose: dict[str, Any],
+    trial: int,
+    policy: Path | None = None,
+    condition: Condition | None = None,
+    *,
+    say: Any,
 ) -> TrialResult:
-    """One trial; `policy` (the result of its training task) replaces config.policy where given."""
+    """One trial (under `condition`, where given); `policy` (the result of its training task) replaces
+    config.policy where given."""
     if policy is not None:
         config = replace(config, policy=Path(policy))
-    return run_trial(config, _policy(config), pose, trial)
+    return run_trial(config, _policy(config), pose, trial, condition=condition)
 
 
 def report_task(
@@ -72,22 +80,29 @@ def trial_tasks(
     policy: Path | Need | None = None,
     note: str | None = None,
     clean: bool = False,
+    conditions: list[Condition] | None = None,
 ) -> list[Task]:
     """Every (pose, trial) of `config` as a task of 1 core and `threads` inference threads, then the report
-    task `name` (also each trial's stage); `policy` is the trained weights (or the task that makes them)."""
+    task `name` (also each trial's stage); `policy` is the trained weights (or the task that makes them).
+    With `conditions`, every (condition, pose, trial), keyed `name/CONDITION/POSE/TRIAL`."""
+    runs: list[tuple[str, Condition | None]] = (
+        [("", None)] if conditions is None else [(f"{c.name}/", c) for c in conditions]
+    )
     trials = [
         Task(
-            f"{name}/{pose['name']}/{k}",
+            f"{name}/{prefix}{pose['name']}/{k}",
             trial_task,
-            (config, pose, k, policy),
+            (config, pose, k, policy) if condition is None else (config, pose, k, policy, condition),
             stage=name,
             threads=threads,
-            note=note if not (i or k) else None,
+            note=note if not (j or i or k) else None,
         )
+        for j, (prefix, condition) in enumerate(runs)
         for i, pose in enumerate(poses)
         for k in range(config.trials)
     ]
-    report = Task(name, _report_clean if clean else report_task, (config, poses, *(Need(t.key) for t in trials)))
+    args = (config, poses, *(Need(t.key) for t in trials))
+    report = Task(name, _report_clean if clean else report_task, args)
     return [*trials, replace(report, stage=name)]
 
 

@@ -56,6 +56,10 @@ class DeployConfig:
         task: the task whose scene, goal and poses the trials use: a built-in name or a task TOML (None: the
             task the policy was trained on).
         force_task: run a policy in a task other than the one it was trained on (refused otherwise).
+        conditions: run the pose set once under each condition (a fixed scene change: lights, table, target
+            colour, distractors, camera) and report success per condition: a set of the task's built-in
+            condition file ("default", "holdout"), one condition of it by name, or a condition TOML file (its
+            default set); None: the task's own scene (docs/lab.md, "Conditions").
     """
 
     policy: Path
@@ -80,6 +84,7 @@ class DeployConfig:
     camera: str | None = None
     task: str | None = None
     force_task: bool = False
+    conditions: str | None = None
 
     def __post_init__(self) -> None:
         if self.trials < 1:
@@ -98,6 +103,8 @@ class DeployConfig:
             raise LabError(f"DeployConfig.robot must be one of {', '.join(BACKENDS)}, got {self.robot!r}")
         if self.robot != "sim" and self.takeover is not None:
             raise LabError("DeployConfig.takeover runs in the sim only: a real-arm trial runs the policy alone")
+        if self.robot != "sim" and self.conditions is not None:
+            raise LabError("DeployConfig.conditions are sim scenes: a real arm runs in the room it is in")
 
     @property
     def paced(self) -> bool:
@@ -109,6 +116,8 @@ class DeployConfig:
         d = asdict(self)
         for key in ("policy", "out_dir", "poses", "workspace", "takeover_map", "robot_config"):
             d[key] = None if d[key] is None else str(d[key])
+        if d["conditions"] is None:  # left out: a deployment without conditions records what it did before them
+            del d["conditions"]
         return d
 
 

@@ -18,6 +18,7 @@ from ._policy import DeployedPolicy, deploy_task
 from ._robot_trial import deploy_on_robot
 from ._sim_trial import TrialResult, run_trial
 from ._trials import remember, trial_tasks
+from .conditions import load_conditions
 from .config import DeployConfig
 from .errors import LabError
 from .executor import run_tasks
@@ -51,9 +52,12 @@ def deploy(
         judge: on a real arm, asks the operator whether the trial reached the task's goal (True / False / None
             for not judged); without it a real-arm trial is not judged.
 
+    With `config.conditions`, every pose x trial runs under each condition, and the report has success per
+    condition (report.json's `conditions`, and report.md).
+
     Raises:
-        LabError: an unreadable policy or pose file, an unreachable start pose, an existing report, or a
-            trial that failed twice on a worker.
+        LabError: an unreadable policy, pose or condition file, an unreachable start pose, an existing report,
+            or a trial that failed twice on a worker.
     """
     from demotape.trainer import Policy, TrainerError
 
@@ -67,7 +71,9 @@ def deploy(
         policy = Policy.load(config.policy, runtime=config.runtime)
     except TrainerError as err:
         raise LabError(str(err)) from err
-    poses = load_poses(config.poses, deploy_task(config, policy))
+    task = deploy_task(config, policy)
+    poses = load_poses(config.poses, task)
+    conditions = None if config.conditions is None else load_conditions(config.conditions, task)
     if expect_poses is not None and expect_poses != len(poses):
         raise LabError(f"--trials {expect_poses}x{config.trials}: the pose set has {len(poses)} poses")
     try:
@@ -77,7 +83,7 @@ def deploy(
     executor = executor or ExecutorConfig(workers=config.workers)
     remember(config, policy)  # trials run in this process use it as it is
     threads = 1 if executor.kind == "ray" else threads_per_worker(executor.workers or 1)
-    *trials, _ = trial_tasks(config, poses, "deploy", None if executor.inline() else threads)
+    *trials, _ = trial_tasks(config, poses, "deploy", None if executor.inline() else threads, conditions=conditions)
     results: list[TrialResult] = []
 
     def done(task: Task, result: TrialResult, seconds: float) -> None:
@@ -90,11 +96,11 @@ def deploy(
     if config.takeover in ("gamepad", "spacemouse") or observer is not None:
         # A person's device and a live view belong to this process: one trial after another, here.
         _run_here(config, policy, trials, observer, done)
-        return finish(config, poses, results)
+        return finish(config, poses, results, conditions)
     failed = run_tasks(trials, executor, done, say=lambda line: None)
     if failed:
         raise LabError(f"{len(failed)} of {len(trials)} trials failed twice; {failed[0].key}: {failed[0].error}")
-    return finish(config, poses, results)
+    return finish(config, poses, results, conditions)
 
 
 def _run_here(
@@ -114,8 +120,9 @@ def _run_here(
             raise LabError(str(err)) from err
     try:
         for task in trials:
-            _, pose, trial, _ = task.args
-            done(task, run_trial(config, policy, pose, trial, device, observer), 0.0)
+            pose, trial = task.args[1], task.args[2]
+            condition = task.args[4] if len(task.args) > 4 else None
+            done(task, run_trial(config, policy, pose, trial, device, observer, condition), 0.0)
     finally:
         if device is not None:
             device.close()

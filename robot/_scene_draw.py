@@ -41,7 +41,7 @@ def _surface(rng: np.random.Generator, spec: SurfaceRange | None) -> Surface | N
     return Surface(str(spec.textures[int(rng.integers(len(spec.textures)))]), _rgb(rng, spec.rgb))
 
 
-def _footprint(obj: Any) -> float:
+def footprint(obj: Any) -> float:
     """An object's radius on the table [m]: the largest extent of its geoms from its centre, in x and y."""
     reach = 0.0
     for part in obj.parts:
@@ -56,7 +56,7 @@ def view_lines(task: Task, target_xy: np.ndarray, target_yaw: float, scale: floa
     position = np.array([target_xy[0], target_xy[1], 0.0])
     eye = goal.aim(position, target_yaw) + 0.031 * goal.frame(position, target_yaw).view  # the camera's lens
     point = eye + (goal.standoff_m - 0.031) * goal.frame(position, target_yaw).view
-    radius = _footprint(task.target) * scale
+    radius = footprint(task.target) * scale
     ends = [point] + [
         point + radius * np.array([math.cos(a), math.sin(a), 0.0])
         for a in np.linspace(0, 2 * math.pi, 8, endpoint=False)
@@ -108,7 +108,7 @@ def place_ok(
 
 def object_footprints(task: Task, positions: dict[str, np.ndarray]) -> list[tuple[np.ndarray, float]]:
     """The scene objects other than the target as (centre on the table [m], radius [m])."""
-    return [(np.asarray(positions[o.name][:2]), _footprint(o)) for o in task.objects if o.name != task.goal.target]
+    return [(np.asarray(positions[o.name][:2]), footprint(o)) for o in task.objects if o.name != task.goal.target]
 
 
 def draw_scene(
@@ -144,7 +144,7 @@ def draw_scene(
     if spec.distractors is not None:
         target_xy, target_yaw = np.asarray(target[0][:2]), float(target[1])
         lines = view_lines(task, target_xy, target_yaw, scale)
-        taken = [(target_xy, _footprint(task.target) * scale), *others]
+        taken = [(target_xy, footprint(task.target) * scale), *others]
         lo, hi = spec.distractors.count
         for _ in range(int(rng.integers(lo, hi + 1))):
             for _ in range(_TRIES):

@@ -202,9 +202,9 @@ class SceneLook:
         """The camera's image of a render: headroom, exposure and white balance, blur, noise, JPEG (seeded)."""
         fx = self.scene.camera
         gain = HEADROOM * fx.exposure * np.asarray(fx.white_balance, dtype=np.float32)
-        x = rendered.astype(np.float32) * gain
+        x: np.ndarray = rendered.astype(np.float32) * gain
         if fx.blur_sigma_px > 0:
-            x = cv2.GaussianBlur(x, (0, 0), fx.blur_sigma_px)
+            x = np.asarray(cv2.GaussianBlur(x, (0, 0), fx.blur_sigma_px))
         if fx.noise_sigma > 0:
             x += self._rng.normal(0.0, fx.noise_sigma * 255.0, x.shape).astype(np.float32)
         out = np.clip(np.rint(x), 0, 255).astype(np.uint8)
@@ -212,5 +212,5 @@ class SceneLook:
             _, jpeg = cv2.imencode(
                 ".jpg", cv2.cvtColor(out, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, fx.jpeg_quality]
             )
-            out = cv2.cvtColor(cv2.imdecode(jpeg, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+            out = np.asarray(cv2.cvtColor(np.asarray(cv2.imdecode(jpeg, cv2.IMREAD_COLOR)), cv2.COLOR_BGR2RGB))
         return out

@@ -166,7 +166,7 @@ def _distractor(raw: Any, prefix: str, where: str, errors: list[str]) -> Distrac
     offset = r.numbers("offset", _MISSING, 2, -1.0, 1.0, " m")
     yaw = r.number("yaw_deg", 0.0, -180.0, 180.0, " deg")
     rgb = _rgb(r, "rgb")
-    if len(errors) > n0:
+    if len(errors) > n0 or shape is None or size is None:
         return None
     return Distractor(shape, size, offset, yaw, rgb)
 

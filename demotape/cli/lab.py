@@ -38,6 +38,7 @@ DEPLOY = (
     Flag("task", metavar="NAME|FILE"),
     Flag("force_task"),
     Flag("poses", metavar="SET|FILE"),
+    Flag("conditions", metavar="NAME|FILE"),
     WORKSPACE,
     Flag("seed"),
     Flag("timeout_s", "--timeout", metavar="S"),
