@@ -1,0 +1,294 @@
+"""Scene variation: a task's `[variation]` (bad values one line each), the tasks without it unchanged bit for bit,
+real renders under changed light and camera, seeded draws that leave the teacher's other draws alone, and
+distractors that never stand in the goal's view of the target."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import struct
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+
+from demotape.recorder import RecordConfig, record_session
+from demotape.robot import (
+    CameraFx,
+    Distractor,
+    Light,
+    Scene,
+    SimConfig,
+    SimRobot,
+    Surface,
+    TaskError,
+    load_task,
+    scene_from_dict,
+    task_from_dict,
+)
+from demotape.robot._scene_draw import blocks_view, draw_scene, object_footprints, view_lines
+from demotape.robot.task import builtin_text
+from demotape.robot.teacher import ScriptedTeacher
+
+# Computed with the code before scene variation (main at 2748244): the messages other than the images of a
+# 12-second, 32-px, seed-0 session, and its world.xml. A task without [variation] must record exactly these.
+GOLDEN = {
+    "cup": ("9906893d5d60", "c35be34c615242e2", "ba65569506c38602"),
+    "mug": ("23893296eb17", "2852bb1e35d6b70c", "04df9f912182582e"),
+    "shelf": ("2c4264533fc9", "5f48114c7cc36174", "47ab79c87b24cb26"),
+}
+SMALL = SimConfig(camera_width=64, camera_height=64)
+
+
+def _session_digest(path: Path) -> tuple[str, str]:
+    """sha256 (16 hex) of every message but the images, stamps relative to the first, and of world.xml."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        messages = [(c.topic, m.log_time, bytes(m.data)) for _, c, m in reader.iter_messages(log_time_order=False)]
+        t0 = messages[0][1]
+        for topic, t, data in messages:
+            if topic == "/camera/image/compressed":
+                continue
+            if topic not in ("/teleop/recording", "/events"):  # a header: little-endian sec, nanosec after 4 bytes
+                sec, nsec = struct.unpack_from("<iI", data, 4)
+                data = data[:4] + struct.pack("<q", sec * 10**9 + nsec - t0) + data[12:]
+            h.update(topic.encode() + struct.pack("<q", t - t0) + data)
+        world = next(a.data for a in reader.iter_attachments() if a.name == "world.xml")
+    return h.hexdigest()[:16], hashlib.sha256(world).hexdigest()[:16]
+
+
+@pytest.mark.parametrize("name", sorted(GOLDEN))
+def test_a_task_without_variation_records_what_it_recorded_before(name: str, tmp_path: Path) -> None:
+    task = load_task(name)
+    assert task.variation is None and "variation" not in task.to_dict()
+    assert task.digest() == GOLDEN[name][0]
+    result = record_session(RecordConfig(out_dir=tmp_path, minutes=0.2, camera_size=32, seed=0, task=name))
+    assert _session_digest(result.path) == GOLDEN[name][1:]
+    with open(result.path, "rb") as f:
+        reader = make_reader(f)
+        assert "/scene" not in {c.topic for c in reader.get_summary().channels.values()}
+        meta = next(r.metadata for r in reader.iter_metadata() if r.name == "demotape.session")
+    assert "variation" not in meta
+
+
+def test_cup_varied_is_the_cup_task_with_a_variation_table() -> None:
+    cup, varied = load_task("cup").to_dict(), load_task("cup-varied").to_dict()
+    variation = varied.pop("variation")
+    for key in ("name", "description", "source"):
+        cup.pop(key), varied.pop(key)
+    assert cup == varied
+    assert variation["light"]["scale"] == [0.4, 1.5] and variation["distractors"]["count"] == [0, 3]
+    assert variation["camera"]["jpeg_quality"] == [50, 95]
+
+
+def test_a_variation_keeps_its_digest_through_the_stored_layout() -> None:
+    task = load_task("cup-varied")
+    again = task_from_dict(task.to_dict())
+    assert again.variation == task.variation and again.digest() == task.digest() != load_task("cup").digest()
+
+
+VARIED = builtin_text("cup-varied")
+
+
+def _with(old: str, new: str) -> str:
+    assert old in VARIED, old
+    return VARIED.replace(old, new, 1)
+
+
+BAD = [
+    pytest.param(
+        _with("scale = [0.4, 1.5]", "scale = [0.4, 3.0]"),
+        "variation.light.scale = [0.4, 3.0]",
+        "[0.05, 1.6]",
+        id="light",
+    ),
+    pytest.param(_with("scale = [0.4, 1.5]", "scale = [1.5, 0.4]"), "variation.light.scale", "low <= high", id="order"),
+    pytest.param(
+        _with('"plain", "noise"]\nrgb = [[0.25', '"marble"]\nrgb = [[0.25'),
+        "variation.table.textures",
+        "checker, wood, plain, noise",
+        id="texture",
+    ),
+    pytest.param(
+        _with("count = [0, 3]", "count = [0, 30]"), "variation.distractors.count = [0, 30]", "[0, 8]", id="count"
+    ),
+    pytest.param(
+        _with("count = [0, 3]", "count = [0, 3]\ncolour = 1"),
+        "unknown key variation.distractors.colour",
+        "valid keys",
+        id="key",
+    ),
+    pytest.param(
+        _with("jpeg_quality = [50, 95]", "jpeg_quality = [0, 95]"),
+        "variation.camera.jpeg_quality",
+        "[1, 100]",
+        id="jpeg",
+    ),
+    pytest.param(
+        _with("scale = [0.9, 1.2]", "scale = [0.9, 2.0]"), "variation.target.scale", "standoff slack", id="target-scale"
+    ),
+    pytest.param(
+        _with("rgb = [[0.05, 0.95], [0.05, 0.95], [0.05, 0.95]]\nscale", "rgb = [[0.05, 0.95], [0.05, 0.95]]\nscale"),
+        "variation.target.rgb",
+        "3 [low, high] ranges",
+        id="rgb",
+    ),
+]
+
+
+@pytest.mark.parametrize(("text", "names", "valid"), BAD)
+def test_a_bad_variation_value_is_one_line_naming_file_key_and_range(
+    text: str, names: str, valid: str, tmp_path: Path
+) -> None:
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(TaskError) as err:
+        load_task(path)
+    (line,) = err.value.lines
+    assert line.startswith(f"{path}: ") and names in line and valid in line
+
+
+def test_a_bad_scene_value_is_one_line_each() -> None:
+    with pytest.raises(TaskError) as err:
+        scene_from_dict(
+            {"light": {"scale": 5.0}, "table": {"texture": "marble", "rgb": [1, 1, 1]}, "camera": {"jpeg_quality": 0}},
+            "c.toml: dim",
+        )
+    assert len(err.value.lines) == 3
+    assert any("light.scale = 5.0" in line and "[0.05, 1.6]" in line for line in err.value.lines)
+    scene = Scene(
+        Light(0.5), Surface("wood", (0.5, 0.4, 0.3)), distractors=(Distractor("box", (0.05, 0.05, 0.05), (0.1, 0.1)),)
+    )
+    assert scene_from_dict(scene.to_dict()) == scene
+
+
+def _mean(sim: SimRobot, scene: Scene) -> float:
+    sim.apply_scene(scene)
+    return float(sim.render().mean())
+
+
+def test_the_light_scale_changes_the_image_and_the_nominal_varied_render_is_the_tasks() -> None:
+    with SimRobot(SMALL) as plain, SimRobot(SMALL, scene_slots=0) as sim:
+        before = plain.render().astype(float)
+        nominal = sim.render().astype(float)
+        assert plain.scene is None and sim.scene == Scene()
+        assert np.abs(nominal - before).mean() < 3.0  # the same look, within the render headroom's rounding
+        dim, bright = _mean(sim, Scene(Light(scale=0.4))), _mean(sim, Scene(Light(scale=1.5)))
+        assert dim < 0.5 * nominal.mean() and bright > 1.3 * nominal.mean()
+        warm = sim.apply_scene(Scene(Light(temperature_k=3000.0))) or sim.render().mean(axis=(0, 1))
+        assert warm[2] < 0.8 * nominal.mean(axis=(0, 1))[2] and abs(warm[0] - nominal.mean(axis=(0, 1))[0]) < 10
+
+
+def test_the_camera_pipeline_is_seeded_and_does_what_it_says() -> None:
+    with SimRobot(SMALL, scene_slots=0) as sim:
+        sharp = sim.render().astype(float)
+        noisy = Scene(camera=CameraFx(noise_sigma=0.05), seed=3)
+        sim.apply_scene(noisy)
+        a = sim.render()
+        sim.apply_scene(noisy)
+        assert np.array_equal(a, sim.render())  # the same seed, the same noise
+        sim.apply_scene(Scene(camera=CameraFx(noise_sigma=0.05), seed=4))
+        assert not np.array_equal(a, sim.render())
+        assert 8 < np.abs(a - sharp).mean() < 16  # 5% of full scale, clipped at the ends
+        sim.apply_scene(Scene(camera=CameraFx(blur_sigma_px=1.5)))
+        blurred = sim.render().astype(float)
+        assert np.abs(np.diff(blurred, axis=1)).mean() < 0.8 * np.abs(np.diff(sharp, axis=1)).mean()
+        sim.apply_scene(Scene(camera=CameraFx(exposure=0.5)))
+        assert abs(sim.render().mean() - 0.5 * sharp.mean()) < 2
+
+
+def test_surfaces_target_and_distractors_change_what_the_camera_sees() -> None:
+    with SimRobot(SMALL, scene_slots=2) as sim:
+        nominal = sim.render().astype(float)
+        for scene in (
+            Scene(table=Surface("wood", (0.6, 0.45, 0.3))),
+            Scene(table=Surface("noise", (0.4, 0.6, 0.4))),
+            Scene(target_rgb=(0.1, 0.3, 0.9)),
+            Scene(target_scale=1.2),
+            Scene(distractors=(Distractor("cylinder", (0.04, 0.1), (0.12, 0.05), 0.0, (0.1, 0.8, 0.1)),)),
+        ):
+            sim.apply_scene(scene)
+            assert np.abs(sim.render().astype(float) - nominal).mean() > 0.5, scene
+        sim.apply_scene(Scene())
+        assert np.abs(sim.render().astype(float) - nominal).mean() < 0.01  # and back
+
+
+def test_seeded_scenes_repeat_and_leave_the_teachers_other_draws_alone() -> None:
+    def run(task: str, seed: int) -> tuple[list[Scene | None], list[np.ndarray]]:
+        with SimRobot(SMALL, task=load_task(task)) as sim:
+            t = load_task(task)
+            teacher = ScriptedTeacher(sim, t.workspace(), t.goal, t.teacher_config(), seed=seed)
+            scenes, starts = [teacher.scene], [teacher._start_pos.copy()]
+            for _ in range(5):
+                teacher._begin_reposition()
+                scenes.append(teacher.scene)
+                starts.append(teacher._start_pos.copy())
+        return scenes, starts
+
+    scenes, starts = run("cup-varied", 7)
+    again, _ = run("cup-varied", 7)
+    other, _ = run("cup-varied", 8)
+    plain_scenes, plain_starts = run("cup", 7)
+    assert scenes == again and scenes != other and len(set(map(repr, scenes))) == len(scenes)
+    assert plain_scenes == [None] * 6
+    assert all(np.array_equal(a, b) for a, b in zip(starts, plain_starts, strict=True))
+
+
+def test_distractors_never_occlude_the_goal_point_from_the_goal_pose() -> None:
+    task = load_task("cup-varied")
+    spec = task.variation
+    assert spec is not None and spec.distractors is not None
+    busy = type(spec)(
+        distractors=type(spec.distractors)(
+            count=(3, 3), size_m=(0.03, 0.06), height_m=(0.08, 0.2), distance_m=(0.05, 0.2)
+        )
+    )
+    rng = np.random.default_rng(0)
+    placed = 0
+    with SimRobot(SMALL, task=task) as sim:
+        m, d = sim.model, sim.data
+        distractor_geoms = {g for g in range(m.ngeom) if (m.geom(g).name or "").startswith("distractor")}
+        target_geoms = {g for g in range(m.ngeom) if (m.geom(g).name or "").startswith("cup_")}
+        geom = np.zeros(1, dtype=np.int32)
+        for k in range(60):
+            cup = (rng.uniform(0.35, 0.58), rng.uniform(-0.2, 0.2))
+            sim.set_cup(cup)
+            here = {o.name: sim.object_pose(o.name)[0] for o in task.objects}
+            scene = draw_scene(busy, rng, task, (sim.cup_position(), 0.0), object_footprints(task, here))
+            sim.apply_scene(scene)
+            placed += len(scene.distractors)
+            eye = task.goal.aim(sim.cup_position()) + 0.031 * np.array([0.0, 0.0, -1.0])
+            point = sim.cup_position() + np.array(task.goal.point)
+            mujoco.mj_ray(m, d, eye, point - eye, None, 1, -1, geom)
+            assert int(geom[0]) in target_geoms  # the ray sees the cup
+            for end in [point] + [
+                point + 0.04 * np.array([math.cos(a), math.sin(a), 0.0]) for a in np.linspace(0, 6.28, 8)
+            ]:
+                mujoco.mj_ray(m, d, eye, end - eye, None, 1, -1, geom)
+                assert int(geom[0]) not in distractor_geoms, (k, scene.distractors)
+        # The check can fail: a tall box right beside the rim is in the view, and the ray hits it.
+        in_view = Distractor("box", (0.03, 0.03, 0.3), (0.05, 0.0))
+        assert blocks_view(in_view, sim.cup_position(), view_lines(task, sim.cup_position(), 0.0))
+        sim.apply_scene(Scene(distractors=(in_view,)))
+        mujoco.mj_ray(m, d, eye, point + np.array([0.04, 0.0, 0.0]) - eye, None, 1, -1, geom)
+        assert int(geom[0]) in distractor_geoms
+    assert placed > 120  # most draws place all three, close to the cup
+
+
+def test_a_varied_session_records_its_variation_and_every_scene_it_showed(tmp_path: Path) -> None:
+    from demotape.recorder.ros2 import deserialize
+
+    result = record_session(RecordConfig(out_dir=tmp_path, minutes=0.5, camera_size=32, seed=2, task="cup-varied"))
+    with open(result.path, "rb") as f:
+        reader = make_reader(f)
+        meta = next(r.metadata for r in reader.iter_metadata() if r.name == "demotape.session")
+        scenes = [(m.log_time, deserialize(m.data, s.name)) for s, _, m in reader.iter_messages(topics=["/scene"])]
+        first = next(m.log_time for _, _, m in reader.iter_messages(topics=["/camera/image/compressed"]))
+    assert json.loads(meta["variation"]) == load_task("cup-varied").variation.to_dict()  # type: ignore[union-attr]
+    assert scenes[0][0] == first and len(scenes) >= result.demos
+    shown = [scene_from_dict(json.loads(s.data)) for _, s in scenes]
+    assert len({repr(s) for s in shown}) == len(shown)
