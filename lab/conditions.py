@@ -105,11 +105,11 @@ def _read_set(
             continue
         seen.add(name)
         try:
-            scene = scene_from_dict(body, f"{where}: {key}")
+            scene = scene_from_dict(body, where, f"{key}.")
         except TaskError as err:
-            errors.extend(line.replace(f"{where}: {key}: ", f"{where}: {key}.", 1) for line in err.lines)
+            errors.extend(err.lines)
             continue
-        errors.extend(_placement(scene, task, f"{where}: {key}"))
+        errors.extend(_placement(scene, task, f"{where}: {key}"))  # once its values are good
         out.append(Condition(name, str(description), scene))
     return out
 

@@ -195,7 +195,7 @@ def read_scene(raw: Any, where: str, errors: list[str], prefix: str = "") -> Sce
     target_scale = t.number("scale", 1.0, 0.5, 2.0)
     distractors = [
         _distractor(raw_d, f"{prefix}distractors[{i}].", where, errors)
-        for i, raw_d in enumerate(s.tables("distractors", required=False))
+        for i, raw_d in enumerate(s.tables("distractors", required=False) if s.table.get("distractors") != [] else [])
     ]
     if len(distractors) > MAX_DISTRACTORS:
         s.bad("distractors", f"{len(distractors)} entries", f"must be at most {MAX_DISTRACTORS} distractors")

@@ -95,14 +95,14 @@ def task_from_dict(raw: dict[str, Any]) -> Task:
     return build_task(raw, str(raw.get("source") or "stored task"), None, stored=True)
 
 
-def scene_from_dict(raw: dict[str, Any], where: str = "scene") -> Scene:
+def scene_from_dict(raw: dict[str, Any], where: str = "scene", prefix: str = "") -> Scene:
     """A concrete scene from `Scene.to_dict()`'s layout (a `/scene` message, a deployment condition), validated.
 
     Raises:
-        TaskError: a bad value (one line each, named from `where`).
+        TaskError: a bad value (one line each, naming the file `where` and the key after `prefix`).
     """
     errors: list[str] = []
-    scene = read_scene(raw, where, errors)
+    scene = read_scene(raw, where, errors, prefix)
     if errors or scene is None:
         raise TaskError(errors or [f"{where}: must be a table"])
     return scene

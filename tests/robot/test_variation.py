@@ -164,6 +164,7 @@ def test_a_bad_scene_value_is_one_line_each() -> None:
         Light(0.5), Surface("wood", (0.5, 0.4, 0.3)), distractors=(Distractor("box", (0.05, 0.05, 0.05), (0.1, 0.1)),)
     )
     assert scene_from_dict(scene.to_dict()) == scene
+    assert scene_from_dict(Scene().to_dict()) == Scene()
 
 
 def _mean(sim: SimRobot, scene: Scene) -> float:

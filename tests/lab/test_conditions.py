@@ -1,0 +1,126 @@
+"""`deploy --conditions`: the pose set under fixed scene changes, success per condition; condition files read
+with one line per bad value; without conditions a deployment is what it was."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from mcap.reader import make_reader
+
+from demotape.lab import DeployConfig, LabError, deploy
+from demotape.lab.conditions import builtin_file, load_conditions, read_conditions
+from demotape.recorder.ros2 import deserialize
+from demotape.robot import load_task, scene_from_dict
+
+POSES = """
+[[pose]]
+name = "near"
+offset = [0.03, 0.0, 0.0]
+tilt = [0, 3]
+"""
+
+CONDITIONS = """
+format_version = 1
+tasks = ["cup"]
+
+[[default]]
+name = "dim"
+description = "the lights at 40%"
+light = { scale = 0.4 }
+
+[[default]]
+name = "busy"
+description = "a distractor and a noisy camera"
+distractors = [{ shape = "box", size = [0.05, 0.05, 0.06], offset = [0.15, 0.05], rgb = [0.1, 0.7, 0.2] }]
+camera = { noise_sigma = 0.02, jpeg_quality = 50 }
+"""
+
+
+def test_the_cup_conditions_have_a_default_and_a_held_out_set_of_the_same_kinds_with_other_values() -> None:
+    for name in ("cup", "cup-varied"):
+        task = load_task(name)
+        path = builtin_file(task)
+        assert path is not None and path.name == "cup.toml"
+        sets = read_conditions(path, task)
+        assert set(sets) == {"default", "holdout"}
+        default, holdout = ({c.name: c for c in sets[k]} for k in ("default", "holdout"))
+        assert list(default) == list(holdout)
+        assert {"dim", "bright", "light-moved", "table", "target-colour", "distractors", "camera", "busy-lab"} == set(
+            default
+        )
+        assert all(default[k].scene != holdout[k].scene for k in default)
+    dim = load_conditions("dim", load_task("cup"))
+    assert [c.name for c in dim] == ["dim"] and dim[0].scene.light.scale == 0.4
+    with pytest.raises(LabError, match="sets default, holdout; conditions bright"):
+        load_conditions("foggy", load_task("cup"))
+    with pytest.raises(LabError, match="no built-in conditions for task 'mug'"):
+        load_conditions("default", load_task("mug"))
+
+
+def test_a_bad_condition_file_is_one_line_per_bad_value(tmp_path: Path) -> None:
+    bad = CONDITIONS.replace("scale = 0.4", "scale = 4.0").replace("rgb = [0.1, 0.7, 0.2]", "rgb = [0.1, 0.7]")
+    bad = bad.replace("camera = { noise_sigma = 0.02, jpeg_quality = 50 }", "camera = { noise = 0.02 }")
+    path = tmp_path / "c.toml"
+    path.write_text(bad)
+    with pytest.raises(LabError) as err:
+        load_conditions(str(path), load_task("cup"))
+    lines = str(err.value).splitlines()
+    assert len(lines) == 3, lines
+    assert lines[0] == f"{path}: default[0].light.scale = 4.0: must be a number in [0.05, 1.6]"
+    assert lines[1] == f"{path}: default[1].distractors[0].rgb = [0.1, 0.7]: must be 3 numbers in [0, 1]"
+    assert lines[2].startswith(f"{path}: unknown key default[1].camera.noise; valid keys: blur_sigma_px")
+    path.write_text(CONDITIONS.replace("offset = [0.15, 0.05]", "offset = [0.02, 0.0]"))
+    with pytest.raises(LabError) as err:
+        load_conditions(str(path), load_task("cup"))
+    (line,) = str(err.value).splitlines()
+    assert line.startswith(f"{path}: default[1].distractors[0].offset = [0.02, 0.0]: must stand on the table")
+
+
+def test_deploy_runs_the_poses_under_each_condition_and_reports_each(policy_path: Path, tmp_path: Path) -> None:
+    (tmp_path / "poses.toml").write_text(POSES)
+    (tmp_path / "c.toml").write_text(CONDITIONS)
+    config = DeployConfig(
+        policy_path,
+        tmp_path / "out",
+        trials=2,
+        poses=tmp_path / "poses.toml",
+        timeout_s=0.5,
+        camera_size=64,
+        conditions=str(tmp_path / "c.toml"),
+    )
+    report = deploy(config)
+    assert report["overall"]["trials"] == 4 and report["config"]["conditions"] == str(tmp_path / "c.toml")
+    assert [(c["condition"], c["trials"]) for c in report["conditions"]] == [("dim", 2), ("busy", 2)]
+    assert [t["condition"] for t in report["trials"]] == ["dim", "dim", "busy", "busy"]
+    markdown = (tmp_path / "out" / "report.md").read_text()
+    assert "| dim | the lights at 40% |" in markdown and "| all | every condition |" in markdown
+    starts = {}
+    for trial in report["trials"]:
+        with open(trial["path"], "rb") as f:
+            reader = make_reader(f)
+            meta = next(r.metadata for r in reader.iter_metadata() if r.name == "demotape.session")
+            (scene,) = [deserialize(m.data, s.name).data for s, _, m in reader.iter_messages(topics=["/scene"])]
+            first = next(m.data for _, _, m in reader.iter_messages(topics=["/robot/ee_pose"]))
+        assert json.loads(meta["condition"])["name"] == trial["condition"]
+        shown = scene_from_dict(json.loads(scene))
+        assert (shown.light.scale == 0.4) == (trial["condition"] == "dim")
+        assert len(shown.distractors) == (trial["condition"] == "busy")
+        starts.setdefault(trial["trial"], set()).add(bytes(first[12:]))  # past the header's stamp
+    assert all(len(s) == 1 for s in starts.values())  # a trial starts where it does under every condition
+
+
+def test_deploy_without_conditions_reports_and_records_what_it_did_before(policy_path: Path, tmp_path: Path) -> None:
+    (tmp_path / "poses.toml").write_text(POSES)
+    config = DeployConfig(
+        policy_path, tmp_path / "out", trials=1, poses=tmp_path / "poses.toml", timeout_s=0.5, camera_size=64
+    )
+    report = deploy(config)
+    assert "conditions" not in report and "conditions" not in report["config"]
+    assert "condition" not in report["trials"][0] and not (tmp_path / "out" / "report.md").exists()
+    with open(report["trials"][0]["path"], "rb") as f:
+        reader = make_reader(f)
+        assert "/scene" not in {c.topic for c in reader.get_summary().channels.values()}
+        meta = next(r.metadata for r in reader.iter_metadata() if r.name == "demotape.session")
+    assert "condition" not in meta and "conditions" not in json.loads(meta["deploy_config"])
