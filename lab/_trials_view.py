@@ -100,7 +100,10 @@ def load_trials(folder: Path) -> tuple[dict[str, Any], list[Trial]]:
         if not path.is_file():
             raise LabError(f"trial {row['pose']} #{row['trial']}: no {Path(row['path']).name} in {folder}")
         stamps, positions, task, target = _read_trial(path, tasks)
-        trials.append(Trial(f"{row['pose']}-{row['trial']}", row, stamps, positions, task, target))
+        label = f"{row['pose']}-{row['trial']}"
+        if row.get("condition"):  # deploy --conditions: the same pose and trial under each condition
+            label = f"{row['condition']}/{label}"
+        trials.append(Trial(label, row, stamps, positions, task, target))
     return report, trials
 
 

@@ -28,13 +28,14 @@ from .monitor import CameraMonitor, chain
 from .session import (
     SESSION_METADATA,
     robot_session_metadata,
+    scene_json,
     session_filename,
     sim_cup,
     sim_session_metadata,
     task_workspace,
 )
 from .tick import TickObserver
-from .topics import SIM_TELEOP_TOPICS, TELEOP_TOPICS
+from .topics import SCENE, SIM_TELEOP_TOPICS, TELEOP_TOPICS
 
 
 class TeleopResult(NamedTuple):
@@ -111,11 +112,14 @@ def teleop_session(
     loop = LoopConfig(round(minutes * 60.0 * bot.rate_hz), realtime=config.realtime and sim is not None)
     discarding = DiscardingSource(source, path, session_id, keys)
     monitor = CameraMonitor(bot.rate_hz, warn) if warn is not None else None
+    scene = None
     try:
         if sim is not None:
             meta = sim_session_metadata("teleop", sim, session_id, started, 0, workspace, task.goal)
             attachments = [("world.xml", "application/xml", sim.mjcf.encode())]
             topics, cup = SIM_TELEOP_TOPICS, (lambda: sim_cup(sim))
+            if sim.scene is not None:  # a varied task: a person sees its nominal scene, recorded on /scene
+                topics, scene = (*topics, SCENE), scene_json(lambda: sim.scene)
         else:
             meta = robot_session_metadata("teleop", bot, session_id, started, workspace, task)
             attachments, topics, cup = [], TELEOP_TOPICS, None
@@ -134,6 +138,7 @@ def teleop_session(
             cup=cup,
             progress=progress,
             summary=lambda _: {"demos": str(source.demos_started)},
+            scene=scene,
         )
     finally:
         source.close()

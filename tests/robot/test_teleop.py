@@ -360,3 +360,19 @@ def test_live_warnings_come_within_a_second_of_a_rate_drop_and_a_freeze(tmp_path
     assert said["at"] - camera.stamps[40] <= 1_000_000_000  # "camera at N Hz, below the configured 30 Hz"
     assert said["frozen:"] - camera.stamps[110] <= 1_000_000_000
     assert any("back at" in line for line in lines) and any("change again" in line for line in lines)
+
+
+def test_a_person_at_a_varied_task_sees_its_nominal_scene_and_the_session_records_it(tmp_path: Path) -> None:
+    import json
+
+    from mcap.reader import make_reader
+
+    from demotape.recorder.ros2 import deserialize
+    from demotape.robot import Scene
+
+    pad = ScriptedPad({5: [("button", "a", True)], 6: [("button", "a", False)]})
+    config = TeleopConfig(out_dir=tmp_path, minutes=20 / 30 / 60, realtime=False, camera_size=32, task="cup-varied")
+    result = teleop_session(config, device=pad)
+    with open(result.path, "rb") as f:
+        shown = [deserialize(m.data, s.name).data for s, _, m in make_reader(f).iter_messages(topics=["/scene"])]
+    assert [json.loads(s) for s in shown] == [Scene().to_dict()]
