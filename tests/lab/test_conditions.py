@@ -124,3 +124,26 @@ def test_deploy_without_conditions_reports_and_records_what_it_did_before(policy
         assert "/scene" not in {c.topic for c in reader.get_summary().channels.values()}
         meta = next(r.metadata for r in reader.iter_metadata() if r.name == "demotape.session")
     assert "condition" not in meta and "conditions" not in json.loads(meta["deploy_config"])
+
+
+def test_the_screenshot_helper_renders_every_condition_and_the_docs_show_them_all(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    import cv2
+    import numpy as np
+
+    root = Path(__file__).resolve().parents[2]
+    tool = root / "tools" / "condition_screenshots.py"
+    done = subprocess.run(
+        [sys.executable, str(tool), "--size", "48", "--out", str(tmp_path)], capture_output=True, text=True, timeout=300
+    )
+    assert done.returncode == 0, done.stderr
+    task = load_task("cup")
+    sets = read_conditions(builtin_file(task), task)  # type: ignore[arg-type]
+    names = ["none"] + [f"{s}-{c.name}" for s, cs in sets.items() for c in cs]
+    assert sorted(p.stem for p in tmp_path.glob("*.png")) == sorted(names)
+    none = cv2.imread(str(tmp_path / "none.png")).astype(float)
+    for name in names[1:]:
+        assert np.abs(cv2.imread(str(tmp_path / f"{name}.png")).astype(float) - none).mean() > 1.0, name
+    assert {p.stem for p in (root / "docs" / "images" / "conditions").glob("*.png")} == set(names)
