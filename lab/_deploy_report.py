@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from demotape._io import write_text_atomic
+from demotape.robot import Task as TaskSpec
 
 from ._sim_trial import TrialResult
 from .conditions import Condition
@@ -17,6 +18,7 @@ from .config import DeployConfig
 
 def finish(
     config: DeployConfig,
+    task: TaskSpec,
     poses: list[dict[str, Any]],
     results: list[TrialResult],
     conditions: list[Condition] | None = None,
@@ -31,7 +33,7 @@ def finish(
         for t in range(config.trials)
     }
     ordered = sorted(results, key=lambda r: order[(r.condition, r.pose, r.trial)])
-    report = _report(config, poses, ordered)
+    report = _report(config, task, poses, ordered)
     if conditions is not None:
         report["conditions"] = [
             {
@@ -64,11 +66,14 @@ def _trial(r: TrialResult) -> dict[str, Any]:
     return d
 
 
-def _report(config: DeployConfig, poses: list[dict[str, Any]], results: list[TrialResult]) -> dict[str, Any]:
+def _report(
+    config: DeployConfig, task: TaskSpec, poses: list[dict[str, Any]], results: list[TrialResult]
+) -> dict[str, Any]:
     return {
         "format_version": 1,
         "kind": "demotape.deploy",
         "config": config.to_dict(),
+        "task": {"name": task.name, "digest": task.digest()},
         "overall": {
             **_summary(results),
             "loop_hz_median": float(np.median([r.loop_hz for r in results])),

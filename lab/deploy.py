@@ -14,7 +14,7 @@ from demotape.recorder.tick import TickObserver
 from demotape.robot import Robot, RobotError
 
 from ._deploy_report import finish
-from ._policy import DeployedPolicy, deploy_task
+from ._policy import DeployedPolicy, deploy_task, given_task
 from ._robot_trial import deploy_on_robot
 from ._sim_trial import TrialResult, run_trial
 from ._trials import remember, trial_tasks
@@ -64,6 +64,8 @@ def deploy(
     if config.robot != "sim" or robot is not None:
         return deploy_on_robot(config, robot, progress, observer, judge)
 
+    if config.task is not None:
+        given_task(config)  # a bad spec is refused before the policy loads or anything is written
     report_path = config.out_dir / "report.json"
     if report_path.exists() and not config.force:
         raise LabError(f"{report_path} exists; pass --force to replace it")
@@ -71,9 +73,9 @@ def deploy(
         policy = Policy.load(config.policy, runtime=config.runtime)
     except TrainerError as err:
         raise LabError(str(err)) from err
-    task = deploy_task(config, policy)
-    poses = load_poses(config.poses, task)
-    conditions = None if config.conditions is None else load_conditions(config.conditions, task)
+    task_spec = deploy_task(config, policy)
+    poses = load_poses(config.poses, task_spec)
+    conditions = None if config.conditions is None else load_conditions(config.conditions, task_spec)
     if expect_poses is not None and expect_poses != len(poses):
         raise LabError(f"--trials {expect_poses}x{config.trials}: the pose set has {len(poses)} poses")
     try:
@@ -96,11 +98,11 @@ def deploy(
     if config.takeover in ("gamepad", "spacemouse") or observer is not None:
         # A person's device and a live view belong to this process: one trial after another, here.
         _run_here(config, policy, trials, observer, done)
-        return finish(config, poses, results, conditions)
+        return finish(config, task_spec, poses, results, conditions)
     failed = run_tasks(trials, executor, done, say=lambda line: None)
     if failed:
         raise LabError(f"{len(failed)} of {len(trials)} trials failed twice; {failed[0].key}: {failed[0].error}")
-    return finish(config, poses, results, conditions)
+    return finish(config, task_spec, poses, results, conditions)
 
 
 def _run_here(
