@@ -175,6 +175,20 @@ def print_deploy(report: dict[str, Any]) -> None:
             _fmt(row["mean_time_to_goal_s"], ".1f"),
         )
     _out.print(table)
+    if "conditions" in report:  # deploy --conditions: every pose under each condition
+        by = Table(title="per condition (report.md)")
+        for col in ("condition", "trials", "successes", "success rate", "mean time to goal (s)"):
+            by.add_column(col, justify="left" if col == "condition" else "right")
+        for row in report["conditions"]:
+            rate = "-" if row["success_rate"] is None else f"{100 * row['success_rate']:.0f}%"
+            by.add_row(
+                row["condition"],
+                str(row["trials"]),
+                str(row["successes"]),
+                rate,
+                _fmt(row["mean_time_to_goal_s"], ".1f"),
+            )
+        _out.print(by)
     _out.print(f"closed loop ran at {report['overall']['loop_hz_median']:.0f} Hz (median over trials)")
     overall = report["overall"]
     if report["config"].get("takeover"):

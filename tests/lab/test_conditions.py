@@ -147,3 +147,18 @@ def test_the_screenshot_helper_renders_every_condition_and_the_docs_show_them_al
     for name in names[1:]:
         assert np.abs(cv2.imread(str(tmp_path / f"{name}.png")).astype(float) - none).mean() > 1.0, name
     assert {p.stem for p in (root / "docs" / "images" / "conditions").glob("*.png")} == set(names)
+
+
+def test_deploy_conditions_on_the_command_line_prints_and_writes_success_per_condition(
+    policy_path: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from demotape.cli import main
+
+    (tmp_path / "poses.toml").write_text(POSES)
+    args = ["deploy", str(policy_path), "--out", str(tmp_path / "out"), "--poses", str(tmp_path / "poses.toml")]
+    assert main([*args, "--trials", "1", "--timeout", "0.3", "--task", "cup", "--conditions", "dim"]) == 0
+    assert "per condition" in capsys.readouterr().out
+    report = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert [c["condition"] for c in report["conditions"]] == ["dim"]
+    assert main([*args, "--trials", "1", "--conditions", "foggy", "--force"]) == 2
+    assert "no condition set or condition 'foggy'" in capsys.readouterr().err
