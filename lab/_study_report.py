@@ -53,6 +53,18 @@ def stage_table(times: dict[str, float]) -> list[str]:
     return lines
 
 
+def _rotate90(config: ExperimentConfig, asked: bool) -> str:
+    """The recipe's quarter-turn augmentation as trained: the trainer turns it off on a task whose goal fixes the
+    yaw (trainer/_adapt.py), and the header says so rather than name the recipe's setting."""
+    if not asked:
+        return ""
+    from demotape.robot import load_task
+
+    if load_task(config.task).goal.yaw_matters:
+        return ", no quarter-turn augmentation (the recipe's, off: the task's goal fixes the yaw)"
+    return ", quarter-turn augmentation"
+
+
 def write_results(
     config: ExperimentConfig,
     rows: list[dict[str, Any]],
@@ -86,7 +98,7 @@ def write_results(
         "",
         f"Scripted teacher in the MuJoCo sim (DART push {s.perturb:g} of full stick); {r.image_size} px, ResNet-18 "
         f"width {r.base_width}, output stride {r.output_stride}, {r.epochs} epochs, {r.precision}"
-        f"{', quarter-turn augmentation' if r.rotate90 else ''}; slices at {s.fps:g} images per second of "
+        f"{_rotate90(config, r.rotate90)}; slices at {s.fps:g} images per second of "
         f"recorded time; each policy ({s.checkpoint} epoch's weights) deployed from 9 start poses x "
         f"{config.trials} trials. {len(seeds)} training seed{'s' if len(seeds) > 1 else ''} per shard "
         f"({', '.join(map(str, seeds))}); success is the mean over them, with the range.",
