@@ -60,16 +60,22 @@ def trial_task(
 
 
 def report_task(
-    config: DeployConfig, poses: list[dict[str, Any]], *results: TrialResult, say: Any, clean: bool = False
+    config: DeployConfig,
+    poses: list[dict[str, Any]],
+    *results: TrialResult,
+    say: Any,
+    clean: bool = False,
+    conditions: list[Condition] | None = None,
 ) -> dict[str, Any]:
-    """Writes out_dir/report.json from the trials' results; with `clean`, first removes the trial files of
-    attempts that did not finish (a worker killed mid-trial) so the folder holds the report's trials only."""
+    """Writes out_dir/report.json from the trials' results (success per condition too, under `conditions`);
+    with `clean`, first removes the trial files of attempts that did not finish (a worker killed mid-trial) so
+    the folder holds the report's trials only."""
     if clean:
         kept = {Path(r.path).name for r in results}
         for stray in config.out_dir.glob("deploy-*.mcap*"):
             if stray.name not in kept:
                 stray.unlink()
-    return finish(config, deploy_task(config, _policy(config)), poses, list(results))
+    return finish(config, deploy_task(config, _policy(config)), poses, list(results), conditions)
 
 
 def trial_tasks(
@@ -101,10 +107,24 @@ def trial_tasks(
         for i, pose in enumerate(poses)
         for k in range(config.trials)
     ]
-    args = (config, poses, *(Need(t.key) for t in trials))
-    report = Task(name, _report_clean if clean else report_task, args)
+    needs = tuple(Need(t.key) for t in trials)
+    if conditions is None:
+        report = Task(name, _report_clean if clean else report_task, (config, poses, *needs))
+    else:
+        report = Task(name, _report_conditions, (config, poses, conditions, clean, *needs))
     return [*trials, replace(report, stage=name)]
 
 
 def _report_clean(config: DeployConfig, poses: list[dict[str, Any]], *results: TrialResult, say: Any) -> dict[str, Any]:
     return report_task(config, poses, *results, say=say, clean=True)
+
+
+def _report_conditions(
+    config: DeployConfig,
+    poses: list[dict[str, Any]],
+    conditions: list[Condition],
+    clean: bool,
+    *results: TrialResult,
+    say: Any,
+) -> dict[str, Any]:
+    return report_task(config, poses, *results, say=say, clean=clean, conditions=conditions)
