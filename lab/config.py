@@ -190,6 +190,10 @@ class ExperimentConfig:
             the error bar a single run cannot give.
         holdout_poses: a second pose set the shards in `holdout_minutes` are also deployed from (None: none).
         holdout_minutes: which shards are deployed from `holdout_poses` too.
+        conditions: condition sets the shards in `holdout_minutes` are also deployed under, from `poses`, each
+            condition with the whole pose set ("default" or "holdout" of the task's built-in condition file, one
+            condition of it by name, or a condition TOML file: its default set; docs/lab.md, "Conditions");
+            results.md has a table per set (empty: none).
         overrides: Preset fields to change.
         dagger: HG-DAgger rounds after each shard's first training (0: none; player/_dagger.py).
         dagger_trials: collection trials per round (one per start pose drawn like the demos').
@@ -209,6 +213,7 @@ class ExperimentConfig:
     seeds: int = 1
     holdout_poses: Path | str | None = "holdout"
     holdout_minutes: tuple[float, ...] = (16.0, 20.0)
+    conditions: tuple[str, ...] = ()
     overrides: dict[str, Any] = field(default_factory=dict)
     dagger: int = 0
     dagger_trials: int = 18
@@ -225,6 +230,12 @@ class ExperimentConfig:
             raise LabError("ExperimentConfig.dagger must be >= 0 and dagger_trials >= 1")
         if any(m not in self.minutes for m in self.dagger_minutes):
             raise LabError(f"ExperimentConfig.dagger_minutes {self.dagger_minutes} must be among {self.minutes}")
+        names = [condition_set_name(ref) for ref in self.conditions]
+        if len(set(names)) < len(names) or not all(names):
+            raise LabError(
+                f"ExperimentConfig.conditions {list(self.conditions)}: each set needs its own name (a set name, "
+                f"or a file whose name differs from the others'), got {names}"
+            )
 
     def settings(self) -> Preset:
         """The preset with any overrides applied."""
@@ -233,6 +244,12 @@ class ExperimentConfig:
     def train_seeds(self) -> list[int]:
         """The training seeds: seed, seed + 1, ..."""
         return [self.seed + k for k in range(self.seeds)]
+
+
+def condition_set_name(ref: str) -> str:
+    """A condition set's name in a study's results and folders: the set or condition name itself, or a
+    condition file's name without `.toml` (`lab/cup-lab.toml` -> "cup-lab")."""
+    return Path(ref).stem if ref.endswith(".toml") or "/" in ref else ref
 
 
 @dataclass(frozen=True)

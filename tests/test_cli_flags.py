@@ -39,7 +39,8 @@ def _sample(annotation: Any) -> tuple[str, type | tuple[type, ...]]:
     if typing.get_origin(base) is typing.Literal:
         return str(typing.get_args(base)[0]), str
     if typing.get_origin(base) is tuple:
-        return ("4,8", tuple) if typing.get_args(base)[0] is float else ("a", Path)
+        item = typing.get_args(base)[0]
+        return ("4,8", tuple) if item is float else ("a,b", tuple) if item is str else ("a", Path)
     return {int: ("3", int), float: ("2", float), Path: ("x", Path)}.get(base, ("x", str))
 
 

@@ -83,6 +83,14 @@ def minutes_list(text: str) -> tuple[float, ...]:
     return values
 
 
+def names_list(text: str) -> tuple[str, ...]:
+    """`default,holdout` -> ("default", "holdout"): one or more names or paths."""
+    names = tuple(x.strip() for x in text.split(",") if x.strip())
+    if not names:
+        raise argparse.ArgumentTypeError(f"expected comma-separated names like default,holdout, got {text!r}")
+    return names
+
+
 def positive_float(text: str) -> float:
     """A number > 0."""
     try:
@@ -108,7 +116,8 @@ def _parser_of(annotation: Any) -> tuple[Callable[[str], Any] | None, Sequence[A
     if typing.get_origin(base) is typing.Literal:
         return str, typing.get_args(base)
     if typing.get_origin(base) is tuple:
-        return (minutes_list if typing.get_args(base)[0] is float else Path), None
+        item = typing.get_args(base)[0]
+        return (minutes_list if item is float else names_list if item is str else Path), None
     if base is bool:
         return None, None
     return base if base in (int, float, str, Path) else str, None

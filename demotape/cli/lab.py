@@ -68,6 +68,7 @@ EXPERIMENT = (
     Flag("poses", metavar="SET|FILE"),
     Flag("holdout_poses", metavar="SET|FILE", convert=lambda v: None if v == "none" else v),
     Flag("holdout_minutes", metavar="M,M,..."),
+    Flag("conditions", metavar="SET|FILE,..."),
     Flag("seed"),
     Flag("seeds", metavar="N"),
     Flag("dagger", metavar="N"),
@@ -120,7 +121,8 @@ def register(sub: Any) -> None:
         help="the paper's whole study in the sim, for any task (record, slice, train, deploy, results)",
         description="Records 20 minutes of demonstrations of a task (--task, default the paper's cup), slices "
         "TASK-4 ... TASK-20, trains one policy per shard and seed, deploys each from the task's default poses x 2 "
-        "trials (the 16- and 20-minute ones also from its held-out poses), and "
+        "trials (the 16- and 20-minute ones also from its held-out poses and, with --conditions, under each "
+        "condition of the given condition sets), and "
         "writes DIR/results.md (the Table I analog, success per shard as mean and range over the seeds beside the "
         "paper's, the wall time of each stage), results.json and success_vs_minutes.png. Resumable: a rerun skips "
         "finished stages. Reproducible: the same command and --seed give the same study, trial for trial.",
@@ -189,6 +191,10 @@ def _experiment(args: argparse.Namespace) -> int:
     rows = experiment(config, say=lambda line: print(line, file=sys.stderr))
     for r in rows:
         rates = [f"{what} {100 * r[key]['success_rate_mean']:.0f}%" for key, what in _POSE_SETS if key in r]
+        rates += [
+            f"conditions {name} {100 * cell['overall']['success_rate_mean']:.0f}%"
+            for name, cell in r.get("conditions", {}).items()
+        ]
         images = "" if r["images"] is None else f"{r['images']} images, "
         print(f"{r['name']}: {images}{', '.join(rates) or 'no result (results.md: failed tasks)'}")
     print(config.out_dir / "results.md")
