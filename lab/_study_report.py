@@ -59,10 +59,12 @@ def write_results(
     times: dict[str, float],
     dagger: list[dict[str, Any]] | None = None,
     failures: list[dict[str, str]] | None = None,
+    condition_sets: list[dict[str, Any]] | None = None,
 ) -> None:
     """Writes out_dir/results.json, results.md and success_vs_minutes.png (each atomically); with DAgger
     rounds, their table in results.md and dagger_vs_bc.png; `failures` are the tasks that failed on a worker
-    ({"task", "error"}), listed in both."""
+    ({"task", "error"}), listed in both; `condition_sets` (`_study_conditions.check_conditions`) get a table
+    each in results.md and their entry in results.json (and a curve in the plot)."""
     s = config.settings()
     r = s.recipe
     out = config.out_dir
@@ -76,6 +78,8 @@ def write_results(
         "stage_seconds": times,
         "failures": failures or [],
     }
+    if condition_sets:  # left out without them: a study without conditions writes what it did before them
+        results["condition_sets"] = condition_sets
     if dagger:
         results["dagger"] = dagger
         results["correction_weight"] = config.correction_weight
@@ -108,6 +112,7 @@ def write_results(
     lines += [
         "",
         "The paper reports success lowest at 4 minutes, rising with demo time, and 100% at 16 and 20.",
+        *_condition_lines(config, rows, condition_sets or []),
         *(dagger_lines(rows, dagger, config.correction_weight) if dagger else []),
         "",
         *_failure_lines(failures or []),
@@ -121,6 +126,53 @@ def write_results(
     _plot(config, rows)
     if dagger:
         plot_dagger(out, rows, dagger)
+
+
+def _condition_lines(
+    config: ExperimentConfig,
+    rows: list[dict[str, Any]],
+    sets: list[dict[str, Any]],
+) -> list[str]:
+    """results.md's table per condition set: a shard per line, the unchanged scene's success (default poses)
+    beside each condition's and all of them together."""
+    lines: list[str] = []
+    shown = ", ".join(f"{m:g}" for m in config.holdout_minutes)
+    for s in sets:
+        names = [c["name"] for c in s["conditions"]]
+        lines += [
+            "",
+            f"## Success under the condition set `{s['name']}`",
+            "",
+            f"The policies of the {shown}-minute shards deployed again from the same poses x {config.trials} "
+            f"trials under each condition of `{s['ref']}`, one condition at a time; success is the mean over the "
+            "seeds, with the range. A held-out set is never used to choose anything.",
+            "",
+            f"| training set | demo time (min) | unchanged scene | {' | '.join(names)} | all conditions |",
+            "|---|---|---|" + "---|" * (len(names) + 1),
+        ]
+        for r in rows:
+            cell = r.get("conditions", {}).get(s["name"])
+            if cell is None:
+                continue
+            per = [_success(cell["per_condition"].get(n)) for n in names]
+            lines.append(
+                f"| {r['name']} | {_minutes(r['minutes'])} | {_success(r.get('default'))} | {' | '.join(per)} | "
+                f"{_success(cell['overall'])} |"
+            )
+        lines += ["", "| condition | what |", "|---|---|"]
+        lines += [f"| {c['name']} | {c['description'].replace('|', '/')} |" for c in s["conditions"]]
+    return lines
+
+
+def _plot_conditions(ax: Any, rows: list[dict[str, Any]]) -> None:
+    """A curve per condition set: success over all its conditions, mean and range over the seeds."""
+    names = list(dict.fromkeys(name for r in rows for name in r.get("conditions", {})))
+    for name, style in zip(names, ("d:", "v-.", "x:", "P-."), strict=False):
+        cells = [(r["minutes"], r["conditions"][name]["overall"]) for r in rows if name in r.get("conditions", {})]
+        mean = [100 * c["success_rate_mean"] for _, c in cells]
+        low = [m - 100 * c["success_rate_min"] for m, (_, c) in zip(mean, cells, strict=True)]
+        high = [100 * c["success_rate_max"] - m for m, (_, c) in zip(mean, cells, strict=True)]
+        ax.errorbar([m for m, _ in cells], mean, yerr=[low, high], fmt=style, capsize=4, label=f"conditions {name}")
 
 
 def _failure_lines(failures: list[dict[str, str]]) -> list[str]:
@@ -154,6 +206,7 @@ def _plot(config: ExperimentConfig, rows: list[dict[str, Any]]) -> None:
         low = [m - 100 * r[key]["success_rate_min"] for m, r in zip(mean, have, strict=True)]
         high = [100 * r[key]["success_rate_max"] - m for m, r in zip(mean, have, strict=True)]
         ax.errorbar([r["minutes"] for r in have], mean, yerr=[low, high], fmt=style, capsize=4, label=label)
+    _plot_conditions(ax, rows)
     paper = [100 * v for v in PAPER_SUCCESS.values()]
     # Hollow and larger, so the paper's points stay visible where a curve passes through them.
     ax.plot(list(PAPER_SUCCESS), paper, "s", markersize=12, markerfacecolor="none", markeredgewidth=1.5, label="paper")

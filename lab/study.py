@@ -29,9 +29,11 @@ from demotape.trainer.config import COMPLETE, LAST
 
 from ._dagger import run_dagger
 from ._stages import Stages
+from ._study_conditions import check_conditions, condition_cells, condition_outcome, over_seeds
 from ._study_report import write_results
 from ._trials import trial_tasks
-from .config import DeployConfig, ExperimentConfig
+from .conditions import load_conditions
+from .config import DeployConfig, ExperimentConfig, condition_set_name
 from .errors import LabError
 from .executor import run_tasks
 from .poses import load_poses
@@ -138,11 +140,17 @@ def _deploy(
     poses: Path | str | None,
     tasks: list[Task],
     say: Callable[[str], None],
+    conditions: str | None = None,
 ) -> dict[str, Any] | Need:
+    """A deployment's report if it is done, else its tasks added to `tasks`; under `conditions` (a condition
+    set), each condition's trials, in deploy/SHARD/seed-N/conditions-SET."""
     pose_set = "default" if poses is None else Path(str(poses)).stem
-    folder = config.out_dir / "deploy" / name / f"seed-{seed}" / pose_set
+    where = pose_set if conditions is None else f"conditions-{condition_set_name(conditions)}"
+    folder = config.out_dir / "deploy" / name / f"seed-{seed}" / where
     report = folder / "report.json"
     label = f"{name} seed {seed}, {pose_set} poses"
+    if conditions is not None:
+        label += f" under conditions {condition_set_name(conditions)}"
     if report.exists():
         say(f"4/5 deploying {label}: done")
         return dict(json.loads(report.read_text()))
@@ -159,13 +167,17 @@ def _deploy(
         seed=seed,
         camera_size=224,
         task=config.task,
+        conditions=conditions,
     )
-    key = f"deploy/{name}/seed-{seed}/{pose_set}"
-    note = f"4/5 deploying {label}: {config.trials} trials per pose"
+    key = f"deploy/{name}/seed-{seed}/{where}"
+    runs = f"{config.trials} trials per pose"
+    note = f"4/5 deploying {label}: {runs}" + ("" if conditions is None else " and condition")
     # A trial on a worker gets 1 core and 1 thread; here it keeps this process's threads, as it always did.
     threads = None if config.executor.inline() else 1
-    pose_list = load_poses(poses, _task(config))
-    tasks += trial_tasks(deploy_config, pose_list, key, threads, model, note, clean=True)
+    task = _task(config)
+    pose_list = load_poses(poses, task)
+    under = None if conditions is None else load_conditions(conditions, task)
+    tasks += trial_tasks(deploy_config, pose_list, key, threads, model, note, clean=True, conditions=under)
     return Need(key)
 
 
@@ -181,19 +193,16 @@ def _row(shard_path: Path, minutes: float, runs: list[dict[str, Any]]) -> dict[s
         "seeds": runs,
     }
     for key in ("default", "holdout"):
-        rates = [r[key]["success_rate"] for r in runs if key in r]
-        if rates:
-            row[key] = {
-                "successes": sum(r[key]["successes"] for r in runs if key in r),
-                "trials": sum(r[key]["trials"] for r in runs if key in r),
-                "success_rate_mean": sum(rates) / len(rates),
-                "success_rate_min": min(rates),
-                "success_rate_max": max(rates),
-            }
+        cell = over_seeds([r[key] for r in runs if key in r])
+        if cell:
+            row[key] = cell
+    if any("conditions" in r for r in runs):
+        row["conditions"] = condition_cells(runs)
     return row
 
 
-Planned = tuple[int, int, str, dict[str, Any] | Need]  # shard index, seed, pose set, its report or task
+# Shard index, seed, pose set ("default", "holdout") or "conditions/SET", its report or task.
+Planned = tuple[int, int, str, dict[str, Any] | Need]
 
 
 def plan(config: ExperimentConfig, say: Callable[[str], None] = print) -> tuple[list[Task], list[Path], list[Planned]]:
@@ -210,6 +219,9 @@ def plan(config: ExperimentConfig, say: Callable[[str], None] = print) -> tuple[
                 if key == "holdout" and (poses is None or minutes not in config.holdout_minutes):
                     continue
                 planned.append((i, seed, key, _deploy(config, model, shard_path.name, seed, poses, tasks, say)))
+            for ref in config.conditions if minutes in config.holdout_minutes else ():
+                report = _deploy(config, model, shard_path.name, seed, config.poses, tasks, say, ref)
+                planned.append((i, seed, f"conditions/{condition_set_name(ref)}", report))
     return tasks, shards, planned
 
 
@@ -217,7 +229,7 @@ def experiment(config: ExperimentConfig, say: Callable[[str], None] = print) -> 
     """Runs (or resumes) the study; returns one row per shard (images, each seed's success, the totals).
     A task that fails twice on a worker (ray, or local processes) is reported in results.md and results.json
     with its error, and the shards and seeds it leaves out have no result there; in this process it raises."""
-    _task(config)  # a bad spec is refused before anything is written
+    condition_sets = check_conditions(config, _task(config))  # a bad spec or condition: refused before writing
     config.out_dir.mkdir(parents=True, exist_ok=True)
     stages = Stages(config.out_dir)
     tasks, shards, planned = plan(config, say)
@@ -238,13 +250,15 @@ def experiment(config: ExperimentConfig, say: Callable[[str], None] = print) -> 
             outcome: dict[str, Any] = {"seed": seed, "policy": str(_weights(config, shard_path.name, seed))}
             for n, s, key, report in planned:
                 got = results.get(report.key) if isinstance(report, Need) else report
-                if (n, s) == (i, seed) and got is not None:
+                if (n, s) == (i, seed) and got is not None and key.startswith("conditions/"):
+                    outcome.setdefault("conditions", {})[key.split("/", 1)[1]] = condition_outcome(got)
+                elif (n, s) == (i, seed) and got is not None:
                     outcome[key] = got["overall"]
             runs.append(outcome)
         rows.append(_row(shard_path, minutes, runs))
     dagger_rows = _dagger_rounds(config, shards, stages, say) if config.dagger else []
     say("5/5 writing results.md, results.json, success_vs_minutes.png")
-    write_results(config, rows, stages.times, dagger_rows, _failures(failed))
+    write_results(config, rows, stages.times, dagger_rows, _failures(failed), condition_sets)
     return rows
 
 
