@@ -143,9 +143,10 @@ def _condition_lines(
             "",
             f"## Success under the condition set `{s['name']}`",
             "",
-            f"The policies of the {shown}-minute shards deployed again from the same poses x {config.trials} "
-            f"trials under each condition of `{s['ref']}`, one condition at a time; success is the mean over the "
-            "seeds, with the range. A held-out set is never used to choose anything.",
+            f"The policies of the {shown}-minute shards deployed again from the default poses x {config.trials} "
+            f"trials under each condition of `{s['ref']}`, one condition at a time (unchanged scene: the default "
+            "poses' column above); success is the mean over the seeds, with the range. A held-out set is never "
+            "used to choose anything.",
             "",
             f"| training set | demo time (min) | unchanged scene | {' | '.join(names)} | all conditions |",
             "|---|---|---|" + "---|" * (len(names) + 1),
@@ -172,7 +173,9 @@ def _plot_conditions(ax: Any, rows: list[dict[str, Any]]) -> None:
         mean = [100 * c["success_rate_mean"] for _, c in cells]
         low = [m - 100 * c["success_rate_min"] for m, (_, c) in zip(mean, cells, strict=True)]
         high = [100 * c["success_rate_max"] - m for m, (_, c) in zip(mean, cells, strict=True)]
-        ax.errorbar([m for m, _ in cells], mean, yerr=[low, high], fmt=style, capsize=4, label=f"conditions {name}")
+        ax.errorbar(
+            [m for m, _ in cells], mean, yerr=[low, high], fmt=style, capsize=4, label=f"all conditions of {name}"
+        )
 
 
 def _failure_lines(failures: list[dict[str, str]]) -> list[str]:

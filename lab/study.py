@@ -4,9 +4,11 @@
 2. slice cup-4 ... cup-20;
 3. train one policy per shard and training seed;
 4. deploy each from the 9 start poses x 2 trials, and the policies of the largest shards also from a second,
-   held-out pose set (never used to choose a setting);
+   held-out pose set (never used to choose a setting) and, with `conditions`, from the first pose set under
+   each condition of each condition set;
 5. write results.md (the Table I analog, success per shard as mean and range over the seeds beside the
-   paper's, and the wall time of every stage), results.json and success_vs_minutes.png.
+   paper's, a table per condition set, and the wall time of every stage), results.json and
+   success_vs_minutes.png.
 A rerun skips every stage whose outputs are complete (a training run interrupted mid-way resumes). Every
 random choice comes from `seed` (the recording, the split, each training seed, each trial), never from a
 session id or the clock: the same command gives the same study, trial for trial.

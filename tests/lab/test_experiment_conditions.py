@@ -1,0 +1,141 @@
+"""`experiment --conditions` at tiny size: success per condition set and condition in results.json and
+results.md, a rerun that skips finished condition deployments, a study without conditions unchanged, and a bad
+condition refused in one line before anything is written."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from demotape.lab import ExperimentConfig, LabError, experiment
+
+POSES = '[{"name": "near", "offset": [0.03, 0.0, 0.0]}, {"name": "side", "offset": [-0.06, 0.05, 0.04]}]'
+TINY = {"epochs": 1, "base_width": 8, "image_size": 64}
+CONDITIONS = """
+format_version = 1
+tasks = ["cup"]
+
+[[default]]
+name = "dim"
+description = "the lights at 40%"
+light = { scale = 0.4 }
+
+[[default]]
+name = "busy"
+description = "a distractor and a noisy camera"
+distractors = [{ shape = "box", size = [0.05, 0.05, 0.06], offset = [0.15, 0.05], rgb = [0.1, 0.7, 0.2] }]
+camera = { noise_sigma = 0.02, jpeg_quality = 50 }
+"""
+
+
+def _config(tmp_path: Path, name: str, **kwargs: Any) -> ExperimentConfig:
+    poses = tmp_path / "poses.json"
+    poses.write_text(POSES)
+    base: dict[str, Any] = dict(
+        minutes=(0.3,), holdout_minutes=(0.3,), holdout_poses=None, poses=poses, trials=1, timeout_s=1.0
+    )
+    base.update(kwargs)
+    return ExperimentConfig(tmp_path / name, overrides=TINY, **base)
+
+
+def _trial_files(study: Path) -> dict[str, int]:
+    return {str(p): p.stat().st_mtime_ns for p in sorted(study.glob("deploy/*/*/conditions-*/deploy-*.mcap"))}
+
+
+def _measured(results: dict[str, Any], study: Path) -> str:
+    """results.json without what differs between two runs of one study (wall times, loop rates, its directory
+    in paths) and as the study would be without conditions (their parts left out)."""
+    results = {k: v for k, v in results.items() if k not in ("condition_sets", "stage_seconds")}
+    for row in results["rows"]:
+        row.pop("conditions", None)
+        for run in row["seeds"]:
+            run.pop("conditions", None)
+            for key in ("default", "holdout"):
+                run.get(key, {}).pop("loop_hz_median", None)
+    return json.dumps(results, indent=2).replace(str(study), "STUDY")
+
+
+def test_experiment_reports_success_per_condition_and_a_rerun_skips_finished_deployments(tmp_path: Path) -> None:
+    (tmp_path / "lab.toml").write_text(CONDITIONS)
+    config = _config(tmp_path, "study", seeds=2, conditions=(str(tmp_path / "lab.toml"),))
+    rows = experiment(config, say=lambda line: None)
+    study = tmp_path / "study"
+    (cell,) = rows[0]["conditions"].values()
+    assert list(rows[0]["conditions"]) == ["lab"] and list(cell["per_condition"]) == ["dim", "busy"]
+    assert [c["trials"] for c in cell["per_condition"].values()] == [4, 4]  # 2 poses x 1 trial x 2 seeds
+    assert cell["overall"]["trials"] == 8 and rows[0]["default"]["trials"] == 4
+    for c in (cell["overall"], *cell["per_condition"].values()):
+        assert c["success_rate_min"] <= c["success_rate_mean"] <= c["success_rate_max"]
+    assert [sorted(run["conditions"]["lab"]["per_condition"]) for run in rows[0]["seeds"]] == [["busy", "dim"]] * 2
+    results = json.loads((study / "results.json").read_text())
+    assert results["rows"] == json.loads(json.dumps(rows))
+    assert results["condition_sets"] == [
+        {
+            "name": "lab",
+            "ref": str(tmp_path / "lab.toml"),
+            "conditions": [
+                {"name": "dim", "description": "the lights at 40%"},
+                {"name": "busy", "description": "a distractor and a noisy camera"},
+            ],
+        }
+    ]
+    table = (study / "results.md").read_text()
+    section = table.split("## Success under the condition set `lab`", 1)[1].split("## Where the time went")[0]
+    assert "| training set | demo time (min) | unchanged scene | dim | busy | all conditions |" in section
+    assert (
+        "| cup-0.3 | 0.3 | " in section
+        and "/8; " in section
+        and "| busy | a distractor and a noisy camera |" in section
+    )
+    report = json.loads((study / "deploy" / "cup-0.3" / "seed-1" / "conditions-lab" / "report.json").read_text())
+    assert [c["condition"] for c in report["conditions"]] == ["dim", "busy"]
+    assert "deploy/cup-0.3/seed-1/conditions-lab" in results["stage_seconds"]
+
+    files = _trial_files(study)
+    assert len(files) == 8
+    said: list[str] = []
+    experiment(config, say=said.append)
+    assert "4/5 deploying cup-0.3 seed 0, poses poses under conditions lab: done" in said
+    assert _trial_files(study) == files  # not one condition trial run again
+    (study / "deploy" / "cup-0.3" / "seed-1" / "conditions-lab" / "report.json").unlink()
+    again: list[str] = []
+    experiment(config, say=again.append)
+    assert "4/5 deploying cup-0.3 seed 1, poses poses: done" in again
+    assert "4/5 deploying cup-0.3 seed 1, poses poses under conditions lab: 1 trials per pose and condition" in again
+    rerun = _trial_files(study)
+    assert {k: v for k, v in rerun.items() if "/seed-0/" in k} == {k: v for k, v in files.items() if "/seed-0/" in k}
+
+    # The same study without conditions: its results.json is this one's without the condition parts.
+    plain = _config(tmp_path, "plain", seeds=2)
+    experiment(plain, say=lambda line: None)
+    without = json.loads((tmp_path / "plain" / "results.json").read_text())
+    assert "condition_sets" not in without and "conditions" not in without["rows"][0]
+    assert _measured(results, study) == _measured(without, tmp_path / "plain")
+    plain_md = (tmp_path / "plain" / "results.md").read_text()
+    assert (
+        "condition" not in plain_md
+        and not (tmp_path / "plain" / "deploy" / "cup-0.3" / "seed-0" / "conditions-lab").exists()
+    )
+
+
+def test_an_unknown_condition_is_one_line_and_nothing_is_written(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from demotape.cli import main
+
+    with pytest.raises(LabError, match="no condition set or condition 'foggy' for task cup") as err:
+        experiment(_config(tmp_path, "study", conditions=("default", "foggy")), say=lambda line: None)
+    assert "\n" not in str(err.value) and not (tmp_path / "study").exists()
+    out = tmp_path / "cli"
+    args = ["experiment", "--out", str(out), "--minutes", "0.3", "--conditions", "holdout,foggy"]
+    assert main(args) == 2
+    err_lines = capsys.readouterr().err.strip().splitlines()
+    assert len(err_lines) == 1 and "'foggy'" in err_lines[0] and not out.exists()
+
+
+def test_two_condition_sets_of_one_name_are_refused(tmp_path: Path) -> None:
+    with pytest.raises(LabError, match=r"conditions .* each set needs its own name"):
+        ExperimentConfig(tmp_path, conditions=("a/lab.toml", "b/lab.toml"))
