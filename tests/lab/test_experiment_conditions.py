@@ -5,6 +5,7 @@ condition refused in one line before anything is written."""
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 from typing import Any
 
@@ -139,3 +140,38 @@ def test_an_unknown_condition_is_one_line_and_nothing_is_written(
 def test_two_condition_sets_of_one_name_are_refused(tmp_path: Path) -> None:
     with pytest.raises(LabError, match=r"conditions .* each set needs its own name"):
         ExperimentConfig(tmp_path, conditions=("a/lab.toml", "b/lab.toml"))
+
+
+def _condition_trials(study: Path) -> dict[str, Any]:
+    """Every condition deployment's trials and results.md's condition tables, without paths and timings."""
+    out: dict[str, Any] = {}
+    for path in sorted(study.glob("deploy/*/seed-*/conditions-*/report.json")):
+        report = json.loads(path.read_text())
+        keys = ("condition", "pose", "trial", "success", "steps", "final_offset_m")
+        out[str(path.relative_to(study))] = [tuple(t[k] for k in keys) for t in report["trials"]]
+        files = sorted(p.name for p in path.parent.iterdir() if p.name not in ("report.json", "report.md"))
+        assert files == sorted(Path(t["path"]).name for t in report["trials"]), f"{path.parent}: stray files"
+    section = (study / "results.md").read_text().split("## Success under", 1)[1].split("## Where the time went")[0]
+    out["table"] = section.splitlines()
+    return out
+
+
+@pytest.mark.parametrize("kind", ["local", "ray"])
+def test_condition_deployments_on_workers_equal_those_run_here(tmp_path: Path, kind: str) -> None:
+    """The condition trials travel to local worker processes and to Ray tasks; they run as they do here."""
+    if kind == "ray":
+        pytest.importorskip("ray")
+    from demotape.lab import ExecutorConfig
+
+    (tmp_path / "lab.toml").write_text(CONDITIONS)
+    ref = (str(tmp_path / "lab.toml"),)
+    experiment(_config(tmp_path, "here", conditions=ref), say=lambda line: None)
+    there = tmp_path / "there"
+    there.mkdir()
+    for part in ("recordings", "shards"):  # the same recording and shards: their tasks are done
+        shutil.copytree(tmp_path / "here" / part, there / part)
+    executor = ExecutorConfig(workers=2) if kind == "local" else ExecutorConfig("ray", workers=2)
+    experiment(_config(tmp_path, "there", conditions=ref, executor=executor), say=lambda line: None)
+    here = _condition_trials(tmp_path / "here")
+    assert len(here["deploy/cup-0.3/seed-0/conditions-lab/report.json"]) == 4  # 2 conditions x 2 poses x 1 trial
+    assert here == _condition_trials(there)
