@@ -230,6 +230,8 @@ class ExperimentConfig:
             raise LabError("ExperimentConfig.dagger must be >= 0 and dagger_trials >= 1")
         if any(m not in self.minutes for m in self.dagger_minutes):
             raise LabError(f"ExperimentConfig.dagger_minutes {self.dagger_minutes} must be among {self.minutes}")
+        if isinstance(self.conditions, str):
+            raise LabError(f"ExperimentConfig.conditions must be a tuple of sets or files, got {self.conditions!r}")
         names = [condition_set_name(ref) for ref in self.conditions]
         if len(set(names)) < len(names) or not all(names):
             raise LabError(

@@ -140,6 +140,8 @@ def test_an_unknown_condition_is_one_line_and_nothing_is_written(
 def test_two_condition_sets_of_one_name_are_refused(tmp_path: Path) -> None:
     with pytest.raises(LabError, match=r"conditions .* each set needs its own name"):
         ExperimentConfig(tmp_path, conditions=("a/lab.toml", "b/lab.toml"))
+    with pytest.raises(LabError, match="must be a tuple of sets or files, got 'default'"):
+        ExperimentConfig(tmp_path, conditions="default")  # type: ignore[arg-type]
 
 
 def _condition_trials(study: Path) -> dict[str, Any]:
@@ -175,3 +177,23 @@ def test_condition_deployments_on_workers_equal_those_run_here(tmp_path: Path, k
     here = _condition_trials(tmp_path / "here")
     assert len(here["deploy/cup-0.3/seed-0/conditions-lab/report.json"]) == 4  # 2 conditions x 2 poses x 1 trial
     assert here == _condition_trials(there)
+
+
+def test_the_command_line_passes_the_sets_and_prints_success_per_set(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import demotape.lab
+    from demotape.cli import main
+
+    got: list[ExperimentConfig] = []
+    cell = {"success_rate_mean": 0.5}
+    row = {"name": "cup-16", "images": 10, "default": cell, "conditions": {"holdout": {"overall": cell}}}
+
+    def fake(config: ExperimentConfig, say: Any) -> list[dict[str, Any]]:
+        got.append(config)
+        return [row]
+
+    monkeypatch.setattr(demotape.lab, "experiment", fake)
+    assert main(["experiment", "--out", str(tmp_path), "--conditions", "default, holdout"]) == 0
+    assert got[0].conditions == ("default", "holdout")
+    assert "cup-16: 10 images, success 50%, conditions holdout 50%" in capsys.readouterr().out
