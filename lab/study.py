@@ -172,8 +172,7 @@ def _deploy(
         conditions=conditions,
     )
     key = f"deploy/{name}/seed-{seed}/{where}"
-    runs = f"{config.trials} trials per pose"
-    note = f"4/5 deploying {label}: {runs}" + ("" if conditions is None else " and condition")
+    note = f"4/5 deploying {label}: {config.trials} trials per pose" + ("" if conditions is None else " and condition")
     # A trial on a worker gets 1 core and 1 thread; here it keeps this process's threads, as it always did.
     threads = None if config.executor.inline() else 1
     task = _task(config)
