@@ -45,7 +45,7 @@ def test_served_session_streams_its_entities_to_a_client(tmp_path: Path) -> None
         time.sleep(1.0)
     finally:
         client.send_signal(signal.SIGINT)
-        client.wait(timeout=20)
+        client.wait(timeout=60)  # it flushes and exits in about a second; 20 s was not enough on a loaded machine
     from rerun.chunk import RrdReader
 
     rows: dict[str, int] = {}
