@@ -21,21 +21,7 @@ offset = [0.03, 0.0, 0.0]
 tilt = [0, 3]
 """
 
-CONDITIONS = """
-format_version = 1
-tasks = ["cup"]
-
-[[default]]
-name = "dim"
-description = "the lights at 40%"
-light = { scale = 0.4 }
-
-[[default]]
-name = "busy"
-description = "a distractor and a noisy camera"
-distractors = [{ shape = "box", size = [0.05, 0.05, 0.06], offset = [0.15, 0.05], rgb = [0.1, 0.7, 0.2] }]
-camera = { noise_sigma = 0.02, jpeg_quality = 50 }
-"""
+CONDITIONS = (Path(__file__).parent.parent / "data" / "conditions" / "dim_and_busy.toml").read_text()
 
 
 def test_the_cup_conditions_have_a_default_and_a_held_out_set_of_the_same_kinds_with_other_values() -> None:

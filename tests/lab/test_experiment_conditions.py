@@ -15,21 +15,7 @@ from demotape.lab import ExperimentConfig, LabError, experiment
 
 POSES = '[{"name": "near", "offset": [0.03, 0.0, 0.0]}, {"name": "side", "offset": [-0.06, 0.05, 0.04]}]'
 TINY = {"epochs": 1, "base_width": 8, "image_size": 64}
-CONDITIONS = """
-format_version = 1
-tasks = ["cup"]
-
-[[default]]
-name = "dim"
-description = "the lights at 40%"
-light = { scale = 0.4 }
-
-[[default]]
-name = "busy"
-description = "a distractor and a noisy camera"
-distractors = [{ shape = "box", size = [0.05, 0.05, 0.06], offset = [0.15, 0.05], rgb = [0.1, 0.7, 0.2] }]
-camera = { noise_sigma = 0.02, jpeg_quality = 50 }
-"""
+CONDITIONS = (Path(__file__).parent.parent / "data" / "conditions" / "dim_and_busy.toml").read_text()
 
 
 def _config(tmp_path: Path, name: str, **kwargs: Any) -> ExperimentConfig:
