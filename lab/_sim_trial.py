@@ -49,6 +49,7 @@ from demotape.robot._geometry import rotvec_to_matrix
 from demotape.robot.gamepad import InputDevice
 from demotape.robot.goal import _clean
 from demotape.robot.takeover import TakeoverRule, TakeoverSource, TeacherTakeover
+from demotape.robot.task import Task
 from demotape.robot.teacher import start_base
 
 from ._policy import DeployedPolicy, deploy_task, policy_info
@@ -88,6 +89,50 @@ def _start_pose(sim: SimRobot, goal: GoalSpec, pose: dict[str, Any], jitter: np.
     yaw = _clean(frame.up * math.radians(pose["yaw"] + jitter[5]))
     base = start_base(goal, frame, sim.ee_rotation())
     return position, np.asarray(rotvec_to_matrix(tilt) @ rotvec_to_matrix(yaw) @ base)
+
+
+def trial_jitter(seed: int, pose_name: str, trial: int) -> np.ndarray:
+    """A trial's start noise: 1 cm on the position and 2 degrees on the tilts and the yaw (std), seeded by the
+    deploy seed, the pose's name and the trial (crc32, not hash(): str hashes change per process)."""
+    rng = np.random.default_rng(_trial_seed(seed, pose_name, trial))
+    return np.concatenate([rng.normal(0, 0.01, 3), rng.normal(0, 2.0, 3)])  # [m], [deg]
+
+
+def _trial_seed(seed: int, pose_name: str, trial: int) -> list[int]:
+    return [seed, zlib.crc32(pose_name.encode()), trial]
+
+
+def unreachable_starts(
+    task: Task, poses: list[dict[str, Any]], seed: int, trials: int, cup_xy: tuple[float, float] | None = None
+) -> list[str]:
+    """One line for each pose x trial of a deployment (seed `seed`) whose start, with that trial's noise, has
+    no joint solution: checked before anything runs, so a study does not stop at its first deployment after
+    its training. Solving is what the trial does first, without the render (a few ms each)."""
+    lines = []
+    for pose in poses:
+        xy = pose.get("cup_xy", cup_xy)
+        with SimRobot(SimConfig(camera_width=16, camera_height=16, cup_xy=xy), start_ns=0, task=task) as sim:
+            for trial in range(trials):
+                target, rotation = _start_pose(sim, task.goal, pose, trial_jitter(seed, pose["name"], trial))
+                try:
+                    sim.solve_ik(target, rotation)
+                except RobotError as err:
+                    lines.append(f"start pose {pose['name']}, trial {trial} (deploy seed {seed}): {err}")
+    return lines
+
+
+def refuse_unreachable(lines: list[str]) -> None:
+    """Raises LabError naming the first unreachable start (and how many more) when `lines` has any.
+
+    Raises:
+        LabError: some start has no joint solution.
+    """
+    if lines:
+        more = f" (and {len(lines) - 1} more)" if len(lines) > 1 else ""
+        raise LabError(
+            f"{lines[0]}{more}; nothing was run: move the pose's offset nearer the goal or its tilt and yaw "
+            "nearer zero (the task's [[poses.*]], docs/tasks.md)"
+        )
 
 
 def _metadata(
@@ -161,10 +206,8 @@ def run_trial(
         raise LabError(str(err)) from err
     hold_ticks = math.ceil(goal.hold_s * 30.0)
     timeout_s = config.timeout_s if config.timeout_s is not None else goal.time_limit_s
-    # crc32, not hash(): str hashes change per process, and the trials must repeat from the seed.
-    trial_seed = [config.seed, zlib.crc32(pose["name"].encode()), trial]
-    rng = np.random.default_rng(trial_seed)
-    jitter = np.concatenate([rng.normal(0, 0.01, 3), rng.normal(0, 2.0, 3)])  # [m], [deg]
+    trial_seed = _trial_seed(config.seed, pose["name"], trial)
+    jitter = trial_jitter(config.seed, pose["name"], trial)
     started = datetime.now(UTC)
     session_id = uuid.uuid4().hex
     with SimRobot(

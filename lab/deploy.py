@@ -16,7 +16,7 @@ from demotape.robot import Robot, RobotError
 from ._deploy_report import finish
 from ._policy import DeployedPolicy, deploy_task, given_task
 from ._robot_trial import deploy_on_robot
-from ._sim_trial import TrialResult, run_trial
+from ._sim_trial import TrialResult, refuse_unreachable, run_trial, unreachable_starts
 from ._trials import remember, trial_tasks
 from .conditions import load_conditions
 from .config import DeployConfig
@@ -78,6 +78,7 @@ def deploy(
     conditions = None if config.conditions is None else load_conditions(config.conditions, task_spec)
     if expect_poses is not None and expect_poses != len(poses):
         raise LabError(f"--trials {expect_poses}x{config.trials}: the pose set has {len(poses)} poses")
+    refuse_unreachable(unreachable_starts(task_spec, poses, config.seed, config.trials, config.cup_xy))
     try:
         config.out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as err:

@@ -30,6 +30,7 @@ from demotape.trainer import train
 from demotape.trainer.config import COMPLETE, LAST
 
 from ._dagger import run_dagger
+from ._sim_trial import refuse_unreachable, unreachable_starts
 from ._stages import Stages
 from ._study_conditions import check_conditions, condition_cells, condition_outcome, over_seeds
 from ._study_report import write_results
@@ -226,11 +227,24 @@ def plan(config: ExperimentConfig, say: Callable[[str], None] = print) -> tuple[
     return tasks, shards, planned
 
 
+def _check_starts(config: ExperimentConfig) -> None:
+    """Every deployment's start, with its trial's noise, has a joint solution: refused before anything is
+    recorded, not at the first deployment after the first training (a few seconds)."""
+    task = _task(config)
+    lines = []
+    for poses in (config.poses, config.holdout_poses) if config.holdout_poses is not None else (config.poses,):
+        pose_list = load_poses(poses, task)
+        for seed in config.train_seeds():
+            lines += unreachable_starts(task, pose_list, seed, config.trials)
+    refuse_unreachable(lines)
+
+
 def experiment(config: ExperimentConfig, say: Callable[[str], None] = print) -> list[dict[str, Any]]:
     """Runs (or resumes) the study; returns one row per shard (images, each seed's success, the totals).
     A task that fails twice on a worker (ray, or local processes) is reported in results.md and results.json
     with its error, and the shards and seeds it leaves out have no result there; in this process it raises."""
     condition_sets = check_conditions(config, _task(config))  # a bad spec or condition: refused before writing
+    _check_starts(config)
     config.out_dir.mkdir(parents=True, exist_ok=True)
     stages = Stages(config.out_dir)
     tasks, shards, planned = plan(config, say)
