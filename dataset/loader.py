@@ -5,8 +5,10 @@
 them in worker processes and applies ImageNet mean/std to each batch in the consumer, so workers ship
 uint8 (a quarter of the bytes of float32) and normalisation runs once per batch, vectorised (on the
 training device when one is given). Photometric augmentation (brightness, contrast, saturation, noise)
-leaves the label as it is; the one spatial augmentation, `rotate90`, turns the image and the twist together
-(see `rotate_twist`): a flip or a warp would change what the twist means.
+leaves the label as it is; the spatial ones change image and twist together: `rotate90` turns both by
+quarter turns about the optical axis (`rotate_twist`), `mirror` flips the image across the camera's x axis
+and mirrors the twist with it (`mirror_twist`, for a task whose target and goal are mirror-symmetric). A warp
+would change what the twist means.
 """
 
 from __future__ import annotations
@@ -113,6 +115,23 @@ def rotate_twist(twist: npt.NDArray[Any], quarter_turns: npt.NDArray[Any]) -> np
     return out
 
 
+def mirror_twist(twist: npt.NDArray[Any], flips: npt.NDArray[Any]) -> npt.NDArray[Any]:
+    """The end-effector twists (N x 6) that go with images flipped top to bottom (`image[::-1]`, rows where
+    `flips` is true).
+
+    The image's rows run along the camera's y axis, so the flip is the view in the world mirrored across the
+    plane of the camera's x and optical axes (with the camera's y turned back, a proper camera again). In the
+    mirrored world the linear velocity's y and the angular velocity's x and z change sign (an angular velocity
+    is a pseudo-vector: it mirrors and flips). Where the target and its goal are symmetric across that plane
+    (`GoalSpec.mirror`) the scripted teacher's error there mirrors exactly so (the test renders both), and so
+    does its command: gains, deadzone and noise are the same for either sign.
+    """
+    out = np.array(twist, dtype=np.float64, copy=True)
+    rows = np.asarray(flips, dtype=bool)
+    out[np.ix_(rows, np.array([1, 3, 5]))] *= -1.0
+    return out
+
+
 def _augment(rgb: npt.NDArray[np.uint8], aug: Augment, rng: np.random.Generator) -> npt.NDArray[np.uint8]:
     x = rgb.astype(np.float32)
     if aug.saturation:
@@ -142,6 +161,9 @@ class ShardDataset:
         twist_std: the 6 scales targets are divided by (None: the shard's per-axis training-split std).
         rotate90: turn each image by a random multiple of 90 degrees (seeded per seed, epoch and row) and
             its twist with it (`rotate_twist`): four label-consistent views of every state.
+        mirror: flip half the images (drawn per seed, epoch and row) across the camera's x axis and mirror
+            their twists (`mirror_twist`), before any quarter turn: two views of every state, for a task whose
+            goal says it is mirror-symmetric (`GoalSpec.mirror`).
         correction_weight: sampling weight of rows whose origin is "correction" (an operator's takeover in
             deployment), as IWR re-weights interventions: each such row appears round(W) times per epoch.
     """
@@ -157,6 +179,7 @@ class ShardDataset:
         twist_std: Any = None,
         rotate90: bool = False,
         correction_weight: float = 1.0,
+        mirror: bool = False,
     ) -> None:
         self.shard = shard if isinstance(shard, Shard) else Shard(shard)
         if not (correction_weight >= 1 and round(correction_weight) == correction_weight):
@@ -190,6 +213,7 @@ class ShardDataset:
         self.image_size = image_size
         self.augment = augment
         self.rotate90 = rotate90
+        self.mirror = mirror
         self.seed = seed
         self.epoch = 0  # set by the loader; with seed and row, it seeds each item's augmentation
         self._cache = np.empty((len(self._targets), image_size, image_size, 3), np.uint8) if cache else None
@@ -202,9 +226,9 @@ class ShardDataset:
         """The stored JPEG bytes of row `index`."""
         return self._blob[self._offsets[index] : self._offsets[index + 1]].tobytes()
 
-    def _decode_into(self, index: int, dst: npt.NDArray[np.uint8], quarter_turns: int = 0) -> None:
-        """Decodes row `index` into dst (HxWx3 uint8 RGB), augmenting if asked, then turns it by
-        `quarter_turns` (the batch draws them once, for the images and their twists alike)."""
+    def _decode_into(self, index: int, dst: npt.NDArray[np.uint8], quarter_turns: int = 0, flip: bool = False) -> None:
+        """Decodes row `index` into dst (HxWx3 uint8 RGB), augmenting if asked, then flips it (`flip`) and turns
+        it by `quarter_turns` (the batch draws both once, for the images and their twists alike)."""
         if self._cache is not None and self._cached[index]:
             dst[...] = self._cache[index]
         else:
@@ -220,6 +244,8 @@ class ShardDataset:
         if self.augment is not None:
             # Seeded per (seed, epoch, row): the same run augments the same way, whichever thread or worker.
             dst[...] = _augment(dst, self.augment, np.random.default_rng([self.seed, self.epoch, index]))
+        if flip:
+            dst[...] = dst[::-1].copy()
         if quarter_turns:
             dst[...] = np.rot90(dst.copy(), quarter_turns)
 
@@ -229,11 +255,27 @@ class ShardDataset:
             return np.zeros(len(indices), dtype=np.int64)
         return np.array([np.random.default_rng([self.seed, self.epoch, int(i), 90]).integers(4) for i in indices])
 
-    def targets(self, indices: npt.NDArray[np.int64], quarter_turns: npt.NDArray[np.int64]) -> npt.NDArray[np.float32]:
-        """The normalised twists of rows `indices`, turned by `quarter_turns` with their images."""
-        if not quarter_turns.any():
+    def _flips(self, indices: npt.NDArray[np.int64]) -> npt.NDArray[np.bool_]:
+        """Which rows `mirror` flips this epoch (none when it is off)."""
+        if not self.mirror:
+            return np.zeros(len(indices), dtype=bool)
+        return np.array([np.random.default_rng([self.seed, self.epoch, int(i), 2]).integers(2) == 1 for i in indices])
+
+    def targets(
+        self,
+        indices: npt.NDArray[np.int64],
+        quarter_turns: npt.NDArray[np.int64],
+        flips: npt.NDArray[np.bool_] | None = None,
+    ) -> npt.NDArray[np.float32]:
+        """The normalised twists of rows `indices`, mirrored where `flips` and then turned by `quarter_turns`,
+        as their images are."""
+        mirrored = flips is not None and bool(flips.any())
+        if not quarter_turns.any() and not mirrored:
             return self._targets[indices]
-        physical = rotate_twist(self.twists[indices], quarter_turns)
+        physical = self.twists[indices]
+        if flips is not None and mirrored:
+            physical = mirror_twist(physical, flips)
+        physical = rotate_twist(physical, quarter_turns)
         return ((physical - self.twist_mean) / self.twist_std).astype(np.float32)
 
     def __getitem__(self, index: int) -> tuple[Any, Any]:
@@ -254,9 +296,10 @@ class ShardDataset:
         out = batch.numpy()
         rows = np.asarray(indices, dtype=np.int64)
         turns = self._quarter_turns(rows)
+        flips = self._flips(rows)
         for k, index in enumerate(rows):
-            self._decode_into(int(index), out[k], int(turns[k]))
-        return batch.permute(0, 3, 1, 2), torch.from_numpy(self.targets(rows, turns))
+            self._decode_into(int(index), out[k], int(turns[k]), bool(flips[k]))
+        return batch.permute(0, 3, 1, 2), torch.from_numpy(self.targets(rows, turns, flips))
 
 
 def _batched(batch: Any) -> Any:

@@ -53,16 +53,22 @@ def stage_table(times: dict[str, float]) -> list[str]:
     return lines
 
 
-def _rotate90(config: ExperimentConfig, asked: bool) -> str:
-    """The recipe's quarter-turn augmentation as trained: the trainer turns it off on a task whose goal fixes the
-    yaw (trainer/_adapt.py), and the header says so rather than name the recipe's setting."""
-    if not asked:
-        return ""
+def _rotate90(config: ExperimentConfig, asked: bool, mirror: bool = False) -> str:
+    """The recipe's spatial augmentations as trained: the trainer turns the quarter turn off on a task whose goal
+    fixes the yaw and the mirror off on one whose goal is not mirror-symmetric (trainer/_adapt.py); the header
+    says what was trained rather than name the recipe's settings."""
     from demotape.robot import load_task
 
-    if load_task(config.task).goal.yaw_matters:
-        return ", no quarter-turn augmentation (the recipe's, off: the task's goal fixes the yaw)"
-    return ", quarter-turn augmentation"
+    goal = load_task(config.task).goal
+    out = ""
+    if asked:
+        if goal.yaw_matters:
+            out = ", no quarter-turn augmentation (the recipe's, off: the task's goal fixes the yaw)"
+        else:
+            out = ", quarter-turn augmentation"
+    if mirror and goal.mirror:
+        out += ", mirror augmentation (the task's goal is mirror-symmetric)"
+    return out
 
 
 def write_results(
@@ -102,7 +108,7 @@ def write_results(
         "",
         f"Scripted teacher in the MuJoCo sim (DART push {s.perturb:g} of full stick); {r.image_size} px, ResNet-18 "
         f"width {r.base_width}, output stride {r.output_stride}, {r.epochs} epochs, {r.precision}"
-        f"{_rotate90(config, r.rotate90)}; slices at {s.fps:g} images per second of "
+        f"{_rotate90(config, r.rotate90, r.mirror)}; slices at {s.fps:g} images per second of "
         f"recorded time; each policy ({s.checkpoint} epoch's weights) deployed from 9 start poses x "
         f"{config.trials} trials. {len(seeds)} training seed{'s' if len(seeds) > 1 else ''} per shard "
         f"({', '.join(map(str, seeds))}); success is the mean over them, with the range.",

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from ._spec_reader import _MISSING, _is_number, _Reader
-from ._task_geometry import check_geometry
+from ._task_geometry import check_geometry, check_mirror
 from ._variation_check import check_target_scale, read_variation
 from .errors import RobotError
 from .goal import GoalSpec
@@ -199,6 +199,7 @@ def _goal(r: _Reader, names: set[str]) -> GoalSpec | None:
         "max_tilt_deg": r.number("max_tilt_deg", d.max_tilt_deg, 0.0, 60.0, " deg", open_lo=True),
         "yaw_axis": r.numbers("yaw_axis", None, 3, -1.0, 1.0),
         "max_yaw_deg": r.number("max_yaw_deg", d.max_yaw_deg, 0.0, 90.0, " deg", open_lo=True),
+        "mirror": r.flag("mirror", False),
         "hold_s": r.number("hold_s", d.hold_s, 0.0, 10.0, " s"),
         "time_limit_s": r.number("time_limit_s", d.time_limit_s, 1.0, 600.0, " s"),
     }
@@ -214,6 +215,8 @@ def _goal(r: _Reader, names: set[str]) -> GoalSpec | None:
         if float(np.linalg.norm(np.asarray(yaw_axis) - np.dot(yaw_axis, v) * v)) < 1e-3:
             rule = "must be a direction across goal.view (the camera's x axis at the goal), not zero or along the view"
             r.bad("yaw_axis", list(yaw_axis), rule)
+    if values["mirror"] and yaw_axis is None:
+        r.bad("mirror", True, "needs goal.yaw_axis (the mirror plane is spanned by goal.view and goal.yaw_axis)")
     if r.absent or len(r.errors) > n0:
         return None
     return GoalSpec(**values)
@@ -344,6 +347,8 @@ def build_task(raw: dict[str, Any], where: str, base_dir: Path | None, stored: b
         where if not stored else str(raw.get("source") or where),
         variation,
     )
+    if goal.mirror:
+        check_mirror(task, where, errors)
     if sim:
         check_geometry(task, where, errors)
     if errors:

@@ -118,3 +118,44 @@ def check_geometry(task: Task, where: str, errors: list[str]) -> None:
                     f"{where}: poses.{set_name}[{i}].offset = {o}: the start is {reach:.2f} m {at_shoulder}; it must "
                     f"be within the arm's reach, {REACH_M:g} m"
                 )
+
+
+def check_mirror(task: Task, where: str, errors: list[str]) -> None:
+    """`goal.mirror`: every geom of the target has its mirror image across the goal's mirror plane (the plane
+    through `goal.point` spanned by `goal.view` and `goal.yaw_axis`) in the target: the same shape, size and
+    colour at the mirrored centre, turned onto itself (a box's faces along the plane's normal or across it, a
+    cylinder's axis in the plane or along its normal). An MJCF target cannot be checked, so it is refused."""
+    goal = task.goal
+    target = task.target
+    assert goal.yaw_axis is not None
+    n = np.cross(np.asarray(goal.view), np.asarray(goal.yaw_axis))
+    n /= float(np.linalg.norm(n))
+    normal = f"[{', '.join(f'{c:.3g}' for c in n + 0.0)}]"
+    head = f"{where}: goal.mirror = true: the target {target.name!r}"
+    if target.mjcf is not None:
+        errors.append(f"{head} adds MJCF geoms, whose symmetry demotape cannot check; leave goal.mirror out")
+        return
+    along = np.abs(n)
+    axis_aligned = bool(np.isclose(along.max(), 1.0, atol=1e-6))
+    for part in target.parts:
+        turned_onto_itself = {
+            "sphere": True,
+            "cylinder": bool(abs(n[2]) < 1e-6 or abs(abs(n[2]) - 1.0) < 1e-6),
+            "box": axis_aligned,
+        }[part.shape]
+        c = np.asarray(part.center)
+        mirrored = c - 2.0 * float(np.dot(c - np.asarray(goal.point), n)) * n
+        partner = turned_onto_itself and any(
+            q.shape == part.shape
+            and np.allclose(q.size, part.size, atol=1e-6)
+            and np.allclose(q.rgba, part.rgba, atol=1e-6)
+            and float(np.linalg.norm(np.asarray(q.center) - mirrored)) < 1e-3
+            for q in target.parts
+        )
+        if not partner:
+            at = f"[{', '.join(f'{v:.3g}' for v in mirrored + 0.0)}]"
+            errors.append(
+                f"{head} is not symmetric across its mirror plane (through goal.point, normal {normal} in the "
+                f"target's frame): its {part.shape} {part.name!r} has no mirror image (its centre mirrors to {at} m); "
+                "leave goal.mirror out or make the target symmetric"
+            )

@@ -105,6 +105,10 @@ class GoalSpec:
         yaw_axis: the camera's x axis at the goal, in the target's frame, when the yaw about the optical
             axis matters (None: any yaw counts).
         max_yaw_deg: largest angle between the camera's x axis and `yaw_axis` [deg] (when yaw matters).
+        mirror: the target and its goal look the same mirrored across the plane through `point` spanned by
+            `view` and `yaw_axis` (a mug with its handle on that axis): an image flipped across the camera's
+            x axis, with its twist mirrored, is then a demonstration too, and the trainer may use it (the
+            yaw task's counterpart of the quarter turn; checked against the target's shape by the task check).
         hold_s: how long the goal must hold to count [s].
         time_limit_s: a deploy trial's time limit [s].
     """
@@ -119,6 +123,7 @@ class GoalSpec:
     max_tilt_deg: float = 10.0
     yaw_axis: Vec3 | None = None
     max_yaw_deg: float = 15.0
+    mirror: bool = False
     hold_s: float = 0.4
     time_limit_s: float = 60.0
 
@@ -137,6 +142,8 @@ class GoalSpec:
         # bit for bit, as dividing again by its norm may move its last digit and so the task's digest.
         unit = abs(norm - 1.0) <= 1e-12
         object.__setattr__(self, "view", tuple(float(c) / (1.0 if unit else norm) for c in self.view))
+        if self.mirror and self.yaw_axis is None:
+            raise RobotError("GoalSpec.mirror needs a yaw_axis: the mirror plane is spanned by the view and it")
         if self.yaw_axis is not None:
             given = np.asarray(self.yaw_axis, dtype=np.float64)
             along = _dot(given, np.asarray(self.view))
@@ -176,8 +183,12 @@ class GoalSpec:
         return np.column_stack([frame.yaw_ref, y / float(np.linalg.norm(y)), z])
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain values, for metadata (tuples as lists)."""
-        return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
+        """Plain values, for metadata (tuples as lists); `mirror` only when set, so a goal without it keeps the
+        metadata (and the task digest) it had before the field existed."""
+        d = {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
+        if not self.mirror:
+            del d["mirror"]
+        return d
 
     @classmethod
     def from_dict(cls, raw: dict[str, Any]) -> GoalSpec:

@@ -15,10 +15,12 @@ def cup_dict() -> dict[str, Any]:
     return load_task("cup").to_dict()
 
 
-def yaw_task(name: str = "mugtest") -> Task:
-    """The cup's scene with a goal that fixes the camera's x axis (yaw matters)."""
+def yaw_task(name: str = "mugtest", mirror: bool = False) -> Task:
+    """The cup's scene with a goal that fixes the camera's x axis (yaw matters); `mirror`: and says the cup and
+    its goal are symmetric across the plane of that axis and the view (they are)."""
     d = cup_dict()
-    return task_from_dict(d | {"name": name, "goal": d["goal"] | {"yaw_axis": [1.0, 0.0, 0.0]}, "source": "test"})
+    goal = d["goal"] | {"yaw_axis": [1.0, 0.0, 0.0]} | ({"mirror": True} if mirror else {})
+    return task_from_dict(d | {"name": name, "goal": goal, "source": "test"})
 
 
 def _obj(name: str, shape: str, size: list[float], position: list[float], part: dict[str, Any]) -> dict[str, Any]:

@@ -6,6 +6,11 @@ the twist with it, which shows the policy the view after a quarter yaw with the 
 there. That holds only where the yaw about the optical axis is not part of the goal (`GoalSpec.yaw_matters`
 False, as for the cup); where the goal fixes it, the turned image wants a yaw back that the turned label does
 not have, so the augmentation would teach the wrong yaw.
+
+`mirror` flips an image across the camera's x axis and mirrors the twist: the view in the world mirrored
+across the plane of the camera's x and optical axes. That is a demonstration only where the target and its
+goal are symmetric across that plane, which the task says (`goal.mirror`, checked against the target's shape
+when the spec is read); on any other task a recipe's mirror is turned off and an asked-for one refused.
 """
 
 from __future__ import annotations
@@ -45,4 +50,12 @@ def adapt_to_task(config: TrainConfig, task: Task, say: Callable[[str], None]) -
         config = replace(config, rotate90=False)
         adapted["rotate90"] = f"off: {reason}"
         say(f"rotate90 off (the recipe's quarter-turn augmentation): {reason}")
+    if config.mirror and not task.goal.mirror:
+        reason = (
+            f"task {task.name}'s goal does not say its target and goal are mirror-symmetric (goal.mirror); "
+            "a flipped image could teach a view the teacher never gives"
+        )
+        if "mirror" not in config.from_recipe:
+            raise TrainerError(f"mirror was asked for, but {reason}: train this shard without --mirror (mirror=False)")
+        config = replace(config, mirror=False)  # a recipe's mirror means "where the task's goal allows it"
     return config, adapted

@@ -95,6 +95,10 @@ class TrainConfig:
         rotate90: turn each training image by a random multiple of 90 degrees and its twist with it: the
             view after the flange yaws about the optical axis, with the command the teacher would give there
             (exact for a teacher that ignores yaw; see `demotape.dataset.rotate_twist`).
+        mirror: flip half the training images across the camera's x axis and mirror their twists: the view
+            in the world mirrored across the plane of the camera's x and optical axes, with the command the
+            teacher would give there; valid only where the task's goal says its target and goal are symmetric
+            so (`goal.mirror`, checked against the target's shape; see `demotape.dataset.mirror_twist`).
         target_scale: how targets are normalised: "axis" divides each twist component by its own std over
             the training split; "group" divides the three linear components by one scale (their RMS std) and
             the three angular ones by another, so a component the teacher barely uses (the sim teacher never
@@ -107,7 +111,8 @@ class TrainConfig:
             intervention re-weighting, by sampling). A whole number >= 1; 1 treats them alike.
         from_recipe: the fields whose values a recipe chose rather than the caller (`train --preset` without
             the flag, `Recipe.train_config` without the field): where the shard's task rules such a setting
-            out (rotate90 on a task whose goal fixes the yaw about the optical axis), the trainer turns it off,
+            out (rotate90 on a task whose goal fixes the yaw about the optical axis, mirror on one whose goal
+            does not say it is mirror-symmetric), the trainer turns it off,
             says why and records it in the checkpoint's `adapted`; a setting asked for explicitly that the task
             rules out is refused.
     """
@@ -136,6 +141,7 @@ class TrainConfig:
     cache_images: bool = False
     target_scale: str = "axis"
     rotate90: bool = False
+    mirror: bool = False
     correction_weight: float = 1.0
     from_recipe: tuple[str, ...] = ()
 

@@ -27,7 +27,8 @@ class Recipe:
         output_stride: the trunk's downsampling (16: layer4 dilated, twice the feature map's side).
         precision: "fp32", "bf16" (autocast) or "auto" (bf16 where the hardware runs it, else fp32).
         target_scale: "axis" or "group" target normalisation.
-        rotate90: the quarter-turn augmentation.
+        rotate90: the quarter-turn augmentation (turned off on a task whose goal fixes the yaw).
+        mirror: the mirror augmentation (turned off on a task whose goal does not say it is mirror-symmetric).
     """
 
     image_size: int
@@ -39,6 +40,7 @@ class Recipe:
     precision: str = "fp32"
     target_scale: str = "axis"
     rotate90: bool = False
+    mirror: bool = False
 
     def settings(self) -> dict[str, Any]:
         """The TrainConfig fields this recipe sets, images cached (every epoch after the first skips the decode)."""
@@ -67,6 +69,9 @@ RECIPES = {
         precision="auto",  # bf16 with AMX (what the committed studies trained in), fp32 elsewhere
         target_scale="group",
         rotate90=True,
+        # Where the task's goal is mirror-symmetric (goal.mirror): the yaw tasks' counterpart of the quarter
+        # turn, which they cannot use (docs/results/tasks: the mug without it).
+        mirror=True,
     ),
     # As the paper: 224 px, the full ResNet-18 (7 x 7 cells), 30 epochs; meant for a GPU.
     "paper": Recipe(image_size=224, epochs=30),

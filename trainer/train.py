@@ -218,7 +218,8 @@ def train(
 
     Raises:
         TrainerError: bad settings, an unreadable shard, checkpoint or weights file, or an explicitly asked
-            setting the shard's task rules out (rotate90 where the goal fixes the yaw; see `_adapt.py`).
+            setting the shard's task rules out (rotate90 where the goal fixes the yaw, mirror where it is not
+            symmetric; see `_adapt.py`).
     """
     device = _device(config.device)
     dist = _dist_setup(device)
@@ -246,6 +247,7 @@ def train(
             twist_std=scale,
             rotate90=config.rotate90,
             correction_weight=config.correction_weight,
+            mirror=config.mirror,
         )
         val_ds = ShardDataset(shard, "val", config.image_size, cache=config.cache_images, twist_std=scale)
     except DatasetError as err:

@@ -31,6 +31,7 @@ TRAIN = (
     Flag("precision", choices=PRECISIONS, unset=True),
     Flag("target_scale", choices=TARGET_SCALES, unset=True),
     Flag("rotate90", unset=True),
+    Flag("mirror", unset=True),
     Flag("augment"),
     Flag("correction_weight", metavar="W"),
     Flag("cache_images", unset=True),

@@ -17,6 +17,7 @@ from demotape.dataset import (
     ShardDataset,
     SliceConfig,
     make_loader,
+    mirror_twist,
     rotate_twist,
     slice_sessions,
 )
@@ -132,6 +133,64 @@ def test_rotate90_turns_images_and_twists_together_seeded_per_epoch(shard: Path)
         np.testing.assert_array_equal(ks, turned._quarter_turns(rows))  # same seed and epoch, same turns
     turned.epoch = 1
     assert not np.array_equal(ks, turned._quarter_turns(rows))  # another epoch, other turns
+
+
+def test_a_flipped_image_is_what_the_camera_sees_in_the_mirrored_world() -> None:
+    """mirror_twist against the world: the mug (symmetric across its handle's plane, world y = 0 here) seen from
+    a tilted, turned pose and from that pose mirrored across y = 0 (its camera y turned back). The flipped first
+    view's mug must be where the second view's is, and mirror_twist must map the teacher's error there."""
+    from demotape.robot import SimConfig, SimRobot, load_task
+    from demotape.robot._geometry import rotvec_to_matrix
+    from demotape.robot.teacher import ScriptedTeacher, start_base
+
+    task = load_task("mug")
+    goal = task.goal
+    mirror = np.diag([1.0, -1.0, 1.0])
+    with SimRobot(SimConfig(camera_width=64, camera_height=64), task=task) as sim:
+        assert sim.cup_yaw() == 0.0 and sim.cup_position()[1] == 0.0  # the mirror plane is the world's y = 0
+        teacher = ScriptedTeacher(sim, task.workspace(), goal)
+        rot = rotvec_to_matrix(np.radians([7.0, -9.0, 20.0])) @ start_base(
+            goal, goal.frame(sim.cup_position(), 0.0), sim.ee_rotation()
+        )
+        pos = goal.aim(sim.cup_position()) + np.array([0.04, -0.03, 0.04])
+        masks, errors = [], []
+        for p, r in ((pos, rot), (mirror @ pos, mirror @ rot @ mirror)):
+            sim.set_joints(sim.solve_ik(p, r))
+            image = sim.render().astype(np.int16)
+            masks.append((image[..., 2] - image[..., 0] > 60) | (image[..., 0] + image[..., 1] - image[..., 2] > 250))
+            errors.append(teacher._pose_error_ee(goal.aim(sim.cup_position()), goal.rotation(teacher.frame())))
+
+    def iou(a: np.ndarray, b: np.ndarray) -> float:
+        return float((a & b).sum() / (a | b).sum())
+
+    first, second = masks
+    assert 40 < second.sum() < 0.5 * second.size  # the mug and its handle, not the table
+    assert iou(first[::-1], second) > 0.9 > 0.5 > max(iou(first, second), iou(first[:, ::-1], second))
+    assert abs(errors[0][5]) > 0.1  # the pose is turned off the handle's axis: a yaw to correct
+    np.testing.assert_allclose(mirror_twist(errors[0][None], np.array([True]))[0], errors[1], atol=3e-3)
+
+
+def test_mirror_flips_images_and_twists_together_seeded_per_epoch(shard: Path) -> None:
+    plain = ShardDataset(shard, "all", image_size=32)
+    both = ShardDataset(shard, "all", image_size=32, mirror=True, rotate90=True, seed=3)
+    rows = np.arange(len(plain))
+    base, _ = plain.__getitems__(list(rows))
+    for epoch in (1, 2):
+        both.epoch = epoch
+        flips, ks = both._flips(rows), both._quarter_turns(rows)
+        images, targets = both.__getitems__(list(rows))
+        for i in rows[:12]:
+            flipped = base[i].numpy()[:, ::-1] if flips[i] else base[i].numpy()  # CHW: rows are axis 1
+            np.testing.assert_array_equal(images[i].numpy(), np.rot90(flipped, ks[i], axes=(1, 2)))
+        physical = targets.numpy() * both.twist_std + both.twist_mean
+        np.testing.assert_allclose(physical, rotate_twist(mirror_twist(plain.twists, flips), ks), atol=1e-5)
+        assert 0.3 < flips.mean() < 0.7
+        np.testing.assert_array_equal(flips, both._flips(rows))  # same seed and epoch, same flips
+    both.epoch = 1
+    assert not np.array_equal(flips, both._flips(rows))
+    twist = np.array([[0.1, 0.2, 0.3, 0.4, 0.5, 0.6]])
+    np.testing.assert_array_equal(mirror_twist(twist, np.array([True])), [[0.1, -0.2, 0.3, -0.4, 0.5, -0.6]])
+    np.testing.assert_array_equal(mirror_twist(twist, np.array([False])), twist)
 
 
 def test_cached_images_equal_decoded_ones_and_augment_on_top(shard: Path) -> None:

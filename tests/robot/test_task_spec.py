@@ -15,6 +15,7 @@ from demotape.robot.task import TaskError, builtin_names, builtin_text, load_tas
 
 ROOT = Path(__file__).resolve().parents[2]
 CUP = builtin_text("cup")
+MUG = builtin_text("mug")
 CUP_DIGEST = "9906893d5d60"  # the paper's task as recorded before tasks were data: it must not change
 SPHERE = "[[safety.sphere]]\ncenter = [0.0, 0.0, 0.1625]\nradius = 0.8\n"
 
@@ -253,6 +254,19 @@ BAD = [
         "scene.object[0].mjcf = 'handle.xml'",
         "must be an MJCF fragment file, relative to the spec's folder",
         id="mjcf-file-missing",
+    ),
+    pytest.param(
+        _with("hold_s = 0.4", "mirror = true\nhold_s = 0.4"),
+        "goal.mirror = True",
+        "needs goal.yaw_axis (the mirror plane is spanned by goal.view and goal.yaw_axis)",
+        id="mirror-without-a-yaw-axis",
+    ),
+    pytest.param(
+        MUG.replace("center = [0.055, 0.0, 0.05]", "center = [0.055, 0.01, 0.05]", 1),
+        "goal.mirror = true: the target 'mug' is not symmetric across its mirror plane (through goal.point, normal "
+        "[0, -1, 0] in the target's frame)",
+        "its box 'handle' has no mirror image (its centre mirrors to [0.055, -0.01, 0.05] m)",
+        id="mirror-on-an-asymmetric-target",
     ),
     pytest.param(
         CUP + '\nbroken = "unterminated\n',

@@ -1,8 +1,10 @@
 """A run against its shard's task: the checkpoint carries the task; the quarter-turn augmentation, wrong where the
-goal fixes the yaw about the optical axis, is turned off (and said) when a recipe chose it and refused when asked."""
+goal fixes the yaw about the optical axis, is turned off (and said) when a recipe chose it and refused when asked;
+the mirror runs only where the goal says it is mirror-symmetric (a recipe's is off elsewhere, an asked one refused)."""
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -71,13 +73,38 @@ def test_the_cli_adapts_a_presets_rotate90_and_refuses_the_flag(
 def test_a_task_where_yaw_does_not_matter_keeps_the_recipes_quarter_turns(toy_shard: Path, tmp_path: Path) -> None:
     config = RECIPES["fast"].train_config(toy_shard, tmp_path / "run")
     said: list[str] = []
-    assert adapt_to_task(config, Shard(toy_shard).task(), said.append) == (config, {}) and said == []
+    cup = replace(config, mirror=False)  # the recipe's mirror is for mirror-symmetric goals only
+    assert adapt_to_task(config, Shard(toy_shard).task(), said.append) == (cup, {}) and said == []
     fixed, adapted = adapt_to_task(config, yaw_task(), said.append)
     assert not fixed.rotate90 and set(adapted) == {"rotate90"} and len(said) == 1
-    off = RECIPES["fast"].train_config(toy_shard, tmp_path / "run", rotate90=False)
+    off = RECIPES["fast"].train_config(toy_shard, tmp_path / "run", rotate90=False, mirror=False)
     assert adapt_to_task(off, yaw_task(), said.append) == (off, {})  # nothing to adapt when it is off
 
 
 def test_from_recipe_names_only_train_config_fields(toy_shard: Path, tmp_path: Path) -> None:
     with pytest.raises(TrainerError, match="from_recipe names no TrainConfig field: fps"):
         TrainConfig(toy_shard, tmp_path, from_recipe=("fps",))
+
+
+def test_a_recipes_mirror_runs_only_where_the_goal_is_mirror_symmetric(toy_shard: Path, tmp_path: Path) -> None:
+    config = RECIPES["fast"].train_config(toy_shard, tmp_path / "run")
+    assert config.mirror and "mirror" in config.from_recipe
+    said: list[str] = []
+    mirrored, adapted = adapt_to_task(config, yaw_task(mirror=True), said.append)
+    assert mirrored.mirror and not mirrored.rotate90 and set(adapted) == {"rotate90"}  # the mug's recipe
+    plain, adapted = adapt_to_task(config, yaw_task(), said.append)
+    assert not plain.mirror and not plain.rotate90 and set(adapted) == {"rotate90"}
+    cup, adapted = adapt_to_task(config, Shard(toy_shard).task(), said.append)
+    assert not cup.mirror and cup.rotate90 and adapted == {}  # the cup trains as it always did
+    assert len(said) == 2  # the two rotate90 lines; a recipe's mirror needs no word where it does not apply
+
+
+def test_mirror_asked_for_on_a_task_without_goal_mirror_is_refused(
+    toy_shard: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with pytest.raises(TrainerError, match="mirror was asked for, but task cup's goal does not say"):
+        train(TrainConfig(toy_shard, tmp_path / "run", mirror=True, **TINY), say=lambda line: None)  # type: ignore[arg-type]
+    assert not (tmp_path / "run").exists()
+    code = main(["train", str(toy_shard), "--out", str(tmp_path / "run"), "--mirror"])
+    assert code == 2 and "train this shard without --mirror" in capsys.readouterr().err
+    assert not (tmp_path / "run").exists()
