@@ -221,11 +221,20 @@ def test_a_custom_workspace_is_used_and_recorded(tmp_path: Path) -> None:
         run_trial(config, _ConstantPolicy(), load_poses(None)[0], 0)
 
 
-def test_a_trial_that_fails_twice_in_a_worker_process_is_reported(policy_path: Path, tmp_path: Path) -> None:
+def test_a_trial_that_fails_twice_in_a_worker_process_is_reported(
+    policy_path: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     poses = tmp_path / "poses.json"
     poses.write_text('[{"name": "near", "offset": [0.03, 0.0, 0.0]}, {"name": "gone", "offset": [3.0, 0.0, 0.0]}]')
     out = tmp_path / "out"
     config = DeployConfig(policy_path, out, trials=1, poses=poses, timeout_s=0.5, camera_size=64, workers=2)
+    # Deploy solves every start first and refuses this one before anything runs:
+    refused = r"^start pose gone, trial 0 \(deploy seed 0\): no joint solution .* nothing was run"
+    with pytest.raises(LabError, match=refused):
+        deploy(config)
+    assert not out.exists()
+    # A trial that fails in its worker all the same (here: past that check) is reported with its error.
+    monkeypatch.setattr(importlib.import_module("demotape.lab.deploy"), "unreachable_starts", lambda *args: [])
     with pytest.raises(LabError, match="1 of 2 trials failed twice; deploy/gone/0: LabError: start pose gone"):
         deploy(config)
     assert not (out / "report.json").exists()

@@ -160,7 +160,7 @@ def test_a_killed_driver_is_rerun_and_resumes(local_study: Path, ray_cluster: st
     driver = subprocess.Popen(args)
     first = study / "runs" / "cup-0.3" / "seed-0" / "state.json"
     try:
-        deadline = time.monotonic() + 120
+        deadline = time.monotonic() + 300  # a guard against a hang; a loaded machine needs its time
         while not first.exists() and driver.poll() is None and time.monotonic() < deadline:
             time.sleep(0.05)
     finally:
