@@ -391,13 +391,14 @@ class _ThreadBatches:
         out = np.empty((len(indices), size, size, 3), dtype=np.uint8)
         parts = np.array_split(np.arange(len(indices)), self._threads)
         turns = self.dataset._quarter_turns(indices)
+        flips = self.dataset._flips(indices)
 
         def work(part: npt.NDArray[np.int64]) -> None:
             for k in part:
-                self.dataset._decode_into(int(indices[k]), out[k], int(turns[k]))
+                self.dataset._decode_into(int(indices[k]), out[k], int(turns[k]), bool(flips[k]))
 
         list(self._pool.map(work, parts))
-        targets = torch.from_numpy(self.dataset.targets(indices, turns))
+        targets = torch.from_numpy(self.dataset.targets(indices, turns, flips))
         return torch.from_numpy(out).permute(0, 3, 1, 2), targets
 
     def __iter__(self) -> Iterator[tuple[Any, Any]]:
