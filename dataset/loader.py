@@ -269,13 +269,10 @@ class ShardDataset:
     ) -> npt.NDArray[np.float32]:
         """The normalised twists of rows `indices`, mirrored where `flips` and then turned by `quarter_turns`,
         as their images are."""
-        mirrored = flips is not None and bool(flips.any())
-        if not quarter_turns.any() and not mirrored:
+        flips = np.zeros(len(indices), dtype=bool) if flips is None else flips
+        if not quarter_turns.any() and not flips.any():
             return self._targets[indices]
-        physical = self.twists[indices]
-        if flips is not None and mirrored:
-            physical = mirror_twist(physical, flips)
-        physical = rotate_twist(physical, quarter_turns)
+        physical = rotate_twist(mirror_twist(self.twists[indices], flips), quarter_turns)
         return ((physical - self.twist_mean) / self.twist_std).astype(np.float32)
 
     def __getitem__(self, index: int) -> tuple[Any, Any]:

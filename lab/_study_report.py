@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import json
 import os
+from pathlib import Path
 from typing import Any
 
 from demotape._io import write_text_atomic
+from demotape.trainer import Recipe
+from demotape.trainer._adapt import adapt_to_task
 
 from ._dagger_report import dagger_lines, plot_dagger
 from .config import ExperimentConfig
@@ -53,20 +56,18 @@ def stage_table(times: dict[str, float]) -> list[str]:
     return lines
 
 
-def _rotate90(config: ExperimentConfig, asked: bool, mirror: bool = False) -> str:
-    """The recipe's spatial augmentations as trained: the trainer turns the quarter turn off on a task whose goal
-    fixes the yaw and the mirror off on one whose goal is not mirror-symmetric (trainer/_adapt.py); the header
-    says what was trained rather than name the recipe's settings."""
+def _spatial_augmentations(config: ExperimentConfig, recipe: Recipe) -> str:
+    """The recipe's spatial augmentations as the trainer runs them on the study's task (`adapt_to_task`: the
+    quarter turn off where the goal fixes the yaw, the mirror only where the goal is mirror-symmetric); the
+    header says what was trained rather than name the recipe's settings."""
     from demotape.robot import load_task
 
-    goal = load_task(config.task).goal
+    trained, _ = adapt_to_task(recipe.train_config(Path(), Path()), load_task(config.task), lambda line: None)
     out = ""
-    if asked:
-        if goal.yaw_matters:
-            out = ", no quarter-turn augmentation (the recipe's, off: the task's goal fixes the yaw)"
-        else:
-            out = ", quarter-turn augmentation"
-    if mirror and goal.mirror:
+    if recipe.rotate90:
+        turns = "quarter-turn augmentation"
+        out = f", {turns}" if trained.rotate90 else f", no {turns} (the recipe's, off: the task's goal fixes the yaw)"
+    if trained.mirror:
         out += ", mirror augmentation (the task's goal is mirror-symmetric)"
     return out
 
@@ -108,7 +109,7 @@ def write_results(
         "",
         f"Scripted teacher in the MuJoCo sim (DART push {s.perturb:g} of full stick); {r.image_size} px, ResNet-18 "
         f"width {r.base_width}, output stride {r.output_stride}, {r.epochs} epochs, {r.precision}"
-        f"{_rotate90(config, r.rotate90, r.mirror)}; slices at {s.fps:g} images per second of "
+        f"{_spatial_augmentations(config, r)}; slices at {s.fps:g} images per second of "
         f"recorded time; each policy ({s.checkpoint} epoch's weights) deployed from 9 start poses x "
         f"{config.trials} trials. {len(seeds)} training seed{'s' if len(seeds) > 1 else ''} per shard "
         f"({', '.join(map(str, seeds))}); success is the mean over them, with the range.",
