@@ -17,6 +17,7 @@ from typing import Any
 
 from demotape._io import write_text_atomic
 from demotape.recorder import (
+    DEFAULT_JPEG_QUALITY,
     SESSION_METADATA,
     LoopConfig,
     LoopStats,
@@ -124,7 +125,7 @@ def run_robot_trial(
     )
     # A policy's first call is slow (allocation, thread pools); made now, it cannot trip the arm's watchdog.
     policy(robot.observe().image)
-    source = PolicySource(policy)
+    source = PolicySource(policy, jpeg_quality=DEFAULT_JPEG_QUALITY)  # the frames as recorded, as in training
     log = _LoggedRobot(robot)
 
     verdict: list[bool | None] = [None]
@@ -145,6 +146,7 @@ def run_robot_trial(
         topics.DEPLOY_TOPICS,
         {SESSION_METADATA: meta},
         LoopConfig(round(timeout_s * robot.rate_hz), max_image_age_s=config.max_image_age_s, intervention=True),
+        jpeg_quality=DEFAULT_JPEG_QUALITY,
         progress=progress,
         observer=observer,
         summary=outcome,

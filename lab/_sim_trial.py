@@ -20,6 +20,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from demotape.recorder import (
+    DEFAULT_JPEG_QUALITY,
     SESSION_METADATA,
     LoopConfig,
     LoopStats,
@@ -234,7 +235,8 @@ def run_trial(
             meta[SESSION_METADATA]["condition"] = json.dumps(condition.to_dict())
         shown = sim.scene  # a varied scene (a condition, a task with [variation]) is recorded on /scene
         cup = sim_cup(sim)
-        policy_source = PolicySource(policy)
+        # The policy sees each frame as recorded, at the quality the session records (as the trainer saw its demos).
+        policy_source = PolicySource(policy, jpeg_quality=DEFAULT_JPEG_QUALITY)
         operator = _operator(config, sim, workspace, goal, trial_seed, device)
         source = policy_source if operator is None else TakeoverSource(policy_source, operator)
         held = 0
@@ -282,6 +284,7 @@ def run_trial(
             meta,
             loop,
             attachments=[("world.xml", "application/xml", sim.mjcf.encode())],
+            jpeg_quality=DEFAULT_JPEG_QUALITY,
             cup=lambda: cup,
             until=at_goal_held,
             summary=outcome,

@@ -24,10 +24,11 @@ if TYPE_CHECKING:
         task_workspace,
     )
     from .tick import Tick, TickObserver, TickWriter
-    from .topics import SESSION_METADATA, SUMMARY_METADATA, TopicSpec
+    from .topics import DEFAULT_JPEG_QUALITY, SESSION_METADATA, SUMMARY_METADATA, TopicSpec
     from .writer import SessionWriter
 
 __all__ = [
+    "DEFAULT_JPEG_QUALITY",
     "FORMAT_VERSION",
     "LoopConfig",
     "LoopStats",

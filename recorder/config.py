@@ -12,6 +12,7 @@ from demotape.robot.config import TeacherConfig
 from demotape.robot.input_mapping import DEVICE_NAMES
 
 from .errors import RecorderError
+from .topics import DEFAULT_JPEG_QUALITY
 
 
 @dataclass(frozen=True)
@@ -37,7 +38,7 @@ class RecordConfig:
     minutes: float = 2.0
     seed: int = 0
     camera_size: int = 224
-    jpeg_quality: int = 90
+    jpeg_quality: int = DEFAULT_JPEG_QUALITY
     realtime: bool = False
     workspace: Path | None = None
     compression: Literal["zstd", "lz4", "none"] = "zstd"
@@ -92,7 +93,7 @@ class TeleopConfig:
     minutes: float | None = None
     realtime: bool = True
     camera_size: int = 224
-    jpeg_quality: int = 90
+    jpeg_quality: int = DEFAULT_JPEG_QUALITY
     workspace: Path | None = None
     task: str = "cup"
 

@@ -20,7 +20,7 @@ from demotape.robot import Command, CommandSource, Event, Observation, Robot, Tw
 
 from .errors import RecorderError
 from .tick import Tick, TickObserver, TickWriter
-from .topics import IMAGE, SUMMARY_METADATA, TopicSpec
+from .topics import DEFAULT_JPEG_QUALITY, IMAGE, SUMMARY_METADATA, TopicSpec
 from .writer import SessionWriter
 
 
@@ -202,7 +202,7 @@ def run_session(
     *,
     attachments: Iterable[tuple[str, str, bytes]] = (),
     compression: Literal["zstd", "lz4", "none"] = "zstd",
-    jpeg_quality: int = 90,
+    jpeg_quality: int = DEFAULT_JPEG_QUALITY,
     observer: TickObserver | None = None,
     cup: Callable[[], tuple[float, ...]] | None = None,
     until: Callable[[Observation, Command], bool] | None = None,

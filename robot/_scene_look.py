@@ -18,6 +18,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from .camera import jpeg_roundtrip
 from .scene import MAX_LIGHT_SCALE, NEUTRAL_K, TEXTURES, Scene
 from .task_spec import Task
 
@@ -209,8 +210,5 @@ class SceneLook:
             x += self._rng.normal(0.0, fx.noise_sigma * 255.0, x.shape).astype(np.float32)
         out = np.clip(np.rint(x), 0, 255).astype(np.uint8)
         if fx.jpeg_quality is not None:
-            _, jpeg = cv2.imencode(
-                ".jpg", cv2.cvtColor(out, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, fx.jpeg_quality]
-            )
-            out = np.asarray(cv2.cvtColor(np.asarray(cv2.imdecode(jpeg, cv2.IMREAD_COLOR)), cv2.COLOR_BGR2RGB))
+            out = jpeg_roundtrip(out, fx.jpeg_quality)
         return out

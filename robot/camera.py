@@ -88,6 +88,15 @@ class Frame(NamedTuple):
     jpeg: bytes | None
 
 
+def jpeg_roundtrip(rgb: npt.NDArray[np.uint8], quality: int) -> npt.NDArray[np.uint8]:
+    """An HxWx3 uint8 RGB image as it reads back after JPEG encoding at `quality` (1-100): the bytes the
+    recorder writes for it (the same encoder, the same call), decoded."""
+    ok, jpeg = cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, quality])
+    if not ok:
+        raise RobotError("JPEG encoding failed")
+    return np.asarray(cv2.cvtColor(np.asarray(cv2.imdecode(jpeg, cv2.IMREAD_COLOR)), cv2.COLOR_BGR2RGB))
+
+
 def _fourcc_code(text: str) -> int:
     """cv2.VideoWriter_fourcc: four characters packed little-endian."""
     return sum(ord(ch) << (8 * i) for i, ch in enumerate(text))

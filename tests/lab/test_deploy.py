@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+import cv2
 import numpy as np
 import pytest
 from mcap.reader import make_reader
@@ -153,6 +154,37 @@ def test_a_non_finite_policy_output_is_applied_as_zero_twist(tmp_path: Path) -> 
     np.testing.assert_allclose(np.array(joints), np.array(joints[:1]).repeat(len(joints), axis=0), atol=1e-12)
     info = inspect_mcap(result.path)
     assert info["topics"]["/policy/twist"]["count"] == result.steps
+
+
+class _SeeingPolicy:
+    """Keeps every image it is shown; holds still."""
+
+    def __init__(self) -> None:
+        self.meta: dict[str, Any] = {}
+        self.seen: list[np.ndarray] = []
+
+    def __call__(self, image: np.ndarray) -> np.ndarray:
+        self.seen.append(image.copy())
+        return np.zeros(6)
+
+
+def test_the_policy_sees_each_frame_exactly_as_the_session_records_it(tmp_path: Path) -> None:
+    # The trainer learns from the recorded JPEG; a policy shown the raw render instead sees images it never
+    # trained on. Decoded here by cv2 on its own, the recorded frames are the policy's inputs to the byte.
+    config = DeployConfig(tmp_path / "unused.pt", tmp_path, timeout_s=0.5, camera_size=64)
+    policy = _SeeingPolicy()
+    result = run_trial(config, policy, load_poses(None)[0], 0)
+    with open(result.path, "rb") as f:
+        recorded = [
+            cv2.cvtColor(cv2.imdecode(np.frombuffer(m.data, np.uint8), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+            for m in (
+                deserialize(msg.data, "sensor_msgs/msg/CompressedImage")
+                for _, _, msg in make_reader(f).iter_messages(topics=["/camera/image/compressed"])
+            )
+        ]
+    assert len(recorded) == len(policy.seen) == result.steps
+    for shown, stored in zip(policy.seen, recorded, strict=True):
+        np.testing.assert_array_equal(shown, stored)
 
 
 def test_bad_pose_files_are_clear(tmp_path: Path) -> None:
