@@ -69,7 +69,17 @@ def _spatial_augmentations(config: ExperimentConfig, recipe: Recipe) -> str:
         out = f", {turns}" if trained.rotate90 else f", no {turns} (the recipe's, off: the task's goal fixes the yaw)"
     if trained.mirror:
         out += ", mirror augmentation (the task's goal is mirror-symmetric)"
+    if trained.augment:
+        out += ", photometric augmentation"
     return out
+
+
+def _changed(config: ExperimentConfig) -> str:
+    """The header's note of the preset fields the study changed (`--set`), or nothing."""
+    if not config.overrides:
+        return ""
+    pairs = ", ".join(f"{k}={str(v).lower() if isinstance(v, bool) else v}" for k, v in config.overrides.items())
+    return f" Changed from the {config.preset} preset: {pairs}."
 
 
 def write_results(
@@ -112,7 +122,7 @@ def write_results(
         f"{_spatial_augmentations(config, r)}; slices at {s.fps:g} images per second of "
         f"recorded time; each policy ({s.checkpoint} epoch's weights) deployed from 9 start poses x "
         f"{config.trials} trials. {len(seeds)} training seed{'s' if len(seeds) > 1 else ''} per shard "
-        f"({', '.join(map(str, seeds))}); success is the mean over them, with the range.",
+        f"({', '.join(map(str, seeds))}); success is the mean over them, with the range.{_changed(config)}",
         "",
         "| training set | demo time (min) | images | paper images | success, default poses | per seed | "
         "success, held-out poses | per seed | paper success |",

@@ -11,6 +11,7 @@ from typing import Any
 from demotape.robot.config import BACKENDS
 from demotape.trainer.config import CHECKPOINTS, TrainConfig
 from demotape.trainer.recipes import RECIPE_FIELDS, RECIPES, Recipe
+from demotape.trainer.errors import TrainerError
 
 from .errors import LabError
 from .tasks import ExecutorConfig
@@ -173,6 +174,35 @@ PRESETS = {
 }
 
 
+def parse_overrides(text: str) -> dict[str, Any]:
+    """`augment=true,epochs=30` -> {"augment": True, "epochs": 30}: preset fields (a recipe's or the study's,
+    `Preset.with_changes`), each value read as its field's type (true/false for a switch).
+
+    Raises:
+        LabError: not FIELD=VALUE pairs, an unknown field, or a value its field's type does not read.
+    """
+    example = PRESETS["fast"].to_dict()
+    out: dict[str, Any] = {}
+    for part in (p.strip() for p in text.split(",")):
+        name, sep, raw = part.partition("=")
+        name, raw = name.strip(), raw.strip()
+        if not sep or not name or not raw:
+            raise LabError(f"expected FIELD=VALUE pairs like augment=true,epochs=30, got {text!r}")
+        if name not in example:
+            raise LabError(f"unknown preset field {name!r}; the fields are {', '.join(example)}")
+        kind = type(example[name])
+        if kind is bool:
+            if raw.lower() not in ("true", "false"):
+                raise LabError(f"{name} is a switch: true or false, got {raw!r}")
+            out[name] = raw.lower() == "true"
+            continue
+        try:
+            out[name] = kind(raw)
+        except ValueError:
+            raise LabError(f"{name} takes a number ({kind.__name__}), got {raw!r}") from None
+    return out
+
+
 @dataclass(frozen=True)
 class ExperimentConfig:
     """Settings of `demotape experiment`.
@@ -194,7 +224,8 @@ class ExperimentConfig:
             condition with the whole pose set ("default" or "holdout" of the task's built-in condition file, one
             condition of it by name, or a condition TOML file: its default set; docs/lab.md, "Conditions");
             results.md has a table per set (empty: none).
-        overrides: Preset fields to change.
+        overrides: preset fields to change, a recipe's or the study's (`Preset.with_changes`; on the
+            command line `--set augment=true,epochs=30`): how a study measures one lever against its preset.
         dagger: HG-DAgger rounds after each shard's first training (0: none; player/_dagger.py).
         dagger_trials: collection trials per round (one per start pose drawn like the demos').
         dagger_minutes: the shards DAgger starts from (empty: all).
@@ -232,6 +263,10 @@ class ExperimentConfig:
             raise LabError(f"ExperimentConfig.dagger_minutes {self.dagger_minutes} must be among {self.minutes}")
         if isinstance(self.conditions, str):
             raise LabError(f"ExperimentConfig.conditions must be a tuple of sets or files, got {self.conditions!r}")
+        try:  # an unknown preset field or a bad value in `overrides` is refused here, before anything runs
+            self.settings().train_config(self.out_dir, self.out_dir)
+        except TrainerError as err:
+            raise LabError(f"ExperimentConfig.overrides {self.overrides}: {err}") from None
         names = [condition_set_name(ref) for ref in self.conditions]
         if len(set(names)) < len(names) or not all(names):
             raise LabError(

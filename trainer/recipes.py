@@ -29,6 +29,7 @@ class Recipe:
         target_scale: "axis" or "group" target normalisation.
         rotate90: the quarter-turn augmentation (turned off on a task whose goal fixes the yaw).
         mirror: the mirror augmentation (turned off on a task whose goal does not say it is mirror-symmetric).
+        augment: the photometric augmentation (brightness, contrast, saturation, pixel noise).
     """
 
     image_size: int
@@ -41,6 +42,7 @@ class Recipe:
     target_scale: str = "axis"
     rotate90: bool = False
     mirror: bool = False
+    augment: bool = False
 
     def settings(self) -> dict[str, Any]:
         """The TrainConfig fields this recipe sets, images cached (every epoch after the first skips the decode)."""

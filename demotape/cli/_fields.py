@@ -149,7 +149,7 @@ def add_flags(parser: argparse.ArgumentParser, cls: type, flags: Sequence[Flag])
         choices = flag.choices if flag.choices is not None else choices
         default = _default(field)
         text = (flag.help or docs.get(flag.field, "")).rstrip(".")
-        if not (default is MISSING or default is None or default is False or default in ("", ())):
+        if not (default is MISSING or default is None or default is False or default in ("", (), {})):
             text += f" (default: {_shown(default)})"
         kwargs: dict[str, Any] = {"help": text.replace("%", "%%")}
         option = flag.option()

@@ -6,12 +6,28 @@ import argparse
 import sys
 from typing import Any
 
-from demotape.lab.config import PRESETS, TAKEOVERS, DeployConfig, ExperimentConfig, QuickstartConfig
+from demotape.lab.config import (
+    PRESETS,
+    TAKEOVERS,
+    DeployConfig,
+    ExperimentConfig,
+    QuickstartConfig,
+    parse_overrides,
+)
+from demotape.lab.errors import LabError
 from demotape.lab.tasks import EXECUTORS, ExecutorConfig
 
 from ._fields import Flag, add_flags, positive_float, values
 from .recorder import add_view_mode_arguments, live_view
 from .robot import ROBOT_FLAGS, WORKSPACE
+
+
+def _overrides(text: str) -> dict[str, Any]:
+    """`--set FIELD=VALUE,...` (lab.config.parse_overrides), its refusals as argparse's one-line usage errors."""
+    try:
+        return parse_overrides(text)
+    except LabError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
 
 
 def _trials(text: str) -> tuple[int | None, int]:
@@ -69,6 +85,14 @@ EXPERIMENT = (
     Flag("holdout_poses", metavar="SET|FILE", convert=lambda v: None if v == "none" else v),
     Flag("holdout_minutes", metavar="M,M,..."),
     Flag("conditions", metavar="SET|FILE,..."),
+    Flag(
+        "overrides",
+        "--set",
+        parse=_overrides,
+        metavar="FIELD=VALUE,...",
+        help="preset fields to change, the recipe's (augment, epochs, image_size, mirror, ...) or the study's "
+        "(fps, perturb, checkpoint): one lever measured against the preset; results.md names them",
+    ),
     Flag("seed"),
     Flag("seeds", metavar="N"),
     Flag("dagger", metavar="N"),

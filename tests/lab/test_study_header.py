@@ -1,4 +1,5 @@
-"""The study header names the spatial augmentations as the trainer ran them on the study's task."""
+"""The study header names the augmentations as the trainer ran them on the study's task, and the levers a study
+changed from its preset (`--set`)."""
 
 from __future__ import annotations
 
@@ -6,8 +7,9 @@ from pathlib import Path
 
 import pytest
 
-from demotape.lab._study_report import _spatial_augmentations
-from demotape.lab.config import ExperimentConfig
+from demotape.lab import LabError
+from demotape.lab._study_report import _changed, _spatial_augmentations
+from demotape.lab.config import ExperimentConfig, parse_overrides
 from demotape.trainer import RECIPES
 
 OFF = ", no quarter-turn augmentation (the recipe's, off: the task's goal fixes the yaw)"
@@ -24,3 +26,36 @@ OFF = ", no quarter-turn augmentation (the recipe's, off: the task's goal fixes 
 )
 def test_the_header_says_what_trained(task: str, recipe: str, said: str, tmp_path: Path) -> None:
     assert _spatial_augmentations(ExperimentConfig(tmp_path, task=task), RECIPES[recipe]) == said
+
+
+def test_a_lever_set_on_the_command_line_reaches_the_recipe_and_the_header(tmp_path: Path) -> None:
+    changes = parse_overrides("augment=true, epochs=30,perturb=0.2")
+    assert changes == {"augment": True, "epochs": 30, "perturb": 0.2}
+    config = ExperimentConfig(tmp_path, overrides=changes)
+    s = config.settings()
+    assert s.recipe.augment and s.recipe.epochs == 30 and s.perturb == 0.2
+    assert s.train_config(tmp_path, tmp_path).augment
+    assert _spatial_augmentations(config, s.recipe) == ", quarter-turn augmentation, photometric augmentation"
+    assert _changed(config) == " Changed from the fast preset: augment=true, epochs=30, perturb=0.2."
+    assert _changed(ExperimentConfig(tmp_path)) == ""
+
+
+@pytest.mark.parametrize(
+    ("text", "said"),
+    [
+        ("augment", "FIELD=VALUE"),
+        ("augmnt=true", "unknown preset field 'augmnt'"),
+        ("augment=yes", "augment is a switch: true or false"),
+        ("epochs=many", r"epochs takes a number \(int\)"),
+    ],
+)
+def test_a_bad_lever_is_one_line(text: str, said: str) -> None:
+    with pytest.raises(LabError, match=said):
+        parse_overrides(text)
+
+
+def test_an_unknown_override_is_refused_before_anything_runs(tmp_path: Path) -> None:
+    with pytest.raises(LabError, match="unknown preset field"):
+        ExperimentConfig(tmp_path, overrides={"augmnt": True})
+    with pytest.raises(LabError, match="precision must be one of"):
+        ExperimentConfig(tmp_path, overrides={"precision": "fp33"})
