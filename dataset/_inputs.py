@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import json
 from collections import defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -61,6 +62,8 @@ class InputData:
         edits: a demotape session's demo edits (its sidecar), None when it has none.
         task: the task the input is of: a session's `task_spec`; the cup task for sessions without one and
             for inputs without demotape metadata.
+        scene_stamps, scenes: a varied session's `/scene` messages (the scene in force from each stamp on,
+            `robot.Scene.to_dict()`); empty for every other input.
     """
 
     path: Path
@@ -86,6 +89,13 @@ class InputData:
     corrections: npt.NDArray[np.bool_] | None = None
     edits: EditLog | None = None
     task: Task = field(default_factory=legacy_task)
+    scene_stamps: npt.NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    scenes: list[dict[str, Any]] = field(default_factory=list)
+
+    def scene_at(self, stamp: int) -> dict[str, Any] | None:
+        """The scene in force at `stamp` (the latest `/scene` at or before it), or None."""
+        k = int(np.searchsorted(self.scene_stamps, stamp, side="right")) - 1
+        return self.scenes[k] if k >= 0 else None
 
     def is_correction(self, index: npt.NDArray[np.int64]) -> npt.NDArray[np.bool_]:
         """Whether each of these images is a correction: every demo frame of a deploy session, else as flagged."""
@@ -123,7 +133,7 @@ def _collect_mcap(path: Path) -> _Raw:
     msgtypes: dict[str, str] = {}
     payloads: dict[str, list[tuple[int, bytes]]] = defaultdict(list)
     for msg in stream:
-        if msg.schema in _USABLE and msg.encoding == "cdr":
+        if (msg.schema in _USABLE or msg.topic == session_topics.SCENE.name) and msg.encoding == "cdr":
             msgtypes[msg.topic] = msg.schema
             payloads[msg.topic].append((msg.log_time, msg.data))
     kind = "demotape" if SESSION_METADATA in stream.metadata else "ros2-mcap"
@@ -277,6 +287,27 @@ def _decode_poses(raw: _Raw, topic: str | None, warnings: list[str]) -> tuple[An
     return np.asarray(stamps, dtype=np.int64)[order], np.asarray(values, dtype=np.float64).reshape(-1, 7)[order]
 
 
+def _decode_scenes(raw: _Raw, warnings: list[str]) -> tuple[npt.NDArray[np.int64], list[dict[str, Any]]]:
+    """A session's `/scene` messages in stamp order: (stamps, scenes); one that is not a JSON object is skipped."""
+    topic = session_topics.SCENE.name
+    if topic not in raw.msgtypes:
+        return np.zeros(0, dtype=np.int64), []
+    pairs, bad = [], 0
+    for t, msg in _decoded(raw, topic, session_topics.SCENE.msgtype, warnings):
+        try:
+            scene = json.loads(msg.data)
+        except ValueError:
+            scene = None
+        if isinstance(scene, dict):
+            pairs.append((t, scene))
+        else:
+            bad += 1
+    if bad:
+        warnings.append(f"{bad} {topic} messages are not JSON objects; skipped")
+    pairs.sort(key=lambda p: p[0])
+    return np.array([t for t, _ in pairs], dtype=np.int64), [sc for _, sc in pairs]
+
+
 def _edits(path: Path, session_id: str | None, button_on: Any, warnings: list[str]) -> EditLog | None:
     """A demotape session's edits (None without any); warns about demos they name that the file lacks."""
     if not session_id:
@@ -333,6 +364,7 @@ def read_input(path: Path, image_topic: str | None = None, twist_topic: str | No
         pairs = sorted((t, bool(msg.data)) for t, msg in _decoded(raw, button, BOOL, warnings))
         button_stamps = np.array([t for t, _ in pairs], dtype=np.int64)
         button_on = np.array([v for _, v in pairs], dtype=bool)
+    scene_stamps, scenes = _decode_scenes(raw, warnings) if demotape else (np.zeros(0, dtype=np.int64), [])
     session = raw.metadata.get(SESSION_METADATA, {})
     edits = _edits(path, session.get("session_id") if demotape else None, button_on, warnings)
     all_last = [max(t for t, _ in v) for v in raw.payloads.values() if v]
@@ -359,4 +391,6 @@ def read_input(path: Path, image_topic: str | None = None, twist_topic: str | No
         session_kind=session.get("kind", ""),
         edits=edits,
         task=task,
+        scene_stamps=scene_stamps,
+        scenes=scenes,
     )

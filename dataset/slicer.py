@@ -283,7 +283,23 @@ def _shard(
         },
         "sources": [_source_entry(d, frames, rows, s) for s, d in enumerate(inputs)],
     }
+    if any(d.scenes for d in inputs):  # left out otherwise: a shard of unvaried sessions reads as before
+        manifest["scenes"] = _demo_scenes(inputs, frames, rows)
     return table, manifest
+
+
+def _demo_scenes(inputs: list[InputData], frames: _Frames, rows: np.ndarray) -> list[dict[str, Any]]:
+    """The scene each of the shard's demos showed (the teacher draws one per reposition, between demos): the
+    one in force at the demo's first frame in the shard, in row order; None for an input without /scene."""
+    out: list[dict[str, Any]] = []
+    seen: set[tuple[int, int]] = set()
+    for s, j, k in zip(frames.source[rows], frames.index[rows], frames.demo[rows], strict=True):
+        if (int(s), int(k)) in seen:
+            continue
+        seen.add((int(s), int(k)))
+        d = inputs[int(s)]
+        out.append({"session_id": d.session_id, "demo_index": int(k), "scene": d.scene_at(int(d.image_stamps[j]))})
+    return out
 
 
 def _image_size(jpeg: bytes | None) -> dict[str, int | None]:

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
+from demotape.dataset import Shard, SliceConfig, slice_sessions
 from demotape.recorder import RecordConfig, record_session
 from demotape.robot import (
     CameraFx,
@@ -295,3 +296,15 @@ def test_a_varied_session_records_its_variation_and_every_scene_it_showed(tmp_pa
     assert scenes[0][0] == first and len(scenes) >= result.demos
     shown = [scene_from_dict(json.loads(s.data)) for _, s in scenes]
     assert len({repr(s) for s in shown}) == len(shown)
+
+    # Its shard knows what each demo saw: the scene in force at the demo's first frame, read here on its own.
+    shard = slice_sessions(SliceConfig((result.path,), tmp_path / "shards", (1.0,), fps=30.0))[0]
+    manifest = json.loads((shard.path / "manifest.json").read_text())
+    rows = Shard(shard.path).table(["stamp_ns", "demo_index"]).to_pydict()
+    firsts = {k: min(t for t, j in zip(rows["stamp_ns"], rows["demo_index"], strict=True) if j == k) for k in set(rows["demo_index"])}
+    expected = [
+        {"session_id": meta["session_id"], "demo_index": k, "scene": json.loads(max((t, s) for t, s in scenes if t <= firsts[k])[1].data)}
+        for k in sorted(firsts)
+    ]
+    assert manifest["scenes"] == expected and len(expected) >= 2
+    assert len({json.dumps(e["scene"], sort_keys=True) for e in expected}) == len(expected)  # one scene per demo
