@@ -4,7 +4,8 @@ A deploy run: every trial's flange path in one 3-D scene, green for a success an
 moving marker per trial on the `trial_time` timeline (seconds since the trial's start), the task's objects
 (from the trials' `task_spec`; the cup for sessions without one) and the goal region (the standoff range along
 the goal's view, as wide as its offset tolerance), each trial's offset from the goal's line of sight over trial
-time, and a table of the trials, failures first. A study: its success-vs-minutes plot and results.md, and per
+time, and a table of the trials, failures first; under conditions (`deploy --conditions`), the camera's first
+frame of each condition beside them, which shows a person what each condition looked like. A study: its success-vs-minutes plot and results.md, and per
 shard (a tab each) its trials from every seed in the same way.
 """
 
@@ -30,8 +31,8 @@ OUTCOME_COLOURS = {True: (44, 160, 44), False: (214, 39, 40)}
 
 class Trial(NamedTuple):
     """One trial of a deploy report with its flange path (stamps [ns], positions N x 3 [m], base frame), its
-    session's task and where its target stood (the first /world/cup_pose: base centre [m], yaw [rad]; None
-    where the session has none)."""
+    session's task, where its target stood (the first /world/cup_pose: base centre [m], yaw [rad]; None
+    where the session has none) and its session file as found."""
 
     label: str
     row: dict[str, Any]
@@ -39,6 +40,7 @@ class Trial(NamedTuple):
     positions: npt.NDArray[np.float64]
     task: Task | None = None
     target: tuple[npt.NDArray[np.float64], float] | None = None
+    path: Path | None = None
 
 
 def _read_json(path: Path) -> dict[str, Any]:
@@ -103,7 +105,7 @@ def load_trials(folder: Path) -> tuple[dict[str, Any], list[Trial]]:
         label = f"{row['pose']}-{row['trial']}"
         if row.get("condition"):  # deploy --conditions: the same pose and trial under each condition
             label = f"{row['condition']}/{label}"
-        trials.append(Trial(label, row, stamps, positions, task, target))
+        trials.append(Trial(label, row, stamps, positions, task, target, path))
     return report, trials
 
 
@@ -233,6 +235,50 @@ def log_trials(rr: Any, rec: Any, root: str, trials: list[Trial], scene: Scene) 
         )
 
 
+def _first_frame(path: Path) -> bytes | None:
+    """A session's first camera frame, its JPEG bytes as recorded (None where it has none)."""
+    from demotape.recorder import McapStream, RecorderError, topics
+    from demotape.recorder.ros2 import deserialize
+
+    try:
+        for m in McapStream(path, topics={topics.IMAGE.name}):
+            if m.encoding == "cdr" and m.schema == topics.IMAGE.msgtype:
+                return bytes(deserialize(m.data, m.schema).data)
+    except RecorderError as err:
+        raise LabError(str(err)) from err
+    return None
+
+
+def _log_condition_frames(rr: Any, rec: Any, root: str, report: dict[str, Any], trials: list[Trial]) -> None:
+    """The first frame of each condition's first trial, at ROOT/conditions/NAME."""
+    for c in report.get("conditions", []):
+        first = next((t for t in trials if t.row.get("condition") == c["condition"]), None)
+        jpeg = None if first is None or first.path is None else _first_frame(first.path)
+        if jpeg is not None:
+            image = rr.EncodedImage(contents=jpeg, media_type="image/jpeg")
+            rec.log(f"{root}/conditions/{c['condition']}", image, static=True)
+
+
+def _deploy_views(root: str, title: str, report: dict[str, Any]) -> Any:
+    """The trials' views; under conditions, above a grid of each condition's first frame (named by what it
+    changes)."""
+    import rerun.blueprint as rrb
+
+    trials = _trials_views(root, title)
+    if not report.get("conditions"):
+        return trials
+    frames = rrb.Grid(
+        *(
+            rrb.Spatial2DView(
+                name=f"{c['condition']}: {c.get('description', '')}", origin=f"{root}/conditions/{c['condition']}"
+            )
+            for c in report["conditions"]
+        ),
+        name="the camera's first frame under each condition",
+    )
+    return rrb.Vertical(trials, frames, row_shares=[3, 2])
+
+
 def _trials_views(root: str, title: str) -> Any:
     import rerun.blueprint as rrb
 
@@ -277,6 +323,7 @@ def _log_deploy(rec: Any, folder: Path) -> None:
     poses = config.get("poses") or "default"
     table = trials_table(trials, f"deploy run {folder.name}: policy {policy}, poses {poses}")
     rec.log("deploy/table", rr.TextDocument(table, media_type=rr.MediaType.MARKDOWN), static=True)
+    _log_condition_frames(rr, rec, "deploy", report, trials)
 
 
 def _study_trials(folder: Path, row: dict[str, Any]) -> tuple[dict[str, Any] | None, list[Trial]]:
@@ -340,7 +387,7 @@ def view_dir(folder: Path, out: Path | None, spawn: bool, serve: bool) -> Path |
     """
     if (folder / "report.json").is_file():
         kind = "deploy"
-        bp = _blueprint(_trials_views("deploy", folder.name))
+        bp = _blueprint(_deploy_views("deploy", folder.name, _read_json(folder / "report.json")))
 
         def fill() -> None:
             _log_deploy(rec, folder)

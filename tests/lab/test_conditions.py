@@ -8,11 +8,14 @@ from pathlib import Path
 
 import pytest
 from mcap.reader import make_reader
+from rerun.chunk import RrdReader
 
-from demotape.lab import DeployConfig, LabError, deploy
+from demotape.lab import DeployConfig, LabError, deploy, view
 from demotape.lab.conditions import builtin_file, load_conditions, read_conditions
 from demotape.recorder.ros2 import deserialize
 from demotape.robot import load_task, scene_from_dict
+from tests._rrd import components
+from tests._rrd import verify as verify_rrd
 
 POSES = """
 [[pose]]
@@ -95,6 +98,24 @@ def test_deploy_runs_the_poses_under_each_condition_and_reports_each(policy_path
         assert len(shown.distractors) == (trial["condition"] == "busy")
         starts.setdefault(trial["trial"], set()).add(bytes(first[12:]))  # past the header's stamp
     assert all(len(s) == 1 for s in starts.values())  # a trial starts where it does under every condition
+
+    # Its view shows the camera's first frame under each condition, as recorded, in a view named by it.
+    out = view(tmp_path / "out", save=tmp_path / "view.rrd")
+    assert out is not None
+    verify_rrd(out)
+    for c in report["conditions"]:
+        (trial, *_) = [t for t in report["trials"] if t["condition"] == c["condition"]]
+        with open(trial["path"], "rb") as f:
+            (_, _, m), *_ = make_reader(f).iter_messages(topics=["/camera/image/compressed"])
+        blob = components(out, f"/deploy/conditions/{c['condition']}")["EncodedImage:blob"]
+        assert bytes(blob[0][0]) == bytes(deserialize(m.data, "sensor_msgs/msg/CompressedImage").data)
+    (bp,) = RrdReader(out).blueprints()
+    names = set()
+    for chunk in RrdReader(out).stream(store=bp).to_chunks():
+        batch = chunk.to_record_batch()
+        if "ViewBlueprint:display_name" in batch.schema.names:
+            names |= {v for row in batch.column("ViewBlueprint:display_name").to_pylist() for v in (row or [])}
+    assert {"dim: the lights at 40%"} <= names
 
 
 def test_deploy_without_conditions_reports_and_records_what_it_did_before(policy_path: Path, tmp_path: Path) -> None:
