@@ -61,8 +61,9 @@ def _summary(rs: list[TrialResult]) -> dict[str, Any]:
 
 def _trial(r: TrialResult) -> dict[str, Any]:
     d = {**r._asdict(), "path": str(r.path)}
-    if d["condition"] is None:  # left out: a deployment without conditions reports what it did before them
-        del d["condition"]
+    for key in ("condition", "final_yaw_deg"):  # left out where None: such reports read as before them
+        if d[key] is None:
+            del d[key]
     return d
 
 

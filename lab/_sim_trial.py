@@ -76,6 +76,7 @@ class TrialResult(NamedTuple):
     takeovers: int = 0
     takeover_s: float = 0.0
     condition: str | None = None  # the deployment condition's name (deploy --conditions), or None
+    final_yaw_deg: float | None = None  # the camera x axis's angle from the goal's, where the goal fixes the yaw
 
 
 def _start_pose(sim: SimRobot, goal: GoalSpec, pose: dict[str, Any], jitter: np.ndarray) -> tuple[Any, Any]:
@@ -311,4 +312,5 @@ def run_trial(
         stats.takeovers,
         stats.takeover_ticks / sim.rate_hz,
         None if condition is None else condition.name,
+        final.yaw_deg if goal.yaw_matters else None,
     )

@@ -187,6 +187,19 @@ def test_the_policy_sees_each_frame_exactly_as_the_session_records_it(tmp_path: 
         np.testing.assert_array_equal(shown, stored)
 
 
+def test_a_trial_reports_its_final_yaw_where_the_goal_fixes_it(tmp_path: Path) -> None:
+    from demotape.lab._deploy_report import _trial
+
+    mug = DeployConfig(tmp_path / "unused.pt", tmp_path, timeout_s=0.3, camera_size=32, task="mug", force_task=True)
+    result = run_trial(mug, _SeeingPolicy(), load_poses(None, load_task("mug"))[0], 0)
+    outcome = json.loads(inspect_mcap(result.path)["metadata"]["demotape.summary"]["outcome"])
+    assert result.final_yaw_deg is not None and result.final_yaw_deg == outcome["final_yaw_deg"] > 0
+    assert _trial(result)["final_yaw_deg"] == result.final_yaw_deg
+    cup = DeployConfig(tmp_path / "unused.pt", tmp_path, timeout_s=0.3, camera_size=32)
+    plain = run_trial(cup, _SeeingPolicy(), load_poses(None)[0], 0)
+    assert plain.final_yaw_deg is None and "final_yaw_deg" not in _trial(plain)  # such reports read as before
+
+
 def test_bad_pose_files_are_clear(tmp_path: Path) -> None:
     bad = tmp_path / "p.toml"
     bad.write_text("[[pose]]\nname = 'x'\n")
