@@ -5,8 +5,8 @@ moving marker per trial on the `trial_time` timeline (seconds since the trial's 
 (from the trials' `task_spec`; the cup for sessions without one) and the goal region (the standoff range along
 the goal's view, as wide as its offset tolerance), each trial's offset from the goal's line of sight over trial
 time, and a table of the trials, failures first; under conditions (`deploy --conditions`), the camera's first
-frame of each condition beside them, which shows a person what each condition looked like. A study: its success-vs-minutes plot and results.md, and per
-shard (a tab each) its trials from every seed in the same way.
+frame of each condition beside them, which shows a person what each condition looked like. A study: its
+success-vs-minutes plot and results.md, and per shard (a tab each) its trials from every seed in the same way.
 """
 
 from __future__ import annotations

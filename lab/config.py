@@ -10,8 +10,8 @@ from typing import Any
 
 from demotape.robot.config import BACKENDS
 from demotape.trainer.config import CHECKPOINTS, TrainConfig
-from demotape.trainer.recipes import RECIPE_FIELDS, RECIPES, Recipe
 from demotape.trainer.errors import TrainerError
+from demotape.trainer.recipes import RECIPE_FIELDS, RECIPES, Recipe
 
 from .errors import LabError
 from .tasks import ExecutorConfig

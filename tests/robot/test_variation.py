@@ -301,10 +301,15 @@ def test_a_varied_session_records_its_variation_and_every_scene_it_showed(tmp_pa
     shard = slice_sessions(SliceConfig((result.path,), tmp_path / "shards", (1.0,), fps=30.0))[0]
     manifest = json.loads((shard.path / "manifest.json").read_text())
     rows = Shard(shard.path).table(["stamp_ns", "demo_index"]).to_pydict()
-    firsts = {k: min(t for t, j in zip(rows["stamp_ns"], rows["demo_index"], strict=True) if j == k) for k in set(rows["demo_index"])}
+    firsts: dict[int, int] = {}
+    for t, k in zip(rows["stamp_ns"], rows["demo_index"], strict=True):
+        firsts[k] = min(t, firsts.get(k, t))
+
+    def in_force(stamp: int) -> dict[str, object]:
+        return dict(json.loads([s for t, s in scenes if t <= stamp][-1].data))
+
     expected = [
-        {"session_id": meta["session_id"], "demo_index": k, "scene": json.loads(max((t, s) for t, s in scenes if t <= firsts[k])[1].data)}
-        for k in sorted(firsts)
+        {"session_id": meta["session_id"], "demo_index": k, "scene": in_force(firsts[k])} for k in sorted(firsts)
     ]
     assert manifest["scenes"] == expected and len(expected) >= 2
     assert len({json.dumps(e["scene"], sort_keys=True) for e in expected}) == len(expected)  # one scene per demo
