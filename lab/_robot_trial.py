@@ -17,7 +17,6 @@ from typing import Any
 
 from demotape._io import write_text_atomic
 from demotape.recorder import (
-    DEFAULT_JPEG_QUALITY,
     SESSION_METADATA,
     LoopConfig,
     LoopStats,
@@ -125,7 +124,7 @@ def run_robot_trial(
     )
     # A policy's first call is slow (allocation, thread pools); made now, it cannot trip the arm's watchdog.
     policy(robot.observe().image)
-    source = PolicySource(policy, jpeg_quality=DEFAULT_JPEG_QUALITY)  # the frames as recorded, as in training
+    source = PolicySource(policy)
     log = _LoggedRobot(robot)
 
     verdict: list[bool | None] = [None]
@@ -145,8 +144,12 @@ def run_robot_trial(
         config.out_dir / session_filename("deploy", started, session_id),
         topics.DEPLOY_TOPICS,
         {SESSION_METADATA: meta},
-        LoopConfig(round(timeout_s * robot.rate_hz), max_image_age_s=config.max_image_age_s, intervention=True),
-        jpeg_quality=DEFAULT_JPEG_QUALITY,
+        LoopConfig(
+            round(timeout_s * robot.rate_hz),
+            max_image_age_s=config.max_image_age_s,
+            intervention=True,
+            frames_as_recorded=True,  # a camera that sends JPEG is recorded and shown as sent
+        ),
         progress=progress,
         observer=observer,
         summary=outcome,

@@ -20,7 +20,6 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from demotape.recorder import (
-    DEFAULT_JPEG_QUALITY,
     SESSION_METADATA,
     LoopConfig,
     LoopStats,
@@ -236,8 +235,7 @@ def run_trial(
             meta[SESSION_METADATA]["condition"] = json.dumps(condition.to_dict())
         shown = sim.scene  # a varied scene (a condition, a task with [variation]) is recorded on /scene
         cup = sim_cup(sim)
-        # The policy sees each frame as recorded, at the quality the session records (as the trainer saw its demos).
-        policy_source = PolicySource(policy, jpeg_quality=DEFAULT_JPEG_QUALITY)
+        policy_source = PolicySource(policy)
         operator = _operator(config, sim, workspace, goal, trial_seed, device)
         source = policy_source if operator is None else TakeoverSource(policy_source, operator)
         held = 0
@@ -275,6 +273,7 @@ def run_trial(
             realtime=config.paced,
             max_image_age_s=config.max_image_age_s,
             intervention=True,
+            frames_as_recorded=True,  # the policy sees what the trainer learned from: the recorded JPEG
         )
         done = run_session(
             sim,
@@ -285,7 +284,6 @@ def run_trial(
             meta,
             loop,
             attachments=[("world.xml", "application/xml", sim.mjcf.encode())],
-            jpeg_quality=DEFAULT_JPEG_QUALITY,
             cup=lambda: cup,
             until=at_goal_held,
             summary=outcome,

@@ -10,13 +10,14 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Iterable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Literal, NamedTuple
 
 import numpy as np
 
 from demotape.robot import Command, CommandSource, Event, Observation, Robot, Twist, Workspace
+from demotape.robot.camera import jpeg_decode
 
 from .errors import RecorderError
 from .tick import Tick, TickObserver, TickWriter
@@ -34,12 +35,17 @@ class LoopConfig:
         max_image_age_s: a tick whose newest camera frame is older than this commands zero twist and does not
             ask the source: a frozen or stalled camera must stop the arm, not let it act on an old view [s].
         intervention: record /teleop/intervention (deploy sessions, where an operator may take over).
+        frames_as_recorded: the source sees each frame as the session records it: encoded here, once, at the
+            session's JPEG quality and decoded (the writer records those bytes as they are); a frame the
+            camera sent as JPEG already is. A deployed policy so sees what the trainer learned from (the
+            recorded JPEG), not the raw render, and its session's images are exactly its inputs.
     """
 
     max_ticks: int
     realtime: bool = False
     max_image_age_s: float = 0.2
     intervention: bool = False
+    frames_as_recorded: bool = False
 
     def __post_init__(self) -> None:
         if self.max_ticks < 1:
@@ -123,11 +129,17 @@ def run_loop(
     # sessions (intervention) record /policy/twist, others have no such channel (a real camera's first frame
     # may already be stale).
     recording, policy_off = False, not config.intervention
+    as_recorded: Observation | None = None  # the last frame as recorded (a frame is encoded once)
     start = time.perf_counter()
     try:
         while ticks < config.max_ticks:
             t0 = time.perf_counter()
             obs = robot.observe()
+            if config.frames_as_recorded and obs.jpeg is None:
+                if as_recorded is None or as_recorded.stamp_ns != obs.stamp_ns:
+                    jpeg = pipe.encode(obs.image)
+                    as_recorded = replace(obs, image=jpeg_decode(jpeg), jpeg=jpeg)
+                obs = replace(obs, image=as_recorded.image, jpeg=as_recorded.jpeg)
             now = robot.now_ns()
             cup_now = cup() if cup is not None else None  # as imaged, before anything acts
             scene_now = scene() if scene is not None else None

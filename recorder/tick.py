@@ -13,10 +13,10 @@ import threading
 from collections.abc import Callable
 from typing import NamedTuple
 
-import cv2
 import numpy as np
 
-from demotape.robot import Event, JointState, Pose, Twist
+from demotape.robot import Event, JointState, Pose, RobotError, Twist
+from demotape.robot.camera import jpeg_encode
 
 from . import ros2
 from .errors import RecorderError
@@ -79,7 +79,7 @@ class TickWriter:
 
     def __init__(self, writer: SessionWriter, jpeg_quality: int, observer: TickObserver | None = None) -> None:
         self._writer = writer
-        self._jpeg = [cv2.IMWRITE_JPEG_QUALITY, jpeg_quality]
+        self.jpeg_quality = jpeg_quality
         self._queue: queue.Queue[Tick | None] = queue.Queue(maxsize=_QUEUE_TICKS)
         self._observer = observer
         self.observer_error: BaseException | None = None
@@ -91,6 +91,13 @@ class TickWriter:
         self.error: BaseException | None = None
         self._thread = threading.Thread(target=self._run, name="demotape-writer", daemon=True)
         self._thread.start()
+
+    def encode(self, image: np.ndarray) -> bytes:
+        """A frame as this session records it: JPEG bytes at its quality."""
+        try:
+            return jpeg_encode(image, self.jpeg_quality)
+        except RobotError as err:
+            raise RecorderError(str(err)) from None
 
     def put(self, tick: Tick) -> None:
         while True:
@@ -121,13 +128,7 @@ class TickWriter:
         w, s = self._writer, t.stamp
         jpeg: bytes | None = None
         if t.image is not None:
-            if t.jpeg is not None:
-                jpeg = t.jpeg
-            else:
-                ok, encoded = cv2.imencode(".jpg", cv2.cvtColor(t.image, cv2.COLOR_RGB2BGR), self._jpeg)
-                if not ok:
-                    raise RecorderError("JPEG encoding failed")
-                jpeg = encoded.tobytes()
+            jpeg = t.jpeg if t.jpeg is not None else self.encode(t.image)
             si = s if t.image_stamp is None else t.image_stamp
             w.write(IMAGE.name, si, ros2.compressed_image(si, CAMERA_FRAME, jpeg))
         w.write(TELEOP_TWIST.name, s, ros2.twist_stamped(s, EE_FRAME, t.teleop))

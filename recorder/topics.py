@@ -18,8 +18,8 @@ class TopicSpec(NamedTuple):
     description: str
 
 
-# The camera topic's JPEG quality where a config does not say; a deployed policy sees its frames at the quality its
-# session records them (robot.PolicySource), as the trainer saw its demos.
+# The camera topic's JPEG quality where a config does not say (a deploy loop shows the policy its frames at the
+# session's quality: LoopConfig.frames_as_recorded).
 DEFAULT_JPEG_QUALITY = 90
 IMAGE = TopicSpec("/camera/image/compressed", "sensor_msgs/msg/CompressedImage", "eye-in-hand camera, JPEG")
 TELEOP_TWIST = TopicSpec("/teleop/twist", "geometry_msgs/msg/TwistStamped", "the teacher's command, ee frame")

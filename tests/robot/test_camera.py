@@ -11,9 +11,7 @@ import cv2
 import numpy as np
 import pytest
 
-from demotape.robot import CameraConfig, Frame, OpenCVCamera, PolicySource, RobotError
-from demotape.robot.camera import jpeg_roundtrip
-from demotape.robot.types import JointState, Observation, Pose
+from demotape.robot import CameraConfig, Frame, OpenCVCamera, RobotError
 
 from .conftest import FPS, H, W
 
@@ -105,23 +103,3 @@ def test_a_missing_source_is_a_one_line_error(tmp_path: Path) -> None:
         OpenCVCamera(CameraConfig(str(tmp_path / "nope.avi")))
     with pytest.raises(RobotError, match="fourcc"):
         CameraConfig("/dev/video0", fourcc="MJPEG")
-
-
-def test_a_policy_source_shows_the_frame_as_recorded_and_leaves_a_camera_jpeg_alone() -> None:
-    seen: list[np.ndarray] = []
-
-    def policy(image: np.ndarray) -> np.ndarray:
-        seen.append(image)
-        return np.zeros(6)
-
-    rng = np.random.default_rng(0)
-    frame = rng.integers(0, 256, (48, 64, 3), dtype=np.uint8)
-    pose, joints = Pose(0, 0, 0, 0, 0, 0, 1), JointState(("j",) * 6, (0.0,) * 6, (0.0,) * 6)
-    PolicySource(policy, jpeg_quality=50).act(Observation(0, frame, pose, joints))
-    PolicySource(policy, jpeg_quality=50).act(Observation(0, frame, pose, joints, jpeg=b"the camera's own"))
-    PolicySource(policy).act(Observation(0, frame, pose, joints))
-    np.testing.assert_array_equal(seen[0], jpeg_roundtrip(frame, 50))
-    assert np.abs(seen[0].astype(int) - frame).mean() > 5  # noise does not survive quality 50
-    assert seen[1] is frame and seen[2] is frame
-    with pytest.raises(RobotError, match="jpeg_quality"):
-        PolicySource(policy, jpeg_quality=0)
