@@ -200,6 +200,7 @@ def _goal(r: _Reader, names: set[str]) -> GoalSpec | None:
         "yaw_axis": r.numbers("yaw_axis", None, 3, -1.0, 1.0),
         "max_yaw_deg": r.number("max_yaw_deg", d.max_yaw_deg, 0.0, 90.0, " deg", open_lo=True),
         "mirror": r.flag("mirror", False),
+        "mirror_axis": r.numbers("mirror_axis", None, 3, -1.0, 1.0),
         "hold_s": r.number("hold_s", d.hold_s, 0.0, 10.0, " s"),
         "time_limit_s": r.number("time_limit_s", d.time_limit_s, 1.0, 600.0, " s"),
     }
@@ -215,8 +216,23 @@ def _goal(r: _Reader, names: set[str]) -> GoalSpec | None:
         if float(np.linalg.norm(np.asarray(yaw_axis) - np.dot(yaw_axis, v) * v)) < 1e-3:
             rule = "must be a direction across goal.view (the camera's x axis at the goal), not zero or along the view"
             r.bad("yaw_axis", list(yaw_axis), rule)
-    if values["mirror"] and yaw_axis is None:
-        r.bad("mirror", True, "needs goal.yaw_axis (the mirror plane is spanned by goal.view and goal.yaw_axis)")
+    mirror_axis = values["mirror_axis"]
+    if isinstance(mirror_axis, tuple) and isinstance(view, tuple) and math.hypot(*view) > 1e-6:
+        v = np.asarray(view) / math.hypot(*view)
+        if float(np.linalg.norm(np.asarray(mirror_axis) - np.dot(mirror_axis, v) * v)) < 1e-3:
+            r.bad("mirror_axis", list(mirror_axis), "must be a direction across goal.view, not zero or along the view")
+    if mirror_axis is not None and yaw_axis is not None:
+        rule = "is for a goal where yaw is free; with goal.yaw_axis the mirror plane is spanned by goal.view and it"
+        r.bad("mirror_axis", list(mirror_axis), rule)
+    elif mirror_axis is not None and not values["mirror"]:
+        r.bad("mirror_axis", list(mirror_axis), "needs goal.mirror = true")
+    elif values["mirror"] and yaw_axis is None and mirror_axis is None:
+        r.bad(
+            "mirror",
+            True,
+            "needs goal.yaw_axis, or goal.mirror_axis where yaw is free (the mirror plane is spanned by goal.view "
+            "and that axis)",
+        )
     if r.absent or len(r.errors) > n0:
         return None
     return GoalSpec(**values)

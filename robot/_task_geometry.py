@@ -122,14 +122,14 @@ def check_geometry(task: Task, where: str, errors: list[str]) -> None:
 
 def check_mirror(task: Task, where: str, errors: list[str]) -> None:
     """`goal.mirror`: every geom of the target has its mirror image across the goal's mirror plane (the plane
-    through `goal.point` spanned by `goal.view` and `goal.yaw_axis`) in the target: the same shape, size and
-    colour at the mirrored centre, turned onto itself (a box's faces along the plane's normal or across it, a
-    cylinder's axis in the plane or along its normal). An MJCF target cannot be checked, so it is refused."""
+    through `goal.point` spanned by `goal.view` and `goal.yaw_axis` or `goal.mirror_axis`) in the target: the
+    same shape, size and colour at the mirrored centre, turned onto itself (a box's faces along the plane's
+    normal or across it, a cylinder's axis in the plane or along its normal). An MJCF target cannot be checked,
+    so it is refused."""
     goal = task.goal
     target = task.target
-    assert goal.yaw_axis is not None
-    n = np.cross(np.asarray(goal.view), np.asarray(goal.yaw_axis))
-    n /= float(np.linalg.norm(n))
+    n = goal.mirror_normal
+    assert n is not None
     normal = f"[{', '.join(f'{c:.3g}' for c in n + 0.0)}]"
     head = f"{where}: goal.mirror = true: the target {target.name!r}"
     if target.mjcf is not None:

@@ -106,9 +106,14 @@ class GoalSpec:
             axis matters (None: any yaw counts).
         max_yaw_deg: largest angle between the camera's x axis and `yaw_axis` [deg] (when yaw matters).
         mirror: the target and its goal look the same mirrored across the plane through `point` spanned by
-            `view` and `yaw_axis` (a mug with its handle on that axis): an image flipped across the camera's
-            x axis, with its twist mirrored, is then a demonstration too, and the trainer may use it (the
-            yaw task's counterpart of the quarter turn; checked against the target's shape by the task check).
+            `view` and `yaw_axis` (a mug with its handle on that axis), or by `view` and `mirror_axis` where
+            any yaw counts (a crate's marker, mirrored left to right): an image flipped across the camera's
+            x axis, with its twist mirrored, is then a demonstration too, and the trainer may use it (checked
+            against the target's shape by the task check). Where yaw is free the flip is the view of the
+            same world from a camera turned about its optical axis, which the goal does not mind, so any
+            plane of the target's symmetry through the line of sight serves.
+        mirror_axis: with `mirror` and no `yaw_axis`, the direction across the view that spans the mirror
+            plane with it, in the target's frame (normalised across the view); None otherwise.
         hold_s: how long the goal must hold to count [s].
         time_limit_s: a deploy trial's time limit [s].
     """
@@ -124,6 +129,7 @@ class GoalSpec:
     yaw_axis: Vec3 | None = None
     max_yaw_deg: float = 15.0
     mirror: bool = False
+    mirror_axis: Vec3 | None = None
     hold_s: float = 0.4
     time_limit_s: float = 60.0
 
@@ -142,17 +148,35 @@ class GoalSpec:
         # bit for bit, as dividing again by its norm may move its last digit and so the task's digest.
         unit = abs(norm - 1.0) <= 1e-12
         object.__setattr__(self, "view", tuple(float(c) / (1.0 if unit else norm) for c in self.view))
-        if self.mirror and self.yaw_axis is None:
-            raise RobotError("GoalSpec.mirror needs a yaw_axis: the mirror plane is spanned by the view and it")
-        if self.yaw_axis is not None:
-            given = np.asarray(self.yaw_axis, dtype=np.float64)
-            along = _dot(given, np.asarray(self.view))
-            ax = given - along * np.asarray(self.view)
-            if not float(np.linalg.norm(ax)) > 1e-6:
-                raise RobotError(f"GoalSpec.yaw_axis {self.yaw_axis} must not be along the view {self.view}")
-            if abs(along) > 1e-12 or abs(float(np.linalg.norm(given)) - 1.0) > 1e-12:
-                given = ax / float(np.linalg.norm(ax))  # else already a unit vector across the view
-            object.__setattr__(self, "yaw_axis", tuple(float(c) for c in given))
+        if self.mirror_axis is not None and (self.yaw_axis is not None or not self.mirror):
+            raise RobotError("GoalSpec.mirror_axis is for a mirror where yaw is free: set mirror, leave yaw_axis out")
+        if self.mirror and self.yaw_axis is None and self.mirror_axis is None:
+            raise RobotError(
+                "GoalSpec.mirror needs a yaw_axis or a mirror_axis: the mirror plane is spanned by the view and it"
+            )
+        for name in ("yaw_axis", "mirror_axis"):
+            if getattr(self, name) is not None:
+                object.__setattr__(self, name, self._across_view(name))
+
+    def _across_view(self, name: str) -> Vec3:
+        """Field `name` (a direction) made a unit vector across the view; one already so is kept bit for bit."""
+        given = np.asarray(getattr(self, name), dtype=np.float64)
+        along = _dot(given, np.asarray(self.view))
+        ax = given - along * np.asarray(self.view)
+        if not float(np.linalg.norm(ax)) > 1e-6:
+            raise RobotError(f"GoalSpec.{name} {getattr(self, name)} must not be along the view {self.view}")
+        if abs(along) > 1e-12 or abs(float(np.linalg.norm(given)) - 1.0) > 1e-12:
+            given = ax / float(np.linalg.norm(ax))  # else already a unit vector across the view
+        return (float(given[0]), float(given[1]), float(given[2]))
+
+    @property
+    def mirror_normal(self) -> FloatArray | None:
+        """The mirror plane's unit normal in the target's frame (it passes through `point`), or None."""
+        axis = self.yaw_axis if self.yaw_axis is not None else self.mirror_axis
+        if not self.mirror or axis is None:
+            return None
+        n = np.cross(np.asarray(self.view), np.asarray(axis))
+        return np.asarray(n / float(np.linalg.norm(n)))
 
     @property
     def yaw_matters(self) -> bool:
@@ -183,11 +207,13 @@ class GoalSpec:
         return np.column_stack([frame.yaw_ref, y / float(np.linalg.norm(y)), z])
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain values, for metadata (tuples as lists); `mirror` only when set, so a goal without it keeps the
-        metadata (and the task digest) it had before the field existed."""
+        """Plain values, for metadata (tuples as lists); `mirror` and `mirror_axis` only when set, so a goal
+        without them keeps the metadata (and the task digest) it had before the fields existed."""
         d = {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
         if not self.mirror:
             del d["mirror"]
+        if self.mirror_axis is None:
+            del d["mirror_axis"]
         return d
 
     @classmethod

@@ -140,17 +140,17 @@ def test_rotate90_turns_images_and_twists_together_seeded_per_epoch(shard: Path)
     assert not np.array_equal(ks, turned._quarter_turns(rows))  # another epoch, other turns
 
 
-def test_a_flipped_image_is_what_the_camera_sees_in_the_mirrored_world() -> None:
-    """mirror_twist against the world: the mug (symmetric across its handle's plane, world y = 0 here) seen from
-    a tilted, turned pose and from that pose mirrored across y = 0 (its camera y turned back). The flipped first
-    view's mug must be where the second view's is, and mirror_twist must map the teacher's error there."""
+def _mirrored_views(task_name: str) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """The task's camera image and teacher error from a tilted, turned pose and from that pose mirrored across
+    the world's y = 0 (its camera y turned back), with the target at its default place on that plane."""
     from demotape.robot import SimConfig, SimRobot, load_task
     from demotape.robot._geometry import rotvec_to_matrix
     from demotape.robot.teacher import ScriptedTeacher, start_base
 
-    task = load_task("mug")
+    task = load_task(task_name)
     goal = task.goal
     mirror = np.diag([1.0, -1.0, 1.0])
+    images, errors = [], []
     with SimRobot(SimConfig(camera_width=64, camera_height=64), task=task) as sim:
         assert sim.cup_yaw() == 0.0 and sim.cup_position()[1] == 0.0  # the mirror plane is the world's y = 0
         teacher = ScriptedTeacher(sim, task.workspace(), goal)
@@ -158,21 +158,37 @@ def test_a_flipped_image_is_what_the_camera_sees_in_the_mirrored_world() -> None
             goal, goal.frame(sim.cup_position(), 0.0), sim.ee_rotation()
         )
         pos = goal.aim(sim.cup_position()) + np.array([0.04, -0.03, 0.04])
-        masks, errors = [], []
         for p, r in ((pos, rot), (mirror @ pos, mirror @ rot @ mirror)):
             sim.set_joints(sim.solve_ik(p, r))
-            image = sim.render().astype(np.int16)
-            masks.append((image[..., 2] - image[..., 0] > 60) | (image[..., 0] + image[..., 1] - image[..., 2] > 250))
+            images.append(sim.render().astype(np.int16))
             errors.append(teacher._pose_error_ee(goal.aim(sim.cup_position()), goal.rotation(teacher.frame())))
+    return images, errors
+
+
+def test_a_flipped_image_is_what_the_camera_sees_in_the_mirrored_world() -> None:
+    """mirror_twist against the world: the mug (symmetric across its handle's plane, world y = 0 here) seen from
+    a pose and from its mirror image. The flipped first view's mug must be where the second view's is, and
+    mirror_twist must map the teacher's error there."""
+    (a, b), errors = _mirrored_views("mug")
+    first, second = ((im[..., 2] - im[..., 0] > 60) | (im[..., 0] + im[..., 1] - im[..., 2] > 250) for im in (a, b))
 
     def iou(a: np.ndarray, b: np.ndarray) -> float:
         return float((a & b).sum() / (a | b).sum())
 
-    first, second = masks
     assert 40 < second.sum() < 0.5 * second.size  # the mug and its handle, not the table
     assert iou(first[::-1], second) > 0.9 > 0.5 > max(iou(first, second), iou(first[:, ::-1], second))
     assert abs(errors[0][5]) > 0.1  # the pose is turned off the handle's axis: a yaw to correct
     np.testing.assert_allclose(mirror_twist(errors[0][None], np.array([True]))[0], errors[1], atol=3e-3)
+
+
+def test_a_flipped_image_of_a_yaw_free_goal_is_the_mirrored_world_too() -> None:
+    """The shelf (`goal.mirror_axis`: crate and marker symmetric left to right, any yaw counts): the flipped view
+    is the mirrored pose's view pixel for pixel (up to edge aliasing), and the teacher's error mirrors with it."""
+    (a, b), errors = _mirrored_views("shelf")
+    flipped, plain, sideways = (float(np.abs(x - b).mean()) for x in (a[::-1], a, a[:, ::-1]))
+    assert flipped < 2.0 and min(plain, sideways) > 30.0  # grey levels, 0-255
+    assert abs(errors[0][3]) > 0.1  # a tilt to correct, which the mirror turns the other way
+    np.testing.assert_allclose(mirror_twist(errors[0][None], np.array([True]))[0], errors[1], atol=5e-3)
 
 
 def test_mirror_flips_images_and_twists_together_seeded_per_epoch(shard: Path) -> None:

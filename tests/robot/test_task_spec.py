@@ -16,6 +16,7 @@ from demotape.robot.task import TaskError, builtin_names, builtin_text, load_tas
 ROOT = Path(__file__).resolve().parents[2]
 CUP = builtin_text("cup")
 MUG = builtin_text("mug")
+SHELF = builtin_text("shelf")
 CUP_DIGEST = "9906893d5d60"  # the paper's task as recorded before tasks were data: it must not change
 SPHERE = "[[safety.sphere]]\ncenter = [0.0, 0.0, 0.1625]\nradius = 0.8\n"
 
@@ -258,8 +259,28 @@ BAD = [
     pytest.param(
         _with("hold_s = 0.4", "mirror = true\nhold_s = 0.4"),
         "goal.mirror = True",
-        "needs goal.yaw_axis (the mirror plane is spanned by goal.view and goal.yaw_axis)",
-        id="mirror-without-a-yaw-axis",
+        "needs goal.yaw_axis, or goal.mirror_axis where yaw is free (the mirror plane is spanned by goal.view "
+        "and that axis)",
+        id="mirror-without-an-axis",
+    ),
+    pytest.param(
+        MUG.replace("mirror = true", "mirror = true\nmirror_axis = [1.0, 0.0, 0.0]", 1),
+        "goal.mirror_axis = [1.0, 0.0, 0.0]",
+        "is for a goal where yaw is free; with goal.yaw_axis the mirror plane is spanned by goal.view and it",
+        id="mirror-axis-beside-a-yaw-axis",
+    ),
+    pytest.param(
+        SHELF.replace("mirror_axis = [0.0, 0.0, 1.0]", "mirror_axis = [1.0, 0.0, 0.0]", 1),
+        "goal.mirror_axis = [1.0, 0.0, 0.0]",
+        "must be a direction across goal.view, not zero or along the view",
+        id="mirror-axis-along-the-view",
+    ),
+    pytest.param(
+        SHELF.replace("center = [-0.0815, 0.0, 0.22]", "center = [-0.0815, 0.01, 0.22]", 1),
+        "goal.mirror = true: the target 'crate' is not symmetric across its mirror plane (through goal.point, "
+        "normal [0, -1, 0] in the target's frame)",
+        "its box 'marker-centre' has no mirror image (its centre mirrors to [-0.0815, -0.01, 0.22] m)",
+        id="mirror-on-an-asymmetric-yaw-free-target",
     ),
     pytest.param(
         MUG.replace("center = [0.055, 0.0, 0.05]", "center = [0.055, 0.01, 0.05]", 1),
