@@ -78,6 +78,9 @@ class TrainConfig:
         image_size: model input [px], a multiple of 32.
         arch: "resnet18" or "resnet34".
         pretrained: torchvision ImageNet weights (.pth or .safetensors) for the trunk; None trains from scratch.
+        init_from: a demotape checkpoint whose weights the whole model starts from (a warm start: the same
+            architecture; the optimizer and learning-rate schedule start fresh), as the learner continues
+            its previous checkpoint on a larger shard; None starts from `pretrained` or from scratch.
         device: "auto", "cpu" or "cuda".
         seed: seeds weights, order, augmentation and dropout.
         resume: continue from last.pt after the last completed epoch.
@@ -126,6 +129,7 @@ class TrainConfig:
     image_size: int = 224
     arch: str = "resnet18"
     pretrained: Path | None = None
+    init_from: Path | None = None
     device: str = "auto"
     seed: int = 0
     resume: bool = False
@@ -160,6 +164,8 @@ class TrainConfig:
             )
         if self.resume and self.force:
             raise TrainerError("TrainConfig: --resume and --force contradict each other")
+        if self.init_from is not None and self.pretrained is not None:
+            raise TrainerError("TrainConfig: --init-from starts from a whole model; leave --pretrained out")
         if not (self.correction_weight >= 1 and round(self.correction_weight) == self.correction_weight):
             raise TrainerError(
                 f"TrainConfig.correction_weight must be a whole number >= 1, got {self.correction_weight}"
@@ -184,7 +190,7 @@ class TrainConfig:
     def to_dict(self) -> dict[str, Any]:
         """Plain values."""
         d = asdict(self)
-        for key in ("shard", "out_dir", "pretrained"):
+        for key in ("shard", "out_dir", "pretrained", "init_from"):
             d[key] = None if d[key] is None else str(d[key])
         d["from_recipe"] = list(self.from_recipe)
         return d

@@ -88,6 +88,16 @@ def _prepare_run_dir(config: TrainConfig) -> None:
 
 def _build_model(config: TrainConfig, say: Callable[[str], None]) -> TwistNet:
     model = TwistNet(config.model_config())
+    if config.init_from is not None:
+        state = checkpoint.load(config.init_from)
+        if state.get("model") != config.model_config().to_dict():
+            raise TrainerError(
+                f"--init-from {config.init_from}: its model ({state.get('model')}) is not the one this run trains "
+                f"({config.model_config().to_dict()}); a warm start needs the same architecture and image size"
+            )
+        model.load_state_dict(state["state_dict"])
+        say(f"starting from {config.init_from} (epoch {state.get('epoch')} of its run)")
+        return model
     if config.pretrained is None:
         say("training from scratch: no --pretrained ImageNet weights given")
         return model

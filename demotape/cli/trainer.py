@@ -22,6 +22,7 @@ TRAIN = (
     Flag("image_size", unset=True),
     Flag("arch", choices=tuple(STAGES)),
     Flag("pretrained", metavar="PATH"),
+    Flag("init_from", metavar="CHECKPOINT"),
     Flag("device", choices=("auto", "cpu", "cuda")),
     Flag("seed"),
     Flag("reduce_channels", metavar="C"),

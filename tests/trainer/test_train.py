@@ -119,6 +119,25 @@ def test_resume_after_an_interrupt_continues_as_if_uninterrupted(toy_shard: Path
     assert _losses(resumed.metrics) == _losses(full.metrics)
 
 
+def test_a_warm_start_begins_where_its_checkpoint_ended(toy_shard: Path, tmp_path: Path) -> None:
+    """init_from: the new run's first epoch starts from the checkpoint's weights (its loss is the checkpoint's
+    level, far below a fresh start's), its optimizer fresh; a checkpoint of another model is refused."""
+    first = train(_config(toy_shard, tmp_path / "first", epochs=4), say=lambda line: None)
+    said: list[str] = []
+    start = tmp_path / "first" / "last.pt"
+    warm = train(_config(toy_shard, tmp_path / "warm", epochs=1, init_from=start), say=said.append)
+    cold = train(_config(toy_shard, tmp_path / "cold", epochs=1), say=lambda line: None)
+    assert warm.metrics[0]["train_loss"] < 0.5 * cold.metrics[0]["train_loss"]
+    assert warm.metrics[0]["train_loss"] < 0.5 * first.metrics[0]["train_loss"]  # not a fresh start
+    assert said == [f"starting from {tmp_path / 'first' / 'last.pt'} (epoch 4 of its run)"]
+    assert Policy.load(tmp_path / "warm" / "model.pt").meta["train"]["init_from"] == str(tmp_path / "first" / "last.pt")
+    with pytest.raises(TrainerError, match="a warm start needs the same architecture and image size"):
+        train(_config(toy_shard, tmp_path / "other", hidden=16, init_from=tmp_path / "first" / "last.pt"), say=print)
+    assert not (tmp_path / "other").exists()
+    with pytest.raises(TrainerError, match="leave --pretrained out"):
+        _config(toy_shard, tmp_path / "x", init_from=tmp_path / "first" / "last.pt", pretrained=tmp_path / "w.pth")
+
+
 def test_an_existing_run_needs_resume_or_force(toy_shard: Path, tmp_path: Path) -> None:
     train(_config(toy_shard, tmp_path / "run", epochs=1), say=lambda line: None)
     with pytest.raises(TrainerError, match="--resume to continue it or --force"):
