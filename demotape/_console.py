@@ -204,6 +204,11 @@ def warn_line(line: str) -> None:
     _err.print(f"[yellow]warning: {line}[/]")
 
 
+def say_line(line: str) -> None:
+    """One line on stderr as it is (above a progress bar, when one runs): a learner's news while recording."""
+    _err.print(line, markup=False, highlight=False, soft_wrap=True)
+
+
 def _fmt(value: float | None, spec: str) -> str:
     return "-" if value is None else format(value, spec)
 

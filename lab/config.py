@@ -316,3 +316,83 @@ class QuickstartConfig:
     seed: int = 0
     force: bool = False
     task: str = "cup"
+
+
+@dataclass(frozen=True)
+class LearnConfig:
+    """Settings of the learner behind `record --learn`, `teleop --learn` and `advise` (docs/lab.md, "Learning
+    while recording").
+
+    Attributes:
+        out_dir: the learner's directory: shards/ (one nested shard per checkpoint), runs/ (a normal run
+            directory per checkpoint), estimates/ (each checkpoint's closed-loop trials) and learn.json.
+        every_minutes: a checkpoint every this many demo minutes.
+        epochs: training epochs per checkpoint, each continuing the previous checkpoint's weights (a warm
+            start; the first from scratch), with the preset's recipe otherwise.
+        ready_s: while recording: the last checkpoint (at the session's end) trains as many of `epochs` as
+            its predicted epoch time fits into this many seconds (at least one), so the policy is ready about
+            this long after the last demo.
+        preset: the study preset whose recipe, slice rate and deployed checkpoint the learner uses.
+        seed: seeds the split, every training run and the estimate's trials.
+        trials: closed-loop trials per start pose of each checkpoint's estimate (the sim only).
+        poses: the estimate's start poses: one of the task's named sets or a pose file (None: "default").
+        estimate: run the closed-loop estimate (the sim); off, the advice rests on the validation curve.
+        timeout_s: session seconds per estimate trial (None: the task's goal.time_limit_s).
+        overrides: preset fields to change (`Preset.with_changes`, as `experiment --set`).
+        threads: torch threads while the session records (None: 1); all cores once it has ended.
+        success: the advisor's bar: the share of a checkpoint's trials that must succeed (AdviceRule).
+        stable: good checkpoints in a row that say "enough" (AdviceRule).
+        force: replace an earlier learner's directory.
+    """
+
+    out_dir: Path
+    every_minutes: float = 2.0
+    epochs: int = 5
+    ready_s: float = 45.0
+    preset: str = "fast"
+    seed: int = 0
+    trials: int = 2
+    poses: str | None = None
+    estimate: bool = True
+    timeout_s: float | None = None
+    overrides: dict[str, Any] = field(default_factory=dict)
+    threads: int | None = None
+    success: float = 17 / 18
+    stable: int = 2
+    force: bool = False
+
+    def __post_init__(self) -> None:
+        if not (self.every_minutes > 0 and math.isfinite(self.every_minutes)):
+            raise LabError(f"LearnConfig.every_minutes must be > 0, got {self.every_minutes}")
+        if self.epochs < 1 or self.trials < 1:
+            raise LabError(f"LearnConfig.epochs and trials must be >= 1, got {self.epochs}, {self.trials}")
+        if not self.ready_s > 0:
+            raise LabError(f"LearnConfig.ready_s must be > 0, got {self.ready_s}")
+        if self.preset not in PRESETS:
+            raise LabError(f"unknown preset {self.preset!r}; choose from {', '.join(PRESETS)}")
+        if self.threads is not None and self.threads < 1:
+            raise LabError(f"LearnConfig.threads must be >= 1, got {self.threads}")
+        self.rule()  # validates success and stable
+        self.settings()  # validates the overrides
+
+    def settings(self) -> Preset:
+        """The preset with the overrides."""
+        return PRESETS[self.preset].with_changes(self.overrides)
+
+    def rule(self) -> Any:
+        """The advisor's rule (`lab.advice.AdviceRule`)."""
+        from .advice import AdviceRule
+
+        return AdviceRule(success=self.success, stable=self.stable)
+
+    def checkpoints(self, total_minutes: float) -> list[float]:
+        """The checkpoints' demo minutes for `total_minutes` of demos: every `every_minutes`, the last rounded
+        up (it holds everything)."""
+        n = max(1, math.ceil(total_minutes / self.every_minutes - 1e-9))
+        return [round(self.every_minutes * k, 6) for k in range(1, n + 1)]
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain values."""
+        d = asdict(self)
+        d["out_dir"] = str(self.out_dir)
+        return d

@@ -26,6 +26,8 @@ class RecordConfig:
         camera_size: square camera image size [px].
         jpeg_quality: JPEG quality of the camera topic (1-100).
         realtime: pace the sim to the wall clock, as hardware runs (otherwise as fast as it can).
+        speed: with `realtime`, the sim's clock runs this many times faster than the wall clock (a person's
+            pace compressed K times: what a learner beside the session has K times less time for).
         workspace: safety workspace TOML file; None is the task's own (the cup scene's default unless the task
             has a [safety] table).
         compression: MCAP chunk compression, "zstd", "lz4" or "none".
@@ -40,6 +42,7 @@ class RecordConfig:
     camera_size: int = 224
     jpeg_quality: int = DEFAULT_JPEG_QUALITY
     realtime: bool = False
+    speed: float = 1.0
     workspace: Path | None = None
     compression: Literal["zstd", "lz4", "none"] = "zstd"
     task: str = "cup"
@@ -54,6 +57,10 @@ class RecordConfig:
             raise RecorderError(f"RecordConfig.jpeg_quality must be in [1, 100], got {self.jpeg_quality}")
         if self.compression not in ("zstd", "lz4", "none"):
             raise RecorderError(f"RecordConfig.compression must be zstd, lz4 or none, got {self.compression!r}")
+        if not (self.speed > 0 and math.isfinite(self.speed)):
+            raise RecorderError(f"RecordConfig.speed must be > 0, got {self.speed}")
+        if self.speed != 1.0 and not self.realtime:
+            raise RecorderError("RecordConfig.speed paces a real-time session: give --realtime with --speed")
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-able values."""

@@ -8,6 +8,7 @@ The loop runs on the calling thread; encoding and writing run on the TickWriter'
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, replace
@@ -32,6 +33,8 @@ class LoopConfig:
     Attributes:
         max_ticks: the session ends after this many ticks (or earlier, when `until` says so).
         realtime: pace each tick to the robot's clock (a sim shown to a person; hardware paces itself).
+        speed: with `realtime`, run the robot's clock this many times faster than the wall clock (a scripted
+            session at a person's pace, compressed: `record --realtime --speed K`); 1 is real time.
         max_image_age_s: a tick whose newest camera frame is older than this commands zero twist and does not
             ask the source: a frozen or stalled camera must stop the arm, not let it act on an old view [s].
         intervention: record /teleop/intervention (deploy sessions, where an operator may take over).
@@ -43,6 +46,7 @@ class LoopConfig:
 
     max_ticks: int
     realtime: bool = False
+    speed: float = 1.0
     max_image_age_s: float = 0.2
     intervention: bool = False
     frames_as_recorded: bool = False
@@ -52,6 +56,8 @@ class LoopConfig:
             raise RecorderError(f"LoopConfig.max_ticks must be >= 1, got {self.max_ticks}")
         if not self.max_image_age_s > 0:
             raise RecorderError(f"LoopConfig.max_image_age_s must be > 0, got {self.max_image_age_s}")
+        if not (self.speed > 0 and math.isfinite(self.speed)):
+            raise RecorderError(f"LoopConfig.speed must be > 0, got {self.speed}")
 
 
 class LoopStats(NamedTuple):
@@ -131,6 +137,7 @@ def run_loop(
     recording, policy_off = False, not config.intervention
     as_recorded: Observation | None = None  # the last frame as recorded (a frame is encoded once)
     start = time.perf_counter()
+    robot_start_ns, wall_start_ns = robot.now_ns(), time.time_ns()
     try:
         while ticks < config.max_ticks:
             t0 = time.perf_counter()
@@ -182,8 +189,11 @@ def run_loop(
             takeovers += command.takeover and not was_taken
             was_taken = command.takeover
             tick_s[ticks - 1] = time.perf_counter() - t0
-            if config.realtime:
+            if config.realtime and config.speed == 1.0:
                 time.sleep(max(0.0, (robot.now_ns() - time.time_ns()) / 1e9))
+            elif config.realtime:
+                due_ns = wall_start_ns + (robot.now_ns() - robot_start_ns) / config.speed
+                time.sleep(max(0.0, (due_ns - time.time_ns()) / 1e9))
             if progress is not None and (ticks % 30 == 0 or ticks == config.max_ticks):
                 progress(ticks, config.max_ticks)
             if until is not None and until(obs, command):
@@ -221,14 +231,18 @@ def run_session(
     progress: Callable[[int, int], None] | None = None,
     summary: Callable[[LoopStats], Mapping[str, str]] | None = None,
     scene: Callable[[], str | None] | None = None,
+    opened: Callable[[Path], None] | None = None,
 ) -> SessionOutcome:
     """One session file around one loop: opens the writer, runs `run_loop`, writes the summary record
     (frames, recorded and total time, takeovers, how it ended, plus `summary(stats)`), closes the file.
 
     A KeyboardInterrupt ends the loop early and the file is still finished (`stats.interrupted`); any other
-    error still leaves a complete file, with what was captured, before it propagates.
+    error still leaves a complete file, with what was captured, before it propagates. `opened` is told the
+    growing file's path (`NAME.mcap.part`) before the first tick.
     """
     with SessionWriter(path, topics, metadata, attachments, compression=compression) as w:
+        if opened is not None:
+            opened(w.part_path)
         pipe = TickWriter(w, jpeg_quality, observer)
         try:
             stats = run_loop(robot, source, workspace, pipe, loop, cup=cup, until=until, progress=progress, scene=scene)

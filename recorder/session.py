@@ -33,6 +33,7 @@ from .config import RecordConfig
 from .discard import DiscardingSource, KeyPresses
 from .errors import RecorderError
 from .loop import LoopConfig, run_session
+from .tick import TickObserver
 from .topics import SCENE, SESSION_METADATA, SIM_TELEOP_TOPICS
 
 FORMAT_VERSION = 1
@@ -161,7 +162,11 @@ def _session_metadata(
 
 
 def record_session(
-    config: RecordConfig, progress: Callable[[int, int], None] | None = None, keys: KeyPresses | None = None
+    config: RecordConfig,
+    progress: Callable[[int, int], None] | None = None,
+    keys: KeyPresses | None = None,
+    observer: TickObserver | None = None,
+    opened: Callable[[Path], None] | None = None,
 ) -> RecordResult:
     """Records one scripted-teacher teleop session in the sim.
 
@@ -169,6 +174,8 @@ def record_session(
         config: what to record.
         progress: called as progress(ticks_done, ticks_total) every few ticks.
         keys: a terminal's discard keys (a person watching drops the latest demo), or None.
+        observer: called on the writer thread with each tick (a live view, a learner's demo clock).
+        opened: told the growing file's path (`NAME.mcap.part`) before the first tick.
 
     Returns:
         The file written and its counts. A KeyboardInterrupt ends the session early: what was captured is
@@ -203,7 +210,7 @@ def record_session(
             path,
             (*SIM_TELEOP_TOPICS, SCENE) if varied else SIM_TELEOP_TOPICS,
             metadata,
-            LoopConfig(ticks_total, realtime=config.realtime),
+            LoopConfig(ticks_total, realtime=config.realtime, speed=config.speed),
             attachments=attachments,
             compression=config.compression,
             jpeg_quality=config.jpeg_quality,
@@ -214,6 +221,8 @@ def record_session(
                 "demos_reached_goal": str(teacher.demos_succeeded),
             },
             scene=scene_json(lambda: teacher.scene) if varied else None,
+            observer=observer,
+            opened=opened,
         )
     rate = sim_config.rate_hz
     return RecordResult(

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 from typing import Any
 
 from demotape.lab.config import (
@@ -11,6 +12,7 @@ from demotape.lab.config import (
     TAKEOVERS,
     DeployConfig,
     ExperimentConfig,
+    LearnConfig,
     QuickstartConfig,
     parse_overrides,
 )
@@ -100,6 +102,27 @@ EXPERIMENT = (
     Flag("dagger_minutes", metavar="M,M,..."),
     Flag("correction_weight", metavar="W"),
 )
+ADVISE = (
+    Flag("out_dir", "--out", metavar="DIR"),
+    Flag("every_minutes", "--every", parse=positive_float, metavar="M"),
+    Flag("epochs", metavar="N"),
+    Flag("preset", choices=tuple(PRESETS)),
+    Flag("estimate"),
+    Flag("trials", metavar="N"),
+    Flag("poses", metavar="SET|FILE"),
+    Flag("success", parse=positive_float, metavar="F"),
+    Flag("stable", metavar="N"),
+    Flag(
+        "overrides",
+        "--set",
+        parse=_overrides,
+        metavar="FIELD=VALUE,...",
+        help="preset fields to change, as `experiment --set` (the recipe's or the slice rate)",
+    ),
+    Flag("timeout_s", "--timeout", metavar="S"),
+    Flag("seed"),
+    Flag("force"),
+)
 EXECUTOR = (
     Flag("kind", "--executor", choices=EXECUTORS),
     Flag("address", "--ray-address", metavar="ADDR"),
@@ -154,6 +177,26 @@ def register(sub: Any) -> None:
     add_flags(p, ExperimentConfig, EXPERIMENT)
     add_flags(p, ExecutorConfig, EXECUTOR)
     p.set_defaults(func=_experiment)
+
+    p = sub.add_parser(
+        "advise",
+        help="how many demo minutes were enough: a learning curve over recordings and where to stop",
+        description="Runs the learner of `record --learn` over finished recordings: a checkpoint every --every "
+        "demo minutes (the nested shards `slice` would cut), each policy continuing the last for --epochs "
+        "epochs, its validation loss on held-back demos and, with --estimate (the sim), its success from the "
+        "task's pose set x --trials with a 90% interval; then the advice at each checkpoint ('keep going' / "
+        "'enough', with the reason) and the first checkpoint at which it said enough. Every checkpoint is a "
+        "run directory (DIR/runs/TASK-M) that deploy, replay and export take; DIR/learn.json holds the curve.",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="examples:\n"
+        "  demotape advise recordings/teleop-*.mcap --out advice          the curve, and where it says enough\n"
+        "  demotape advise recordings/*.mcap --out advice --json          checkpoints and enough_at_minutes\n"
+        "  demotape advise real/*.mcap --out advice --no-estimate         no sim: the validation curve alone\n",
+    )
+    p.add_argument("sessions", nargs="+", type=Path, metavar="SESSION.mcap")
+    add_flags(p, LearnConfig, ADVISE)
+    p.add_argument("--json", action="store_true", help="print learn.json's content instead of the table")
+    p.set_defaults(func=_advise)
 
 
 def _deploy(args: argparse.Namespace) -> int:
@@ -222,4 +265,22 @@ def _experiment(args: argparse.Namespace) -> int:
         images = "" if r["images"] is None else f"{r['images']} images, "
         print(f"{r['name']}: {images}{', '.join(rates) or 'no result (results.md: failed tasks)'}")
     print(config.out_dir / "results.md")
+    return 0
+
+
+def _advise(args: argparse.Namespace) -> int:
+    import json
+
+    from demotape.lab.learn import LEARN_JSON, advise_sessions
+
+    config = LearnConfig(**values(args, LearnConfig))
+    say = (lambda line: None) if args.json else (lambda line: print(line, file=sys.stderr))
+    report = advise_sessions(list(args.sessions), config, say=say)
+    if args.json:
+        print(json.dumps(report, indent=2))
+        return 0
+    enough = report["enough_at_minutes"]
+    where = "never said enough" if enough is None else f"enough at {enough:g} demo minutes"
+    print(f"{report['task']}: {len(report['checkpoints'])} checkpoints; {where}", file=sys.stderr)
+    print(config.out_dir / LEARN_JSON)
     return 0

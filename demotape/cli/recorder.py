@@ -24,7 +24,16 @@ RECORD = (
     Flag("task", metavar="NAME|FILE"),
     WORKSPACE,
     Flag("realtime"),
+    Flag("speed", parse=positive_float, metavar="K"),
     Flag("compression"),
+)
+# The learner beside a session (`--learn`): its own names, as `record` has its own out_dir and seed.
+LEARN = (
+    Flag("every_minutes", "--learn-every", parse=positive_float, metavar="M"),
+    Flag("epochs", "--learn-epochs", metavar="N"),
+    Flag("trials", "--learn-trials", metavar="N"),
+    Flag("estimate", "--learn-estimate"),
+    Flag("ready_s", "--learn-ready", parse=positive_float, metavar="S"),
 )
 TEACHER = (Flag("perturb", metavar="F"),)
 TELEOP = (
@@ -53,6 +62,7 @@ def register(sub: Any) -> None:
     )
     add_flags(p, RecordConfig, RECORD)
     add_flags(p, TeacherConfig, TEACHER)
+    add_learn_arguments(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_record)
 
@@ -166,19 +176,61 @@ def terminal_keys() -> Any:
     return KeyPresses()
 
 
+def add_learn_arguments(p: argparse.ArgumentParser) -> None:
+    """`--learn` and the learner's options (LearnConfig), on a recording command."""
+    from demotape.lab.config import LearnConfig
+
+    p.add_argument(
+        "--learn",
+        action="store_true",
+        help="train while recording: a policy every --learn-every demo minutes, each continuing the last, with "
+        "an estimate and the advice 'keep going' / 'enough' (docs/lab.md, 'Learning while recording')",
+    )
+    p.add_argument("--learn-out", type=Path, metavar="DIR", help="the learner's directory (default: OUT/learn)")
+    add_flags(p, LearnConfig, LEARN)
+
+
+def start_learner(args: argparse.Namespace, out_dir: Path, seed: int, task: str | None) -> Any:
+    """The learner process of `--learn` (None without it); refuses a bad setting before the session opens."""
+    if not args.learn:
+        return None
+    from demotape._console import say_line
+    from demotape.lab.config import LearnConfig
+    from demotape.lab.learn import Learner, LiveLearner
+    from demotape.robot import load_task
+
+    config = LearnConfig(out_dir=args.learn_out or out_dir / "learn", seed=seed, **values(args, LearnConfig))
+    name = load_task(task or "cup").name
+    Learner(config, name, [])  # refuses an earlier learner's directory here, not in the child
+    return LiveLearner(config, name, say=say_line)
+
+
 def _record(args: argparse.Namespace) -> int:
     from demotape._console import progress_bar
     from demotape.recorder import record_session
 
     config = RecordConfig(**values(args, RecordConfig), teacher=TeacherConfig(**values(args, TeacherConfig)))
+    learner = start_learner(args, config.out_dir, config.seed, config.task)
     keys = terminal_keys()
     try:
         with progress_bar("recording", unit="s", scale=1 / 30, enabled=not args.quiet) as update:
-            result = record_session(config, progress=update, keys=keys)
+            result = record_session(
+                config,
+                progress=update,
+                keys=keys,
+                observer=None if learner is None else learner.observer,
+                opened=None if learner is None else learner.opened,
+            )
+    except BaseException:
+        if learner is not None:
+            learner.stop()
+        raise
     finally:
         if keys is not None:
             keys.close()
     print_session(result, " (interrupted)")
+    if learner is not None and learner.finish(result.path) != 0:
+        return 2
     return 130 if result.interrupted else 0
 
 

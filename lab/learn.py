@@ -1,0 +1,427 @@
+"""The learner: a policy per checkpoint of demo time, each continuing the last, with an estimate and the advice.
+
+`Learner.checkpoint` trains the policy of one nested shard (the first M demo minutes, sliced as `slice` slices
+them) from the previous checkpoint's weights (`TrainConfig.init_from`; the first from scratch), estimates it
+(the validation loss on the shard's held-back demos and, in the sim, closed-loop trials from the task's pose
+set) and asks the advisor (`advice.py`). Every checkpoint is a normal run directory (runs/TASK-M: checkpoints,
+loss curve, metrics; its checkpoint's shard entry names the shard, whose manifest names the sessions and demo
+minutes it saw), usable by `deploy`, `replay` and `export`; learn.json holds the curve and the advice.
+
+Two drivers: `advise_sessions` runs it over finished recordings (`demotape advise`), and `LiveLearner` runs it
+in its own process beside a recording (`record --learn`, `teleop --learn`): the session's writer thread tells
+it where each demo ends on the demo clock, and at each checkpoint it snapshots the growing file (`recover`
+copies every complete record of the `.part`) and slices that.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import multiprocessing as mp
+import os
+import queue
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from demotape._io import write_text_atomic
+
+from .advice import Advice, Estimate, advise, enough_at, wilson
+from .config import DeployConfig, LearnConfig
+from .errors import LabError
+
+LEARN_JSON = "learn.json"
+FORMAT_VERSION = 1
+
+
+def session_facts(path: Path) -> tuple[str, float]:
+    """A finished session's task name and its demo clock's length [s] (its first to its last message)."""
+    from mcap.reader import make_reader
+
+    from demotape.dataset._task import session_task
+    from demotape.recorder.topics import SESSION_METADATA
+
+    try:
+        with open(path, "rb") as f:
+            reader = make_reader(f)
+            summary = reader.get_summary()
+            meta = next((dict(m.metadata) for m in reader.iter_metadata() if m.name == SESSION_METADATA), {})
+    except Exception as err:  # mcap raises several types for a truncated or foreign file
+        why = f"not a readable, finished MCAP session ({err}); `demotape recover` a .part first"
+        raise LabError(f"{path}: {why}") from None
+    if summary is None or summary.statistics is None:
+        raise LabError(f"{path}: has no summary (unfinished?); `demotape recover` it first")
+    stats = summary.statistics
+    return session_task(meta, str(path)).name, (stats.message_end_time - stats.message_start_time) / 1e9
+
+
+class Learner:
+    """Trains, estimates and advises checkpoint by checkpoint; writes out_dir/learn.json after each.
+
+    Args:
+        config: the learner's settings.
+        task: the task's name (the shards are TASK-M).
+        sessions: the recordings it learns from (for learn.json).
+        say: receives one line per checkpoint.
+    """
+
+    def __init__(
+        self, config: LearnConfig, task: str, sessions: list[Path], say: Callable[[str], None] = print
+    ) -> None:
+        self.config = config
+        self.task = task
+        self.sessions = [str(p) for p in sessions]
+        self.say = say
+        self.preset = config.settings()
+        self.checkpoints: list[dict[str, Any]] = []
+        self.previous: Path | None = None
+        self.ready: dict[str, Any] | None = None
+        path = config.out_dir / LEARN_JSON
+        if path.exists() and not config.force:
+            raise LabError(f"{path} exists: a learner ran here; pass --force to start over")
+
+    @property
+    def shards(self) -> Path:
+        return self.config.out_dir / "shards"
+
+    def shard_name(self, minutes: float) -> str:
+        return f"{self.task}-{minutes:g}"
+
+    def slice(self, sessions: list[Path], minutes: list[float]) -> list[Path]:
+        """Slices the checkpoints' nested shards from `sessions`, as `slice --minutes ...` would."""
+        from demotape.dataset import DatasetError, SliceConfig, slice_sessions
+
+        sliced = SliceConfig(
+            tuple(sessions),
+            self.shards,
+            tuple(minutes),
+            name=self.task,
+            fps=self.preset.fps,
+            seed=self.config.seed,
+            force=True,
+        )
+        try:
+            slice_sessions(sliced, warn=lambda line: self.say(f"    warning: {line}"))
+        except DatasetError as err:
+            raise LabError(str(err)) from err
+        return [self.shards / self.shard_name(m) for m in minutes]
+
+    def epoch_seconds(self, frames: int) -> float | None:
+        """The last checkpoint's training time per epoch, scaled to a shard of `frames` (None: no checkpoint)."""
+        if not self.checkpoints:
+            return None
+        last = self.checkpoints[-1]
+        return float(last["train_s"]) / last["epochs"] * frames / max(1, last["frames"])
+
+    def checkpoint(self, shard: Path, minutes: float, epochs: int | None = None) -> dict[str, Any]:
+        """Trains, estimates and advises on `shard` (the first `minutes` demo minutes); returns the entry."""
+        return self.conclude(self.train(shard, minutes, epochs))
+
+    def train(self, shard: Path, minutes: float, epochs: int | None = None) -> dict[str, Any]:
+        """Trains the checkpoint of `shard` from the previous one's weights; returns its entry (not yet kept)."""
+        from demotape.dataset import Shard
+        from demotape.trainer import TrainerError, train
+
+        config = self.config
+        epochs = epochs or config.epochs
+        run = config.out_dir / "runs" / shard.name
+        frames = int(Shard(shard).manifest["frames"])
+        start = time.perf_counter()
+        train_config = self.preset.train_config(
+            shard, run, seed=config.seed, epochs=epochs, init_from=self.previous, force=True
+        )
+        try:
+            result = train(train_config, say=lambda line: None)
+        except TrainerError as err:
+            raise LabError(str(err)) from err
+        weights = self.preset.weights(run)
+        val_loss = result.metrics[-1].get("val_loss") if self.preset.checkpoint == "last" else result.best_val_loss
+        entry: dict[str, Any] = {
+            "minutes": minutes,
+            "shard": str(shard),
+            "run": str(run),
+            "policy": str(weights),
+            "frames": frames,
+            "epochs": epochs,
+            "from": None if self.previous is None else str(self.previous),
+            "train_s": round(time.perf_counter() - start, 2),
+            "val_loss": None if val_loss is None or not math.isfinite(val_loss) else float(val_loss),
+            "trained_at": time.time(),
+        }
+        self.previous = weights
+        return entry
+
+    def conclude(self, entry: dict[str, Any]) -> dict[str, Any]:
+        """Estimates a trained checkpoint (closed loop, where `estimate`), asks the advisor, keeps the entry,
+        writes learn.json and says its line."""
+        if self.config.estimate:
+            entry.update(self._estimate(Path(entry["policy"]), Path(entry["shard"]).name))
+        advice = advise([*self.curve(), _estimate_of(entry)], self.config.rule())
+        entry.update(advice=advice.word, reason=advice.reason)
+        self.checkpoints.append(entry)
+        self.write()
+        self.say(self.line(entry))
+        return entry
+
+    def _estimate(self, weights: Path, name: str) -> dict[str, Any]:
+        from .deploy import deploy
+
+        start = time.perf_counter()
+        out = self.config.out_dir / "estimates" / name
+        deploy_config = DeployConfig(
+            weights,
+            out,
+            trials=self.config.trials,
+            poses=self.config.poses,
+            seed=self.config.seed,
+            timeout_s=self.config.timeout_s,
+            camera_size=224,
+            force=True,
+        )
+        report = deploy(deploy_config)
+        k, n = int(report["overall"]["successes"]), int(report["overall"]["trials"])
+        lo, hi = wilson(k, n)
+        return {
+            "successes": k,
+            "trials": n,
+            "interval_90": [round(lo, 4), round(hi, 4)],
+            "estimate_s": round(time.perf_counter() - start, 2),
+            "report": str(out / "report.json"),
+        }
+
+    def curve(self) -> list[Estimate]:
+        return [_estimate_of(e) for e in self.checkpoints]
+
+    def advice(self) -> Advice | None:
+        return advise(self.curve(), self.config.rule()) if self.checkpoints else None
+
+    def line(self, e: dict[str, Any]) -> str:
+        """A checkpoint's line: its data, loss and timing, then the advisor's reason (with the success)."""
+        loss = "-" if e["val_loss"] is None else f"{e['val_loss']:.3f}"
+        timing = f"trained {e['train_s']:.0f} s ({e['epochs']} epoch{'s' if e['epochs'] != 1 else ''})"
+        if "estimate_s" in e:
+            timing += f", estimated {e['estimate_s']:.0f} s"
+        name = self.shard_name(e["minutes"])
+        return f"learn: {name}: {e['frames']} frames, val loss {loss}; {timing} | {e['reason']}"
+
+    def report(self) -> dict[str, Any]:
+        """learn.json's content."""
+        advice = self.advice()
+        return {
+            "format_version": FORMAT_VERSION,
+            "kind": "demotape.learn",
+            "task": self.task,
+            "sessions": self.sessions,
+            "config": self.config.to_dict(),
+            "rule": self.config.rule().to_dict(),
+            "checkpoints": self.checkpoints,
+            "advice": None if advice is None else {"word": advice.word, "reason": advice.reason},
+            "enough_at_minutes": enough_at(self.curve(), self.config.rule()),
+            "policy": self.checkpoints[-1]["policy"] if self.checkpoints else None,
+            "ready": self.ready,
+        }
+
+    def write(self) -> None:
+        self.config.out_dir.mkdir(parents=True, exist_ok=True)
+        write_text_atomic(self.config.out_dir / LEARN_JSON, json.dumps(self.report(), indent=2) + "\n")
+
+
+def _estimate_of(entry: dict[str, Any]) -> Estimate:
+    return Estimate(entry["minutes"], entry["val_loss"], entry.get("successes"), entry.get("trials", 0))
+
+
+def advise_sessions(sessions: list[Path], config: LearnConfig, say: Callable[[str], None] = print) -> dict[str, Any]:
+    """The learner over finished recordings (`demotape advise`): a checkpoint every `config.every_minutes` of
+    their demo time, each trained, estimated and advised in turn; returns learn.json's content.
+
+    Raises:
+        LabError: an unreadable or unfinished session, sessions of different tasks, an earlier learner's
+            directory without `force`.
+    """
+    if not sessions:
+        raise LabError("advise: give at least one session file")
+    facts = [session_facts(Path(p)) for p in sessions]
+    tasks = sorted({name for name, _ in facts})
+    if len(tasks) > 1:
+        raise LabError(f"advise: the sessions teach different tasks ({', '.join(tasks)}); give one task's")
+    learner = Learner(config, tasks[0], [Path(p) for p in sessions], say)
+    total = sum(seconds for _, seconds in facts) / 60.0
+    minutes = config.checkpoints(total)
+    at = ", ".join(f"{m:g}" for m in minutes)
+    say(f"advise: {total:.1f} demo minutes in {len(sessions)} session(s): checkpoints at {at}")
+    for m, shard in zip(minutes, learner.slice([Path(p) for p in sessions], minutes), strict=True):
+        learner.checkpoint(shard, m)
+    return learner.report()
+
+
+# --- beside a recording ----------------------------------------------------------------------------------------
+
+
+class DemoClock:
+    """A tick observer (the writer thread) that tells the learner where each demo ends on the demo clock.
+
+    The demo clock of a session starts at its first frame (docs/dataset.md); a demo ends at the first tick
+    with the record button off after one with it on. Each end is sent as ("demo", clock [s], wall time);
+    the learner's lines come back through `inbox` and go to `say` here, where the terminal is.
+    """
+
+    def __init__(self, outbox: Any, inbox: Any, say: Callable[[str], None]) -> None:
+        self._outbox = outbox
+        self._inbox = inbox
+        self._say = say
+        self._first: int | None = None
+        self.on = False
+        self.last_end_wall: float | None = None  # when the last demo ended [s, time.time()]
+
+    def __call__(self, tick: Any, jpeg: bytes | None) -> None:
+        if self._first is None:
+            self._first = tick.stamp
+        if self.on and not tick.recording:
+            self.last_end_wall = time.time()
+            self._outbox.put(("demo", (tick.stamp - self._first) / 1e9, self.last_end_wall))
+        self.on = tick.recording
+        self.relay()
+
+    def relay(self) -> None:
+        """Hands the learner's lines so far to `say`."""
+        while True:
+            try:
+                line = self._inbox.get_nowait()
+            except queue.Empty:
+                return
+            self._say(line)
+
+
+class LiveLearner:
+    """The learner in its own process, at lower priority, beside a session being recorded.
+
+    Pass `observer` and `opened` to the session (`record_session`, `teleop_session`); once the session file
+    is finished, `finish(path)` hands the learner the whole session for its last checkpoint and waits for it.
+    """
+
+    def __init__(self, config: LearnConfig, task: str, say: Callable[[str], None] = print) -> None:
+        ctx = mp.get_context("spawn")  # a fresh interpreter: no MuJoCo, EGL or writer state of this process
+        self._to_learner: Any = ctx.Queue()
+        self._from_learner: Any = ctx.Queue()
+        self.observer = DemoClock(self._to_learner, self._from_learner, say)
+        self._say = say
+        self._process = ctx.Process(
+            target=_live_main, args=(config, task, self._to_learner, self._from_learner), name="demotape-learner"
+        )
+        self._process.start()
+
+    def opened(self, part: Path) -> None:
+        """The session's growing file (`NAME.mcap.part`)."""
+        self._to_learner.put(("open", str(part)))
+
+    def finish(self, path: Path) -> int:
+        """Tells the learner the session is complete at `path` and waits for it to end, relaying its lines;
+        returns its exit code (0: learn.json complete). A demo still on at the end ended with the session."""
+        clock = self.observer
+        last_demo = time.time() if clock.on or clock.last_end_wall is None else clock.last_end_wall
+        self._to_learner.put(("end", str(path), last_demo))
+        try:
+            while self._process.is_alive():
+                self._process.join(0.2)
+                self.observer.relay()
+        except KeyboardInterrupt:
+            self._process.terminate()
+            self._process.join()
+            raise
+        self.observer.relay()
+        return int(self._process.exitcode or 0)
+
+    def stop(self) -> None:
+        """Ends the learner without a last checkpoint (the session failed)."""
+        if self._process.is_alive():
+            self._process.terminate()
+        self._process.join()
+
+
+def _live_main(config: LearnConfig, task: str, inbox: Any, outbox: Any) -> None:
+    """The learner process: a checkpoint at the first demo end past each `every_minutes` of demo clock, and
+    the last one on the whole session once it is finished."""
+    import signal
+
+    import torch
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the recording's; the parent ends this process
+    with contextlib.suppress(OSError):
+        os.nice(10)  # below the recording: the loop keeps its rate
+    torch.set_num_threads(config.threads or 1)
+    learner = Learner(config, task, [], say=outbox.put)
+    try:
+        _live_loop(learner, inbox, outbox, torch)
+    except LabError as err:
+        outbox.put(f"learn: stopped: {err}")
+        raise SystemExit(2) from None
+
+
+def _live_loop(learner: Learner, inbox: Any, outbox: Any, torch: Any) -> None:
+    from demotape.recorder.recover import recover
+
+    config = learner.config
+    part: Path | None = None
+    due = config.every_minutes
+    while True:
+        message = inbox.get()
+        # Catch up: a checkpoint that took longer than the demos goes on with the latest news, not a backlog.
+        pending = [message]
+        while True:
+            try:
+                pending.append(inbox.get_nowait())
+            except queue.Empty:
+                break
+        for m in pending:
+            if m[0] == "open":
+                part = Path(m[1])
+                learner.sessions = [str(part)]
+        end = next((m for m in pending if m[0] == "end"), None)
+        if end is not None:
+            _last_checkpoint(learner, Path(end[1]), end[2], outbox, torch)
+            return
+        demos = [m for m in pending if m[0] == "demo"]
+        if not demos or part is None or demos[-1][1] < due * 60:
+            continue
+        clock_s, wall = demos[-1][1], demos[-1][2]
+        minutes = round(config.every_minutes * math.floor(clock_s / 60 / config.every_minutes + 1e-9), 6)
+        time.sleep(max(0.0, wall + 1.5 - time.time()))  # the writer hands a chunk to the OS within 0.5 s
+        # Named as the session will be: the shard's source is that session's prefix (its id, its name).
+        snapshot = config.out_dir / "snapshot" / part.name.removesuffix(".part")
+        snapshot.parent.mkdir(parents=True, exist_ok=True)
+        recover(part, snapshot, force=True)
+        try:
+            (shard,) = learner.slice([snapshot], [minutes])
+        finally:
+            snapshot.unlink(missing_ok=True)
+        learner.checkpoint(shard, minutes)
+        due = minutes + config.every_minutes
+
+
+def _last_checkpoint(learner: Learner, path: Path, last_demo_wall: float, outbox: Any, torch: Any) -> None:
+    """The session's last checkpoint, on the whole finished file, trained in about `ready_s`; the policy is
+    ready (and said so) before its estimate runs."""
+    from demotape.dataset import Shard
+
+    config = learner.config
+    learner.sessions = [str(path)]
+    torch.set_num_threads(os.cpu_count() or 1)  # the session is over: the learner has the machine
+    _, seconds = session_facts(path)
+    minutes = config.checkpoints(seconds / 60.0)[-1]
+    if learner.checkpoints and minutes <= learner.checkpoints[-1]["minutes"] + 1e-9:
+        policy = learner.checkpoints[-1]["policy"]
+        learner.ready = {"policy": policy, "after_last_demo_s": round(time.time() - last_demo_wall, 2)}
+        learner.write()
+        return
+    (shard,) = learner.slice([path], [minutes])
+    per_epoch = learner.epoch_seconds(int(Shard(shard).manifest["frames"]))
+    # The earlier checkpoints trained on fewer threads: the prediction errs long, and the budget holds.
+    fits = config.epochs if per_epoch is None else int(config.ready_s // max(per_epoch, 1e-3))
+    epochs = max(1, min(config.epochs, fits))
+    entry = learner.train(shard, minutes, epochs)
+    after = round(entry["trained_at"] - last_demo_wall, 2)
+    learner.ready = {"policy": entry["policy"], "after_last_demo_s": after, "epochs": epochs}
+    outbox.put(f"learn: policy ready {after:.0f} s after the last demo ended: {entry['policy']}")
+    learner.conclude(entry)
