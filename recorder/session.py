@@ -32,7 +32,7 @@ from demotape.robot import (
 from .config import RecordConfig
 from .discard import DiscardingSource, KeyPresses
 from .errors import RecorderError
-from .loop import LoopConfig, run_session
+from .loop import LoopConfig, LoopStats, run_session
 from .tick import TickObserver
 from .topics import SCENE, SESSION_METADATA, SIM_TELEOP_TOPICS
 
@@ -49,6 +49,7 @@ class RecordResult(NamedTuple):
     duration_s: float
     interrupted: bool
     discarded: tuple[int, ...] = ()  # demos dropped with the discard key (in the edits sidecar)
+    loop: LoopStats | None = None  # what the loop did: tick times, stale ticks, wall time
 
 
 def session_filename(kind: str, started: datetime, session_id: str) -> str:
@@ -233,4 +234,5 @@ def record_session(
         done.frames / rate,
         done.stats.interrupted,
         tuple(source.discarded),
+        done.stats,
     )
