@@ -1,6 +1,7 @@
 """The lab room: the application layer above the player. Closed-loop deployment (sim trials and a real-arm
 trial, pose sets, reports), the executor (task model, process pool, Ray), the study (presets, stages, DAgger,
-results), the deploy and study views, and the quickstart. It may import every room; nothing imports it."""
+results), the learner and its advisor (`advise`, `record --learn`), the deploy and study views, and the
+quickstart. It may import every room; nothing imports it."""
 
 from __future__ import annotations
 
@@ -10,10 +11,12 @@ from demotape._lazy import exports
 
 if TYPE_CHECKING:
     from ._sim_trial import TrialResult, run_trial
-    from .config import PRESETS, DeployConfig, ExperimentConfig, Preset, QuickstartConfig
+    from .advice import AdviceRule, advise, enough_at
+    from .config import PRESETS, DeployConfig, ExperimentConfig, LearnConfig, Preset, QuickstartConfig
     from .deploy import deploy
     from .errors import LabError
     from .executor import run_tasks
+    from .learn import Learner, LiveLearner, advise_sessions
     from .poses import DEFAULT_POSES, HOLDOUT_POSES, load_poses
     from .quickstart import Artifact, quickstart
     from .study import experiment, plan
@@ -21,6 +24,7 @@ if TYPE_CHECKING:
     from .view import view
 
 __all__ = [
+    "AdviceRule",
     "Artifact",
     "DEFAULT_POSES",
     "DeployConfig",
@@ -29,13 +33,19 @@ __all__ = [
     "Failed",
     "HOLDOUT_POSES",
     "LabError",
+    "LearnConfig",
+    "Learner",
+    "LiveLearner",
     "Need",
     "PRESETS",
     "Preset",
     "QuickstartConfig",
     "Task",
     "TrialResult",
+    "advise",
+    "advise_sessions",
     "deploy",
+    "enough_at",
     "experiment",
     "load_poses",
     "plan",
