@@ -338,6 +338,8 @@ class LearnConfig:
         poses: the estimate's start poses: one of the task's named sets or a pose file (None: "default").
         estimate: run the closed-loop estimate (the sim); off, the advice rests on the validation curve.
         timeout_s: session seconds per estimate trial (None: the task's goal.time_limit_s).
+        workers: the estimate's trials run in this many processes (`deploy --workers`; beside a recording,
+            keep 1: the session's loop needs its core).
         overrides: preset fields to change (`Preset.with_changes`, as `experiment --set`).
         threads: torch threads while the session records (None: 1); all cores once it has ended.
         success: the advisor's bar: the share of a checkpoint's trials that must succeed (AdviceRule).
@@ -355,6 +357,7 @@ class LearnConfig:
     poses: str | None = None
     estimate: bool = True
     timeout_s: float | None = None
+    workers: int = 1
     overrides: dict[str, Any] = field(default_factory=dict)
     threads: int | None = None
     success: float = 17 / 18
@@ -364,8 +367,10 @@ class LearnConfig:
     def __post_init__(self) -> None:
         if not (self.every_minutes > 0 and math.isfinite(self.every_minutes)):
             raise LabError(f"LearnConfig.every_minutes must be > 0, got {self.every_minutes}")
-        if self.epochs < 1 or self.trials < 1:
-            raise LabError(f"LearnConfig.epochs and trials must be >= 1, got {self.epochs}, {self.trials}")
+        if self.epochs < 1 or self.trials < 1 or self.workers < 1:
+            raise LabError(
+                f"LearnConfig.epochs, trials and workers must be >= 1, got {self.epochs}, {self.trials}, {self.workers}"
+            )
         if not self.ready_s > 0:
             raise LabError(f"LearnConfig.ready_s must be > 0, got {self.ready_s}")
         if self.preset not in PRESETS:

@@ -65,12 +65,19 @@ class Learner:
         task: the task's name (the shards are TASK-M).
         sessions: the recordings it learns from (for learn.json).
         say: receives one line per checkpoint.
+        on_checkpoint: receives each checkpoint's entry as it is kept (a live view's learning panel).
     """
 
     def __init__(
-        self, config: LearnConfig, task: str, sessions: list[Path], say: Callable[[str], None] = print
+        self,
+        config: LearnConfig,
+        task: str,
+        sessions: list[Path],
+        say: Callable[[str], None] = print,
+        on_checkpoint: Callable[[dict[str, Any]], None] | None = None,
     ) -> None:
         self.config = config
+        self.on_checkpoint = on_checkpoint
         self.task = task
         self.sessions = [str(p) for p in sessions]
         self.say = say
@@ -163,6 +170,8 @@ class Learner:
         self.checkpoints.append(entry)
         self.write()
         self.say(self.line(entry))
+        if self.on_checkpoint is not None:
+            self.on_checkpoint(entry)
         return entry
 
     def _estimate(self, weights: Path, name: str) -> dict[str, Any]:
@@ -179,6 +188,7 @@ class Learner:
             timeout_s=self.config.timeout_s,
             camera_size=224,
             force=True,
+            workers=self.config.workers,
         )
         report = deploy(deploy_config)
         k, n = int(report["overall"]["successes"]), int(report["overall"]["trials"])
@@ -264,13 +274,21 @@ class DemoClock:
 
     The demo clock of a session starts at its first frame (docs/dataset.md); a demo ends at the first tick
     with the record button off after one with it on. Each end is sent as ("demo", clock [s], wall time);
-    the learner's lines come back through `inbox` and go to `say` here, where the terminal is.
+    the learner's lines and checkpoints come back through `inbox` and go to `say` and `on_checkpoint` here,
+    where the terminal and the live view are.
     """
 
-    def __init__(self, outbox: Any, inbox: Any, say: Callable[[str], None]) -> None:
+    def __init__(
+        self,
+        outbox: Any,
+        inbox: Any,
+        say: Callable[[str], None],
+        on_checkpoint: Callable[[dict[str, Any]], None] | None = None,
+    ) -> None:
         self._outbox = outbox
         self._inbox = inbox
         self._say = say
+        self._on_checkpoint = on_checkpoint
         self._first: int | None = None
         self.on = False
         self.last_end_wall: float | None = None  # when the last demo ended [s, time.time()]
@@ -285,13 +303,16 @@ class DemoClock:
         self.relay()
 
     def relay(self) -> None:
-        """Hands the learner's lines so far to `say`."""
+        """Hands the learner's lines so far to `say`, its checkpoints to `on_checkpoint`."""
         while True:
             try:
-                line = self._inbox.get_nowait()
+                kind, value = self._inbox.get_nowait()
             except queue.Empty:
                 return
-            self._say(line)
+            if kind == "line":
+                self._say(value)
+            elif self._on_checkpoint is not None:
+                self._on_checkpoint(value)
 
 
 class LiveLearner:
@@ -301,11 +322,17 @@ class LiveLearner:
     is finished, `finish(path)` hands the learner the whole session for its last checkpoint and waits for it.
     """
 
-    def __init__(self, config: LearnConfig, task: str, say: Callable[[str], None] = print) -> None:
+    def __init__(
+        self,
+        config: LearnConfig,
+        task: str,
+        say: Callable[[str], None] = print,
+        on_checkpoint: Callable[[dict[str, Any]], None] | None = None,
+    ) -> None:
         ctx = mp.get_context("spawn")  # a fresh interpreter: no MuJoCo, EGL or writer state of this process
         self._to_learner: Any = ctx.Queue()
         self._from_learner: Any = ctx.Queue()
-        self.observer = DemoClock(self._to_learner, self._from_learner, say)
+        self.observer = DemoClock(self._to_learner, self._from_learner, say, on_checkpoint)
         self._say = say
         self._process = ctx.Process(
             target=_live_main, args=(config, task, self._to_learner, self._from_learner), name="demotape-learner"
@@ -351,15 +378,21 @@ def _live_main(config: LearnConfig, task: str, inbox: Any, outbox: Any) -> None:
     with contextlib.suppress(OSError):
         os.nice(10)  # below the recording: the loop keeps its rate
     torch.set_num_threads(config.threads or 1)
-    learner = Learner(config, task, [], say=outbox.put)
+    learner = Learner(
+        config,
+        task,
+        [],
+        say=lambda line: outbox.put(("line", line)),
+        on_checkpoint=lambda entry: outbox.put(("checkpoint", entry)),
+    )
     try:
-        _live_loop(learner, inbox, outbox, torch)
+        _live_loop(learner, inbox, learner.say, torch)
     except LabError as err:
-        outbox.put(f"learn: stopped: {err}")
+        learner.say(f"learn: stopped: {err}")
         raise SystemExit(2) from None
 
 
-def _live_loop(learner: Learner, inbox: Any, outbox: Any, torch: Any) -> None:
+def _live_loop(learner: Learner, inbox: Any, say: Callable[[str], None], torch: Any) -> None:
     from demotape.recorder.recover import recover
 
     config = learner.config
@@ -380,7 +413,7 @@ def _live_loop(learner: Learner, inbox: Any, outbox: Any, torch: Any) -> None:
                 learner.sessions = [str(part)]
         end = next((m for m in pending if m[0] == "end"), None)
         if end is not None:
-            _last_checkpoint(learner, Path(end[1]), end[2], outbox, torch)
+            _last_checkpoint(learner, Path(end[1]), end[2], say, torch)
             return
         demos = [m for m in pending if m[0] == "demo"]
         if not demos or part is None or demos[-1][1] < due * 60:
@@ -400,7 +433,9 @@ def _live_loop(learner: Learner, inbox: Any, outbox: Any, torch: Any) -> None:
         due = minutes + config.every_minutes
 
 
-def _last_checkpoint(learner: Learner, path: Path, last_demo_wall: float, outbox: Any, torch: Any) -> None:
+def _last_checkpoint(
+    learner: Learner, path: Path, last_demo_wall: float, say: Callable[[str], None], torch: Any
+) -> None:
     """The session's last checkpoint, on the whole finished file, trained in about `ready_s`; the policy is
     ready (and said so) before its estimate runs."""
     from demotape.dataset import Shard
@@ -423,5 +458,5 @@ def _last_checkpoint(learner: Learner, path: Path, last_demo_wall: float, outbox
     entry = learner.train(shard, minutes, epochs)
     after = round(entry["trained_at"] - last_demo_wall, 2)
     learner.ready = {"policy": entry["policy"], "after_last_demo_s": after, "epochs": epochs}
-    outbox.put(f"learn: policy ready {after:.0f} s after the last demo ended: {entry['policy']}")
+    say(f"learn: policy ready {after:.0f} s after the last demo ended: {entry['policy']}")
     learner.conclude(entry)

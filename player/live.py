@@ -16,7 +16,7 @@ from demotape.recorder import Tick
 from . import scene
 from .errors import PlayerError
 from .rr import rerun
-from .view import TWIST_AXES, log_static, session_blueprint, twist_path
+from .view import ADVICE, LEARN, TWIST_AXES, log_static, session_blueprint, twist_path
 
 VIEW_MODES = ("spawn", "serve", "none")
 
@@ -34,6 +34,8 @@ class LiveView:
         batch: plots, pose, arm and button are sent every `batch` ticks (10: three updates a second); frames
             as they come.
         task: the session's task spec (`Task.to_dict()`) whose objects are drawn; None draws the cup task's.
+        learning: a learner runs beside the session (`--learn`): the layout adds its curve and advice panels,
+            which `learned` fills.
     """
 
     def __init__(
@@ -45,6 +47,7 @@ class LiveView:
         web_port: int | None = None,
         batch: int = 10,
         task: dict[str, Any] | None = None,
+        learning: bool = False,
     ) -> None:
         if mode not in ("spawn", "serve"):
             raise PlayerError(f"live view mode must be spawn or serve, got {mode!r}")
@@ -54,7 +57,7 @@ class LiveView:
         self.rec = rr.RecordingStream("demotape-live", recording_id=name)
         self.url: str | None = None
         self.web_url: str | None = None
-        bp = session_blueprint()
+        bp = session_blueprint(learning)
         if mode == "spawn":
             self.rec.spawn(default_blueprint=bp)
         else:
@@ -138,6 +141,23 @@ class LiveView:
             self.rec.send_columns(
                 twist_path(axis, source), indexes=times, columns=rr.Scalars.columns(scalars=values[:, k])
             )
+
+    def learned(self, checkpoint: dict[str, Any]) -> None:
+        """Shows a learner's checkpoint (an entry of learn.json) at the session time it arrived: its validation
+        loss and, estimated in the sim, its success with the 90% interval, on the learning curve (also on a
+        `demo_minutes` timeline), and the advice with its reason."""
+        rr, rec = self._rr, self.rec
+        rec.set_time("demo_minutes", duration=float(checkpoint["minutes"]) * 60.0)
+        if checkpoint.get("val_loss") is not None:
+            rec.log(f"{LEARN}/val_loss", rr.Scalars(float(checkpoint["val_loss"])))
+        if checkpoint.get("trials"):
+            lo, hi = checkpoint["interval_90"]
+            rec.log(f"{LEARN}/success", rr.Scalars(checkpoint["successes"] / checkpoint["trials"]))
+            rec.log(f"{LEARN}/success_90_low", rr.Scalars(float(lo)))
+            rec.log(f"{LEARN}/success_90_high", rr.Scalars(float(hi)))
+        level = "INFO" if checkpoint["advice"] == "enough" else "DEBUG"
+        rec.log(ADVICE, rr.TextLog(f"{checkpoint['minutes']:g} min: {checkpoint['reason']}", level=level))
+        rec.disable_timeline("demo_minutes")  # the ticks after it log on the session clock alone
 
     def warn(self, line: str) -> None:
         """Shows a warning (the camera monitor's: a rate drop, a freeze) in the events panel, at once."""

@@ -39,6 +39,7 @@ _STYLE: dict[str, tuple[int, float]] = {
 }
 UNITS = dict(zip(TWIST_AXES, 3 * ("m/s",) + 3 * ("rad/s",), strict=True))
 EVENTS = "events"
+LEARN, ADVICE = "learn/curve", "learn/advice"  # a live view beside --learn
 BUTTON = "recording"
 
 
@@ -61,11 +62,22 @@ def twist_panels(prefix: str = "twist") -> list[Any]:
     return [rrb.Vertical(*[panel(a) for a in TWIST_AXES[:3]]), rrb.Vertical(*[panel(a) for a in TWIST_AXES[3:]])]
 
 
-def session_blueprint() -> Any:
+def session_blueprint(learning: bool = False) -> Any:
     """The session layout: the camera and the 3-D world (arm, camera frustum, cup, workspace) on the left; the
-    six twist axes, the record button and the demo events on the right."""
+    six twist axes, the record button and the demo events on the right; with `learning` (a live view beside
+    `--learn`), the learner's curve (validation loss, success and its interval per checkpoint) and its advice
+    below them."""
     import rerun.blueprint as rrb
 
+    bottom = [
+        rrb.TimeSeriesView(name="record button", origin=BUTTON),
+        rrb.TextLogView(name="events", origin=EVENTS),
+    ]
+    if learning:
+        bottom += [
+            rrb.TimeSeriesView(name="learning curve", origin=LEARN),
+            rrb.TextLogView(name="advice", origin=ADVICE),
+        ]
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(
@@ -75,10 +87,7 @@ def session_blueprint() -> Any:
             ),
             rrb.Vertical(
                 rrb.Horizontal(*twist_panels()),
-                rrb.Horizontal(
-                    rrb.TimeSeriesView(name="record button", origin=BUTTON),
-                    rrb.TextLogView(name="events", origin=EVENTS),
-                ),
+                rrb.Horizontal(*bottom),
                 row_shares=[5, 2],
             ),
             column_shares=[2, 3],

@@ -73,6 +73,7 @@ def teleop_session(
     progress: Callable[[int, int], None] | None = None,
     keys: KeyPresses | None = None,
     warn: Callable[[str], None] | None = None,
+    opened: Callable[[Path], None] | None = None,
 ) -> TeleopResult:
     """Records one teleop session driven by a person's device.
 
@@ -81,6 +82,7 @@ def teleop_session(
         device: the device (None: open `config.device` / `config.device_name`).
         robot: the backend (None: the sim, which this function also closes).
         observer: a live view, called on the writer thread with each tick (see TickWriter).
+        opened: told the growing file's path (`NAME.mcap.part`) before the first tick (a learner beside it).
         progress: called as progress(ticks_done, ticks_total) every 30 ticks.
         keys: the terminal's discard keys (besides the mapping's discard button), or None.
         warn: receives the live camera warnings (rate below the configured one, frozen frames), or None.
@@ -139,6 +141,7 @@ def teleop_session(
             progress=progress,
             summary=lambda _: {"demos": str(source.demos_started)},
             scene=scene,
+            opened=opened,
         )
     finally:
         source.close()

@@ -120,6 +120,7 @@ ADVISE = (
         help="preset fields to change, as `experiment --set` (the recipe's or the slice rate)",
     ),
     Flag("timeout_s", "--timeout", metavar="S"),
+    Flag("workers", metavar="N"),
     Flag("seed"),
     Flag("force"),
 )

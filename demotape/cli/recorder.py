@@ -86,6 +86,7 @@ def register(sub: Any) -> None:
     add_flags(p, TeleopConfig, TELEOP)
     add_view_mode_arguments(p)
     add_flags(p, RobotSelection, ROBOT_FLAGS)
+    add_learn_arguments(p)
     p.set_defaults(func=_teleop)
 
     p = sub.add_parser(
@@ -144,7 +145,8 @@ def live_view(args: argparse.Namespace, name: str, workspace: Path | None, task:
     from demotape.robot import load_task, load_workspace
 
     shown = load_workspace(workspace) if workspace is not None or task is None else load_task(task).workspace()
-    view = LiveView(args.view, name, shown.to_dict(), args.grpc_port, args.web_port)
+    learning = bool(getattr(args, "learn", False))  # a learner beside the session: its panels too
+    view = LiveView(args.view, name, shown.to_dict(), args.grpc_port, args.web_port, learning=learning)
     if view.url:
         print(f"live view: {view.web_url or view.url}  (or: rerun --connect {view.url})", file=sys.stderr)
     return view
@@ -190,8 +192,11 @@ def add_learn_arguments(p: argparse.ArgumentParser) -> None:
     add_flags(p, LearnConfig, LEARN)
 
 
-def start_learner(args: argparse.Namespace, out_dir: Path, seed: int, task: str | None) -> Any:
-    """The learner process of `--learn` (None without it); refuses a bad setting before the session opens."""
+def start_learner(
+    args: argparse.Namespace, out_dir: Path, seed: int, task: str | None, view: Any = None, sim: bool = True
+) -> Any:
+    """The learner process of `--learn` (None without it), its checkpoints shown in `view` too; without a sim
+    its estimate is the validation curve alone. Refuses a bad setting before the session opens."""
     if not args.learn:
         return None
     from demotape._console import say_line
@@ -199,10 +204,14 @@ def start_learner(args: argparse.Namespace, out_dir: Path, seed: int, task: str 
     from demotape.lab.learn import Learner, LiveLearner
     from demotape.robot import load_task
 
-    config = LearnConfig(out_dir=args.learn_out or out_dir / "learn", seed=seed, **values(args, LearnConfig))
+    given = values(args, LearnConfig)
+    if not sim and given.get("estimate"):
+        say_line("learn: no sim beside a real arm: the advice rests on the validation curve (--no-learn-estimate)")
+        given["estimate"] = False
+    config = LearnConfig(out_dir=args.learn_out or out_dir / "learn", seed=seed, **given)
     name = load_task(task or "cup").name
     Learner(config, name, [])  # refuses an earlier learner's directory here, not in the child
-    return LiveLearner(config, name, say=say_line)
+    return LiveLearner(config, name, say=say_line, on_checkpoint=None if view is None else view.learned)
 
 
 def _record(args: argparse.Namespace) -> int:
@@ -236,6 +245,7 @@ def _record(args: argparse.Namespace) -> int:
 
 def _teleop(args: argparse.Namespace) -> int:
     from demotape._console import progress_bar, warn_line
+    from demotape.recorder.monitor import chain
     from demotape.recorder.teleop import teleop_session
     from demotape.robot import load_task, open_robot, workspace_path
 
@@ -246,9 +256,10 @@ def _teleop(args: argparse.Namespace) -> int:
     if config.task is not None:
         load_task(config.task)  # a bad spec is refused before a device, an arm or a file is opened
     robot = None if arm.robot == "sim" else open_robot(arm.robot, arm.robot_config, arm.camera)
-    keys = None
+    keys = learner = None
     try:
         view = live_view(args, "teleop", workspace, config.task)
+        learner = start_learner(args, config.out_dir, 0, config.task, view, sim=robot is None)
         print("press the record button to start a demonstration, Ctrl-C to end the session", file=sys.stderr)
         keys = terminal_keys()
 
@@ -258,16 +269,29 @@ def _teleop(args: argparse.Namespace) -> int:
                 view.warn(line)
 
         with progress_bar("teleop", unit="s", scale=1 / 30, enabled=config.minutes is not None) as update:
-            result = teleop_session(config, robot=robot, observer=view, progress=update, keys=keys, warn=warn)
+            result = teleop_session(
+                config,
+                robot=robot,
+                observer=chain(view, None if learner is None else learner.observer),
+                progress=update,
+                keys=keys,
+                warn=warn,
+                opened=None if learner is None else learner.opened,
+            )
+    except BaseException:
+        if learner is not None:
+            learner.stop()
+        raise
     finally:
         if keys is not None:
             keys.close()
         if robot is not None:  # speedStop and the script's stop, also after Ctrl-C and SIGTERM
             robot.close()
+    print_session(result, " (ended with Ctrl-C)")
+    code = 0 if learner is None or learner.finish(result.path) == 0 else 2
     if view is not None:
         view.close()
-    print_session(result, " (ended with Ctrl-C)")
-    return 0
+    return code
 
 
 def _info(args: argparse.Namespace) -> int:

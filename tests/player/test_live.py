@@ -27,7 +27,7 @@ def _free_port() -> int:
 
 def test_served_session_streams_its_entities_to_a_client(tmp_path: Path) -> None:
     rerun = shutil.which("rerun") or str(Path(__import__("sys").executable).parent / "rerun")
-    view = LiveView("serve", "live-test", grpc_port=_free_port(), web_port=0)
+    view = LiveView("serve", "live-test", grpc_port=_free_port(), web_port=0, learning=True)
     assert view.url is not None and "127.0.0.1" in view.url
     client_rrd = tmp_path / "client.rrd"
     # A Rerun client connected to the session's server before it starts, saving what it receives.
@@ -37,6 +37,10 @@ def test_served_session_streams_its_entities_to_a_client(tmp_path: Path) -> None
     try:
         config = TeleopConfig(out_dir=tmp_path, minutes=60 / 30 / 60, realtime=False, camera_size=64)
         result = teleop_session(config, device=ScriptedPad(SCRIPT), observer=view)
+        # Two checkpoints of a learner beside it (`--learn`): the curve and the advice panels.
+        common = {"val_loss": 0.4, "successes": 15, "trials": 18, "interval_90": [0.64, 0.93]}
+        view.learned({"minutes": 2.0, **common, "advice": "keep going", "reason": "success 15/18 ...: keep going"})
+        view.learned({"minutes": 4.0, **common, "val_loss": None, "advice": "enough", "reason": "...: enough"})
         view.close()
         assert view.ticks == 60
         deadline = time.monotonic() + 20
@@ -58,3 +62,5 @@ def test_served_session_streams_its_entities_to_a_client(tmp_path: Path) -> None
     assert rows.get("/twist/vx/teleop") == 61 and rows.get("/world/arm/link3") == 60 and rows.get("/recording") == 61
     assert rows.get("/world/ee") == 60 and "/world/workspace" not in rows  # no workspace given here
     assert rows.get("/events", 0) >= 5  # device lost / back, demo start / end / start
+    assert rows.get("/learn/curve/val_loss") == 1 and rows.get("/learn/curve/success") == 2
+    assert rows.get("/learn/curve/success_90_low") == 2 and rows.get("/learn/advice") == 2
