@@ -73,6 +73,7 @@ class LiveView:
         self._pending: list[Tick] = []
         self.batch = batch
         self.ticks = 0
+        self._last_stamp: int | None = None
 
     def __call__(self, tick: Tick, jpeg: bytes | None) -> None:
         """Logs one tick (the TickWriter observer signature): the camera frame at once, the rest in batches
@@ -91,6 +92,7 @@ class LiveView:
             self._frame += 1
             rec.log(scene.IMAGE, rr.EncodedImage(contents=jpeg, media_type="image/jpeg"))
         self._pending.append(tick)
+        self._last_stamp = tick.stamp
         self.ticks += 1
         if len(self._pending) >= self.batch or tick.events:
             self.flush_batch()
@@ -143,10 +145,12 @@ class LiveView:
             )
 
     def learned(self, checkpoint: dict[str, Any]) -> None:
-        """Shows a learner's checkpoint (an entry of learn.json) at the session time it arrived: its validation
+        """Shows a learner's checkpoint (an entry of learn.json) at the latest tick's session time: its validation
         loss and, estimated in the sim, its success with the 90% interval, on the learning curve (also on a
         `demo_minutes` timeline), and the advice with its reason."""
         rr, rec = self._rr, self.rec
+        if self._last_stamp is not None:  # also after the session's end (the last checkpoint comes then)
+            rec.set_time("session_time", timestamp=self._last_stamp * 1e-9)
         rec.set_time("demo_minutes", duration=float(checkpoint["minutes"]) * 60.0)
         if checkpoint.get("val_loss") is not None:
             rec.log(f"{LEARN}/val_loss", rr.Scalars(float(checkpoint["val_loss"])))

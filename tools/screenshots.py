@@ -3,7 +3,7 @@
 changes.
 
     python tools/screenshots.py [--work /tmp/demotape-shots] [--out docs/images] [--study STUDY_DIR]
-                                [--deploy DEPLOY_DIR]
+                                [--deploy DEPLOY_DIR] [--learn LEARN_JSON]
 
 On a fresh clone it runs `demotape quickstart` (about 3 minutes on 2 cores) and a 9 x 2 `demotape deploy`
 of its policy into --work (each skipped when already there), views them, and takes a picture of:
@@ -12,6 +12,8 @@ of its policy into --work (each skipped when already there), views them, and tak
 - replay.png: the replay against the teacher;
 - deploy.png: the 9 x 2 deploy run, or --deploy DIR (a run with failures reads better);
 - study.png: the study view of --study DIR (an `experiment --out` directory), when given;
+- learning.png: the live view of a session with the learning panels (`--learn`) filled from --learn FILE's
+  checkpoints (a learn.json), one every few seconds of a short recorded session, when given;
 - demotape.png: the README's first picture: the session, with the replay and the deploy run beside it.
 
 Each picture is 1600 x 1000 viewer points, taken at 2x, saved at 1x with a 256-colour palette (< 300 KB).
@@ -84,12 +86,40 @@ def _view(target: Path, rrd: Path, *extra: str) -> Path:
     return rrd
 
 
+def _learning_rrd(learn_json: Path, work: Path) -> Path:
+    """A short scripted session through the live view with its learning panels, the checkpoints of
+    `learn_json` arriving one every 5 s of session clock, saved as an .rrd instead of served."""
+    import json
+
+    from demotape.player.live import LiveView
+    from demotape.player.view import session_blueprint
+    from demotape.recorder import RecordConfig, record_session
+
+    rrd = work / "learning.rrd"
+    checkpoints = json.loads(learn_json.read_text())["checkpoints"]
+    view = LiveView("serve", "learning", grpc_port=0, web_port=0, learning=True)
+    view.rec.save(rrd, default_blueprint=session_blueprint(learning=True))
+
+    def observe(tick: object, jpeg: bytes | None) -> None:
+        view(tick, jpeg)  # type: ignore[arg-type]
+        due = view.ticks // 150  # a checkpoint every 5 s at 30 Hz
+        if due <= len(checkpoints) and view.ticks % 150 == 0:
+            view.learned(checkpoints[due - 1])
+
+    seconds = 5 * len(checkpoints) + 3
+    record_session(RecordConfig(out_dir=work / "learning-session", minutes=seconds / 60), observer=observe)
+    view.close()
+    view.rec.flush()
+    return rrd
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--work", type=Path, default=Path("/tmp/demotape-shots"))
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "images")
     parser.add_argument("--study", type=Path, help="an experiment --out directory to picture too")
     parser.add_argument("--deploy", type=Path, help="picture this deploy run instead of the 9 x 2 one")
+    parser.add_argument("--learn", type=Path, help="a learn.json whose checkpoints fill the learning panels")
     parser.add_argument("--tool", type=Path, default=TOOL, help="the screenshot script")
     args = parser.parse_args()
     if not args.tool.exists() or shutil.which("rerun", path=str(BIN)) is None:
@@ -114,6 +144,8 @@ def main() -> None:
     }
     if args.study is not None:
         shots["study"] = _view(args.study, views / f"study-{args.study.name}.rrd")
+    if args.learn is not None:
+        shots["learning"] = _learning_rrd(args.learn, views)
     for name, rrd in shots.items():
         _screenshot(args.tool, rrd, out / f"{name}.png")
     _montage(
