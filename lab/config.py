@@ -327,6 +327,7 @@ class LearnConfig:
         out_dir: the learner's directory: shards/ (one nested shard per checkpoint), runs/ (a normal run
             directory per checkpoint), estimates/ (each checkpoint's closed-loop trials) and learn.json.
         every_minutes: a checkpoint every this many demo minutes.
+        until_minutes: `advise` stops after the checkpoint at this many demo minutes (None: the recordings' end).
         epochs: training epochs per checkpoint, each continuing the previous checkpoint's weights (a warm
             start; the first from scratch), with the preset's recipe otherwise.
         ready_s: while recording: the last checkpoint (at the session's end) trains as many of `epochs` as
@@ -349,6 +350,7 @@ class LearnConfig:
 
     out_dir: Path
     every_minutes: float = 2.0
+    until_minutes: float | None = None
     epochs: int = 5
     ready_s: float = 45.0
     preset: str = "fast"
@@ -367,6 +369,8 @@ class LearnConfig:
     def __post_init__(self) -> None:
         if not (self.every_minutes > 0 and math.isfinite(self.every_minutes)):
             raise LabError(f"LearnConfig.every_minutes must be > 0, got {self.every_minutes}")
+        if self.until_minutes is not None and not self.until_minutes > 0:
+            raise LabError(f"LearnConfig.until_minutes must be > 0, got {self.until_minutes}")
         if self.epochs < 1 or self.trials < 1 or self.workers < 1:
             raise LabError(
                 f"LearnConfig.epochs, trials and workers must be >= 1, got {self.epochs}, {self.trials}, {self.workers}"
@@ -392,9 +396,12 @@ class LearnConfig:
 
     def checkpoints(self, total_minutes: float) -> list[float]:
         """The checkpoints' demo minutes for `total_minutes` of demos: every `every_minutes`, the last rounded
-        up (it holds everything)."""
+        up (it holds everything), none past `until_minutes`."""
         n = max(1, math.ceil(total_minutes / self.every_minutes - 1e-9))
-        return [round(self.every_minutes * k, 6) for k in range(1, n + 1)]
+        every = [round(self.every_minutes * k, 6) for k in range(1, n + 1)]
+        if self.until_minutes is None:
+            return every
+        return [m for m in every if m <= self.until_minutes + 1e-9] or every[:1]
 
     def to_dict(self) -> dict[str, Any]:
         """Plain values."""

@@ -23,6 +23,7 @@ import os
 import queue
 import time
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -444,7 +445,7 @@ def _last_checkpoint(
     learner.sessions = [str(path)]
     torch.set_num_threads(os.cpu_count() or 1)  # the session is over: the learner has the machine
     _, seconds = session_facts(path)
-    minutes = config.checkpoints(seconds / 60.0)[-1]
+    minutes = replace(config, until_minutes=None).checkpoints(seconds / 60.0)[-1]  # the live learner's: all
     if learner.checkpoints and minutes <= learner.checkpoints[-1]["minutes"] + 1e-9:
         policy = learner.checkpoints[-1]["policy"]
         learner.ready = {"policy": policy, "after_last_demo_s": round(time.time() - last_demo_wall, 2)}

@@ -105,6 +105,7 @@ EXPERIMENT = (
 ADVISE = (
     Flag("out_dir", "--out", metavar="DIR"),
     Flag("every_minutes", "--every", parse=positive_float, metavar="M"),
+    Flag("until_minutes", "--until", parse=positive_float, metavar="M"),
     Flag("epochs", metavar="N"),
     Flag("preset", choices=tuple(PRESETS)),
     Flag("estimate"),

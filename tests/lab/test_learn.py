@@ -72,12 +72,12 @@ def test_advise_trains_a_chain_of_checkpoints_over_the_slices_of_slice(recording
 def test_advise_json_on_the_command_line(recording: Path, tmp_path: Path) -> None:
     (tmp_path / "poses.toml").write_text(POSE)
     out = subprocess.run(
-        [sys.executable, "-m", "demotape", "advise", str(recording), "--out", str(tmp_path / "a"), "--every", "1",
-         "--epochs", "1", "--no-estimate", "--set", "image_size=32,base_width=8", "--json"],
+        [sys.executable, "-m", "demotape", "advise", str(recording), "--out", str(tmp_path / "a"), "--every", "0.5",
+         "--until", "1", "--epochs", "1", "--no-estimate", "--set", "image_size=32,base_width=8", "--json"],
         capture_output=True, text=True, check=True,
     )  # fmt: skip
     report = json.loads(out.stdout)
-    assert [c["minutes"] for c in report["checkpoints"]] == [1.0, 2.0]
+    assert [c["minutes"] for c in report["checkpoints"]] == [0.5, 1.0]  # --until 1 of 1.2 demo minutes
     assert "successes" not in report["checkpoints"][0] and report["enough_at_minutes"] is None
     assert report["checkpoints"][0]["reason"].startswith("no closed-loop estimate")
 
