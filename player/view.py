@@ -69,15 +69,16 @@ def session_blueprint(learning: bool = False) -> Any:
     below them."""
     import rerun.blueprint as rrb
 
-    bottom = [
-        rrb.TimeSeriesView(name="record button", origin=BUTTON),
-        rrb.TextLogView(name="events", origin=EVENTS),
+    rows = [
+        rrb.Horizontal(*twist_panels()),
+        rrb.Horizontal(
+            rrb.TimeSeriesView(name="record button", origin=BUTTON),
+            rrb.TextLogView(name="events", origin=EVENTS),
+        ),
     ]
-    if learning:
-        bottom += [
-            rrb.TimeSeriesView(name="learning curve", origin=LEARN),
-            rrb.TextLogView(name="advice", origin=ADVICE),
-        ]
+    if learning:  # a row of its own: the advice's reason is a long line
+        curve = rrb.TimeSeriesView(name="learning curve", origin=LEARN)
+        rows.append(rrb.Horizontal(curve, rrb.TextLogView(name="advice", origin=ADVICE), column_shares=[1, 2]))
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(
@@ -85,11 +86,7 @@ def session_blueprint(learning: bool = False) -> Any:
                 rrb.Spatial3DView(name="world", origin=scene.WORLD, eye_controls=scene.eye()),
                 row_shares=[2, 3],
             ),
-            rrb.Vertical(
-                rrb.Horizontal(*twist_panels()),
-                rrb.Horizontal(*bottom),
-                row_shares=[5, 2],
-            ),
+            rrb.Vertical(*rows, row_shares=[5, 2, 2][: len(rows)]),
             column_shares=[2, 3],
         ),
         rrb.BlueprintPanel(state="collapsed"),
