@@ -79,6 +79,7 @@ class Learner:
     ) -> None:
         self.config = config
         self.on_checkpoint = on_checkpoint
+        self.progress: Callable[[str, int, int], None] | None = None  # called in training and estimates
         self.task = task
         self.sessions = [str(p) for p in sessions]
         self.say = say
@@ -141,7 +142,7 @@ class Learner:
             shard, run, seed=config.seed, epochs=epochs, init_from=self.previous, force=True
         )
         try:
-            result = train(train_config, say=lambda line: None)
+            result = train(train_config, progress=self.progress, say=lambda line: None)
         except TrainerError as err:
             raise LabError(str(err)) from err
         weights = self.preset.weights(run)
@@ -191,7 +192,7 @@ class Learner:
             force=True,
             workers=self.config.workers,
         )
-        report = deploy(deploy_config)
+        report = deploy(deploy_config, progress=self.progress)
         k, n = int(report["overall"]["successes"]), int(report["overall"]["trials"])
         lo, hi = wilson(k, n)
         return {
@@ -393,16 +394,44 @@ def _live_main(config: LearnConfig, task: str, inbox: Any, outbox: Any) -> None:
         raise SystemExit(2) from None
 
 
+class _SessionEnded(Exception):
+    """The session ended while a checkpoint trained or ran its estimate: the last checkpoint goes first."""
+
+    def __init__(self, message: tuple[Any, ...]) -> None:
+        super().__init__("the session ended")
+        self.message = message
+
+
+def _watch(inbox: Any, backlog: list[tuple[Any, ...]]) -> Callable[[str, int, int], None]:
+    """A progress hook for training and estimates that ends them when the session has ended (other news is
+    kept in `backlog` for the loop): the policy is wanted now, not the checkpoint in progress."""
+
+    def check(stage: str, done: int, total: int) -> None:
+        while True:
+            try:
+                message = inbox.get_nowait()
+            except queue.Empty:
+                return
+            if message[0] == "end":
+                raise _SessionEnded(message)
+            backlog.append(message)
+
+    return check
+
+
 def _live_loop(learner: Learner, inbox: Any, say: Callable[[str], None], torch: Any) -> None:
     from demotape.recorder.recover import recover
 
     config = learner.config
     part: Path | None = None
     due = config.every_minutes
+    backlog: list[tuple[Any, ...]] = []
+    learner.progress = _watch(inbox, backlog)
     while True:
-        message = inbox.get()
+        message = backlog.pop(0) if backlog else inbox.get()
         # Catch up: a checkpoint that took longer than the demos goes on with the latest news, not a backlog.
-        pending = [message]
+        pending = [message, *backlog]
+        backlog.clear()
         while True:
             try:
                 pending.append(inbox.get_nowait())
@@ -430,7 +459,12 @@ def _live_loop(learner: Learner, inbox: Any, say: Callable[[str], None], torch: 
             (shard,) = learner.slice([snapshot], [minutes])
         finally:
             snapshot.unlink(missing_ok=True)
-        learner.checkpoint(shard, minutes)
+        try:
+            learner.checkpoint(shard, minutes)
+        except _SessionEnded as ended:
+            say(f"learn: the session ended during checkpoint {learner.shard_name(minutes)}: left for the last one")
+            _last_checkpoint(learner, Path(ended.message[1]), ended.message[2], say, torch)
+            return
         due = minutes + config.every_minutes
 
 
@@ -443,6 +477,7 @@ def _last_checkpoint(
 
     config = learner.config
     learner.sessions = [str(path)]
+    learner.progress = None  # nothing more to wait for
     torch.set_num_threads(os.cpu_count() or 1)  # the session is over: the learner has the machine
     _, seconds = session_facts(path)
     minutes = replace(config, until_minutes=None).checkpoints(seconds / 60.0)[-1]  # the live learner's: all
