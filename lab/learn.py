@@ -80,6 +80,8 @@ class Learner:
         self.config = config
         self.on_checkpoint = on_checkpoint
         self.progress: Callable[[str, int, int], None] | None = None  # called in training and estimates
+        self._steps: list[float] = []  # the latest training steps' wall times [s]
+        self._step_at: float | None = None
         self.task = task
         self.sessions = [str(p) for p in sessions]
         self.say = say
@@ -118,11 +120,24 @@ class Learner:
         return [self.shards / self.shard_name(m) for m in minutes]
 
     def epoch_seconds(self, frames: int) -> float | None:
-        """The last checkpoint's training time per epoch, scaled to a shard of `frames` (None: no checkpoint)."""
-        if not self.checkpoints:
-            return None
-        last = self.checkpoints[-1]
-        return float(last["train_s"]) / last["epochs"] * frames / max(1, last["frames"])
+        """The predicted time of an epoch over a shard of `frames`: the last checkpoint's per frame, else the
+        latest training steps' (a checkpoint cut short), else None (nothing trained yet)."""
+        if self.checkpoints:
+            last = self.checkpoints[-1]
+            return float(last["train_s"]) / last["epochs"] * frames / max(1, last["frames"])
+        if self._steps:
+            step = sorted(self._steps)[len(self._steps) // 2]
+            return step * math.ceil(frames / self.preset.recipe.batch_size)
+        return None
+
+    def _train_progress(self, stage: str, done: int, total: int) -> None:
+        """Times the training steps (for `epoch_seconds`), then the caller's hook."""
+        now = time.perf_counter()
+        if self._step_at is not None and done > 1:
+            self._steps = [*self._steps[-19:], now - self._step_at]
+        self._step_at = now
+        if self.progress is not None:
+            self.progress(stage, done, total)
 
     def checkpoint(self, shard: Path, minutes: float, epochs: int | None = None) -> dict[str, Any]:
         """Trains, estimates and advises on `shard` (the first `minutes` demo minutes); returns the entry."""
@@ -142,7 +157,8 @@ class Learner:
             shard, run, seed=config.seed, epochs=epochs, init_from=self.previous, force=True
         )
         try:
-            result = train(train_config, progress=self.progress, say=lambda line: None)
+            self._step_at = None
+            result = train(train_config, progress=self._train_progress, say=lambda line: None)
         except TrainerError as err:
             raise LabError(str(err)) from err
         weights = self.preset.weights(run)
@@ -488,8 +504,9 @@ def _last_checkpoint(
         return
     (shard,) = learner.slice([path], [minutes])
     per_epoch = learner.epoch_seconds(int(Shard(shard).manifest["frames"]))
-    # The earlier checkpoints trained on fewer threads: the prediction errs long, and the budget holds.
-    fits = config.epochs if per_epoch is None else int(config.ready_s // max(per_epoch, 1e-3))
+    # The earlier checkpoints trained on fewer threads: the prediction errs long, and the budget holds. With
+    # nothing measured yet, one epoch: the policy is wanted now.
+    fits = 1 if per_epoch is None else int(config.ready_s // max(per_epoch, 1e-3))
     epochs = max(1, min(config.epochs, fits))
     entry = learner.train(shard, minutes, epochs)
     after = round(entry["trained_at"] - last_demo_wall, 2)

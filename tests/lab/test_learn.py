@@ -89,8 +89,9 @@ def test_the_live_learner_checkpoints_while_recording_and_is_ready_after(tmp_pat
     config = _config(tmp_path / "learn", estimate=False)
     lines: list[str] = []
     learner = LiveLearner(config, "cup", say=lines.append)
-    # Real time at 6x: 54 s of session clock in about 9 s; a demo ends between 30 s and 54 s (the 0.5 checkpoint).
-    record = RecordConfig(out_dir=tmp_path / "rec", minutes=0.9, camera_size=64, seed=3, realtime=True, speed=6.0)
+    # Real time at 3x: 54 s of session clock in about 18 s; a demo ends between 30 s and 54 s (the 0.5 checkpoint,
+    # done well before the session ends: a checkpoint still running then would be dropped for the last one).
+    record = RecordConfig(out_dir=tmp_path / "rec", minutes=0.9, camera_size=64, seed=3, realtime=True, speed=3.0)
     result = record_session(record, observer=learner.observer, opened=learner.opened)
     assert learner.finish(result.path) == 0
     report = json.loads((tmp_path / "learn" / LEARN_JSON).read_text())
@@ -106,3 +107,23 @@ def test_the_live_learner_checkpoints_while_recording_and_is_ready_after(tmp_pat
     assert _rows(live) == _rows(reference / "cup-0.5")
     assert Shard(live).manifest["sources"][0]["path"].endswith(result.path.name)  # the session's prefix, by name
     assert not list((tmp_path / "learn" / "snapshot").iterdir())  # each snapshot is dropped once sliced
+
+
+def test_the_session_ending_stops_the_checkpoint_in_progress() -> None:
+    """The live learner's hook in training and estimates: the session's end interrupts them (the last checkpoint
+    goes first), any other news waits in the backlog for the loop."""
+    import queue as q
+
+    from demotape.lab.learn import _SessionEnded, _watch
+
+    inbox: q.Queue[tuple[object, ...]] = q.Queue()
+    backlog: list[tuple[object, ...]] = []
+    check = _watch(inbox, backlog)
+    check("epoch 1/5", 1, 10)  # nothing new: goes on
+    inbox.put(("demo", 130.0, 1.0))
+    check("epoch 1/5", 2, 10)
+    assert backlog == [("demo", 130.0, 1.0)]
+    inbox.put(("end", "/x/session.mcap", 2.0))
+    with pytest.raises(_SessionEnded) as ended:
+        check("trials", 3, 18)
+    assert ended.value.message == ("end", "/x/session.mcap", 2.0)
