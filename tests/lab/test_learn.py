@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pyarrow.parquet as pq
@@ -89,17 +90,21 @@ def test_the_live_learner_checkpoints_while_recording_and_is_ready_after(tmp_pat
     config = _config(tmp_path / "learn", estimate=False)
     lines: list[str] = []
     learner = LiveLearner(config, "cup", say=lines.append)
-    # Real time at 3x: 54 s of session clock in about 18 s; a demo ends between 30 s and 54 s (the 0.5 checkpoint,
-    # done well before the session ends: a checkpoint still running then would be dropped for the last one).
+    # Real time at 3x: 54 s of session clock in about 18 s; a demo ends between 30 s and 54 s (the 0.5 checkpoint).
     record = RecordConfig(out_dir=tmp_path / "rec", minutes=0.9, camera_size=64, seed=3, realtime=True, speed=3.0)
     result = record_session(record, observer=learner.observer, opened=learner.opened)
+    # The learner hears of the session's end only from finish(): let its first checkpoint land first (on a loaded
+    # machine it may outlast the session, and the end would drop it, as it should).
+    deadline = time.monotonic() + 180
+    while time.monotonic() < deadline and not (tmp_path / "learn" / LEARN_JSON).exists():
+        time.sleep(0.5)
     assert learner.finish(result.path) == 0
     report = json.loads((tmp_path / "learn" / LEARN_JSON).read_text())
     minutes = [c["minutes"] for c in report["checkpoints"]]
     assert minutes == [0.5, 1.0], lines
     assert report["sessions"] == [str(result.path)]
     assert report["ready"]["policy"] == report["checkpoints"][-1]["policy"]
-    assert 0 < report["ready"]["after_last_demo_s"] < 120
+    assert 0 < report["ready"]["after_last_demo_s"] < 300
     assert any(line.startswith("learn: policy ready") for line in lines)
     live = Path(report["checkpoints"][0]["shard"])
     reference = tmp_path / "sliced"

@@ -19,7 +19,7 @@ OFF = ", no quarter-turn augmentation (the recipe's, off: the task's goal fixes 
     ("task", "recipe", "said"),
     [
         ("cup", "fast", ", quarter-turn augmentation"),
-        ("shelf", "fast", ", quarter-turn augmentation"),
+        ("shelf", "fast", ", quarter-turn augmentation, mirror augmentation (the task's goal is mirror-symmetric)"),
         ("mug", "fast", OFF + ", mirror augmentation (the task's goal is mirror-symmetric)"),
         ("cup", "paper", ""),
     ],
