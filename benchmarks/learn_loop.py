@@ -26,7 +26,8 @@ from typing import Any
 import numpy as np
 
 from demotape.lab.config import LearnConfig
-from demotape.lab.learn import LEARN_JSON, LiveLearner
+from demotape.lab.learn import LEARN_JSON
+from demotape.lab.live_learn import LiveLearner
 from demotape.recorder import RecordConfig, record_session
 from demotape.robot.config import TeacherConfig
 

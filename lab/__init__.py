@@ -16,7 +16,8 @@ if TYPE_CHECKING:
     from .deploy import deploy
     from .errors import LabError
     from .executor import run_tasks
-    from .learn import Learner, LiveLearner, advise_sessions
+    from .learn import Learner, advise_sessions
+    from .live_learn import LiveLearner
     from .poses import DEFAULT_POSES, HOLDOUT_POSES, load_poses
     from .quickstart import Artifact, quickstart
     from .study import experiment, plan

@@ -201,7 +201,8 @@ def start_learner(
         return None
     from demotape._console import say_line
     from demotape.lab.config import LearnConfig
-    from demotape.lab.learn import Learner, LiveLearner
+    from demotape.lab.learn import Learner
+    from demotape.lab.live_learn import LiveLearner
     from demotape.robot import load_task
 
     given = values(args, LearnConfig)

@@ -15,7 +15,8 @@ import pytest
 from demotape.dataset import Shard, SliceConfig, slice_sessions
 from demotape.lab.config import LearnConfig
 from demotape.lab.errors import LabError
-from demotape.lab.learn import LEARN_JSON, LiveLearner, advise_sessions
+from demotape.lab.learn import LEARN_JSON, advise_sessions
+from demotape.lab.live_learn import LiveLearner
 from demotape.recorder import RecordConfig, record_session
 from demotape.trainer import Policy
 
@@ -119,7 +120,7 @@ def test_the_session_ending_stops_the_checkpoint_in_progress() -> None:
     goes first), any other news waits in the backlog for the loop."""
     import queue as q
 
-    from demotape.lab.learn import _SessionEnded, _watch
+    from demotape.lab.live_learn import _SessionEnded, _watch
 
     inbox: q.Queue[tuple[object, ...]] = q.Queue()
     backlog: list[tuple[object, ...]] = []
