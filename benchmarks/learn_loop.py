@@ -10,8 +10,11 @@ whose own work outlasted the period (1/30 s over K), and the loop's wall time be
 whether it fell behind the wall clock. The learner is the
 one `record --learn` starts (lab.learn.LiveLearner), with its defaults unless given.
 
-    python benchmarks/learn_loop.py [--minutes 16] [--speed 1] [--out DIR] [--learn-epochs 5] [--no-estimate]
-                                     [--no-baseline]
+    python benchmarks/learn_loop.py [--minutes 16] [--speed 1] [--seed 0] [--out DIR] [--learn-epochs 5]
+                                     [--no-estimate] [--no-baseline] [--holdout]
+
+`--seed` seeds the whole run (the session, the learner's split, training and estimates); `--holdout` then
+deploys the ready policy on the task's held-out poses (2 trials each), the issue's second bar.
 """
 
 from __future__ import annotations
@@ -25,16 +28,17 @@ from typing import Any
 
 import numpy as np
 
-from demotape.lab.config import LearnConfig
+from demotape.lab.config import DeployConfig, LearnConfig
+from demotape.lab.deploy import deploy
 from demotape.lab.learn import LEARN_JSON
 from demotape.lab.live_learn import LiveLearner
 from demotape.recorder import RecordConfig, record_session
 from demotape.robot.config import TeacherConfig
 
 
-def _session(out: Path, minutes: float, speed: float, learner: LiveLearner | None) -> dict[str, Any]:
+def _session(out: Path, minutes: float, speed: float, seed: int, learner: LiveLearner | None) -> dict[str, Any]:
     config = RecordConfig(
-        out_dir=out, minutes=minutes, seed=0, realtime=True, speed=speed, teacher=TeacherConfig(perturb=0.3)
+        out_dir=out, minutes=minutes, seed=seed, realtime=True, speed=speed, teacher=TeacherConfig(perturb=0.3)
     )
     start = time.perf_counter()
     result = record_session(
@@ -71,16 +75,20 @@ def main() -> None:
     parser.add_argument("--learn-epochs", type=int, default=LearnConfig.epochs)
     parser.add_argument("--no-estimate", action="store_true", help="the learner without closed-loop estimates")
     parser.add_argument("--no-baseline", action="store_true", help="only the session with the learner")
+    parser.add_argument("--seed", type=int, default=0, help="seeds the session and the learner (default 0)")
+    parser.add_argument("--holdout", action="store_true", help="deploy the ready policy on the held-out poses")
     args = parser.parse_args()
     out = args.out or Path(tempfile.mkdtemp(prefix="learn-loop-"))
     rows = {}
     if not args.no_baseline:
         print(f"baseline: {args.minutes:g} min at {args.speed:g}x, no learner ...", flush=True)
-        rows["baseline"] = _session(out / "baseline", args.minutes, args.speed, None)
+        rows["baseline"] = _session(out / "baseline", args.minutes, args.speed, args.seed, None)
     print(f"with --learn: {args.minutes:g} min at {args.speed:g}x ...", flush=True)
-    config = LearnConfig(out_dir=out / "learn", epochs=args.learn_epochs, estimate=not args.no_estimate, force=True)
+    config = LearnConfig(
+        out_dir=out / "learn", epochs=args.learn_epochs, estimate=not args.no_estimate, seed=args.seed, force=True
+    )
     learner = LiveLearner(config, "cup", say=lambda line: print(line, flush=True))
-    rows["learn"] = _session(out / "with-learn", args.minutes, args.speed, learner)
+    rows["learn"] = _session(out / "with-learn", args.minutes, args.speed, args.seed, learner)
     report = json.loads((out / "learn" / LEARN_JSON).read_text())
     for name, r in rows.items():
         print(
@@ -95,7 +103,15 @@ def main() -> None:
     print(f"checkpoints at {[c['minutes'] for c in report['checkpoints']]}; advice: {report['advice']}")
     after = ready.get("after_last_demo_s")
     print(f"enough at {report['enough_at_minutes']} min; policy ready {after} s after the last demo")
-    (out / "learn_loop.json").write_text(json.dumps({"sessions": rows, "learn": report}, indent=2) + "\n")
+    holdout = None
+    if args.holdout and ready.get("policy"):
+        deployed = deploy(
+            DeployConfig(Path(ready["policy"]), out / "holdout", trials=2, poses="holdout", seed=args.seed, force=True)
+        )
+        holdout = {"policy": ready["policy"], **deployed["overall"]}
+        print(f"the ready policy on the held-out poses: {holdout['successes']}/{holdout['trials']}")
+    result = {"seed": args.seed, "speed": args.speed, "sessions": rows, "learn": report, "holdout": holdout}
+    (out / "learn_loop.json").write_text(json.dumps(result, indent=2) + "\n")
     print(out / "learn_loop.json")
 
 

@@ -330,10 +330,10 @@ class LearnConfig:
         until_minutes: `advise` stops after the checkpoint at this many demo minutes (None: the recordings' end).
         epochs: training epochs per checkpoint, each continuing the previous checkpoint's weights (a warm
             start; the first from scratch), with the preset's recipe otherwise.
-        ready_s: while recording: the last checkpoint (at the session's end) trains as many of `epochs` as
-            its predicted epoch time (the learner's latest, per frame) fits into this many seconds (at least
-            one; one where nothing was measured yet), so the policy is ready about this long after the last
-            demo.
+        ready_s: while recording: the policy is ready about this many seconds after the last demo ended.
+            The last checkpoint (at the session's end) slices the whole session, then trains as many of
+            `epochs` as its predicted epoch time (the learner's latest, per frame) fits into what is left, or
+            the part of one epoch that fits (one whole epoch where nothing was measured yet).
         preset: the study preset whose recipe, slice rate and deployed checkpoint the learner uses.
         seed: seeds the split, every training run and the estimate's trials.
         trials: closed-loop trials per start pose of each checkpoint's estimate (the sim only).

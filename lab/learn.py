@@ -136,8 +136,11 @@ class Learner:
         """Trains, estimates and advises on `shard` (the first `minutes` demo minutes); returns the entry."""
         return self.conclude(self.train(shard, minutes, epochs))
 
-    def train(self, shard: Path, minutes: float, epochs: int | None = None) -> dict[str, Any]:
-        """Trains the checkpoint of `shard` from the previous one's weights; returns its entry (not yet kept)."""
+    def train(
+        self, shard: Path, minutes: float, epochs: int | None = None, max_steps: int | None = None
+    ) -> dict[str, Any]:
+        """Trains the checkpoint of `shard` from the previous one's weights (`max_steps`: a cap on the steps
+        of each epoch; None: whole epochs); returns its entry (not yet kept)."""
         from demotape.dataset import Shard
         from demotape.trainer import TrainerError, train
 
@@ -147,7 +150,7 @@ class Learner:
         frames = int(Shard(shard).manifest["frames"])
         start = time.perf_counter()
         train_config = self.preset.train_config(
-            shard, run, seed=config.seed, epochs=epochs, init_from=self.previous, force=True
+            shard, run, seed=config.seed, epochs=epochs, init_from=self.previous, max_steps=max_steps, force=True
         )
         try:
             self._step_at = None
@@ -163,6 +166,7 @@ class Learner:
             "policy": str(weights),
             "frames": frames,
             "epochs": epochs,
+            **({} if max_steps is None else {"max_steps": max_steps}),
             "from": None if self.previous is None else str(self.previous),
             "train_s": round(time.perf_counter() - start, 2),
             "val_loss": None if val_loss is None or not math.isfinite(val_loss) else float(val_loss),

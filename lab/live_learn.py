@@ -220,8 +220,8 @@ def _live_loop(learner: Learner, inbox: Any, say: Callable[[str], None], torch: 
 def _last_checkpoint(
     learner: Learner, path: Path, last_demo_wall: float, say: Callable[[str], None], torch: Any
 ) -> None:
-    """The session's last checkpoint, on the whole finished file, trained in about `ready_s`; the policy is
-    ready (and said so) before its estimate runs."""
+    """The session's last checkpoint, on the whole finished file, trained so that the policy is ready about
+    `ready_s` after the last demo ended (`ready_plan`), and said so before its estimate runs."""
     from demotape.dataset import Shard
 
     config = learner.config
@@ -236,13 +236,33 @@ def _last_checkpoint(
         learner.write()
         return
     (shard,) = learner.slice([path], [minutes])
-    per_epoch = learner.epoch_seconds(int(Shard(shard).manifest["frames"]))
-    # The earlier checkpoints trained on fewer threads: the prediction errs long, and the budget holds. With
-    # nothing measured yet, one epoch: the policy is wanted now.
-    fits = 1 if per_epoch is None else int(config.ready_s // max(per_epoch, 1e-3))
-    epochs = max(1, min(config.epochs, fits))
-    entry = learner.train(shard, minutes, epochs)
+    frames = int(Shard(shard).manifest["frames"])
+    # The budget counts from the last demo: finishing and slicing the session (16 demo minutes: 15-30 s here)
+    # come out of it before any training does.
+    left = config.ready_s - (time.time() - last_demo_wall)
+    epochs, steps = ready_plan(
+        learner.epoch_seconds(frames), left, config.epochs, math.ceil(frames / learner.preset.recipe.batch_size)
+    )
+    entry = learner.train(shard, minutes, epochs, max_steps=steps)
     after = round(entry["trained_at"] - last_demo_wall, 2)
     learner.ready = {"policy": entry["policy"], "after_last_demo_s": after, "epochs": epochs}
+    if steps is not None:
+        learner.ready["steps"] = steps
     say(f"learn: policy ready {after:.0f} s after the last demo ended: {entry['policy']}")
     learner.conclude(entry)
+
+
+def ready_plan(per_epoch: float | None, left_s: float, epochs: int, batches: int) -> tuple[int, int | None]:
+    """How the last checkpoint trains in the `left_s` seconds left of its budget: (epochs, steps per epoch or
+    None for whole epochs). As many whole epochs as fit (up to `epochs`); where not even one fits, the part
+    of one that does (at least one step: it continues the previous checkpoint, so a part epoch is the newest
+    demos' share of a policy already trained). Nothing measured yet (`per_epoch` None): one whole epoch.
+
+    The earlier checkpoints trained on fewer threads than the last one gets: the prediction errs long, and
+    the budget holds."""
+    if per_epoch is None:
+        return 1, None
+    per_epoch = max(per_epoch, 1e-3)
+    if left_s >= per_epoch:
+        return max(1, min(epochs, int(left_s // per_epoch))), None
+    return 1, max(1, min(batches, int(batches * max(left_s, 0.0) / per_epoch)))

@@ -16,7 +16,7 @@ from demotape.dataset import Shard, SliceConfig, slice_sessions
 from demotape.lab.config import LearnConfig
 from demotape.lab.errors import LabError
 from demotape.lab.learn import LEARN_JSON, advise_sessions
-from demotape.lab.live_learn import LiveLearner
+from demotape.lab.live_learn import LiveLearner, ready_plan
 from demotape.recorder import RecordConfig, record_session
 from demotape.trainer import Policy
 
@@ -133,3 +133,21 @@ def test_the_session_ending_stops_the_checkpoint_in_progress() -> None:
     with pytest.raises(_SessionEnded) as ended:
         check("trials", 3, 18)
     assert ended.value.message == ("end", "/x/session.mcap", 2.0)
+
+
+@pytest.mark.parametrize(
+    ("per_epoch", "left_s", "plan"),
+    [
+        (None, 45.0, (1, None)),  # nothing measured: one whole epoch
+        (10.0, 45.0, (4, None)),  # whole epochs that fit
+        (5.0, 45.0, (5, None)),  # no more than the learner's epochs
+        (40.0, 20.0, (1, 50)),  # half an epoch fits: half its 100 steps
+        (40.0, -5.0, (1, 1)),  # slicing ate the budget: one step on the newest demos
+    ],
+)
+def test_the_last_checkpoint_trains_what_its_budget_fits(
+    per_epoch: float | None, left_s: float, plan: tuple[int, int | None]
+) -> None:
+    """The policy is wanted `ready_s` after the last demo: the last checkpoint trains whole epochs where they
+    fit and the part of one where not even one does (measured: slicing 16 demo minutes took 28 s of 45)."""
+    assert ready_plan(per_epoch, left_s, epochs=5, batches=100) == plan
