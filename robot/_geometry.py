@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .types import FloatArray
@@ -81,3 +83,10 @@ def rotvec_to_matrix(vec: FloatArray) -> FloatArray:
     k = np.asarray(vec) / angle
     kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
     return np.eye(3) + np.sin(angle) * kx + (1 - np.cos(angle)) * kx @ kx
+
+
+def draw_offset(rng: np.random.Generator, span: tuple[float, float], by_area: bool) -> float:
+    """A start's distance from the axis [m] in `span`: evenly over the distance, or `by_area` evenly over the
+    ring's area (the square root of an even draw of the squared distance)."""
+    lo, hi = span
+    return math.sqrt(rng.uniform(lo * lo, hi * hi)) if by_area else float(rng.uniform(lo, hi))

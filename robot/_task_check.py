@@ -247,8 +247,20 @@ def _start(r: _Reader) -> StartSpec | None:
         r.number("tilt_deg", d.tilt_deg, 0.0, 60.0, " deg"),
         r.number("yaw_deg", d.yaw_deg, 0.0, 180.0, " deg"),
         r.number("move_probability", d.move_probability, 0.0, 1.0, ""),
+        _spread(r),
     )
     return None if r.absent or len(r.errors) > n0 else start
+
+
+def _spread(r: _Reader) -> str | None:
+    """`start.lateral_spread`: "distance" (the default, stored as None) or "area"."""
+    value = r.get("lateral_spread", "distance")
+    if value is None or value == "distance":
+        return None
+    if value != "area":
+        r.bad("lateral_spread", value, 'must be "distance" (evenly over the distance) or "area" (over the area)')
+        return None
+    return "area"
 
 
 _VOLUME_KEYS = {

@@ -10,6 +10,7 @@ from dataclasses import asdict
 
 import numpy as np
 
+from ._geometry import draw_offset
 from .safety import Workspace
 from .task_spec import Task
 from .types import FloatArray
@@ -93,7 +94,7 @@ def check_geometry(task: Task, where: str, errors: list[str]) -> None:
     n = 300
     for _ in range(n):
         r, phi, h = (
-            rng.uniform(*task.start.lateral_m),
+            draw_offset(rng, task.start.lateral_m, task.start.lateral_spread == "area"),
             rng.uniform(-math.pi, math.pi),
             rng.uniform(*task.start.standoff_m),
         )

@@ -32,6 +32,9 @@ class TeacherConfig:
         cup_x: range of cup positions along x [m] (base frame).
         cup_y: range of cup positions along y [m].
         start_offset_m: range of horizontal start offsets from the cup axis [m].
+        start_offset_by_area: draw the offset so starts spread evenly over the ring's area (as many per square
+            cm at its outer edge as at its inner one) rather than evenly over the distance (which crowds them
+            near the axis).
         start_height_m: range of start heights above the cup rim [m].
         start_tilt_deg: largest start tilt of the camera axis from straight down [deg].
         start_yaw_deg: largest start yaw about the vertical from the home orientation [deg].
@@ -57,6 +60,7 @@ class TeacherConfig:
     cup_x: tuple[float, float] = (0.35, 0.58)
     cup_y: tuple[float, float] = (-0.2, 0.2)
     start_offset_m: tuple[float, float] = (0.06, 0.32)
+    start_offset_by_area: bool = False
     start_height_m: tuple[float, float] = (0.12, 0.45)
     start_tilt_deg: float = 30.0
     start_yaw_deg: float = 90.0

@@ -90,6 +90,9 @@ class StartSpec:
 
     Attributes:
         lateral_m: range of the start's distance across the view from the line of sight [m].
+        lateral_spread: how that distance is drawn: None ("distance") evenly over the distance, which crowds
+            starts near the line of sight; "area" evenly over the ring's area, as many starts per square cm at
+            its outer edge as at its inner one.
         standoff_m: range of its distance from the goal point along the view [m].
         tilt_deg: largest start tilt of the optical axis from the view [deg].
         yaw_deg: largest start turn about the optical axis [deg].
@@ -101,6 +104,7 @@ class StartSpec:
     tilt_deg: float = 30.0
     yaw_deg: float = 90.0
     move_probability: float = 0.5
+    lateral_spread: str | None = None
 
 
 @dataclass(frozen=True)
@@ -158,6 +162,7 @@ class Task:
             cup_x=mov.x or (x, x),
             cup_y=mov.y or (y, y),
             start_offset_m=self.start.lateral_m,
+            start_offset_by_area=self.start.lateral_spread == "area",
             start_height_m=self.start.standoff_m,
             start_tilt_deg=self.start.tilt_deg,
             start_yaw_deg=self.start.yaw_deg,
@@ -216,7 +221,7 @@ def task_to_dict(task: Task) -> dict[str, Any]:
         "sim": task.sim,
         "scene": {"object": objects},
         "goal": {k: v for k, v in task.goal.to_dict().items() if v is not None},
-        "start": {k: list(v) if isinstance(v, tuple) else v for k, v in vars(task.start).items()},
+        "start": {k: list(v) if isinstance(v, tuple) else v for k, v in vars(task.start).items() if v is not None},
         "poses": {k: [dict(p) for p in v] for k, v in task.poses.items()},
         "source": task.source,
     }

@@ -24,7 +24,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from ._geometry import axis_angle, rotation_between, rotvec_to_matrix
+from ._geometry import axis_angle, draw_offset, rotation_between, rotvec_to_matrix
 from ._scene_draw import draw_scene, object_footprints
 from .command import Command
 from .config import TeacherConfig
@@ -214,7 +214,7 @@ class ScriptedTeacher:
         # The target stays within this angle [rad] of the camera axis (the half field of view is 30 degrees).
         in_view = math.radians(cfg.start_tilt_deg + 15.0)
         for _ in range(200):
-            r = self._rng.uniform(*cfg.start_offset_m)
+            r = draw_offset(self._rng, cfg.start_offset_m, cfg.start_offset_by_area)
             phi = self._rng.uniform(-math.pi, math.pi)
             h = self._rng.uniform(*cfg.start_height_m)
             pos = look + (r * math.cos(phi) * frame.u + r * math.sin(phi) * frame.v + h * frame.up)

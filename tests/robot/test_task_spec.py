@@ -179,6 +179,12 @@ BAD = [
         id="move-probability",
     ),
     pytest.param(
+        _with("move_probability = 0.5", 'move_probability = 0.5\nlateral_spread = "uniform"'),
+        "start.lateral_spread = 'uniform'",
+        'must be "distance" (evenly over the distance) or "area"',
+        id="lateral-spread",
+    ),
+    pytest.param(
         _with("standoff_m = 0.25 ", "standoff_m = 0.9 ").replace("max_standoff_m = 0.35", "max_standoff_m = 0.95"),
         "scene.object[0].position = [0.45, 0]",
         "it must be within the arm's reach, 0.85 m",

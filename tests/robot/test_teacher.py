@@ -19,9 +19,10 @@ from demotape.robot import (
     Twist,
     at_goal,
     goal_error,
+    load_task,
     load_workspace,
 )
-from demotape.robot._geometry import quat_xyzw_from_matrix, rotvec_to_matrix
+from demotape.robot._geometry import draw_offset, quat_xyzw_from_matrix, rotvec_to_matrix
 
 
 def _run(seed: int, seconds: float, config: TeacherConfig | None = None) -> tuple[ScriptedTeacher, list[tuple]]:
@@ -150,3 +151,17 @@ def test_dart_push_acts_only_in_demos_and_stays_out_of_the_label() -> None:
 
 def _observe(sim: SimRobot) -> Observation:
     return Observation(sim.now_ns(), np.zeros((1, 1, 3), np.uint8), sim.ee_pose(), sim.joint_state())
+
+
+def test_starts_spread_by_area_reach_the_ring_s_outer_edge_as_often_as_its_area_says() -> None:
+    """Drawn evenly over the distance, starts crowd the line of sight; `start.lateral_spread = "area"` gives
+    the outer edge its share of the ring (the shelf's [0.03, 0.16] m: 31% of starts beyond 0.12 m by distance,
+    45% by area)."""
+    rng = np.random.default_rng(0)
+    span = (0.03, 0.16)
+    for by_area, share in ((False, 0.04 / 0.13), (True, (0.16**2 - 0.12**2) / (0.16**2 - 0.03**2))):
+        r = np.array([draw_offset(rng, span, by_area) for _ in range(20000)])
+        assert span[0] <= r.min() and r.max() <= span[1]
+        assert abs(np.mean(r > 0.12) - share) < 0.015
+    shelf = load_task("shelf")
+    assert shelf.teacher_config().start_offset_by_area == (shelf.start.lateral_spread == "area")
