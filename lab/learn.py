@@ -137,10 +137,16 @@ class Learner:
         return self.conclude(self.train(shard, minutes, epochs))
 
     def train(
-        self, shard: Path, minutes: float, epochs: int | None = None, max_steps: int | None = None
+        self,
+        shard: Path,
+        minutes: float,
+        epochs: int | None = None,
+        max_steps: int | None = None,
+        lr: float | None = None,
     ) -> dict[str, Any]:
         """Trains the checkpoint of `shard` from the previous one's weights (`max_steps`: a cap on the steps
-        of each epoch; None: whole epochs); returns its entry (not yet kept)."""
+        of each epoch, None: whole epochs; `lr`: the peak learning rate, None: the recipe's); returns its
+        entry (not yet kept)."""
         from demotape.dataset import Shard
         from demotape.trainer import TrainerError, train
 
@@ -150,7 +156,14 @@ class Learner:
         frames = int(Shard(shard).manifest["frames"])
         start = time.perf_counter()
         train_config = self.preset.train_config(
-            shard, run, seed=config.seed, epochs=epochs, init_from=self.previous, max_steps=max_steps, force=True
+            shard,
+            run,
+            seed=config.seed,
+            epochs=epochs,
+            init_from=self.previous,
+            max_steps=max_steps,
+            force=True,
+            **({} if lr is None else {"lr": lr}),
         )
         try:
             self._step_at = None
@@ -167,6 +180,7 @@ class Learner:
             "frames": frames,
             "epochs": epochs,
             **({} if max_steps is None else {"max_steps": max_steps}),
+            **({} if lr is None else {"lr": lr}),
             "from": None if self.previous is None else str(self.previous),
             "train_s": round(time.perf_counter() - start, 2),
             "val_loss": None if val_loss is None or not math.isfinite(val_loss) else float(val_loss),

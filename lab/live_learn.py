@@ -243,7 +243,10 @@ def _last_checkpoint(
     epochs, steps = ready_plan(
         learner.epoch_seconds(frames), left, config.epochs, math.ceil(frames / learner.preset.recipe.batch_size)
     )
-    entry = learner.train(shard, minutes, epochs, max_steps=steps)
+    lr = None
+    if learner.previous is not None and epochs < config.epochs:
+        lr = tail_lr(learner.preset.recipe.lr, config.epochs, epochs)
+    entry = learner.train(shard, minutes, epochs, max_steps=steps, lr=lr)
     after = round(entry["trained_at"] - last_demo_wall, 2)
     learner.ready = {"policy": entry["policy"], "after_last_demo_s": after, "epochs": epochs}
     if steps is not None:
@@ -266,3 +269,11 @@ def ready_plan(per_epoch: float | None, left_s: float, epochs: int, batches: int
     if left_s >= per_epoch:
         return max(1, min(epochs, int(left_s // per_epoch))), None
     return 1, max(1, min(batches, int(batches * max(left_s, 0.0) / per_epoch)))
+
+
+def tail_lr(lr: float, epochs: int, fewer: int) -> float:
+    """The peak learning rate of a continuation that trains `fewer` than the learner's `epochs`: where the
+    cosine schedule of `epochs` stands `fewer` epochs before its end. Measured: one part epoch (38 steps) at
+    the recipe's full rate from an 18/18 checkpoint gave 8/18; a continuation that short must refine the
+    previous checkpoint, as the schedule's last epochs do, not restart its training."""
+    return lr * (1 + math.cos(math.pi * (epochs - fewer) / epochs)) / 2

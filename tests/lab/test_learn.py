@@ -4,6 +4,7 @@ real slicing, real (tiny) training and real closed-loop estimates in the sim."""
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 import sys
 import time
@@ -16,7 +17,7 @@ from demotape.dataset import Shard, SliceConfig, slice_sessions
 from demotape.lab.config import LearnConfig
 from demotape.lab.errors import LabError
 from demotape.lab.learn import LEARN_JSON, advise_sessions
-from demotape.lab.live_learn import LiveLearner, ready_plan
+from demotape.lab.live_learn import LiveLearner, ready_plan, tail_lr
 from demotape.recorder import RecordConfig, record_session
 from demotape.trainer import Policy
 
@@ -151,3 +152,11 @@ def test_the_last_checkpoint_trains_what_its_budget_fits(
     """The policy is wanted `ready_s` after the last demo: the last checkpoint trains whole epochs where they
     fit and the part of one where not even one does (measured: slicing 16 demo minutes took 28 s of 45)."""
     assert ready_plan(per_epoch, left_s, epochs=5, batches=100) == plan
+
+
+def test_a_short_last_checkpoint_refines_at_the_schedule_s_tail_rate() -> None:
+    """Fewer epochs than the learner's continue where the cosine schedule stands that many epochs before its
+    end (measured: 38 steps at the full rate took an 18/18 checkpoint to 8/18); all of them, the full rate."""
+    assert tail_lr(1e-3, 5, 5) == pytest.approx(1e-3)
+    assert tail_lr(1e-3, 5, 1) == pytest.approx(1e-3 * (1 + math.cos(math.pi * 4 / 5)) / 2)
+    assert tail_lr(1e-3, 5, 1) < tail_lr(1e-3, 5, 2) < tail_lr(1e-3, 5, 4) < 1e-3
