@@ -14,7 +14,8 @@ one `record --learn` starts (lab.learn.LiveLearner), with its defaults unless gi
                                      [--no-estimate] [--no-baseline] [--holdout]
 
 `--seed` seeds the whole run (the session, the learner's split, training and estimates); `--holdout` then
-deploys the ready policy on the task's held-out poses (2 trials each), the issue's second bar.
+deploys the ready policy (the issue's second bar) and the whole session's last checkpoint on the task's
+held-out poses (2 trials each).
 """
 
 from __future__ import annotations
@@ -103,13 +104,16 @@ def main() -> None:
     print(f"checkpoints at {[c['minutes'] for c in report['checkpoints']]}; advice: {report['advice']}")
     after = ready.get("after_last_demo_s")
     print(f"enough at {report['enough_at_minutes']} min; policy ready {after} s after the last demo")
-    holdout = None
-    if args.holdout and ready.get("policy"):
-        deployed = deploy(
-            DeployConfig(Path(ready["policy"]), out / "holdout", trials=2, poses="holdout", seed=args.seed, force=True)
-        )
-        holdout = {"policy": ready["policy"], **deployed["overall"]}
-        print(f"the ready policy on the held-out poses: {holdout['successes']}/{holdout['trials']}")
+    holdout = {}
+    if args.holdout:
+        # The ready policy (the bar) and the learner's last word, the whole session's checkpoint, where it differs.
+        for name, policy in (("ready", ready.get("policy")), ("final", report.get("policy"))):
+            if policy is None or any(h["policy"] == policy for h in holdout.values()):
+                continue
+            where = out / f"holdout-{name}"
+            deployed = deploy(DeployConfig(Path(policy), where, trials=2, poses="holdout", seed=args.seed, force=True))
+            holdout[name] = {"policy": policy, **deployed["overall"]}
+            print(f"the {name} policy ({policy}) on the held-out poses: {deployed['overall']['successes']}/18")
     result = {"seed": args.seed, "speed": args.speed, "sessions": rows, "learn": report, "holdout": holdout}
     (out / "learn_loop.json").write_text(json.dumps(result, indent=2) + "\n")
     print(out / "learn_loop.json")

@@ -330,10 +330,6 @@ class LearnConfig:
         until_minutes: `advise` stops after the checkpoint at this many demo minutes (None: the recordings' end).
         epochs: training epochs per checkpoint, each continuing the previous checkpoint's weights (a warm
             start; the first from scratch), with the preset's recipe otherwise.
-        ready_s: while recording: the policy is ready about this many seconds after the last demo ended.
-            The last checkpoint (at the session's end) slices the whole session, then trains as many of
-            `epochs` as its predicted epoch time (the learner's latest, per frame) fits into what is left, or
-            the part of one epoch that fits (one whole epoch where nothing was measured yet).
         preset: the study preset whose recipe, slice rate and deployed checkpoint the learner uses.
         seed: seeds the split, every training run and the estimate's trials.
         trials: closed-loop trials per start pose of each checkpoint's estimate (the sim only).
@@ -353,7 +349,6 @@ class LearnConfig:
     every_minutes: float = 2.0
     until_minutes: float | None = None
     epochs: int = 5
-    ready_s: float = 45.0
     preset: str = "fast"
     seed: int = 0
     trials: int = 2
@@ -376,8 +371,6 @@ class LearnConfig:
             raise LabError(
                 f"LearnConfig.epochs, trials and workers must be >= 1, got {self.epochs}, {self.trials}, {self.workers}"
             )
-        if not self.ready_s > 0:
-            raise LabError(f"LearnConfig.ready_s must be > 0, got {self.ready_s}")
         if self.preset not in PRESETS:
             raise LabError(f"unknown preset {self.preset!r}; choose from {', '.join(PRESETS)}")
         if self.threads is not None and self.threads < 1:

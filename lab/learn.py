@@ -73,8 +73,6 @@ class Learner:
         self.config = config
         self.on_checkpoint = on_checkpoint
         self.progress: Callable[[str, int, int], None] | None = None  # called in training and estimates
-        self._steps: list[float] = []  # the latest training steps' wall times [s]
-        self._step_at: float | None = None
         self.task = task
         self.sessions = [str(p) for p in sessions]
         self.say = say
@@ -112,41 +110,12 @@ class Learner:
             raise LabError(str(err)) from err
         return [self.shards / self.shard_name(m) for m in minutes]
 
-    def epoch_seconds(self, frames: int) -> float | None:
-        """The predicted time of an epoch over a shard of `frames`: the last checkpoint's per frame, else the
-        latest training steps' (a checkpoint cut short), else None (nothing trained yet)."""
-        if self.checkpoints:
-            last = self.checkpoints[-1]
-            return float(last["train_s"]) / last["epochs"] * frames / max(1, last["frames"])
-        if self._steps:
-            step = sorted(self._steps)[len(self._steps) // 2]
-            return step * math.ceil(frames / self.preset.recipe.batch_size)
-        return None
-
-    def _train_progress(self, stage: str, done: int, total: int) -> None:
-        """Times the training steps (for `epoch_seconds`), then the caller's hook."""
-        now = time.perf_counter()
-        if self._step_at is not None and done > 1:
-            self._steps = [*self._steps[-19:], now - self._step_at]
-        self._step_at = now
-        if self.progress is not None:
-            self.progress(stage, done, total)
-
     def checkpoint(self, shard: Path, minutes: float, epochs: int | None = None) -> dict[str, Any]:
         """Trains, estimates and advises on `shard` (the first `minutes` demo minutes); returns the entry."""
         return self.conclude(self.train(shard, minutes, epochs))
 
-    def train(
-        self,
-        shard: Path,
-        minutes: float,
-        epochs: int | None = None,
-        max_steps: int | None = None,
-        lr: float | None = None,
-    ) -> dict[str, Any]:
-        """Trains the checkpoint of `shard` from the previous one's weights (`max_steps`: a cap on the steps
-        of each epoch, None: whole epochs; `lr`: the peak learning rate, None: the recipe's); returns its
-        entry (not yet kept)."""
+    def train(self, shard: Path, minutes: float, epochs: int | None = None) -> dict[str, Any]:
+        """Trains the checkpoint of `shard` from the previous one's weights; returns its entry (not yet kept)."""
         from demotape.dataset import Shard
         from demotape.trainer import TrainerError, train
 
@@ -156,18 +125,10 @@ class Learner:
         frames = int(Shard(shard).manifest["frames"])
         start = time.perf_counter()
         train_config = self.preset.train_config(
-            shard,
-            run,
-            seed=config.seed,
-            epochs=epochs,
-            init_from=self.previous,
-            max_steps=max_steps,
-            force=True,
-            **({} if lr is None else {"lr": lr}),
+            shard, run, seed=config.seed, epochs=epochs, init_from=self.previous, force=True
         )
         try:
-            self._step_at = None
-            result = train(train_config, progress=self._train_progress, say=lambda line: None)
+            result = train(train_config, progress=self.progress, say=lambda line: None)
         except TrainerError as err:
             raise LabError(str(err)) from err
         weights = self.preset.weights(run)
@@ -179,8 +140,6 @@ class Learner:
             "policy": str(weights),
             "frames": frames,
             "epochs": epochs,
-            **({} if max_steps is None else {"max_steps": max_steps}),
-            **({} if lr is None else {"lr": lr}),
             "from": None if self.previous is None else str(self.previous),
             "train_s": round(time.perf_counter() - start, 2),
             "val_loss": None if val_loss is None or not math.isfinite(val_loss) else float(val_loss),

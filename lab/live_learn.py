@@ -220,60 +220,36 @@ def _live_loop(learner: Learner, inbox: Any, say: Callable[[str], None], torch: 
 def _last_checkpoint(
     learner: Learner, path: Path, last_demo_wall: float, say: Callable[[str], None], torch: Any
 ) -> None:
-    """The session's last checkpoint, on the whole finished file, trained so that the policy is ready about
-    `ready_s` after the last demo ended (`ready_plan`), and said so before its estimate runs."""
-    from demotape.dataset import Shard
-
+    """The session is over. The policy ready now is the latest checkpoint's: a short continuation of it onto
+    the newest demos made it worse (measured beside a real-time session: one part epoch took an 18/18
+    checkpoint to 8/18 at the recipe's rate, 15/18 at a tenth of it). Then the whole session's checkpoint
+    trains its full epochs from it on every core, and is the learner's last word (`policy`)."""
     config = learner.config
     learner.sessions = [str(path)]
     learner.progress = None  # nothing more to wait for
     torch.set_num_threads(os.cpu_count() or 1)  # the session is over: the learner has the machine
+    if learner.checkpoints:
+        _ready(learner, learner.checkpoints[-1], time.time() - last_demo_wall, say)
     _, seconds = session_facts(path)
     minutes = replace(config, until_minutes=None).checkpoints(seconds / 60.0)[-1]  # the live learner's: all
     if learner.checkpoints and minutes <= learner.checkpoints[-1]["minutes"] + 1e-9:
-        policy = learner.checkpoints[-1]["policy"]
-        learner.ready = {"policy": policy, "after_last_demo_s": round(time.time() - last_demo_wall, 2)}
-        learner.write()
         return
+    say(f"learn: {learner.shard_name(minutes)}, the whole session, trains next ({config.epochs} epochs)")
     (shard,) = learner.slice([path], [minutes])
-    frames = int(Shard(shard).manifest["frames"])
-    # The budget counts from the last demo: finishing and slicing the session (16 demo minutes: 15-30 s here)
-    # come out of it before any training does.
-    left = config.ready_s - (time.time() - last_demo_wall)
-    epochs, steps = ready_plan(
-        learner.epoch_seconds(frames), left, config.epochs, math.ceil(frames / learner.preset.recipe.batch_size)
-    )
-    lr = None
-    if learner.previous is not None and epochs < config.epochs:
-        lr = tail_lr(learner.preset.recipe.lr, config.epochs, epochs)
-    entry = learner.train(shard, minutes, epochs, max_steps=steps, lr=lr)
-    after = round(entry["trained_at"] - last_demo_wall, 2)
-    learner.ready = {"policy": entry["policy"], "after_last_demo_s": after, "epochs": epochs}
-    if steps is not None:
-        learner.ready["steps"] = steps
-    say(f"learn: policy ready {after:.0f} s after the last demo ended: {entry['policy']}")
+    entry = learner.train(shard, minutes)
+    if learner.ready is None:  # no checkpoint finished while recording: this one is the first policy
+        _ready(learner, entry, entry["trained_at"] - last_demo_wall, say)
     learner.conclude(entry)
 
 
-def ready_plan(per_epoch: float | None, left_s: float, epochs: int, batches: int) -> tuple[int, int | None]:
-    """How the last checkpoint trains in the `left_s` seconds left of its budget: (epochs, steps per epoch or
-    None for whole epochs). As many whole epochs as fit (up to `epochs`); where not even one fits, the part
-    of one that does (at least one step: it continues the previous checkpoint, so a part epoch is the newest
-    demos' share of a policy already trained). Nothing measured yet (`per_epoch` None): one whole epoch.
-
-    The earlier checkpoints trained on fewer threads than the last one gets: the prediction errs long, and
-    the budget holds."""
-    if per_epoch is None:
-        return 1, None
-    per_epoch = max(per_epoch, 1e-3)
-    if left_s >= per_epoch:
-        return max(1, min(epochs, int(left_s // per_epoch))), None
-    return 1, max(1, min(batches, int(batches * max(left_s, 0.0) / per_epoch)))
-
-
-def tail_lr(lr: float, epochs: int, fewer: int) -> float:
-    """The peak learning rate of a continuation that trains `fewer` than the learner's `epochs`: where the
-    cosine schedule of `epochs` stands `fewer` epochs before its end. Measured: one part epoch (38 steps) at
-    the recipe's full rate from an 18/18 checkpoint gave 8/18; a continuation that short must refine the
-    previous checkpoint, as the schedule's last epochs do, not restart its training."""
-    return lr * (1 + math.cos(math.pi * (epochs - fewer) / epochs)) / 2
+def _ready(learner: Learner, entry: dict[str, Any], after_s: float, say: Callable[[str], None]) -> None:
+    learner.ready = {
+        "policy": entry["policy"],
+        "minutes": entry["minutes"],
+        "after_last_demo_s": round(max(0.0, after_s), 2),
+    }
+    learner.write()
+    say(
+        f"learn: policy ready {after_s:.0f} s after the last demo ended: {entry['policy']} "
+        f"(the first {entry['minutes']:g} demo minutes)"
+    )

@@ -33,7 +33,6 @@ LEARN = (
     Flag("epochs", "--learn-epochs", metavar="N"),
     Flag("trials", "--learn-trials", metavar="N"),
     Flag("estimate", "--learn-estimate"),
-    Flag("ready_s", "--learn-ready", parse=positive_float, metavar="S"),
 )
 TEACHER = (Flag("perturb", metavar="F"),)
 TELEOP = (

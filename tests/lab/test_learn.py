@@ -4,7 +4,6 @@ real slicing, real (tiny) training and real closed-loop estimates in the sim."""
 from __future__ import annotations
 
 import json
-import math
 import subprocess
 import sys
 import time
@@ -17,7 +16,7 @@ from demotape.dataset import Shard, SliceConfig, slice_sessions
 from demotape.lab.config import LearnConfig
 from demotape.lab.errors import LabError
 from demotape.lab.learn import LEARN_JSON, advise_sessions
-from demotape.lab.live_learn import LiveLearner, ready_plan, tail_lr
+from demotape.lab.live_learn import LiveLearner
 from demotape.recorder import RecordConfig, record_session
 from demotape.trainer import Policy
 
@@ -105,8 +104,10 @@ def test_the_live_learner_checkpoints_while_recording_and_is_ready_after(tmp_pat
     minutes = [c["minutes"] for c in report["checkpoints"]]
     assert minutes == [0.5, 1.0], lines
     assert report["sessions"] == [str(result.path)]
-    assert report["ready"]["policy"] == report["checkpoints"][-1]["policy"]
-    assert 0 < report["ready"]["after_last_demo_s"] < 300
+    # Ready at the session's end: the checkpoint that finished while it recorded; the whole session's trains after.
+    assert report["ready"]["policy"] == report["checkpoints"][0]["policy"] and report["ready"]["minutes"] == 0.5
+    assert 0 <= report["ready"]["after_last_demo_s"] < 60
+    assert report["policy"] == report["checkpoints"][-1]["policy"] != report["ready"]["policy"]
     assert any(line.startswith("learn: policy ready") for line in lines)
     live = Path(report["checkpoints"][0]["shard"])
     reference = tmp_path / "sliced"
@@ -134,29 +135,3 @@ def test_the_session_ending_stops_the_checkpoint_in_progress() -> None:
     with pytest.raises(_SessionEnded) as ended:
         check("trials", 3, 18)
     assert ended.value.message == ("end", "/x/session.mcap", 2.0)
-
-
-@pytest.mark.parametrize(
-    ("per_epoch", "left_s", "plan"),
-    [
-        (None, 45.0, (1, None)),  # nothing measured: one whole epoch
-        (10.0, 45.0, (4, None)),  # whole epochs that fit
-        (5.0, 45.0, (5, None)),  # no more than the learner's epochs
-        (40.0, 20.0, (1, 50)),  # half an epoch fits: half its 100 steps
-        (40.0, -5.0, (1, 1)),  # slicing ate the budget: one step on the newest demos
-    ],
-)
-def test_the_last_checkpoint_trains_what_its_budget_fits(
-    per_epoch: float | None, left_s: float, plan: tuple[int, int | None]
-) -> None:
-    """The policy is wanted `ready_s` after the last demo: the last checkpoint trains whole epochs where they
-    fit and the part of one where not even one does (measured: slicing 16 demo minutes took 28 s of 45)."""
-    assert ready_plan(per_epoch, left_s, epochs=5, batches=100) == plan
-
-
-def test_a_short_last_checkpoint_refines_at_the_schedule_s_tail_rate() -> None:
-    """Fewer epochs than the learner's continue where the cosine schedule stands that many epochs before its
-    end (measured: 38 steps at the full rate took an 18/18 checkpoint to 8/18); all of them, the full rate."""
-    assert tail_lr(1e-3, 5, 5) == pytest.approx(1e-3)
-    assert tail_lr(1e-3, 5, 1) == pytest.approx(1e-3 * (1 + math.cos(math.pi * 4 / 5)) / 2)
-    assert tail_lr(1e-3, 5, 1) < tail_lr(1e-3, 5, 2) < tail_lr(1e-3, 5, 4) < 1e-3
