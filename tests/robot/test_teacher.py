@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from itertools import pairwise
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -23,6 +24,7 @@ from demotape.robot import (
     load_workspace,
 )
 from demotape.robot._geometry import draw_offset, quat_xyzw_from_matrix, rotvec_to_matrix
+from demotape.robot.task import builtin_text
 
 
 def _run(seed: int, seconds: float, config: TeacherConfig | None = None) -> tuple[ScriptedTeacher, list[tuple]]:
@@ -154,14 +156,22 @@ def _observe(sim: SimRobot) -> Observation:
 
 
 def test_starts_spread_by_area_reach_the_ring_s_outer_edge_as_often_as_its_area_says() -> None:
-    """Drawn evenly over the distance, starts crowd the line of sight; `start.lateral_spread = "area"` gives
-    the outer edge its share of the ring (the shelf's [0.03, 0.16] m: 31% of starts beyond 0.12 m by distance,
-    45% by area)."""
+    """Drawn evenly over the distance, starts crowd the line of sight; by area the outer edge gets its share
+    of the ring (the shelf's [0.03, 0.16] m: 31% of starts beyond 0.12 m by distance, 45% by area)."""
     rng = np.random.default_rng(0)
     span = (0.03, 0.16)
     for by_area, share in ((False, 0.04 / 0.13), (True, (0.16**2 - 0.12**2) / (0.16**2 - 0.03**2))):
         r = np.array([draw_offset(rng, span, by_area) for _ in range(20000)])
         assert span[0] <= r.min() and r.max() <= span[1]
         assert abs(np.mean(r > 0.12) - share) < 0.015
-    shelf = load_task("shelf")
-    assert shelf.teacher_config().start_offset_by_area == (shelf.start.lateral_spread == "area")
+
+
+def test_a_task_s_lateral_spread_reaches_the_teacher(tmp_path: Path) -> None:
+    """`start.lateral_spread = "area"` in a spec turns the teacher's draw by area on; the default leaves it off."""
+    spec = builtin_text("shelf").replace("[start]\n", '[start]\nlateral_spread = "area"\n')
+    (tmp_path / "shelf-area.toml").write_text(spec)
+    area = load_task(str(tmp_path / "shelf-area.toml"))
+    assert area.start.lateral_spread == "area" and area.teacher_config().start_offset_by_area
+    assert area.to_dict()["start"]["lateral_spread"] == "area"
+    assert not load_task("shelf").teacher_config().start_offset_by_area
+    assert "lateral_spread" not in load_task("shelf").to_dict()["start"]  # the default keeps digests as they were
