@@ -243,11 +243,8 @@ def _last_checkpoint(
 
 
 def _ready(learner: Learner, entry: dict[str, Any], after_s: float, say: Callable[[str], None]) -> None:
-    learner.ready = {
-        "policy": entry["policy"],
-        "minutes": entry["minutes"],
-        "after_last_demo_s": round(max(0.0, after_s), 2),
-    }
+    after_s = max(0.0, after_s)  # a demo still on at the end ended with the session, a moment ago
+    learner.ready = {"policy": entry["policy"], "minutes": entry["minutes"], "after_last_demo_s": round(after_s, 2)}
     learner.write()
     say(
         f"learn: policy ready {after_s:.0f} s after the last demo ended: {entry['policy']} "
