@@ -84,7 +84,6 @@ class LiveLearner:
         self._to_learner: Any = ctx.Queue()
         self._from_learner: Any = ctx.Queue()
         self.observer = DemoClock(self._to_learner, self._from_learner, say, on_checkpoint)
-        self._say = say
         self._process = ctx.Process(
             target=_live_main, args=(config, task, self._to_learner, self._from_learner), name="demotape-learner"
         )
@@ -137,7 +136,7 @@ def _live_main(config: LearnConfig, task: str, inbox: Any, outbox: Any) -> None:
         on_checkpoint=lambda entry: outbox.put(("checkpoint", entry)),
     )
     try:
-        _live_loop(learner, inbox, learner.say, torch)
+        _live_loop(learner, inbox, torch)
     except LabError as err:
         learner.say(f"learn: stopped: {err}")
         raise SystemExit(2) from None
@@ -168,7 +167,7 @@ def _watch(inbox: Any, backlog: list[tuple[Any, ...]]) -> Callable[[str, int, in
     return check
 
 
-def _live_loop(learner: Learner, inbox: Any, say: Callable[[str], None], torch: Any) -> None:
+def _live_loop(learner: Learner, inbox: Any, torch: Any) -> None:
     from demotape.recorder.recover import recover
 
     config = learner.config
@@ -192,7 +191,7 @@ def _live_loop(learner: Learner, inbox: Any, say: Callable[[str], None], torch: 
                 learner.sessions = [str(part)]
         end = next((m for m in pending if m[0] == "end"), None)
         if end is not None:
-            _last_checkpoint(learner, Path(end[1]), end[2], say, torch)
+            _last_checkpoint(learner, Path(end[1]), end[2], torch)
             return
         demos = [m for m in pending if m[0] == "demo"]
         if not demos or part is None or demos[-1][1] < due * 60:
@@ -211,15 +210,14 @@ def _live_loop(learner: Learner, inbox: Any, say: Callable[[str], None], torch: 
         try:
             learner.checkpoint(shard, minutes)
         except _SessionEnded as ended:
-            say(f"learn: the session ended during checkpoint {learner.shard_name(minutes)}: left for the last one")
-            _last_checkpoint(learner, Path(ended.message[1]), ended.message[2], say, torch)
+            name = learner.shard_name(minutes)
+            learner.say(f"learn: the session ended during checkpoint {name}: left for the last one")
+            _last_checkpoint(learner, Path(ended.message[1]), ended.message[2], torch)
             return
         due = minutes + config.every_minutes
 
 
-def _last_checkpoint(
-    learner: Learner, path: Path, last_demo_wall: float, say: Callable[[str], None], torch: Any
-) -> None:
+def _last_checkpoint(learner: Learner, path: Path, last_demo_wall: float, torch: Any) -> None:
     """The session is over. The policy ready now is the latest checkpoint's: a short continuation of it onto
     the newest demos made it worse (measured beside a real-time session: one part epoch took an 18/18
     checkpoint to 8/18 at the recipe's rate, 15/18 at a tenth of it). Then the whole session's checkpoint
@@ -229,24 +227,24 @@ def _last_checkpoint(
     learner.progress = None  # nothing more to wait for
     torch.set_num_threads(os.cpu_count() or 1)  # the session is over: the learner has the machine
     if learner.checkpoints:
-        _ready(learner, learner.checkpoints[-1], time.time() - last_demo_wall, say)
+        _ready(learner, learner.checkpoints[-1], time.time() - last_demo_wall)
     _, seconds = session_facts(path)
     minutes = replace(config, until_minutes=None).checkpoints(seconds / 60.0)[-1]  # the live learner's: all
     if learner.checkpoints and minutes <= learner.checkpoints[-1]["minutes"] + 1e-9:
         return
-    say(f"learn: {learner.shard_name(minutes)}, the whole session, trains next ({config.epochs} epochs)")
+    learner.say(f"learn: {learner.shard_name(minutes)}, the whole session, trains next ({config.epochs} epochs)")
     (shard,) = learner.slice([path], [minutes])
     entry = learner.train(shard, minutes)
     if learner.ready is None:  # no checkpoint finished while recording: this one is the first policy
-        _ready(learner, entry, entry["trained_at"] - last_demo_wall, say)
+        _ready(learner, entry, entry["trained_at"] - last_demo_wall)
     learner.conclude(entry)
 
 
-def _ready(learner: Learner, entry: dict[str, Any], after_s: float, say: Callable[[str], None]) -> None:
+def _ready(learner: Learner, entry: dict[str, Any], after_s: float) -> None:
     after_s = max(0.0, after_s)  # a demo still on at the end ended with the session, a moment ago
     learner.ready = {"policy": entry["policy"], "minutes": entry["minutes"], "after_last_demo_s": round(after_s, 2)}
     learner.write()
-    say(
+    learner.say(
         f"learn: policy ready {after_s:.0f} s after the last demo ended: {entry['policy']} "
         f"(the first {entry['minutes']:g} demo minutes)"
     )
