@@ -290,7 +290,8 @@ def _shard(
 
 def _demo_scenes(inputs: list[InputData], frames: _Frames, rows: np.ndarray) -> list[dict[str, Any]]:
     """The scene each of the shard's demos showed (the teacher draws one per reposition, between demos): the
-    one in force at the demo's first frame in the shard, in row order; None for an input without /scene."""
+    one in force at the demo's first frame in the shard, in row order (a variation's `redraw_s` shows more
+    within the demo: /scene has them); None for an input without /scene."""
     out: list[dict[str, Any]] = []
     seen: set[tuple[int, int]] = set()
     for s, j, k in zip(frames.source[rows], frames.index[rows], frames.demo[rows], strict=True):

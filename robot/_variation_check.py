@@ -79,8 +79,8 @@ def read_variation(raw: Any, where: str, errors: list[str]) -> VariationSpec | N
     """The `[variation]` table (None when the spec has none); each bad value appends a line to `errors`."""
     if raw is None:
         return None
-    tables = {"light", "table", "floor", "target", "distractors", "camera"}
-    v = _Reader(where, errors, raw, "variation.", tables)
+    keys = {"light", "table", "floor", "target", "distractors", "camera", "redraw_s"}
+    v = _Reader(where, errors, raw, "variation.", keys)
     if v.absent:
         return None
     n0 = len(errors)
@@ -120,9 +120,10 @@ def read_variation(raw: Any, where: str, errors: list[str]) -> VariationSpec | N
             r.span("blur_sigma_px", list(dc.blur_sigma_px), 0.0, 5.0, " px"),
             _int_span(r, "jpeg_quality", None, 1, 100) if "jpeg_quality" in r.table else None,
         )
+    redraw = v.number("redraw_s", None, 0.01, 600.0, " s") if "redraw_s" in v.table else None
     if len(errors) > n0:
         return None
-    return VariationSpec(light, table, floor, target, distractors, camera)
+    return VariationSpec(light, table, floor, target, distractors, camera, redraw)
 
 
 def check_target_scale(variation: VariationSpec, goal: GoalSpec, where: str, errors: list[str]) -> None:

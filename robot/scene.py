@@ -123,6 +123,9 @@ class VariationSpec:
         target: the target object, or None.
         distractors: distractor objects, or None (none).
         camera: the camera's image pipeline, or None (a perfect camera).
+        redraw_s: within a demo, the scripted teacher draws a whole new scene every `redraw_s` seconds of it
+            (domain randomisation: many scenes per demo minute; the teacher's stick never depends on the
+            scene), or None: one scene per demo, drawn at the reposition before it.
     """
 
     light: LightRange | None = None
@@ -131,6 +134,7 @@ class VariationSpec:
     target: TargetRange | None = None
     distractors: DistractorRange | None = None
     camera: CameraRange | None = None
+    redraw_s: float | None = None
 
     @property
     def max_distractors(self) -> int:
@@ -138,10 +142,12 @@ class VariationSpec:
         return 0 if self.distractors is None else self.distractors.count[1]
 
     def to_dict(self) -> dict[str, Any]:
-        """The `[variation]` table's layout as plain values (tables left out stay out)."""
+        """The `[variation]` table's layout as plain values (tables and keys left out stay out)."""
         out: dict[str, Any] = {}
         for key, value in vars(self).items():
-            if value is not None:
+            if isinstance(value, float):
+                out[key] = value
+            elif value is not None:
                 out[key] = {k: _plain(v) for k, v in asdict(value).items() if v is not None}
         return out
 

@@ -12,7 +12,8 @@ alternates two phases:
 
 Everything random comes from one seeded generator: the same seed gives the same session. A task with
 `[variation]` also shows a new scene (light, surfaces, target, distractors, camera) at every reposition, drawn
-from a second stream of the same seed, so varying the scene leaves every other draw as it was.
+from a second stream of the same seed, so varying the scene leaves every other draw as it was; with the
+variation's `redraw_s` it draws a new one every so often within a demo as well.
 """
 
 from __future__ import annotations
@@ -75,8 +76,9 @@ SCENE_STREAM = 0x5CE7E  # the scene draws' generator is seeded (seed, SCENE_STRE
 class ScriptedTeacher:
     """A seeded joystick teacher for a sim task (see the module docstring).
 
-    `vary_scene` (with a task that has `[variation]`): draw a new scene at every reposition (`scene`); off, the
-    sim keeps the scene it shows (a teacher taking over in a deployment never changes the scene).
+    `vary_scene` (with a task that has `[variation]`): draw a new scene at every reposition (`scene`), and with
+    its `redraw_s` every so often within a demo too; off, the sim keeps the scene it shows (a teacher taking
+    over in a deployment never changes the scene).
     """
 
     def __init__(
@@ -93,8 +95,10 @@ class ScriptedTeacher:
         self.goal = goal or GoalSpec()
         self.config = config or TeacherConfig()
         self._rng = np.random.default_rng(seed)
-        vary = vary_scene and sim.task.variation is not None
-        self._scene_rng = np.random.default_rng([seed, SCENE_STREAM]) if vary else None
+        variation = sim.task.variation if vary_scene else None
+        self._scene_rng = np.random.default_rng([seed, SCENE_STREAM]) if variation is not None else None
+        redraw_s = None if variation is None else variation.redraw_s
+        self._redraw_ticks = None if redraw_s is None else max(1, round(redraw_s * sim.rate_hz))
         self.scene: Scene | None = sim.scene
         self._dt = 1.0 / sim.rate_hz
         delay_ticks = round(self.config.reaction_delay_s * sim.rate_hz)
@@ -119,6 +123,8 @@ class ScriptedTeacher:
                 self._begin_demo()
                 return TeacherAction(self._joystick(), True, self._disturbance())
             return TeacherAction(self._reposition_twist(), False)
+        if self._redraw_ticks is not None and self._phase_ticks % self._redraw_ticks == 0:
+            self._new_scene()  # shown from the next tick's frame on
         if at_goal(obs.ee_pose, self.sim.cup_position(), self.goal, self.sim.cup_yaw()):
             self._hold_ticks += 1
         else:

@@ -17,6 +17,7 @@ CHECKPOINTS = {"best": BEST, "last": LAST}
 STAGES = {"resnet18": (2, 2, 2, 2), "resnet34": (3, 4, 6, 3)}  # residual blocks per stage
 PRECISIONS = ("fp32", "bf16", "auto")  # auto: bf16 where the device runs it natively, else fp32
 TARGET_SCALES = ("axis", "group")
+INPUT_NORMS = ("fixed", "image")  # image: each image standardised per channel inside the model
 RUNTIMES = ("torch", "onnxruntime")  # where a Policy runs; AUTO picks the fastest installed
 AUTO = "auto"
 
@@ -36,6 +37,11 @@ class ModelConfig:
             the feature map the head flattens is image_size / output_stride cells on a side. The point of
             dropping global pooling is to keep where the cup is; at 64 px and stride 32 only 2 x 2 cells
             are left of it, at stride 16 4 x 4.
+        input_norm: "fixed" feeds the trunk the ImageNet-normalised image as it is; "image" first standardises
+            each image per colour channel (its own mean and standard deviation over the pixels), inside the
+            model, so training, the Policy and every export see the same thing: a global gain or offset per
+            channel (exposure, the light's intensity and colour temperature, white balance) then leaves the
+            input unchanged.
     """
 
     arch: str = "resnet18"
@@ -45,12 +51,15 @@ class ModelConfig:
     base_width: int = 64
     dropout: float = 0.0
     output_stride: int = 32
+    input_norm: str = "fixed"
 
     def __post_init__(self) -> None:
         if self.arch not in STAGES:
             raise TrainerError(f"ModelConfig.arch must be one of {', '.join(STAGES)}, got {self.arch!r}")
         if self.output_stride not in (16, 32):
             raise TrainerError(f"ModelConfig.output_stride must be 16 or 32, got {self.output_stride}")
+        if self.input_norm not in INPUT_NORMS:
+            raise TrainerError(f"ModelConfig.input_norm must be one of {', '.join(INPUT_NORMS)}, got {self.input_norm!r}")
         if self.image_size < 32 or self.image_size % 32:
             raise TrainerError(f"ModelConfig.image_size must be a multiple of 32 (>= 32), got {self.image_size}")
         for name in ("reduce_channels", "hidden", "base_width"):
@@ -92,6 +101,8 @@ class TrainConfig:
         base_width: trunk width (64 = real ResNet; smaller for tiny test models).
         max_steps: cap on steps per epoch (quick runs and tests); None runs whole epochs.
         output_stride: the trunk's downsampling, 32 or 16 (see ModelConfig).
+        input_norm: "fixed" (the ImageNet normalisation alone) or "image" (each image also standardised per
+            colour channel inside the model; see ModelConfig).
         precision: "fp32", "bf16" (autocast: on a CPU with AMX-BF16 or a GPU, 1.5-2x the images/s; the
             weights and the optimizer stay float32; elsewhere torch emulates it, about 10x slower), or "auto"
             (bf16 where the device runs it natively, else fp32; the run records which).
@@ -141,6 +152,7 @@ class TrainConfig:
     base_width: int = 64
     max_steps: int | None = None
     output_stride: int = 32
+    input_norm: str = "fixed"
     precision: str = "fp32"
     cache_images: bool = False
     target_scale: str = "axis"
@@ -185,6 +197,7 @@ class TrainConfig:
             self.hidden,
             self.base_width,
             output_stride=self.output_stride,
+            input_norm=self.input_norm,
         )
 
     def to_dict(self) -> dict[str, Any]:

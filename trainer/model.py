@@ -38,4 +38,17 @@ class TwistNet(nn.Module):
         )
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if self.config.input_norm == "image":
+            x = standardize(x)
         return self.head(self.reduce(self.trunk.features(x)))
+
+
+INPUT_EPS = 0.01  # added to an image's std (ImageNet-normalised units: the cup scene's 0.35-0.5, at 40% light 0.1-0.2)
+
+
+def standardize(x: torch.Tensor) -> torch.Tensor:
+    """Each image of B x C x H x W standardised per channel: its own mean 0 and (about) standard deviation 1,
+    `INPUT_EPS` keeping a near-uniform image from amplifying its noise."""
+    mean = x.mean(dim=(2, 3), keepdim=True)
+    std = x.std(dim=(2, 3), keepdim=True)
+    return (x - mean) / (std + INPUT_EPS)

@@ -30,6 +30,7 @@ class Recipe:
         rotate90: the quarter-turn augmentation (turned off on a task whose goal fixes the yaw).
         mirror: the mirror augmentation (turned off on a task whose goal does not say it is mirror-symmetric).
         augment: the photometric augmentation (brightness, contrast, saturation, pixel noise).
+        input_norm: "fixed" or "image" (each image standardised per channel inside the model).
     """
 
     image_size: int
@@ -43,6 +44,7 @@ class Recipe:
     rotate90: bool = False
     mirror: bool = False
     augment: bool = False
+    input_norm: str = "fixed"
 
     def settings(self) -> dict[str, Any]:
         """The TrainConfig fields this recipe sets, images cached (every epoch after the first skips the decode)."""

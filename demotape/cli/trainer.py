@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from demotape.trainer.config import BEST, PRECISIONS, STAGES, TARGET_SCALES, TrainConfig
+from demotape.trainer.config import BEST, INPUT_NORMS, PRECISIONS, STAGES, TARGET_SCALES, TrainConfig
 from demotape.trainer.recipes import RECIPES
 
 from ._fields import Flag, add_flags, values
@@ -29,6 +29,7 @@ TRAIN = (
     Flag("hidden", metavar="H"),
     Flag("base_width", metavar="W", unset=True),
     Flag("output_stride", choices=(16, 32), unset=True),
+    Flag("input_norm", choices=INPUT_NORMS, unset=True),
     Flag("precision", choices=PRECISIONS, unset=True),
     Flag("target_scale", choices=TARGET_SCALES, unset=True),
     Flag("rotate90", unset=True),

@@ -135,6 +135,12 @@ BAD = [
         _with("scale = [0.9, 1.2]", "scale = [0.9, 2.0]"), "variation.target.scale", "standoff slack", id="target-scale"
     ),
     pytest.param(
+        _with("[variation.light]", "[variation]\nredraw_s = 0\n\n[variation.light]"),
+        "variation.redraw_s = 0",
+        "[0.01, 600] s",
+        id="redraw",
+    ),
+    pytest.param(
         _with("rgb = [[0.05, 0.95], [0.05, 0.95], [0.05, 0.95]]\nscale", "rgb = [[0.05, 0.95], [0.05, 0.95]]\nscale"),
         "variation.target.rgb",
         "3 [low, high] ranges",
@@ -313,3 +319,32 @@ def test_a_varied_session_records_its_variation_and_every_scene_it_showed(tmp_pa
     ]
     assert manifest["scenes"] == expected and len(expected) >= 2
     assert len({json.dumps(e["scene"], sort_keys=True) for e in expected}) == len(expected)  # one scene per demo
+
+
+def test_redraw_s_shows_a_new_scene_every_so_often_within_a_demo_and_keeps_it_in_the_spec(tmp_path: Path) -> None:
+    from demotape.recorder.ros2 import deserialize
+
+    path = tmp_path / "redraw.toml"
+    path.write_text(_with("[variation.light]", "[variation]\nredraw_s = 1.0\n\n[variation.light]"))
+    task = load_task(path)
+    assert task.variation is not None and task.variation.redraw_s == 1.0
+    again = task_from_dict(task.to_dict())
+    assert again.variation == task.variation and again.digest() == task.digest() != load_task("cup-varied").digest()
+
+    cfg = RecordConfig(out_dir=tmp_path, minutes=0.3, camera_size=32, seed=2, task=str(path))
+    result = record_session(cfg)
+    with open(result.path, "rb") as f:
+        reader = make_reader(f)
+        scenes = [m.log_time for _, _, m in reader.iter_messages(topics=["/scene"])]
+        button = [
+            (m.log_time, deserialize(m.data, s.name).data)
+            for s, _, m in reader.iter_messages(topics=["/teleop/recording"])
+        ]
+    changes = [(t, on) for k, (t, on) in enumerate(button) if k == 0 or on != button[k - 1][1]]
+    demos = [(t, changes[k + 1][0]) for k, (t, on) in enumerate(changes[:-1]) if on]
+    assert demos, "the session has no whole demo"
+    for start, end in demos:
+        inside = [t for t in scenes if start < t < end]
+        # one new scene each full second of the demo (the first is shown from the tick after the redraw)
+        assert len(inside) == int((end - start) / 1e9 - 1e-6), (start, end, inside)
+        assert all(round((b - a) / 1e9, 3) == 1.0 for a, b in zip(inside, inside[1:], strict=False))

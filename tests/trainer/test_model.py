@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -206,3 +207,49 @@ def test_bad_checkpoints_are_clear(tmp_path: Path, run: Path) -> None:
         Policy.load(other)
     with pytest.raises(TrainerError, match="no such checkpoint"):
         Policy.load(tmp_path / "missing.pt")
+
+
+@pytest.fixture(scope="module")
+def run_image_norm(toy_shard: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("run-image-norm")
+    config = TrainConfig(
+        toy_shard, out, epochs=1, image_size=64, batch_size=16, base_width=8, hidden=32, reduce_channels=8
+    )
+    train(replace(config, input_norm="image"), say=lambda line: None)
+    return out / "model.pt"
+
+
+def test_image_input_norm_makes_a_channel_gain_and_offset_invisible() -> None:
+    torch.manual_seed(0)
+    x = torch.randn(2, 3, 64, 64)
+    # a camera's exposure, white balance or the light's colour: each channel scaled and shifted alike
+    y = x * torch.tensor([0.4, 0.6, 1.3]).view(1, 3, 1, 1) + torch.tensor([-0.8, 0.2, 0.5]).view(1, 3, 1, 1)
+    outputs = {}
+    for norm in ("image", "fixed"):
+        torch.manual_seed(1)
+        net = TwistNet(ModelConfig(image_size=64, base_width=8, reduce_channels=4, hidden=16, input_norm=norm)).eval()
+        with torch.inference_mode():
+            outputs[norm] = (net(x), net(y))
+    a, b = outputs["image"]
+    torch.testing.assert_close(b, a, atol=0.02 * float(a.abs().max()), rtol=0)
+    a, b = outputs["fixed"]  # the ImageNet normalisation alone sees the change
+    assert float((b - a).abs().max()) > 0.1 * float(a.abs().max())
+    with pytest.raises(TrainerError, match="input_norm must be one of fixed, image"):
+        ModelConfig(input_norm="per-pixel")
+
+
+def test_an_image_norm_policy_agrees_across_runtimes_and_exports(run_image_norm: Path, tmp_path: Path) -> None:
+    import onnxruntime
+
+    images = np.random.default_rng(3).integers(0, 255, (4, 64, 64, 3), dtype=np.uint8)
+    torch_policy = Policy.load(run_image_norm, runtime="torch")
+    assert torch_policy.meta["model"]["input_norm"] == "image"
+    np.testing.assert_allclose(
+        torch_policy.batch(images), Policy.load(run_image_norm, runtime="onnxruntime").batch(images), atol=1e-4
+    )
+    report = export_onnx(run_image_norm, tmp_path / "p.onnx")
+    assert report.max_abs_diff <= 1e-4
+    x = torch.randn(3, 3, 64, 64)
+    session = onnxruntime.InferenceSession(str(report.path), providers=["CPUExecutionProvider"])
+    want = torch_policy.model(x).detach().numpy()
+    np.testing.assert_allclose(session.run(["twist"], {"image": x.numpy()})[0], want, atol=1e-4)
