@@ -8,7 +8,9 @@ alternates two phases:
   was not recorded but counted in the demo minutes; here it is captured with the button off.
 - *demo* (record button on): the teacher servos the camera to the task's goal through a joystick model
   (reaction delay, stick lag, noise, deadzone, saturation at max speed, and so some overshoot) and releases
-  the button once the goal test has held for `goal_hold_s`.
+  the button once the goal test has held for `goal_hold_s`. A demo that has not reached it after
+  `demo_timeout_s` is given up on: discarded (the discard button), and the arm is put back home before the
+  next start, as it is whenever a joint ends a demo at its limit (`teacher_rehome` events).
 
 Everything random comes from one seeded generator: the same seed gives the same session. A task with
 `[variation]` also shows a new scene (light, surfaces, target, distractors, camera) at every reposition, drawn
@@ -27,7 +29,8 @@ import numpy as np
 
 from ._geometry import axis_angle, draw_offset, rotation_between, rotvec_to_matrix
 from ._scene_draw import draw_scene, object_footprints
-from .command import Command
+from ._mjcf import JOINT_LIMITS, JOINT_NAMES
+from .command import Command, Event
 from .config import TeacherConfig
 from .goal import GoalFrame, GoalSpec, _clean, at_goal
 from .safety import Workspace
@@ -51,11 +54,13 @@ class TeacherAction(NamedTuple):
         twist: the joystick twist (end-effector frame): what is recorded as the teleop command, the label.
         recording: the record button.
         disturbance: the DART push to add to the applied command (zero unless `perturb` > 0).
+        discard: the discard button: the teacher gave up on the demo it just ended (it timed out).
     """
 
     twist: Twist
     recording: bool
     disturbance: Twist = Twist()
+    discard: bool = False
 
 
 def start_base(goal: GoalSpec, frame: GoalFrame, home_rot: FloatArray) -> FloatArray:
@@ -70,6 +75,7 @@ def start_base(goal: GoalSpec, frame: GoalFrame, home_rot: FloatArray) -> FloatA
     return np.asarray(rotvec_to_matrix(turn) @ home_rot)
 
 
+LIMIT_MARGIN_RAD = 0.05  # a joint this close to its limit sends the arm home between demos
 SCENE_STREAM = 0x5CE7E  # the scene draws' generator is seeded (seed, SCENE_STREAM)
 
 
@@ -109,6 +115,9 @@ class ScriptedTeacher:
         self.phase = Phase.REPOSITION
         self.demos_started = 0
         self.demos_succeeded = 0
+        self.demos_given_up = 0
+        self.rehomes = 0
+        self._events: list[Event] = []
         self._phase_ticks = 0
         self._hold_ticks = 0
         self._begin_reposition(first=True)
@@ -134,8 +143,11 @@ class ScriptedTeacher:
             self._begin_reposition()
             return TeacherAction(Twist(), False)
         if self._phase_ticks * self._dt >= self.config.demo_timeout_s:
-            self._begin_reposition()
-            return TeacherAction(Twist(), False)
+            # As a person would: a demo that never reached the goal is discarded (kept in the file, left out of
+            # every shard), and the arm goes back home before the next one (it may have wound itself up).
+            self.demos_given_up += 1
+            self._begin_reposition(gave_up=True)
+            return TeacherAction(Twist(), False, discard=True)
         return TeacherAction(self._joystick(), True, self._disturbance())
 
     def servo(self, fresh: bool = False) -> Twist:
@@ -158,10 +170,12 @@ class ScriptedTeacher:
         self._stick = np.zeros(6)
         self._push = np.zeros(6)
 
-    def _begin_reposition(self, first: bool = False) -> None:
+    def _begin_reposition(self, first: bool = False, gave_up: bool = False) -> None:
         cfg = self.config
         self.phase = Phase.REPOSITION
         self._phase_ticks = 0
+        if not first:
+            self._rehome_if_needed(gave_up)
         lo, hi = cfg.reposition_s
         self._reposition_len = float(self._rng.uniform(lo, hi))
         if not first and self._rng.random() < cfg.move_cup_probability:
@@ -170,6 +184,28 @@ class ScriptedTeacher:
         if self._scene_rng is not None:
             self._new_scene()
         self._start_pos, self._start_rot = self._sample_start()
+
+    def _rehome_if_needed(self, gave_up: bool) -> None:
+        """Puts the arm back at the sim's home joints (a person in freedrive) after a demo it gave up on, or when
+        a joint is within `LIMIT_MARGIN_RAD` of its limit: damped least squares through a wrist singularity can
+        wind the joints up to their limits, where no twist brings the arm back. Draws nothing at random."""
+        sim = self.sim
+        q = np.asarray(sim.joint_state().position)
+        lo, hi = np.asarray(JOINT_LIMITS, dtype=np.float64).T
+        at_limit = [JOINT_NAMES[i] for i in range(len(q)) if min(q[i] - lo[i], hi[i] - q[i]) < LIMIT_MARGIN_RAD]
+        if not (gave_up or at_limit):
+            return
+        why = "the demo never reached the goal" if gave_up else ""
+        if at_limit:
+            why += (" and " if why else "") + f"{', '.join(at_limit)} at the joint limit"
+        sim.set_joints(sim.config.home_joints)
+        self.rehomes += 1
+        self._events.append(Event("teacher_rehome", f"the scripted teacher put the arm back home: {why}"))
+
+    def poll_events(self) -> list[Event]:
+        """The teacher's own events since the last poll (`teacher_rehome`)."""
+        out, self._events = self._events, []
+        return out
 
     def _new_scene(self) -> None:
         """A scene drawn from the task's variation around the target where it now stands, shown by the sim."""
@@ -338,4 +374,8 @@ class TeacherSource:
     def act(self, obs: Observation) -> Command:
         """The teacher's stick and button (and its DART push, applied but not recorded as the command)."""
         a = self.teacher.act(obs)
-        return Command(a.twist, a.recording, disturbance=a.disturbance)
+        return Command(a.twist, a.recording, discard=a.discard, disturbance=a.disturbance)
+
+    def poll_events(self) -> list[Event]:
+        """The teacher's events (the loop records them on /events)."""
+        return self.teacher.poll_events()

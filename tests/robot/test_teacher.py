@@ -175,3 +175,52 @@ def test_a_task_s_lateral_spread_reaches_the_teacher(tmp_path: Path) -> None:
     assert area.to_dict()["start"]["lateral_spread"] == "area"
     assert not load_task("shelf").teacher_config().start_offset_by_area
     assert "lateral_spread" not in load_task("shelf").to_dict()["start"]  # the default keeps digests as they were
+
+
+def test_a_demo_the_teacher_gives_up_on_is_discarded_and_the_arm_goes_home(tmp_path: Path) -> None:
+    import json
+
+    from mcap.reader import make_reader
+
+    from demotape.recorder import RecordConfig, record_session
+    from demotape.recorder.edits import load_edits
+    from demotape.recorder.ros2 import deserialize
+
+    # A teacher that gives up after half a second never reaches the goal: every demo is discarded.
+    config = RecordConfig(
+        out_dir=tmp_path, minutes=0.6, camera_size=32, seed=1, teacher=TeacherConfig(demo_timeout_s=0.5)
+    )
+    result = record_session(config)
+    assert result.demos >= 2
+    home = SimConfig().home_joints
+    with open(result.path, "rb") as f:
+        reader = make_reader(f)
+        events = [
+            (m.log_time, json.loads(deserialize(m.data, s.name).data))
+            for s, _, m in reader.iter_messages(topics=["/events"])
+        ]
+        joints = [(m.log_time, deserialize(m.data, s.name)) for s, _, m in reader.iter_messages(topics=["/robot/joint_states"])]
+    kinds = [e["kind"] for _, e in events]
+    assert kinds.count("teacher_rehome") >= result.demos - 1 and kinds.count("demo_discarded") >= result.demos - 1
+    for t, e in events:
+        if e["kind"] == "teacher_rehome":
+            assert "never reached the goal" in e["message"]
+            after = next(js for tj, js in joints if tj > t)  # the next tick's joints: at home, at rest
+            np.testing.assert_allclose(after.position, home, atol=0.01)
+    meta = next(r.metadata for r in make_reader(open(result.path, "rb")).iter_metadata() if r.name == "demotape.session")
+    dropped = load_edits(result.path, meta["session_id"]).state().dropped
+    assert len(dropped) == kinds.count("demo_discarded") >= result.demos - 1  # the slicer leaves them out
+
+
+def test_a_joint_at_its_limit_sends_the_arm_home_between_demos_and_a_healthy_arm_stays() -> None:
+    sim = SimRobot(SimConfig(camera_width=32, camera_height=32))
+    teacher = ScriptedTeacher(sim, load_workspace(), GoalSpec(), seed=0)
+    teacher._begin_reposition()
+    assert teacher.rehomes == 0 and teacher.poll_events() == []
+    wound = list(SimConfig().home_joints)
+    wound[1] = -2 * np.pi + 0.01  # the shoulder wound up to its limit
+    sim.set_joints(wound)
+    teacher._begin_reposition()
+    np.testing.assert_allclose(sim.joint_state().position, SimConfig().home_joints)
+    (event,) = teacher.poll_events()
+    assert event.kind == "teacher_rehome" and "shoulder_lift_joint at the joint limit" in event.message
