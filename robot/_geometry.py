@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -90,3 +91,20 @@ def draw_offset(rng: np.random.Generator, span: tuple[float, float], by_area: bo
     ring's area (the square root of an even draw of the squared distance)."""
     lo, hi = span
     return math.sqrt(rng.uniform(lo * lo, hi * hi)) if by_area else float(rng.uniform(lo, hi))
+
+
+def draw_start(
+    rng: np.random.Generator,
+    look: FloatArray,
+    frame: Any,
+    lateral_m: tuple[float, float],
+    by_area: bool,
+    standoff_m: tuple[float, float],
+) -> tuple[FloatArray, float, float]:
+    """A demo start position [m] around the goal point `look`, drawn in the goal's frame (its `u`, `v`, `up`):
+    a distance `r` across the view (`draw_offset`), in any direction, and `h` back along it. Returns (position,
+    r, h). The teacher (`_sample_start`) and the spec check (`_task_geometry`) draw starts alike through this."""
+    r = draw_offset(rng, lateral_m, by_area)
+    phi = float(rng.uniform(-math.pi, math.pi))
+    h = float(rng.uniform(*standoff_m))
+    return look + r * math.cos(phi) * frame.u + r * math.sin(phi) * frame.v + h * frame.up, r, h

@@ -10,7 +10,7 @@ from dataclasses import asdict
 
 import numpy as np
 
-from ._geometry import draw_offset
+from ._geometry import draw_start
 from .safety import Workspace
 from .task_spec import Task
 from .types import FloatArray
@@ -93,12 +93,8 @@ def check_geometry(task: Task, where: str, errors: list[str]) -> None:
     inside = 0
     n = 300
     for _ in range(n):
-        r, phi, h = (
-            draw_offset(rng, task.start.lateral_m, task.start.lateral_spread == "area"),
-            rng.uniform(-math.pi, math.pi),
-            rng.uniform(*task.start.standoff_m),
-        )
-        pos = look + r * math.cos(phi) * frame.u + r * math.sin(phi) * frame.v + h * frame.up
+        by_area = task.start.lateral_spread == "area"
+        pos, _, _ = draw_start(rng, look, frame, task.start.lateral_m, by_area, task.start.standoff_m)
         inside += ws.distance(pos) < -0.02 and float(np.linalg.norm(pos - shoulder)) <= REACH_M
     if inside < 0.05 * n:
         errors.append(

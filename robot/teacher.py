@@ -27,9 +27,9 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from ._geometry import axis_angle, draw_offset, rotation_between, rotvec_to_matrix
-from ._scene_draw import draw_scene, object_footprints
+from ._geometry import axis_angle, draw_start, rotation_between, rotvec_to_matrix
 from ._mjcf import JOINT_LIMITS, JOINT_NAMES
+from ._scene_draw import draw_scene, object_footprints
 from .command import Command, Event
 from .config import TeacherConfig
 from .goal import GoalFrame, GoalSpec, _clean, at_goal
@@ -256,10 +256,9 @@ class ScriptedTeacher:
         # The target stays within this angle [rad] of the camera axis (the half field of view is 30 degrees).
         in_view = math.radians(cfg.start_tilt_deg + 15.0)
         for _ in range(200):
-            r = draw_offset(self._rng, cfg.start_offset_m, cfg.start_offset_by_area)
-            phi = self._rng.uniform(-math.pi, math.pi)
-            h = self._rng.uniform(*cfg.start_height_m)
-            pos = look + (r * math.cos(phi) * frame.u + r * math.sin(phi) * frame.v + h * frame.up)
+            pos, r, h = draw_start(
+                self._rng, look, frame, cfg.start_offset_m, cfg.start_offset_by_area, cfg.start_height_m
+            )
             if self.workspace.distance(pos) < -0.02 and math.atan2(r, h) <= in_view:
                 break
         to_look = (look - pos) / np.linalg.norm(look - pos)

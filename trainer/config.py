@@ -59,7 +59,9 @@ class ModelConfig:
         if self.output_stride not in (16, 32):
             raise TrainerError(f"ModelConfig.output_stride must be 16 or 32, got {self.output_stride}")
         if self.input_norm not in INPUT_NORMS:
-            raise TrainerError(f"ModelConfig.input_norm must be one of {', '.join(INPUT_NORMS)}, got {self.input_norm!r}")
+            raise TrainerError(
+                f"ModelConfig.input_norm must be one of {', '.join(INPUT_NORMS)}, got {self.input_norm!r}"
+            )
         if self.image_size < 32 or self.image_size % 32:
             raise TrainerError(f"ModelConfig.image_size must be a multiple of 32 (>= 32), got {self.image_size}")
         for name in ("reduce_channels", "hidden", "base_width"):

@@ -199,7 +199,11 @@ def test_a_demo_the_teacher_gives_up_on_is_discarded_and_the_arm_goes_home(tmp_p
             (m.log_time, json.loads(deserialize(m.data, s.name).data))
             for s, _, m in reader.iter_messages(topics=["/events"])
         ]
-        joints = [(m.log_time, deserialize(m.data, s.name)) for s, _, m in reader.iter_messages(topics=["/robot/joint_states"])]
+        joints = [
+            (m.log_time, deserialize(m.data, s.name))
+            for s, _, m in reader.iter_messages(topics=["/robot/joint_states"])
+        ]
+        meta = next(r.metadata for r in reader.iter_metadata() if r.name == "demotape.session")
     kinds = [e["kind"] for _, e in events]
     assert kinds.count("teacher_rehome") >= result.demos - 1 and kinds.count("demo_discarded") >= result.demos - 1
     for t, e in events:
@@ -207,7 +211,6 @@ def test_a_demo_the_teacher_gives_up_on_is_discarded_and_the_arm_goes_home(tmp_p
             assert "never reached the goal" in e["message"]
             after = next(js for tj, js in joints if tj > t)  # the next tick's joints: at home, at rest
             np.testing.assert_allclose(after.position, home, atol=0.01)
-    meta = next(r.metadata for r in make_reader(open(result.path, "rb")).iter_metadata() if r.name == "demotape.session")
     dropped = load_edits(result.path, meta["session_id"]).state().dropped
     assert len(dropped) == kinds.count("demo_discarded") >= result.demos - 1  # the slicer leaves them out
 

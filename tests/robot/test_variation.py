@@ -8,6 +8,7 @@ import hashlib
 import json
 import math
 import struct
+from itertools import pairwise
 from pathlib import Path
 
 import mujoco
@@ -347,4 +348,4 @@ def test_redraw_s_shows_a_new_scene_every_so_often_within_a_demo_and_keeps_it_in
         inside = [t for t in scenes if start < t < end]
         # one new scene each full second of the demo (the first is shown from the tick after the redraw)
         assert len(inside) == int((end - start) / 1e9 - 1e-6), (start, end, inside)
-        assert all(round((b - a) / 1e9, 3) == 1.0 for a, b in zip(inside, inside[1:], strict=False))
+        assert all(round((b - a) / 1e9, 3) == 1.0 for a, b in pairwise(inside))
