@@ -20,7 +20,7 @@ from demotape.robot import TWIST_AXES
 
 from . import checkpoint
 from ._adapt import adapt_to_task
-from .config import BEST, CURVE, LAST, METRICS, TrainConfig
+from .config import BEST, CURVE, LAST, METRICS, ModelConfig, TrainConfig
 from .errors import TrainerError
 from .model import TwistNet
 from .resnet import load_torchvision_weights
@@ -86,11 +86,19 @@ def _prepare_run_dir(config: TrainConfig) -> None:
             (out / name).unlink(missing_ok=True)
 
 
+def _filled(model: Any) -> Any:
+    """A checkpoint's model dict with the fields it predates at their defaults (input_norm came later)."""
+    try:
+        return ModelConfig(**model).to_dict()
+    except (TypeError, TrainerError):
+        return model
+
+
 def _build_model(config: TrainConfig, say: Callable[[str], None]) -> TwistNet:
     model = TwistNet(config.model_config())
     if config.init_from is not None:
         state = checkpoint.load(config.init_from)
-        if state.get("model") != config.model_config().to_dict():
+        if _filled(state.get("model")) != config.model_config().to_dict():
             raise TrainerError(
                 f"--init-from {config.init_from}: its model ({state.get('model')}) is not the one this run trains "
                 f"({config.model_config().to_dict()}); a warm start needs the same architecture and image size"

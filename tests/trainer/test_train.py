@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 
 from demotape.trainer import Policy, TrainConfig, TrainerError, train
 
@@ -134,6 +135,13 @@ def test_a_warm_start_begins_where_its_checkpoint_ended(toy_shard: Path, tmp_pat
     with pytest.raises(TrainerError, match="a warm start needs the same architecture and image size"):
         train(_config(toy_shard, tmp_path / "other", hidden=16, init_from=tmp_path / "first" / "last.pt"), say=print)
     assert not (tmp_path / "other").exists()
+    with pytest.raises(TrainerError, match="a warm start needs the same architecture"):
+        train(_config(toy_shard, tmp_path / "normed", input_norm="image", init_from=start), say=print)
+    # a checkpoint from before input_norm existed is a "fixed" one
+    state = torch.load(start, weights_only=False)
+    del state["model"]["input_norm"]
+    torch.save(state, tmp_path / "old.pt")
+    train(_config(toy_shard, tmp_path / "from-old", epochs=1, init_from=tmp_path / "old.pt"), say=lambda line: None)
     with pytest.raises(TrainerError, match="leave --pretrained out"):
         _config(toy_shard, tmp_path / "x", init_from=tmp_path / "first" / "last.pt", pretrained=tmp_path / "w.pth")
 
