@@ -1,11 +1,15 @@
 """The local executor with N workers: spawned processes ("spawn": MuJoCo's EGL context does not survive a fork),
 N cores shared out by the cores each task asks for. A task that fails (an error, or its worker killed) is
-retried once; a second failure is reported instead of ending the whole run.
+retried once; a second failure is reported instead of ending the whole run. A worker whose study process
+is gone exits within a second (`watch_parent`).
 """
 
 from __future__ import annotations
 
 import multiprocessing
+import os
+import threading
+import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -66,7 +70,25 @@ def run_pool(tasks: Sequence[Task], workers: int, done: Done, say: Callable[[str
 
 
 def _pool(workers: int) -> ProcessPoolExecutor:
-    return ProcessPoolExecutor(workers, multiprocessing.get_context("spawn"))
+    return ProcessPoolExecutor(
+        workers, multiprocessing.get_context("spawn"), initializer=watch_parent, initargs=(os.getpid(),)
+    )
+
+
+PARENT_POLL_S = 1.0
+
+
+def watch_parent(parent: int) -> None:
+    """A worker's initializer: exits the worker once the process that started it is gone. A study killed
+    outright (SIGKILL, an OOM kill) cannot shut its pool down, and its workers would otherwise go on training
+    or deploying for minutes, holding the cores the next run needs."""
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(PARENT_POLL_S)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="demotape-parent-watch", daemon=True).start()
 
 
 def _retry_or_fail(
