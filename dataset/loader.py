@@ -157,7 +157,7 @@ class ShardDataset:
         seed: seeds augmentation (each worker and epoch draws its own stream from it).
         cache: keep each image's decoded, resized pixels after its first decode (len x S x S x 3 bytes), so
             later epochs skip the JPEG decode; augmentation still applies per epoch on top of the cache
-            (the cache lives in this process: the thread backend shares it, forked workers each fill their own).
+            (the cache lives in this process: the thread backend shares it, worker processes each fill their own).
         twist_std: the 6 scales targets are divided by (None: the shard's per-axis training-split std).
         rotate90: turn each image by a random multiple of 90 degrees (seeded per seed, epoch and row) and
             its twist with it (`rotate_twist`): four label-consistent views of every state.
@@ -198,7 +198,7 @@ class ShardDataset:
             correction = np.array(table.column("origin").to_pylist()) == "correction"
             table = table.take(np.repeat(np.arange(table.num_rows), np.where(correction, int(correction_weight), 1)))
         # The JPEG bytes as one flat buffer plus offsets: items slice it without per-row Python objects,
-        # and forked workers share it copy-free.
+        # and a worker process receives it as one buffer.
         images = table.column("image").cast(pa.large_binary()).combine_chunks()
         self._offsets = np.frombuffer(images.buffers()[1], dtype=np.int64)[
             images.offset : images.offset + len(images) + 1
@@ -465,7 +465,10 @@ def make_loader(
         shuffle=shuffle and sampler is None,
         sampler=sampler,
         num_workers=workers,
-        # Workers re-fork each epoch so they see the epoch that seeds augmentation.
+        # Workers start anew each epoch so they see the epoch that seeds augmentation. They start from a fork
+        # server, not by forking this process: a fork copies the locks other threads hold (rerun's runtime,
+        # a video decoder, the GL driver), and a worker that needs one waits forever (it hung the tests).
+        multiprocessing_context="forkserver" if workers > 0 else None,
         persistent_workers=False,
         generator=generator,
         drop_last=drop_last,
