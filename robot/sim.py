@@ -218,6 +218,12 @@ class SimRobot:
         self._qvel = np.zeros(len(JOINT_NAMES))
         self._forward()
 
+    def joints_at_limit(self, margin_rad: float) -> list[str]:
+        """The names of the joints within `margin_rad` of a limit."""
+        q = self.data.qpos[: len(JOINT_NAMES)]
+        near = np.minimum(q - self._limits[:, 0], self._limits[:, 1] - q) < margin_rad
+        return [name for name, n in zip(JOINT_NAMES, near, strict=True) if n]
+
     def solve_ik(self, position: FloatArray, rotation: FloatArray, iterations: int = 400) -> FloatArray:
         """Joint positions [rad] putting the flange at `position` [m] with `rotation` (3x3), base frame.
 

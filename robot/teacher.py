@@ -28,7 +28,6 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from ._geometry import axis_angle, draw_start, rotation_between, rotvec_to_matrix
-from ._mjcf import JOINT_LIMITS, JOINT_NAMES
 from ._scene_draw import draw_scene, object_footprints
 from .command import Command, Event
 from .config import TeacherConfig
@@ -190,9 +189,7 @@ class ScriptedTeacher:
         a joint is within `LIMIT_MARGIN_RAD` of its limit: damped least squares through a wrist singularity can
         wind the joints up to their limits, where no twist brings the arm back. Draws nothing at random."""
         sim = self.sim
-        q = np.asarray(sim.joint_state().position)
-        lo, hi = np.asarray(JOINT_LIMITS, dtype=np.float64).T
-        at_limit = [JOINT_NAMES[i] for i in range(len(q)) if min(q[i] - lo[i], hi[i] - q[i]) < LIMIT_MARGIN_RAD]
+        at_limit = sim.joints_at_limit(LIMIT_MARGIN_RAD)
         if not (gave_up or at_limit):
             return
         why = "the demo never reached the goal" if gave_up else ""
