@@ -114,7 +114,6 @@ class ScriptedTeacher:
         self.phase = Phase.REPOSITION
         self.demos_started = 0
         self.demos_succeeded = 0
-        self.demos_given_up = 0
         self.rehomes = 0
         self._events: list[Event] = []
         self._phase_ticks = 0
@@ -144,7 +143,6 @@ class ScriptedTeacher:
         if self._phase_ticks * self._dt >= self.config.demo_timeout_s:
             # As a person would: a demo that never reached the goal is discarded (kept in the file, left out of
             # every shard), and the arm goes back home before the next one (it may have wound itself up).
-            self.demos_given_up += 1
             self._begin_reposition(gave_up=True)
             return TeacherAction(Twist(), False, discard=True)
         return TeacherAction(self._joystick(), True, self._disturbance())
