@@ -61,7 +61,7 @@ def _summary(rs: list[TrialResult]) -> dict[str, Any]:
 
 def _trial(r: TrialResult) -> dict[str, Any]:
     d = {**r._asdict(), "path": str(r.path)}
-    for key in ("condition", "final_yaw_deg"):  # left out where None: such reports read as before them
+    for key in ("condition", "final_yaw_deg", "stalled_s"):  # left out where None: reports read as before them
         if d[key] is None:
             del d[key]
     return d
@@ -81,6 +81,7 @@ def _report(
             "takeovers": sum(r.takeovers for r in results),
             "takeover_s": sum(r.takeover_s for r in results),
             "trials_with_takeover": sum(r.takeovers > 0 for r in results),
+            "stalled": sum(r.stalled_s is not None for r in results),
         },
         "poses": [{"pose": p["name"], **_summary([r for r in results if r.pose == p["name"]])} for p in poses],
         "trials": [_trial(r) for r in results],

@@ -2,7 +2,9 @@
 
 At 30 Hz of session clock: image -> policy -> t_network; t_final = t_network + t_safety, clamped to the
 robot's speed limits; a non-finite policy output becomes zero twist (and is counted). Success is the
-teacher's goal test held for its hold time, within the timeout.
+teacher's goal test held for its hold time, within the timeout. A trial whose camera has stood still away
+from the goal for `DeployConfig.stall_s` ends there as a failure (lab/_stall.py: it could not have reached
+the goal), unless someone may take over.
 """
 
 from __future__ import annotations
@@ -53,6 +55,7 @@ from demotape.robot.task import Task
 from demotape.robot.teacher import start_base
 
 from ._policy import DeployedPolicy, deploy_task, policy_info
+from ._stall import StallWatch
 from .conditions import Condition
 from .config import DeployConfig
 from .errors import LabError
@@ -76,6 +79,7 @@ class TrialResult(NamedTuple):
     takeover_s: float = 0.0
     condition: str | None = None  # the deployment condition's name (deploy --conditions), or None
     final_yaw_deg: float | None = None  # the camera x axis's angle from the goal's, where the goal fixes the yaw
+    stalled_s: float | None = None  # when the stall rule ended the trial [s of session clock], or None
 
 
 def _start_pose(sim: SimRobot, goal: GoalSpec, pose: dict[str, Any], jitter: np.ndarray) -> tuple[Any, Any]:
@@ -239,19 +243,34 @@ def run_trial(
         operator = _operator(config, sim, workspace, goal, trial_seed, device)
         source = policy_source if operator is None else TakeoverSource(policy_source, operator)
         held = 0
+        stall = None  # the rule is off while someone may take over: a person moves the arm on
+        if config.stall_s is not None and operator is None:
+            stall = StallWatch(round(config.stall_s * sim.rate_hz))
+        stalled = False
 
         def at_goal_held(obs: Observation, command: Command) -> bool:
-            nonlocal held
-            held = held + 1 if at_goal(obs.ee_pose, sim.cup_position(), goal, sim.cup_yaw()) else 0
-            return held >= hold_ticks
+            """True ends the trial: the goal held (a success) or, with the stall rule, the camera at rest away
+            from the goal (`stalled`, a failure)."""
+            nonlocal held, stalled
+            there = at_goal(obs.ee_pose, sim.cup_position(), goal, sim.cup_yaw())
+            held = held + 1 if there else 0
+            if held >= hold_ticks:
+                return True
+            if stall is not None:
+                if there:
+                    stall.clear()
+                elif stall.still(obs.ee_pose):
+                    stalled = True
+            return stalled
 
         def outcome(stats: LoopStats) -> dict[str, str]:
             final = goal_error(sim.ee_pose(), sim.cup_position(), goal, sim.cup_yaw())
-            ttg = stats.ticks / sim.rate_hz if stats.stopped_by_until else None
+            success = stats.stopped_by_until and not stalled
+            ttg = stats.ticks / sim.rate_hz if success else None
             return {
                 "outcome": json.dumps(
                     {
-                        "success": stats.stopped_by_until,
+                        "success": success,
                         "time_to_goal_s": ttg,
                         "final_offset_m": final.offset_m,
                         "final_height_m": final.height_m,
@@ -261,6 +280,7 @@ def run_trial(
                         "takeovers": stats.takeovers,
                         "takeover_s": stats.takeover_ticks / sim.rate_hz,
                         "stale_image_ticks": stats.stale_ticks,
+                        **({"stalled_s": stats.ticks / sim.rate_hz} if stalled else {}),
                         "pose": pose["name"],
                         "trial": trial,
                         **({} if condition is None else {"condition": condition.name}),
@@ -294,11 +314,13 @@ def run_trial(
             raise KeyboardInterrupt
         stats = done.stats
         final = goal_error(sim.ee_pose(), sim.cup_position(), goal, sim.cup_yaw())
-        ttg = stats.ticks / sim.rate_hz if stats.stopped_by_until else None
+        success = stats.stopped_by_until and not stalled
+        ttg = stats.ticks / sim.rate_hz if success else None
+        stalled_s = stats.ticks / sim.rate_hz if stalled else None
     return TrialResult(
         pose["name"],
         trial,
-        stats.stopped_by_until,
+        success,
         ttg,
         final.offset_m,
         final.tilt_deg,
@@ -311,4 +333,5 @@ def run_trial(
         stats.takeover_ticks / sim.rate_hz,
         None if condition is None else condition.name,
         final.yaw_deg if goal.yaw_matters else None,
+        stalled_s,
     )

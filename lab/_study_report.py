@@ -74,6 +74,12 @@ def _spatial_augmentations(config: ExperimentConfig, recipe: Recipe) -> str:
     return out
 
 
+def _stall(config: ExperimentConfig) -> str:
+    if config.stall_s is None:
+        return " (each failed trial run to its timeout)"
+    return f" (a trial at rest {config.stall_s:g} s away from the goal ends there as a failure)"
+
+
 def _changed(config: ExperimentConfig) -> str:
     """The header's note of the preset fields the study changed (`--set`), or nothing."""
     if not config.overrides:
@@ -103,6 +109,7 @@ def write_results(
         "settings": s.to_dict(),
         "seeds": config.train_seeds(),
         "trials_per_pose": config.trials,
+        "stall_s": config.stall_s,
         "rows": rows,
         "stage_seconds": times,
         "failures": failures or [],
@@ -121,7 +128,7 @@ def write_results(
         f"width {r.base_width}, output stride {r.output_stride}, {r.epochs} epochs, {r.precision}"
         f"{_spatial_augmentations(config, r)}; slices at {s.fps:g} images per second of "
         f"recorded time; each policy ({s.checkpoint} epoch's weights) deployed from 9 start poses x "
-        f"{config.trials} trials. {len(seeds)} training seed{'s' if len(seeds) > 1 else ''} per shard "
+        f"{config.trials} trials{_stall(config)}. {len(seeds)} training seed{'s' if len(seeds) > 1 else ''} per shard "
         f"({', '.join(map(str, seeds))}); success is the mean over them, with the range.{_changed(config)}",
         "",
         "| training set | demo time (min) | images | paper images | success, default poses | per seed | "

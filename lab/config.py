@@ -33,6 +33,10 @@ class DeployConfig:
         poses: start-pose file or one of the task's named sets ("default", "holdout"; None: "default").
         seed: seeds the trial-level start noise (so a pose's trials differ).
         timeout_s: session-clock time a trial may take [s] (None: the task's goal.time_limit_s).
+        stall_s: a sim trial whose camera has moved under 2 mm and turned under 1 degree for this long [s],
+            away from the goal, ends there as a failure (a static scene and a policy of the image hold it
+            there; lab/_stall.py); None runs every trial to its goal or timeout. Off while someone may take
+            over.
         camera_size: rendered image size [px] (the policy resizes as in training).
         runtime: policy runtime: "auto" (ONNX Runtime where installed, else torch), "onnxruntime" or "torch".
         cup_xy: the task target's fixed position [m] (None: where the task's scene puts it).
@@ -69,6 +73,7 @@ class DeployConfig:
     poses: Path | str | None = None
     seed: int = 0
     timeout_s: float | None = None
+    stall_s: float | None = 5.0
     camera_size: int = 224
     runtime: str = "auto"
     cup_xy: tuple[float, float] | None = None
@@ -92,6 +97,8 @@ class DeployConfig:
             raise LabError(f"DeployConfig.trials must be >= 1, got {self.trials}")
         if self.timeout_s is not None and not (self.timeout_s > 0 and math.isfinite(self.timeout_s)):
             raise LabError(f"DeployConfig.timeout_s must be > 0, got {self.timeout_s}")
+        if self.stall_s is not None and not (self.stall_s >= 0.1 and math.isfinite(self.stall_s)):
+            raise LabError(f"DeployConfig.stall_s must be >= 0.1 s or None (no stall rule), got {self.stall_s}")
         if not self.max_image_age_s > 0:
             raise LabError(f"DeployConfig.max_image_age_s must be > 0, got {self.max_image_age_s}")
         if self.workers < 1:
@@ -215,6 +222,8 @@ class ExperimentConfig:
         poses: deployment start poses: a pose file, or one of the task's named sets (None is "default").
         trials: trials per pose.
         timeout_s: session seconds per trial (None: the task's goal.time_limit_s).
+        stall_s: a trial at rest away from the goal this long ends as a failure (DeployConfig.stall_s; None:
+            every trial runs to its goal or timeout).
         seed: seeds the teacher, the split, training (seed, seed + 1, ... for `seeds` runs) and trial noise.
         seeds: training runs per shard, each with its own seed: the spread of the success rate over them is
             the error bar a single run cannot give.
@@ -240,6 +249,7 @@ class ExperimentConfig:
     poses: Path | str | None = None
     trials: int = 2
     timeout_s: float | None = None
+    stall_s: float | None = 5.0
     seed: int = 0
     seeds: int = 1
     holdout_poses: Path | str | None = "holdout"
@@ -257,6 +267,8 @@ class ExperimentConfig:
             raise LabError(f"unknown preset {self.preset!r}; choose from {', '.join(PRESETS)}")
         if self.seeds < 1:
             raise LabError(f"ExperimentConfig.seeds must be >= 1, got {self.seeds}")
+        if self.stall_s is not None and not (self.stall_s >= 0.1 and math.isfinite(self.stall_s)):
+            raise LabError(f"ExperimentConfig.stall_s must be >= 0.1 s or None (no stall rule), got {self.stall_s}")
         if self.dagger < 0 or self.dagger_trials < 1:
             raise LabError("ExperimentConfig.dagger must be >= 0 and dagger_trials >= 1")
         if any(m not in self.minutes for m in self.dagger_minutes):

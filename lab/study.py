@@ -167,6 +167,7 @@ def _deploy(
         trials=config.trials,
         poses=poses,
         timeout_s=config.timeout_s,
+        stall_s=config.stall_s,
         seed=seed,
         camera_size=224,
         task=config.task,

@@ -32,6 +32,24 @@ def _overrides(text: str) -> dict[str, Any]:
         raise argparse.ArgumentTypeError(str(err)) from None
 
 
+def _stall(text: str) -> float | None:
+    """`--stall 5` -> 5.0 s; `--stall none` -> None (every trial runs to its goal or timeout)."""
+    if text.lower() in ("none", "off"):
+        return None
+    return positive_float(text)
+
+
+STALL = Flag(
+    "stall_s",
+    "--stall",
+    parse=_stall,
+    metavar="S|none",
+    help="end a sim trial as a failure once its camera has stood still (under 2 mm, 1 degree) for S seconds "
+    "away from the goal, where a static scene and a policy of the image keep it (lab/_stall.py); none runs "
+    "every trial to its goal or --timeout",
+)
+
+
 def _trials(text: str) -> tuple[int | None, int]:
     """`9x2` -> (9, 2): poses x trials per pose; a bare `2` means 2 trials of every pose."""
     try:
@@ -60,6 +78,7 @@ DEPLOY = (
     WORKSPACE,
     Flag("seed"),
     Flag("timeout_s", "--timeout", metavar="S"),
+    STALL,
     Flag("runtime", choices=("auto", "onnxruntime", "torch")),
     Flag("workers", metavar="N"),
     Flag("takeover", choices=TAKEOVERS[1:]),
@@ -87,6 +106,7 @@ EXPERIMENT = (
     Flag("holdout_poses", metavar="SET|FILE", convert=lambda v: None if v == "none" else v),
     Flag("holdout_minutes", metavar="M,M,..."),
     Flag("conditions", metavar="SET|FILE,..."),
+    STALL,
     Flag(
         "overrides",
         "--set",
