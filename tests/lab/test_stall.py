@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 import math
+import subprocess
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -112,3 +114,18 @@ def test_the_stall_rule_is_validated_and_the_flag_takes_none(tmp_path: Path) -> 
         main(["deploy", str(tmp_path / "p.pt"), "--out", str(tmp_path / "o"), "--stall", "-1"])
     assert exc.value.code == 2
     assert DeployConfig(tmp_path / "p.pt", tmp_path).stall_s == 5.0
+
+
+def test_the_replay_tool_says_when_another_rule_would_have_ended_a_recorded_trial(tmp_path: Path) -> None:
+    config = DeployConfig(tmp_path / "unused.pt", tmp_path, timeout_s=4.0, stall_s=None, camera_size=32)
+    run_trial(config, _Still(), load_poses(None)[5], 0)  # at rest from the first tick, run to its 4 s
+    tool = Path(__file__).parents[2] / "tools" / "stall_replay.py"
+    out = subprocess.run(
+        [sys.executable, str(tool), str(tmp_path), "--setting", "1:2:1", "--setting", "5:2:1"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    assert "1 trials, 0 reached the goal, 1 failed (0 ended by the recorded rule)" in out
+    assert "| 1 | 2 | 1 | 0 | 1 of 1 | 1 |" in out  # a 1 s window ends it at 1 s
+    assert "| 5 | 2 | 1 | 0 | 0 of 1 | 4 |" in out  # a 5 s window never fills in 4 s

@@ -1,0 +1,103 @@
+"""How would another stall rule have ended these trials? Replays the stall rule (lab/_stall.py) on the camera
+poses recorded in deploy trial sessions, for a few settings, without rerunning anything.
+
+A sim trial's trajectory does not depend on the rule until the rule ends it, so from a deployment's sessions
+(written with any rule, or `--stall none`) this says, for each setting:
+
+- `false stalls`: trials that reached the goal but would have been ended before it (a setting with any is
+  wrong for this policy);
+- `ended`: failed trials the setting ends, and the session seconds the failed trials would take in all
+  (a trial the recorded rule ended sooner keeps its recorded end: a looser setting ends it no later).
+
+    python tools/stall_replay.py studies/varied-A/deploy/cup-varied-16/seed-0/*/ \\
+        --setting 5:2:1 --setting 3:5:2 --setting 5:10:2
+
+Each setting is WINDOW_S:MAX_MM:MAX_DEG. At-goal clearing is not replayed: a setting is judged on the ticks
+before a success, where the camera was not yet held at the goal.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from mcap.reader import make_reader
+
+from demotape.lab._stall import StallWatch
+from demotape.recorder.ros2 import deserialize
+from demotape.recorder.topics import EE_POSE
+from demotape.robot import Pose
+
+RATE_HZ = 30.0  # the sim's control rate: one /robot/ee_pose message a tick
+
+
+def _trial(path: Path) -> tuple[list[Pose], dict[str, Any]]:
+    poses: list[Pose] = []
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        for _, _channel, message in reader.iter_messages(topics=[EE_POSE.name]):
+            msg = deserialize(message.data, EE_POSE.msgtype)
+            p, q = msg.pose.position, msg.pose.orientation
+            poses.append(Pose(p.x, p.y, p.z, q.x, q.y, q.z, q.w))
+        summary = {m.name: dict(m.metadata) for m in reader.iter_metadata()}["demotape.summary"]
+    return poses, json.loads(summary["outcome"])
+
+
+def _fires(poses: list[Pose], window_s: float, max_mm: float, max_deg: float) -> int | None:
+    """The tick (1-based, as the trial counts them) at which the setting ends the trial, or None."""
+    watch = StallWatch(round(window_s * RATE_HZ), max_m=max_mm / 1000, max_deg=max_deg)
+    for tick, pose in enumerate(poses, start=1):
+        if watch.still(pose):
+            return tick
+    return None
+
+
+def _setting(text: str) -> tuple[float, float, float]:
+    try:
+        window_s, max_mm, max_deg = (float(v) for v in text.split(":"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"a setting is WINDOW_S:MAX_MM:MAX_DEG (5:2:1), got {text!r}") from None
+    if window_s * RATE_HZ < 2 or max_mm <= 0 or max_deg <= 0:
+        raise argparse.ArgumentTypeError(f"{text!r}: the window must hold 2 ticks and both limits be > 0")
+    return window_s, max_mm, max_deg
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("folders", nargs="+", type=Path, help="deployment folders (their deploy-*.mcap)")
+    parser.add_argument("--setting", action="append", type=_setting, help="WINDOW_S:MAX_MM:MAX_DEG (repeatable)")
+    args = parser.parse_args()
+    files = sorted(p for folder in args.folders for p in folder.glob("deploy-*.mcap"))
+    if not files:
+        print(f"no deploy-*.mcap in {', '.join(map(str, args.folders))}", file=sys.stderr)
+        return 1
+    trials = [_trial(p) for p in files]
+    failed = [(poses, o) for poses, o in trials if not o["success"]]
+    recorded = sum(len(poses) for poses, _ in failed) / RATE_HZ
+    print(
+        f"{len(trials)} trials, {len(trials) - len(failed)} reached the goal, {len(failed)} failed "
+        f"({sum('stalled_s' in o for _, o in failed)} ended by the recorded rule); "
+        f"the failed ones took {recorded:.0f} s of session clock"
+    )
+    print("| window s | max mm | max deg | false stalls | failed trials ended | failed trials' session s |")
+    print("|---|---|---|---|---|---|")
+    for window_s, max_mm, max_deg in args.setting or [(5.0, 2.0, 1.0)]:
+        false = sum(
+            (tick := _fires(poses, window_s, max_mm, max_deg)) is not None and tick < len(poses)
+            for poses, o in trials
+            if o["success"]
+        )
+        ended, seconds = 0, 0.0
+        for poses, _outcome in failed:
+            tick = _fires(poses, window_s, max_mm, max_deg)
+            ended += tick is not None
+            seconds += (tick or len(poses)) / RATE_HZ
+        print(f"| {window_s:g} | {max_mm:g} | {max_deg:g} | {false} | {ended} of {len(failed)} | {seconds:.0f} |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
