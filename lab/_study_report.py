@@ -74,6 +74,17 @@ def _spatial_augmentations(config: ExperimentConfig, recipe: Recipe) -> str:
     return out
 
 
+def _overlap_note(config: ExperimentConfig) -> list[str]:
+    """Under the stage table where tasks ran in worker processes: there its seconds overstate the wall clock."""
+    if config.executor.inline():
+        return []
+    return [
+        "",
+        "The tasks ran in worker processes: a deployment's time is its trials' summed, and stages ran side by "
+        "side, so these seconds add up to more than the study's wall clock.",
+    ]
+
+
 def _stall(config: ExperimentConfig) -> str:
     if config.stall_s is None:
         return " (each failed trial run to its timeout)"
@@ -155,6 +166,7 @@ def write_results(
         "## Where the time went",
         "",
         *stage_table(times),
+        *_overlap_note(config),
         "",
         "",  # a blank line after the table: notes appended below it stay out of it
     ]

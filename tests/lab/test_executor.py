@@ -198,6 +198,9 @@ def test_local_worker_processes_give_the_local_study(local_study: Path, tmp_path
     study = _recorded(local_study, tmp_path / "pool")
     experiment(_config(study, ExecutorConfig(workers=2)), say=lambda line: None)
     assert _measured(study) == _measured(local_study)
+    # Summed over side-by-side tasks, the stage seconds are not the wall clock: the table says so there only.
+    assert "add up to more than the study's wall clock" in (study / "results.md").read_text()
+    assert "add up to more than" not in (local_study / "results.md").read_text()
 
 
 def test_the_ray_executor_without_ray_names_the_extra(monkeypatch: pytest.MonkeyPatch) -> None:
