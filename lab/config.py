@@ -22,6 +22,12 @@ STAGES = "stages.json"  # a study's wall time per stage
 TAKEOVERS = (None, "teacher", "gamepad", "spacemouse")
 
 
+def _check_stall(owner: str, stall_s: float | None) -> None:
+    """The stall rule's window (lab/_stall.py), where `DeployConfig` and `ExperimentConfig` take it."""
+    if stall_s is not None and not (stall_s >= 0.1 and math.isfinite(stall_s)):
+        raise LabError(f"{owner}.stall_s must be >= 0.1 s or None (no stall rule), got {stall_s}")
+
+
 @dataclass(frozen=True)
 class DeployConfig:
     """Settings of `demotape deploy`.
@@ -97,8 +103,7 @@ class DeployConfig:
             raise LabError(f"DeployConfig.trials must be >= 1, got {self.trials}")
         if self.timeout_s is not None and not (self.timeout_s > 0 and math.isfinite(self.timeout_s)):
             raise LabError(f"DeployConfig.timeout_s must be > 0, got {self.timeout_s}")
-        if self.stall_s is not None and not (self.stall_s >= 0.1 and math.isfinite(self.stall_s)):
-            raise LabError(f"DeployConfig.stall_s must be >= 0.1 s or None (no stall rule), got {self.stall_s}")
+        _check_stall("DeployConfig", self.stall_s)
         if not self.max_image_age_s > 0:
             raise LabError(f"DeployConfig.max_image_age_s must be > 0, got {self.max_image_age_s}")
         if self.workers < 1:
@@ -267,8 +272,7 @@ class ExperimentConfig:
             raise LabError(f"unknown preset {self.preset!r}; choose from {', '.join(PRESETS)}")
         if self.seeds < 1:
             raise LabError(f"ExperimentConfig.seeds must be >= 1, got {self.seeds}")
-        if self.stall_s is not None and not (self.stall_s >= 0.1 and math.isfinite(self.stall_s)):
-            raise LabError(f"ExperimentConfig.stall_s must be >= 0.1 s or None (no stall rule), got {self.stall_s}")
+        _check_stall("ExperimentConfig", self.stall_s)
         if self.dagger < 0 or self.dagger_trials < 1:
             raise LabError("ExperimentConfig.dagger must be >= 0 and dagger_trials >= 1")
         if any(m not in self.minutes for m in self.dagger_minutes):

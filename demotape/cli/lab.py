@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from demotape.lab._stall import STALL_DEG, STALL_M
 from demotape.lab.config import (
     PRESETS,
     TAKEOVERS,
@@ -44,7 +45,8 @@ STALL = Flag(
     "--stall",
     parse=_stall,
     metavar="S|none",
-    help="end a sim trial as a failure once its camera has stood still (under 2 mm, 1 degree) for S seconds "
+    help=f"end a sim trial as a failure once its camera has stood still (under {STALL_M * 1000:g} mm, "
+    f"{STALL_DEG:g} degree) for S seconds "
     "away from the goal, where a static scene and a policy of the image keep it (lab/_stall.py); none runs "
     "every trial to its goal or --timeout",
 )
