@@ -22,7 +22,7 @@ import argparse
 import json
 import sys
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 from mcap.reader import make_reader
 
@@ -31,10 +31,14 @@ from demotape.recorder.ros2 import deserialize
 from demotape.recorder.topics import EE_POSE
 from demotape.robot import Pose
 
-RATE_HZ = 30.0  # the sim's control rate: one /robot/ee_pose message a tick
+
+class _Trial(NamedTuple):
+    poses: list[Pose]  # the camera flange's, one a control tick
+    outcome: dict[str, Any]  # demotape.summary's outcome
+    rate_hz: float  # the session's control rate (demotape.session's rates)
 
 
-def _trial(path: Path) -> tuple[list[Pose], dict[str, Any]]:
+def _trial(path: Path) -> _Trial:
     poses: list[Pose] = []
     with open(path, "rb") as f:
         reader = make_reader(f)
@@ -42,14 +46,15 @@ def _trial(path: Path) -> tuple[list[Pose], dict[str, Any]]:
             msg = deserialize(message.data, EE_POSE.msgtype)
             p, q = msg.pose.position, msg.pose.orientation
             poses.append(Pose(p.x, p.y, p.z, q.x, q.y, q.z, q.w))
-        summary = {m.name: dict(m.metadata) for m in reader.iter_metadata()}["demotape.summary"]
-    return poses, json.loads(summary["outcome"])
+        metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+    rate_hz = float(json.loads(metadata["demotape.session"]["rates"])["control_hz"])
+    return _Trial(poses, json.loads(metadata["demotape.summary"]["outcome"]), rate_hz)
 
 
-def _fires(poses: list[Pose], window_s: float, max_mm: float, max_deg: float) -> int | None:
+def _fires(trial: _Trial, window_s: float, max_mm: float, max_deg: float) -> int | None:
     """The tick (1-based, as the trial counts them) at which the setting ends the trial, or None."""
-    watch = StallWatch(round(window_s * RATE_HZ), max_m=max_mm / 1000, max_deg=max_deg)
-    for tick, pose in enumerate(poses, start=1):
+    watch = StallWatch(max(2, round(window_s * trial.rate_hz)), max_m=max_mm / 1000, max_deg=max_deg)
+    for tick, pose in enumerate(trial.poses, start=1):
         if watch.still(pose):
             return tick
     return None
@@ -60,8 +65,8 @@ def _setting(text: str) -> tuple[float, float, float]:
         window_s, max_mm, max_deg = (float(v) for v in text.split(":"))
     except ValueError:
         raise argparse.ArgumentTypeError(f"a setting is WINDOW_S:MAX_MM:MAX_DEG (5:2:1), got {text!r}") from None
-    if window_s * RATE_HZ < 2 or max_mm <= 0 or max_deg <= 0:
-        raise argparse.ArgumentTypeError(f"{text!r}: the window must hold 2 ticks and both limits be > 0")
+    if window_s <= 0 or max_mm <= 0 or max_deg <= 0:
+        raise argparse.ArgumentTypeError(f"{text!r}: the window and both limits must be > 0")
     return window_s, max_mm, max_deg
 
 
@@ -75,26 +80,26 @@ def main() -> int:
         print(f"no deploy-*.mcap in {', '.join(map(str, args.folders))}", file=sys.stderr)
         return 1
     trials = [_trial(p) for p in files]
-    failed = [(poses, o) for poses, o in trials if not o["success"]]
-    recorded = sum(len(poses) for poses, _ in failed) / RATE_HZ
+    failed = [t for t in trials if not t.outcome["success"]]
+    recorded = sum(len(t.poses) / t.rate_hz for t in failed)
     print(
         f"{len(trials)} trials, {len(trials) - len(failed)} reached the goal, {len(failed)} failed "
-        f"({sum('stalled_s' in o for _, o in failed)} ended by the recorded rule); "
+        f"({sum('stalled_s' in t.outcome for t in failed)} ended by the recorded rule); "
         f"the failed ones took {recorded:.0f} s of session clock"
     )
     print("| window s | max mm | max deg | false stalls | failed trials ended | failed trials' session s |")
     print("|---|---|---|---|---|---|")
     for window_s, max_mm, max_deg in args.setting or [(5.0, 2.0, 1.0)]:
         false = sum(
-            (tick := _fires(poses, window_s, max_mm, max_deg)) is not None and tick < len(poses)
-            for poses, o in trials
-            if o["success"]
+            (tick := _fires(t, window_s, max_mm, max_deg)) is not None and tick < len(t.poses)
+            for t in trials
+            if t.outcome["success"]
         )
         ended, seconds = 0, 0.0
-        for poses, _outcome in failed:
-            tick = _fires(poses, window_s, max_mm, max_deg)
+        for t in failed:
+            tick = _fires(t, window_s, max_mm, max_deg)
             ended += tick is not None
-            seconds += (tick or len(poses)) / RATE_HZ
+            seconds += (tick or len(t.poses)) / t.rate_hz
         print(f"| {window_s:g} | {max_mm:g} | {max_deg:g} | {false} | {ended} of {len(failed)} | {seconds:.0f} |")
     return 0
 
