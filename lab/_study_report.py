@@ -12,7 +12,7 @@ from demotape.trainer import Recipe
 from demotape.trainer._adapt import adapt_to_task
 
 from ._dagger_report import dagger_lines, plot_dagger
-from .config import ExperimentConfig
+from .config import ExperimentConfig, task_recipe
 
 # Table I of Cosgun et al.; the paper's text gives success only as "lowest at 4 minutes, rising, 100% at 16 and 20".
 PAPER_IMAGES: dict[float, int] = {4: 672, 8: 1306, 12: 1997, 16: 2686, 20: 3399}
@@ -91,12 +91,19 @@ def _stall(config: ExperimentConfig) -> str:
     return f" (a trial at rest {config.stall_s:g} s away from the goal ends there as a failure)"
 
 
+def _pairs(fields: dict[str, Any]) -> str:
+    return ", ".join(f"{k}={str(v).lower() if isinstance(v, bool) else v}" for k, v in fields.items())
+
+
 def _changed(config: ExperimentConfig) -> str:
-    """The header's note of the preset fields the study changed (`--set`), or nothing."""
-    if not config.overrides:
-        return ""
-    pairs = ", ".join(f"{k}={str(v).lower() if isinstance(v, bool) else v}" for k, v in config.overrides.items())
-    return f" Changed from the {config.preset} preset: {pairs}."
+    """The header's note of the preset fields the task's recipe and the study (`--set`) changed, or nothing."""
+    out = ""
+    recipe = task_recipe(config.task)
+    if recipe:
+        out = f" The task's recipe ([recipe] in its spec) changes the {config.preset} preset: {_pairs(recipe)}."
+    if config.overrides:
+        out += f" Changed from the {config.preset} preset{' and the task' if recipe else ''}: {_pairs(config.overrides)}."
+    return out
 
 
 def write_results(
@@ -118,6 +125,7 @@ def write_results(
         "task": config.task,
         "preset": config.preset,
         "settings": s.to_dict(),
+        "task_recipe": task_recipe(config.task),
         "seeds": config.train_seeds(),
         "trials_per_pose": config.trials,
         "stall_s": config.stall_s,

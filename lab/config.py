@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from demotape.robot.config import BACKENDS
 from demotape.trainer.config import CHECKPOINTS, TrainConfig
@@ -15,6 +15,9 @@ from demotape.trainer.recipes import RECIPE_FIELDS, RECIPES, Recipe
 
 from .errors import LabError
 from .tasks import ExecutorConfig
+
+if TYPE_CHECKING:
+    from demotape.robot.task import Task
 
 STAGES = "stages.json"  # a study's wall time per stage
 
@@ -215,6 +218,59 @@ def parse_overrides(text: str) -> dict[str, Any]:
     return out
 
 
+_KIND_RULES = {bool: "true or false", int: "a whole number", float: "a number", str: "a string"}
+_TASK_RECIPES: dict[tuple[str, int], dict[str, Any]] = {}  # (task ref, file mtime) -> its checked recipe
+
+
+def recipe_errors(task: Task) -> list[str]:
+    """One line per bad value of a task's `[recipe]` (docs/tasks.md, "Recipe"), each naming the spec, the key
+    and what is valid: every key must be a study preset field (`Preset.with_changes`) and its value one that
+    field takes."""
+    fields_ = PRESETS["fast"].to_dict()
+    lines = []
+    for key, value in (task.recipe or {}).items():
+        where = f"{task.source}: recipe.{key} = {value!r}"
+        if key not in fields_:
+            lines.append(f"{task.source}: unknown key recipe.{key}; valid keys: {', '.join(sorted(fields_))}")
+            continue
+        kind = type(fields_[key])
+        ok = type(value) is kind or (kind is float and type(value) is int)
+        if not ok:
+            lines.append(f"{where}: must be {_KIND_RULES[kind]}")
+            continue
+        try:
+            PRESETS["fast"].with_changes({key: kind(value)}).train_config(Path("."), Path("."))
+        except (LabError, TrainerError) as err:
+            lines.append(f"{where}: {err}")
+    return lines
+
+
+def task_recipe(task: Task | str) -> dict[str, Any]:
+    """A task's `[recipe]`, checked (empty: the task has none); `task` is a Task or a built-in name or spec file.
+
+    Raises:
+        TaskError: the task cannot be read, or its recipe has bad values (one line each).
+    """
+    from demotape.robot.task import TaskError, load_task
+
+    if isinstance(task, str):
+        path = Path(task)
+        key = (task, path.stat().st_mtime_ns if path.suffix == ".toml" and path.exists() else 0)
+        if key not in _TASK_RECIPES:
+            _TASK_RECIPES[key] = task_recipe(load_task(task))
+        return dict(_TASK_RECIPES[key])
+    lines = recipe_errors(task)
+    if lines:
+        raise TaskError(lines)
+    return dict(task.recipe or {})
+
+
+def task_preset(name: str, task: Task | str, overrides: dict[str, Any] | None = None) -> Preset:
+    """The preset `name` as `task` is taught: the task's `[recipe]` applied to it, then `overrides` (a study's
+    `--set`: they win over the task's recipe)."""
+    return PRESETS[name].with_changes({**task_recipe(task), **(overrides or {})})
+
+
 @dataclass(frozen=True)
 class ExperimentConfig:
     """Settings of `demotape experiment`.
@@ -240,6 +296,7 @@ class ExperimentConfig:
             results.md has a table per set (empty: none).
         overrides: preset fields to change, a recipe's or the study's (`Preset.with_changes`; on the
             command line `--set augment=true,epochs=30`): how a study measures one lever against its preset.
+            They apply over the task's own `[recipe]` (docs/tasks.md, "Recipe"), and win where both set a field.
         dagger: HG-DAgger rounds after each shard's first training (0: none; player/_dagger.py).
         dagger_trials: collection trials per round (one per start pose drawn like the demos').
         dagger_minutes: the shards DAgger starts from (empty: all).
@@ -291,8 +348,8 @@ class ExperimentConfig:
             )
 
     def settings(self) -> Preset:
-        """The preset with any overrides applied."""
-        return PRESETS[self.preset].with_changes(self.overrides)
+        """The preset as the task is taught (its `[recipe]`), with any overrides applied over that."""
+        return task_preset(self.preset, self.task, self.overrides)
 
     def train_seeds(self) -> list[int]:
         """The training seeds: seed, seed + 1, ..."""

@@ -19,7 +19,7 @@ from demotape.robot import TaskError, TeacherConfig, load_task
 from demotape.trainer import train
 from demotape.trainer.config import LAST
 
-from .config import PRESETS, DeployConfig, QuickstartConfig
+from .config import DeployConfig, QuickstartConfig, task_preset
 from .deploy import deploy
 from .errors import LabError
 
@@ -47,9 +47,9 @@ def quickstart(config: QuickstartConfig, say: Callable[[str], None] = print) -> 
         shutil.rmtree(out)
     try:
         task = load_task(config.task)
+        recipe = task_preset("fast", task)  # the fast preset as the task is taught (its [recipe])
     except TaskError as err:
         raise LabError(str(err)) from err
-    recipe = PRESETS["fast"]
     say(f"1/6 recording {config.minutes:g} minutes of scripted-teacher demonstrations")
     teacher = TeacherConfig(perturb=recipe.perturb)
     rec = record_session(

@@ -316,11 +316,25 @@ def _safety(r: _Reader, where: str, errors: list[str]) -> Any:
     return raw
 
 
+def _recipe(raw: Any, where: str, errors: list[str]) -> dict[str, Any] | None:
+    """`[recipe]`: how the task is taught, as study preset fields (names and ranges are the lab's to check:
+    `demotape.lab.check_task_recipe`); here each value must be one plain scalar."""
+    if raw is None:
+        return None
+    if not isinstance(raw, dict):
+        errors.append(f"{where}: recipe = {raw!r}: must be a table of study preset fields (docs/tasks.md, \"Recipe\")")
+        return None
+    for key, value in raw.items():
+        if not isinstance(value, bool | int | float | str) or (isinstance(value, float) and not math.isfinite(value)):
+            errors.append(f"{where}: recipe.{key} = {value!r}: must be one value (true/false, a number or a string)")
+    return dict(raw)
+
+
 def build_task(raw: dict[str, Any], where: str, base_dir: Path | None, stored: bool = False) -> Task:
     """A validated task from its TOML layout (see module docstring); raises TaskError with every bad value."""
     errors: list[str] = []
     top = {"format_version", "name", "description", "sim", "home_joints", "scene", "goal", "start", "safety"}
-    top.add("variation")
+    top |= {"variation", "recipe"}
     r = _Reader(where, errors, raw, "", top | {"poses", "source"})
     rule = f"must be {TASK_FORMAT_VERSION} (this demotape reads task format {TASK_FORMAT_VERSION})"
     version = r.get("format_version", _MISSING, rule)
@@ -359,6 +373,7 @@ def build_task(raw: dict[str, Any], where: str, base_dir: Path | None, stored: b
     variation = read_variation(r.get("variation", None), where, errors)
     if variation is not None and goal is not None:
         check_target_scale(variation, goal, where, errors)
+    recipe = _recipe(r.get("recipe", None), where, errors)
     if errors:
         raise TaskError(errors)
     assert goal is not None and start is not None
@@ -374,6 +389,7 @@ def build_task(raw: dict[str, Any], where: str, base_dir: Path | None, stored: b
         sim,
         where if not stored else str(raw.get("source") or where),
         variation,
+        recipe,
     )
     if goal.mirror:
         check_mirror(task, where, errors)

@@ -123,6 +123,8 @@ class Task:
         sim: False for a task with no sim scene (a real arm only: success is the operator's judgement).
         source: where the spec came from ("builtin:NAME" or a file path).
         variation: the ranges the scene varies in between demos (`[variation]`), or None: one scene.
+        recipe: study preset fields this task is taught with (`[recipe]`, docs/tasks.md), or None: the
+            preset's own. Not part of the digest: a recipe changes how policies are trained, not the task.
     """
 
     name: str
@@ -136,6 +138,7 @@ class Task:
     sim: bool = True
     source: str = ""
     variation: VariationSpec | None = None
+    recipe: dict[str, Any] | None = None
 
     @property
     def target(self) -> SceneObject:
@@ -181,9 +184,11 @@ class Task:
         return json.loads(json.dumps(task_to_dict(self)))
 
     def digest(self) -> str:
-        """A short content hash of the spec (`source` left out: the same spec from two paths is one task)."""
+        """A short content hash of the spec: `source` left out (the same spec from two paths is one task), and
+        `recipe` (a recipe measured later does not make the sessions and policies of the task another task's)."""
         d = self.to_dict()
         d.pop("source", None)
+        d.pop("recipe", None)
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:12]
 
     def identity(self) -> dict[str, str]:
@@ -231,4 +236,6 @@ def task_to_dict(task: Task) -> dict[str, Any]:
         out["safety"] = task.safety
     if task.variation is not None:  # left out when absent: a task without variation keeps its digest
         out["variation"] = task.variation.to_dict()
+    if task.recipe is not None:
+        out["recipe"] = dict(task.recipe)
     return out

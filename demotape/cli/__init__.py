@@ -67,6 +67,17 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+TASK_COMMANDS = ("record", "teleop", "deploy", "experiment", "quickstart")  # those taking --task NAME|FILE
+
+
+def _check_recipe(task: str) -> None:
+    """Refuses a task whose `[recipe]` names a field no study preset has, or a value it cannot take, before the
+    command writes anything (the robot room reads the table; the study presets it changes are the lab's)."""
+    from demotape.lab.config import task_recipe
+
+    task_recipe(task)
+
+
 def _raise_keyboard_interrupt(signum: int, frame: object) -> None:
     raise KeyboardInterrupt
 
@@ -82,6 +93,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
     func: Callable[[argparse.Namespace], int] = args.func
     try:
+        if args.command in TASK_COMMANDS and getattr(args, "task", None):
+            _check_recipe(args.task)
         return func(args)
     except KeyboardInterrupt:
         print("demotape: interrupted", file=sys.stderr)

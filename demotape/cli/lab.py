@@ -115,7 +115,8 @@ EXPERIMENT = (
         parse=_overrides,
         metavar="FIELD=VALUE,...",
         help="preset fields to change, the recipe's (augment, epochs, image_size, mirror, ...) or the study's "
-        "(fps, perturb, checkpoint): one lever measured against the preset; results.md names them",
+        "(fps, perturb, checkpoint), over the task's own [recipe]: one lever measured against the preset; "
+        "results.md names them",
     ),
     Flag("seed"),
     Flag("seeds", metavar="N"),

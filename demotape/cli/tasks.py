@@ -57,11 +57,11 @@ def _report(err: Exception, args: argparse.Namespace) -> None:
 
 
 def _list(args: argparse.Namespace) -> int:
-    from demotape.robot.task import TaskError, builtin_names, load_task
+    from demotape.robot.task import TaskError, builtin_names
 
     for name in builtin_names():
         try:
-            task = load_task(name)
+            task = _load(name)
         except TaskError as err:
             _report(err, args)
             return EXIT_ERROR
@@ -69,11 +69,21 @@ def _list(args: argparse.Namespace) -> int:
     return 0
 
 
+def _load(ref: str) -> Any:
+    """The task `ref`, its `[recipe]` checked against the study presets' fields too (`lab.task_recipe`)."""
+    from demotape.lab.config import task_recipe
+    from demotape.robot.task import load_task
+
+    task = load_task(ref)
+    task_recipe(task)
+    return task
+
+
 def _show(args: argparse.Namespace) -> int:
-    from demotape.robot.task import TaskError, builtin_text, load_task
+    from demotape.robot.task import TaskError, builtin_text
 
     try:
-        task = load_task(args.task)
+        task = _load(args.task)
     except TaskError as err:
         _report(err, args)
         return EXIT_ERROR
@@ -85,12 +95,12 @@ def _show(args: argparse.Namespace) -> int:
 
 
 def _check(args: argparse.Namespace) -> int:
-    from demotape.robot.task import TaskError, load_task
+    from demotape.robot.task import TaskError
 
     bad = 0
     for ref in args.files:
         try:
-            task = load_task(ref)
+            task = _load(ref)
         except TaskError as err:
             _report(err, args)
             bad += 1
