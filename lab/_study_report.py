@@ -102,7 +102,8 @@ def _changed(config: ExperimentConfig) -> str:
     if recipe:
         out = f" The task's recipe ([recipe] in its spec) changes the {config.preset} preset: {_pairs(recipe)}."
     if config.overrides:
-        out += f" Changed from the {config.preset} preset{' and the task' if recipe else ''}: {_pairs(config.overrides)}."
+        also = " and the task" if recipe else ""
+        out += f" Changed from the {config.preset} preset{also}: {_pairs(config.overrides)}."
     return out
 
 
