@@ -155,8 +155,10 @@ def _deploy(
     if conditions is not None:
         label += f" under conditions {condition_set_name(conditions)}"
     if report.exists():
+        done = dict(json.loads(report.read_text()))
+        _same_trials(config, report, done.get("config", {}))
         say(f"4/5 deploying {label}: done")
-        return dict(json.loads(report.read_text()))
+        return done
     for old in folder.glob("deploy-*.mcap*") if folder.exists() else []:
         old.unlink()  # trials of an interrupted deployment are rerun whole
     folder.mkdir(parents=True, exist_ok=True)
@@ -182,6 +184,19 @@ def _deploy(
     under = None if conditions is None else load_conditions(conditions, task)
     tasks += trial_tasks(deploy_config, pose_list, key, threads, model, note, clean=True, conditions=under)
     return Need(key)
+
+
+def _same_trials(config: ExperimentConfig, report: Path, ran: dict[str, Any]) -> None:
+    """Refuses a finished deployment whose trials ran under other settings than this study asks (a resumed
+    study with another --trials, --timeout or --stall would otherwise mix two rules in one table)."""
+    asked = {"trials": config.trials, "timeout_s": config.timeout_s, "stall_s": config.stall_s}
+    had = {"trials": ran.get("trials"), "timeout_s": ran.get("timeout_s"), "stall_s": ran.get("stall_s")}
+    differ = [f"{k} {had[k]} (asked {asked[k]})" for k in asked if had[k] != asked[k]]
+    if differ:
+        raise LabError(
+            f"{report} was deployed with {', '.join(differ)}: run the study with those settings, or remove "
+            f"{report.parent} to deploy it again"
+        )
 
 
 def _row(shard_path: Path, minutes: float, runs: list[dict[str, Any]]) -> dict[str, Any]:

@@ -4,6 +4,7 @@ same study from the same seed."""
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -74,6 +75,13 @@ def test_experiment_runs_every_stage_with_seeds_and_resumes(tmp_path: Path) -> N
     assert teacher["perturb"] == 0.3
     report = json.loads((study / "deploy" / "cup-0.3" / "seed-0" / "poses" / "report.json").read_text())
     assert report["config"]["policy"] == str(study / "runs" / "cup-0.3" / "seed-0" / "last.pt")
+    # A rerun under another rule refuses to mix its trials with the finished ones, before writing anything.
+    before = (study / "results.json").read_text()
+    with pytest.raises(LabError, match=r"seed-0/poses/report.json was deployed with stall_s 5.0 \(asked None\)"):
+        experiment(replace(config, stall_s=None), say=lambda line: None)
+    with pytest.raises(LabError, match=r"trials 1 \(asked 2\)"):
+        experiment(replace(config, trials=2), say=lambda line: None)
+    assert (study / "results.json").read_text() == before
 
 
 def test_the_same_seed_gives_the_same_study_trial_for_trial(tmp_path: Path) -> None:
