@@ -49,7 +49,7 @@ from demotape.robot import (
 )
 from demotape.robot._geometry import rotvec_to_matrix
 from demotape.robot.gamepad import InputDevice
-from demotape.robot.goal import _clean
+from demotape.robot.goal import GoalError, _clean
 from demotape.robot.takeover import TakeoverRule, TakeoverSource, TeacherTakeover
 from demotape.robot.task import Task
 from demotape.robot.teacher import start_base
@@ -263,10 +263,16 @@ def run_trial(
                     stalled = True
             return stalled
 
-        def outcome(stats: LoopStats) -> dict[str, str]:
+        def judged(stats: LoopStats) -> tuple[bool, float | None, float | None, GoalError]:
+            """The trial's verdict, one rule for the session's summary and the result: success, time to the
+            goal, seconds until it stalled, and the final goal error."""
             final = goal_error(sim.ee_pose(), sim.cup_position(), goal, sim.cup_yaw())
             success = stats.stopped_by_until and not stalled
-            ttg = stats.ticks / sim.rate_hz if success else None
+            seconds = stats.ticks / sim.rate_hz
+            return success, seconds if success else None, seconds if stalled else None, final
+
+        def outcome(stats: LoopStats) -> dict[str, str]:
+            success, ttg, stalled_s, final = judged(stats)
             return {
                 "outcome": json.dumps(
                     {
@@ -280,7 +286,7 @@ def run_trial(
                         "takeovers": stats.takeovers,
                         "takeover_s": stats.takeover_ticks / sim.rate_hz,
                         "stale_image_ticks": stats.stale_ticks,
-                        **({"stalled_s": stats.ticks / sim.rate_hz} if stalled else {}),
+                        **({"stalled_s": stalled_s} if stalled_s is not None else {}),
                         "pose": pose["name"],
                         "trial": trial,
                         **({} if condition is None else {"condition": condition.name}),
@@ -313,10 +319,7 @@ def run_trial(
         if done.stats.interrupted:
             raise KeyboardInterrupt
         stats = done.stats
-        final = goal_error(sim.ee_pose(), sim.cup_position(), goal, sim.cup_yaw())
-        success = stats.stopped_by_until and not stalled
-        ttg = stats.ticks / sim.rate_hz if success else None
-        stalled_s = stats.ticks / sim.rate_hz if stalled else None
+        success, ttg, stalled_s, final = judged(stats)
     return TrialResult(
         pose["name"],
         trial,
