@@ -74,6 +74,18 @@ def _spatial_augmentations(config: ExperimentConfig, recipe: Recipe) -> str:
     return out
 
 
+def _wall_note(wall_s: float | None, seeds: int) -> list[str]:
+    """Under the stage table: this run's wall clock, command to results, and per training seed."""
+    if wall_s is None:
+        return []
+    per = f", {wall_s / 60 / seeds:.1f} min a training seed" if seeds > 1 else ""
+    return [
+        "",
+        f"This run took {wall_s / 60:.1f} min of wall clock, from the command to these results{per} (a resumed "
+        "study's earlier runs are not counted; the stage seconds above are).",
+    ]
+
+
 def _overlap_note(config: ExperimentConfig) -> list[str]:
     """Under the stage table where tasks ran in worker processes: there its seconds overstate the wall clock."""
     if config.executor.inline():
@@ -114,11 +126,13 @@ def write_results(
     dagger: list[dict[str, Any]] | None = None,
     failures: list[dict[str, str]] | None = None,
     condition_sets: list[dict[str, Any]] | None = None,
+    wall_s: float | None = None,
 ) -> None:
     """Writes out_dir/results.json, results.md and success_vs_minutes.png (each atomically); with DAgger
     rounds, their table in results.md and dagger_vs_bc.png; `failures` are the tasks that failed on a worker
     ({"task", "error"}), listed in both; `condition_sets` (`_study_conditions.check_conditions`) get a table
-    each in results.md and their entry in results.json (and a curve in the plot)."""
+    each in results.md and their entry in results.json (and a curve in the plot); `wall_s` is this run's wall
+    clock, from the command to its results (a resumed study's earlier runs are not in it)."""
     s = config.settings()
     r = s.recipe
     out = config.out_dir
@@ -132,6 +146,7 @@ def write_results(
         "stall_s": config.stall_s,
         "rows": rows,
         "stage_seconds": times,
+        "wall_clock_s": None if wall_s is None else round(wall_s, 1),
         "failures": failures or [],
     }
     if condition_sets:  # left out without them: a study without conditions writes what it did before them
@@ -176,6 +191,7 @@ def write_results(
         "",
         *stage_table(times),
         *_overlap_note(config),
+        *_wall_note(wall_s, len(seeds)),
         "",
         "",  # a blank line after the table: notes appended below it stay out of it
     ]

@@ -17,6 +17,7 @@ session id or the clock: the same command gives the same study, trial for trial.
 from __future__ import annotations
 
 import json
+import time
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
@@ -259,6 +260,7 @@ def experiment(config: ExperimentConfig, say: Callable[[str], None] = print) -> 
     """Runs (or resumes) the study; returns one row per shard (images, each seed's success, the totals).
     A task that fails twice on a worker (ray, or local processes) is reported in results.md and results.json
     with its error, and the shards and seeds it leaves out have no result there; in this process it raises."""
+    started = time.monotonic()
     condition_sets = check_conditions(config, _task(config))  # a bad spec or condition: refused before writing
     _check_starts(config)
     config.out_dir.mkdir(parents=True, exist_ok=True)
@@ -289,7 +291,8 @@ def experiment(config: ExperimentConfig, say: Callable[[str], None] = print) -> 
         rows.append(_row(shard_path, minutes, runs))
     dagger_rows = _dagger_rounds(config, shards, stages, say) if config.dagger else []
     say("5/5 writing results.md, results.json, success_vs_minutes.png")
-    write_results(config, rows, stages.times, dagger_rows, _failures(failed), condition_sets)
+    wall_s = time.monotonic() - started
+    write_results(config, rows, stages.times, dagger_rows, _failures(failed), condition_sets, wall_s)
     return rows
 
 

@@ -57,6 +57,7 @@ def test_experiment_runs_every_stage_with_seeds_and_resumes(tmp_path: Path) -> N
     stages = json.loads((study / "stages.json").read_text())
     assert {"record", "slice", "train/cup-0.3/seed-1", "deploy/cup-0.6/seed-0/holdout"} <= set(stages)
     assert results["stage_seconds"] == stages
+    assert results["wall_clock_s"] > 0 and "min a training seed (a resumed study's earlier runs" in table
     (study / "deploy" / "cup-0.6" / "seed-1" / "poses" / "report.json").unlink()  # killed in the last deploy
     again: list[str] = []
     rows2 = experiment(config, say=again.append)
