@@ -35,7 +35,7 @@ def _trial_files(study: Path) -> dict[str, int]:
 def _measured(results: dict[str, Any], study: Path) -> str:
     """results.json without what differs between two runs of one study (wall times, loop rates, its directory
     in paths) and as the study would be without conditions (their parts left out)."""
-    results = {k: v for k, v in results.items() if k not in ("condition_sets", "stage_seconds")}
+    results = {k: v for k, v in results.items() if k not in ("condition_sets", "stage_seconds", "wall_clock_s")}
     for row in results["rows"]:
         row.pop("conditions", None)
         for run in row["seeds"]:
