@@ -255,7 +255,7 @@ def task_recipe(task: Task | str) -> dict[str, Any]:
 
     if isinstance(task, str):
         path = Path(task)
-        key = (task, path.stat().st_mtime_ns if path.suffix == ".toml" and path.exists() else 0)
+        key = (task, path.stat().st_mtime_ns if path.is_file() else 0)  # a spec file edited is read again
         if key not in _TASK_RECIPES:
             _TASK_RECIPES[key] = task_recipe(load_task(task))
         return dict(_TASK_RECIPES[key])
