@@ -19,6 +19,7 @@ from demotape._version import __version__
 from demotape.errors import DemotapeError
 
 from . import curate, dataset, lab, player, recorder, robot, tasks, trainer
+from ._fields import TASK_SPEC
 
 EXIT_ERROR = 2
 EXIT_INTERRUPTED = 130
@@ -67,7 +68,14 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-TASK_COMMANDS = ("record", "teleop", "deploy", "experiment", "quickstart")  # those taking --task NAME|FILE
+def _takes_task_spec(parser: argparse.ArgumentParser, command: str) -> bool:
+    """Whether `command` has a `--task` option naming a task spec (metavar TASK_SPEC; `dataset export --task`
+    takes a text): read off the parser, so a new command with such a flag is checked without a list to keep."""
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    return any(
+        "--task" in action.option_strings and action.metavar == TASK_SPEC
+        for action in sub.choices[command]._actions
+    )
 
 
 def _check_recipe(task: str) -> None:
@@ -93,7 +101,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
     func: Callable[[argparse.Namespace], int] = args.func
     try:
-        if args.command in TASK_COMMANDS and getattr(args, "task", None):
+        if getattr(args, "task", None) and _takes_task_spec(parser, args.command):
             _check_recipe(args.task)
         return func(args)
     except KeyboardInterrupt:

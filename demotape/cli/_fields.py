@@ -21,6 +21,9 @@ from typing import Any
 MISSING = dataclasses.MISSING
 
 
+TASK_SPEC = "NAME|FILE"  # the metavar of a --task that names a task spec: the CLI checks its [recipe] first
+
+
 @dataclass(frozen=True)
 class Flag:
     """One command-line option of a config field.

@@ -20,7 +20,7 @@ from demotape.lab.config import (
 from demotape.lab.errors import LabError
 from demotape.lab.tasks import EXECUTORS, ExecutorConfig
 
-from ._fields import Flag, add_flags, positive_float, values
+from ._fields import TASK_SPEC, Flag, add_flags, positive_float, values
 from .recorder import add_view_mode_arguments, live_view
 from .robot import ROBOT_FLAGS, WORKSPACE
 
@@ -73,7 +73,7 @@ DEPLOY = (
         metavar="POSESxN",
         help="trials per start pose: N, or POSESxN to check the pose set has POSES poses too (the cup's default: 9x2)",
     ),
-    Flag("task", metavar="NAME|FILE"),
+    Flag("task", metavar=TASK_SPEC),
     Flag("force_task"),
     Flag("poses", metavar="SET|FILE"),
     Flag("conditions", metavar="NAME|FILE"),
@@ -96,14 +96,14 @@ QUICKSTART = (
     Flag("image_size"),
     Flag("epochs"),
     Flag("seed"),
-    Flag("task", metavar="NAME|FILE"),
+    Flag("task", metavar=TASK_SPEC),
     Flag("force"),
 )
 EXPERIMENT = (
     Flag("out_dir", "--out", metavar="DIR"),
     Flag("preset", choices=tuple(PRESETS)),
     Flag("minutes", metavar="M,M,..."),
-    Flag("task", metavar="NAME|FILE"),
+    Flag("task", metavar=TASK_SPEC),
     Flag("poses", metavar="SET|FILE"),
     Flag("holdout_poses", metavar="SET|FILE", convert=lambda v: None if v == "none" else v),
     Flag("holdout_minutes", metavar="M,M,..."),

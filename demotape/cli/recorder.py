@@ -12,7 +12,7 @@ from demotape.recorder.config import RecordConfig, TeleopConfig
 from demotape.robot.config import RobotSelection, TeacherConfig
 from demotape.robot.input_mapping import DEVICE_NAMES
 
-from ._fields import Flag, add_flags, positive_float, values
+from ._fields import TASK_SPEC, Flag, add_flags, positive_float, values
 from .robot import ROBOT_FLAGS, WORKSPACE
 
 RECORD = (
@@ -21,7 +21,7 @@ RECORD = (
     Flag("seed"),
     Flag("camera_size", metavar="N"),
     Flag("jpeg_quality", metavar="Q"),
-    Flag("task", metavar="NAME|FILE"),
+    Flag("task", metavar=TASK_SPEC),
     WORKSPACE,
     Flag("realtime"),
     Flag("speed", parse=positive_float, metavar="K"),
@@ -42,7 +42,7 @@ TELEOP = (
     Flag("mapping", "--map", metavar="TOML"),
     Flag("minutes", parse=positive_float, metavar="M"),
     Flag("camera_size", metavar="N"),
-    Flag("task", metavar="NAME|FILE"),
+    Flag("task", metavar=TASK_SPEC),
     WORKSPACE,
 )
 

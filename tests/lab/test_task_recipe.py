@@ -114,6 +114,16 @@ def test_a_bad_recipe_is_refused_before_anything_is_written(
     assert not out.exists()
 
 
+def test_the_commands_checked_are_read_off_the_parser() -> None:
+    from demotape.cli import _takes_task_spec, build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if a.dest == "command")
+    checked = {name for name in sub.choices if _takes_task_spec(parser, name)}
+    # `dataset export --task TEXT` is LeRobot's task string, not a spec; `tasks show` loads its own argument
+    assert checked == {"record", "teleop", "deploy", "experiment", "quickstart"}
+
+
 def test_results_json_says_the_tasks_recipe(tmp_path: Path) -> None:
     from demotape.lab._study_report import write_results
 
