@@ -73,8 +73,7 @@ def _takes_task_spec(parser: argparse.ArgumentParser, command: str) -> bool:
     takes a text): read off the parser, so a new command with such a flag is checked without a list to keep."""
     sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
     return any(
-        "--task" in action.option_strings and action.metavar == TASK_SPEC
-        for action in sub.choices[command]._actions
+        "--task" in action.option_strings and action.metavar == TASK_SPEC for action in sub.choices[command]._actions
     )
 
 
