@@ -10,28 +10,27 @@ from demotape._lazy import exports
 if TYPE_CHECKING:
     from ._lerobot_read import describe_lerobot
     from ._task import session_task
+    from ._views import CHANNEL_ORDERS, Augment, mirror_twist, rotate_twist
     from .config import ExportConfig, SliceConfig
     from .errors import DatasetError
     from .lerobot_export import ExportReport, export_lerobot
     from .loader import (
         IMAGENET_MEAN,
         IMAGENET_STD,
-        Augment,
         ShardDataset,
         ShardLoader,
         decode_image,
         make_loader,
-        mirror_twist,
         normalize_batch,
         normalize_image,
         resize_square,
-        rotate_twist,
     )
     from .shard import Shard
     from .slicer import FORMAT_VERSION, MAX_TWIST_AGE_NS, ShardSummary, slice_sessions, twist_in_force
 
 __all__ = [
     "Augment",
+    "CHANNEL_ORDERS",
     "DatasetError",
     "ExportConfig",
     "ExportReport",

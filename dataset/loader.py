@@ -5,16 +5,16 @@
 them in worker processes and applies ImageNet mean/std to each batch in the consumer, so workers ship
 uint8 (a quarter of the bytes of float32) and normalisation runs once per batch, vectorised (on the
 training device when one is given). Photometric augmentation (brightness, contrast, saturation, noise)
-leaves the label as it is; the spatial ones change image and twist together: `rotate90` turns both by
-quarter turns about the optical axis (`rotate_twist`), `mirror` flips the image across the camera's x axis
-and mirrors the twist with it (`mirror_twist`, for a task whose target and goal are mirror-symmetric). A warp
-would change what the twist means.
+and `channel_shuffle` (the colour channels in another order) leave the label as it is; the spatial ones
+change image and twist together: `rotate90` turns both by quarter turns about the optical axis
+(`rotate_twist`), `mirror` flips the image across the camera's x axis and mirrors the twist with it
+(`mirror_twist`, for a task whose target and goal are mirror-symmetric). A warp would change what the
+twist means.
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterator
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
@@ -23,6 +23,7 @@ import numpy as np
 import numpy.typing as npt
 import pyarrow as pa
 
+from ._views import CHANNEL_ORDERS, Augment, mirror_twist, rotate_twist, shift_colours
 from ._write import TWIST_COLUMNS
 from .errors import DatasetError
 from .shard import Shard
@@ -39,23 +40,6 @@ def _torch() -> Any:
     except ImportError:
         raise DatasetError("loading shards for training needs torch: pip install torch==2.13.0") from None
     return torch
-
-
-@dataclass(frozen=True)
-class Augment:
-    """Photometric augmentation strengths (0 disables each).
-
-    Attributes:
-        brightness: largest additive brightness change, fraction of full scale.
-        contrast: largest relative contrast change.
-        saturation: largest relative saturation change.
-        noise: std of additive Gaussian pixel noise, fraction of full scale.
-    """
-
-    brightness: float = 0.15
-    contrast: float = 0.15
-    saturation: float = 0.15
-    noise: float = 0.01
 
 
 def resize_square(image: npt.NDArray[Any], size: int) -> npt.NDArray[np.uint8]:
@@ -97,55 +81,6 @@ def normalize_batch(images: Any) -> Any:
     return out.mul_(scale).add_(shift)
 
 
-def rotate_twist(twist: npt.NDArray[Any], quarter_turns: npt.NDArray[Any]) -> npt.NDArray[Any]:
-    """The end-effector twists (N x 6) that go with images turned by `np.rot90(image, k)` (k per row).
-
-    np.rot90 by k (counter-clockwise) is what the eye-in-hand camera sees after the flange yaws by
-    k x 90 degrees about its own z axis (the optical axis), and in the yawed frame a twist's x and y
-    components, linear and angular, turn the other way: each quarter turn maps (x, y) -> (y, -x); z stays.
-    The scripted teacher's command turns exactly so (it ignores yaw, and x and y share one full-stick
-    scale, deadzone and noise), so the pair is a demonstration the teacher could have given.
-    """
-    out = np.array(twist, dtype=np.float64, copy=True)
-    for k in (1, 2, 3):
-        rows = np.asarray(quarter_turns) % 4 == k
-        for x, y in ((0, 1), (3, 4)):
-            a, b = out[rows, x].copy(), out[rows, y].copy()
-            out[rows, x], out[rows, y] = ((b, -a), (-a, -b), (-b, a))[k - 1]
-    return out
-
-
-def mirror_twist(twist: npt.NDArray[Any], flips: npt.NDArray[Any]) -> npt.NDArray[Any]:
-    """The end-effector twists (N x 6) that go with images flipped top to bottom (`image[::-1]`, rows where
-    `flips` is true).
-
-    The image's rows run along the camera's y axis, so the flip is the view in the world mirrored across the
-    plane of the camera's x and optical axes (with the camera's y turned back, a proper camera again). In the
-    mirrored world the linear velocity's y and the angular velocity's x and z change sign (an angular velocity
-    is a pseudo-vector: it mirrors and flips). Where the target and its goal are symmetric across that plane
-    (`GoalSpec.mirror`) the scripted teacher's error there mirrors exactly so (the test renders both), and so
-    does its command: gains, deadzone and noise are the same for either sign.
-    """
-    out = np.array(twist, dtype=np.float64, copy=True)
-    rows = np.asarray(flips, dtype=bool)
-    out[np.ix_(rows, np.array([1, 3, 5]))] *= -1.0
-    return out
-
-
-def _augment(rgb: npt.NDArray[np.uint8], aug: Augment, rng: np.random.Generator) -> npt.NDArray[np.uint8]:
-    x = rgb.astype(np.float32)
-    if aug.saturation:
-        grey = x.mean(axis=2, keepdims=True)
-        x = grey + (x - grey) * (1.0 + rng.uniform(-aug.saturation, aug.saturation))
-    if aug.contrast:
-        x = (x - x.mean()) * (1.0 + rng.uniform(-aug.contrast, aug.contrast)) + x.mean()
-    if aug.brightness:
-        x += 255.0 * rng.uniform(-aug.brightness, aug.brightness)
-    if aug.noise:
-        x += rng.normal(0.0, 255.0 * aug.noise, x.shape).astype(np.float32)
-    return np.clip(x, 0, 255).astype(np.uint8)
-
-
 class ShardDataset:
     """A map-style torch Dataset over one split of a shard.
 
@@ -166,6 +101,10 @@ class ShardDataset:
             goal says it is mirror-symmetric (`GoalSpec.mirror`).
         correction_weight: sampling weight of rows whose origin is "correction" (an operator's takeover in
             deployment), as IWR re-weights interventions: each such row appears round(W) times per epoch.
+        channel_shuffle: show each image with its colour channels in one of the six orders (drawn per seed,
+            epoch and row), the twist unchanged: the same state in a world whose colours are permuted, a
+            demonstration too where the task's scenes are drawn alike in every channel (every colour of
+            target, table and clutter equally likely, as cup-varied's variation draws them).
     """
 
     def __init__(
@@ -180,6 +119,7 @@ class ShardDataset:
         rotate90: bool = False,
         correction_weight: float = 1.0,
         mirror: bool = False,
+        channel_shuffle: bool = False,
     ) -> None:
         self.shard = shard if isinstance(shard, Shard) else Shard(shard)
         if not (correction_weight >= 1 and round(correction_weight) == correction_weight):
@@ -214,6 +154,7 @@ class ShardDataset:
         self.augment = augment
         self.rotate90 = rotate90
         self.mirror = mirror
+        self.channel_shuffle = channel_shuffle
         self.seed = seed
         self.epoch = 0  # set by the loader; with seed and row, it seeds each item's augmentation
         self._cache = np.empty((len(self._targets), image_size, image_size, 3), np.uint8) if cache else None
@@ -226,9 +167,12 @@ class ShardDataset:
         """The stored JPEG bytes of row `index`."""
         return self._blob[self._offsets[index] : self._offsets[index + 1]].tobytes()
 
-    def _decode_into(self, index: int, dst: npt.NDArray[np.uint8], quarter_turns: int = 0, flip: bool = False) -> None:
-        """Decodes row `index` into dst (HxWx3 uint8 RGB), augmenting if asked, then flips it (`flip`) and turns
-        it by `quarter_turns` (the batch draws both once, for the images and their twists alike)."""
+    def _decode_into(
+        self, index: int, dst: npt.NDArray[np.uint8], quarter_turns: int = 0, flip: bool = False, order: int = 0
+    ) -> None:
+        """Decodes row `index` into dst (HxWx3 uint8 RGB), augmenting if asked, puts its channels in
+        `CHANNEL_ORDERS[order]`, then flips it (`flip`) and turns it by `quarter_turns` (the batch draws these
+        once, for the images and their twists alike)."""
         if self._cache is not None and self._cached[index]:
             dst[...] = self._cache[index]
         else:
@@ -243,7 +187,9 @@ class ShardDataset:
                 self._cached[index] = True
         if self.augment is not None:
             # Seeded per (seed, epoch, row): the same run augments the same way, whichever thread or worker.
-            dst[...] = _augment(dst, self.augment, np.random.default_rng([self.seed, self.epoch, index]))
+            dst[...] = shift_colours(dst, self.augment, np.random.default_rng([self.seed, self.epoch, index]))
+        if order:
+            dst[...] = dst[..., CHANNEL_ORDERS[order]]  # fancy indexing copies first
         if flip:
             dst[...] = dst[::-1].copy()
         if quarter_turns:
@@ -260,6 +206,14 @@ class ShardDataset:
         if not self.mirror:
             return np.zeros(len(indices), dtype=bool)
         return np.array([np.random.default_rng([self.seed, self.epoch, int(i), 2]).integers(2) == 1 for i in indices])
+
+    def _orders(self, indices: npt.NDArray[np.int64]) -> npt.NDArray[np.int64]:
+        """Which of `CHANNEL_ORDERS` `channel_shuffle` gives each row this epoch (0, RGB, when it is off)."""
+        if not self.channel_shuffle:
+            return np.zeros(len(indices), dtype=np.int64)
+        return np.array(
+            [np.random.default_rng([self.seed, self.epoch, int(i), 3]).integers(len(CHANNEL_ORDERS)) for i in indices]
+        )
 
     def targets(
         self,
@@ -294,8 +248,9 @@ class ShardDataset:
         rows = np.asarray(indices, dtype=np.int64)
         turns = self._quarter_turns(rows)
         flips = self._flips(rows)
+        orders = self._orders(rows)
         for k, index in enumerate(rows):
-            self._decode_into(int(index), out[k], int(turns[k]), bool(flips[k]))
+            self._decode_into(int(index), out[k], int(turns[k]), bool(flips[k]), int(orders[k]))
         return batch.permute(0, 3, 1, 2), torch.from_numpy(self.targets(rows, turns, flips))
 
 

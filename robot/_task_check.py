@@ -322,7 +322,7 @@ def _recipe(raw: Any, where: str, errors: list[str]) -> dict[str, Any] | None:
     if raw is None:
         return None
     if not isinstance(raw, dict):
-        errors.append(f"{where}: recipe = {raw!r}: must be a table of study preset fields (docs/tasks.md, \"Recipe\")")
+        errors.append(f'{where}: recipe = {raw!r}: must be a table of study preset fields (docs/tasks.md, "Recipe")')
         return None
     for key, value in raw.items():
         if not isinstance(value, bool | int | float | str) or (isinstance(value, float) and not math.isfinite(value)):

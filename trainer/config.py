@@ -115,6 +115,10 @@ class TrainConfig:
             in the world mirrored across the plane of the camera's x and optical axes, with the command the
             teacher would give there; valid only where the task's goal says its target and goal are symmetric
             so (`goal.mirror`, checked against the target's shape; see `demotape.dataset.mirror_twist`).
+        channel_shuffle: show each training image with its colour channels in a random one of their six orders,
+            the twist unchanged: the state in a world whose colours are permuted. A demonstration too only where
+            the task's scenes draw every colour alike in each channel (cup-varied: any colour of cup, table and
+            clutter); on a task whose target is told apart by its colour it teaches the wrong target.
         target_scale: how targets are normalised: "axis" divides each twist component by its own std over
             the training split; "group" divides the three linear components by one scale (their RMS std) and
             the three angular ones by another, so a component the teacher barely uses (the sim teacher never
@@ -160,6 +164,7 @@ class TrainConfig:
     target_scale: str = "axis"
     rotate90: bool = False
     mirror: bool = False
+    channel_shuffle: bool = False
     correction_weight: float = 1.0
     from_recipe: tuple[str, ...] = ()
 

@@ -30,6 +30,8 @@ class Recipe:
         rotate90: the quarter-turn augmentation (turned off on a task whose goal fixes the yaw).
         mirror: the mirror augmentation (turned off on a task whose goal does not say it is mirror-symmetric).
         augment: the photometric augmentation (brightness, contrast, saturation, pixel noise).
+        channel_shuffle: the colour channels of each image in a random order (for tasks whose scenes draw every
+            colour alike).
         input_norm: "fixed" or "image" (each image standardised per channel inside the model).
     """
 
@@ -44,6 +46,7 @@ class Recipe:
     rotate90: bool = False
     mirror: bool = False
     augment: bool = False
+    channel_shuffle: bool = False
     input_norm: str = "fixed"
 
     def settings(self) -> dict[str, Any]:

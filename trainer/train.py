@@ -266,6 +266,7 @@ def train(
             rotate90=config.rotate90,
             correction_weight=config.correction_weight,
             mirror=config.mirror,
+            channel_shuffle=config.channel_shuffle,
         )
         val_ds = ShardDataset(shard, "val", config.image_size, cache=config.cache_images, twist_std=scale)
     except DatasetError as err:

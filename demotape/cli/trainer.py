@@ -34,6 +34,7 @@ TRAIN = (
     Flag("target_scale", choices=TARGET_SCALES, unset=True),
     Flag("rotate90", unset=True),
     Flag("mirror", unset=True),
+    Flag("channel_shuffle", unset=True),
     Flag("augment"),
     Flag("correction_weight", metavar="W"),
     Flag("cache_images", unset=True),

@@ -10,6 +10,7 @@ import pytest
 import torch
 
 from demotape.dataset import (
+    CHANNEL_ORDERS,
     IMAGENET_MEAN,
     IMAGENET_STD,
     Augment,
@@ -212,6 +213,28 @@ def test_mirror_flips_images_and_twists_together_seeded_per_epoch(shard: Path) -
     twist = np.array([[0.1, 0.2, 0.3, 0.4, 0.5, 0.6]])
     np.testing.assert_array_equal(mirror_twist(twist, np.array([True])), [[0.1, -0.2, 0.3, -0.4, 0.5, -0.6]])
     np.testing.assert_array_equal(mirror_twist(twist, np.array([False])), twist)
+
+
+def test_channel_shuffle_permutes_colours_only_seeded_per_epoch(shard: Path) -> None:
+    plain = ShardDataset(shard, "all", image_size=32)
+    shuffled = ShardDataset(shard, "all", image_size=32, channel_shuffle=True, mirror=True, seed=3)
+    rows = np.arange(len(plain))
+    base, base_targets = plain.__getitems__(list(rows))
+    shuffled.epoch = 1
+    orders, flips = shuffled._orders(rows), shuffled._flips(rows)
+    images, targets = shuffled.__getitems__(list(rows))
+    for i in rows:
+        want = base[i].numpy()[CHANNEL_ORDERS[orders[i]]]  # CHW: channels are axis 0
+        np.testing.assert_array_equal(images[i].numpy(), want[:, ::-1] if flips[i] else want)
+    np.testing.assert_allclose(  # the colours change, the command does not (beyond the mirror's)
+        targets.numpy() * shuffled.twist_std + shuffled.twist_mean, mirror_twist(plain.twists, flips), atol=1e-5
+    )
+    assert set(orders.tolist()) == set(range(6)) and CHANNEL_ORDERS[0] == [0, 1, 2]
+    np.testing.assert_array_equal(orders, shuffled._orders(rows))
+    shuffled.epoch = 2
+    assert not np.array_equal(orders, shuffled._orders(rows))
+    assert not plain._orders(rows).any() and torch.equal(plain.__getitems__(list(rows))[0], base)
+    assert torch.equal(plain.__getitems__(list(rows))[1], base_targets)
 
 
 def test_cached_images_equal_decoded_ones_and_augment_on_top(shard: Path) -> None:
