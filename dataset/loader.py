@@ -14,9 +14,9 @@ twist means.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, NamedTuple
 
 import cv2
 import numpy as np
@@ -79,6 +79,15 @@ def normalize_batch(images: Any) -> Any:
     out = torch.empty(images.shape, dtype=torch.float32, device=images.device)
     out.copy_(images)
     return out.mul_(scale).add_(shift)
+
+
+class Views(NamedTuple):
+    """What each row of a batch shows this epoch (`ShardDataset.views`): its quarter turns, whether it is
+    flipped, and the index of its order of colour channels (`CHANNEL_ORDERS`)."""
+
+    turns: npt.NDArray[np.int64]
+    flips: npt.NDArray[np.bool_]
+    orders: npt.NDArray[np.int64]
 
 
 class ShardDataset:
@@ -215,6 +224,18 @@ class ShardDataset:
             [np.random.default_rng([self.seed, self.epoch, int(i), 3]).integers(len(CHANNEL_ORDERS)) for i in indices]
         )
 
+    def views(self, indices: npt.NDArray[np.int64]) -> Views:
+        """The view each row of `indices` shows this epoch: one draw for a batch's images and its twists, whichever
+        backend assembles it."""
+        return Views(self._quarter_turns(indices), self._flips(indices), self._orders(indices))
+
+    def decode_rows(
+        self, indices: npt.NDArray[np.int64], out: npt.NDArray[np.uint8], views: Views, ks: Iterable[int]
+    ) -> None:
+        """Decodes rows `indices[k]` into `out[k]` (for each k of `ks`) as `views` says they show."""
+        for k in ks:
+            self._decode_into(int(indices[k]), out[k], int(views.turns[k]), bool(views.flips[k]), int(views.orders[k]))
+
     def targets(
         self,
         indices: npt.NDArray[np.int64],
@@ -246,12 +267,9 @@ class ShardDataset:
             batch.share_memory_()
         out = batch.numpy()
         rows = np.asarray(indices, dtype=np.int64)
-        turns = self._quarter_turns(rows)
-        flips = self._flips(rows)
-        orders = self._orders(rows)
-        for k, index in enumerate(rows):
-            self._decode_into(int(index), out[k], int(turns[k]), bool(flips[k]), int(orders[k]))
-        return batch.permute(0, 3, 1, 2), torch.from_numpy(self.targets(rows, turns, flips))
+        views = self.views(rows)
+        self.decode_rows(rows, out, views, range(len(rows)))
+        return batch.permute(0, 3, 1, 2), torch.from_numpy(self.targets(rows, views.turns, views.flips))
 
 
 def _batched(batch: Any) -> Any:
@@ -342,15 +360,9 @@ class _ThreadBatches:
         size = self.dataset.image_size
         out = np.empty((len(indices), size, size, 3), dtype=np.uint8)
         parts = np.array_split(np.arange(len(indices)), self._threads)
-        turns = self.dataset._quarter_turns(indices)
-        flips = self.dataset._flips(indices)
-
-        def work(part: npt.NDArray[np.int64]) -> None:
-            for k in part:
-                self.dataset._decode_into(int(indices[k]), out[k], int(turns[k]), bool(flips[k]))
-
-        list(self._pool.map(work, parts))
-        targets = torch.from_numpy(self.dataset.targets(indices, turns, flips))
+        views = self.dataset.views(indices)
+        list(self._pool.map(lambda part: self.dataset.decode_rows(indices, out, views, part), parts))
+        targets = torch.from_numpy(self.dataset.targets(indices, views.turns, views.flips))
         return torch.from_numpy(out).permute(0, 3, 1, 2), targets
 
     def __iter__(self) -> Iterator[tuple[Any, Any]]:

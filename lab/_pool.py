@@ -1,13 +1,17 @@
 """The local executor with N workers: spawned processes ("spawn": MuJoCo's EGL context does not survive a fork),
 N cores shared out by the cores each task asks for. A task that fails (an error, or its worker killed) is
 retried once; a second failure is reported instead of ending the whole run. A worker whose study process
-is gone exits within a second (`watch_parent`).
+is gone exits within a second (`watch_parent`). A study interrupted (Ctrl-C, or SIGTERM to its process
+alone, as `timeout` or `kill PID` sends it) interrupts the tasks in flight the same way, so each stops where
+Ctrl-C would stop it, having saved what it had, and the study exits in seconds instead of waiting for them.
 """
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import os
+import signal
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -64,9 +68,22 @@ def run_pool(tasks: Sequence[Task], workers: int, done: Done, say: Callable[[str
                     continue
                 results[task.key] = value
                 done(task, value, seconds)
+    except BaseException:
+        _interrupt(pool)
+        raise
     finally:
         pool.shutdown(cancel_futures=True)
     return failure_report(tasks, errors)
+
+
+def _interrupt(pool: ProcessPoolExecutor) -> None:
+    """Interrupts the pool's busy workers (SIGTERM, which `watch_parent` makes a KeyboardInterrupt there), so the
+    shutdown that follows waits seconds, not for a training to finish."""
+    # The executor's own map of its worker processes (private, but stable since 3.8; absent before any submit).
+    for process in list((getattr(pool, "_processes", None) or {}).values()):
+        if process.is_alive():
+            with contextlib.suppress(ProcessLookupError):  # it exited meanwhile
+                os.kill(process.pid, signal.SIGTERM)
 
 
 def _pool(workers: int) -> ProcessPoolExecutor:
@@ -89,6 +106,20 @@ def watch_parent(parent: int) -> None:
         os._exit(1)
 
     threading.Thread(target=watch, name="demotape-parent-watch", daemon=True).start()
+    # The study interrupting its tasks (`_interrupt`) reaches the running task as Ctrl-C would; once. A worker
+    # whose task is already stopping on the terminal's Ctrl-C (SIGINT reaches every process of the group)
+    # ignores both from then on, so a second signal cannot break off the saving it is doing.
+    signal.signal(signal.SIGTERM, _interrupted)
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+        signal.signal(signal.SIGINT, _interrupted)
+
+
+def _interrupted(signum: int, frame: object) -> None:
+    """A worker's SIGTERM (and SIGINT) handler: the running task stops as at Ctrl-C; later signals are ignored."""
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    if signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    raise KeyboardInterrupt
 
 
 def _retry_or_fail(

@@ -48,13 +48,15 @@ def test_items_are_uint8_rgb_and_batches_are_imagenet_normalised(shard: Path) ->
 
 
 @pytest.mark.parametrize("backend", ["process", "thread"])
-@pytest.mark.parametrize("spatial", [False, True], ids=["plain", "turned-and-mirrored"])
+@pytest.mark.parametrize("spatial", [False, True], ids=["plain", "turned-mirrored-and-shuffled"])
 def test_both_backends_yield_the_same_batches_unshuffled(shard: Path, backend: str, spatial: bool) -> None:
-    """Every backend applies what the dataset draws (the thread backend once left the mirror out)."""
-    ds = ShardDataset(shard, "all", image_size=32, rotate90=spatial, mirror=spatial, seed=3)
+    """Every backend applies what the dataset draws (the thread backend once left the mirror out, and then the
+    channel shuffle: a study trained with it gave the very losses of one without)."""
+    ds = ShardDataset(shard, "all", image_size=32, rotate90=spatial, mirror=spatial, channel_shuffle=spatial, seed=3)
     if spatial:
         ds.epoch = 1
-        assert ds._flips(np.arange(len(ds))).any() and ds._quarter_turns(np.arange(len(ds))).any()
+        views = ds.views(np.arange(len(ds)))
+        assert views.flips.any() and views.turns.any() and views.orders.any()
     reference = [(x.clone(), y.clone()) for x, y in make_loader(ds, batch_size=8, shuffle=False, workers=0)]
     other = list(make_loader(ds, batch_size=8, shuffle=False, workers=2, backend=backend))  # type: ignore[arg-type]
     assert len(other) == len(reference)

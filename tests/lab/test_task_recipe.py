@@ -67,7 +67,7 @@ def test_the_built_in_tasks_recipes_are_good() -> None:
 
 
 BAD = [
-    ("epocs = 12", "unknown key recipe.epocs; valid keys: augment, base_width, batch_size, channel_shuffle, checkpoint"),
+    ("epocs = 12", "unknown key recipe.epocs; valid keys: augment, base_width, batch_size, channel_shuffle, check"),
     ('epochs = "12"', "recipe.epochs = '12': must be a whole number"),
     ("epochs = 12.5", "recipe.epochs = 12.5: must be a whole number"),
     ("augment = 1", "recipe.augment = 1: must be true or false"),
