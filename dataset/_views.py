@@ -85,3 +85,15 @@ def shift_colours(rgb: npt.NDArray[np.uint8], aug: Augment, rng: np.random.Gener
     if aug.noise:
         x += rng.normal(0.0, 255.0 * aug.noise, x.shape).astype(np.float32)
     return np.clip(x, 0, 255).astype(np.uint8)
+
+
+def turn_vectors(vectors: npt.NDArray[Any], quarter_turns: npt.NDArray[Any]) -> npt.NDArray[np.float64]:
+    """N x 3 flange-frame vectors as they read after the quarter turns `rotate_twist` gives the twists."""
+    padded = np.concatenate([np.asarray(vectors, dtype=np.float64), np.zeros((len(vectors), 3))], axis=1)
+    return rotate_twist(padded, quarter_turns)[:, :3]
+
+
+def mirror_vectors(vectors: npt.NDArray[Any], flips: npt.NDArray[Any]) -> npt.NDArray[np.float64]:
+    """N x 3 flange-frame vectors as they read in the mirrored world `mirror_twist` gives the twists."""
+    padded = np.concatenate([np.asarray(vectors, dtype=np.float64), np.zeros((len(vectors), 3))], axis=1)
+    return mirror_twist(padded, flips)[:, :3]

@@ -23,8 +23,10 @@ import numpy as np
 import numpy.typing as npt
 import pyarrow as pa
 
-from ._views import CHANNEL_ORDERS, Augment, mirror_twist, rotate_twist, shift_colours
-from ._write import TWIST_COLUMNS
+from demotape.robot import down_in_flange
+
+from ._views import CHANNEL_ORDERS, Augment, mirror_twist, mirror_vectors, rotate_twist, shift_colours, turn_vectors
+from ._write import POSE_COLUMNS, TWIST_COLUMNS
 from .errors import DatasetError
 from .shard import Shard
 
@@ -114,6 +116,9 @@ class ShardDataset:
             epoch and row), the twist unchanged: the same state in a world whose colours are permuted, a
             demonstration too where the task's scenes are drawn alike in every channel (every colour of
             target, table and clutter equally likely, as cup-varied's variation draws them).
+        down: items also carry which way is down in the camera's frame at each row (from its flange pose,
+            `demotape.robot.down_in_flange`), turned and mirrored with the image: a batch is then
+            ((images, downs), twists).
     """
 
     def __init__(
@@ -129,6 +134,7 @@ class ShardDataset:
         correction_weight: float = 1.0,
         mirror: bool = False,
         channel_shuffle: bool = False,
+        down: bool = False,
     ) -> None:
         self.shard = shard if isinstance(shard, Shard) else Shard(shard)
         if not (correction_weight >= 1 and round(correction_weight) == correction_weight):
@@ -138,7 +144,8 @@ class ShardDataset:
         if not 16 <= image_size <= 1024:
             raise DatasetError(f"image_size must be in [16, 1024] px, got {image_size}")
         origin = ["origin"] if "origin" in self.shard.table_columns() else []
-        table = self.shard.table(["image", "split", *TWIST_COLUMNS, *origin])
+        poses = [f"pose_{c}" for c in POSE_COLUMNS[3:]] if down else []  # the flange's orientation
+        table = self.shard.table(["image", "split", *TWIST_COLUMNS, *origin, *poses])
         if split != "all":
             mask = np.array(table.column("split").to_pylist()) == split
             table = table.filter(mask)
@@ -158,6 +165,11 @@ class ShardDataset:
         self.twist_mean = np.asarray(stats["mean"], dtype=np.float32)
         self.twist_std = np.asarray(stats["std"] if twist_std is None else twist_std, dtype=np.float32)
         self.twists = twists  # physical units [m/s, rad/s]
+        self.downs = (
+            down_in_flange(np.stack([table.column(c).to_numpy() for c in poses], axis=1)).astype(np.float32)
+            if down
+            else None
+        )
         self._targets = (twists - self.twist_mean) / self.twist_std
         self.image_size = image_size
         self.augment = augment
@@ -269,7 +281,17 @@ class ShardDataset:
         rows = np.asarray(indices, dtype=np.int64)
         views = self.views(rows)
         self.decode_rows(rows, out, views, range(len(rows)))
-        return batch.permute(0, 3, 1, 2), torch.from_numpy(self.targets(rows, views.turns, views.flips))
+        return self.inputs(batch.permute(0, 3, 1, 2), rows, views), torch.from_numpy(
+            self.targets(rows, views.turns, views.flips)
+        )
+
+    def inputs(self, images: Any, indices: npt.NDArray[np.int64], views: Views) -> Any:
+        """A batch's model input: the images, or (images, downs) where the items carry which way is down
+        (turned and mirrored as their images are)."""
+        if self.downs is None:
+            return images
+        downs = turn_vectors(mirror_vectors(self.downs[indices], views.flips), views.turns).astype(np.float32)
+        return images, _torch().from_numpy(downs)
 
 
 def _batched(batch: Any) -> Any:
@@ -311,10 +333,13 @@ class ShardLoader:
             self.loader.generator.manual_seed(self._seed + epoch)
 
     def __iter__(self) -> Iterator[tuple[Any, Any]]:
-        for images, twists in self.loader:
+        for inputs, twists in self.loader:
+            images, downs = inputs if isinstance(inputs, tuple) else (inputs, None)
             if self.device is not None:
                 images, twists = images.to(self.device, non_blocking=True), twists.to(self.device, non_blocking=True)
-            yield (normalize_batch(images) if self.normalize else images), twists
+                downs = None if downs is None else downs.to(self.device, non_blocking=True)
+            images = normalize_batch(images) if self.normalize else images
+            yield (images if downs is None else (images, downs)), twists
 
 
 class _ThreadBatches:
@@ -363,7 +388,7 @@ class _ThreadBatches:
         views = self.dataset.views(indices)
         list(self._pool.map(lambda part: self.dataset.decode_rows(indices, out, views, part), parts))
         targets = torch.from_numpy(self.dataset.targets(indices, views.turns, views.flips))
-        return torch.from_numpy(out).permute(0, 3, 1, 2), targets
+        return self.dataset.inputs(torch.from_numpy(out).permute(0, 3, 1, 2), indices, views), targets
 
     def __iter__(self) -> Iterator[tuple[Any, Any]]:
         from concurrent.futures import Future

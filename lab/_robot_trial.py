@@ -123,7 +123,11 @@ def run_robot_trial(
         trial=json.dumps({"start": "where the operator left the arm", "trial": 0}),
     )
     # A policy's first call is slow (allocation, thread pools); made now, it cannot trip the arm's watchdog.
-    policy(robot.observe().image)
+    first = robot.observe()
+    if getattr(policy, "needs_down", False):
+        policy(first.image, first.ee_pose.down)
+    else:
+        policy(first.image)
     source = PolicySource(policy)
     log = _LoggedRobot(robot)
 

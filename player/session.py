@@ -205,8 +205,24 @@ def run_policy(
 ) -> npt.NDArray[np.float64]:
     """The policy's twist (N x 6, physical units) for the given camera frames (all by default)."""
     index = np.arange(len(session.images)) if frames is None else frames
+    downs = _downs(session) if getattr(policy, "needs_down", False) else None
     out = np.zeros((len(index), 6))
     for a in range(0, len(index), batch):
         part = index[a : a + batch]
-        out[a : a + len(part)] = policy.batch(decode_rgb([session.images[i] for i in part]))
+        images = decode_rgb([session.images[i] for i in part])
+        out[a : a + len(part)] = policy.batch(images) if downs is None else policy.batch(images, downs[part])
     return out
+
+
+def _downs(session: SessionData) -> npt.NDArray[np.float64]:
+    """Which way was down in the flange frame at each camera frame: from the latest flange pose at or before
+    it (the first pose for frames before any), for a policy that takes it."""
+    from demotape.robot import down_in_flange
+
+    if session.ee_pose is None or len(session.ee_pose.stamps) == 0:
+        raise PlayerError(
+            "the policy takes which way is down in the camera's frame (down_input), and this session has no "
+            "flange poses to give it"
+        )
+    latest = np.searchsorted(session.ee_pose.stamps, session.image_stamps, side="right") - 1
+    return down_in_flange(session.ee_pose.values[np.clip(latest, 0, None), 3:7])

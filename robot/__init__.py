@@ -21,7 +21,7 @@ if TYPE_CHECKING:
     from .sim import HOME_JOINTS, SimConfig, SimRobot
     from .task import DEFAULT_TASK, Task, TaskError, builtin_names, load_task, scene_from_dict, task_from_dict
     from .teacher import Phase, ScriptedTeacher, TeacherAction, TeacherSource
-    from .types import TWIST_AXES, ZERO_TWIST, JointState, Observation, Pose, Twist
+    from .types import TWIST_AXES, ZERO_TWIST, JointState, Observation, Pose, Twist, down_in_flange
     from .ur import RtdeLink, UrRobot, connect_rtde
     from .ur_config import UrConfig, load_ur_config
 
@@ -73,6 +73,7 @@ __all__ = [
     "at_goal",
     "builtin_names",
     "connect_rtde",
+    "down_in_flange",
     "goal_error",
     "load_task",
     "load_ur_config",

@@ -16,7 +16,8 @@ from .types import FloatArray, Observation, Twist
 
 class PolicyFn(Protocol):
     """Image (H x W x 3 uint8 RGB, the camera's) -> twist (6 floats: vx, vy, vz [m/s], wx, wy, wz [rad/s],
-    end-effector frame)."""
+    end-effector frame). A policy with a true `needs_down` attribute is called as `policy(image, down)`, `down`
+    being which way is down in the end-effector frame (`Pose.down` of the arm's flange pose)."""
 
     def __call__(self, image: np.ndarray) -> FloatArray: ...
 
@@ -37,7 +38,10 @@ class PolicySource:
         self.nonfinite = 0
 
     def act(self, obs: Observation) -> Command:
-        out = self.policy(obs.image)
+        if getattr(self.policy, "needs_down", False):
+            out = self.policy(obs.image, obs.ee_pose.down)  # type: ignore[call-arg]
+        else:
+            out = self.policy(obs.image)
         if not np.all(np.isfinite(out)):
             self.nonfinite += 1
             out = np.zeros(6)

@@ -104,6 +104,11 @@ class Pose(NamedTuple):
         """The orientation as (x, y, z, w)."""
         return np.array(self[3:], dtype=np.float64)
 
+    @property
+    def down(self) -> FloatArray:
+        """Which way is down in this pose's frame (`down_in_flange`): for the flange pose, the camera's tilt."""
+        return down_in_flange(self.quat_xyzw)[0]
+
 
 @dataclass(frozen=True)
 class JointState:
@@ -132,3 +137,16 @@ class Observation:
     ee_pose: Pose
     joints: JointState
     jpeg: bytes | None = None
+
+
+def down_in_flange(quats_xyzw: npt.ArrayLike) -> FloatArray:
+    """Which way is down in the frame of each orientation: N x 3 unit vectors from N x 4 quaternions (x, y, z,
+    w; the frame's rotation in the arm's base frame, as a flange pose and a shard's pose_q* columns hold it).
+
+    Down is the base frame's -z: gravity, for an arm standing on a table (the UR's base frame). In the flange
+    frame it says the camera's tilt, which an image shows only through perspective.
+    """
+    q = np.asarray(quats_xyzw, dtype=np.float64).reshape(-1, 4)
+    x, y, z, w = (q / np.linalg.norm(q, axis=1, keepdims=True)).T
+    # R^T (0, 0, -1): minus the third row of the rotation base <- frame
+    return -np.stack([2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)], axis=1)

@@ -42,6 +42,10 @@ class ModelConfig:
             model, so training, the Policy and every export see the same thing: a global gain or offset per
             channel (exposure, the light's intensity and colour temperature, white balance) then leaves the
             input unchanged.
+        down_input: the head also takes which way is down in the camera's frame (3 numbers from the arm's own
+            pose, `demotape.robot.down_in_flange`), beside the image's features: the camera's tilt, which the
+            image shows only through perspective. Training reads it from the shard's poses, deployment from
+            the arm's.
     """
 
     arch: str = "resnet18"
@@ -52,6 +56,7 @@ class ModelConfig:
     dropout: float = 0.0
     output_stride: int = 32
     input_norm: str = "fixed"
+    down_input: bool = False
 
     def __post_init__(self) -> None:
         if self.arch not in STAGES:
@@ -119,6 +124,7 @@ class TrainConfig:
             the twist unchanged: the state in a world whose colours are permuted. A demonstration too only where
             the task's scenes draw every colour alike in each channel (cup-varied: any colour of cup, table and
             clutter); on a task whose target is told apart by its colour it teaches the wrong target.
+        down_input: the policy also takes which way is down in the camera's frame (`ModelConfig.down_input`).
         target_scale: how targets are normalised: "axis" divides each twist component by its own std over
             the training split; "group" divides the three linear components by one scale (their RMS std) and
             the three angular ones by another, so a component the teacher barely uses (the sim teacher never
@@ -165,6 +171,7 @@ class TrainConfig:
     rotate90: bool = False
     mirror: bool = False
     channel_shuffle: bool = False
+    down_input: bool = False
     correction_weight: float = 1.0
     from_recipe: tuple[str, ...] = ()
 
@@ -205,6 +212,7 @@ class TrainConfig:
             self.base_width,
             output_stride=self.output_stride,
             input_norm=self.input_norm,
+            down_input=self.down_input,
         )
 
     def to_dict(self) -> dict[str, Any]:

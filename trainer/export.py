@@ -24,9 +24,14 @@ class ExportReport(NamedTuple):
     max_abs_diff: float
 
 
-def _inputs(policy: Policy, n: int = 4, seed: int = 0) -> torch.Tensor:
+def _inputs(policy: Policy, n: int = 4, seed: int = 0) -> tuple[torch.Tensor, ...]:
+    """Random model inputs: images, and unit down vectors where the policy takes them."""
     g = torch.Generator().manual_seed(seed)
-    return torch.randn((n, 3, policy.image_size, policy.image_size), generator=g)
+    images = torch.randn((n, 3, policy.image_size, policy.image_size), generator=g)
+    if not policy.needs_down:
+        return (images,)
+    down = torch.randn((n, 3), generator=g)
+    return images, down / down.norm(dim=1, keepdim=True)
 
 
 def _check_output(out: str | Path, force: bool) -> Path:
@@ -42,8 +47,9 @@ def _check_output(out: str | Path, force: bool) -> Path:
 
 
 def export_onnx(checkpoint: str | Path, out: str | Path, force: bool = False) -> ExportReport:
-    """Writes the policy as ONNX: input `image` (Bx3xSxS float32, ImageNet-normalised RGB), output `twist`
-    (Bx6, physical units); the image size and twist stats go in the model's metadata.
+    """Writes the policy as ONNX: input `image` (Bx3xSxS float32, ImageNet-normalised RGB; and `down`, Bx3,
+    which way is down in the end-effector frame, for a policy that takes it), output `twist` (Bx6, physical
+    units); the image size and twist stats go in the model's metadata.
 
     Raises:
         TrainerError: an unreadable checkpoint, an output that exists (without force) or has no directory, or
@@ -70,22 +76,24 @@ def export_onnx(checkpoint: str | Path, out: str | Path, force: bool = False) ->
     return ExportReport(out, "onnx", diff)
 
 
-def _write_onnx(policy: Policy, x: torch.Tensor, tmp: Path, onnx: Any, onnxruntime: Any) -> float:
+def _write_onnx(policy: Policy, x: tuple[torch.Tensor, ...], tmp: Path, onnx: Any, onnxruntime: Any) -> float:
     """Writes the ONNX model with its metadata to `tmp`; returns its largest difference from torch."""
+    names = ["image", "down"][: len(x)]
     torch.onnx.export(
         policy.model,
-        (x,),
+        x,
         str(tmp),
-        input_names=["image"],
+        input_names=names,
         output_names=["twist"],
-        dynamic_axes={"image": {0: "batch"}, "twist": {0: "batch"}},
+        dynamic_axes={**{name: {0: "batch"} for name in names}, "twist": {0: "batch"}},
         opset_version=17,
         dynamo=False,
     )
     model = onnx.load(str(tmp))
     meta = {
         "demotape.image_size": str(policy.image_size),
-        "demotape.input": "RGB, ImageNet mean/std",
+        "demotape.input": "RGB, ImageNet mean/std"
+        + ("; down: which way is down in the end-effector frame (unit 3-vector)" if policy.needs_down else ""),
         "demotape.output": "twist vx vy vz wx wy wz, end-effector frame, m/s rad/s",
         "demotape.checkpoint": json.dumps({k: policy.meta.get(k) for k in ("shard", "epoch", "val_loss")}),
     }
@@ -93,9 +101,9 @@ def _write_onnx(policy: Policy, x: torch.Tensor, tmp: Path, onnx: Any, onnxrunti
         model.metadata_props.add(key=key, value=value)
     onnx.save(model, str(tmp))
     session = onnxruntime.InferenceSession(str(tmp), providers=["CPUExecutionProvider"])
-    got = session.run(["twist"], {"image": x.numpy()})[0]
+    got = session.run(["twist"], {name: t.numpy() for name, t in zip(names, x, strict=True)})[0]
     with torch.inference_mode():
-        want = policy.model(x).numpy()
+        want = policy.model(*x).numpy()
     return float(np.max(np.abs(got - want)))
 
 
@@ -106,7 +114,7 @@ def export_torchscript(checkpoint: str | Path, out: str | Path, force: bool = Fa
     x = _inputs(policy)
     with torch.inference_mode():
         traced = torch.jit.trace(policy.model, x)
-        diff = float((traced(x) - policy.model(x)).abs().max())
+        diff = float((traced(*x) - policy.model(*x)).abs().max())
     if not diff <= TOLERANCE:
         raise TrainerError(f"TorchScript output differs from torch by {diff:.2e} (> {TOLERANCE}); nothing written")
     tmp = out.with_name(out.name + ".tmp")

@@ -16,7 +16,8 @@ from .resnet import ResNet
 
 
 class TwistNet(nn.Module):
-    """Image (B x 3 x S x S, ImageNet-normalised RGB) -> normalised twist (B x 6)."""
+    """Image (B x 3 x S x S, ImageNet-normalised RGB) -> normalised twist (B x 6); with `config.down_input`,
+    also which way is down in the camera's frame (B x 3), joined to the image's features before the head."""
 
     def __init__(self, config: ModelConfig) -> None:
         super().__init__()
@@ -31,16 +32,22 @@ class TwistNet(nn.Module):
         )
         self.head = nn.Sequential(
             nn.Flatten(),
-            nn.Linear(config.reduce_channels * cells, config.hidden),
+            nn.Linear(config.reduce_channels * cells + (3 if config.down_input else 0), config.hidden),
             nn.ReLU(inplace=True),
             nn.Dropout(config.dropout),
             nn.Linear(config.hidden, 6),
         )
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
+    def forward(self, x: torch.Tensor, down: torch.Tensor | None = None) -> torch.Tensor:
         if self.config.input_norm == "image":
             x = standardize(x)
-        return self.head(self.reduce(self.trunk.features(x)))
+        features = self.reduce(self.trunk.features(x))
+        if not self.config.down_input:
+            return self.head(features)
+        if down is None:
+            raise ValueError("this TwistNet takes which way is down in the camera's frame too (down_input)")
+        joined = torch.cat([self.head[0](features), down.to(features.dtype)], dim=1)
+        return self.head[1:](joined)
 
 
 INPUT_EPS = 0.01  # added to an image's std (ImageNet-normalised units: the cup scene's 0.35-0.5, at 40% light 0.1-0.2)

@@ -28,8 +28,8 @@ class PhysicalTwistNet(nn.Module):
         self.register_buffer("mean", torch.tensor(mean, dtype=torch.float32))
         self.register_buffer("std", torch.tensor(std, dtype=torch.float32))
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return self.net(x) * self.std + self.mean
+    def forward(self, x: torch.Tensor, down: torch.Tensor | None = None) -> torch.Tensor:
+        return self.net(x, down) * self.std + self.mean
 
 
 class _Uint8Input(nn.Module):
@@ -47,8 +47,8 @@ class _Uint8Input(nn.Module):
         self.register_buffer("scale", torch.tensor(1.0 / (255.0 * IMAGENET_STD)).view(1, 3, 1, 1))
         self.register_buffer("shift", torch.tensor(-IMAGENET_MEAN / IMAGENET_STD).view(1, 3, 1, 1))
 
-    def forward(self, rgb: torch.Tensor) -> torch.Tensor:
-        return self.net(rgb.permute(0, 3, 1, 2).float() * self.scale + self.shift)
+    def forward(self, rgb: torch.Tensor, down: torch.Tensor | None = None) -> torch.Tensor:
+        return self.net(rgb.permute(0, 3, 1, 2).float() * self.scale + self.shift, down)
 
 
 def best_runtime() -> str:
@@ -98,13 +98,14 @@ class Policy:
             raise TrainerError("runtime onnxruntime needs the onnxruntime package") from None
         buffer = io.BytesIO()
         rgb = torch.zeros(1, self.image_size, self.image_size, 3, dtype=torch.uint8)
+        names = ["rgb", "down"] if self.needs_down else ["rgb"]
         torch.onnx.export(
             _Uint8Input(self._fused).cpu(),
-            (rgb,),
+            (rgb, torch.zeros(1, 3)) if self.needs_down else (rgb,),
             buffer,  # type: ignore[arg-type]  # a file object is accepted too
-            input_names=["rgb"],
+            input_names=names,
             output_names=["twist"],
-            dynamic_axes={"rgb": {0: "batch"}, "twist": {0: "batch"}},
+            dynamic_axes={**{name: {0: "batch"} for name in names}, "twist": {0: "batch"}},
             opset_version=17,
             dynamo=False,
         )
@@ -142,6 +143,25 @@ class Policy:
         meta = {k: v for k, v in data.items() if k != "state_dict"}
         return cls(model, config.image_size, meta, torch.device(device), runtime)
 
+    @property
+    def needs_down(self) -> bool:
+        """Whether the policy also takes which way is down in the camera's frame (`ModelConfig.down_input`):
+        `policy(image, down)`, with `down` from the arm's pose (`demotape.robot.Pose.down`)."""
+        return bool(self.meta.get("model", {}).get("down_input", False))
+
+    def _downs(self, downs: Any, n: int) -> torch.Tensor | None:
+        if not self.needs_down:
+            return None
+        if downs is None:
+            raise TrainerError(
+                "this policy takes which way is down in the camera's frame too (down_input): give the arm's "
+                "pose's `down` beside each image"
+            )
+        array = np.asarray(downs, dtype=np.float32).reshape(-1, 3)
+        if len(array) != n:
+            raise TrainerError(f"{n} images but {len(array)} down vectors")
+        return torch.from_numpy(array)
+
     def _resized(self, images: Sequence[npt.NDArray[np.uint8]] | npt.NDArray[np.uint8]) -> list[npt.NDArray[np.uint8]]:
         arrays = [np.asarray(im) for im in images]
         for im in arrays:
@@ -154,18 +174,25 @@ class Policy:
         batch = np.stack([normalize_image(im) for im in self._resized(images)])
         return torch.from_numpy(batch).to(self.device)
 
-    def batch(self, images: Sequence[npt.NDArray[np.uint8]] | npt.NDArray[np.uint8]) -> npt.NDArray[np.float64]:
-        """Twists for many images at once: N x 6 float64 [m/s, rad/s] (offline replay)."""
+    def batch(
+        self, images: Sequence[npt.NDArray[np.uint8]] | npt.NDArray[np.uint8], downs: Any = None
+    ) -> npt.NDArray[np.float64]:
+        """Twists for many images at once: N x 6 float64 [m/s, rad/s] (offline replay); `downs` (N x 3) where
+        the policy takes which way is down (`needs_down`)."""
         if len(images) == 0:
             return np.zeros((0, 6))
+        down = self._downs(downs, len(images))
         if self._session is not None:
-            rgb = np.stack(self._resized(images))
-            return np.asarray(self._session.run(["twist"], {"rgb": rgb})[0], dtype=np.float64)
+            feed = {"rgb": np.stack(self._resized(images))}
+            if down is not None:
+                feed["down"] = down.numpy()
+            return np.asarray(self._session.run(["twist"], feed)[0], dtype=np.float64)
         x = self.preprocess(images)
         with torch.inference_mode():
-            out = self._fused(x)
+            out = self._fused(x, None if down is None else down.to(self.device))
         return out.cpu().numpy().astype(np.float64)
 
-    def __call__(self, image: npt.NDArray[np.uint8]) -> npt.NDArray[np.float64]:
-        """The twist for one HxWx3 uint8 RGB image: a float64 array of 6 [m/s, rad/s]."""
-        return self.batch([image])[0]
+    def __call__(self, image: npt.NDArray[np.uint8], down: Any = None) -> npt.NDArray[np.float64]:
+        """The twist for one HxWx3 uint8 RGB image: a float64 array of 6 [m/s, rad/s]; `down` (3 numbers, the
+        arm's `Pose.down`) where the policy takes which way is down."""
+        return self.batch([image], None if down is None else [down])[0]

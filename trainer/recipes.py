@@ -33,6 +33,7 @@ class Recipe:
         channel_shuffle: the colour channels of each image in a random order (for tasks whose scenes draw every
             colour alike).
         input_norm: "fixed" or "image" (each image standardised per channel inside the model).
+        down_input: the policy also takes which way is down in the camera's frame (the arm's tilt).
     """
 
     image_size: int
@@ -48,6 +49,7 @@ class Recipe:
     augment: bool = False
     channel_shuffle: bool = False
     input_norm: str = "fixed"
+    down_input: bool = False
 
     def settings(self) -> dict[str, Any]:
         """The TrainConfig fields this recipe sets, images cached (every epoch after the first skips the decode)."""

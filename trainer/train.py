@@ -150,18 +150,23 @@ def _autocast(config: TrainConfig, device: torch.device) -> Any:
     return torch.autocast(device.type, dtype=torch.bfloat16, enabled=config.precision == "bf16")
 
 
+def _forward(model: nn.Module, inputs: Any) -> torch.Tensor:
+    """The model on a batch's input: images, or (images, downs) for a model that takes which way is down."""
+    return model(*inputs) if isinstance(inputs, tuple) else model(inputs)
+
+
 def _evaluate(model: nn.Module, loader: Any, std: torch.Tensor, precision: Any) -> tuple[float, list[float]]:
     """Mean normalised MSE and per-axis MAE in physical units over a loader."""
     model.eval()
     total, count = 0.0, 0
     abs_err = torch.zeros(6)
     with torch.inference_mode():
-        for images, targets in loader:
+        for inputs, targets in loader:
             with precision:
-                pred = model(images).float()
+                pred = _forward(model, inputs).float()
             total += float(nn.functional.mse_loss(pred, targets, reduction="sum")) / 6
             abs_err += ((pred - targets).abs() * std.to(pred.device)).sum(dim=0).cpu()
-            count += len(images)
+            count += len(targets)
     if count == 0:
         return float("nan"), [float("nan")] * 6
     return total / count, (abs_err / count).tolist()
@@ -267,8 +272,11 @@ def train(
             correction_weight=config.correction_weight,
             mirror=config.mirror,
             channel_shuffle=config.channel_shuffle,
+            down=config.down_input,
         )
-        val_ds = ShardDataset(shard, "val", config.image_size, cache=config.cache_images, twist_std=scale)
+        val_ds = ShardDataset(
+            shard, "val", config.image_size, cache=config.cache_images, twist_std=scale, down=config.down_input
+        )
     except DatasetError as err:
         raise TrainerError(str(err)) from err
     if len(train_ds) == 0:
@@ -368,16 +376,16 @@ def _epoch(
     total = waited = 0.0
     start = tick = time.perf_counter()
     done = 0
-    for step, (images, targets) in enumerate(loader, start=1):
+    for step, (inputs, targets) in enumerate(loader, start=1):
         waited += time.perf_counter() - tick
         optimizer.zero_grad(set_to_none=True)
-        with _autocast(config, images.device):
-            pred = model(images)
+        with _autocast(config, targets.device):
+            pred = _forward(model, inputs)
         loss = nn.functional.mse_loss(pred.float(), targets)
         loss.backward()
         optimizer.step()
-        total += float(loss.detach()) * len(images)
-        done += len(images)
+        total += float(loss.detach()) * len(targets)
+        done += len(targets)
         if progress is not None:
             progress(f"epoch {epoch}/{config.epochs}", step, steps)
         if step >= steps:

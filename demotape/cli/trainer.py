@@ -35,6 +35,7 @@ TRAIN = (
     Flag("rotate90", unset=True),
     Flag("mirror", unset=True),
     Flag("channel_shuffle", unset=True),
+    Flag("down_input", unset=True),
     Flag("augment"),
     Flag("correction_weight", metavar="W"),
     Flag("cache_images", unset=True),

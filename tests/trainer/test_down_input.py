@@ -1,0 +1,103 @@
+"""A policy that also takes which way is down in the camera's frame (`down_input`): it trains on a shard's
+flange poses, refuses to run without the down vector, exports with it, and the loop's source gives it."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from demotape.recorder import RecordResult
+from demotape.robot import JointState, Observation, PolicySource, Pose
+from demotape.trainer import Policy, TrainConfig, TrainerError, train
+from demotape.trainer.export import export_onnx, export_torchscript
+
+
+@pytest.fixture(scope="module")
+def down_policy(shard: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    run = tmp_path_factory.mktemp("down-run")
+    config = TrainConfig(
+        shard,
+        run,
+        epochs=1,
+        image_size=64,
+        batch_size=16,
+        base_width=8,
+        hidden=32,
+        reduce_channels=8,
+        max_steps=3,
+        rotate90=True,
+        down_input=True,
+        force=True,
+    )
+    train(config, say=lambda line: None)
+    return run / "model.pt"
+
+
+def test_it_trains_and_needs_the_down_vector(down_policy: Path) -> None:
+    image = np.zeros((80, 80, 3), np.uint8)
+    for runtime in ("torch", "onnxruntime"):
+        policy = Policy.load(down_policy, runtime=runtime)
+        assert policy.needs_down and policy.meta["model"]["down_input"]
+        with pytest.raises(TrainerError, match="which way is down"):
+            policy(image)
+        level, tilted = policy(image, [0.0, 0.0, 1.0]), policy(image, [0.3, 0.0, 0.954])
+        assert level.shape == (6,) and np.isfinite(level).all()
+        assert not np.allclose(level, tilted)  # the head reads it
+    torch_out = Policy.load(down_policy, runtime="torch").batch([image, image], [[0, 0, 1], [0.3, 0, 0.954]])
+    onnx_out = Policy.load(down_policy, runtime="onnxruntime").batch([image, image], [[0, 0, 1], [0.3, 0, 0.954]])
+    np.testing.assert_allclose(onnx_out, torch_out, atol=1e-4)
+
+
+def test_it_exports_with_a_down_input(down_policy: Path, tmp_path: Path) -> None:
+    import onnxruntime
+
+    report = export_onnx(down_policy, tmp_path / "p.onnx")
+    assert report.max_abs_diff <= 1e-4
+    session = onnxruntime.InferenceSession(str(tmp_path / "p.onnx"), providers=["CPUExecutionProvider"])
+    assert [i.name for i in session.get_inputs()] == ["image", "down"]
+    assert export_torchscript(down_policy, tmp_path / "p.pt").max_abs_diff <= 1e-4
+
+
+def test_the_loop_gives_it_the_flanges_down(down_policy: Path) -> None:
+    policy = Policy.load(down_policy, runtime="torch")
+    seen: list[np.ndarray] = []
+
+    def spy(image: np.ndarray, down: np.ndarray | None = None) -> np.ndarray:
+        seen.append(np.asarray(down))
+        return policy(image, down)
+
+    spy.needs_down = True  # type: ignore[attr-defined]
+    pose = Pose(0.4, 0.0, 0.3, 1.0, 0.0, 0.0, 0.0)  # the flange turned 180 degrees about x: z looks straight down
+    obs = Observation(0, np.zeros((64, 64, 3), np.uint8), pose, JointState((), (), ()))
+    command = PolicySource(spy).act(obs)
+    np.testing.assert_allclose(seen[0], [0.0, 0.0, 1.0], atol=1e-12)  # down is the camera's own +z there
+    assert command.policy is not None
+
+
+def test_replay_gives_it_the_recorded_flange_poses(down_policy: Path, session: RecordResult) -> None:
+    from dataclasses import replace
+
+    from demotape.player import PlayerError
+    from demotape.player.session import load_session, run_policy
+
+    data = load_session(session.path)
+    policy = Policy.load(down_policy, runtime="torch")
+    twists = run_policy(policy, data, np.arange(5))
+    assert twists.shape == (5, 6) and np.isfinite(twists).all()
+    assert not np.allclose(twists, run_policy(_Level(policy), data, np.arange(5)))  # the recorded tilts count
+    with pytest.raises(PlayerError, match="no flange poses"):
+        run_policy(policy, replace(data, ee_pose=None), np.arange(5))
+
+
+class _Level:
+    """The policy shown a level camera whatever the recorded pose."""
+
+    needs_down = True
+
+    def __init__(self, policy: Policy) -> None:
+        self.policy = policy
+
+    def batch(self, images: list[np.ndarray], downs: np.ndarray) -> np.ndarray:
+        return self.policy.batch(images, np.tile([0.0, 0.0, 1.0], (len(images), 1)))
