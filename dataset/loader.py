@@ -165,11 +165,16 @@ class ShardDataset:
         self.twist_mean = np.asarray(stats["mean"], dtype=np.float32)
         self.twist_std = np.asarray(stats["std"] if twist_std is None else twist_std, dtype=np.float32)
         self.twists = twists  # physical units [m/s, rad/s]
-        self.downs = (
-            down_in_flange(np.stack([table.column(c).to_numpy() for c in poses], axis=1)).astype(np.float32)
-            if down
-            else None
-        )
+        self.downs = None
+        if down:
+            quats = np.stack([table.column(c).to_numpy(zero_copy_only=False) for c in poses], axis=1).astype(float)
+            missing = int((~np.isfinite(quats).all(axis=1) | (np.abs(quats).sum(axis=1) == 0)).sum())
+            if missing:
+                raise DatasetError(
+                    f"{self.shard.path}: {missing} of {len(quats)} {split} rows have no flange pose, and "
+                    "which way is down (down_input) comes from it: record with the arm's pose, or train without it"
+                )
+            self.downs = down_in_flange(quats).astype(np.float32)
         self._targets = (twists - self.twist_mean) / self.twist_std
         self.image_size = image_size
         self.augment = augment

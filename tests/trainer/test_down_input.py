@@ -101,3 +101,11 @@ class _Level:
 
     def batch(self, images: list[np.ndarray], downs: np.ndarray) -> np.ndarray:
         return self.policy.batch(images, np.tile([0.0, 0.0, 1.0], (len(images), 1)))
+
+
+def test_a_shard_without_flange_poses_is_refused_in_one_line(toy_shard: Path) -> None:
+    from demotape.dataset import DatasetError, ShardDataset
+
+    with pytest.raises(DatasetError, match=r"rows have no flange pose, and which way is down \(down_input\)"):
+        ShardDataset(toy_shard, "train", image_size=32, down=True)
+    ShardDataset(toy_shard, "train", image_size=32)  # without it the shard trains as before
