@@ -46,6 +46,9 @@ class ModelConfig:
             pose, `demotape.robot.down_in_flange`), beside the image's features: the camera's tilt, which the
             image shows only through perspective. Training reads it from the shard's poses, deployment from
             the arm's.
+        down_linear: with `down_input`, the down vector also reaches the twist through a linear map of its own
+            (3 -> 6, zero at the start), added to the head's output: the form of the scripted teacher's tilt
+            command, which for small tilts is a fixed linear function of it.
     """
 
     arch: str = "resnet18"
@@ -57,8 +60,11 @@ class ModelConfig:
     output_stride: int = 32
     input_norm: str = "fixed"
     down_input: bool = False
+    down_linear: bool = False
 
     def __post_init__(self) -> None:
+        if self.down_linear and not self.down_input:
+            raise TrainerError("ModelConfig.down_linear is a path for the down input: it needs down_input")
         if self.arch not in STAGES:
             raise TrainerError(f"ModelConfig.arch must be one of {', '.join(STAGES)}, got {self.arch!r}")
         if self.output_stride not in (16, 32):
@@ -125,6 +131,8 @@ class TrainConfig:
             the task's scenes draw every colour alike in each channel (cup-varied: any colour of cup, table and
             clutter); on a task whose target is told apart by its colour it teaches the wrong target.
         down_input: the policy also takes which way is down in the camera's frame (`ModelConfig.down_input`).
+        down_linear: the down vector also reaches the twist through a linear map of its own
+            (`ModelConfig.down_linear`).
         target_scale: how targets are normalised: "axis" divides each twist component by its own std over
             the training split; "group" divides the three linear components by one scale (their RMS std) and
             the three angular ones by another, so a component the teacher barely uses (the sim teacher never
@@ -172,6 +180,7 @@ class TrainConfig:
     mirror: bool = False
     channel_shuffle: bool = False
     down_input: bool = False
+    down_linear: bool = False
     correction_weight: float = 1.0
     from_recipe: tuple[str, ...] = ()
 
@@ -213,6 +222,7 @@ class TrainConfig:
             output_stride=self.output_stride,
             input_norm=self.input_norm,
             down_input=self.down_input,
+            down_linear=self.down_linear,
         )
 
     def to_dict(self) -> dict[str, Any]:

@@ -17,7 +17,8 @@ from .resnet import ResNet
 
 class TwistNet(nn.Module):
     """Image (B x 3 x S x S, ImageNet-normalised RGB) -> normalised twist (B x 6); with `config.down_input`,
-    also which way is down in the camera's frame (B x 3), joined to the image's features before the head."""
+    also which way is down in the camera's frame (B x 3), joined to the image's features before the head (and,
+    with `config.down_linear`, mapped linearly onto the twist beside it)."""
 
     def __init__(self, config: ModelConfig) -> None:
         super().__init__()
@@ -37,6 +38,12 @@ class TwistNet(nn.Module):
             nn.Dropout(config.dropout),
             nn.Linear(config.hidden, 6),
         )
+        if config.down_linear:
+            # Zero at the start: the net begins as the one without it, and the path grows only as far as the
+            # labels ask (the teacher's tilt command is about linear in the down vector).
+            self.down_twist = nn.Linear(3, 6)
+            nn.init.zeros_(self.down_twist.weight)
+            nn.init.zeros_(self.down_twist.bias)
 
     def forward(self, x: torch.Tensor, down: torch.Tensor | None = None) -> torch.Tensor:
         if self.config.input_norm == "image":
@@ -46,8 +53,9 @@ class TwistNet(nn.Module):
             return self.head(features)
         if down is None:
             raise ValueError("this TwistNet takes which way is down in the camera's frame too (down_input)")
-        joined = torch.cat([self.head[0](features), down.to(features.dtype)], dim=1)
-        return self.head[1:](joined)
+        down = down.to(features.dtype)
+        twist = self.head[1:](torch.cat([self.head[0](features), down], dim=1))
+        return twist + self.down_twist(down) if self.config.down_linear else twist
 
 
 INPUT_EPS = 0.01  # added to an image's std (ImageNet-normalised units: the cup scene's 0.35-0.5, at 40% light 0.1-0.2)

@@ -34,6 +34,7 @@ class Recipe:
             colour alike).
         input_norm: "fixed" or "image" (each image standardised per channel inside the model).
         down_input: the policy also takes which way is down in the camera's frame (the arm's tilt).
+        down_linear: with down_input, the down vector also reaches the twist through a linear map of its own.
     """
 
     image_size: int
@@ -50,6 +51,7 @@ class Recipe:
     channel_shuffle: bool = False
     input_norm: str = "fixed"
     down_input: bool = False
+    down_linear: bool = False
 
     def settings(self) -> dict[str, Any]:
         """The TrainConfig fields this recipe sets, images cached (every epoch after the first skips the decode)."""

@@ -36,6 +36,7 @@ TRAIN = (
     Flag("mirror", unset=True),
     Flag("channel_shuffle", unset=True),
     Flag("down_input", unset=True),
+    Flag("down_linear", unset=True),
     Flag("augment"),
     Flag("correction_weight", metavar="W"),
     Flag("cache_images", unset=True),

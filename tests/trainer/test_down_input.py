@@ -109,3 +109,56 @@ def test_a_shard_without_flange_poses_is_refused_in_one_line(toy_shard: Path) ->
     with pytest.raises(DatasetError, match=r"rows have no flange pose, and which way is down \(down_input\)"):
         ShardDataset(toy_shard, "train", image_size=32, down=True)
     ShardDataset(toy_shard, "train", image_size=32)  # without it the shard trains as before
+
+
+def test_the_linear_path_starts_at_zero() -> None:
+    """`down_linear`: the down vector also reaches the twist through a 3 -> 6 map of its own, which adds
+    nothing at the start: the net is the one without it, weight for weight, output for output."""
+    import torch
+
+    from demotape.trainer.config import ModelConfig
+    from demotape.trainer.model import TwistNet
+
+    small = {"image_size": 32, "base_width": 8, "hidden": 16, "reduce_channels": 4, "down_input": True}
+    torch.manual_seed(0)
+    plain = TwistNet(ModelConfig(**small)).eval()
+    torch.manual_seed(0)
+    linear = TwistNet(ModelConfig(**small, down_linear=True)).eval()
+    assert set(linear.state_dict()) - set(plain.state_dict()) == {"down_twist.weight", "down_twist.bias"}
+    images, downs = torch.randn(4, 3, 32, 32), torch.randn(4, 3)
+    with torch.no_grad():
+        torch.testing.assert_close(linear(images, downs), plain(images, downs))
+        linear.down_twist.weight[3, 1] = -2.0  # wx = -2 dy: the teacher's tilt command's form
+        moved = linear(images, downs) - plain(images, downs)
+    torch.testing.assert_close(moved[:, 3], -2.0 * downs[:, 1])
+    assert moved[:, [0, 1, 2, 4, 5]].abs().max() == 0
+
+
+def test_the_linear_path_needs_the_down_input_and_exports(shard: Path, tmp_path: Path) -> None:
+    import onnxruntime
+
+    with pytest.raises(TrainerError, match=r"down_linear .* needs down_input"):
+        TrainConfig(shard, tmp_path / "x", down_linear=True)
+    config = TrainConfig(
+        shard,
+        tmp_path / "run",
+        epochs=1,
+        image_size=64,
+        batch_size=16,
+        base_width=8,
+        hidden=32,
+        reduce_channels=8,
+        max_steps=3,
+        down_input=True,
+        down_linear=True,
+        force=True,
+    )
+    train(config, say=lambda line: None)
+    policy = Policy.load(tmp_path / "run" / "model.pt", runtime="torch")
+    assert policy.meta["model"]["down_linear"] and policy.needs_down
+    weight = policy.model.net.down_twist.weight.detach().numpy()
+    assert np.abs(weight).max() > 0  # three steps moved it off zero: it trains with the rest
+    report = export_onnx(tmp_path / "run" / "model.pt", tmp_path / "p.onnx")
+    assert report.max_abs_diff <= 1e-4
+    session = onnxruntime.InferenceSession(str(tmp_path / "p.onnx"), providers=["CPUExecutionProvider"])
+    assert [i.name for i in session.get_inputs()] == ["image", "down"]
