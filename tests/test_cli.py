@@ -198,6 +198,34 @@ def test_train_preset_sets_the_recipe_and_explicit_flags_win() -> None:
     assert settings("--precision", "bf16") == {"precision": "bf16"}
 
 
+def test_train_preset_takes_the_shards_task_recipe(shard: Path, tmp_path: Path) -> None:
+    """A task's `[recipe]` travels in the shard's manifest: `train --preset` teaches it so, as `experiment`
+    does (a cup-varied shard trained with the bare fast preset would lose its input normalisation); a flag
+    given still wins, and without a preset nothing of it applies."""
+    import shutil
+
+    from demotape.cli import build_parser
+    from demotape.cli.trainer import train_settings as _train_settings
+
+    taught = tmp_path / "shard"
+    shutil.copytree(shard, taught)
+    manifest = json.loads((taught / "manifest.json").read_text())
+    manifest["task"]["spec"]["recipe"] = {"input_norm": "image", "epochs": 7, "fps": 10.0}
+    (taught / "manifest.json").write_text(json.dumps(manifest))
+    heard: list[str] = []
+
+    def settings(*flags: str) -> dict[str, object]:
+        args = build_parser().parse_args(["train", str(taught), "--out", "RUN", *flags])
+        return _train_settings(args, heard.append)
+
+    fast = settings("--preset", "fast")
+    assert (fast["input_norm"], fast["epochs"], fast["image_size"]) == ("image", 7, 96) and "fps" not in fast
+    assert {"input_norm", "epochs"} <= set(fast["from_recipe"])  # type: ignore[arg-type]
+    assert heard == ["task cup's [recipe] over the fast preset: input_norm=image, epochs=7"]
+    assert settings("--preset", "fast", "--input-norm", "fixed")["input_norm"] == "fixed"
+    assert settings() == {}
+
+
 def test_teleop_and_devices_as_a_user_meets_them(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     pytest.importorskip("sdl2", reason="needs pysdl2 and pysdl2-dll")
     from demotape.robot.gamepad import VirtualGamepad

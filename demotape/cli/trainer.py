@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from demotape.trainer.config import BEST, INPUT_NORMS, PRECISIONS, STAGES, TARGET_SCALES, TrainConfig
-from demotape.trainer.recipes import RECIPES
+from demotape.trainer.recipes import RECIPE_FIELDS, RECIPES
 
 from ._fields import Flag, add_flags, values
 
@@ -61,7 +61,8 @@ def register(sub: Any) -> None:
         choices=tuple(RECIPES),
         help="start from a recipe's settings (demotape.trainer.recipes; fast: 96 px, half-width ResNet-18 with "
         "layer4 dilated, bf16, quarter turns, group scales, 20 epochs; paper: 224 px ResNet-18, 30 epochs), images "
-        "cached; any flag given explicitly wins (default: none, TrainConfig's defaults)",
+        "cached; the shard's task [recipe] applies over it (docs/tasks.md) and any flag given explicitly wins "
+        "(default: none, TrainConfig's defaults)",
     )
     add_flags(p, TrainConfig, TRAIN)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -82,23 +83,45 @@ def register(sub: Any) -> None:
     p.set_defaults(func=_export)
 
 
-def train_settings(args: argparse.Namespace) -> dict[str, Any]:
-    """The recipe's TrainConfig fields: a flag given wins, then the --preset's value (and what neither sets is
-    TrainConfig's default); with a preset, `from_recipe` names the fields it chose (the trainer may adapt those
-    to the shard's task, never a flag given)."""
+def train_settings(args: argparse.Namespace, say: Any = None) -> dict[str, Any]:
+    """The recipe's TrainConfig fields: a flag given wins, then the shard's task `[recipe]` (docs/tasks.md: how
+    the task is taught, as `experiment` applies it), then the --preset's value (and what none sets is
+    TrainConfig's default); with a preset, `from_recipe` names the fields it and the task chose (the trainer
+    may adapt those to the shard's task, never a flag given). `say` hears which task fields were taken."""
     preset = RECIPES[args.preset].settings() if args.preset else {}
+    if preset:
+        task, recipe = _shard_recipe(args.shard)
+        if recipe and say is not None:
+            shown = ", ".join(f"{k}={str(v).lower() if isinstance(v, bool) else v}" for k, v in recipe.items())
+            say(f"task {task}'s [recipe] over the {args.preset} preset: {shown}")
+        preset = {**preset, **recipe}
     given = {f.field: getattr(args, f.field) for f in TRAIN if f.unset and getattr(args, f.field) is not None}
     chosen = {"from_recipe": tuple(k for k in preset if k not in given)} if preset else {}
     return {**preset, **given, **chosen}
+
+
+def _shard_recipe(shard: Path) -> tuple[str, dict[str, Any]]:
+    """The shard's task's name and the trainer fields of its `[recipe]` (the study's own, `fps` and the like,
+    do not train); none where the shard cannot be read: `train` then says why."""
+    from demotape.dataset import DatasetError, Shard
+
+    try:
+        task = Shard(shard).task()
+    except DatasetError:
+        return "", {}
+    return task.name, {k: v for k, v in (task.recipe or {}).items() if k in RECIPE_FIELDS}
 
 
 def _train(args: argparse.Namespace) -> int:
     from demotape._console import stage_progress
     from demotape.trainer import train
 
-    config = TrainConfig(**{**values(args, TrainConfig, skip_unset=True), **train_settings(args)})
+    def say(line: str) -> None:
+        print(line, file=sys.stderr)
+
+    config = TrainConfig(**{**values(args, TrainConfig, skip_unset=True), **train_settings(args, say)})
     with stage_progress(enabled=not args.quiet) as update:
-        result = train(config, progress=update, say=lambda line: print(line, file=sys.stderr))
+        result = train(config, progress=update, say=say)
     if result.metrics:
         last = result.metrics[-1]
         print(
