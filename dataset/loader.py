@@ -267,6 +267,21 @@ class ShardDataset:
         physical = rotate_twist(mirror_twist(self.twists[indices], flips), quarter_turns)
         return ((physical - self.twist_mean) / self.twist_std).astype(np.float32)
 
+    def down_pairs(self) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float32]]:
+        """Every (down vector, normalised twist) pair the split shows, each row under each view it may be
+        drawn in (its four quarter turns with `rotate90`, its flip with `mirror`): N x 3 and N x 6, for a fit
+        of the twist on which way is down (`TrainConfig.down_linear`). Needs `down`."""
+        if self.downs is None:
+            raise DatasetError("down_pairs needs the rows' down vectors: make the ShardDataset with down=True")
+        rows = np.arange(len(self._targets), dtype=np.int64)
+        downs, targets = [], []
+        for turn in range(4) if self.rotate90 else (0,):
+            for flip in (False, True) if self.mirror else (False,):
+                turns, flips = np.full(len(rows), turn, dtype=np.int64), np.full(len(rows), flip)
+                downs.append(turn_vectors(mirror_vectors(self.downs, flips), turns))
+                targets.append(self.targets(rows, turns, flips))
+        return np.concatenate(downs), np.concatenate(targets)
+
     def __getitem__(self, index: int) -> tuple[Any, Any]:
         """(3xHxW uint8 RGB image, normalised twist); `make_loader` batches and normalises the images."""
         images, targets = self.__getitems__([index])

@@ -47,8 +47,10 @@ class ModelConfig:
             image shows only through perspective. Training reads it from the shard's poses, deployment from
             the arm's.
         down_linear: with `down_input`, the down vector also reaches the twist through a linear map of its own
-            (3 -> 6, zero at the start), added to the head's output: the form of the scripted teacher's tilt
-            command, which for small tilts is a fixed linear function of it.
+            (3 -> 6), added to the head's output: the form of the scripted teacher's tilt command, which for
+            small tilts is a fixed linear function of it. Zero in a new TwistNet; training starts it at the
+            least-squares fit of the twist on the down vector over the training split (`train`), and the
+            image then learns what that fit leaves.
     """
 
     arch: str = "resnet18"

@@ -39,8 +39,8 @@ class TwistNet(nn.Module):
             nn.Linear(config.hidden, 6),
         )
         if config.down_linear:
-            # Zero at the start: the net begins as the one without it, and the path grows only as far as the
-            # labels ask (the teacher's tilt command is about linear in the down vector).
+            # Zero here, so the net is the one without it; `train` starts it at the least-squares fit of the
+            # twist on the down vector (the teacher's tilt command is about linear in it).
             self.down_twist = nn.Linear(3, 6)
             nn.init.zeros_(self.down_twist.weight)
             nn.init.zeros_(self.down_twist.bias)

@@ -11,6 +11,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any, NamedTuple
 
+import numpy as np
 import torch
 from torch import nn
 
@@ -115,6 +116,22 @@ def _build_model(config: TrainConfig, say: Callable[[str], None]) -> TwistNet:
         raise TrainerError(f"{config.pretrained}: {err}") from None
     say(f"loaded {len(loaded)} trunk tensors from {config.pretrained}; new layers start random")
     return model
+
+
+def _fit_down_twist(model: TwistNet, train_ds: ShardDataset, say: Callable[[str], None]) -> None:
+    """Starts the down input's linear path (`ModelConfig.down_linear`) at the least-squares fit of the
+    normalised twist on the down vector over the training split's views. The teacher's tilt command is about
+    that map with a gain of 20 normalised units per unit of down; AdamW moves a weight about `lr` a step,
+    1.6 over a 20-epoch study, so grown from zero the path stays a few percent of it (measured: 0.35)."""
+    downs, targets = train_ds.down_pairs()
+    design = np.concatenate([downs, np.ones((len(downs), 1))], axis=1)
+    fit, *_ = np.linalg.lstsq(design, targets.astype(np.float64), rcond=None)
+    explained = 1.0 - ((design @ fit - targets) ** 2).sum(axis=0) / ((targets - targets.mean(axis=0)) ** 2).sum(axis=0)
+    with torch.no_grad():
+        model.down_twist.weight.copy_(torch.from_numpy(fit[:3].T.astype(np.float32)))
+        model.down_twist.bias.copy_(torch.from_numpy(fit[3].astype(np.float32)))
+    shown = ", ".join(f"{axis} {r2:.2f}" for axis, r2 in zip(TWIST_AXES, explained, strict=True))
+    say(f"down_linear starts at the twist's least-squares fit on which way is down: R^2 {shown}")
 
 
 def target_scale(std: list[float], how: str) -> list[float]:
@@ -297,6 +314,8 @@ def train(
     )
     val_loader = make_loader(val_ds, 64, shuffle=False, workers=config.workers, device=device, backend="thread")
     model: nn.Module = _build_model(config, say if dist.rank == 0 else lambda line: None).to(device)
+    if config.down_linear and config.init_from is None and not config.resume:
+        _fit_down_twist(model, train_ds, say if dist.rank == 0 else lambda line: None)
     if config.precision == "bf16":
         # oneDNN's bf16 kernels (AMX on this class of CPU) run fastest on NHWC weights and activations.
         model = model.to(memory_format=torch.channels_last)  # type: ignore[call-overload]

@@ -12,25 +12,13 @@ from demotape.recorder import RecordResult
 from demotape.robot import JointState, Observation, PolicySource, Pose
 from demotape.trainer import Policy, TrainConfig, TrainerError, train
 from demotape.trainer.export import export_onnx, export_torchscript
+from tests.trainer._tiny import tiny_config
 
 
 @pytest.fixture(scope="module")
 def down_policy(shard: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
     run = tmp_path_factory.mktemp("down-run")
-    config = TrainConfig(
-        shard,
-        run,
-        epochs=1,
-        image_size=64,
-        batch_size=16,
-        base_width=8,
-        hidden=32,
-        reduce_channels=8,
-        max_steps=3,
-        rotate90=True,
-        down_input=True,
-        force=True,
-    )
+    config = tiny_config(shard, run, epochs=1, max_steps=3, rotate90=True, down_input=True, force=True)
     train(config, say=lambda line: None)
     return run / "model.pt"
 
@@ -134,25 +122,39 @@ def test_the_linear_path_starts_at_zero() -> None:
     assert moved[:, [0, 1, 2, 4, 5]].abs().max() == 0
 
 
+def test_training_starts_the_linear_path_at_the_least_squares_fit(shard: Path) -> None:
+    """On the recorded teacher's demos the tilt command is about linear in which way is down: the fit over
+    every view the training split shows (quarter turns and flips) explains most of wx and wy, with the signs
+    of the teacher's controller (wx = -g dy, wy = g dx), and is as symmetric as the views are."""
+    import torch
+
+    from demotape.dataset import Shard, ShardDataset
+    from demotape.trainer.model import TwistNet
+    from demotape.trainer.train import _fit_down_twist, target_scale
+
+    config = tiny_config(shard, Path("unused"), down_input=True, down_linear=True)
+    scale = target_scale(Shard(shard).manifest["twist"]["std"], "group")  # wx and wy on one scale, as turns need
+    ds = ShardDataset(shard, "train", 32, twist_std=scale, rotate90=True, mirror=True, down=True)
+    assert len(ds.down_pairs()[0]) == 8 * len(ds)
+    net = TwistNet(config.model_config())
+    heard: list[str] = []
+    _fit_down_twist(net, ds, heard.append)
+    r2 = {part.split()[0]: float(part.split()[1]) for part in heard[0].split("R^2 ")[1].split(", ")}
+    assert r2["wx"] > 0.3 and r2["wy"] > 0.3, heard
+    w = net.down_twist.weight.detach()
+    assert w[3, 1] < -1 and w[4, 0] > 1  # the teacher's tilt command's signs
+    torch.testing.assert_close(w[3, 1], -w[4, 0])  # the quarter turns make the fit turn with the image
+    assert abs(w[3, 0]) < 1e-4 and abs(w[4, 1]) < 1e-4
+    with pytest.raises(Exception, match="down=True"):
+        ShardDataset(shard, "train", 32).down_pairs()
+
+
 def test_the_linear_path_needs_the_down_input_and_exports(shard: Path, tmp_path: Path) -> None:
     import onnxruntime
 
     with pytest.raises(TrainerError, match=r"down_linear .* needs down_input"):
         TrainConfig(shard, tmp_path / "x", down_linear=True)
-    config = TrainConfig(
-        shard,
-        tmp_path / "run",
-        epochs=1,
-        image_size=64,
-        batch_size=16,
-        base_width=8,
-        hidden=32,
-        reduce_channels=8,
-        max_steps=3,
-        down_input=True,
-        down_linear=True,
-        force=True,
-    )
+    config = tiny_config(shard, tmp_path / "run", epochs=1, max_steps=3, down_input=True, down_linear=True, force=True)
     train(config, say=lambda line: None)
     policy = Policy.load(tmp_path / "run" / "model.pt", runtime="torch")
     assert policy.meta["model"]["down_linear"] and policy.needs_down

@@ -13,25 +13,10 @@ import numpy as np
 import pytest
 import torch
 
-from demotape.trainer import Policy, TrainConfig, TrainerError, train
+from demotape.trainer import Policy, TrainerError, train
+from tests.trainer._tiny import tiny_config as _config
 
 TIMING = {"epoch_seconds", "data_wait_fraction"}
-
-
-def _config(shard: Path, out: Path, **kwargs: object) -> TrainConfig:
-    base: dict[str, object] = dict(
-        shard=shard,
-        out_dir=out,
-        epochs=2,
-        batch_size=16,
-        image_size=64,
-        base_width=8,
-        hidden=32,
-        reduce_channels=8,
-        lr=3e-3,
-    )
-    base.update(kwargs)
-    return TrainConfig(**base)  # type: ignore[arg-type]
 
 
 def _metrics(path: Path) -> list[dict[str, str]]:
