@@ -313,9 +313,10 @@ def train(
         world_size=dist.world,
     )
     val_loader = make_loader(val_ds, 64, shuffle=False, workers=config.workers, device=device, backend="thread")
-    model: nn.Module = _build_model(config, say if dist.rank == 0 else lambda line: None).to(device)
+    net = _build_model(config, say if dist.rank == 0 else lambda line: None)
     if config.down_linear and config.init_from is None and not config.resume:
-        _fit_down_twist(model, train_ds, say if dist.rank == 0 else lambda line: None)
+        _fit_down_twist(net, train_ds, say if dist.rank == 0 else lambda line: None)
+    model: nn.Module = net.to(device)
     if config.precision == "bf16":
         # oneDNN's bf16 kernels (AMX on this class of CPU) run fastest on NHWC weights and activations.
         model = model.to(memory_format=torch.channels_last)  # type: ignore[call-overload]
