@@ -228,21 +228,33 @@ def recipe_errors(task: Task) -> list[str]:
     field takes."""
     fields_ = PRESETS["fast"].to_dict()
     lines = []
+    typed: dict[str, Any] = {}
     for key, value in (task.recipe or {}).items():
-        where = f"{task.source}: recipe.{key} = {value!r}"
         if key not in fields_:
             lines.append(f"{task.source}: unknown key recipe.{key}; valid keys: {', '.join(sorted(fields_))}")
             continue
         kind = type(fields_[key])
-        ok = type(value) is kind or (kind is float and type(value) is int)
-        if not ok:
-            lines.append(f"{where}: must be {_KIND_RULES[kind]}")
-            continue
-        try:
-            PRESETS["fast"].with_changes({key: kind(value)}).train_config(Path("."), Path("."))
-        except (LabError, TrainerError) as err:
-            lines.append(f"{where}: {err}")
+        if type(value) is kind or (kind is float and type(value) is int):
+            typed[key] = kind(value)
+        else:
+            lines.append(f"{task.source}: recipe.{key} = {value!r}: must be {_KIND_RULES[kind]}")
+    together = _recipe_error(typed)
+    for key, value in typed.items():
+        alone = _recipe_error({key: value})
+        if alone and together:  # a value that needs another key (down_linear, down_input) is good beside it
+            lines.append(f"{task.source}: recipe.{key} = {value!r}: {alone}")
+    if together and not any(_recipe_error({k: v}) for k, v in typed.items()):
+        lines.append(f"{task.source}: recipe: {together}")
     return lines
+
+
+def _recipe_error(changes: dict[str, Any]) -> str | None:
+    """Why the fast preset with `changes` trains nothing, or None."""
+    try:
+        PRESETS["fast"].with_changes(changes).train_config(Path("."), Path("."))
+    except (LabError, TrainerError) as err:
+        return str(err)
+    return None
 
 
 def task_recipe(task: Task | str) -> dict[str, Any]:

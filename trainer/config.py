@@ -66,7 +66,7 @@ class ModelConfig:
 
     def __post_init__(self) -> None:
         if self.down_linear and not self.down_input:
-            raise TrainerError("ModelConfig.down_linear is a path for the down input: it needs down_input")
+            raise TrainerError("down_linear is a path for the down input: it needs down_input (--down-input)")
         if self.arch not in STAGES:
             raise TrainerError(f"ModelConfig.arch must be one of {', '.join(STAGES)}, got {self.arch!r}")
         if self.output_stride not in (16, 32):

@@ -152,7 +152,7 @@ def test_training_starts_the_linear_path_at_the_least_squares_fit(shard: Path) -
 def test_the_linear_path_needs_the_down_input_and_exports(shard: Path, tmp_path: Path) -> None:
     import onnxruntime
 
-    with pytest.raises(TrainerError, match=r"down_linear .* needs down_input"):
+    with pytest.raises(TrainerError, match=r"down_linear is a path for the down input: it needs down_input"):
         TrainConfig(shard, tmp_path / "x", down_linear=True)
     config = tiny_config(shard, tmp_path / "run", epochs=1, max_steps=3, down_input=True, down_linear=True, force=True)
     train(config, say=lambda line: None)
