@@ -47,8 +47,9 @@ class ModelConfig:
             image shows only through perspective. Training reads it from the shard's poses, deployment from
             the arm's.
         down_linear: with `down_input`, the down vector also reaches the twist through a linear map of its own
-            (3 -> 6), added to the head's output: the form of the scripted teacher's tilt command, which for
-            small tilts is a fixed linear function of it. Zero in a new TwistNet; training starts it at the
+            (3 -> 6), added to the head's output: the form of the scripted teacher's tilt command where the goal
+            looks along gravity (the cup's: for small tilts a fixed linear function of it; on a level view such
+            as the shelf's the fit explains nothing). Zero in a new TwistNet; training starts it at the
             least-squares fit of the twist on the down vector over the training split (`train`), and the
             image then learns what that fit leaves.
     """

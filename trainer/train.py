@@ -120,13 +120,16 @@ def _build_model(config: TrainConfig, say: Callable[[str], None]) -> TwistNet:
 
 def _fit_down_twist(model: TwistNet, train_ds: ShardDataset, say: Callable[[str], None]) -> None:
     """Starts the down input's linear path (`ModelConfig.down_linear`) at the least-squares fit of the
-    normalised twist on the down vector over the training split's views. The teacher's tilt command is about
-    that map with a gain of 20 normalised units per unit of down; AdamW moves a weight about `lr` a step,
-    1.6 over a 20-epoch study, so grown from zero the path stays a few percent of it (measured: 0.35)."""
+    normalised twist on the down vector over the training split's views, and says how much of each component
+    the fit explains (R^2; 0 where a component never varies). Grown from zero the path cannot reach such a fit:
+    its gain on cup-varied is 6.5 normalised units per unit of down, and AdamW moves a weight about `lr` a
+    step, 1.6 over a 20-epoch study (measured from zero: 0.35)."""
     downs, targets = train_ds.down_pairs()
     design = np.concatenate([downs, np.ones((len(downs), 1))], axis=1)
     fit, *_ = np.linalg.lstsq(design, targets.astype(np.float64), rcond=None)
-    explained = 1.0 - ((design @ fit - targets) ** 2).sum(axis=0) / ((targets - targets.mean(axis=0)) ** 2).sum(axis=0)
+    residual = ((design @ fit - targets) ** 2).sum(axis=0)
+    spread = ((targets - targets.mean(axis=0)) ** 2).sum(axis=0)
+    explained = np.divide(spread - residual, spread, out=np.zeros(6), where=spread > 0)
     with torch.no_grad():
         model.down_twist.weight.copy_(torch.from_numpy(fit[:3].T.astype(np.float32)))
         model.down_twist.bias.copy_(torch.from_numpy(fit[3].astype(np.float32)))

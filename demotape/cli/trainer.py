@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -83,7 +84,7 @@ def register(sub: Any) -> None:
     p.set_defaults(func=_export)
 
 
-def train_settings(args: argparse.Namespace, say: Any = None) -> dict[str, Any]:
+def train_settings(args: argparse.Namespace, say: Callable[[str], None] | None = None) -> dict[str, Any]:
     """The recipe's TrainConfig fields: a flag given wins, then the shard's task `[recipe]` (docs/tasks.md: how
     the task is taught, as `experiment` applies it), then the --preset's value (and what none sets is
     TrainConfig's default); with a preset, `from_recipe` names the fields it and the task chose (the trainer
