@@ -278,7 +278,7 @@ class ShardDataset:
         for turn in range(4) if self.rotate90 else (0,):
             for flip in (False, True) if self.mirror else (False,):
                 turns, flips = np.full(len(rows), turn, dtype=np.int64), np.full(len(rows), flip)
-                downs.append(turn_vectors(mirror_vectors(self.downs, flips), turns))
+                downs.append(self._turned_downs(rows, turns, flips))
                 targets.append(self.targets(rows, turns, flips))
         return np.concatenate(downs), np.concatenate(targets)
 
@@ -310,8 +310,15 @@ class ShardDataset:
         (turned and mirrored as their images are)."""
         if self.downs is None:
             return images
-        downs = turn_vectors(mirror_vectors(self.downs[indices], views.flips), views.turns).astype(np.float32)
+        downs = self._turned_downs(indices, views.turns, views.flips).astype(np.float32)
         return images, _torch().from_numpy(downs)
+
+    def _turned_downs(
+        self, indices: npt.NDArray[np.int64], quarter_turns: npt.NDArray[np.int64], flips: npt.NDArray[np.bool_]
+    ) -> npt.NDArray[np.float64]:
+        """The down vectors of rows `indices`, mirrored and turned as `targets` does their twists."""
+        assert self.downs is not None
+        return turn_vectors(mirror_vectors(self.downs[indices], flips), quarter_turns)
 
 
 def _batched(batch: Any) -> Any:

@@ -239,12 +239,11 @@ def recipe_errors(task: Task) -> list[str]:
         else:
             lines.append(f"{task.source}: recipe.{key} = {value!r}: must be {_KIND_RULES[kind]}")
     together = _recipe_error(typed)
-    for key, value in typed.items():
-        alone = _recipe_error({key: value})
-        if alone and together:  # a value that needs another key (down_linear, down_input) is good beside it
-            lines.append(f"{task.source}: recipe.{key} = {value!r}: {alone}")
-    if together and not any(_recipe_error({k: v}) for k, v in typed.items()):
-        lines.append(f"{task.source}: recipe: {together}")
+    if together:  # a value that needs another key (down_linear, down_input) is good beside it
+        alone = {key: _recipe_error({key: value}) for key, value in typed.items()}
+        lines += [f"{task.source}: recipe.{k} = {typed[k]!r}: {err}" for k, err in alone.items() if err]
+        if not any(alone.values()):
+            lines.append(f"{task.source}: recipe: {together}")
     return lines
 
 
