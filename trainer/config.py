@@ -52,6 +52,10 @@ class ModelConfig:
             as the shelf's the fit explains nothing). Zero in a new TwistNet; training starts it at the
             least-squares fit of the twist on the down vector over the training split (`train`), and the
             image then learns what that fit leaves.
+        down_quadratic: with `down_linear`, that map also takes the down vector's six products (3 + 6 -> 6,
+            `model.down_terms`), fitted the same way: a level view's tilt correction is a product (the down
+            vector's part along the view times its direction across it: on the shelf the linear fit explains
+            nothing of wx, wy and this one 24%), and the cup's command bends at larger tilts (61% -> 74%).
     """
 
     arch: str = "resnet18"
@@ -64,10 +68,15 @@ class ModelConfig:
     input_norm: str = "fixed"
     down_input: bool = False
     down_linear: bool = False
+    down_quadratic: bool = False
 
     def __post_init__(self) -> None:
         if self.down_linear and not self.down_input:
             raise TrainerError("down_linear is a path for the down input: it needs down_input (--down-input)")
+        if self.down_quadratic and not self.down_linear:
+            raise TrainerError(
+                "down_quadratic adds terms to the down input's linear path: it needs down_linear (--down-linear)"
+            )
         if self.arch not in STAGES:
             raise TrainerError(f"ModelConfig.arch must be one of {', '.join(STAGES)}, got {self.arch!r}")
         if self.output_stride not in (16, 32):
@@ -136,6 +145,7 @@ class TrainConfig:
         down_input: the policy also takes which way is down in the camera's frame (`ModelConfig.down_input`).
         down_linear: the down vector also reaches the twist through a linear map of its own
             (`ModelConfig.down_linear`).
+        down_quadratic: that map also takes the down vector's six products (`ModelConfig.down_quadratic`).
         target_scale: how targets are normalised: "axis" divides each twist component by its own std over
             the training split; "group" divides the three linear components by one scale (their RMS std) and
             the three angular ones by another, so a component the teacher barely uses (the sim teacher never
@@ -184,6 +194,7 @@ class TrainConfig:
     channel_shuffle: bool = False
     down_input: bool = False
     down_linear: bool = False
+    down_quadratic: bool = False
     correction_weight: float = 1.0
     from_recipe: tuple[str, ...] = ()
 
@@ -226,6 +237,7 @@ class TrainConfig:
             input_norm=self.input_norm,
             down_input=self.down_input,
             down_linear=self.down_linear,
+            down_quadratic=self.down_quadratic,
         )
 
     def to_dict(self) -> dict[str, Any]:

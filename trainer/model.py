@@ -18,7 +18,8 @@ from .resnet import ResNet
 class TwistNet(nn.Module):
     """Image (B x 3 x S x S, ImageNet-normalised RGB) -> normalised twist (B x 6); with `config.down_input`,
     also which way is down in the camera's frame (B x 3), joined to the image's features before the head (and,
-    with `config.down_linear`, mapped linearly onto the twist beside it)."""
+    with `config.down_linear`, mapped linearly onto the twist beside it, by itself or with its products,
+    `down_terms`)."""
 
     def __init__(self, config: ModelConfig) -> None:
         super().__init__()
@@ -41,7 +42,7 @@ class TwistNet(nn.Module):
         if config.down_linear:
             # Zero here, so the net is the one without it; `train` starts it at the least-squares fit of the
             # twist on the down vector (the teacher's tilt command is about linear in it).
-            self.down_twist = nn.Linear(3, 6)
+            self.down_twist = nn.Linear(9 if config.down_quadratic else 3, 6)
             nn.init.zeros_(self.down_twist.weight)
             nn.init.zeros_(self.down_twist.bias)
 
@@ -55,7 +56,18 @@ class TwistNet(nn.Module):
             raise ValueError("this TwistNet takes which way is down in the camera's frame too (down_input)")
         down = down.to(features.dtype)
         twist = self.head[1:](torch.cat([self.head[0](features), down], dim=1))
-        return twist + self.down_twist(down) if self.config.down_linear else twist
+        if not self.config.down_linear:
+            return twist
+        return twist + self.down_twist(down_terms(down) if self.config.down_quadratic else down)
+
+
+def down_terms(down: torch.Tensor) -> torch.Tensor:
+    """B x 3 down vectors -> B x 9: the vector and its six products (x², y², z², xy, xz, yz), the inputs of the
+    down path with `ModelConfig.down_quadratic`. A level goal's tilt correction is such a product (the part of
+    down along the view times its direction across it), and for the cup's tilts of up to 30 degrees the
+    teacher's command bends away from linear."""
+    x, y, z = down.unbind(dim=1)
+    return torch.stack([x, y, z, x * x, y * y, z * z, x * y, x * z, y * z], dim=1)
 
 
 INPUT_EPS = 0.01  # added to an image's std (ImageNet-normalised units: the cup scene's 0.35-0.5, at 40% light 0.1-0.2)

@@ -35,6 +35,7 @@ class Recipe:
         input_norm: "fixed" or "image" (each image standardised per channel inside the model).
         down_input: the policy also takes which way is down in the camera's frame (the arm's tilt).
         down_linear: with down_input, the down vector also reaches the twist through a linear map of its own.
+        down_quadratic: with down_linear, that map also takes the down vector's six products.
     """
 
     image_size: int
@@ -52,6 +53,7 @@ class Recipe:
     input_norm: str = "fixed"
     down_input: bool = False
     down_linear: bool = False
+    down_quadratic: bool = False
 
     def settings(self) -> dict[str, Any]:
         """The TrainConfig fields this recipe sets, images cached (every epoch after the first skips the decode)."""

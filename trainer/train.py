@@ -23,7 +23,7 @@ from . import checkpoint
 from ._adapt import adapt_to_task
 from .config import BEST, CURVE, LAST, METRICS, ModelConfig, TrainConfig
 from .errors import TrainerError
-from .model import TwistNet
+from .model import TwistNet, down_terms
 from .resnet import load_torchvision_weights
 
 
@@ -120,21 +120,27 @@ def _build_model(config: TrainConfig, say: Callable[[str], None]) -> TwistNet:
 
 def _fit_down_twist(model: TwistNet, train_ds: ShardDataset, say: Callable[[str], None]) -> None:
     """Starts the down input's linear path (`ModelConfig.down_linear`) at the least-squares fit of the
-    normalised twist on the down vector over the training split's views, and says how much of each component
-    the fit explains (R^2; 0 where a component never varies). Grown from zero the path cannot reach such a fit:
-    its gain on cup-varied is 6.5 normalised units per unit of down, and AdamW moves a weight about `lr` a
-    step, 1.6 over a 20-epoch study (measured from zero: 0.35)."""
+    normalised twist on the down vector (with `down_quadratic`, its `down_terms`) over the training split's
+    views, and says how much of each component the fit explains (R^2; 0 where a component never varies).
+    Grown from zero the path cannot reach such a fit: its gain on cup-varied is 6.5 normalised units per unit
+    of down, and AdamW moves a weight about `lr` a step, 1.6 over a 20-epoch study (measured from zero: 0.35)."""
     downs, targets = train_ds.down_pairs()
+    if model.config.down_quadratic:
+        downs = down_terms(torch.from_numpy(downs)).numpy()
     design = np.concatenate([downs, np.ones((len(downs), 1))], axis=1)
-    fit, *_ = np.linalg.lstsq(design, targets.astype(np.float64), rcond=None)
+    # Singular values under 1e-3 of the largest count as none: for unit vectors x^2 + y^2 + z^2 = 1, and near
+    # straight down z is nearly 1 - (x^2 + y^2) / 2, so the products' fit is otherwise all cancelling gains of
+    # 1e5 (the cup's); the linear fit's least is 2% of its largest, so it stays the plain least squares.
+    fit, *_ = np.linalg.lstsq(design, targets.astype(np.float64), rcond=1e-3)
     residual = ((design @ fit - targets) ** 2).sum(axis=0)
     spread = ((targets - targets.mean(axis=0)) ** 2).sum(axis=0)
     explained = np.divide(spread - residual, spread, out=np.zeros(6), where=spread > 0)
     with torch.no_grad():
-        model.down_twist.weight.copy_(torch.from_numpy(fit[:3].T.astype(np.float32)))
-        model.down_twist.bias.copy_(torch.from_numpy(fit[3].astype(np.float32)))
+        model.down_twist.weight.copy_(torch.from_numpy(fit[:-1].T.astype(np.float32)))
+        model.down_twist.bias.copy_(torch.from_numpy(fit[-1].astype(np.float32)))
     shown = ", ".join(f"{axis} {r2:.2f}" for axis, r2 in zip(TWIST_AXES, explained, strict=True))
-    say(f"down_linear starts at the twist's least-squares fit on which way is down: R^2 {shown}")
+    terms = "which way is down and its products" if model.config.down_quadratic else "which way is down"
+    say(f"down_linear starts at the twist's least-squares fit on {terms}: R^2 {shown}")
 
 
 def target_scale(std: list[float], how: str) -> list[float]:

@@ -38,6 +38,7 @@ TRAIN = (
     Flag("channel_shuffle", unset=True),
     Flag("down_input", unset=True),
     Flag("down_linear", unset=True),
+    Flag("down_quadratic", unset=True),
     Flag("augment"),
     Flag("correction_weight", metavar="W"),
     Flag("cache_images", unset=True),

@@ -78,12 +78,15 @@ BAD = [
     ('checkpoint = "first"', "recipe.checkpoint = 'first': Preset.checkpoint must be 'last' or 'best'"),
     ("epochs = [12]", "recipe.epochs = [12]: must be one value (true/false, a number or a string)"),
     ("down_linear = true", "recipe.down_linear = True: down_linear is a path for the down input: it needs down_input"),
+    ("down_quadratic = true\ndown_input = true", "recipe.down_quadratic = True: down_quadratic adds terms to the down"),
 ]
 
 
 def test_a_value_that_needs_another_key_is_good_beside_it(tmp_path: Path) -> None:
     path = _spec(tmp_path, "down_linear = true\ndown_input = true")
     assert task_recipe(load_task(path)) == {"down_linear": True, "down_input": True}
+    path = _spec(tmp_path, "down_quadratic = true\ndown_linear = true\ndown_input = true")
+    assert task_recipe(load_task(path)) == {"down_quadratic": True, "down_linear": True, "down_input": True}
 
 
 @pytest.mark.parametrize(("line", "said"), BAD, ids=[b[0] for b in BAD])

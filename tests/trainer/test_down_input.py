@@ -3,6 +3,7 @@ flange poses, refuses to run without the down vector, exports with it, and the l
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -65,7 +66,6 @@ def test_the_loop_gives_it_the_flanges_down(down_policy: Path) -> None:
 
 
 def test_replay_gives_it_the_recorded_flange_poses(down_policy: Path, session: RecordResult) -> None:
-    from dataclasses import replace
 
     from demotape.player import PlayerError
     from demotape.player.session import load_session, run_policy
@@ -122,6 +122,31 @@ def test_the_linear_path_starts_at_zero() -> None:
     assert moved[:, [0, 1, 2, 4, 5]].abs().max() == 0
 
 
+def test_the_quadratic_terms_start_at_zero_and_need_the_linear_path() -> None:
+    """`down_quadratic`: the path also takes the down vector's six products, and adds nothing at the start."""
+    import torch
+
+    from demotape.trainer.config import ModelConfig
+    from demotape.trainer.model import TwistNet, down_terms
+
+    small = {"image_size": 32, "base_width": 8, "hidden": 16, "reduce_channels": 4, "down_input": True}
+    with pytest.raises(TrainerError, match=r"^down_quadratic adds terms to the down input's linear path: it needs "):
+        ModelConfig(**small, down_quadratic=True)
+    torch.manual_seed(0)
+    plain = TwistNet(ModelConfig(**small)).eval()
+    torch.manual_seed(0)
+    quadratic = TwistNet(ModelConfig(**small, down_linear=True, down_quadratic=True)).eval()
+    assert quadratic.down_twist.weight.shape == (6, 9)
+    images, downs = torch.randn(4, 3, 32, 32), torch.randn(4, 3)
+    x, y, z = downs.T
+    torch.testing.assert_close(down_terms(downs), torch.stack([x, y, z, x * x, y * y, z * z, x * y, x * z, y * z], 1))
+    with torch.no_grad():
+        torch.testing.assert_close(quadratic(images, downs), plain(images, downs))
+        quadratic.down_twist.weight[4, 7] = 3.0  # wy = 3 x z: a level view's pitch correction's form
+        moved = quadratic(images, downs) - plain(images, downs)
+    torch.testing.assert_close(moved[:, 4], 3.0 * x * z)
+
+
 def test_training_starts_the_linear_path_at_the_least_squares_fit(shard: Path) -> None:
     """On the recorded teacher's demos the tilt command is about linear in which way is down: the fit over
     every view the training split shows (quarter turns and flips) explains most of wx and wy, with the signs
@@ -147,18 +172,27 @@ def test_training_starts_the_linear_path_at_the_least_squares_fit(shard: Path) -
     assert abs(w[3, 0]) < 1e-4 and abs(w[4, 1]) < 1e-4
     with pytest.raises(Exception, match="down=True"):
         ShardDataset(shard, "train", 32).down_pairs()
+    quadratic = TwistNet(replace(config, down_quadratic=True).model_config())
+    _fit_down_twist(quadratic, ds, heard.append)
+    assert "which way is down and its products" in heard[1]
+    r2_quadratic = {part.split()[0]: float(part.split()[1]) for part in heard[1].split("R^2 ")[1].split(", ")}
+    assert all(r2_quadratic[axis] >= r2[axis] - 0.005 for axis in r2), heard  # the linear terms are among its terms
 
 
-def test_the_linear_path_needs_the_down_input_and_exports(shard: Path, tmp_path: Path) -> None:
+@pytest.mark.parametrize("quadratic", [False, True], ids=["linear", "quadratic"])
+def test_the_linear_path_needs_the_down_input_and_exports(quadratic: bool, shard: Path, tmp_path: Path) -> None:
     import onnxruntime
 
     with pytest.raises(TrainerError, match=r"down_linear is a path for the down input: it needs down_input"):
         TrainConfig(shard, tmp_path / "x", down_linear=True)
-    config = tiny_config(shard, tmp_path / "run", epochs=1, max_steps=3, down_input=True, down_linear=True, force=True)
+    paths = {"down_input": True, "down_linear": True, "down_quadratic": quadratic}
+    config = tiny_config(shard, tmp_path / "run", epochs=1, max_steps=3, force=True, **paths)
     train(config, say=lambda line: None)
     policy = Policy.load(tmp_path / "run" / "model.pt", runtime="torch")
     assert policy.meta["model"]["down_linear"] and policy.needs_down
+    assert policy.meta["model"]["down_quadratic"] is quadratic
     weight = policy.model.net.down_twist.weight.detach().numpy()
+    assert weight.shape == (6, 9 if quadratic else 3)
     assert np.abs(weight).max() > 0  # three steps moved it off zero: it trains with the rest
     report = export_onnx(tmp_path / "run" / "model.pt", tmp_path / "p.onnx")
     assert report.max_abs_diff <= 1e-4
