@@ -91,6 +91,7 @@ def test_cup_varied_is_the_cup_task_with_a_variation_table() -> None:
     assert cup == varied
     assert variation["light"]["scale"] == [0.4, 1.5] and variation["distractors"]["count"] == [0, 3]
     assert variation["camera"]["jpeg_quality"] == [50, 95]
+    assert variation["redraw_s"] == 0.5  # a new scene every half second of a demo too: docs/results/varied
 
 
 def test_a_variation_keeps_its_digest_through_the_stored_layout() -> None:
@@ -140,7 +141,7 @@ BAD = [
         _with("scale = [0.9, 1.2]", "scale = [0.9, 2.0]"), "variation.target.scale", "standoff slack", id="target-scale"
     ),
     pytest.param(
-        _with("[variation.light]", "[variation]\nredraw_s = 0\n\n[variation.light]"),
+        _with("redraw_s = 0.5", "redraw_s = 0"),
         "variation.redraw_s = 0",
         "[0.01, 600] s",
         id="redraw",
@@ -330,7 +331,7 @@ def test_redraw_s_shows_a_new_scene_every_so_often_within_a_demo_and_keeps_it_in
     from demotape.recorder.ros2 import deserialize
 
     path = tmp_path / "redraw.toml"
-    path.write_text(_with("[variation.light]", "[variation]\nredraw_s = 1.0\n\n[variation.light]"))
+    path.write_text(_with("redraw_s = 0.5", "redraw_s = 1.0"))
     task = load_task(path)
     assert task.variation is not None and task.variation.redraw_s == 1.0
     again = task_from_dict(task.to_dict())
