@@ -66,7 +66,6 @@ def test_the_loop_gives_it_the_flanges_down(down_policy: Path) -> None:
 
 
 def test_replay_gives_it_the_recorded_flange_poses(down_policy: Path, session: RecordResult) -> None:
-
     from demotape.player import PlayerError
     from demotape.player.session import load_session, run_policy
 
