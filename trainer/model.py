@@ -56,9 +56,12 @@ class TwistNet(nn.Module):
             raise ValueError("this TwistNet takes which way is down in the camera's frame too (down_input)")
         down = down.to(features.dtype)
         twist = self.head[1:](torch.cat([self.head[0](features), down], dim=1))
-        if not self.config.down_linear:
-            return twist
-        return twist + self.down_twist(down_terms(down) if self.config.down_quadratic else down)
+        return twist + self.down_twist(self.down_path_inputs(down)) if self.config.down_linear else twist
+
+    def down_path_inputs(self, down: torch.Tensor) -> torch.Tensor:
+        """What the down path (`down_twist`) maps onto the twist: the down vectors, with `down_quadratic` their
+        `down_terms`; `train` fits the path's start on the same."""
+        return down_terms(down) if self.config.down_quadratic else down
 
 
 def down_terms(down: torch.Tensor) -> torch.Tensor:

@@ -23,7 +23,7 @@ from . import checkpoint
 from ._adapt import adapt_to_task
 from .config import BEST, CURVE, LAST, METRICS, ModelConfig, TrainConfig
 from .errors import TrainerError
-from .model import TwistNet, down_terms
+from .model import TwistNet
 from .resnet import load_torchvision_weights
 
 
@@ -120,13 +120,12 @@ def _build_model(config: TrainConfig, say: Callable[[str], None]) -> TwistNet:
 
 def _fit_down_twist(model: TwistNet, train_ds: ShardDataset, say: Callable[[str], None]) -> None:
     """Starts the down input's linear path (`ModelConfig.down_linear`) at the least-squares fit of the
-    normalised twist on the down vector (with `down_quadratic`, its `down_terms`) over the training split's
+    normalised twist on the down path's inputs (`TwistNet.down_path_inputs`) over the training split's
     views, and says how much of each component the fit explains (R^2; 0 where a component never varies).
     Grown from zero the path cannot reach such a fit: its gain on cup-varied is 6.5 normalised units per unit
     of down, and AdamW moves a weight about `lr` a step, 1.6 over a 20-epoch study (measured from zero: 0.35)."""
     downs, targets = train_ds.down_pairs()
-    if model.config.down_quadratic:
-        downs = down_terms(torch.from_numpy(downs)).numpy()
+    downs = model.down_path_inputs(torch.from_numpy(downs)).numpy()
     design = np.concatenate([downs, np.ones((len(downs), 1))], axis=1)
     # Singular values under 1e-3 of the largest count as none: for unit vectors x^2 + y^2 + z^2 = 1, and near
     # straight down z is nearly 1 - (x^2 + y^2) / 2, so the products' fit is otherwise all cancelling gains of

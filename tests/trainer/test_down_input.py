@@ -78,6 +78,9 @@ def test_replay_gives_it_the_recorded_flange_poses(down_policy: Path, session: R
         run_policy(policy, replace(data, ee_pose=None), np.arange(5))
 
 
+SMALL = {"image_size": 32, "base_width": 8, "hidden": 16, "reduce_channels": 4, "down_input": True}  # a tiny TwistNet
+
+
 class _Level:
     """The policy shown a level camera whatever the recorded pose."""
 
@@ -106,11 +109,10 @@ def test_the_linear_path_starts_at_zero() -> None:
     from demotape.trainer.config import ModelConfig
     from demotape.trainer.model import TwistNet
 
-    small = {"image_size": 32, "base_width": 8, "hidden": 16, "reduce_channels": 4, "down_input": True}
     torch.manual_seed(0)
-    plain = TwistNet(ModelConfig(**small)).eval()
+    plain = TwistNet(ModelConfig(**SMALL)).eval()
     torch.manual_seed(0)
-    linear = TwistNet(ModelConfig(**small, down_linear=True)).eval()
+    linear = TwistNet(ModelConfig(**SMALL, down_linear=True)).eval()
     assert set(linear.state_dict()) - set(plain.state_dict()) == {"down_twist.weight", "down_twist.bias"}
     images, downs = torch.randn(4, 3, 32, 32), torch.randn(4, 3)
     with torch.no_grad():
@@ -128,13 +130,12 @@ def test_the_quadratic_terms_start_at_zero_and_need_the_linear_path() -> None:
     from demotape.trainer.config import ModelConfig
     from demotape.trainer.model import TwistNet, down_terms
 
-    small = {"image_size": 32, "base_width": 8, "hidden": 16, "reduce_channels": 4, "down_input": True}
     with pytest.raises(TrainerError, match=r"^down_quadratic adds terms to the down input's linear path: it needs "):
-        ModelConfig(**small, down_quadratic=True)
+        ModelConfig(**SMALL, down_quadratic=True)
     torch.manual_seed(0)
-    plain = TwistNet(ModelConfig(**small)).eval()
+    plain = TwistNet(ModelConfig(**SMALL)).eval()
     torch.manual_seed(0)
-    quadratic = TwistNet(ModelConfig(**small, down_linear=True, down_quadratic=True)).eval()
+    quadratic = TwistNet(ModelConfig(**SMALL, down_linear=True, down_quadratic=True)).eval()
     assert quadratic.down_twist.weight.shape == (6, 9)
     images, downs = torch.randn(4, 3, 32, 32), torch.randn(4, 3)
     x, y, z = downs.T
