@@ -80,9 +80,10 @@ class TeacherConfig:
         for name in positive:
             if not getattr(self, name) > 0:
                 raise RobotError(f"TeacherConfig.{name} must be > 0, got {getattr(self, name)}")
-        for name in ("deadzone", "move_cup_probability"):
-            if not 0 <= getattr(self, name) < 1:
-                raise RobotError(f"TeacherConfig.{name} must be in [0, 1), got {getattr(self, name)}")
+        if not 0 <= self.deadzone < 1:
+            raise RobotError(f"TeacherConfig.deadzone must be in [0, 1), got {self.deadzone}")
+        if not 0 <= self.move_cup_probability <= 1:  # 1: the objects move between every two demos
+            raise RobotError(f"TeacherConfig.move_cup_probability must be in [0, 1], got {self.move_cup_probability}")
         for name in ("noise", "reaction_delay_s", "stick_lag_s", "perturb"):
             if getattr(self, name) < 0:
                 raise RobotError(f"TeacherConfig.{name} must be >= 0, got {getattr(self, name)}")

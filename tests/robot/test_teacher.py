@@ -79,6 +79,17 @@ def test_the_cup_moves_only_while_paused() -> None:
     assert len({tuple(np.round(c, 4)) for *_, c, _ in log}) > 1
 
 
+def test_a_move_probability_of_one_moves_the_cup_between_every_two_demos() -> None:
+    # The spec's start.move_probability takes [0, 1]; 1 once failed at record time after the spec had passed.
+    _, log = _run(4, 240.0, TeacherConfig(move_cup_probability=1.0))
+    demos = _demos(log)
+    cups = [log[a][3] for a, _ in demos]
+    assert len(cups) >= 4
+    assert all(not np.allclose(c0, c1) for c0, c1 in pairwise(cups))
+    with pytest.raises(RobotError, match=r"move_cup_probability must be in \[0, 1\], got 1.5"):
+        TeacherConfig(move_cup_probability=1.5)
+
+
 def test_same_seed_same_session_other_seed_other_session() -> None:
     _, a = _run(7, 30.0)
     _, b = _run(7, 30.0)
