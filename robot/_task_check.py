@@ -248,6 +248,7 @@ def _start(r: _Reader) -> StartSpec | None:
         r.number("yaw_deg", d.yaw_deg, 0.0, 180.0, " deg"),
         r.number("move_probability", d.move_probability, 0.0, 1.0, ""),
         _spread(r),
+        r.number("tilt_jitter_deg", None, 0.0, 20.0, " deg"),  # absent: None (the teacher's 5 degrees)
     )
     return None if r.absent or len(r.errors) > n0 else start
 

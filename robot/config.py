@@ -37,6 +37,8 @@ class TeacherConfig:
             near the axis).
         start_height_m: range of start heights above the cup rim [m].
         start_tilt_deg: largest start tilt of the camera axis from straight down [deg].
+        start_tilt_jitter_deg: std of the random tilt added to the one that points the camera at the target
+            [deg]; the target is kept in view.
         start_yaw_deg: largest start yaw about the vertical from the home orientation [deg].
         perturb: DART-style disturbance during demos, std of a slowly varying push as a fraction of full
             stick (0 = off). It is added to the applied command but not to the recorded teleop twist, so the
@@ -63,6 +65,7 @@ class TeacherConfig:
     start_offset_by_area: bool = False
     start_height_m: tuple[float, float] = (0.12, 0.45)
     start_tilt_deg: float = 30.0
+    start_tilt_jitter_deg: float = 5.0
     start_yaw_deg: float = 90.0
     perturb: float = 0.0
     perturb_tau_s: float = 0.6
@@ -84,7 +87,7 @@ class TeacherConfig:
             raise RobotError(f"TeacherConfig.deadzone must be in [0, 1), got {self.deadzone}")
         if not 0 <= self.move_cup_probability <= 1:  # 1: the objects move between every two demos
             raise RobotError(f"TeacherConfig.move_cup_probability must be in [0, 1], got {self.move_cup_probability}")
-        for name in ("noise", "reaction_delay_s", "stick_lag_s", "perturb"):
+        for name in ("noise", "reaction_delay_s", "stick_lag_s", "perturb", "start_tilt_jitter_deg"):
             if getattr(self, name) < 0:
                 raise RobotError(f"TeacherConfig.{name} must be >= 0, got {getattr(self, name)}")
         for name in ("reposition_s", "cup_x", "cup_y", "start_offset_m", "start_height_m"):

@@ -97,6 +97,9 @@ class StartSpec:
         tilt_deg: largest start tilt of the optical axis from the view [deg].
         yaw_deg: largest start turn about the optical axis [deg].
         move_probability: chance the movable objects move between two demos.
+        tilt_jitter_deg: the spread of the start's tilt about the tilt that points the camera at the target
+            (the std of a random tilt added to it) [deg]; None: 5, as before the key existed. Larger puts the
+            target nearer the image's edge at more starts (it stays in view).
     """
 
     lateral_m: tuple[float, float] = (0.06, 0.32)
@@ -105,6 +108,7 @@ class StartSpec:
     yaw_deg: float = 90.0
     move_probability: float = 0.5
     lateral_spread: str | None = None
+    tilt_jitter_deg: float | None = None
 
 
 @dataclass(frozen=True)
@@ -168,6 +172,9 @@ class Task:
             start_offset_by_area=self.start.lateral_spread == "area",
             start_height_m=self.start.standoff_m,
             start_tilt_deg=self.start.tilt_deg,
+            start_tilt_jitter_deg=base.start_tilt_jitter_deg
+            if self.start.tilt_jitter_deg is None
+            else self.start.tilt_jitter_deg,
             start_yaw_deg=self.start.yaw_deg,
             move_cup_probability=self.start.move_probability,
             goal_hold_s=self.goal.hold_s,

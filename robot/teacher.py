@@ -74,6 +74,7 @@ def start_base(goal: GoalSpec, frame: GoalFrame, home_rot: FloatArray) -> FloatA
     return np.asarray(rotvec_to_matrix(turn) @ home_rot)
 
 
+START_VIEW_DEG = 30.0  # a demo starts with the target at most this far off the camera axis: the half FOV
 LIMIT_MARGIN_RAD = 0.05  # a joint this close to its limit sends the arm home between demos
 SCENE_STREAM = 0x5CE7E  # the scene draws' generator is seeded (seed, SCENE_STREAM)
 
@@ -262,10 +263,15 @@ class ScriptedTeacher:
         tilt_max = math.radians(cfg.start_tilt_deg)
         if angle > tilt_max:
             towards *= tilt_max / angle
-        j = self._rng.normal(0.0, math.radians(5.0), 3)
-        tilt = towards + (j[0] * frame.u + j[1] * frame.v)
-        if np.linalg.norm(tilt) > tilt_max:
-            tilt *= tilt_max / np.linalg.norm(tilt)
+        j = self._rng.normal(0.0, math.radians(cfg.start_tilt_jitter_deg), 3)
+        jitter = j[0] * frame.u + j[1] * frame.v
+        for share in (1.0, 0.5, 0.25, 0.0):  # the jitter shrunk (no new draws) until the target is in view
+            tilt = towards + share * jitter
+            if np.linalg.norm(tilt) > tilt_max:
+                tilt *= tilt_max / np.linalg.norm(tilt)
+            axis = rotvec_to_matrix(tilt) @ frame.view
+            if math.degrees(math.acos(min(1.0, float(np.dot(axis, to_look))))) <= START_VIEW_DEG:
+                break
         yaw = math.radians(self._rng.uniform(-cfg.start_yaw_deg, cfg.start_yaw_deg))
         # [rad]: rot = R(tilt) R(yaw about the optical axis) R(base); the tilt about the goal's x and y.
         self.start_tilt_yaw = (np.array([float(np.dot(tilt, frame.u)), float(np.dot(tilt, frame.v))]), yaw)

@@ -185,6 +185,12 @@ BAD = [
         id="lateral-spread",
     ),
     pytest.param(
+        _with("move_probability = 0.5", "move_probability = 0.5\ntilt_jitter_deg = 25"),
+        "start.tilt_jitter_deg = 25",
+        "must be a number in [0, 20] deg",
+        id="tilt-jitter",
+    ),
+    pytest.param(
         _with("standoff_m = 0.25 ", "standoff_m = 0.9 ").replace("max_standoff_m = 0.35", "max_standoff_m = 0.95"),
         "scene.object[0].position = [0.45, 0]",
         "it must be within the arm's reach, 0.85 m",

@@ -188,6 +188,41 @@ def test_a_task_s_lateral_spread_reaches_the_teacher(tmp_path: Path) -> None:
     assert "lateral_spread" not in load_task("shelf").to_dict()["start"]  # the default keeps digests as they were
 
 
+def _target_off_axis_deg(task, starts: list[dict]) -> np.ndarray:
+    """How far off the camera's axis each demo start puts the goal point [deg] (deploy's start geometry)."""
+    from demotape.lab._sim_trial import _start_pose
+
+    out = []
+    for p in starts:
+        with SimRobot(SimConfig(camera_width=16, camera_height=16, cup_xy=p["cup_xy"]), task=task) as sim:
+            pos, rot = _start_pose(sim, task.goal, p, np.zeros(6))
+            frame = task.goal.frame(sim.cup_position(), sim.cup_yaw())
+            look = task.goal.aim(sim.cup_position(), sim.cup_yaw()) + task.goal.standoff_m * frame.view
+            d = (look - pos) / np.linalg.norm(look - pos)
+            out.append(np.degrees(np.arccos(np.clip(rot[:, 2] @ d, -1.0, 1.0))))
+    return np.array(out)
+
+
+def test_a_wider_start_tilt_jitter_puts_the_target_nearer_the_image_edge_and_keeps_it_in_view(
+    tmp_path: Path,
+) -> None:
+    """`start.tilt_jitter_deg` spreads the start's tilt about the one that points the camera at the target: the
+    cup's 5 degrees keep the target within 25 degrees of the axis, 12 take some starts past that (where the
+    cup's default far-4 starts, 28.6), and none past the half field of view (30)."""
+    from demotape.robot.teacher import sample_demo_starts
+
+    spec = builtin_text("cup").replace("[start]\n", "[start]\ntilt_jitter_deg = 12.0\n")
+    (tmp_path / "cup-jitter.toml").write_text(spec)
+    wide, cup = load_task(str(tmp_path / "cup-jitter.toml")), load_task("cup")
+    assert wide.teacher_config().start_tilt_jitter_deg == 12.0 and cup.teacher_config().start_tilt_jitter_deg == 5.0
+    assert "tilt_jitter_deg" not in cup.to_dict()["start"]  # the default keeps digests as they were
+    narrow_deg = _target_off_axis_deg(cup, sample_demo_starts(120, 0, task=cup))
+    wide_deg = _target_off_axis_deg(wide, sample_demo_starts(120, 0, task=wide))
+    assert narrow_deg.max() < 25.0
+    assert (wide_deg > 25.0).sum() >= 3 and wide_deg.max() <= 30.0 + 0.5  # the camera sits 3 cm past the flange
+    assert np.median(wide_deg) > np.median(narrow_deg) + 3.0
+
+
 def test_a_demo_the_teacher_gives_up_on_is_discarded_and_the_arm_goes_home(tmp_path: Path) -> None:
     import json
 
