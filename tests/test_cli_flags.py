@@ -157,3 +157,9 @@ def test_debug_shows_the_chained_cause(tmp_path: Path) -> None:
     assert proc.returncode == 2
     assert "TrainerError" in proc.stderr and "LabError" in proc.stderr
     assert "The above exception was the direct cause of the following exception" in proc.stderr
+
+
+def test_experiment_takes_trials_per_pose() -> None:
+    args = build_parser().parse_args(["experiment", "--out", "STUDY", "--trials", "6"])
+    assert args.trials == 6
+    assert build_parser().parse_args(["experiment", "--out", "STUDY"]).trials == 2  # the paper's protocol

@@ -108,6 +108,12 @@ EXPERIMENT = (
     Flag("holdout_poses", metavar="SET|FILE", convert=lambda v: None if v == "none" else v),
     Flag("holdout_minutes", metavar="M,M,..."),
     Flag("conditions", metavar="SET|FILE,..."),
+    Flag(
+        "trials",
+        metavar="N",
+        help="trials per start pose (and condition), each with its own start noise: the paper's protocol is 2; "
+        "more tell apart two recipes that both rarely fail",
+    ),
     STALL,
     Flag(
         "overrides",
