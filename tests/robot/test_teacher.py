@@ -24,7 +24,7 @@ from demotape.robot import (
     load_workspace,
 )
 from demotape.robot._geometry import draw_offset, quat_xyzw_from_matrix, rotvec_to_matrix
-from demotape.robot.task import builtin_text
+from demotape.robot.task import Task, builtin_text
 
 
 def _run(seed: int, seconds: float, config: TeacherConfig | None = None) -> tuple[ScriptedTeacher, list[tuple]]:
@@ -188,16 +188,17 @@ def test_a_task_s_lateral_spread_reaches_the_teacher(tmp_path: Path) -> None:
     assert "lateral_spread" not in load_task("shelf").to_dict()["start"]  # the default keeps digests as they were
 
 
-def _target_off_axis_deg(task, starts: list[dict]) -> np.ndarray:
-    """How far off the camera's axis each demo start puts the goal point [deg] (deploy's start geometry)."""
-    from demotape.lab._sim_trial import _start_pose
-
+def _target_off_axis_deg(task: Task, n: int) -> np.ndarray:
+    """How far off the camera's axis each of `n` demo starts puts the goal point [deg], drawn as
+    `sample_demo_starts` draws them (seed 0: a target placement, then the start)."""
     out = []
-    for p in starts:
-        with SimRobot(SimConfig(camera_width=16, camera_height=16, cup_xy=p["cup_xy"]), task=task) as sim:
-            pos, rot = _start_pose(sim, task.goal, p, np.zeros(6))
-            frame = task.goal.frame(sim.cup_position(), sim.cup_yaw())
-            look = task.goal.aim(sim.cup_position(), sim.cup_yaw()) + task.goal.standoff_m * frame.view
+    with SimRobot(SimConfig(camera_width=16, camera_height=16), task=task) as sim:
+        teacher = ScriptedTeacher(sim, task.workspace(), task.goal, task.teacher_config(), seed=0, vary_scene=False)
+        cfg = teacher.config
+        for _ in range(n):
+            sim.set_cup((float(teacher._rng.uniform(*cfg.cup_x)), float(teacher._rng.uniform(*cfg.cup_y))))
+            pos, rot = teacher._sample_start()
+            look = teacher.aim() + task.goal.standoff_m * teacher.frame().view
             d = (look - pos) / np.linalg.norm(look - pos)
             out.append(np.degrees(np.arccos(np.clip(rot[:, 2] @ d, -1.0, 1.0))))
     return np.array(out)
@@ -209,15 +210,12 @@ def test_a_wider_start_tilt_jitter_puts_the_target_nearer_the_image_edge_and_kee
     """`start.tilt_jitter_deg` spreads the start's tilt about the one that points the camera at the target: the
     cup's 5 degrees keep the target within 25 degrees of the axis, 12 take some starts past that (where the
     cup's default far-4 starts, 28.6), and none past the half field of view (30)."""
-    from demotape.robot.teacher import sample_demo_starts
-
     spec = builtin_text("cup").replace("[start]\n", "[start]\ntilt_jitter_deg = 12.0\n")
     (tmp_path / "cup-jitter.toml").write_text(spec)
     wide, cup = load_task(str(tmp_path / "cup-jitter.toml")), load_task("cup")
     assert wide.teacher_config().start_tilt_jitter_deg == 12.0 and cup.teacher_config().start_tilt_jitter_deg == 5.0
     assert "tilt_jitter_deg" not in cup.to_dict()["start"]  # the default keeps digests as they were
-    narrow_deg = _target_off_axis_deg(cup, sample_demo_starts(120, 0, task=cup))
-    wide_deg = _target_off_axis_deg(wide, sample_demo_starts(120, 0, task=wide))
+    narrow_deg, wide_deg = _target_off_axis_deg(cup, 120), _target_off_axis_deg(wide, 120)
     assert narrow_deg.max() < 25.0
     assert (wide_deg > 25.0).sum() >= 3 and wide_deg.max() <= 30.0 + 0.5  # the camera sits 3 cm past the flange
     assert np.median(wide_deg) > np.median(narrow_deg) + 3.0
