@@ -12,7 +12,7 @@ from demotape.trainer import Recipe
 from demotape.trainer._adapt import adapt_to_task
 
 from ._dagger_report import dagger_lines, plot_dagger
-from .config import ExperimentConfig, task_recipe
+from .config import MEMBER_SEED_STEP, ExperimentConfig, Preset, task_recipe
 
 # Table I of Cosgun et al.; the paper's text gives success only as "lowest at 4 minutes, rising, 100% at 16 and 20".
 PAPER_IMAGES: dict[float, int] = {4: 672, 8: 1306, 12: 1997, 16: 2686, 20: 3399}
@@ -97,6 +97,16 @@ def _overlap_note(config: ExperimentConfig) -> list[str]:
     ]
 
 
+def _policy_kind(s: Preset) -> str:
+    """What each training seed deploys, as the header says it."""
+    if s.members == 1:
+        return f"{s.checkpoint} epoch's weights"
+    return (
+        f"an ensemble: the mean twist of {s.members} runs' {s.checkpoint}-epoch weights, trained with the seed "
+        f"and the seed + {', + '.join(str(MEMBER_SEED_STEP * k) for k in range(1, s.members))}"
+    )
+
+
 def _stall(config: ExperimentConfig) -> str:
     if config.stall_s is None:
         return " (each failed trial run to its timeout)"
@@ -162,7 +172,7 @@ def write_results(
         f"Scripted teacher in the MuJoCo sim (DART push {s.perturb:g} of full stick); {r.image_size} px, ResNet-18 "
         f"width {r.base_width}, output stride {r.output_stride}, {r.epochs} epochs, {r.precision}"
         f"{_spatial_augmentations(config, r)}; slices at {s.fps:g} images per second of "
-        f"recorded time; each policy ({s.checkpoint} epoch's weights) deployed from 9 start poses x "
+        f"recorded time; each policy ({_policy_kind(s)}) deployed from 9 start poses x "
         f"{config.trials} trials{_stall(config)}. {len(seeds)} training seed{'s' if len(seeds) > 1 else ''} per shard "
         f"({', '.join(map(str, seeds))}); success is the mean over them, with the range.{_changed(config)}",
         "",

@@ -137,7 +137,11 @@ class DeployConfig:
         return d
 
 
-# The Preset fields that are TrainConfig fields of the same name and meaning.
+STUDY_FIELDS = ("fps", "perturb", "checkpoint", "members")  # a Preset's own fields, beside its recipe's
+MAX_MEMBERS = 8
+MEMBER_SEED_STEP = 1000  # member k of training seed s trains with seed s + 1000 k: no study's seeds reach it
+
+
 @dataclass(frozen=True)
 class Preset:
     """A study preset: a trainer recipe and how the study records and slices its demonstrations.
@@ -149,20 +153,25 @@ class Preset:
         checkpoint: which weights each shard deploys: "last" (the final epoch) or "best" (lowest validation
             loss). With a few held-out demos the validation minimum is noisy and often an early, undertrained
             epoch; the final one gives every shard the same training.
+        members: training runs per training seed, deployed as one policy, their mean twist (`make_ensemble`);
+            member k trains with the seed + `MEMBER_SEED_STEP` * k (member 0: a single-run study's run).
     """
 
     recipe: Recipe
     fps: float = 15.5
     perturb: float = 0.3
     checkpoint: str = "last"
+    members: int = 1
 
     def __post_init__(self) -> None:
         if self.checkpoint not in CHECKPOINTS:
             raise LabError(f"Preset.checkpoint must be 'last' or 'best', got {self.checkpoint!r}")
+        if not 1 <= self.members <= MAX_MEMBERS:
+            raise LabError(f"Preset.members must be 1 to {MAX_MEMBERS} training runs per seed, got {self.members}")
 
     def with_changes(self, changes: dict[str, Any]) -> Preset:
         """This preset with some fields changed, recipe fields and study fields named alike (flat)."""
-        unknown = set(changes) - set(RECIPE_FIELDS) - {"fps", "perturb", "checkpoint"}
+        unknown = set(changes) - set(RECIPE_FIELDS) - set(STUDY_FIELDS)
         if unknown:
             raise LabError(f"unknown preset field(s) {', '.join(sorted(unknown))}")
         recipe = replace(self.recipe, **{k: v for k, v in changes.items() if k in RECIPE_FIELDS})
@@ -170,7 +179,7 @@ class Preset:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain values, flat: the recipe's fields beside the study's (results.json's `settings`)."""
-        return {**asdict(self.recipe), "fps": self.fps, "perturb": self.perturb, "checkpoint": self.checkpoint}
+        return {**asdict(self.recipe), **{name: getattr(self, name) for name in STUDY_FIELDS}}
 
     def weights(self, run: Path) -> Path:
         """The checkpoint of a run directory this preset deploys."""
@@ -348,9 +357,12 @@ class ExperimentConfig:
         if isinstance(self.conditions, str):
             raise LabError(f"ExperimentConfig.conditions must be a tuple of sets or files, got {self.conditions!r}")
         try:  # an unknown preset field or a bad value in `overrides` is refused here, before anything runs
-            self.settings().train_config(self.out_dir, self.out_dir)
+            settings = self.settings()
+            settings.train_config(self.out_dir, self.out_dir)
         except TrainerError as err:
             raise LabError(f"ExperimentConfig.overrides {self.overrides}: {err}") from None
+        if settings.members > 1 and self.dagger:  # `members` runs per seed: an ensemble
+            raise LabError(f"ExperimentConfig.dagger: a DAgger round warm-starts one run, not {settings.members}")
         names = [condition_set_name(ref) for ref in self.conditions]
         if len(set(names)) < len(names) or not all(names):
             raise LabError(

@@ -2,7 +2,7 @@
 
 1. record 20 minutes (session clock) of scripted-teacher demonstrations;
 2. slice cup-4 ... cup-20;
-3. train one policy per shard and training seed;
+3. train one policy per shard and training seed (or an ensemble of `members` runs per seed, `_study_train.py`);
 4. deploy each from the 9 start poses x 2 trials, and the policies of the largest shards also from a second,
    held-out pose set (never used to choose a setting) and, with `conditions`, from the first pose set under
    each condition of each condition set;
@@ -19,22 +19,19 @@ from __future__ import annotations
 import json
 import time
 from collections.abc import Callable
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from demotape._io import write_text_atomic
 from demotape.dataset import Shard, SliceConfig, slice_sessions
 from demotape.recorder import RecordConfig, record_session
 from demotape.robot import TaskError, TeacherConfig, load_task
-from demotape.trainer import train
-from demotape.trainer.config import COMPLETE, LAST
 
 from ._dagger import run_dagger
 from ._sim_trial import refuse_unreachable, unreachable_starts
 from ._stages import Stages
 from ._study_conditions import check_conditions, condition_cells, condition_outcome, over_seeds
 from ._study_report import write_results
+from ._study_train import plan_training, trained, weights
 from ._trials import trial_tasks
 from .conditions import load_conditions
 from .config import DeployConfig, ExperimentConfig, condition_set_name
@@ -104,38 +101,6 @@ def _slice_task(config: ExperimentConfig, session: Path, *, say: Callable[[str],
     slice_sessions(sliced, warn=lambda line: say(f"    warning: {line}"))
 
 
-def _weights(config: ExperimentConfig, shard: str, seed: int) -> Path:
-    return config.settings().weights(config.out_dir / "runs" / shard / f"seed-{seed}")
-
-
-def _train(
-    config: ExperimentConfig, shard: Path, seed: int, tasks: list[Task], say: Callable[[str], None]
-) -> Path | Need:
-    state = config.out_dir / "runs" / shard.name / f"seed-{seed}" / COMPLETE
-    label = f"{shard.name} seed {seed}"
-    if state.exists() and json.loads(state.read_text()).get("complete"):
-        say(f"3/5 training {label}: done")
-        return _weights(config, shard.name, seed)
-    r = config.settings().recipe
-    resume = (state.parent / LAST).exists()
-    note = f"3/5 training {label}{' (resuming)' if resume else ''}: {r.epochs} epochs at {r.image_size} px"
-    key = f"train/{shard.name}/seed-{seed}"
-    threads = config.executor.training_threads()  # its cores too: the threads never outnumber them
-    after = tuple(t.key for t in tasks if t.key == "slice")
-    train_task = Task(key, _train_task, (config, shard, seed), key, threads, config.executor.train_gpus, threads)
-    tasks.append(replace(train_task, after=after, note=note))
-    return Need(key)
-
-
-def _train_task(config: ExperimentConfig, shard: Path, seed: int, *, say: Callable[[str], None]) -> Path:
-    run = config.out_dir / "runs" / shard.name / f"seed-{seed}"
-    resume = (run / LAST).exists()  # here, not when planned: a retried task resumes its first attempt
-    train_config = config.settings().train_config(shard, run, seed=seed, resume=resume, force=not resume)
-    train(train_config, say=lambda line: say(f"    {line}"))
-    write_text_atomic(run / COMPLETE, json.dumps({"complete": True}))
-    return _weights(config, shard.name, seed)
-
-
 def _deploy(
     config: ExperimentConfig,
     model: Path | Need,
@@ -163,7 +128,7 @@ def _deploy(
     for old in folder.glob("deploy-*.mcap*") if folder.exists() else []:
         old.unlink()  # trials of an interrupted deployment are rerun whole
     folder.mkdir(parents=True, exist_ok=True)
-    policy = model if isinstance(model, Path) else _weights(config, name, seed)
+    policy = model if isinstance(model, Path) else weights(config, name, seed)
     deploy_config = DeployConfig(
         policy,
         folder,
@@ -233,7 +198,7 @@ def plan(config: ExperimentConfig, say: Callable[[str], None] = print) -> tuple[
     planned: list[Planned] = []
     for i, (shard_path, minutes) in enumerate(zip(shards, config.minutes, strict=True)):
         for seed in config.train_seeds():
-            model = _train(config, shard_path, seed, tasks, say)
+            model = plan_training(config, shard_path, seed, tasks, say)
             for key, poses in (("default", config.poses), ("holdout", config.holdout_poses)):
                 if key == "holdout" and (poses is None or minutes not in config.holdout_minutes):
                     continue
@@ -280,7 +245,7 @@ def experiment(config: ExperimentConfig, say: Callable[[str], None] = print) -> 
     for i, (shard_path, minutes) in enumerate(zip(shards, config.minutes, strict=True)):
         runs = []
         for seed in config.train_seeds():
-            outcome: dict[str, Any] = {"seed": seed, "policy": str(_weights(config, shard_path.name, seed))}
+            outcome: dict[str, Any] = {"seed": seed, "policy": str(weights(config, shard_path.name, seed))}
             for n, s, key, report in planned:
                 got = results.get(report.key) if isinstance(report, Need) else report
                 if (n, s) == (i, seed) and got is not None and key.startswith("conditions/"):
@@ -306,14 +271,13 @@ def _dagger_rounds(
         if config.dagger_minutes and minutes not in config.dagger_minutes:
             continue
         for seed in config.train_seeds():
-            state = config.out_dir / "runs" / shard_path.name / f"seed-{seed}" / COMPLETE
-            if not state.exists():
+            if not trained(config, shard_path.name, seed):
                 continue  # its training failed on a worker: listed under the failed tasks
 
             def evaluate(m: Path, name: str, poses: Path | str | None, seed: int = seed) -> dict[str, Any]:
                 return _deploy_now(config, m, name, seed, poses, stages, say)
 
-            model = _weights(config, shard_path.name, seed)
+            model = weights(config, shard_path.name, seed)
             rows += run_dagger(config, shard_path, minutes, seed, model, stages, say, evaluate)
     return rows
 
@@ -349,6 +313,6 @@ def _failures(failed: list[Failed]) -> list[dict[str, str]]:
     """The failed tasks, their trials folded into their deployment (one line per deployment)."""
     out: dict[str, str] = {}
     for f in failed:
-        key = f.key if f.key.startswith(("record", "slice", "train")) else "/".join(f.key.split("/")[:4])
+        key = f.key if f.key.startswith(("record", "slice", "train", "ensemble")) else "/".join(f.key.split("/")[:4])
         out.setdefault(key, f.error if key == f.key else f"{f.key.split('/', 4)[-1]}: {f.error}")
     return [{"task": k, "error": e} for k, e in out.items()]

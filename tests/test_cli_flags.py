@@ -50,7 +50,7 @@ def test_the_commands_users_type_today_are_all_there() -> None:
     expected = {"record", "teleop", "devices", "info", "recover", "slice", "dataset", "dataset info", "train"}
     expected |= {"dataset export", "check", "demos"}
     expected |= {f"demos {c}" for c in ("list", "drop", "trim", "keep", "undo")}
-    expected |= {"export", "view", "replay", "deploy", "quickstart", "experiment", "advise"}
+    expected |= {"ensemble", "export", "view", "replay", "deploy", "quickstart", "experiment", "advise"}
     expected |= {"tasks", "tasks list", "tasks show", "tasks check"}
     assert set(COMMANDS) == expected
     derived = {"record", "teleop", "slice", "dataset export", "train", "replay", "deploy", "quickstart"}

@@ -8,17 +8,19 @@ from demotape._lazy import exports
 
 if TYPE_CHECKING:
     from .config import ModelConfig, TrainConfig
+    from .ensemble import make_ensemble
     from .errors import TrainerError
     from .export import ExportReport, export_onnx, export_torchscript
     from .model import TwistNet
     from .optimize import fuse_batchnorm
-    from .policy import PhysicalTwistNet, Policy
+    from .policy import MeanTwist, PhysicalTwistNet, Policy
     from .recipes import RECIPES, Recipe, recipe
     from .resnet import ResNet, load_torchvision_weights
     from .train import TrainResult, train
 
 __all__ = [
     "ExportReport",
+    "MeanTwist",
     "ModelConfig",
     "PhysicalTwistNet",
     "Policy",
@@ -33,6 +35,7 @@ __all__ = [
     "export_torchscript",
     "fuse_batchnorm",
     "load_torchvision_weights",
+    "make_ensemble",
     "recipe",
     "train",
 ]

@@ -1,4 +1,5 @@
-"""Checkpoints: `model.pt` (best by validation loss) and `last.pt` (for --resume), written atomically."""
+"""Checkpoints: `model.pt` (best by validation loss) and `last.pt` (for --resume), written atomically; and
+ensembles of them (`ensemble.py`), a checkpoint of its own kind."""
 
 from __future__ import annotations
 
@@ -12,24 +13,26 @@ from .errors import TrainerError
 
 FORMAT_VERSION = 1
 KIND = "demotape.policy"
+ENSEMBLE_KIND = "demotape.policy-ensemble"  # {"members": [a run's checkpoint without its resume state], "sources"}
 READABLE_VERSIONS = (1,)
 
 
-def save(path: Path, payload: dict[str, Any]) -> None:
+def save(path: Path, payload: dict[str, Any], kind: str = KIND) -> None:
     """torch.save to `path.tmp`, fsync, rename: a checkpoint is complete or absent, never half written."""
     tmp = path.with_name(path.name + ".tmp")
     with open(tmp, "wb") as f:
-        torch.save({"format_version": FORMAT_VERSION, "kind": KIND, **payload}, f)
+        torch.save({"format_version": FORMAT_VERSION, "kind": kind, **payload}, f)
         f.flush()
         os.fsync(f.fileno())
     os.replace(tmp, path)
 
 
-def load(path: str | Path) -> dict[str, Any]:
-    """Reads a demotape checkpoint (weights only: no code runs on load).
+def load(path: str | Path, kinds: tuple[str, ...] = (KIND,)) -> dict[str, Any]:
+    """Reads a demotape checkpoint (weights only: no code runs on load) of one of `kinds`: a training run's
+    (`KIND`) by default, where a warm start or a resume needs one run's weights.
 
     Raises:
-        TrainerError: missing, corrupt, not a demotape checkpoint, or an unreadable format version.
+        TrainerError: missing, corrupt, not a demotape checkpoint, another kind, or an unreadable format version.
     """
     path = Path(path)
     if not path.is_file():
@@ -39,7 +42,10 @@ def load(path: str | Path) -> dict[str, Any]:
     except Exception as err:  # torch raises many types for a corrupt or foreign file
         detail = (str(err).splitlines() or [type(err).__name__])[0]
         raise TrainerError(f"{path} is not a readable checkpoint (corrupt, truncated, not torch): {detail}") from None
-    if not isinstance(data, dict) or data.get("kind") != KIND:
+    kind = data.get("kind") if isinstance(data, dict) else None
+    if kind == ENSEMBLE_KIND and kind not in kinds:
+        raise TrainerError(f"{path} is a policy ensemble (demotape ensemble): give one of its members' checkpoints")
+    if kind not in kinds or kind not in (KIND, ENSEMBLE_KIND):
         raise TrainerError(f"{path} is not a demotape policy checkpoint")
     if data.get("format_version") not in READABLE_VERSIONS:
         raise TrainerError(

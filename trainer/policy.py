@@ -32,6 +32,33 @@ class PhysicalTwistNet(nn.Module):
         return self.net(x, down) * self.std + self.mean
 
 
+class MeanTwist(nn.Module):
+    """An ensemble's policy net: the mean of its members' `PhysicalTwistNet` twists [m/s, rad/s]."""
+
+    def __init__(self, members: Sequence[PhysicalTwistNet]) -> None:
+        super().__init__()
+        self.members = nn.ModuleList(members)
+
+    def forward(self, x: torch.Tensor, down: torch.Tensor | None = None) -> torch.Tensor:
+        return torch.stack([member(x, down) for member in self.members]).mean(dim=0)
+
+
+def _physical(where: str | Path, data: dict[str, Any]) -> tuple[PhysicalTwistNet, ModelConfig]:
+    """One run's checkpoint dict as its net with the twist de-normalisation, and its architecture."""
+    try:
+        config = ModelConfig(**data["model"])
+        net = TwistNet(config)
+        net.load_state_dict(data["state_dict"])
+    except (KeyError, TypeError, RuntimeError) as err:
+        # load_state_dict lists every mismatch on its own line; one line of it names the problem.
+        detail = " ".join(str(err).split())[:200]
+        raise TrainerError(f"{where}: weights do not match the recorded architecture: {detail}") from None
+    stats = [data.get(key) for key in ("twist_mean", "twist_std")]
+    if not all(isinstance(v, list) and len(v) == 6 and all(isinstance(x, int | float) for x in v) for v in stats):
+        raise TrainerError(f"{where}: twist_mean and twist_std must hold 6 numbers each: not a usable checkpoint")
+    return PhysicalTwistNet(net, *stats), config  # type: ignore[arg-type]
+
+
 class _Uint8Input(nn.Module):
     """Bx S x S x 3 uint8 RGB -> the wrapped model's twist: the ImageNet normalisation inside the graph, so ONNX
     Runtime takes the camera's bytes as they are (one fused pass instead of numpy's float copies)."""
@@ -69,7 +96,7 @@ class Policy:
 
     def __init__(
         self,
-        model: PhysicalTwistNet,
+        model: PhysicalTwistNet | MeanTwist,
         image_size: int,
         meta: dict[str, Any],
         device: torch.device,
@@ -116,10 +143,11 @@ class Policy:
 
     @classmethod
     def load(cls, path: str | Path, device: str = "cpu", runtime: str = AUTO) -> Policy:
-        """Reads a checkpoint written by `demotape train`.
+        """Reads a checkpoint written by `demotape train`, or an ensemble of them (`demotape ensemble`: the
+        policy's twist is its members' mean).
 
         Args:
-            path: RUN_DIR/model.pt.
+            path: RUN_DIR/model.pt (or last.pt), or an ensemble checkpoint.
             device: torch device for the torch runtime.
             runtime: "auto" (ONNX Runtime on a CPU where it is installed, else torch; `policy.runtime` says
                 which), "torch" or "onnxruntime" (CPU).
@@ -127,21 +155,29 @@ class Policy:
         Raises:
             TrainerError: not a readable demotape checkpoint, or weights that do not fit its architecture.
         """
-        data = checkpoint.load(path)
-        try:
-            config = ModelConfig(**data["model"])
-            net = TwistNet(config)
-            net.load_state_dict(data["state_dict"])
-        except (KeyError, TypeError, RuntimeError) as err:
-            # load_state_dict lists every mismatch on its own line; one line of it names the problem.
-            detail = " ".join(str(err).split())[:200]
-            raise TrainerError(f"{path}: weights do not match the recorded architecture: {detail}") from None
-        stats = [data.get(key) for key in ("twist_mean", "twist_std")]
-        if not all(isinstance(v, list) and len(v) == 6 and all(isinstance(x, int | float) for x in v) for v in stats):
-            raise TrainerError(f"{path}: twist_mean and twist_std must hold 6 numbers each: not a usable checkpoint")
-        model = PhysicalTwistNet(net, *stats).to(device)  # type: ignore[arg-type]
+        data = checkpoint.load(path, kinds=(checkpoint.KIND, checkpoint.ENSEMBLE_KIND))
+        if data["kind"] == checkpoint.ENSEMBLE_KIND:
+            return cls._load_ensemble(path, data, device, runtime)
+        model, config = _physical(path, data)
         meta = {k: v for k, v in data.items() if k != "state_dict"}
-        return cls(model, config.image_size, meta, torch.device(device), runtime)
+        return cls(model.to(device), config.image_size, meta, torch.device(device), runtime)
+
+    @classmethod
+    def _load_ensemble(cls, path: str | Path, data: dict[str, Any], device: str, runtime: str) -> Policy:
+        """An ensemble checkpoint (`demotape.trainer.ensemble`): its members' mean twist; the metadata is its
+        first member's (shard, task, model, epoch), with `members` listing each."""
+        from .ensemble import member_info
+
+        members = data.get("members")
+        if not isinstance(members, list) or len(members) < 2 or not all(isinstance(m, dict) for m in members):
+            raise TrainerError(f"{path}: an ensemble checkpoint must hold 2 or more members")
+        built = [_physical(f"{path} member {i}", m) for i, m in enumerate(members)]
+        if len({config.image_size for _, config in built}) > 1 or len({c.down_input for _, c in built}) > 1:
+            raise TrainerError(f"{path}: its members differ in image size or inputs")
+        model = MeanTwist([net for net, _ in built]).to(device)
+        meta = {k: v for k, v in members[0].items() if k != "state_dict"}
+        meta["members"] = member_info(data)
+        return cls(model, built[0][1].image_size, meta, torch.device(device), runtime)
 
     @property
     def needs_down(self) -> bool:

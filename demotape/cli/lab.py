@@ -121,7 +121,8 @@ EXPERIMENT = (
         parse=_overrides,
         metavar="FIELD=VALUE,...",
         help="preset fields to change, the recipe's (augment, epochs, image_size, mirror, ...) or the study's "
-        "(fps, perturb, checkpoint), over the task's own [recipe]: one lever measured against the preset; "
+        "(fps, perturb, checkpoint, members: runs per training seed deployed as one ensemble), over the task's own "
+        "[recipe]: one lever measured against the preset; "
         "results.md names them",
     ),
     Flag("seed"),

@@ -1,4 +1,5 @@
-"""`demotape train` and `demotape export`: the paper's ResNet fit on a shard, and exported for deployment."""
+"""`demotape train`, `demotape ensemble` and `demotape export`: the paper's ResNet fit on a shard, runs joined
+into one policy, and exported for deployment."""
 
 from __future__ import annotations
 
@@ -71,6 +72,21 @@ def register(sub: Any) -> None:
     p.set_defaults(func=_train)
 
     p = sub.add_parser(
+        "ensemble",
+        help="join training runs of one recipe on one shard into one policy (their mean twist)",
+        description="Writes one checkpoint holding the members' weights (without their optimizer state): "
+        "deploy, replay, view and export read it as they read a run's model.pt, and its twist is the mean of "
+        "the members'. Members must share the architecture, the shard (its manifest) and the task; train them "
+        "with different --seed values (`experiment --set members=2` does this per training seed).",
+    )
+    p.add_argument(
+        "members", type=Path, nargs="+", metavar="RUN_DIR/last.pt", help="two or more runs' model.pt or last.pt"
+    )
+    p.add_argument("--out", type=Path, required=True, metavar="ENSEMBLE.pt", help="the ensemble checkpoint to write")
+    p.add_argument("--force", action="store_true", help="overwrite the output")
+    p.set_defaults(func=_ensemble)
+
+    p = sub.add_parser(
         "export",
         help="export a trained policy to ONNX or TorchScript",
         description="Exports RUN_DIR/model.pt with the twist de-normalisation built in: input `image` "
@@ -132,6 +148,15 @@ def _train(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
     print(result.run_dir / BEST)
+    return 0
+
+
+def _ensemble(args: argparse.Namespace) -> int:
+    from demotape.trainer import make_ensemble
+
+    out = make_ensemble(args.members, args.out, force=args.force)
+    print(f"{len(args.members)} members joined: the policy's twist is their mean", file=sys.stderr)
+    print(out)
     return 0
 
 

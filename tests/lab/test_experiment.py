@@ -146,3 +146,38 @@ def test_dagger_rounds_aggregate_corrections_and_report_human_minutes(tmp_path: 
     assert not any("collecting" in line for line in again)
     assert json.loads((study / "results.json").read_text())["dagger"] == results["dagger"]
     assert json.loads((study / "stages.json").read_text()) == results["stage_seconds"]
+
+
+def test_a_study_with_members_deploys_each_seeds_ensemble_and_reuses_its_first_run(tmp_path: Path) -> None:
+    """members = 2: member 0 is the single-run study's run (seed s), member 1 trains with seed s + 1000, and
+    the seed deploys their ensemble; a rerun trains and joins nothing."""
+    from demotape.trainer import Policy
+
+    config = _config(tmp_path, "study", minutes=(0.3,), holdout_poses=None, overrides={**TINY, "members": 2})
+    said: list[str] = []
+    experiment(config, say=said.append)
+    runs = tmp_path / "study" / "runs" / "cup-0.3"
+    assert sorted(p.name for p in runs.iterdir()) == ["seed-0", "seed-0-member-1"]
+    assert "3/5 training cup-0.3 seed 0 member 1 (seed 1000): 1 epochs at 96 px" in said
+    ensemble = runs / "seed-0" / "ensemble.pt"
+    members = Policy.load(ensemble).meta["members"]
+    assert [m["seed"] for m in members] == [0, 1000]
+    assert [m["source"] for m in members] == [str(runs / name / "last.pt") for name in ("seed-0", "seed-0-member-1")]
+    report = json.loads((tmp_path / "study" / "deploy" / "cup-0.3" / "seed-0" / "poses" / "report.json").read_text())
+    assert report["config"]["policy"] == str(ensemble)
+    header = (tmp_path / "study" / "results.md").read_text()
+    assert "an ensemble: the mean twist of 2 runs' last-epoch weights, trained with the seed and the seed + 1000" in (
+        header
+    )
+    assert json.loads((tmp_path / "study" / "results.json").read_text())["settings"]["members"] == 2
+    again: list[str] = []
+    experiment(config, say=again.append)
+    assert "3/5 training cup-0.3 seed 0 member 1 (seed 1000): done" in again
+    assert "3/5 joining cup-0.3 seed 0's 2 members: done" in again
+
+
+def test_members_are_1_to_8_and_not_with_dagger(tmp_path: Path) -> None:
+    with pytest.raises(LabError, match="members must be 1 to 8"):
+        ExperimentConfig(tmp_path, overrides={"members": 0})
+    with pytest.raises(LabError, match="a DAgger round warm-starts one run, not 2"):
+        ExperimentConfig(tmp_path, overrides={"members": 2}, dagger=1)
