@@ -210,7 +210,7 @@ def test_train_preset_takes_the_shards_task_recipe(shard: Path, tmp_path: Path) 
     taught = tmp_path / "shard"
     shutil.copytree(shard, taught)
     manifest = json.loads((taught / "manifest.json").read_text())
-    manifest["task"]["spec"]["recipe"] = {"input_norm": "image", "epochs": 7, "fps": 10.0}
+    manifest["task"]["spec"]["recipe"] = {"input_norm": "image", "epochs": 7, "fps": 10.0, "members": 2}
     (taught / "manifest.json").write_text(json.dumps(manifest))
     heard: list[str] = []
 
@@ -221,7 +221,12 @@ def test_train_preset_takes_the_shards_task_recipe(shard: Path, tmp_path: Path) 
     fast = settings("--preset", "fast")
     assert (fast["input_norm"], fast["epochs"], fast["image_size"]) == ("image", 7, 96) and "fps" not in fast
     assert {"input_norm", "epochs"} <= set(fast["from_recipe"])  # type: ignore[arg-type]
-    assert heard == ["task cup's [recipe] over the fast preset: input_norm=image, epochs=7"]
+    assert heard == [
+        "task cup's [recipe] over the fast preset: input_norm=image, epochs=7",
+        "task cup is taught with 2 runs per policy (recipe.members): this trains one; train the others with other "
+        "--seed values and join them with demotape ensemble",
+    ]
+    assert "members" not in fast  # a study field: `train` trains one run
     assert settings("--preset", "fast", "--input-norm", "fixed")["input_norm"] == "fixed"
     assert settings() == {}
 

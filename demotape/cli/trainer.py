@@ -108,26 +108,34 @@ def train_settings(args: argparse.Namespace, say: Callable[[str], None] | None =
     may adapt those to the shard's task, never a flag given). `say` hears which task fields were taken."""
     preset = RECIPES[args.preset].settings() if args.preset else {}
     if preset:
-        task, recipe = _shard_recipe(args.shard)
+        task, recipe, members = _shard_recipe(args.shard)
         if recipe and say is not None:
             shown = ", ".join(f"{k}={str(v).lower() if isinstance(v, bool) else v}" for k, v in recipe.items())
             say(f"task {task}'s [recipe] over the {args.preset} preset: {shown}")
+        if members > 1 and say is not None:
+            say(
+                f"task {task} is taught with {members} runs per policy (recipe.members): this trains one; train "
+                f"the others with other --seed values and join them with demotape ensemble"
+            )
         preset = {**preset, **recipe}
     given = {f.field: getattr(args, f.field) for f in TRAIN if f.unset and getattr(args, f.field) is not None}
     chosen = {"from_recipe": tuple(k for k in preset if k not in given)} if preset else {}
     return {**preset, **given, **chosen}
 
 
-def _shard_recipe(shard: Path) -> tuple[str, dict[str, Any]]:
-    """The shard's task's name and the trainer fields of its `[recipe]` (the study's own, `fps` and the like,
-    do not train); none where the shard cannot be read: `train` then says why."""
+def _shard_recipe(shard: Path) -> tuple[str, dict[str, Any], int]:
+    """The shard's task's name, the trainer fields of its `[recipe]` (the study's own, `fps` and the like, do
+    not train) and its runs per policy (`members`); none where the shard cannot be read: `train` then says why."""
     from demotape.dataset import DatasetError, Shard
 
     try:
         task = Shard(shard).task()
     except DatasetError:
-        return "", {}
-    return task.name, {k: v for k, v in (task.recipe or {}).items() if k in RECIPE_FIELDS}
+        return "", {}, 1
+    recipe = task.recipe or {}
+    members = recipe.get("members", 1)
+    trained = {k: v for k, v in recipe.items() if k in RECIPE_FIELDS}
+    return task.name, trained, members if isinstance(members, int) else 1
 
 
 def _train(args: argparse.Namespace) -> int:
