@@ -63,6 +63,8 @@ def quickstart(config: QuickstartConfig, say: Callable[[str], None] = print) -> 
         warn=lambda line: say(f"    warning: {line}"),
     )
     say(f"3/6 training {config.epochs} epochs at {config.image_size} px on {shard.train_images} images")
+    if recipe.members > 1:  # a quickstart is one run; a study makes the task's ensembles (experiment)
+        say(f"    task {task.name} is taught with {recipe.members} runs per policy (recipe.members): this trains one")
     run = train(
         recipe.train_config(
             shard.path, out / "run", epochs=config.epochs, image_size=config.image_size, seed=config.seed

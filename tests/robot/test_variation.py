@@ -83,7 +83,7 @@ def test_cup_varied_is_the_cup_task_with_a_variation_table() -> None:
     cup, varied = load_task("cup").to_dict(), load_task("cup-varied").to_dict()
     variation = varied.pop("variation")
     # how it is taught: docs/results/varied
-    assert varied.pop("recipe") == {"input_norm": "image", "down_input": True, "down_linear": True}
+    assert varied.pop("recipe") == {"input_norm": "image", "down_input": True, "down_linear": True, "members": 2}
     # The cup is mirror-symmetric too, but says so only here, so that it trains as its committed study did.
     assert (varied["goal"].pop("mirror"), varied["goal"].pop("mirror_axis")) == (True, [1.0, 0.0, 0.0])
     for key in ("name", "description", "source"):
