@@ -37,8 +37,13 @@ def weights(config: ExperimentConfig, shard: str, seed: int) -> Path:
 
 def trained(config: ExperimentConfig, shard: str, seed: int) -> bool:
     """Whether every member of a training seed finished training (its policy can be made)."""
-    runs = [run_dir(config, shard, seed, k) for k in range(config.settings().members)]
-    return all((r / COMPLETE).exists() and json.loads((r / COMPLETE).read_text()).get("complete") for r in runs)
+    return all(_complete(run_dir(config, shard, seed, k)) for k in range(config.settings().members))
+
+
+def _complete(run: Path) -> bool:
+    """Whether a run's completion marker says it finished."""
+    state = run / COMPLETE
+    return state.exists() and bool(json.loads(state.read_text()).get("complete"))
 
 
 def plan_training(
@@ -66,8 +71,7 @@ def _plan_member(
 ) -> Path | Need:
     run = run_dir(config, shard.name, seed, member)
     label = f"{shard.name} seed {seed}" + (f" member {member} (seed {_seed(seed, member)})" if member else "")
-    state = run / COMPLETE
-    if state.exists() and json.loads(state.read_text()).get("complete"):
+    if _complete(run):
         say(f"3/5 training {label}: done")
         return config.settings().weights(run)
     r = config.settings().recipe

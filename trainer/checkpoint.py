@@ -27,6 +27,18 @@ def save(path: Path, payload: dict[str, Any], kind: str = KIND) -> None:
     os.replace(tmp, path)
 
 
+def check_output(out: str | Path, force: bool) -> Path:
+    """Refuses an output that exists (without force), is a directory or has no directory, before any work."""
+    out = Path(out)
+    if out.exists() and not force:
+        raise TrainerError(f"{out} exists; pass --force to overwrite it")
+    if out.is_dir():
+        raise TrainerError(f"{out} is a directory; give a file name")
+    if not out.parent.is_dir():
+        raise TrainerError(f"cannot write {out}: {out.parent} is not a directory")
+    return out
+
+
 def load(path: str | Path, kinds: tuple[str, ...] = (KIND,)) -> dict[str, Any]:
     """Reads a demotape checkpoint (weights only: no code runs on load) of one of `kinds`: a training run's
     (`KIND`) by default, where a warm start or a resume needs one run's weights.
@@ -45,7 +57,7 @@ def load(path: str | Path, kinds: tuple[str, ...] = (KIND,)) -> dict[str, Any]:
     kind = data.get("kind") if isinstance(data, dict) else None
     if kind == ENSEMBLE_KIND and kind not in kinds:
         raise TrainerError(f"{path} is a policy ensemble (demotape ensemble): give one of its members' checkpoints")
-    if kind not in kinds or kind not in (KIND, ENSEMBLE_KIND):
+    if kind not in kinds:
         raise TrainerError(f"{path} is not a demotape policy checkpoint")
     if data.get("format_version") not in READABLE_VERSIONS:
         raise TrainerError(

@@ -38,15 +38,11 @@ def make_ensemble(members: Sequence[str | Path], out: str | Path, force: bool = 
 
     Raises:
         TrainerError: fewer than two members, a member that is not a run's checkpoint (an ensemble included),
-            members that differ in architecture, shard or task, or `out` exists without `force`.
+            members that differ in architecture, shard or task, or `out` exists without `force` (or is a directory).
     """
-    out = Path(out)
     if len(members) < 2:
         raise TrainerError(f"an ensemble needs at least 2 member checkpoints, got {len(members)}")
-    if out.exists() and not force:
-        raise TrainerError(f"{out} exists; pass --force to overwrite it")
-    if not out.parent.is_dir():
-        raise TrainerError(f"cannot write {out}: {out.parent} is not a directory")
+    out = checkpoint.check_output(out, force)
     loaded = [checkpoint.load(path) for path in members]
     first = loaded[0]
     for path, data in zip(members[1:], loaded[1:], strict=True):

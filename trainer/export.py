@@ -10,6 +10,7 @@ from typing import Any, NamedTuple
 import numpy as np
 import torch
 
+from .checkpoint import check_output
 from .errors import TrainerError
 from .policy import Policy
 
@@ -34,18 +35,6 @@ def _inputs(policy: Policy, n: int = 4, seed: int = 0) -> tuple[torch.Tensor, ..
     return images, down / down.norm(dim=1, keepdim=True)
 
 
-def _check_output(out: str | Path, force: bool) -> Path:
-    """Refuses an output that exists (without force) or whose directory does not, before any work."""
-    out = Path(out)
-    if out.exists() and not force:
-        raise TrainerError(f"{out} exists; pass --force to overwrite it")
-    if out.is_dir():
-        raise TrainerError(f"{out} is a directory; give a file name")
-    if not out.parent.is_dir():
-        raise TrainerError(f"cannot write {out}: {out.parent} is not a directory")
-    return out
-
-
 def export_onnx(checkpoint: str | Path, out: str | Path, force: bool = False) -> ExportReport:
     """Writes the policy as ONNX: input `image` (Bx3xSxS float32, ImageNet-normalised RGB; and `down`, Bx3,
     which way is down in the end-effector frame, for a policy that takes it), output `twist` (Bx6, physical
@@ -55,7 +44,7 @@ def export_onnx(checkpoint: str | Path, out: str | Path, force: bool = False) ->
         TrainerError: an unreadable checkpoint, an output that exists (without force) or has no directory, or
             an export that differs from torch beyond 1e-4.
     """
-    out = _check_output(out, force)
+    out = check_output(out, force)
     policy = Policy.load(checkpoint)
     x = _inputs(policy)
     tmp = out.with_name(out.name + ".tmp")
@@ -109,7 +98,7 @@ def _write_onnx(policy: Policy, x: tuple[torch.Tensor, ...], tmp: Path, onnx: An
 
 def export_torchscript(checkpoint: str | Path, out: str | Path, force: bool = False) -> ExportReport:
     """Writes the policy as TorchScript (same input and output as the ONNX export)."""
-    out = _check_output(out, force)
+    out = check_output(out, force)
     policy = Policy.load(checkpoint)
     x = _inputs(policy)
     with torch.inference_mode():
