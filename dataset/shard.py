@@ -18,6 +18,8 @@ from ._write import MANIFEST
 from .errors import DatasetError
 
 READABLE_VERSIONS = (1,)
+# A manifest's record of its writing, not of its rows: left out of `Shard.content_sha256`.
+PROVENANCE_KEYS = ("created_at", "command", "config", "demotape_version")
 
 
 def _check_structure(manifest: dict[str, Any], path: Path) -> None:
@@ -96,6 +98,14 @@ class Shard:
     def manifest_sha256(self) -> str:
         """sha256 of manifest.json as stored (ties a model to the exact shard it was trained on)."""
         return hashlib.sha256((self.path / MANIFEST).read_bytes()).hexdigest()
+
+    @property
+    def content_sha256(self) -> str:
+        """sha256 of the manifest without when, how and by which demotape it was written (`PROVENANCE_KEYS`):
+        the rows' files, split, statistics, sources and task. A re-slice that wrote the same rows (say with
+        another --minutes list beside it) keeps it where it changes `manifest_sha256`."""
+        content = {k: v for k, v in self.manifest.items() if k not in PROVENANCE_KEYS}
+        return hashlib.sha256(json.dumps(content, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
 
     def task(self) -> Task:
         """The task of the shard's sessions (the manifest's `task`; the cup task for shards sliced before shards

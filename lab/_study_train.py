@@ -14,10 +14,12 @@ from dataclasses import replace
 from pathlib import Path
 
 from demotape._io import write_text_atomic
-from demotape.trainer import make_ensemble, train
+from demotape.dataset import Shard
+from demotape.trainer import checkpoint, make_ensemble, train
 from demotape.trainer.config import COMPLETE, LAST
 
 from .config import MEMBER_SEED_STEP, ExperimentConfig
+from .errors import LabError
 from .tasks import Need, Task
 
 ENSEMBLE = "ensemble.pt"
@@ -60,10 +62,27 @@ def plan_training(
     if out.exists() and all(isinstance(m, Path) for m in made):
         say(f"3/5 joining {label}'s {members} members: done")
         return out
+    _refuse_stale_members(shard, [m for m in made if isinstance(m, Path)])
     key = f"ensemble/{shard.name}/seed-{seed}"
     note = f"3/5 joining {label}'s {members} members into one policy (their mean twist)"
     tasks.append(Task(key, _join_task, (config, shard.name, seed, *made), note=note))
     return Need(key)
+
+
+def _refuse_stale_members(shard: Path, done: list[Path]) -> None:
+    """Refuses, before anything trains, finished members that the join would refuse: trained on another
+    version of the shard (a shard re-sliced over other rows, or before checkpoints kept content_sha256). A
+    shard the study has still to slice has nothing to compare with: its join checks."""
+    if not done or not (shard / "manifest.json").exists():
+        return
+    now = checkpoint.shard_record(Shard(shard))
+    for path in done:
+        mine, theirs = checkpoint.shard_key(checkpoint.load(path).get("shard"), now)
+        if mine != theirs:
+            raise LabError(
+                f"{path.parent} was trained on another version of shard {shard.name} ({str(mine)[:12]} vs "
+                f"the shard's {str(theirs)[:12]}), so it cannot join the ensemble: move it away to train it again"
+            )
 
 
 def _plan_member(

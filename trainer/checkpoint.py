@@ -66,6 +66,24 @@ def load(path: str | Path, kinds: tuple[str, ...] = (KIND,)) -> dict[str, Any]:
     return data
 
 
+def shard_record(shard: Any) -> dict[str, str]:
+    """What a checkpoint keeps of the `demotape.dataset.Shard` it was trained on."""
+    return {
+        "path": str(shard.path),
+        "name": shard.name,
+        "manifest_sha256": shard.manifest_sha256,
+        "content_sha256": shard.content_sha256,
+    }
+
+
+def shard_key(mine: dict[str, Any] | None, theirs: dict[str, Any] | None) -> tuple[Any, Any]:
+    """Two shard records' identities, to compare: their `content_sha256` where both have one (a re-slice of
+    the same rows keeps it), else their `manifest_sha256` (checkpoints before content_sha256 have only this)."""
+    mine, theirs = mine or {}, theirs or {}
+    key = "content_sha256" if mine.get("content_sha256") and theirs.get("content_sha256") else "manifest_sha256"
+    return mine.get(key), theirs.get(key)
+
+
 def load_pretrained(path: str | Path) -> dict[str, Any]:
     """A torchvision ResNet state dict from a .pth/.pt or .safetensors file."""
     path = Path(path)

@@ -28,8 +28,8 @@ def make_ensemble(members: Sequence[str | Path], out: str | Path, force: bool = 
     """Writes the checkpoints `members` (each a run's model.pt or last.pt) as one ensemble checkpoint `out`.
 
     Args:
-        members: two or more checkpoints of one architecture, trained on one shard (the same manifest) for
-            one task.
+        members: two or more checkpoints of one architecture, trained on one shard (the same rows, split and
+            statistics: `checkpoint.shard_key`) for one task.
         out: the ensemble checkpoint to write (atomically).
         force: overwrite `out` where it exists.
 
@@ -47,7 +47,10 @@ def make_ensemble(members: Sequence[str | Path], out: str | Path, force: bool = 
     first = loaded[0]
     for path, data in zip(members[1:], loaded[1:], strict=True):
         for key, what in (("model", "architecture"), ("shard", "shard"), ("task", "task")):
-            mine, theirs = _identity(data, key), _identity(first, key)
+            if key == "shard":
+                mine, theirs = checkpoint.shard_key(data.get(key), first.get(key))
+            else:
+                mine, theirs = _identity(data, key), _identity(first, key)
             if mine != theirs:
                 raise TrainerError(
                     f"{path} differs from {members[0]} in its {what} ({_difference(mine, theirs)}): an "
@@ -59,15 +62,14 @@ def make_ensemble(members: Sequence[str | Path], out: str | Path, force: bool = 
 
 
 def _identity(data: dict[str, Any], key: str) -> Any:
-    """What two members must share: the architecture dict, the shard's manifest hash, the task's identity."""
+    """What two members must share besides the shard (`checkpoint.shard_key`): the architecture dict, the
+    task's identity."""
     value = data.get(key)
     if key == "model" and isinstance(value, dict):
         try:
             return ModelConfig(**value).to_dict()  # fields a checkpoint predates at their defaults
         except (TypeError, TrainerError):
             return value
-    if key == "shard" and isinstance(value, dict):
-        return value.get("manifest_sha256")
     if key == "task" and isinstance(value, dict):
         return (value.get("name"), value.get("digest"))  # not its source: one spec may sit in two places
     return value

@@ -248,7 +248,7 @@ def _payload(
         "image_size": config.image_size,
         "twist_mean": shard.manifest["twist"]["mean"],
         "twist_std": scale,
-        "shard": {"path": str(shard.path), "name": shard.name, "manifest_sha256": shard.manifest_sha256},
+        "shard": checkpoint.shard_record(shard),
         "task": shard.task_entry,
         "adapted": adapted,
         "epoch": epoch,

@@ -96,6 +96,17 @@ def test_manifest_records_provenance_stats_and_a_whole_demo_split(session: Recor
     assert m["recorded_seconds"] == pytest.approx(m["frames"] / 30, abs=0.05)
 
 
+def test_a_re_slice_of_the_same_rows_keeps_the_content_digest(session: RecordResult, tmp_path: Path) -> None:
+    """Slicing 0.3 min again beside another length rewrites the manifest's provenance (time, config), not its
+    rows: the manifest hash changes, `content_sha256` (what a run's checkpoint ties it to) does not."""
+    (alone,), _ = _slice([session.path], tmp_path / "a", (0.3,))
+    (beside, longer), _ = _slice([session.path], tmp_path / "b", (0.3, 0.5))
+    a, b = Shard(alone.path), Shard(beside.path)
+    assert a.manifest["files"] == b.manifest["files"]  # the Parquet bytes are written deterministically
+    assert a.manifest_sha256 != b.manifest_sha256 and a.content_sha256 == b.content_sha256
+    assert Shard(longer.path).content_sha256 != b.content_sha256
+
+
 def test_slice_counts_paused_time_as_demo_time(ros2_mcap: Callable[..., Path], tmp_path: Path) -> None:
     # Button on for frames 0-29, off for 30-59 (repositioning), on again from 60.
     path = ros2_mcap(session_id="a" * 32, button=[(0, True), (30, False), (60, True)])

@@ -176,6 +176,25 @@ def test_a_study_with_members_deploys_each_seeds_ensemble_and_reuses_its_first_r
     assert "3/5 joining cup-0.3 seed 0's 2 members: done" in again
 
 
+def test_a_members_study_refuses_a_run_of_another_shard_before_training(tmp_path: Path) -> None:
+    """A finished member trained on another version of the shard would be refused at the join, after the
+    other members trained: the study refuses it while planning, naming the run and what to do."""
+    from demotape.trainer import checkpoint
+
+    config = _config(tmp_path, "study", minutes=(0.3,), holdout_poses=None, overrides=TINY)
+    experiment(config, say=lambda line: None)  # a single-run study: seed 0's run
+    last = tmp_path / "study" / "runs" / "cup-0.3" / "seed-0" / "last.pt"
+    data = checkpoint.load(last)
+    stale = {**data["shard"], "manifest_sha256": "e08b" * 16, "content_sha256": "5b74" * 16}
+    checkpoint.save(last, {**{k: v for k, v in data.items() if k not in ("format_version", "kind")}, "shard": stale})
+    said: list[str] = []
+    members = _config(tmp_path, "study", minutes=(0.3,), holdout_poses=None, overrides={**TINY, "members": 2})
+    with pytest.raises(LabError, match=r"seed-0 was trained on another version of shard cup-0.3 \(5b745b745b74 vs"):
+        experiment(members, say=said.append)
+    assert not (last.parent.parent / "seed-0-member-1").exists()  # nothing trained
+    assert not any(line.startswith("    epoch") for line in said)
+
+
 def test_members_are_1_to_8_and_not_with_dagger(tmp_path: Path) -> None:
     with pytest.raises(LabError, match="members must be 1 to 8"):
         ExperimentConfig(tmp_path, overrides={"members": 0})

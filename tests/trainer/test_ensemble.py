@@ -55,7 +55,7 @@ def test_members_must_be_runs_of_one_recipe_on_one_shard(runs: list[Path], tmp_p
     other = checkpoint.load(runs[1])
     for key, value, what in (
         ("model", {**other["model"], "hidden": 64}, r"architecture \(hidden 64 vs 32\)"),
-        ("shard", {**other["shard"], "manifest_sha256": "0" * 64}, "in its shard"),
+        ("shard", {**other["shard"], "content_sha256": "0" * 64}, "in its shard"),
         ("task", {**other["task"], "digest": "123456789abc"}, "in its task"),
     ):
         changed = tmp_path / f"{key}.pt"
@@ -70,6 +70,26 @@ def test_members_must_be_runs_of_one_recipe_on_one_shard(runs: list[Path], tmp_p
     with pytest.raises(TrainerError, match="exists; pass --force"):
         make_ensemble(runs, made)
     assert make_ensemble(runs, made, force=True) == made
+
+
+def test_members_join_across_a_re_slice_of_the_same_rows(runs: list[Path], tmp_path: Path) -> None:
+    """The shard's identity is its content digest where both members have one, else the manifest hash (runs
+    trained before checkpoints kept content_sha256)."""
+    other = checkpoint.load(runs[1])
+    kept = {k: v for k, v in other.items() if k not in ("format_version", "kind")}
+    for shard, joins in (
+        ({**other["shard"], "manifest_sha256": "0" * 64}, True),  # re-sliced: another manifest, the same rows
+        ({**other["shard"], "content_sha256": "0" * 64}, False),
+        ({k: v for k, v in other["shard"].items() if k != "content_sha256"}, True),  # an older run, same manifest
+        ({"name": other["shard"]["name"], "manifest_sha256": "0" * 64}, False),
+    ):
+        changed = tmp_path / "changed.pt"
+        checkpoint.save(changed, {**kept, "shard": shard})
+        if joins:
+            make_ensemble([runs[0], changed], tmp_path / "joined.pt", force=True)
+        else:
+            with pytest.raises(TrainerError, match="in its shard"):
+                make_ensemble([runs[0], changed], tmp_path / "refused.pt")
 
 
 def test_a_warm_start_from_an_ensemble_is_refused(runs: list[Path], toy_shard: Path, tmp_path: Path) -> None:
