@@ -21,7 +21,7 @@ demo: $(STAMP)
 
 ## test: run the test suite
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q --durations=25
 
 ## lint: ruff and mypy on the library code
 lint: $(STAMP)

@@ -3,7 +3,8 @@
 Target (issues #4, #11): <= 15 ms per frame through the default API. Each variant's median latency is printed
 with its ratio to the eager float32 baseline measured in the same run: inference_mode, channels_last,
 BatchNorm folded into the convolutions, ONNX Runtime, and `Policy.load(path)` with its defaults called on a
-224 x 224 uint8 camera frame (what a user gets: resize, normalisation and the runtime it picks).
+224 x 224 uint8 camera frame (what a user gets: resize, normalisation and the runtime it picks), and the same
+for an ensemble of two runs (`demotape ensemble`: one forward pass per member, about twice the cost).
 
     python benchmarks/infer_speed.py [--image-size 224] [--threads 2] [--iterations 100]
 """
@@ -20,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from demotape.trainer import ModelConfig, PhysicalTwistNet, Policy, TwistNet
+from demotape.trainer import ModelConfig, PhysicalTwistNet, Policy, TwistNet, make_ensemble
 from demotape.trainer.checkpoint import save as save_checkpoint
 from demotape.trainer.optimize import fuse_batchnorm
 
@@ -102,11 +103,19 @@ def main() -> None:
         frame = np.random.default_rng(0).integers(0, 255, (224, 224, 3), dtype=np.uint8)
         np.testing.assert_allclose(policy(frame), policy.batch([frame])[0], atol=1e-4)
         variants[f"Policy.load defaults ({policy.runtime})"] = lambda: policy(frame)
+        torch.manual_seed(1)  # a second run's weights: a 2-member ensemble (`demotape ensemble`)
+        other = Path(tmp) / "other.pt"
+        second = TwistNet(ModelConfig(image_size=args.image_size)).eval()
+        save_checkpoint(
+            other, {**payload, "state_dict": second.state_dict(), "twist_mean": [0.0] * 6, "twist_std": [1.0] * 6}
+        )
+        pair = Policy.load(make_ensemble([checkpoint, other], Path(tmp) / "ensemble.pt"))
+        variants[f"Policy.load, 2-member ensemble ({pair.runtime})"] = lambda: pair(frame)
         results = latencies_ms(variants, args.iterations)
     base = results["eager (no_grad)"]
     print(f"TwistNet resnet18 at {args.image_size} px, batch 1, {args.threads} threads, median of {args.iterations}:")
     for name, ms in results.items():
-        print(f"  {name:36s} {ms:6.2f} ms  (ratio to eager {ms / base:.2f})")
+        print(f"  {name:46s} {ms:6.2f} ms  (ratio to eager {ms / base:.2f})")
     best = min(results, key=results.__getitem__)
     default = next(name for name in results if name.startswith("Policy.load"))
     print(f"best: {best} at {results[best]:.2f} ms; the default API {results[default]:.2f} ms (target <= 15 ms)")
