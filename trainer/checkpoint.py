@@ -5,11 +5,14 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import torch
 
 from .errors import TrainerError
+
+if TYPE_CHECKING:
+    from demotape.dataset import Shard
 
 FORMAT_VERSION = 1
 KIND = "demotape.policy"
@@ -66,7 +69,7 @@ def load(path: str | Path, kinds: tuple[str, ...] = (KIND,)) -> dict[str, Any]:
     return data
 
 
-def shard_record(shard: Any) -> dict[str, str]:
+def shard_record(shard: Shard) -> dict[str, str]:
     """What a checkpoint keeps of the `demotape.dataset.Shard` it was trained on."""
     return {
         "path": str(shard.path),
