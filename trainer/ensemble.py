@@ -46,11 +46,7 @@ def make_ensemble(members: Sequence[str | Path], out: str | Path, force: bool = 
     loaded = [checkpoint.load(path) for path in members]
     first = loaded[0]
     for path, data in zip(members[1:], loaded[1:], strict=True):
-        for key, what in (("model", "architecture"), ("shard", "shard"), ("task", "task")):
-            if key == "shard":
-                mine, theirs = checkpoint.shard_key(data.get(key), first.get(key))
-            else:
-                mine, theirs = _identity(data, key), _identity(first, key)
+        for what, mine, theirs in _shared(data, first):
             if mine != theirs:
                 raise TrainerError(
                     f"{path} differs from {members[0]} in its {what} ({_difference(mine, theirs)}): an "
@@ -61,16 +57,29 @@ def make_ensemble(members: Sequence[str | Path], out: str | Path, force: bool = 
     return out
 
 
-def _identity(data: dict[str, Any], key: str) -> Any:
-    """What two members must share besides the shard (`checkpoint.shard_key`): the architecture dict, the
-    task's identity."""
-    value = data.get(key)
-    if key == "model" and isinstance(value, dict):
+def _shared(data: dict[str, Any], first: dict[str, Any]) -> list[tuple[str, Any, Any]]:
+    """What two members must share, as (what, this member's, the first's): the architecture dict, the shard's
+    identity (`checkpoint.shard_key`), the task's identity."""
+    return [
+        ("architecture", _model(data), _model(first)),
+        ("shard", *checkpoint.shard_key(data.get("shard"), first.get("shard"))),
+        ("task", _task(data), _task(first)),
+    ]
+
+
+def _model(data: dict[str, Any]) -> Any:
+    value = data.get("model")
+    if isinstance(value, dict):
         try:
             return ModelConfig(**value).to_dict()  # fields a checkpoint predates at their defaults
         except (TypeError, TrainerError):
             return value
-    if key == "task" and isinstance(value, dict):
+    return value
+
+
+def _task(data: dict[str, Any]) -> Any:
+    value = data.get("task")
+    if isinstance(value, dict):
         return (value.get("name"), value.get("digest"))  # not its source: one spec may sit in two places
     return value
 
