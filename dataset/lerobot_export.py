@@ -217,7 +217,12 @@ def _demotape_json(
         "created_at": datetime.now(UTC).isoformat().replace("+00:00", "Z"),
         "demotape_version": __version__,
         "config": {k: str(v) if isinstance(v, Path) else v for k, v in config.__dict__.items()},
-        "shard": {"name": shard.name, "path": str(shard.path), "manifest_sha256": shard.manifest_sha256},
+        "shard": {
+            "name": shard.name,
+            "path": str(shard.path),
+            "manifest_sha256": shard.manifest_sha256,
+            "content_sha256": shard.content_sha256,
+        },
         "task": shard.task_entry,
         "action": {"key": spec.ACTION_KEY, "names": list(spec.ACTION_NAMES), "frame": "tool0", "units": "m/s, rad/s"},
         "state": (

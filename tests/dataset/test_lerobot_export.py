@@ -103,6 +103,8 @@ def test_episodes_are_the_demos_train_first_and_the_splits_say_which(
     assert all(a["dataset_to_index"] == b["dataset_from_index"] for a, b in itertools.pairwise(episodes))
     assert info["total_frames"] == shard.manifest["frames"]  # 30 Hz frames are on the grid: none left out
     assert record["resampling"]["left_out"] == 0 and record["resampling"]["fps"] == info["fps"] == 30
+    assert record["shard"]["manifest_sha256"] == shard.manifest_sha256
+    assert record["shard"]["content_sha256"] == shard.content_sha256  # the rows', whatever provenance says
 
 
 @pytest.mark.parametrize("name", ["video", "images", "thinned"])
