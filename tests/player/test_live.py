@@ -25,6 +25,19 @@ def _free_port() -> int:
         return int(s.getsockname()[1])
 
 
+def _wait_until_written(path: Path, least: int = 20_000, still_s: float = 1.5, limit_s: float = 30.0) -> None:
+    """Until the client's file holds at least `least` bytes and has not grown for `still_s` (or `limit_s` passed)."""
+    deadline = time.monotonic() + limit_s
+    size, since = -1, time.monotonic()
+    while time.monotonic() < deadline:
+        now = path.stat().st_size if path.exists() else -1
+        if now != size:
+            size, since = now, time.monotonic()
+        elif size >= least and time.monotonic() - since >= still_s:
+            return
+        time.sleep(0.2)
+
+
 def test_served_session_streams_its_entities_to_a_client(tmp_path: Path) -> None:
     rerun = shutil.which("rerun") or str(Path(__import__("sys").executable).parent / "rerun")
     view = LiveView("serve", "live-test", grpc_port=_free_port(), web_port=0, learning=True)
@@ -43,17 +56,15 @@ def test_served_session_streams_its_entities_to_a_client(tmp_path: Path) -> None
         view.learned({"minutes": 4.0, **common, "val_loss": None, "advice": "enough", "reason": "...: enough"})
         view.close()
         assert view.ticks == 60
-        deadline = time.monotonic() + 20
-        while time.monotonic() < deadline and (not client_rrd.exists() or client_rrd.stat().st_size < 20_000):
-            time.sleep(0.2)
-        time.sleep(1.0)
+        _wait_until_written(client_rrd)
     finally:
         client.send_signal(signal.SIGINT)
         try:
-            client.wait(timeout=60)  # it flushes and exits in about a second; 20 s was not enough on a loaded machine
+            client.wait(timeout=10)  # it exits in about a second when alone
         except subprocess.TimeoutExpired:
-            # Seen in two full-suite runs on this machine, never with the test alone: the client saved the stream
-            # and did not exit. What it received is on disk (it writes as it receives): the rows below judge.
+            # In full-suite runs the client saves the stream and then does not exit on SIGINT (this wait was 60 s
+            # and ran out every time). What it received is on disk, written as it arrived and no longer growing:
+            # the rows below judge it.
             client.kill()
             client.wait()
     from rerun.chunk import RrdReader
