@@ -37,12 +37,13 @@ from demotape.robot.teacher import ScriptedTeacher
 
 # Computed with the code before scene variation (main at 2748244): the messages other than the images of a
 # 12-second, 32-px, seed-0 session, and its world.xml. A task without [variation] must record exactly these.
-# (The shelf's task digest changed when its far-3 start poses moved in from the arm's limits and when its goal said it
-# is mirror-symmetric, the mug's when its goal said so; their sessions did not.)
+# (The shelf's task digest changed when its far-3 start poses moved in from the arm's limits, when its goal said it
+# is mirror-symmetric and when its crate came to move between every two demos, the mug's when its goal said so;
+# their sessions did not: 12 seconds hold one demo, so nothing moves.)
 GOLDEN = {
     "cup": ("9906893d5d60", "c35be34c615242e2", "ba65569506c38602"),
     "mug": ("45305baf3d5a", "2852bb1e35d6b70c", "04df9f912182582e"),
-    "shelf": ("b293c857f535", "5f48114c7cc36174", "47ab79c87b24cb26"),
+    "shelf": ("c971678b5cd4", "5f48114c7cc36174", "47ab79c87b24cb26"),
 }
 SMALL = SimConfig(camera_width=64, camera_height=64)
 
