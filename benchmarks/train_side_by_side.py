@@ -9,7 +9,9 @@ script. A ratio above 1 means side by side is faster.
     python benchmarks/train_side_by_side.py [--shard SHARD | --inputs SESSION.mcap ...] [--runs 2] [--epochs 2]
 
 Without --shard it records a session and slices a shard of about --images images (16 demo minutes of the
-shelf give 3281).
+shelf give 3281). Keep the shard and the epochs near a study's: on a tiny one (400 images, 1 epoch) the
+runs' start-up (imports, decoding the images into the cache) is most of each run and overlaps side by
+side, which reads 1.58 here where a study-sized shard reads 1.05.
 """
 
 from __future__ import annotations
@@ -67,7 +69,8 @@ def main() -> None:
             paths = sessions(args.inputs, out / "rec")
             (probe,) = slice_sessions(SliceConfig(tuple(paths), out / "probe", (20.0,)), warn=lambda line: None)
             fps = 30.0 * args.images / probe.images
-            (sliced,) = slice_sessions(SliceConfig(tuple(paths), out / "shard", (20.0,), fps=fps), warn=lambda line: None)
+            config = SliceConfig(tuple(paths), out / "shard", (20.0,), fps=fps)
+            (sliced,) = slice_sessions(config, warn=lambda line: None)
             shard = sliced.path
         print(f"{args.runs} trainings of {args.epochs} epochs on {shard}, {os.cpu_count()} cores", flush=True)
         seq = sequential(shard, out, args.runs, args.epochs)
