@@ -48,9 +48,9 @@ def side_by_side(shard: Path, out: Path, runs: int, epochs: int) -> float:
         subprocess.Popen(command(shard, out / f"par-{k}", epochs, k), env=env, stdout=subprocess.DEVNULL)
         for k in range(runs)
     ]
-    for proc in procs:
-        if proc.wait() != 0:
-            raise SystemExit(f"a side-by-side training failed (exit {proc.returncode})")
+    codes = [proc.wait() for proc in procs]  # every run ends before the first failure is reported
+    if any(codes):
+        raise SystemExit(f"a side-by-side training failed (exit codes {codes})")
     return time.perf_counter() - start
 
 
