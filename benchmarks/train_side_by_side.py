@@ -24,9 +24,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from _common import sessions
-
-from demotape.dataset import SliceConfig, slice_sessions
+from _common import sessions, shard_of_about
 
 
 def command(shard: Path, out: Path, epochs: int, seed: int) -> list[str]:
@@ -66,12 +64,7 @@ def main() -> None:
         out = Path(tmp)
         shard = args.shard
         if shard is None:
-            paths = sessions(args.inputs, out / "rec")
-            (probe,) = slice_sessions(SliceConfig(tuple(paths), out / "probe", (20.0,)), warn=lambda line: None)
-            fps = 30.0 * args.images / probe.images
-            config = SliceConfig(tuple(paths), out / "shard", (20.0,), fps=fps)
-            (sliced,) = slice_sessions(config, warn=lambda line: None)
-            shard = sliced.path
+            shard = shard_of_about(sessions(args.inputs, out / "rec"), out, args.images)[0].path
         print(f"{args.runs} trainings of {args.epochs} epochs on {shard}, {os.cpu_count()} cores", flush=True)
         seq = sequential(shard, out, args.runs, args.epochs)
         print(f"one after another, all threads each: {seq:.1f} s", flush=True)

@@ -17,9 +17,8 @@ import time
 from pathlib import Path
 
 import torch
-from _common import sessions
+from _common import sessions, shard_of_about
 
-from demotape.dataset import SliceConfig, slice_sessions
 from demotape.trainer import ModelConfig, TrainConfig, TwistNet, train
 
 
@@ -48,11 +47,7 @@ def main() -> None:
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         paths = sessions(args.inputs, Path(tmp) / "rec")
-        (probe,) = slice_sessions(SliceConfig(tuple(paths), Path(tmp) / "probe", (20.0,)), warn=lambda line: None)
-        fps = 30.0 * args.images / probe.images
-        (shard,) = slice_sessions(
-            SliceConfig(tuple(paths), Path(tmp) / "shard", (20.0,), fps=fps, val_fraction=0.1), warn=lambda line: None
-        )
+        shard, fps = shard_of_about(paths, Path(tmp), args.images, val_fraction=0.1)
         print(f"shard: {shard.images} images ({shard.train_images} train) at --fps {fps:.2f}")
         for size in (int(s) for s in args.sizes.split(",")):
             config = TrainConfig(
