@@ -4,10 +4,13 @@ distractors that never stand in the goal's view of the target."""
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import json
 import math
-import struct
+import os
+from collections.abc import Callable
+from dataclasses import replace
 from itertools import pairwise
 from pathlib import Path
 
@@ -34,50 +37,67 @@ from demotape.robot import (
 from demotape.robot._scene_draw import blocks_view, draw_scene, object_footprints, view_lines
 from demotape.robot.task import builtin_text
 from demotape.robot.teacher import ScriptedTeacher
+from tests._golden import TopicValues, first_difference, load_reference, save_reference, session_values
 
-# Computed with the code before scene variation (main at 2748244): the messages other than the images of a
-# 12-second, 32-px, seed-0 session, and its world.xml. A task without [variation] must record exactly these.
+# Recorded with the code before scene variation (main at 2748244): every message but the images of a 12-second,
+# 32-px, seed-0 session (tests/robot/golden/TASK.json.gz), with its world.xml's digest and the task's. A task without
+# [variation] must record exactly these: topics, counts, stamps and strings exact, floats within FLOAT_TOL (a golden
+# test pins values, not the last bit of a host's float arithmetic: tests/_golden.py, CONTRIBUTING.md).
 # (The shelf's task digest changed when its far-3 start poses moved in from the arm's limits, when its goal said it
 # is mirror-symmetric and when its crate came to move between every two demos, the mug's when its goal said so;
 # their sessions did not: 12 seconds hold one demo, so nothing moves.)
-GOLDEN = {
-    "cup": ("9906893d5d60", "c35be34c615242e2", "ba65569506c38602"),
-    "mug": ("45305baf3d5a", "2852bb1e35d6b70c", "04df9f912182582e"),
-    "shelf": ("c971678b5cd4", "5f48114c7cc36174", "47ab79c87b24cb26"),
-}
+GOLDEN_TASKS = ("cup", "mug", "shelf")
+GOLDEN_DIR = Path(__file__).parent / "golden"
 SMALL = SimConfig(camera_width=64, camera_height=64)
 
 
-def _session_digest(path: Path) -> tuple[str, str]:
-    """sha256 (16 hex) of every message but the images, stamps relative to the first, and of world.xml."""
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        reader = make_reader(f)
-        messages = [(c.topic, m.log_time, bytes(m.data)) for _, c, m in reader.iter_messages(log_time_order=False)]
-        t0 = messages[0][1]
-        for topic, t, data in messages:
-            if topic == "/camera/image/compressed":
-                continue
-            if topic not in ("/teleop/recording", "/events"):  # a header: little-endian sec, nanosec after 4 bytes
-                sec, nsec = struct.unpack_from("<iI", data, 4)
-                data = data[:4] + struct.pack("<q", sec * 10**9 + nsec - t0) + data[12:]
-            h.update(topic.encode() + struct.pack("<q", t - t0) + data)
-        world = next(a.data for a in reader.iter_attachments() if a.name == "world.xml")
-    return h.hexdigest()[:16], hashlib.sha256(world).hexdigest()[:16]
+def _golden_session(name: str, out_dir: Path) -> tuple[Path, dict[str, str]]:
+    """The golden session of a task, recorded now, and what it is: the task's digest and its world.xml's."""
+    result = record_session(RecordConfig(out_dir=out_dir, minutes=0.2, camera_size=32, seed=0, task=name))
+    with open(result.path, "rb") as f:
+        world = next(a.data for a in make_reader(f).iter_attachments() if a.name == "world.xml")
+    return result.path, {"task_digest": load_task(name).digest(), "world_sha256": hashlib.sha256(world).hexdigest()}
 
 
-@pytest.mark.parametrize("name", sorted(GOLDEN))
+@pytest.mark.parametrize("name", GOLDEN_TASKS)
 def test_a_task_without_variation_records_what_it_recorded_before(name: str, tmp_path: Path) -> None:
     task = load_task(name)
     assert task.variation is None and "variation" not in task.to_dict()
-    assert task.digest() == GOLDEN[name][0]
-    result = record_session(RecordConfig(out_dir=tmp_path, minutes=0.2, camera_size=32, seed=0, task=name))
-    assert _session_digest(result.path) == GOLDEN[name][1:]
-    with open(result.path, "rb") as f:
+    path, about = _golden_session(name, tmp_path)
+    reference = GOLDEN_DIR / f"{name}.json.gz"
+    if os.environ.get("DEMOTAPE_GOLDEN_REFRESH") == "1":  # on purpose only: CONTRIBUTING.md, "Golden tests"
+        save_reference(reference, session_values(path), **about)
+        pytest.skip(f"wrote {reference}")
+    expected_about, expected = load_reference(reference)
+    assert about == expected_about
+    assert first_difference(session_values(path), expected) is None
+    with open(path, "rb") as f:
         reader = make_reader(f)
         assert "/scene" not in {c.topic for c in reader.get_summary().channels.values()}
         meta = next(r.metadata for r in reader.iter_metadata() if r.name == "demotape.session")
     assert "variation" not in meta
+
+
+def _nudged(values: dict[str, TopicValues], step: Callable[[float], float]) -> dict[str, TopicValues]:
+    return {
+        name: replace(topic, floats=[[step(x) for x in row] for row in topic.floats]) for name, topic in values.items()
+    }
+
+
+def test_a_golden_session_tolerates_another_hosts_last_bit_and_names_a_real_change() -> None:
+    """What another CPU's SIMD kernels do to a session (one ulp on every float) passes; a change of 1e-6 in one
+    value, far below anything a person would see but far above rounding, fails naming the topic and message."""
+    _, reference = load_reference(GOLDEN_DIR / "cup.json.gz")
+    assert first_difference(_nudged(reference, lambda x: math.nextafter(x, math.inf)), reference) is None
+    assert first_difference(_nudged(reference, lambda x: x + 1e-6), reference) is not None
+    moved = {**reference, "/robot/ee_pose": copy.deepcopy(reference["/robot/ee_pose"])}
+    moved["/robot/ee_pose"].floats[100][1] += 1e-6
+    found = first_difference(moved, reference)
+    assert found is not None and found.startswith("/robot/ee_pose message 100 ") and "pose.position.y" in found, found
+    assert "differs by 1e-06" in found
+    twists = reference["/teleop/twist"]
+    fewer = {**reference, "/teleop/twist": replace(twists, log_ns=twists.log_ns[:-1])}
+    assert first_difference(fewer, reference) == "/teleop/twist: 359 messages, the reference has 360"
 
 
 def test_cup_varied_is_the_cup_task_with_a_variation_table() -> None:
