@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import csv
 import math
 import os
 import time
@@ -21,7 +20,8 @@ from demotape.robot import TWIST_AXES
 
 from . import checkpoint
 from ._adapt import adapt_to_task
-from .config import BEST, CURVE, LAST, METRICS, ModelConfig, TrainConfig
+from ._run_dir import check_run_dir, plot_curve, prepare_run_dir, write_metrics
+from .config import BEST, LAST, ModelConfig, TrainConfig
 from .errors import TrainerError
 from .model import TwistNet
 from .resnet import load_torchvision_weights
@@ -61,30 +61,6 @@ def _device(name: str) -> torch.device:
     if name == "cuda" and "LOCAL_RANK" in os.environ:
         return torch.device("cuda", int(os.environ["LOCAL_RANK"]))
     return torch.device(name)
-
-
-def _check_run_dir(config: TrainConfig) -> None:
-    out = config.out_dir
-    has_run = (out / LAST).exists() or (out / BEST).exists()
-    if config.resume and not (out / LAST).exists():
-        raise TrainerError(f"--resume: {out / LAST} does not exist")
-    if has_run and not (config.resume or config.force):
-        raise TrainerError(f"{out} holds a run; pass --resume to continue it or --force to start over")
-    existing = next(p for p in (out, *out.absolute().parents) if p.exists())
-    if not existing.is_dir():
-        raise TrainerError(f"cannot create {out}: {existing} is not a directory")
-
-
-def _prepare_run_dir(config: TrainConfig) -> None:
-    """Creates the run directory (clearing an old run with force), once the inputs have proven readable."""
-    out = config.out_dir
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise TrainerError(f"cannot create {out}: {err.strerror}") from None
-    if config.force:
-        for name in (BEST, LAST, METRICS, CURVE):
-            (out / name).unlink(missing_ok=True)
 
 
 def _filled(model: Any) -> Any:
@@ -197,34 +173,6 @@ def _evaluate(model: nn.Module, loader: Any, std: torch.Tensor, precision: Any) 
     return total / count, (abs_err / count).tolist()
 
 
-def _write_metrics(out: Path, rows: list[dict[str, float]]) -> None:
-    tmp = out / (METRICS + ".tmp")
-    with open(tmp, "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
-    os.replace(tmp, out / METRICS)
-
-
-def _plot(out: Path, rows: list[dict[str, float]]) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6, 4), dpi=100)
-    epochs = [r["epoch"] for r in rows]
-    ax.plot(epochs, [r["train_loss"] for r in rows], "o-", label="train")
-    ax.plot(epochs, [r["val_loss"] for r in rows], "s-", label="validation")
-    ax.set(xlabel="epoch", ylabel="MSE (normalised twist)", title=f"{out.name}: loss", yscale="log")
-    ax.grid(True, alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
-    fig.savefig(out / (CURVE + ".tmp.png"))
-    plt.close(fig)
-    os.replace(out / (CURVE + ".tmp.png"), out / CURVE)
-
-
 def _unwrap(model: nn.Module) -> nn.Module:
     """The model inside DistributedDataParallel: rank 0 alone evaluates and saves it, and the wrapper's
     forward would wait for the other ranks to join a buffer broadcast."""
@@ -257,31 +205,25 @@ def _payload(
     }
 
 
-def train(
-    config: TrainConfig,
-    progress: Callable[[str, int, int], None] | None = None,
-    say: Callable[[str], None] = print,
-) -> TrainResult:
-    """Trains a TwistNet on `config.shard`; see TrainConfig. Returns the run's metrics.
+class _Data(NamedTuple):
+    """The shard a run trains on, read and adapted to its task."""
 
-    Raises:
-        TrainerError: bad settings, an unreadable shard, checkpoint or weights file, or an explicitly asked
-            setting the shard's task rules out (rotate90 where the goal fixes the yaw, mirror where it is not
-            symmetric; see `_adapt.py`).
-    """
-    device = _device(config.device)
-    dist = _dist_setup(device)
-    # The run's checkpoint and metadata record the precision it trained in, never "auto".
-    config = replace(config, precision=resolve_precision(config, device, say if dist.rank == 0 else lambda line: None))
-    if dist.rank == 0:
-        _check_run_dir(config)
-    torch.manual_seed(config.seed)
+    config: TrainConfig  # adapted to the shard's task
+    adapted: dict[str, str]
+    shard: Shard
+    scale: list[float]  # the twist's normalisation per axis
+    train: ShardDataset
+    val: ShardDataset
+
+
+def _load_data(config: TrainConfig, say: Callable[[str], None]) -> _Data:
+    """Reads the shard, adapts the recipe to its task and builds both splits' datasets."""
     try:
         shard = Shard(config.shard, verify=True)
         task = shard.task()
     except DatasetError as err:
         raise TrainerError(str(err)) from err
-    config, adapted = adapt_to_task(config, task, say if dist.rank == 0 else lambda line: None)
+    config, adapted = adapt_to_task(config, task, say)
     try:
         augment = _augment() if config.augment else None
         scale = target_scale(shard.manifest["twist"]["std"], config.target_scale)
@@ -306,81 +248,146 @@ def train(
         raise TrainerError(str(err)) from err
     if len(train_ds) == 0:
         raise TrainerError(f"{shard.path} has no training rows")
-    if len(val_ds) == 0 and dist.rank == 0:
+    if len(val_ds) == 0:
         say(f"{shard.name} has no validation demos: best model chosen by training loss")
+    return _Data(config, adapted, shard, scale, train_ds, val_ds)
+
+
+def _loaders(config: TrainConfig, data: _Data, device: torch.device, dist: _Dist) -> tuple[Any, Any]:
+    """The training loader (shuffled, this rank's part) and the validation loader."""
     train_loader = make_loader(
-        train_ds,
+        data.train,
         config.batch_size,
         shuffle=True,
         workers=config.workers,
         seed=config.seed,
-        drop_last=len(train_ds) > config.batch_size,
+        drop_last=len(data.train) > config.batch_size,
         device=device,
         backend="thread",
         rank=dist.rank,
         world_size=dist.world,
     )
-    val_loader = make_loader(val_ds, 64, shuffle=False, workers=config.workers, device=device, backend="thread")
-    net = _build_model(config, say if dist.rank == 0 else lambda line: None)
+    val_loader = make_loader(data.val, 64, shuffle=False, workers=config.workers, device=device, backend="thread")
+    return train_loader, val_loader
+
+
+def _placed_model(config: TrainConfig, data: _Data, device: torch.device, say: Callable[[str], None]) -> nn.Module:
+    """The network built (or loaded) and, for a fresh down path, fitted, on its device in its memory layout."""
+    net = _build_model(config, say)
     if config.down_linear and config.init_from is None and not config.resume:
-        _fit_down_twist(net, train_ds, say if dist.rank == 0 else lambda line: None)
+        _fit_down_twist(net, data.train, say)
     model: nn.Module = net.to(device)
     if config.precision == "bf16":
         # oneDNN's bf16 kernels (AMX on this class of CPU) run fastest on NHWC weights and activations.
         model = model.to(memory_format=torch.channels_last)  # type: ignore[call-overload]
-    if dist.rank == 0:
-        _prepare_run_dir(config)  # only now: a bad shard or weights file leaves no run directory behind
-    optimizer = torch.optim.AdamW(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
-    scheduler = torch.optim.lr_scheduler.CosineAnnealingLR(optimizer, T_max=config.epochs)
-    rows: list[dict[str, float]] = []
-    best = (math.inf, 0)
-    start_epoch = 1
-    if config.resume:
-        state = checkpoint.load(config.out_dir / LAST)
+    return model
+
+
+class _Progress:
+    """The optimiser, its schedule and what the epochs so far measured: what a resumed run restores."""
+
+    def __init__(self, config: TrainConfig, model: nn.Module) -> None:
+        self.optimizer = torch.optim.AdamW(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
+        self.scheduler = torch.optim.lr_scheduler.CosineAnnealingLR(self.optimizer, T_max=config.epochs)
+        self.rows: list[dict[str, float]] = []
+        self.best = (math.inf, 0)  # (validation loss, epoch)
+        self.start_epoch = 1
+
+    def restore(self, path: Path, model: nn.Module) -> None:
+        """Continues from a run's last checkpoint: weights, optimiser, schedule, RNG and metrics."""
+        state = checkpoint.load(path)
         model.load_state_dict(state["state_dict"])
-        optimizer.load_state_dict(state["optimizer"])
-        scheduler.load_state_dict(state["scheduler"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.scheduler.load_state_dict(state["scheduler"])
         torch.set_rng_state(state["torch_rng"])
-        rows, best = state["metrics"], (state["best_val_loss"], state["best_epoch"])
-        start_epoch = int(state["epoch"]) + 1
-        if dist.rank == 0:
-            say(f"resuming after epoch {start_epoch - 1} of {config.epochs}")
+        self.rows, self.best = state["metrics"], (state["best_val_loss"], state["best_epoch"])
+        self.start_epoch = int(state["epoch"]) + 1
+
+
+def _close_epoch(
+    config: TrainConfig,
+    data: _Data,
+    run: _Progress,
+    model: nn.Module,
+    row: dict[str, float],
+    val_loader: Any,
+    device: torch.device,
+    say: Callable[[str], None],
+) -> None:
+    """Rank 0 after an epoch: validates, keeps the best model, saves the last with what resuming needs, and
+    writes the metrics and the loss curve."""
+    epoch = int(row["epoch"])
+    std = torch.tensor(data.scale, dtype=torch.float32)
+    val_loss, mae = (
+        _evaluate(_unwrap(model), val_loader, std, _autocast(config, device))
+        if len(data.val)
+        else (row["train_loss"], [math.nan] * 6)
+    )
+    row.update(val_loss=val_loss, **{f"val_mae_{a}": m for a, m in zip(TWIST_AXES, mae, strict=True)})
+    run.rows.append(row)
+    if not math.isfinite(val_loss):
+        say(f"epoch {epoch}: validation loss is {val_loss}: the model diverged (try a lower --lr)")
+    elif val_loss < run.best[0]:
+        run.best = (val_loss, epoch)
+        checkpoint.save(
+            config.out_dir / BEST, _payload(config, data.shard, data.scale, model, epoch, val_loss, data.adapted)
+        )
+    last = _payload(config, data.shard, data.scale, model, epoch, val_loss, data.adapted)
+    last.update(
+        optimizer=run.optimizer.state_dict(),
+        scheduler=run.scheduler.state_dict(),
+        torch_rng=torch.get_rng_state(),
+        metrics=run.rows,
+        best_val_loss=run.best[0],
+        best_epoch=run.best[1],
+    )
+    checkpoint.save(config.out_dir / LAST, last)
+    write_metrics(config.out_dir, run.rows)
+    plot_curve(config.out_dir, run.rows)
+
+
+def train(
+    config: TrainConfig,
+    progress: Callable[[str, int, int], None] | None = None,
+    say: Callable[[str], None] = print,
+) -> TrainResult:
+    """Trains a TwistNet on `config.shard`; see TrainConfig. Returns the run's metrics.
+
+    Raises:
+        TrainerError: bad settings, an unreadable shard, checkpoint or weights file, or an explicitly asked
+            setting the shard's task rules out (rotate90 where the goal fixes the yaw, mirror where it is not
+            symmetric; see `_adapt.py`).
+    """
+    device = _device(config.device)
+    dist = _dist_setup(device)
+    lead = say if dist.rank == 0 else lambda line: None  # what only rank 0 says
+    # The run's checkpoint and metadata record the precision it trained in, never "auto".
+    config = replace(config, precision=resolve_precision(config, device, lead))
+    if dist.rank == 0:
+        check_run_dir(config)
+    torch.manual_seed(config.seed)
+    data = _load_data(config, lead)
+    config = data.config
+    train_loader, val_loader = _loaders(config, data, device, dist)
+    model = _placed_model(config, data, device, lead)
+    if dist.rank == 0:
+        prepare_run_dir(config)  # only now: a bad shard or weights file leaves no run directory behind
+    run = _Progress(config, model)
+    if config.resume:
+        run.restore(config.out_dir / LAST, model)
+        lead(f"resuming after epoch {run.start_epoch - 1} of {config.epochs}")
     if dist.world > 1:
         model = nn.parallel.DistributedDataParallel(model)
-    std = torch.tensor(scale, dtype=torch.float32)
-    for epoch in range(start_epoch, config.epochs + 1):
-        row = _epoch(model, train_loader, optimizer, config, epoch, progress if dist.rank == 0 else None)
-        scheduler.step()
+    for epoch in range(run.start_epoch, config.epochs + 1):
+        row = _epoch(model, train_loader, run.optimizer, config, epoch, progress if dist.rank == 0 else None)
+        run.scheduler.step()
         if dist.rank == 0:
-            val_loss, mae = (
-                _evaluate(_unwrap(model), val_loader, std, _autocast(config, device))
-                if len(val_ds)
-                else (row["train_loss"], [math.nan] * 6)
-            )
-            row.update(val_loss=val_loss, **{f"val_mae_{a}": m for a, m in zip(TWIST_AXES, mae, strict=True)})
-            rows.append(row)
-            if not math.isfinite(val_loss):
-                say(f"epoch {epoch}: validation loss is {val_loss}: the model diverged (try a lower --lr)")
-            elif val_loss < best[0]:
-                best = (val_loss, epoch)
-                checkpoint.save(config.out_dir / BEST, _payload(config, shard, scale, model, epoch, val_loss, adapted))
-            last = _payload(config, shard, scale, model, epoch, val_loss, adapted)
-            last.update(
-                optimizer=optimizer.state_dict(),
-                scheduler=scheduler.state_dict(),
-                torch_rng=torch.get_rng_state(),
-                metrics=rows,
-                best_val_loss=best[0],
-                best_epoch=best[1],
-            )
-            checkpoint.save(config.out_dir / LAST, last)
-            _write_metrics(config.out_dir, rows)
-            _plot(config.out_dir, rows)
+            _close_epoch(config, data, run, model, row, val_loader, device, say)
         if dist.world > 1:
             torch.distributed.barrier()
-    if dist.rank == 0 and best[1] == 0:
+    if dist.rank == 0 and run.best[1] == 0:
         raise TrainerError("no epoch reached a finite validation loss: nothing saved as model.pt (try a lower --lr)")
-    return TrainResult(config.out_dir, len(rows), best[1], best[0], rows)
+    return TrainResult(config.out_dir, len(run.rows), run.best[1], run.best[0], run.rows)
 
 
 def _augment() -> Any:
