@@ -35,7 +35,7 @@ from demotape.recorder.session import SESSION_METADATA
 from demotape.recorder.teleop import TeleopConfig, teleop_session
 from demotape.recorder.topics import SIM_TELEOP_TOPICS
 from demotape.robot import GoalSpec, ScriptedTeacher, SimConfig, SimRobot, TeacherSource, load_workspace
-from demotape.robot.gamepad import DeviceState, Gamepad, VirtualGamepad
+from demotape.robot.devices.gamepad import DeviceState, Gamepad, VirtualGamepad
 
 
 class MovingPad:

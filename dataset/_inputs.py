@@ -23,7 +23,7 @@ from demotape.recorder import topics as session_topics
 from demotape.recorder.demos import demo_intervals
 from demotape.recorder.edits import EditLog, load_edits, unknown_demos
 from demotape.recorder.ros2 import deserialize, stamp_ns
-from demotape.robot.task import Task
+from demotape.robot.task.load import Task
 
 from ._task import legacy_task, session_task
 from .errors import DatasetError

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
-from demotape.robot.task import Task
+from demotape.robot.task.load import Task
 
 from . import _lerobot_read as read
 from . import _lerobot_spec as spec

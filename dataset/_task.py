@@ -15,8 +15,8 @@ from collections.abc import Mapping
 from functools import lru_cache
 from typing import Any
 
-from demotape.robot.goal import GoalSpec
-from demotape.robot.task import DEFAULT_TASK, Task, TaskError, load_task, task_from_dict
+from demotape.robot.task.goal import GoalSpec
+from demotape.robot.task.load import DEFAULT_TASK, Task, TaskError, load_task, task_from_dict
 
 from .errors import DatasetError
 

@@ -11,7 +11,7 @@ from typing import Any
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from demotape.robot.task import Task
+from demotape.robot.task.load import Task
 
 from ._task import entry_task, manifest_task
 from ._write import MANIFEST

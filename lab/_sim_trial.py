@@ -47,11 +47,11 @@ from demotape.robot import (
     at_goal,
     goal_error,
 )
-from demotape.robot._geometry import rotvec_to_matrix
-from demotape.robot.gamepad import InputDevice
-from demotape.robot.goal import GoalError, _clean
+from demotape.robot.devices.gamepad import InputDevice
+from demotape.robot.geometry import rotvec_to_matrix
 from demotape.robot.takeover import TakeoverRule, TakeoverSource, TeacherTakeover
-from demotape.robot.task import Task
+from demotape.robot.task.goal import GoalError, _clean
+from demotape.robot.task.load import Task
 from demotape.robot.teacher import start_base
 
 from ._policy import DeployedPolicy, deploy_task, policy_info
@@ -177,8 +177,8 @@ def _operator(
     if config.takeover == "teacher":
         seed_int = int(np.random.default_rng(seed).integers(2**31))
         return TeacherTakeover(sim, workspace, goal, seed=seed_int)
-    from demotape.robot.device_source import DeviceSource
-    from demotape.robot.input_mapping import load_mapping
+    from demotape.robot.devices.input_mapping import load_mapping
+    from demotape.robot.devices.source import DeviceSource
 
     try:
         mapping = load_mapping(config.takeover, config.takeover_map)

@@ -24,7 +24,7 @@ from demotape.player.scene import eye, log_object_parts, object_path, quat_z_to,
 from .errors import LabError
 
 if TYPE_CHECKING:
-    from demotape.robot.task import Task
+    from demotape.robot.task.load import Task
 
 OUTCOME_COLOURS = {True: (44, 160, 44), False: (214, 39, 40)}
 

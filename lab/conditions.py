@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from demotape.robot import Scene, Task, TaskError, scene_from_dict
-from demotape.robot._scene_draw import footprint, place_ok, view_lines
+from demotape.robot.task.scene_draw import footprint, place_ok, view_lines
 
 from .errors import LabError
 

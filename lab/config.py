@@ -17,7 +17,7 @@ from .errors import LabError
 from .tasks import ExecutorConfig
 
 if TYPE_CHECKING:
-    from demotape.robot.task import Task
+    from demotape.robot.task.load import Task
 
 STAGES = "stages.json"  # a study's wall time per stage
 
@@ -271,7 +271,7 @@ def task_recipe(task: Task | str) -> dict[str, Any]:
     Raises:
         TaskError: the task cannot be read, or its recipe has bad values (one line each).
     """
-    from demotape.robot.task import TaskError, load_task
+    from demotape.robot.task.load import TaskError, load_task
 
     if isinstance(task, str):
         path = Path(task)

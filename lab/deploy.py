@@ -115,7 +115,7 @@ def _run_here(
 ) -> None:
     device = None
     if config.takeover in ("gamepad", "spacemouse"):
-        from demotape.recorder.teleop import open_device
+        from demotape.robot.devices import open_device
 
         try:
             device = open_device(config.takeover, config.takeover_device)

@@ -12,11 +12,11 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from demotape.robot.task import Task, load_task
+from demotape.robot.task.load import Task, load_task
 
 from .errors import LabError
 
-# The cup task's sets (robot/tasks/cup.toml owns them): the paper's protocol, the cup fixed, 9 start poses, 5
+# The cup task's sets (robot/task/builtin/cup.toml owns them): the paper's protocol, the cup fixed, 9 start poses, 5
 # close to the cup and 4 further away; and a second set of the same spread kept aside, so a result can be
 # checked off the poses it was tuned on.
 DEFAULT_POSES: tuple[dict[str, Any], ...] = load_task("cup").poses["default"]

@@ -21,7 +21,7 @@ import numpy.typing as npt
 from .errors import PlayerError
 
 if TYPE_CHECKING:
-    from demotape.robot.task import SceneObject, Task
+    from demotape.robot.task.load import SceneObject, Task
 
 WORLD = "world"
 EE = "world/ee"
@@ -53,7 +53,7 @@ def _rgb(rgba: tuple[float, ...]) -> tuple[int, int, int]:
 
 def log_arm_static(rr: Any, rec: Any) -> None:
     """The arm's geoms, each in its body's frame (the base's in the world)."""
-    from demotape.robot.kinematics import arm_geoms
+    from demotape.robot.sim.kinematics import arm_geoms
     from demotape.robot.types import FloatArray
 
     groups: dict[tuple[str, str], list[Any]] = defaultdict(list)
@@ -74,7 +74,7 @@ def log_arm_static(rr: Any, rec: Any) -> None:
             )
         elif kind == "capsule":
             # Rerun's capsule runs from its origin along +z; MuJoCo's is centred on its position.
-            from demotape.robot._geometry import matrix_from_quat_xyzw
+            from demotape.robot.geometry import matrix_from_quat_xyzw
 
             starts: list[FloatArray] = [
                 np.asarray(g.pos) - matrix_from_quat_xyzw(np.asarray(g.quat)) @ [0, 0, g.size[1]] for g in geoms
@@ -100,7 +100,7 @@ def log_arm_static(rr: Any, rec: Any) -> None:
 
 def arm_transforms(joints: npt.NDArray[np.float64]) -> dict[str, tuple[npt.NDArray[np.float64], ...]]:
     """Per arm body: (translations N x 3, quaternions N x 4 xyzw) for N rows of joint positions [rad]."""
-    from demotape.robot.kinematics import ARM_BODIES, link_poses, quats_xyzw
+    from demotape.robot.sim.kinematics import ARM_BODIES, link_poses, quats_xyzw
 
     poses = link_poses(joints)
     quats = quats_xyzw(poses[:, :, :3, :3])
@@ -109,7 +109,7 @@ def arm_transforms(joints: npt.NDArray[np.float64]) -> dict[str, tuple[npt.NDArr
 
 def log_camera_static(rr: Any, rec: Any, width: int, height: int, fovy_deg: float) -> None:
     """The flange axes and the eye-in-hand camera as a Pinhole (RDF: x image-right, y image-down, z out)."""
-    from demotape.robot.kinematics import camera_offset_m
+    from demotape.robot.sim.kinematics import camera_offset_m
 
     rec.log(
         f"{EE}/axes",

@@ -178,7 +178,7 @@ def load_session(path: str | Path, joints: bool = True) -> SessionData:
 
 def _ur_order(msg: Any) -> tuple[float, ...] | None:
     """The six UR joint positions of a JointState in UR order (by name when named), or None if not six."""
-    from demotape.robot._mjcf import JOINT_NAMES
+    from demotape.robot.arm import JOINT_NAMES
 
     position = [float(p) for p in msg.position]
     names = list(msg.name)

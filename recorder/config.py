@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from demotape.robot.config import TeacherConfig
-from demotape.robot.input_mapping import DEVICE_NAMES
+from demotape.robot.devices.input_mapping import DEVICE_NAMES
 
 from .errors import RecorderError
 from .topics import DEFAULT_JPEG_QUALITY

@@ -18,7 +18,7 @@ from typing import Any, Literal, NamedTuple
 import numpy as np
 
 from demotape.robot import Command, CommandSource, Event, Observation, Robot, Twist, Workspace
-from demotape.robot.camera import jpeg_decode
+from demotape.robot.jpeg import jpeg_decode
 
 from .errors import RecorderError
 from .tick import Tick, TickObserver, TickWriter

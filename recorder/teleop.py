@@ -16,9 +16,7 @@ from pathlib import Path
 from typing import NamedTuple
 
 from demotape.robot import Robot, SimConfig, SimRobot, load_task
-from demotape.robot.device_source import DeviceSource
-from demotape.robot.gamepad import InputDevice
-from demotape.robot.input_mapping import DEVICE_NAMES, load_mapping
+from demotape.robot.devices import DeviceSource, InputDevice, load_mapping, open_device
 
 from .config import MAX_MINUTES, TeleopConfig
 from .discard import DiscardingSource, KeyPresses
@@ -50,19 +48,6 @@ class TeleopResult(NamedTuple):
     stats: LoopStats
     discarded: tuple[int, ...] = ()  # demos dropped with the discard button or key (in the edits sidecar)
     warnings: tuple[tuple[int, str], ...] = ()  # the live camera warnings given: (tick stamp [ns], line)
-
-
-def open_device(kind: str, name: str = "", require: bool = True) -> InputDevice:
-    """A gamepad (SDL) or SpaceMouse (HID) by kind and name."""
-    if kind == "gamepad":
-        from demotape.robot.gamepad import Gamepad
-
-        return Gamepad(name, require=require)
-    if kind == "spacemouse":
-        from demotape.robot.spacemouse import SpaceMouse
-
-        return SpaceMouse(name, require=require)
-    raise RecorderError(f"unknown input device {kind!r} (known: {', '.join(DEVICE_NAMES)})")
 
 
 def teleop_session(

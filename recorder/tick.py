@@ -16,7 +16,7 @@ from typing import NamedTuple
 import numpy as np
 
 from demotape.robot import Event, JointState, Pose, RobotError, Twist
-from demotape.robot.camera import jpeg_encode
+from demotape.robot.jpeg import jpeg_encode
 
 from . import ros2
 from .errors import RecorderError

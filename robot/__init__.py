@@ -8,22 +8,23 @@ from typing import TYPE_CHECKING
 from demotape._lazy import exports
 
 if TYPE_CHECKING:
+    from .arm import HOME_JOINTS, JOINT_NAMES
     from .backends import open_robot, workspace_path
-    from .camera import CameraConfig, Frame, OpenCVCamera
     from .command import Command, CommandSource, Event
     from .config import BACKENDS, TeacherConfig
     from .errors import RobotError
-    from .goal import GoalError, GoalSpec, at_goal, goal_error
+    from .hardware.camera import CameraConfig, Frame, OpenCVCamera
+    from .hardware.ur import RtdeLink, UrRobot, connect_rtde
+    from .hardware.ur_config import UrConfig, load_ur_config
     from .policy_source import PolicyFn, PolicySource
     from .protocol import Robot
     from .safety import Cylinder, Plane, Sphere, TiltLimit, Workspace, load_workspace
-    from .scene import CameraFx, Distractor, Light, Scene, Surface, VariationSpec
-    from .sim import HOME_JOINTS, SimConfig, SimRobot
-    from .task import DEFAULT_TASK, Task, TaskError, builtin_names, load_task, scene_from_dict, task_from_dict
+    from .sim.robot import SimConfig, SimRobot
+    from .task.goal import GoalError, GoalSpec, at_goal, goal_error
+    from .task.load import DEFAULT_TASK, Task, TaskError, builtin_names, load_task, scene_from_dict, task_from_dict
+    from .task.scene import CameraFx, Distractor, Light, Scene, Surface, VariationSpec
     from .teacher import Phase, ScriptedTeacher, TeacherAction, TeacherSource
     from .types import TWIST_AXES, ZERO_TWIST, JointState, Observation, Pose, Twist, down_in_flange
-    from .ur import RtdeLink, UrRobot, connect_rtde
-    from .ur_config import UrConfig, load_ur_config
 
 __all__ = [
     "BACKENDS",
@@ -39,6 +40,7 @@ __all__ = [
     "GoalError",
     "GoalSpec",
     "HOME_JOINTS",
+    "JOINT_NAMES",
     "JointState",
     "Light",
     "Observation",

@@ -9,13 +9,13 @@ import time
 from pathlib import Path
 from typing import Literal
 
-from .camera import OpenCVCamera
 from .config import BACKENDS
 from .errors import RobotError
+from .hardware.camera import OpenCVCamera
+from .hardware.ur import RtdeLink, UrRobot
+from .hardware.ur_config import load_ur_config
 from .protocol import Robot
-from .sim import SimConfig, SimRobot
-from .ur import RtdeLink, UrRobot
-from .ur_config import load_ur_config
+from .sim.robot import SimConfig, SimRobot
 
 
 def open_robot(
@@ -30,7 +30,7 @@ def open_robot(
 
     Args:
         kind: "sim" (MuJoCo; the session clock starts now) or "ur" (ur_rtde and an OpenCV camera).
-        robot_config: the robot TOML (required for "ur"; see robot/ur5e_example.toml).
+        robot_config: the robot TOML (required for "ur"; see robot/hardware/ur5e_example.toml).
         camera: replaces the TOML's camera.source: a /dev/video device or a video file ("ur" only).
         sim: the sim's settings ("sim" only; None: the defaults).
         link: already open controller interfaces ("ur" only; None connects with ur_rtde).
@@ -44,7 +44,7 @@ def open_robot(
         return SimRobot(sim, start_ns=time.time_ns())
     if kind == "ur":
         if robot_config is None:
-            raise RobotError("--robot ur needs --robot-config FILE.toml (a template: robot/ur5e_example.toml)")
+            raise RobotError("--robot ur needs --robot-config FILE.toml (a template: robot/hardware/ur5e_example.toml)")
         config = load_ur_config(robot_config, camera_source=camera)
         return UrRobot(config, OpenCVCamera(config.camera), link=link)
     raise RobotError(f"unknown robot backend {kind!r}; available: {', '.join(BACKENDS)}")

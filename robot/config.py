@@ -108,7 +108,7 @@ class RobotSelection:
         robot: the backend, "sim" (MuJoCo, the default) or "ur" (a UR arm over RTDE with a wrist camera; needs
             pip install 'demotape[ur]', a robot TOML and a safety workspace; docs/hardware.md).
         robot_config: the robot TOML for "ur" (host, speed limits, the camera's TCP pose, payload, camera);
-            template: robot/ur5e_example.toml.
+            template: robot/hardware/ur5e_example.toml.
         camera: for "ur": the wrist camera, /dev/video0 or a video file (default: the TOML's camera.source).
     """
 

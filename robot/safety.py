@@ -23,8 +23,8 @@ from typing import Any, Literal
 
 import numpy as np
 
-from ._geometry import matrix_from_quat_xyzw, rotation_between
 from .errors import RobotError
+from .geometry import matrix_from_quat_xyzw, rotation_between
 from .types import FloatArray, Pose, Twist
 
 DOWN = np.array([0.0, 0.0, -1.0])

@@ -16,9 +16,9 @@ from typing import Any
 import numpy as np
 
 from .command import Command, CommandSource, Event
-from .goal import GoalSpec, at_goal
 from .safety import Workspace
-from .sim import SimRobot
+from .sim.robot import SimRobot
+from .task.goal import GoalSpec, at_goal
 from .teacher import ScriptedTeacher, TeacherConfig
 from .types import Observation
 

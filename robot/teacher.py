@@ -27,15 +27,15 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from ._geometry import axis_angle, draw_start, rotation_between, rotvec_to_matrix
-from ._scene_draw import draw_scene, object_footprints
 from .command import Command, Event
 from .config import TeacherConfig
-from .goal import GoalFrame, GoalSpec, _clean, at_goal
+from .geometry import axis_angle, draw_start, rotation_between, rotvec_to_matrix
 from .safety import Workspace
-from .scene import Scene
-from .sim import SimRobot
-from .task import Task, load_task
+from .sim.robot import SimRobot
+from .task.goal import GoalFrame, GoalSpec, _clean, at_goal
+from .task.load import Task, load_task
+from .task.scene import Scene
+from .task.scene_draw import draw_scene, object_footprints
 from .types import FloatArray, Observation, Twist
 
 

@@ -8,7 +8,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from demotape.robot.task import Task, load_task, task_from_dict
+from demotape.robot.task.load import Task, load_task, task_from_dict
 
 
 def cup_dict() -> dict[str, Any]:

@@ -121,7 +121,7 @@ def test_the_checker_sees_the_rooms_and_their_imports() -> None:
     assert {_room(m) for m in GRAPH} >= set(ROOMS)
     assert "demotape.recorder.loop" in GRAPH["demotape.recorder.session"]
     # `from demotape.robot import SimRobot` is an import of the module that defines it
-    assert "demotape.robot.sim" in GRAPH["demotape.recorder.session"]
+    assert "demotape.robot.sim.robot" in GRAPH["demotape.recorder.session"]
 
 
 def test_no_import_circle_between_any_two_modules() -> None:

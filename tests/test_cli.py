@@ -233,7 +233,7 @@ def test_train_preset_takes_the_shards_task_recipe(shard: Path, tmp_path: Path) 
 
 def test_teleop_and_devices_as_a_user_meets_them(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     pytest.importorskip("sdl2", reason="needs pysdl2 and pysdl2-dll")
-    from demotape.robot.gamepad import VirtualGamepad
+    from demotape.robot.devices.gamepad import VirtualGamepad
 
     # No pad attached: one line that says what to do.
     proc = _run("teleop", "--out", str(tmp_path), "--minutes", "0.05", "--device-name", "No Such Pad")

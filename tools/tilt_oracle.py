@@ -25,8 +25,8 @@ import numpy as np
 import demotape.lab._sim_trial as sim_trial
 from demotape.lab import DeployConfig, deploy
 from demotape.robot import TeacherConfig
-from demotape.robot._geometry import matrix_from_quat_xyzw
 from demotape.robot.command import Command
+from demotape.robot.geometry import matrix_from_quat_xyzw
 from demotape.robot.policy_source import PolicySource
 from demotape.robot.types import Observation, Twist
 

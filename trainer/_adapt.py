@@ -18,7 +18,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import replace
 
-from demotape.robot.task import Task
+from demotape.robot.task.load import Task
 
 from .config import TrainConfig
 from .errors import TrainerError

@@ -10,7 +10,7 @@ from typing import Any
 
 from demotape.recorder.config import RecordConfig, TeleopConfig
 from demotape.robot.config import RobotSelection, TeacherConfig
-from demotape.robot.input_mapping import DEVICE_NAMES
+from demotape.robot.devices.input_mapping import DEVICE_NAMES
 
 from ._fields import TASK_SPEC, Flag, add_flags, positive_float, values
 from .robot import ROBOT_FLAGS, WORKSPACE

@@ -39,11 +39,11 @@ def _found() -> dict[str, Any]:
     for kind in ("gamepad", "spacemouse"):
         try:
             if kind == "gamepad":
-                from demotape.robot.gamepad import list_gamepads
+                from demotape.robot.devices.gamepad import list_gamepads
 
                 found[kind] = [{"name": n} for n in list_gamepads()]
             else:
-                from demotape.robot.spacemouse import list_spacemice
+                from demotape.robot.devices.spacemouse import list_spacemice
 
                 found[kind] = [{"name": n, "path": p} for n, p in list_spacemice()]
         except RobotError as err:

@@ -57,7 +57,7 @@ def _report(err: Exception, args: argparse.Namespace) -> None:
 
 
 def _list(args: argparse.Namespace) -> int:
-    from demotape.robot.task import TaskError, builtin_names
+    from demotape.robot.task.load import TaskError, builtin_names
 
     for name in builtin_names():
         try:
@@ -72,7 +72,7 @@ def _list(args: argparse.Namespace) -> int:
 def _load(ref: str) -> Any:
     """The task `ref`, its `[recipe]` checked against the study presets' fields too (`lab.task_recipe`)."""
     from demotape.lab.config import task_recipe
-    from demotape.robot.task import load_task
+    from demotape.robot.task.load import load_task
 
     task = load_task(ref)
     task_recipe(task)
@@ -80,7 +80,7 @@ def _load(ref: str) -> Any:
 
 
 def _show(args: argparse.Namespace) -> int:
-    from demotape.robot.task import TaskError, builtin_text
+    from demotape.robot.task.load import TaskError, builtin_text
 
     try:
         task = _load(args.task)
@@ -95,7 +95,7 @@ def _show(args: argparse.Namespace) -> int:
 
 
 def _check(args: argparse.Namespace) -> int:
-    from demotape.robot.task import TaskError
+    from demotape.robot.task.load import TaskError
 
     bad = 0
     for ref in args.files:

@@ -11,7 +11,7 @@ import torch
 from demotape.dataset import ShardDataset, make_loader
 from demotape.dataset._views import mirror_vectors, turn_vectors
 from demotape.robot import down_in_flange as down_vectors
-from demotape.robot._geometry import quat_xyzw_from_matrix, rotvec_to_matrix
+from demotape.robot.geometry import quat_xyzw_from_matrix, rotvec_to_matrix
 
 GRAVITY = np.array([0.0, 0.0, -1.0])
 

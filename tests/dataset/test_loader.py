@@ -105,7 +105,7 @@ def test_a_quarter_turned_image_is_what_the_camera_sees_after_a_quarter_yaw(tmp_
     """rotate_twist against the world: render a pose and the same pose yawed by k x 90 degrees about the optical
     axis; np.rot90(image, k) must be the second view, and rotate_twist must map the teacher's error there."""
     from demotape.robot import GoalSpec, SimConfig, SimRobot, load_workspace
-    from demotape.robot._geometry import rotvec_to_matrix
+    from demotape.robot.geometry import rotvec_to_matrix
     from demotape.robot.teacher import ScriptedTeacher
 
     goal = GoalSpec()
@@ -147,7 +147,7 @@ def _mirrored_views(task_name: str) -> tuple[list[np.ndarray], list[np.ndarray]]
     """The task's camera image and teacher error from a tilted, turned pose and from that pose mirrored across
     the world's y = 0 (its camera y turned back), with the target at its default place on that plane."""
     from demotape.robot import SimConfig, SimRobot, load_task
-    from demotape.robot._geometry import rotvec_to_matrix
+    from demotape.robot.geometry import rotvec_to_matrix
     from demotape.robot.teacher import ScriptedTeacher, start_base
 
     task = load_task(task_name)

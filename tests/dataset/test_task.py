@@ -16,7 +16,7 @@ from demotape.dataset._check_read import read_session
 from demotape.dataset._task import session_goal, session_task
 from demotape.recorder.config import CheckConfig
 from demotape.robot import GoalSpec
-from demotape.robot.task import load_task
+from demotape.robot.task.load import load_task
 from tests._tasks import session_keys, side_task, yaw_task
 
 CUP = load_task("cup")
@@ -131,7 +131,7 @@ def test_check_measures_the_goal_with_the_targets_recorded_yaw(tmp_path: Path) -
     from demotape.dataset._check_rules import _goal_distance
     from demotape.recorder import ros2
     from demotape.robot import Pose
-    from demotape.robot._geometry import quat_xyzw_from_matrix
+    from demotape.robot.geometry import quat_xyzw_from_matrix
 
     task, yaw = yaw_task(), np.radians(40.0)
     cup = np.array([0.45, 0.0, 0.0])

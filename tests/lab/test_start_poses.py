@@ -9,7 +9,7 @@ import pytest
 
 from demotape.cli import main
 from demotape.lab._sim_trial import trial_jitter, unreachable_starts
-from demotape.robot.task import builtin_names, builtin_text, load_task
+from demotape.robot.task.load import builtin_names, builtin_text, load_task
 
 # The shelf's far-3 before it moved nearer the crate: trial 0 of deploy seed 2 had no joint solution.
 OLD_SHELF = builtin_text("shelf").replace("offset = [0.1, -0.1, 0.06]", "offset = [0.1, -0.1, 0.12]", 1)

@@ -12,7 +12,7 @@ from demotape.cli import main
 from demotape.lab._study_report import _changed
 from demotape.lab.config import ExperimentConfig, task_preset, task_recipe
 from demotape.robot import TaskError, load_task
-from demotape.robot.task import task_from_dict
+from demotape.robot.task.load import task_from_dict
 
 GREEN_BOX = Path(__file__).parents[1] / "data" / "tasks" / "green_box.toml"
 

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from demotape.robot import TeacherConfig
-from demotape.robot._geometry import rotvec_to_matrix
+from demotape.robot.geometry import rotvec_to_matrix
 
 _spec = importlib.util.spec_from_file_location("tilt_oracle", Path(__file__).parents[2] / "tools" / "tilt_oracle.py")
 assert _spec is not None and _spec.loader is not None

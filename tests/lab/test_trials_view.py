@@ -17,7 +17,7 @@ from rerun.chunk import RrdReader
 from demotape.lab import DeployConfig, LabError, deploy, view
 from demotape.player import ReplayConfig, replay
 from demotape.recorder import RecordResult
-from demotape.robot.task import Task
+from demotape.robot.task.load import Task
 from tests._rrd import RERUN
 from tests._rrd import components as _components
 from tests._rrd import rows as _rows
@@ -183,7 +183,7 @@ def test_view_of_a_deploy_run_of_another_task_draws_its_objects_and_goal(tmp_pat
 
 def _rotate_z(q: np.ndarray) -> np.ndarray:
     """+z turned by the quaternion (x, y, z, w)."""
-    from demotape.robot._geometry import matrix_from_quat_xyzw
+    from demotape.robot.geometry import matrix_from_quat_xyzw
 
     return matrix_from_quat_xyzw(q)[:, 2]
 

@@ -15,7 +15,7 @@ from demotape.player.rr import new_recording
 from demotape.player.view import TWIST_AXES, log_static, log_tick
 from demotape.recorder import RecordResult
 from demotape.recorder.info import inspect_mcap
-from demotape.robot.kinematics import ARM_BODIES, arm_geoms, link_poses
+from demotape.robot.sim.kinematics import ARM_BODIES, arm_geoms, link_poses
 from tests._rrd import rows as _rows
 from tests._rrd import verify as _verify
 

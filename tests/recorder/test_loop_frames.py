@@ -12,7 +12,7 @@ from mcap.reader import make_reader
 from demotape.recorder import LoopConfig, run_session, topics
 from demotape.recorder.ros2 import deserialize
 from demotape.robot import Command, Observation, SimConfig, SimRobot, Workspace, load_workspace
-from demotape.robot.camera import jpeg_decode, jpeg_encode
+from demotape.robot.jpeg import jpeg_decode, jpeg_encode
 
 
 class Seeing:

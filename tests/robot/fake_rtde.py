@@ -21,8 +21,8 @@ from typing import Any
 import numpy as np
 
 from demotape.robot import HOME_JOINTS
-from demotape.robot._geometry import axis_angle, rotvec_to_matrix
-from demotape.robot._mjcf import UR5E_DH
+from demotape.robot.arm import UR5E_DH
+from demotape.robot.geometry import axis_angle, rotvec_to_matrix
 
 _MAX_STEPS = 40
 _STEP_S = 0.002

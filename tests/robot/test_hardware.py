@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from demotape.robot import CameraConfig, OpenCVCamera, Twist, UrRobot, load_ur_config
-from demotape.robot._geometry import matrix_from_quat_xyzw
+from demotape.robot.geometry import matrix_from_quat_xyzw
 
 pytestmark = pytest.mark.hardware
 

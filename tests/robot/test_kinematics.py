@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from demotape.robot import SimConfig, SimRobot
-from demotape.robot._geometry import quat_xyzw_from_matrix
-from demotape.robot.kinematics import ARM_BODIES, arm_geoms, camera_offset_m, link_poses, quats_xyzw
+from demotape.robot.geometry import quat_xyzw_from_matrix
+from demotape.robot.sim.kinematics import ARM_BODIES, arm_geoms, camera_offset_m, link_poses, quats_xyzw
 
 
 def test_link_poses_match_the_sims_bodies_at_random_joints() -> None:

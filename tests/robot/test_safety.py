@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from demotape.robot import Cylinder, Plane, Pose, RobotError, Sphere, TiltLimit, Workspace, load_workspace
-from demotape.robot._geometry import quat_xyzw_from_matrix, rotvec_to_matrix
+from demotape.robot.geometry import quat_xyzw_from_matrix, rotvec_to_matrix
 
 coord = st.floats(-1.5, 1.5, allow_nan=False)
 points = st.tuples(coord, coord, coord).map(np.array)

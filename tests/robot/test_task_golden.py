@@ -1,6 +1,6 @@
 """The cup task, as a spec, measures bit for bit what the original cup-only goal test measured.
 
-`_original_*` are the pre-task code (robot/goal.py before task specs), kept here verbatim in substance: the
+`_original_*` are the pre-task code (robot/task/goal.py before task specs), kept here verbatim in substance: the
 horizontal offset from the cup's axis, the flange height above its rim, the tilt from straight down.
 """
 
@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from demotape.robot import Pose, at_goal, goal_error, load_task
-from demotape.robot._geometry import matrix_from_quat_xyzw, quat_xyzw_from_matrix, rotvec_to_matrix
+from demotape.robot.geometry import matrix_from_quat_xyzw, quat_xyzw_from_matrix, rotvec_to_matrix
 
 CUP_HEIGHT_M = 0.10  # the original scene's cup, rim above its base
 

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from demotape.cli import main
-from demotape.robot.task import TaskError, builtin_names, builtin_text, load_task, task_from_dict
+from demotape.robot.task.load import TaskError, builtin_names, builtin_text, load_task, task_from_dict
 
 ROOT = Path(__file__).resolve().parents[2]
 CUP = builtin_text("cup")
@@ -366,7 +366,7 @@ def test_a_stored_copy_keeps_the_digest_of_a_view_not_along_an_axis(view: str, y
     text = _with("view = [0.0, 0.0, -1.0]", f"view = {view}")
     if yaw_axis:
         text = text.replace("hold_s = 0.4", f"yaw_axis = {yaw_axis}\nhold_s = 0.4")
-    from demotape.robot._task_check import parse_task
+    from demotape.robot.task._check import parse_task
 
     task = parse_task(text, "tilted.toml", None)
     again = task_from_dict(task.to_dict())
@@ -405,7 +405,7 @@ def test_an_mjcf_fragment_file_is_read_relative_to_the_spec_and_stored_with_the_
 def test_a_builtin_s_mjcf_fragment_is_read_from_the_builtin_folder(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    import demotape.robot.task as task_module
+    import demotape.robot.task.load as task_module
 
     (tmp_path / "mug.toml").write_text(_with("position = [0.45, 0.0]", 'position = [0.45, 0.0]\nmjcf = "handle.xml"'))
     (tmp_path / "handle.xml").write_text('<geom name="cup_handle" type="sphere" size="0.01"/>')
@@ -431,7 +431,7 @@ def test_a_real_arm_task_needs_no_scene() -> None:
     goal = "[goal]\ntarget = 'bin'\npoint = [0, 0, 0]\nview = [0, 0, -1]\nstandoff_m = 0.3\n"
     goal += "min_standoff_m = 0.2\nmax_standoff_m = 0.4\n"
     raw = f"format_version = 1\nname = 'bin'\nsim = false\n{goal}[[poses.default]]\noffset = [0, 0, 0]\n"
-    from demotape.robot._task_check import parse_task
+    from demotape.robot.task._check import parse_task
 
     task = parse_task(raw, "bin.toml", None)
     assert not task.sim and task.objects == ()
@@ -515,7 +515,7 @@ def test_tasks_check_reports_each_file(tmp_path: Path, capsys: pytest.CaptureFix
 
 
 def test_tasks_check_imports_no_heavy_library(tmp_path: Path) -> None:
-    """A spec is checked without MuJoCo, torch or rerun (robot/task.py): a laptop without them can write one."""
+    """A spec is checked without MuJoCo, torch or rerun (robot/task/load.py): a laptop without them can write one."""
     (tmp_path / "t.toml").write_text(CUP)
     code = (
         "import sys\nfrom demotape.cli import main\n"

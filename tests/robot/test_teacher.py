@@ -23,8 +23,8 @@ from demotape.robot import (
     load_task,
     load_workspace,
 )
-from demotape.robot._geometry import draw_offset, quat_xyzw_from_matrix, rotvec_to_matrix
-from demotape.robot.task import Task, builtin_text
+from demotape.robot.geometry import draw_offset, quat_xyzw_from_matrix, rotvec_to_matrix
+from demotape.robot.task.load import Task, builtin_text
 
 
 def _run(seed: int, seconds: float, config: TeacherConfig | None = None) -> tuple[ScriptedTeacher, list[tuple]]:

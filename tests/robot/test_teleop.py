@@ -16,10 +16,10 @@ from demotape.dataset import SliceConfig, slice_sessions
 from demotape.recorder import topics
 from demotape.recorder.teleop import TeleopConfig, teleop_session
 from demotape.robot import RobotError
-from demotape.robot.device_source import DeviceSource
-from demotape.robot.gamepad import DeviceState, Gamepad, VirtualGamepad
-from demotape.robot.input_mapping import load_mapping, shape
-from demotape.robot.spacemouse import SpaceMouseParser
+from demotape.robot.devices.gamepad import DeviceState, Gamepad, VirtualGamepad
+from demotape.robot.devices.input_mapping import load_mapping, shape
+from demotape.robot.devices.source import DeviceSource
+from demotape.robot.devices.spacemouse import SpaceMouseParser
 from tests._mcap import read_topics
 
 pytest.importorskip("sdl2", reason="gamepad tests need pysdl2 and pysdl2-dll (pip install 'demotape[teleop]')")

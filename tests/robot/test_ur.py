@@ -29,7 +29,7 @@ from demotape.recorder import topics as T
 from demotape.recorder.info import inspect_mcap
 from demotape.recorder.ros2 import deserialize
 from demotape.robot import Command, Observation, RobotError, SimRobot, Twist, UrRobot, connect_rtde, load_workspace
-from demotape.robot._geometry import matrix_from_quat_xyzw
+from demotape.robot.geometry import matrix_from_quat_xyzw
 
 from .fake_rtde import FakeController, tcp_transform
 

@@ -9,7 +9,7 @@ import pytest
 
 from demotape.robot import RobotError, SimRobot, load_ur_config, open_robot
 
-EXAMPLE = Path(str(resources.files("demotape.robot").joinpath("ur5e_example.toml")))
+EXAMPLE = Path(str(resources.files("demotape.robot.hardware").joinpath("ur5e_example.toml")))
 
 
 def test_the_shipped_example_parses_to_its_documented_values() -> None:

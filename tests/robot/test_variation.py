@@ -34,8 +34,8 @@ from demotape.robot import (
     scene_from_dict,
     task_from_dict,
 )
-from demotape.robot._scene_draw import blocks_view, draw_scene, object_footprints, view_lines
-from demotape.robot.task import builtin_text
+from demotape.robot.task.load import builtin_text
+from demotape.robot.task.scene_draw import blocks_view, draw_scene, object_footprints, view_lines
 from demotape.robot.teacher import ScriptedTeacher
 from tests._golden import TopicValues, first_difference, load_reference, save_reference, session_values
 

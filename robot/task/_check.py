@@ -1,4 +1,4 @@
-"""Reading and validating a task spec (robot/task.py): one line per bad value, naming file, key and what is valid.
+"""Reading and validating a task spec (robot/task/load.py): one line per bad value, naming file, key and what is valid.
 
 Each value is checked here, then a sim task's geometry in `_task_geometry.py`. The TOML layout (docs/tasks.md)
 is also the stored layout: `task_to_dict` writes it and `build_task` reads it back, so a session's copy of its
@@ -16,17 +16,17 @@ from typing import Any
 
 import numpy as np
 
-from ._spec_reader import _MISSING, _is_number, _Reader
-from ._task_geometry import check_geometry, check_mirror
-from ._variation_check import check_target_scale, read_variation
-from .errors import RobotError
+from ..errors import RobotError
+from ._check_geometry import check_geometry, check_mirror
+from ._check_variation import check_target_scale, read_variation
+from ._reader import _MISSING, _is_number, _Reader
 from .goal import GoalSpec
-from .task_spec import SHAPES, TASK_FORMAT_VERSION, Movable, Part, SceneObject, StartSpec, Task, TaskError
+from .spec import SHAPES, TASK_FORMAT_VERSION, Movable, Part, SceneObject, StartSpec, Task, TaskError
 
 TABLE_X, TABLE_Y = (-0.7, 1.3), (-1.0, 1.0)  # the sim table's top [m]
 SIZE_COUNT = {"box": 3, "cylinder": 2, "sphere": 1}
 SIZE_MEANING = {"box": "x, y, z extents", "cylinder": "radius, height", "sphere": "radius"}
-# The sim's bodies (robot/_mjcf.py): an object of the same name would not compile.
+# The sim's bodies (robot/sim/_mjcf.py): an object of the same name would not compile.
 RESERVED = ("base", "flange", "link1", "link2", "link3", "link4", "link5", "link6", "world")
 _NAME = re.compile(r"^[a-z0-9][a-z0-9_-]{0,63}$")
 
@@ -307,7 +307,7 @@ def _safety(r: _Reader, where: str, errors: list[str]) -> Any:
         t.direction("axis", [0.0, 0.0, -1.0])
     if len(errors) > n0:
         return None
-    from .safety import Workspace
+    from ..safety import Workspace
 
     try:
         Workspace.from_dict(raw)

@@ -10,18 +10,16 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ._geometry import quat_xyzw_from_matrix
-from ._mjcf import JOINT_LIMITS, JOINT_NAMES, world_mjcf, yaw_quat
-from .errors import RobotError
-from .scene import Scene
-from .task import Task, load_task
-from .types import FloatArray, JointState, Observation, Pose, Twist, clamp_twist
+from ..arm import HOME_JOINTS, JOINT_LIMITS, JOINT_NAMES
+from ..errors import RobotError
+from ..geometry import quat_xyzw_from_matrix
+from ..task.load import Task, load_task
+from ..task.scene import Scene
+from ..types import FloatArray, JointState, Observation, Pose, Twist, clamp_twist
+from ._mjcf import world_mjcf, yaw_quat
 
 if TYPE_CHECKING:
-    from ._scene_look import SceneLook
-
-# The UR "home" with the camera looking straight down about 0.49 m above the table.
-HOME_JOINTS: tuple[float, ...] = (math.pi, -math.pi / 2, math.pi / 2, -math.pi / 2, -math.pi / 2, 0.0)
+    from ._look import SceneLook
 
 
 @dataclass(frozen=True)
@@ -103,7 +101,7 @@ class SimRobot:
     differential IK, clamped to the joint speed and position limits, integrated over one control period.
     The session clock starts at `start_ns` and advances exactly one period per `command`. The scene is the
     task's (default: the cup task); every scene object is a mocap body the teacher may move. With
-    `scene_slots` (or a task with `[variation]`) the scene can change (`apply_scene`: robot/_scene_look.py).
+    `scene_slots` (or a task with `[variation]`) the scene can change (`apply_scene`: robot/sim/_look.py).
     """
 
     def __init__(
@@ -129,7 +127,7 @@ class SimRobot:
         self.data = mujoco.MjData(self.model)
         self._look: SceneLook | None = None
         if scene_slots is not None:
-            from ._scene_look import SceneLook
+            from ._look import SceneLook
 
             self._look = SceneLook(self.model, self.data, self.task, scene_slots)
         self._site = self.model.site("flange").id
@@ -233,7 +231,7 @@ class SimRobot:
         Raises:
             RobotError: the pose is not reached within 1 mm and 0.5 degrees (out of reach or a singularity).
         """
-        from ._geometry import axis_angle
+        from ..geometry import axis_angle
 
         start = self.data.qpos[: len(JOINT_NAMES)].copy()
         n = len(JOINT_NAMES)

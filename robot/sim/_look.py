@@ -18,12 +18,12 @@ from typing import Any
 import cv2
 import numpy as np
 
-from .camera import jpeg_roundtrip
-from .scene import MAX_LIGHT_SCALE, NEUTRAL_K, TEXTURES, Scene
-from .task_spec import Task
+from ..jpeg import jpeg_roundtrip
+from ..task.scene import MAX_LIGHT_SCALE, NEUTRAL_K, TEXTURES, Scene
+from ..task.spec import Task
 
 HEADROOM = MAX_LIGHT_SCALE
-_AMBIENT = 0.45  # the task's headlight ambient (robot/_mjcf.py)
+_AMBIENT = 0.45  # the task's headlight ambient (robot/sim/_mjcf.py)
 _DIFFUSE = (0.5 * 0.55 / 0.9, 0.4 * 0.55 / 0.9)  # its headlight and sun, scaled so 0.45 + both = 1
 _SPECULAR = 0.3  # the sun's (MuJoCo's default)
 _TEX_PX = 256
@@ -134,7 +134,7 @@ class SceneLook:
         """Sets the lights, surfaces, target and distractors of `scene` (the target standing at `target_xy`)."""
         m = self.model
         if len(scene.distractors) > len(self._slots):
-            from .errors import RobotError
+            from ..errors import RobotError
 
             raise RobotError(f"the scene has {len(scene.distractors)} distractors; this sim holds {len(self._slots)}")
         self.scene = scene

@@ -14,7 +14,7 @@ import struct
 import time
 from typing import Any
 
-from .errors import RobotError
+from ..errors import RobotError
 from .gamepad import DeviceState
 from .input_mapping import SPACEMOUSE_AXES, SPACEMOUSE_BUTTONS
 

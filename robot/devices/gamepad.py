@@ -11,7 +11,7 @@ import ctypes
 import warnings
 from typing import Any, NamedTuple, Protocol
 
-from .errors import RobotError
+from ..errors import RobotError
 from .input_mapping import GAMEPAD_AXES, GAMEPAD_BUTTONS
 
 _TRIGGERS = ("lefttrigger", "righttrigger")

@@ -23,9 +23,9 @@ from .scene import (
     SurfaceRange,
     VariationSpec,
 )
-from .task_spec import Task
+from .spec import Task
 
-TABLE_X, TABLE_Y = (-0.7, 1.3), (-1.0, 1.0)  # the sim table's top [m] (robot/_mjcf.py)
+TABLE_X, TABLE_Y = (-0.7, 1.3), (-1.0, 1.0)  # the sim table's top [m] (robot/sim/_mjcf.py)
 _MARGIN_M = 0.02  # clearance of a distractor from the view lines, the objects and each other [m]
 _TRIES = 50  # placements tried per distractor before it is left out
 

@@ -1,6 +1,6 @@
 """A task as data: the scene, the target, the goal, the demo starts and the evaluation poses (docs/tasks.md).
 
-`load_task("cup")` gives a built-in (robot/tasks/NAME.toml); `load_task("my_task.toml")` reads a file. Every
+`load_task("cup")` gives a built-in (robot/task/builtin/NAME.toml); `load_task("my_task.toml")` reads a file. Every
 bad value is reported on a line of its own naming the file, the key and what is valid (`TaskError`), and
 nothing downstream starts on a bad spec. This module imports no simulator: the CLI and every room read
 tasks without MuJoCo.
@@ -12,10 +12,10 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from ._task_check import build_task, parse_task
-from ._variation_check import read_scene
+from ._check import build_task, parse_task
+from ._check_variation import read_scene
 from .scene import Scene
-from .task_spec import (
+from .spec import (
     DEFAULT_TASK,
     SHAPES,
     TASK_FORMAT_VERSION,
@@ -48,8 +48,8 @@ __all__ = [
 
 
 def _builtin_dir() -> Path:
-    """robot/tasks/: the built-in specs and the files they name (an `mjcf` fragment is relative to it)."""
-    return Path(str(resources.files(__package__).joinpath("tasks")))
+    """robot/task/builtin/: the built-in specs and the files they name (an `mjcf` fragment is relative to it)."""
+    return Path(str(resources.files(__package__).joinpath("builtin")))
 
 
 def builtin_names() -> list[str]:

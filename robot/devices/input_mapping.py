@@ -21,8 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from .errors import RobotError
-from .types import TWIST_AXES, Twist
+from ..errors import RobotError
+from ..types import TWIST_AXES, Twist
 
 COMPONENTS = TWIST_AXES  # a mapping drives the twist axes by name
 FUNCTIONS = ("record", "deadman", "takeover", "speed_up", "speed_down", "discard")

@@ -12,9 +12,9 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
-TEXTURES = ("checker", "wood", "plain", "noise")  # the procedural surface textures (robot/_textures.py)
+TEXTURES = ("checker", "wood", "plain", "noise")  # the procedural surface textures (robot/sim/_look.py)
 NEUTRAL_K = 6500.0  # the colour temperature of the task's own (white) lights [K]
-MAX_LIGHT_SCALE = 1.6  # the render's headroom above the task's own light (robot/_scene_look.py)
+MAX_LIGHT_SCALE = 1.6  # the render's headroom above the task's own light (robot/sim/_look.py)
 
 Range = tuple[float, float]
 RgbRange = tuple[Range, Range, Range]

@@ -19,9 +19,9 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from ._geometry import matrix_from_quat_xyzw
-from .errors import RobotError
-from .types import FloatArray, Pose
+from ..errors import RobotError
+from ..geometry import matrix_from_quat_xyzw
+from ..types import FloatArray, Pose
 
 Vec3 = tuple[float, float, float]
 

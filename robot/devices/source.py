@@ -13,10 +13,10 @@ Rules (docs/teleop.md):
 
 from __future__ import annotations
 
-from .command import Command, Event
+from ..command import Command, Event
+from ..types import Observation, Twist
 from .gamepad import DeviceState, InputDevice
 from .input_mapping import Mapping, load_mapping
-from .types import Observation, Twist
 
 
 class DeviceSource:

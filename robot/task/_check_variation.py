@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from ._spec_reader import _MISSING, _is_number, _Reader
+from ._reader import _MISSING, _is_number, _Reader
 from .goal import GoalSpec
 from .scene import (
     MAX_LIGHT_SCALE,
@@ -24,7 +24,7 @@ from .scene import (
     TargetRange,
     VariationSpec,
 )
-from .task_spec import SHAPES
+from .spec import SHAPES
 
 MAX_DISTRACTORS = 8  # the sim preallocates this many hidden distractor bodies at most
 _SIZE_COUNT = {"box": 3, "cylinder": 2, "sphere": 1}

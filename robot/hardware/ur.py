@@ -28,15 +28,15 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from ._geometry import quat_xyzw_from_matrix, rotvec_to_matrix
-from ._mjcf import JOINT_NAMES
+from ..arm import JOINT_NAMES
+from ..command import Event
+from ..errors import RobotError
+from ..geometry import quat_xyzw_from_matrix, rotvec_to_matrix
+from ..types import JointState, Observation, Pose, Twist, clamp_twist
 from .camera import OpenCVCamera
-from .command import Event
-from .errors import RobotError
-from .types import JointState, Observation, Pose, Twist, clamp_twist
 from .ur_config import UrConfig
 
-log = logging.getLogger("demotape.robot.ur")
+log = logging.getLogger("demotape.robot.hardware.ur")
 
 # UR safety modes (RTDE safety_mode) in which the arm may move: NORMAL and REDUCED.
 _MOVING_SAFETY_MODES = (1, 2)

@@ -12,8 +12,9 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from ._mjcf import UR5E_DH, world_mjcf
-from .types import FloatArray
+from ..arm import UR5E_DH
+from ..types import FloatArray
+from ._mjcf import world_mjcf
 
 # The bodies whose poses `link_poses` returns, in order: the six links (each turned by its joint) and the
 # flange (UR "tool0"). The base is the identity.
@@ -113,7 +114,7 @@ def _quats(m: FloatArray) -> FloatArray:
 
 @cache
 def _model() -> Any:
-    from .sim import _import_mujoco
+    from .robot import _import_mujoco
 
     return _import_mujoco().MjModel.from_xml_string(world_mjcf(64, 64))
 
@@ -127,7 +128,7 @@ def camera_offset_m() -> tuple[float, float, float]:
 @cache
 def arm_geoms() -> tuple[Geom, ...]:
     """The arm's geoms (base, links, flange) as the sim's compiled MuJoCo model holds them."""
-    from .sim import _import_mujoco
+    from .robot import _import_mujoco
 
     mj = _import_mujoco()
     model = _model()

@@ -9,50 +9,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, NamedTuple
+from typing import TYPE_CHECKING
+
+from ..arm import JOINT_LIMITS, JOINT_NAMES, UR5E_DH
 
 if TYPE_CHECKING:
-    from .task_spec import Part, SceneObject
+    from ..task.spec import Part, SceneObject
 
 
-class DHRow(NamedTuple):
-    """One standard DH row: a [m], d [m], alpha [rad]."""
-
-    a: float
-    d: float
-    alpha: float
-
-
-# Universal Robots' UR5e DH parameters.
-UR5E_DH: tuple[DHRow, ...] = (
-    DHRow(0.0, 0.1625, math.pi / 2),
-    DHRow(-0.425, 0.0, 0.0),
-    DHRow(-0.3922, 0.0, 0.0),
-    DHRow(0.0, 0.1333, math.pi / 2),
-    DHRow(0.0, 0.0997, -math.pi / 2),
-    DHRow(0.0, 0.0996, 0.0),
-)
-
-JOINT_NAMES: tuple[str, ...] = (
-    "shoulder_pan_joint",
-    "shoulder_lift_joint",
-    "elbow_joint",
-    "wrist_1_joint",
-    "wrist_2_joint",
-    "wrist_3_joint",
-)
-
-# UR5e joint ranges [rad]; the elbow is mechanically limited to +-pi.
-JOINT_LIMITS: tuple[tuple[float, float], ...] = (
-    (-2 * math.pi, 2 * math.pi),
-    (-2 * math.pi, 2 * math.pi),
-    (-math.pi, math.pi),
-    (-2 * math.pi, 2 * math.pi),
-    (-2 * math.pi, 2 * math.pi),
-    (-2 * math.pi, 2 * math.pi),
-)
-
-# The cup task's cup (robot/tasks/cup.toml): what the views draw for a session without a task spec.
+# The cup task's cup (robot/task/builtin/cup.toml): what the views draw for a session without a task spec.
 CUP_RADIUS_M = 0.04
 CUP_HEIGHT_M = 0.10
 
@@ -152,19 +117,19 @@ def world_mjcf(
         fovy_deg: camera vertical field of view [deg].
         objects: the scene's objects (default: the cup task's cup).
         scene_slots: None for the task's one scene; else a world that scene variation can change, with this
-            many hidden distractor bodies (robot/_scene_look.py).
+            many hidden distractor bodies (robot/sim/_look.py).
 
     Returns:
         The MJCF document as a string (also stored in every recording as an attachment).
     """
     if objects is None:
-        from .task import load_task
+        from ..task.load import load_task
 
         objects = load_task("cup").objects
     bodies = "\n".join(_object_body(o) for o in objects)
     extra_assets = ""
     if scene_slots is not None:
-        from ._scene_look import assets_mjcf, distractor_bodies_mjcf
+        from ._look import assets_mjcf, distractor_bodies_mjcf
 
         extra_assets = "\n    " + assets_mjcf()
         if scene_slots:

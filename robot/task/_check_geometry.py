@@ -1,4 +1,4 @@
-"""A sim task's geometry, checked once every value of its spec is good (robot/_task_check.py, docs/tasks.md):
+"""A sim task's geometry, checked once every value of its spec is good (robot/task/_check.py, docs/tasks.md):
 the goal within the arm's reach, the safety workspace and its tilt limit wherever the target goes, enough demo
 starts inside, every evaluation pose's start within reach. Each failure is one line naming the key at fault.
 """
@@ -10,10 +10,10 @@ from dataclasses import asdict
 
 import numpy as np
 
-from ._geometry import draw_start
-from .safety import Workspace
-from .task_spec import Task
-from .types import FloatArray
+from ..geometry import draw_start
+from ..safety import Workspace
+from ..types import FloatArray
+from .spec import Task
 
 SHOULDER = (0.0, 0.0, 0.1625)  # the UR5e's shoulder in the base frame [m]
 REACH_M = 0.85  # the UR5e's reach from the shoulder [m]

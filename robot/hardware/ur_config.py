@@ -1,5 +1,5 @@
 """The robot TOML of a real UR arm: host, speed and acceleration limits, the camera's TCP (hand-eye) pose,
-payload and camera settings. `robot/ur5e_example.toml` documents every key; docs/hardware.md says how to
+payload and camera settings. `robot/hardware/ur5e_example.toml` documents every key; docs/hardware.md says how to
 measure them.
 """
 
@@ -11,8 +11,8 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
+from ..errors import RobotError
 from .camera import CameraConfig
-from .errors import RobotError
 
 _KEYS: dict[str, set[str]] = {
     "robot": {
@@ -101,7 +101,7 @@ def _floats(value: Any, n: int, key: str, where: str) -> tuple[float, ...]:
 
 
 def load_ur_config(path: str | Path, camera_source: str | None = None) -> UrConfig:
-    """Reads a robot TOML (see robot/ur5e_example.toml).
+    """Reads a robot TOML (see robot/hardware/ur5e_example.toml).
 
     Args:
         path: the file.

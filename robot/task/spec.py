@@ -11,8 +11,8 @@ import json
 from dataclasses import dataclass, replace
 from typing import Any
 
-from .config import TeacherConfig
-from .errors import RobotError
+from ..config import TeacherConfig
+from ..errors import RobotError
 from .goal import GoalSpec
 from .scene import VariationSpec
 
@@ -182,7 +182,7 @@ class Task:
 
     def workspace(self) -> Any:
         """The task's safety workspace (`safety.Workspace`)."""
-        from .safety import Workspace, load_workspace
+        from ..safety import Workspace, load_workspace
 
         return load_workspace() if self.safety is None else Workspace.from_dict(self.safety)
 

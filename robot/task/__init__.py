@@ -1,0 +1,42 @@
+"""The task wing: a task as data (docs/tasks.md): its spec and checks, the goal test, the scene and its
+variation, and the built-in specs (builtin/*.toml). Imports no simulator."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from demotape._lazy import exports
+
+if TYPE_CHECKING:
+    from .goal import GoalError, GoalSpec, at_goal, goal_error
+    from .load import builtin_names, builtin_text, load_task, scene_from_dict, task_from_dict
+    from .scene import CameraFx, Distractor, Light, Scene, Surface, VariationSpec
+    from .scene_draw import blocks_view, draw_scene, object_footprints, view_lines
+    from .spec import DEFAULT_TASK, Task, TaskError
+
+__all__ = [
+    "CameraFx",
+    "DEFAULT_TASK",
+    "Distractor",
+    "GoalError",
+    "GoalSpec",
+    "Light",
+    "Scene",
+    "Surface",
+    "Task",
+    "TaskError",
+    "VariationSpec",
+    "at_goal",
+    "blocks_view",
+    "builtin_names",
+    "builtin_text",
+    "draw_scene",
+    "goal_error",
+    "load_task",
+    "object_footprints",
+    "scene_from_dict",
+    "task_from_dict",
+    "view_lines",
+]
+
+__getattr__, __dir__ = exports(__name__, __file__)
