@@ -19,17 +19,18 @@ from pathlib import Path
 
 from mcap.reader import make_reader
 
-# Every demotape topic but the record button's (std_msgs/Bool, no header) starts with a std_msgs/Header:
-# after the 4-byte CDR encapsulation, stamp.sec (int32) and stamp.nanosec (uint32).
-_HEADERLESS = {"/teleop/recording"}
+# Every demotape topic but the std_msgs ones (Bool: the record button, the intervention flag; String: /events,
+# /scene), which have no header, starts with a std_msgs/Header: after the 4-byte CDR encapsulation, stamp.sec
+# (int32) and stamp.nanosec (uint32).
+_HEADERLESS = "std_msgs/msg/"
 
 
 def _messages(path: Path) -> list[tuple[str, int, int, bytes]]:
     out = []
     with open(path, "rb") as f:
-        for _, channel, message in make_reader(f).iter_messages():
+        for schema, channel, message in make_reader(f).iter_messages():
             data, stamp = message.data, 0
-            if channel.topic not in _HEADERLESS and len(data) >= 12:
+            if not (schema is not None and schema.name.startswith(_HEADERLESS)) and len(data) >= 12:
                 sec, nsec = struct.unpack_from("<iI", data, 4)
                 stamp, data = sec * 10**9 + nsec, data[:4] + data[12:]
             out.append((channel.topic, message.log_time, stamp, data))
