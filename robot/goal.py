@@ -278,3 +278,24 @@ def at_goal(pose: Pose, target_position: FloatArray, spec: GoalSpec, target_yaw:
         and err.tilt_deg <= spec.max_tilt_deg
         and (not spec.yaw_matters or err.yaw_deg <= spec.max_yaw_deg)
     )
+
+
+def hold_ticks(hold_s: float, rate_hz: float) -> int:
+    """How many ticks in a row at the goal hold it for `hold_s` [s] at `rate_hz` [Hz]: the fewest n whose n
+    periods, counted as `n * (1 / rate_hz)` in floating point, reach `hold_s` (0 for a hold of 0 s: the first
+    tick's test ends it). The teacher's demo and a deploy trial both end on it; at 30 Hz a 0.4 s hold is 12.
+
+    Raises:
+        RobotError: a hold below 0 or not finite, or a rate that is not above 0.
+    """
+    if not (hold_s >= 0 and math.isfinite(hold_s)):
+        raise RobotError(f"a goal hold must be >= 0 s, got {hold_s}")
+    if not (rate_hz > 0 and math.isfinite(rate_hz)):
+        raise RobotError(f"a rate must be > 0 Hz, got {rate_hz}")
+    period = 1.0 / rate_hz
+    n = math.ceil(hold_s * rate_hz)  # the answer up to the rounding of the two products: fixed below
+    while n > 0 and (n - 1) * period >= hold_s:
+        n -= 1
+    while n * period < hold_s:
+        n += 1
+    return n

@@ -31,7 +31,7 @@ from ._geometry import axis_angle, draw_start, rotation_between, rotvec_to_matri
 from ._scene_draw import draw_scene, object_footprints
 from .command import Command, Event
 from .config import TeacherConfig
-from .goal import GoalFrame, GoalSpec, _clean, at_goal
+from .goal import GoalFrame, GoalSpec, _clean, at_goal, hold_ticks
 from .safety import Workspace
 from .scene import Scene
 from .sim import SimRobot
@@ -119,6 +119,7 @@ class ScriptedTeacher:
         self._events: list[Event] = []
         self._phase_ticks = 0
         self._hold_ticks = 0
+        self._hold_needed = hold_ticks(self.config.goal_hold_s, sim.rate_hz)  # a demo ends after these at the goal
         self._begin_reposition(first=True)
 
     # -- the per-tick decision ------------------------------------------------------------------------
@@ -137,7 +138,7 @@ class ScriptedTeacher:
             self._hold_ticks += 1
         else:
             self._hold_ticks = 0
-        if self._hold_ticks * self._dt >= self.config.goal_hold_s:
+        if self._hold_ticks >= self._hold_needed:
             self.demos_succeeded += 1
             self._begin_reposition()
             return TeacherAction(Twist(), False)
