@@ -30,8 +30,7 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
 from demotape.player.live import LiveView
-from demotape.recorder import LoopConfig, run_session, sim_cup, sim_session_metadata
-from demotape.recorder.session import SESSION_METADATA
+from demotape.recorder import SESSION_METADATA, LoopConfig, run_session, sim_cup, sim_session_metadata
 from demotape.recorder.teleop import TeleopConfig, teleop_session
 from demotape.recorder.topics import SIM_TELEOP_TOPICS
 from demotape.robot import GoalSpec, ScriptedTeacher, SimConfig, SimRobot, TeacherSource, load_workspace

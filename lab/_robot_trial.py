@@ -10,21 +10,11 @@ the report says it was not judged; the session file shows what happened either w
 from __future__ import annotations
 
 import json
-import uuid
 from collections.abc import Callable
-from datetime import UTC, datetime
 from typing import Any
 
 from demotape._io import write_text_atomic
-from demotape.recorder import (
-    SESSION_METADATA,
-    LoopConfig,
-    LoopStats,
-    robot_session_metadata,
-    run_session,
-    session_filename,
-    topics,
-)
+from demotape.recorder import LoopConfig, LoopStats, SessionOutcome, SessionPlan
 from demotape.recorder.tick import TickObserver
 from demotape.robot import (
     Event,
@@ -93,6 +83,35 @@ class _LoggedRobot:
         return got
 
 
+def _warm_up(policy: DeployedPolicy, robot: Robot) -> None:
+    """Calls the policy once on the arm's view: a policy's first call is slow (allocation, thread pools); made
+    before the loop, it cannot trip the arm's watchdog."""
+    first = robot.observe()
+    if getattr(policy, "needs_down", False):
+        policy(first.image, first.ee_pose.down)
+    else:
+        policy(first.image)
+
+
+def _trial(
+    done: SessionOutcome, success: bool | None, events: list[Event], nonfinite: int, rate_hz: float
+) -> dict[str, Any]:
+    """A real-arm trial as the report lists it: its session, the operator's verdict, its counts and events."""
+    stats = done.stats
+    return {
+        "path": str(done.path),
+        "success": success,
+        "ended": "interrupted" if stats.interrupted else "timeout",
+        "steps": stats.ticks,
+        "duration_s": stats.ticks / rate_hz,
+        "frames": done.frames,
+        "events": [{"kind": e.kind, "message": e.message} for e in events],
+        "nonfinite_outputs": nonfinite,
+        "stale_image_ticks": stats.stale_ticks,
+        "loop_hz": stats.loop_hz,
+    }
+
+
 def run_robot_trial(
     config: DeployConfig,
     policy: DeployedPolicy,
@@ -114,20 +133,14 @@ def run_robot_trial(
         judge: asks the operator whether the arm reached the task's goal (None: not judged), after the arm
             stops and before the session file is finished, so the answer is in it.
     """
-    started, session_id = datetime.now(UTC), uuid.uuid4().hex
+    plan = SessionPlan.new(config.out_dir, "deploy")
     task = deploy_task(config, policy)
-    meta = robot_session_metadata("deploy", robot, session_id, started, workspace, task)
-    meta.update(
+    plan = plan.for_robot(robot, workspace, task).with_metadata(
         deploy_config=json.dumps(config.to_dict()),
         policy=json.dumps(policy_info(config, policy)),
         trial=json.dumps({"start": "where the operator left the arm", "trial": 0}),
     )
-    # A policy's first call is slow (allocation, thread pools); made now, it cannot trip the arm's watchdog.
-    first = robot.observe()
-    if getattr(policy, "needs_down", False):
-        policy(first.image, first.ee_pose.down)
-    else:
-        policy(first.image)
+    _warm_up(policy, robot)
     source = PolicySource(policy)
     log = _LoggedRobot(robot)
 
@@ -141,13 +154,10 @@ def run_robot_trial(
 
     timeout_s = config.timeout_s if config.timeout_s is not None else task.goal.time_limit_s
 
-    done = run_session(
+    done = plan.run(
         log,
         source,
         workspace,
-        config.out_dir / session_filename("deploy", started, session_id),
-        topics.DEPLOY_TOPICS,
-        {SESSION_METADATA: meta},
         LoopConfig(
             round(timeout_s * robot.rate_hz),
             max_image_age_s=config.max_image_age_s,
@@ -158,19 +168,7 @@ def run_robot_trial(
         observer=observer,
         summary=outcome,
     )
-    stats = done.stats
-    return {
-        "path": str(done.path),
-        "success": verdict[0],
-        "ended": "interrupted" if stats.interrupted else "timeout",
-        "steps": stats.ticks,
-        "duration_s": stats.ticks / robot.rate_hz,
-        "frames": done.frames,
-        "events": [{"kind": e.kind, "message": e.message} for e in log.events],
-        "nonfinite_outputs": source.nonfinite,
-        "stale_image_ticks": stats.stale_ticks,
-        "loop_hz": stats.loop_hz,
-    }
+    return _trial(done, verdict[0], log.events, source.nonfinite, robot.rate_hz)
 
 
 def deploy_on_robot(

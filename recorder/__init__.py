@@ -10,11 +10,9 @@ if TYPE_CHECKING:
     from .config import RecordConfig
     from .errors import RecorderError
     from .loop import LoopConfig, LoopStats, SessionOutcome, run_loop, run_session
-    from .reader import McapMessage, McapStream
-    from .session import (
+    from .plan import (
         FORMAT_VERSION,
-        RecordResult,
-        record_session,
+        SessionPlan,
         robot_session_metadata,
         scene_json,
         session_filename,
@@ -23,6 +21,8 @@ if TYPE_CHECKING:
         task_metadata,
         task_workspace,
     )
+    from .reader import McapMessage, McapStream
+    from .session import RecordResult, record_session
     from .tick import Tick, TickObserver, TickWriter
     from .topics import DEFAULT_JPEG_QUALITY, SESSION_METADATA, SUMMARY_METADATA, TopicSpec
     from .writer import SessionWriter
@@ -40,6 +40,7 @@ __all__ = [
     "SESSION_METADATA",
     "SUMMARY_METADATA",
     "SessionOutcome",
+    "SessionPlan",
     "SessionWriter",
     "Tick",
     "TickObserver",

@@ -9,9 +9,7 @@ from __future__ import annotations
 
 import json
 import time
-import uuid
 from collections.abc import Callable
-from datetime import UTC, datetime
 from pathlib import Path
 from typing import NamedTuple
 
@@ -23,19 +21,10 @@ from demotape.robot.input_mapping import DEVICE_NAMES, load_mapping
 from .config import MAX_MINUTES, TeleopConfig
 from .discard import DiscardingSource, KeyPresses
 from .errors import RecorderError
-from .loop import LoopConfig, LoopStats, run_session
+from .loop import LoopConfig, LoopStats, SessionOutcome
 from .monitor import CameraMonitor, chain
-from .session import (
-    SESSION_METADATA,
-    robot_session_metadata,
-    scene_json,
-    session_filename,
-    sim_cup,
-    sim_session_metadata,
-    task_workspace,
-)
+from .plan import SessionPlan, task_workspace
 from .tick import TickObserver
-from .topics import SCENE, SIM_TELEOP_TOPICS, TELEOP_TOPICS
 
 
 class TeleopResult(NamedTuple):
@@ -63,6 +52,30 @@ def open_device(kind: str, name: str = "", require: bool = True) -> InputDevice:
 
         return SpaceMouse(name, require=require)
     raise RecorderError(f"unknown input device {kind!r} (known: {', '.join(DEVICE_NAMES)})")
+
+
+def _loop(config: TeleopConfig, rate_hz: float, realtime: bool) -> LoopConfig:
+    """`config.minutes` of ticks at `rate_hz` [Hz] (None: up to `MAX_MINUTES`), paced in real time if asked."""
+    minutes = config.minutes if config.minutes is not None else MAX_MINUTES
+    return LoopConfig(round(minutes * 60.0 * rate_hz), realtime=realtime)
+
+
+def _result(
+    done: SessionOutcome, source: DeviceSource, discarding: DiscardingSource, monitor: CameraMonitor | None, rate: float
+) -> TeleopResult:
+    """What the session produced, its times in seconds of its robot's clock at `rate` [Hz]."""
+    stats = done.stats
+    return TeleopResult(
+        done.path,
+        done.frames,
+        source.demos_started,
+        stats.recorded_ticks / rate,
+        stats.ticks / rate,
+        stats.interrupted,
+        stats,
+        tuple(discarding.discarded),
+        tuple(monitor.warnings) if monitor is not None else (),
+    )
 
 
 def teleop_session(
@@ -93,69 +106,34 @@ def teleop_session(
     mapping = load_mapping(config.device, config.mapping)
     task = load_task(config.task)
     workspace = task_workspace(task, config.workspace)
-    try:
-        config.out_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise RecorderError(f"cannot create output directory {config.out_dir}: {err.strerror}") from None
+    plan = SessionPlan.new(config.out_dir, "teleop")
     device = device or open_device(config.device, config.device_name)
     source = DeviceSource(device, mapping, discard=True)
-    own_robot = robot is None
-    sim = (
-        SimRobot(SimConfig(config.camera_size, config.camera_size), start_ns=time.time_ns(), task=task)
-        if own_robot
-        else None
-    )
+    sim = None
+    if robot is None:  # the sim, which this function also closes
+        sim = SimRobot(SimConfig(config.camera_size, config.camera_size), start_ns=time.time_ns(), task=task)
     bot: Robot = sim if sim is not None else robot
-    started = datetime.now(UTC)
-    session_id = uuid.uuid4().hex
-    path = config.out_dir / session_filename("teleop", started, session_id)
-    operator = {"device": config.device, "name": device.name, "mapping": mapping.to_dict()}
-    minutes = config.minutes if config.minutes is not None else MAX_MINUTES
-    loop = LoopConfig(round(minutes * 60.0 * bot.rate_hz), realtime=config.realtime and sim is not None)
-    discarding = DiscardingSource(source, path, session_id, keys)
+    loop = _loop(config, bot.rate_hz, config.realtime and sim is not None)
     monitor = CameraMonitor(bot.rate_hz, warn) if warn is not None else None
-    scene = None
     try:
-        if sim is not None:
-            meta = sim_session_metadata("teleop", sim, session_id, started, 0, workspace, task.goal)
-            attachments = [("world.xml", "application/xml", sim.mjcf.encode())]
-            topics, cup = SIM_TELEOP_TOPICS, (lambda: sim_cup(sim))
-            if sim.scene is not None:  # a varied task: a person sees its nominal scene, recorded on /scene
-                topics, scene = (*topics, SCENE), scene_json(lambda: sim.scene)
-        else:
-            meta = robot_session_metadata("teleop", bot, session_id, started, workspace, task)
-            attachments, topics, cup = [], TELEOP_TOPICS, None
-        meta.update(operator=json.dumps(operator), teleop_config=json.dumps(config.to_dict()))
-        done = run_session(
+        # On the sim, a varied task shows a person its nominal scene (recorded on /scene).
+        plan = plan.for_sim(sim, workspace) if sim is not None else plan.for_robot(bot, workspace, task)
+        operator = {"device": config.device, "name": device.name, "mapping": mapping.to_dict()}
+        plan = plan.with_metadata(operator=json.dumps(operator), teleop_config=json.dumps(config.to_dict()))
+        discarding = DiscardingSource(source, plan.path, plan.session_id, keys)
+        done = plan.run(
             bot,
             discarding,
             workspace,
-            path,
-            topics,
-            {SESSION_METADATA: meta},
             loop,
-            attachments=attachments,
             jpeg_quality=config.jpeg_quality,
             observer=chain(monitor, observer),
-            cup=cup,
             progress=progress,
             summary=lambda _: {"demos": str(source.demos_started)},
-            scene=scene,
             opened=opened,
         )
     finally:
         source.close()
         if sim is not None:
             sim.close()
-    rate = bot.rate_hz
-    return TeleopResult(
-        path,
-        done.frames,
-        source.demos_started,
-        done.stats.recorded_ticks / rate,
-        done.stats.ticks / rate,
-        done.stats.interrupted,
-        done.stats,
-        tuple(discarding.discarded),
-        tuple(monitor.warnings) if monitor is not None else (),
-    )
+    return _result(done, source, discarding, monitor, bot.rate_hz)
