@@ -4,7 +4,8 @@ At 30 Hz of session clock: image -> policy -> t_network; t_final = t_network + t
 robot's speed limits; a non-finite policy output becomes zero twist (and is counted). Success is the
 teacher's goal test held for its hold time, within the timeout. A trial whose camera has stood still away
 from the goal for `DeployConfig.stall_s` ends there as a failure (lab/_stall.py: it could not have reached
-the goal), unless someone may take over.
+the goal), unless someone may take over. lab/_judge.py judges each tick and gives the verdict; the session
+is assembled by the recorder's `SessionPlan`.
 """
 
 from __future__ import annotations
@@ -12,39 +13,23 @@ from __future__ import annotations
 import json
 import math
 import time
-import uuid
 import zlib
 from dataclasses import replace
-from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
 
-from demotape.recorder import (
-    SESSION_METADATA,
-    LoopConfig,
-    LoopStats,
-    run_session,
-    scene_json,
-    session_filename,
-    sim_cup,
-    sim_session_metadata,
-    task_workspace,
-    topics,
-)
+from demotape.recorder import LoopConfig, LoopStats, SessionPlan, task_workspace
 from demotape.recorder.tick import TickObserver
 from demotape.robot import (
-    Command,
     CommandSource,
     GoalSpec,
-    Observation,
     PolicySource,
     RobotError,
     SimConfig,
     SimRobot,
     Workspace,
-    at_goal,
     goal_error,
 )
 from demotape.robot._geometry import rotvec_to_matrix
@@ -54,8 +39,8 @@ from demotape.robot.takeover import TakeoverRule, TakeoverSource, TeacherTakeove
 from demotape.robot.task import Task
 from demotape.robot.teacher import start_base
 
+from ._judge import TrialJudge
 from ._policy import DeployedPolicy, deploy_task, policy_info
-from ._stall import StallWatch
 from .conditions import Condition
 from .config import DeployConfig
 from .errors import LabError
@@ -141,26 +126,20 @@ def refuse_unreachable(lines: list[str]) -> None:
 
 
 def _metadata(
-    config: DeployConfig,
-    sim: SimRobot,
-    policy: DeployedPolicy,
-    session_id: str,
-    started: datetime,
-    pose: dict[str, Any],
-    trial: int,
-    workspace: Workspace,
-    goal: GoalSpec,
+    config: DeployConfig, policy: DeployedPolicy, pose: dict[str, Any], trial: int, condition: Condition | None
 ) -> dict[str, str]:
-    meta = sim_session_metadata("deploy", sim, session_id, started, config.seed, workspace, goal)
-    meta.update(
-        deploy_config=json.dumps(config.to_dict()),
-        policy=json.dumps(policy_info(config, policy)),
-        trial=json.dumps({"pose": pose, "trial": trial}),
-    )
+    """A deploy session's own `demotape.session` keys: its config, policy, trial, who may take over, condition."""
+    meta = {
+        "deploy_config": json.dumps(config.to_dict()),
+        "policy": json.dumps(policy_info(config, policy)),
+        "trial": json.dumps({"pose": pose, "trial": trial}),
+    }
     if config.takeover == "teacher":
         meta["takeover"] = json.dumps({"by": "teacher", "rule": TakeoverRule().to_dict()})
     elif config.takeover is not None:
         meta["takeover"] = json.dumps({"by": "person", "device": config.takeover, "name": config.takeover_device})
+    if condition is not None:
+        meta["condition"] = json.dumps(condition.to_dict())
     return meta
 
 
@@ -187,6 +166,102 @@ def _operator(
     return DeviceSource(device, mapping)
 
 
+def _set_up(
+    sim: SimRobot,
+    goal: GoalSpec,
+    pose: dict[str, Any],
+    jitter: np.ndarray,
+    trial_seed: list[int],
+    condition: Condition | None,
+) -> None:
+    """Shows the condition's scene (its camera noise seeded by the trial) and puts the arm at the trial's start:
+    the pose with the trial's noise (`trial_jitter`)."""
+    if condition is not None:  # its own stream: the trial's other draws stay as without conditions
+        noise_seed = int(np.random.default_rng([*trial_seed, 0x5CE7E]).integers(2**31))
+        sim.apply_scene(replace(condition.scene, seed=noise_seed))
+    target, rotation = _start_pose(sim, goal, pose, jitter)
+    try:
+        sim.set_joints(sim.solve_ik(target, rotation))
+    except RobotError as err:
+        raise LabError(f"start pose {pose['name']}: {err}") from None
+
+
+def _loop(config: DeployConfig, goal: GoalSpec, rate_hz: float) -> LoopConfig:
+    """A trial's loop: until its timeout (the task's time limit unless the config says), as `config` paces it."""
+    timeout_s = config.timeout_s if config.timeout_s is not None else goal.time_limit_s
+    return LoopConfig(
+        round(timeout_s * rate_hz),
+        realtime=config.paced,
+        max_image_age_s=config.max_image_age_s,
+        intervention=True,
+        frames_as_recorded=True,  # the policy sees what the trainer learned from: the recorded JPEG
+    )
+
+
+class _Report:
+    """What a trial reports, one rule for its session's summary and its result: the judge's verdict, the final
+    goal error, the policy's non-finite outputs and the loop's counts."""
+
+    def __init__(
+        self,
+        sim: SimRobot,
+        judge: TrialJudge,
+        policy: PolicySource,
+        pose: dict[str, Any],
+        trial: int,
+        condition: Condition | None,
+    ) -> None:
+        self.sim, self.judge, self.policy = sim, judge, policy
+        self.pose, self.trial, self.condition = pose, trial, condition
+
+    def _final(self) -> GoalError:
+        sim = self.sim
+        return goal_error(sim.ee_pose(), sim.cup_position(), sim.task.goal, sim.cup_yaw())
+
+    def summary(self, stats: LoopStats) -> dict[str, str]:
+        """The session summary's `outcome` (JSON)."""
+        verdict, final = self.judge.verdict(stats), self._final()
+        outcome = {
+            "success": verdict.success,
+            "time_to_goal_s": verdict.time_to_goal_s,
+            "final_offset_m": final.offset_m,
+            "final_height_m": final.height_m,
+            "final_tilt_deg": final.tilt_deg,
+            "final_yaw_deg": final.yaw_deg,
+            "nonfinite_policy_outputs": self.policy.nonfinite,
+            "takeovers": stats.takeovers,
+            "takeover_s": stats.takeover_ticks / self.sim.rate_hz,
+            "stale_image_ticks": stats.stale_ticks,
+            **({"stalled_s": verdict.stalled_s} if verdict.stalled_s is not None else {}),
+            "pose": self.pose["name"],
+            "trial": self.trial,
+            **({} if self.condition is None else {"condition": self.condition.name}),
+        }
+        return {"outcome": json.dumps(outcome)}
+
+    def result(self, stats: LoopStats, path: Path) -> TrialResult:
+        """The trial's result, for the deployment's report."""
+        verdict, final = self.judge.verdict(stats), self._final()
+        return TrialResult(
+            self.pose["name"],
+            self.trial,
+            verdict.success,
+            verdict.time_to_goal_s,
+            final.offset_m,
+            final.tilt_deg,
+            stats.ticks,
+            self.policy.nonfinite,
+            stats.stale_ticks,
+            stats.loop_hz,
+            path,
+            stats.takeovers,
+            stats.takeover_ticks / self.sim.rate_hz,
+            None if self.condition is None else self.condition.name,
+            final.yaw_deg if self.sim.task.goal.yaw_matters else None,
+            verdict.stalled_s,
+        )
+
+
 def run_trial(
     config: DeployConfig,
     policy: DeployedPolicy,
@@ -204,137 +279,36 @@ def run_trial(
         condition: the scene change the trial runs under (its camera noise seeded by the trial), or None.
     """
     task = deploy_task(config, policy)
-    goal = task.goal
     try:
         workspace = task_workspace(task, config.workspace)
     except RobotError as err:
         raise LabError(str(err)) from err
-    hold_ticks = math.ceil(goal.hold_s * 30.0)
-    timeout_s = config.timeout_s if config.timeout_s is not None else goal.time_limit_s
     trial_seed = _trial_seed(config.seed, pose["name"], trial)
     jitter = trial_jitter(config.seed, pose["name"], trial)
-    started = datetime.now(UTC)
-    session_id = uuid.uuid4().hex
-    with SimRobot(
-        SimConfig(
-            camera_width=config.camera_size,
-            camera_height=config.camera_size,
-            cup_xy=pose.get("cup_xy", config.cup_xy),
-        ),
-        start_ns=time.time_ns(),
-        task=task,
-        scene_slots=None if condition is None else len(condition.scene.distractors),
-    ) as sim:
-        if condition is not None:  # its own stream: the trial's other draws stay as without conditions
-            noise_seed = int(np.random.default_rng([*trial_seed, 0x5CE7E]).integers(2**31))
-            sim.apply_scene(replace(condition.scene, seed=noise_seed))
-        target, rotation = _start_pose(sim, goal, pose, jitter)
-        try:
-            sim.set_joints(sim.solve_ik(target, rotation))
-        except RobotError as err:
-            raise LabError(f"start pose {pose['name']}: {err}") from None
-        path = config.out_dir / session_filename("deploy", started, session_id)
-        meta = {SESSION_METADATA: _metadata(config, sim, policy, session_id, started, pose, trial, workspace, goal)}
-        if condition is not None:
-            meta[SESSION_METADATA]["condition"] = json.dumps(condition.to_dict())
-        shown = sim.scene  # a varied scene (a condition, a task with [variation]) is recorded on /scene
-        cup = sim_cup(sim)
+    plan = SessionPlan.new(config.out_dir, "deploy")
+    sim_config = SimConfig(
+        camera_width=config.camera_size, camera_height=config.camera_size, cup_xy=pose.get("cup_xy", config.cup_xy)
+    )
+    slots = None if condition is None else len(condition.scene.distractors)
+    with SimRobot(sim_config, start_ns=time.time_ns(), task=task, scene_slots=slots) as sim:
+        _set_up(sim, task.goal, pose, jitter, trial_seed, condition)
         policy_source = PolicySource(policy)
-        operator = _operator(config, sim, workspace, goal, trial_seed, device)
+        operator = _operator(config, sim, workspace, task.goal, trial_seed, device)
         source = policy_source if operator is None else TakeoverSource(policy_source, operator)
-        held = 0
-        stall = None  # the rule is off while someone may take over: a person moves the arm on
-        if config.stall_s is not None and operator is None:
-            stall = StallWatch(round(config.stall_s * sim.rate_hz))
-        stalled = False
-
-        def at_goal_held(obs: Observation, command: Command) -> bool:
-            """True ends the trial: the goal held (a success) or, with the stall rule, the camera at rest away
-            from the goal (`stalled`, a failure)."""
-            nonlocal held, stalled
-            there = at_goal(obs.ee_pose, sim.cup_position(), goal, sim.cup_yaw())
-            held = held + 1 if there else 0
-            if held >= hold_ticks:
-                return True
-            if stall is not None:
-                if there:
-                    stall.clear()
-                elif stall.still(obs.ee_pose):
-                    stalled = True
-            return stalled
-
-        def judged(stats: LoopStats) -> tuple[bool, float | None, float | None, GoalError]:
-            """The trial's verdict, one rule for the session's summary and the result: success, time to the
-            goal, seconds until it stalled, and the final goal error."""
-            final = goal_error(sim.ee_pose(), sim.cup_position(), goal, sim.cup_yaw())
-            success = stats.stopped_by_until and not stalled
-            seconds = stats.ticks / sim.rate_hz
-            return success, seconds if success else None, seconds if stalled else None, final
-
-        def outcome(stats: LoopStats) -> dict[str, str]:
-            success, ttg, stalled_s, final = judged(stats)
-            return {
-                "outcome": json.dumps(
-                    {
-                        "success": success,
-                        "time_to_goal_s": ttg,
-                        "final_offset_m": final.offset_m,
-                        "final_height_m": final.height_m,
-                        "final_tilt_deg": final.tilt_deg,
-                        "final_yaw_deg": final.yaw_deg,
-                        "nonfinite_policy_outputs": policy_source.nonfinite,
-                        "takeovers": stats.takeovers,
-                        "takeover_s": stats.takeover_ticks / sim.rate_hz,
-                        "stale_image_ticks": stats.stale_ticks,
-                        **({"stalled_s": stalled_s} if stalled_s is not None else {}),
-                        "pose": pose["name"],
-                        "trial": trial,
-                        **({} if condition is None else {"condition": condition.name}),
-                    }
-                )
-            }
-
-        loop = LoopConfig(
-            round(timeout_s * sim.rate_hz),
-            realtime=config.paced,
-            max_image_age_s=config.max_image_age_s,
-            intervention=True,
-            frames_as_recorded=True,  # the policy sees what the trainer learned from: the recorded JPEG
-        )
-        done = run_session(
+        # The stall rule is off while someone may take over: a person moves the arm on.
+        judge = TrialJudge.in_sim(sim, task.goal, config.stall_s if operator is None else None)
+        report = _Report(sim, judge, policy_source, pose, trial, condition)
+        keys = _metadata(config, policy, pose, trial, condition)
+        plan = plan.for_sim(sim, workspace, config.seed).with_metadata(**keys)
+        done = plan.run(
             sim,
             source,
             workspace,
-            path,
-            (*topics.DEPLOY_TOPICS, topics.CUP_POSE, *((topics.SCENE,) if shown is not None else ())),
-            meta,
-            loop,
-            attachments=[("world.xml", "application/xml", sim.mjcf.encode())],
-            cup=lambda: cup,
-            until=at_goal_held,
-            summary=outcome,
+            _loop(config, task.goal, sim.rate_hz),
+            until=lambda obs, _command: judge.done(obs.ee_pose),
+            summary=report.summary,
             observer=observer,
-            scene=None if shown is None else scene_json(lambda: shown),
         )
         if done.stats.interrupted:
             raise KeyboardInterrupt
-        stats = done.stats
-        success, ttg, stalled_s, final = judged(stats)
-    return TrialResult(
-        pose["name"],
-        trial,
-        success,
-        ttg,
-        final.offset_m,
-        final.tilt_deg,
-        stats.ticks,
-        policy_source.nonfinite,
-        stats.stale_ticks,
-        stats.loop_hz,
-        path,
-        stats.takeovers,
-        stats.takeover_ticks / sim.rate_hz,
-        None if condition is None else condition.name,
-        final.yaw_deg if goal.yaw_matters else None,
-        stalled_s,
-    )
+        return report.result(done.stats, done.path)
