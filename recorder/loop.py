@@ -100,6 +100,145 @@ def _events(*parts: Any) -> tuple[Event, ...]:
     return tuple(out)
 
 
+class _Frames:
+    """The camera frames as the source sees them: as they came or, with `LoopConfig.frames_as_recorded`, as the
+    session records them (each new frame encoded once, at the session's JPEG quality, and decoded)."""
+
+    def __init__(self, pipe: TickWriter, as_recorded: bool) -> None:
+        self._pipe, self._as_recorded = pipe, as_recorded
+        self._last: Observation | None = None  # the last frame as recorded
+
+    def shown(self, obs: Observation) -> Observation:
+        """`obs` with its frame as the source sees it (a frame the camera sent as JPEG already is)."""
+        if not self._as_recorded or obs.jpeg is not None:
+            return obs
+        if self._last is None or self._last.stamp_ns != obs.stamp_ns:
+            jpeg = self._pipe.encode(obs.image)
+            self._last = replace(obs, image=jpeg_decode(jpeg), jpeg=jpeg)
+        return replace(obs, image=self._last.image, jpeg=self._last.jpeg)
+
+
+class _Pacer:
+    """Sleeps after each tick until the robot's clock is due on the wall clock (`LoopConfig.realtime`), at
+    `LoopConfig.speed` times the wall clock's pace."""
+
+    def __init__(self, robot: Robot, config: LoopConfig) -> None:
+        self._robot, self._realtime, self._speed = robot, config.realtime, config.speed
+        self._robot_start_ns, self._wall_start_ns = robot.now_ns(), time.time_ns()
+
+    def wait(self) -> None:
+        """Sleeps until the tick just run is due (not at all without `realtime`, or when it is late)."""
+        if not self._realtime:
+            return
+        if self._speed == 1.0:
+            time.sleep(max(0.0, (self._robot.now_ns() - time.time_ns()) / 1e9))
+            return
+        due_ns = self._wall_start_ns + (self._robot.now_ns() - self._robot_start_ns) / self._speed
+        time.sleep(max(0.0, (due_ns - time.time_ns()) / 1e9))
+
+
+class _Tally:
+    """The loop's counts (`LoopStats`), tick by tick."""
+
+    def __init__(self) -> None:
+        self.ticks = self.recorded = self.stale = self.taken = self.takeovers = 0
+        self._was_taken = False
+
+    def add(self, command: Command, stale: bool) -> None:
+        """Counts one tick that ran `command` (`stale`: stopped for an old camera frame)."""
+        self.ticks += 1
+        self.recorded += command.recording
+        self.stale += stale
+        self.taken += command.takeover
+        self.takeovers += command.takeover and not self._was_taken
+        self._was_taken = command.takeover
+
+    def stats(self, wall_s: float, tick_s: np.ndarray, interrupted: bool, stopped: bool) -> LoopStats:
+        """The counts as `LoopStats`."""
+        counts = (self.ticks, self.recorded, self.stale, self.taken, self.takeovers)
+        return LoopStats(*counts, wall_s, tick_s[: self.ticks], interrupted, stopped)
+
+
+def _stopped(last: Command) -> Command:
+    """A stale tick's command after `last`: zero twist with `last`'s record button, and where a policy ran, a
+    zero policy twist (a policy session keeps its /policy/twist series whole while the arm is stopped)."""
+    return Command(recording=last.recording, policy=None if last.policy is None else Twist())
+
+
+def _act(robot: Robot, source: CommandSource, workspace: Workspace, obs: Observation) -> tuple[Command, Twist, Twist]:
+    """A tick on a fresh frame: the source's command, the safety twist, and the twist the robot applied (a
+    non-finite drive is applied as zero twist; the safety twist always)."""
+    command = source.act(obs)
+    safety = workspace.safety_twist(obs.ee_pose)
+    drive = command.drive()
+    applied = robot.command((drive if drive.is_finite() else Twist()) + safety)
+    return command, safety, applied
+
+
+class _Ticker:
+    """One tick of the loop: capture -> source (or, on an old frame, zero twist) -> safety -> robot -> writer.
+
+    See `run_loop` for the arguments.
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        source: CommandSource,
+        workspace: Workspace,
+        pipe: TickWriter,
+        config: LoopConfig,
+        cup: Callable[[], tuple[float, ...]] | None,
+        scene: Callable[[], str | None] | None,
+    ) -> None:
+        self._robot, self._source, self._workspace, self._pipe = robot, source, workspace, pipe
+        self._cup, self._scene, self._intervention = cup, scene, config.intervention
+        self._max_age_ns = round(config.max_image_age_s * 1e9)
+        self._frames = _Frames(pipe, config.frames_as_recorded)
+        # Until the source has acted, a stale tick guesses whether a policy runs from the session kind: deploy
+        # sessions (intervention) record /policy/twist, others have no such channel (a real camera's first
+        # frame may already be stale).
+        self._last = Command(policy=Twist() if config.intervention else None)
+        self._last_frame_ns: int | None = None
+
+    def run(self) -> tuple[Observation, Command, bool]:
+        """Runs one tick and hands it to the writer; returns what the source saw, the command run and whether
+        the tick was stale (its newest frame older than `max_image_age_s`: zero twist, the source not asked)."""
+        robot = self._robot
+        obs = self._frames.shown(robot.observe())
+        now = robot.now_ns()
+        cup_now = self._cup() if self._cup is not None else None  # as imaged, before anything acts
+        scene_now = self._scene() if self._scene is not None else None
+        stale = now - obs.stamp_ns > self._max_age_ns
+        if stale:
+            command, safety, applied = _stopped(self._last), Twist(), robot.command(Twist())
+        else:
+            command, safety, applied = _act(robot, self._source, self._workspace, obs)
+        self._last = command
+        new_frame = obs.stamp_ns != self._last_frame_ns  # a frame is recorded once, when it arrives
+        self._last_frame_ns = obs.stamp_ns
+        self._pipe.put(
+            Tick(
+                now,
+                obs.image if new_frame else None,
+                obs.ee_pose,
+                obs.joints,
+                command.teleop,
+                safety,
+                applied,
+                command.recording,
+                cup_now,
+                policy=command.policy,
+                image_stamp=obs.stamp_ns,
+                intervention=command.takeover if self._intervention else None,
+                events=_events(self._source, robot),
+                jpeg=obs.jpeg if new_frame else None,
+                scene=scene_now,
+            )
+        )
+        return obs, command, stale
+
+
 def run_loop(
     robot: Robot,
     source: CommandSource,
@@ -126,83 +265,26 @@ def run_loop(
         progress: called as progress(ticks_done, max_ticks) every 30 ticks.
         scene: the scene as imaged, JSON (a varied sim scene: recorded on /scene at each change).
     """
-    max_age_ns = round(config.max_image_age_s * 1e9)
     tick_s = np.zeros(config.max_ticks)
-    ticks = recorded = stale = taken = takeovers = 0
-    was_taken = interrupted = stopped = False
-    last_frame_ns: int | None = None
-    # Until the source has acted, a stale tick guesses whether a policy runs from the session kind: deploy
-    # sessions (intervention) record /policy/twist, others have no such channel (a real camera's first frame
-    # may already be stale).
-    recording, policy_off = False, not config.intervention
-    as_recorded: Observation | None = None  # the last frame as recorded (a frame is encoded once)
+    tally, ticker = _Tally(), _Ticker(robot, source, workspace, pipe, config, cup, scene)
+    interrupted = stopped = False
     start = time.perf_counter()
-    robot_start_ns, wall_start_ns = robot.now_ns(), time.time_ns()
+    pacer = _Pacer(robot, config)
     try:
-        while ticks < config.max_ticks:
+        while tally.ticks < config.max_ticks:
             t0 = time.perf_counter()
-            obs = robot.observe()
-            if config.frames_as_recorded and obs.jpeg is None:
-                if as_recorded is None or as_recorded.stamp_ns != obs.stamp_ns:
-                    jpeg = pipe.encode(obs.image)
-                    as_recorded = replace(obs, image=jpeg_decode(jpeg), jpeg=jpeg)
-                obs = replace(obs, image=as_recorded.image, jpeg=as_recorded.jpeg)
-            now = robot.now_ns()
-            cup_now = cup() if cup is not None else None  # as imaged, before anything acts
-            scene_now = scene() if scene is not None else None
-            if now - obs.stamp_ns > max_age_ns:
-                stale += 1
-                # Zero twist; a policy session keeps its /policy/twist series whole (zero while stopped).
-                command = Command(recording=recording, policy=None if policy_off else Twist())
-                safety = Twist()
-                applied = robot.command(Twist())
-            else:
-                command = source.act(obs)
-                safety = workspace.safety_twist(obs.ee_pose)
-                drive = command.drive()
-                applied = robot.command((drive if drive.is_finite() else Twist()) + safety)
-            recording, policy_off = command.recording, command.policy is None
-            new_frame = obs.stamp_ns != last_frame_ns  # a frame is recorded once, when it arrives
-            last_frame_ns = obs.stamp_ns
-            pipe.put(
-                Tick(
-                    now,
-                    obs.image if new_frame else None,
-                    obs.ee_pose,
-                    obs.joints,
-                    command.teleop,
-                    safety,
-                    applied,
-                    command.recording,
-                    cup_now,
-                    policy=command.policy,
-                    image_stamp=obs.stamp_ns,
-                    intervention=command.takeover if config.intervention else None,
-                    events=_events(source, robot),
-                    jpeg=obs.jpeg if new_frame else None,
-                    scene=scene_now,
-                )
-            )
-            ticks += 1
-            recorded += command.recording
-            taken += command.takeover
-            takeovers += command.takeover and not was_taken
-            was_taken = command.takeover
-            tick_s[ticks - 1] = time.perf_counter() - t0
-            if config.realtime and config.speed == 1.0:
-                time.sleep(max(0.0, (robot.now_ns() - time.time_ns()) / 1e9))
-            elif config.realtime:
-                due_ns = wall_start_ns + (robot.now_ns() - robot_start_ns) / config.speed
-                time.sleep(max(0.0, (due_ns - time.time_ns()) / 1e9))
-            if progress is not None and (ticks % 30 == 0 or ticks == config.max_ticks):
-                progress(ticks, config.max_ticks)
+            obs, command, stale = ticker.run()
+            tally.add(command, stale)
+            tick_s[tally.ticks - 1] = time.perf_counter() - t0
+            pacer.wait()
+            if progress is not None and (tally.ticks % 30 == 0 or tally.ticks == config.max_ticks):
+                progress(tally.ticks, config.max_ticks)
             if until is not None and until(obs, command):
                 stopped = True
                 break
     except KeyboardInterrupt:
         interrupted = True
-    wall = time.perf_counter() - start
-    return LoopStats(ticks, recorded, stale, taken, takeovers, wall, tick_s[:ticks], interrupted, stopped)
+    return tally.stats(time.perf_counter() - start, tick_s, interrupted, stopped)
 
 
 class SessionOutcome(NamedTuple):
