@@ -10,6 +10,7 @@ if TYPE_CHECKING:
     from .config import RecordConfig
     from .errors import RecorderError
     from .loop import LoopConfig, LoopStats, SessionOutcome, run_loop, run_session
+    from .read import SessionRead, TopicRead, read_session
     from .reader import McapMessage, McapStream
     from .session import (
         FORMAT_VERSION,
@@ -40,11 +41,14 @@ __all__ = [
     "SESSION_METADATA",
     "SUMMARY_METADATA",
     "SessionOutcome",
+    "SessionRead",
     "SessionWriter",
     "Tick",
     "TickObserver",
     "TickWriter",
+    "TopicRead",
     "TopicSpec",
+    "read_session",
     "record_session",
     "robot_session_metadata",
     "run_loop",

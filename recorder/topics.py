@@ -1,40 +1,162 @@
-"""The topics of a demotape session: names and ROS 2 types are part of the file format (docs/format.md)."""
+"""The topics of a demotape session, the registry every reader and writer uses (docs/format.md).
+
+Each topic is declared once, here: its name and ROS 2 type (part of the file format), the other types readers
+accept on that name, its decoder (a decoded message to one row: a fixed-width float row, the image's JPEG bytes,
+or text) and hints the other rooms interpret (what kind of series it is, its column names, its short label).
+The writers register and fill these names and types (`SessionWriter`, `TickWriter`); `read_session`
+(`recorder/read.py`) decodes through them. Adding a topic is one entry and its decoder (CONTRIBUTING.md).
+"""
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from collections.abc import Callable
+from typing import Any, NamedTuple
+
+from demotape.robot import TWIST_AXES
 
 # The metadata records of a session file (docs/format.md): the session's settings, written first, and its
 # summary, written at the end (absent from a crashed file).
 SESSION_METADATA = "demotape.session"
 SUMMARY_METADATA = "demotape.summary"
 
+# What a decoder makes of one message: a row of floats (one per column), JPEG bytes, text, or None where the
+# message decodes but holds nothing usable (a joint state without the arm's six joints).
+Value = tuple[float, ...] | bytes | str | None
+Decoder = Callable[[Any], Value]
+
+POSE_COLUMNS = ("x", "y", "z", "qx", "qy", "qz", "qw")  # position [m], quaternion x y z w (ROS order)
+
 
 class TopicSpec(NamedTuple):
-    """A topic of a session file: its name, ROS 2 message type and what it carries."""
+    """A topic of a session file.
+
+    Attributes:
+        name: the topic name (part of the format).
+        msgtype: its ROS 2 message type, the one the writers use.
+        description: what it carries, for a person.
+        accepts: other ROS 2 types a reader accepts on this name (decoded by the same decoder).
+        decode: the decoder: a deserialized message to one row (`Value`); None where nothing reads the topic.
+        kind: what kind of series it is: "image", "twist", "pose", "joints", "flag" or "text" (a new kind of
+            sensor may bring its own; readers that do not know a kind skip it).
+        columns: the names of a float row's values; () for bytes and text.
+        label: the short name a reader shows the series by (the player's twist sources), "" for none.
+    """
 
     name: str
     msgtype: str
     description: str
+    accepts: tuple[str, ...] = ()
+    decode: Decoder | None = None
+    kind: str = ""
+    columns: tuple[str, ...] = ()
+    label: str = ""
 
+    @property
+    def types(self) -> tuple[str, ...]:
+        """Every ROS 2 type a reader accepts on this topic: its own first."""
+        return (self.msgtype, *self.accepts)
+
+
+def jpeg_bytes(msg: Any) -> bytes:
+    """A sensor_msgs/msg/CompressedImage's bytes as recorded (JPEG in a demotape session)."""
+    return bytes(msg.data.tobytes())
+
+
+def twist_row(msg: Any) -> tuple[float, ...]:
+    """(vx, vy, vz, wx, wy, wz) [m/s, rad/s] of a TwistStamped or a bare Twist."""
+    b = getattr(msg, "twist", msg)
+    return (b.linear.x, b.linear.y, b.linear.z, b.angular.x, b.angular.y, b.angular.z)
+
+
+def pose_row(msg: Any) -> tuple[float, ...]:
+    """(x, y, z, qx, qy, qz, qw) [m] of a PoseStamped."""
+    p, q = msg.pose.position, msg.pose.orientation
+    return (p.x, p.y, p.z, q.x, q.y, q.z, q.w)
+
+
+def ur_joint_row(msg: Any) -> tuple[float, ...] | None:
+    """The six UR joint positions [rad] of a JointState in UR order (by name when named), or None if not six."""
+    from demotape.robot._mjcf import JOINT_NAMES
+
+    position = [float(p) for p in msg.position]
+    names = list(msg.name)
+    if names and set(JOINT_NAMES) <= set(names):
+        return tuple(position[names.index(n)] for n in JOINT_NAMES)
+    return tuple(position) if len(position) == len(JOINT_NAMES) else None
+
+
+def flag_row(msg: Any) -> tuple[float, ...]:
+    """A std_msgs/msg/Bool as (1.0,) or (0.0,)."""
+    return (float(msg.data),)
+
+
+def text(msg: Any) -> str:
+    """A std_msgs/msg/String's text."""
+    return str(msg.data)
+
+
+TWIST_STAMPED = "geometry_msgs/msg/TwistStamped"
+POSE_STAMPED = "geometry_msgs/msg/PoseStamped"
+# A bare geometry_msgs/msg/Twist (no header) is read on every twist topic: other ROS 2 tools publish it.
+BARE_TWIST = "geometry_msgs/msg/Twist"
 
 # The camera topic's JPEG quality where a config does not say (a deploy loop shows the policy its frames at the
 # session's quality: LoopConfig.frames_as_recorded).
 DEFAULT_JPEG_QUALITY = 90
-IMAGE = TopicSpec("/camera/image/compressed", "sensor_msgs/msg/CompressedImage", "eye-in-hand camera, JPEG")
-TELEOP_TWIST = TopicSpec("/teleop/twist", "geometry_msgs/msg/TwistStamped", "the teacher's command, ee frame")
-SAFETY_TWIST = TopicSpec("/safety/twist", "geometry_msgs/msg/TwistStamped", "the safety term, ee frame")
-ROBOT_TWIST = TopicSpec("/robot/twist", "geometry_msgs/msg/TwistStamped", "the twist applied (t_final), ee frame")
-POLICY_TWIST = TopicSpec("/policy/twist", "geometry_msgs/msg/TwistStamped", "the network's output (deploy only)")
-EE_POSE = TopicSpec("/robot/ee_pose", "geometry_msgs/msg/PoseStamped", "flange pose in the base frame")
-JOINT_STATES = TopicSpec("/robot/joint_states", "sensor_msgs/msg/JointState", "joint positions and velocities")
-RECORDING = TopicSpec("/teleop/recording", "std_msgs/msg/Bool", "record button, on change and at 1 Hz")
+IMAGE = TopicSpec(
+    "/camera/image/compressed",
+    "sensor_msgs/msg/CompressedImage",
+    "eye-in-hand camera, JPEG",
+    decode=jpeg_bytes,
+    kind="image",
+)
+TELEOP_TWIST = TopicSpec(
+    "/teleop/twist",
+    TWIST_STAMPED,
+    "the teacher's command, ee frame",
+    accepts=(BARE_TWIST,),
+    decode=twist_row,
+    kind="twist",
+    columns=TWIST_AXES,
+    label="teleop",
+)
+SAFETY_TWIST = TELEOP_TWIST._replace(name="/safety/twist", description="the safety term, ee frame", label="safety")
+ROBOT_TWIST = TELEOP_TWIST._replace(
+    name="/robot/twist", description="the twist applied (t_final), ee frame", label="applied"
+)
+POLICY_TWIST = TELEOP_TWIST._replace(
+    name="/policy/twist", description="the network's output (deploy only)", label="policy"
+)
+EE_POSE = TopicSpec(
+    "/robot/ee_pose",
+    POSE_STAMPED,
+    "flange pose in the base frame",
+    decode=pose_row,
+    kind="pose",
+    columns=POSE_COLUMNS,
+)
+JOINT_STATES = TopicSpec(
+    "/robot/joint_states",
+    "sensor_msgs/msg/JointState",
+    "joint positions and velocities",
+    decode=ur_joint_row,
+    kind="joints",
+    columns=("q1", "q2", "q3", "q4", "q5", "q6"),  # positions [rad] in UR order, shoulder pan first
+)
+RECORDING = TopicSpec(
+    "/teleop/recording",
+    "std_msgs/msg/Bool",
+    "record button, on change and at 1 Hz",
+    decode=flag_row,
+    kind="flag",
+    columns=("on",),
+)
 
 # Every session may carry events (a device lost or back, a takeover, a robot fault), as JSON text
 # {"kind": ..., "message": ...}; deploy sessions also mark the operator's takeovers (HG-DAgger corrections).
-EVENTS = TopicSpec("/events", "std_msgs/msg/String", "session events as JSON {kind, message}")
-INTERVENTION = TopicSpec(
-    "/teleop/intervention", "std_msgs/msg/Bool", "operator has taken over from the policy, on change and at 1 Hz"
+EVENTS = TopicSpec("/events", "std_msgs/msg/String", "session events as JSON {kind, message}", decode=text, kind="text")
+INTERVENTION = RECORDING._replace(
+    name="/teleop/intervention", description="operator has taken over from the policy, on change and at 1 Hz"
 )
 
 TELEOP_TOPICS: tuple[TopicSpec, ...] = (
@@ -56,9 +178,14 @@ EE_FRAME = "tool0"
 CAMERA_FRAME = "eye_in_hand_optical"
 
 # Sim only: where the cup is (the teacher's privileged view), on change and at 1 Hz.
-CUP_POSE = TopicSpec("/world/cup_pose", "geometry_msgs/msg/PoseStamped", "cup base pose (sim only)")
+CUP_POSE = EE_POSE._replace(name="/world/cup_pose", description="cup base pose (sim only)")
 SIM_TELEOP_TOPICS: tuple[TopicSpec, ...] = (*TELEOP_TOPICS, CUP_POSE)
 
 # Sim sessions of a varied scene only (a task with [variation], a deployment condition): the scene's concrete
 # values as JSON text (`robot.Scene.to_dict()`), when the session starts and at every change.
-SCENE = TopicSpec("/scene", "std_msgs/msg/String", "the scene shown, JSON, on change (varied scenes only)")
+SCENE = EVENTS._replace(name="/scene", description="the scene shown, JSON, on change (varied scenes only)")
+
+# The registry: every topic a session file may hold, by name.
+TOPICS: dict[str, TopicSpec] = {spec.name: spec for spec in (*DEPLOY_TOPICS, CUP_POSE, SCENE)}
+# The twist topics in the order the player lists their sources.
+TWISTS: tuple[TopicSpec, ...] = (TELEOP_TWIST, SAFETY_TWIST, ROBOT_TWIST, POLICY_TWIST)
