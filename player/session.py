@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import json
-from collections import defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -11,20 +9,15 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from demotape.recorder import SESSION_METADATA, McapStream, RecorderError, topics
+from demotape.recorder import RecorderError, read_session, topics
 from demotape.recorder.demos import demo_at, demo_intervals
-from demotape.recorder.edits import DemoEdits, apply_edits, load_edits
-from demotape.recorder.ros2 import deserialize, stamp_ns
+from demotape.recorder.edits import DemoEdits, apply_edits
+from demotape.recorder.read import TopicRead
 
 from .errors import PlayerError
 
-_MAX_STAMP_NS = 2**63 - 1
-TWIST_TOPICS = {
-    "teleop": topics.TELEOP_TWIST.name,
-    "safety": topics.SAFETY_TWIST.name,
-    "applied": topics.ROBOT_TWIST.name,
-    "policy": topics.POLICY_TWIST.name,
-}
+# The twist sources by the registry's label: teleop, safety, applied, policy.
+TWIST_TOPICS = {spec.label: spec.name for spec in topics.TWISTS}
 
 
 @dataclass
@@ -89,21 +82,8 @@ class SessionData:
         return apply_edits(self.image_stamps, demo, self.demo_intervals()[0], self.edits)
 
 
-def _series(rows: list[tuple[int, tuple[float, ...]]], width: int) -> Series:
-    rows.sort(key=lambda r: r[0])
-    stamps = np.array([r[0] for r in rows], dtype=np.int64)
-    values = np.array([r[1] for r in rows], dtype=np.float64).reshape(-1, width)
-    return Series(stamps, values)
-
-
-def _decode_metadata(raw: dict[str, str]) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for key, value in raw.items():
-        try:
-            out[key] = json.loads(value) if value[:1] in "{[" else value
-        except ValueError:
-            out[key] = value
-    return out
+def _series(read: TopicRead, columns: slice = slice(None)) -> Series | None:
+    return Series(read.stamps, read.values[:, columns]) if len(read) else None
 
 
 def load_session(path: str | Path, joints: bool = True) -> SessionData:
@@ -113,78 +93,39 @@ def load_session(path: str | Path, joints: bool = True) -> SessionData:
         PlayerError: not readable, or no camera images.
     """
     path = Path(path)
-    # Each topic is read only with the type the format gives it; a foreign type on a known name is skipped.
-    specs = (topics.IMAGE, topics.EE_POSE, topics.RECORDING, topics.CUP_POSE, topics.JOINT_STATES)
-    wanted = {spec.name: (spec.msgtype,) for spec in specs if joints or spec is not topics.JOINT_STATES}
-    wanted |= {name: (topics.TELEOP_TWIST.msgtype, "geometry_msgs/msg/Twist") for name in TWIST_TOPICS.values()}
-    images: list[tuple[int, bytes]] = []
-    rows: dict[str, list[tuple[int, tuple[float, ...]]]] = defaultdict(list)
-    foreign: dict[str, str] = {}
+    # Each topic is read only with the types the registry gives it; a foreign type on a known name is skipped.
+    specs = [topics.IMAGE, topics.EE_POSE, topics.RECORDING, topics.CUP_POSE, *topics.TWISTS]
     try:
-        stream = McapStream(path, topics=set(wanted))
-        for m in stream:
-            if m.encoding != "cdr" or m.schema not in wanted[m.topic]:
-                foreign[m.topic] = f"{m.schema or 'no schema'} ({m.encoding})"
-                continue
-            msg = deserialize(m.data, m.schema)
-            t = stamp_ns(msg, m.log_time)
-            if t > _MAX_STAMP_NS:  # a uint64 log time past int64 (corrupt): no stamp array can hold it
-                continue
-            if m.topic == topics.IMAGE.name:
-                images.append((t, msg.data.tobytes()))
-            elif m.topic in (topics.EE_POSE.name, topics.CUP_POSE.name):
-                p, q = msg.pose.position, msg.pose.orientation
-                rows[m.topic].append((t, (p.x, p.y, p.z, q.x, q.y, q.z, q.w)))
-            elif m.topic == topics.JOINT_STATES.name:
-                position = _ur_order(msg)
-                if position is not None:
-                    rows[m.topic].append((t, position))
-            elif m.topic == topics.RECORDING.name:
-                rows[m.topic].append((t, (float(msg.data),)))
-            else:
-                b = getattr(msg, "twist", msg)
-                rows[m.topic].append((t, (b.linear.x, b.linear.y, b.linear.z, b.angular.x, b.angular.y, b.angular.z)))
+        rec = read_session(path, (*specs, topics.JOINT_STATES) if joints else specs, bad="raise")
     except RecorderError as err:
         raise PlayerError(str(err)) from err
-    if not images:
-        kind = foreign.get(topics.IMAGE.name)
-        found = f" (it carries {kind}, not {topics.IMAGE.msgtype})" if kind else ""
+    images = rec.topics[topics.IMAGE.name]
+    if not len(images):
+        found = f" (it carries {images.foreign}, not {topics.IMAGE.msgtype})" if images.foreign else ""
         raise PlayerError(f"{path} has no images on {topics.IMAGE.name}{found}")
-    images.sort(key=lambda r: r[0])
-    metadata = _decode_metadata(stream.metadata.get(SESSION_METADATA, {}))
+    metadata = rec.metadata
     edits = DemoEdits()
     if metadata.get("session_id"):
         try:
-            edits = load_edits(path, str(metadata["session_id"])).state()
+            log = rec.edit_log()
         except RecorderError as err:
             raise PlayerError(str(err)) from err
-    twists = {name: _series(rows[topic], 6) for name, topic in TWIST_TOPICS.items() if rows.get(topic)}
-    cup = _series(rows[topics.CUP_POSE.name], 7) if rows.get(topics.CUP_POSE.name) else None
+        edits = log.state() if log is not None else edits
+    cup = rec.topics[topics.CUP_POSE.name]
     return SessionData(
         path=path,
-        image_stamps=np.array([t for t, _ in images], dtype=np.int64),
-        images=[b for _, b in images],
-        twists=twists,
-        ee_pose=_series(rows[topics.EE_POSE.name], 7) if rows.get(topics.EE_POSE.name) else None,
-        cup=Series(cup.stamps, cup.values[:, :3]) if cup is not None else None,
-        button=_series(rows[topics.RECORDING.name], 1) if rows.get(topics.RECORDING.name) else None,
+        image_stamps=images.stamps,
+        images=list(images.payloads),
+        twists={spec.label: s for spec in topics.TWISTS if (s := _series(rec.topics[spec.name])) is not None},
+        ee_pose=_series(rec.topics[topics.EE_POSE.name]),
+        cup=_series(cup, slice(0, 3)),
+        button=_series(rec.topics[topics.RECORDING.name]),
         metadata=metadata,
-        summary=stream.metadata.get("demotape.summary", {}),
-        joints=_series(rows[topics.JOINT_STATES.name], 6) if rows.get(topics.JOINT_STATES.name) else None,
+        summary=rec.summary,
+        joints=_series(rec.topics[topics.JOINT_STATES.name]) if joints else None,
         edits=edits,
-        cup_quat=Series(cup.stamps, cup.values[:, 3:]) if cup is not None else None,
+        cup_quat=_series(cup, slice(3, None)),
     )
-
-
-def _ur_order(msg: Any) -> tuple[float, ...] | None:
-    """The six UR joint positions of a JointState in UR order (by name when named), or None if not six."""
-    from demotape.robot._mjcf import JOINT_NAMES
-
-    position = [float(p) for p in msg.position]
-    names = list(msg.name)
-    if names and set(JOINT_NAMES) <= set(names):
-        return tuple(position[names.index(n)] for n in JOINT_NAMES)
-    return tuple(position) if len(position) == len(JOINT_NAMES) else None
 
 
 def decode_rgb(jpegs: list[bytes]) -> list[npt.NDArray[np.uint8]]:
