@@ -1,29 +1,29 @@
 """What `check` reads of a session file or a shard: arrays in stamp order, plus what file order hid.
 
-One pass over a session (the recorder's tolerant `McapStream`, so crashed and foreign files read too) decodes
-the camera's header stamps and bytes, the operator's twist, the flange pose, the record button and (sim) the
-cup; a shard's rows give the same arrays per source session. Demos and their kept windows come from the
-record button through `recorder.demos` and the session's edits (`recorder.edits`).
+A session is read by `recorder.read_session` (one tolerant pass, so crashed and foreign files read too): the
+camera's header stamps and bytes, the operator's twist, the flange pose, the record button and (sim) the cup,
+each only as the type the format gives it; a shard's rows give the same arrays per source session. Demos and
+their kept windows come from the record button through `recorder.demos` and the session's edits
+(`recorder.edits`).
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
-from collections import defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import cv2
 import numpy as np
 import numpy.typing as npt
 
-from demotape.recorder import McapStream, RecorderError, topics
+from demotape import recorder
+from demotape.recorder import RecorderError, SessionRead, topics
 from demotape.recorder.config import CheckConfig
-from demotape.recorder.demos import demo_at, demo_intervals
-from demotape.recorder.edits import DemoEdits, apply_edits, load_edits
-from demotape.recorder.ros2 import deserialize, stamp_ns
+from demotape.recorder.demos import demo_at
+from demotape.recorder.edits import DemoEdits, apply_edits
 from demotape.recorder.writer import PART_SUFFIX
 from demotape.robot import GoalSpec
 
@@ -32,13 +32,11 @@ from .errors import DatasetError
 
 I64 = npt.NDArray[np.int64]
 F64 = npt.NDArray[np.float64]
-_TOPICS = {
-    topics.IMAGE.name: topics.IMAGE.msgtype,
-    topics.TELEOP_TWIST.name: topics.TELEOP_TWIST.msgtype,
-    topics.EE_POSE.name: topics.EE_POSE.msgtype,
-    topics.RECORDING.name: topics.RECORDING.msgtype,
-    topics.CUP_POSE.name: topics.CUP_POSE.msgtype,
-}
+# `check` reads each topic only as the type the format gives it (no alternates: a bare Twist is not a session's).
+_SPECS = tuple(
+    spec._replace(accepts=())
+    for spec in (topics.IMAGE, topics.TELEOP_TWIST, topics.EE_POSE, topics.RECORDING, topics.CUP_POSE)
+)
 
 
 class Finding(NamedTuple):
@@ -179,13 +177,6 @@ def _backwards(name: str, stamps: list[int], t0: int) -> list[Finding]:
     return out
 
 
-def _sorted(rows: list[tuple[int, Any]], width: int) -> tuple[I64, F64]:
-    """(stamps, values) of (stamp, values) rows, in stamp order."""
-    t = np.asarray([r[0] for r in rows], dtype=np.int64)
-    order = np.argsort(t, kind="stable")
-    return t[order], np.asarray([r[1] for r in rows], dtype=np.float64).reshape(-1, width)[order]
-
-
 def kept_demos(starts: I64, ends: I64, edits: DemoEdits) -> list[Demo]:
     """The demos the edits keep, each with its kept window."""
     out = []
@@ -197,18 +188,18 @@ def kept_demos(starts: I64, ends: I64, edits: DemoEdits) -> list[Demo]:
     return out
 
 
-def _metadata_findings(stream: McapStream, path: Path) -> list[Finding]:
+def _metadata_findings(rec: SessionRead, path: Path) -> list[Finding]:
     out = []
-    if not stream.state.complete or path.name.endswith(PART_SUFFIX):
+    if not rec.state.complete or path.name.endswith(PART_SUFFIX):
         out.append(
             Finding(
                 "incomplete",
-                f"the file does not end cleanly ({stream.state.reason}): crashed or truncated; `demotape recover` it",
+                f"the file does not end cleanly ({rec.state.reason}): crashed or truncated; `demotape recover` it",
             )
         )
-    if topics.SESSION_METADATA not in stream.metadata:
+    if topics.SESSION_METADATA not in rec.records:
         out.append(Finding("no_metadata", f"no {topics.SESSION_METADATA} metadata: not a demotape session"))
-    elif topics.SUMMARY_METADATA not in stream.metadata:
+    elif topics.SUMMARY_METADATA not in rec.records:
         out.append(Finding("no_summary", f"no {topics.SUMMARY_METADATA} record: the recording crashed"))
     return out
 
@@ -219,91 +210,56 @@ def read_session(path: Path, config: CheckConfig) -> CheckInput:
     Raises:
         DatasetError: not a readable MCAP file, no camera images, or a sidecar that cannot be used.
     """
-    rows: dict[str, list[tuple[int, Any]]] = defaultdict(list)
-    images: list[bytes] = []
-    first = None
     try:
-        stream = McapStream(path)
-        for m in stream:
-            first = m.log_time if first is None else min(first, m.log_time)
-            if _TOPICS.get(m.topic) != m.schema or m.encoding != "cdr":
-                continue
-            try:
-                msg = deserialize(m.data, m.schema)
-            except RecorderError:
-                continue  # a corrupt message: the slicer skips it too
-            t = stamp_ns(msg, m.log_time)
-            if m.topic == topics.IMAGE.name:
-                images.append(msg.data.tobytes())
-                rows[m.topic].append((t, None))
-            elif m.topic == topics.TELEOP_TWIST.name:
-                v, w = msg.twist.linear, msg.twist.angular
-                rows[m.topic].append((t, (v.x, v.y, v.z, w.x, w.y, w.z)))
-            elif m.topic == topics.RECORDING.name:
-                rows[m.topic].append((t, bool(msg.data)))
-            else:
-                p, q = msg.pose.position, msg.pose.orientation
-                rows[m.topic].append((t, (p.x, p.y, p.z, q.x, q.y, q.z, q.w)))
+        rec = recorder.read_session(path, _SPECS)  # a corrupt message is skipped: the slicer skips it too
     except RecorderError as err:
         raise DatasetError(str(err)) from err
-    if not images:
+    if not len(rec.topics[topics.IMAGE.name]):
         raise DatasetError(f"{path}: no images on {topics.IMAGE.name}: nothing to check")
-    meta = stream.metadata.get(topics.SESSION_METADATA, {})
-    return _session_input(path, config, stream, meta, rows, images, int(first or 0))
+    return _session_input(path, config, rec)
 
 
-def _session_input(
-    path: Path,
-    config: CheckConfig,
-    stream: McapStream,
-    meta: dict[str, str],
-    rows: dict[str, list[tuple[int, Any]]],
-    images: list[bytes],
-    t0: int,
-) -> CheckInput:
-    findings = _metadata_findings(stream, path)
+def _session_input(path: Path, config: CheckConfig, rec: SessionRead) -> CheckInput:
+    t0 = rec.log_span[0] if rec.log_span is not None else 0
+    read = {spec.name: rec.topics[spec.name] for spec in _SPECS}
+    findings = _metadata_findings(rec, path)
     names = {topics.IMAGE.name: "image", topics.TELEOP_TWIST.name: "twist", topics.EE_POSE.name: "pose"}
     for topic, name in names.items():
-        findings += _backwards(name, [t for t, _ in rows[topic]], t0)
-    image_t = np.asarray([t for t, _ in rows[topics.IMAGE.name]], dtype=np.int64)
-    order = np.argsort(image_t, kind="stable")
-    frames = image_t[order]
-    images = [images[i] for i in order]
-    twist_t, twist = _sorted(rows[topics.TELEOP_TWIST.name], 6)
-    pose_t, pose = _sorted(rows[topics.EE_POSE.name], 7)
-    cup_t, cup = _sorted(rows[topics.CUP_POSE.name], 7)
-    button = sorted(rows[topics.RECORDING.name], key=lambda r: r[0])
-    session_id = meta.get("session_id", "")
+        findings += _backwards(name, read[topic].file_stamps.tolist(), t0)
+    image = read[topics.IMAGE.name]
+    frames, images = image.stamps, image.payloads
+    twist, pose, cup = read[topics.TELEOP_TWIST.name], read[topics.EE_POSE.name], read[topics.CUP_POSE.name]
+    button = read[topics.RECORDING.name]
+    meta = rec.session
     edits = DemoEdits()
-    if session_id:
-        try:
-            edits = load_edits(path, session_id).state()
-        except RecorderError as err:
-            raise DatasetError(str(err)) from err
-    end = max(int(frames[-1]), *(int(r[-1][0]) for r in rows.values() if r))
-    if button:
-        b_t = np.array([t for t, _ in button], dtype=np.int64)
-        b_on = np.array([v for _, v in button], dtype=bool)
-        starts, ends = demo_intervals(b_t, b_on, end)
-        frame_demo = apply_edits(frames, demo_at(frames, b_t, b_on), starts, edits)
+    try:
+        log = rec.edit_log()
+    except RecorderError as err:
+        raise DatasetError(str(err)) from err
+    edits = log.state() if log is not None else edits
+    # The end of the file: the last message of each topic read, in file order.
+    end = max(int(frames[-1]), *(int(r.file_stamps[-1]) for r in read.values() if len(r)))
+    starts, ends = rec.demo_intervals(end)
+    if len(button):
+        b_on = button.values[:, 0] > 0.5
+        frame_demo = apply_edits(frames, demo_at(frames, button.stamps, b_on), starts, edits)
     else:
-        starts = ends = np.zeros(0, np.int64)
         frame_demo = np.full(len(frames), -1, dtype=np.int64)
     return CheckInput(
         path=path,
         kind="session",
-        session_id=session_id or path.name,
+        session_id=rec.session_id or path.name,
         t0=t0,
         frames=frames,
         hashes=np.array([_hash(b) for b in images], dtype=np.uint64),
         thumbs=_thumbs(images, config),
-        twist_t=twist_t,
-        twist=twist,
-        pose_t=pose_t,
-        pose=pose,
-        cup_t=cup_t,
-        cup=cup[:, :3],
-        cup_yaw=_yaw(cup[:, 3:]),
+        twist_t=twist.stamps,
+        twist=twist.values,
+        pose_t=pose.stamps,
+        pose=pose.values,
+        cup_t=cup.stamps,
+        cup=cup.values[:, :3],
+        cup_yaw=_yaw(cup.values[:, 3:]),
         goal=session_goal(meta, str(path)),
         rate_hz=_rate(meta),
         demos=kept_demos(starts, ends, edits),
