@@ -1,15 +1,17 @@
 """Reading slice inputs: demotape sessions, bare ROS 2 MCAP files and rosbag2 directories.
 
-One pass per input collects the payloads of every topic of a usable type; topics are then chosen (by
-flag, by demotape's names, or by type when there is exactly one candidate) and only those are decoded.
+One pass per input collects the payloads of every topic of a usable type (`recorder.read_session` for MCAP files,
+rosbags for bag directories); topics are then chosen (by flag, by demotape's names, or by type when there is
+exactly one candidate) and only those are decoded, through the recorder's topic registry
+(`recorder.read.decode_messages`).
 """
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import json
 from collections import defaultdict
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -18,28 +20,27 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 
-from demotape.recorder import SESSION_METADATA, McapStream, RecorderError
+from demotape.recorder import SESSION_METADATA, RecorderError, TopicRead, read_session
 from demotape.recorder import topics as session_topics
 from demotape.recorder.demos import demo_intervals
-from demotape.recorder.edits import EditLog, load_edits, unknown_demos
-from demotape.recorder.ros2 import deserialize, stamp_ns
+from demotape.recorder.edits import EditLog, unknown_demos
+from demotape.recorder.read import MAX_STAMP_NS, RawMessage, decode_messages
 from demotape.robot.task import Task
 
 from ._task import legacy_task, session_task
 from .errors import DatasetError
 
-COMPRESSED_IMAGE = "sensor_msgs/msg/CompressedImage"
+COMPRESSED_IMAGE = session_topics.IMAGE.msgtype
 RAW_IMAGE = "sensor_msgs/msg/Image"
-TWIST_STAMPED = "geometry_msgs/msg/TwistStamped"
-TWIST = "geometry_msgs/msg/Twist"
-POSE_STAMPED = "geometry_msgs/msg/PoseStamped"
-BOOL = "std_msgs/msg/Bool"
+TWIST_STAMPED = session_topics.TWIST_STAMPED
+TWIST = session_topics.BARE_TWIST
+POSE_STAMPED = session_topics.POSE_STAMPED
+BOOL = session_topics.RECORDING.msgtype
 IMAGE_TYPES = (COMPRESSED_IMAGE, RAW_IMAGE)
-TWIST_TYPES = (TWIST_STAMPED, TWIST)
+TWIST_TYPES = session_topics.TELEOP_TWIST.types
 _USABLE = {*IMAGE_TYPES, *TWIST_TYPES, POSE_STAMPED, BOOL}
 _RAW_ENCODINGS = {"rgb8": cv2.COLOR_RGB2BGR, "bgr8": None, "mono8": None}
 RAW_JPEG_QUALITY = 95
-_MAX_STAMP_NS = 2**63 - 1
 
 
 @dataclass
@@ -111,11 +112,25 @@ class InputData:
 
 @dataclass
 class _Raw:
+    """An input's messages of the usable types, undecoded, before its topics are chosen.
+
+    Attributes:
+        msgtypes: per topic, its ROS 2 type.
+        messages: per topic, its messages in file order (log times past int64 left out, counted in `late`).
+        last: per topic, its newest log time [ns].
+        scenes: a session's `/scene`, decoded in the pass (None for bags).
+        edit_log: loads the session's demo edits (None where it has no session id).
+    """
+
     kind: str
-    msgtypes: dict[str, str]
-    payloads: dict[str, list[tuple[int, bytes]]]
+    msgtypes: dict[str, str | None]
+    messages: dict[str, list[RawMessage]]
     metadata: dict[str, dict[str, str]]
     broken: str | None = None
+    late: int = 0
+    last: dict[str, int] = field(default_factory=dict)
+    scenes: TopicRead | None = None
+    edit_log: Callable[[], EditLog | None] = lambda: None
 
 
 def _sha256(path: Path) -> str:
@@ -129,16 +144,12 @@ def _sha256(path: Path) -> str:
 
 
 def _collect_mcap(path: Path) -> _Raw:
-    stream = McapStream(path)
-    msgtypes: dict[str, str] = {}
-    payloads: dict[str, list[tuple[int, bytes]]] = defaultdict(list)
-    for msg in stream:
-        if (msg.schema in _USABLE or msg.topic == session_topics.SCENE.name) and msg.encoding == "cdr":
-            msgtypes[msg.topic] = msg.schema
-            payloads[msg.topic].append((msg.log_time, msg.data))
-    kind = "demotape" if SESSION_METADATA in stream.metadata else "ros2-mcap"
-    broken = None if stream.state.complete else stream.state.reason
-    return _Raw(kind, msgtypes, payloads, stream.metadata, broken)
+    # MCAP allows log times past int64 (uint64); no int64 stamp holds them, so they are skipped (and counted).
+    rec = read_session(path, (session_topics.SCENE,), by_type=_USABLE, skip_late=True)
+    kind = "demotape" if rec.is_session else "ros2-mcap"
+    broken = None if rec.state.complete else rec.state.reason
+    scenes = rec.topics[session_topics.SCENE.name]
+    return _Raw(kind, rec.types, rec.raw, rec.records, broken, rec.late, rec.last_log_time, scenes, rec.edit_log)
 
 
 def _collect_bag(path: Path) -> _Raw:
@@ -147,10 +158,15 @@ def _collect_bag(path: Path) -> _Raw:
     try:
         with Reader(path) as reader:
             conns = [c for c in reader.connections if c.msgtype in _USABLE]
-            payloads: dict[str, list[tuple[int, bytes]]] = defaultdict(list)
-            for conn, stamp, raw in reader.messages(connections=conns):
-                payloads[conn.topic].append((int(stamp), bytes(raw)))
-            return _Raw("rosbag2", {c.topic: c.msgtype for c in conns}, payloads, {})
+            messages: dict[str, list[RawMessage]] = defaultdict(list)
+            late = 0
+            for conn, stamp, data in reader.messages(connections=conns):
+                if int(stamp) > MAX_STAMP_NS:
+                    late += 1
+                    continue
+                messages[conn.topic].append(RawMessage(conn.msgtype, "cdr", int(stamp), bytes(data)))
+            last = {topic: max(m.log_time for m in items) for topic, items in messages.items()}
+            return _Raw("rosbag2", {c.topic: c.msgtype for c in conns}, messages, {}, late=late, last=last)
     except Exception as err:  # rosbags raises many types for a bad bag
         raise DatasetError(f"cannot read ROS 2 bag {path}: {err}") from None
 
@@ -175,9 +191,10 @@ def _choose(raw: _Raw, types: tuple[str, ...], flag: str | None, preferred: str 
     raise DatasetError(f"several {what} topics, choose one with --{what}-topic: {', '.join(candidates)}")
 
 
-def _jpeg_of(msg: Any, msgtype: str) -> bytes | None:
-    """JPEG bytes of an image message, copied untouched when already JPEG; None if unusable."""
-    if msgtype == COMPRESSED_IMAGE:
+def _jpeg_of(msg: Any) -> bytes | None:
+    """JPEG bytes of an image message (CompressedImage or Image), copied untouched when already JPEG; None if
+    unusable."""
+    if getattr(type(msg), "__msgtype__", COMPRESSED_IMAGE) == COMPRESSED_IMAGE:
         data = msg.data.tobytes()
         if "jpeg" in msg.format.lower() or "jpg" in msg.format.lower():
             # A whole JPEG starts with SOI and ends with EOI; a truncated one lacks the end.
@@ -203,120 +220,97 @@ def _jpeg_of(msg: Any, msgtype: str) -> bytes | None:
     return jpeg.tobytes() if ok else None
 
 
-def _sorted(stamps: list[int], what: str, warnings: list[str]) -> npt.NDArray[np.int64]:
-    """Stable sort order of stamps; warns once when they were not monotonic."""
-    arr = np.asarray(stamps, dtype=np.int64)
-    back = int(np.sum(np.diff(arr) < 0))
+# The topics the slicer picks, decoded by the registry's entries (renamed for the topic picked); an image topic
+# may also hold raw images, and every image becomes whole JPEG bytes (or None).
+_IMAGE = session_topics.IMAGE._replace(accepts=(RAW_IMAGE,), decode=_jpeg_of)
+_TWIST = session_topics.TELEOP_TWIST
+_POSE = session_topics.EE_POSE
+_BUTTON = session_topics.RECORDING
+
+
+def _warn_backwards(file_stamps: npt.NDArray[np.int64], what: str, warnings: list[str]) -> None:
+    """Warns once when stamps were not monotonic in file order (they are sorted by stamp)."""
+    back = int(np.sum(np.diff(file_stamps) < 0))
     if back:
         warnings.append(f"{back} {what} timestamps go backwards; sorted by stamp")
-    return np.argsort(arr, kind="stable")
 
 
-def _drop_unstorable_times(raw: _Raw, warnings: list[str]) -> None:
-    """Drops messages logged after 2^63 - 1 ns: MCAP allows them (uint64), int64 stamps cannot hold them."""
-    late = 0
-    for topic, items in raw.payloads.items():
-        kept = [(t, d) for t, d in items if t <= _MAX_STAMP_NS]
-        late += len(items) - len(kept)
-        raw.payloads[topic] = kept
-    if late:
-        warnings.append(f"{late} messages have log times beyond 2^63 - 1 ns (corrupt?); skipped")
-
-
-def _decoded(raw: _Raw, topic: str, msgtype: str, warnings: list[str]) -> list[tuple[int, Any]]:
-    """(log time, message) of each message of `topic` that decodes; warns once about those that do not."""
-    out = []
-    for log_time, data in raw.payloads[topic]:
-        with contextlib.suppress(RecorderError):
-            out.append((log_time, deserialize(data, msgtype)))
-    if len(out) < len(raw.payloads[topic]):
-        warnings.append(f"{len(raw.payloads[topic]) - len(out)} {topic} messages are not valid {msgtype}; skipped")
-    return out
+def _warn_corrupt(read: TopicRead, msgtype: str | None, warnings: list[str]) -> None:
+    if read.corrupt:
+        warnings.append(f"{read.corrupt} {read.spec.name} messages are not valid {msgtype}; skipped")
 
 
 def _decode_images(
     raw: _Raw, topic: str, warnings: list[str], dropped: dict[str, int]
 ) -> tuple[Any, list[bytes | None]]:
-    msgtype = raw.msgtypes[topic]
-    stamps: list[int] = []
-    images: list[bytes | None] = []
-    for log_time, data in raw.payloads[topic]:
-        try:
-            msg = deserialize(data, msgtype)
-        except RecorderError:  # a corrupt message is a bad frame, as a corrupt JPEG is
-            stamps.append(log_time)
-            images.append(None)
-            continue
-        stamps.append(stamp_ns(msg, log_time))
-        images.append(_jpeg_of(msg, msgtype))
-    order = _sorted(stamps, "image", warnings)
-    arr = np.asarray(stamps, dtype=np.int64)[order]
-    imgs = [images[i] for i in order]
+    # A corrupt message is a bad frame, as a corrupt JPEG is: kept (at its log time) to be counted as dropped.
+    read = decode_messages(raw.messages.get(topic, ()), _IMAGE._replace(name=topic), bad="keep")
+    _warn_backwards(read.file_stamps, "image", warnings)
+    imgs: list[bytes | None] = read.payloads
     bad = sum(1 for im in imgs if im is None)
     if bad:
         warnings.append(f"{bad} images are not whole JPEG (or decodable) images; dropped")
         dropped["bad_image"] = bad
-    return arr, imgs
+    return read.stamps, imgs
 
 
 def _decode_twists(raw: _Raw, topic: str, warnings: list[str], dropped: dict[str, int]) -> tuple[Any, Any]:
-    msgtype = raw.msgtypes[topic]
-    stamps, values = [], []
-    for log_time, msg in _decoded(raw, topic, msgtype, warnings):
-        body = msg.twist if msgtype == TWIST_STAMPED else msg
-        stamps.append(stamp_ns(msg, log_time))
-        values.append((body.linear.x, body.linear.y, body.linear.z, body.angular.x, body.angular.y, body.angular.z))
-    order = _sorted(stamps, "twist", warnings)
-    arr = np.asarray(values, dtype=np.float64).reshape(-1, 6)[order]
-    finite = np.all(np.isfinite(arr), axis=1)
+    read = decode_messages(raw.messages.get(topic, ()), _TWIST._replace(name=topic))
+    _warn_corrupt(read, raw.msgtypes[topic], warnings)
+    _warn_backwards(read.file_stamps, "twist", warnings)
+    finite = np.all(np.isfinite(read.values), axis=1)
     if not finite.all():
         n = int((~finite).sum())
         warnings.append(f"{n} twists are NaN or infinite; the images they pair with are dropped")
-    return np.asarray(stamps, dtype=np.int64)[order], arr
+    return read.stamps, read.values
 
 
 def _decode_poses(raw: _Raw, topic: str | None, warnings: list[str]) -> tuple[Any, Any]:
     if topic is None:
         return np.zeros(0, np.int64), np.zeros((0, 7))
-    stamps, values = [], []
-    for log_time, msg in _decoded(raw, topic, POSE_STAMPED, warnings):
-        p, q = msg.pose.position, msg.pose.orientation
-        stamps.append(stamp_ns(msg, log_time))
-        values.append((p.x, p.y, p.z, q.x, q.y, q.z, q.w))
-    order = _sorted(stamps, "pose", warnings)
-    return np.asarray(stamps, dtype=np.int64)[order], np.asarray(values, dtype=np.float64).reshape(-1, 7)[order]
+    read = decode_messages(raw.messages.get(topic, ()), _POSE._replace(name=topic))
+    _warn_corrupt(read, POSE_STAMPED, warnings)
+    _warn_backwards(read.file_stamps, "pose", warnings)
+    return read.stamps, read.values
+
+
+def _decode_button(raw: _Raw, topic: str, warnings: list[str]) -> tuple[Any, Any]:
+    """The record button's (stamps, states), by stamp and, at one stamp, off before on."""
+    read = decode_messages(raw.messages.get(topic, ()), _BUTTON._replace(name=topic))
+    _warn_corrupt(read, BOOL, warnings)
+    on = read.values[:, 0] > 0.5
+    order = np.lexsort((on, read.stamps))
+    return read.stamps[order], on[order]
 
 
 def _decode_scenes(raw: _Raw, warnings: list[str]) -> tuple[npt.NDArray[np.int64], list[dict[str, Any]]]:
     """A session's `/scene` messages in stamp order: (stamps, scenes); one that is not a JSON object is skipped."""
     topic = session_topics.SCENE.name
-    if topic not in raw.msgtypes:
+    read = raw.scenes
+    if topic not in raw.msgtypes or read is None:
         return np.zeros(0, dtype=np.int64), []
-    pairs, bad = [], 0
-    for t, msg in _decoded(raw, topic, session_topics.SCENE.msgtype, warnings):
+    _warn_corrupt(read, session_topics.SCENE.msgtype, warnings)
+    stamps, scenes = [], []
+    for t, text in zip(read.stamps.tolist(), read.payloads, strict=True):
         try:
-            scene = json.loads(msg.data)
+            scene = json.loads(text)
         except ValueError:
             scene = None
         if isinstance(scene, dict):
-            pairs.append((t, scene))
-        else:
-            bad += 1
-    if bad:
-        warnings.append(f"{bad} {topic} messages are not JSON objects; skipped")
-    pairs.sort(key=lambda p: p[0])
-    return np.array([t for t, _ in pairs], dtype=np.int64), [sc for _, sc in pairs]
+            stamps.append(t)
+            scenes.append(scene)
+    if len(scenes) < len(read):
+        warnings.append(f"{len(read) - len(scenes)} {topic} messages are not JSON objects; skipped")
+    return np.array(stamps, dtype=np.int64), scenes
 
 
-def _edits(path: Path, session_id: str | None, button_on: Any, warnings: list[str]) -> EditLog | None:
+def _edits(raw: _Raw, button_on: Any, warnings: list[str]) -> EditLog | None:
     """A demotape session's edits (None without any); warns about demos they name that the file lacks."""
-    if not session_id:
-        return None
     try:
-        log = load_edits(path, session_id)
+        log = raw.edit_log()
     except RecorderError as err:
         raise DatasetError(str(err)) from err
-    if not log.edits:
+    if log is None or not log.edits:
         return None
     demos = 0 if button_on is None else len(demo_intervals(np.zeros(len(button_on), np.int64), button_on, 0)[0])
     missing = unknown_demos(log.state(), demos)
@@ -344,7 +338,8 @@ def read_input(path: Path, image_topic: str | None = None, twist_topic: str | No
     dropped: dict[str, int] = {}
     if raw.broken is not None:
         warnings.append(f"truncated or incomplete file ({raw.broken}); using what is complete")
-    _drop_unstorable_times(raw, warnings)
+    if raw.late:
+        warnings.append(f"{raw.late} messages have log times beyond 2^63 - 1 ns (corrupt?); skipped")
     img_topic = _choose(raw, IMAGE_TYPES, image_topic, session_topics.IMAGE.name if demotape else None, "image")
     tw_topic = _choose(raw, TWIST_TYPES, twist_topic, session_topics.TELEOP_TWIST.name if demotape else None, "twist")
     pose_candidates = sorted(t for t, m in raw.msgtypes.items() if m == POSE_STAMPED)
@@ -359,15 +354,10 @@ def read_input(path: Path, image_topic: str | None = None, twist_topic: str | No
         raise DatasetError(f"{path}: no images on {img_topic}")
     twist_stamps, twists = _decode_twists(raw, tw_topic, warnings, dropped)
     pose_stamps, poses = _decode_poses(raw, pose_topic, warnings)
-    button_stamps = button_on = None
-    if button is not None:
-        pairs = sorted((t, bool(msg.data)) for t, msg in _decoded(raw, button, BOOL, warnings))
-        button_stamps = np.array([t for t, _ in pairs], dtype=np.int64)
-        button_on = np.array([v for _, v in pairs], dtype=bool)
+    button_stamps, button_on = _decode_button(raw, button, warnings) if button is not None else (None, None)
     scene_stamps, scenes = _decode_scenes(raw, warnings) if demotape else (np.zeros(0, dtype=np.int64), [])
     session = raw.metadata.get(SESSION_METADATA, {})
-    edits = _edits(path, session.get("session_id") if demotape else None, button_on, warnings)
-    all_last = [max(t for t, _ in v) for v in raw.payloads.values() if v]
+    edits = _edits(raw, button_on, warnings)
     return InputData(
         path=path,
         kind=raw.kind,
@@ -385,7 +375,7 @@ def read_input(path: Path, image_topic: str | None = None, twist_topic: str | No
         poses=poses,
         button_stamps=button_stamps,
         button_on=button_on,
-        end_ns=max(int(image_stamps[-1]), *all_last),
+        end_ns=max(int(image_stamps[-1]), *raw.last.values()),
         dropped=dropped,
         warnings=warnings,
         session_kind=session.get("kind", ""),
