@@ -12,11 +12,9 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from . import ros2
-from .demos import demo_intervals
 from .edits import Edit, EditLog, load_edits, new_edit, save_edits
 from .errors import RecorderError
-from .reader import McapStream
+from .read import read_session
 from .topics import RECORDING, SESSION_METADATA
 from .writer import PART_SUFFIX
 
@@ -54,32 +52,15 @@ def session_demos(path: str | Path) -> SessionDemos:
         RecorderError: not a readable MCAP, or not a demotape session (edits are keyed to its session id).
     """
     path = Path(path)
-    stream = McapStream(path)
-    stamps: list[int] = []
-    on: list[bool] = []
-    first = last = None
-    for m in stream:
-        first = m.log_time if first is None else min(first, m.log_time)
-        last = m.log_time if last is None else max(last, m.log_time)
-        if m.topic == RECORDING.name and m.schema == RECORDING.msgtype and m.encoding == "cdr":
-            try:
-                on.append(bool(ros2.deserialize(m.data, RECORDING.msgtype).data))
-            except RecorderError:  # a corrupt button message is skipped, as everywhere
-                continue
-            stamps.append(m.log_time)
-    session_id = stream.metadata.get(SESSION_METADATA, {}).get("session_id")
-    if not session_id:
+    rec = read_session(path, (RECORDING,))
+    if not rec.session_id:
         raise RecorderError(
             f"{path} is not a demotape session (no {SESSION_METADATA} metadata with a session_id): "
             "edits are kept per session id"
         )
-    t = np.asarray(stamps, dtype=np.int64)
-    order = np.argsort(t, kind="stable")
-    end = int(last or 0)
-    starts, ends = demo_intervals(t[order], np.asarray(on, dtype=bool)[order], end)
-    return SessionDemos(
-        path, session_id, int(first or 0), end, starts.astype(np.int64), ends.astype(np.int64), stream.state.complete
-    )
+    first, end = rec.log_span or (0, 0)
+    starts, ends = rec.demo_intervals(end)
+    return SessionDemos(path, rec.session_id, first, end, starts, ends, rec.state.complete)
 
 
 def _check_demos(demos: tuple[int, ...], info: SessionDemos) -> None:
