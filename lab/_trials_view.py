@@ -57,31 +57,23 @@ def _read_trial(path: Path, tasks: dict[str, Task]) -> tuple[Any, Any, Task, Any
     """A deploy session's flange positions (/robot/ee_pose), its task (`tasks` caches them by spec) and the
     first pose of its target (/world/cup_pose)."""
     from demotape.dataset import DatasetError, session_task
-    from demotape.recorder import McapStream, RecorderError, topics
-    from demotape.recorder.ros2 import deserialize
+    from demotape.recorder import RecorderError, read_session, topics
 
-    rows, target = [], None
     try:
-        stream = McapStream(path, topics={topics.EE_POSE.name, topics.CUP_POSE.name})
-        for m in stream:
-            if m.encoding != "cdr" or m.schema != topics.EE_POSE.msgtype:
-                continue
-            pose = deserialize(m.data, m.schema).pose
-            if m.topic == topics.EE_POSE.name:
-                rows.append((m.log_time, pose.position.x, pose.position.y, pose.position.z))
-            elif target is None:
-                q = pose.orientation
-                yaw = float(np.arctan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z)))
-                target = (np.array([pose.position.x, pose.position.y, pose.position.z]), yaw)
-        meta = stream.metadata.get(topics.SESSION_METADATA, {})
+        rec = read_session(path, (topics.EE_POSE, topics.CUP_POSE), bad="raise")
+        meta = rec.session
         key = meta.get("task_spec", "")
         if key not in tasks:
             tasks[key] = session_task(meta, str(path))
     except (RecorderError, DatasetError) as err:
         raise LabError(str(err)) from err
-    rows.sort()
-    stamps = np.array([r[0] for r in rows], dtype=np.int64)
-    return stamps, np.array([r[1:] for r in rows]).reshape(-1, 3), tasks[key], target
+    pose, cup = rec.topics[topics.EE_POSE.name], rec.topics[topics.CUP_POSE.name]
+    target = None
+    if len(cup):
+        x, y, z, w = cup.values[0, 3:]
+        yaw = float(np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
+        target = (cup.values[0, :3].copy(), yaw)
+    return pose.stamps, pose.values[:, :3], tasks[key], target
 
 
 def load_trials(folder: Path) -> tuple[dict[str, Any], list[Trial]]:
@@ -236,17 +228,15 @@ def log_trials(rr: Any, rec: Any, root: str, trials: list[Trial], scene: Scene) 
 
 
 def _first_frame(path: Path) -> bytes | None:
-    """A session's first camera frame, its JPEG bytes as recorded (None where it has none)."""
-    from demotape.recorder import McapStream, RecorderError, topics
-    from demotape.recorder.ros2 import deserialize
+    """A session's first camera frame by stamp, its JPEG bytes as recorded (None where it has none; a frame that
+    does not decode is skipped)."""
+    from demotape.recorder import RecorderError, read_session, topics
 
     try:
-        for m in McapStream(path, topics={topics.IMAGE.name}):
-            if m.encoding == "cdr" and m.schema == topics.IMAGE.msgtype:
-                return bytes(deserialize(m.data, m.schema).data)
+        images = read_session(path, (topics.IMAGE,)).topics[topics.IMAGE.name]
     except RecorderError as err:
         raise LabError(str(err)) from err
-    return None
+    return images.payloads[0] if len(images) else None
 
 
 def _log_condition_frames(rr: Any, rec: Any, root: str, report: dict[str, Any], trials: list[Trial]) -> None:

@@ -24,10 +24,8 @@ import sys
 from pathlib import Path
 from typing import Any, NamedTuple
 
-from mcap.reader import make_reader
-
 from demotape.lab._stall import StallWatch
-from demotape.recorder.ros2 import deserialize
+from demotape.recorder import read_session
 from demotape.recorder.topics import EE_POSE
 from demotape.robot import Pose
 
@@ -39,16 +37,10 @@ class _Trial(NamedTuple):
 
 
 def _trial(path: Path) -> _Trial:
-    poses: list[Pose] = []
-    with open(path, "rb") as f:
-        reader = make_reader(f)
-        for _, _channel, message in reader.iter_messages(topics=[EE_POSE.name]):
-            msg = deserialize(message.data, EE_POSE.msgtype)
-            p, q = msg.pose.position, msg.pose.orientation
-            poses.append(Pose(p.x, p.y, p.z, q.x, q.y, q.z, q.w))
-        metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
-    rate_hz = float(json.loads(metadata["demotape.session"]["rates"])["control_hz"])
-    return _Trial(poses, json.loads(metadata["demotape.summary"]["outcome"]), rate_hz)
+    rec = read_session(path, (EE_POSE,), bad="raise")
+    poses = [Pose(*row) for row in rec.topics[EE_POSE.name].values.tolist()]
+    rate_hz = float(json.loads(rec.session["rates"])["control_hz"])
+    return _Trial(poses, json.loads(rec.summary["outcome"]), rate_hz)
 
 
 def _fires(trial: _Trial, window_s: float, max_mm: float, max_deg: float) -> int | None:
