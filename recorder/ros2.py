@@ -107,12 +107,6 @@ def twist_stamped(stamp: int, frame_id: str, twist: Twist) -> bytes:
     )
 
 
-def twist_from_msg(msg: Any) -> Twist:
-    """The Twist of a TwistStamped (or a bare Twist) message."""
-    body = getattr(msg, "twist", msg)
-    return Twist(body.linear.x, body.linear.y, body.linear.z, body.angular.x, body.angular.y, body.angular.z)
-
-
 def pose_stamped(stamp: int, frame_id: str, pose: Pose) -> bytes:
     """CDR of a geometry_msgs/msg/PoseStamped (quaternion x, y, z, w as in ROS)."""
     t = typestore().types

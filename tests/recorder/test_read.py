@@ -60,7 +60,8 @@ def test_a_recorded_session_reads_back_as_the_ros2_decoders_see_it(tmp_path: Pat
         if spec.kind == "image":
             assert read.payloads == [bytes(m.data) for _, m in messages]
         elif spec.kind == "twist":
-            assert read.values.tolist() == [list(ros2.twist_from_msg(m)) for _, m in messages]
+            v, w = zip(*((m.twist.linear, m.twist.angular) for _, m in messages), strict=True)
+            assert read.values.tolist() == [[a.x, a.y, a.z, b.x, b.y, b.z] for a, b in zip(v, w, strict=True)]
         elif spec.kind == "pose":
             p, q = zip(*((m.pose.position, m.pose.orientation) for _, m in messages), strict=True)
             assert read.values.tolist() == [[a.x, a.y, a.z, b.x, b.y, b.z, b.w] for a, b in zip(p, q, strict=True)]
