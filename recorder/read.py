@@ -29,7 +29,7 @@ from ._scan import ScanState
 from .demos import demo_intervals
 from .edits import EditLog, load_edits
 from .errors import RecorderError
-from .reader import McapStream
+from .reader import McapMessage, McapStream
 from .ros2 import deserialize, stamp_ns
 from .topics import RECORDING, SESSION_METADATA, SUMMARY_METADATA, TOPICS, TopicSpec
 
@@ -280,43 +280,52 @@ def read_session(
         RecorderError: no such file, not readable, not an MCAP file, or (`bad="raise"`) a message that does not
             decode.
     """
-    specs: Sequence[TopicSpec] = list(TOPICS.values()) if topics is None else list(topics)
-    rows = {spec.name: _Rows(spec, bad) for spec in specs}
-    wanted = frozenset(by_type)
+    collect = _Collect(list(TOPICS.values()) if topics is None else list(topics), bad, frozenset(by_type), skip_late)
     stream = McapStream(path)
-    first: int | None = None
-    newest: int | None = None
-    types: dict[str, str | None] = {}
-    raw: dict[str, list[RawMessage]] = defaultdict(list)
-    last: dict[str, int] = {}
-    late = 0
     for m in stream:
-        first = m.log_time if first is None else min(first, m.log_time)
-        newest = m.log_time if newest is None else max(newest, m.log_time)
-        message = RawMessage(m.schema, m.encoding, m.log_time, m.data)
-        named = rows.get(m.topic)
-        typed = m.encoding == "cdr" and m.schema in wanted
+        collect.add(m)
+    return SessionRead(
+        path=stream.path,
+        topics={name: r.finish() for name, r in collect.rows.items()},
+        records=stream.metadata,
+        state=stream.state,
+        log_span=collect.span,
+        types=collect.types,
+        raw=dict(collect.raw),
+        last_log_time=collect.last,
+        late=collect.late,
+    )
+
+
+class _Collect:
+    """What `read_session` gathers message by message: the asked-for topics' rows, the messages kept by type, and
+    per topic collected its type and newest log time."""
+
+    def __init__(self, specs: Sequence[TopicSpec], bad: Bad, by_type: frozenset[str], skip_late: bool) -> None:
+        self.rows = {spec.name: _Rows(spec, bad) for spec in specs}
+        self.by_type, self.skip_late = by_type, skip_late
+        self.span: tuple[int, int] | None = None
+        self.types: dict[str, str | None] = {}
+        self.raw: dict[str, list[RawMessage]] = defaultdict(list)
+        self.last: dict[str, int] = {}
+        self.late = 0
+
+    def add(self, m: McapMessage) -> None:
+        t = m.log_time
+        self.span = (t, t) if self.span is None else (min(self.span[0], t), max(self.span[1], t))
+        message = RawMessage(m.schema, m.encoding, t, m.data)
+        named = self.rows.get(m.topic)
+        typed = m.encoding == "cdr" and m.schema in self.by_type
         if not typed and (named is None or not named.accepts(message)):
             if named is not None:
                 named.add(message)  # notes the foreign type
-            continue
-        types[m.topic] = m.schema
-        if skip_late and m.log_time > MAX_STAMP_NS:
-            late += 1
-            continue
-        last[m.topic] = max(last.get(m.topic, m.log_time), m.log_time)
+            return
+        self.types[m.topic] = m.schema
+        if self.skip_late and t > MAX_STAMP_NS:
+            self.late += 1
+            return
+        self.last[m.topic] = max(self.last.get(m.topic, t), t)
         if named is not None:
             named.add(message)
         if typed:
-            raw[m.topic].append(message)
-    return SessionRead(
-        path=stream.path,
-        topics={name: r.finish() for name, r in rows.items()},
-        records=stream.metadata,
-        state=stream.state,
-        log_span=None if first is None or newest is None else (first, newest),
-        types=types,
-        raw=dict(raw),
-        last_log_time=last,
-        late=late,
-    )
+            self.raw[m.topic].append(message)
