@@ -21,6 +21,7 @@ if TYPE_CHECKING:
         task_metadata,
         task_workspace,
     )
+    from .read import SessionRead, TopicRead, read_session
     from .reader import McapMessage, McapStream
     from .session import RecordResult, record_session
     from .tick import Tick, TickObserver, TickWriter
@@ -41,11 +42,14 @@ __all__ = [
     "SUMMARY_METADATA",
     "SessionOutcome",
     "SessionPlan",
+    "SessionRead",
     "SessionWriter",
     "Tick",
     "TickObserver",
     "TickWriter",
+    "TopicRead",
     "TopicSpec",
+    "read_session",
     "record_session",
     "robot_session_metadata",
     "run_loop",
