@@ -25,7 +25,7 @@ if TYPE_CHECKING:
         normalize_image,
         resize_square,
     )
-    from .shard import Shard
+    from .shard import Shard, ShardFile, ShardManifest
     from .slicer import FORMAT_VERSION, MAX_TWIST_AGE_NS, ShardSummary, slice_sessions, twist_in_force
 
 __all__ = [
@@ -40,7 +40,9 @@ __all__ = [
     "MAX_TWIST_AGE_NS",
     "Shard",
     "ShardDataset",
+    "ShardFile",
     "ShardLoader",
+    "ShardManifest",
     "ShardSummary",
     "SliceConfig",
     "decode_image",

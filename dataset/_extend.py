@@ -6,7 +6,7 @@ after it on the demo clock, so the clock still counts human time: the base's min
 
 from __future__ import annotations
 
-from typing import Any
+from dataclasses import replace
 
 import numpy as np
 import pyarrow as pa
@@ -14,7 +14,7 @@ import pyarrow as pa
 from ._task import entry_task, refuse_mixed
 from ._write import SCHEMA, twist_stats
 from .config import SliceConfig
-from .shard import Shard
+from .shard import Shard, ShardManifest
 
 _GAP_NS = 1_000_000_000  # the new rows start this long after the base's last on the demo clock
 
@@ -26,14 +26,15 @@ def _with_origin(table: pa.Table) -> pa.Table:
     return table.select(SCHEMA.names).cast(SCHEMA)
 
 
-def extend_shard(config: SliceConfig, table: pa.Table, manifest: dict[str, Any]) -> tuple[pa.Table, dict[str, Any]]:
+def extend_shard(config: SliceConfig, table: pa.Table, manifest: ShardManifest) -> tuple[pa.Table, ShardManifest]:
     """The base shard `config.extend` followed by `table` (the inputs' rows, as `_shard` made them)."""
     assert config.extend is not None
     base = Shard(config.extend)
-    sources = manifest["sources"]
+    sources = manifest.sources
+    assert manifest.task is not None and manifest.corrections is not None  # the slicer records both
     refuse_mixed(
         (f"shard {base.path}", base.task()),
-        (sources[0]["path"] if sources else "the inputs", entry_task(manifest["task"])),
+        (sources[0]["path"] if sources else "the inputs", entry_task(manifest.task)),
         "a shard and inputs",
     )
     old = _with_origin(base.table())
@@ -43,33 +44,30 @@ def extend_shard(config: SliceConfig, table: pa.Table, manifest: dict[str, Any])
     table = table.set_column(table.schema.get_field_index("demo_clock_ns"), "demo_clock_ns", pa.array(clock))
     merged = pa.concat_tables([old, table.cast(SCHEMA)])
     mean, std = twist_stats(merged)
-    b = base.manifest
-    new_minutes = manifest["recorded_seconds"] / 60.0
-    corrections = b.get("corrections", {"frames": 0, "recorded_seconds": 0.0})
+    b = base.meta
+    new_minutes = manifest.recorded_seconds / 60.0
+    corrections = b.corrections or {"frames": 0, "recorded_seconds": 0.0}
     split = np.array(merged.column("split").to_pylist())
-    out = {
-        **manifest,
-        "name": config.name,
-        "demo_minutes": float(b.get("demo_minutes") or 0.0) + new_minutes,
-        "frames": merged.num_rows,
-        "frames_train": int((split == "train").sum()),
-        "frames_val": int((split == "val").sum()),
-        "recorded_seconds": float(b.get("recorded_seconds") or 0.0) + manifest["recorded_seconds"],
-        "corrections": {
-            "frames": corrections["frames"] + manifest["corrections"]["frames"],
-            "recorded_seconds": corrections["recorded_seconds"] + manifest["corrections"]["recorded_seconds"],
+    out = replace(
+        manifest,
+        name=config.name,
+        demo_minutes=float(b.demo_minutes or 0.0) + new_minutes,
+        frames=merged.num_rows,
+        frames_train=int((split == "train").sum()),
+        frames_val=int((split == "val").sum()),
+        recorded_seconds=float(b.recorded_seconds or 0.0) + manifest.recorded_seconds,
+        corrections={
+            "frames": corrections["frames"] + manifest.corrections["frames"],
+            "recorded_seconds": corrections["recorded_seconds"] + manifest.corrections["recorded_seconds"],
         },
-        "dropped": {
-            k: b.get("dropped", {}).get(k, 0) + manifest["dropped"].get(k, 0)
-            for k in sorted({*b.get("dropped", {}), *manifest["dropped"]})
+        dropped={k: b.dropped.get(k, 0) + manifest.dropped.get(k, 0) for k in sorted({*b.dropped, *manifest.dropped})},
+        twist={**manifest.twist, "mean": mean.tolist(), "std": std.tolist()},
+        split={
+            **manifest.split,
+            "train_demos": b.split["train_demos"] + manifest.split["train_demos"],
+            "val_demos": b.split["val_demos"] + manifest.split["val_demos"],
         },
-        "split": {
-            **manifest["split"],
-            "train_demos": b["split"]["train_demos"] + manifest["split"]["train_demos"],
-            "val_demos": b["split"]["val_demos"] + manifest["split"]["val_demos"],
-        },
-        "sources": b.get("sources", []) + manifest["sources"],
-        "extends": {"name": base.name, "path": str(base.path), "manifest_sha256": base.manifest_sha256},
-    }
-    out["twist"] = {**manifest["twist"], "mean": mean.tolist(), "std": std.tolist()}
+        sources=b.sources + manifest.sources,
+        extends={"name": base.name, "path": str(base.path), "manifest_sha256": base.manifest_sha256},
+    )
     return merged, out

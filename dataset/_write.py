@@ -6,8 +6,8 @@ import hashlib
 import json
 import shutil
 import tempfile
+from dataclasses import replace
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pyarrow as pa
@@ -18,9 +18,9 @@ from demotape._io import publish_dir
 from demotape.robot import TWIST_AXES
 
 from .errors import DatasetError
+from .shard import MANIFEST, ShardFile, ShardManifest
 
 MAX_FILE_BYTES = 256 * 1024 * 1024
-MANIFEST = "manifest.json"
 # The shard's twist columns are named after the twist's axes: renaming Twist's fields changes the format.
 TWIST_COLUMNS = TWIST_AXES
 POSE_COLUMNS = ("x", "y", "z", "qx", "qy", "qz", "qw")
@@ -63,8 +63,9 @@ def _sha256(path: Path) -> str:
     return h.hexdigest()
 
 
-def write_shard(final: Path, table: pa.Table, manifest: dict[str, Any], force: bool) -> None:
-    """Writes `table` and `manifest` into a temporary sibling of `final`, fsyncs, and renames it into place.
+def write_shard(final: Path, table: pa.Table, manifest: ShardManifest, force: bool) -> None:
+    """Writes `table` and `manifest` (with the files it is written to) into a temporary sibling of `final`,
+    fsyncs, and renames it into place.
 
     A shard directory therefore appears complete or not at all; an existing one is replaced only with
     `force` (after the new one is complete).
@@ -77,16 +78,10 @@ def write_shard(final: Path, table: pa.Table, manifest: dict[str, Any], force: b
         for k, (a, b) in enumerate(_file_slices(table)):
             name = f"part-{k:05d}.parquet"
             pq.write_table(table.slice(a, b - a), tmp / name, compression=_COMPRESSION, row_group_size=512)
-            files.append(
-                {
-                    "name": name,
-                    "rows": b - a,
-                    "bytes": (tmp / name).stat().st_size,
-                    "sha256": _sha256(tmp / name),
-                }
-            )
-        manifest = {**manifest, "files": files}
-        (tmp / MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n")
+            size, digest = (tmp / name).stat().st_size, _sha256(tmp / name)
+            files.append(ShardFile(name=name, rows=b - a, bytes=size, sha256=digest))
+        stored = replace(manifest, files=tuple(files)).to_dict()
+        (tmp / MANIFEST).write_text(json.dumps(stored, indent=2) + "\n")
         publish_dir(tmp, final)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)

@@ -291,7 +291,7 @@ def export_lerobot(config: ExportConfig, progress: Progress | None = None) -> Ex
         config.vcodec,
         config.crf,
     )
-    task = config.task or str(shard.manifest.get("config", {}).get("name") or shard.name)
+    task = config.task or str(shard.meta.config.get("name") or shard.name)
     try:
         final.parent.mkdir(parents=True, exist_ok=True)
         tmp = Path(tempfile.mkdtemp(prefix=f".{final.name}.tmp-", dir=final.parent))

@@ -161,9 +161,9 @@ class ShardDataset:
         ]
         self._blob = np.frombuffer(images.buffers()[2], dtype=np.uint8) if len(images) else np.zeros(0, np.uint8)
         twists = np.stack([table.column(c).to_numpy() for c in TWIST_COLUMNS], axis=1).astype(np.float32)
-        stats = self.shard.manifest["twist"]
-        self.twist_mean = np.asarray(stats["mean"], dtype=np.float32)
-        self.twist_std = np.asarray(stats["std"] if twist_std is None else twist_std, dtype=np.float32)
+        meta = self.shard.meta
+        self.twist_mean = np.asarray(meta.twist_mean, dtype=np.float32)
+        self.twist_std = np.asarray(meta.twist_std if twist_std is None else twist_std, dtype=np.float32)
         self.twists = twists  # physical units [m/s, rad/s]
         self.downs = None
         if down:

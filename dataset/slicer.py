@@ -31,6 +31,7 @@ from ._task import refuse_mixed, task_entry
 from ._write import POSE_COLUMNS, SCHEMA, TWIST_COLUMNS, remove_stale_temporaries, twist_stats, write_shard
 from .config import SliceConfig
 from .errors import DatasetError
+from .shard import KIND, ShardManifest
 
 FORMAT_VERSION = 1
 ORIGIN_DEMO, ORIGIN_CORRECTION = "demo", "correction"
@@ -229,8 +230,8 @@ def _shard(
     frames: _Frames,
     minutes: float,
     content: dict[tuple[str, int], str],
-) -> tuple[pa.Table, dict[str, Any]]:
-    """The table and manifest of shard `minutes`."""
+) -> tuple[pa.Table, ShardManifest]:
+    """The table and manifest of shard `minutes` (its files listed when written)."""
     in_range = frames.clock < (round(minutes * 60e9) if math.isfinite(minutes) else np.iinfo(np.int64).max)
     considered = in_range & frames.keep
     used = considered & np.array([r is None for r in frames.drop], dtype=bool)
@@ -247,27 +248,27 @@ def _shard(
     mean, std = twist_stats(table)
     correction = _is_correction(inputs, frames.source, frames.index)
     first = next((im for im in table.column("image").to_pylist()[:1]), None)
-    manifest = {
-        "format_version": FORMAT_VERSION,
-        "kind": "demotape.shard",
-        "name": config.shard_name(minutes),
-        "created_at": datetime.now(UTC).isoformat().replace("+00:00", "Z"),
-        "demotape_version": __version__,
-        "command": list(config.command),
-        "config": config.to_dict(),
-        "task": task_entry(inputs[0].task),
-        "demo_minutes": minutes,
-        "frames": len(rows),
-        "frames_train": int(train.sum()),
-        "frames_val": int((~train).sum()),
-        "recorded_seconds": float(frames.step[in_range].sum()) / 1e9,
-        "corrections": {
+    manifest = ShardManifest(
+        format_version=FORMAT_VERSION,
+        kind=KIND,
+        name=config.shard_name(minutes),
+        created_at=datetime.now(UTC).isoformat().replace("+00:00", "Z"),
+        demotape_version=__version__,
+        command=list(config.command),
+        config=config.to_dict(),
+        task=task_entry(inputs[0].task),
+        demo_minutes=minutes,
+        frames=len(rows),
+        frames_train=int(train.sum()),
+        frames_val=int((~train).sum()),
+        recorded_seconds=float(frames.step[in_range].sum()) / 1e9,
+        corrections={
             "frames": int(correction[rows].sum()),
             "recorded_seconds": float(frames.step[in_range & correction].sum()) / 1e9,
         },
-        "dropped": dict(sorted(dropped.items())),
-        "image": {"encoding": "jpeg", **_image_size(first)},
-        "twist": {
+        dropped=dict(sorted(dropped.items())),
+        image={"encoding": "jpeg", **_image_size(first)},
+        twist={
             "columns": list(TWIST_COLUMNS),
             "frame": "end-effector",
             "units": "m/s, rad/s",
@@ -275,16 +276,16 @@ def _shard(
             "std": std.tolist(),
             "computed_over": "train",
         },
-        "split": {
+        split={
             "seed": config.seed,
             "val_fraction": config.val_fraction,
             "train_demos": [list(k) for k in keys if k not in val],
             "val_demos": [list(k) for k in sorted(val)],
         },
-        "sources": [_source_entry(d, frames, rows, s) for s, d in enumerate(inputs)],
-    }
-    if any(d.scenes for d in inputs):  # left out otherwise: a shard of unvaried sessions reads as before
-        manifest["scenes"] = _demo_scenes(inputs, frames, rows)
+        sources=[_source_entry(d, frames, rows, s) for s, d in enumerate(inputs)],
+        # Left out without varied sessions: a shard of unvaried sessions reads as before.
+        scenes=_demo_scenes(inputs, frames, rows) if any(d.scenes for d in inputs) else None,
+    )
     return table, manifest
 
 
@@ -373,23 +374,23 @@ def slice_sessions(
             progress("writing", k, len(targets))
         if config.extend is not None:
             table, manifest = extend_shard(config, *_shard(config, inputs, frames, minutes, content))
-            minutes = manifest["demo_minutes"]
+            minutes = manifest.demo_minutes
         else:
             table, manifest = _shard(config, inputs, frames, minutes, content)
-        if manifest["frames"] == 0:
+        if manifest.frames == 0:
             warn(f"shard {target.name} has no frames: the first demo frame comes later than {minutes:g} min")
         write_shard(target, table, manifest, config.force)
         summaries.append(
             ShardSummary(
-                target.name,
-                target,
-                minutes,
-                manifest["frames"],
-                manifest["frames_train"],
-                manifest["frames_val"],
-                len(manifest["split"]["train_demos"]) + len(manifest["split"]["val_demos"]),
-                manifest["recorded_seconds"],
-                manifest["dropped"],
+                name=target.name,
+                path=target,
+                demo_minutes=minutes,
+                images=manifest.frames,
+                train_images=manifest.frames_train,
+                val_images=manifest.frames_val,
+                demos=manifest.demos,
+                recorded_s=manifest.recorded_seconds,
+                dropped=manifest.dropped,
             )
         )
     if progress:

@@ -42,7 +42,7 @@ def main() -> None:
     out = Path(sys.argv[1] if len(sys.argv) > 1 else "bag-example")
     bag = write_bag(out / "bag")
     (shard,) = slice_sessions(SliceConfig((bag,), out / "shards", (1.0,), name="bag"))
-    source = Shard(shard.path).manifest["sources"][0]
+    source = Shard(shard.path).meta.sources[0]
     print(
         f"{shard.name}: {shard.images} images from {source['topics']['image']} paired with {source['topics']['twist']}"
     )

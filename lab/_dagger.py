@@ -143,11 +143,11 @@ def _round(
 
 def _data(shard: Path) -> dict[str, Any]:
     """A round's training set: its path, images and human minutes (the demo minutes plus the corrections)."""
-    manifest = Shard(shard).manifest
-    corrections = manifest.get("corrections", {}).get("recorded_seconds", 0.0)
+    meta = Shard(shard).meta
+    corrections = (meta.corrections or {}).get("recorded_seconds", 0.0)
     return {
         "shard_path": str(shard),
-        "human_minutes": float(manifest["demo_minutes"]),
+        "human_minutes": float(meta.demo_minutes),
         "correction_s": corrections,
-        "images": manifest["frames"],
+        "images": meta.frames,
     }

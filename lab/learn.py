@@ -122,7 +122,7 @@ class Learner:
         config = self.config
         epochs = epochs or config.epochs
         run = config.out_dir / "runs" / shard.name
-        frames = int(Shard(shard).manifest["frames"])
+        frames = Shard(shard).meta.frames
         start = time.perf_counter()
         train_config = self.preset.train_config(
             shard, run, seed=config.seed, epochs=epochs, init_from=self.previous, force=True

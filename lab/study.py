@@ -168,12 +168,12 @@ def _same_trials(config: ExperimentConfig, report: Path, ran: dict[str, Any]) ->
 def _row(shard_path: Path, minutes: float, runs: list[dict[str, Any]]) -> dict[str, Any]:
     """One shard's line of results: its data, each seed's outcome, and the totals over the seeds (images
     and recorded_s None where the recording or the slicing failed on a worker)."""
-    manifest = Shard(shard_path).manifest if (shard_path / "manifest.json").exists() else {}
+    meta = Shard(shard_path).meta if (shard_path / "manifest.json").exists() else None
     row: dict[str, Any] = {
         "name": shard_path.name,
         "minutes": minutes,
-        "images": manifest.get("frames"),
-        "recorded_s": manifest.get("recorded_seconds"),
+        "images": None if meta is None else meta.frames,
+        "recorded_s": None if meta is None else meta.recorded_seconds,
         "seeds": runs,
     }
     for key in ("default", "holdout"):

@@ -246,7 +246,7 @@ def _payload(
         "model": config.model_config().to_dict(),
         "train": config.to_dict(),
         "image_size": config.image_size,
-        "twist_mean": shard.manifest["twist"]["mean"],
+        "twist_mean": shard.meta.twist["mean"],  # as stored: the checkpoint keeps the list
         "twist_std": scale,
         "shard": checkpoint.shard_record(shard),
         "task": shard.task_entry,
@@ -284,7 +284,7 @@ def train(
     config, adapted = adapt_to_task(config, task, say if dist.rank == 0 else lambda line: None)
     try:
         augment = _augment() if config.augment else None
-        scale = target_scale(shard.manifest["twist"]["std"], config.target_scale)
+        scale = target_scale(list(shard.meta.twist_std), config.target_scale)
         train_ds = ShardDataset(
             shard,
             "train",
