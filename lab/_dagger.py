@@ -39,7 +39,7 @@ def _collect(config: ExperimentConfig, model: Path, folder: Path, seed: int, nam
     poses = sample_demo_starts(
         config.dagger_trials, seed=zlib.crc32(f"{config.seed}/{seed}/{name}/{r}".encode()), task=load_task(config.task)
     )
-    write_text_atomic(folder / "poses.json", json.dumps(poses, indent=2) + "\n")
+    write_text_atomic(folder / "poses.json", json.dumps([p.to_dict() for p in poses], indent=2) + "\n")
     collect = DeployConfig(
         model,
         folder,

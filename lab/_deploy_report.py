@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from demotape._io import write_text_atomic
+from demotape.robot import StartPose
 from demotape.robot import Task as TaskSpec
 
 from ._sim_trial import TrialResult
@@ -19,7 +20,7 @@ from .config import DeployConfig
 def finish(
     config: DeployConfig,
     task: TaskSpec,
-    poses: list[dict[str, Any]],
+    poses: list[StartPose],
     results: list[TrialResult],
     conditions: list[Condition] | None = None,
 ) -> dict[str, Any]:
@@ -27,7 +28,7 @@ def finish(
     (and, under conditions, out_dir/report.md)."""
     names = [None] if conditions is None else [c.name for c in conditions]
     order = {
-        (c, p["name"], t): (j * len(poses) + k) * config.trials + t
+        (c, p.name, t): (j * len(poses) + k) * config.trials + t
         for j, c in enumerate(names)
         for k, p in enumerate(poses)
         for t in range(config.trials)
@@ -67,9 +68,7 @@ def _trial(r: TrialResult) -> dict[str, Any]:
     return d
 
 
-def _report(
-    config: DeployConfig, task: TaskSpec, poses: list[dict[str, Any]], results: list[TrialResult]
-) -> dict[str, Any]:
+def _report(config: DeployConfig, task: TaskSpec, poses: list[StartPose], results: list[TrialResult]) -> dict[str, Any]:
     return {
         "format_version": 1,
         "kind": "demotape.deploy",
@@ -83,7 +82,7 @@ def _report(
             "trials_with_takeover": sum(r.takeovers > 0 for r in results),
             "stalled": sum(r.stalled_s is not None for r in results),
         },
-        "poses": [{"pose": p["name"], **_summary([r for r in results if r.pose == p["name"]])} for p in poses],
+        "poses": [{"pose": p.name, **_summary([r for r in results if r.pose == p.name])} for p in poses],
         "trials": [_trial(r) for r in results],
     }
 

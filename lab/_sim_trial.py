@@ -51,7 +51,7 @@ from demotape.robot._geometry import rotvec_to_matrix
 from demotape.robot.gamepad import InputDevice
 from demotape.robot.goal import GoalError, _clean
 from demotape.robot.takeover import TakeoverRule, TakeoverSource, TeacherTakeover
-from demotape.robot.task import Task
+from demotape.robot.task import StartPose, Task
 from demotape.robot.teacher import start_base
 
 from ._policy import DeployedPolicy, deploy_task, policy_info
@@ -82,16 +82,16 @@ class TrialResult(NamedTuple):
     stalled_s: float | None = None  # when the stall rule ended the trial [s of session clock], or None
 
 
-def _start_pose(sim: SimRobot, goal: GoalSpec, pose: dict[str, Any], jitter: np.ndarray) -> tuple[Any, Any]:
+def _start_pose(sim: SimRobot, goal: GoalSpec, pose: StartPose, jitter: np.ndarray) -> tuple[Any, Any]:
     """The start position [m] and rotation of a pose: its offset from the goal and its tilt about the goal's
     x and y (the goal frame), its yaw about the optical axis, from the arm at home (sim) turned onto the view."""
     frame = goal.frame(sim.cup_position(), sim.cup_yaw())
-    o = np.asarray(pose["offset"], dtype=np.float64)
+    o = np.asarray(pose.offset, dtype=np.float64)
     position = goal.aim(sim.cup_position(), sim.cup_yaw()) + (o[0] * frame.u + o[1] * frame.v + o[2] * frame.up)
     position = position + jitter[:3]
-    tx, ty = math.radians(pose["tilt"][0] + jitter[3]), math.radians(pose["tilt"][1] + jitter[4])
+    tx, ty = math.radians(pose.tilt[0] + jitter[3]), math.radians(pose.tilt[1] + jitter[4])
     tilt = _clean(tx * frame.u + ty * frame.v)
-    yaw = _clean(frame.up * math.radians(pose["yaw"] + jitter[5]))
+    yaw = _clean(frame.up * math.radians(pose.yaw + jitter[5]))
     base = start_base(goal, frame, sim.ee_rotation())
     return position, np.asarray(rotvec_to_matrix(tilt) @ rotvec_to_matrix(yaw) @ base)
 
@@ -108,21 +108,21 @@ def _trial_seed(seed: int, pose_name: str, trial: int) -> list[int]:
 
 
 def unreachable_starts(
-    task: Task, poses: list[dict[str, Any]], seed: int, trials: int, cup_xy: tuple[float, float] | None = None
+    task: Task, poses: list[StartPose], seed: int, trials: int, cup_xy: tuple[float, float] | None = None
 ) -> list[str]:
     """One line for each pose x trial of a deployment (seed `seed`) whose start, with that trial's noise, has
     no joint solution: checked before anything runs, so a study does not stop at its first deployment after
     its training. Solving is what the trial does first, without the render (a few ms each)."""
     lines = []
     for pose in poses:
-        xy = pose.get("cup_xy", cup_xy)
+        xy = cup_xy if pose.cup_xy is None else pose.cup_xy
         with SimRobot(SimConfig(camera_width=16, camera_height=16, cup_xy=xy), start_ns=0, task=task) as sim:
             for trial in range(trials):
-                target, rotation = _start_pose(sim, task.goal, pose, trial_jitter(seed, pose["name"], trial))
+                target, rotation = _start_pose(sim, task.goal, pose, trial_jitter(seed, pose.name, trial))
                 try:
                     sim.solve_ik(target, rotation)
                 except RobotError as err:
-                    lines.append(f"start pose {pose['name']}, trial {trial} (deploy seed {seed}): {err}")
+                    lines.append(f"start pose {pose.name}, trial {trial} (deploy seed {seed}): {err}")
     return lines
 
 
@@ -146,7 +146,7 @@ def _metadata(
     policy: DeployedPolicy,
     session_id: str,
     started: datetime,
-    pose: dict[str, Any],
+    pose: StartPose,
     trial: int,
     workspace: Workspace,
     goal: GoalSpec,
@@ -155,7 +155,7 @@ def _metadata(
     meta.update(
         deploy_config=json.dumps(config.to_dict()),
         policy=json.dumps(policy_info(config, policy)),
-        trial=json.dumps({"pose": pose, "trial": trial}),
+        trial=json.dumps({"pose": pose.to_dict(), "trial": trial}),
     )
     if config.takeover == "teacher":
         meta["takeover"] = json.dumps({"by": "teacher", "rule": TakeoverRule().to_dict()})
@@ -190,7 +190,7 @@ def _operator(
 def run_trial(
     config: DeployConfig,
     policy: DeployedPolicy,
-    pose: dict[str, Any],
+    pose: StartPose,
     trial: int,
     device: InputDevice | None = None,
     observer: TickObserver | None = None,
@@ -211,15 +211,15 @@ def run_trial(
         raise LabError(str(err)) from err
     hold_ticks = math.ceil(goal.hold_s * 30.0)
     timeout_s = config.timeout_s if config.timeout_s is not None else goal.time_limit_s
-    trial_seed = _trial_seed(config.seed, pose["name"], trial)
-    jitter = trial_jitter(config.seed, pose["name"], trial)
+    trial_seed = _trial_seed(config.seed, pose.name, trial)
+    jitter = trial_jitter(config.seed, pose.name, trial)
     started = datetime.now(UTC)
     session_id = uuid.uuid4().hex
     with SimRobot(
         SimConfig(
             camera_width=config.camera_size,
             camera_height=config.camera_size,
-            cup_xy=pose.get("cup_xy", config.cup_xy),
+            cup_xy=config.cup_xy if pose.cup_xy is None else pose.cup_xy,
         ),
         start_ns=time.time_ns(),
         task=task,
@@ -232,7 +232,7 @@ def run_trial(
         try:
             sim.set_joints(sim.solve_ik(target, rotation))
         except RobotError as err:
-            raise LabError(f"start pose {pose['name']}: {err}") from None
+            raise LabError(f"start pose {pose.name}: {err}") from None
         path = config.out_dir / session_filename("deploy", started, session_id)
         meta = {SESSION_METADATA: _metadata(config, sim, policy, session_id, started, pose, trial, workspace, goal)}
         if condition is not None:
@@ -287,7 +287,7 @@ def run_trial(
                         "takeover_s": stats.takeover_ticks / sim.rate_hz,
                         "stale_image_ticks": stats.stale_ticks,
                         **({"stalled_s": stalled_s} if stalled_s is not None else {}),
-                        "pose": pose["name"],
+                        "pose": pose.name,
                         "trial": trial,
                         **({} if condition is None else {"condition": condition.name}),
                     }
@@ -321,7 +321,7 @@ def run_trial(
         stats = done.stats
         success, ttg, stalled_s, final = judged(stats)
     return TrialResult(
-        pose["name"],
+        pose.name,
         trial,
         success,
         ttg,

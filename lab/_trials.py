@@ -10,6 +10,8 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+from demotape.robot.task import StartPose
+
 from ._deploy_report import finish
 from ._policy import DeployedPolicy, deploy_task
 from ._sim_trial import TrialResult, run_trial
@@ -45,7 +47,7 @@ def _policy(config: DeployConfig) -> DeployedPolicy:
 
 def trial_task(
     config: DeployConfig,
-    pose: dict[str, Any],
+    pose: StartPose,
     trial: int,
     policy: Path | None = None,
     condition: Condition | None = None,
@@ -61,7 +63,7 @@ def trial_task(
 
 def report_task(
     config: DeployConfig,
-    poses: list[dict[str, Any]],
+    poses: list[StartPose],
     *results: TrialResult,
     say: Any,
     clean: bool = False,
@@ -80,7 +82,7 @@ def report_task(
 
 def trial_tasks(
     config: DeployConfig,
-    poses: list[dict[str, Any]],
+    poses: list[StartPose],
     name: str,
     threads: int | None,
     policy: Path | Need | None = None,
@@ -96,7 +98,7 @@ def trial_tasks(
     )
     trials = [
         Task(
-            f"{name}/{prefix}{pose['name']}/{k}",
+            f"{name}/{prefix}{pose.name}/{k}",
             trial_task,
             (config, pose, k, policy) if condition is None else (config, pose, k, policy, condition),
             stage=name,
@@ -115,13 +117,13 @@ def trial_tasks(
     return [*trials, replace(report, stage=name)]
 
 
-def _report_clean(config: DeployConfig, poses: list[dict[str, Any]], *results: TrialResult, say: Any) -> dict[str, Any]:
+def _report_clean(config: DeployConfig, poses: list[StartPose], *results: TrialResult, say: Any) -> dict[str, Any]:
     return report_task(config, poses, *results, say=say, clean=True)
 
 
 def _report_conditions(
     config: DeployConfig,
-    poses: list[dict[str, Any]],
+    poses: list[StartPose],
     conditions: list[Condition],
     clean: bool,
     *results: TrialResult,

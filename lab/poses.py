@@ -12,19 +12,20 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from demotape.robot.task import Task, load_task
+from demotape.robot.task import StartPose, Task, load_task
 
 from .errors import LabError
 
 # The cup task's sets (robot/tasks/cup.toml owns them): the paper's protocol, the cup fixed, 9 start poses, 5
 # close to the cup and 4 further away; and a second set of the same spread kept aside, so a result can be
 # checked off the poses it was tuned on.
-DEFAULT_POSES: tuple[dict[str, Any], ...] = load_task("cup").poses["default"]
-HOLDOUT_POSES: tuple[dict[str, Any], ...] = load_task("cup").poses["holdout"]
+_CUP = load_task("cup")
+DEFAULT_POSES: tuple[StartPose, ...] = _CUP.poses["default"]
+HOLDOUT_POSES: tuple[StartPose, ...] = _CUP.poses["holdout"]
 POSE_SETS = {"default": DEFAULT_POSES, "holdout": HOLDOUT_POSES}
 
 
-def load_poses(path: str | Path | None, task: Task | None = None) -> list[dict[str, Any]]:
+def load_poses(path: str | Path | None, task: Task | None = None) -> list[StartPose]:
     """The start poses: one of the task's named sets ("default", "holdout", ...; None is "default"; the task
     defaults to the cup), or a TOML (`[[pose]]` tables) / JSON (a list) file of them."""
     task = task or load_task()
@@ -42,25 +43,23 @@ def load_poses(path: str | Path | None, task: Task | None = None) -> list[dict[s
         raise LabError(f"{path} is not a valid pose file: {err}") from None
     if not isinstance(raw, list) or not raw:
         raise LabError(f"{path}: expected a non-empty list of poses ([[pose]] in TOML)")
-    poses = []
-    for i, p in enumerate(raw):
+    return [_file_pose(path, i, p) for i, p in enumerate(raw)]
+
+
+def _file_pose(path: Path, i: int, p: Any) -> StartPose:
+    """Pose `i` of a pose file, `p` as the file holds it."""
+    try:
+        offset = tuple(float(v) for v in p["offset"])
+        tilt = tuple(float(v) for v in p.get("tilt", [0.0, 0.0]))
+    except (KeyError, TypeError, ValueError):
+        raise LabError(f"{path}: pose {i} needs offset = [x, y, z] (and optional tilt = [x, y], yaw)") from None
+    if len(offset) != 3 or len(tilt) != 2:
+        raise LabError(f"{path}: pose {i}: offset has 3 numbers, tilt 2")
+    name, yaw = str(p.get("name", f"pose-{i + 1}")), float(p.get("yaw", 0.0))
+    cup_xy = None
+    if "cup_xy" in p:
         try:
-            offset = [float(v) for v in p["offset"]]
-            tilt = [float(v) for v in p.get("tilt", [0.0, 0.0])]
-        except (KeyError, TypeError, ValueError):
-            raise LabError(f"{path}: pose {i} needs offset = [x, y, z] (and optional tilt = [x, y], yaw)") from None
-        if len(offset) != 3 or len(tilt) != 2:
-            raise LabError(f"{path}: pose {i}: offset has 3 numbers, tilt 2")
-        pose = {
-            "name": str(p.get("name", f"pose-{i + 1}")),
-            "offset": offset,
-            "tilt": tilt,
-            "yaw": float(p.get("yaw", 0.0)),
-        }
-        if "cup_xy" in p:
-            try:
-                pose["cup_xy"] = [float(v) for v in p["cup_xy"]][:2]
-            except (TypeError, ValueError):
-                raise LabError(f"{path}: pose {i}: cup_xy = [x, y] [m]") from None
-        poses.append(pose)
-    return poses
+            cup_xy = tuple(float(v) for v in p["cup_xy"])[:2]
+        except (TypeError, ValueError):
+            raise LabError(f"{path}: pose {i}: cup_xy = [x, y] [m]") from None
+    return StartPose(name=name, offset=offset, tilt=tilt, yaw=yaw, cup_xy=cup_xy)

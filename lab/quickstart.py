@@ -74,8 +74,8 @@ def quickstart(config: QuickstartConfig, say: Callable[[str], None] = print) -> 
     model = run.run_dir / LAST  # the final epoch, as the study deploys
     poses = out / "poses.json"
     task_poses = task.pose_set("default")
-    chosen = [p for p in task_poses if p["name"] in QUICKSTART_POSES] or task_poses[: len(QUICKSTART_POSES)]
-    poses.write_text(json.dumps(chosen, indent=2))
+    chosen = [p for p in task_poses if p.name in QUICKSTART_POSES] or task_poses[: len(QUICKSTART_POSES)]
+    poses.write_text(json.dumps([p.to_dict() for p in chosen], indent=2))
     say(f"4/6 deploying: {len(chosen)} closed-loop trials")
     report = deploy(
         DeployConfig(

@@ -19,7 +19,16 @@ if TYPE_CHECKING:
     from .safety import Cylinder, Plane, Sphere, TiltLimit, Workspace, load_workspace
     from .scene import CameraFx, Distractor, Light, Scene, Surface, VariationSpec
     from .sim import HOME_JOINTS, SimConfig, SimRobot
-    from .task import DEFAULT_TASK, Task, TaskError, builtin_names, load_task, scene_from_dict, task_from_dict
+    from .task import (
+        DEFAULT_TASK,
+        StartPose,
+        Task,
+        TaskError,
+        builtin_names,
+        load_task,
+        scene_from_dict,
+        task_from_dict,
+    )
     from .teacher import Phase, ScriptedTeacher, TeacherAction, TeacherSource
     from .types import TWIST_AXES, ZERO_TWIST, JointState, Observation, Pose, Twist, down_in_flange
     from .ur import RtdeLink, UrRobot, connect_rtde
@@ -56,6 +65,7 @@ __all__ = [
     "SimConfig",
     "SimRobot",
     "Sphere",
+    "StartPose",
     "Surface",
     "TWIST_AXES",
     "Task",

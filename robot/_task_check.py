@@ -21,7 +21,7 @@ from ._task_geometry import check_geometry, check_mirror
 from ._variation_check import check_target_scale, read_variation
 from .errors import RobotError
 from .goal import GoalSpec
-from .task_spec import SHAPES, TASK_FORMAT_VERSION, Movable, Part, SceneObject, StartSpec, Task, TaskError
+from .task_spec import SHAPES, TASK_FORMAT_VERSION, Movable, Part, SceneObject, StartPose, StartSpec, Task, TaskError
 
 TABLE_X, TABLE_Y = (-0.7, 1.3), (-1.0, 1.0)  # the sim table's top [m]
 SIZE_COUNT = {"box": 3, "cylinder": 2, "sphere": 1}
@@ -146,8 +146,8 @@ def _mjcf_file(r: _Reader, base_dir: Path | None) -> str | None:
         return None
 
 
-def _poses(r: _Reader, where: str, errors: list[str]) -> dict[str, tuple[dict[str, Any], ...]]:
-    sets: dict[str, tuple[dict[str, Any], ...]] = {}
+def _poses(r: _Reader, where: str, errors: list[str]) -> dict[str, tuple[StartPose, ...]]:
+    sets: dict[str, tuple[StartPose, ...]] = {}
     rule = "must be a table of pose sets ([[poses.default]], [[poses.holdout]], ...)"
     raw = r.get("poses", _MISSING, rule)
     if raw is None:
@@ -177,7 +177,7 @@ def _poses(r: _Reader, where: str, errors: list[str]) -> dict[str, tuple[dict[st
             ):  # a deploy report keys its rows, and a trial its seed, by the pose's name
                 pr.bad("name", pose["name"], f"must be unique in poses.{set_name}; {names[pose['name']]} has it")
             names.setdefault(pose["name"], f"poses.{set_name}[{i}]")
-            out.append({k: list(v) if isinstance(v, tuple) else v for k, v in pose.items()})
+            out.append(StartPose(**pose))  # a bad value is None here, and the spec is refused
         sets[set_name] = tuple(out)
     return sets
 

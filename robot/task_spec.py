@@ -112,6 +112,35 @@ class StartSpec:
 
 
 @dataclass(frozen=True)
+class StartPose:
+    """An evaluation start pose (`[[poses.SET]]`, docs/tasks.md): where a deployment trial starts the camera.
+
+    Attributes:
+        name: unique in its set (a deploy report keys its rows, and a trial its seed, by it).
+        offset: the flange's offset from the task's goal in the goal frame (x, y across the view, z back along
+            it: for the cup, the base frame) [m].
+        tilt: its tilt about the goal frame's x and y [deg].
+        yaw: its yaw about the optical axis [deg].
+        cup_xy: where the pose places the target on the table, base frame [m]; None: where the deployment
+            puts it (DAgger's training-distribution starts place it).
+    """
+
+    name: str
+    offset: tuple[float, ...]
+    tilt: tuple[float, ...] = (0.0, 0.0)
+    yaw: float = 0.0
+    cup_xy: tuple[float, ...] | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        """The stored layout (a task spec's `[[poses.SET]]` table, a pose file's entry, a deploy session's
+        `trial` metadata): `cup_xy` only where the pose places the target."""
+        out: dict[str, Any] = {"name": self.name, "offset": list(self.offset), "tilt": list(self.tilt), "yaw": self.yaw}
+        if self.cup_xy is not None:
+            out["cup_xy"] = list(self.cup_xy)
+        return out
+
+
+@dataclass(frozen=True)
 class Task:
     """A task spec, validated (see `load_task`).
 
@@ -121,7 +150,7 @@ class Task:
         objects: the scene's objects.
         goal: the goal test, relative to the target object.
         start: the demo start distribution.
-        poses: the evaluation start poses by set name ("default", "holdout", ...), as deploy pose dicts.
+        poses: the evaluation start poses by set name ("default", "holdout", ...).
         safety: the safety workspace in the workspace TOML layout, or None for the default workspace.
         home_joints: the arm's joints at the start of a session [rad], or None for the sim's home.
         sim: False for a task with no sim scene (a real arm only: success is the operator's judgement).
@@ -136,7 +165,7 @@ class Task:
     objects: tuple[SceneObject, ...]
     goal: GoalSpec
     start: StartSpec
-    poses: dict[str, tuple[dict[str, Any], ...]]
+    poses: dict[str, tuple[StartPose, ...]]
     safety: dict[str, Any] | None = None
     home_joints: tuple[float, ...] | None = None
     sim: bool = True
@@ -149,15 +178,15 @@ class Task:
         """The goal's target object."""
         return next(o for o in self.objects if o.name == self.goal.target)
 
-    def pose_set(self, name: str) -> list[dict[str, Any]]:
-        """One of the task's pose sets as fresh dicts.
+    def pose_set(self, name: str) -> list[StartPose]:
+        """One of the task's pose sets.
 
         Raises:
             TaskError: the task has no set of that name.
         """
         if name not in self.poses:
             raise TaskError([f"task {self.name}: no pose set {name!r}; it has {', '.join(sorted(self.poses))}"])
-        return [dict(p) for p in self.poses[name]]
+        return list(self.poses[name])
 
     def teacher_config(self, base: TeacherConfig | None = None) -> TeacherConfig:
         """`base` (default: today's teacher) with this task's start distribution, target range and hold."""
@@ -234,7 +263,7 @@ def task_to_dict(task: Task) -> dict[str, Any]:
         "scene": {"object": objects},
         "goal": {k: v for k, v in task.goal.to_dict().items() if v is not None},
         "start": {k: list(v) if isinstance(v, tuple) else v for k, v in vars(task.start).items() if v is not None},
-        "poses": {k: [dict(p) for p in v] for k, v in task.poses.items()},
+        "poses": {k: [p.to_dict() for p in v] for k, v in task.poses.items()},
         "source": task.source,
     }
     if task.home_joints is not None:

@@ -23,7 +23,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from enum import Enum
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 
@@ -35,7 +35,7 @@ from .goal import GoalFrame, GoalSpec, _clean, at_goal
 from .safety import Workspace
 from .scene import Scene
 from .sim import SimRobot
-from .task import Task, load_task
+from .task import StartPose, Task, load_task
 from .types import FloatArray, Observation, Twist
 
 
@@ -334,9 +334,9 @@ class ScriptedTeacher:
 
 def sample_demo_starts(
     n: int, seed: int, config: TeacherConfig | None = None, task: Task | None = None
-) -> list[dict[str, Any]]:
+) -> list[StartPose]:
     """`n` start poses drawn as the teacher draws its demonstrations' starts (target position, offset, tilt,
-    yaw), as deploy pose dicts with the target's position: the training start distribution, for DAgger rounds
+    yaw), as deploy start poses with the target's position: the training start distribution, for DAgger rounds
     (never the evaluation poses). The offset is in the goal's frame, as deploy reads it."""
     task = task or load_task()
     out = []
@@ -352,15 +352,14 @@ def sample_demo_starts(
             tilt, yaw = teacher.start_tilt_yaw
             frame = teacher.frame()
             d = pos - teacher.aim()
-            offset = [float(np.dot(d, frame.u)), float(np.dot(d, frame.v)), float(np.dot(d, frame.up))]
             out.append(
-                {
-                    "name": f"train-{i + 1}",
-                    "offset": offset,
-                    "tilt": [math.degrees(float(tilt[0])), math.degrees(float(tilt[1]))],
-                    "yaw": math.degrees(yaw),
-                    "cup_xy": list(cup),
-                }
+                StartPose(
+                    name=f"train-{i + 1}",
+                    offset=(float(np.dot(d, frame.u)), float(np.dot(d, frame.v)), float(np.dot(d, frame.up))),
+                    tilt=(math.degrees(float(tilt[0])), math.degrees(float(tilt[1]))),
+                    yaw=math.degrees(yaw),
+                    cup_xy=cup,
+                )
             )
     return out
 

@@ -38,7 +38,7 @@ def test_config_examples_load(name: str) -> None:
     if name == "poses.toml":
         from demotape.lab import load_poses
 
-        assert [p["name"] for p in load_poses(EXAMPLES / name)] == ["above-high", "left", "behind-tilted"]
+        assert [p.name for p in load_poses(EXAMPLES / name)] == ["above-high", "left", "behind-tilted"]
     else:
         from demotape.robot import load_workspace
 

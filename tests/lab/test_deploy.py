@@ -15,7 +15,7 @@ from mcap.reader import make_reader
 from demotape.lab import DEFAULT_POSES, DeployConfig, LabError, deploy, load_poses, run_trial
 from demotape.recorder.info import inspect_mcap
 from demotape.recorder.ros2 import deserialize
-from demotape.robot import Observation, builtin_names, load_task
+from demotape.robot import Observation, StartPose, builtin_names, load_task
 
 deploy_module = importlib.import_module("demotape.lab._sim_trial")  # where a trial opens its SimRobot
 
@@ -41,10 +41,10 @@ def poses(tmp_path: Path) -> Path:
 
 
 def test_default_pose_set_is_five_close_and_four_far() -> None:
-    names = [p["name"] for p in DEFAULT_POSES]
+    names = [p.name for p in DEFAULT_POSES]
     assert len(names) == 9 and sum(n.startswith("close") for n in names) == 5
-    near = [np.linalg.norm(p["offset"]) for p in DEFAULT_POSES[:5]]
-    far = [np.linalg.norm(p["offset"]) for p in DEFAULT_POSES[5:]]
+    near = [np.linalg.norm(p.offset) for p in DEFAULT_POSES[:5]]
+    far = [np.linalg.norm(p.offset) for p in DEFAULT_POSES[5:]]
     assert max(near) < min(far)
 
 
@@ -61,6 +61,8 @@ def test_deploy_records_every_trial_and_reports(policy_path: Path, poses: Path, 
         assert n == trial["steps"] and info["topics"]["/policy/twist"]["count"] == n
         outcome = json.loads(info["metadata"]["demotape.summary"]["outcome"])
         assert outcome["success"] == trial["success"] and outcome["pose"] == trial["pose"]
+        stored = json.loads(info["metadata"]["demotape.session"]["trial"])["pose"]
+        assert stored == next(p.to_dict() for p in load_poses(poses) if p.name == trial["pose"])
         with open(trial["path"], "rb") as f:
             firsts.append(next(m.data for _, _, m in make_reader(f).iter_messages(topics=["/robot/ee_pose"])))
     assert firsts[0] != firsts[1]  # a pose's two trials start from different (seeded) perturbations
@@ -93,11 +95,11 @@ def test_trials_in_worker_processes_are_the_trials_of_one_process(
 
 def test_the_held_out_pose_set_has_the_default_sets_spread_and_other_poses() -> None:
     held = load_poses("holdout")
-    assert len(held) == 9 and sum(p["name"].startswith("hold-close") for p in held) == 5
-    near = [np.linalg.norm(p["offset"]) for p in held[:5]]
-    far = [np.linalg.norm(p["offset"]) for p in held[5:]]
+    assert len(held) == 9 and sum(p.name.startswith("hold-close") for p in held) == 5
+    near = [np.linalg.norm(p.offset) for p in held[:5]]
+    far = [np.linalg.norm(p.offset) for p in held[5:]]
     assert max(near) < min(far)
-    assert not {tuple(p["offset"]) for p in held} & {tuple(p["offset"]) for p in DEFAULT_POSES}
+    assert not {p.offset for p in held} & {p.offset for p in DEFAULT_POSES}
     assert load_poses("default") == load_poses(None)
 
 
@@ -112,7 +114,7 @@ def test_the_cup_is_in_view_at_every_start_pose(pose_set: str) -> None:
             sim.set_joints(sim.solve_ik(*_start_pose(sim, goal, pose, np.zeros(6))))
             image = sim.observe().image
         red = (image[:, :, 0] > 150) & (image[:, :, 1] < 80)  # the cup's wall and rim
-        assert red.sum() >= 20, f"{pose['name']}: the cup is not in view at the start"
+        assert red.sum() >= 20, f"{pose.name}: the cup is not in view at the start"
 
 
 @pytest.mark.parametrize("task_name", builtin_names())
@@ -130,7 +132,7 @@ def test_every_built_in_start_pose_is_reachable_with_the_goal_in_view(task_name:
                 to_point = frame.point - sim.ee_position()
                 axis = sim.ee_rotation()[:, 2]
                 angle = np.degrees(np.arccos(axis @ to_point / np.linalg.norm(to_point)))
-            assert angle < 30.0, f"{task_name} {set_name} {pose['name']}: the goal point is {angle:.0f} deg off axis"
+            assert angle < 30.0, f"{task_name} {set_name} {pose.name}: the goal point is {angle:.0f} deg off axis"
 
 
 class _NaNPolicy:
@@ -200,6 +202,18 @@ def test_a_trial_reports_its_final_yaw_where_the_goal_fixes_it(tmp_path: Path) -
     assert plain.final_yaw_deg is None and "final_yaw_deg" not in _trial(plain)  # such reports read as before
 
 
+def test_a_start_pose_is_stored_as_its_file_writes_it(poses: Path, tmp_path: Path) -> None:
+    """A pose file's entry, a task spec's [[poses.SET]] table and a deploy session's `trial` metadata hold the
+    same layout: name, offset, tilt, yaw, and cup_xy only where the pose places the target."""
+    near, side = load_poses(poses)
+    assert near == StartPose(name="near", offset=(0.03, 0.0, 0.0), tilt=(0.0, 3.0))
+    assert side.to_dict() == {"name": "side", "offset": [-0.08, 0.06, 0.05], "tilt": [-5.0, 0.0], "yaw": 30.0}
+    placed = [{"name": "placed", "offset": [0.1, 0.0, 0.0], "tilt": [0.0, 0.0], "yaw": 0.0, "cup_xy": [0.5, 0.1]}]
+    (tmp_path / "placed.json").write_text(json.dumps(placed))
+    assert [p.to_dict() for p in load_poses(tmp_path / "placed.json")] == placed
+    assert [p.to_dict() for p in DEFAULT_POSES] == load_task("cup").to_dict()["poses"]["default"]
+
+
 def test_bad_pose_files_are_clear(tmp_path: Path) -> None:
     bad = tmp_path / "p.toml"
     bad.write_text("[[pose]]\nname = 'x'\n")
@@ -208,7 +222,7 @@ def test_bad_pose_files_are_clear(tmp_path: Path) -> None:
     with pytest.raises(LabError, match="no such pose file"):
         load_poses(tmp_path / "none.toml")
     (tmp_path / "p.json").write_text(json.dumps([{"offset": [0.1, 0, 0]}]))
-    assert load_poses(tmp_path / "p.json")[0]["name"] == "pose-1"
+    assert load_poses(tmp_path / "p.json")[0].name == "pose-1"
 
 
 class _ConstantPolicy:

@@ -19,9 +19,9 @@ OLD_SHELF = builtin_text("shelf").replace("offset = [0.1, -0.1, 0.06]", "offset 
 def test_every_builtin_start_is_reachable_under_the_noise_of_the_study_seeds(name: str) -> None:
     task = load_task(name)
     for poses in task.poses.values():
-        assert unreachable_starts(task, [dict(p) for p in poses], seed=0, trials=2) == []
+        assert unreachable_starts(task, list(poses), seed=0, trials=2) == []
         for seed in (1, 2):
-            assert unreachable_starts(task, [dict(p) for p in poses], seed=seed, trials=2) == [], (name, seed)
+            assert unreachable_starts(task, list(poses), seed=seed, trials=2) == [], (name, seed)
 
 
 def test_the_trial_noise_is_seeded_by_seed_pose_and_trial() -> None:

@@ -36,7 +36,7 @@ def _state_per_tick(msgs: dict[str, list[tuple[int, Any]]], topic: str) -> list[
 def teacher_run(policy_path: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     out = tmp_path_factory.mktemp("takeover")
     poses = out / "poses.json"
-    poses.write_text(json.dumps([DEFAULT_POSES[0], DEFAULT_POSES[5]]))
+    poses.write_text(json.dumps([DEFAULT_POSES[0].to_dict(), DEFAULT_POSES[5].to_dict()]))
     config = DeployConfig(
         policy=policy_path, out_dir=out, trials=1, poses=poses, timeout_s=12.0, camera_size=64, takeover="teacher"
     )
@@ -112,7 +112,7 @@ def test_a_scripted_gamepad_takeover_is_recorded_tick_for_tick(policy_path: Path
         realtime=False,
     )
     try:
-        result = run_trial(config, Policy.load(policy_path), dict(DEFAULT_POSES[0]), 0, device=pad)
+        result = run_trial(config, Policy.load(policy_path), DEFAULT_POSES[0], 0, device=pad)
     finally:
         pad.close()
     msgs = read_topics(result.path)
