@@ -6,7 +6,7 @@ nothing. A worker keeps the last policy it loaded, so the trials of one policy o
 
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -45,20 +45,34 @@ def _policy(config: DeployConfig) -> DeployedPolicy:
     return _LOADED[key]
 
 
-def trial_task(
-    config: DeployConfig,
-    pose: StartPose,
-    trial: int,
-    policy: Path | None = None,
-    condition: Condition | None = None,
-    *,
-    say: Any,
-) -> TrialResult:
-    """One trial (under `condition`, where given); `policy` (the result of its training task) replaces
-    config.policy where given."""
-    if policy is not None:
-        config = replace(config, policy=Path(policy))
-    return run_trial(config, _policy(config), pose, trial, condition=condition)
+@dataclass(frozen=True)
+class TrialSpec:
+    """One deployment trial, what a trial task runs (it travels to a worker process or a Ray node pickled).
+
+    Attributes:
+        config: the deployment.
+        pose: the start pose.
+        trial: the trial's number at that pose (it seeds the start's noise).
+        condition: the scene change the trial runs under, or None.
+    """
+
+    config: DeployConfig
+    pose: StartPose
+    trial: int
+    condition: Condition | None = None
+
+
+def trial_spec(task: Task) -> TrialSpec:
+    """The trial a task of `trial_tasks` runs."""
+    spec = task.args[0]
+    assert isinstance(spec, TrialSpec), task.key
+    return spec
+
+
+def trial_task(spec: TrialSpec, policy: Path | None = None, *, say: Any) -> TrialResult:
+    """One trial; `policy` (the result of its training task) replaces the config's policy where given."""
+    config = spec.config if policy is None else replace(spec.config, policy=Path(policy))
+    return run_trial(config, _policy(config), spec.pose, spec.trial, condition=spec.condition)
 
 
 def report_task(
@@ -100,7 +114,8 @@ def trial_tasks(
         Task(
             f"{name}/{prefix}{pose.name}/{k}",
             trial_task,
-            (config, pose, k, policy) if condition is None else (config, pose, k, policy, condition),
+            # The policy apart: a Need (the training task's result) is resolved only as a task's own argument.
+            (TrialSpec(config=config, pose=pose, trial=k, condition=condition), policy),
             stage=name,
             threads=threads,
             note=note if not (j or i or k) else None,

@@ -17,7 +17,7 @@ from ._deploy_report import finish
 from ._policy import DeployedPolicy, deploy_task, given_task
 from ._robot_trial import deploy_on_robot
 from ._sim_trial import TrialResult, refuse_unreachable, run_trial, unreachable_starts
-from ._trials import remember, trial_tasks
+from ._trials import remember, trial_spec, trial_tasks
 from .conditions import load_conditions
 from .config import DeployConfig
 from .errors import LabError
@@ -123,9 +123,8 @@ def _run_here(
             raise LabError(str(err)) from err
     try:
         for task in trials:
-            pose, trial = task.args[1], task.args[2]
-            condition = task.args[4] if len(task.args) > 4 else None
-            done(task, run_trial(config, policy, pose, trial, device, observer, condition), 0.0)
+            spec = trial_spec(task)
+            done(task, run_trial(config, policy, spec.pose, spec.trial, device, observer, spec.condition), 0.0)
     finally:
         if device is not None:
             device.close()

@@ -150,9 +150,9 @@ def failure_report(tasks: Sequence[Task], errors: dict[str, str]) -> list[Failed
     for task in tasks:
         upstream = [k for k in task.needs() if k in seen]
         if upstream:
-            failed.append(Failed(task.key, f"not run: {upstream[0]} failed"))
+            failed.append(Failed(key=task.key, error=f"not run: {upstream[0]} failed"))
         elif task.key in errors:
-            failed.append(Failed(task.key, errors[task.key]))
+            failed.append(Failed(key=task.key, error=errors[task.key]))
         else:
             continue
         seen.add(task.key)
