@@ -8,7 +8,7 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from demotape.robot.config import BACKENDS
+from demotape.robot.config import BACKENDS, check_camera_size
 from demotape.trainer.config import CHECKPOINTS, TrainConfig
 from demotape.trainer.errors import TrainerError
 from demotape.trainer.recipes import RECIPE_FIELDS, RECIPES, Recipe
@@ -107,6 +107,7 @@ class DeployConfig:
         if self.timeout_s is not None and not (self.timeout_s > 0 and math.isfinite(self.timeout_s)):
             raise LabError(f"DeployConfig.timeout_s must be > 0, got {self.timeout_s}")
         _check_stall("DeployConfig", self.stall_s)
+        check_camera_size("DeployConfig.camera_size", self.camera_size, LabError)
         if not self.max_image_age_s > 0:
             raise LabError(f"DeployConfig.max_image_age_s must be > 0, got {self.max_image_age_s}")
         if self.workers < 1:

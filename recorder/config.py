@@ -8,7 +8,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from demotape.robot.config import TeacherConfig
+from demotape.robot.config import TeacherConfig, check_camera_size
 from demotape.robot.input_mapping import DEVICE_NAMES
 
 from .errors import RecorderError
@@ -51,8 +51,7 @@ class RecordConfig:
     def __post_init__(self) -> None:
         if not (self.minutes > 0 and math.isfinite(self.minutes)):
             raise RecorderError(f"RecordConfig.minutes must be > 0, got {self.minutes}")
-        if not 16 <= self.camera_size <= 4096:
-            raise RecorderError(f"RecordConfig.camera_size must be in [16, 4096] px, got {self.camera_size}")
+        check_camera_size("RecordConfig.camera_size", self.camera_size, RecorderError)
         if not 1 <= self.jpeg_quality <= 100:
             raise RecorderError(f"RecordConfig.jpeg_quality must be in [1, 100], got {self.jpeg_quality}")
         if self.compression not in ("zstd", "lz4", "none"):
@@ -109,6 +108,7 @@ class TeleopConfig:
             raise RecorderError(f"TeleopConfig.device must be one of {', '.join(DEVICE_NAMES)}, got {self.device!r}")
         if self.minutes is not None and not (self.minutes > 0 and math.isfinite(self.minutes)):
             raise RecorderError(f"TeleopConfig.minutes must be > 0, got {self.minutes}")
+        check_camera_size("TeleopConfig.camera_size", self.camera_size, RecorderError)
         if not 1 <= self.jpeg_quality <= 100:
             raise RecorderError(f"TeleopConfig.jpeg_quality must be in [1, 100], got {self.jpeg_quality}")
 

@@ -1,5 +1,6 @@
 """The robot room's settings that other rooms and the CLI need without importing the sim or OpenCV: the
-scripted teacher's (`TeacherConfig`, used by `teacher.ScriptedTeacher`) and the backends' names."""
+scripted teacher's (`TeacherConfig`, used by `teacher.ScriptedTeacher`), the backends' names and the sim
+camera's sizes."""
 
 from __future__ import annotations
 
@@ -10,6 +11,23 @@ from typing import Any
 from .errors import RobotError
 
 BACKENDS = ("sim", "ur")  # open_robot's kinds: the MuJoCo sim, a UR arm over RTDE (backends.py)
+CAMERA_SIZES_PX = (16, 4096)  # the sizes the sim renders a camera image at, each side [px]
+
+
+def check_camera_size(field: str, size: int, error: type[Exception] = RobotError) -> None:
+    """The check of every setting that sizes the sim's camera image (`RecordConfig.camera_size`, ...).
+
+    Args:
+        field: the setting, as the message names it ("RecordConfig.camera_size").
+        size: its value [px].
+        error: the error to raise (the setting's room's).
+
+    Raises:
+        error: `size` is outside `CAMERA_SIZES_PX`.
+    """
+    low, high = CAMERA_SIZES_PX
+    if not low <= size <= high:
+        raise error(f"{field} must be in [{low}, {high}] px, got {size}")
 
 
 @dataclass(frozen=True)

@@ -12,6 +12,7 @@ import numpy as np
 
 from ._geometry import quat_xyzw_from_matrix
 from ._mjcf import JOINT_LIMITS, JOINT_NAMES, world_mjcf, yaw_quat
+from .config import check_camera_size
 from .errors import RobotError
 from .scene import Scene
 from .task import Task, load_task
@@ -55,9 +56,7 @@ class SimConfig:
 
     def __post_init__(self) -> None:
         for name in ("camera_width", "camera_height"):
-            size = getattr(self, name)
-            if not 16 <= size <= 4096:
-                raise RobotError(f"SimConfig.{name} must be in [16, 4096] px, got {size}")
+            check_camera_size(f"SimConfig.{name}", getattr(self, name))
         checks = {
             "fovy_deg": 1.0 <= self.fovy_deg <= 170.0,
             "rate_hz": 1.0 <= self.rate_hz <= 1000.0,
