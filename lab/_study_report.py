@@ -19,6 +19,28 @@ PAPER_IMAGES: dict[float, int] = {4: 672, 8: 1306, 12: 1997, 16: 2686, 20: 3399}
 PAPER_SUCCESS: dict[float, float] = {16: 1.0, 20: 1.0}
 
 
+def in_study(ref: str, study: Path) -> str:
+    """A path a study was given or wrote, as its results files hold it: relative to the study directory, so
+    they read the same wherever the study is moved or copied (a name that is no path, a built-in task's or
+    condition set's, as it is). A reader joins it to the study directory, `study / ref`, which leaves an
+    absolute one, as results files held before, as it was."""
+    is_path = ref.endswith(".toml") or "/" in ref
+    return os.path.relpath(ref, study) if is_path else ref
+
+
+def _relative_rows(rows: list[dict[str, Any]], study: Path) -> list[dict[str, Any]]:
+    """`rows` (a shard's or a DAgger round's) with the policies they deployed relative to the study."""
+    out = []
+    for row in rows:
+        row = dict(row)
+        if "policy" in row:
+            row["policy"] = in_study(row["policy"], study)
+        if "seeds" in row:
+            row["seeds"] = _relative_rows(row["seeds"], study)
+        out.append(row)
+    return out
+
+
 def _minutes(value: float) -> int | float:
     return int(value) if float(value).is_integer() else value
 
@@ -142,32 +164,35 @@ def write_results(
     rounds, their table in results.md and dagger_vs_bc.png; `failures` are the tasks that failed on a worker
     ({"task", "error"}), listed in both; `condition_sets` (`_study_conditions.check_conditions`) get a table
     each in results.md and their entry in results.json (and a curve in the plot); `wall_s` is this run's wall
-    clock, from the command to its results (a resumed study's earlier runs are not in it)."""
+    clock, from the command to its results (a resumed study's earlier runs are not in it). The paths in them
+    are relative to the study directory (`in_study`)."""
     s = config.settings()
     r = s.recipe
     out = config.out_dir
+    task = in_study(config.task, out)
+    sets = [{**c, "ref": in_study(c["ref"], out)} for c in condition_sets or []]
     results = {
-        "task": config.task,
+        "task": task,
         "preset": config.preset,
         "settings": s.to_dict(),
         "task_recipe": task_recipe(config.task),
         "seeds": config.train_seeds(),
         "trials_per_pose": config.trials,
         "stall_s": config.stall_s,
-        "rows": rows,
+        "rows": _relative_rows(rows, out),
         "stage_seconds": times,
         "wall_clock_s": None if wall_s is None else round(wall_s, 1),
         "failures": failures or [],
     }
-    if condition_sets:  # left out without them: a study without conditions writes what it did before them
-        results["condition_sets"] = condition_sets
+    if sets:  # left out without them: a study without conditions writes what it did before them
+        results["condition_sets"] = sets
     if dagger:
-        results["dagger"] = dagger
+        results["dagger"] = _relative_rows(dagger, out)
         results["correction_weight"] = config.correction_weight
     write_text_atomic(out / "results.json", json.dumps(results, indent=2) + "\n")
     seeds = config.train_seeds()
     lines = [
-        f"# demotape experiment ({config.preset} preset, task {config.task})",
+        f"# demotape experiment ({config.preset} preset, task {task})",
         "",
         f"Scripted teacher in the MuJoCo sim (DART push {s.perturb:g} of full stick); {r.image_size} px, ResNet-18 "
         f"width {r.base_width}, output stride {r.output_stride}, {r.epochs} epochs, {r.precision}"
@@ -193,7 +218,7 @@ def write_results(
     lines += [
         "",
         "The paper reports success lowest at 4 minutes, rising with demo time, and 100% at 16 and 20.",
-        *_condition_lines(config, rows, condition_sets or []),
+        *_condition_lines(config, rows, sets),
         *(dagger_lines(rows, dagger, config.correction_weight) if dagger else []),
         "",
         *_failure_lines(failures or []),

@@ -53,7 +53,12 @@ def test_experiment_runs_every_stage_with_seeds_and_resumes(tmp_path: Path) -> N
     assert "## Where the time went" in table and "| train | 4 |" in table and "| deploy | 6 |" in table
     assert "| seed-0 | |" in table and "| seed-1 | |" in table  # each seed's own wall time
     results = json.loads((study / "results.json").read_text())
-    assert results["rows"] == json.loads(json.dumps(rows)) and results["seeds"] == [0, 1]
+    in_study = [
+        {**r, "seeds": [{**s, "policy": f"runs/{r['name']}/seed-{s['seed']}/last.pt"} for s in r["seeds"]]}
+        for r in rows
+    ]
+    assert results["rows"] == json.loads(json.dumps(in_study)) and results["seeds"] == [0, 1]  # paths in the study
+    assert all(Path(s["policy"]).is_relative_to(study) for r in rows for s in r["seeds"])  # as returned: usable here
     stages = json.loads((study / "stages.json").read_text())
     assert {"record", "slice", "train/cup-0.3/seed-1", "deploy/cup-0.6/seed-0/holdout"} <= set(stages)
     assert results["stage_seconds"] == stages

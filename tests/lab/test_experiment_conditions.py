@@ -58,11 +58,13 @@ def test_experiment_reports_success_per_condition_and_a_rerun_skips_finished_dep
         assert c["success_rate_min"] <= c["success_rate_mean"] <= c["success_rate_max"]
     assert [sorted(run["conditions"]["lab"]["per_condition"]) for run in rows[0]["seeds"]] == [["busy", "dim"]] * 2
     results = json.loads((study / "results.json").read_text())
+    for row in rows:  # results.json holds the policies relative to the study
+        row["seeds"] = [{**s, "policy": str(Path(s["policy"]).relative_to(study))} for s in row["seeds"]]
     assert results["rows"] == json.loads(json.dumps(rows))
     assert results["condition_sets"] == [
         {
             "name": "lab",
-            "ref": str(tmp_path / "lab.toml"),
+            "ref": "../lab.toml",  # the condition file, relative to the study
             "conditions": [
                 {"name": "dim", "description": "the lights at 40%"},
                 {"name": "busy", "description": "a distractor and a noisy camera"},
