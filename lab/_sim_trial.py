@@ -36,7 +36,7 @@ from demotape.robot.devices.gamepad import InputDevice
 from demotape.robot.geometry import rotvec_to_matrix
 from demotape.robot.takeover import TakeoverRule, TakeoverSource, TeacherTakeover
 from demotape.robot.task.goal import GoalError, _clean
-from demotape.robot.task.load import Task
+from demotape.robot.task.spec import StartPose, Task
 from demotape.robot.teacher import start_base
 
 from ._judge import TrialJudge
@@ -67,16 +67,16 @@ class TrialResult(NamedTuple):
     stalled_s: float | None = None  # when the stall rule ended the trial [s of session clock], or None
 
 
-def _start_pose(sim: SimRobot, goal: GoalSpec, pose: dict[str, Any], jitter: np.ndarray) -> tuple[Any, Any]:
+def _start_pose(sim: SimRobot, goal: GoalSpec, pose: StartPose, jitter: np.ndarray) -> tuple[Any, Any]:
     """The start position [m] and rotation of a pose: its offset from the goal and its tilt about the goal's
     x and y (the goal frame), its yaw about the optical axis, from the arm at home (sim) turned onto the view."""
     frame = goal.frame(sim.cup_position(), sim.cup_yaw())
-    o = np.asarray(pose["offset"], dtype=np.float64)
+    o = np.asarray(pose.offset, dtype=np.float64)
     position = goal.aim(sim.cup_position(), sim.cup_yaw()) + (o[0] * frame.u + o[1] * frame.v + o[2] * frame.up)
     position = position + jitter[:3]
-    tx, ty = math.radians(pose["tilt"][0] + jitter[3]), math.radians(pose["tilt"][1] + jitter[4])
+    tx, ty = math.radians(pose.tilt[0] + jitter[3]), math.radians(pose.tilt[1] + jitter[4])
     tilt = _clean(tx * frame.u + ty * frame.v)
-    yaw = _clean(frame.up * math.radians(pose["yaw"] + jitter[5]))
+    yaw = _clean(frame.up * math.radians(pose.yaw + jitter[5]))
     base = start_base(goal, frame, sim.ee_rotation())
     return position, np.asarray(rotvec_to_matrix(tilt) @ rotvec_to_matrix(yaw) @ base)
 
@@ -93,21 +93,21 @@ def _trial_seed(seed: int, pose_name: str, trial: int) -> list[int]:
 
 
 def unreachable_starts(
-    task: Task, poses: list[dict[str, Any]], seed: int, trials: int, cup_xy: tuple[float, float] | None = None
+    task: Task, poses: list[StartPose], seed: int, trials: int, cup_xy: tuple[float, float] | None = None
 ) -> list[str]:
     """One line for each pose x trial of a deployment (seed `seed`) whose start, with that trial's noise, has
     no joint solution: checked before anything runs, so a study does not stop at its first deployment after
     its training. Solving is what the trial does first, without the render (a few ms each)."""
     lines = []
     for pose in poses:
-        xy = pose.get("cup_xy", cup_xy)
+        xy = cup_xy if pose.cup_xy is None else pose.cup_xy
         with SimRobot(SimConfig(camera_width=16, camera_height=16, cup_xy=xy), start_ns=0, task=task) as sim:
             for trial in range(trials):
-                target, rotation = _start_pose(sim, task.goal, pose, trial_jitter(seed, pose["name"], trial))
+                target, rotation = _start_pose(sim, task.goal, pose, trial_jitter(seed, pose.name, trial))
                 try:
                     sim.solve_ik(target, rotation)
                 except RobotError as err:
-                    lines.append(f"start pose {pose['name']}, trial {trial} (deploy seed {seed}): {err}")
+                    lines.append(f"start pose {pose.name}, trial {trial} (deploy seed {seed}): {err}")
     return lines
 
 
@@ -126,13 +126,13 @@ def refuse_unreachable(lines: list[str]) -> None:
 
 
 def _metadata(
-    config: DeployConfig, policy: DeployedPolicy, pose: dict[str, Any], trial: int, condition: Condition | None
+    config: DeployConfig, policy: DeployedPolicy, pose: StartPose, trial: int, condition: Condition | None
 ) -> dict[str, str]:
     """A deploy session's own `demotape.session` keys: its config, policy, trial, who may take over, condition."""
     meta = {
         "deploy_config": json.dumps(config.to_dict()),
         "policy": json.dumps(policy_info(config, policy)),
-        "trial": json.dumps({"pose": pose, "trial": trial}),
+        "trial": json.dumps({"pose": pose.to_dict(), "trial": trial}),
     }
     if config.takeover == "teacher":
         meta["takeover"] = json.dumps({"by": "teacher", "rule": TakeoverRule().to_dict()})
@@ -169,7 +169,7 @@ def _operator(
 def _set_up(
     sim: SimRobot,
     goal: GoalSpec,
-    pose: dict[str, Any],
+    pose: StartPose,
     jitter: np.ndarray,
     trial_seed: list[int],
     condition: Condition | None,
@@ -183,7 +183,7 @@ def _set_up(
     try:
         sim.set_joints(sim.solve_ik(target, rotation))
     except RobotError as err:
-        raise LabError(f"start pose {pose['name']}: {err}") from None
+        raise LabError(f"start pose {pose.name}: {err}") from None
 
 
 def _loop(config: DeployConfig, goal: GoalSpec, rate_hz: float) -> LoopConfig:
@@ -207,7 +207,7 @@ class _Report:
         sim: SimRobot,
         judge: TrialJudge,
         policy: PolicySource,
-        pose: dict[str, Any],
+        pose: StartPose,
         trial: int,
         condition: Condition | None,
     ) -> None:
@@ -233,7 +233,7 @@ class _Report:
             "takeover_s": stats.takeover_ticks / self.sim.rate_hz,
             "stale_image_ticks": stats.stale_ticks,
             **({"stalled_s": verdict.stalled_s} if verdict.stalled_s is not None else {}),
-            "pose": self.pose["name"],
+            "pose": self.pose.name,
             "trial": self.trial,
             **({} if self.condition is None else {"condition": self.condition.name}),
         }
@@ -243,29 +243,29 @@ class _Report:
         """The trial's result, for the deployment's report."""
         verdict, final = self.judge.verdict(stats), self._final()
         return TrialResult(
-            self.pose["name"],
-            self.trial,
-            verdict.success,
-            verdict.time_to_goal_s,
-            final.offset_m,
-            final.tilt_deg,
-            stats.ticks,
-            self.policy.nonfinite,
-            stats.stale_ticks,
-            stats.loop_hz,
-            path,
-            stats.takeovers,
-            stats.takeover_ticks / self.sim.rate_hz,
-            None if self.condition is None else self.condition.name,
-            final.yaw_deg if self.sim.task.goal.yaw_matters else None,
-            verdict.stalled_s,
+            pose=self.pose.name,
+            trial=self.trial,
+            success=verdict.success,
+            time_to_goal_s=verdict.time_to_goal_s,
+            final_offset_m=final.offset_m,
+            final_tilt_deg=final.tilt_deg,
+            steps=stats.ticks,
+            nonfinite_outputs=self.policy.nonfinite,
+            stale_image_ticks=stats.stale_ticks,
+            loop_hz=stats.loop_hz,
+            path=path,
+            takeovers=stats.takeovers,
+            takeover_s=stats.takeover_ticks / self.sim.rate_hz,
+            condition=None if self.condition is None else self.condition.name,
+            final_yaw_deg=final.yaw_deg if self.sim.task.goal.yaw_matters else None,
+            stalled_s=verdict.stalled_s,
         )
 
 
 def run_trial(
     config: DeployConfig,
     policy: DeployedPolicy,
-    pose: dict[str, Any],
+    pose: StartPose,
     trial: int,
     device: InputDevice | None = None,
     observer: TickObserver | None = None,
@@ -283,11 +283,13 @@ def run_trial(
         workspace = task_workspace(task, config.workspace)
     except RobotError as err:
         raise LabError(str(err)) from err
-    trial_seed = _trial_seed(config.seed, pose["name"], trial)
-    jitter = trial_jitter(config.seed, pose["name"], trial)
+    trial_seed = _trial_seed(config.seed, pose.name, trial)
+    jitter = trial_jitter(config.seed, pose.name, trial)
     plan = SessionPlan.new(config.out_dir, "deploy")
     sim_config = SimConfig(
-        camera_width=config.camera_size, camera_height=config.camera_size, cup_xy=pose.get("cup_xy", config.cup_xy)
+        camera_width=config.camera_size,
+        camera_height=config.camera_size,
+        cup_xy=config.cup_xy if pose.cup_xy is None else pose.cup_xy,
     )
     slots = None if condition is None else len(condition.scene.distractors)
     with SimRobot(sim_config, start_ns=time.time_ns(), task=task, scene_slots=slots) as sim:

@@ -6,9 +6,11 @@ nothing. A worker keeps the last policy it loaded, so the trials of one policy o
 
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
+
+from demotape.robot.task import StartPose
 
 from ._deploy_report import finish
 from ._policy import DeployedPolicy, deploy_task
@@ -43,25 +45,39 @@ def _policy(config: DeployConfig) -> DeployedPolicy:
     return _LOADED[key]
 
 
-def trial_task(
-    config: DeployConfig,
-    pose: dict[str, Any],
-    trial: int,
-    policy: Path | None = None,
-    condition: Condition | None = None,
-    *,
-    say: Any,
-) -> TrialResult:
-    """One trial (under `condition`, where given); `policy` (the result of its training task) replaces
-    config.policy where given."""
-    if policy is not None:
-        config = replace(config, policy=Path(policy))
-    return run_trial(config, _policy(config), pose, trial, condition=condition)
+@dataclass(frozen=True)
+class TrialSpec:
+    """One deployment trial, what a trial task runs (it travels to a worker process or a Ray node pickled).
+
+    Attributes:
+        config: the deployment.
+        pose: the start pose.
+        trial: the trial's number at that pose (it seeds the start's noise).
+        condition: the scene change the trial runs under, or None.
+    """
+
+    config: DeployConfig
+    pose: StartPose
+    trial: int
+    condition: Condition | None = None
+
+
+def trial_spec(task: Task) -> TrialSpec:
+    """The trial a task of `trial_tasks` runs."""
+    spec = task.args[0]
+    assert isinstance(spec, TrialSpec), task.key
+    return spec
+
+
+def trial_task(spec: TrialSpec, policy: Path | None = None, *, say: Any) -> TrialResult:
+    """One trial; `policy` (the result of its training task) replaces the config's policy where given."""
+    config = spec.config if policy is None else replace(spec.config, policy=Path(policy))
+    return run_trial(config, _policy(config), spec.pose, spec.trial, condition=spec.condition)
 
 
 def report_task(
     config: DeployConfig,
-    poses: list[dict[str, Any]],
+    poses: list[StartPose],
     *results: TrialResult,
     say: Any,
     clean: bool = False,
@@ -80,7 +96,7 @@ def report_task(
 
 def trial_tasks(
     config: DeployConfig,
-    poses: list[dict[str, Any]],
+    poses: list[StartPose],
     name: str,
     threads: int | None,
     policy: Path | Need | None = None,
@@ -96,9 +112,10 @@ def trial_tasks(
     )
     trials = [
         Task(
-            f"{name}/{prefix}{pose['name']}/{k}",
+            f"{name}/{prefix}{pose.name}/{k}",
             trial_task,
-            (config, pose, k, policy) if condition is None else (config, pose, k, policy, condition),
+            # The policy apart: a Need (the training task's result) is resolved only as a task's own argument.
+            (TrialSpec(config=config, pose=pose, trial=k, condition=condition), policy),
             stage=name,
             threads=threads,
             note=note if not (j or i or k) else None,
@@ -115,13 +132,13 @@ def trial_tasks(
     return [*trials, replace(report, stage=name)]
 
 
-def _report_clean(config: DeployConfig, poses: list[dict[str, Any]], *results: TrialResult, say: Any) -> dict[str, Any]:
+def _report_clean(config: DeployConfig, poses: list[StartPose], *results: TrialResult, say: Any) -> dict[str, Any]:
     return report_task(config, poses, *results, say=say, clean=True)
 
 
 def _report_conditions(
     config: DeployConfig,
-    poses: list[dict[str, Any]],
+    poses: list[StartPose],
     conditions: list[Condition],
     clean: bool,
     *results: TrialResult,

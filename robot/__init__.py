@@ -23,6 +23,7 @@ if TYPE_CHECKING:
     from .task.goal import GoalError, GoalSpec, at_goal, goal_error
     from .task.load import DEFAULT_TASK, Task, TaskError, builtin_names, load_task, scene_from_dict, task_from_dict
     from .task.scene import CameraFx, Distractor, Light, Scene, Surface, VariationSpec
+    from .task.spec import StartPose
     from .teacher import Phase, ScriptedTeacher, TeacherAction, TeacherSource
     from .types import TWIST_AXES, ZERO_TWIST, JointState, Observation, Pose, Twist, down_in_flange
 
@@ -58,6 +59,7 @@ __all__ = [
     "SimConfig",
     "SimRobot",
     "Sphere",
+    "StartPose",
     "Surface",
     "TWIST_AXES",
     "Task",

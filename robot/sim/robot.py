@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..arm import HOME_JOINTS, JOINT_LIMITS, JOINT_NAMES
+from ..config import check_camera_size
 from ..errors import RobotError
 from ..geometry import quat_xyzw_from_matrix
 from ..task.load import Task, load_task
@@ -53,9 +54,7 @@ class SimConfig:
 
     def __post_init__(self) -> None:
         for name in ("camera_width", "camera_height"):
-            size = getattr(self, name)
-            if not 16 <= size <= 4096:
-                raise RobotError(f"SimConfig.{name} must be in [16, 4096] px, got {size}")
+            check_camera_size(f"SimConfig.{name}", getattr(self, name))
         checks = {
             "fovy_deg": 1.0 <= self.fovy_deg <= 170.0,
             "rate_hz": 1.0 <= self.rate_hz <= 1000.0,

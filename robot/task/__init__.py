@@ -12,7 +12,7 @@ if TYPE_CHECKING:
     from .load import builtin_names, builtin_text, load_task, scene_from_dict, task_from_dict
     from .scene import CameraFx, Distractor, Light, Scene, Surface, VariationSpec
     from .scene_draw import blocks_view, draw_scene, object_footprints, view_lines
-    from .spec import DEFAULT_TASK, Task, TaskError
+    from .spec import DEFAULT_TASK, StartPose, Task, TaskError
 
 __all__ = [
     "CameraFx",
@@ -22,6 +22,7 @@ __all__ = [
     "GoalSpec",
     "Light",
     "Scene",
+    "StartPose",
     "Surface",
     "Task",
     "TaskError",
