@@ -12,13 +12,14 @@ from demotape._lazy import exports
 if TYPE_CHECKING:
     from ._sim_trial import TrialResult, run_trial
     from .advice import AdviceRule, advise, enough_at
-    from .config import PRESETS, DeployConfig, ExperimentConfig, LearnConfig, Preset, QuickstartConfig
+    from .config import DeployConfig, ExperimentConfig, LearnConfig, QuickstartConfig
     from .deploy import deploy
     from .errors import LabError
     from .executor import run_tasks
     from .learn import Learner, advise_sessions
     from .live_learn import LiveLearner
     from .poses import DEFAULT_POSES, HOLDOUT_POSES, load_poses
+    from .presets import PRESETS, Preset
     from .quickstart import Artifact, quickstart
     from .study import experiment, plan
     from .tasks import ExecutorConfig, Failed, Need, Task

@@ -12,7 +12,8 @@ from demotape.trainer import Recipe
 from demotape.trainer._adapt import adapt_to_task
 
 from ._dagger_report import dagger_lines, plot_dagger
-from .config import MEMBER_SEED_STEP, ExperimentConfig, Preset, task_recipe
+from .config import ExperimentConfig
+from .presets import MEMBER_SEED_STEP, Preset, task_recipe
 
 # Table I of Cosgun et al.; the paper's text gives success only as "lowest at 4 minutes, rising, 100% at 16 and 20".
 PAPER_IMAGES: dict[float, int] = {4: 672, 8: 1306, 12: 1997, 16: 2686, 20: 3399}

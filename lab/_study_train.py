@@ -18,8 +18,9 @@ from demotape.dataset import Shard
 from demotape.trainer import checkpoint, make_ensemble, train
 from demotape.trainer.config import COMPLETE, LAST
 
-from .config import MEMBER_SEED_STEP, ExperimentConfig
+from .config import ExperimentConfig
 from .errors import LabError
+from .presets import MEMBER_SEED_STEP
 from .tasks import Need, Task
 
 ENSEMBLE = "ensemble.pt"

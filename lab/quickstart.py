@@ -19,9 +19,10 @@ from demotape.robot import TaskError, TeacherConfig, load_task
 from demotape.trainer import train
 from demotape.trainer.config import LAST
 
-from .config import DeployConfig, QuickstartConfig, task_preset
+from .config import DeployConfig, QuickstartConfig
 from .deploy import deploy
 from .errors import LabError
+from .presets import task_preset
 
 QUICKSTART_POSES = ("close-1", "close-3", "far-1")
 

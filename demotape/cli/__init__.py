@@ -80,7 +80,7 @@ def _takes_task_spec(parser: argparse.ArgumentParser, command: str) -> bool:
 def _check_recipe(task: str) -> None:
     """Refuses a task whose `[recipe]` names a field no study preset has, or a value it cannot take, before the
     command writes anything (the robot room reads the table; the study presets it changes are the lab's)."""
-    from demotape.lab.config import task_recipe
+    from demotape.lab.presets import task_recipe
 
     task_recipe(task)
 

@@ -8,15 +8,8 @@ from pathlib import Path
 from typing import Any
 
 from demotape.lab._stall import STALL_DEG, STALL_M
-from demotape.lab.config import (
-    PRESETS,
-    TAKEOVERS,
-    DeployConfig,
-    ExperimentConfig,
-    LearnConfig,
-    QuickstartConfig,
-    parse_overrides,
-)
+from demotape.lab.config import TAKEOVERS, DeployConfig, ExperimentConfig, LearnConfig, QuickstartConfig
+from demotape.lab.presets import PRESETS, parse_overrides
 from demotape.lab.errors import LabError
 from demotape.lab.tasks import EXECUTORS, ExecutorConfig
 
@@ -26,7 +19,7 @@ from .robot import ROBOT_FLAGS, WORKSPACE
 
 
 def _overrides(text: str) -> dict[str, Any]:
-    """`--set FIELD=VALUE,...` (lab.config.parse_overrides), its refusals as argparse's one-line usage errors."""
+    """`--set FIELD=VALUE,...` (lab.presets.parse_overrides), its refusals as argparse's one-line usage errors."""
     try:
         return parse_overrides(text)
     except LabError as err:

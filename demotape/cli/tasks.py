@@ -71,7 +71,7 @@ def _list(args: argparse.Namespace) -> int:
 
 def _load(ref: str) -> Any:
     """The task `ref`, its `[recipe]` checked against the study presets' fields too (`lab.task_recipe`)."""
-    from demotape.lab.config import task_recipe
+    from demotape.lab.presets import task_recipe
     from demotape.robot.task.load import load_task
 
     task = load_task(ref)

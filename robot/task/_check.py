@@ -319,7 +319,7 @@ def _safety(r: _Reader, where: str, errors: list[str]) -> Any:
 
 def _recipe(raw: Any, where: str, errors: list[str]) -> dict[str, Any] | None:
     """`[recipe]`: how the task is taught, as study preset fields (names and ranges are the lab's to check:
-    `demotape.lab.config.task_recipe`); here each value must be one plain scalar."""
+    `demotape.lab.presets.task_recipe`); here each value must be one plain scalar."""
     if raw is None:
         return None
     if not isinstance(raw, dict):

@@ -9,7 +9,8 @@ import pytest
 
 from demotape.lab import LabError
 from demotape.lab._study_report import _changed, _spatial_augmentations
-from demotape.lab.config import ExperimentConfig, parse_overrides
+from demotape.lab.config import ExperimentConfig
+from demotape.lab.presets import parse_overrides
 from demotape.trainer import RECIPES
 
 OFF = ", no quarter-turn augmentation (the recipe's, off: the task's goal fixes the yaw)"

@@ -10,7 +10,8 @@ import pytest
 
 from demotape.cli import main
 from demotape.lab._study_report import _changed
-from demotape.lab.config import ExperimentConfig, task_preset, task_recipe
+from demotape.lab.config import ExperimentConfig
+from demotape.lab.presets import task_preset, task_recipe
 from demotape.robot import TaskError, load_task
 from demotape.robot.task.load import task_from_dict
 
