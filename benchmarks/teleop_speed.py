@@ -30,7 +30,7 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
 from demotape.player.live import LiveView
-from demotape.recorder import SESSION_METADATA, LoopConfig, run_session, sim_cup, sim_session_metadata
+from demotape.recorder import SESSION_METADATA, LoopConfig, run_session, sim_session_metadata, sim_target
 from demotape.recorder.teleop import TeleopConfig, teleop_session
 from demotape.recorder.topics import SIM_TELEOP_TOPICS
 from demotape.robot import GoalSpec, ScriptedTeacher, SimConfig, SimRobot, TeacherSource, load_workspace
@@ -75,7 +75,7 @@ def record_ticks(ticks: int, out: Path) -> np.ndarray:
             SIM_TELEOP_TOPICS,
             {SESSION_METADATA: meta},
             LoopConfig(ticks),
-            cup=lambda: sim_cup(sim),
+            target=lambda: sim_target(sim),
         )
     return done.stats.tick_s
 

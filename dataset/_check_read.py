@@ -35,7 +35,7 @@ F64 = npt.NDArray[np.float64]
 # `check` reads each topic only as the type the format gives it (no alternates: a bare Twist is not a session's).
 _SPECS = tuple(
     spec._replace(accepts=())
-    for spec in (topics.IMAGE, topics.TELEOP_TWIST, topics.EE_POSE, topics.RECORDING, topics.CUP_POSE)
+    for spec in (topics.IMAGE, topics.TELEOP_TWIST, topics.EE_POSE, topics.RECORDING, topics.TARGET_POSE)
 )
 
 
@@ -83,7 +83,7 @@ class CheckInput:
         frames: image stamps [ns], sorted; `hashes` and `thumbs` (N x h x w grey, or None) alongside.
         twist_t, twist: the operator's twist stamps [ns] and values (N x 6) [m/s, rad/s].
         pose_t, pose: the flange pose stamps [ns] and values (N x 7, x y z qx qy qz qw) [m].
-        cup_t, cup: the task's target (the cup task's cup) position stamps and values (N x 3) [m], sim only
+        target_t, target: the task's target position stamps and values (N x 3) [m], sim only
             (empty otherwise), from /world/cup_pose.
         goal: the goal test of the session's task (sim sessions), or None.
         rate_hz: the configured camera rate [Hz] (None: estimated from the stamps).
@@ -94,7 +94,7 @@ class CheckInput:
         findings: what reading found (an incomplete file, missing metadata, stamps out of order).
         pair_twists: the twist/image pairing is checked (sessions; a shard's rows are already paired).
         recorded: every demo's [start, end) as recorded [ns], dropped ones included.
-        cup_yaw: the target's turn about the vertical at each `cup_t` [rad], from its pose's quaternion (0 for
+        target_yaw: the target's turn about the vertical at each `target_t` [rad], from its pose's quaternion (0 for
             an identity quaternion, what recordings without a turned target hold).
     """
 
@@ -109,8 +109,8 @@ class CheckInput:
     twist: F64
     pose_t: I64
     pose: F64
-    cup_t: I64
-    cup: F64
+    target_t: I64
+    target: F64
     goal: GoalSpec | None
     rate_hz: float | None
     demos: list[Demo]
@@ -120,7 +120,7 @@ class CheckInput:
     findings: list[Finding] = field(default_factory=list)
     pair_twists: bool = True
     recorded: list[tuple[int, int]] = field(default_factory=list)
-    cup_yaw: F64 = field(default_factory=lambda: np.zeros(0))
+    target_yaw: F64 = field(default_factory=lambda: np.zeros(0))
 
     def seconds(self, stamp: int) -> float:
         """A stamp as seconds after the input's first [s]."""
@@ -228,7 +228,7 @@ def _session_input(path: Path, config: CheckConfig, rec: SessionRead) -> CheckIn
         findings += _backwards(name, read[topic].file_stamps.tolist(), t0)
     image = read[topics.IMAGE.name]
     frames, images = image.stamps, image.payloads
-    twist, pose, cup = read[topics.TELEOP_TWIST.name], read[topics.EE_POSE.name], read[topics.CUP_POSE.name]
+    twist, pose, target = read[topics.TELEOP_TWIST.name], read[topics.EE_POSE.name], read[topics.TARGET_POSE.name]
     button = read[topics.RECORDING.name]
     meta = rec.session
     edits = DemoEdits()
@@ -257,9 +257,9 @@ def _session_input(path: Path, config: CheckConfig, rec: SessionRead) -> CheckIn
         twist=twist.values,
         pose_t=pose.stamps,
         pose=pose.values,
-        cup_t=cup.stamps,
-        cup=cup.values[:, :3],
-        cup_yaw=_yaw(cup.values[:, 3:]),
+        target_t=target.stamps,
+        target=target.values[:, :3],
+        target_yaw=_yaw(target.values[:, 3:]),
         goal=session_goal(meta, str(path)),
         rate_hz=_rate(meta),
         demos=kept_demos(starts, ends, edits),

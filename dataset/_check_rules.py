@@ -309,19 +309,19 @@ def _goal_distance(c: CheckInput, stamp: int) -> tuple[float, bool] | None:
     """Distance [m] from the flange to the teacher's aim for the target at `stamp` (the cup task: above the
     cup), and the goal test there, with the target's recorded yaw (0 where the input holds none)."""
     assert c.goal is not None
-    jp, jc = np.searchsorted(c.pose_t, stamp, side="right") - 1, np.searchsorted(c.cup_t, stamp, side="right") - 1
+    jp, jc = np.searchsorted(c.pose_t, stamp, side="right") - 1, np.searchsorted(c.target_t, stamp, side="right") - 1
     if jp < 0 or jc < 0:
         return None
-    pose, cup = c.pose[jp], c.cup[jc]
-    yaw = float(c.cup_yaw[jc]) if jc < len(c.cup_yaw) else 0.0
-    distance = float(np.linalg.norm(pose[:3] - c.goal.aim(cup, yaw)))
-    return distance, at_goal(Pose(*(float(x) for x in pose)), cup, c.goal, yaw)
+    pose, target = c.pose[jp], c.target[jc]
+    yaw = float(c.target_yaw[jc]) if jc < len(c.target_yaw) else 0.0
+    distance = float(np.linalg.norm(pose[:3] - c.goal.aim(target, yaw)))
+    return distance, at_goal(Pose(*(float(x) for x in pose)), target, c.goal, yaw)
 
 
 def goal(c: CheckInput, config: CheckConfig) -> list[Finding]:
     """Sim sessions: demos whose kept part ends outside the goal test; `wrong_way` when it also ends further
     from the goal than it started."""
-    if c.goal is None or not len(c.cup_t) or not len(c.pose_t):
+    if c.goal is None or not len(c.target_t) or not len(c.pose_t):
         return []
     out = []
     for d in c.demos:

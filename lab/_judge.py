@@ -56,7 +56,7 @@ class TrialJudge:
         """The judge of a trial in `sim`: the goal test against its target where it stands, at its rate."""
 
         def there(pose: Pose) -> bool:
-            return at_goal(pose, sim.cup_position(), goal, sim.cup_yaw())
+            return at_goal(pose, sim.target_position(), goal, sim.target_yaw())
 
         return cls(there, goal.hold_s, sim.rate_hz, stall_s)
 

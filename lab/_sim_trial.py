@@ -70,9 +70,9 @@ class TrialResult(NamedTuple):
 def _start_pose(sim: SimRobot, goal: GoalSpec, pose: StartPose, jitter: np.ndarray) -> tuple[Any, Any]:
     """The start position [m] and rotation of a pose: its offset from the goal and its tilt about the goal's
     x and y (the goal frame), its yaw about the optical axis, from the arm at home (sim) turned onto the view."""
-    frame = goal.frame(sim.cup_position(), sim.cup_yaw())
+    frame = goal.frame(sim.target_position(), sim.target_yaw())
     o = np.asarray(pose.offset, dtype=np.float64)
-    position = goal.aim(sim.cup_position(), sim.cup_yaw()) + (o[0] * frame.u + o[1] * frame.v + o[2] * frame.up)
+    position = goal.aim(sim.target_position(), sim.target_yaw()) + (o[0] * frame.u + o[1] * frame.v + o[2] * frame.up)
     position = position + jitter[:3]
     tx, ty = math.radians(pose.tilt[0] + jitter[3]), math.radians(pose.tilt[1] + jitter[4])
     tilt = _clean(tx * frame.u + ty * frame.v)
@@ -93,15 +93,15 @@ def _trial_seed(seed: int, pose_name: str, trial: int) -> list[int]:
 
 
 def unreachable_starts(
-    task: Task, poses: list[StartPose], seed: int, trials: int, cup_xy: tuple[float, float] | None = None
+    task: Task, poses: list[StartPose], seed: int, trials: int, target_xy: tuple[float, float] | None = None
 ) -> list[str]:
     """One line for each pose x trial of a deployment (seed `seed`) whose start, with that trial's noise, has
     no joint solution: checked before anything runs, so a study does not stop at its first deployment after
     its training. Solving is what the trial does first, without the render (a few ms each)."""
     lines = []
     for pose in poses:
-        xy = cup_xy if pose.cup_xy is None else pose.cup_xy
-        with SimRobot(SimConfig(camera_width=16, camera_height=16, cup_xy=xy), start_ns=0, task=task) as sim:
+        xy = target_xy if pose.target_xy is None else pose.target_xy
+        with SimRobot(SimConfig(camera_width=16, camera_height=16, target_xy=xy), start_ns=0, task=task) as sim:
             for trial in range(trials):
                 target, rotation = _start_pose(sim, task.goal, pose, trial_jitter(seed, pose.name, trial))
                 try:
@@ -216,7 +216,7 @@ class _Report:
 
     def _final(self) -> GoalError:
         sim = self.sim
-        return goal_error(sim.ee_pose(), sim.cup_position(), sim.task.goal, sim.cup_yaw())
+        return goal_error(sim.ee_pose(), sim.target_position(), sim.task.goal, sim.target_yaw())
 
     def summary(self, stats: LoopStats) -> dict[str, str]:
         """The session summary's `outcome` (JSON)."""
@@ -289,7 +289,7 @@ def run_trial(
     sim_config = SimConfig(
         camera_width=config.camera_size,
         camera_height=config.camera_size,
-        cup_xy=config.cup_xy if pose.cup_xy is None else pose.cup_xy,
+        target_xy=config.target_xy if pose.target_xy is None else pose.target_xy,
     )
     slots = None if condition is None else len(condition.scene.distractors)
     with SimRobot(sim_config, start_ns=time.time_ns(), task=task, scene_slots=slots) as sim:

@@ -60,19 +60,19 @@ def _read_trial(path: Path, tasks: dict[str, Task]) -> tuple[Any, Any, Task, Any
     from demotape.recorder import RecorderError, read_session, topics
 
     try:
-        rec = read_session(path, (topics.EE_POSE, topics.CUP_POSE), bad="raise")
+        rec = read_session(path, (topics.EE_POSE, topics.TARGET_POSE), bad="raise")
         meta = rec.session
         key = meta.get("task_spec", "")
         if key not in tasks:
             tasks[key] = session_task(meta, str(path))
     except (RecorderError, DatasetError) as err:
         raise LabError(str(err)) from err
-    pose, cup = rec.topics[topics.EE_POSE.name], rec.topics[topics.CUP_POSE.name]
+    pose, placed = rec.topics[topics.EE_POSE.name], rec.topics[topics.TARGET_POSE.name]
     target = None
-    if len(cup):
-        x, y, z, w = cup.values[0, 3:]
+    if len(placed):
+        x, y, z, w = placed.values[0, 3:]
         yaw = float(np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
-        target = (cup.values[0, :3].copy(), yaw)
+        target = (placed.values[0, :3].copy(), yaw)
     return pose.stamps, pose.values[:, :3], tasks[key], target
 
 

@@ -8,7 +8,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from demotape.robot.config import BACKENDS, check_camera_size
+from demotape.robot.config import BACKENDS, as_stored, check_camera_size
 from demotape.trainer.errors import TrainerError
 
 from .errors import LabError
@@ -47,7 +47,7 @@ class DeployConfig:
             over.
         camera_size: rendered image size [px] (the policy resizes as in training).
         runtime: policy runtime: "auto" (ONNX Runtime where installed, else torch), "onnxruntime" or "torch".
-        cup_xy: the task target's fixed position [m] (None: where the task's scene puts it).
+        target_xy: the task target's fixed position [m] (None: where the task's scene puts it).
         workspace: safety workspace TOML file; None is the task's own (the cup scene's default unless the
             task has a [safety] table).
         max_image_age_s: a tick whose camera frame is older than this commands zero twist (a frozen or
@@ -84,7 +84,7 @@ class DeployConfig:
     stall_s: float | None = 5.0
     camera_size: int = 224
     runtime: str = "auto"
-    cup_xy: tuple[float, float] | None = None
+    target_xy: tuple[float, float] | None = None
     workspace: Path | None = None
     max_image_age_s: float = 0.2
     force: bool = False
@@ -129,7 +129,7 @@ class DeployConfig:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain values."""
-        d = asdict(self)
+        d = as_stored(asdict(self))
         for key in ("policy", "out_dir", "poses", "workspace", "takeover_map", "robot_config"):
             d[key] = None if d[key] is None else str(d[key])
         if d["conditions"] is None:  # left out: a deployment without conditions records what it did before them

@@ -78,7 +78,7 @@ def deploy(
     conditions = None if config.conditions is None else load_conditions(config.conditions, task_spec)
     if expect_poses is not None and expect_poses != len(poses):
         raise LabError(f"--trials {expect_poses}x{config.trials}: the pose set has {len(poses)} poses")
-    refuse_unreachable(unreachable_starts(task_spec, poses, config.seed, config.trials, config.cup_xy))
+    refuse_unreachable(unreachable_starts(task_spec, poses, config.seed, config.trials, config.target_xy))
     try:
         config.out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as err:

@@ -13,16 +13,16 @@ from pathlib import Path
 from typing import Any
 
 from demotape.robot.task.load import load_task
-from demotape.robot.task.spec import StartPose, Task
+from demotape.robot.task.spec import DEFAULT_TASK, StartPose, Task
 
 from .errors import LabError
 
 # The cup task's sets (robot/task/builtin/cup.toml owns them): the paper's protocol, the cup fixed, 9 start poses, 5
 # close to the cup and 4 further away; and a second set of the same spread kept aside, so a result can be
 # checked off the poses it was tuned on.
-_CUP = load_task("cup")
-DEFAULT_POSES: tuple[StartPose, ...] = _CUP.poses["default"]
-HOLDOUT_POSES: tuple[StartPose, ...] = _CUP.poses["holdout"]
+_PAPER_TASK = load_task(DEFAULT_TASK)
+DEFAULT_POSES: tuple[StartPose, ...] = _PAPER_TASK.poses["default"]
+HOLDOUT_POSES: tuple[StartPose, ...] = _PAPER_TASK.poses["holdout"]
 POSE_SETS = {"default": DEFAULT_POSES, "holdout": HOLDOUT_POSES}
 
 
@@ -57,10 +57,10 @@ def _file_pose(path: Path, i: int, p: Any) -> StartPose:
     if len(offset) != 3 or len(tilt) != 2:
         raise LabError(f"{path}: pose {i}: offset has 3 numbers, tilt 2")
     name, yaw = str(p.get("name", f"pose-{i + 1}")), float(p.get("yaw", 0.0))
-    cup_xy = None
+    target_xy = None
     if "cup_xy" in p:
         try:
-            cup_xy = tuple(float(v) for v in p["cup_xy"])[:2]
+            target_xy = tuple(float(v) for v in p["cup_xy"])[:2]
         except (TypeError, ValueError):
             raise LabError(f"{path}: pose {i}: cup_xy = [x, y] [m]") from None
-    return StartPose(name=name, offset=offset, tilt=tilt, yaw=yaw, cup_xy=cup_xy)
+    return StartPose(name=name, offset=offset, tilt=tilt, yaw=yaw, target_xy=target_xy)

@@ -69,7 +69,7 @@ class LiveView:
         self._task = task
         self._static_done = False
         self._frame = 0
-        self._cup: tuple[float, float, float] | None = None
+        self._target: tuple[float, float, float] | None = None
         self._pending: list[Tick] = []
         self.batch = batch
         self.ticks = 0
@@ -129,10 +129,10 @@ class LiveView:
                 columns=rr.Transform3D.columns(translation=translation, quaternion=quat),
             )
         for t in ticks:
-            if t.cup is not None and t.cup != self._cup:
+            if t.target is not None and t.target != self._target:
                 rec.set_time("session_time", timestamp=t.stamp * 1e-9)
-                rec.log("world/cup", rr.Transform3D(translation=list(t.cup)))
-                self._cup = t.cup
+                rec.log("world/cup", rr.Transform3D(translation=list(t.target)))
+                self._target = t.target
             for event in t.events:
                 rec.set_time("session_time", timestamp=t.stamp * 1e-9)
                 rec.log("events", rr.TextLog(f"{event.kind}: {event.message}", level="INFO"))

@@ -28,7 +28,7 @@ EE = "world/ee"
 CAMERA = "world/ee/camera"  # the Pinhole, at the camera's place in the flange frame
 IMAGE = "world/ee/camera/image"
 ARM = "world/arm"
-CUP = "world/cup"  # the task's target object (the cup task's cup), placed by /world/cup_pose
+TARGET = "world/cup"  # the task's target object (the cup task's cup), placed by /world/cup_pose
 OBJECTS = "world/objects"  # the task's other objects, by name
 _IMAGE_PLANE_M = 0.2  # how far in front of the camera the image is drawn in 3-D
 

@@ -43,7 +43,7 @@ class SessionData:
         summary: the `demotape.summary` record, {} for crashed and foreign files.
         joints: Series of the six joint positions [rad] in UR order, or None.
         edits: the session's demo edits (its sidecar, docs/format.md), applied by `demo_index`.
-        cup_quat: Series of the target's orientations (qx, qy, qz, qw) beside `cup`, or None.
+        target_quat: Series of the target's orientations (qx, qy, qz, qw) beside `target`, or None.
     """
 
     path: Path
@@ -51,13 +51,13 @@ class SessionData:
     images: list[bytes]
     twists: dict[str, Series]
     ee_pose: Series | None
-    cup: Series | None
+    target: Series | None
     button: Series | None
     metadata: dict[str, Any] = field(default_factory=dict)
     summary: dict[str, str] = field(default_factory=dict)
     joints: Series | None = None
     edits: DemoEdits = field(default_factory=DemoEdits)
-    cup_quat: Series | None = None
+    target_quat: Series | None = None
 
     @property
     def session_id(self) -> str:
@@ -94,7 +94,7 @@ def load_session(path: str | Path, joints: bool = True) -> SessionData:
     """
     path = Path(path)
     # Each topic is read only with the types the registry gives it; a foreign type on a known name is skipped.
-    specs = [topics.IMAGE, topics.EE_POSE, topics.RECORDING, topics.CUP_POSE, *topics.TWISTS]
+    specs = [topics.IMAGE, topics.EE_POSE, topics.RECORDING, topics.TARGET_POSE, *topics.TWISTS]
     try:
         rec = read_session(path, (*specs, topics.JOINT_STATES) if joints else specs, bad="raise")
     except RecorderError as err:
@@ -111,20 +111,20 @@ def load_session(path: str | Path, joints: bool = True) -> SessionData:
         except RecorderError as err:
             raise PlayerError(str(err)) from err
         edits = log.state() if log is not None else edits
-    cup = rec.topics[topics.CUP_POSE.name]
+    target = rec.topics[topics.TARGET_POSE.name]
     return SessionData(
         path=path,
         image_stamps=images.stamps,
         images=list(images.payloads),
         twists={spec.label: s for spec in topics.TWISTS if (s := _series(rec.topics[spec.name])) is not None},
         ee_pose=_series(rec.topics[topics.EE_POSE.name]),
-        cup=_series(cup, slice(0, 3)),
+        target=_series(target, slice(0, 3)),
         button=_series(rec.topics[topics.RECORDING.name]),
         metadata=metadata,
         summary=rec.summary,
         joints=_series(rec.topics[topics.JOINT_STATES.name]) if joints else None,
         edits=edits,
-        cup_quat=_series(cup, slice(3, None)),
+        target_quat=_series(target, slice(3, None)),
     )
 
 

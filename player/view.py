@@ -148,7 +148,7 @@ def log_tick(
     twists: dict[str, npt.ArrayLike] | None = None,
     ee_pose: npt.ArrayLike | None = None,
     joints: npt.ArrayLike | None = None,
-    cup: npt.ArrayLike | None = None,
+    target: npt.ArrayLike | None = None,
     recording: bool | None = None,
 ) -> None:
     """One tick row by row, on the same entities as `log_session` (for a live view).
@@ -160,7 +160,7 @@ def log_tick(
         twists: source (teleop, safety, applied, policy) -> (vx, vy, vz, wx, wy, wz) [m/s, rad/s], ee frame.
         ee_pose: flange (x, y, z, qx, qy, qz, qw), base frame.
         joints: the six joint positions [rad].
-        cup: the task's target (the cup task's cup): its base centre (x, y, z) [m], optionally followed by its
+        target: the task's target: its base centre (x, y, z) [m], optionally followed by its
             orientation (qx, qy, qz, qw).
         recording: the record button.
     """
@@ -178,9 +178,9 @@ def log_tick(
     if joints is not None:
         for body, (t, q) in scene.arm_transforms(np.asarray(joints, dtype=np.float64)[None]).items():
             rec.log(scene.arm_path(body), rr.Transform3D(translation=t[0], quaternion=q[0]))
-    if cup is not None:
-        c = np.asarray(cup, dtype=np.float64)
-        rec.log(scene.CUP, rr.Transform3D(translation=c[:3], quaternion=c[3:7] if len(c) == 7 else None))
+    if target is not None:
+        c = np.asarray(target, dtype=np.float64)
+        rec.log(scene.TARGET, rr.Transform3D(translation=c[:3], quaternion=c[3:7] if len(c) == 7 else None))
     if recording is not None:
         rec.log(BUTTON, rr.Scalars(float(recording)))
 
@@ -240,11 +240,11 @@ def _log_world(rr: Any, rec: Any, session: SessionData, arm: bool) -> None:
                 columns=rr.Transform3D.columns(translation=t, quaternion=q),
                 recording=rec,
             )
-    if session.cup is not None:
-        c = session.cup
-        quat = session.cup_quat.values if session.cup_quat is not None else None
+    if session.target is not None:
+        c = session.target
+        quat = session.target_quat.values if session.target_quat is not None else None
         rr.send_columns(
-            scene.CUP,
+            scene.TARGET,
             indexes=_times(rr, session, c.stamps),
             columns=rr.Transform3D.columns(translation=c.values, quaternion=quat),
             recording=rec,

@@ -16,8 +16,8 @@ if TYPE_CHECKING:
         robot_session_metadata,
         scene_json,
         session_filename,
-        sim_cup,
         sim_session_metadata,
+        sim_target,
         task_metadata,
         task_workspace,
     )
@@ -56,8 +56,8 @@ __all__ = [
     "run_session",
     "scene_json",
     "session_filename",
-    "sim_cup",
     "sim_session_metadata",
+    "sim_target",
     "task_metadata",
     "task_workspace",
 ]

@@ -188,11 +188,11 @@ class _Ticker:
         workspace: Workspace,
         pipe: TickWriter,
         config: LoopConfig,
-        cup: Callable[[], tuple[float, ...]] | None,
+        target: Callable[[], tuple[float, ...]] | None,
         scene: Callable[[], str | None] | None,
     ) -> None:
         self._robot, self._source, self._workspace, self._pipe = robot, source, workspace, pipe
-        self._cup, self._scene, self._intervention = cup, scene, config.intervention
+        self._target, self._scene, self._intervention = target, scene, config.intervention
         self._max_age_ns = round(config.max_image_age_s * 1e9)
         self._frames = _Frames(pipe, config.frames_as_recorded)
         # Until the source has acted, a stale tick guesses whether a policy runs from the session kind: deploy
@@ -207,7 +207,7 @@ class _Ticker:
         robot = self._robot
         obs = self._frames.shown(robot.observe())
         now = robot.now_ns()
-        cup_now = self._cup() if self._cup is not None else None  # as imaged, before anything acts
+        target_now = self._target() if self._target is not None else None  # as imaged, before anything acts
         scene_now = self._scene() if self._scene is not None else None
         stale = now - obs.stamp_ns > self._max_age_ns
         if stale:
@@ -227,7 +227,7 @@ class _Ticker:
                 safety,
                 applied,
                 command.recording,
-                cup_now,
+                target_now,
                 policy=command.policy,
                 image_stamp=obs.stamp_ns,
                 intervention=command.takeover if self._intervention else None,
@@ -246,7 +246,7 @@ def run_loop(
     pipe: TickWriter,
     config: LoopConfig,
     *,
-    cup: Callable[[], tuple[float, ...]] | None = None,
+    target: Callable[[], tuple[float, ...]] | None = None,
     until: Callable[[Observation, Command], bool] | None = None,
     progress: Callable[[int, int], None] | None = None,
     scene: Callable[[], str | None] | None = None,
@@ -266,7 +266,7 @@ def run_loop(
         scene: the scene as imaged, JSON (a varied sim scene: recorded on /scene at each change).
     """
     tick_s = np.zeros(config.max_ticks)
-    tally, ticker = _Tally(), _Ticker(robot, source, workspace, pipe, config, cup, scene)
+    tally, ticker = _Tally(), _Ticker(robot, source, workspace, pipe, config, target, scene)
     interrupted = stopped = False
     start = time.perf_counter()
     pacer = _Pacer(robot, config)
@@ -308,7 +308,7 @@ def run_session(
     compression: Literal["zstd", "lz4", "none"] = "zstd",
     jpeg_quality: int = DEFAULT_JPEG_QUALITY,
     observer: TickObserver | None = None,
-    cup: Callable[[], tuple[float, ...]] | None = None,
+    target: Callable[[], tuple[float, ...]] | None = None,
     until: Callable[[Observation, Command], bool] | None = None,
     progress: Callable[[int, int], None] | None = None,
     summary: Callable[[LoopStats], Mapping[str, str]] | None = None,
@@ -327,7 +327,9 @@ def run_session(
             opened(w.part_path)
         pipe = TickWriter(w, jpeg_quality, observer)
         try:
-            stats = run_loop(robot, source, workspace, pipe, loop, cup=cup, until=until, progress=progress, scene=scene)
+            stats = run_loop(
+                robot, source, workspace, pipe, loop, target=target, until=until, progress=progress, scene=scene
+            )
         finally:
             pipe.join()
         frames = w.counts[IMAGE.name]

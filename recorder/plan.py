@@ -37,11 +37,11 @@ from .errors import RecorderError
 from .loop import LoopConfig, LoopStats, SessionOutcome, run_session
 from .tick import TickObserver
 from .topics import (
-    CUP_POSE,
     DEFAULT_JPEG_QUALITY,
     DEPLOY_TOPICS,
     SCENE,
     SESSION_METADATA,
+    TARGET_POSE,
     TELEOP_TOPICS,
     TopicSpec,
 )
@@ -57,11 +57,11 @@ def session_filename(kind: str, started: datetime, session_id: str) -> str:
     return f"{kind}-{started.strftime('%Y%m%dT%H%M%SZ')}-{session_id[:8]}.mcap"
 
 
-def sim_cup(sim: SimRobot) -> tuple[float, ...]:
+def sim_target(sim: SimRobot) -> tuple[float, ...]:
     """The task target's pose as a plain tuple (what /world/cup_pose records): its position [m], and where it
     is turned about the vertical, its quaternion (x, y, z, w) after it."""
-    x, y, z = (float(v) for v in sim.cup_position())
-    yaw = sim.cup_yaw()
+    x, y, z = (float(v) for v in sim.target_position())
+    yaw = sim.target_yaw()
     if yaw == 0.0:
         return x, y, z
     return x, y, z, 0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)
@@ -179,7 +179,7 @@ class SessionPlan:
     topics: tuple[TopicSpec, ...] = ()
     metadata: Mapping[str, str] = field(default_factory=dict)
     attachments: tuple[tuple[str, str, bytes], ...] = ()
-    cup: Callable[[], tuple[float, ...]] | None = None
+    target: Callable[[], tuple[float, ...]] | None = None
     scene: Callable[[], str | None] | None = None
 
     @classmethod
@@ -208,12 +208,12 @@ class SessionPlan:
         varied = sim.scene is not None  # a varied task or a deployment condition: what it shows is on /scene
         return replace(
             self,
-            topics=(*KIND_TOPICS[self.kind], CUP_POSE, *((SCENE,) if varied else ())),
+            topics=(*KIND_TOPICS[self.kind], TARGET_POSE, *((SCENE,) if varied else ())),
             metadata=sim_session_metadata(
                 self.kind, sim, self.session_id, self.started, seed, workspace, sim.task.goal
             ),
             attachments=(("world.xml", "application/xml", sim.mjcf.encode()),),
-            cup=lambda: sim_cup(sim),
+            target=lambda: sim_target(sim),
             scene=scene_json(lambda: sim.scene) if varied else None,
         )
 
@@ -256,7 +256,7 @@ class SessionPlan:
             compression=compression,
             jpeg_quality=jpeg_quality,
             observer=observer,
-            cup=self.cup,
+            target=self.target,
             until=until,
             progress=progress,
             summary=summary,

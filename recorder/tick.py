@@ -23,7 +23,6 @@ from .errors import RecorderError
 from .topics import (
     BASE_FRAME,
     CAMERA_FRAME,
-    CUP_POSE,
     EE_FRAME,
     EE_POSE,
     EVENTS,
@@ -35,6 +34,7 @@ from .topics import (
     ROBOT_TWIST,
     SAFETY_TWIST,
     SCENE,
+    TARGET_POSE,
     TELEOP_TWIST,
 )
 from .writer import SessionWriter
@@ -53,7 +53,7 @@ class Tick(NamedTuple):
     safety: Twist
     applied: Twist
     recording: bool
-    cup: tuple[float, ...] | None  # sim only: the task target as imaged: (x, y, z) or with its quaternion after
+    target: tuple[float, ...] | None  # sim only: the task target as imaged: (x, y, z) or with its quaternion after
     policy: Twist | None = None  # deployment sessions: the network's output
     image_stamp: int | None = None  # the frame's capture time when it is not the tick's (a late camera)
     intervention: bool | None = None  # deployment sessions: the operator has taken over
@@ -85,9 +85,9 @@ class TickWriter:
         self.observer_error: BaseException | None = None
         self._button: bool | None = None
         self._intervention: bool | None = None
-        self._cup: tuple[float, ...] | None = None
+        self._target: tuple[float, ...] | None = None
         self._scene: str | None = None
-        self._last_button_ns = self._last_cup_ns = self._last_intervention_ns = 0
+        self._last_button_ns = self._last_target_ns = self._last_intervention_ns = 0
         self.error: BaseException | None = None
         self._thread = threading.Thread(target=self._run, name="demotape-writer", daemon=True)
         self._thread.start()
@@ -148,10 +148,10 @@ class TickWriter:
             self._intervention, self._last_intervention_ns = t.intervention, s
         for event in t.events:
             w.write(EVENTS.name, s, ros2.string_msg(json.dumps({"kind": event.kind, "message": event.message})))
-        if t.cup is not None and (t.cup != self._cup or s - self._last_cup_ns >= 1_000_000_000):
-            cup = Pose(*t.cup) if len(t.cup) == 7 else Pose(*t.cup, 0.0, 0.0, 0.0, 1.0)
-            w.write(CUP_POSE.name, s, ros2.pose_stamped(s, BASE_FRAME, cup))
-            self._cup, self._last_cup_ns = t.cup, s
+        if t.target is not None and (t.target != self._target or s - self._last_target_ns >= 1_000_000_000):
+            target = Pose(*t.target) if len(t.target) == 7 else Pose(*t.target, 0.0, 0.0, 0.0, 1.0)
+            w.write(TARGET_POSE.name, s, ros2.pose_stamped(s, BASE_FRAME, target))
+            self._target, self._last_target_ns = t.target, s
         if t.scene is not None and t.scene != self._scene:
             w.write(SCENE.name, s, ros2.string_msg(t.scene))
             self._scene = t.scene

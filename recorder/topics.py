@@ -178,14 +178,14 @@ EE_FRAME = "tool0"
 CAMERA_FRAME = "eye_in_hand_optical"
 
 # Sim only: where the cup is (the teacher's privileged view), on change and at 1 Hz.
-CUP_POSE = EE_POSE._replace(name="/world/cup_pose", description="cup base pose (sim only)")
-SIM_TELEOP_TOPICS: tuple[TopicSpec, ...] = (*TELEOP_TOPICS, CUP_POSE)
+TARGET_POSE = EE_POSE._replace(name="/world/cup_pose", description="cup base pose (sim only)")
+SIM_TELEOP_TOPICS: tuple[TopicSpec, ...] = (*TELEOP_TOPICS, TARGET_POSE)
 
 # Sim sessions of a varied scene only (a task with [variation], a deployment condition): the scene's concrete
 # values as JSON text (`robot.Scene.to_dict()`), when the session starts and at every change.
 SCENE = EVENTS._replace(name="/scene", description="the scene shown, JSON, on change (varied scenes only)")
 
 # The registry: every topic a session file may hold, by name.
-TOPICS: dict[str, TopicSpec] = {spec.name: spec for spec in (*DEPLOY_TOPICS, CUP_POSE, SCENE)}
+TOPICS: dict[str, TopicSpec] = {spec.name: spec for spec in (*DEPLOY_TOPICS, TARGET_POSE, SCENE)}
 # The twist topics in the order the player lists their sources.
 TWISTS: tuple[TopicSpec, ...] = (TELEOP_TWIST, SAFETY_TWIST, ROBOT_TWIST, POLICY_TWIST)

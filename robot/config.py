@@ -30,6 +30,22 @@ def check_camera_size(field: str, size: int, error: type[Exception] = RobotError
         raise error(f"{field} must be in [{low}, {high}] px, got {size}")
 
 
+# Names the file format keeps from when every target was the paper's cup (docs/format.md, "Names"): a config's
+# target_xy is stored as cup_xy in session metadata, reports and pose files, and so on. Code says target.
+FORMAT_NAMES = {
+    "target_xy": "cup_xy",
+    "target_x": "cup_x",
+    "target_y": "cup_y",
+    "move_target_probability": "move_cup_probability",
+    "max_target_angle_deg": "max_cup_angle_deg",
+}
+
+
+def as_stored(values: dict[str, Any]) -> dict[str, Any]:
+    """A config's plain values under the file format's names (`FORMAT_NAMES`), in their order."""
+    return {FORMAT_NAMES.get(key, key): value for key, value in values.items()}
+
+
 @dataclass(frozen=True)
 class TeacherConfig:
     """How the scripted teacher behaves; all times on the session clock.
@@ -46,14 +62,14 @@ class TeacherConfig:
         goal_hold_s: how long the goal must hold before releasing the button [s].
         demo_timeout_s: give up on a demo (release the button) after this long [s].
         reposition_s: range of the paused repositioning time [s].
-        move_cup_probability: chance the cup is moved during a repositioning.
-        cup_x: range of cup positions along x [m] (base frame).
-        cup_y: range of cup positions along y [m].
-        start_offset_m: range of horizontal start offsets from the cup axis [m].
+        move_target_probability: chance the target is moved during a repositioning.
+        target_x: range of target positions along x [m] (base frame).
+        target_y: range of target positions along y [m].
+        start_offset_m: range of horizontal start offsets from the target's axis [m].
         start_offset_by_area: draw the offset so starts spread evenly over the ring's area (as many per square
             cm at its outer edge as at its inner one) rather than evenly over the distance (which crowds them
             near the axis).
-        start_height_m: range of start heights above the cup rim [m].
+        start_height_m: range of start heights above the target's top [m].
         start_tilt_deg: largest start tilt of the camera axis from straight down [deg].
         start_tilt_jitter_deg: std of the random tilt added to the one that points the camera at the target
             [deg]; the target is kept in view.
@@ -76,9 +92,9 @@ class TeacherConfig:
     goal_hold_s: float = 0.4
     demo_timeout_s: float = 45.0
     reposition_s: tuple[float, float] = (5.0, 20.0)
-    move_cup_probability: float = 0.5
-    cup_x: tuple[float, float] = (0.35, 0.58)
-    cup_y: tuple[float, float] = (-0.2, 0.2)
+    move_target_probability: float = 0.5
+    target_x: tuple[float, float] = (0.35, 0.58)
+    target_y: tuple[float, float] = (-0.2, 0.2)
     start_offset_m: tuple[float, float] = (0.06, 0.32)
     start_offset_by_area: bool = False
     start_height_m: tuple[float, float] = (0.12, 0.45)
@@ -103,19 +119,21 @@ class TeacherConfig:
                 raise RobotError(f"TeacherConfig.{name} must be > 0, got {getattr(self, name)}")
         if not 0 <= self.deadzone < 1:
             raise RobotError(f"TeacherConfig.deadzone must be in [0, 1), got {self.deadzone}")
-        if not 0 <= self.move_cup_probability <= 1:  # 1: the objects move between every two demos
-            raise RobotError(f"TeacherConfig.move_cup_probability must be in [0, 1], got {self.move_cup_probability}")
+        if not 0 <= self.move_target_probability <= 1:  # 1: the objects move between every two demos
+            raise RobotError(
+                f"TeacherConfig.move_target_probability must be in [0, 1], got {self.move_target_probability}"
+            )
         for name in ("noise", "reaction_delay_s", "stick_lag_s", "perturb", "start_tilt_jitter_deg"):
             if getattr(self, name) < 0:
                 raise RobotError(f"TeacherConfig.{name} must be >= 0, got {getattr(self, name)}")
-        for name in ("reposition_s", "cup_x", "cup_y", "start_offset_m", "start_height_m"):
+        for name in ("reposition_s", "target_x", "target_y", "start_offset_m", "start_height_m"):
             lo, hi = getattr(self, name)
             if lo > hi:
                 raise RobotError(f"TeacherConfig.{name} must be (low, high), got {(lo, hi)}")
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain values, for metadata."""
-        return asdict(self)
+        """Plain values, for metadata, under the file format's names (`as_stored`)."""
+        return as_stored(asdict(self))
 
 
 @dataclass(frozen=True)

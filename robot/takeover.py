@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from .command import Command, CommandSource, Event
+from .config import as_stored
 from .safety import Workspace
 from .sim.robot import SimRobot
 from .task.goal import GoalSpec, at_goal
@@ -28,7 +29,7 @@ class TakeoverRule:
     """When the scripted teacher takes over from a policy, and when it hands back.
 
     It takes over once any of these has held for `patience_s`:
-    - the cup leaves the centre of the image: the cup's top is more than `max_cup_angle_deg` off the optical
+    - the target leaves the centre of the image: its top is more than `max_target_angle_deg` off the optical
       axis (the half field of view is 30 deg);
     - the camera tilts past the demonstrations' range: more than `max_tilt_deg` from straight down (demos
       start within 30 deg and only straighten up);
@@ -37,22 +38,22 @@ class TakeoverRule:
     It corrects towards the goal with its demonstration stick and hands back once the goal test holds.
 
     Attributes:
-        max_cup_angle_deg: [deg].
+        max_target_angle_deg: [deg].
         max_tilt_deg: [deg].
         min_progress_m: [m].
         progress_window_s: [s].
         patience_s: how long a condition must hold [s].
     """
 
-    max_cup_angle_deg: float = 20.0
+    max_target_angle_deg: float = 20.0
     max_tilt_deg: float = 30.0
     min_progress_m: float = 0.01
     progress_window_s: float = 3.0
     patience_s: float = 0.5
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain values, for metadata."""
-        return asdict(self)
+        """Plain values, for metadata, under the file format's names (`robot.config.as_stored`)."""
+        return as_stored(asdict(self))
 
 
 class TeacherTakeover:
@@ -88,9 +89,11 @@ class TeacherTakeover:
         tilt = math.degrees(math.acos(float(np.clip(axis @ frame.view, -1.0, 1.0))))
         if tilt > r.max_tilt_deg:
             return f"tilt {tilt:.0f} deg > {r.max_tilt_deg:.0f}"
-        to_cup = frame.point - self.sim.ee_position()
-        angle = math.degrees(math.acos(float(np.clip(axis @ to_cup / max(float(np.linalg.norm(to_cup)), 1e-9), -1, 1))))
-        if angle > r.max_cup_angle_deg:
+        to_target = frame.point - self.sim.ee_position()
+        angle = math.degrees(
+            math.acos(float(np.clip(axis @ to_target / max(float(np.linalg.norm(to_target)), 1e-9), -1, 1)))
+        )
+        if angle > r.max_target_angle_deg:
             return f"cup {angle:.0f} deg off the image centre"
         d = self._distance
         if len(d) == d.maxlen and d[0] - d[-1] < r.min_progress_m:
@@ -99,7 +102,7 @@ class TeacherTakeover:
 
     def act(self, obs: Observation) -> Command:
         """The teacher's stick while it has taken over; otherwise a zero command that leaves the policy be."""
-        goal_now = at_goal(obs.ee_pose, self.sim.cup_position(), self.goal, self.sim.cup_yaw())
+        goal_now = at_goal(obs.ee_pose, self.sim.target_position(), self.goal, self.sim.target_yaw())
         self._distance.append(float(np.linalg.norm(self.teacher.aim() - self.sim.ee_position())))
         if self.active:
             if goal_now:

@@ -135,7 +135,7 @@ class ScriptedTeacher:
             return TeacherAction(self._reposition_twist(), False)
         if self._redraw_ticks is not None and self._phase_ticks % self._redraw_ticks == 0:
             self._new_scene()  # shown from the next tick's frame on
-        if at_goal(obs.ee_pose, self.sim.cup_position(), self.goal, self.sim.cup_yaw()):
+        if at_goal(obs.ee_pose, self.sim.target_position(), self.goal, self.sim.target_yaw()):
             self._hold_ticks += 1
         else:
             self._hold_ticks = 0
@@ -178,7 +178,7 @@ class ScriptedTeacher:
             self._rehome_if_needed(gave_up)
         lo, hi = cfg.reposition_s
         self._reposition_len = float(self._rng.uniform(lo, hi))
-        if not first and self._rng.random() < cfg.move_cup_probability:
+        if not first and self._rng.random() < cfg.move_target_probability:
             # The human picks the objects up and puts them down elsewhere.
             self._move_objects()
         if self._scene_rng is not None:
@@ -210,13 +210,13 @@ class ScriptedTeacher:
         task = self.sim.task
         assert task.variation is not None and self._scene_rng is not None
         positions = {o.name: self.sim.object_pose(o.name)[0] for o in task.objects}
-        target = (self.sim.cup_position(), self.sim.cup_yaw())
+        target = (self.sim.target_position(), self.sim.target_yaw())
         scene = draw_scene(task.variation, self._scene_rng, task, target, object_footprints(task, positions))
         self.sim.apply_scene(scene)
         self.scene = scene
 
     def _move_objects(self) -> None:
-        """The target within the teacher's cup_x / cup_y (and its movable yaw), then every other movable object."""
+        """The target within the teacher's target_x / target_y (and its movable yaw), then every other movable one."""
         cfg = self.config
         for obj in self.sim.task.objects:
             mov = obj.movable
@@ -224,7 +224,7 @@ class ScriptedTeacher:
             if mov is None and not is_target:
                 continue
             if is_target:
-                x, y = self._rng.uniform(*cfg.cup_x), self._rng.uniform(*cfg.cup_y)
+                x, y = self._rng.uniform(*cfg.target_x), self._rng.uniform(*cfg.target_y)
             else:
                 assert mov is not None
                 here = self.sim.object_pose(obj.name)[0]
@@ -235,11 +235,11 @@ class ScriptedTeacher:
 
     def frame(self) -> GoalFrame:
         """The goal's frame for the target where it stands now."""
-        return self.goal.frame(self.sim.cup_position(), self.sim.cup_yaw())
+        return self.goal.frame(self.sim.target_position(), self.sim.target_yaw())
 
     def aim(self) -> FloatArray:
         """The teacher's flange target [m] for the target where it stands now."""
-        return self.goal.aim(self.sim.cup_position(), self.sim.cup_yaw())
+        return self.goal.aim(self.sim.target_position(), self.sim.target_yaw())
 
     def _sample_start(self) -> tuple[FloatArray, FloatArray]:
         """A varied start pose near the goal, target in view, inside the workspace: position [m], rotation.
@@ -348,8 +348,8 @@ def sample_demo_starts(
         )
         cfg = teacher.config
         for i in range(n):
-            cup = (float(teacher._rng.uniform(*cfg.cup_x)), float(teacher._rng.uniform(*cfg.cup_y)))
-            sim.set_cup(cup)
+            target = (float(teacher._rng.uniform(*cfg.target_x)), float(teacher._rng.uniform(*cfg.target_y)))
+            sim.place_target(target)
             pos, _ = teacher._sample_start()
             tilt, yaw = teacher.start_tilt_yaw
             frame = teacher.frame()
@@ -360,7 +360,7 @@ def sample_demo_starts(
                     offset=(float(np.dot(d, frame.u)), float(np.dot(d, frame.v)), float(np.dot(d, frame.up))),
                     tilt=(math.degrees(float(tilt[0])), math.degrees(float(tilt[1]))),
                     yaw=math.degrees(yaw),
-                    cup_xy=cup,
+                    target_xy=target,
                 )
             )
     return out

@@ -25,11 +25,12 @@ def goal_view(task: Task, scene: Scene | None, size: int) -> np.ndarray:
     with SimRobot(SimConfig(camera_width=size, camera_height=size), task=task, scene_slots=slots) as sim:
         if scene is not None:
             sim.apply_scene(scene)
-        frame = task.goal.frame(sim.cup_position(), sim.cup_yaw())
+        frame = task.goal.frame(sim.target_position(), sim.target_yaw())
         rotation = task.goal.rotation(frame)
         sim.set_joints(
             sim.solve_ik(
-                task.goal.aim(sim.cup_position(), sim.cup_yaw()), sim.ee_rotation() if rotation is None else rotation
+                task.goal.aim(sim.target_position(), sim.target_yaw()),
+                sim.ee_rotation() if rotation is None else rotation,
             )
         )
         return sim.render()

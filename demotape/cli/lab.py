@@ -9,8 +9,8 @@ from typing import Any
 
 from demotape.lab._stall import STALL_DEG, STALL_M
 from demotape.lab.config import TAKEOVERS, DeployConfig, ExperimentConfig, LearnConfig, QuickstartConfig
-from demotape.lab.presets import PRESETS, parse_overrides
 from demotape.lab.errors import LabError
+from demotape.lab.presets import PRESETS, parse_overrides
 from demotape.lab.tasks import EXECUTORS, ExecutorConfig
 
 from ._fields import TASK_SPEC, Flag, add_flags, positive_float, values

@@ -209,7 +209,7 @@ def start_learner(
         say_line("learn: no sim beside a real arm: the advice rests on the validation curve (--no-learn-estimate)")
         given["estimate"] = False
     config = LearnConfig(out_dir=args.learn_out or out_dir / "learn", seed=seed, **given)
-    name = load_task(task or "cup").name
+    name = load_task(task).name
     Learner(config, name, [])  # refuses an earlier learner's directory here, not in the child
     return LiveLearner(config, name, say=say_line, on_checkpoint=None if view is None else view.learned)
 

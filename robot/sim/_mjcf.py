@@ -17,10 +17,6 @@ if TYPE_CHECKING:
     from ..task.spec import Part, SceneObject
 
 
-# The cup task's cup (robot/task/builtin/cup.toml): what the views draw for a session without a task spec.
-CUP_RADIUS_M = 0.04
-CUP_HEIGHT_M = 0.10
-
 _LINK_RGBA = "0.62 0.68 0.74 1"
 _JOINT_RGBA = "0.16 0.42 0.70 1"
 
@@ -125,7 +121,7 @@ def world_mjcf(
     if objects is None:
         from ..task.load import load_task
 
-        objects = load_task("cup").objects
+        objects = load_task().objects  # the paper's task
     bodies = "\n".join(_object_body(o) for o in objects)
     extra_assets = ""
     if scene_slots is not None:

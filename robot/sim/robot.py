@@ -1,4 +1,4 @@
-"""The MuJoCo world standing in for the real arm and cup: twist control and eye-in-hand rendering."""
+"""The MuJoCo world standing in for the real arm and the task's objects: twist control and eye-in-hand rendering."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..arm import HOME_JOINTS, JOINT_LIMITS, JOINT_NAMES
-from ..config import check_camera_size
+from ..config import as_stored, check_camera_size
 from ..errors import RobotError
 from ..geometry import quat_xyzw_from_matrix
 from ..task.load import Task, load_task
@@ -36,7 +36,7 @@ class SimConfig:
         damping: damped-least-squares damping [m or rad] of the differential IK.
         max_linear_speed: end-effector linear speed limit [m/s] applied to every command.
         max_angular_speed: end-effector angular speed limit [rad/s] applied to every command.
-        cup_xy: initial position of the task's target object on the table [m], base frame (None: where the
+        target_xy: initial position of the task's target object on the table [m], base frame (None: where the
             task's scene puts it).
         home_joints: initial joint positions [rad].
     """
@@ -49,7 +49,7 @@ class SimConfig:
     damping: float = 0.04
     max_linear_speed: float = 0.25
     max_angular_speed: float = 1.0
-    cup_xy: tuple[float, float] | None = None
+    target_xy: tuple[float, float] | None = None
     home_joints: tuple[float, ...] = field(default=HOME_JOINTS)
 
     def __post_init__(self) -> None:
@@ -69,16 +69,16 @@ class SimConfig:
                 raise RobotError(f"SimConfig.{name} is out of range: {getattr(self, name)!r}")
 
     def to_dict(self) -> dict[str, Any]:
-        """The config as plain JSON-able values."""
-        return asdict(self)
+        """The config as plain JSON-able values, under the file format's names (`robot.config.as_stored`)."""
+        return as_stored(asdict(self))
 
     def resolved(self, task: Task) -> SimConfig:
         """This config with the task's defaults filled in (the target's position, the task's home)."""
-        cup = self.cup_xy if self.cup_xy is not None else tuple(task.target.position)
+        target = self.target_xy if self.target_xy is not None else tuple(task.target.position)
         home = (
             task.home_joints if task.home_joints is not None and self.home_joints == HOME_JOINTS else self.home_joints
         )
-        return replace(self, cup_xy=(float(cup[0]), float(cup[1])), home_joints=tuple(home))
+        return replace(self, target_xy=(float(target[0]), float(target[1])), home_joints=tuple(home))
 
 
 # EGL renders offscreen without a display; MuJoCo reads the choice when it is first imported, so it is made
@@ -144,8 +144,8 @@ class SimRobot:
         self.set_joints(self.config.home_joints)
         for obj in self.task.objects:
             self.set_object(obj.name, obj.position, math.radians(obj.yaw_deg))
-        assert self.config.cup_xy is not None
-        self.set_cup(self.config.cup_xy)
+        assert self.config.target_xy is not None
+        self.place_target(self.config.target_xy)
 
     # -- protocol -------------------------------------------------------------------------------------
 
@@ -262,15 +262,15 @@ class SimRobot:
         """A scene object's base centre on the table [m] and its yaw [rad] (privileged: the teacher's eyes)."""
         return np.array(self.data.mocap_pos[self._mocap[name]], dtype=np.float64), self._yaw[name]
 
-    def set_cup(self, xy: tuple[float, float] | FloatArray, yaw_rad: float | None = None) -> None:
+    def place_target(self, xy: tuple[float, float] | FloatArray, yaw_rad: float | None = None) -> None:
         """Puts the task's target object (the cup task's cup) on the table at (x, y) [m], base frame."""
         self.set_object(self._target, xy, yaw_rad)
 
-    def cup_position(self) -> FloatArray:
+    def target_position(self) -> FloatArray:
         """The target object's base centre on the table [m], base frame (privileged: the teacher's eyes)."""
         return np.array(self.data.mocap_pos[self._mocap[self._target]], dtype=np.float64)
 
-    def cup_yaw(self) -> float:
+    def target_yaw(self) -> float:
         """The target object's turn about the vertical [rad]."""
         return self._yaw[self._target]
 
@@ -318,7 +318,7 @@ class SimRobot:
             raise RobotError(
                 "this sim shows the task's one scene: build it with scene_slots (or a task with [variation])"
             )
-        self._look.apply(scene, self.cup_position())
+        self._look.apply(scene, self.target_position())
         self._forward()
 
     # -- internals ------------------------------------------------------------------------------------

@@ -105,7 +105,7 @@ def check_geometry(task: Task, where: str, errors: list[str]) -> None:
         )
     for set_name, poses in task.poses.items():
         for i, pose in enumerate(poses):
-            at = np.array([*(pose.cup_xy or task.target.position), 0.0])  # deploy moves the target there
+            at = np.array([*(pose.target_xy or task.target.position), 0.0])  # deploy moves the target there
             f = goal.frame(at, math.radians(task.target.yaw_deg))
             o = list(pose.offset)
             p = goal.aim(at, math.radians(task.target.yaw_deg)) + o[0] * f.u + o[1] * f.v + o[2] * f.up

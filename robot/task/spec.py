@@ -121,7 +121,7 @@ class StartPose:
             it: for the cup, the base frame) [m].
         tilt: its tilt about the goal frame's x and y [deg].
         yaw: its yaw about the optical axis [deg].
-        cup_xy: where the pose places the target on the table, base frame [m]; None: where the deployment
+        target_xy: where the pose places the target on the table, base frame [m]; None: where the deployment
             puts it (DAgger's training-distribution starts place it).
     """
 
@@ -129,14 +129,14 @@ class StartPose:
     offset: tuple[float, ...]
     tilt: tuple[float, ...] = (0.0, 0.0)
     yaw: float = 0.0
-    cup_xy: tuple[float, ...] | None = None
+    target_xy: tuple[float, ...] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """The stored layout (a task spec's `[[poses.SET]]` table, a pose file's entry, a deploy session's
         `trial` metadata): `cup_xy` only where the pose places the target."""
         out: dict[str, Any] = {"name": self.name, "offset": list(self.offset), "tilt": list(self.tilt), "yaw": self.yaw}
-        if self.cup_xy is not None:
-            out["cup_xy"] = list(self.cup_xy)
+        if self.target_xy is not None:
+            out["cup_xy"] = list(self.target_xy)
         return out
 
 
@@ -195,8 +195,8 @@ class Task:
         x, y = self.target.position
         return replace(
             base,
-            cup_x=mov.x or (x, x),
-            cup_y=mov.y or (y, y),
+            target_x=mov.x or (x, x),
+            target_y=mov.y or (y, y),
             start_offset_m=self.start.lateral_m,
             start_offset_by_area=self.start.lateral_spread == "area",
             start_height_m=self.start.standoff_m,
@@ -205,7 +205,7 @@ class Task:
             if self.start.tilt_jitter_deg is None
             else self.start.tilt_jitter_deg,
             start_yaw_deg=self.start.yaw_deg,
-            move_cup_probability=self.start.move_probability,
+            move_target_probability=self.start.move_probability,
             goal_hold_s=self.goal.hold_s,
         )
 

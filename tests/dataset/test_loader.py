@@ -112,12 +112,12 @@ def test_a_quarter_turned_image_is_what_the_camera_sees_after_a_quarter_yaw(tmp_
     with SimRobot(SimConfig(camera_width=64, camera_height=64)) as sim:
         teacher = ScriptedTeacher(sim, load_workspace(None))
         tilted = rotvec_to_matrix(np.radians([7.0, -9.0, 0.0])) @ sim.ee_rotation()
-        target = goal.aim(sim.cup_position()) + np.array([0.05, -0.03, 0.04])
+        target = goal.aim(sim.target_position()) + np.array([0.05, -0.03, 0.04])
         views, errors = [], []
         for k in range(4):
             sim.set_joints(sim.solve_ik(target, tilted @ rotvec_to_matrix(np.array([0.0, 0.0, k * np.pi / 2]))))
             views.append(sim.render().astype(np.int16))
-            errors.append(teacher._pose_error_ee(goal.aim(sim.cup_position()), None))
+            errors.append(teacher._pose_error_ee(goal.aim(sim.target_position()), None))
     for k in (1, 2, 3):
         diffs = [np.abs(np.rot90(views[0], j) - views[k]).mean() for j in range(4)]
         assert int(np.argmin(diffs)) == k and diffs[k] < 0.2 * min(d for j, d in enumerate(diffs) if j != k)
@@ -155,16 +155,16 @@ def _mirrored_views(task_name: str) -> tuple[list[np.ndarray], list[np.ndarray]]
     mirror = np.diag([1.0, -1.0, 1.0])
     images, errors = [], []
     with SimRobot(SimConfig(camera_width=64, camera_height=64), task=task) as sim:
-        assert sim.cup_yaw() == 0.0 and sim.cup_position()[1] == 0.0  # the mirror plane is the world's y = 0
+        assert sim.target_yaw() == 0.0 and sim.target_position()[1] == 0.0  # the mirror plane is the world's y = 0
         teacher = ScriptedTeacher(sim, task.workspace(), goal)
         rot = rotvec_to_matrix(np.radians([7.0, -9.0, 20.0])) @ start_base(
-            goal, goal.frame(sim.cup_position(), 0.0), sim.ee_rotation()
+            goal, goal.frame(sim.target_position(), 0.0), sim.ee_rotation()
         )
-        pos = goal.aim(sim.cup_position()) + np.array([0.04, -0.03, 0.04])
+        pos = goal.aim(sim.target_position()) + np.array([0.04, -0.03, 0.04])
         for p, r in ((pos, rot), (mirror @ pos, mirror @ rot @ mirror)):
             sim.set_joints(sim.solve_ik(p, r))
             images.append(sim.render().astype(np.int16))
-            errors.append(teacher._pose_error_ee(goal.aim(sim.cup_position()), goal.rotation(teacher.frame())))
+            errors.append(teacher._pose_error_ee(goal.aim(sim.target_position()), goal.rotation(teacher.frame())))
     return images, errors
 
 

@@ -158,8 +158,8 @@ def test_check_measures_the_goal_with_the_targets_recorded_yaw(tmp_path: Path) -
         w.finish()
     c = read_session(path, CheckConfig())
     assert c.goal == task.goal
-    np.testing.assert_allclose(c.cup_yaw, [yaw])
+    np.testing.assert_allclose(c.target_yaw, [yaw])
     distance, reached = _goal_distance(c, t)  # type: ignore[misc]
     assert distance == pytest.approx(0.0, abs=1e-6) and reached
-    c.cup_yaw = np.zeros(1)  # as if the target were not turned: the camera is 40 degrees off the goal's yaw
+    c.target_yaw = np.zeros(1)  # as if the target were not turned: the camera is 40 degrees off the goal's yaw
     assert _goal_distance(c, t) == (pytest.approx(0.0, abs=1e-6), False)

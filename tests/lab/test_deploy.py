@@ -128,7 +128,7 @@ def test_every_built_in_start_pose_is_reachable_with_the_goal_in_view(task_name:
         for pose in load_poses(set_name, task):
             with SimRobot(SimConfig(camera_width=32, camera_height=32), task=task) as sim:
                 sim.set_joints(sim.solve_ik(*_start_pose(sim, task.goal, pose, np.zeros(6))))
-                frame = task.goal.frame(sim.cup_position(), sim.cup_yaw())
+                frame = task.goal.frame(sim.target_position(), sim.target_yaw())
                 to_point = frame.point - sim.ee_position()
                 axis = sim.ee_rotation()[:, 2]
                 angle = np.degrees(np.arccos(axis @ to_point / np.linalg.norm(to_point)))

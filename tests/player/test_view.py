@@ -96,7 +96,7 @@ def test_every_twist_source_has_its_own_colour(tmp_path: Path) -> None:
 
 def test_a_live_logger_logs_the_session_views_entities(session: RecordResult, tmp_path: Path) -> None:
     data = load_session(session.path)
-    assert data.ee_pose is not None and data.joints is not None and data.cup is not None
+    assert data.ee_pose is not None and data.joints is not None and data.target is not None
     rec = new_recording("session", "live")
     rec.save(str(tmp_path / "live.rrd"))
     log_static(rec, data.metadata, (224, 224))
@@ -109,7 +109,7 @@ def test_a_live_logger_logs_the_session_views_entities(session: RecordResult, tm
             twists={name: s.values[k] for name, s in data.twists.items()},
             ee_pose=data.ee_pose.values[k],
             joints=data.joints.values[k],
-            cup=data.cup.values[0],
+            target=data.target.values[0],
             recording=True,
         )
     rec.flush()

@@ -34,9 +34,9 @@ def test_an_unknown_kind_or_an_unmakeable_folder_is_refused(tmp_path: Path) -> N
 def test_a_sim_plan_records_the_cup_its_world_and_a_varied_scene(tmp_path: Path, task: str, varied: bool) -> None:
     with SimRobot(SimConfig(16, 16), start_ns=0, task=load_task(task)) as sim:
         plan = SessionPlan.new(tmp_path, "teleop").for_sim(sim, sim.task.workspace(), seed=7)
-        assert plan.topics == (*topics.TELEOP_TOPICS, topics.CUP_POSE, *((topics.SCENE,) if varied else ()))
+        assert plan.topics == (*topics.TELEOP_TOPICS, topics.TARGET_POSE, *((topics.SCENE,) if varied else ()))
         assert plan.attachments == (("world.xml", "application/xml", sim.mjcf.encode()),)
-        assert plan.cup is not None and plan.cup() == tuple(float(v) for v in sim.cup_position())
+        assert plan.target is not None and plan.target() == tuple(float(v) for v in sim.target_position())
         assert (plan.scene is not None) == varied
         meta = plan.with_metadata(extra="1").metadata
     assert meta["session_id"] == plan.session_id and meta["kind"] == "teleop" and meta["seed"] == "7"
@@ -56,5 +56,5 @@ class _Arm:
 def test_a_robot_plan_has_the_backends_keys_and_no_sim_parts(tmp_path: Path) -> None:
     task = load_task()
     plan = SessionPlan.new(tmp_path, "deploy").for_robot(_Arm(), task.workspace(), task)  # type: ignore[arg-type]
-    assert plan.topics == topics.DEPLOY_TOPICS and plan.attachments == () and plan.cup is plan.scene is None
+    assert plan.topics == topics.DEPLOY_TOPICS and plan.attachments == () and plan.target is plan.scene is None
     assert plan.metadata["robot"] == "fake:arm" and plan.metadata["camera_width"] == "8"

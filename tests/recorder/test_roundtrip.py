@@ -19,7 +19,7 @@ from demotape.recorder import RecordResult, topics
 from demotape.recorder.ros2 import deserialize
 
 EXPECTED_TOPICS = {t.name: t.msgtype for t in topics.SIM_TELEOP_TOPICS}
-PER_TICK = [t.name for t in topics.SIM_TELEOP_TOPICS if t not in (topics.RECORDING, topics.CUP_POSE, topics.EVENTS)]
+PER_TICK = [t.name for t in topics.SIM_TELEOP_TOPICS if t not in (topics.RECORDING, topics.TARGET_POSE, topics.EVENTS)]
 
 
 def _stamp(msg: object) -> int:

@@ -134,15 +134,15 @@ def test_clock_advances_one_period_per_command() -> None:
 
 
 def test_render_sees_the_cup_from_above(sim: SimRobot) -> None:
-    cup = sim.cup_position()
+    cup = sim.target_position()
     with SimRobot(SimConfig(camera_width=96, camera_height=96)) as robot:
-        robot.set_cup((robot.ee_position()[0], robot.ee_position()[1]))
+        robot.place_target((robot.ee_position()[0], robot.ee_position()[1]))
         image = robot.render()
         assert image.shape == (96, 96, 3) and image.dtype == np.uint8
         centre = image[40:56, 40:56].astype(int)
         # The cup is red (its inside dark red); the table is beige.
         assert (centre[..., 0] > centre[..., 1] + 40).mean() > 0.9
-        robot.set_cup((cup[0] + 0.6, cup[1]))
+        robot.place_target((cup[0] + 0.6, cup[1]))
         away = robot.render()[40:56, 40:56].astype(int)
         assert (away[..., 0] > away[..., 1] + 40).mean() < 0.1
 

@@ -34,7 +34,7 @@ def _run(seed: int, seconds: float, config: TeacherConfig | None = None) -> tupl
     teacher = ScriptedTeacher(sim, ws, GoalSpec(), config, seed=seed)
     log = []
     for _ in range(round(seconds * sim.rate_hz)):
-        pose, cup = sim.ee_pose(), sim.cup_position().copy()  # as captured, before the teacher acts
+        pose, cup = sim.ee_pose(), sim.target_position().copy()  # as captured, before the teacher acts
         action = teacher.act(Observation(sim.now_ns(), np.zeros((1, 1, 3), np.uint8), pose, sim.joint_state()))
         log.append((sim.now_ns(), action.recording, pose, cup, action.twist))
         sim.command(action.twist + ws.safety_twist(pose))
@@ -81,13 +81,13 @@ def test_the_cup_moves_only_while_paused() -> None:
 
 def test_a_move_probability_of_one_moves_the_cup_between_every_two_demos() -> None:
     # The spec's start.move_probability takes [0, 1]; 1 once failed at record time after the spec had passed.
-    _, log = _run(4, 240.0, TeacherConfig(move_cup_probability=1.0))
+    _, log = _run(4, 240.0, TeacherConfig(move_target_probability=1.0))
     demos = _demos(log)
     cups = [log[a][3] for a, _ in demos]
     assert len(cups) >= 4
     assert all(not np.allclose(c0, c1) for c0, c1 in pairwise(cups))
-    with pytest.raises(RobotError, match=r"move_cup_probability must be in \[0, 1\], got 1.5"):
-        TeacherConfig(move_cup_probability=1.5)
+    with pytest.raises(RobotError, match=r"move_target_probability must be in \[0, 1\], got 1.5"):
+        TeacherConfig(move_target_probability=1.5)
 
 
 def test_same_seed_same_session_other_seed_other_session() -> None:
@@ -196,7 +196,7 @@ def _target_off_axis_deg(task: Task, n: int) -> np.ndarray:
         teacher = ScriptedTeacher(sim, task.workspace(), task.goal, task.teacher_config(), seed=0, vary_scene=False)
         cfg = teacher.config
         for _ in range(n):
-            sim.set_cup((float(teacher._rng.uniform(*cfg.cup_x)), float(teacher._rng.uniform(*cfg.cup_y))))
+            sim.place_target((float(teacher._rng.uniform(*cfg.target_x)), float(teacher._rng.uniform(*cfg.target_y))))
             pos, rot = teacher._sample_start()
             look = teacher.aim() + task.goal.standoff_m * teacher.frame().view
             d = (look - pos) / np.linalg.norm(look - pos)

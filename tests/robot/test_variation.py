@@ -293,13 +293,13 @@ def test_distractors_never_occlude_the_goal_point_from_the_goal_pose() -> None:
         geom = np.zeros(1, dtype=np.int32)
         for k in range(60):
             cup = (rng.uniform(0.35, 0.58), rng.uniform(-0.2, 0.2))
-            sim.set_cup(cup)
+            sim.place_target(cup)
             here = {o.name: sim.object_pose(o.name)[0] for o in task.objects}
-            scene = draw_scene(busy, rng, task, (sim.cup_position(), 0.0), object_footprints(task, here))
+            scene = draw_scene(busy, rng, task, (sim.target_position(), 0.0), object_footprints(task, here))
             sim.apply_scene(scene)
             placed += len(scene.distractors)
-            eye = task.goal.aim(sim.cup_position()) + 0.031 * np.array([0.0, 0.0, -1.0])
-            point = sim.cup_position() + np.array(task.goal.point)
+            eye = task.goal.aim(sim.target_position()) + 0.031 * np.array([0.0, 0.0, -1.0])
+            point = sim.target_position() + np.array(task.goal.point)
             mujoco.mj_ray(m, d, eye, point - eye, None, 1, -1, geom)
             assert int(geom[0]) in target_geoms  # the ray sees the cup
             for end in [point] + [
@@ -309,7 +309,7 @@ def test_distractors_never_occlude_the_goal_point_from_the_goal_pose() -> None:
                 assert int(geom[0]) not in distractor_geoms, (k, scene.distractors)
         # The check can fail: a tall box right beside the rim is in the view, and the ray hits it.
         in_view = Distractor("box", (0.03, 0.03, 0.3), (0.05, 0.0))
-        assert blocks_view(in_view, sim.cup_position(), view_lines(task, sim.cup_position(), 0.0))
+        assert blocks_view(in_view, sim.target_position(), view_lines(task, sim.target_position(), 0.0))
         sim.apply_scene(Scene(distractors=(in_view,)))
         mujoco.mj_ray(m, d, eye, point + np.array([0.04, 0.0, 0.0]) - eye, None, 1, -1, geom)
         assert int(geom[0]) in distractor_geoms
