@@ -9,11 +9,10 @@ from demotape._lazy import exports
 
 if TYPE_CHECKING:
     from ._lerobot_read import describe_lerobot
-    from ._task import session_task
     from ._views import CHANNEL_ORDERS, Augment, mirror_twist, rotate_twist
     from .config import ExportConfig, SliceConfig
     from .errors import DatasetError
-    from .lerobot_export import ExportReport, export_lerobot
+    from .lerobot_export import LeRobotExportReport, export_lerobot
     from .loader import (
         IMAGENET_MEAN,
         IMAGENET_STD,
@@ -27,16 +26,17 @@ if TYPE_CHECKING:
     )
     from .shard import Shard, ShardFile, ShardManifest
     from .slicer import FORMAT_VERSION, MAX_TWIST_AGE_NS, ShardSummary, slice_sessions, twist_in_force
+    from .task import session_task
 
 __all__ = [
     "Augment",
     "CHANNEL_ORDERS",
     "DatasetError",
     "ExportConfig",
-    "ExportReport",
     "FORMAT_VERSION",
     "IMAGENET_MEAN",
     "IMAGENET_STD",
+    "LeRobotExportReport",
     "MAX_TWIST_AGE_NS",
     "Shard",
     "ShardDataset",

@@ -27,8 +27,8 @@ from demotape.recorder.edits import DemoEdits, apply_edits
 from demotape.recorder.writer import PART_SUFFIX
 from demotape.robot import GoalSpec
 
-from ._task import session_goal
 from .errors import DatasetError
+from .task import session_goal
 
 I64 = npt.NDArray[np.int64]
 F64 = npt.NDArray[np.float64]

@@ -11,10 +11,10 @@ from dataclasses import replace
 import numpy as np
 import pyarrow as pa
 
-from ._task import entry_task, refuse_mixed
 from ._write import SCHEMA, twist_stats
 from .config import SliceConfig
 from .shard import Shard, ShardManifest
+from .task import entry_task, refuse_mixed
 
 _GAP_NS = 1_000_000_000  # the new rows start this long after the base's last on the demo clock
 

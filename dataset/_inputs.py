@@ -27,8 +27,8 @@ from demotape.recorder.edits import EditLog, unknown_demos
 from demotape.recorder.read import MAX_STAMP_NS, RawMessage, decode_messages
 from demotape.robot.task.spec import Task
 
-from ._task import legacy_task, session_task
 from .errors import DatasetError
+from .task import legacy_task, session_task
 
 COMPRESSED_IMAGE = session_topics.IMAGE.msgtype
 RAW_IMAGE = "sensor_msgs/msg/Image"

@@ -15,8 +15,8 @@ from demotape.robot.task.load import Task
 from . import _lerobot_read as read
 from . import _lerobot_spec as spec
 from ._inputs import InputData
-from ._task import entry_task, legacy_task
 from .errors import DatasetError
+from .task import entry_task, legacy_task
 
 
 def _clock(data_episode: np.ndarray, timestamps: np.ndarray, fps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -42,7 +42,7 @@ RESAMPLING_RULE = (
 )
 
 
-class ExportReport(NamedTuple):
+class LeRobotExportReport(NamedTuple):
     """What an export wrote and what it resampled.
 
     Attributes:
@@ -207,7 +207,7 @@ def _write_meta(
 
 
 def _demotape_json(
-    config: ExportConfig, shard: Shard, table: pa.Table, plan: _Plan, report: ExportReport
+    config: ExportConfig, shard: Shard, table: pa.Table, plan: _Plan, report: LeRobotExportReport
 ) -> dict[str, Any]:
     """meta/demotape.json: where the dataset came from, what each feature means, what was resampled."""
     stamps = table.column("stamp_ns").to_numpy()
@@ -259,7 +259,7 @@ def _publish(tmp: Path, final: Path, force: bool) -> None:
     publish_dir(tmp, final)
 
 
-def export_lerobot(config: ExportConfig, progress: Progress | None = None) -> ExportReport:
+def export_lerobot(config: ExportConfig, progress: Progress | None = None) -> LeRobotExportReport:
     """Writes the shard `config.shard` as a LeRobotDataset v3.0 in `config.out_dir` (docs/dataset.md).
 
     Args:
@@ -311,10 +311,12 @@ def export_lerobot(config: ExportConfig, progress: Progress | None = None) -> Ex
     return report
 
 
-def _report(final: Path, table: pa.Table, plan: _Plan, feats: dict[str, Any], config: ExportConfig) -> ExportReport:
+def _report(
+    final: Path, table: pa.Table, plan: _Plan, feats: dict[str, Any], config: ExportConfig
+) -> LeRobotExportReport:
     frames = sum(len(r) for r in plan.rows)
     offsets = np.concatenate(plan.offsets) if plan.offsets else np.zeros(0, np.int64)
-    return ExportReport(
+    return LeRobotExportReport(
         path=final,
         episodes=len(plan.rows),
         frames=frames,

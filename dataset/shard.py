@@ -15,8 +15,8 @@ import pyarrow.parquet as pq
 
 from demotape.robot.task.load import Task
 
-from ._task import entry_task, manifest_task
 from .errors import DatasetError
+from .task import entry_task, manifest_task
 
 MANIFEST = "manifest.json"
 KIND = "demotape.shard"

@@ -27,11 +27,11 @@ from ._extend import extend_shard
 from ._inputs import InputData, read_input
 from ._lerobot_input import read_lerobot
 from ._lerobot_read import is_lerobot
-from ._task import refuse_mixed, task_entry
 from ._write import POSE_COLUMNS, SCHEMA, TWIST_COLUMNS, remove_stale_temporaries, twist_stats, write_shard
 from .config import SliceConfig
 from .errors import DatasetError
 from .shard import KIND, ShardManifest
+from .task import refuse_mixed, task_entry
 
 FORMAT_VERSION = 1
 ORIGIN_DEMO, ORIGIN_CORRECTION = "demo", "correction"

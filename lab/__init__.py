@@ -16,13 +16,13 @@ if TYPE_CHECKING:
     from .deploy import deploy
     from .errors import LabError
     from .executor import run_tasks
+    from .jobs import ExecutorConfig, Failed, Job, Need
     from .learn import Learner, advise_sessions
     from .live_learn import LiveLearner
     from .poses import DEFAULT_POSES, HOLDOUT_POSES, load_poses
     from .presets import PRESETS, Preset
     from .quickstart import Artifact, quickstart
     from .study import experiment, plan
-    from .tasks import ExecutorConfig, Failed, Need, Task
     from .view import view
 
 __all__ = [
@@ -34,6 +34,7 @@ __all__ = [
     "ExperimentConfig",
     "Failed",
     "HOLDOUT_POSES",
+    "Job",
     "LabError",
     "LearnConfig",
     "Learner",
@@ -42,7 +43,6 @@ __all__ = [
     "PRESETS",
     "Preset",
     "QuickstartConfig",
-    "Task",
     "TrialResult",
     "advise",
     "advise_sessions",

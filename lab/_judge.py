@@ -1,5 +1,5 @@
 """The judge of a sim trial, tick by tick: the goal held (a success), or with the stall rule the camera at rest
-away from the goal (a failure, lab/_stall.py); at the end, the verdict.
+away from the goal (a failure, lab/stall.py); at the end, the verdict.
 
 The hold is the teacher's (`robot.goal.hold_ticks`: the task's `hold_s` at the sim's rate), so a trial succeeds
 on exactly the test that ended the demos it learned from.
@@ -14,7 +14,7 @@ from demotape.recorder import LoopStats
 from demotape.robot import GoalSpec, Pose, SimRobot, at_goal
 from demotape.robot.task.goal import hold_ticks
 
-from ._stall import StallWatch
+from .stall import StallWatch
 
 
 class Verdict(NamedTuple):

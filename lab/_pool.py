@@ -19,17 +19,17 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wai
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
-from .tasks import RETRIES, Done, Failed, Task, call, failure_report, resolve
+from .jobs import RETRIES, Done, Failed, Job, call, failure_report, resolve
 
 
-def run_pool(tasks: Sequence[Task], workers: int, done: Done, say: Callable[[str], None]) -> list[Failed]:
+def run_pool(tasks: Sequence[Job], workers: int, done: Done, say: Callable[[str], None]) -> list[Failed]:
     """The tasks on `workers` spawned processes; a task starts once its inputs are done and its cores free
     (a task asking for more cores than the pool has takes all of them)."""
     results: dict[str, Any] = {}
     errors: dict[str, str] = {}
     attempts: dict[str, int] = {}
     waiting = list(tasks)
-    running: dict[Future[tuple[Any, float]], Task] = {}
+    running: dict[Future[tuple[Any, float]], Job] = {}
     pool = _pool(workers)
     try:
         while waiting or running:
@@ -123,7 +123,7 @@ def _interrupted(signum: int, frame: object) -> None:
 
 
 def _retry_or_fail(
-    task: Task, attempts: dict[str, int], errors: dict[str, str], waiting: list[Task], error: str, say: Any
+    task: Job, attempts: dict[str, int], errors: dict[str, str], waiting: list[Job], error: str, say: Any
 ) -> None:
     if attempts.get(task.key, 0) <= RETRIES:
         say(f"    {task.key} failed ({error}); retrying")

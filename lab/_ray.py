@@ -13,7 +13,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 from .errors import LabError
-from .tasks import RAY_MISSING, RETRIES, Done, ExecutorConfig, Failed, Need, Task, call, failure_report
+from .jobs import RAY_MISSING, RETRIES, Done, ExecutorConfig, Failed, Job, Need, call, failure_report
 
 # A local instance's object store holds a study's small results only; Ray's default takes 30% of the memory.
 OBJECT_STORE_BYTES = 128 * 1024**2
@@ -28,7 +28,7 @@ def import_ray() -> Any:
     return ray
 
 
-def run_on_ray(tasks: Sequence[Task], executor: ExecutorConfig, done: Done, say: Callable[[str], None]) -> list[Failed]:
+def run_on_ray(tasks: Sequence[Job], executor: ExecutorConfig, done: Done, say: Callable[[str], None]) -> list[Failed]:
     """Runs the tasks on Ray (a Ray instance started here, or `executor.address`); see run_tasks."""
     ray = import_ray()
     started = not ray.is_initialized()
@@ -53,7 +53,7 @@ def run_on_ray(tasks: Sequence[Task], executor: ExecutorConfig, done: Done, say:
             ray.shutdown()
 
 
-def _check_fits(ray: Any, tasks: Sequence[Task]) -> None:
+def _check_fits(ray: Any, tasks: Sequence[Job]) -> None:
     """A task no node can hold would wait forever: say so instead."""
     nodes = [n["Resources"] for n in ray.nodes() if n.get("Alive")]
     for task in tasks:
@@ -65,10 +65,10 @@ def _check_fits(ray: Any, tasks: Sequence[Task]) -> None:
             )
 
 
-def _submit_and_wait(ray: Any, tasks: Sequence[Task], done: Done, say: Callable[[str], None]) -> list[Failed]:
+def _submit_and_wait(ray: Any, tasks: Sequence[Job], done: Done, say: Callable[[str], None]) -> list[Failed]:
     remote = ray.remote(call)
     values: dict[str, Any] = {}  # key -> the ref of its result, which the tasks after it take as an input
-    pending: dict[Any, tuple[Task, Any]] = {}  # the ref of its seconds -> (task, the ref of its result)
+    pending: dict[Any, tuple[Job, Any]] = {}  # the ref of its seconds -> (task, the ref of its result)
     for task in tasks:
         args = [values[a.key] if isinstance(a, Need) else a for a in task.args]
         value, seconds = remote.options(

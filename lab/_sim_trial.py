@@ -3,7 +3,7 @@
 At 30 Hz of session clock: image -> policy -> t_network; t_final = t_network + t_safety, clamped to the
 robot's speed limits; a non-finite policy output becomes zero twist (and is counted). Success is the
 teacher's goal test held for its hold time, within the timeout. A trial whose camera has stood still away
-from the goal for `DeployConfig.stall_s` ends there as a failure (lab/_stall.py: it could not have reached
+from the goal for `DeployConfig.stall_s` ends there as a failure (lab/stall.py: it could not have reached
 the goal), unless someone may take over. lab/_judge.py judges each tick and gives the verdict; the session
 is assembled by the recorder's `SessionPlan`.
 """

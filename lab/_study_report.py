@@ -9,7 +9,7 @@ from typing import Any
 
 from demotape._io import write_text_atomic
 from demotape.trainer import Recipe
-from demotape.trainer._adapt import adapt_to_task
+from demotape.trainer.adapt import adapt_to_task
 
 from ._dagger_report import dagger_lines, plot_dagger
 from .config import ExperimentConfig

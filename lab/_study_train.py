@@ -20,8 +20,8 @@ from demotape.trainer.config import COMPLETE, LAST
 
 from .config import ExperimentConfig
 from .errors import LabError
+from .jobs import Job, Need
 from .presets import MEMBER_SEED_STEP
-from .tasks import Need, Task
 
 ENSEMBLE = "ensemble.pt"
 
@@ -50,7 +50,7 @@ def _complete(run: Path) -> bool:
 
 
 def plan_training(
-    config: ExperimentConfig, shard: Path, seed: int, tasks: list[Task], say: Callable[[str], None]
+    config: ExperimentConfig, shard: Path, seed: int, tasks: list[Job], say: Callable[[str], None]
 ) -> Path | Need:
     """The training seed's policy if it is done, else the tasks that make it added to `tasks` (each member's
     training, then the join) and the Need of the last."""
@@ -66,7 +66,7 @@ def plan_training(
     _refuse_stale_members(shard, [m for m in made if isinstance(m, Path)])
     key = f"ensemble/{shard.name}/seed-{seed}"
     note = f"3/5 joining {label}'s {members} members into one policy (their mean twist)"
-    tasks.append(Task(key, _join_task, (config, shard.name, seed, *made), note=note))
+    tasks.append(Job(key, _join_task, (config, shard.name, seed, *made), note=note))
     return Need(key)
 
 
@@ -87,7 +87,7 @@ def _refuse_stale_members(shard: Path, done: list[Path]) -> None:
 
 
 def _plan_member(
-    config: ExperimentConfig, shard: Path, seed: int, member: int, tasks: list[Task], say: Callable[[str], None]
+    config: ExperimentConfig, shard: Path, seed: int, member: int, tasks: list[Job], say: Callable[[str], None]
 ) -> Path | Need:
     run = run_dir(config, shard.name, seed, member)
     label = f"{shard.name} seed {seed}" + (f" member {member} (seed {_seed(seed, member)})" if member else "")
@@ -101,7 +101,7 @@ def _plan_member(
     threads = config.executor.training_threads()  # its cores too: the threads never outnumber them
     after = tuple(t.key for t in tasks if t.key == "slice")
     args = (config, shard, seed, member)
-    task = Task(key, _train_task, args, key, threads, config.executor.train_gpus, threads)
+    task = Job(key, _train_task, args, key, threads, config.executor.train_gpus, threads)
     tasks.append(replace(task, after=after, note=note))
     return Need(key)
 

@@ -17,7 +17,7 @@ from ._policy import DeployedPolicy, deploy_task
 from ._sim_trial import TrialResult, run_trial
 from .conditions import Condition
 from .config import DeployConfig
-from .tasks import Need, Task
+from .jobs import Job, Need
 
 # The last policy this process loaded, by its file and threads.
 _LOADED: dict[tuple[str, str, int, int], DeployedPolicy] = {}
@@ -62,7 +62,7 @@ class TrialSpec:
     condition: Condition | None = None
 
 
-def trial_spec(task: Task) -> TrialSpec:
+def trial_spec(task: Job) -> TrialSpec:
     """The trial a task of `trial_tasks` runs."""
     spec = task.args[0]
     assert isinstance(spec, TrialSpec), task.key
@@ -103,7 +103,7 @@ def trial_tasks(
     note: str | None = None,
     clean: bool = False,
     conditions: list[Condition] | None = None,
-) -> list[Task]:
+) -> list[Job]:
     """Every (pose, trial) of `config` as a task of 1 core and `threads` inference threads, then the report
     task `name` (also each trial's stage); `policy` is the trained weights (or the task that makes them).
     With `conditions`, every (condition, pose, trial), keyed `name/CONDITION/POSE/TRIAL`."""
@@ -111,7 +111,7 @@ def trial_tasks(
         [("", None)] if conditions is None else [(f"{c.name}/", c) for c in conditions]
     )
     trials = [
-        Task(
+        Job(
             f"{name}/{prefix}{pose.name}/{k}",
             trial_task,
             # The policy apart: a Need (the training task's result) is resolved only as a task's own argument.
@@ -126,9 +126,9 @@ def trial_tasks(
     ]
     needs = tuple(Need(t.key) for t in trials)
     if conditions is None:
-        report = Task(name, _report_clean if clean else report_task, (config, poses, *needs))
+        report = Job(name, _report_clean if clean else report_task, (config, poses, *needs))
     else:
-        report = Task(name, _report_conditions, (config, poses, conditions, clean, *needs))
+        report = Job(name, _report_conditions, (config, poses, conditions, clean, *needs))
     return [*trials, replace(report, stage=name)]
 
 

@@ -129,7 +129,7 @@ def trials_table(trials: list[Trial], title: str) -> str:
     return "\n".join(lines)
 
 
-class Scene(NamedTuple):
+class TrialScene(NamedTuple):
     """What a deploy run's trials ran against: the task and where its target stood (base centre [m], yaw [rad])."""
 
     task: Task
@@ -143,7 +143,7 @@ class Scene(NamedTuple):
         return np.asarray(np.hypot(d @ frame.u, d @ frame.v))
 
 
-def _scene(report: dict[str, Any], trials: list[Trial]) -> Scene:
+def _scene(report: dict[str, Any], trials: list[Trial]) -> TrialScene:
     """The first trial's task and target pose; for runs without them, the cup task at the report's cup_xy."""
     from demotape.dataset import session_task
 
@@ -151,12 +151,12 @@ def _scene(report: dict[str, Any], trials: list[Trial]) -> Scene:
     task = first if first is not None else session_task({})  # no trials: the cup task
     placed = next((t.target for t in trials if t.target is not None), None)
     if placed is not None:
-        return Scene(task, placed[0], placed[1])
+        return TrialScene(task, placed[0], placed[1])
     x, y = report.get("config", {}).get("cup_xy") or task.target.position
-    return Scene(task, np.array([float(x), float(y), 0.0]), float(np.radians(task.target.yaw_deg)))
+    return TrialScene(task, np.array([float(x), float(y), 0.0]), float(np.radians(task.target.yaw_deg)))
 
 
-def _log_scene(rr: Any, rec: Any, root: str, scene: Scene) -> None:
+def _log_scene(rr: Any, rec: Any, root: str, scene: TrialScene) -> None:
     """The world frame, the task's objects and the goal region: a translucent cylinder along the goal's view
     over its standoff range, as wide as its offset tolerance (and, where the yaw matters, the goal's camera x)."""
     task, goal = scene.task, scene.task.goal
@@ -192,7 +192,7 @@ def _log_scene(rr: Any, rec: Any, root: str, scene: Scene) -> None:
         )
 
 
-def log_trials(rr: Any, rec: Any, root: str, trials: list[Trial], scene: Scene) -> None:
+def log_trials(rr: Any, rec: Any, root: str, trials: list[Trial], scene: TrialScene) -> None:
     """Each trial's path (static), a marker moving along it and its offset from the goal's line of sight on
     trial_time."""
     for t in trials:

@@ -12,8 +12,8 @@ from demotape.robot.config import BACKENDS, as_stored, check_camera_size
 from demotape.trainer.errors import TrainerError
 
 from .errors import LabError
+from .jobs import ExecutorConfig
 from .presets import PRESETS, Preset, task_preset
-from .tasks import ExecutorConfig
 
 if TYPE_CHECKING:
     pass
@@ -25,7 +25,7 @@ TAKEOVERS = (None, "teacher", "gamepad", "spacemouse")
 
 
 def _check_stall(owner: str, stall_s: float | None) -> None:
-    """The stall rule's window (lab/_stall.py), where `DeployConfig` and `ExperimentConfig` take it."""
+    """The stall rule's window (lab/stall.py), where `DeployConfig` and `ExperimentConfig` take it."""
     if stall_s is not None and not (stall_s >= 0.1 and math.isfinite(stall_s)):
         raise LabError(f"{owner}.stall_s must be >= 0.1 s or None (no stall rule), got {stall_s}")
 
@@ -43,7 +43,7 @@ class DeployConfig:
         timeout_s: session-clock time a trial may take [s] (None: the task's goal.time_limit_s).
         stall_s: a sim trial whose camera has moved under 2 mm and turned under 1 degree for this long [s],
             away from the goal, ends there as a failure (a static scene and a policy of the image hold it
-            there; lab/_stall.py); None runs every trial to its goal or timeout. Off while someone may take
+            there; lab/stall.py); None runs every trial to its goal or timeout. Off while someone may take
             over.
         camera_size: rendered image size [px] (the policy resizes as in training).
         runtime: policy runtime: "auto" (ONNX Runtime where installed, else torch), "onnxruntime" or "torch".

@@ -22,8 +22,8 @@ from .conditions import load_conditions
 from .config import DeployConfig
 from .errors import LabError
 from .executor import run_tasks
+from .jobs import ExecutorConfig, Job, threads_per_worker
 from .poses import load_poses
-from .tasks import ExecutorConfig, Task, threads_per_worker
 
 
 def deploy(
@@ -89,7 +89,7 @@ def deploy(
     *trials, _ = trial_tasks(config, poses, "deploy", None if executor.inline() else threads, conditions=conditions)
     results: list[TrialResult] = []
 
-    def done(task: Task, result: TrialResult, seconds: float) -> None:
+    def done(task: Job, result: TrialResult, seconds: float) -> None:
         results.append(result)
         if progress:
             progress("trials", len(results), len(trials))
@@ -109,9 +109,9 @@ def deploy(
 def _run_here(
     config: DeployConfig,
     policy: DeployedPolicy,
-    trials: list[Task],
+    trials: list[Job],
     observer: TickObserver | None,
-    done: Callable[[Task, TrialResult, float], None],
+    done: Callable[[Job, TrialResult, float], None],
 ) -> None:
     device = None
     if config.takeover in ("gamepad", "spacemouse"):

@@ -24,10 +24,10 @@ from typing import Any
 
 from ._pool import run_pool
 from .errors import LabError
-from .tasks import Done, ExecutorConfig, Failed, Task, resolve
+from .jobs import Done, ExecutorConfig, Failed, Job, resolve
 
 
-def run_tasks(tasks: Sequence[Task], executor: ExecutorConfig, done: Done, say: Callable[[str], None]) -> list[Failed]:
+def run_tasks(tasks: Sequence[Job], executor: ExecutorConfig, done: Done, say: Callable[[str], None]) -> list[Failed]:
     """Runs `tasks` (each after the tasks it needs, which come earlier in the list) on `executor`; calls
     done(task, result, seconds) on this process as each one finishes; returns the tasks that failed.
 

@@ -34,7 +34,7 @@ def session_facts(path: Path) -> tuple[str, float]:
     """A finished session's task name and its demo clock's length [s] (its first to its last message)."""
     from mcap.reader import make_reader
 
-    from demotape.dataset._task import session_task
+    from demotape.dataset.task import session_task
     from demotape.recorder.topics import SESSION_METADATA
 
     try:

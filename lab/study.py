@@ -37,8 +37,8 @@ from .conditions import load_conditions
 from .config import DeployConfig, ExperimentConfig, condition_set_name
 from .errors import LabError
 from .executor import run_tasks
+from .jobs import Failed, Job, Need
 from .poses import load_poses
-from .tasks import Failed, Need, Task
 
 
 def _task(config: ExperimentConfig) -> Any:
@@ -49,14 +49,14 @@ def _task(config: ExperimentConfig) -> Any:
         raise LabError(str(err)) from err
 
 
-def _record(config: ExperimentConfig, tasks: list[Task], say: Callable[[str], None]) -> Path | Need:
+def _record(config: ExperimentConfig, tasks: list[Job], say: Callable[[str], None]) -> Path | Need:
     folder = config.out_dir / "recordings"
     done = sorted(folder.glob("teleop-*.mcap")) if folder.exists() else []
     if done:
         say(f"1/5 recording: done ({done[0].name})")
         return done[0]
     note = f"1/5 recording {max(config.minutes):g} minutes of demonstrations"
-    tasks.append(Task("record", _record_task, (config,), stage="record", note=note))
+    tasks.append(Job("record", _record_task, (config,), stage="record", note=note))
     return Need("record")
 
 
@@ -71,7 +71,7 @@ def _record_task(config: ExperimentConfig, *, say: Callable[[str], None]) -> Pat
     return record_session(record).path
 
 
-def _slice(config: ExperimentConfig, session: Path | Need, tasks: list[Task], say: Callable[[str], None]) -> list[Path]:
+def _slice(config: ExperimentConfig, session: Path | Need, tasks: list[Job], say: Callable[[str], None]) -> list[Path]:
     folder = config.out_dir / "shards"
     # The names depend on the settings, not on the session (which may not be recorded yet).
     name = _task(config).name
@@ -83,7 +83,7 @@ def _slice(config: ExperimentConfig, session: Path | Need, tasks: list[Task], sa
         say("2/5 slicing: done")
         return paths
     note = f"2/5 slicing {', '.join(names)} at {config.settings().fps:g} images per recorded second"
-    tasks.append(Task("slice", _slice_task, (config, session), stage="slice", note=note))
+    tasks.append(Job("slice", _slice_task, (config, session), stage="slice", note=note))
     return paths
 
 
@@ -107,7 +107,7 @@ def _deploy(
     name: str,
     seed: int,
     poses: Path | str | None,
-    tasks: list[Task],
+    tasks: list[Job],
     say: Callable[[str], None],
     conditions: str | None = None,
 ) -> dict[str, Any] | Need:
@@ -189,10 +189,10 @@ def _row(shard_path: Path, minutes: float, runs: list[dict[str, Any]]) -> dict[s
 Planned = tuple[int, int, str, dict[str, Any] | Need]
 
 
-def plan(config: ExperimentConfig, say: Callable[[str], None] = print) -> tuple[list[Task], list[Path], list[Planned]]:
+def plan(config: ExperimentConfig, say: Callable[[str], None] = print) -> tuple[list[Job], list[Path], list[Planned]]:
     """The study's tasks still to run, in the order one process runs them (what is done is said and left
     out), the shard paths, and where each deployment's report comes from."""
-    tasks: list[Task] = []
+    tasks: list[Job] = []
     session = _record(config, tasks, say)
     shards = _slice(config, session, tasks, say)
     planned: list[Planned] = []
@@ -233,7 +233,7 @@ def experiment(config: ExperimentConfig, say: Callable[[str], None] = print) -> 
     tasks, shards, planned = plan(config, say)
     results: dict[str, Any] = {}
 
-    def done(task: Task, result: Any, seconds: float) -> None:
+    def done(task: Job, result: Any, seconds: float) -> None:
         results[task.key] = result
         if task.stage:
             stages.add(task.stage, seconds)
@@ -292,13 +292,13 @@ def _deploy_now(
     say: Callable[[str], None],
 ) -> dict[str, Any]:
     """One deployment planned and run at once on the study's executor; its report."""
-    tasks: list[Task] = []
+    tasks: list[Job] = []
     report = _deploy(config, model, name, seed, poses, tasks, say)
     if not isinstance(report, Need):
         return report
     results: dict[str, Any] = {}
 
-    def done(task: Task, result: Any, seconds: float) -> None:
+    def done(task: Job, result: Any, seconds: float) -> None:
         results[task.key] = result
         if task.stage:
             stages.add(task.stage, seconds)

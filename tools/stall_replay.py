@@ -1,4 +1,4 @@
-"""How would another stall rule have ended these trials? Replays the stall rule (lab/_stall.py) on the camera
+"""How would another stall rule have ended these trials? Replays the stall rule (lab/stall.py) on the camera
 poses recorded in deploy trial sessions, for a few settings, without rerunning anything.
 
 A sim trial's trajectory does not depend on the rule until the rule ends it, so from a deployment's sessions
@@ -24,7 +24,7 @@ import sys
 from pathlib import Path
 from typing import Any, NamedTuple
 
-from demotape.lab._stall import StallWatch
+from demotape.lab.stall import StallWatch
 from demotape.recorder import read_session
 from demotape.recorder.topics import EE_POSE
 from demotape.robot import Pose

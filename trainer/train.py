@@ -19,8 +19,8 @@ from demotape.dataset import DatasetError, Shard, ShardDataset, make_loader
 from demotape.robot import TWIST_AXES
 
 from . import checkpoint
-from ._adapt import adapt_to_task
 from ._run_dir import check_run_dir, plot_curve, prepare_run_dir, write_metrics
+from .adapt import adapt_to_task
 from .config import BEST, LAST, ModelConfig, TrainConfig
 from .errors import TrainerError
 from .model import TwistNet
@@ -356,7 +356,7 @@ def train(
     Raises:
         TrainerError: bad settings, an unreadable shard, checkpoint or weights file, or an explicitly asked
             setting the shard's task rules out (rotate90 where the goal fixes the yaw, mirror where it is not
-            symmetric; see `_adapt.py`).
+            symmetric; see `adapt.py`).
     """
     device = _device(config.device)
     dist = _dist_setup(device)

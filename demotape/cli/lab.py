@@ -7,11 +7,11 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from demotape.lab._stall import STALL_DEG, STALL_M
 from demotape.lab.config import TAKEOVERS, DeployConfig, ExperimentConfig, LearnConfig, QuickstartConfig
 from demotape.lab.errors import LabError
+from demotape.lab.jobs import EXECUTORS, ExecutorConfig
 from demotape.lab.presets import PRESETS, parse_overrides
-from demotape.lab.tasks import EXECUTORS, ExecutorConfig
+from demotape.lab.stall import STALL_DEG, STALL_M
 
 from ._fields import TASK_SPEC, Flag, add_flags, positive_float, values
 from .recorder import add_view_mode_arguments, live_view
@@ -40,7 +40,7 @@ STALL = Flag(
     metavar="S|none",
     help=f"end a sim trial as a failure once its camera has stood still (under {STALL_M * 1000:g} mm, "
     f"{STALL_DEG:g} degree) for S seconds "
-    "away from the goal, where a static scene and a policy of the image keep it (lab/_stall.py); none runs "
+    "away from the goal, where a static scene and a policy of the image keep it (lab/stall.py); none runs "
     "every trial to its goal or --timeout",
 )
 

@@ -13,7 +13,7 @@ import pytest
 from demotape.cli import main
 from demotape.dataset import DatasetError, ExportConfig, Shard, SliceConfig, export_lerobot, slice_sessions
 from demotape.dataset._check_read import read_session
-from demotape.dataset._task import session_goal, session_task
+from demotape.dataset.task import session_goal, session_task
 from demotape.recorder.config import CheckConfig
 from demotape.robot import GoalSpec
 from demotape.robot.task.load import load_task

@@ -55,7 +55,7 @@ INTERRUPTED = """
 import signal, sys, time
 from pathlib import Path
 from demotape.lab._pool import run_pool
-from demotape.lab.tasks import Task
+from demotape.lab.jobs import Job
 
 
 def busy(marker, say=None):
@@ -74,7 +74,7 @@ def stop(signum, frame):  # the CLI's: SIGTERM ends a run as Ctrl-C does
 if __name__ == "__main__":
     signal.signal(signal.SIGTERM, stop)
     try:
-        run_pool([Task("busy", busy, (sys.argv[1],))], 1, lambda *a: None, print)
+        run_pool([Job("busy", busy, (sys.argv[1],))], 1, lambda *a: None, print)
     except KeyboardInterrupt:
         print("interrupted", flush=True)
 """

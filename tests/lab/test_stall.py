@@ -15,7 +15,7 @@ import pytest
 from demotape.cli import main
 from demotape.lab import DeployConfig, ExperimentConfig, LabError, load_poses, run_trial
 from demotape.lab._deploy_report import _report, _trial
-from demotape.lab._stall import STALL_DEG, STALL_M, StallWatch
+from demotape.lab.stall import STALL_DEG, STALL_M, StallWatch
 from demotape.recorder.info import inspect_mcap
 from demotape.robot import Pose, load_task
 

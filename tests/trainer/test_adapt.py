@@ -13,7 +13,7 @@ from demotape.cli import build_parser, main
 from demotape.cli.trainer import train_settings
 from demotape.dataset import Shard
 from demotape.trainer import RECIPES, Policy, TrainConfig, TrainerError, train
-from demotape.trainer._adapt import adapt_to_task
+from demotape.trainer.adapt import adapt_to_task
 from tests._tasks import yaw_task
 
 TINY = dict(epochs=1, batch_size=16, image_size=64, base_width=8, hidden=32, reduce_channels=8, max_steps=2)

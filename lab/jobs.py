@@ -29,7 +29,7 @@ class Need:
 
 
 @dataclass(frozen=True)
-class Task:
+class Job:
     """One unit of work.
 
     Attributes:
@@ -118,7 +118,7 @@ class ExecutorConfig:
         return torch.get_num_threads()
 
 
-Done = Callable[[Task, Any, float], None]
+Done = Callable[[Job, Any, float], None]
 """done(task, result, seconds): called on the driver as each task finishes."""
 
 
@@ -143,7 +143,7 @@ def call(fn: Callable[..., Any], threads: int | None, *args: Any, **after: Any) 
     return value, time.perf_counter() - start
 
 
-def failure_report(tasks: Sequence[Task], errors: dict[str, str]) -> list[Failed]:
+def failure_report(tasks: Sequence[Job], errors: dict[str, str]) -> list[Failed]:
     """The failed tasks in graph order; a task whose input failed says so instead of repeating its error."""
     failed: list[Failed] = []
     seen: set[str] = set()
