@@ -167,15 +167,50 @@ def write_results(
     each in results.md and their entry in results.json (and a curve in the plot); `wall_s` is this run's wall
     clock, from the command to its results (a resumed study's earlier runs are not in it). The paths in them
     are relative to the study directory (`in_study`)."""
-    s = config.settings()
-    r = s.recipe
     out = config.out_dir
     task = in_study(config.task, out)
     sets = [{**c, "ref": in_study(c["ref"], out)} for c in condition_sets or []]
+    results = _results_json(config, task, rows, times, dagger, failures, sets, wall_s)
+    write_text_atomic(out / "results.json", json.dumps(results, indent=2) + "\n")
+    lines = [
+        *_header_lines(config, task),
+        *_shard_lines(rows),
+        "",
+        "The paper reports success lowest at 4 minutes, rising with demo time, and 100% at 16 and 20.",
+        *_condition_lines(config, rows, sets),
+        *(dagger_lines(rows, dagger, config.correction_weight) if dagger else []),
+        "",
+        *_failure_lines(failures or []),
+        "## Where the time went",
+        "",
+        *stage_table(times),
+        *_overlap_note(config),
+        *_wall_note(wall_s, len(config.train_seeds())),
+        "",
+        "",  # a blank line after the table: notes appended below it stay out of it
+    ]
+    write_text_atomic(out / "results.md", "\n".join(lines))
+    _plot(config, rows)
+    if dagger:
+        plot_dagger(out, rows, dagger)
+
+
+def _results_json(
+    config: ExperimentConfig,
+    task: str,
+    rows: list[dict[str, Any]],
+    times: dict[str, float],
+    dagger: list[dict[str, Any]] | None,
+    failures: list[dict[str, str]] | None,
+    sets: list[dict[str, Any]],
+    wall_s: float | None,
+) -> dict[str, Any]:
+    """results.json's content, its paths relative to the study directory."""
+    out = config.out_dir
     results = {
         "task": task,
         "preset": config.preset,
-        "settings": s.to_dict(),
+        "settings": config.settings().to_dict(),
         "task_recipe": task_recipe(config.task),
         "seeds": config.train_seeds(),
         "trials_per_pose": config.trials,
@@ -190,9 +225,15 @@ def write_results(
     if dagger:
         results["dagger"] = _relative_rows(dagger, out)
         results["correction_weight"] = config.correction_weight
-    write_text_atomic(out / "results.json", json.dumps(results, indent=2) + "\n")
+    return results
+
+
+def _header_lines(config: ExperimentConfig, task: str) -> list[str]:
+    """results.md's title and the paragraph saying how the study was run."""
+    s = config.settings()
+    r = s.recipe
     seeds = config.train_seeds()
-    lines = [
+    return [
         f"# demotape experiment ({config.preset} preset, task {task})",
         "",
         f"Scripted teacher in the MuJoCo sim (DART push {s.perturb:g} of full stick); {r.image_size} px, ResNet-18 "
@@ -202,6 +243,12 @@ def write_results(
         f"{config.trials} trials{_stall(config)}. {len(seeds)} training seed{'s' if len(seeds) > 1 else ''} per shard "
         f"({', '.join(map(str, seeds))}); success is the mean over them, with the range.{_changed(config)}",
         "",
+    ]
+
+
+def _shard_lines(rows: list[dict[str, Any]]) -> list[str]:
+    """results.md's Table I: per shard, its images and success beside the paper's."""
+    lines = [
         "| training set | demo time (min) | images | paper images | success, default poses | per seed | "
         "success, held-out poses | per seed | paper success |",
         "|---|---|---|---|---|---|---|---|---|",
@@ -216,25 +263,7 @@ def write_results(
             f"{_success(r.get('holdout'))} | {_per_seed(r, 'holdout')} | "
             f"{'-' if paper is None else f'{100 * paper:.0f}%'} |"
         )
-    lines += [
-        "",
-        "The paper reports success lowest at 4 minutes, rising with demo time, and 100% at 16 and 20.",
-        *_condition_lines(config, rows, sets),
-        *(dagger_lines(rows, dagger, config.correction_weight) if dagger else []),
-        "",
-        *_failure_lines(failures or []),
-        "## Where the time went",
-        "",
-        *stage_table(times),
-        *_overlap_note(config),
-        *_wall_note(wall_s, len(seeds)),
-        "",
-        "",  # a blank line after the table: notes appended below it stay out of it
-    ]
-    write_text_atomic(out / "results.md", "\n".join(lines))
-    _plot(config, rows)
-    if dagger:
-        plot_dagger(out, rows, dagger)
+    return lines
 
 
 def _condition_lines(

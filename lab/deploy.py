@@ -8,17 +8,18 @@ teacher's goal test held for its hold time, within the timeout.
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from typing import Any, NamedTuple
 
 from demotape.recorder.tick import TickObserver
-from demotape.robot import Robot, RobotError
+from demotape.robot import Robot, RobotError, StartPose
+from demotape.robot import Task as TaskSpec
 
 from ._deploy_report import finish
 from ._policy import DeployedPolicy, deploy_task, given_task
 from ._robot_trial import deploy_on_robot
 from ._sim_trial import TrialResult, refuse_unreachable, run_trial, unreachable_starts
 from ._trials import remember, trial_spec, trial_tasks
-from .conditions import load_conditions
+from .conditions import Condition, load_conditions
 from .config import DeployConfig
 from .errors import LabError
 from .executor import run_tasks
@@ -59,10 +60,47 @@ def deploy(
         LabError: an unreadable policy, pose or condition file, an unreachable start pose, an existing report,
             or a trial that failed twice on a worker.
     """
-    from demotape.trainer import Policy, TrainerError
-
     if config.robot != "sim" or robot is not None:
         return deploy_on_robot(config, robot, progress, observer, judge)
+    prepared = _prepare(config, expect_poses)
+    executor = executor or ExecutorConfig(workers=config.workers)
+    remember(config, prepared.policy)  # trials run in this process use it as it is
+    threads = 1 if executor.kind == "ray" else threads_per_worker(executor.workers or 1)
+    *trials, _ = trial_tasks(
+        config, prepared.poses, "deploy", None if executor.inline() else threads, conditions=prepared.conditions
+    )
+    results: list[TrialResult] = []
+
+    def done(task: Job, result: TrialResult, seconds: float) -> None:
+        results.append(result)
+        if progress:
+            progress("trials", len(results), len(trials))
+
+    if progress:
+        progress("trials", 0, len(trials))
+    if config.takeover in ("gamepad", "spacemouse") or observer is not None:
+        # A person's device and a live view belong to this process: one trial after another, here.
+        _run_here(config, prepared.policy, trials, observer, done)
+    else:
+        failed = run_tasks(trials, executor, done, say=lambda line: None)
+        if failed:
+            raise LabError(f"{len(failed)} of {len(trials)} trials failed twice; {failed[0].key}: {failed[0].error}")
+    return finish(config, prepared.task, prepared.poses, results, prepared.conditions)
+
+
+class _Prepared(NamedTuple):
+    """What a sim deployment runs, read and checked before any trial starts."""
+
+    policy: DeployedPolicy
+    task: TaskSpec
+    poses: list[StartPose]
+    conditions: list[Condition] | None
+
+
+def _prepare(config: DeployConfig, expect_poses: int | None) -> _Prepared:
+    """Loads the policy, its task, the poses and conditions, refuses what cannot run (an existing report, another
+    pose count than expected, an unreachable start) and creates the output directory."""
+    from demotape.trainer import Policy, TrainerError
 
     if config.task is not None:
         given_task(config)  # a bad spec is refused before the policy loads or anything is written
@@ -83,27 +121,7 @@ def deploy(
         config.out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as err:
         raise LabError(f"cannot create {config.out_dir}: {err.strerror}") from None
-    executor = executor or ExecutorConfig(workers=config.workers)
-    remember(config, policy)  # trials run in this process use it as it is
-    threads = 1 if executor.kind == "ray" else threads_per_worker(executor.workers or 1)
-    *trials, _ = trial_tasks(config, poses, "deploy", None if executor.inline() else threads, conditions=conditions)
-    results: list[TrialResult] = []
-
-    def done(task: Job, result: TrialResult, seconds: float) -> None:
-        results.append(result)
-        if progress:
-            progress("trials", len(results), len(trials))
-
-    if progress:
-        progress("trials", 0, len(trials))
-    if config.takeover in ("gamepad", "spacemouse") or observer is not None:
-        # A person's device and a live view belong to this process: one trial after another, here.
-        _run_here(config, policy, trials, observer, done)
-        return finish(config, task_spec, poses, results, conditions)
-    failed = run_tasks(trials, executor, done, say=lambda line: None)
-    if failed:
-        raise LabError(f"{len(failed)} of {len(trials)} trials failed twice; {failed[0].key}: {failed[0].error}")
-    return finish(config, task_spec, poses, results, conditions)
+    return _Prepared(policy, task_spec, poses, conditions)
 
 
 def _run_here(

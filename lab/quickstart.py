@@ -15,7 +15,7 @@ from typing import NamedTuple
 from demotape.dataset import SliceConfig, slice_sessions
 from demotape.player import ReplayConfig, replay, view
 from demotape.recorder import RecordConfig, record_session
-from demotape.robot import TaskError, TeacherConfig, load_task
+from demotape.robot import Task, TaskError, TeacherConfig, load_task
 from demotape.trainer import train
 from demotape.trainer.config import LAST
 
@@ -73,18 +73,7 @@ def quickstart(config: QuickstartConfig, say: Callable[[str], None] = print) -> 
         say=lambda line: say(f"    {line}"),
     )
     model = run.run_dir / LAST  # the final epoch, as the study deploys
-    poses = out / "poses.json"
-    task_poses = task.pose_set("default")
-    chosen = [p for p in task_poses if p.name in QUICKSTART_POSES] or task_poses[: len(QUICKSTART_POSES)]
-    poses.write_text(json.dumps([p.to_dict() for p in chosen], indent=2))
-    say(f"4/6 deploying: {len(chosen)} closed-loop trials")
-    report = deploy(
-        DeployConfig(
-            model, out / "deploy", trials=1, poses=poses, timeout_s=config.timeout_s, seed=config.seed, task=config.task
-        )
-    )
-    overall = report["overall"]
-    say(f"    {overall['successes']}/{overall['trials']} reached the goal; loop {overall['loop_hz_median']:.0f} Hz")
+    _deploy_a_few(config, task, model, say)
     say("5/6 replaying the policy against the teacher")
     rep = replay(ReplayConfig((rec.path,), model, out / "replay"))
     say("6/6 logging the session with the policy to Rerun")
@@ -98,3 +87,25 @@ def quickstart(config: QuickstartConfig, say: Callable[[str], None] = print) -> 
         Artifact("replay report", rep.report_path, f"rerun {rep.rrd_path}"),
         Artifact("session + policy view", rrd, f"rerun {rrd}"),
     ]
+
+
+def _deploy_a_few(config: QuickstartConfig, task: Task, model: Path, say: Callable[[str], None]) -> None:
+    """Step 4: the policy deployed once from each of a few of the task's default poses (poses.json)."""
+    poses = config.out_dir / "poses.json"
+    task_poses = task.pose_set("default")
+    chosen = [p for p in task_poses if p.name in QUICKSTART_POSES] or task_poses[: len(QUICKSTART_POSES)]
+    poses.write_text(json.dumps([p.to_dict() for p in chosen], indent=2))
+    say(f"4/6 deploying: {len(chosen)} closed-loop trials")
+    report = deploy(
+        DeployConfig(
+            model,
+            config.out_dir / "deploy",
+            trials=1,
+            poses=poses,
+            timeout_s=config.timeout_s,
+            seed=config.seed,
+            task=config.task,
+        )
+    )
+    overall = report["overall"]
+    say(f"    {overall['successes']}/{overall['trials']} reached the goal; loop {overall['loop_hz_median']:.0f} Hz")
