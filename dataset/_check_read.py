@@ -18,6 +18,7 @@ from typing import NamedTuple
 import cv2
 import numpy as np
 import numpy.typing as npt
+import pyarrow as pa
 
 from demotape import recorder
 from demotape.recorder import RecorderError, SessionRead, topics
@@ -27,6 +28,7 @@ from demotape.recorder.edits import DemoEdits, apply_edits
 from demotape.recorder.writer import PART_SUFFIX
 from demotape.robot import GoalSpec
 
+from ._write import POSE_COLUMNS, TWIST_COLUMNS
 from .errors import DatasetError
 from .task import session_goal
 
@@ -285,6 +287,11 @@ def _rate(meta: dict[str, str]) -> float | None:
     return rate if rate is not None and rate > 0 else None
 
 
+_SHARD_TWIST = list(TWIST_COLUMNS)
+_SHARD_POSE = [f"pose_{c}" for c in POSE_COLUMNS]
+_SHARD_COLUMNS = ["stamp_ns", "session_id", "demo_index", "image", *_SHARD_TWIST, *_SHARD_POSE]
+
+
 def read_shard(path: Path, config: CheckConfig) -> list[CheckInput]:
     """A shard's rows for `check`, one input per source session (its demos are the rows' demos).
 
@@ -301,60 +308,78 @@ def read_shard(path: Path, config: CheckConfig) -> list[CheckInput]:
     except DatasetError as err:
         problems.append(Finding("shard_files", f"files do not match the manifest: {err}"))
         return [_empty_shard_input(path, problems)]
-    columns = ["stamp_ns", "session_id", "demo_index", "image", "vx", "vy", "vz", "wx", "wy", "wz"]
-    columns += ["pose_x", "pose_y", "pose_z", "pose_qx", "pose_qy", "pose_qz", "pose_qw"]
-    table = shard.table(columns)
+    table = shard.table(_SHARD_COLUMNS)
     sids = np.array(table.column("session_id").to_pylist())
-    stamps_all = table.column("stamp_ns").to_numpy().astype(np.int64)
+    stamps = table.column("stamp_ns").to_numpy().astype(np.int64)
     fps = shard.manifest.get("config", {}).get("fps")
-    out = []
-    for sid in dict.fromkeys(sids.tolist()):
-        rows = np.flatnonzero(sids == sid)
-        stored = stamps_all[rows]
-        findings = list(problems) + _backwards("image", stored.tolist(), int(stored.min()))
-        rows = rows[np.argsort(stored, kind="stable")]
-        t = stamps_all[rows]
-        demo = table.column("demo_index").to_numpy()[rows].astype(np.int64)
-        images = [table.column("image")[int(r)].as_py() for r in rows]
-        twist = np.stack([table.column(c).to_numpy()[rows] for c in columns[4:10]], axis=1).astype(np.float64)
-        pose = np.stack([table.column(c).to_numpy()[rows] for c in columns[10:]], axis=1).astype(np.float64)
-        period = int(np.median(np.diff(t))) if len(t) > 1 else 0
-        demos = [
-            Demo(
-                int(d),
-                int(t[demo == d][0]),
-                int(t[demo == d][-1]) + period,
-                int(t[demo == d][0]),
-                int(t[demo == d][-1]) + period,
-            )
-            for d in dict.fromkeys(demo.tolist())
-        ]
-        out.append(
-            CheckInput(
-                path,
-                "shard",
-                str(sid),
-                int(t[0]),
-                t,
-                np.array([_hash(b) for b in images], dtype=np.uint64),
-                _thumbs(images, config),
-                t,
-                twist,
-                t,
-                pose,
-                np.zeros(0, np.int64),
-                np.zeros((0, 3)),
-                None,
-                float(fps) if fps else None,
-                demos,
-                demo,
-                demos_recorded=len(demos),
-                findings=findings,
-                pair_twists=False,
-                recorded=[(d.start_ns, d.end_ns) for d in demos],
-            )
-        )
+    rate_hz = float(fps) if fps else None
+    out = [
+        _shard_session_input(path, config, table, stamps, np.flatnonzero(sids == sid), str(sid), problems, rate_hz)
+        for sid in dict.fromkeys(sids.tolist())
+    ]
     return out or [_empty_shard_input(path, problems)]
+
+
+def _shard_session_input(
+    path: Path,
+    config: CheckConfig,
+    table: pa.Table,
+    stamps: I64,
+    rows: I64,
+    session_id: str,
+    problems: list[Finding],
+    rate_hz: float | None,
+) -> CheckInput:
+    """One source session of a shard (its `rows`, in file order; `stamps` [ns] of every row) for `check`, its
+    rows put in stamp order."""
+    stored = stamps[rows]
+    findings = list(problems) + _backwards("image", stored.tolist(), int(stored.min()))
+    rows = rows[np.argsort(stored, kind="stable")]
+    t = stamps[rows]
+    demo = table.column("demo_index").to_numpy()[rows].astype(np.int64)
+    images = [table.column("image")[int(r)].as_py() for r in rows]
+    twist = np.stack([table.column(c).to_numpy()[rows] for c in _SHARD_TWIST], axis=1).astype(np.float64)
+    pose = np.stack([table.column(c).to_numpy()[rows] for c in _SHARD_POSE], axis=1).astype(np.float64)
+    demos = _shard_demos(t, demo)
+    return CheckInput(
+        path,
+        "shard",
+        session_id,
+        int(t[0]),
+        t,
+        np.array([_hash(b) for b in images], dtype=np.uint64),
+        _thumbs(images, config),
+        t,
+        twist,
+        t,
+        pose,
+        np.zeros(0, np.int64),
+        np.zeros((0, 3)),
+        None,
+        rate_hz,
+        demos,
+        demo,
+        demos_recorded=len(demos),
+        findings=findings,
+        pair_twists=False,
+        recorded=[(d.start_ns, d.end_ns) for d in demos],
+    )
+
+
+def _shard_demos(t: I64, demo: I64) -> list[Demo]:
+    """The demos of a session's shard rows (stamps `t` [ns] sorted, `demo` per row): each from its first row
+    to one frame period past its last, all kept."""
+    period = int(np.median(np.diff(t))) if len(t) > 1 else 0
+    return [
+        Demo(
+            int(d),
+            int(t[demo == d][0]),
+            int(t[demo == d][-1]) + period,
+            int(t[demo == d][0]),
+            int(t[demo == d][-1]) + period,
+        )
+        for d in dict.fromkeys(demo.tolist())
+    ]
 
 
 def _empty_shard_input(path: Path, findings: list[Finding]) -> CheckInput:

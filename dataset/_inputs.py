@@ -14,7 +14,7 @@ from collections import defaultdict
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import cv2
 import numpy as np
@@ -319,41 +319,70 @@ def _edits(raw: _Raw, button_on: Any, warnings: list[str]) -> EditLog | None:
     return log
 
 
+class _Topics(NamedTuple):
+    """The topics an input is read from (pose and button may be None)."""
+
+    image: str
+    twist: str
+    pose: str | None
+    button: str | None
+
+
+def _collect(path: Path) -> _Raw:
+    """One pass over an input: a rosbag2 directory, else an MCAP file."""
+    if not path.exists():
+        raise DatasetError(f"no such input: {path}")
+    try:
+        return _collect_bag(path) if path.is_dir() else _collect_mcap(path)
+    except RecorderError as err:
+        raise DatasetError(str(err)) from err
+
+
+def _file_warnings(raw: _Raw) -> list[str]:
+    """What is wrong with the file as a whole: a broken end, log times past int64."""
+    warnings: list[str] = []
+    if raw.broken is not None:
+        warnings.append(f"truncated or incomplete file ({raw.broken}); using what is complete")
+    if raw.late:
+        warnings.append(f"{raw.late} messages have log times beyond 2^63 - 1 ns (corrupt?); skipped")
+    return warnings
+
+
+def _choose_topics(raw: _Raw, image_topic: str | None, twist_topic: str | None) -> _Topics:
+    """The image and twist topics (by flag, by demotape's names, or the one of their type), the pose topic
+    (demotape's, else the only PoseStamped one) and a session's record button."""
+    demotape = raw.kind == "demotape"
+    image = _choose(raw, IMAGE_TYPES, image_topic, session_topics.IMAGE.name if demotape else None, "image")
+    twist = _choose(raw, TWIST_TYPES, twist_topic, session_topics.TELEOP_TWIST.name if demotape else None, "twist")
+    pose_candidates = sorted(t for t, m in raw.msgtypes.items() if m == POSE_STAMPED)
+    pose = (
+        session_topics.EE_POSE.name
+        if demotape and session_topics.EE_POSE.name in raw.msgtypes
+        else (pose_candidates[0] if len(pose_candidates) == 1 else None)
+    )
+    button = session_topics.RECORDING.name if demotape and session_topics.RECORDING.name in raw.msgtypes else None
+    return _Topics(image, twist, pose, button)
+
+
 def read_input(path: Path, image_topic: str | None = None, twist_topic: str | None = None) -> InputData:
     """Reads and decodes one slice input.
 
     Raises:
         DatasetError: not readable, a topic missing or ambiguous, or no images at all.
     """
-    if not path.exists():
-        raise DatasetError(f"no such input: {path}")
-    try:
-        raw = _collect_bag(path) if path.is_dir() else _collect_mcap(path)
-    except RecorderError as err:
-        raise DatasetError(str(err)) from err
+    raw = _collect(path)
     demotape = raw.kind == "demotape"
     # Before anything is decoded: a session whose stored task does not read is refused at once.
     task = session_task(raw.metadata.get(SESSION_METADATA, {}), str(path)) if demotape else legacy_task()
-    warnings: list[str] = []
+    warnings = _file_warnings(raw)
     dropped: dict[str, int] = {}
-    if raw.broken is not None:
-        warnings.append(f"truncated or incomplete file ({raw.broken}); using what is complete")
-    if raw.late:
-        warnings.append(f"{raw.late} messages have log times beyond 2^63 - 1 ns (corrupt?); skipped")
-    img_topic = _choose(raw, IMAGE_TYPES, image_topic, session_topics.IMAGE.name if demotape else None, "image")
-    tw_topic = _choose(raw, TWIST_TYPES, twist_topic, session_topics.TELEOP_TWIST.name if demotape else None, "twist")
-    pose_candidates = sorted(t for t, m in raw.msgtypes.items() if m == POSE_STAMPED)
-    pose_topic = (
-        session_topics.EE_POSE.name
-        if demotape and session_topics.EE_POSE.name in raw.msgtypes
-        else (pose_candidates[0] if len(pose_candidates) == 1 else None)
-    )
-    button = session_topics.RECORDING.name if demotape and session_topics.RECORDING.name in raw.msgtypes else None
-    image_stamps, images = _decode_images(raw, img_topic, warnings, dropped)
+    chosen = _choose_topics(raw, image_topic, twist_topic)
+    image_stamps, images = _decode_images(raw, chosen.image, warnings, dropped)
     if len(image_stamps) == 0:
-        raise DatasetError(f"{path}: no images on {img_topic}")
-    twist_stamps, twists = _decode_twists(raw, tw_topic, warnings, dropped)
-    pose_stamps, poses = _decode_poses(raw, pose_topic, warnings)
+        raise DatasetError(f"{path}: no images on {chosen.image}")
+    twist_stamps, twists = _decode_twists(raw, chosen.twist, warnings, dropped)
+    pose_stamps, poses = _decode_poses(raw, chosen.pose, warnings)
+    button = chosen.button
     button_stamps, button_on = _decode_button(raw, button, warnings) if button is not None else (None, None)
     scene_stamps, scenes = _decode_scenes(raw, warnings) if demotape else (np.zeros(0, dtype=np.int64), [])
     session = raw.metadata.get(SESSION_METADATA, {})
@@ -363,10 +392,10 @@ def read_input(path: Path, image_topic: str | None = None, twist_topic: str | No
         kind=raw.kind,
         session_id=session.get("session_id") or hashlib.sha256(str(path.resolve()).encode()).hexdigest()[:32],
         sha256=_sha256(path),
-        image_topic=img_topic,
-        twist_topic=tw_topic,
-        pose_topic=pose_topic,
-        button_topic=button,
+        image_topic=chosen.image,
+        twist_topic=chosen.twist,
+        pose_topic=chosen.pose,
+        button_topic=chosen.button,
         image_stamps=image_stamps,
         images=images,
         twist_stamps=twist_stamps,

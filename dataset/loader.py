@@ -21,10 +21,8 @@ from typing import Any, Literal, NamedTuple
 import cv2
 import numpy as np
 import numpy.typing as npt
-import pyarrow as pa
 
-from demotape.robot import down_in_flange
-
+from ._split_rows import down_vectors, jpeg_buffer, split_rows
 from ._views import CHANNEL_ORDERS, Augment, mirror_twist, mirror_vectors, rotate_twist, shift_colours, turn_vectors
 from ._write import POSE_COLUMNS, TWIST_COLUMNS
 from .errors import DatasetError
@@ -92,6 +90,16 @@ class Views(NamedTuple):
     orders: npt.NDArray[np.int64]
 
 
+def _check_options(correction_weight: float, split: str, image_size: int) -> None:
+    """Refuses a `ShardDataset`'s options out of range, naming the option."""
+    if not (correction_weight >= 1 and round(correction_weight) == correction_weight):
+        raise DatasetError(f"correction_weight must be a whole number >= 1, got {correction_weight}")
+    if split not in ("train", "val", "all"):
+        raise DatasetError(f"split must be train, val or all, got {split!r}")
+    if not 16 <= image_size <= 1024:
+        raise DatasetError(f"image_size must be in [16, 1024] px, got {image_size}")
+
+
 class ShardDataset:
     """A map-style torch Dataset over one split of a shard.
 
@@ -137,44 +145,16 @@ class ShardDataset:
         down: bool = False,
     ) -> None:
         self.shard = shard if isinstance(shard, Shard) else Shard(shard)
-        if not (correction_weight >= 1 and round(correction_weight) == correction_weight):
-            raise DatasetError(f"correction_weight must be a whole number >= 1, got {correction_weight}")
-        if split not in ("train", "val", "all"):
-            raise DatasetError(f"split must be train, val or all, got {split!r}")
-        if not 16 <= image_size <= 1024:
-            raise DatasetError(f"image_size must be in [16, 1024] px, got {image_size}")
-        origin = ["origin"] if "origin" in self.shard.table_columns() else []
+        _check_options(correction_weight, split, image_size)
         poses = [f"pose_{c}" for c in POSE_COLUMNS[3:]] if down else []  # the flange's orientation
-        table = self.shard.table(["image", "split", *TWIST_COLUMNS, *origin, *poses])
-        if split != "all":
-            mask = np.array(table.column("split").to_pylist()) == split
-            table = table.filter(mask)
-        self.corrections = int((np.array(table.column("origin").to_pylist()) == "correction").sum()) if origin else 0
-        if correction_weight > 1 and self.corrections:
-            correction = np.array(table.column("origin").to_pylist()) == "correction"
-            table = table.take(np.repeat(np.arange(table.num_rows), np.where(correction, int(correction_weight), 1)))
-        # The JPEG bytes as one flat buffer plus offsets: items slice it without per-row Python objects,
-        # and a worker process receives it as one buffer.
-        images = table.column("image").cast(pa.large_binary()).combine_chunks()
-        self._offsets = np.frombuffer(images.buffers()[1], dtype=np.int64)[
-            images.offset : images.offset + len(images) + 1
-        ]
-        self._blob = np.frombuffer(images.buffers()[2], dtype=np.uint8) if len(images) else np.zeros(0, np.uint8)
+        table, self.corrections = split_rows(self.shard, split, correction_weight, poses)
+        self._offsets, self._blob = jpeg_buffer(table)
         twists = np.stack([table.column(c).to_numpy() for c in TWIST_COLUMNS], axis=1).astype(np.float32)
         meta = self.shard.meta
         self.twist_mean = np.asarray(meta.twist_mean, dtype=np.float32)
         self.twist_std = np.asarray(meta.twist_std if twist_std is None else twist_std, dtype=np.float32)
         self.twists = twists  # physical units [m/s, rad/s]
-        self.downs = None
-        if down:
-            quats = np.stack([table.column(c).to_numpy(zero_copy_only=False) for c in poses], axis=1).astype(float)
-            missing = int((~np.isfinite(quats).all(axis=1) | (np.abs(quats).sum(axis=1) == 0)).sum())
-            if missing:
-                raise DatasetError(
-                    f"{self.shard.path}: {missing} of {len(quats)} {split} rows have no flange pose, and "
-                    "which way is down (down_input) comes from it: record with the arm's pose, or train without it"
-                )
-            self.downs = down_in_flange(quats).astype(np.float32)
+        self.downs = down_vectors(self.shard, table, poses, split) if down else None
         self._targets = (twists - self.twist_mean) / self.twist_std
         self.image_size = image_size
         self.augment = augment

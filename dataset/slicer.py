@@ -224,6 +224,72 @@ def _demo_content(inputs: list[InputData], frames: _Frames) -> dict[tuple[str, i
     return out
 
 
+class _Selection(NamedTuple):
+    """The frames a shard of M minutes holds (indices into `_Frames`)."""
+
+    in_range: np.ndarray  # per frame: before M on the demo clock
+    rows: np.ndarray  # the frames used, in demo-clock order
+    dropped: dict[str, int]  # frames in range and kept by --fps but left out, by reason (sorted)
+
+
+def _select_rows(frames: _Frames, minutes: float) -> _Selection:
+    """The frames of the first `minutes` of demonstration (all of them for inf), and why others are left out."""
+    in_range = frames.clock < (round(minutes * 60e9) if math.isfinite(minutes) else np.iinfo(np.int64).max)
+    considered = in_range & frames.keep
+    used = considered & np.array([r is None for r in frames.drop], dtype=bool)
+    dropped = Counter(r for r, c in zip(frames.drop, considered, strict=True) if c and r is not None)
+    return _Selection(in_range, np.flatnonzero(used), dict(sorted(dropped.items())))
+
+
+def _split_demos(
+    config: SliceConfig,
+    inputs: list[InputData],
+    frames: _Frames,
+    rows: np.ndarray,
+    content: dict[tuple[str, int], str],
+) -> tuple[list[tuple[str, int]], set[tuple[str, int]], list[str]]:
+    """The shard's demos (sorted keys), those held out for validation, and each row's split."""
+    keys = sorted({(inputs[s].session_id, int(k)) for s, k in zip(frames.source[rows], frames.demo[rows], strict=True)})
+    val = _select.val_demos(keys, config.val_fraction, config.seed, content)
+    split = [
+        "val" if (inputs[s].session_id, int(k)) in val else "train"
+        for s, k in zip(frames.source[rows], frames.demo[rows], strict=True)
+    ]
+    return keys, val, split
+
+
+def _corrections_entry(inputs: list[InputData], frames: _Frames, selection: _Selection) -> dict[str, Any]:
+    """The manifest's `corrections`: the shard's correction frames and the recorded time they stand for [s]."""
+    correction = _is_correction(inputs, frames.source, frames.index)
+    return {
+        "frames": int(correction[selection.rows].sum()),
+        "recorded_seconds": float(frames.step[selection.in_range & correction].sum()) / 1e9,
+    }
+
+
+def _twist_entry(table: pa.Table) -> dict[str, Any]:
+    """The manifest's `twist`: its columns, frame, units and training-split stats."""
+    mean, std = twist_stats(table)
+    return {
+        "columns": list(TWIST_COLUMNS),
+        "frame": "end-effector",
+        "units": "m/s, rad/s",
+        "mean": mean.tolist(),
+        "std": std.tolist(),
+        "computed_over": "train",
+    }
+
+
+def _split_entry(config: SliceConfig, keys: list[tuple[str, int]], val: set[tuple[str, int]]) -> dict[str, Any]:
+    """The manifest's `split`: how it was drawn and which demos went where."""
+    return {
+        "seed": config.seed,
+        "val_fraction": config.val_fraction,
+        "train_demos": [list(k) for k in keys if k not in val],
+        "val_demos": [list(k) for k in sorted(val)],
+    }
+
+
 def _shard(
     config: SliceConfig,
     inputs: list[InputData],
@@ -232,21 +298,11 @@ def _shard(
     content: dict[tuple[str, int], str],
 ) -> tuple[pa.Table, ShardManifest]:
     """The table and manifest of shard `minutes` (its files listed when written)."""
-    in_range = frames.clock < (round(minutes * 60e9) if math.isfinite(minutes) else np.iinfo(np.int64).max)
-    considered = in_range & frames.keep
-    used = considered & np.array([r is None for r in frames.drop], dtype=bool)
-    rows = np.flatnonzero(used)
-    dropped = Counter(r for r, c in zip(frames.drop, considered, strict=True) if c and r is not None)
-    keys = sorted({(inputs[s].session_id, int(k)) for s, k in zip(frames.source[rows], frames.demo[rows], strict=True)})
-    val = _select.val_demos(keys, config.val_fraction, config.seed, content)
-    split = [
-        "val" if (inputs[s].session_id, int(k)) in val else "train"
-        for s, k in zip(frames.source[rows], frames.demo[rows], strict=True)
-    ]
+    selection = _select_rows(frames, minutes)
+    rows = selection.rows
+    keys, val, split = _split_demos(config, inputs, frames, rows, content)
     table = _table(inputs, frames, rows, split)
     train = np.array([x == "train" for x in split], dtype=bool)
-    mean, std = twist_stats(table)
-    correction = _is_correction(inputs, frames.source, frames.index)
     first = next((im for im in table.column("image").to_pylist()[:1]), None)
     manifest = ShardManifest(
         format_version=FORMAT_VERSION,
@@ -261,27 +317,12 @@ def _shard(
         frames=len(rows),
         frames_train=int(train.sum()),
         frames_val=int((~train).sum()),
-        recorded_seconds=float(frames.step[in_range].sum()) / 1e9,
-        corrections={
-            "frames": int(correction[rows].sum()),
-            "recorded_seconds": float(frames.step[in_range & correction].sum()) / 1e9,
-        },
-        dropped=dict(sorted(dropped.items())),
+        recorded_seconds=float(frames.step[selection.in_range].sum()) / 1e9,
+        corrections=_corrections_entry(inputs, frames, selection),
+        dropped=selection.dropped,
         image={"encoding": "jpeg", **_image_size(first)},
-        twist={
-            "columns": list(TWIST_COLUMNS),
-            "frame": "end-effector",
-            "units": "m/s, rad/s",
-            "mean": mean.tolist(),
-            "std": std.tolist(),
-            "computed_over": "train",
-        },
-        split={
-            "seed": config.seed,
-            "val_fraction": config.val_fraction,
-            "train_demos": [list(k) for k in keys if k not in val],
-            "val_demos": [list(k) for k in sorted(val)],
-        },
+        twist=_twist_entry(table),
+        split=_split_entry(config, keys, val),
         sources=[_source_entry(d, frames, rows, s) for s, d in enumerate(inputs)],
         # Left out without varied sessions: a shard of unvaried sessions reads as before.
         scenes=_demo_scenes(inputs, frames, rows) if any(d.scenes for d in inputs) else None,
@@ -317,6 +358,66 @@ def _image_size(jpeg: bytes | None) -> dict[str, int | None]:
     )
 
 
+def _targets(config: SliceConfig) -> list[Path]:
+    """The shard directories the slice writes; refuses ones that exist unless `force`."""
+    targets = (
+        [config.out_dir / config.name]
+        if config.extend is not None
+        else [config.out_dir / config.shard_name(m) for m in config.minutes]
+    )
+    existing = [str(t) for t in targets if t.exists()]
+    if existing and not config.force:
+        raise DatasetError(f"shard exists: {', '.join(existing)}; pass --force to replace")
+    return targets
+
+
+def _read_inputs(
+    config: SliceConfig, progress: Callable[[str, int, int], None] | None, warn: Callable[[str], None]
+) -> list[InputData]:
+    """The inputs to slice, in session-clock order, their warnings passed on as read; deploy sessions left out
+    under --no-corrections."""
+    inputs: list[InputData] = []
+    for k, path in enumerate(config.inputs):
+        if progress:
+            progress("reading", k, len(config.inputs))
+        data = _read(Path(path), config)
+        for line in data.warnings:
+            warn(f"{path}: {line}")
+        if inputs:  # at the first input of another task, before reading the rest
+            refuse_mixed((str(inputs[0].path), inputs[0].task), (str(path), data.task))
+        inputs.append(data)
+    if not config.corrections:
+        inputs = [d for d in inputs if d.session_kind != "deploy"]
+        if not inputs:
+            raise DatasetError("every input is a deploy session and --no-corrections leaves their corrections out")
+    inputs.sort(key=lambda d: d.start_ns)
+    return inputs
+
+
+def _prepare_out_dir(out_dir: Path) -> None:
+    """Creates the output directory and clears temporaries a crashed slice left in it."""
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise DatasetError(f"cannot create {out_dir}: {err.strerror}") from None
+    remove_stale_temporaries(out_dir)
+
+
+def _summary(target: Path, minutes: float, manifest: ShardManifest) -> ShardSummary:
+    """The shard written at `target` as a row of the Table I analog."""
+    return ShardSummary(
+        name=target.name,
+        path=target,
+        demo_minutes=minutes,
+        images=manifest.frames,
+        train_images=manifest.frames_train,
+        val_images=manifest.frames_val,
+        demos=manifest.demos,
+        recorded_s=manifest.recorded_seconds,
+        dropped=manifest.dropped,
+    )
+
+
 def slice_sessions(
     config: SliceConfig,
     progress: Callable[[str, int, int], None] | None = None,
@@ -335,37 +436,12 @@ def slice_sessions(
     Raises:
         DatasetError: an input cannot be used, nothing usable remains, or a shard exists without `force`.
     """
-    targets = (
-        [config.out_dir / config.name]
-        if config.extend is not None
-        else [config.out_dir / config.shard_name(m) for m in config.minutes]
-    )
-    existing = [str(t) for t in targets if t.exists()]
-    if existing and not config.force:
-        raise DatasetError(f"shard exists: {', '.join(existing)}; pass --force to replace")
-    inputs: list[InputData] = []
-    for k, path in enumerate(config.inputs):
-        if progress:
-            progress("reading", k, len(config.inputs))
-        data = _read(Path(path), config)
-        for line in data.warnings:
-            warn(f"{path}: {line}")
-        if inputs:  # at the first input of another task, before reading the rest
-            refuse_mixed((str(inputs[0].path), inputs[0].task), (str(path), data.task))
-        inputs.append(data)
-    if not config.corrections:
-        inputs = [d for d in inputs if d.session_kind != "deploy"]
-        if not inputs:
-            raise DatasetError("every input is a deploy session and --no-corrections leaves their corrections out")
-    inputs.sort(key=lambda d: d.start_ns)
+    targets = _targets(config)
+    inputs = _read_inputs(config, progress, warn)
     frames = _demo_frames(inputs, config)
     if not any(r is None for r in frames.drop):
         raise DatasetError("no usable demo frames in the inputs (no record-button-on frames with a paired twist)")
-    try:
-        config.out_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise DatasetError(f"cannot create {config.out_dir}: {err.strerror}") from None
-    remove_stale_temporaries(config.out_dir)
+    _prepare_out_dir(config.out_dir)
     summaries = []
     content = _demo_content(inputs, frames)  # the same for every shard: a demo's key is all its frames
     plan = [(math.inf, targets[0])] if config.extend is not None else list(zip(config.minutes, targets, strict=True))
@@ -380,19 +456,7 @@ def slice_sessions(
         if manifest.frames == 0:
             warn(f"shard {target.name} has no frames: the first demo frame comes later than {minutes:g} min")
         write_shard(target, table, manifest, config.force)
-        summaries.append(
-            ShardSummary(
-                name=target.name,
-                path=target,
-                demo_minutes=minutes,
-                images=manifest.frames,
-                train_images=manifest.frames_train,
-                val_images=manifest.frames_val,
-                demos=manifest.demos,
-                recorded_s=manifest.recorded_seconds,
-                dropped=manifest.dropped,
-            )
-        )
+        summaries.append(_summary(target, minutes, manifest))
     if progress:
         progress("writing", len(targets), len(targets))
     return summaries
