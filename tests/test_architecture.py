@@ -1,5 +1,6 @@
 """The house rules that keep demotape walkable, checked over the package's source (ASTs, nothing imported):
-six rooms importing only leftwards, no import circle between any two modules, small modules."""
+six rooms importing only leftwards, no import circle between any two modules, no room using another's private
+modules, one public class per name, small modules and functions."""
 
 from __future__ import annotations
 
@@ -164,3 +165,67 @@ def test_player_holds_playback_only() -> None:
     assert not any(m.startswith("demotape.lab") for p in GRAPH if p.startswith("demotape.player") for m in GRAPH[p])
     names = {m.rsplit(".", 1)[1] for m in GRAPH if m.startswith("demotape.player.")}
     assert not names & {"deploy", "experiment", "study", "quickstart", "executor", "poses", "_dagger"}
+
+
+MAX_FUNCTION_LINES = 60
+
+
+def _statement_imports(module: str) -> set[str]:
+    """The demotape modules named in `module`'s import statements, as written (not resolved through a package's
+    exports: a room's `__init__` may re-export names defined in its own private modules)."""
+    out: set[str] = set()
+    for node in ast.walk(ast.parse(MODULES[module].read_text())):
+        if isinstance(node, ast.Import):
+            out |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            base = _absolute(module, node)
+            out |= {f"{base}.{a.name}" if f"{base}.{a.name}" in MODULES else base for a in node.names}
+    return {m for m in out if m.startswith("demotape.")}
+
+
+def _room_of(module: str) -> str | None:
+    """The room a module or a room's package belongs to (None: the shared helpers and the CLI)."""
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 and parts[1] in ROOMS else None
+
+
+def _private_to_its_room(module: str) -> bool:
+    """A module another room may not import: any part of its name below the room starts with an underscore."""
+    return _room(module) is not None and any(p.startswith("_") for p in module.split(".")[2:])
+
+
+def test_no_room_imports_another_rooms_underscore_module() -> None:
+    wrong = [
+        f"{module} -> {other}"
+        for module in MODULES
+        for other in _statement_imports(module)
+        if _private_to_its_room(other) and _room_of(other) != _room_of(module)
+    ]
+    assert wrong == []
+
+
+def test_no_two_public_classes_share_a_name() -> None:
+    where: dict[str, list[str]] = {}
+    for module in MODULES:
+        for node in ast.parse(MODULES[module].read_text()).body:
+            if isinstance(node, ast.ClassDef) and not node.name.startswith("_"):
+                where.setdefault(node.name, []).append(module)
+    assert {name: mods for name, mods in where.items() if len(mods) > 1} == {}
+
+
+def test_no_library_function_is_longer_than_a_reader_can_hold() -> None:
+    long = [
+        f"{MODULES[module].relative_to(ROOT)}:{node.lineno} {node.name}: {node.end_lineno - node.lineno + 1} lines"
+        for module in MODULES
+        for node in ast.walk(ast.parse(MODULES[module].read_text()))
+        if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef)
+        and (node.end_lineno or node.lineno) - node.lineno + 1 > MAX_FUNCTION_LINES
+    ]
+    assert long == []
+
+
+def test_the_house_rules_catch_what_they_are_for() -> None:
+    """The rules above would see a breach: a private module of another room, a function's length."""
+    assert _private_to_its_room("demotape.robot.sim._mjcf") and not _private_to_its_room("demotape.robot.arm")
+    assert not _private_to_its_room("demotape._io")  # shared helpers belong to no room
+    assert "demotape.recorder.read" in _statement_imports("demotape.player.session")
