@@ -159,6 +159,14 @@ EXECUTOR = (
 
 def register(sub: Any) -> None:
     """Adds the lab's commands."""
+    _add_deploy(sub)
+    _add_quickstart(sub)
+    _add_experiment(sub)
+    _add_advise(sub)
+
+
+def _add_deploy(sub: Any) -> None:
+    """`deploy`: closed-loop trials of a policy, in the sim or on a real arm, with the live view."""
     p = sub.add_parser(
         "deploy",
         help="closed-loop deployment of a policy in the sim (the paper's protocol)",
@@ -178,6 +186,9 @@ def register(sub: Any) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_deploy)
 
+
+def _add_quickstart(sub: Any) -> None:
+    """`quickstart`: the whole pipeline on the sim default."""
     p = sub.add_parser(
         "quickstart",
         help="the whole pipeline on the sim default: record, slice, train, deploy, replay, view",
@@ -188,6 +199,9 @@ def register(sub: Any) -> None:
     add_flags(p, QuickstartConfig, QUICKSTART)
     p.set_defaults(func=_quickstart)
 
+
+def _add_experiment(sub: Any) -> None:
+    """`experiment`: the paper's study for a task, with the executor's flags."""
     p = sub.add_parser(
         "experiment",
         help="the paper's whole study in the sim, for any task (record, slice, train, deploy, results)",
@@ -203,6 +217,9 @@ def register(sub: Any) -> None:
     add_flags(p, ExecutorConfig, EXECUTOR)
     p.set_defaults(func=_experiment)
 
+
+def _add_advise(sub: Any) -> None:
+    """`advise`: the learner over finished recordings, and where it says enough."""
     p = sub.add_parser(
         "advise",
         help="how many demo minutes were enough: a learning curve over recordings and where to stop",

@@ -49,6 +49,12 @@ TELEOP = (
 
 def register(sub: Any) -> None:
     """Adds the recorder room's commands."""
+    _add_session_commands(sub)
+    _add_file_commands(sub)
+
+
+def _add_session_commands(sub: Any) -> None:
+    """`record` and `teleop`: a session, the scripted teacher's or a person's, recorded to MCAP."""
     p = sub.add_parser(
         "record",
         help="record a scripted-teacher teleop session in the sim to MCAP",
@@ -88,6 +94,9 @@ def register(sub: Any) -> None:
     add_learn_arguments(p)
     p.set_defaults(func=_teleop)
 
+
+def _add_file_commands(sub: Any) -> None:
+    """`info` and `recover`: an MCAP file read back, summarised or salvaged into a new one."""
     p = sub.add_parser(
         "info",
         help="summarise an MCAP file (or a LeRobot dataset directory): duration, demos, topics, metadata",
