@@ -185,67 +185,100 @@ def _unknown_keys(where: str, prefix: str, table: dict[str, Any], known: tuple[s
 
 
 def _parse(raw: dict[str, Any], device: str, where: str) -> Mapping:
-    axes_ok, buttons_ok = DEVICE_NAMES[device]
+    """A mapping TOML's table checked key by key into a Mapping, the first fault raised (see load_mapping)."""
     _unknown_keys(where, "", raw, ("device", "speed", "defaults", "axes", "buttons"))
     if raw.get("device", device) != device:
         raise _fail(where, "device", f"this mapping is for {raw['device']!r}, not {device!r}")
-    defaults = raw.get("defaults", {})
+    deadzone, expo = _defaults(where, raw.get("defaults", {}))
+    components = _components(where, device, raw.get("axes", {}), deadzone, expo)
+    buttons = _buttons(where, device, raw.get("buttons", {}))
+    _check_one_function_per_button(where, buttons, components)
+    return Mapping(
+        device=device, components=components, buttons=buttons, **_speed(where, raw.get("speed", {})), source=where
+    )
+
+
+def _axis_name(where: str, device: str, key: str, value: Any) -> str:
+    """`value` as one of the device's axis names."""
+    axes_ok = DEVICE_NAMES[device][0]
+    if value not in axes_ok:
+        raise _fail(where, key, f"unknown {device} axis {value!r} (known: {', '.join(axes_ok)})")
+    return str(value)
+
+
+def _button_name(where: str, device: str, key: str, value: Any) -> str:
+    """`value` as one of the device's button names, or "" (unmapped)."""
+    if value == "":
+        return ""
+    buttons_ok = DEVICE_NAMES[device][1]
+    if value not in buttons_ok:
+        raise _fail(where, key, f"unknown {device} button {value!r} (known: {', '.join(buttons_ok)})")
+    return str(value)
+
+
+def _defaults(where: str, defaults: dict[str, Any]) -> tuple[float, float]:
+    """The `[defaults]` table: (deadzone, expo) of every axis that does not set its own."""
     _unknown_keys(where, "defaults.", defaults, ("deadzone", "expo"))
     deadzone = _number(where, "defaults.deadzone", defaults.get("deadzone", 0.1), 0.0, 0.95)
     expo = _number(where, "defaults.expo", defaults.get("expo", 0.0), 0.0, 1.0)
+    return deadzone, expo
 
-    def axis_name(key: str, value: Any) -> str:
-        if value not in axes_ok:
-            raise _fail(where, key, f"unknown {device} axis {value!r} (known: {', '.join(axes_ok)})")
-        return str(value)
 
-    def button_name(key: str, value: Any) -> str:
-        if value == "":
-            return ""
-        if value not in buttons_ok:
-            raise _fail(where, key, f"unknown {device} button {value!r} (known: {', '.join(buttons_ok)})")
-        return str(value)
-
-    axes = raw.get("axes", {})
+def _components(where: str, device: str, axes: dict[str, Any], deadzone: float, expo: float) -> tuple[AxisMap, ...]:
+    """The `[axes]` table: the six twist components in COMPONENTS order (an unmapped one reads zero)."""
     _unknown_keys(where, "axes.", axes, COMPONENTS)
     components = []
     for comp in COMPONENTS:
         spec = axes.get(comp)
-        key = f"axes.{comp}"
         if spec is None:
             components.append(AxisMap(deadzone=deadzone, expo=expo))
-            continue
-        if isinstance(spec, str):
-            spec = {"axis": spec}
-        if not isinstance(spec, dict):
-            raise _fail(where, key, "expected an axis name or a table { axis = ..., sign = ... }")
-        _unknown_keys(where, f"{key}.", spec, ("axis", "minus", "buttons", "sign", "deadzone", "expo"))
-        if ("axis" in spec) == ("buttons" in spec):
-            raise _fail(where, key, "give either axis = NAME or buttons = [POSITIVE, NEGATIVE]")
-        pair: tuple[str, str] = ("", "")
-        if "buttons" in spec:
-            b = spec["buttons"]
-            if not isinstance(b, list) or len(b) != 2:
-                raise _fail(where, f"{key}.buttons", "expected [POSITIVE, NEGATIVE] button names")
-            pair = (button_name(f"{key}.buttons", b[0]), button_name(f"{key}.buttons", b[1]))
-        sign = spec.get("sign", 1)
-        if sign not in (1, -1):
-            raise _fail(where, f"{key}.sign", f"expected 1 or -1, got {sign!r}")
-        components.append(
-            AxisMap(
-                axis=axis_name(f"{key}.axis", spec["axis"]) if "axis" in spec else "",
-                minus=axis_name(f"{key}.minus", spec["minus"]) if "minus" in spec else "",
-                buttons=pair,
-                sign=float(sign),
-                deadzone=_number(where, f"{key}.deadzone", spec.get("deadzone", deadzone), 0.0, 0.95),
-                expo=_number(where, f"{key}.expo", spec.get("expo", expo), 0.0, 1.0),
-            )
+        else:
+            components.append(_component(where, device, f"axes.{comp}", spec, deadzone, expo))
+    return tuple(components)
+
+
+def _component(where: str, device: str, key: str, spec: Any, deadzone: float, expo: float) -> AxisMap:
+    """One `axes.COMPONENT` entry: an axis name, or a table with an axis or a pair of buttons."""
+    if isinstance(spec, str):
+        spec = {"axis": spec}
+    if not isinstance(spec, dict):
+        raise _fail(where, key, "expected an axis name or a table { axis = ..., sign = ... }")
+    _unknown_keys(where, f"{key}.", spec, ("axis", "minus", "buttons", "sign", "deadzone", "expo"))
+    if ("axis" in spec) == ("buttons" in spec):
+        raise _fail(where, key, "give either axis = NAME or buttons = [POSITIVE, NEGATIVE]")
+    pair: tuple[str, str] = ("", "")
+    if "buttons" in spec:
+        b = spec["buttons"]
+        if not isinstance(b, list) or len(b) != 2:
+            raise _fail(where, f"{key}.buttons", "expected [POSITIVE, NEGATIVE] button names")
+        pair = (
+            _button_name(where, device, f"{key}.buttons", b[0]),
+            _button_name(where, device, f"{key}.buttons", b[1]),
         )
-    buttons_raw = raw.get("buttons", {})
+    sign = spec.get("sign", 1)
+    if sign not in (1, -1):
+        raise _fail(where, f"{key}.sign", f"expected 1 or -1, got {sign!r}")
+    return AxisMap(
+        axis=_axis_name(where, device, f"{key}.axis", spec["axis"]) if "axis" in spec else "",
+        minus=_axis_name(where, device, f"{key}.minus", spec["minus"]) if "minus" in spec else "",
+        buttons=pair,
+        sign=float(sign),
+        deadzone=_number(where, f"{key}.deadzone", spec.get("deadzone", deadzone), 0.0, 0.95),
+        expo=_number(where, f"{key}.expo", spec.get("expo", expo), 0.0, 1.0),
+    )
+
+
+def _buttons(where: str, device: str, buttons_raw: dict[str, Any]) -> dict[str, str]:
+    """The `[buttons]` table: function -> button ("" where unmapped); a record button is required."""
     _unknown_keys(where, "buttons.", buttons_raw, FUNCTIONS)
-    buttons = {f: button_name(f"buttons.{f}", buttons_raw.get(f, "")) for f in FUNCTIONS}
+    buttons = {f: _button_name(where, device, f"buttons.{f}", buttons_raw.get(f, "")) for f in FUNCTIONS}
     if not buttons["record"]:
         raise _fail(where, "buttons.record", "a record button is required")
+    return buttons
+
+
+def _check_one_function_per_button(where: str, buttons: dict[str, str], components: tuple[AxisMap, ...]) -> None:
+    """Refuses a button used twice (by functions or axes), except the functions allowed to share one (_SHARED)."""
     claimed: dict[str, str] = {}
     used = [(f"buttons.{f}", b) for f, b in buttons.items() if b]
     used += [(f"axes.{c}.buttons", b) for c, m in zip(COMPONENTS, components, strict=True) for b in m.buttons if b]
@@ -253,21 +286,20 @@ def _parse(raw: dict[str, Any], device: str, where: str) -> Mapping:
         if button in claimed and {key, claimed[button]} != _SHARED:
             raise _fail(where, key, f"button {button!r} is already used by {claimed[button]}")
         claimed[button] = key
-    speed = raw.get("speed", {})
+
+
+def _speed(where: str, speed: dict[str, Any]) -> dict[str, Any]:
+    """The `[speed]` table as Mapping's speed fields (max_linear, max_angular, scale, step, scale_range)."""
     _unknown_keys(where, "speed.", speed, ("linear", "angular", "scale", "step", "scale_range"))
     lo_hi = speed.get("scale_range", [0.25, 2.0])
     if not isinstance(lo_hi, list) or len(lo_hi) != 2:
         raise _fail(where, "speed.scale_range", "expected [LOWEST, HIGHEST]")
     lo = _number(where, "speed.scale_range", lo_hi[0], 0.01, 10.0)
     hi = _number(where, "speed.scale_range", lo_hi[1], lo, 10.0)
-    return Mapping(
-        device=device,
-        components=tuple(components),
-        buttons=buttons,
-        max_linear=_number(where, "speed.linear", speed.get("linear", 0.05), 1e-4, 0.5),
-        max_angular=_number(where, "speed.angular", speed.get("angular", 0.25), 1e-4, 3.0),
-        scale=_number(where, "speed.scale", speed.get("scale", 1.0), lo, hi),
-        step=_number(where, "speed.step", speed.get("step", 1.25), 1.0, 4.0),
-        scale_range=(lo, hi),
-        source=where,
-    )
+    return {
+        "max_linear": _number(where, "speed.linear", speed.get("linear", 0.05), 1e-4, 0.5),
+        "max_angular": _number(where, "speed.angular", speed.get("angular", 0.25), 1e-4, 3.0),
+        "scale": _number(where, "speed.scale", speed.get("scale", 1.0), lo, hi),
+        "step": _number(where, "speed.step", speed.get("step", 1.25), 1.0, 4.0),
+        "scale_range": (lo, hi),
+    }
