@@ -337,37 +337,13 @@ def build_task(raw: dict[str, Any], where: str, base_dir: Path | None, stored: b
     top = {"format_version", "name", "description", "sim", "home_joints", "scene", "goal", "start", "safety"}
     top |= {"variation", "recipe"}
     r = _Reader(where, errors, raw, "", top | {"poses", "source"})
-    rule = f"must be {TASK_FORMAT_VERSION} (this demotape reads task format {TASK_FORMAT_VERSION})"
-    version = r.get("format_version", _MISSING, rule)
-    if version is not None and not (type(version) is int and version == TASK_FORMAT_VERSION):
-        r.bad("format_version", version, rule)
-    name = r.text("name", pattern=_NAME)
-    description = r.text("description", "")
-    sim = r.flag("sim", True)
-    home = r.numbers("home_joints", None, 6, -2 * math.pi, 2 * math.pi, " rad")
+    name, description, sim, home = _header(r)
     scene = _Reader(where, errors, r.get("scene", {}), "scene.", {"object"})
     raw_objects = scene.tables("object", required=bool(sim))
     objects = [_object(o, i, where, errors, base_dir) for i, o in enumerate(raw_objects)]
-    # Every object's name, a bad object's too: the goal's target check then does not repeat its error.
-    first: dict[str, int] = {}
-    for i, o in enumerate(raw_objects):
-        n = o.get("name")
-        if isinstance(n, str) and n in first:
-            errors.append(
-                f"{where}: scene.object[{i}].name = {n!r}: must be unique in the scene; scene.object[{first[n]}] has it"
-            )
-        elif isinstance(n, str):
-            first[n] = i
-    goal = _goal(
-        _Reader(
-            where,
-            errors,
-            r.get("goal", _MISSING, "must be a table ([goal]: target, point, view, the standoffs)"),
-            "goal.",
-            set(GoalSpec.__dataclass_fields__),
-        ),
-        set(first),
-    )
+    names = _object_names(raw_objects, where, errors)
+    goal_table = r.get("goal", _MISSING, "must be a table ([goal]: target, point, view, the standoffs)")
+    goal = _goal(_Reader(where, errors, goal_table, "goal.", set(GoalSpec.__dataclass_fields__)), names)
     start = _start(_Reader(where, errors, r.get("start", {}), "start.", set(StartSpec.__dataclass_fields__)))
     poses = _poses(r, where, errors)
     safety = _safety(r, where, errors)
@@ -378,20 +354,10 @@ def build_task(raw: dict[str, Any], where: str, base_dir: Path | None, stored: b
     if errors:
         raise TaskError(errors)
     assert goal is not None and start is not None
-    task = Task(
-        name,
-        description,
-        tuple(o for o in objects if o is not None),
-        goal,
-        start,
-        poses,
-        safety,
-        home,
-        sim,
-        where if not stored else str(raw.get("source") or where),
-        variation,
-        recipe,
-    )
+    kept = tuple(o for o in objects if o is not None)
+    source = where if not stored else str(raw.get("source") or where)
+    task = Task(name, description, kept, goal, start, poses, safety, home, sim, source, variation, recipe)
+    # The whole task's checks, once each value is known to be good.
     if goal.mirror:
         check_mirror(task, where, errors)
     if sim:
@@ -399,3 +365,31 @@ def build_task(raw: dict[str, Any], where: str, base_dir: Path | None, stored: b
     if errors:
         raise TaskError(errors)
     return task
+
+
+def _header(r: _Reader) -> tuple[Any, Any, Any, Any]:
+    """The spec's top-level values: (name, description, sim, home_joints [rad]), its format_version checked."""
+    rule = f"must be {TASK_FORMAT_VERSION} (this demotape reads task format {TASK_FORMAT_VERSION})"
+    version = r.get("format_version", _MISSING, rule)
+    if version is not None and not (type(version) is int and version == TASK_FORMAT_VERSION):
+        r.bad("format_version", version, rule)
+    name = r.text("name", pattern=_NAME)
+    description = r.text("description", "")
+    sim = r.flag("sim", True)
+    home = r.numbers("home_joints", None, 6, -2 * math.pi, 2 * math.pi, " rad")
+    return name, description, sim, home
+
+
+def _object_names(raw_objects: list[Any], where: str, errors: list[str]) -> set[str]:
+    """Every scene object's name, a bad object's too (the goal's target check then does not repeat its error);
+    a name given twice is refused."""
+    first: dict[str, int] = {}
+    for i, o in enumerate(raw_objects):
+        n = o.get("name")
+        if isinstance(n, str) and n in first:
+            errors.append(
+                f"{where}: scene.object[{i}].name = {n!r}: must be unique in the scene; scene.object[{first[n]}] has it"
+            )
+        elif isinstance(n, str):
+            first[n] = i
+    return set(first)

@@ -17,6 +17,7 @@ from .spec import Task
 
 SHOULDER = (0.0, 0.0, 0.1625)  # the UR5e's shoulder in the base frame [m]
 REACH_M = 0.85  # the UR5e's reach from the shoulder [m]
+_AT_SHOULDER = f"from the shoulder ({', '.join(f'{c:g}' for c in SHOULDER)}) m"
 
 
 def _target_placements(task: Task) -> list[tuple[tuple[float, float], float, bool]]:
@@ -51,58 +52,92 @@ def _outside(ws: Workspace, p: FloatArray) -> str:
 def check_geometry(task: Task, where: str, errors: list[str]) -> None:
     """The goal within the arm's reach and the workspace; the demo starts and the poses inside too."""
     ws = task.workspace()
-    shoulder = np.asarray(SHOULDER)
-    at_shoulder = f"from the shoulder ({', '.join(f'{c:g}' for c in SHOULDER)}) m"
+    goal_fault = _goal_fault(task, ws, where)
+    if goal_fault is not None:  # one line for the goal: the starts and poses around it are not checked
+        errors.append(goal_fault)
+        return
+    starts_fault = _starts_fault(task, ws, where)
+    if starts_fault is not None:
+        errors.append(starts_fault)
+    errors.extend(_pose_faults(task, where))
+
+
+def _goal_fault(task: Task, ws: Workspace, where: str) -> str | None:
+    """The first placement of the target (its position, then its movable range's corners) that puts the camera's
+    goal out of reach, outside the workspace or past its tilt limit, as one error line; None where none does."""
     goal = task.goal
     key = f"scene.object[{next(i for i, o in enumerate(task.objects) if o.name == goal.target)}]"
     for (x, y), yaw, corner in _target_placements(task):
-        p = goal.aim(np.array([x, y, 0.0]), yaw)
         if corner and task.target.movable is not None:
             mov = {k: list(v) for k, v in asdict(task.target.movable).items() if v is not None}
             head = f"{key}.movable = {mov}: with the target at ({x:g}, {y:g}) m, yaw {math.degrees(yaw):g} deg,"
         else:
             head = f"{key}.position = [{x:g}, {y:g}]: with the target there"
-        reach = float(np.linalg.norm(p - shoulder))
-        if reach > REACH_M:
-            errors.append(
-                f"{where}: {head} the camera's goal is {reach:.2f} m {at_shoulder}; it must be within the arm's reach, "
-                f"{REACH_M:g} m (move the target or shorten goal.standoff_m)"
+        fault = _placement_fault(task, ws, np.array([x, y, 0.0]), yaw, head)
+        if fault is not None:
+            return f"{where}: {fault}"
+    return None
+
+
+def _placement_fault(task: Task, ws: Workspace, at: FloatArray, yaw: float, head: str) -> str | None:
+    """What is wrong with the camera's goal for the target at `at` [m] turned by `yaw` [rad] (reach, workspace,
+    tilt limit, in that order), after `head`, the clause naming that placement; None if nothing."""
+    goal = task.goal
+    p = goal.aim(at, yaw)
+    reach = float(np.linalg.norm(p - np.asarray(SHOULDER)))
+    if reach > REACH_M:
+        return (
+            f"{head} the camera's goal is {reach:.2f} m {_AT_SHOULDER}; it must be within the arm's reach, "
+            f"{REACH_M:g} m (move the target or shorten goal.standoff_m)"
+        )
+    if not ws.contains(p):
+        return (
+            f"{head} the camera's goal ({', '.join(f'{v:.2f}' for v in p)}) m is {ws.distance(p):.3f} m "
+            f"outside the safety workspace ([safety], or the default workspace without one){_outside(ws, p)}; "
+            "it must be inside (move the target, change the goal or widen [safety])"
+        )
+    if ws.tilt is not None:
+        view = goal.frame(at, yaw).view
+        angle = math.degrees(math.acos(float(np.clip(np.dot(view, ws.tilt.axis), -1.0, 1.0))))
+        if angle > ws.tilt.max_deg:
+            return (
+                f"goal.view = {list(goal.view)}: {head.split(': ', 1)[1]} the camera's axis at the goal "
+                f"is {angle:.1f} deg from the safety tilt limit's axis {list(ws.tilt.axis)}; it must be within "
+                f"safety.tilt.max_deg = {ws.tilt.max_deg:g} deg (set [safety.tilt] axis to the view, or widen it)"
             )
-            return
-        if not ws.contains(p):
-            errors.append(
-                f"{where}: {head} the camera's goal ({', '.join(f'{v:.2f}' for v in p)}) m is {ws.distance(p):.3f} m "
-                f"outside the safety workspace ([safety], or the default workspace without one){_outside(ws, p)}; "
-                "it must be inside (move the target, change the goal or widen [safety])"
-            )
-            return
-        if ws.tilt is not None:
-            view = goal.frame(np.array([x, y, 0.0]), yaw).view
-            angle = math.degrees(math.acos(float(np.clip(np.dot(view, ws.tilt.axis), -1.0, 1.0))))
-            if angle > ws.tilt.max_deg:
-                errors.append(
-                    f"{where}: goal.view = {list(goal.view)}: {head.split(': ', 1)[1]} the camera's axis at the goal "
-                    f"is {angle:.1f} deg from the safety tilt limit's axis {list(ws.tilt.axis)}; it must be within "
-                    f"safety.tilt.max_deg = {ws.tilt.max_deg:g} deg (set [safety.tilt] axis to the view, or widen it)"
-                )
-                return
+    return None
+
+
+def _starts_fault(task: Task, ws: Workspace, where: str) -> str | None:
+    """An error line where under 5% of 300 demo starts (drawn as the teacher draws them, seed 0) lie 2 cm inside
+    the workspace and within reach; None otherwise."""
+    goal = task.goal
     rng = np.random.default_rng(0)
     x, y = task.target.position
     frame = goal.frame(np.array([x, y, 0.0]), math.radians(task.target.yaw_deg))
     look = goal.aim(np.array([x, y, 0.0]), math.radians(task.target.yaw_deg)) + goal.standoff_m * frame.view
+    shoulder = np.asarray(SHOULDER)
     inside = 0
     n = 300
     for _ in range(n):
         by_area = task.start.lateral_spread == "area"
         pos, _, _ = draw_start(rng, look, frame, task.start.lateral_m, by_area, task.start.standoff_m)
         inside += ws.distance(pos) < -0.02 and float(np.linalg.norm(pos - shoulder)) <= REACH_M
-    if inside < 0.05 * n:
-        errors.append(
-            f"{where}: start.lateral_m = {list(task.start.lateral_m)}, "
-            f"start.standoff_m = {list(task.start.standoff_m)}: only {inside} of {n} demo starts drawn from them "
-            f"lie 2 cm inside the safety workspace and within the arm's reach, {REACH_M:g} m; at least 5% must "
-            "(narrow the ranges or widen [safety])"
-        )
+    if inside >= 0.05 * n:
+        return None
+    return (
+        f"{where}: start.lateral_m = {list(task.start.lateral_m)}, "
+        f"start.standoff_m = {list(task.start.standoff_m)}: only {inside} of {n} demo starts drawn from them "
+        f"lie 2 cm inside the safety workspace and within the arm's reach, {REACH_M:g} m; at least 5% must "
+        "(narrow the ranges or widen [safety])"
+    )
+
+
+def _pose_faults(task: Task, where: str) -> list[str]:
+    """An error line for each evaluation pose whose start is out of the arm's reach."""
+    goal = task.goal
+    shoulder = np.asarray(SHOULDER)
+    faults = []
     for set_name, poses in task.poses.items():
         for i, pose in enumerate(poses):
             at = np.array([*(pose.target_xy or task.target.position), 0.0])  # deploy moves the target there
@@ -111,10 +146,11 @@ def check_geometry(task: Task, where: str, errors: list[str]) -> None:
             p = goal.aim(at, math.radians(task.target.yaw_deg)) + o[0] * f.u + o[1] * f.v + o[2] * f.up
             reach = float(np.linalg.norm(p - shoulder))
             if reach > REACH_M:
-                errors.append(
-                    f"{where}: poses.{set_name}[{i}].offset = {o}: the start is {reach:.2f} m {at_shoulder}; it must "
-                    f"be within the arm's reach, {REACH_M:g} m"
+                faults.append(
+                    f"{where}: poses.{set_name}[{i}].offset = {o}: the start is {reach:.2f} m {_AT_SHOULDER}; it "
+                    f"must be within the arm's reach, {REACH_M:g} m"
                 )
+    return faults
 
 
 def check_mirror(task: Task, where: str, errors: list[str]) -> None:
