@@ -122,6 +122,13 @@ def world_mjcf(
         from ..task.load import load_task
 
         objects = load_task().objects  # the paper's task
+    bodies, extra_assets = _scene_mjcf(objects, scene_slots)
+    return _world_document(width, height, fovy_deg, bodies, extra_assets)
+
+
+def _scene_mjcf(objects: Sequence[SceneObject], scene_slots: int | None) -> tuple[str, str]:
+    """The scene's part of the world: (its bodies, its extra assets), the variation's distractors and
+    materials too where `scene_slots` is not None (see world_mjcf)."""
     bodies = "\n".join(_object_body(o) for o in objects)
     extra_assets = ""
     if scene_slots is not None:
@@ -130,6 +137,12 @@ def world_mjcf(
         extra_assets = "\n    " + assets_mjcf()
         if scene_slots:
             bodies += "\n" + distractor_bodies_mjcf(scene_slots)
+    return bodies, extra_assets
+
+
+def _world_document(width: int, height: int, fovy_deg: float, bodies: str, extra_assets: str) -> str:
+    """The MJCF document around the scene: the offscreen buffer [px], lights, floor, table and the arm with its
+    camera (fovy [deg]), then the scene's `bodies`; `extra_assets` goes at the end of <asset>."""
     return f"""<mujoco model="demotape_world">
   <compiler angle="radian"/>
   <option timestep="0.002" gravity="0 0 0"/>
