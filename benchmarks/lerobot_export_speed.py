@@ -26,8 +26,8 @@ import pyarrow.parquet as pq
 from _common import median_seconds, sessions
 
 from demotape.dataset import ExportConfig, Shard, SliceConfig, export_lerobot, slice_sessions
-from demotape.dataset._lerobot_video import codec_options
-from demotape.dataset.lerobot_export import _plan
+from demotape.dataset.lerobot._video import codec_options
+from demotape.dataset.lerobot.export import _plan
 
 TWIST = ("vx", "vy", "vz", "wx", "wy", "wz")
 POSE = tuple(f"pose_{c}" for c in ("x", "y", "z", "qx", "qy", "qz", "qw"))

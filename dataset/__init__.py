@@ -8,11 +8,11 @@ from typing import TYPE_CHECKING
 from demotape._lazy import exports
 
 if TYPE_CHECKING:
-    from ._lerobot_read import describe_lerobot
     from ._views import CHANNEL_ORDERS, Augment, mirror_twist, rotate_twist
     from .config import ExportConfig, SliceConfig
     from .errors import DatasetError
-    from .lerobot_export import LeRobotExportReport, export_lerobot
+    from .lerobot._read import describe_lerobot
+    from .lerobot.export import LeRobotExportReport, export_lerobot
     from .loader import (
         IMAGENET_MEAN,
         IMAGENET_STD,

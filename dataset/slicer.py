@@ -25,11 +25,11 @@ from demotape.recorder.edits import apply_edits, removed_before, removed_interva
 from . import _select
 from ._extend import extend_shard
 from ._inputs import InputData, read_input
-from ._lerobot_input import read_lerobot
-from ._lerobot_read import is_lerobot
 from ._write import POSE_COLUMNS, SCHEMA, TWIST_COLUMNS, remove_stale_temporaries, twist_stats, write_shard
 from .config import SliceConfig
 from .errors import DatasetError
+from .lerobot._input import read_lerobot
+from .lerobot._read import is_lerobot
 from .shard import KIND, ShardManifest
 from .task import refuse_mixed, task_entry
 

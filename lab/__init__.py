@@ -15,8 +15,8 @@ if TYPE_CHECKING:
     from .config import DeployConfig, ExperimentConfig, LearnConfig, QuickstartConfig
     from .deploy import deploy
     from .errors import LabError
-    from .executor import run_tasks
-    from .jobs import ExecutorConfig, Failed, Job, Need
+    from .executor.jobs import ExecutorConfig, Failed, Job, Need
+    from .executor.run import run_tasks
     from .learn import Learner, advise_sessions
     from .live_learn import LiveLearner
     from .poses import DEFAULT_POSES, HOLDOUT_POSES, load_poses

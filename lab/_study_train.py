@@ -20,7 +20,7 @@ from demotape.trainer.config import COMPLETE, LAST
 
 from .config import ExperimentConfig
 from .errors import LabError
-from .jobs import Job, Need
+from .executor.jobs import Job, Need
 from .presets import MEMBER_SEED_STEP
 
 ENSEMBLE = "ensemble.pt"

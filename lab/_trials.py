@@ -17,7 +17,7 @@ from ._policy import DeployedPolicy, deploy_task
 from ._sim_trial import TrialResult, run_trial
 from .conditions import Condition
 from .config import DeployConfig
-from .jobs import Job, Need
+from .executor.jobs import Job, Need
 
 # The last policy this process loaded, by its file and threads.
 _LOADED: dict[tuple[str, str, int, int], DeployedPolicy] = {}

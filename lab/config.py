@@ -12,7 +12,7 @@ from demotape.robot.config import BACKENDS, as_stored, check_camera_size
 from demotape.trainer.errors import TrainerError
 
 from .errors import LabError
-from .jobs import ExecutorConfig
+from .executor.jobs import ExecutorConfig
 from .presets import PRESETS, Preset, task_preset
 
 if TYPE_CHECKING:

@@ -22,8 +22,8 @@ from ._trials import remember, trial_spec, trial_tasks
 from .conditions import Condition, load_conditions
 from .config import DeployConfig
 from .errors import LabError
-from .executor import run_tasks
-from .jobs import ExecutorConfig, Job, threads_per_worker
+from .executor.jobs import ExecutorConfig, Job, threads_per_worker
+from .executor.run import run_tasks
 from .poses import load_poses
 
 

@@ -36,8 +36,8 @@ from ._trials import trial_tasks
 from .conditions import load_conditions
 from .config import DeployConfig, ExperimentConfig, condition_set_name
 from .errors import LabError
-from .executor import run_tasks
-from .jobs import Failed, Job, Need
+from .executor.jobs import Failed, Job, Need
+from .executor.run import run_tasks
 from .poses import load_poses
 
 

@@ -9,7 +9,7 @@ from typing import Any
 
 from demotape.lab.config import TAKEOVERS, DeployConfig, ExperimentConfig, LearnConfig, QuickstartConfig
 from demotape.lab.errors import LabError
-from demotape.lab.jobs import EXECUTORS, ExecutorConfig
+from demotape.lab.executor.jobs import EXECUTORS, ExecutorConfig
 from demotape.lab.presets import PRESETS, parse_overrides
 from demotape.lab.stall import STALL_DEG, STALL_M
 

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from demotape.dataset import DatasetError
-from demotape.dataset._lerobot_grid import choose_fps, empty_slots, on_grid
 from demotape.dataset._select import fps_keep
+from demotape.dataset.lerobot._grid import choose_fps, empty_slots, on_grid
 
 TICK = 1e9 / 30
 

@@ -10,7 +10,7 @@ import time
 
 SCRIPT = """
 import os, sys, time
-from demotape.lab._pool import _pool
+from demotape.lab.executor._pool import _pool
 
 def main():
     pool = _pool(1)
@@ -54,8 +54,8 @@ def test_a_worker_exits_when_its_study_is_killed(tmp_path) -> None:  # type: ign
 INTERRUPTED = """
 import signal, sys, time
 from pathlib import Path
-from demotape.lab._pool import run_pool
-from demotape.lab.jobs import Job
+from demotape.lab.executor._pool import run_pool
+from demotape.lab.executor.jobs import Job
 
 
 def busy(marker, say=None):

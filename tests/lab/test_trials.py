@@ -9,7 +9,7 @@ from pathlib import Path
 from demotape.lab import DeployConfig
 from demotape.lab._trials import TrialSpec, trial_spec, trial_tasks
 from demotape.lab.conditions import load_conditions
-from demotape.lab.jobs import Need
+from demotape.lab.executor.jobs import Need
 from demotape.robot import load_task
 
 

@@ -13,10 +13,10 @@ import numpy.typing as npt
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from . import _lerobot_spec as spec
-from ._lerobot_video import GOP, PIX_FMT, SVTAV1_PRESET, VideoWriter
-from ._write import POSE_COLUMNS, TWIST_COLUMNS
-from .errors import DatasetError
+from .._write import POSE_COLUMNS, TWIST_COLUMNS
+from ..errors import DatasetError
+from . import _spec as spec
+from ._video import GOP, PIX_FMT, SVTAV1_PRESET, VideoWriter
 
 _ARROW = {"float32": pa.float32(), "float64": pa.float64(), "int64": pa.int64(), "bool": pa.bool_()}
 _CANONICAL = {"libsvtav1": "av1", "h264": "h264"}  # what FFmpeg (and LeRobot's info) calls each codec

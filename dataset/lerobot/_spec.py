@@ -1,6 +1,6 @@
 """What demotape reads and writes of the LeRobotDataset v3.0 layout: paths, feature keys, the default features.
 
-One place for the names both directions use (`lerobot_export.py` writes them, `_lerobot_read.py` reads them),
+One place for the names both directions use (`export.py` writes them, `_read.py` reads them),
 taken from LeRobot 0.7.1's `lerobot/datasets/utils.py` and checked against datasets its own writer made
 (tests/data/lerobot/). See docs/dataset.md, "LeRobot".
 """
@@ -11,7 +11,7 @@ from typing import Any
 
 from demotape.robot import TWIST_AXES
 
-from ._write import POSE_COLUMNS
+from .._write import POSE_COLUMNS
 
 CODEBASE_VERSION = "v3.0"
 INFO = "meta/info.json"

@@ -20,9 +20,9 @@ import numpy.typing as npt
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from . import _lerobot_spec as spec
-from ._lerobot_video import decode
-from .errors import DatasetError
+from ..errors import DatasetError
+from . import _spec as spec
+from ._video import decode
 
 RAW_JPEG_QUALITY = 95  # as for raw ROS images (`_inputs.RAW_JPEG_QUALITY`)
 

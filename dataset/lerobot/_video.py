@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from .errors import DatasetError
+from ..errors import DatasetError
 
 PIX_FMT = "yuv420p"
 GOP = 2  # LeRobot's keyframe interval: random access decodes at most one frame more

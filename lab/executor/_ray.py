@@ -12,7 +12,7 @@ import os
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from .errors import LabError
+from ..errors import LabError
 from .jobs import RAY_MISSING, RETRIES, Done, ExecutorConfig, Failed, Job, Need, call, failure_report
 
 # A local instance's object store holds a study's small results only; Ray's default takes 30% of the memory.

@@ -12,11 +12,11 @@ import pyarrow as pa
 
 from demotape.robot.task.load import Task
 
-from . import _lerobot_read as read
-from . import _lerobot_spec as spec
-from ._inputs import InputData
-from .errors import DatasetError
-from .task import entry_task, legacy_task
+from .._inputs import InputData
+from ..errors import DatasetError
+from ..task import entry_task, legacy_task
+from . import _read as read
+from . import _spec as spec
 
 
 def _clock(data_episode: np.ndarray, timestamps: np.ndarray, fps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -64,7 +64,7 @@ def _task(path: Path) -> Task:
 
 
 def read_lerobot(path: Path, image_flag: str | None = None, action_flag: str | None = None) -> InputData:
-    """Reads and decodes a LeRobot v3.0 dataset directory as a slice input (see `_lerobot_read`).
+    """Reads and decodes a LeRobot v3.0 dataset directory as a slice input (see `_read`).
 
     Args:
         path: the dataset directory.

@@ -1,7 +1,7 @@
 """`demotape dataset export SHARD --to lerobot`: a shard as a LeRobotDataset v3.0, written with pyarrow and PyAV.
 
 One episode per demo (train demos first, then validation demos, each in demo-clock order, so LeRobot's
-`splits` ranges say which is which), the frames the grid keeps (`_lerobot_grid.py`), the camera as video or as
+`splits` ranges say which is which), the frames the grid keeps (`_grid.py`), the camera as video or as
 the recorded JPEG bytes. The directory is written as a hidden temporary beside its place, fsynced and
 renamed. See docs/dataset.md, "LeRobot".
 """
@@ -24,14 +24,14 @@ import pyarrow.parquet as pq
 from demotape._io import publish_dir
 from demotape._version import __version__
 
-from . import _lerobot_spec as spec
-from ._lerobot_files import EpisodeFiles, decode_jpeg, features, frame_table, info_json, tasks_table
-from ._lerobot_grid import choose_fps, on_grid
-from ._lerobot_stats import episode_columns, image_sample, image_stats, sample_positions, vector_stats
-from ._write import POSE_COLUMNS
-from .config import ExportConfig
-from .errors import DatasetError
-from .shard import Shard
+from .._write import POSE_COLUMNS
+from ..config import ExportConfig
+from ..errors import DatasetError
+from ..shard import Shard
+from . import _spec as spec
+from ._files import EpisodeFiles, decode_jpeg, features, frame_table, info_json, tasks_table
+from ._grid import choose_fps, on_grid
+from ._stats import episode_columns, image_sample, image_stats, sample_positions, vector_stats
 
 I64 = npt.NDArray[np.int64]
 Progress = Callable[[str, int, int], None]

@@ -1,7 +1,7 @@
 """The task model of a study (or one deployment): tasks, their inputs, where they run, what failed.
 
 A task is a module-level function with plain arguments; an argument `Need(key)` is the result of the task of
-that key, which therefore runs first. `executor.run_tasks` runs a list of them in this process, on a process
+that key, which therefore runs first. `run.run_tasks` runs a list of them in this process, on a process
 pool (`_pool.py`) or on Ray (`_ray.py`); this module is what all three share.
 """
 
@@ -14,7 +14,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
-from .errors import LabError
+from ..errors import LabError
 
 EXECUTORS = ("local", "ray")
 RETRIES = 1  # a task that fails is run once more, then reported

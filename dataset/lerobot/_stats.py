@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from ._lerobot_spec import QUANTILES
+from ._spec import QUANTILES
 
 F64 = npt.NDArray[np.float64]
 SAMPLE_SIDE = 32  # sampled frames are strided down to about this many pixels a side

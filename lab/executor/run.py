@@ -22,8 +22,8 @@ import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
+from ..errors import LabError
 from ._pool import run_pool
-from .errors import LabError
 from .jobs import Done, ExecutorConfig, Failed, Job, resolve
 
 

@@ -24,7 +24,7 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from .errors import DatasetError
+from ..errors import DatasetError
 
 I64 = npt.NDArray[np.int64]
 _SECOND = 1_000_000_000
