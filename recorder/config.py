@@ -21,7 +21,8 @@ class RecordConfig:
 
     Attributes:
         out_dir: directory the session file goes to (created if missing).
-        minutes: session length on the session clock [min].
+        minutes: session length on the session clock [min]; a demo in progress then is finished first (a few
+            seconds over, at most the teacher's demo timeout).
         seed: seeds the teacher (and so the whole session).
         camera_size: square camera image size [px].
         jpeg_quality: JPEG quality of the camera topic (1-100).

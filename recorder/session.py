@@ -7,16 +7,17 @@ assembled by `plan.SessionPlan` as every session's is; encoding and writing run 
 from __future__ import annotations
 
 import json
+import math
 import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import NamedTuple
 
-from demotape.robot import ScriptedTeacher, SimConfig, SimRobot, TeacherSource, load_task
+from demotape.robot import Command, Observation, Phase, ScriptedTeacher, SimConfig, SimRobot, TeacherSource, load_task
 
 from .config import RecordConfig
 from .discard import DiscardingSource, KeyPresses
-from .loop import LoopConfig, LoopStats
+from .loop import LoopConfig, LoopStats, SessionOutcome
 from .plan import SessionPlan, task_workspace
 from .tick import TickObserver
 
@@ -32,6 +33,7 @@ class RecordResult(NamedTuple):
     interrupted: bool
     discarded: tuple[int, ...] = ()  # demos dropped with the discard key (in the edits sidecar)
     loop: LoopStats | None = None  # what the loop did: tick times, stale ticks, wall time
+    finishing_s: float = 0.0  # past --minutes, to finish the demo in progress then [s of session clock]
 
 
 def record_session(
@@ -69,19 +71,48 @@ def record_session(
             teacher=json.dumps(teacher.config.to_dict()), record_config=json.dumps(config.to_dict())
         )
         source = DiscardingSource(TeacherSource(teacher), plan.path, plan.session_id, keys)
+        ending = _DemoInProgress(teacher, ticks_total)
+        ticks_most = ticks_total + ending.grace_ticks(sim_config.rate_hz)
         done = plan.run(
             sim,
             source,
             workspace,
-            LoopConfig(ticks_total, realtime=config.realtime, speed=config.speed),
+            LoopConfig(ticks_most, realtime=config.realtime, speed=config.speed),
             compression=config.compression,
             jpeg_quality=config.jpeg_quality,
-            progress=progress,
+            until=ending.done,
+            progress=None if progress is None else lambda n, _: progress(min(n, ticks_total), ticks_total),
             summary=lambda _: {"demos": str(teacher.demos_started), "demos_reached_goal": str(teacher.demos_succeeded)},
             observer=observer,
             opened=opened,
         )
-    rate = sim_config.rate_hz
+    if progress is not None:
+        progress(ticks_total, ticks_total)
+    return _result(done, teacher, tuple(source.discarded), ticks_total, sim_config.rate_hz)
+
+
+class _DemoInProgress:
+    """When a scripted recording ends: at its length, or, when a demo is in progress then, once that demo ends
+    (the goal held, or the teacher's demo timeout), so a fresh recording never stops inside a demo that `check`
+    would report as not reaching the goal."""
+
+    def __init__(self, teacher: ScriptedTeacher, ticks: int) -> None:
+        self.teacher, self.ticks, self.ticked = teacher, ticks, 0
+
+    def grace_ticks(self, rate_hz: float) -> int:
+        """The most ticks a demo in progress can still take: the teacher gives up on one at its demo timeout."""
+        return math.ceil(self.teacher.config.demo_timeout_s * rate_hz) + 1
+
+    def done(self, obs: Observation, command: Command) -> bool:
+        """Asked after each tick."""
+        self.ticked += 1
+        return self.ticked >= self.ticks and self.teacher.phase is Phase.REPOSITION
+
+
+def _result(
+    done: SessionOutcome, teacher: ScriptedTeacher, discarded: tuple[int, ...], ticks: int, rate: float
+) -> RecordResult:
+    """What the recording produced, its times in seconds of the sim's clock at `rate` [Hz]."""
     return RecordResult(
         done.path,
         done.frames,
@@ -89,6 +120,7 @@ def record_session(
         done.stats.recorded_ticks / rate,
         done.frames / rate,
         done.stats.interrupted,
-        tuple(source.discarded),
+        discarded,
         done.stats,
+        max(0, done.stats.ticks - ticks) / rate,
     )
