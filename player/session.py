@@ -129,16 +129,14 @@ def load_session(path: str | Path, joints: bool = True) -> SessionData:
 
 
 def decode_rgb(jpegs: list[bytes]) -> list[npt.NDArray[np.uint8]]:
-    """JPEG bytes -> HxWx3 uint8 RGB images (what a Policy takes)."""
-    import cv2
+    """JPEG bytes -> HxWx3 uint8 RGB images (what a Policy takes), through the frame codec (`robot.jpeg`)."""
+    from demotape.robot import RobotError
+    from demotape.robot.jpeg import jpeg_decode
 
-    out = []
-    for jpeg in jpegs:
-        image = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR)
-        if image is None:
-            raise PlayerError("a camera frame is not a decodable JPEG")
-        out.append(np.asarray(cv2.cvtColor(image, cv2.COLOR_BGR2RGB), dtype=np.uint8))
-    return out
+    try:
+        return [np.asarray(jpeg_decode(jpeg), dtype=np.uint8) for jpeg in jpegs]
+    except RobotError:
+        raise PlayerError("a camera frame is not a decodable JPEG") from None
 
 
 def run_policy(
