@@ -165,7 +165,8 @@ def print_session(result: Any, interrupted: str) -> None:
     finishing = getattr(result, "finishing_s", 0.0)  # a scripted recording finishes the demo in progress
     print(
         f"{result.frames} frames, {result.duration_s:.1f} s, {result.demos} demos, "
-        f"{result.recorded_s:.1f} s recorded" + (interrupted if result.interrupted else "")
+        f"{result.recorded_s:.1f} s recorded"
+        + (interrupted if result.interrupted else "")
         + (f" ({finishing:.1f} s past --minutes, to finish the demo in progress)" if finishing else ""),
         file=sys.stderr,
     )
