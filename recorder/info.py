@@ -14,7 +14,7 @@ from ._scan import ScanState, scan
 from .demos import demo_intervals
 from .edits import load_edits, removed_intervals
 from .errors import RecorderError
-from .topics import RECORDING, SESSION_METADATA
+from .topics import RECORDING, SESSION_METADATA, flag_row
 
 
 def _button_stats(times: list[int], values: list[bool], end_ns: int) -> tuple[float, int]:
@@ -67,11 +67,12 @@ def inspect_mcap(path: str | Path) -> dict[str, Any]:
             if isinstance(rec, Message):
                 times[rec.channel_id].append(rec.log_time)
                 if rec.channel_id in button_channels:
-                    try:
-                        button_v.append(bool(ros2.deserialize(rec.data, "std_msgs/msg/Bool").data))
-                        button_t.append(rec.log_time)
-                    except Exception:  # a bad button message is skipped, not fatal
-                        pass
+                    try:  # decoded as the registry decodes the button (recorder/topics.py)
+                        on = flag_row(ros2.deserialize(rec.data, RECORDING.msgtype))[0] > 0.5
+                    except RecorderError:  # a bad button message is skipped, not fatal
+                        continue
+                    button_v.append(bool(on))
+                    button_t.append(rec.log_time)
             elif isinstance(rec, Channel):
                 channels[rec.id] = rec
                 schema = schemas.get(rec.schema_id)
