@@ -7,9 +7,10 @@ from pathlib import Path
 
 from demotape.dataset.check import check
 from demotape.recorder import RecordConfig, record_session, topics
+from demotape.robot import SimConfig
 from tests._mcap import read_topics
 
-RATE_HZ = 30
+RATE_HZ = SimConfig().rate_hz  # the sim's camera and command rate [Hz]
 
 
 def test_a_recording_that_ends_inside_a_demo_finishes_it_and_says_how_long_it_took(tmp_path: Path) -> None:
