@@ -39,6 +39,14 @@ def _topic_stats(times: list[int]) -> dict[str, Any]:
     }
 
 
+def _button(data: bytes) -> bool | None:
+    """A record button message's state, decoded as the registry decodes it (recorder/topics.py); None if corrupt."""
+    try:
+        return flag_row(ros2.deserialize(data, RECORDING.msgtype))[0] > 0.5
+    except RecorderError:
+        return None
+
+
 def inspect_mcap(path: str | Path) -> dict[str, Any]:
     """Summarises an MCAP file by reading every record (no index needed).
 
@@ -67,12 +75,10 @@ def inspect_mcap(path: str | Path) -> dict[str, Any]:
             if isinstance(rec, Message):
                 times[rec.channel_id].append(rec.log_time)
                 if rec.channel_id in button_channels:
-                    try:  # decoded as the registry decodes the button (recorder/topics.py)
-                        on = flag_row(ros2.deserialize(rec.data, RECORDING.msgtype))[0] > 0.5
-                    except RecorderError:  # a bad button message is skipped, not fatal
-                        continue
-                    button_v.append(bool(on))
-                    button_t.append(rec.log_time)
+                    on = _button(rec.data)
+                    if on is not None:  # a bad button message is skipped, not fatal
+                        button_v.append(on)
+                        button_t.append(rec.log_time)
             elif isinstance(rec, Channel):
                 channels[rec.id] = rec
                 schema = schemas.get(rec.schema_id)
