@@ -19,6 +19,7 @@ import numpy as np
 
 from demotape.robot import Command, CommandSource, Event, Observation, Robot, Twist, Workspace
 from demotape.robot.jpeg import jpeg_decode
+from demotape.robot.types import CameraFrame
 
 from .errors import RecorderError
 from .tick import Tick, TickObserver, TickWriter
@@ -107,15 +108,29 @@ class _Frames:
     def __init__(self, pipe: TickWriter, as_recorded: bool) -> None:
         self._pipe, self._as_recorded = pipe, as_recorded
         self._last: Observation | None = None  # the last frame as recorded
+        self._others: dict[str, CameraFrame] = {}  # the other cameras' last frames as recorded
 
     def shown(self, obs: Observation) -> Observation:
-        """`obs` with its frame as the source sees it (a frame the camera sent as JPEG already is)."""
-        if not self._as_recorded or obs.jpeg is not None:
+        """`obs` with its frames as the source sees them (a frame the camera sent as JPEG already is)."""
+        if not self._as_recorded:
+            return obs
+        if obs.cameras:
+            obs = replace(obs, cameras={name: self._recorded(name, f) for name, f in obs.cameras.items()})
+        if obs.jpeg is not None:
             return obs
         if self._last is None or self._last.stamp_ns != obs.stamp_ns:
             jpeg = self._pipe.encode(obs.image)
             self._last = replace(obs, image=jpeg_decode(jpeg), jpeg=jpeg)
         return replace(obs, image=self._last.image, jpeg=self._last.jpeg)
+
+    def _recorded(self, name: str, frame: CameraFrame) -> CameraFrame:
+        if frame.jpeg is not None:
+            return frame
+        last = self._others.get(name)
+        if last is None or last.stamp_ns != frame.stamp_ns:
+            jpeg = self._pipe.encode(frame.image)
+            last = self._others[name] = CameraFrame(frame.stamp_ns, jpeg_decode(jpeg), jpeg)
+        return last
 
 
 class _Pacer:
@@ -165,14 +180,64 @@ def _stopped(last: Command) -> Command:
     return Command(recording=last.recording, policy=None if last.policy is None else Twist())
 
 
-def _act(robot: Robot, source: CommandSource, workspace: Workspace, obs: Observation) -> tuple[Command, Twist, Twist]:
-    """A tick on a fresh frame: the source's command, the safety twist, and the twist the robot applied (a
-    non-finite drive is applied as zero twist; the safety twist always)."""
-    command = source.act(obs)
+def _apply(robot: Robot, workspace: Workspace, obs: Observation, command: Command) -> tuple[Twist, Twist]:
+    """A tick on a fresh frame: the safety twist, and the twist the robot applied for the source's command (a
+    non-finite drive is applied as zero twist; the safety twist always). While the wrist wrench is over the
+    workspace's force limit, the safety twist holds the retreat and is applied alone: the drive is left out."""
     safety = workspace.safety_twist(obs.ee_pose)
+    retreat = _retreat(workspace, obs)
+    if retreat is not None:
+        safety = safety + retreat
+        return safety, robot.command(safety)
     drive = command.drive()
-    applied = robot.command((drive if drive.is_finite() else Twist()) + safety)
-    return command, safety, applied
+    return safety, robot.command((drive if drive.is_finite() else Twist()) + safety)
+
+
+def _retreat(workspace: Workspace, obs: Observation) -> Twist | None:
+    """The force limit's retreat for this tick's wrench samples, None without a limit or within it."""
+    return None if workspace.force is None else workspace.force.retreat(obs.wrench)
+
+
+class _Sensors:
+    """What a tick records of the sensors beyond the wrist camera: the other cameras' new frames, the gripper's
+    command (held from the last command that set it; 0, open, until one does) and the force limit's events
+    (one when a retreat starts, naming the wrench)."""
+
+    def __init__(self, workspace: Workspace) -> None:
+        self._force = workspace.force
+        self._stamps: dict[str, int] = {}
+        self._gripper = 0.0
+        self._retreating = False
+
+    def new_frames(self, obs: Observation) -> dict[str, CameraFrame]:
+        """The other cameras' frames whose stamps changed since the last tick."""
+        new = {n: f for n, f in obs.cameras.items() if self._stamps.get(n) != f.stamp_ns}
+        self._stamps.update({n: f.stamp_ns for n, f in new.items()})
+        return new
+
+    def gripper(self, robot: Robot, obs: Observation, command: Command, stale: bool) -> float | None:
+        """The gripper's command this tick, handed to the robot (`grip`); None on an arm without a gripper."""
+        if obs.gripper is None:
+            return None
+        if command.gripper is not None and not stale and math.isfinite(command.gripper):
+            self._gripper = min(1.0, max(0.0, float(command.gripper)))
+            grip = getattr(robot, "grip", None)
+            if grip is not None:
+                grip(self._gripper)
+        return self._gripper
+
+    def events(self, obs: Observation) -> tuple[Event, ...]:
+        """A `force_limit` event where a retreat starts this tick."""
+        if self._force is None:
+            return ()
+        over = self._force.retreat(obs.wrench) is not None
+        started, self._retreating = over and not self._retreating, over
+        if not started:
+            return ()
+        worst = max(obs.wrench, key=lambda s: self._force.over(s.wrench) if self._force else 0.0).wrench
+        f, t = float(np.linalg.norm(worst.force)), float(np.linalg.norm(worst.torque))
+        limit = f"{self._force.max_force:g} N, {self._force.max_torque:g} N m"
+        return (Event("force_limit", f"wrench {f:.1f} N, {t:.2f} N m over the limit ({limit}): retreating"),)
 
 
 class _Ticker:
@@ -200,6 +265,7 @@ class _Ticker:
         # frame may already be stale).
         self._last = Command(policy=Twist() if config.intervention else None)
         self._last_frame_ns: int | None = None
+        self._sensors = _Sensors(workspace)
 
     def run(self) -> tuple[Observation, Command, bool]:
         """Runs one tick and hands it to the writer; returns what the source saw, the command run and whether
@@ -210,10 +276,14 @@ class _Ticker:
         target_now = self._target() if self._target is not None else None  # as imaged, before anything acts
         scene_now = self._scene() if self._scene is not None else None
         stale = now - obs.stamp_ns > self._max_age_ns
-        if stale:
-            command, safety, applied = _stopped(self._last), Twist(), robot.command(Twist())
+        sensors = self._sensors
+        command = _stopped(self._last) if stale else self._source.act(obs)
+        gripper = sensors.gripper(robot, obs, command, stale)  # before the arm moves: both act this period
+        if stale:  # an old frame stops the arm, but the force limit still backs it off
+            retreat = _retreat(self._workspace, obs) or Twist()
+            safety, applied = retreat, robot.command(retreat)
         else:
-            command, safety, applied = _act(robot, self._source, self._workspace, obs)
+            safety, applied = _apply(robot, self._workspace, obs, command)
         self._last = command
         new_frame = obs.stamp_ns != self._last_frame_ns  # a frame is recorded once, when it arrives
         self._last_frame_ns = obs.stamp_ns
@@ -231,9 +301,13 @@ class _Ticker:
                 policy=command.policy,
                 image_stamp=obs.stamp_ns,
                 intervention=command.takeover if self._intervention else None,
-                events=_events(self._source, robot),
+                events=_events(self._source, robot) + sensors.events(obs),
                 jpeg=obs.jpeg if new_frame else None,
                 scene=scene_now,
+                wrench=obs.wrench,
+                cameras=sensors.new_frames(obs),
+                gripper_command=gripper,
+                gripper_opening=obs.gripper,
             )
         )
         return obs, command, stale
@@ -325,7 +399,8 @@ def run_session(
     with SessionWriter(path, topics, metadata, attachments, compression=compression) as w:
         if opened is not None:
             opened(w.part_path)
-        pipe = TickWriter(w, jpeg_quality, observer)
+        cameras = {c.name: c for c in getattr(robot, "cameras", ())}
+        pipe = TickWriter(w, jpeg_quality, observer, cameras)
         try:
             stats = run_loop(
                 robot, source, workspace, pipe, loop, target=target, until=until, progress=progress, scene=scene

@@ -43,10 +43,17 @@ from .topics import (
     SESSION_METADATA,
     TARGET_POSE,
     TELEOP_TOPICS,
+    WRENCH,
+    WRENCH_FRAME,
     TopicSpec,
+    camera_image,
+    camera_optical_frame,
+    sensor_topics,
 )
 
-FORMAT_VERSION = 1
+# 2: the optional sensor topics (other cameras, /wrench, the gripper) and their metadata keys; a version-1 file
+# is a version-2 file without them (docs/format.md, "Versions").
+FORMAT_VERSION = 2
 
 # A session's topics by its kind (the `kind` key): a sim session adds the cup pose and, varied, /scene.
 KIND_TOPICS: dict[str, tuple[TopicSpec, ...]] = {"teleop": TELEOP_TOPICS, "deploy": DEPLOY_TOPICS}
@@ -87,6 +94,33 @@ def scene_json(scene: Callable[[], Scene | None]) -> Callable[[], str | None]:
     return now
 
 
+def robot_sensors(robot: Any) -> tuple[tuple[TopicSpec, ...], dict[str, str]]:
+    """The topics and `demotape.session` keys of a robot's sensors beyond the wrist camera (docs/format.md):
+    its other cameras (`cameras`), its wrist force/torque sensor (`has_wrench`) and its gripper (`has_gripper`),
+    each an optional attribute of the robot; ((), {}) for a robot with none."""
+    cameras = tuple(getattr(robot, "cameras", ()))
+    wrench, gripper = bool(getattr(robot, "has_wrench", False)), bool(getattr(robot, "has_gripper", False))
+    meta: dict[str, str] = {}
+    if cameras:
+        meta["cameras"] = json.dumps(
+            [
+                {
+                    **c.to_dict(),
+                    "topic": camera_image(c.name).name,
+                    "frame_id": camera_optical_frame(c.name),
+                    "optical_quat_xyzw": list(c.optical_quat_xyzw()),
+                }
+                for c in cameras
+            ]
+        )
+    if wrench:
+        spec = getattr(robot, "wrench_spec", None)
+        meta["wrench"] = json.dumps(
+            {"topic": WRENCH.name, "frame_id": WRENCH_FRAME, **({} if spec is None else spec.to_dict())}
+        )
+    return sensor_topics(tuple(c.name for c in cameras), wrench, gripper), meta
+
+
 def task_workspace(task: Task, path: Path | None) -> Workspace:
     """The safety workspace of a session: the file given, else the task's own."""
     return load_workspace(path) if path is not None else task.workspace()
@@ -121,7 +155,11 @@ def sim_session_metadata(
     }
     if sim.task.variation is not None:  # what the scene was varied in; the /scene topic has what it showed
         meta["variation"] = json.dumps(sim.task.variation.to_dict())
-    return meta
+    if sim.task.dynamic:
+        meta["physics"] = sim.task.physics
+    if sim.task.tool is not None:
+        meta["tool"] = json.dumps(sim.task.tool.to_dict())
+    return meta | robot_sensors(sim)[1]
 
 
 def robot_session_metadata(
@@ -147,6 +185,7 @@ def robot_session_metadata(
         "safety_workspace": json.dumps(workspace.to_dict()),
         "robot_backend": json.dumps(info),
         "demotape_version": __version__,
+        **robot_sensors(robot)[1],
     }
     for key in ("width", "height", "fovy_deg"):
         if camera.get(key) is not None:
@@ -208,7 +247,7 @@ class SessionPlan:
         varied = sim.scene is not None  # a varied task or a deployment condition: what it shows is on /scene
         return replace(
             self,
-            topics=(*KIND_TOPICS[self.kind], TARGET_POSE, *((SCENE,) if varied else ())),
+            topics=(*KIND_TOPICS[self.kind], TARGET_POSE, *((SCENE,) if varied else ()), *robot_sensors(sim)[0]),
             metadata=sim_session_metadata(
                 self.kind, sim, self.session_id, self.started, seed, workspace, sim.task.goal
             ),
@@ -221,7 +260,7 @@ class SessionPlan:
         """The plan for a session on a robot other than the sim: the backend's metadata keys, no world, no
         target pose (only the sim knows it)."""
         meta = robot_session_metadata(self.kind, robot, self.session_id, self.started, workspace, task)
-        return replace(self, topics=KIND_TOPICS[self.kind], metadata=meta)
+        return replace(self, topics=(*KIND_TOPICS[self.kind], *robot_sensors(robot)[0]), metadata=meta)
 
     def with_metadata(self, **keys: str) -> SessionPlan:
         """The plan with the stage's own `demotape.session` keys added (JSON strings: its config, ...)."""

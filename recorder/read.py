@@ -31,7 +31,7 @@ from .edits import EditLog, load_edits
 from .errors import RecorderError
 from .reader import McapMessage, McapStream
 from .ros2 import deserialize, stamp_ns
-from .topics import RECORDING, SESSION_METADATA, SUMMARY_METADATA, TOPICS, TopicSpec
+from .topics import RECORDING, SESSION_METADATA, SUMMARY_METADATA, TOPICS, TopicSpec, camera_of, resolve
 
 I64 = npt.NDArray[np.int64]
 F64 = npt.NDArray[np.float64]
@@ -270,7 +270,8 @@ def read_session(
     Args:
         path: the file.
         topics: the topics to decode (registry entries, or entries `_replace`d for another name, other accepted
-            types or another decoder); None: every topic of the registry.
+            types or another decoder); None: every topic of the registry, and each named camera's the file holds
+            (`/camera/NAME/...`: `topics.resolve`).
         bad: what becomes of a message of these topics that does not decode (see `Bad`).
         by_type: ROS 2 types whose messages are kept undecoded on any topic (`SessionRead.raw`), for a reader
             that picks its topics by type (`SessionRead.read` decodes one).
@@ -280,7 +281,9 @@ def read_session(
         RecorderError: no such file, not readable, not an MCAP file, or (`bad="raise"`) a message that does not
             decode.
     """
-    collect = _Collect(list(TOPICS.values()) if topics is None else list(topics), bad, frozenset(by_type), skip_late)
+    every = topics is None  # the registry's topics, and every named camera's the file has
+    specs = list(TOPICS.values()) if topics is None else list(topics)
+    collect = _Collect(specs, bad, frozenset(by_type), skip_late, every)
     stream = McapStream(path)
     for m in stream:
         collect.add(m)
@@ -301,8 +304,11 @@ class _Collect:
     """What `read_session` gathers message by message: the asked-for topics' rows, the messages kept by type, and
     per topic collected its type and newest log time."""
 
-    def __init__(self, specs: Sequence[TopicSpec], bad: Bad, by_type: frozenset[str], skip_late: bool) -> None:
+    def __init__(
+        self, specs: Sequence[TopicSpec], bad: Bad, by_type: frozenset[str], skip_late: bool, cameras: bool = False
+    ) -> None:
         self.rows = {spec.name: _Rows(spec, bad) for spec in specs}
+        self.bad, self.cameras = bad, cameras
         self.by_type, self.skip_late = by_type, skip_late
         self.span: tuple[int, int] | None = None
         self.types: dict[str, str | None] = {}
@@ -315,6 +321,10 @@ class _Collect:
         self.span = (t, t) if self.span is None else (min(self.span[0], t), max(self.span[1], t))
         message = RawMessage(m.schema, m.encoding, t, m.data)
         named = self.rows.get(m.topic)
+        if named is None and self.cameras and camera_of(m.topic) is not None:
+            spec = resolve(m.topic)
+            if spec is not None:
+                named = self.rows[m.topic] = _Rows(spec, self.bad)
         typed = m.encoding == "cdr" and m.schema in self.by_type
         if not typed and (named is None or not named.accepts(message)):
             if named is not None:

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from demotape.robot import JointState, Pose, Twist
+from demotape.robot.types import Wrench
 
 from .errors import RecorderError
 
@@ -140,3 +141,53 @@ def bool_msg(value: bool) -> bytes:
 def string_msg(value: str) -> bytes:
     """CDR of a std_msgs/msg/String."""
     return serialize(typestore().types["std_msgs/msg/String"](data=str(value)), "std_msgs/msg/String")
+
+
+def wrench_stamped(stamp: int, frame_id: str, wrench: Wrench) -> bytes:
+    """CDR of a geometry_msgs/msg/WrenchStamped (force [N], torque [N m])."""
+    t = typestore().types
+    vec = t["geometry_msgs/msg/Vector3"]
+    body = t["geometry_msgs/msg/Wrench"](vec(*wrench[:3]), vec(*wrench[3:]))
+    return serialize(
+        t["geometry_msgs/msg/WrenchStamped"](_header(stamp, frame_id), body), "geometry_msgs/msg/WrenchStamped"
+    )
+
+
+def float64_msg(value: float) -> bytes:
+    """CDR of a std_msgs/msg/Float64."""
+    return serialize(typestore().types["std_msgs/msg/Float64"](data=float(value)), "std_msgs/msg/Float64")
+
+
+def named_joint(stamp: int, name: str, position: float, velocity: float = 0.0) -> bytes:
+    """CDR of a sensor_msgs/msg/JointState of one joint (the gripper's opening [m])."""
+    t = typestore().types
+    msg = t["sensor_msgs/msg/JointState"](
+        _header(stamp, ""),
+        [name],
+        np.array([position], dtype=np.float64),
+        np.array([velocity], dtype=np.float64),
+        np.zeros(0, dtype=np.float64),
+    )
+    return serialize(msg, "sensor_msgs/msg/JointState")
+
+
+def camera_info_msg(stamp: int, frame_id: str, width: int, height: int, intrinsics: tuple[float, ...]) -> bytes:
+    """CDR of a sensor_msgs/msg/CameraInfo of an undistorted pinhole, intrinsics (fx, fy, cx, cy) [px]."""
+    t = typestore().types
+    fx, fy, cx, cy = intrinsics
+    k = np.array([fx, 0, cx, 0, fy, cy, 0, 0, 1], dtype=np.float64)
+    p = np.array([fx, 0, cx, 0, 0, fy, cy, 0, 0, 0, 1, 0], dtype=np.float64)
+    msg = t["sensor_msgs/msg/CameraInfo"](
+        header=_header(stamp, frame_id),
+        height=int(height),
+        width=int(width),
+        distortion_model="plumb_bob",
+        d=np.zeros(5, dtype=np.float64),
+        k=k,
+        r=np.array([1, 0, 0, 0, 1, 0, 0, 0, 1], dtype=np.float64),
+        p=p,
+        binning_x=0,
+        binning_y=0,
+        roi=t["sensor_msgs/msg/RegionOfInterest"](x_offset=0, y_offset=0, height=0, width=0, do_rectify=False),
+    )
+    return serialize(msg, "sensor_msgs/msg/CameraInfo")

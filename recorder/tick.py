@@ -10,13 +10,15 @@ from __future__ import annotations
 import json
 import queue
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import NamedTuple
 
 import numpy as np
 
 from demotape.robot import Event, JointState, Pose, RobotError, Twist
 from demotape.robot.jpeg import jpeg_encode
+from demotape.robot.task.rig import CameraSpec
+from demotape.robot.types import CameraFrame, WrenchSample
 
 from . import ros2
 from .errors import RecorderError
@@ -26,6 +28,9 @@ from .topics import (
     EE_FRAME,
     EE_POSE,
     EVENTS,
+    GRIPPER_COMMAND,
+    GRIPPER_JOINT,
+    GRIPPER_STATE,
     IMAGE,
     INTERVENTION,
     JOINT_STATES,
@@ -36,6 +41,11 @@ from .topics import (
     SCENE,
     TARGET_POSE,
     TELEOP_TWIST,
+    WRENCH,
+    WRENCH_FRAME,
+    camera_image,
+    camera_info,
+    camera_optical_frame,
 )
 from .writer import SessionWriter
 
@@ -60,6 +70,10 @@ class Tick(NamedTuple):
     events: tuple[Event, ...] = ()
     jpeg: bytes | None = None  # the camera's own JPEG of `image`, recorded as is (no decode and re-encode)
     scene: str | None = None  # a varied sim scene: the scene as imaged, JSON (recorded on /scene at each change)
+    wrench: tuple[WrenchSample, ...] = ()  # the force/torque samples since the last tick (/wrench, each stamped)
+    cameras: Mapping[str, CameraFrame] = {}  # the other cameras' new frames this tick, by camera name
+    gripper_command: float | None = None  # a gripper's command this tick, 0 open to 1 closed
+    gripper_opening: float | None = None  # and its measured opening [m]
 
 
 # Called on the writer thread after each tick is written, with the tick and its JPEG bytes (None when the
@@ -75,10 +89,21 @@ class TickWriter:
         jpeg_quality: JPEG quality of the camera topic.
         observer: called on the writer thread after each tick (a live view); its errors are reported once
             and then it is dropped: a failing view never stops a recording.
+        cameras: the robot's cameras other than the wrist camera (their sizes and intrinsics go on each
+            frame's camera_info), by name.
     """
 
-    def __init__(self, writer: SessionWriter, jpeg_quality: int, observer: TickObserver | None = None) -> None:
+    def __init__(
+        self,
+        writer: SessionWriter,
+        jpeg_quality: int,
+        observer: TickObserver | None = None,
+        cameras: Mapping[str, CameraSpec] | None = None,
+    ) -> None:
         self._writer = writer
+        self._cameras = {
+            name: (camera_image(name).name, camera_info(name).name, spec) for name, spec in (cameras or {}).items()
+        }
         self.jpeg_quality = jpeg_quality
         self._queue: queue.Queue[Tick | None] = queue.Queue(maxsize=_QUEUE_TICKS)
         self._observer = observer
@@ -155,8 +180,29 @@ class TickWriter:
         if t.scene is not None and t.scene != self._scene:
             w.write(SCENE.name, s, ros2.string_msg(t.scene))
             self._scene = t.scene
+        self._write_sensors(t)
         if self._observer is not None:
             try:
                 self._observer(t, jpeg)
             except Exception as err:  # a broken view must not cost the recording
                 self.observer_error, self._observer = err, None
+
+    def _write_sensors(self, t: Tick) -> None:
+        """The tick's wrench samples, the other cameras' new frames with their intrinsics, and the gripper."""
+        w, s = self._writer, t.stamp
+        for sample in t.wrench:
+            w.write(WRENCH.name, sample.stamp_ns, ros2.wrench_stamped(sample.stamp_ns, WRENCH_FRAME, sample.wrench))
+        for name, frame in t.cameras.items():
+            try:
+                image_topic, info_topic, spec = self._cameras[name]
+            except KeyError:
+                raise RecorderError(f"a frame of camera {name!r}, which the session does not have") from None
+            jpeg = frame.jpeg if frame.jpeg is not None else self.encode(frame.image)
+            optical = camera_optical_frame(name)
+            w.write(image_topic, frame.stamp_ns, ros2.compressed_image(frame.stamp_ns, optical, jpeg))
+            info = ros2.camera_info_msg(frame.stamp_ns, optical, spec.width, spec.height, spec.intrinsics())
+            w.write(info_topic, frame.stamp_ns, info)
+        if t.gripper_command is not None:
+            w.write(GRIPPER_COMMAND.name, s, ros2.float64_msg(t.gripper_command))
+        if t.gripper_opening is not None:
+            w.write(GRIPPER_STATE.name, s, ros2.named_joint(s, GRIPPER_JOINT, t.gripper_opening))

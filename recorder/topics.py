@@ -13,6 +13,7 @@ from collections.abc import Callable
 from typing import Any, NamedTuple
 
 from demotape.robot import TWIST_AXES
+from demotape.robot.types import WRENCH_AXES
 
 # The metadata records of a session file (docs/format.md): the session's settings, written first, and its
 # summary, written at the end (absent from a crashed file).
@@ -83,6 +84,32 @@ def ur_joint_row(msg: Any) -> tuple[float, ...] | None:
     if names and set(JOINT_NAMES) <= set(names):
         return tuple(position[names.index(n)] for n in JOINT_NAMES)
     return tuple(position) if len(position) == len(JOINT_NAMES) else None
+
+
+def wrench_row(msg: Any) -> tuple[float, ...]:
+    """(fx, fy, fz, tx, ty, tz) [N, N m] of a WrenchStamped or a bare Wrench."""
+    b = getattr(msg, "wrench", msg)
+    return (b.force.x, b.force.y, b.force.z, b.torque.x, b.torque.y, b.torque.z)
+
+
+def number_row(msg: Any) -> tuple[float, ...]:
+    """A std_msgs/msg/Float64 as (value,)."""
+    return (float(msg.data),)
+
+
+def gripper_row(msg: Any) -> tuple[float, ...] | None:
+    """The gripper's opening [m] of a JointState: its `gripper` joint, or its only joint; None otherwise."""
+    position = [float(p) for p in msg.position]
+    names = list(msg.name)
+    if GRIPPER_JOINT in names:
+        return (position[names.index(GRIPPER_JOINT)],)
+    return (position[0],) if len(position) == 1 else None
+
+
+def camera_info_row(msg: Any) -> tuple[float, ...]:
+    """(width, height, fx, fy, cx, cy) [px] of a sensor_msgs/msg/CameraInfo."""
+    k = [float(v) for v in msg.k]
+    return (float(msg.width), float(msg.height), k[0], k[4], k[2], k[5])
 
 
 def flag_row(msg: Any) -> tuple[float, ...]:
@@ -185,7 +212,107 @@ SIM_TELEOP_TOPICS: tuple[TopicSpec, ...] = (*TELEOP_TOPICS, TARGET_POSE)
 # values as JSON text (`robot.Scene.to_dict()`), when the session starts and at every change.
 SCENE = EVENTS._replace(name="/scene", description="the scene shown, JSON, on change (varied scenes only)")
 
-# The registry: every topic a session file may hold, by name.
-TOPICS: dict[str, TopicSpec] = {spec.name: spec for spec in (*DEPLOY_TOPICS, TARGET_POSE, SCENE)}
+# The wrist force/torque sensor (a robot with one): the wrench the world exerts on the tool, in the tool mount's
+# frame (`tool0`), the tool's weight compensated, one message per sensor sample (125 Hz or more), stamped
+# with the sample's time.
+WRENCH_FRAME = EE_FRAME
+WRENCH = TopicSpec(
+    "/wrench",
+    "geometry_msgs/msg/WrenchStamped",
+    "wrist force/torque, tool frame, tool weight compensated, each sample",
+    accepts=("geometry_msgs/msg/Wrench",),
+    decode=wrench_row,
+    kind="wrench",
+    columns=WRENCH_AXES,
+)
+# A gripper (a task with a `[tool]` of kind gripper): the command each tick, in [0, 1] (0 open, 1 closed), and
+# the measured opening between the fingers [m] as the `gripper` joint of a JointState, each tick.
+GRIPPER_JOINT = "gripper"
+GRIPPER_COMMAND = TopicSpec(
+    "/gripper/command",
+    "std_msgs/msg/Float64",
+    "gripper command, 0 open to 1 closed, each tick",
+    decode=number_row,
+    kind="gripper",
+    columns=("command",),
+)
+GRIPPER_STATE = TopicSpec(
+    "/gripper/state",
+    "sensor_msgs/msg/JointState",
+    "gripper opening [m] (joint `gripper`), each tick",
+    decode=gripper_row,
+    kind="gripper_opening",
+    columns=("opening",),
+)
+
+# Cameras other than the wrist camera (a task's `[[camera]]`, a real arm's named cameras): each its JPEG frames
+# and, with each frame, its intrinsics, on topics named for the camera.
+CAMERA_PREFIX = "/camera/"
+_IMAGE_SUFFIX = "/image/compressed"
+_INFO_SUFFIX = "/camera_info"
+
+
+def camera_image(name: str) -> TopicSpec:
+    """The image topic of the camera `name` (`/camera/NAME/image/compressed`)."""
+    return IMAGE._replace(name=f"{CAMERA_PREFIX}{name}{_IMAGE_SUFFIX}", description=f"camera {name}, JPEG")
+
+
+def camera_info(name: str) -> TopicSpec:
+    """The intrinsics topic of the camera `name` (`/camera/NAME/camera_info`), one message with each frame."""
+    return TopicSpec(
+        f"{CAMERA_PREFIX}{name}{_INFO_SUFFIX}",
+        "sensor_msgs/msg/CameraInfo",
+        f"camera {name} intrinsics, with each frame",
+        decode=camera_info_row,
+        kind="camera_info",
+        columns=("width", "height", "fx", "fy", "cx", "cy"),
+    )
+
+
+def camera_optical_frame(name: str) -> str:
+    """The frame id of a named camera's images (`NAME_optical`)."""
+    return f"{name}_optical"
+
+
+def camera_of(topic: str) -> str | None:
+    """The camera a topic belongs to (`/camera/NAME/...` -> NAME), None for the wrist camera and other topics."""
+    if not topic.startswith(CAMERA_PREFIX):
+        return None
+    for suffix in (_IMAGE_SUFFIX, _INFO_SUFFIX):
+        name = topic[len(CAMERA_PREFIX) : -len(suffix)]
+        if topic.endswith(suffix) and name and "/" not in name:
+            return name
+    return None
+
+
+def camera_topics(names: tuple[str, ...]) -> tuple[TopicSpec, ...]:
+    """Each named camera's image and intrinsics topics, in order."""
+    return tuple(spec for n in names for spec in (camera_image(n), camera_info(n)))
+
+
+def sensor_topics(cameras: tuple[str, ...] = (), wrench: bool = False, gripper: bool = False) -> tuple[TopicSpec, ...]:
+    """The topics a session of a robot with these sensors adds to its kind's."""
+    return (
+        *camera_topics(cameras),
+        *((WRENCH,) if wrench else ()),
+        *((GRIPPER_COMMAND, GRIPPER_STATE) if gripper else ()),
+    )
+
+
+def resolve(name: str) -> TopicSpec | None:
+    """The registry entry of a topic name, a named camera's too; None for a name the format does not have."""
+    spec = TOPICS.get(name)
+    if spec is not None:
+        return spec
+    camera = camera_of(name)
+    if camera is None:
+        return None
+    return camera_image(camera) if name.endswith(_IMAGE_SUFFIX) else camera_info(camera)
+
+
+# The registry: every topic a session file may hold, by name (and every named camera's: `resolve`).
+TOPICS: dict[str, TopicSpec] = {
+    spec.name: spec for spec in (*DEPLOY_TOPICS, TARGET_POSE, SCENE, WRENCH, GRIPPER_COMMAND, GRIPPER_STATE)
+}
 # The twist topics in the order the player lists their sources.
 TWISTS: tuple[TopicSpec, ...] = (TELEOP_TWIST, SAFETY_TWIST, ROBOT_TWIST, POLICY_TWIST)

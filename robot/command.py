@@ -24,6 +24,8 @@ class Command(NamedTuple):
         disturbance: an unrecorded push added to the applied twist (DART noise during scripted demos).
         discard: the operator asked to discard the latest demonstration this tick (the discard button); the
             recorder marks it dropped in the session's edits (it stays in the file).
+        gripper: the gripper command in [0, 1] (0 open, 1 closed: the action's 7th component, recorded on
+            /gripper/command); None on an arm without a gripper, or a source that leaves it as it is.
     """
 
     teleop: Twist = Twist()
@@ -32,6 +34,7 @@ class Command(NamedTuple):
     takeover: bool = False
     disturbance: Twist = Twist()
     discard: bool = False
+    gripper: float | None = None
 
     def drive(self) -> Twist:
         """The twist the source asks the arm to move by, before the safety term: the policy's unless the

@@ -17,6 +17,11 @@ class Robot(Protocol):
     Optional, asked for with getattr by the loop and the session metadata: `poll_events() -> list[Event]`
     (faults since the last call, recorded on /events) and `metadata() -> dict` (backend name, controller
     model and serial, camera settings; see `ur.UrRobot`).
+
+    Sensors beyond the wrist camera, also optional attributes (docs/format.md): `cameras` (a tuple of
+    `task.rig.CameraSpec`: the other cameras, whose newest frames `Observation.cameras` holds), `has_wrench`
+    (True: `Observation.wrench` holds the wrist force/torque samples) and `has_gripper` (True: the arm has a
+    gripper, `Observation.gripper` its opening, and `grip(command)` sets its command in [0, 1], 0 open).
     """
 
     @property

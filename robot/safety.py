@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 import tomllib
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -25,7 +26,7 @@ import numpy as np
 
 from .errors import RobotError
 from .geometry import matrix_from_quat_xyzw, rotation_between
-from .types import FloatArray, Pose, Twist
+from .types import FloatArray, Pose, Twist, Wrench, WrenchSample
 
 DOWN = np.array([0.0, 0.0, -1.0])
 
@@ -143,6 +144,56 @@ class TiltLimit:
 
 
 @dataclass(frozen=True)
+class ForceLimit:
+    """The wrist wrench the arm may feel (`[safety.force]`): above it, the applied twist becomes a retreat.
+
+    Attributes:
+        max_force: the largest force magnitude [N].
+        max_torque: the largest torque magnitude [N m].
+        retreat_speed: the retreat's linear speed along the measured force [m/s].
+        retreat_angular: its angular speed along the measured torque, when the torque is over [rad/s].
+    """
+
+    max_force: float = 30.0
+    max_torque: float = 5.0
+    retreat_speed: float = 0.05
+    retreat_angular: float = 0.2
+
+    def __post_init__(self) -> None:
+        for name in ("max_force", "max_torque", "retreat_speed", "retreat_angular"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise RobotError(f"safety.force.{name} must be a number > 0, got {value!r}")
+
+    def over(self, wrench: Wrench) -> float:
+        """How far over the limit a wrench is: the larger of |f| / max_force and |t| / max_torque (> 1: over)."""
+        return max(
+            float(np.linalg.norm(wrench.force)) / self.max_force,
+            float(np.linalg.norm(wrench.torque)) / self.max_torque,
+        )
+
+    def retreat(self, samples: Sequence[WrenchSample]) -> Twist | None:
+        """The retreat for the sensor's samples since the last tick, in the tool frame: None while every
+        sample is within the limit; else a twist along the force (and the torque, where it is over) of the
+        sample furthest over. The wrench is what the world exerts on the tool, so moving along it backs off."""
+        if not samples:
+            return None
+        worst = max(samples, key=lambda s: self.over(s.wrench)).wrench
+        if not all(math.isfinite(v) for v in worst) or self.over(worst) <= 1.0:
+            return None
+        f, t = worst.force, worst.torque
+        lin = f / max(float(np.linalg.norm(f)), 1e-12) * self.retreat_speed
+        ang = np.zeros(3)
+        if float(np.linalg.norm(t)) > self.max_torque:
+            ang = t / float(np.linalg.norm(t)) * self.retreat_angular
+        return Twist.from_array(np.concatenate([lin, ang]))
+
+    def to_dict(self) -> dict[str, Any]:
+        """The `[safety.force]` table as plain values."""
+        return asdict(self)
+
+
+@dataclass(frozen=True)
 class Workspace:
     """A virtual workspace and its safety-twist law.
 
@@ -152,6 +203,8 @@ class Workspace:
         gain: linear safety speed per metre outside [1/s].
         max_linear: cap on the linear safety speed [m/s].
         tilt: optional bound on the camera axis' tilt from straight down.
+        force: optional bound on the wrist wrench (a robot with a force/torque sensor): the recorder's loop
+            applies `force.retreat` instead of the command while the sensor reads over it.
     """
 
     volumes: tuple[Volume, ...]
@@ -159,6 +212,7 @@ class Workspace:
     gain: float = 2.0
     max_linear: float = 0.25
     tilt: TiltLimit | None = field(default=None)
+    force: ForceLimit | None = field(default=None)
 
     def __post_init__(self) -> None:
         if self.combine not in ("intersection", "union"):
@@ -231,12 +285,14 @@ class Workspace:
             out["tilt"] = {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self.tilt).items()}
             if self.tilt.axis == TiltLimit().axis:
                 del out["tilt"]["axis"]  # straight down: the layout sessions had before tilt axes
+        if self.force is not None:  # left out when absent: the layout sessions had before force limits
+            out["force"] = self.force.to_dict()
         return out
 
     @classmethod
     def from_dict(cls, raw: dict[str, Any]) -> Workspace:
         """Builds a workspace from the TOML layout (see `default_workspace.toml`)."""
-        known = {"combine", "gain", "max_linear", "sphere", "cylinder", "plane", "tilt"}
+        known = {"combine", "gain", "max_linear", "sphere", "cylinder", "plane", "tilt", "force"}
         unknown = sorted(set(raw) - known)
         if unknown:
             raise RobotError(f"unknown workspace keys {unknown}; valid: {sorted(known)}")
@@ -261,6 +317,7 @@ class Workspace:
                     )
                 )
             tilt = TiltLimit(**raw["tilt"]) if "tilt" in raw else None
+            force = ForceLimit(**raw["force"]) if "force" in raw else None
         except KeyError as err:
             raise RobotError(f"workspace volume is missing the key {err}") from None
         except TypeError as err:
@@ -275,6 +332,7 @@ class Workspace:
             gain=float(raw.get("gain", 2.0)),
             max_linear=float(raw.get("max_linear", 0.25)),
             tilt=tilt,
+            force=force,
         )
 
 

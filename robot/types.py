@@ -9,7 +9,8 @@ Conventions (documented once, used everywhere):
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
@@ -119,6 +120,61 @@ class JointState:
     velocity: tuple[float, ...]
 
 
+class Wrench(NamedTuple):
+    """A 6-D wrench: force [N] then torque [N m], in a named frame (the wrist sensor's: `tool0`, the tool mount).
+
+    The wrench the world exerts on the tool (docs/format.md, "/wrench"): a tool pressed down onto the table with
+    the flange looking down reads a negative fz (the table pushes back along the flange's -z).
+    """
+
+    fx: float = 0.0
+    fy: float = 0.0
+    fz: float = 0.0
+    tx: float = 0.0
+    ty: float = 0.0
+    tz: float = 0.0
+
+    def as_array(self) -> FloatArray:
+        """The wrench as a float64 array of 6."""
+        return np.array(self, dtype=np.float64)
+
+    @property
+    def force(self) -> FloatArray:
+        """(fx, fy, fz) [N]."""
+        return np.array(self[:3], dtype=np.float64)
+
+    @property
+    def torque(self) -> FloatArray:
+        """(tx, ty, tz) [N m]."""
+        return np.array(self[3:], dtype=np.float64)
+
+
+# The wrench's component names, in order: its shard columns, plots and LeRobot state names.
+WRENCH_AXES: tuple[str, ...] = Wrench._fields
+
+
+class WrenchSample(NamedTuple):
+    """One force/torque sensor sample: its sample time on the session clock [ns] and the wrench (tool frame)."""
+
+    stamp_ns: int
+    wrench: Wrench
+
+
+@dataclass(frozen=True)
+class CameraFrame:
+    """One frame of a camera other than the wrist camera.
+
+    Attributes:
+        stamp_ns: capture time on the session clock [ns].
+        image: HxWx3 uint8 RGB.
+        jpeg: the frame as the camera sent it when it gives JPEG (recorded as these bytes), else None.
+    """
+
+    stamp_ns: int
+    image: npt.NDArray[np.uint8]
+    jpeg: bytes | None = None
+
+
 @dataclass(frozen=True)
 class Observation:
     """What the robot reports at one control tick.
@@ -130,6 +186,11 @@ class Observation:
         joints: joint positions and velocities.
         jpeg: the frame as the camera sent it, when the camera already gives JPEG: recorded as these bytes
             instead of re-encoding `image` (None: the recorder encodes `image`).
+        wrench: the wrist force/torque sensor's samples since the previous observation, oldest first (tool
+            frame, the tool's own weight compensated); () on a robot without the sensor.
+        cameras: the newest frame of each camera other than the wrist camera, by camera name ({} for none);
+            a frame whose stamp has not changed since the last tick is not new.
+        gripper: the gripper's measured opening [m], None without a gripper.
     """
 
     stamp_ns: int
@@ -137,6 +198,14 @@ class Observation:
     ee_pose: Pose
     joints: JointState
     jpeg: bytes | None = None
+    wrench: tuple[WrenchSample, ...] = ()
+    cameras: Mapping[str, CameraFrame] = field(default_factory=dict)
+    gripper: float | None = None
+
+    @property
+    def latest_wrench(self) -> Wrench | None:
+        """The newest wrench sample's wrench, None where this observation has none."""
+        return self.wrench[-1].wrench if self.wrench else None
 
 
 def down_in_flange(quats_xyzw: npt.ArrayLike) -> FloatArray:

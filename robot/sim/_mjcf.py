@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING
 from ..arm import JOINT_LIMITS, JOINT_NAMES, UR5E_DH
 
 if TYPE_CHECKING:
+    from ..task.rig import CameraSpec
     from ..task.spec import Part, SceneObject
 
 
@@ -35,7 +36,7 @@ def _link_geom(a: float, d: float) -> str:
     return housing + (f'<geom type="capsule" fromto="0 0 0 {a:.6f} 0 {d:.6f}" size="0.035" rgba="{_LINK_RGBA}"/>')
 
 
-def _arm_bodies(fovy_deg: float) -> str:
+def _arm_bodies(fovy_deg: float, flange_extra: str = "") -> str:
     """Nested bodies of the six links, ending in the flange with its site and camera."""
     opening, closing = [], []
     pos, quat = "0 0 0", "1 0 0 0"
@@ -54,7 +55,7 @@ def _arm_bodies(fovy_deg: float) -> str:
         '<site name="flange" size="0.005"/>'
         '<geom type="box" size="0.03 0.02 0.015" pos="0 0 0.015" rgba="0.15 0.15 0.15 1"/>'
         f'<camera name="eye_in_hand" pos="0 0 0.031" quat="0 1 0 0" fovy="{fovy_deg:.3f}"/>'
-        "</body>"
+        f"{flange_extra}</body>"
     )
     return "".join(opening) + flange + "".join(reversed(closing))
 
@@ -104,6 +105,7 @@ def world_mjcf(
     fovy_deg: float = 60.0,
     objects: Sequence[SceneObject] | None = None,
     scene_slots: int | None = None,
+    cameras: Sequence[CameraSpec] = (),
 ) -> str:
     """The MJCF of a task's scene: the arm, the table, the lights and the task's objects.
 
@@ -114,6 +116,7 @@ def world_mjcf(
         objects: the scene's objects (default: the cup task's cup).
         scene_slots: None for the task's one scene; else a world that scene variation can change, with this
             many hidden distractor bodies (robot/sim/_look.py).
+        cameras: the task's other cameras (`[[camera]]`), on the flange or in the world.
 
     Returns:
         The MJCF document as a string (also stored in every recording as an attachment).
@@ -123,7 +126,13 @@ def world_mjcf(
 
         objects = load_task().objects  # the paper's task
     bodies, extra_assets = _scene_mjcf(objects, scene_slots)
-    return _world_document(width, height, fovy_deg, bodies, extra_assets)
+    if not cameras:
+        return _world_document(width, height, fovy_deg, bodies, extra_assets)
+    from ._cameras import cameras_mjcf, offscreen_size
+
+    width, height = offscreen_size(width, height, cameras)
+    bodies = "    " + cameras_mjcf(cameras, "world") + "\n" + bodies
+    return _world_document(width, height, fovy_deg, bodies, extra_assets, cameras_mjcf(cameras, "flange"))
 
 
 def _scene_mjcf(objects: Sequence[SceneObject], scene_slots: int | None) -> tuple[str, str]:
@@ -140,9 +149,12 @@ def _scene_mjcf(objects: Sequence[SceneObject], scene_slots: int | None) -> tupl
     return bodies, extra_assets
 
 
-def _world_document(width: int, height: int, fovy_deg: float, bodies: str, extra_assets: str) -> str:
+def _world_document(
+    width: int, height: int, fovy_deg: float, bodies: str, extra_assets: str, flange_extra: str = ""
+) -> str:
     """The MJCF document around the scene: the offscreen buffer [px], lights, floor, table and the arm with its
-    camera (fovy [deg]), then the scene's `bodies`; `extra_assets` goes at the end of <asset>."""
+    camera (fovy [deg]), then the scene's `bodies`; `extra_assets` goes at the end of <asset>, `flange_extra`
+    into the flange body."""
     return f"""<mujoco model="demotape_world">
   <compiler angle="radian"/>
   <option timestep="0.002" gravity="0 0 0"/>
@@ -166,7 +178,7 @@ def _world_document(width: int, height: int, fovy_deg: float, bodies: str, extra
     <body name="base" pos="0 0 0">
       <geom type="cylinder" size="0.075 0.04" pos="0 0 0.04" rgba="{_JOINT_RGBA}"
             contype="0" conaffinity="0"/>
-      {_arm_bodies(fovy_deg)}
+      {_arm_bodies(fovy_deg, flange_extra)}
     </body>
 {bodies}
   </worldbody>

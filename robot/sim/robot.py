@@ -20,6 +20,8 @@ from ..types import FloatArray, JointState, Observation, Pose, Twist, clamp_twis
 from ._mjcf import world_mjcf, yaw_quat
 
 if TYPE_CHECKING:
+    from ..task.rig import CameraSpec
+    from ._cameras import SimCameras
     from ._look import SceneLook
 
 
@@ -120,7 +122,12 @@ class SimRobot:
         if variation is not None or scene_slots is not None:  # a world scene variation can change
             scene_slots = max(scene_slots or 0, 0 if variation is None else variation.max_distractors)
         self.mjcf = world_mjcf(
-            self.config.camera_width, self.config.camera_height, self.config.fovy_deg, self.task.objects, scene_slots
+            self.config.camera_width,
+            self.config.camera_height,
+            self.config.fovy_deg,
+            self.task.objects,
+            scene_slots,
+            self.task.cameras,
         )
         self.model = mujoco.MjModel.from_xml_string(self.mjcf)
         self.data = mujoco.MjData(self.model)
@@ -139,6 +146,11 @@ class SimRobot:
         self._jacp = np.zeros((3, self.model.nv))
         self._jacr = np.zeros((3, self.model.nv))
         self._renderer: Any = None
+        self._cameras: SimCameras | None = None
+        if self.task.cameras:
+            from ._cameras import SimCameras
+
+            self._cameras = SimCameras(self.model, self.task.cameras, self._renderer_of)
         self._start_ns = int(start_ns)
         self._tick = 0
         self.set_joints(self.config.home_joints)
@@ -168,13 +180,20 @@ class SimRobot:
         """Session-clock time of the current tick [ns]: start + tick periods, with no drift."""
         return self._start_ns + round(self._tick * 1e9 / self.config.rate_hz)
 
+    @property
+    def cameras(self) -> tuple[CameraSpec, ...]:
+        """The task's cameras beyond the wrist camera (`[[camera]]`), whose frames `observe` holds."""
+        return self.task.cameras
+
     def observe(self) -> Observation:
-        """Renders the camera and reads the pose and joints at the current tick."""
+        """Renders the cameras (each other camera when due) and reads the pose and joints at the current tick."""
+        now = self.now_ns()
         return Observation(
-            stamp_ns=self.now_ns(),
+            stamp_ns=now,
             image=self.render(),
             ee_pose=self.ee_pose(),
             joints=self.joint_state(),
+            cameras={} if self._cameras is None else self._cameras.frames(self.data, now),
         )
 
     def command(self, twist: Twist) -> Twist:
@@ -195,6 +214,8 @@ class SimRobot:
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+        if self._cameras is not None:
+            self._cameras.close()
 
     def __enter__(self) -> SimRobot:
         return self
@@ -323,10 +344,23 @@ class SimRobot:
 
     # -- internals ------------------------------------------------------------------------------------
 
+    def render_camera(self, name: str) -> np.ndarray:
+        """One of the task's other cameras' view now, HxWx3 uint8 RGB.
+
+        Raises:
+            RobotError: the task has no camera of that name.
+        """
+        if self._cameras is None:
+            raise RobotError(f"no camera {name!r}; the task has no cameras beyond the wrist camera")
+        return self._cameras.render(self.data, name)
+
     def _make_renderer(self) -> Any:
+        return self._renderer_of(self.config.camera_height, self.config.camera_width)
+
+    def _renderer_of(self, height: int, width: int) -> Any:
         mj = self._mj
         try:
-            renderer = mj.Renderer(self.model, self.config.camera_height, self.config.camera_width)
+            renderer = mj.Renderer(self.model, height, width)
         except Exception as err:  # GL back-ends fail with many exception types
             raise RobotError(
                 f"cannot create the offscreen renderer (MUJOCO_GL={os.environ.get('MUJOCO_GL')}): {err}; "

@@ -14,6 +14,7 @@ from typing import Any
 from ..config import TeacherConfig
 from ..errors import RobotError
 from .goal import GoalSpec
+from .rig import CameraSpec, ToolSpec, WrenchSpec
 from .scene import VariationSpec
 
 TASK_FORMAT_VERSION = 1
@@ -74,6 +75,10 @@ class SceneObject:
         yaw_deg: its turn about the vertical [deg].
         movable: how the teacher may move it between demos, or None.
         mjcf: extra MJCF geoms (text of the file the spec named), added to the body as they are.
+        mass: its mass in a dynamic world [kg] (None: 0.2).
+        friction: its sliding friction coefficient in a dynamic world (None: 0.8).
+        fixed: in a dynamic world, it does not move (a button's housing, a shelf): no free joint; the tool
+            still collides with it.
     """
 
     name: str
@@ -82,6 +87,9 @@ class SceneObject:
     yaw_deg: float = 0.0
     movable: Movable | None = None
     mjcf: str | None = None
+    mass: float | None = None
+    friction: float | None = None
+    fixed: bool = False
 
 
 @dataclass(frozen=True)
@@ -158,6 +166,11 @@ class Task:
         variation: the ranges the scene varies in between demos (`[variation]`), or None: one scene.
         recipe: study preset fields this task is taught with (`[recipe]`, docs/tasks.md), or None: the
             preset's own. Not part of the digest: a recipe changes how policies are trained, not the task.
+        physics: "kinematic" (the arm moves as commanded, nothing collides) or "dynamic" (MuJoCo steps the arm
+            and the objects at 500 Hz; the tool touches them): robot/task/rig.py.
+        tool: the tool on the flange (`[tool]`), or None: the camera alone.
+        wrench: the wrist force/torque sensor (`[wrench]`, dynamic tasks), or None: no sensor.
+        cameras: the cameras other than the wrist camera (`[[camera]]`).
     """
 
     name: str
@@ -172,6 +185,15 @@ class Task:
     source: str = ""
     variation: VariationSpec | None = None
     recipe: dict[str, Any] | None = None
+    physics: str = "kinematic"
+    tool: ToolSpec | None = None
+    wrench: WrenchSpec | None = None
+    cameras: tuple[CameraSpec, ...] = ()
+
+    @property
+    def dynamic(self) -> bool:
+        """True where MuJoCo steps the world's physics (`physics = "dynamic"`)."""
+        return self.physics == "dynamic"
 
     @property
     def target(self) -> SceneObject:
@@ -254,6 +276,11 @@ def task_to_dict(task: Task) -> dict[str, Any]:
             ]
         if o.mjcf is not None:
             d["mjcf_text"] = o.mjcf
+        for key, value in (("mass", o.mass), ("friction", o.friction)):
+            if value is not None:  # left out when absent: a task without them keeps its digest
+                d[key] = value
+        if o.fixed:
+            d["fixed"] = True
         objects.append(d)
     out: dict[str, Any] = {
         "format_version": TASK_FORMAT_VERSION,
@@ -274,4 +301,13 @@ def task_to_dict(task: Task) -> dict[str, Any]:
         out["variation"] = task.variation.to_dict()
     if task.recipe is not None:
         out["recipe"] = dict(task.recipe)
+    # Left out where a task has none: today's tasks keep their stored layout and digests.
+    if task.physics != "kinematic":
+        out["physics"] = task.physics
+    if task.tool is not None:
+        out["tool"] = task.tool.to_dict()
+    if task.wrench is not None:
+        out["wrench"] = task.wrench.to_dict()
+    if task.cameras:
+        out["camera"] = [c.to_dict() for c in task.cameras]
     return out

@@ -14,6 +14,7 @@ from mcap.writer import Writer
 from demotape.recorder import RecordConfig, RecorderError, SessionWriter, read_session, record_session, ros2, topics
 from demotape.recorder.read import MAX_STAMP_NS, decode_messages
 from demotape.robot import JointState, Pose, Twist
+from demotape.robot.types import Wrench
 from tests._mcap import read_topics
 
 S0 = 1_000_000_000_000
@@ -184,8 +185,17 @@ def test_every_registry_topic_decodes_what_the_writers_write() -> None:
         "joints": (ros2.joint_state(S0, joints), None),
         "flag": (ros2.bool_msg(True), (1.0,)),
         "text": (ros2.string_msg(json.dumps({"kind": "x"})), '{"kind": "x"}'),
+        "wrench": (ros2.wrench_stamped(S0, "tool0", Wrench(1, 2, 3, 4, 5, 6)), (1.0, 2.0, 3.0, 4.0, 5.0, 6.0)),
+        "gripper": (ros2.float64_msg(0.25), (0.25,)),
+        "gripper_opening": (ros2.named_joint(S0, "gripper", 0.031), (0.031,)),
+        "camera_info": (
+            ros2.camera_info_msg(S0, "scene_optical", 320, 240, (200, 201, 160, 120)),
+            (320, 240, 200, 201, 160, 120),
+        ),
     }
-    for spec in topics.TOPICS.values():
+    named = (topics.camera_image("scene"), topics.camera_info("scene"))
+    assert [topics.resolve(s.name) for s in named] == list(named) and topics.camera_of(named[1].name) == "scene"
+    for spec in (*topics.TOPICS.values(), *named):
         assert spec.decode is not None and spec.kind in written, spec.name
         data, value = written[spec.kind]
         decoded = spec.decode(ros2.deserialize(data, spec.msgtype))

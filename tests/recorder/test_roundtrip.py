@@ -92,7 +92,7 @@ def test_session_metadata_and_world_attachment(session: RecordResult) -> None:
         meta = {m.name: m.metadata for m in reader.iter_metadata()}
         attachments = list(reader.iter_attachments())
     s = meta["demotape.session"]
-    assert s["format_version"] == "1"
+    assert s["format_version"] == "2"
     assert s["kind"] == "teleop" and s["task"] == "cup" and s["robot"] == "sim:ur5e"
     assert len(s["session_id"]) == 32 and s["session_id"][:8] in session.path.name
     assert s["started_at"].endswith("Z")
