@@ -162,7 +162,8 @@ class ForceLimit:
     def __post_init__(self) -> None:
         for name in ("max_force", "max_torque", "retreat_speed", "retreat_angular"):
             value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+            ok = isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+            if not (ok and value > 0):
                 raise RobotError(f"safety.force.{name} must be a number > 0, got {value!r}")
 
     def over(self, wrench: Wrench) -> float:
@@ -191,6 +192,21 @@ class ForceLimit:
     def to_dict(self) -> dict[str, Any]:
         """The `[safety.force]` table as plain values."""
         return asdict(self)
+
+    @classmethod
+    def from_dict(cls, raw: Any) -> ForceLimit:
+        """The `[safety.force]` table (each absent key its default).
+
+        Raises:
+            RobotError: not a table, an unknown key, or a value not a number > 0.
+        """
+        known = sorted(cls.__dataclass_fields__)
+        if not isinstance(raw, dict):
+            raise RobotError(f"safety.force must be a table with the keys {', '.join(known)}, got {raw!r}")
+        unknown = sorted(set(raw) - set(known))
+        if unknown:
+            raise RobotError(f"unknown safety.force keys {unknown}; valid: {known}")
+        return cls(**raw)
 
 
 @dataclass(frozen=True)
@@ -317,7 +333,7 @@ class Workspace:
                     )
                 )
             tilt = TiltLimit(**raw["tilt"]) if "tilt" in raw else None
-            force = ForceLimit(**raw["force"]) if "force" in raw else None
+            force = ForceLimit.from_dict(raw["force"]) if "force" in raw else None
         except KeyError as err:
             raise RobotError(f"workspace volume is missing the key {err}") from None
         except TypeError as err:

@@ -8,7 +8,6 @@ task is a spec file's content.
 from __future__ import annotations
 
 import math
-import re
 import tomllib
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -18,8 +17,17 @@ import numpy as np
 
 from ..errors import RobotError
 from ._check_geometry import check_geometry, check_mirror
+from ._check_rig import (
+    check_force,
+    check_force_sensor,
+    read_cameras,
+    read_object_physics,
+    read_physics,
+    read_tool,
+    read_wrench,
+)
 from ._check_variation import check_target_scale, read_variation
-from ._reader import _MISSING, _is_number, _Reader
+from ._reader import _MISSING, NAME, _is_number, _Reader
 from .goal import GoalSpec
 from .spec import SHAPES, TASK_FORMAT_VERSION, Movable, Part, SceneObject, StartPose, StartSpec, Task, TaskError
 
@@ -28,7 +36,6 @@ SIZE_COUNT = {"box": 3, "cylinder": 2, "sphere": 1}
 SIZE_MEANING = {"box": "x, y, z extents", "cylinder": "radius, height", "sphere": "radius"}
 # The sim's bodies (robot/sim/_mjcf.py): an object of the same name would not compile.
 RESERVED = ("base", "flange", "link1", "link2", "link3", "link4", "link5", "link6", "world")
-_NAME = re.compile(r"^[a-z0-9][a-z0-9_-]{0,63}$")
 
 
 def parse_task(text: str, where: str, base_dir: Path | None) -> Task:
@@ -52,6 +59,10 @@ def _part(r: _Reader, shape_key: str = "shape") -> tuple[Any, Any, Any]:
     return shape, size, rgba
 
 
+_OBJECT_KEYS = {"name", "shape", "size", "rgba", "position", "yaw_deg", "movable", "part", "mjcf", "mjcf_text"}
+_OBJECT_KEYS |= {"mass", "friction", "fixed"}  # a dynamic world's (robot/task/_check_rig.py)
+
+
 def _body_center(shape: str, size: tuple[float, ...]) -> tuple[float, float, float]:
     """The centre of an object's body geom standing on the table (its frame's z = 0 is the table top)."""
     if shape == "box":
@@ -59,11 +70,10 @@ def _body_center(shape: str, size: tuple[float, ...]) -> tuple[float, float, flo
     return (0.0, 0.0, size[1] / 2 if shape == "cylinder" else size[0])
 
 
-def _object(raw: Any, i: int, where: str, errors: list[str], base_dir: Path | None) -> SceneObject | None:
-    keys = {"name", "shape", "size", "rgba", "position", "yaw_deg", "movable", "part", "mjcf", "mjcf_text"}
-    r = _Reader(where, errors, raw, f"scene.object[{i}].", keys)
+def _object(raw: Any, i: int, where: str, errors: list[str], base_dir: Path | None, physics: Any) -> SceneObject | None:
+    r = _Reader(where, errors, raw, f"scene.object[{i}].", _OBJECT_KEYS)
     n0 = len(errors)
-    name = r.text("name", pattern=_NAME)
+    name = r.text("name", pattern=NAME)
     if name in RESERVED:
         r.bad("name", name, f"must not be the name of one of the arm's bodies: {', '.join(RESERVED)}")
     shape, size, rgba = _part(r)
@@ -96,7 +106,7 @@ def _object(raw: Any, i: int, where: str, errors: list[str], base_dir: Path | No
     taken = {"body": "the object's own body geom"}
     for j, p in enumerate(r.tables("part", required=False)):
         pr = _Reader(where, errors, p, f"{r.prefix}part[{j}].", {"name", "shape", "size", "center", "rgba"})
-        pname = pr.text("name", f"part{j + 1}", pattern=_NAME)
+        pname = pr.text("name", f"part{j + 1}", pattern=NAME)
         if pname in taken:  # the sim names each geom OBJECT_PART
             pr.bad("name", pname, f"must be unique in the object; {taken[pname]} has it")
         taken.setdefault(pname, f"{r.prefix}part[{j}]")
@@ -113,10 +123,11 @@ def _object(raw: Any, i: int, where: str, errors: list[str], base_dir: Path | No
         except ET.ParseError as err:
             key = "mjcf" if "mjcf" in r.table else "mjcf_text"
             r.bad(key, r.table[key] if key == "mjcf" else _MISSING, f"is not an MJCF fragment of geoms: {err}")
+    mass, friction, fixed = read_object_physics(r, physics)
     if len(errors) > n0:
         return None
     body = Part("body", shape, size, _body_center(shape, size), rgba)
-    return SceneObject(name, (body, *parts), position, yaw, movable, mjcf)
+    return SceneObject(name, (body, *parts), position, yaw, movable, mjcf, mass, friction, fixed)
 
 
 def _on_table(r: _Reader, key: str, default: Any) -> Any:
@@ -277,7 +288,7 @@ def _safety(r: _Reader, where: str, errors: list[str]) -> Any:
     if raw is None:
         return None
     n0 = len(errors)
-    s = _Reader(where, errors, raw, "safety.", {"combine", "gain", "max_linear", "tilt", *_VOLUME_KEYS})
+    s = _Reader(where, errors, raw, "safety.", {"combine", "gain", "max_linear", "tilt", "force", *_VOLUME_KEYS})
     if s.absent:
         return None
     combine = s.text("combine", "intersection")
@@ -305,6 +316,8 @@ def _safety(r: _Reader, where: str, errors: list[str]) -> Any:
         t.number("gain", 2.0, 0.0, 100.0, " 1/s", open_lo=True)
         t.number("max_angular", 0.8, 0.0, 10.0, " rad/s", open_lo=True)
         t.direction("axis", [0.0, 0.0, -1.0])
+    if "force" in s.table:
+        check_force(s)
     if len(errors) > n0:
         return None
     from ..safety import Workspace
@@ -335,12 +348,13 @@ def build_task(raw: dict[str, Any], where: str, base_dir: Path | None, stored: b
     """A validated task from its TOML layout (see module docstring); raises TaskError with every bad value."""
     errors: list[str] = []
     top = {"format_version", "name", "description", "sim", "home_joints", "scene", "goal", "start", "safety"}
-    top |= {"variation", "recipe"}
+    top |= {"variation", "recipe", "physics", "tool", "wrench", "camera"}
     r = _Reader(where, errors, raw, "", top | {"poses", "source"})
     name, description, sim, home = _header(r)
+    physics = read_physics(r)
     scene = _Reader(where, errors, r.get("scene", {}), "scene.", {"object"})
     raw_objects = scene.tables("object", required=bool(sim))
-    objects = [_object(o, i, where, errors, base_dir) for i, o in enumerate(raw_objects)]
+    objects = [_object(o, i, where, errors, base_dir, physics) for i, o in enumerate(raw_objects)]
     names = _object_names(raw_objects, where, errors)
     goal_table = r.get("goal", _MISSING, "must be a table ([goal]: target, point, view, the standoffs)")
     goal = _goal(_Reader(where, errors, goal_table, "goal.", set(GoalSpec.__dataclass_fields__)), names)
@@ -351,12 +365,18 @@ def build_task(raw: dict[str, Any], where: str, base_dir: Path | None, stored: b
     if variation is not None and goal is not None:
         check_target_scale(variation, goal, where, errors)
     recipe = _recipe(r.get("recipe", None), where, errors)
+    tool = read_tool(r.get("tool", None), where, errors)
+    wrench = read_wrench(r.get("wrench", None), where, errors, physics)
+    cameras = read_cameras(r)
+    if wrench is not None or "wrench" not in raw:  # a bad [wrench] is its own lines
+        check_force_sensor(safety, wrench, sim, where, errors)
     if errors:
         raise TaskError(errors)
-    assert goal is not None and start is not None
+    assert goal is not None and start is not None and cameras is not None
     kept = tuple(o for o in objects if o is not None)
     source = where if not stored else str(raw.get("source") or where)
-    task = Task(name, description, kept, goal, start, poses, safety, home, sim, source, variation, recipe)
+    rig = {"physics": physics, "tool": tool, "wrench": wrench, "cameras": cameras}
+    task = Task(name, description, kept, goal, start, poses, safety, home, sim, source, variation, recipe, **rig)
     # The whole task's checks, once each value is known to be good.
     if goal.mirror:
         check_mirror(task, where, errors)
@@ -373,7 +393,7 @@ def _header(r: _Reader) -> tuple[Any, Any, Any, Any]:
     version = r.get("format_version", _MISSING, rule)
     if version is not None and not (type(version) is int and version == TASK_FORMAT_VERSION):
         r.bad("format_version", version, rule)
-    name = r.text("name", pattern=_NAME)
+    name = r.text("name", pattern=NAME)
     description = r.text("description", "")
     sim = r.flag("sim", True)
     home = r.numbers("home_joints", None, 6, -2 * math.pi, 2 * math.pi, " rad")

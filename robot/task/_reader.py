@@ -8,6 +8,8 @@ import re
 from typing import Any
 
 _MISSING = object()
+# A name a spec gives (the task's, an object's, a part's, a camera's): 1-64 lowercase letters, digits, - or _.
+NAME = re.compile(r"^[a-z0-9][a-z0-9_-]{0,63}$")
 
 
 def _is_number(v: Any) -> bool:
@@ -54,6 +56,30 @@ class _Reader:
             return None
         if _is_number(value) and (value > lo if open_lo else value >= lo) and (value < hi if open_hi else value <= hi):
             return float(value)
+        self.bad(key, value, rule)
+        return None
+
+    def integer(self, key: str, default: Any, lo: int, hi: int, unit: str = "") -> Any:
+        """A whole number in [lo, hi] (written without a fraction: `224`, not `224.0`)."""
+        rule = f"must be an integer in [{lo}, {hi}]{unit}"
+        value = self.get(key, default, rule)
+        if value is None:
+            return None
+        if type(value) is int and lo <= value <= hi:
+            return value
+        self.bad(key, value, rule)
+        return None
+
+    def choice(self, key: str, default: Any, valid: tuple[Any, ...], unit: str = "") -> Any:
+        """One of `valid` (numbers compare by value: `125` is `125.0`); text is matched exactly."""
+        rule = f"must be one of {', '.join(f'{v:g}' if _is_number(v) else str(v) for v in valid)}{unit}"
+        value = self.get(key, default, rule)
+        if value is None:
+            return None
+        for v in valid:
+            same_kind = (_is_number(v) and _is_number(value)) or (isinstance(v, str) and isinstance(value, str))
+            if same_kind and value == v:
+                return v
         self.bad(key, value, rule)
         return None
 

@@ -22,6 +22,9 @@ WRIST_CAMERA = "wrist"
 # The force/torque sensor samples every this many physics steps (500 Hz / 4 = 125 Hz, the least the format
 # promises: docs/format.md, "/wrench").
 WRENCH_RATES_HZ = (125.0, 250.0, 500.0)
+# A camera's largest rate [Hz]: the control loop's (the sim's `SimConfig.rate_hz`, the paper's UR camera setup's
+# 30 Hz): the sim takes at most one frame of each camera a tick.
+MAX_CAMERA_HZ = 30.0
 
 
 @dataclass(frozen=True)

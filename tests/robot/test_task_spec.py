@@ -32,16 +32,16 @@ BAD = [
     pytest.param(
         _with('name = "cup"\ndescription', 'name = "cup"\ncolour = "red"\ndescription'),
         "unknown key colour",
-        "valid keys: description, format_version, goal",
+        "valid keys: camera, description, format_version, goal",
         id="unknown-top-level-key",
     ),
     pytest.param(
         _with("hold_s = 0.4", "hold_s = 0.4\nspeed = 1"), "goal.speed", "valid keys: hold_s", id="unknown-goal-key"
     ),
     pytest.param(
-        _with("position = [0.45, 0.0]", "position = [0.45, 0.0]\nmass = 0.2"),
-        "unknown key scene.object[0].mass",
-        "valid keys: mjcf, mjcf_text, movable, name, part",
+        _with("position = [0.45, 0.0]", "position = [0.45, 0.0]\nweight = 0.2"),
+        "unknown key scene.object[0].weight",
+        "valid keys: fixed, friction, mass, mjcf, mjcf_text, movable, name, part",
         id="unknown-object-key",
     ),
     pytest.param(
