@@ -40,9 +40,9 @@ def register(sub: Any) -> None:
     check = tsub.add_parser(
         "check",
         help="validate spec files (exit 1 if any is bad)",
-        description="Validates each spec: `FILE: ok (task NAME, digest D)` on stdout, or its error lines on "
-        "stderr (one per bad value, naming the file, the key and what is valid). Exit code 0 when every spec is "
-        "good, 1 otherwise.",
+        description="Validates each spec: `FILE: ok (task NAME, digest D)` on stdout (then, where the task has "
+        "them, its physics, tool, wrench sensor and cameras), or its error lines on stderr (one per bad value, "
+        "naming the file, the key and what is valid). Exit code 0 when every spec is good, 1 otherwise.",
     )
     check.add_argument("files", nargs="+", metavar="FILE", help="spec files (.toml) or built-in names")
     check.set_defaults(func=_check)
@@ -105,5 +105,17 @@ def _check(args: argparse.Namespace) -> int:
             _report(err, args)
             bad += 1
             continue
-        print(f"{ref}: ok (task {task.name}, digest {task.digest()})")
+        print(f"{ref}: ok (task {task.name}, digest {task.digest()}{_rig(task)})")
     return EXIT_BAD_SPEC if bad else 0
+
+
+def _rig(task: Any) -> str:
+    """What the task puts on and around the arm beyond the wrist camera, for the `check` line ("" for none)."""
+    parts = ["dynamic"] if task.physics != "kinematic" else []
+    if task.tool is not None:
+        parts.append(f"tool {task.tool.kind}")
+    if task.wrench is not None:
+        parts.append(f"wrench {task.wrench.rate_hz:g} Hz")
+    if task.cameras:
+        parts.append("cameras " + ", ".join(["wrist", *(c.name for c in task.cameras)]))
+    return "".join(f"; {p}" for p in parts)
