@@ -201,13 +201,13 @@ BAD = [
         id="camera-mount",
     ),
     pytest.param(
-        _touch("position = [1.1, -0.6, 0.6] ", ""),
+        _touch("position = [1.1, -0.55, 0.5] ", ""),
         "camera[0].position: is required; it must be 3 numbers in [-3, 3] m, in the mount's frame",
         id="camera-position-missing",
     ),
     pytest.param(
-        _touch("look_at = [0.45, 0.0, 0.1] ", "look_at = [1.1, -0.6, 0.6] "),
-        "camera[0].look_at = [1.1, -0.6, 0.6]: must differ from camera[0].position (the camera looks from it to here)",
+        _touch("look_at = [0.42, 0.0, 0.25] ", "look_at = [1.1, -0.55, 0.5] "),
+        "camera[0].look_at = [1.1, -0.55, 0.5]: must differ from camera[0].position (the camera looks from it to here)",
         id="camera-looks-at-itself",
     ),
     pytest.param(
@@ -355,7 +355,7 @@ def test_the_example_scenes_load_into_the_contract_s_dataclasses() -> None:
     assert touch.dynamic and touch.physics == "dynamic"
     assert touch.tool == ToolSpec("probe", length=0.10, radius=0.008, mass=0.15)
     assert touch.wrench == WrenchSpec(rate_hz=125.0, noise_force=0.05, noise_torque=0.003)
-    assert touch.cameras == (CameraSpec("scene", "world", (1.1, -0.6, 0.6), (0.45, 0.0, 0.1), 224, 224, 60.0, 30.0),)
+    assert touch.cameras == (CameraSpec("scene", "world", (1.1, -0.55, 0.5), (0.42, 0.0, 0.25), 224, 224, 60.0, 30.0),)
     assert touch.workspace().force is not None and touch.workspace().force.max_force == 30.0
     assert (touch.target.mass, touch.target.friction, touch.target.fixed) == (0.2, 0.8, False)
     assert grip.tool is not None and grip.tool.has_gripper and grip.tool.stroke == 0.06 and grip.tool.width == 0.09
@@ -367,12 +367,17 @@ def test_the_example_scenes_load_into_the_contract_s_dataclasses() -> None:
     assert grip.goal.standoff_m - grip.tool.length >= 0.1
 
 
-def test_the_example_scenes_pass_tasks_check(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["tasks", "check", str(TOUCH), str(GRIP)]) == 0
-    out = capsys.readouterr().out.splitlines()
-    assert [line.split(": ok (task ")[0] for line in out] == [str(TOUCH), str(GRIP)]
-    assert "dynamic; tool probe; wrench 125 Hz; cameras wrist, scene" in out[0]
-    assert "dynamic; tool gripper; wrench 125 Hz; cameras wrist, scene" in out[1]
+def test_the_example_scenes_pass_tasks_check_as_docs_tasks_md_shows(
+    capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(ROOT)
+    assert main(["tasks", "check", "examples/tasks/touch.toml", "examples/tasks/grip.toml"]) == 0
+    out = capsys.readouterr().out
+    lines = out.splitlines()
+    assert [line.split(": ok (task ")[0] for line in lines] == ["examples/tasks/touch.toml", "examples/tasks/grip.toml"]
+    assert lines[0].endswith("; dynamic; tool probe; wrench 125 Hz; cameras wrist, scene)")
+    assert lines[1].endswith("; dynamic; tool gripper; wrench 125 Hz; cameras wrist, scene)")
+    assert out in (ROOT / "docs" / "tasks.md").read_text()  # digests included
 
 
 def _everything() -> str:
@@ -460,3 +465,26 @@ def test_tasks_show_prints_the_new_tables(capsys: pytest.CaptureFixture[str]) ->
     assert out == TOUCH_TEXT
     for table in ("[tool]", "[wrench]", "[[camera]]", "[safety.force]", 'physics = "dynamic"'):
         assert f"\n{table}" in out
+
+
+def test_a_task_built_from_the_dataclasses_reads_back_from_its_stored_copy() -> None:
+    """What a session stores of a task made in code (tests/_sensors.py's cup with a `scene` camera; a dynamic cup
+    with every part) is read back by the slicer and the views through `task_from_dict`: it must validate."""
+    from dataclasses import replace
+
+    from tests._sensors import SCENE_CAMERA
+
+    cup = load_task("cup")
+    for task in (
+        replace(cup, cameras=(SCENE_CAMERA,)),
+        replace(
+            cup,
+            physics="dynamic",
+            tool=ToolSpec("gripper"),
+            wrench=WrenchSpec(rate_hz=250.0),
+            cameras=(SCENE_CAMERA,),
+            objects=tuple(replace(o, mass=0.3, friction=1.2) for o in cup.objects),
+        ),
+    ):
+        again = task_from_dict(task.to_dict())
+        assert again == replace(task, source=again.source) and again.digest() == task.digest()
