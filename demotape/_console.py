@@ -241,6 +241,8 @@ def print_info(info: dict[str, Any]) -> None:
     for name, t in info["topics"].items():
         table.add_row(name, t["schema"] or "-", str(t["count"]), _fmt(t["rate_hz"], ".2f"), _fmt(t["max_gap_s"], ".3f"))
     _out.print(table)
+    if info.get("sensors"):
+        _print_sensors(info["sensors"])
     for name, values in info["metadata"].items():
         meta = Table(title=f"metadata {name}", show_header=False)
         meta.add_column("key", style="bold")
@@ -250,6 +252,23 @@ def print_info(info: dict[str, Any]) -> None:
         _out.print(meta)
     for att in info["attachments"]:
         _out.print(f"attachment {att['name']} ({att['media_type']}, {att['size']} bytes)")
+
+
+def _print_sensors(sensors: dict[str, Any]) -> None:
+    """`info`'s sensors table: each camera, the wrench and the gripper with their counts and rates."""
+    table = Table(title="sensors")
+    for col in ("sensor", "topic", "count", "rate (Hz)", "declared (Hz)", "max gap (s)"):
+        table.add_column(col, justify="left" if col in ("sensor", "topic") else "right", no_wrap=True)
+    for name, c in sensors["cameras"].items():
+        table.add_row(f"camera {name}", c["topic"], str(c["frames"]), _fmt(c["rate_hz"], ".2f"),
+                      _fmt(c["declared_hz"], "g"), _fmt(c["max_gap_s"], ".3f"))  # fmt: skip
+    if "wrench" in sensors:
+        w = sensors["wrench"]
+        table.add_row("wrench", w["topic"], str(w["samples"]), _fmt(w["rate_hz"], ".2f"), _fmt(w["declared_hz"], "g"),
+                      _fmt(w["max_gap_s"], ".3f"))  # fmt: skip
+    for part, g in sensors.get("gripper", {}).items():
+        table.add_row(f"gripper {part}", g["topic"], str(g["count"]), _fmt(g["rate_hz"], ".2f"), "-", "-")
+    _out.print(table)
 
 
 def print_lerobot(summary: dict[str, Any]) -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from collections import defaultdict
 from pathlib import Path
 from typing import Any
@@ -14,7 +15,18 @@ from ._scan import ScanState, scan
 from .demos import demo_intervals
 from .edits import load_edits, removed_intervals
 from .errors import RecorderError
-from .topics import RECORDING, SESSION_METADATA, flag_row
+from .topics import (
+    GRIPPER_COMMAND,
+    GRIPPER_STATE,
+    IMAGE,
+    RECORDING,
+    SESSION_METADATA,
+    WRENCH,
+    camera_image,
+    camera_info,
+    camera_of,
+    flag_row,
+)
 
 
 def _button_stats(times: list[int], values: list[bool], end_ns: int) -> tuple[float, int]:
@@ -53,7 +65,8 @@ def inspect_mcap(path: str | Path) -> dict[str, Any]:
     Returns:
         A JSON-able dict: duration_s, recorded_s and demos (None when the file has no record-button
         topic), topics (name -> count, rate_hz, max_gap_s, schema, message_encoding), metadata
-        (name -> map), attachments, plus profile, library, chunks, compression, start_ns, end_ns,
+        (name -> map), attachments, sensors (only in a file with sensors beyond the wrist camera: see
+        `sensor_summary`), plus profile, library, chunks, compression, start_ns, end_ns,
         message_count and the file's integrity (complete, broke_at, reason).
 
     Raises:
@@ -105,7 +118,65 @@ def inspect_mcap(path: str | Path) -> dict[str, Any]:
     if header is None:
         raise RecorderError(f"{path} is not a readable MCAP file: {state.reason}")
     info = _summarise(path, state, header, schemas, channels, times, metadata, attachments, button_t, button_v)
+    sensors = sensor_summary(info["topics"], metadata.get(SESSION_METADATA, {}))
+    if sensors is not None:
+        info["sensors"] = sensors
     return _with_edits(info, path, button_t, button_v)
+
+
+def _declared(session: dict[str, str], key: str) -> Any:
+    """A JSON metadata key's value (None where absent or not JSON)."""
+    try:
+        return json.loads(session[key])
+    except (KeyError, ValueError):
+        return None
+
+
+def sensor_summary(topics: dict[str, Any], session: dict[str, str]) -> dict[str, Any] | None:
+    """The sensors of a file with more than the wrist camera (docs/format.md, "Sensors beyond the wrist camera"):
+    each camera's frames (the wrist camera's too) with their rate and the rate the metadata declares, the wrist
+    wrench's samples and rate, the gripper's command and opening messages. None for a file with none of them.
+
+    Args:
+        topics: `inspect_mcap`'s per-topic counts and rates.
+        session: the `demotape.session` metadata ({} for another writer's file).
+    """
+    named = sorted({c for t in topics if (c := camera_of(t)) is not None})
+    if not named and WRENCH.name not in topics and GRIPPER_STATE.name not in topics and GRIPPER_COMMAND.name not in topics:
+        return None
+    rates = _declared(session, "rates") or {}
+    declared: dict[str, Any] = {c.get("name"): c.get("rate_hz") for c in _declared(session, "cameras") or [] if isinstance(c, dict)}
+    cameras: dict[str, Any] = {}
+    for name, image, info in [("wrist", IMAGE.name, None), *((n, camera_image(n).name, camera_info(n).name) for n in named)]:
+        if image not in topics:
+            continue
+        t = topics[image]
+        cameras[name] = {
+            "topic": image,
+            "frames": t["count"],
+            "rate_hz": t["rate_hz"],
+            "declared_hz": rates.get("camera_hz") if info is None else declared.get(name),
+            "max_gap_s": t["max_gap_s"],
+            **({} if info is None else {"camera_info": topics.get(info, {}).get("count", 0)}),
+        }
+    out: dict[str, Any] = {"cameras": cameras}
+    if WRENCH.name in topics:
+        t, spec = topics[WRENCH.name], _declared(session, "wrench") or {}
+        out["wrench"] = {
+            "topic": WRENCH.name,
+            "samples": t["count"],
+            "rate_hz": t["rate_hz"],
+            "declared_hz": spec.get("rate_hz"),
+            "max_gap_s": t["max_gap_s"],
+        }
+    grip = {
+        part: {"topic": spec.name, "count": topics[spec.name]["count"], "rate_hz": topics[spec.name]["rate_hz"]}
+        for part, spec in (("command", GRIPPER_COMMAND), ("state", GRIPPER_STATE))
+        if spec.name in topics
+    }
+    if grip:
+        out["gripper"] = grip
+    return out
 
 
 def _with_edits(info: dict[str, Any], path: Path, times: list[int], values: list[bool]) -> dict[str, Any]:

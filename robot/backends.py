@@ -1,6 +1,8 @@
-"""Opening a robot backend by name: the sim (default) or a UR arm with its wrist camera.
+"""Opening a robot backend by name: the sim (default) or a UR arm with its wrist camera (and the robot TOML's
+other cameras and TCP wrench).
 
-`demotape deploy|teleop --robot ur --robot-config FILE.toml --camera /dev/video0` come through here.
+`demotape deploy|teleop --robot ur --robot-config FILE.toml --camera /dev/video0` (or
+`--camera wrist=/dev/video0,scene=/dev/video2`) come through here.
 """
 
 from __future__ import annotations
@@ -11,7 +13,7 @@ from typing import Literal
 
 from .config import BACKENDS
 from .errors import RobotError
-from .hardware.camera import OpenCVCamera
+from .hardware.cameras import CameraRig, open_camera
 from .hardware.ur import RtdeLink, UrRobot
 from .hardware.ur_config import load_ur_config
 from .protocol import Robot
@@ -31,12 +33,15 @@ def open_robot(
     Args:
         kind: "sim" (MuJoCo; the session clock starts now) or "ur" (ur_rtde and an OpenCV camera).
         robot_config: the robot TOML (required for "ur"; see robot/hardware/ur5e_example.toml).
-        camera: replaces the TOML's camera.source: a /dev/video device or a video file ("ur" only).
+        camera: the cameras' sources ("ur" only): a /dev/video device or a video file replaces the wrist
+            camera's `camera.source`; `wrist=/dev/video0,scene=/dev/video2` names each camera's (every name
+            other than `wrist` a `[cameras.NAME]` table of the TOML).
         sim: the sim's settings ("sim" only; None: the defaults).
         link: already open controller interfaces ("ur" only; None connects with ur_rtde).
 
     Raises:
-        RobotError: an unknown kind, a missing or bad robot TOML, an unreachable controller or camera.
+        RobotError: an unknown kind, a missing or bad robot TOML, an unreachable controller, a camera that does
+            not open (named), or a `[wrench]` the controller cannot give.
     """
     if kind == "sim":
         if robot_config is not None or camera is not None:
@@ -46,7 +51,13 @@ def open_robot(
         if robot_config is None:
             raise RobotError("--robot ur needs --robot-config FILE.toml (a template: robot/hardware/ur5e_example.toml)")
         config = load_ur_config(robot_config, camera_source=camera)
-        return UrRobot(config, OpenCVCamera(config.camera), link=link)
+        wrist = open_camera("wrist", config.camera)
+        try:
+            rig = CameraRig(config.cameras)
+        except BaseException:
+            wrist.close()
+            raise
+        return UrRobot(config, wrist, link=link, rig=rig)
     raise RobotError(f"unknown robot backend {kind!r}; available: {', '.join(BACKENDS)}")
 
 

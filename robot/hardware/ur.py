@@ -1,4 +1,6 @@
-"""A real UR arm over RTDE (ur_rtde) with a wrist camera, implementing `robot.protocol.Robot`.
+"""A real UR arm over RTDE (ur_rtde) with a wrist camera, implementing `robot.protocol.Robot`; optionally more
+cameras (`cameras.CameraRig`: `Observation.cameras`) and the TCP wrench as the wrist force/torque sensor
+(`wrench.WrenchSampler`: `Observation.wrench`).
 
 Frames. The robot TOML's `tcp.pose` (the camera's hand-eye transform) is set as the controller's TCP, so
 on this backend the end-effector frame `tool0` of the recording is the camera's optical frame: x image-right,
@@ -10,8 +12,13 @@ is the velocity of the TCP point (the camera), the angular part turns about it.
 Time. The session clock is the wall clock (UNIX epoch [ns]); a frame is stamped when it arrives. The loop
 runs at the camera's rate: `observe` blocks for the next frame.
 
+Sensors. Each other camera runs on its own reader thread at its own rate; a tick takes each one's newest frame
+without waiting. The wrench is sampled on its own thread at `wrench.rate_hz` (125 Hz or more: several
+samples per tick), each sample stamped with the controller's time of the reading; `observe` hands over the
+samples since the last observe (the first observe: those of the control period before its frame).
+
 Faults. A protective stop, an emergency stop, another safety stop, a stopped control script (the watchdog
-fired) or a lost connection latch: from that tick on `command` sends nothing and returns zero twist, one line
+fired), a lost connection or a wrench that stops arriving (`wrench_lost`: the force limit would be blind) latch: from that tick on `command` sends nothing and returns zero twist, one line
 is logged, and `poll_events` hands the loop one Event, which it records on /events. The session keeps
 recording (camera frames, the last known pose) until it ends; start a new one once the arm is cleared.
 `close` always ends with speedStop and stopScript.
@@ -33,8 +40,12 @@ from ..command import Event
 from ..errors import RobotError
 from ..geometry import quat_xyzw_from_matrix, rotvec_to_matrix
 from ..types import JointState, Observation, Pose, Twist, clamp_twist
+from ..task.rig import CameraSpec
+from ..types import WrenchSample
 from .camera import OpenCVCamera
+from .cameras import CameraRig
 from .ur_config import UrConfig
+from .wrench import UrWrenchSpec, WrenchSampler, check_wrench_controller
 
 log = logging.getLogger("demotape.robot.hardware.ur")
 
@@ -95,6 +106,11 @@ class UrRobot:
         camera: the wrist camera (owned: closed by `close`).
         link: the controller's interfaces; None connects to `config.host` with ur_rtde.
         clock: the session clock [ns] (the wall clock).
+        rig: the other cameras, open (owned: closed by `close`); None: none.
+
+    Raises:
+        RobotError: the controller cannot be reached or refuses a setting, or `[wrench]` is enabled and the
+            controller gives no wrench (a CB3, an old ur_rtde, a malformed reading).
     """
 
     def __init__(
@@ -103,9 +119,13 @@ class UrRobot:
         camera: OpenCVCamera,
         link: RtdeLink | None = None,
         clock: Callable[[], int] = time.time_ns,
+        rig: CameraRig | None = None,
     ) -> None:
         self.config = config
         self.camera = camera
+        self.rig = rig if rig is not None else CameraRig()
+        self._wrench: WrenchSampler | None = None
+        self._wrench_since: int | None = None  # samples stamped after this are the next observe's [ns]
         self._clock = clock
         self._events: list[Event] = []
         self.fault: Event | None = None
@@ -120,11 +140,17 @@ class UrRobot:
             self._setup()
             self._pose, self._joints = self._read_state()
             self._controller_s = float(self.link.receive.getTimestamp())
+            if config.wrench.enabled:  # zeroed here, before the arm first moves
+                check_wrench_controller(self.link.receive, self._info["polyscope"], self._where)
+                self._wrench = WrenchSampler(self.link.receive, config.wrench, config.tcp_pose, clock, self._where)
             # The first observe waits for a frame taken after this point, not one from before the session.
             newest = camera.read(0.0)
             self._seq = newest.seq if newest is not None else -1
         except BaseException:
+            if self._wrench is not None:
+                self._wrench.close()
             camera.close()
+            self.rig.close()
             raise
 
     # -- setup ----------------------------------------------------------------------------------------
@@ -175,12 +201,28 @@ class UrRobot:
         """UR joint names in JointState order."""
         return JOINT_NAMES
 
+    @property
+    def cameras(self) -> tuple[CameraSpec, ...]:
+        """The cameras other than the wrist camera (`[cameras.NAME]`): mount, pose, size, fovy, rate."""
+        return self.rig.specs
+
+    @property
+    def has_wrench(self) -> bool:
+        """True where `[wrench]` is enabled: `Observation.wrench` holds the TCP wrench's samples."""
+        return self._wrench is not None
+
+    @property
+    def wrench_spec(self) -> UrWrenchSpec | None:
+        """The wrench's rate, range, torque reference and zero (the metadata's `wrench`); None without it."""
+        return None if self._wrench is None else self._wrench.spec()
+
     def now_ns(self) -> int:
         """The session clock: the wall clock [ns]."""
         return self._clock()
 
     def observe(self) -> Observation:
-        """Waits for the next camera frame (at most 1.5 periods), then reads the TCP pose and joints.
+        """Waits for the next camera frame (at most 1.5 periods), then reads the TCP pose and joints, the other
+        cameras' newest frames and the wrench samples since the last observe.
 
         A camera that sends nothing new returns its newest, older frame: the loop's stale-frame rule stops
         the arm. After a lost connection the last known pose and joints are reported.
@@ -193,7 +235,11 @@ class UrRobot:
             self._checked(self._check_link)
         if self._linked():
             self._checked(self._read_latest_state)
-        return Observation(frame.stamp_ns, frame.image, self._pose, self._joints, jpeg=frame.jpeg)
+        wrench = self._wrench_samples(frame.stamp_ns)
+        cameras = self.rig.frames()
+        return Observation(
+            frame.stamp_ns, frame.image, self._pose, self._joints, jpeg=frame.jpeg, wrench=wrench, cameras=cameras
+        )
 
     def command(self, twist: Twist) -> Twist:
         """Sends an end-effector-frame twist as speedL (base frame) with the configured acceleration.
@@ -245,11 +291,14 @@ class UrRobot:
         except RuntimeError as err:  # a dead link cannot be stopped from here; the watchdog has stopped it
             log.warning("UR %s: stopping over RTDE failed (%s); the watchdog stops the arm", self.config.host, err)
         finally:
+            if self._wrench is not None:  # before the receive interface goes
+                self._wrench.close()
             for iface in (self.link.receive, self.link.dashboard):
                 if iface is not None and hasattr(iface, "disconnect"):
                     with contextlib.suppress(RuntimeError):
                         iface.disconnect()
             self.camera.close()
+            self.rig.close()
 
     def __enter__(self) -> UrRobot:
         return self
@@ -273,14 +322,34 @@ class UrRobot:
             **self._info,
             "config": self.config.to_dict(),
             "camera": self.camera.settings(),
+            **({"cameras": self.rig.settings()} if self.rig.specs else {}),
+            **({"wrench": self._wrench.spec().to_dict()} if self._wrench is not None else {}),
         }
 
     # -- internals ------------------------------------------------------------------------------------
 
+    @property
+    def _where(self) -> str:
+        return f"UR {self.config.host}"
+
+    def _wrench_samples(self, frame_ns: int) -> tuple[WrenchSample, ...]:
+        """The wrench samples since the last observe; a sampler that stopped latches `wrench_lost`."""
+        sampler = self._wrench
+        if sampler is None:
+            return ()
+        if sampler.error is not None and self._linked():
+            self._latch("wrench_lost", f"the TCP wrench stopped arriving ({sampler.error})")
+        if self._wrench_since is None:
+            self._wrench_since = frame_ns - round(1e9 / self.rate_hz)
+        samples = tuple(s for s in sampler.drain() if s.stamp_ns > self._wrench_since)
+        if samples:
+            self._wrench_since = samples[-1].stamp_ns
+        return samples
+
     def _latch(self, kind: str, message: str) -> None:
         if self.fault is not None:
             return
-        line = f"UR {self.config.host}: {message}; zero twist from now on, the session keeps recording"
+        line = f"{self._where}: {message}; zero twist from now on, the session keeps recording"
         self.fault = Event(kind, line)
         self._events.append(self.fault)
         log.warning("%s", line)

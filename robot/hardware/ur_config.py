@@ -1,6 +1,6 @@
 """The robot TOML of a real UR arm: host, speed and acceleration limits, the camera's TCP (hand-eye) pose,
-payload and camera settings. `robot/hardware/ur5e_example.toml` documents every key; docs/hardware.md says how to
-measure them.
+payload and camera settings, the other cameras (`[cameras.NAME]`) and the TCP wrench (`[wrench]`).
+`robot/hardware/ur5e_example.toml` documents every key; docs/hardware.md says how to measure them.
 """
 
 from __future__ import annotations
@@ -12,7 +12,10 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import RobotError
+from ..task.rig import WRIST_CAMERA
 from .camera import CameraConfig
+from .cameras import MountedCamera, mounted_cameras, parse_camera_sources
+from .wrench import WrenchConfig
 
 _KEYS: dict[str, set[str]] = {
     "robot": {
@@ -28,7 +31,9 @@ _KEYS: dict[str, set[str]] = {
     "tcp": {"pose"},
     "payload": {"mass_kg", "cog"},
     "camera": {"source", "width", "height", "fps", "fourcc", "jpeg_passthrough", "fovy_deg"},
+    "wrench": {"enabled", "rate_hz", "reference", "zero_s"},
 }
+_CAMERAS = "cameras"  # a table of tables, one per camera other than the wrist camera (cameras.py)
 
 
 @dataclass(frozen=True)
@@ -50,6 +55,8 @@ class UrConfig:
         payload_mass_kg: camera and mount mass [kg], set on the controller (None: keep the controller's).
         payload_cog: the payload's centre of gravity from the flange [m] (None: keep the controller's).
         camera: the wrist camera.
+        cameras: the other cameras (`[cameras.NAME]`), each at its own rate, none faster than the wrist camera.
+        wrench: the TCP wrench as the wrist force/torque sensor (`[wrench]`; off unless enabled).
         workspace: the safety workspace TOML for this cell (relative paths are from the robot TOML).
         path: the file this came from (error messages, metadata).
     """
@@ -65,6 +72,8 @@ class UrConfig:
     tcp_pose: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     payload_mass_kg: float | None = None
     payload_cog: tuple[float, float, float] | None = None
+    cameras: tuple[MountedCamera, ...] = ()
+    wrench: WrenchConfig = WrenchConfig()
     workspace: Path | None = None
     path: Path | None = None
 
@@ -86,9 +95,14 @@ class UrConfig:
             raise RobotError(f"{where}payload.mass_kg must be in [0, 5] kg (UR5e), got {self.payload_mass_kg}")
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain JSON-able values (stored in the session metadata)."""
+        """Plain JSON-able values (stored in the session metadata); `cameras` and `wrench` only where set, as
+        the sessions before them were."""
         d = asdict(self)
         d["camera"] = self.camera.to_dict()
+        if not self.cameras:
+            del d["cameras"]
+        if self.wrench == WrenchConfig():
+            del d["wrench"]
         for key in ("workspace", "path"):
             d[key] = None if d[key] is None else str(d[key])
         return d
@@ -105,7 +119,8 @@ def load_ur_config(path: str | Path, camera_source: str | None = None) -> UrConf
 
     Args:
         path: the file.
-        camera_source: replaces `camera.source` (the CLI's --camera).
+        camera_source: the CLI's --camera: replaces the wrist camera's `camera.source` (`/dev/video0`), or
+            names each camera's source (`wrist=/dev/video0,scene=/dev/video2`).
 
     Raises:
         RobotError: a missing file, bad TOML, an unknown or missing key, or a value out of range; the message
@@ -120,9 +135,9 @@ def load_ur_config(path: str | Path, camera_source: str | None = None) -> UrConf
         raise RobotError(f"cannot read robot config {path}: {err}") from None
     except tomllib.TOMLDecodeError as err:
         raise RobotError(f"{path} is not valid TOML: {err}") from None
-    unknown = sorted(set(raw) - set(_KEYS))
+    unknown = sorted(set(raw) - {*_KEYS, _CAMERAS})
     if unknown:
-        raise RobotError(f"{path}: unknown table(s) {unknown}; valid: {sorted(_KEYS)}")
+        raise RobotError(f"{path}: unknown table(s) {unknown}; valid: {sorted({*_KEYS, _CAMERAS})}")
     for table, keys in _KEYS.items():
         section = raw.get(table, {})
         if not isinstance(section, dict):
@@ -130,10 +145,11 @@ def load_ur_config(path: str | Path, camera_source: str | None = None) -> UrConf
         extra = sorted(set(section) - keys)
         if extra:
             raise RobotError(f"{path}: unknown key(s) {[f'{table}.{k}' for k in extra]}; valid: {sorted(keys)}")
-    robot, tcp, payload, cam = (raw.get(t, {}) for t in ("robot", "tcp", "payload", "camera"))
+    robot, tcp, payload, cam, wrench = (raw.get(t, {}) for t in ("robot", "tcp", "payload", "camera", "wrench"))
     if "host" not in robot:
         raise RobotError(f"{path}: robot.host is missing (the controller's IP address)")
-    source = camera_source or cam.get("source")
+    sources = parse_camera_sources(camera_source)
+    source = sources.pop(WRIST_CAMERA, None) or cam.get("source")
     if not source:
         raise RobotError(f"{path}: camera.source is missing (a /dev/video device or a file); or pass --camera")
     try:
@@ -142,6 +158,12 @@ def load_ur_config(path: str | Path, camera_source: str | None = None) -> UrConf
         raise RobotError(f"{path}: bad [camera] table: {err}") from None
     except RobotError as err:
         raise RobotError(f"{path}: {err}".replace("CameraConfig.", "camera.")) from None
+    try:
+        wrench_config = WrenchConfig(**wrench)
+    except TypeError as err:
+        raise RobotError(f"{path}: bad [wrench] table: {err}") from None
+    except RobotError as err:
+        raise RobotError(f"{path}: {err}") from None
     workspace = robot.get("workspace")
     numbers = {k: v for k, v in robot.items() if k not in ("host", "model", "workspace")}
     return UrConfig(
@@ -151,6 +173,8 @@ def load_ur_config(path: str | Path, camera_source: str | None = None) -> UrConf
         tcp_pose=_floats(tcp["pose"], 6, "tcp.pose", str(path)) if "pose" in tcp else (0.0,) * 6,
         payload_mass_kg=float(payload["mass_kg"]) if "mass_kg" in payload else None,
         payload_cog=_floats(payload["cog"], 3, "payload.cog", str(path)) if "cog" in payload else None,  # type: ignore[arg-type]
+        cameras=mounted_cameras(raw.get(_CAMERAS, {}), sources, camera.fps, str(path)),
+        wrench=wrench_config,
         workspace=None if workspace is None else (path.parent / str(workspace)),
         path=path,
         **numbers,

@@ -6,7 +6,9 @@ The arm is integrated lazily on every call, on the monotonic clock, in 2 ms step
 the commanded base-frame tool speed is approached at speedL's acceleration and turned into joint velocities
 by damped least squares on the geometric Jacobian of the UR5e DH table demotape's sim uses
 (`robot._mjcf.UR5E_DH`), with the active TCP offset. The watchdog stops the arm and the control script when
-it is not kicked in time. Faults are injected with `FakeController.inject`: a protective stop, an emergency
+it is not kicked in time. The TCP wrench (`getActualTCPForce`: base frame, the torque about the TCP, or about
+the flange with `force_point = "flange"`) is a constant `force_bias` plus, where `table` is set, a table top
+pushing back on the TCP point like a spring once it is below the top. Faults are injected with `FakeController.inject`: a protective stop, an emergency
 stop, a dropped connection; `latency_s` delays every control command (a slow network or a stalled host).
 
 This is a stand-in for tests without hardware, not a simulation of the controller's dynamics.
@@ -66,7 +68,13 @@ def jacobian(q: np.ndarray, tcp: np.ndarray) -> np.ndarray:
 class FakeController:
     """The arm, its safety state and the log of every call the interfaces received."""
 
-    def __init__(self, q: tuple[float, ...] = HOME_JOINTS, serial: str = "20235500042", model: str = "UR5e") -> None:
+    def __init__(
+        self,
+        q: tuple[float, ...] = HOME_JOINTS,
+        serial: str = "20235500042",
+        model: str = "UR5e",
+        polyscope: str = "URSoftware 5.15.0.1 (fake)",
+    ) -> None:
         self.q = np.array(q, dtype=np.float64)
         self.qd = np.zeros(6)
         self.tcp = np.zeros(6)
@@ -79,7 +87,10 @@ class FakeController:
         self.program_running = True
         self.watchdog_hz: float | None = None
         self.latency_s = 0.0
-        self.serial, self.model = serial, model
+        self.serial, self.model, self.polyscope = serial, model, polyscope
+        self.force_bias = np.zeros(6)  # base frame [N, N m], about the TCP
+        self.table: tuple[float, float] | None = None  # (top z [m], stiffness [N/m]) under the TCP
+        self.force_point = "tcp"  # the point the reported torque is about: "tcp" or "flange"
         self.calls: list[tuple[float, str, tuple[Any, ...]]] = []
         self.watchdog_tripped = False
         self._start = self._last = self._kick = time.monotonic()
@@ -132,6 +143,18 @@ class FakeController:
             jac = jacobian(self.q, self.tcp)
             self.qd = jac.T @ np.linalg.solve(jac @ jac.T + 1e-6 * np.eye(6), self.speed)
             self.q += self.qd * dt
+
+    def tcp_force(self) -> list[float]:
+        """The external wrench on the tool, base frame: the bias plus the table's push on the TCP point."""
+        wrench = self.force_bias.copy()
+        t = tcp_transform(self.q, self.tcp)
+        if self.table is not None:
+            top, stiffness = self.table
+            wrench[2] += stiffness * max(0.0, top - float(t[2, 3]))
+        if self.force_point == "flange":  # the same wrench, its torque about the flange: + (p_tcp - p_flange) x f
+            flange = dh_frames(self.q)[-1][:3, 3]
+            wrench[3:] += np.cross(t[:3, 3] - flange, wrench[:3])
+        return wrench.tolist()
 
     def tcp_pose(self) -> list[float]:
         t = tcp_transform(self.q, self.tcp)
@@ -242,6 +265,9 @@ class FakeRTDEReceiveInterface:
     def getActualQd(self) -> list[float]:
         return list(self._get("getActualQd", lambda: self._c.qd.tolist()))
 
+    def getActualTCPForce(self) -> list[float]:
+        return list(self._get("getActualTCPForce", self._c.tcp_force))
+
     def getTimestamp(self) -> float:
         return float(self._get("getTimestamp", lambda: time.monotonic() - self._c._start))
 
@@ -274,7 +300,7 @@ class FakeDashboardClient:
 
     def polyscopeVersion(self) -> str:
         self._c.call("polyscopeVersion")
-        return "URSoftware 5.15.0.1 (fake)"
+        return self._c.polyscope
 
     def disconnect(self) -> None:
         self._c.call("disconnect")

@@ -1,0 +1,215 @@
+"""The UR's TCP wrench as the wrist force/torque sensor, against the fake controller: turned into the TCP frame
+(the torque about the TCP), zeroed at session start, sampled at 125 Hz with the controller's stamps, recorded on
+/wrench, and the loop's force limit backing the arm off a table it presses; a UR that gives no wrench is one
+line and no file."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from demotape.cli import main
+from demotape.recorder import LoopConfig
+from demotape.recorder import topics as T
+from demotape.recorder.info import inspect_mcap
+from demotape.recorder.plan import SessionPlan
+from demotape.robot import Command, Observation, OpenCVCamera, RobotError, RtdeLink, Twist, UrRobot, Workspace
+from demotape.robot.geometry import rotvec_to_matrix
+from demotape.robot.hardware.wrench import WrenchConfig, tool_wrench
+from demotape.robot.safety import ForceLimit
+
+from .conftest import ur_config
+from .fake_rtde import FakeController
+from .test_ur import messages, twists
+
+ON = WrenchConfig(enabled=True)
+# Everything the arm reaches is inside: the safety term is zero, so what the loop applies is the command or the
+# force limit's retreat alone.
+OPEN_SPACE = {"sphere": [{"center": [0.0, 0.0, 0.0], "radius": 3.0}]}
+
+
+@pytest.fixture
+def wrench_ur(video: Callable[..., Path]) -> Iterator[Callable[..., UrRobot]]:
+    """Factory: wrench_ur(fake, wrench=ON, **UrConfig overrides) -> a UrRobot with the wrench on that fake."""
+    opened: list[UrRobot] = []
+
+    def _open(fake: FakeController, wrench: WrenchConfig = ON, **overrides: object) -> UrRobot:
+        config = ur_config(video(300), wrench=wrench, **overrides)
+        robot = UrRobot(config, OpenCVCamera(config.camera), link=RtdeLink(*fake.interfaces()))
+        opened.append(robot)
+        return robot
+
+    yield _open
+    for robot in opened:
+        robot.close()
+
+
+def test_the_base_frame_wrench_is_turned_into_the_tcp_frame() -> None:
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        pose = np.concatenate([rng.normal(0, 0.3, 3), rng.normal(0, 1.0, 3)])
+        base = rng.normal(0, 10, 6)
+        rot = rotvec_to_matrix(pose[3:])
+        got = tool_wrench(base, pose, (0.0, 0.0, 0.031, 0.0, 0.0, 0.0))
+        assert np.allclose(got, np.concatenate([rot.T @ base[:3], rot.T @ base[3:]]))
+    # The contract's sign: the table pushing up on a tool that looks straight down reads a negative fz.
+    down = (0.4, 0.0, 0.2, np.pi, 0.0, 0.0)  # TCP z along the base's -z
+    assert np.allclose(tool_wrench((0, 0, 10.0, 0, 0, 0), down, (0,) * 6), (0, 0, -10.0, 0, 0, 0))
+
+
+def test_a_torque_about_the_flange_is_moved_to_the_tcp() -> None:
+    # A 5 N push along the base's x on the TCP, 10 cm out along the flange's z, looking down: about the
+    # flange that is a torque of |r x f| = 0.5 N m; about the TCP, none.
+    offset = (0.0, 0.0, 0.1, 0.0, 0.0, 0.0)
+    down = (0.4, 0.0, 0.2, np.pi, 0.0, 0.0)
+    r = np.array([0.0, 0.0, -0.1])  # TCP minus flange, base frame
+    about_flange = np.concatenate([[5.0, 0, 0], np.cross(r, [5.0, 0, 0])])
+    assert np.allclose(tool_wrench(about_flange, down, offset, "flange"), (5.0, 0, 0, 0, 0, 0), atol=1e-12)
+    assert np.linalg.norm(tool_wrench(about_flange, down, offset, "tcp")[3:]) == pytest.approx(0.5)
+
+
+def test_the_wrench_is_zeroed_at_start_and_sampled_at_125_hz_with_controller_stamps(
+    wrench_ur: Callable[..., UrRobot],
+) -> None:
+    fake = FakeController()
+    fake.force_bias = np.array([3.0, -2.0, 7.0, 0.1, 0.05, 0.0])  # a payload error: zeroed away at start
+    robot = wrench_ur(fake)
+    assert robot.has_wrench and robot.wrench_spec is not None
+    assert np.allclose(robot.wrench_spec.zero, tool_wrench(fake.force_bias, fake.tcp_pose(), fake.tcp))
+    observed = [robot.observe() for _ in range(45)]
+    samples = [s for obs in observed for s in obs.wrench]
+    stamps = np.array([s.stamp_ns for s in samples])
+    assert np.all(np.diff(stamps) > 0)
+    assert np.allclose([s.wrench for s in samples], 0.0, atol=1e-9)  # at rest, nothing touching
+    # Each observation holds the samples since the previous one, none from the future.
+    got = [obs.wrench for obs in observed if obs.wrench]
+    assert all(a[-1].stamp_ns < b[0].stamp_ns for a, b in zip(got, got[1:], strict=False)) and len(got) > 30
+    span_s = (stamps[-1] - stamps[0]) / 1e9
+    # A 125 Hz poll; a loaded host misses some, never doubles one (each is a new controller reading).
+    spacing = np.diff(stamps) / 1e9
+    assert np.median(spacing) == pytest.approx(1 / 125, rel=0.25) and spacing.min() >= 0.5 / 125
+    assert len(samples) >= 0.6 * 125 * span_s and span_s > 1.0
+    # A push after the zero reads in the TCP frame: +x base, the camera looking down-ish.
+    fake.force_bias = fake.force_bias + np.array([0.0, 0.0, 10.0, 0.0, 0.0, 0.0])
+    robot.observe()
+    pushed = robot.observe().wrench[-1].wrench
+    rot = rotvec_to_matrix(np.asarray(fake.tcp_pose())[3:])
+    assert np.allclose(pushed.force, rot.T @ [0, 0, 10.0], atol=1e-6)
+
+
+def test_a_controller_reporting_about_the_flange_reads_no_torque_for_a_push_on_the_tcp(
+    wrench_ur: Callable[..., UrRobot],
+) -> None:
+    readings = {}
+    for reference in ("flange", "tcp"):
+        fake = FakeController()
+        fake.force_point = "flange"
+        robot = wrench_ur(fake, WrenchConfig(enabled=True, reference=reference))
+        robot.observe()
+        fake.force_bias = np.array([0.0, 8.0, 0.0, 0.0, 0.0, 0.0])  # applied at the TCP, 31 mm out
+        robot.observe()
+        readings[reference] = robot.observe().wrench[-1].wrench
+        robot.close()
+    assert np.linalg.norm(readings["flange"].torque) < 1e-6
+    assert np.linalg.norm(readings["tcp"].torque) == pytest.approx(0.031 * 8.0, rel=1e-3)
+
+
+class Press:
+    """Drives the camera along its optical axis (down onto the table) with the record button on."""
+
+    def act(self, obs: Observation) -> Command:
+        return Command(teleop=Twist(0.0, 0.0, 0.06, 0.0, 0.0, 0.0), recording=True)
+
+
+def test_pressing_on_the_table_trips_the_force_limit_and_the_arm_retreats(
+    wrench_ur: Callable[..., UrRobot], tmp_path: Path
+) -> None:
+    fake = FakeController()
+    robot = wrench_ur(fake)
+    start_z = fake.tcp_pose()[2]
+    fake.table = (start_z - 0.01, 1500.0)  # a table 1 cm under the camera: 15 N per cm of press
+    limit = ForceLimit(max_force=12.0, retreat_speed=0.04)
+    workspace = Workspace.from_dict({**OPEN_SPACE, "force": limit.to_dict()})
+    plan = SessionPlan.new(tmp_path, "teleop").for_robot(robot, workspace)
+    done = plan.run(robot, Press(), workspace, LoopConfig(75))
+    msgs = messages(done.path)
+    events = [(t, json.loads(m.data)) for t, m in msgs[T.EVENTS.name]]
+    assert events and all(e["kind"] == "force_limit" for _, e in events)
+    # The wrench over the limit at a tick turns that tick's applied twist into the retreat: along the measured
+    # force (up, off the table), at the retreat speed, the command left out.
+    wrench = np.array([T.wrench_row(m) for _, m in msgs[T.WRENCH.name]])
+    assert len(wrench) == len(msgs[T.WRENCH.name]) >= 0.6 * 125 * (75 / 30)
+    applied, teleop = twists(msgs, T.ROBOT_TWIST.name), twists(msgs, T.TELEOP_TWIST.name)
+    ticks = np.array([t for t, _ in msgs[T.ROBOT_TWIST.name]])
+    first = int(np.searchsorted(ticks, events[0][0]))
+    assert ticks[first] == events[0][0]
+    assert np.linalg.norm(applied[first, :3]) == pytest.approx(0.04, rel=1e-6)
+    assert np.allclose(teleop[first], (0, 0, 0.06, 0, 0, 0))  # what the operator asked, recorded as asked
+    # The speedL of that tick moved the TCP up, in the base frame, at the retreat speed.
+    sent = [np.array(xd) for _, xd in fake.speedl_sent()]
+    ups = [xd for xd in sent if xd[2] > 0.039]
+    assert ups and all(np.allclose(xd[:3], (0, 0, 0.04), atol=2e-3) for xd in ups)
+    # ... and the arm never sank much past the limit: at most a tick or two of pressing at 6 cm/s.
+    assert fake.tcp_pose()[2] > start_z - 0.01 - 12.0 / 1500.0 - 0.01
+    assert {m.header.frame_id for _, m in msgs[T.WRENCH.name]} == {"tool0"}
+    assert inspect_mcap(done.path)["sensors"]["wrench"]["samples"] == len(wrench)
+    meta = json.loads(inspect_mcap(done.path)["metadata"]["demotape.session"]["wrench"])
+    assert meta["frame_id"] == "tool0" and meta["rate_hz"] == 125.0 and "zero" in meta
+
+
+class NoForce:
+    """A receive interface without getActualTCPForce (an old ur_rtde, or one built without the variable)."""
+
+    def __init__(self, receive: Any) -> None:
+        self._receive = receive
+
+    def __getattr__(self, name: str) -> Any:
+        if name == "getActualTCPForce":
+            raise AttributeError(name)
+        return getattr(self._receive, name)
+
+
+@pytest.mark.parametrize("case", ["cb3", "no_method", "nan"])
+def test_a_ur_without_the_wrench_is_one_line_and_writes_nothing(
+    case: str, video: Callable[..., Path], tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: Any
+) -> None:
+    fake = FakeController(polyscope="URSoftware 3.15.7.106331 (Mar 2022)" if case == "cb3" else "URSoftware 5.15")
+    if case == "nan":
+        fake.force_bias[2] = float("nan")
+    control, receive, dash = fake.interfaces()
+    link = RtdeLink(control, NoForce(receive) if case == "no_method" else receive, dash)
+    monkeypatch.setattr("demotape.robot.hardware.ur.connect_rtde", lambda host: link)
+    (tmp_path / "ws.toml").write_text('[[sphere]]\ncenter = [0.0, 0.0, 0.0]\nradius = 3.0\n')
+    toml = tmp_path / "lab.toml"
+    toml.write_text(
+        f'[robot]\nhost = "fake-ur"\nworkspace = "ws.toml"\n[camera]\nsource = "{video(300)}"\nwidth = 64\n'
+        "height = 48\n[wrench]\nenabled = true\n"
+    )
+    out = tmp_path / "rec"
+    code = main(["teleop", "--robot", "ur", "--robot-config", str(toml), "--out", str(out), "--minutes", "0.05"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1
+    expected = {"cb3": "CB3", "no_method": "no getActualTCPForce", "nan": "malformed TCP wrench"}[case]
+    assert expected in err[0] and "fake-ur" in err[0]
+    assert not out.exists() or not any(out.iterdir())
+    with pytest.raises(RobotError, match=expected):
+        UrRobot(ur_config(video(300), wrench=ON), OpenCVCamera(ur_config(video(300)).camera), link=link)
+
+
+def test_every_call_the_wrench_makes_fits_the_installed_ur_rtde(video: Callable[..., Path]) -> None:
+    from .test_rtde_contract import REAL, Spy, fits, signatures  # skips here where the wheel is missing
+
+    log: set[tuple[str, str, int, frozenset[str]]] = set()
+    control, receive, dash = FakeController().interfaces()
+    config = ur_config(video(300), wrench=ON)
+    with UrRobot(config, OpenCVCamera(config.camera), link=RtdeLink(control, Spy(receive, "receive", log), dash)) as robot:
+        for _ in range(5):
+            robot.observe()
+    assert ("receive", "getActualTCPForce") in {(i, n) for i, n, _, _ in log}
+    for iface, name, n_args, kwargs in sorted(log):
+        assert any(fits(sig, n_args, set(kwargs)) for sig in signatures(getattr(REAL[iface], name))), name
