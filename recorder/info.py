@@ -10,6 +10,8 @@ from typing import Any
 import numpy as np
 from mcap.records import Attachment, Channel, Header, Message, Metadata, Schema
 
+from demotape.robot.task.rig import WRIST_CAMERA
+
 from . import ros2
 from ._scan import ScanState, scan
 from .demos import demo_intervals
@@ -118,9 +120,6 @@ def inspect_mcap(path: str | Path) -> dict[str, Any]:
     if header is None:
         raise RecorderError(f"{path} is not a readable MCAP file: {state.reason}")
     info = _summarise(path, state, header, schemas, channels, times, metadata, attachments, button_t, button_v)
-    sensors = sensor_summary(info["topics"], metadata.get(SESSION_METADATA, {}))
-    if sensors is not None:
-        info["sensors"] = sensors
     return _with_edits(info, path, button_t, button_v)
 
 
@@ -142,12 +141,22 @@ def sensor_summary(topics: dict[str, Any], session: dict[str, str]) -> dict[str,
         session: the `demotape.session` metadata ({} for another writer's file).
     """
     named = sorted({c for t in topics if (c := camera_of(t)) is not None})
-    if not named and WRENCH.name not in topics and GRIPPER_STATE.name not in topics and GRIPPER_COMMAND.name not in topics:
+    if (
+        not named
+        and WRENCH.name not in topics
+        and GRIPPER_STATE.name not in topics
+        and GRIPPER_COMMAND.name not in topics
+    ):
         return None
     rates = _declared(session, "rates") or {}
-    declared: dict[str, Any] = {c.get("name"): c.get("rate_hz") for c in _declared(session, "cameras") or [] if isinstance(c, dict)}
+    declared: dict[str, Any] = {
+        str(c.get("name")): c.get("rate_hz") for c in _declared(session, "cameras") or [] if isinstance(c, dict)
+    }
     cameras: dict[str, Any] = {}
-    for name, image, info in [("wrist", IMAGE.name, None), *((n, camera_image(n).name, camera_info(n).name) for n in named)]:
+    for name, image, info in [
+        (WRIST_CAMERA, IMAGE.name, None),
+        *((n, camera_image(n).name, camera_info(n).name) for n in named),
+    ]:
         if image not in topics:
             continue
         t = topics[image]
@@ -252,4 +261,11 @@ def _summarise(
         "topics": topics,
         "metadata": metadata,
         "attachments": attachments,
+        **_sensors_key(topics, metadata),
     }
+
+
+def _sensors_key(topics: dict[str, Any], metadata: dict[str, dict[str, str]]) -> dict[str, Any]:
+    """{"sensors": ...} for a file with sensors beyond the wrist camera, else {} (today's files read as before)."""
+    sensors = sensor_summary(topics, metadata.get(SESSION_METADATA, {}))
+    return {} if sensors is None else {"sensors": sensors}

@@ -15,7 +15,13 @@ from ._fields import Flag
 ROBOT_FLAGS = (
     Flag("robot", choices=BACKENDS),
     Flag("robot_config", metavar="FILE.toml"),
-    Flag("camera", metavar="DEVICE|FILE"),
+    Flag(
+        "camera",
+        metavar="SOURCE|NAME=SOURCE,...",
+        help="for --robot ur: the wrist camera's source (/dev/video0 or a video file), or each camera's by name "
+        "(wrist=/dev/video0,scene=/dev/video2; a name other than wrist needs its [cameras.NAME] in the robot TOML); "
+        "default: the TOML's sources",
+    ),
 )
 WORKSPACE = Flag("workspace", metavar="TOML")
 

@@ -77,9 +77,7 @@ def parse_camera_sources(text: str | None) -> dict[str, str]:
     return out
 
 
-def mounted_cameras(
-    tables: Any, sources: Mapping[str, str], wrist_fps: float, where: str
-) -> tuple[MountedCamera, ...]:
+def mounted_cameras(tables: Any, sources: Mapping[str, str], wrist_fps: float, where: str) -> tuple[MountedCamera, ...]:
     """The `[cameras.NAME]` tables, their sources replaced by the CLI's.
 
     Args:
@@ -109,12 +107,16 @@ def _mounted(name: str, table: dict[str, Any], source: str | None, wrist_fps: fl
         raise RobotError(f"{where}: [{key}]: a camera name is lowercase letters, digits, - or _, and not 'wrist'")
     extra = sorted(set(table) - CAMERA_KEYS - MOUNT_KEYS)
     if extra:
-        raise RobotError(f"{where}: unknown key(s) {[f'{key}.{k}' for k in extra]}; valid: {sorted(CAMERA_KEYS | MOUNT_KEYS)}")
+        raise RobotError(
+            f"{where}: unknown key(s) {[f'{key}.{k}' for k in extra]}; valid: {sorted(CAMERA_KEYS | MOUNT_KEYS)}"
+        )
     for needed in ("position", "look_at", "fovy_deg"):
         if needed not in table:
             raise RobotError(f"{where}: {key}.{needed} is missing (a camera other than the wrist camera needs it)")
     if not (source or table.get("source")):
-        raise RobotError(f"{where}: {key}.source is missing (a /dev/video device or a file); or pass --camera {name}=...")
+        raise RobotError(
+            f"{where}: {key}.source is missing (a /dev/video device or a file); or pass --camera {name}=..."
+        )
     mount = table.get("mount", "world")
     if mount not in CAMERA_MOUNTS:
         raise RobotError(f"{where}: {key}.mount must be one of {list(CAMERA_MOUNTS)}, got {mount!r}")
@@ -122,13 +124,16 @@ def _mounted(name: str, table: dict[str, Any], source: str | None, wrist_fps: fl
     if position == look_at:
         raise RobotError(f"{where}: {key}.look_at must differ from its position")
     try:
-        camera = CameraConfig(**{k: v for k, v in table.items() if k in CAMERA_KEYS} | {"source": str(source or table["source"])})
+        settings: dict[str, Any] = {k: v for k, v in table.items() if k in CAMERA_KEYS}
+        camera = CameraConfig(**{**settings, "source": str(source or table["source"])})
     except TypeError as err:
         raise RobotError(f"{where}: bad [{key}] table: {err}") from None
     except RobotError as err:
         raise RobotError(f"{where}: {err}".replace("CameraConfig.", f"{key}.")) from None
     if camera.fps > wrist_fps + 1e-9:
-        raise RobotError(f"{where}: {key}.fps {camera.fps:g} is above the wrist camera's {wrist_fps:g} (the loop's rate)")
+        raise RobotError(
+            f"{where}: {key}.fps {camera.fps:g} is above the wrist camera's {wrist_fps:g} (the loop's rate)"
+        )
     if camera.fovy_deg is None or not 1.0 <= camera.fovy_deg <= 179.0:
         raise RobotError(f"{where}: {key}.fovy_deg must be in [1, 179] deg, got {camera.fovy_deg!r}")
     return MountedCamera(name, camera, mount, position, look_at)
@@ -171,7 +176,9 @@ class CameraRig:
         except BaseException:
             self.close()
             raise
-        self._mounts = {c.name: {"mount": c.mount, "position": list(c.position), "look_at": list(c.look_at)} for c in cameras}
+        self._mounts = {
+            c.name: {"mount": c.mount, "position": list(c.position), "look_at": list(c.look_at)} for c in cameras
+        }
 
     def frames(self) -> dict[str, CameraFrame]:
         """The newest frame of each camera (a stalled camera's stays its last: the recorder writes it once)."""

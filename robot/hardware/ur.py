@@ -18,8 +18,9 @@ samples per tick), each sample stamped with the controller's time of the reading
 samples since the last observe (the first observe: those of the control period before its frame).
 
 Faults. A protective stop, an emergency stop, another safety stop, a stopped control script (the watchdog
-fired), a lost connection or a wrench that stops arriving (`wrench_lost`: the force limit would be blind) latch: from that tick on `command` sends nothing and returns zero twist, one line
-is logged, and `poll_events` hands the loop one Event, which it records on /events. The session keeps
+fired), a lost connection or a wrench that stops arriving (`wrench_lost`: the force limit would be blind)
+latch: from that tick on `command` sends nothing and returns zero twist, one line is logged, and
+`poll_events` hands the loop one Event, which it records on /events. The session keeps
 recording (camera frames, the last known pose) until it ends; start a new one once the arm is cleared.
 `close` always ends with speedStop and stopScript.
 """
@@ -39,9 +40,8 @@ from ..arm import JOINT_NAMES
 from ..command import Event
 from ..errors import RobotError
 from ..geometry import quat_xyzw_from_matrix, rotvec_to_matrix
-from ..types import JointState, Observation, Pose, Twist, clamp_twist
 from ..task.rig import CameraSpec
-from ..types import WrenchSample
+from ..types import JointState, Observation, Pose, Twist, WrenchSample, clamp_twist
 from .camera import OpenCVCamera
 from .cameras import CameraRig
 from .ur_config import UrConfig

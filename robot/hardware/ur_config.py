@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -73,7 +73,7 @@ class UrConfig:
     payload_mass_kg: float | None = None
     payload_cog: tuple[float, float, float] | None = None
     cameras: tuple[MountedCamera, ...] = ()
-    wrench: WrenchConfig = WrenchConfig()
+    wrench: WrenchConfig = field(default_factory=WrenchConfig)
     workspace: Path | None = None
     path: Path | None = None
 
@@ -127,24 +127,7 @@ def load_ur_config(path: str | Path, camera_source: str | None = None) -> UrConf
             names the file and the key.
     """
     path = Path(path)
-    try:
-        raw = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise RobotError(f"robot config not found: {path}") from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise RobotError(f"cannot read robot config {path}: {err}") from None
-    except tomllib.TOMLDecodeError as err:
-        raise RobotError(f"{path} is not valid TOML: {err}") from None
-    unknown = sorted(set(raw) - {*_KEYS, _CAMERAS})
-    if unknown:
-        raise RobotError(f"{path}: unknown table(s) {unknown}; valid: {sorted({*_KEYS, _CAMERAS})}")
-    for table, keys in _KEYS.items():
-        section = raw.get(table, {})
-        if not isinstance(section, dict):
-            raise RobotError(f"{path}: {table} must be a table ([{table}])")
-        extra = sorted(set(section) - keys)
-        if extra:
-            raise RobotError(f"{path}: unknown key(s) {[f'{table}.{k}' for k in extra]}; valid: {sorted(keys)}")
+    raw = _read_tables(path)
     robot, tcp, payload, cam, wrench = (raw.get(t, {}) for t in ("robot", "tcp", "payload", "camera", "wrench"))
     if "host" not in robot:
         raise RobotError(f"{path}: robot.host is missing (the controller's IP address)")
@@ -179,3 +162,30 @@ def load_ur_config(path: str | Path, camera_source: str | None = None) -> UrConf
         path=path,
         **numbers,
     )
+
+
+def _read_tables(path: Path) -> dict[str, Any]:
+    """The TOML's tables, every table and key checked against the known ones.
+
+    Raises:
+        RobotError: a missing or unreadable file, bad TOML, an unknown table or key.
+    """
+    try:
+        raw = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise RobotError(f"robot config not found: {path}") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise RobotError(f"cannot read robot config {path}: {err}") from None
+    except tomllib.TOMLDecodeError as err:
+        raise RobotError(f"{path} is not valid TOML: {err}") from None
+    unknown = sorted(set(raw) - {*_KEYS, _CAMERAS})
+    if unknown:
+        raise RobotError(f"{path}: unknown table(s) {unknown}; valid: {sorted({*_KEYS, _CAMERAS})}")
+    for table, keys in _KEYS.items():
+        section = raw.get(table, {})
+        if not isinstance(section, dict):
+            raise RobotError(f"{path}: {table} must be a table ([{table}])")
+        extra = sorted(set(section) - keys)
+        if extra:
+            raise RobotError(f"{path}: unknown key(s) {[f'{table}.{k}' for k in extra]}; valid: {sorted(keys)}")
+    return raw

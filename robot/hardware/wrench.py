@@ -72,6 +72,8 @@ class WrenchConfig:
             raise RobotError(f"wrench.reference must be one of {list(WRENCH_REFERENCES)}, got {self.reference!r}")
         if not (isinstance(self.zero_s, int | float) and 0 < self.zero_s <= 2.0):
             raise RobotError(f"wrench.zero_s must be in (0, 2] s, got {self.zero_s!r}")
+        object.__setattr__(self, "rate_hz", float(self.rate_hz))  # TOML's 125 is an int
+        object.__setattr__(self, "zero_s", float(self.zero_s))
 
 
 @dataclass(frozen=True)
@@ -274,4 +276,3 @@ def _polyscope_major(version: str | None) -> int | None:
         if head.isdigit() and "." in word:
             return int(head)
     return None
-

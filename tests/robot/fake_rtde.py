@@ -8,8 +8,9 @@ by damped least squares on the geometric Jacobian of the UR5e DH table demotape'
 (`robot._mjcf.UR5E_DH`), with the active TCP offset. The watchdog stops the arm and the control script when
 it is not kicked in time. The TCP wrench (`getActualTCPForce`: base frame, the torque about the TCP, or about
 the flange with `force_point = "flange"`) is a constant `force_bias` plus, where `table` is set, a table top
-pushing back on the TCP point like a spring once it is below the top. Faults are injected with `FakeController.inject`: a protective stop, an emergency
-stop, a dropped connection; `latency_s` delays every control command (a slow network or a stalled host).
+pushing back on the TCP point like a spring once it is below the top. Faults are injected with
+`FakeController.inject`: a protective stop, an emergency stop, a dropped connection; `latency_s` delays every
+control command (a slow network or a stalled host).
 
 This is a stand-in for tests without hardware, not a simulation of the controller's dynamics.
 """

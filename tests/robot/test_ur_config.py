@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from importlib import resources
 from pathlib import Path
 
@@ -20,6 +21,22 @@ def test_the_shipped_example_parses_to_its_documented_values() -> None:
     assert config.camera.source == "/dev/video0" and (config.camera.width, config.camera.fps) == (640, 30.0)
     assert config.workspace == EXAMPLE.parent / "lab_workspace.toml"
     assert load_ur_config(EXAMPLE, camera_source="clip.avi").camera.source == "clip.avi"
+    assert config.cameras == () and not config.wrench.enabled  # the optional tables are commented out
+
+
+def test_the_examples_optional_tables_parse_once_uncommented(tmp_path: Path) -> None:
+    # Every `# [table]` and `# key = value` line of the example, uncommented, as a lab would.
+    lines = [
+        line[2:] if re.match(r"^# (\[[a-z.]+\]$|[a-z_]+ = )", line) else line
+        for line in EXAMPLE.read_text().splitlines()
+    ]
+    path = tmp_path / "lab.toml"
+    path.write_text("\n".join(lines) + "\n")
+    config = load_ur_config(path)
+    assert config.wrench.enabled and config.wrench.rate_hz == 125.0 and config.wrench.reference == "tcp"
+    (scene,) = config.cameras
+    assert (scene.name, scene.mount, scene.camera.source, scene.camera.fps) == ("scene", "world", "/dev/video2", 15.0)
+    assert scene.spec().fovy_deg == 55.0
 
 
 @pytest.mark.parametrize(
@@ -34,6 +51,17 @@ def test_the_shipped_example_parses_to_its_documented_values() -> None:
         ("[robot]\nhost = 'h'\n", "camera.source is missing"),
         ("[robots]\nhost = 'h'\n", r"unknown table\(s\) \['robots'\]"),
         ("[robot\nhost = 'h'\n", "is not valid TOML"),
+        (
+            "[robot]\nhost = 'h'\n[camera]\nsource = 'x'\n[wrench]\nrate_hz = 100\n",
+            r"wrench.rate_hz must be one of \[125, 250, 500\]",
+        ),
+        ("[robot]\nhost = 'h'\n[camera]\nsource = 'x'\n[wrench]\nreference = 'base'\n", "wrench.reference"),
+        ("[robot]\nhost = 'h'\n[camera]\nsource = 'x'\n[wrench]\nenabled = 'yes'\n", "wrench.enabled"),
+        (
+            "[robot]\nhost = 'h'\n[camera]\nsource = 'x'\n[wrench]\nfilter = 1\n",
+            r"unknown key\(s\) \['wrench.filter'\]",
+        ),
+        ("[robot]\nhost = 'h'\n[camera]\nsource = 'x'\n[cameras]\nscene = 1\n", r"\[cameras.NAME\]"),
     ],
 )
 def test_a_bad_robot_toml_is_one_line_naming_file_and_key(tmp_path: Path, text: str, message: str) -> None:

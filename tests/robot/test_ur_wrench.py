@@ -5,6 +5,7 @@ line and no file."""
 
 from __future__ import annotations
 
+import itertools
 import json
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -88,7 +89,7 @@ def test_the_wrench_is_zeroed_at_start_and_sampled_at_125_hz_with_controller_sta
     assert np.allclose([s.wrench for s in samples], 0.0, atol=1e-9)  # at rest, nothing touching
     # Each observation holds the samples since the previous one, none from the future.
     got = [obs.wrench for obs in observed if obs.wrench]
-    assert all(a[-1].stamp_ns < b[0].stamp_ns for a, b in zip(got, got[1:], strict=False)) and len(got) > 30
+    assert all(a[-1].stamp_ns < b[0].stamp_ns for a, b in itertools.pairwise(got)) and len(got) > 30
     span_s = (stamps[-1] - stamps[0]) / 1e9
     # A 125 Hz poll; a loaded host misses some, never doubles one (each is a new controller reading).
     spacing = np.diff(stamps) / 1e9
@@ -120,9 +121,15 @@ def test_a_controller_reporting_about_the_flange_reads_no_torque_for_a_push_on_t
 
 
 class Press:
-    """Drives the camera along its optical axis (down onto the table) with the record button on."""
+    """Drives the camera along its optical axis (down onto the table) with the record button on, and notes at
+    each tick whether the wrench samples it was shown pass the limit."""
+
+    def __init__(self, limit: ForceLimit) -> None:
+        self.limit = limit
+        self.over: list[bool] = []  # each tick's: its samples pass the limit
 
     def act(self, obs: Observation) -> Command:
+        self.over.append(self.limit.retreat(obs.wrench) is not None)
         return Command(teleop=Twist(0.0, 0.0, 0.06, 0.0, 0.0, 0.0), recording=True)
 
 
@@ -131,35 +138,48 @@ def test_pressing_on_the_table_trips_the_force_limit_and_the_arm_retreats(
 ) -> None:
     fake = FakeController()
     robot = wrench_ur(fake)
-    start_z = fake.tcp_pose()[2]
-    fake.table = (start_z - 0.01, 1500.0)  # a table 1 cm under the camera: 15 N per cm of press
+    fake.table = (fake.tcp_pose()[2] - 0.01, 1500.0)  # a table 1 cm under the camera: 15 N per cm of press
     limit = ForceLimit(max_force=12.0, retreat_speed=0.04)
     workspace = Workspace.from_dict({**OPEN_SPACE, "force": limit.to_dict()})
-    plan = SessionPlan.new(tmp_path, "teleop").for_robot(robot, workspace)
-    done = plan.run(robot, Press(), workspace, LoopConfig(75))
+    press = Press(limit)
+    done = (
+        SessionPlan.new(tmp_path, "teleop")
+        .for_robot(robot, workspace)
+        .run(
+            robot,
+            press,
+            workspace,
+            LoopConfig(75, max_image_age_s=10.0),  # no stale tick: the source sees each
+        )
+    )
     msgs = messages(done.path)
-    events = [(t, json.loads(m.data)) for t, m in msgs[T.EVENTS.name]]
-    assert events and all(e["kind"] == "force_limit" for _, e in events)
-    # The wrench over the limit at a tick turns that tick's applied twist into the retreat: along the measured
-    # force (up, off the table), at the retreat speed, the command left out.
-    wrench = np.array([T.wrench_row(m) for _, m in msgs[T.WRENCH.name]])
-    assert len(wrench) == len(msgs[T.WRENCH.name]) >= 0.6 * 125 * (75 / 30)
     applied, teleop = twists(msgs, T.ROBOT_TWIST.name), twists(msgs, T.TELEOP_TWIST.name)
-    ticks = np.array([t for t, _ in msgs[T.ROBOT_TWIST.name]])
-    first = int(np.searchsorted(ticks, events[0][0]))
-    assert ticks[first] == events[0][0]
-    assert np.linalg.norm(applied[first, :3]) == pytest.approx(0.04, rel=1e-6)
-    assert np.allclose(teleop[first], (0, 0, 0.06, 0, 0, 0))  # what the operator asked, recorded as asked
-    # The speedL of that tick moved the TCP up, in the base frame, at the retreat speed.
-    sent = [np.array(xd) for _, xd in fake.speedl_sent()]
-    ups = [xd for xd in sent if xd[2] > 0.039]
-    assert ups and all(np.allclose(xd[:3], (0, 0, 0.04), atol=2e-3) for xd in ups)
-    # ... and the arm never sank much past the limit: at most a tick or two of pressing at 6 cm/s.
-    assert fake.tcp_pose()[2] > start_z - 0.01 - 12.0 / 1500.0 - 0.01
+    ticks = [t for t, _ in msgs[T.ROBOT_TWIST.name]]
+    over = press.over
+    assert len(over) == len(ticks) == 75 and sum(over) >= 2 and len(over) - sum(over) >= 10
+    # A tick whose samples pass the limit applies the retreat alone: along the measured force (up, off the
+    # table), at the retreat speed, the operator's command left out (and recorded as asked).
+    for k, o in enumerate(over):
+        assert np.allclose(teleop[k], (0, 0, 0.06, 0, 0, 0))
+        assert np.allclose(applied[k], (0, 0, 0.06, 0, 0, 0)) != o
+        if o:
+            assert np.linalg.norm(applied[k, :3]) == pytest.approx(0.04, rel=1e-6) and applied[k, 2] < 0
+    # The speedL sent: the retreat moved the TCP straight up in the base frame.
+    ups = [np.array(xd) for _, xd in fake.speedl_sent() if xd[2] > 0.039]
+    assert len(ups) == sum(over)
+    assert all(np.allclose(xd[:3], (0, 0, 0.04), atol=2e-3) for xd in ups)
+    # A force_limit event at each retreat's first tick.
+    events = [(t, json.loads(m.data)) for t, m in msgs[T.EVENTS.name]]
+    starts = [t for k, t in enumerate(ticks) if over[k] and not (k and over[k - 1])]
+    assert [t for t, _ in events] == starts and {e["kind"] for _, e in events} == {"force_limit"}
+    # Every sample recorded on /wrench, in tool0, as the metadata says.
+    wrench = np.array([T.wrench_row(m) for _, m in msgs[T.WRENCH.name]])
+    assert len(wrench) >= 0.6 * 125 * (75 / 30) and wrench[:, 2].min() < -12.0  # pressing reads -fz
     assert {m.header.frame_id for _, m in msgs[T.WRENCH.name]} == {"tool0"}
-    assert inspect_mcap(done.path)["sensors"]["wrench"]["samples"] == len(wrench)
-    meta = json.loads(inspect_mcap(done.path)["metadata"]["demotape.session"]["wrench"])
-    assert meta["frame_id"] == "tool0" and meta["rate_hz"] == 125.0 and "zero" in meta
+    info = inspect_mcap(done.path)
+    assert info["sensors"]["wrench"]["samples"] == len(wrench)
+    meta = json.loads(info["metadata"]["demotape.session"]["wrench"])
+    assert meta["frame_id"] == "tool0" and meta["rate_hz"] == 125.0 and len(meta["zero"]) == 6
 
 
 class NoForce:
@@ -184,7 +204,7 @@ def test_a_ur_without_the_wrench_is_one_line_and_writes_nothing(
     control, receive, dash = fake.interfaces()
     link = RtdeLink(control, NoForce(receive) if case == "no_method" else receive, dash)
     monkeypatch.setattr("demotape.robot.hardware.ur.connect_rtde", lambda host: link)
-    (tmp_path / "ws.toml").write_text('[[sphere]]\ncenter = [0.0, 0.0, 0.0]\nradius = 3.0\n')
+    (tmp_path / "ws.toml").write_text("[[sphere]]\ncenter = [0.0, 0.0, 0.0]\nradius = 3.0\n")
     toml = tmp_path / "lab.toml"
     toml.write_text(
         f'[robot]\nhost = "fake-ur"\nworkspace = "ws.toml"\n[camera]\nsource = "{video(300)}"\nwidth = 64\n'
@@ -207,7 +227,9 @@ def test_every_call_the_wrench_makes_fits_the_installed_ur_rtde(video: Callable[
     log: set[tuple[str, str, int, frozenset[str]]] = set()
     control, receive, dash = FakeController().interfaces()
     config = ur_config(video(300), wrench=ON)
-    with UrRobot(config, OpenCVCamera(config.camera), link=RtdeLink(control, Spy(receive, "receive", log), dash)) as robot:
+    with UrRobot(
+        config, OpenCVCamera(config.camera), link=RtdeLink(control, Spy(receive, "receive", log), dash)
+    ) as robot:
         for _ in range(5):
             robot.observe()
     assert ("receive", "getActualTCPForce") in {(i, n) for i, n, _, _ in log}
