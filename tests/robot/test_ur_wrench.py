@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
@@ -180,6 +181,23 @@ def test_pressing_on_the_table_trips_the_force_limit_and_the_arm_retreats(
     assert info["sensors"]["wrench"]["samples"] == len(wrench)
     meta = json.loads(info["metadata"]["demotape.session"]["wrench"])
     assert meta["frame_id"] == "tool0" and meta["rate_hz"] == 125.0 and len(meta["zero"]) == 6
+
+
+def test_a_wrench_that_stops_arriving_stops_the_arm(wrench_ur: Callable[..., UrRobot]) -> None:
+    fake = FakeController()
+    robot = wrench_ur(fake)
+    robot.observe()
+    assert robot.command(Twist(0.01, 0, 0, 0, 0, 0)) != Twist()
+
+    def broken() -> list[float]:
+        raise RuntimeError("RTDE receive: the variable actual_TCP_force is gone")
+
+    robot.link.receive.getActualTCPForce = broken  # type: ignore[attr-defined]
+    time.sleep(0.1)  # the sampler's next polls fail
+    robot.observe()
+    assert robot.command(Twist(0.01, 0, 0, 0, 0, 0)) == Twist()  # the force limit would be blind: stop
+    (event,) = robot.poll_events()
+    assert event.kind == "wrench_lost" and "actual_TCP_force" in event.message and "\n" not in event.message
 
 
 class NoForce:
