@@ -211,12 +211,12 @@ class WrenchSampler:
         ts = float(rcv.getTimestamp())
         if self._last_ts is not None and ts - self._last_ts < 0.5 * self._period:
             return None
+        self._track_clock(ts)  # at once: the time the reading took to come is all the offset should hold
         raw, pose = rcv.getActualTCPForce(), rcv.getActualTCPPose()
         values = np.asarray(raw, dtype=np.float64).ravel()
         if values.shape != (6,) or not np.all(np.isfinite(values)) or len(pose) != 6:
             raise RobotError(f"{self._where} sent a malformed TCP wrench {list(raw)!r}: no wrench to record")
         self._last_ts = ts
-        self._track_clock(ts)
         return ts, tool_wrench(values, pose, self._offset, self.config.reference)
 
     def _track_clock(self, ts: float) -> None:

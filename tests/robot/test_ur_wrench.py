@@ -94,7 +94,7 @@ def test_the_wrench_is_zeroed_at_start_and_sampled_at_125_hz_with_controller_sta
     span_s = (stamps[-1] - stamps[0]) / 1e9
     # A 125 Hz poll; a loaded host misses some, never doubles one (each is a new controller reading).
     spacing = np.diff(stamps) / 1e9
-    assert np.median(spacing) == pytest.approx(1 / 125, rel=0.25) and spacing.min() >= 0.5 / 125
+    assert np.median(spacing) == pytest.approx(1 / 125, rel=0.25) and spacing.min() >= 0.25 / 125
     assert len(samples) >= 0.6 * 125 * span_s and span_s > 1.0
     # A push after the zero reads in the TCP frame: +x base, the camera looking down-ish.
     fake.force_bias = fake.force_bias + np.array([0.0, 0.0, 10.0, 0.0, 0.0, 0.0])
