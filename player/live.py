@@ -13,9 +13,10 @@ import numpy as np
 
 from demotape.recorder import Tick
 
-from . import scene
+from . import scene, sensors
 from .errors import PlayerError
 from .rr import rerun
+from .session import CameraData, Series
 from .view import ADVICE, LEARN, TWIST_AXES, log_static, session_blueprint, twist_path
 
 VIEW_MODES = ("spawn", "serve", "none")
@@ -57,7 +58,8 @@ class LiveView:
         self.rec = rr.RecordingStream("demotape-live", recording_id=name)
         self.url: str | None = None
         self.web_url: str | None = None
-        bp = session_blueprint(learning)
+        self._cameras = _task_cameras(task)
+        bp = session_blueprint(learning, sensors=_task_layout(task, self._cameras))
         if mode == "spawn":
             self.rec.spawn(default_blueprint=bp)
         else:
@@ -74,6 +76,8 @@ class LiveView:
         self.batch = batch
         self.ticks = 0
         self._last_stamp: int | None = None
+        self._sensors_done = False
+        self._placed: set[str] = set()
 
     def __call__(self, tick: Tick, jpeg: bytes | None) -> None:
         """Logs one tick (the TickWriter observer signature): the camera frame at once, the rest in batches
@@ -91,6 +95,7 @@ class LiveView:
             rec.set_time("frame", sequence=self._frame)
             self._frame += 1
             rec.log(scene.IMAGE, rr.EncodedImage(contents=jpeg, media_type="image/jpeg"))
+        self._log_cameras(tick)
         self._pending.append(tick)
         self._last_stamp = tick.stamp
         self.ticks += 1
@@ -128,6 +133,7 @@ class LiveView:
                 indexes=times,
                 columns=rr.Transform3D.columns(translation=translation, quaternion=quat),
             )
+        self._send_sensors(ticks, times)
         for t in ticks:
             if t.target is not None and t.target != self._target:
                 rec.set_time("session_time", timestamp=t.stamp * 1e-9)
@@ -136,6 +142,44 @@ class LiveView:
             for event in t.events:
                 rec.set_time("session_time", timestamp=t.stamp * 1e-9)
                 rec.log("events", rr.TextLog(f"{event.kind}: {event.message}", level="INFO"))
+
+    def _sensors_static(self) -> None:
+        if not self._sensors_done:
+            sensors.log_sensors_static(self._rr, self.rec, (self._task or {}).get("tool"))
+            self._sensors_done = True
+
+    def _log_cameras(self, tick: Tick) -> None:
+        """The other cameras' new frames, at their own stamps (placed where the task spec puts the camera)."""
+        rr, rec = self._rr, self.rec
+        for name, frame in tick.cameras.items():
+            self._sensors_static()
+            spec = self._cameras.get(name)
+            if name not in self._placed:
+                sensors.log_camera_static(rr, rec, CameraData(name, np.zeros(0, np.int64), [], None, spec))
+                self._placed.add(name)
+            rec.set_time("session_time", timestamp=frame.stamp_ns * 1e-9)
+            path = f"{sensors.camera_path(name, spec)}/image"
+            if frame.jpeg is not None:
+                rec.log(path, rr.EncodedImage(contents=frame.jpeg, media_type="image/jpeg"))
+            else:  # a rendered frame: sent as pixels (the writer's JPEG of it is not handed to observers)
+                rec.log(path, rr.Image(frame.image))
+
+    def _send_sensors(self, ticks: list[Tick], times: list[Any]) -> None:
+        """The batch's wrench samples (each at its stamp) and the gripper's command and opening."""
+        rr, rec = self._rr, self.rec
+        samples = [s for t in ticks for s in t.wrench]
+        if samples:
+            self._sensors_static()
+            stamps = np.array([s.stamp_ns for s in samples], dtype=np.int64)
+            values = np.array([s.wrench for s in samples], dtype=np.float64)
+            sensors.log_wrench(rr, rec, Series(stamps, values), _session_time)
+        for path, gripper in (
+            (sensors.GRIPPER_COMMAND, [t.gripper_command for t in ticks]),
+            (sensors.GRIPPER_OPENING, [t.gripper_opening for t in ticks]),
+        ):
+            if all(v is not None for v in gripper):
+                self._sensors_static()
+                rec.send_columns(path, indexes=times, columns=rr.Scalars.columns(scalars=gripper))
 
     def _send_twists(self, source: str, times: list[Any], values: np.ndarray) -> None:
         rr = self._rr
@@ -171,3 +215,28 @@ class LiveView:
         """Sends what is buffered and flushes (a served stream stays up until the process exits)."""
         self.flush_batch()
         self.rec.flush()
+
+
+def _session_time(stamps: np.ndarray) -> list[Any]:
+    return [rerun().TimeColumn("session_time", timestamp=stamps.astype("datetime64[ns]"))]
+
+
+def _task_cameras(task: dict[str, Any] | None) -> dict[str, dict[str, Any]]:
+    """The task spec's other cameras (`[[camera]]`) as the session metadata describes them, by name."""
+    from demotape.robot.task.rig import CameraSpec
+
+    out = {}
+    for entry in (task or {}).get("camera", []):
+        spec = CameraSpec(**{k: tuple(v) if isinstance(v, list) else v for k, v in entry.items()})
+        out[spec.name] = {**spec.to_dict(), "optical_quat_xyzw": list(spec.optical_quat_xyzw())}
+    return out
+
+
+def _task_layout(task: dict[str, Any] | None, cameras: dict[str, dict[str, Any]]) -> sensors.Layout:
+    """The sensors a live view's layout shows: those of the task spec (a robot's own are logged all the same)."""
+    tool = (task or {}).get("tool") or {}
+    return sensors.Layout(
+        tuple((n, sensors.camera_path(n, c)) for n, c in sorted(cameras.items())),
+        wrench="wrench" in (task or {}),
+        gripper=tool.get("kind") == "gripper",
+    )

@@ -23,6 +23,25 @@ from .errors import PlayerError
 from .session import SessionData, load_session, run_policy
 
 AXES = TWIST_AXES
+# What the report compares; a session's other sensors (cameras, wrench, gripper) are listed in `not_compared`:
+# the policy sees the wrist camera alone and outputs the twist (a gripper action is not compared).
+COMPARED = (
+    "the policy's twist (vx, vy, vz, wx, wy, wz) from the wrist camera's frame with the teacher's /teleop/twist "
+    "in force at that frame"
+)
+
+
+def sensor_topics(session: SessionData) -> list[str]:
+    """The topics of a session's sensors beyond the wrist camera (what a twist replay does not compare)."""
+    from demotape.recorder import topics
+
+    out = [topics.camera_image(name).name for name in session.cameras]
+    series = {
+        topics.WRENCH.name: session.wrench,
+        topics.GRIPPER_COMMAND.name: session.gripper_command,
+        topics.GRIPPER_STATE.name: session.gripper_opening,
+    }
+    return out + [name for name, s in series.items() if s is not None]
 
 
 class Frames(NamedTuple):
@@ -194,6 +213,8 @@ def _report(
         "policy": {"path": str(config.policy), "shard": policy.meta.get("shard"), "epoch": policy.meta.get("epoch")},
         "window_s": config.window_s,
         "frame_error": "|dv| / rms(teacher v) + |dw| / rms(teacher w), per session",
+        "compared": COMPARED,
+        "not_compared": sorted({t for f in frames for t in sensor_topics(f.session)}),
         **metrics(teacher, pol),
         "sessions": sessions,
         "worst_windows": worst_windows(frames, errors, config.window_s, config.top),

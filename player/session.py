@@ -12,12 +12,16 @@ import numpy.typing as npt
 from demotape.recorder import RecorderError, read_session, topics
 from demotape.recorder.demos import demo_at, demo_intervals
 from demotape.recorder.edits import DemoEdits, apply_edits
-from demotape.recorder.read import TopicRead
+from demotape.recorder.read import SessionRead, TopicRead
 
 from .errors import PlayerError
 
 # The twist sources by the registry's label: teleop, safety, applied, policy.
 TWIST_TOPICS = {spec.label: spec.name for spec in topics.TWISTS}
+# The sensors beyond the wrist camera read in the first pass (docs/format.md, format version 2); the other
+# cameras' intrinsics are collected by type, since their topic names carry the camera's name.
+_SENSORS = (topics.WRENCH, topics.GRIPPER_COMMAND, topics.GRIPPER_STATE)
+_CAMERA_INFO_TYPES = topics.camera_info("any").types
 
 
 @dataclass
@@ -26,6 +30,26 @@ class Series:
 
     stamps: npt.NDArray[np.int64]
     values: npt.NDArray[np.float64]
+
+
+@dataclass
+class CameraData:
+    """A camera other than the wrist camera, as recorded (`/camera/NAME/...`, docs/format.md).
+
+    Attributes:
+        name: the camera's name.
+        stamps: its frames' capture times [ns, session clock].
+        images: their JPEG bytes.
+        info: Series of its camera_info rows (width, height, fx, fy, cx, cy) [px], or None.
+        spec: its entry of the session's `cameras` metadata (`mount`, `position`, `optical_quat_xyzw`, ...), or
+            None where the file does not say where the camera is.
+    """
+
+    name: str
+    stamps: npt.NDArray[np.int64]
+    images: list[bytes]
+    info: Series | None = None
+    spec: dict[str, Any] | None = None
 
 
 @dataclass
@@ -44,6 +68,10 @@ class SessionData:
         joints: Series of the six joint positions [rad] in UR order, or None.
         edits: the session's demo edits (its sidecar, docs/format.md), applied by `demo_index`.
         target_quat: Series of the target's orientations (qx, qy, qz, qw) beside `target`, or None.
+        cameras: the cameras other than the wrist camera, by name ({} for a session with none).
+        wrench: Series of the wrist wrench samples (fx, fy, fz, tx, ty, tz) [N, N m], tool frame, or None.
+        gripper_command: Series of the gripper's command (0 open to 1 closed), or None.
+        gripper_opening: Series of the gripper's measured opening [m], or None.
     """
 
     path: Path
@@ -58,6 +86,10 @@ class SessionData:
     joints: Series | None = None
     edits: DemoEdits = field(default_factory=DemoEdits)
     target_quat: Series | None = None
+    cameras: dict[str, CameraData] = field(default_factory=dict)
+    wrench: Series | None = None
+    gripper_command: Series | None = None
+    gripper_opening: Series | None = None
 
     @property
     def session_id(self) -> str:
@@ -94,9 +126,11 @@ def load_session(path: str | Path, joints: bool = True) -> SessionData:
     """
     path = Path(path)
     # Each topic is read only with the types the registry gives it; a foreign type on a known name is skipped.
-    specs = [topics.IMAGE, topics.EE_POSE, topics.RECORDING, topics.TARGET_POSE, *topics.TWISTS]
+    specs = [topics.IMAGE, topics.EE_POSE, topics.RECORDING, topics.TARGET_POSE, *topics.TWISTS, *_SENSORS]
     try:
-        rec = read_session(path, (*specs, topics.JOINT_STATES) if joints else specs, bad="raise")
+        rec = read_session(
+            path, (*specs, topics.JOINT_STATES) if joints else specs, bad="raise", by_type=_CAMERA_INFO_TYPES
+        )
     except RecorderError as err:
         raise PlayerError(str(err)) from err
     images = rec.topics[topics.IMAGE.name]
@@ -125,7 +159,39 @@ def load_session(path: str | Path, joints: bool = True) -> SessionData:
         joints=_series(rec.topics[topics.JOINT_STATES.name]) if joints else None,
         edits=edits,
         target_quat=_series(target, slice(3, None)),
+        cameras=_cameras(path, rec),
+        wrench=_series(rec.topics[topics.WRENCH.name]),
+        gripper_command=_series(rec.topics[topics.GRIPPER_COMMAND.name]),
+        gripper_opening=_series(rec.topics[topics.GRIPPER_STATE.name]),
     )
+
+
+def _camera_specs(metadata: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """The session's `cameras` metadata by camera name ({} where it has none or it does not read)."""
+    cameras = metadata.get("cameras")
+    if not isinstance(cameras, list):
+        return {}
+    return {str(c["name"]): c for c in cameras if isinstance(c, dict) and isinstance(c.get("name"), str)}
+
+
+def _cameras(path: Path, rec: SessionRead) -> dict[str, CameraData]:
+    """The other cameras a session has: those its metadata names and those with a camera_info topic. Their
+    images are read in a second pass, only for a session that has such cameras (the first pass cannot know
+    the topic names before the metadata)."""
+    specs = _camera_specs(rec.metadata)
+    names = sorted({*specs, *(n for t in rec.raw if (n := topics.camera_of(t)) is not None)})
+    if not names:
+        return {}
+    try:
+        images = read_session(path, [topics.camera_image(n) for n in names], bad="raise").topics
+        infos = {n: rec.read(topics.camera_info(n).name, topics.camera_info(n), bad="raise") for n in names}
+    except RecorderError as err:
+        raise PlayerError(str(err)) from err
+    out = {}
+    for n in names:
+        frames = images[topics.camera_image(n).name]
+        out[n] = CameraData(n, frames.stamps, list(frames.payloads), _series(infos[n]), specs.get(n))
+    return out
 
 
 def decode_rgb(jpegs: list[bytes]) -> list[npt.NDArray[np.uint8]]:

@@ -20,6 +20,7 @@ from demotape.robot import TWIST_AXES
 from . import scene
 from .errors import PlayerError
 from .rr import break_gaps, new_recording, rerun, save_rrd, show
+from .sensors import Layout, layout, log_sensors
 from .session import Series, SessionData
 
 # Fixed names and colours (and line widths: the applied twist is drawn wide and pale under the others, which it
@@ -62,27 +63,40 @@ def twist_panels(prefix: str = "twist") -> list[Any]:
     return [rrb.Vertical(*[panel(a) for a in TWIST_AXES[:3]]), rrb.Vertical(*[panel(a) for a in TWIST_AXES[3:]])]
 
 
-def session_blueprint(learning: bool = False) -> Any:
+def session_blueprint(learning: bool = False, sensors: Layout | None = None, tab: str = "twist") -> Any:
     """The session layout: the camera and the 3-D world (arm, camera frustum, cup, workspace) on the left; the
     six twist axes, the record button and the demo events on the right; with `learning` (a live view beside
     `--learn`), the learner's curve (validation loss, success and its interval per checkpoint) and its advice
-    below them."""
+    below them.
+
+    With `sensors` (a session with more cameras, a wrench or a gripper: `sensors.layout`) every camera's image
+    is above the 3-D world, the wrench's six plots are a tab beside the twist's (`tab` says which is shown
+    first: "twist" or "wrench") and the gripper's command and opening stand beside the record button."""
     import rerun.blueprint as rrb
 
+    from .sensors import panels
+
+    cameras, wrench, gripper = panels(sensors or Layout())
+    plots: Any = rrb.Horizontal(*twist_panels())
+    if wrench:  # the twist and the wrench as two tabs of the same place (`tab` first)
+        twist = rrb.Horizontal(*twist_panels(), name="twist [m/s, rad/s]")
+        plots = rrb.Tabs(twist, rrb.Horizontal(*wrench, name="wrench [N, N m]"), active_tab=int(tab == "wrench"))
     rows = [
-        rrb.Horizontal(*twist_panels()),
+        plots,
         rrb.Horizontal(
             rrb.TimeSeriesView(name="record button", origin=BUTTON),
+            *gripper,
             rrb.TextLogView(name="events", origin=EVENTS),
         ),
     ]
     if learning:  # a row of its own: the advice's reason is a long line
         curve = rrb.TimeSeriesView(name="learning curve", origin=LEARN)
         rows.append(rrb.Horizontal(curve, rrb.TextLogView(name="advice", origin=ADVICE), column_shares=[1, 2]))
+    wrist = rrb.Spatial2DView(name="camera" if not cameras else "wrist camera", origin=scene.CAMERA)
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(
-                rrb.Spatial2DView(name="camera", origin=scene.CAMERA),
+                rrb.Horizontal(wrist, *cameras) if cameras else wrist,
                 rrb.Spatial3DView(name="world", origin=scene.WORLD, eye_controls=scene.eye()),
                 row_shares=[2, 3],
             ),
@@ -330,6 +344,7 @@ def log_session(
     _log_world(rr, rec, session, arm)
     _log_twists(rr, rec, session, twists)
     _log_button(rr, rec, session)
+    log_sensors(rr, rec, session, lambda stamps: _times(rr, session, stamps))
 
 
 def view(
@@ -377,7 +392,7 @@ def view(
             raise PlayerError(str(err)) from err
         policy_twists = run_policy(policy, session)
     rec = new_recording("session", session.session_id)
-    bp = session_blueprint()
+    bp = session_blueprint(sensors=layout(session))
 
     def fill() -> None:
         log_session(rec, session, policy_twists, arm=arm)

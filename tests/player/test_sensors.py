@@ -1,0 +1,156 @@
+"""`view` of a session with the sensors beyond the wrist camera: every camera a Pinhole at its recorded pose with
+its own frames at their own stamps, the wrench sample for sample as plots and an arrow at the tool, the gripper's
+command and opening; read back from the verified .rrd and checked against the MCAP read independently."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+from rerun.chunk import RrdReader
+
+from demotape.player import PlayerError, load_session, view
+from demotape.player.rr import new_recording
+from demotape.player.sensors import FORCE_ARROW_M_PER_N, layout, wrench_path
+from demotape.player.view import log_session
+from demotape.recorder import RecordResult
+from demotape.robot.types import WRENCH_AXES
+from tests._rrd import components, rows, verify
+from tests._sensors import SCENE_CAMERA, wrench_at
+from tests.player.conftest import GRIPPER, HAND_CAMERA
+
+
+def _messages(path: Path, topic: str) -> list[tuple[int, Any]]:
+    """(header stamp [ns], message) of one topic, decoded by mcap-ros2-support, in stamp order."""
+    out = []
+    with open(path, "rb") as f:
+        for _, _, _, msg in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(topics=[topic]):
+            stamp = msg.header.stamp if hasattr(msg, "header") else None
+            out.append((0 if stamp is None else stamp.sec * 10**9 + stamp.nanosec, msg))
+    return sorted(out, key=lambda m: m[0])
+
+
+def _timed(path: Path, entity: str, component: str) -> tuple[np.ndarray, list[Any]]:
+    """(session_time stamps [ns], values) of one entity's temporal component, in time order."""
+    stamps: list[int] = []
+    values: list[Any] = []
+    for chunk in RrdReader(path).store().stream().to_chunks():
+        batch = chunk.to_record_batch()
+        if chunk.entity_path == entity and component in batch.schema.names and "session_time" in batch.schema.names:
+            stamps += [int(t.value) for t in batch.column("session_time").to_pylist()]
+            values += batch.column(component).to_pylist()
+    order = np.argsort(stamps, kind="stable")
+    return np.asarray(stamps, dtype=np.int64)[order], [values[i] for i in order]
+
+
+def _wrench_row(msg: Any) -> list[float]:
+    w = msg.wrench
+    return [w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z]
+
+
+def _static(path: Path, entity: str, component: str) -> np.ndarray:
+    (value,) = components(path, entity)[component]
+    return np.asarray(value, dtype=np.float64)
+
+
+def test_a_sensor_session_views_every_sensor_at_its_own_stamps(sensor_session: Path, tmp_path: Path) -> None:
+    out = view(sensor_session, save=tmp_path / "s.rrd")
+    assert out is not None
+    verify(out)
+    # The world-fixed camera: at its pose in the base frame, the intrinsics of its camera_info, each frame once.
+    frames = _messages(sensor_session, "/camera/scene/image/compressed")
+    assert len(frames) >= 50  # 15 Hz over 4 s
+    stamps, blobs = _timed(out, "/world/cameras/scene/image", "EncodedImage:blob")
+    assert stamps.tolist() == [t for t, _ in frames]
+    assert bytes(np.asarray(blobs[7][0], dtype=np.uint8)) == bytes(frames[7][1].data)
+    np.testing.assert_allclose(_static(out, "/world/cameras/scene", "Transform3D:translation"), [SCENE_CAMERA.position])
+    quat = SCENE_CAMERA.optical_quat_xyzw()
+    np.testing.assert_allclose(_static(out, "/world/cameras/scene", "Transform3D:quaternion"), [quat], atol=1e-7)
+    intrinsics = np.asarray(_messages(sensor_session, "/camera/scene/camera_info")[0][1].k).reshape(3, 3)
+    pinhole = _static(out, "/world/cameras/scene", "Pinhole:image_from_camera").reshape(3, 3).T  # column-major
+    np.testing.assert_allclose(pinhole, intrinsics, rtol=1e-6)
+    np.testing.assert_allclose(_static(out, "/world/cameras/scene", "Pinhole:resolution"), [[96, 72]])
+    # The wrench: every sample at its own stamp on the plot of its axis, named with its unit; the force arrow.
+    wrench = _messages(sensor_session, "/wrench")
+    assert len(wrench) >= 3.9 * 125  # 125 Hz over the 120 ticks (4 s) of the session
+    expected = np.array([_wrench_row(m) for _, m in wrench])
+    t0 = wrench[0][0]
+    for k, axis in enumerate(WRENCH_AXES):
+        stamps, values = _timed(out, "/" + wrench_path(axis), "Scalars:scalars")
+        assert stamps.tolist() == [t for t, _ in wrench], axis
+        np.testing.assert_allclose(np.ravel(values), expected[:, k], rtol=1e-6, atol=1e-9)
+        unit = "N" if k < 3 else "N m"
+        assert components(out, "/" + wrench_path(axis))["SeriesLines:names"] == [[f"{axis} [{unit}]"]]
+    assert [wrench_path(a) for a in ("fz", "tz")] == ["wrench/force_N/fz", "wrench/torque_Nm/tz"]
+    # The fixture's known values: the recorded wrench is wrench_at(t) at each sample's time.
+    np.testing.assert_allclose(expected[100], wrench_at((wrench[100][0] - t0) / 1e9), atol=1e-9)
+    stamps, vectors = _timed(out, "/world/ee/wrench", "Arrows3D:vectors")
+    assert stamps.tolist() == [t for t, _ in wrench]
+    np.testing.assert_allclose(np.reshape(vectors, (-1, 3)), expected[:, :3] * FORCE_ARROW_M_PER_N, atol=1e-7)
+    np.testing.assert_allclose(_static(out, "/world/ee/wrench", "Arrows3D:origins"), [[0, 0, 0]])  # no tool: flange
+    # The gripper: its command and opening per tick.
+    for entity, topic in (("/gripper/command", "/gripper/command"), ("/gripper/opening_m", "/gripper/state")):
+        recorded = _messages(sensor_session, topic)
+        stamps, values = _timed(out, entity, "Scalars:scalars")
+        assert len(stamps) == len(recorded) >= 100, entity
+    _, opening = _timed(out, "/gripper/opening_m", "Scalars:scalars")
+    np.testing.assert_allclose(
+        np.ravel(opening),
+        [m.position[0] for _, m in _messages(sensor_session, "/gripper/state")],
+    )
+
+
+def test_a_flange_camera_rides_on_the_flange_and_a_gripper_is_drawn_at_the_tool(
+    rig_session: Path, tmp_path: Path
+) -> None:
+    out = view(rig_session, save=tmp_path / "rig.rrd")
+    assert out is not None
+    verify(out)
+    logged = rows(out)
+    # Under world/ee: Rerun composes its pose in the flange frame with the recorded flange pose.
+    assert logged["/world/ee/cameras/hand"] == 2 and not [e for e in logged if e.startswith("/world/cameras")]
+    assert logged["/world/ee/cameras/hand/image"] == len(_messages(rig_session, "/camera/hand/image/compressed"))
+    hand = "/world/ee/cameras/hand"
+    np.testing.assert_allclose(_static(out, hand, "Transform3D:translation"), [HAND_CAMERA.position])
+    quat = HAND_CAMERA.optical_quat_xyzw()
+    np.testing.assert_allclose(_static(out, hand, "Transform3D:quaternion"), [quat], atol=1e-7)
+    # The arrow starts at the tool's tip; the fingers stand either side of it, as far apart as the opening.
+    tip = [[0, 0, GRIPPER.length]]
+    np.testing.assert_allclose(_static(out, "/world/ee/wrench", "Arrows3D:origins"), tip, atol=1e-7)
+    np.testing.assert_allclose(_static(out, "/world/ee/tool", "Cylinders3D:lengths"), [GRIPPER.length], atol=1e-7)
+    openings = [m.position[0] for _, m in _messages(rig_session, "/gripper/state")]
+    _, centers = _timed(out, "/world/ee/tool/fingers", "Boxes3D:centers")
+    assert len(centers) == len(openings)
+    (half,) = components(out, "/world/ee/tool/fingers")["Boxes3D:half_sizes"]
+    thick = 2 * np.asarray(half)[0, 0]
+    for row, opening in ((centers[5], openings[5]), (centers[-1], openings[-1])):
+        left, right = np.asarray(row)
+        assert right[0] - left[0] - thick == pytest.approx(opening, abs=1e-6)  # the gap between the fingers
+        assert left[2] == right[2] < GRIPPER.length
+
+
+def test_a_session_without_the_sensors_views_as_before(record: Callable[..., RecordResult], tmp_path: Path) -> None:
+    result = record(minutes=2 / 60)
+    session = load_session(result.path)
+    assert not layout(session) and not session.cameras and session.wrench is None
+    out = view(result.path, save=tmp_path / "plain.rrd")
+    assert out is not None
+    logged = rows(out)
+    sensor_roots = ("/wrench", "/gripper", "/cameras", "/world/cameras", "/world/ee/cameras", "/world/ee/wrench")
+    assert not [e for e in logged if e.startswith(sensor_roots) or e.startswith("/world/ee/tool")]
+
+
+def test_a_camera_pose_that_does_not_read_is_one_line_naming_the_key(sensor_session: Path, tmp_path: Path) -> None:
+    session = load_session(sensor_session)
+    assert session.cameras["scene"].spec is not None
+    session.cameras["scene"].spec["position"] = [1.1, 0.0]
+    rec = new_recording("session", "bad")
+    rec.save(str(tmp_path / "bad.rrd"))
+    with pytest.raises(PlayerError, match=r"`cameras` metadata: camera scene's position must be 3 finite numbers"):
+        log_session(rec, session)
+    rec.disconnect()
