@@ -23,8 +23,9 @@ GRIPPER = ToolSpec("gripper", length=0.14, radius=0.01)
 
 @pytest.fixture(scope="session")
 def sensor_session(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A 4-second cup session with the world-fixed `scene` camera, a 125 Hz synthetic wrench and a gripper."""
-    return record_sensor_session(tmp_path_factory.mktemp("sensors"), seconds=4.0, camera_size=64)
+    """A 20-second cup session (its first demo starts after the teacher's 5-20 s of repositioning) with the
+    world-fixed `scene` camera, a 125 Hz synthetic wrench and a gripper."""
+    return record_sensor_session(tmp_path_factory.mktemp("sensors"), seconds=20.0, camera_size=64)
 
 
 def record_rig_session(

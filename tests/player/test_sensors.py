@@ -64,7 +64,7 @@ def test_a_sensor_session_views_every_sensor_at_its_own_stamps(sensor_session: P
     verify(out)
     # The world-fixed camera: at its pose in the base frame, the intrinsics of its camera_info, each frame once.
     frames = _messages(sensor_session, "/camera/scene/image/compressed")
-    assert len(frames) >= 50  # 15 Hz over 4 s
+    assert len(frames) >= 290  # 15 Hz over 20 s
     stamps, blobs = _timed(out, "/world/cameras/scene/image", "EncodedImage:blob")
     assert stamps.tolist() == [t for t, _ in frames]
     assert bytes(np.asarray(blobs[7][0], dtype=np.uint8)) == bytes(frames[7][1].data)
@@ -77,7 +77,7 @@ def test_a_sensor_session_views_every_sensor_at_its_own_stamps(sensor_session: P
     np.testing.assert_allclose(_static(out, "/world/cameras/scene", "Pinhole:resolution"), [[96, 72]])
     # The wrench: every sample at its own stamp on the plot of its axis, named with its unit; the force arrow.
     wrench = _messages(sensor_session, "/wrench")
-    assert len(wrench) >= 3.9 * 125  # 125 Hz over the 120 ticks (4 s) of the session
+    assert len(wrench) >= 19.9 * 125  # 125 Hz over the 600 ticks (20 s) of the session
     expected = np.array([_wrench_row(m) for _, m in wrench])
     t0 = wrench[0][0]
     for k, axis in enumerate(WRENCH_AXES):
