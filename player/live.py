@@ -172,7 +172,8 @@ class LiveView:
             self._sensors_static()
             stamps = np.array([s.stamp_ns for s in samples], dtype=np.int64)
             values = np.array([s.wrench for s in samples], dtype=np.float64)
-            sensors.log_wrench(rr, rec, Series(stamps, values), _session_time)
+            tip = sensors.tool_tip_m((self._task or {}).get("tool"))
+            sensors.log_wrench(rr, rec, Series(stamps, values), _session_time, tip)
         for path, gripper in (
             (sensors.GRIPPER_COMMAND, [t.gripper_command for t in ticks]),
             (sensors.GRIPPER_OPENING, [t.gripper_opening for t in ticks]),

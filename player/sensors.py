@@ -6,8 +6,8 @@
   pose is the session's `cameras` metadata (`position`, `optical_quat_xyzw`: x image-right, y image-down, z
   along the view); the intrinsics its first camera_info (else the metadata's size and field of view). A camera
   the metadata does not place shows its images alone (`cameras/NAME`, 2-D).
-- The wrist wrench: an arrow of the force at the tool (`world/ee/wrench`, in the flange frame `tool0`, from the
-  tool's tip where the `tool` metadata gives its length, else from the flange; FORCE_ARROW_M_PER_N) and one
+- The wrist wrench: an arrow of the force at the tool (`world/ee/wrench`, in the flange frame `tool0`, ending at
+  the tool's tip where the `tool` metadata gives its length, else at the flange; FORCE_ARROW_M_PER_N) and one
   plot per axis whose path names its unit (`wrench/force_N/fx`, `wrench/torque_Nm/tx`), every sample at its
   own stamp.
 - The gripper: its command and its opening as plots (`gripper/command`, `gripper/opening_m`) and, with a
@@ -43,8 +43,10 @@ TOOL, FINGERS = "world/ee/tool", "world/ee/tool/fingers"
 FORCE_ARROW_M_PER_N = 0.01
 UNITS = dict(zip(WRENCH_AXES, 3 * ("N",) + 3 * ("N m",), strict=True))
 _AXIS_COLOURS = ((214, 39, 40), (44, 160, 44), (31, 119, 180))  # x red, y green, z blue, as the frame axes
-_IMAGE_PLANE_M = 0.15  # how far in front of another camera its image is drawn in 3-D
+# How far in front of another camera its image is drawn in 3-D [m]: a flange camera's close, off the tool.
+_IMAGE_PLANE_M = {"world": 0.15, "flange": 0.06}
 _FINGER_M = (0.008, 0.02, 0.04)  # a drawn finger's size: thickness, width, length [m]
+_TOOL_RGB, _FINGER_RGB = (70, 70, 78), (150, 150, 160)
 
 Times = Callable[[npt.NDArray[np.int64]], list[Any]]
 
@@ -115,7 +117,7 @@ def log_camera_static(rr: Any, rec: Any, camera: CameraData) -> None:
             image_from_camera=[[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]],
             resolution=[w, h],
             camera_xyz=rr.ViewCoordinates.RDF,
-            image_plane_distance=_IMAGE_PLANE_M,
+            image_plane_distance=_IMAGE_PLANE_M[str(spec.get("mount"))],
         ),
         static=True,
     )
@@ -159,24 +161,27 @@ def log_sensors_static(rr: Any, rec: Any, tool: Any) -> None:
     ):
         rec.log(path, rr.SeriesLines(names=[name], colors=[colour]), static=True)
     tip = tool_tip_m(tool)
-    arrow = rr.Arrows3D.from_fields(origins=[[0.0, 0.0, tip]], colors=[(255, 200, 0)], radii=[0.004])
+    arrow = rr.Arrows3D.from_fields(colors=[(255, 200, 0)], radii=[0.005])
     rec.log(WRENCH_ARROW, arrow, static=True)
     if tip > 0:
         radius = float(tool.get("radius", 0.008)) if isinstance(tool.get("radius"), (int, float)) else 0.008
-        rod = rr.Cylinders3D(lengths=[tip], radii=[radius], centers=[[0.0, 0.0, tip / 2]], colors=[(60, 60, 66)])
+        rod = rr.Cylinders3D(
+            lengths=[tip], radii=[radius], centers=[[0.0, 0.0, tip / 2]], colors=[_TOOL_RGB], fill_mode="solid"
+        )
         rec.log(TOOL, rod, static=True)
 
 
-def log_wrench(rr: Any, rec: Any, wrench: Series, times: Times) -> None:
+def log_wrench(rr: Any, rec: Any, wrench: Series, times: Times, tip_m: float = 0.0) -> None:
     """The wrench samples: one plot per axis (a NaN row across each gap) and the force arrow, at each sample's
-    stamp."""
+    stamp: drawn as the push the world gives the tool, ending at the tool's tip (`tip_m` along the flange's z),
+    so a tool pressed down reads as an arrow coming up at its tip from outside it."""
     stamps, values = break_gaps(wrench.stamps, wrench.values)
     index = times(stamps)
     for k, axis in enumerate(WRENCH_AXES):
         columns = rr.Scalars.columns(scalars=values[:, k])
         rr.send_columns(wrench_path(axis), indexes=index, columns=columns, recording=rec)
     vectors = wrench.values[:, :3] * FORCE_ARROW_M_PER_N
-    columns = rr.Arrows3D.columns(vectors=vectors)
+    columns = rr.Arrows3D.columns(vectors=vectors, origins=np.array([0.0, 0.0, tip_m]) - vectors)
     rr.send_columns(WRENCH_ARROW, indexes=times(wrench.stamps), columns=columns, recording=rec)
 
 
@@ -195,7 +200,10 @@ def log_gripper(rr: Any, rec: Any, session: SessionData, times: Times) -> None:
     half = opening.values[:, 0] / 2 + thick / 2  # each finger's centre, either side of the flange's z
     z = np.full(len(half), tip - length / 2)
     centers = np.stack([np.stack([-half, 0 * half, z], axis=1), np.stack([half, 0 * half, z], axis=1)], axis=1)
-    rec.log(FINGERS, rr.Boxes3D.from_fields(half_sizes=[[thick / 2, width / 2, length / 2]] * 2), static=True)
+    look = rr.Boxes3D.from_fields(
+        half_sizes=[[thick / 2, width / 2, length / 2]] * 2, colors=[_FINGER_RGB], fill_mode="solid"
+    )
+    rec.log(FINGERS, look, static=True)
     columns = rr.Boxes3D.columns(centers=centers.reshape(-1, 3)).partition([2] * len(half))
     rr.send_columns(FINGERS, indexes=times(opening.stamps), columns=columns, recording=rec)
 
@@ -207,7 +215,7 @@ def log_sensors(rr: Any, rec: Any, session: SessionData, times: Times) -> None:
     log_sensors_static(rr, rec, session.metadata.get("tool"))
     log_cameras(rr, rec, session.cameras, times)
     if session.wrench is not None:
-        log_wrench(rr, rec, session.wrench, times)
+        log_wrench(rr, rec, session.wrench, times, tool_tip_m(session.metadata.get("tool")))
     log_gripper(rr, rec, session, times)
 
 

@@ -63,7 +63,13 @@ def twist_panels(prefix: str = "twist") -> list[Any]:
     return [rrb.Vertical(*[panel(a) for a in TWIST_AXES[:3]]), rrb.Vertical(*[panel(a) for a in TWIST_AXES[3:]])]
 
 
-def session_blueprint(learning: bool = False, sensors: Layout | None = None, tab: str = "twist") -> Any:
+def session_blueprint(
+    learning: bool = False,
+    sensors: Layout | None = None,
+    tab: str = "twist",
+    eye: Any | None = None,
+    hidden: tuple[str, ...] = (),
+) -> Any:
     """The session layout: the camera and the 3-D world (arm, camera frustum, cup, workspace) on the left; the
     six twist axes, the record button and the demo events on the right; with `learning` (a live view beside
     `--learn`), the learner's curve (validation loss, success and its interval per checkpoint) and its advice
@@ -71,7 +77,9 @@ def session_blueprint(learning: bool = False, sensors: Layout | None = None, tab
 
     With `sensors` (a session with more cameras, a wrench or a gripper: `sensors.layout`) every camera's image
     is above the 3-D world, the wrench's six plots are a tab beside the twist's (`tab` says which is shown
-    first: "twist" or "wrench") and the gripper's command and opening stand beside the record button."""
+    first: "twist" or "wrench") and the gripper's command and opening stand beside the record button. `eye`: the
+    3-D view's starting eye (`scene.eye`; by default in front of the arm); `hidden`: entities (with what is
+    under them) the 3-D view leaves out."""
     import rerun.blueprint as rrb
 
     from .sensors import panels
@@ -97,7 +105,12 @@ def session_blueprint(learning: bool = False, sensors: Layout | None = None, tab
         rrb.Horizontal(
             rrb.Vertical(
                 rrb.Horizontal(wrist, *cameras) if cameras else wrist,
-                rrb.Spatial3DView(name="world", origin=scene.WORLD, eye_controls=scene.eye()),
+                rrb.Spatial3DView(
+                    name="world",
+                    origin=scene.WORLD,
+                    contents=["$origin/**", *(f"- {path}/**" for path in hidden)],
+                    eye_controls=eye or scene.eye(),
+                ),
                 row_shares=[2, 3],
             ),
             rrb.Vertical(*rows, row_shares=[5, 2, 2][: len(rows)]),

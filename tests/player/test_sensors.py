@@ -22,7 +22,7 @@ from demotape.recorder import RecordResult
 from demotape.robot.types import WRENCH_AXES
 from tests._rrd import components, rows, verify
 from tests._sensors import SCENE_CAMERA, wrench_at
-from tests.player.conftest import GRIPPER, HAND_CAMERA
+from tests.player._rig import GRIPPER, HAND_CAMERA
 
 
 def _messages(path: Path, topic: str) -> list[tuple[int, Any]]:
@@ -92,7 +92,8 @@ def test_a_sensor_session_views_every_sensor_at_its_own_stamps(sensor_session: P
     stamps, vectors = _timed(out, "/world/ee/wrench", "Arrows3D:vectors")
     assert stamps.tolist() == [t for t, _ in wrench]
     np.testing.assert_allclose(np.reshape(vectors, (-1, 3)), expected[:, :3] * FORCE_ARROW_M_PER_N, atol=1e-7)
-    np.testing.assert_allclose(_static(out, "/world/ee/wrench", "Arrows3D:origins"), [[0, 0, 0]])  # no tool: flange
+    _, origins = _timed(out, "/world/ee/wrench", "Arrows3D:origins")  # ending at the flange: no tool
+    np.testing.assert_allclose(np.reshape(origins, (-1, 3)) + np.reshape(vectors, (-1, 3)), 0.0, atol=1e-7)
     # The gripper: its command and opening per tick.
     for entity, topic in (("/gripper/command", "/gripper/command"), ("/gripper/opening_m", "/gripper/state")):
         recorded = _messages(sensor_session, topic)
@@ -119,9 +120,11 @@ def test_a_flange_camera_rides_on_the_flange_and_a_gripper_is_drawn_at_the_tool(
     np.testing.assert_allclose(_static(out, hand, "Transform3D:translation"), [HAND_CAMERA.position])
     quat = HAND_CAMERA.optical_quat_xyzw()
     np.testing.assert_allclose(_static(out, hand, "Transform3D:quaternion"), [quat], atol=1e-7)
-    # The arrow starts at the tool's tip; the fingers stand either side of it, as far apart as the opening.
-    tip = [[0, 0, GRIPPER.length]]
-    np.testing.assert_allclose(_static(out, "/world/ee/wrench", "Arrows3D:origins"), tip, atol=1e-7)
+    # The arrow ends at the tool's tip; the fingers stand either side of it, as far apart as the opening.
+    _, origins = _timed(out, "/world/ee/wrench", "Arrows3D:origins")
+    _, vectors = _timed(out, "/world/ee/wrench", "Arrows3D:vectors")
+    ends = np.reshape(origins, (-1, 3)) + np.reshape(vectors, (-1, 3))
+    np.testing.assert_allclose(ends, np.tile([0, 0, GRIPPER.length], (len(ends), 1)), atol=1e-6)
     np.testing.assert_allclose(_static(out, "/world/ee/tool", "Cylinders3D:lengths"), [GRIPPER.length], atol=1e-7)
     openings = [m.position[0] for _, m in _messages(rig_session, "/gripper/state")]
     _, centers = _timed(out, "/world/ee/tool/fingers", "Boxes3D:centers")
