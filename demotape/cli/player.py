@@ -28,7 +28,9 @@ def register(sub: Any) -> None:
         description="Logs a session to Rerun: the camera (JPEG passed through) and, in the 3-D world, the arm from "
         "the joint states, the camera as a pinhole with its image, the end-effector path, cup and safety workspace; "
         "teleop/safety/applied/policy twists one plot per axis; the record button and demo boundaries; timelines "
-        "session_time and frame. With --policy the policy runs on every frame and its twist is shown beside the "
+        "session_time and frame. A session with more sensors adds every other camera as a pinhole at its pose, "
+        "the wrist wrench (an arrow at the tool, 1 cm per N, and a plot per axis) and the gripper. "
+        "With --policy the policy runs on every frame and its twist is shown beside the "
         "teacher's. A deploy --out directory shows every trial (failures first, paths coloured by outcome); an "
         "experiment --out directory its success curve and each shard's trials.",
     )
