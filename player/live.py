@@ -228,8 +228,11 @@ def _task_cameras(task: dict[str, Any] | None) -> dict[str, dict[str, Any]]:
 
     out = {}
     for entry in (task or {}).get("camera", []):
-        spec = CameraSpec(**{k: tuple(v) if isinstance(v, list) else v for k, v in entry.items()})
-        out[spec.name] = {**spec.to_dict(), "optical_quat_xyzw": list(spec.optical_quat_xyzw())}
+        try:
+            spec = CameraSpec(**{k: tuple(v) if isinstance(v, list) else v for k, v in entry.items()})
+            out[spec.name] = {**spec.to_dict(), "optical_quat_xyzw": list(spec.optical_quat_xyzw())}
+        except (TypeError, ValueError, AttributeError) as err:
+            raise PlayerError(f"the task spec's [[camera]] entry {entry!r} is not a camera: {err}") from None
     return out
 
 

@@ -101,16 +101,12 @@ def session_blueprint(
         curve = rrb.TimeSeriesView(name="learning curve", origin=LEARN)
         rows.append(rrb.Horizontal(curve, rrb.TextLogView(name="advice", origin=ADVICE), column_shares=[1, 2]))
     wrist = rrb.Spatial2DView(name="camera" if not cameras else "wrist camera", origin=scene.CAMERA)
+    contents: Any = ["$origin/**", *(f"- {path}/**" for path in hidden)] if hidden else "$origin/**"  # the default
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(
                 rrb.Horizontal(wrist, *cameras) if cameras else wrist,
-                rrb.Spatial3DView(
-                    name="world",
-                    origin=scene.WORLD,
-                    contents=["$origin/**", *(f"- {path}/**" for path in hidden)],
-                    eye_controls=eye or scene.eye(),
-                ),
+                rrb.Spatial3DView(name="world", origin=scene.WORLD, contents=contents, eye_controls=eye or scene.eye()),
                 row_shares=[2, 3],
             ),
             rrb.Vertical(*rows, row_shares=[5, 2, 2][: len(rows)]),
