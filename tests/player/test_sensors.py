@@ -157,3 +157,55 @@ def test_a_camera_pose_that_does_not_read_is_one_line_naming_the_key(sensor_sess
     with pytest.raises(PlayerError, match=r"`cameras` metadata: camera scene's position must be 3 finite numbers"):
         log_session(rec, session)
     rec.disconnect()
+
+
+def _views(path: Path) -> dict[str, tuple[str, str]]:
+    """The saved blueprint's views: display name -> (kind, origin)."""
+    reader = RrdReader(path)
+    (blueprint,) = reader.blueprints()
+    views = {}
+    for chunk in reader.store(store=blueprint).stream().to_chunks():
+        batch = chunk.to_record_batch()
+        if "ViewBlueprint:space_origin" in batch.schema.names:
+            (name,) = batch.column("ViewBlueprint:display_name").to_pylist()[0]
+            (kind,) = batch.column("ViewBlueprint:class_identifier").to_pylist()[0]
+            (origin,) = batch.column("ViewBlueprint:space_origin").to_pylist()[0]
+            views[name] = (kind, origin)
+    return views
+
+
+def test_the_layout_shows_each_camera_the_wrench_axes_with_units_and_the_gripper(
+    sensor_session: Path, tmp_path: Path
+) -> None:
+    out = view(sensor_session, save=tmp_path / "s.rrd")
+    assert out is not None
+    views = _views(out)
+    assert views["wrist camera"] == ("2D", "world/ee/camera") and views["scene camera"] == ("2D", "world/cameras/scene")
+    for axis in WRENCH_AXES:
+        unit = "N" if axis.startswith("f") else "N m"
+        assert views[f"{axis} [{unit}]"] == ("TimeSeries", wrench_path(axis)), axis
+    assert views["gripper command [1]"] == ("TimeSeries", "gripper/command")
+    assert views["gripper opening [m]"] == ("TimeSeries", "gripper/opening_m")
+    assert views["vx [m/s]"] == ("TimeSeries", "twist/vx") and views["world"] == ("3D", "world")
+
+
+def test_a_camera_without_frames_and_a_wrench_with_nan_still_view(sensor_session: Path, tmp_path: Path) -> None:
+    session = load_session(sensor_session)
+    scene = session.cameras["scene"]
+    scene.stamps, scene.images, scene.info = scene.stamps[:0], [], None  # it never sent a frame
+    assert session.wrench is not None
+    session.wrench.values[10:20] = np.nan  # samples that did not read
+    rec = new_recording("session", "degenerate")
+    rec.save(str(tmp_path / "d.rrd"))
+    log_session(rec, session)
+    rec.flush()
+    rec.disconnect()
+    verify(tmp_path / "d.rrd")
+    logged = rows(tmp_path / "d.rrd")
+    assert logged["/world/cameras/scene"] == 2 and "/world/cameras/scene/image" not in logged  # placed, no frames
+    # The intrinsics from the metadata's size and field of view when no camera_info came.
+    pinhole = _static(tmp_path / "d.rrd", "/world/cameras/scene", "Pinhole:image_from_camera").reshape(3, 3).T
+    fx, fy, cx, cy = SCENE_CAMERA.intrinsics()
+    np.testing.assert_allclose(pinhole, [[fx, 0, cx], [0, fy, cy], [0, 0, 1]], rtol=1e-6)
+    _, fz = _timed(tmp_path / "d.rrd", "/wrench/force_N/fz", "Scalars:scalars")
+    assert np.isnan(np.ravel(fz)[10:20]).all() and np.isfinite(np.ravel(fz)[20:]).all()
