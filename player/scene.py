@@ -31,7 +31,6 @@ ARM = "world/arm"
 TARGET = "world/cup"  # the task's target object (the cup task's cup), placed by /world/cup_pose
 OBJECTS = "world/objects"  # the task's other objects, by name
 _IMAGE_PLANE_M = 0.2  # how far in front of the camera the image is drawn in 3-D
-_RIG_KEYS = frozenset({"physics", "tool", "wrench", "camera"})  # a task spec's rig (robot/task/rig.py)
 
 
 def eye(
@@ -140,11 +139,6 @@ def session_task(metadata: dict[str, Any], where: str = "session") -> Task:
     from demotape.dataset import DatasetError
     from demotape.dataset import session_task as read_task
 
-    spec = metadata.get("task_spec")
-    if isinstance(spec, dict) and _RIG_KEYS & set(spec):
-        # The scene draws the task's objects; what the task puts on and around the arm the session's own
-        # metadata says (`cameras`, `tool`: player/sensors.py), so the spec is read without it.
-        metadata = {**metadata, "task_spec": {k: v for k, v in spec.items() if k not in _RIG_KEYS}}
     try:
         return read_task(metadata, where)
     except DatasetError as err:
