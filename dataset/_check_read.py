@@ -9,13 +9,11 @@ their kept windows come from the record button through `recorder.demos` and the 
 
 from __future__ import annotations
 
-import hashlib
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import NamedTuple
 
-import cv2
 import numpy as np
 import numpy.typing as npt
 import pyarrow as pa
@@ -28,6 +26,8 @@ from demotape.recorder.edits import DemoEdits, apply_edits
 from demotape.recorder.writer import PART_SUFFIX
 from demotape.robot import GoalSpec
 
+from ._check_frames import frame_hash, thumbnails
+from ._check_sensor_read import SENSOR_SPECS, SensorTracks, read_sensor_tracks
 from ._write import POSE_COLUMNS, TWIST_COLUMNS
 from .errors import DatasetError
 from .task import session_goal
@@ -39,6 +39,7 @@ _SPECS = tuple(
     spec._replace(accepts=())
     for spec in (topics.IMAGE, topics.TELEOP_TWIST, topics.EE_POSE, topics.RECORDING, topics.TARGET_POSE)
 )
+_BY_TYPE = (topics.IMAGE.msgtype, topics.camera_info("any").msgtype)
 
 
 class Finding(NamedTuple):
@@ -47,7 +48,9 @@ class Finding(NamedTuple):
     Attributes:
         check: what kind (`frozen`, `rate_sag`, `gap`, `jitter`, `stamps_backwards`, `duplicate_stamps`,
             `pairing`, `idle`, `idle_demo`, `outlier_duration`, `outlier_path`, `outlier_jerk`,
-            `goal_not_reached`, `wrong_way`, `incomplete`, `no_metadata`, `no_summary`, `shard_files`).
+            `goal_not_reached`, `wrong_way`, `incomplete`, `no_metadata`, `no_summary`, `shard_files`; a named
+            camera's `frozen`, `gap`, `rate_sag`, `camera_skew`, `camera_silent`; the wrench's `wrench_stale`,
+            `wrench_saturated`, `wrench_drift`, `wrench_nonfinite`: docs/dataset.md, "Checking sensors").
         detail: one line for a person.
         demo: the demo it lies in (None: outside demos, or the whole input).
         start_s: where it starts, after the input's first stamp [s] (None: the whole input or demo).
@@ -98,6 +101,8 @@ class CheckInput:
         recorded: every demo's [start, end) as recorded [ns], dropped ones included.
         target_yaw: the target's turn about the vertical at each `target_t` [rad], from its pose's quaternion (0 for
             an identity quaternion, what recordings without a turned target hold).
+        sensors: a session's named cameras and wrench (`_check_sensor_read`), None where it has none (and for
+            shards).
     """
 
     path: Path
@@ -123,31 +128,11 @@ class CheckInput:
     pair_twists: bool = True
     recorded: list[tuple[int, int]] = field(default_factory=list)
     target_yaw: F64 = field(default_factory=lambda: np.zeros(0))
+    sensors: SensorTracks | None = None
 
     def seconds(self, stamp: int) -> float:
         """A stamp as seconds after the input's first [s]."""
         return (int(stamp) - self.t0) / 1e9
-
-
-def _hash(data: bytes) -> int:
-    return int.from_bytes(hashlib.blake2b(data, digest_size=8).digest(), "little")
-
-
-def _thumb(data: bytes) -> npt.NDArray[np.uint8] | None:
-    # JPEG decodes at 1/8 scale from the DC coefficients alone: a tenth of a full decode's cost.
-    image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_REDUCED_GRAYSCALE_8)
-    return None if image is None else np.asarray(image, dtype=np.uint8)
-
-
-def _thumbs(images: list[bytes], config: CheckConfig) -> npt.NDArray[np.uint8] | None:
-    if config.frozen_diff <= 0 or not images:
-        return None
-    out = [_thumb(b) for b in images]
-    shape = next((x.shape for x in out if x is not None), None)
-    if shape is None:
-        return None
-    blank = np.zeros(shape, np.uint8)
-    return np.stack([x if x is not None and x.shape == shape else blank for x in out]).astype(np.uint8)
 
 
 def _backwards(name: str, stamps: list[int], t0: int) -> list[Finding]:
@@ -213,7 +198,9 @@ def read_session(path: Path, config: CheckConfig) -> CheckInput:
         DatasetError: not a readable MCAP file, no camera images, or a sidecar that cannot be used.
     """
     try:
-        rec = recorder.read_session(path, _SPECS)  # a corrupt message is skipped: the slicer skips it too
+        # A corrupt message is skipped: the slicer skips it too. Images are kept by type too, for the named
+        # cameras' (and how late each frame was logged); camera_info, for a camera that sends no image.
+        rec = recorder.read_session(path, (*_SPECS, *SENSOR_SPECS), by_type=_BY_TYPE)
     except RecorderError as err:
         raise DatasetError(str(err)) from err
     if not len(rec.topics[topics.IMAGE.name]):
@@ -253,8 +240,8 @@ def _session_input(path: Path, config: CheckConfig, rec: SessionRead) -> CheckIn
         session_id=rec.session_id or path.name,
         t0=t0,
         frames=frames,
-        hashes=np.array([_hash(b) for b in images], dtype=np.uint64),
-        thumbs=_thumbs(images, config),
+        hashes=np.array([frame_hash(b) for b in images], dtype=np.uint64),
+        thumbs=thumbnails(images, config),
         twist_t=twist.stamps,
         twist=twist.values,
         pose_t=pose.stamps,
@@ -270,6 +257,7 @@ def _session_input(path: Path, config: CheckConfig, rec: SessionRead) -> CheckIn
         demos_recorded=len(starts),
         findings=findings,
         recorded=list(zip(starts.tolist(), ends.tolist(), strict=True)),
+        sensors=read_sensor_tracks(rec, config),
     )
 
 
@@ -347,8 +335,8 @@ def _shard_session_input(
         session_id,
         int(t[0]),
         t,
-        np.array([_hash(b) for b in images], dtype=np.uint64),
-        _thumbs(images, config),
+        np.array([frame_hash(b) for b in images], dtype=np.uint64),
+        thumbnails(images, config),
         t,
         twist,
         t,

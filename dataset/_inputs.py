@@ -1,46 +1,44 @@
 """Reading slice inputs: demotape sessions, bare ROS 2 MCAP files and rosbag2 directories.
 
-One pass per input collects the payloads of every topic of a usable type (`recorder.read_session` for MCAP files,
-rosbags for bag directories); topics are then chosen (by flag, by demotape's names, or by type when there is
-exactly one candidate) and only those are decoded, through the recorder's topic registry
-(`recorder.read.decode_messages`).
+One pass per input collects the payloads of every topic of a usable type (`_collect`: MCAP files through
+`recorder.reader.McapStream`, bag directories through rosbags; images onto the slice's spill file as they come);
+topics are then chosen (by flag, by demotape's names, or by type when there is exactly one candidate) and only
+those are decoded, through the recorder's topic registry (`recorder.read.decode_messages`). A session's sensors
+beyond the wrist camera are read by their names (`_sensor_input`).
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
-from collections import defaultdict
-from collections.abc import Callable
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, NamedTuple
 
-import cv2
 import numpy as np
 import numpy.typing as npt
 
-from demotape.recorder import SESSION_METADATA, RecorderError, TopicRead, read_session
+from demotape.recorder import SESSION_METADATA, RecorderError, TopicRead
 from demotape.recorder import topics as session_topics
 from demotape.recorder.demos import demo_intervals
 from demotape.recorder.edits import EditLog, unknown_demos
-from demotape.recorder.read import MAX_STAMP_NS, RawMessage, decode_messages
+from demotape.recorder.read import decode_messages
 from demotape.robot.task.spec import Task
 
+from ._collect import COMPRESSED_IMAGE, IMAGE_TYPES, RAW_IMAGE, Raw, collect
+from ._images import RAW_JPEG_QUALITY, decode_images
+from ._sensor_input import SensorInput, read_sensors
+from ._spill import JpegColumn, Spill
 from .errors import DatasetError
 from .task import legacy_task, session_task
 
-COMPRESSED_IMAGE = session_topics.IMAGE.msgtype
-RAW_IMAGE = "sensor_msgs/msg/Image"
+__all__ = ["COMPRESSED_IMAGE", "RAW_IMAGE", "RAW_JPEG_QUALITY", "InputData", "read_input"]
 TWIST_STAMPED = session_topics.TWIST_STAMPED
 TWIST = session_topics.BARE_TWIST
 POSE_STAMPED = session_topics.POSE_STAMPED
 BOOL = session_topics.RECORDING.msgtype
-IMAGE_TYPES = (COMPRESSED_IMAGE, RAW_IMAGE)
 TWIST_TYPES = session_topics.TELEOP_TWIST.types
-_USABLE = {*IMAGE_TYPES, *TWIST_TYPES, POSE_STAMPED, BOOL}
-_RAW_ENCODINGS = {"rgb8": cv2.COLOR_RGB2BGR, "bgr8": None, "mono8": None}
-RAW_JPEG_QUALITY = 95
 
 
 @dataclass
@@ -53,7 +51,8 @@ class InputData:
         session_kind: a demotape session's kind: "teleop" (demonstrations) or "deploy" (whose record-button-on
             segments are an operator's corrections during takeover).
         image_topic, twist_topic, pose_topic, button_topic: the topics used (pose and button may be None).
-        images: JPEG bytes per image, in stamp order; bad ones are None (counted in `dropped`).
+        images: JPEG bytes per image, in stamp order; bad ones are None (counted in `dropped`): a list, or a
+            `JpegColumn` on the slice's spill file.
         twists: (N, 6) float64, in twist stamp order.
         poses: (N, 7) float64 (x, y, z, qx, qy, qz, qw), or empty.
         dropped: frames dropped while reading, by reason.
@@ -65,6 +64,8 @@ class InputData:
             for inputs without demotape metadata.
         scene_stamps, scenes: a varied session's `/scene` messages (the scene in force from each stamp on,
             `robot.Scene.to_dict()`); empty for every other input.
+        sensors: a session's sensors beyond the wrist camera (its other cameras, wrench, gripper), None where it
+            has none.
     """
 
     path: Path
@@ -76,7 +77,7 @@ class InputData:
     pose_topic: str | None
     button_topic: str | None
     image_stamps: npt.NDArray[np.int64]
-    images: list[bytes | None]
+    images: Sequence[bytes | None]
     twist_stamps: npt.NDArray[np.int64]
     twists: npt.NDArray[np.float64]
     pose_stamps: npt.NDArray[np.int64]
@@ -92,6 +93,7 @@ class InputData:
     task: Task = field(default_factory=legacy_task)
     scene_stamps: npt.NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     scenes: list[dict[str, Any]] = field(default_factory=list)
+    sensors: SensorInput | None = None
 
     def scene_at(self, stamp: int) -> dict[str, Any] | None:
         """The scene in force at `stamp` (the latest `/scene` at or before it), or None."""
@@ -110,29 +112,6 @@ class InputData:
         return int(self.image_stamps[0])
 
 
-@dataclass
-class _Raw:
-    """An input's messages of the usable types, undecoded, before its topics are chosen.
-
-    Attributes:
-        msgtypes: per topic, its ROS 2 type.
-        messages: per topic, its messages in file order (log times past int64 left out, counted in `late`).
-        last: per topic, its newest log time [ns].
-        scenes: a session's `/scene`, decoded in the pass (None for bags).
-        edit_log: loads the session's demo edits (None where it has no session id).
-    """
-
-    kind: str
-    msgtypes: dict[str, str | None]
-    messages: dict[str, list[RawMessage]]
-    metadata: dict[str, dict[str, str]]
-    broken: str | None = None
-    late: int = 0
-    last: dict[str, int] = field(default_factory=dict)
-    scenes: TopicRead | None = None
-    edit_log: Callable[[], EditLog | None] = lambda: None
-
-
 def _sha256(path: Path) -> str:
     h = hashlib.sha256()
     files = sorted(p for p in path.iterdir() if p.is_file()) if path.is_dir() else [path]
@@ -143,35 +122,7 @@ def _sha256(path: Path) -> str:
     return h.hexdigest()
 
 
-def _collect_mcap(path: Path) -> _Raw:
-    # MCAP allows log times past int64 (uint64); no int64 stamp holds them, so they are skipped (and counted).
-    rec = read_session(path, (session_topics.SCENE,), by_type=_USABLE, skip_late=True)
-    kind = "demotape" if rec.is_session else "ros2-mcap"
-    broken = None if rec.state.complete else rec.state.reason
-    scenes = rec.topics[session_topics.SCENE.name]
-    return _Raw(kind, rec.types, rec.raw, rec.records, broken, rec.late, rec.last_log_time, scenes, rec.edit_log)
-
-
-def _collect_bag(path: Path) -> _Raw:
-    from rosbags.rosbag2 import Reader
-
-    try:
-        with Reader(path) as reader:
-            conns = [c for c in reader.connections if c.msgtype in _USABLE]
-            messages: dict[str, list[RawMessage]] = defaultdict(list)
-            late = 0
-            for conn, stamp, data in reader.messages(connections=conns):
-                if int(stamp) > MAX_STAMP_NS:
-                    late += 1
-                    continue
-                messages[conn.topic].append(RawMessage(conn.msgtype, "cdr", int(stamp), bytes(data)))
-            last = {topic: max(m.log_time for m in items) for topic, items in messages.items()}
-            return _Raw("rosbag2", {c.topic: c.msgtype for c in conns}, messages, {}, late=late, last=last)
-    except Exception as err:  # rosbags raises many types for a bad bag
-        raise DatasetError(f"cannot read ROS 2 bag {path}: {err}") from None
-
-
-def _choose(raw: _Raw, types: tuple[str, ...], flag: str | None, preferred: str | None, what: str) -> str:
+def _choose(raw: Raw, types: tuple[str, ...], flag: str | None, preferred: str | None, what: str) -> str:
     if flag is not None:
         if flag not in raw.msgtypes:
             listed = ", ".join(f"{t} ({m})" for t, m in sorted(raw.msgtypes.items())) or "none"
@@ -191,38 +142,7 @@ def _choose(raw: _Raw, types: tuple[str, ...], flag: str | None, preferred: str 
     raise DatasetError(f"several {what} topics, choose one with --{what}-topic: {', '.join(candidates)}")
 
 
-def _jpeg_of(msg: Any) -> bytes | None:
-    """JPEG bytes of an image message (CompressedImage or Image), copied untouched when already JPEG; None if
-    unusable."""
-    if getattr(type(msg), "__msgtype__", COMPRESSED_IMAGE) == COMPRESSED_IMAGE:
-        data = msg.data.tobytes()
-        if "jpeg" in msg.format.lower() or "jpg" in msg.format.lower():
-            # A whole JPEG starts with SOI and ends with EOI; a truncated one lacks the end.
-            return data if data[:2] == b"\xff\xd8" and data.rstrip(b"\x00")[-2:] == b"\xff\xd9" else None
-        image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
-    else:
-        if msg.encoding not in _RAW_ENCODINGS:
-            raise DatasetError(
-                f"raw image encoding {msg.encoding!r} unsupported; supported: {', '.join(_RAW_ENCODINGS)}"
-            )
-        channels = 1 if msg.encoding == "mono8" else 3
-        if not (
-            msg.width and msg.height and msg.step >= msg.width * channels and len(msg.data) == msg.height * msg.step
-        ):
-            return None  # the pixels do not fill the size the header claims
-        rows = np.asarray(msg.data, np.uint8).reshape(msg.height, msg.step)
-        image = rows[:, : msg.width * channels].reshape(msg.height, msg.width, channels)
-        code = _RAW_ENCODINGS[msg.encoding]
-        image = cv2.cvtColor(image, code) if code is not None else image
-    if image is None:
-        return None
-    ok, jpeg = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, RAW_JPEG_QUALITY])
-    return jpeg.tobytes() if ok else None
-
-
-# The topics the slicer picks, decoded by the registry's entries (renamed for the topic picked); an image topic
-# may also hold raw images, and every image becomes whole JPEG bytes (or None).
-_IMAGE = session_topics.IMAGE._replace(accepts=(RAW_IMAGE,), decode=_jpeg_of)
+# The topics the slicer picks, decoded by the registry's entries (renamed for the topic picked).
 _TWIST = session_topics.TELEOP_TWIST
 _POSE = session_topics.EE_POSE
 _BUTTON = session_topics.RECORDING
@@ -241,20 +161,19 @@ def _warn_corrupt(read: TopicRead, msgtype: str | None, warnings: list[str]) -> 
 
 
 def _decode_images(
-    raw: _Raw, topic: str, warnings: list[str], dropped: dict[str, int]
-) -> tuple[Any, list[bytes | None]]:
+    raw: Raw, topic: str, warnings: list[str], dropped: dict[str, int]
+) -> tuple[npt.NDArray[np.int64], JpegColumn]:
     # A corrupt message is a bad frame, as a corrupt JPEG is: kept (at its log time) to be counted as dropped.
-    read = decode_messages(raw.messages.get(topic, ()), _IMAGE._replace(name=topic), bad="keep")
+    read = decode_images(raw, topic)
     _warn_backwards(read.file_stamps, "image", warnings)
-    imgs: list[bytes | None] = read.payloads
-    bad = sum(1 for im in imgs if im is None)
+    bad = int(read.images.missing.sum())
     if bad:
         warnings.append(f"{bad} images are not whole JPEG (or decodable) images; dropped")
         dropped["bad_image"] = bad
-    return read.stamps, imgs
+    return read.stamps, read.images
 
 
-def _decode_twists(raw: _Raw, topic: str, warnings: list[str], dropped: dict[str, int]) -> tuple[Any, Any]:
+def _decode_twists(raw: Raw, topic: str, warnings: list[str], dropped: dict[str, int]) -> tuple[Any, Any]:
     read = decode_messages(raw.messages.get(topic, ()), _TWIST._replace(name=topic))
     _warn_corrupt(read, raw.msgtypes[topic], warnings)
     _warn_backwards(read.file_stamps, "twist", warnings)
@@ -265,7 +184,7 @@ def _decode_twists(raw: _Raw, topic: str, warnings: list[str], dropped: dict[str
     return read.stamps, read.values
 
 
-def _decode_poses(raw: _Raw, topic: str | None, warnings: list[str]) -> tuple[Any, Any]:
+def _decode_poses(raw: Raw, topic: str | None, warnings: list[str]) -> tuple[Any, Any]:
     if topic is None:
         return np.zeros(0, np.int64), np.zeros((0, 7))
     read = decode_messages(raw.messages.get(topic, ()), _POSE._replace(name=topic))
@@ -274,7 +193,7 @@ def _decode_poses(raw: _Raw, topic: str | None, warnings: list[str]) -> tuple[An
     return read.stamps, read.values
 
 
-def _decode_button(raw: _Raw, topic: str, warnings: list[str]) -> tuple[Any, Any]:
+def _decode_button(raw: Raw, topic: str, warnings: list[str]) -> tuple[Any, Any]:
     """The record button's (stamps, states), by stamp and, at one stamp, off before on."""
     read = decode_messages(raw.messages.get(topic, ()), _BUTTON._replace(name=topic))
     _warn_corrupt(read, BOOL, warnings)
@@ -283,7 +202,7 @@ def _decode_button(raw: _Raw, topic: str, warnings: list[str]) -> tuple[Any, Any
     return read.stamps[order], on[order]
 
 
-def _decode_scenes(raw: _Raw, warnings: list[str]) -> tuple[npt.NDArray[np.int64], list[dict[str, Any]]]:
+def _decode_scenes(raw: Raw, warnings: list[str]) -> tuple[npt.NDArray[np.int64], list[dict[str, Any]]]:
     """A session's `/scene` messages in stamp order: (stamps, scenes); one that is not a JSON object is skipped."""
     topic = session_topics.SCENE.name
     read = raw.scenes
@@ -304,7 +223,7 @@ def _decode_scenes(raw: _Raw, warnings: list[str]) -> tuple[npt.NDArray[np.int64
     return np.array(stamps, dtype=np.int64), scenes
 
 
-def _edits(raw: _Raw, button_on: Any, warnings: list[str]) -> EditLog | None:
+def _edits(raw: Raw, button_on: Any, warnings: list[str]) -> EditLog | None:
     """A demotape session's edits (None without any); warns about demos they name that the file lacks."""
     try:
         log = raw.edit_log()
@@ -328,17 +247,7 @@ class _Topics(NamedTuple):
     button: str | None
 
 
-def _collect(path: Path) -> _Raw:
-    """One pass over an input: a rosbag2 directory, else an MCAP file."""
-    if not path.exists():
-        raise DatasetError(f"no such input: {path}")
-    try:
-        return _collect_bag(path) if path.is_dir() else _collect_mcap(path)
-    except RecorderError as err:
-        raise DatasetError(str(err)) from err
-
-
-def _file_warnings(raw: _Raw) -> list[str]:
+def _file_warnings(raw: Raw) -> list[str]:
     """What is wrong with the file as a whole: a broken end, log times past int64."""
     warnings: list[str] = []
     if raw.broken is not None:
@@ -348,7 +257,7 @@ def _file_warnings(raw: _Raw) -> list[str]:
     return warnings
 
 
-def _choose_topics(raw: _Raw, image_topic: str | None, twist_topic: str | None) -> _Topics:
+def _choose_topics(raw: Raw, image_topic: str | None, twist_topic: str | None) -> _Topics:
     """The image and twist topics (by flag, by demotape's names, or the one of their type), the pose topic
     (demotape's, else the only PoseStamped one) and a session's record button."""
     demotape = raw.kind == "demotape"
@@ -364,13 +273,22 @@ def _choose_topics(raw: _Raw, image_topic: str | None, twist_topic: str | None) 
     return _Topics(image, twist, pose, button)
 
 
-def read_input(path: Path, image_topic: str | None = None, twist_topic: str | None = None) -> InputData:
+def read_input(
+    path: Path, image_topic: str | None = None, twist_topic: str | None = None, spill: Spill | None = None
+) -> InputData:
     """Reads and decodes one slice input.
 
+    Args:
+        path: a session file, a bare ROS 2 MCAP file or a rosbag2 directory.
+        image_topic: the wrist camera's topic (None: demotape's, else the only image topic).
+        twist_topic: the teacher twist's topic (None: demotape's, else the only twist topic).
+        spill: the file its images go to (None: a spill of its own, deleted with the images).
+
     Raises:
-        DatasetError: not readable, a topic missing or ambiguous, or no images at all.
+        DatasetError: not readable, a topic missing or ambiguous, no images at all, or sensors that cannot be
+            sliced (a wrench with NaN, a camera that never sends a frame).
     """
-    raw = _collect(path)
+    raw = collect(path, spill if spill is not None else Spill(path))
     demotape = raw.kind == "demotape"
     # Before anything is decoded: a session whose stored task does not read is refused at once.
     task = session_task(raw.metadata.get(SESSION_METADATA, {}), str(path)) if demotape else legacy_task()
@@ -387,6 +305,7 @@ def read_input(path: Path, image_topic: str | None = None, twist_topic: str | No
     scene_stamps, scenes = _decode_scenes(raw, warnings) if demotape else (np.zeros(0, dtype=np.int64), [])
     session = raw.metadata.get(SESSION_METADATA, {})
     edits = _edits(raw, button_on, warnings)
+    sensors = read_sensors(raw, path)
     return InputData(
         path=path,
         kind=raw.kind,
@@ -412,4 +331,5 @@ def read_input(path: Path, image_topic: str | None = None, twist_topic: str | No
         task=task,
         scene_stamps=scene_stamps,
         scenes=scenes,
+        sensors=sensors,
     )

@@ -2,8 +2,8 @@
 remove what it found (`--fix-suggest`); `demotape demos`: a session's demos with their quality flags.
 
 The rules are in `_check_rules.py`, their thresholds in `recorder.config.CheckConfig` (shared with teleop's
-live camera warnings). A session's edits are applied first: what a drop or trim already removed is not
-reported again.
+live camera warnings); the sensors' (named cameras, the wrench) in `_check_sensors.py`. A session's edits are
+applied first: what a drop or trim already removed is not reported again.
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ from demotape.recorder.edits import removed_intervals
 
 from ._check_read import CheckInput, Finding, read_session, read_shard
 from ._check_rules import RULES, demo_measures
+from ._check_sensors import SENSOR_RULES
 from .errors import DatasetError
 
 
@@ -132,7 +133,7 @@ def check(paths: Sequence[str | Path], config: CheckConfig | None = None) -> Che
         for c in read_inputs(Path(path), config):
             findings = list(c.findings)
             if len(c.frames):
-                for rule in RULES:
+                for rule in (*RULES, *SENSOR_RULES):
                     findings += _not_removed(c, rule(c, config))
             out.append(InputReport(c.path, c.kind, c.session_id, demo_rows(c, findings), findings))
     return CheckReport(out, config)

@@ -39,9 +39,9 @@ class ShardManifest:
     """A shard's manifest.json (docs/dataset.md, "manifest.json", says what each key holds).
 
     The slicer builds one and writes `to_dict()`; `Shard.meta` is the one read back. Nested entries stay as
-    stored (plain JSON values). Keys manifests gained later (`task`, `corrections`, `scenes`, `extends`) are
-    None where a manifest lacks them and are left out of `to_dict()` then, so every manifest reads and writes
-    back unchanged, its keys in their written order.
+    stored (plain JSON values). Keys manifests gained later (`task`, `corrections`, `scenes`, `extends`,
+    `sensors`) are None where a manifest lacks them and are left out of `to_dict()` then, so every manifest reads
+    and writes back unchanged, its keys in their written order.
 
     Attributes:
         format_version: the manifest's format version (`READABLE_VERSIONS` are read).
@@ -69,6 +69,8 @@ class ShardManifest:
             before corrections.
         scenes: the scene each demo showed, in row order (shards of varied sessions only).
         extends: the shard it extends (`name`, `path`, `manifest_sha256`; `slice --extend` only).
+        sensors: its columns for sensors beyond the wrist camera (`cameras`, `wrench`, `gripper`;
+            docs/dataset.md, "Sensors"); None: its sessions had none.
         extra: keys this demotape does not know (a later writer's), kept so they are written back.
     """
 
@@ -94,6 +96,7 @@ class ShardManifest:
     corrections: dict[str, Any] | None = None
     scenes: list[dict[str, Any]] | None = None
     extends: dict[str, Any] | None = None
+    sensors: dict[str, Any] | None = None
     extra: dict[str, Any] = field(default_factory=dict)
 
     @classmethod
@@ -152,12 +155,13 @@ _KEYS = (
     "dropped",
     "image",
     "twist",
+    "sensors",
     "split",
     "sources",
     "scenes",
     "extends",
 )
-_LATER = ("task", "corrections", "scenes", "extends")
+_LATER = ("task", "corrections", "scenes", "extends", "sensors")
 
 
 def _check_structure(manifest: dict[str, Any], path: Path) -> None:

@@ -5,7 +5,6 @@ See docs/dataset.md for the demo-clock semantics.
 
 from __future__ import annotations
 
-import hashlib
 import math
 import sys
 from collections import Counter
@@ -16,16 +15,19 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
-import pyarrow as pa
 
 from demotape._version import __version__
 from demotape.recorder.demos import demo_intervals
 from demotape.recorder.edits import apply_edits, removed_before, removed_intervals
 
 from . import _select
+from ._entries import image_size, sensors_summary, source_entry, split_entry, twist_entry
 from ._extend import extend_shard
 from ._inputs import InputData, read_input
-from ._write import POSE_COLUMNS, SCHEMA, TWIST_COLUMNS, remove_stale_temporaries, twist_stats, write_shard
+from ._sensor_columns import ShardSensors, indices, shard_sensors
+from ._spill import Spill, missing
+from ._table import ORIGIN_CORRECTION, ORIGIN_DEMO, ShardRows
+from ._write import remove_stale_temporaries, write_shard
 from .config import SliceConfig
 from .errors import DatasetError
 from .lerobot._input import read_lerobot
@@ -34,7 +36,7 @@ from .shard import KIND, ShardManifest
 from .task import refuse_mixed, task_entry
 
 FORMAT_VERSION = 1
-ORIGIN_DEMO, ORIGIN_CORRECTION = "demo", "correction"
+__all__ = ["FORMAT_VERSION", "MAX_TWIST_AGE_NS", "ORIGIN_CORRECTION", "ORIGIN_DEMO", "ShardSummary", "slice_sessions"]
 MAX_TWIST_AGE_NS = 100_000_000  # the twist in force at an image is at most 100 ms older than it
 DEFAULT_PERIOD_NS = round(1e9 / 30)
 
@@ -73,13 +75,14 @@ class _Frames:
     twist: np.ndarray  # paired twist index, -1 if none
     pose: np.ndarray  # paired pose index, -1 if none
     drop: list[str | None]  # why the frame is dropped, None if used
+    sensors: dict[str, np.ndarray]  # per sensor key (`ShardSensors.keys`), its sample index in the input
 
 
-def _read(path: Path, config: SliceConfig) -> InputData:
+def _read(path: Path, config: SliceConfig, spill: Spill) -> InputData:
     """One input: a LeRobot dataset directory, else a session, a bare ROS 2 MCAP or a rosbag2 directory."""
     if is_lerobot(path):
         return read_lerobot(path, config.lerobot_image, config.lerobot_action)
-    return read_input(path, config.image_topic, config.twist_topic)
+    return read_input(path, config.image_topic, config.twist_topic, spill)
 
 
 def _is_correction(inputs: list[InputData], source: np.ndarray, index: np.ndarray) -> np.ndarray:
@@ -111,13 +114,40 @@ def _edited_demos(d: InputData, config: SliceConfig) -> tuple[np.ndarray, np.nda
     return apply_edits(d.image_stamps, demo, starts, edits), a, b
 
 
-def _demo_frames(inputs: list[InputData], config: SliceConfig) -> _Frames:
+def _drops(d: InputData, idx: np.ndarray, twist: np.ndarray, sensors: dict[str, np.ndarray]) -> list[str | None]:
+    """Why each of an input's demo frames (`idx`, their paired twists `twist`) is dropped, None where it is used."""
+    drop: list[str | None] = []
+    previous = None
+    bad = missing(d.images)
+    no_sensor = np.zeros(len(idx), dtype=bool)
+    for found in sensors.values():
+        no_sensor |= found < 0
+    for k, j in enumerate(idx):
+        t = int(d.image_stamps[j])
+        if t == previous:
+            drop.append("duplicate_stamp")
+        elif bad[j]:
+            drop.append("bad_image")
+        elif twist[k] < 0:
+            drop.append("no_twist")
+        elif not np.all(np.isfinite(d.twists[twist[k]])):
+            drop.append("nonfinite_twist")
+        elif no_sensor[k]:
+            drop.append("no_sensor")
+        else:
+            drop.append(None)
+        previous = t
+    return drop
+
+
+def _demo_frames(inputs: list[InputData], config: SliceConfig, sensors: ShardSensors | None) -> _Frames:
     starts = [d.start_ns for d in inputs]
     edited = [_edited_demos(d, config) for d in inputs]
     removed = [int(np.sum(b - a)) for _, a, b in edited]
     ends = [d.end_ns for d in inputs]
     offsets = _select.demo_clock_offsets(starts, ends, round(config.max_gap_s * 1e9), removed)
     parts: list[tuple[Any, ...]] = []
+    found: list[dict[str, np.ndarray]] = []
     for i, d in enumerate(inputs):
         demo, cut_a, cut_b = edited[i]
         if not config.corrections and d.corrections is not None:
@@ -127,21 +157,8 @@ def _demo_frames(inputs: list[InputData], config: SliceConfig) -> _Frames:
         _, step = _select.recorded_time_ns(stamps, demo[idx], _period(d.image_stamps))
         twist = twist_in_force(stamps, d.twist_stamps)
         pose = _select.pair(stamps, d.pose_stamps, MAX_TWIST_AGE_NS) if len(d.pose_stamps) else np.full(len(idx), -1)
-        drop: list[str | None] = []
-        previous = None
-        for k, j in enumerate(idx):
-            t = int(d.image_stamps[j])
-            if t == previous:
-                drop.append("duplicate_stamp")
-            elif d.images[j] is None:
-                drop.append("bad_image")
-            elif twist[k] < 0:
-                drop.append("no_twist")
-            elif not np.all(np.isfinite(d.twists[twist[k]])):
-                drop.append("nonfinite_twist")
-            else:
-                drop.append(None)
-            previous = t
+        found.append(indices(d, sensors, stamps) if sensors is not None else {})
+        drop = _drops(d, idx, twist, found[-1])
         # Dropped demos and trimmed-off parts do not count on the demo clock.
         clock = offsets[i] + (stamps - starts[i]) - removed_before(stamps, cut_a, cut_b)
         parts.append((np.full(len(idx), i), idx, clock, demo[idx], step, twist, pose, drop))
@@ -149,10 +166,15 @@ def _demo_frames(inputs: list[InputData], config: SliceConfig) -> _Frames:
     drops = [x for p in parts for x in p[7]]
     recorded = np.cumsum(step) - step
     keep = _select.fps_keep(recorded, config.fps)
-    return _Frames(source, index, clock, demo, step, keep, twist, pose, drops)
+    keys = sensors.keys() if sensors is not None else []
+    per_sensor = {key: np.concatenate([f[key] for f in found]) for key in keys}
+    return _Frames(source, index, clock, demo, step, keep, twist, pose, drops, per_sensor)
 
 
-def _table(inputs: list[InputData], frames: _Frames, rows: np.ndarray, split: list[str]) -> pa.Table:
+def _rows(
+    inputs: list[InputData], frames: _Frames, rows: np.ndarray, split: list[str], sensors: ShardSensors | None
+) -> ShardRows:
+    """The shard's rows: every column but the images, which the writer reads a range at a time."""
     src, idx = frames.source[rows], frames.index[rows]
     twists = np.zeros((len(rows), 6))
     poses = np.full((len(rows), 7), np.nan)
@@ -161,54 +183,16 @@ def _table(inputs: list[InputData], frames: _Frames, rows: np.ndarray, split: li
         twists[mine] = d.twists[frames.twist[rows][mine]]
         has_pose = mine & (frames.pose[rows] >= 0)
         poses[has_pose] = d.poses[frames.pose[rows][has_pose]]
-    columns: dict[str, Any] = {
-        "stamp_ns": [int(inputs[s].image_stamps[j]) for s, j in zip(src, idx, strict=True)],
+    values: dict[str, Any] = {
         "demo_clock_ns": frames.clock[rows],
-        "session_id": [inputs[s].session_id for s in src],
-        "demo_index": frames.demo[rows].astype(np.int32),
+        "demo_index": frames.demo[rows],
         "split": split,
         "origin": [ORIGIN_CORRECTION if c else ORIGIN_DEMO for c in _is_correction(inputs, src, idx)],
-        "image": [inputs[s].images[j] for s, j in zip(src, idx, strict=True)],
+        "twist": twists,
+        "pose": poses,
+        **{key: found[rows] for key, found in frames.sensors.items()},
     }
-    for c, name in enumerate(TWIST_COLUMNS):
-        columns[name] = twists[:, c].astype(np.float32)
-    for c, name in enumerate(POSE_COLUMNS):
-        columns[f"pose_{name}"] = poses[:, c].astype(np.float32)
-    return pa.table(columns, schema=SCHEMA)
-
-
-def _source_entry(d: InputData, frames: _Frames, rows: np.ndarray, s: int) -> dict[str, Any]:
-    used = frames.index[rows][frames.source[rows] == s]
-    stamps = d.image_stamps[used]
-    return {
-        "path": str(d.path),
-        "kind": d.kind,
-        "sha256": d.sha256,
-        "session_id": d.session_id,
-        "topics": {
-            "image": d.image_topic,
-            "twist": d.twist_topic,
-            "pose": d.pose_topic,
-            "button": d.button_topic,
-        },
-        "start_ns": d.start_ns,
-        "end_ns": d.end_ns,
-        "used_range_ns": [int(stamps.min()), int(stamps.max())] if len(stamps) else None,
-        "frames_used": len(stamps),
-        "edits": _edits_entry(d),
-    }
-
-
-def _edits_entry(d: InputData) -> dict[str, Any] | None:
-    """The demo edits applied to an input, whole (so the shard can be rebuilt from the sessions and these)."""
-    if d.edits is None or d.edits.path is None:
-        return None
-    return {
-        "sidecar": str(d.edits.path),
-        "sha256": hashlib.sha256(d.edits.path.read_bytes()).hexdigest(),
-        **d.edits.state().to_dict(),
-        "log": [e.to_dict() for e in d.edits.edits],
-    }
+    return ShardRows(inputs, src, idx, values, sensors)
 
 
 def _demo_content(inputs: list[InputData], frames: _Frames) -> dict[tuple[str, int], str]:
@@ -267,43 +251,22 @@ def _corrections_entry(inputs: list[InputData], frames: _Frames, selection: _Sel
     }
 
 
-def _twist_entry(table: pa.Table) -> dict[str, Any]:
-    """The manifest's `twist`: its columns, frame, units and training-split stats."""
-    mean, std = twist_stats(table)
-    return {
-        "columns": list(TWIST_COLUMNS),
-        "frame": "end-effector",
-        "units": "m/s, rad/s",
-        "mean": mean.tolist(),
-        "std": std.tolist(),
-        "computed_over": "train",
-    }
-
-
-def _split_entry(config: SliceConfig, keys: list[tuple[str, int]], val: set[tuple[str, int]]) -> dict[str, Any]:
-    """The manifest's `split`: how it was drawn and which demos went where."""
-    return {
-        "seed": config.seed,
-        "val_fraction": config.val_fraction,
-        "train_demos": [list(k) for k in keys if k not in val],
-        "val_demos": [list(k) for k in sorted(val)],
-    }
-
-
 def _shard(
     config: SliceConfig,
     inputs: list[InputData],
     frames: _Frames,
     minutes: float,
     content: dict[tuple[str, int], str],
-) -> tuple[pa.Table, ShardManifest]:
-    """The table and manifest of shard `minutes` (its files listed when written)."""
+    sensors: ShardSensors | None,
+) -> tuple[ShardRows, ShardManifest]:
+    """The rows and manifest of shard `minutes` (its files listed when written)."""
     selection = _select_rows(frames, minutes)
     rows = selection.rows
     keys, val, split = _split_demos(config, inputs, frames, rows, content)
-    table = _table(inputs, frames, rows, split)
+    shard_rows = _rows(inputs, frames, rows, split, sensors)
+    table = shard_rows.table(0, shard_rows.num_rows, images=False)
     train = np.array([x == "train" for x in split], dtype=bool)
-    first = next((im for im in table.column("image").to_pylist()[:1]), None)
+    first = shard_rows.image("image", 0) if len(rows) else None
     manifest = ShardManifest(
         format_version=FORMAT_VERSION,
         kind=KIND,
@@ -320,14 +283,16 @@ def _shard(
         recorded_seconds=float(frames.step[selection.in_range].sum()) / 1e9,
         corrections=_corrections_entry(inputs, frames, selection),
         dropped=selection.dropped,
-        image={"encoding": "jpeg", **_image_size(first)},
-        twist=_twist_entry(table),
-        split=_split_entry(config, keys, val),
-        sources=[_source_entry(d, frames, rows, s) for s, d in enumerate(inputs)],
+        image={"encoding": "jpeg", **image_size(first)},
+        twist=twist_entry(table),
+        split=split_entry(config, keys, val),
+        sources=[source_entry(d, frames.index[rows][frames.source[rows] == s]) for s, d in enumerate(inputs)],
         # Left out without varied sessions: a shard of unvaried sessions reads as before.
         scenes=_demo_scenes(inputs, frames, rows) if any(d.scenes for d in inputs) else None,
+        # Left out without sensors beyond the wrist camera, likewise.
+        sensors=None if sensors is None else sensors_summary(shard_rows, sensors, inputs, train),
     )
-    return table, manifest
+    return shard_rows, manifest
 
 
 def _demo_scenes(inputs: list[InputData], frames: _Frames, rows: np.ndarray) -> list[dict[str, Any]]:
@@ -345,19 +310,6 @@ def _demo_scenes(inputs: list[InputData], frames: _Frames, rows: np.ndarray) -> 
     return out
 
 
-def _image_size(jpeg: bytes | None) -> dict[str, int | None]:
-    if jpeg is None:
-        return {"width": None, "height": None}
-    import cv2
-
-    image = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR)
-    return (
-        {"width": int(image.shape[1]), "height": int(image.shape[0])}
-        if image is not None
-        else {"width": None, "height": None}
-    )
-
-
 def _targets(config: SliceConfig) -> list[Path]:
     """The shard directories the slice writes; refuses ones that exist unless `force`."""
     targets = (
@@ -372,7 +324,10 @@ def _targets(config: SliceConfig) -> list[Path]:
 
 
 def _read_inputs(
-    config: SliceConfig, progress: Callable[[str, int, int], None] | None, warn: Callable[[str], None]
+    config: SliceConfig,
+    progress: Callable[[str, int, int], None] | None,
+    warn: Callable[[str], None],
+    spill: Spill,
 ) -> list[InputData]:
     """The inputs to slice, in session-clock order, their warnings passed on as read; deploy sessions left out
     under --no-corrections."""
@@ -380,7 +335,7 @@ def _read_inputs(
     for k, path in enumerate(config.inputs):
         if progress:
             progress("reading", k, len(config.inputs))
-        data = _read(Path(path), config)
+        data = _read(Path(path), config, spill)
         for line in data.warnings:
             warn(f"{path}: {line}")
         if inputs:  # at the first input of another task, before reading the rest
@@ -437,25 +392,44 @@ def slice_sessions(
         DatasetError: an input cannot be used, nothing usable remains, or a shard exists without `force`.
     """
     targets = _targets(config)
-    inputs = _read_inputs(config, progress, warn)
-    frames = _demo_frames(inputs, config)
-    if not any(r is None for r in frames.drop):
-        raise DatasetError("no usable demo frames in the inputs (no record-button-on frames with a paired twist)")
-    _prepare_out_dir(config.out_dir)
+    with Spill(config.out_dir) as spill:  # the inputs' images, on disk until their rows are written
+        inputs = _read_inputs(config, progress, warn, spill)
+        sensors = shard_sensors(inputs)
+        if sensors is not None and config.extend is not None:
+            has = inputs[0].sensors.describe() if inputs[0].sensors is not None else ""
+            raise DatasetError(
+                f"slice --extend takes inputs without sensors beyond the wrist camera: {inputs[0].path} has {has}"
+            )
+        frames = _demo_frames(inputs, config, sensors)
+        if not any(r is None for r in frames.drop):
+            raise DatasetError("no usable demo frames in the inputs (no record-button-on frames with a paired twist)")
+        _prepare_out_dir(config.out_dir)
+        return _write_shards(config, inputs, frames, targets, sensors, progress, warn)
+
+
+def _write_shards(
+    config: SliceConfig,
+    inputs: list[InputData],
+    frames: _Frames,
+    targets: list[Path],
+    sensors: ShardSensors | None,
+    progress: Callable[[str, int, int], None] | None,
+    warn: Callable[[str], None],
+) -> list[ShardSummary]:
+    """Writes each shard of the plan (or the extended one), its rows streamed from the inputs."""
     summaries = []
     content = _demo_content(inputs, frames)  # the same for every shard: a demo's key is all its frames
     plan = [(math.inf, targets[0])] if config.extend is not None else list(zip(config.minutes, targets, strict=True))
     for k, (minutes, target) in enumerate(plan):
         if progress:
             progress("writing", k, len(targets))
+        rows, manifest = _shard(config, inputs, frames, minutes, content, sensors)
         if config.extend is not None:
-            table, manifest = extend_shard(config, *_shard(config, inputs, frames, minutes, content))
+            table, manifest = extend_shard(config, rows.table(0, rows.num_rows), manifest)
             minutes = manifest.demo_minutes
-        else:
-            table, manifest = _shard(config, inputs, frames, minutes, content)
         if manifest.frames == 0:
             warn(f"shard {target.name} has no frames: the first demo frame comes later than {minutes:g} min")
-        write_shard(target, table, manifest, config.force)
+        write_shard(target, table if config.extend is not None else rows, manifest, config.force)
         summaries.append(_summary(target, minutes, manifest))
     if progress:
         progress("writing", len(targets), len(targets))
