@@ -29,10 +29,10 @@ def split_rows(shard: Shard, split: str, correction_weight: float, poses: list[s
     return table, corrections
 
 
-def jpeg_buffer(table: pa.Table) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.uint8]]:
-    """The rows' JPEG bytes as one flat buffer plus offsets (row i is blob[offsets[i]:offsets[i + 1]]): items
-    slice it without per-row Python objects, and a worker process receives it as one buffer."""
-    images = table.column("image").cast(pa.large_binary()).combine_chunks()
+def jpeg_buffer(table: pa.Table, column: str = "image") -> tuple[npt.NDArray[np.int64], npt.NDArray[np.uint8]]:
+    """The rows' JPEG bytes (of `column`) as one flat buffer plus offsets (row i is blob[offsets[i]:offsets[i + 1]]):
+    items slice it without per-row Python objects, and a worker process receives it as one buffer."""
+    images = table.column(column).cast(pa.large_binary()).combine_chunks()
     offsets = np.frombuffer(images.buffers()[1], dtype=np.int64)[images.offset : images.offset + len(images) + 1]
     blob = np.frombuffer(images.buffers()[2], dtype=np.uint8) if len(images) else np.zeros(0, np.uint8)
     return offsets, blob

@@ -22,7 +22,9 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 
+from ._sensor_rows import SensorRows, decode_cameras, refuse_views, sensor_columns
 from ._split_rows import down_vectors, jpeg_buffer, split_rows
+from ._thread_batches import ThreadBatches
 from ._views import CHANNEL_ORDERS, Augment, mirror_twist, mirror_vectors, rotate_twist, shift_colours, turn_vectors
 from ._write import POSE_COLUMNS, TWIST_COLUMNS
 from .errors import DatasetError
@@ -127,6 +129,16 @@ class ShardDataset:
         down: items also carry which way is down in the camera's frame at each row (from its flange pose,
             `demotape.robot.down_in_flange`), turned and mirrored with the image: a batch is then
             ((images, downs), twists).
+        cameras: the cameras to load, by name (`wrist` and those of the manifest's `sensors`), e.g.
+            ("wrist", "scene"): each item's images are then K x 3 x H x W uint8 (a batch B x K x 3 x H x W), in this
+            order; None: the wrist camera alone, 3 x H x W, as always.
+        state: items also carry the state vector (float32, normalised by the training rows' mean and std:
+            `state_mean`, `state_std`; `states` holds the physical values), its components named in
+            `state_names`: the flange pose, then the wrench and the gripper opening where the shard has them. A
+            batch is then ((images, states), actions).
+        With `cameras` or `state`, the action is the twist then, where the shard has a gripper, the gripper
+        command normalised by its training rows' stats (`action_names`; 6 or 7 components); `rotate90`, `mirror`
+        and `down` are the wrist camera's alone and are refused with them.
     """
 
     def __init__(
@@ -143,11 +155,18 @@ class ShardDataset:
         mirror: bool = False,
         channel_shuffle: bool = False,
         down: bool = False,
+        cameras: tuple[str, ...] | None = None,
+        state: bool = False,
     ) -> None:
         self.shard = shard if isinstance(shard, Shard) else Shard(shard)
         _check_options(correction_weight, split, image_size)
         poses = [f"pose_{c}" for c in POSE_COLUMNS[3:]] if down else []  # the flange's orientation
-        table, self.corrections = split_rows(self.shard, split, correction_weight, poses)
+        columns = None
+        if cameras is not None or state:
+            refuse_views(rotate90, mirror, down)
+            columns = sensor_columns(self.shard, cameras, state)
+        extra = [] if columns is None else [c for c in columns.read() if c != "image"]
+        table, self.corrections = split_rows(self.shard, split, correction_weight, poses + extra)
         self._offsets, self._blob = jpeg_buffer(table)
         twists = np.stack([table.column(c).to_numpy() for c in TWIST_COLUMNS], axis=1).astype(np.float32)
         meta = self.shard.meta
@@ -163,11 +182,40 @@ class ShardDataset:
         self.channel_shuffle = channel_shuffle
         self.seed = seed
         self.epoch = 0  # set by the loader; with seed and row, it seeds each item's augmentation
-        self._cache = np.empty((len(self._targets), image_size, image_size, 3), np.uint8) if cache else None
+        # Opted in: every camera's JPEG buffer, the states and the gripper actions (None: today's items).
+        self._cameras = None if cameras is None or columns is None else [jpeg_buffer(table, c) for c in columns.images]
+        self._sensors = SensorRows(self.shard, table, columns) if columns is not None else None
+        self.state_names = columns.state_names if columns is not None else ()
+        self.action_names = columns.action_names if columns is not None else TWIST_COLUMNS
+        self._cache = np.empty(self.batch_shape(len(self._targets)), np.uint8) if cache else None
         self._cached = np.zeros(len(self._targets), dtype=bool)
 
     def __len__(self) -> int:
         return len(self._targets)
+
+    def batch_shape(self, n: int) -> tuple[int, ...]:
+        """The shape of n rows' images as decoded: n x S x S x 3, or n x K x S x S x 3 with `cameras`."""
+        size = self.image_size
+        return (n, size, size, 3) if self._cameras is None else (n, len(self._cameras), size, size, 3)
+
+    def channels_first(self, images: Any) -> Any:
+        """A batch of decoded images (torch, channels last) as B x 3 x H x W (B x K x 3 x H x W with `cameras`)."""
+        return images.permute(0, 3, 1, 2) if self._cameras is None else images.permute(0, 1, 4, 2, 3)
+
+    @property
+    def states(self) -> npt.NDArray[np.float32] | None:
+        """The rows' state vectors in physical units [m, N, N m] (`state_names`), None without `state`."""
+        return None if self._sensors is None or not self.state_names else self._sensors.states
+
+    @property
+    def state_mean(self) -> npt.NDArray[np.float32] | None:
+        """The state's mean over the shard's training rows, None without `state`."""
+        return None if self._sensors is None or not self.state_names else self._sensors.state_mean
+
+    @property
+    def state_std(self) -> npt.NDArray[np.float32] | None:
+        """The state's std over the shard's training rows (at least 1e-6), None without `state`."""
+        return None if self._sensors is None or not self.state_names else self._sensors.state_std
 
     def jpeg(self, index: int) -> bytes:
         """The stored JPEG bytes of row `index`."""
@@ -201,6 +249,30 @@ class ShardDataset:
         if quarter_turns:
             dst[...] = np.rot90(dst.copy(), quarter_turns)
 
+    def _decode_cameras(self, index: int, dst: npt.NDArray[np.uint8], order: int = 0) -> None:
+        """Decodes row `index` of every camera asked for into dst (K x S x S x 3 uint8 RGB), augmenting each
+        image (its own draw) and putting its channels in `CHANNEL_ORDERS[order]`."""
+        assert self._cameras is not None
+        if self._cache is not None and self._cached[index]:
+            dst[...] = self._cache[index]
+        else:
+            decode_cameras(self._decode_jpeg, self._cameras, index, dst)
+            if self._cache is not None:
+                self._cache[index] = dst
+                self._cached[index] = True
+        for k in range(len(dst)):
+            if self.augment is not None:
+                rng = np.random.default_rng([self.seed, self.epoch, index] + ([] if k == 0 else [100 + k]))
+                dst[k] = shift_colours(dst[k], self.augment, rng)
+            if order:
+                dst[k] = dst[k][..., CHANNEL_ORDERS[order]]
+
+    def _decode_jpeg(self, jpeg: npt.NDArray[np.uint8], dst: npt.NDArray[np.uint8]) -> None:
+        image = cv2.imdecode(jpeg, cv2.IMREAD_COLOR)
+        if image is None:
+            raise DatasetError(f"a row of {self.shard.path} holds an image that is not a decodable JPEG")
+        cv2.cvtColor(resize_square(image, self.image_size), cv2.COLOR_BGR2RGB, dst=dst)
+
     def _quarter_turns(self, indices: npt.NDArray[np.int64]) -> npt.NDArray[np.int64]:
         """How many quarter turns `rotate90` gives each row this epoch (zeros when it is off)."""
         if not self.rotate90:
@@ -230,6 +302,10 @@ class ShardDataset:
         self, indices: npt.NDArray[np.int64], out: npt.NDArray[np.uint8], views: Views, ks: Iterable[int]
     ) -> None:
         """Decodes rows `indices[k]` into `out[k]` (for each k of `ks`) as `views` says they show."""
+        if self._cameras is not None:
+            for k in ks:
+                self._decode_cameras(int(indices[k]), out[k], int(views.orders[k]))
+            return
         for k in ks:
             self._decode_into(int(indices[k]), out[k], int(views.turns[k]), bool(views.flips[k]), int(views.orders[k]))
 
@@ -242,6 +318,8 @@ class ShardDataset:
         """The normalised twists of rows `indices`, mirrored where `flips` and then turned by `quarter_turns`,
         as their images are."""
         flips = np.zeros(len(indices), dtype=bool) if flips is None else flips
+        if self._sensors is not None:  # the action: the twist, then the gripper where the shard has one
+            return self._sensors.actions(self._targets[indices], indices)
         if not quarter_turns.any() and not flips.any():
             return self._targets[indices]
         physical = rotate_twist(mirror_twist(self.twists[indices], flips), quarter_turns)
@@ -274,20 +352,22 @@ class ShardDataset:
         worker, so handing it to the consumer copies nothing), laid out channels-last.
         """
         torch = _torch()
-        batch = torch.empty((len(indices), self.image_size, self.image_size, 3), dtype=torch.uint8)
+        batch = torch.empty(self.batch_shape(len(indices)), dtype=torch.uint8)
         if torch.utils.data.get_worker_info() is not None:
             batch.share_memory_()
         out = batch.numpy()
         rows = np.asarray(indices, dtype=np.int64)
         views = self.views(rows)
         self.decode_rows(rows, out, views, range(len(rows)))
-        return self.inputs(batch.permute(0, 3, 1, 2), rows, views), torch.from_numpy(
+        return self.inputs(self.channels_first(batch), rows, views), torch.from_numpy(
             self.targets(rows, views.turns, views.flips)
         )
 
     def inputs(self, images: Any, indices: npt.NDArray[np.int64], views: Views) -> Any:
         """A batch's model input: the images, or (images, downs) where the items carry which way is down
-        (turned and mirrored as their images are)."""
+        (turned and mirrored as their images are), or (images, states) with `state`."""
+        if self._sensors is not None and self.state_names:
+            return images, _torch().from_numpy(self._sensors.normalised_states[indices])
         if self.downs is None:
             return images
         downs = self._turned_downs(indices, views.turns, views.flips).astype(np.float32)
@@ -332,7 +412,7 @@ class ShardLoader:
     def set_epoch(self, epoch: int) -> None:
         """Reseeds the shuffle order and the augmentation for `epoch` (call before iterating it)."""
         self.dataset.epoch = epoch
-        if isinstance(self.loader, _ThreadBatches):
+        if isinstance(self.loader, ThreadBatches):
             self.loader.epoch = epoch
         elif hasattr(self.loader.sampler, "set_epoch"):
             self.loader.sampler.set_epoch(epoch)
@@ -347,71 +427,6 @@ class ShardLoader:
                 downs = None if downs is None else downs.to(self.device, non_blocking=True)
             images = normalize_batch(images) if self.normalize else images
             yield (images if downs is None else (images, downs)), twists
-
-
-class _ThreadBatches:
-    """Batches decoded by a pool of threads in this process (OpenCV's decode releases the GIL).
-
-    No pickling, shared memory or process start-up: on a 2-core machine this matches a bare decode loop,
-    where worker processes lose about a third to handing batches across processes.
-    """
-
-    def __init__(
-        self,
-        dataset: ShardDataset,
-        batch_size: int,
-        shuffle: bool,
-        threads: int,
-        seed: int,
-        drop_last: bool,
-        rank: int = 0,
-        world_size: int = 1,
-    ) -> None:
-        from concurrent.futures import ThreadPoolExecutor
-
-        self.dataset = dataset
-        self.batch_size = batch_size
-        self.shuffle = shuffle
-        self.drop_last = drop_last
-        self.seed, self.epoch = seed, 0
-        self.rank, self.world_size = rank, world_size
-        self._pool = ThreadPoolExecutor(max(1, threads), thread_name_prefix="demotape-decode")
-        # Batches are assembled on their own thread: a decode thread waiting on its own pool would starve it.
-        self._assembler = ThreadPoolExecutor(1, thread_name_prefix="demotape-batch")
-        self._threads = max(1, threads)
-
-    def _rows(self) -> int:
-        return len(self.dataset) // self.world_size if self.world_size > 1 else len(self.dataset)
-
-    def __len__(self) -> int:
-        n, b = self._rows(), self.batch_size
-        return n // b if self.drop_last else -(-n // b)
-
-    def _batch(self, indices: npt.NDArray[np.int64]) -> Any:
-        torch = _torch()
-        size = self.dataset.image_size
-        out = np.empty((len(indices), size, size, 3), dtype=np.uint8)
-        parts = np.array_split(np.arange(len(indices)), self._threads)
-        views = self.dataset.views(indices)
-        list(self._pool.map(lambda part: self.dataset.decode_rows(indices, out, views, part), parts))
-        targets = torch.from_numpy(self.dataset.targets(indices, views.turns, views.flips))
-        return self.dataset.inputs(torch.from_numpy(out).permute(0, 3, 1, 2), indices, views), targets
-
-    def __iter__(self) -> Iterator[tuple[Any, Any]]:
-        from concurrent.futures import Future
-
-        n = len(self.dataset)
-        order = np.random.default_rng([self.seed, self.epoch]).permutation(n) if self.shuffle else np.arange(n)
-        # Each rank takes every world_size-th row, all ranks the same count (DDP steps in lockstep).
-        order = order[self.rank :: self.world_size][: self._rows()]
-        stops = range(0, len(order) - (self.batch_size - 1 if self.drop_last else 0), self.batch_size)
-        batches = [order[a : a + self.batch_size] for a in stops]
-        ahead: Future[Any] | None = None
-        for k in range(len(batches)):
-            # One batch decodes in the background while the consumer works on the previous one.
-            current = ahead.result() if ahead is not None else self._batch(batches[k])
-            ahead = self._assembler.submit(self._batch, batches[k + 1]) if k + 1 < len(batches) else None
-            yield current
 
 
 def make_loader(
@@ -451,7 +466,7 @@ def make_loader(
     if not 0 <= rank < world_size:
         raise DatasetError(f"rank must be in [0, world_size), got {rank} of {world_size}")
     if backend == "thread":
-        batches = _ThreadBatches(dataset, batch_size, shuffle, workers, seed, drop_last, rank, world_size)
+        batches = ThreadBatches(dataset, batch_size, shuffle, workers, seed, drop_last, rank, world_size)
         return ShardLoader(batches, device, normalize, seed)
     generator = torch.Generator()
     generator.manual_seed(seed)

@@ -311,7 +311,7 @@ class Shard:
             raise DatasetError(f"cannot read shard {self.path}: {err}") from None
 
     def summary(self) -> dict[str, Any]:
-        """What `demotape dataset info` shows."""
+        """What `demotape dataset info` shows (`sensors` only where the manifest has them)."""
         m = self.meta
         return {
             "name": self.name,
@@ -334,4 +334,5 @@ class Shard:
             "bytes": sum(int(f.bytes) for f in m.files),
             "created_at": m.created_at,
             "command": m.command,
+            **({"sensors": m.sensors} if m.sensors is not None else {}),
         }

@@ -134,11 +134,33 @@ def print_shard(summary: dict[str, Any]) -> None:
     _out.print(f"dropped: {dropped}")
     _out.print("twist mean " + "  ".join(f"{n} {v:+.4f}" for n, v in zip(TWIST_AXES, s["twist_mean"], strict=True)))
     _out.print("twist std  " + "  ".join(f"{n} {v:.4f}" for n, v in zip(TWIST_AXES, s["twist_std"], strict=True)))
+    if s.get("sensors"):
+        _print_sensors(s["sensors"])
     for src in s["sources"]:
         _out.print(
             f"source {src['path']} ({src['kind']}, session {src['session_id'][:8]}, {src['frames_used']} frames)",
             highlight=False,
         )
+
+
+def _print_sensors(sensors: dict[str, Any]) -> None:
+    """A shard's sensors beyond the wrist camera (the manifest's `sensors`), a line each."""
+    for c in sensors.get("cameras", []):
+        where = f"{c.get('mount')} mount, {c.get('fovy_deg')} deg"
+        _out.print(
+            f"camera {c['name']}: {c['column']} {c.get('width')}x{c.get('height')} at {c.get('rate_hz')} Hz ({where})"
+        )
+    w = sensors.get("wrench")
+    if w:
+        _out.print(f"wrench: {', '.join(w['columns'])} [{w['units']}] in {w['frame']}, {w['rule']}", highlight=False)
+        _out.print(
+            "wrench mean "
+            + "  ".join(f"{v:+.3f}" for v in w["mean"])
+            + "   std "
+            + "  ".join(f"{v:.3f}" for v in w["std"])
+        )
+    if sensors.get("gripper"):
+        _out.print(f"gripper: {', '.join(sensors['gripper']['columns'])}", highlight=False)
 
 
 def print_replay(report: dict[str, Any]) -> None:

@@ -182,7 +182,7 @@ def test_a_shard_of_plain_sessions_is_byte_for_byte_what_it_was(ros2_mcap: Calla
     slice_sessions(SliceConfig((a, c), tmp_path / "out", (0.2, 10.0)), warn=lambda line: None)
     for name, (rows, digest) in PLAIN_SHARDS.items():
         shard = Shard(tmp_path / "out" / name, verify=True)
-        assert list(shard.manifest) == PLAIN_KEYS
+        assert list(shard.manifest) == PLAIN_KEYS and "sensors" not in shard.summary()
         assert [(f.rows, f.sha256) for f in shard.meta.files] == [(rows, digest)]
 
 
@@ -215,3 +215,15 @@ def test_parts_written_a_chunk_at_a_time_equal_one_whole_write(tmp_path: Path, m
         assert part.read_bytes() == whole.read_bytes()
         start += rows
     assert start == n
+
+
+def test_dataset_info_shows_the_sensors(sliced: tuple[Path, Shard], capsys: pytest.CaptureFixture[str]) -> None:
+    from demotape.cli import main
+
+    _, shard = sliced
+    assert shard.summary()["sensors"] == shard.manifest["sensors"]
+    assert main(["dataset", "info", str(shard.path)]) == 0
+    out = capsys.readouterr().out
+    assert "camera scene: image_scene 96x72 at 15.0 Hz (world mount" in out
+    assert "wrench: wrench_fx, wrench_fy, wrench_fz, wrench_tx, wrench_ty, wrench_tz [N, N m] in tool0" in out
+    assert "gripper: gripper, gripper_opening" in out
