@@ -26,14 +26,14 @@ from demotape.recorder.edits import EditLog, unknown_demos
 from demotape.recorder.read import decode_messages
 from demotape.robot.task.spec import Task
 
-from ._collect import COMPRESSED_IMAGE, IMAGE_TYPES, RAW_IMAGE, Raw, collect
-from ._images import RAW_JPEG_QUALITY, decode_images
+from ._collect import IMAGE_TYPES, Raw, collect
+from ._images import RAW_JPEG_QUALITY as RAW_JPEG_QUALITY  # where raw images are encoded (docs/dataset.md)
+from ._images import decode_images
 from ._sensor_input import SensorInput, read_sensors
 from ._spill import JpegColumn, Spill
 from .errors import DatasetError
 from .task import legacy_task, session_task
 
-__all__ = ["COMPRESSED_IMAGE", "RAW_IMAGE", "RAW_JPEG_QUALITY", "InputData", "read_input"]
 TWIST_STAMPED = session_topics.TWIST_STAMPED
 TWIST = session_topics.BARE_TWIST
 POSE_STAMPED = session_topics.POSE_STAMPED

@@ -20,7 +20,7 @@ from demotape.recorder.topics import WRENCH_FRAME
 from demotape.robot.types import WRENCH_AXES
 
 from ._inputs import InputData
-from ._sensor_input import Series
+from ._sensor_input import SensorSeries
 from .errors import DatasetError
 
 I64 = npt.NDArray[np.int64]
@@ -110,7 +110,7 @@ def indices(d: InputData, sensors: ShardSensors, stamps: I64) -> dict[str, I64]:
     """Per sensor key (`ShardSensors.keys`), the sample in force at each of `stamps` [ns] (-1: none yet)."""
     s = d.sensors
     assert s is not None
-    series: dict[str, Series | None] = {"wrench": s.wrench, "gripper": s.gripper, "opening": s.opening}
+    series: dict[str, SensorSeries | None] = {"wrench": s.wrench, "gripper": s.gripper, "opening": s.opening}
     out = {f"camera:{c}": _latest(s.cameras[c].stamps, stamps) for c in sensors.cameras}
     for key in sensors.keys():  # noqa: SIM118 (ShardSensors.keys, not a dict)
         if not key.startswith("camera:"):

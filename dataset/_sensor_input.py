@@ -28,7 +28,7 @@ F64 = npt.NDArray[np.float64]
 
 
 @dataclass
-class Series:
+class SensorSeries:
     """A sampled signal: stamps [ns] sorted, values (N, D) float64 in the topic's columns' units."""
 
     stamps: I64
@@ -70,10 +70,10 @@ class SensorInput:
     """
 
     cameras: dict[str, CameraInput] = field(default_factory=dict)
-    wrench: Series | None = None
+    wrench: SensorSeries | None = None
     wrench_spec: dict[str, Any] = field(default_factory=dict)
-    gripper: Series | None = None
-    opening: Series | None = None
+    gripper: SensorSeries | None = None
+    opening: SensorSeries | None = None
 
     def names(self) -> tuple[tuple[str, ...], bool, bool, bool]:
         """What it has, to compare inputs: its cameras, whether a wrench, a gripper command, an opening."""
@@ -113,10 +113,10 @@ def _wrench_spec(metadata: dict[str, dict[str, str]]) -> dict[str, Any]:
     return spec if isinstance(spec, dict) else {}
 
 
-def _series(raw: Raw, spec: session_topics.TopicSpec) -> Series | None:
+def _series(raw: Raw, spec: session_topics.TopicSpec) -> SensorSeries | None:
     """A sensor topic's samples (None where it has none)."""
     read = decode_messages(raw.messages.get(spec.name, ()), spec)
-    return Series(read.stamps, read.values) if len(read) else None
+    return SensorSeries(read.stamps, read.values) if len(read) else None
 
 
 def _camera(raw: Raw, name: str, spec: dict[str, Any], path: Path) -> CameraInput:
@@ -136,7 +136,7 @@ def _camera(raw: Raw, name: str, spec: dict[str, Any], path: Path) -> CameraInpu
     return CameraInput(name, read.stamps[keep], images, spec)
 
 
-def _refuse_nonfinite(wrench: Series, path: Path) -> None:
+def _refuse_nonfinite(wrench: SensorSeries, path: Path) -> None:
     bad = np.flatnonzero(~np.all(np.isfinite(wrench.values), axis=1))
     if len(bad):
         at = (int(wrench.stamps[bad[0]]) - int(wrench.stamps[0])) / 1e9

@@ -3,14 +3,35 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-from typing import TYPE_CHECKING, Any
+from collections.abc import Iterable, Iterator
+from typing import Any, Protocol
 
 import numpy as np
 import numpy.typing as npt
 
-if TYPE_CHECKING:
-    from .loader import ShardDataset
+
+class Rows(Protocol):
+    """What the threads need of a `ShardDataset` (loader.py): its length, each batch's views, images and targets."""
+
+    epoch: int
+
+    def __len__(self) -> int: ...
+
+    def batch_shape(self, n: int) -> tuple[int, ...]: ...
+
+    def views(self, indices: npt.NDArray[np.int64]) -> Any: ...
+
+    def decode_rows(
+        self, indices: npt.NDArray[np.int64], out: npt.NDArray[np.uint8], views: Any, ks: Iterable[int]
+    ) -> None: ...
+
+    def targets(
+        self, indices: npt.NDArray[np.int64], quarter_turns: Any, flips: Any = None
+    ) -> npt.NDArray[np.float32]: ...
+
+    def inputs(self, images: Any, indices: npt.NDArray[np.int64], views: Any) -> Any: ...
+
+    def channels_first(self, images: Any) -> Any: ...
 
 
 class ThreadBatches:
@@ -22,7 +43,7 @@ class ThreadBatches:
 
     def __init__(
         self,
-        dataset: ShardDataset,
+        dataset: Rows,
         batch_size: int,
         shuffle: bool,
         threads: int,

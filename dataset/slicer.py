@@ -36,7 +36,6 @@ from .shard import KIND, ShardManifest
 from .task import refuse_mixed, task_entry
 
 FORMAT_VERSION = 1
-__all__ = ["FORMAT_VERSION", "MAX_TWIST_AGE_NS", "ORIGIN_CORRECTION", "ORIGIN_DEMO", "ShardSummary", "slice_sessions"]
 MAX_TWIST_AGE_NS = 100_000_000  # the twist in force at an image is at most 100 ms older than it
 DEFAULT_PERIOD_NS = round(1e9 / 30)
 
