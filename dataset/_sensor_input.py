@@ -20,7 +20,7 @@ from demotape.recorder.read import decode_messages
 
 from ._collect import Raw
 from ._images import decode_images
-from ._spill import missing
+from ._spill import JpegColumn, missing
 from .errors import DatasetError
 
 I64 = npt.NDArray[np.int64]
@@ -131,8 +131,8 @@ def _camera(raw: Raw, name: str, spec: dict[str, Any], path: Path) -> CameraInpu
     if not good.any():
         heard = f"{len(read.stamps)} messages, none a whole JPEG" if len(read.stamps) else "no message"
         raise DatasetError(f"{path}: camera {name!r} never sends a frame on {topic} ({heard}): refused")
-    keep = np.flatnonzero(good)
-    images = read.images if good.all() else [read.images[int(k)] for k in keep]
+    keep = np.flatnonzero(good)  # its whole frames, still on the spill
+    images = JpegColumn(raw.spill, read.images.offsets[keep], read.images.lengths[keep])
     return CameraInput(name, read.stamps[keep], images, spec)
 
 

@@ -227,3 +227,23 @@ def test_dataset_info_shows_the_sensors(sliced: tuple[Path, Shard], capsys: pyte
     assert "camera scene: image_scene 96x72 at 15.0 Hz (world mount" in out
     assert "wrench: wrench_fx, wrench_fy, wrench_fz, wrench_tx, wrench_ty, wrench_tz [N, N m] in tool0" in out
     assert "gripper: gripper, gripper_opening" in out
+
+
+def test_a_broken_frame_of_a_second_camera_gives_way_to_the_whole_one_before(recorded: Path, tmp_path: Path) -> None:
+    broken: list[int] = []
+
+    def truncate(m: Message, first: int) -> list[Message]:  # one scene frame cut in half (no JPEG end marker)
+        if m.topic == SCENE_IMAGE and between(m, first, 16.0, 16.06):
+            broken.append(m.stamp)
+            m.msg.data = m.msg.data[: len(m.msg.data) // 2]
+        return [m]
+
+    path = rewrite(recorded, tmp_path / "broken.mcap", truncate)
+    slice_sessions(SliceConfig((path,), tmp_path / "out", (10.0,)), warn=lambda line: None)
+    table = Shard(tmp_path / "out" / "cup-10").table(["stamp_ns", "image_scene_stamp_ns"])
+    stamps, scene = (np.array(table.column(c).to_pylist()) for c in ("stamp_ns", "image_scene_stamp_ns"))
+    (bad,) = broken
+    after = (stamps >= bad) & (stamps < bad + 1e9 / SCENE_CAMERA.rate_hz)
+    assert after.any() and bad not in scene
+    older = bad - scene[after]  # the frame before: one period (66.7 ms) older
+    assert np.all((older > 0.9e9 / SCENE_CAMERA.rate_hz) & (older < 1.1e9 / SCENE_CAMERA.rate_hz))
