@@ -10,7 +10,7 @@ type the registry gives them; everything else is passed over. Decoding and choos
 from __future__ import annotations
 
 from collections import defaultdict
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import NamedTuple
@@ -89,12 +89,6 @@ class Raw:
     last: dict[str, int] = field(default_factory=dict)
     scenes: TopicRead | None = None
     edit_log: Callable[[], EditLog | None] = lambda: None
-
-    def cdr(self, topic: str) -> Iterator[RawMessage]:
-        """A topic's messages as stored, in file order (its images read back from the spill)."""
-        yield from self.messages.get(topic, ())
-        for s in self.spilled.get(topic, ()):
-            yield RawMessage(s.schema, "cdr", s.log_time, self.spill.read(s.offset, s.length))
 
 
 class _Pass:
