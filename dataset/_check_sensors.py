@@ -56,7 +56,8 @@ def _camera_input(c: CheckInput, cam: CameraTrack) -> CheckInput:
     return replace(c, frames=cam.stamps, hashes=cam.hashes, thumbs=cam.thumbs, rate_hz=cam.rate_hz, frame_demo=none)
 
 
-def _named(finding: Finding, cam: CameraTrack, c: CheckInput) -> Finding:
+def _named(finding: Finding, cam: CameraTrack) -> Finding:
+    """A wrist camera rule's finding as the named camera's: its name, topic and time first."""
     where = "" if finding.start_s is None else f" at {finding.start_s:.2f}-{(finding.end_s or finding.start_s):.2f} s"
     detail = f"camera {cam.name} ({cam.topic}){where}: {finding.detail.replace('camera ', '', 1)}"
     return finding._replace(detail=detail)
@@ -70,14 +71,12 @@ def camera_frames(c: CheckInput, config: CheckConfig) -> list[Finding]:
     out = []
     for cam in c.sensors.cameras.values():
         if not len(cam.stamps):
-            rate = f" at {cam.rate_hz:g} Hz" if cam.rate_hz else ""
-            detail = (
-                f"camera {cam.name} ({cam.topic}) never sends a frame (listed{rate}): the slicer refuses the session"
-            )
+            rate = f" (listed at {cam.rate_hz:g} Hz)" if cam.rate_hz else ""
+            detail = f"camera {cam.name} ({cam.topic}) never sends a frame{rate}: the slicer refuses the session"
             out.append(Finding("camera_silent", detail))
             continue
         view = _camera_input(c, cam)
-        out += [_named(f, cam, c) for rule in (frozen, gaps_and_sags) for f in rule(view, config)]
+        out += [_named(f, cam) for rule in (frozen, gaps_and_sags) for f in rule(view, config)]
     return out
 
 
