@@ -36,8 +36,8 @@ CLIP_SAMPLES = 10
 CLIP_FORCE_N = 20.0
 CLIP_TORQUE_NM = 2.0
 # The arm is at rest where the flange moves less than REST_STEP_M between poses; the mean wrench over a window of
-# REST_S at rest further than DRIFT_FORCE_N / DRIFT_TORQUE_NM from the first such window's drifts (a UR e-Series
-# sensor is good to a few N over its 50 N range).
+# REST_S at rest outside the demos (no contact) further than DRIFT_FORCE_N / DRIFT_TORQUE_NM from the first such
+# window's drifts (a UR e-Series sensor is good to a few N over its 50 N range).
 REST_S = 1.0
 REST_STEP_M = 1e-4
 DRIFT_FORCE_N = 2.0
@@ -177,7 +177,8 @@ def wrench_saturated(c: CheckInput, config: CheckConfig) -> list[Finding]:
 
 
 def _rests(c: CheckInput) -> list[tuple[int, int]]:
-    """The windows [ns] of REST_S each in which the flange stays still (a long rest gives several)."""
+    """The windows [ns] of REST_S each in which the flange stays still outside the demos (a long rest gives
+    several): between demos the tool touches nothing, so a still sensor should read the same."""
     if len(c.pose_t) < 2:
         return []
     still = np.linalg.norm(np.diff(c.pose[:, :3], axis=0), axis=1) < REST_STEP_M
@@ -186,12 +187,13 @@ def _rests(c: CheckInput) -> list[tuple[int, int]]:
     for a, b in _runs(still):
         ta, tb = int(c.pose_t[a]), int(c.pose_t[b + 1])
         out += [(t, t + window) for t in range(ta, tb - window + 1, window)]
-    return out
+    return [(a, b) for a, b in out if not any(a < end and start < b for start, end in c.recorded)]
 
 
 def wrench_drift(c: CheckInput, config: CheckConfig) -> list[Finding]:
-    """The mean wrench over a window of REST_S with the arm still further than DRIFT_FORCE_N (force) or
-    DRIFT_TORQUE_NM (torque) from the first such window's: the sensor drifts. One finding, at the furthest."""
+    """The mean wrench over a window of REST_S with the arm still outside the demos further than DRIFT_FORCE_N
+    (force) or DRIFT_TORQUE_NM (torque) from the first such window's: the sensor drifts. One finding, at the
+    furthest."""
     s = _wrench(c)
     if s is None or s.wrench_t is None:
         return []
