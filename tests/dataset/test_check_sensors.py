@@ -91,7 +91,8 @@ def test_a_second_camera_lagging_the_wrist_is_flagged(recorded: Path, tmp_path: 
 
 def test_a_second_camera_that_never_sends_a_frame_is_flagged(recorded: Path, tmp_path: Path) -> None:
     (f,) = findings(recorded, tmp_path, lambda m, first: [] if m.topic == SCENE_IMAGE else [m])
-    assert f.check == "camera_silent" and SCENE_IMAGE in f.detail and "never sends a frame (listed at 15 Hz)" in f.detail
+    assert f.check == "camera_silent" and SCENE_IMAGE in f.detail
+    assert "never sends a frame (listed at 15 Hz)" in f.detail
 
 
 def test_a_wrench_stale_for_a_second_is_flagged(recorded: Path, tmp_path: Path) -> None:
