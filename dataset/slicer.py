@@ -23,6 +23,7 @@ from demotape.recorder.demos import demo_intervals
 from demotape.recorder.edits import apply_edits, removed_before, removed_intervals
 
 from . import _select
+from . import _sensor_columns as sensor_columns
 from ._extend import extend_shard
 from ._inputs import InputData, read_input
 from ._write import POSE_COLUMNS, SCHEMA, TWIST_COLUMNS, remove_stale_temporaries, twist_stats, write_shard
@@ -174,7 +175,9 @@ def _table(inputs: list[InputData], frames: _Frames, rows: np.ndarray, split: li
         columns[name] = twists[:, c].astype(np.float32)
     for c, name in enumerate(POSE_COLUMNS):
         columns[f"pose_{name}"] = poses[:, c].astype(np.float32)
-    return pa.table(columns, schema=SCHEMA)
+    extra = sensor_columns.table_columns(inputs, src, idx)  # none for inputs without sensors: SCHEMA as before
+    schema = pa.schema([*SCHEMA, *(pa.field(k, v.type) for k, v in extra.items())])
+    return pa.table(columns | extra, schema=schema)
 
 
 def _source_entry(d: InputData, frames: _Frames, rows: np.ndarray, s: int) -> dict[str, Any]:
@@ -326,6 +329,7 @@ def _shard(
         sources=[_source_entry(d, frames, rows, s) for s, d in enumerate(inputs)],
         # Left out without varied sessions: a shard of unvaried sessions reads as before.
         scenes=_demo_scenes(inputs, frames, rows) if any(d.scenes for d in inputs) else None,
+        extra={"sensors": sensors} if (sensors := sensor_columns.sensors_entry(inputs)) is not None else {},
     )
     return table, manifest
 

@@ -13,9 +13,9 @@ import numpy.typing as npt
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from .._write import POSE_COLUMNS, TWIST_COLUMNS
 from ..errors import DatasetError
 from . import _spec as spec
+from ._sensors import GRIPPER_NAME, OPENING_NAME, Component, Layout
 from ._video import GOP, PIX_FMT, SVTAV1_PRESET, VideoWriter
 
 _ARROW = {"float32": pa.float32(), "float64": pa.float64(), "int64": pa.int64(), "bool": pa.bool_()}
@@ -35,36 +35,72 @@ def decode_jpeg(jpeg: bytes) -> npt.NDArray[np.uint8]:
     return np.asarray(bgr, np.uint8)
 
 
+_POSE_TEXT = "base: the flange (tool0) pose, position [m], quaternion x, y, z, w"
+_WRENCH_TEXT = "fx ... tz: the wrist wrench in tool0, tool weight compensated [N, N m]"
+_OPENING_TEXT = "gripper_opening: the measured opening between the fingers [m]"
+_TWIST_TEXT = "tool0 (end-effector): the teacher twist [m/s, rad/s]"
+_GRIPPER_TEXT = "gripper: the gripper command, 0 open to 1 closed"
+
+
+def _video_info(height: int, width: int, fps: int, vcodec: str, crf: int) -> dict[str, Any]:
+    """A video feature's `info`, with LeRobot 0.7's keys in its order."""
+    return {
+        "video.height": height,
+        "video.width": width,
+        "video.codec": _CANONICAL[vcodec],
+        "video.pix_fmt": PIX_FMT,
+        "video.fps": fps,
+        "video.channels": 3,
+        "has_audio": False,
+        "video.g": GOP,
+        "video.crf": crf,
+        "video.preset": SVTAV1_PRESET if vcodec == "libsvtav1" else None,
+        "video.fast_decode": 0,
+        "video.video_backend": "pyav",
+        "video.extra_options": {},
+        "is_depth_map": False,
+    }
+
+
+def _state_text(names: list[str]) -> str:
+    """The state feature's `frame`: what each part is, in what frame and unit."""
+    parts = [_POSE_TEXT] * ("x" in names) + [_WRENCH_TEXT] * ("fx" in names) + [_OPENING_TEXT] * (OPENING_NAME in names)
+    return "; ".join(parts)
+
+
 def features(
-    images: bool, state: bool, intervention: bool, size: tuple[int, int], fps: int, vcodec: str, crf: int
+    images: bool,
+    layout: Layout,
+    sizes: dict[str, tuple[int, int]],
+    intervention: bool,
+    fps: int,
+    vcodec: str,
+    crf: int,
 ) -> dict[str, dict[str, Any]]:
-    """The LeRobot features of an export, in LeRobot's order (camera, state, action, flags, defaults)."""
-    height, width = size
-    camera: dict[str, Any] = {"dtype": "image" if images else "video", "shape": [height, width, 3]}
-    camera["names"] = spec.IMAGE_NAMES
-    if not images:
-        camera["info"] = {
-            "video.height": height,
-            "video.width": width,
-            "video.codec": _CANONICAL[vcodec],
-            "video.pix_fmt": PIX_FMT,
-            "video.fps": fps,
-            "video.channels": 3,
-            "has_audio": False,
-            "video.g": GOP,
-            "video.crf": crf,
-            "video.preset": SVTAV1_PRESET if vcodec == "libsvtav1" else None,
-            "video.fast_decode": 0,
-            "video.video_backend": "pyav",
-            "video.extra_options": {},
-            "is_depth_map": False,
-        }
-    out: dict[str, dict[str, Any]] = {spec.IMAGE_KEY: camera}
-    if state:
-        out[spec.STATE_KEY] = {"dtype": "float32", "shape": [7], "names": list(spec.STATE_NAMES)}
-        out[spec.STATE_KEY]["frame"] = "base: the flange (tool0) pose, position [m], quaternion x, y, z, w"
-    out[spec.ACTION_KEY] = {"dtype": "float32", "shape": [6], "names": list(spec.ACTION_NAMES)}
-    out[spec.ACTION_KEY]["frame"] = "tool0 (end-effector): the teacher twist [m/s, rad/s]"
+    """The LeRobot features of an export, in LeRobot's order (cameras, state, action, flags, defaults).
+
+    Args:
+        images: the cameras as images in the Parquet (else as video).
+        layout: the cameras, state and action components (`_sensors.export_layout`).
+        sizes: each camera's (height, width) [px], by feature key.
+        intervention: whether to write the `intervention` flag.
+        fps, vcodec, crf: the frame rate [Hz] and the video encoder and quality.
+    """
+    out: dict[str, dict[str, Any]] = {}
+    for camera in layout.cameras:
+        height, width = sizes[camera.key]
+        feature: dict[str, Any] = {"dtype": "image" if images else "video", "shape": [height, width, 3]}
+        feature["names"] = spec.IMAGE_NAMES
+        if not images:
+            feature["info"] = _video_info(height, width, fps, vcodec, crf)
+        out[camera.key] = feature
+    if layout.state:
+        names = [p.name for p in layout.state]
+        out[spec.STATE_KEY] = {"dtype": "float32", "shape": [len(names)], "names": names}
+        out[spec.STATE_KEY]["frame"] = _state_text(names)
+    names = [p.name for p in layout.action]
+    out[spec.ACTION_KEY] = {"dtype": "float32", "shape": [len(names)], "names": names}
+    out[spec.ACTION_KEY]["frame"] = "; ".join([_TWIST_TEXT] + [_GRIPPER_TEXT] * (GRIPPER_NAME in names))
     if intervention:
         out[spec.INTERVENTION_KEY] = {"dtype": "bool", "shape": [1], "names": None}
     return {**out, **{k: dict(v) for k, v in spec.DEFAULT_FEATURES.items()}}
@@ -98,24 +134,34 @@ def _fixed(values: npt.NDArray[np.float32]) -> pa.FixedSizeListArray:
     return pa.FixedSizeListArray.from_arrays(pa.array(values.reshape(-1), pa.float32()), values.shape[1])
 
 
+def _vector(taken: pa.Table, parts: tuple[Component, ...]) -> pa.FixedSizeListArray:
+    """A float32 vector feature from its shard columns."""
+    return _fixed(np.stack([taken.column(p.column).to_numpy() for p in parts], axis=1).astype(np.float32))
+
+
 def frame_table(
-    shard: pa.Table, rows: npt.NDArray[np.int64], episode: int, start: int, feats: dict[str, Any], fps: int
+    shard: pa.Table,
+    rows: npt.NDArray[np.int64],
+    episode: int,
+    start: int,
+    feats: dict[str, Any],
+    fps: int,
+    layout: Layout,
 ) -> pa.Table:
     """One episode's rows of the data file: shard rows `rows`, as frames 0... of `episode` from index `start`."""
     taken = shard.take(pa.array(rows))
     n = len(rows)
     k = np.arange(n, dtype=np.int64)
     columns: dict[str, Any] = {}
-    if feats[spec.IMAGE_KEY]["dtype"] == "image":
-        names = [f"frame-{i:06d}.jpg" for i in range(n)]
-        columns[spec.IMAGE_KEY] = pa.StructArray.from_arrays(
-            [taken.column("image").combine_chunks(), pa.array(names, pa.string())], fields=list(IMAGE_TYPE)
-        )
+    for camera in layout.cameras:
+        if feats[camera.key]["dtype"] == "image":
+            names = [f"frame-{i:06d}.jpg" for i in range(n)]
+            columns[camera.key] = pa.StructArray.from_arrays(
+                [taken.column(camera.column).combine_chunks(), pa.array(names, pa.string())], fields=list(IMAGE_TYPE)
+            )
     if spec.STATE_KEY in feats:
-        pose = np.stack([taken.column(f"pose_{c}").to_numpy() for c in POSE_COLUMNS], axis=1)
-        columns[spec.STATE_KEY] = _fixed(pose.astype(np.float32))
-    twist = np.stack([taken.column(c).to_numpy() for c in TWIST_COLUMNS], axis=1)
-    columns[spec.ACTION_KEY] = _fixed(twist.astype(np.float32))
+        columns[spec.STATE_KEY] = _vector(taken, layout.state)
+    columns[spec.ACTION_KEY] = _vector(taken, layout.action)
     if spec.INTERVENTION_KEY in feats:
         columns[spec.INTERVENTION_KEY] = pa.array([o == "correction" for o in taken.column("origin").to_pylist()])
     columns["timestamp"] = pa.array((k / fps).astype(np.float32))
@@ -174,8 +220,21 @@ def tasks_table(tasks: list[str]) -> pa.Table:
     return pa.table({"task_index": list(range(len(tasks))), "task": tasks}, schema=schema)
 
 
+class _Track:
+    """One camera's video files: the open writer, its file number and where the episode being written starts."""
+
+    def __init__(self, key: str, height: int, width: int) -> None:
+        if height % 2 or width % 2:
+            raise DatasetError(f"{key}: a {width}x{height} camera cannot be a yuv420p video (odd size); use --images")
+        self.key, self.height, self.width = key, height, width
+        self.writer: VideoWriter | None = None
+        self.n = 0  # the file being written
+        self.start = 0  # the frame the episode being written starts at
+
+
 class EpisodeFiles:
-    """The data and video files episodes are appended to; a new file starts after an episode that fills one.
+    """The data and video files episodes are appended to; a new file starts after an episode that fills one
+    (each camera's video files apart, as LeRobot writes them).
 
     Args:
         root: the dataset directory being written.
@@ -187,25 +246,23 @@ class EpisodeFiles:
     def __init__(self, root: Path, feats: dict[str, Any], fps: int, vcodec: str, crf: int) -> None:
         self.root, self.fps, self.vcodec, self.crf = root, fps, vcodec, crf
         self.schema = data_schema(feats)
-        self.video = feats[spec.IMAGE_KEY]["dtype"] == "video"
-        self.height, self.width = feats[spec.IMAGE_KEY]["shape"][:2]
-        if self.video and (self.height % 2 or self.width % 2):
-            size = f"{self.width}x{self.height}"
-            raise DatasetError(f"a {size} camera cannot be a yuv420p video (odd size); use --images")
-        self._data_n = self._video_n = 0
+        self.tracks = {
+            k: _Track(k, *f["shape"][:2]) for k, f in feats.items() if spec.is_visual(f) and f["dtype"] == "video"
+        }
+        self._data_n = 0
         self._data: pq.ParquetWriter | None = None
         self._data_bytes = 0
-        self._writer: VideoWriter | None = None
-        self._video_start = 0
 
-    def add_video_frame(self, bgr: npt.NDArray[np.uint8]) -> None:
-        """Encodes the next frame of the episode being written."""
-        if bgr.shape[:2] != (self.height, self.width):
-            raise DatasetError(f"a shard image is {bgr.shape[1]}x{bgr.shape[0]}, not {self.width}x{self.height}")
-        if self._writer is None:
-            path = self.root / spec.VIDEO_PATH.format(video_key=spec.IMAGE_KEY, **spec.chunk_and_file(self._video_n))
-            self._writer = VideoWriter(path, self.fps, self.width, self.height, self.vcodec, self.crf)
-        self._writer.add(bgr, keyframe=self._writer.frames == self._video_start)  # an episode starts here
+    def add_video_frame(self, key: str, bgr: npt.NDArray[np.uint8]) -> None:
+        """Encodes the next frame of camera `key` in the episode being written."""
+        track = self.tracks[key]
+        if bgr.shape[:2] != (track.height, track.width):
+            size = f"{track.width}x{track.height}"
+            raise DatasetError(f"a shard image of {key} is {bgr.shape[1]}x{bgr.shape[0]}, not {size}")
+        if track.writer is None:
+            path = self.root / spec.VIDEO_PATH.format(video_key=key, **spec.chunk_and_file(track.n))
+            track.writer = VideoWriter(path, self.fps, track.width, track.height, self.vcodec, self.crf)
+        track.writer.add(bgr, keyframe=track.writer.frames == track.start)  # an episode starts here
 
     def add_episode(self, frames: pa.Table) -> dict[str, Any]:
         """Appends an episode's rows (its video frames added before); returns where it went, as meta/episodes
@@ -219,19 +276,19 @@ class EpisodeFiles:
         self._data_bytes += frames.nbytes
         if self._data_bytes >= spec.DATA_FILE_MB << 20:
             self._close_data()
-        if self.video:
-            where.update(self._close_video_episode(frames.num_rows))
+        for track in self.tracks.values():
+            where.update(self._close_video_episode(track, frames.num_rows))
         return where
 
-    def _close_video_episode(self, n: int) -> dict[str, Any]:
-        assert self._writer is not None and self._writer.frames == self._video_start + n
-        key = f"videos/{spec.IMAGE_KEY}"
-        where: dict[str, Any] = {f"{key}/{k}": v for k, v in spec.chunk_and_file(self._video_n).items()}
-        where[f"{key}/from_timestamp"] = self._video_start / self.fps
-        where[f"{key}/to_timestamp"] = (self._video_start + n) / self.fps
-        self._video_start += n
-        if self._writer.bytes_written() >= spec.VIDEO_FILE_MB << 20:
-            self._close_video()
+    def _close_video_episode(self, track: _Track, n: int) -> dict[str, Any]:
+        assert track.writer is not None and track.writer.frames == track.start + n
+        key = f"videos/{track.key}"
+        where: dict[str, Any] = {f"{key}/{k}": v for k, v in spec.chunk_and_file(track.n).items()}
+        where[f"{key}/from_timestamp"] = track.start / self.fps
+        where[f"{key}/to_timestamp"] = (track.start + n) / self.fps
+        track.start += n
+        if track.writer.bytes_written() >= spec.VIDEO_FILE_MB << 20:
+            self._close_video(track)
         return where
 
     def _close_data(self) -> None:
@@ -239,17 +296,19 @@ class EpisodeFiles:
             self._data.close()
             self._data, self._data_bytes, self._data_n = None, 0, self._data_n + 1
 
-    def _close_video(self) -> None:
-        if self._writer is not None:
-            self._writer.close()
-            self._writer, self._video_start, self._video_n = None, 0, self._video_n + 1
+    @staticmethod
+    def _close_video(track: _Track) -> None:
+        if track.writer is not None:
+            track.writer.close()
+            track.writer, track.start, track.n = None, 0, track.n + 1
 
     def close(self) -> None:
         """Finishes the open files."""
         self._close_data()
-        self._close_video()
+        for track in self.tracks.values():
+            self._close_video(track)
 
 
 def _compression(schema: pa.Schema) -> dict[str, str]:
     """JPEG does not compress further; the rest is small (snappy, LeRobot's choice)."""
-    return {name: ("NONE" if name == spec.IMAGE_KEY else "SNAPPY") for name in schema.names}
+    return {name: ("NONE" if name.startswith(spec.CAMERA_PREFIX) else "SNAPPY") for name in schema.names}

@@ -17,6 +17,8 @@ from ..errors import DatasetError
 from ..task import entry_task, legacy_task
 from . import _read as read
 from . import _spec as spec
+from ._sensor_input import SensorFrames, read_record, sensor_columns
+from ._sensors import Found, find_parts
 
 
 def _clock(data_episode: np.ndarray, timestamps: np.ndarray, fps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -63,41 +65,61 @@ def _task(path: Path) -> Task:
     return entry_task(entry, str(path / spec.DEMOTAPE))
 
 
+def _frames(
+    path: Path, info: dict[str, Any], episodes: pa.Table, data: pa.Table, keys: list[str], stamps: np.ndarray
+) -> tuple[SensorFrames, dict[str, list[int]]]:
+    """The frames the sensor columns are built from, and the other cameras' feature shapes."""
+    feats = info["features"]
+    state = _vectors(data, spec.STATE_KEY) if spec.STATE_KEY in data.column_names else None
+    cameras = {k: _images(path, info, k, episodes, data) for k in keys}
+    frames = SensorFrames(stamps, data.column("episode_index").to_numpy(), state, np.zeros((data.num_rows, 0)), cameras)
+    return frames, {k: list(feats[k]["shape"]) for k in keys}
+
+
+def _columns(feats: dict[str, Any], action_key: str, cameras: list[str], found: Found, flag: bool) -> list[str]:
+    """The data files' columns an input reads: the defaults, the action, the state where a part of it is
+    used, the flag and the cameras stored as images (video frames are in the mp4s)."""
+    columns = ["episode_index", "frame_index", "timestamp", action_key]
+    columns += [spec.STATE_KEY] * (spec.STATE_KEY in feats and any(part is not None for part in found[:3]))
+    columns += [spec.INTERVENTION_KEY] * flag + [k for k in cameras if feats[k]["dtype"] == "image"]
+    return list(dict.fromkeys(columns))
+
+
 def read_lerobot(path: Path, image_flag: str | None = None, action_flag: str | None = None) -> InputData:
     """Reads and decodes a LeRobot v3.0 dataset directory as a slice input (see `_read`).
 
     Args:
         path: the dataset directory.
-        image_flag: the camera feature (--lerobot-image).
+        image_flag: the camera feature of the shard's `image` (--lerobot-image); the others become
+            `image_<name>` columns.
         action_flag: the twist feature, optionally with its components (--lerobot-action).
 
     Raises:
         DatasetError: not a v3.0 dataset, a feature missing, an action that is not a twist, unreadable files.
     """
     info = read.load_info(path)
-    task = _task(path)
     feats = info["features"]
     image_key = read.choose_image(path, feats, image_flag)
+    others = [k for k, f in feats.items() if spec.is_visual(f) and k != image_key]
     action_key, components = read.choose_action(path, feats, action_flag)
     state = feats.get(spec.STATE_KEY)
-    is_pose = state is not None and read._names(state) == list(spec.STATE_NAMES)
+    found = find_parts(read._names(state) if state else None, read._names(feats[action_key]))
+    is_pose = found.pose is not None
     flag = feats.get(spec.INTERVENTION_KEY, {}).get("dtype") == "bool"
     episodes = read.read_episodes(path)
-    columns = ["episode_index", "frame_index", "timestamp", action_key]
-    columns += [spec.STATE_KEY] * is_pose + [spec.INTERVENTION_KEY] * flag
-    columns += [image_key] if feats[image_key]["dtype"] == "image" else []
-    data = read.read_frames(path, info, episodes, list(dict.fromkeys(columns)))
+    data = read.read_frames(path, info, episodes, _columns(feats, action_key, [image_key, *others], found, flag))
     if data.num_rows == 0:
         raise DatasetError(f"{path}: no frames")
     episode = data.column("episode_index").to_numpy()
     stamps, button_stamps, button_on = _clock(episode, data.column("timestamp").to_numpy(), info["fps"])
     images = _images(path, info, image_key, episodes, data)
     action = _vectors(data, action_key)
-    warnings = [] if is_pose or state is None else [f"{spec.STATE_KEY} is not the ee pose {spec.STATE_NAMES}; no pose"]
+    frames, shapes = _frames(path, info, episodes, data, others, stamps)
+    extra, sensors = sensor_columns(found, frames._replace(action=action), shapes, read_record(path, spec.DEMOTAPE))
     bad = sum(im is None for im in images)
-    if bad:
-        warnings.append(f"{bad} images do not decode; dropped")
-    poses = _vectors(data, spec.STATE_KEY) if is_pose else np.zeros((0, 7))
+    warnings = [] if is_pose or state is None else [f"{spec.STATE_KEY} is not the ee pose {spec.STATE_NAMES}; no pose"]
+    warnings += [f"{bad} images do not decode; dropped"] * (bad > 0)
+    poses = _vectors(data, spec.STATE_KEY)[:, found.pose] if found.pose is not None else np.zeros((0, 7))
     return InputData(
         path=path,
         kind="lerobot",
@@ -119,5 +141,7 @@ def read_lerobot(path: Path, image_flag: str | None = None, action_flag: str | N
         dropped={"bad_image": bad} if bad else {},
         warnings=warnings,
         corrections=data.column(spec.INTERVENTION_KEY).to_numpy(zero_copy_only=False).astype(bool) if flag else None,
-        task=task,
+        task=_task(path),
+        sensor_columns=extra,
+        sensors=sensors,
     )

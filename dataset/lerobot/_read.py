@@ -22,6 +22,7 @@ import pyarrow.parquet as pq
 
 from ..errors import DatasetError
 from . import _spec as spec
+from ._sensors import GRIPPER_NAME
 from ._video import decode
 
 RAW_JPEG_QUALITY = 95  # as for raw ROS images (`_inputs.RAW_JPEG_QUALITY`)
@@ -96,6 +97,9 @@ def choose_action(path: Path, feats: dict[str, Any], flag: str | None) -> tuple[
         if len(idx) != 6 or width is None or any(not 0 <= i < width for i in idx):
             raise DatasetError(f"{path}: --lerobot-action {flag!r} must pick 6 of {key}'s {width} components {names}")
         return key, idx
+    with_gripper = [*spec.ACTION_NAMES, GRIPPER_NAME]  # a gripper export's action: the twist, then the gripper
+    if flag is None and width == 7 and names == with_gripper and feature.get("dtype") in ("float32", "float64"):
+        return key, list(range(6))
     if width != 6 or feature.get("dtype") not in ("float32", "float64"):
         what = f"{feature.get('dtype')} of shape {feature.get('shape')}"
         raise DatasetError(f"{path}: {key} is {what}, not a 6-D twist; {hint}")
@@ -108,7 +112,8 @@ def choose_action(path: Path, feats: dict[str, Any], flag: str | None) -> tuple[
 
 
 def choose_image(path: Path, feats: dict[str, Any], flag: str | None) -> str:
-    """The camera feature: the flag's, else the only image or video feature."""
+    """The camera feature of the shard's `image`: the flag's, else the only image or video feature, else the
+    wrist camera's (`observation.images.wrist`, as demotape exports it)."""
     cameras = sorted(k for k, f in feats.items() if spec.is_visual(f))
     if flag is not None:
         if flag not in cameras:
@@ -116,6 +121,8 @@ def choose_image(path: Path, feats: dict[str, Any], flag: str | None) -> str:
         return flag
     if len(cameras) == 1:
         return cameras[0]
+    if spec.IMAGE_KEY in cameras:
+        return spec.IMAGE_KEY
     if not cameras:
         raise DatasetError(f"{path}: no image or video feature; features: {', '.join(sorted(feats))}")
     raise DatasetError(f"{path}: several cameras, choose one with --lerobot-image: {', '.join(cameras)}")

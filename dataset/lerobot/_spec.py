@@ -28,7 +28,8 @@ CHUNKS_SIZE = 1000  # files per chunk directory
 DATA_FILE_MB = 100  # a data file is closed once it holds this much (LeRobot's defaults)
 VIDEO_FILE_MB = 200
 
-IMAGE_KEY = "observation.images.wrist"
+CAMERA_PREFIX = "observation.images."  # a camera's feature is this and its name
+IMAGE_KEY = CAMERA_PREFIX + "wrist"
 STATE_KEY = "observation.state"
 ACTION_KEY = "action"
 INTERVENTION_KEY = "intervention"  # the name LeRobot's DAgger rollouts give the operator-takeover flag

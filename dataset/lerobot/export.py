@@ -31,6 +31,7 @@ from ..shard import Shard
 from . import _spec as spec
 from ._files import EpisodeFiles, decode_jpeg, features, frame_table, info_json, tasks_table
 from ._grid import choose_fps, on_grid
+from ._sensors import GRIPPER_NAME, OPENING_NAME, WRENCH_NAMES, Layout, export_layout
 from ._stats import episode_columns, image_sample, image_stats, sample_positions, vector_stats
 
 I64 = npt.NDArray[np.int64]
@@ -57,6 +58,9 @@ class LeRobotExportReport(NamedTuple):
         camera: "video (CODEC)" or "images (jpeg)".
         state: whether `observation.state` (the ee pose) was written.
         intervention: whether the `intervention` flag was written.
+        cameras: the camera features written, the wrist camera's first.
+        state_names: observation.state's component names (empty: none written).
+        action_names: action's component names.
     """
 
     path: Path
@@ -70,6 +74,9 @@ class LeRobotExportReport(NamedTuple):
     camera: str
     state: bool
     intervention: bool
+    cameras: tuple[str, ...] = (spec.IMAGE_KEY,)
+    state_names: tuple[str, ...] = ()
+    action_names: tuple[str, ...] = spec.ACTION_NAMES
 
 
 class _Plan(NamedTuple):
@@ -109,12 +116,12 @@ def _every_row_has_a_pose(table: pa.Table) -> bool:
     return bool(len(poses)) and bool(np.isfinite(poses).all())
 
 
-def _stats(frames: pa.Table, samples: list[npt.NDArray[np.uint8]], feats: dict[str, Any]) -> dict[str, Any]:
-    """Each feature's stats over these frames (the camera's over the sampled frames)."""
+def _stats(frames: pa.Table, samples: dict[str, list[npt.NDArray[np.uint8]]], feats: dict[str, Any]) -> dict[str, Any]:
+    """Each feature's stats over these frames (each camera's over its sampled frames)."""
     out: dict[str, Any] = {}
     for key, feature in feats.items():
         if spec.is_visual(feature):
-            out[key] = image_stats(samples)
+            out[key] = image_stats(samples[key])
             continue
         column = frames.column(key).combine_chunks()
         flat = column.flatten() if pa.types.is_fixed_size_list(column.type) else column
@@ -122,8 +129,9 @@ def _stats(frames: pa.Table, samples: list[npt.NDArray[np.uint8]], feats: dict[s
     return out
 
 
-def _camera(files: EpisodeFiles, jpegs: list[bytes], images: bool) -> list[npt.NDArray[np.uint8]]:
-    """Encodes an episode's frames (video) and returns the sampled ones for the stats (RGB, strided)."""
+def _camera(files: EpisodeFiles, key: str, jpegs: list[bytes], images: bool) -> list[npt.NDArray[np.uint8]]:
+    """Encodes an episode's frames of camera `key` (video) and returns the sampled ones for the stats (RGB,
+    strided)."""
     picks = set(sample_positions(len(jpegs)).tolist())
     samples = []
     for k, jpeg in enumerate(jpegs):
@@ -131,7 +139,7 @@ def _camera(files: EpisodeFiles, jpegs: list[bytes], images: bool) -> list[npt.N
             continue  # the JPEG bytes are stored as they are: decode only the samples
         bgr = decode_jpeg(jpeg)
         if not images:
-            files.add_video_frame(bgr)
+            files.add_video_frame(key, bgr)
         if k in picks:
             samples.append(image_sample(bgr[..., ::-1]))
     return samples
@@ -141,6 +149,7 @@ def _write_episodes(
     tmp: Path,
     table: pa.Table,
     plan: _Plan,
+    layout: Layout,
     feats: dict[str, Any],
     config: ExportConfig,
     task: str,
@@ -148,19 +157,23 @@ def _write_episodes(
 ) -> tuple[list[dict[str, Any]], dict[str, Any]]:
     """The data and video files; returns the meta/episodes rows and the dataset's stats."""
     files = EpisodeFiles(tmp, feats, plan.fps, config.vcodec, config.crf)
-    images = table.column("image")
     episodes: list[dict[str, Any]] = []
-    tables, all_samples = [], []
+    tables: list[pa.Table] = []
+    all_samples: dict[str, list[npt.NDArray[np.uint8]]] = {c.key: [] for c in layout.cameras}
     start = 0
     for e, rows in enumerate(plan.rows):
         if progress:
             progress("exporting", e, len(plan.rows))
-        frames = frame_table(table, rows, e, start, feats, plan.fps)
-        samples = _camera(files, images.take(pa.array(rows)).to_pylist(), config.images)
+        frames = frame_table(table, rows, e, start, feats, plan.fps, layout)
+        samples = {
+            c.key: _camera(files, c.key, table.column(c.column).take(pa.array(rows)).to_pylist(), config.images)
+            for c in layout.cameras
+        }
         where = files.add_episode(frames)
-        numbers = frames.drop_columns([spec.IMAGE_KEY]) if spec.IMAGE_KEY in frames.column_names else frames
+        numbers = frames.drop_columns([c.key for c in layout.cameras if c.key in frames.column_names])
         tables.append(numbers)
-        all_samples += samples
+        for key, picked in samples.items():
+            all_samples[key] += picked
         episodes.append(
             {
                 "episode_index": e,
@@ -206,8 +219,31 @@ def _write_meta(
     pq.write_table(pa.table(columns), path)
 
 
+def _vector_records(layout: Layout) -> dict[str, Any]:
+    """meta/demotape.json's `action` and `state` (what each component is), and `sensors` where the shard has
+    any: the manifest's entry, each camera with its feature key."""
+    action: dict[str, Any] = {"key": spec.ACTION_KEY, "names": [p.name for p in layout.action], "frame": "tool0"}
+    action["units"] = "m/s, rad/s"
+    if GRIPPER_NAME in action["names"]:
+        action["gripper"] = "the gripper command, 0 open to 1 closed"
+    names = [p.name for p in layout.state]
+    state: dict[str, Any] | None = {"key": spec.STATE_KEY, "names": names} if names else None
+    if state is not None and "x" in names:
+        state.update(frame="base", quaternion="x, y, z, w")
+    if state is not None and WRENCH_NAMES[0] in names:
+        state.update(wrench_frame="tool0", wrench_units="N, N m")
+    if state is not None and OPENING_NAME in names:
+        state["gripper_opening_units"] = "m"
+    out: dict[str, Any] = {"action": action, "state": state}
+    if layout.sensors is not None:
+        keys = {c.name: c.key for c in layout.cameras}
+        cameras = [{**c, "key": keys.get(c.get("name"))} for c in layout.sensors.get("cameras") or []]
+        out["sensors"] = {**layout.sensors, "cameras": cameras}
+    return out
+
+
 def _demotape_json(
-    config: ExportConfig, shard: Shard, table: pa.Table, plan: _Plan, report: LeRobotExportReport
+    config: ExportConfig, shard: Shard, table: pa.Table, plan: _Plan, report: LeRobotExportReport, layout: Layout
 ) -> dict[str, Any]:
     """meta/demotape.json: where the dataset came from, what each feature means, what was resampled."""
     stamps = table.column("stamp_ns").to_numpy()
@@ -224,12 +260,7 @@ def _demotape_json(
             "content_sha256": shard.content_sha256,
         },
         "task": shard.task_entry,
-        "action": {"key": spec.ACTION_KEY, "names": list(spec.ACTION_NAMES), "frame": "tool0", "units": "m/s, rad/s"},
-        "state": (
-            {"key": spec.STATE_KEY, "names": list(spec.STATE_NAMES), "frame": "base", "quaternion": "x, y, z, w"}
-            if report.state
-            else None
-        ),
+        **_vector_records(layout),
         "resampling": {
             "rule": RESAMPLING_RULE,
             "fps": plan.fps,
@@ -246,10 +277,19 @@ def _demotape_json(
                 "split": split,
                 "frames": len(rows),
                 "stamp_ns": stamps[rows].tolist(),  # each frame's capture time, session clock [ns]
+                **_camera_stamps(table, layout, rows),
             }
             for e, ((session, demo, split), rows) in enumerate(zip(plan.demos, plan.rows, strict=True))
         ],
     }
+
+
+def _camera_stamps(table: pa.Table, layout: Layout, rows: I64) -> dict[str, Any]:
+    """An episode's `camera_stamp_ns`: each other camera's frame capture times [ns] (none without cameras)."""
+    named = [c for c in layout.cameras if c.stamp_column is not None]
+    if not named:
+        return {}
+    return {"camera_stamp_ns": {c.name: table.column(c.stamp_column).to_numpy()[rows].tolist() for c in named}}
 
 
 def _publish(tmp: Path, final: Path, force: bool) -> None:
@@ -281,16 +321,11 @@ def export_lerobot(config: ExportConfig, progress: Progress | None = None) -> Le
     if table.num_rows == 0:
         raise DatasetError(f"{shard.path} has no frames to export")
     plan = _plan(table, config.fps)
-    size = decode_jpeg(table.column("image")[0].as_py()).shape[:2]
-    feats = features(
-        config.images,
-        _every_row_has_a_pose(table),
-        "origin" in table.column_names,
-        (int(size[0]), int(size[1])),
-        plan.fps,
-        config.vcodec,
-        config.crf,
-    )
+    layout = export_layout(shard.manifest.get("sensors"), _every_row_has_a_pose(table), table.column_names)
+    _refuse_missing_values(shard, table, layout)
+    sizes = {c.key: _size(table.column(c.column)[0].as_py()) for c in layout.cameras}
+    intervention = "origin" in table.column_names
+    feats = features(config.images, layout, sizes, intervention, plan.fps, config.vcodec, config.crf)
     task = config.task or str(shard.meta.config.get("name") or shard.name)
     try:
         final.parent.mkdir(parents=True, exist_ok=True)
@@ -299,10 +334,10 @@ def export_lerobot(config: ExportConfig, progress: Progress | None = None) -> Le
         raise DatasetError(f"cannot write beside {final}: {err.strerror}") from None
     try:
         (tmp / "meta").mkdir()
-        episodes, stats = _write_episodes(tmp, table, plan, feats, config, task, progress)
+        episodes, stats = _write_episodes(tmp, table, plan, layout, feats, config, task, progress)
         _write_meta(tmp, plan, feats, episodes, stats, task)
-        report = _report(final, table, plan, feats, config)
-        record = _demotape_json(config, shard, table, plan, report)
+        report = _report(final, table, plan, feats, config, layout)
+        record = _demotape_json(config, shard, table, plan, report, layout)
         (tmp / spec.DEMOTAPE).write_text(json.dumps(record, indent=2) + "\n")
         _publish(tmp, final, config.force)
     except BaseException:
@@ -311,8 +346,33 @@ def export_lerobot(config: ExportConfig, progress: Progress | None = None) -> Le
     return report
 
 
+def _size(jpeg: bytes | None) -> tuple[int, int]:
+    """A camera's (height, width) [px], from its first frame."""
+    if jpeg is None:
+        raise DatasetError("a shard image is missing (null): tampered shard?")
+    height, width = decode_jpeg(jpeg).shape[:2]
+    return int(height), int(width)
+
+
+def _refuse_missing_values(shard: Shard, table: pa.Table, layout: Layout) -> None:
+    """LeRobot has no missing values: a camera frame or a state or action value a row lacks is refused.
+
+    Raises:
+        DatasetError: naming the column and how many rows lack it.
+    """
+    for camera in layout.cameras:
+        nulls = table.column(camera.column).null_count
+        if nulls:
+            raise DatasetError(f"{shard.path}: {camera.column} has no frame in {nulls} rows; LeRobot needs one in each")
+    for part in (*layout.state, *layout.action):
+        values = table.column(part.column).to_numpy(zero_copy_only=False)
+        bad = int((~np.isfinite(np.asarray(values, np.float64))).sum())
+        if bad:
+            raise DatasetError(f"{shard.path}: {part.column} has no value in {bad} rows; LeRobot has no missing values")
+
+
 def _report(
-    final: Path, table: pa.Table, plan: _Plan, feats: dict[str, Any], config: ExportConfig
+    final: Path, table: pa.Table, plan: _Plan, feats: dict[str, Any], config: ExportConfig, layout: Layout
 ) -> LeRobotExportReport:
     frames = sum(len(r) for r in plan.rows)
     offsets = np.concatenate(plan.offsets) if plan.offsets else np.zeros(0, np.int64)
@@ -328,4 +388,7 @@ def _report(
         camera="images (jpeg)" if config.images else f"video ({feats[spec.IMAGE_KEY]['info']['video.codec']})",
         state=spec.STATE_KEY in feats,
         intervention=spec.INTERVENTION_KEY in feats,
+        cameras=tuple(c.key for c in layout.cameras),
+        state_names=tuple(p.name for p in layout.state),
+        action_names=tuple(p.name for p in layout.action),
     )
