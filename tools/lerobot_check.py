@@ -6,8 +6,10 @@ tools/make_lerobot_fixture.py for the venv):
     /tmp/lerobot-venv/bin/python tools/lerobot_check.py DIR
 
 `LeRobotDataset("demotape/check", root=DIR)` with its default tolerance (1e-4 s), then every frame read
-(`ds[i]`, which decodes its camera frame): the counts, fps, each episode's length and task, every action,
-each camera frame's shape and mean, and the range of each frame's pixels. tests/dataset/test_lerobot_real.py
+(`ds[i]`, which decodes the frame of every camera): the counts, fps, each episode's length and task, every
+action and state with the names LeRobot lists for them, and per camera (`cameras`) how many frames decoded,
+their shapes, each frame's mean and the range of the pixels (`camera`, `image_*` and `pixel_range`: the first
+camera's, as before). tests/dataset/test_lerobot_real.py
 runs it (opt-in: `-m lerobot`).
 """
 
@@ -19,6 +21,11 @@ import os
 from pathlib import Path
 
 
+def _vector_names(ds: object, key: str) -> list[str] | None:
+    feature = ds.meta.features.get(key)  # type: ignore[attr-defined]
+    return list(feature["names"]) if feature and feature.get("names") else None
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("root", type=Path)
@@ -27,16 +34,21 @@ def main() -> None:
     from lerobot.datasets import LeRobotDataset
 
     ds = LeRobotDataset("demotape/check", root=args.root)
-    camera = next(iter(ds.meta.camera_keys))
-    actions, means, shapes, lows, highs, episodes, frame_index = [], [], [], [], [], [], []
+    cameras = list(ds.meta.camera_keys)
+    camera = cameras[0]
+    actions, states, episodes, frame_index = [], [], [], []
+    per_camera: dict[str, dict[str, list]] = {k: {"means": [], "shapes": [], "lows": [], "highs": []} for k in cameras}
     for i in range(len(ds)):
-        item = ds[i]
-        image = item[camera]
+        item = ds[i]  # decodes every camera's frame at the item's timestamp
+        for key in cameras:
+            image = item[key]
+            per_camera[key]["means"].append(float(image.float().mean()))
+            per_camera[key]["shapes"].append(tuple(image.shape))
+            per_camera[key]["lows"].append(float(image.min()))
+            per_camera[key]["highs"].append(float(image.max()))
         actions.append([float(v) for v in item["action"]])
-        means.append(float(image.float().mean()))
-        shapes.append(list(image.shape))
-        lows.append(float(image.min()))
-        highs.append(float(image.max()))
+        if "observation.state" in item:
+            states.append([float(v) for v in item["observation.state"]])
         episodes.append(int(item["episode_index"]))
         frame_index.append(int(item["frame_index"]))
     tasks = [str(ds.meta.episodes[e]["tasks"][0]) for e in range(ds.meta.total_episodes)]
@@ -48,14 +60,26 @@ def main() -> None:
                 "frames": ds.num_frames,
                 "fps": ds.fps,
                 "camera": camera,
+                "cameras": {
+                    key: {
+                        "decoded": len(c["means"]),
+                        "shapes": sorted(set(c["shapes"])),
+                        "means": c["means"],
+                        "pixel_range": [min(c["lows"]), max(c["highs"])],
+                    }
+                    for key, c in per_camera.items()
+                },
                 "lengths": [int(ds.meta.episodes[e]["length"]) for e in range(ds.meta.total_episodes)],
                 "tasks": tasks,
                 "episode_index": episodes,
                 "frame_index": frame_index,
                 "actions": actions,
-                "image_shapes": sorted({tuple(s) for s in shapes}),
-                "image_means": means,
-                "pixel_range": [min(lows), max(highs)],
+                "action_names": _vector_names(ds, "action"),
+                "states": states,
+                "state_names": _vector_names(ds, "observation.state"),
+                "image_shapes": sorted(set(per_camera[camera]["shapes"])),
+                "image_means": per_camera[camera]["means"],
+                "pixel_range": [min(per_camera[camera]["lows"]), max(per_camera[camera]["highs"])],
                 "features": sorted(ds.meta.features),
                 "stats_keys": sorted(ds.meta.stats) if ds.meta.stats else [],
             }

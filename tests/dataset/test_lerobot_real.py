@@ -59,3 +59,51 @@ def test_lerobot_loads_an_export_of_a_study_shard_and_decodes_every_frame(
     assert np.abs(np.array(read["actions"]) - twists).max() <= 1e-6
     assert read["lengths"] == [e["frames"] for e in record["episodes"]]
     assert set(read["tasks"]) == {"cup"}
+
+
+@pytest.fixture(scope="module")
+def sensors(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A two-camera shard with the wrench and the gripper (tests/dataset/_sensor_shard.py)."""
+    from tests._sensors import record_sensor_session
+    from tests.dataset._sensor_shard import sensor_shard
+
+    session = record_sensor_session(tmp_path_factory.mktemp("sensor-session"), seconds=20.0)
+    return sensor_shard(session, tmp_path_factory.mktemp("sensor-shard"))
+
+
+def _rgb_means(jpegs: list[bytes]) -> np.ndarray:
+    import cv2
+
+    return np.array([cv2.imdecode(np.frombuffer(j, np.uint8), cv2.IMREAD_COLOR).mean() / 255.0 for j in jpegs])
+
+
+@pytest.mark.parametrize("images", [False, True], ids=["video", "images"])
+def test_lerobot_loads_a_two_camera_export_with_the_wrench_in_its_state(
+    sensors: Path, tmp_path: Path, images: bool
+) -> None:
+    from tests.dataset._sensor_shard import WRENCH_COLUMNS
+
+    report = export_lerobot(ExportConfig(sensors, tmp_path / "lerobot", "lerobot", images=images))
+    read = _lerobot_reads(tmp_path / "lerobot")
+    assert read["lerobot"] == "0.7.1" and (read["frames"], read["fps"]) == (report.frames, 30)
+    wrench = ["fx", "fy", "fz", "tx", "ty", "tz"]
+    assert read["state_names"] == ["x", "y", "z", "qx", "qy", "qz", "qw", *wrench, "gripper_opening"]
+    assert read["action_names"] == ["vx", "vy", "vz", "wx", "wy", "wz", "gripper"]
+    cameras = read["cameras"]
+    assert sorted(cameras) == ["observation.images.scene", "observation.images.wrist"]
+    assert {k: c["decoded"] for k, c in cameras.items()} == dict.fromkeys(cameras, report.frames)  # every frame
+    assert cameras["observation.images.wrist"]["shapes"] == [[3, 64, 64]]
+    assert cameras["observation.images.scene"]["shapes"] == [[3, 72, 96]]
+    assert all(0.0 <= c["pixel_range"][0] < c["pixel_range"][1] <= 1.0 for c in cameras.values())
+    table = Shard(sensors).table()
+    record = json.loads((tmp_path / "lerobot" / "meta/demotape.json").read_text())
+    row = {s: i for i, s in enumerate(table.column("stamp_ns").to_pylist())}
+    rows = [row[s] for e in record["episodes"] for s in e["stamp_ns"]]
+    pose = [f"pose_{c}" for c in ("x", "y", "z", "qx", "qy", "qz", "qw")]
+    state = np.stack([table.column(c).to_numpy() for c in (*pose, *WRENCH_COLUMNS, "gripper_opening")], axis=1)
+    action = np.stack([table.column(c).to_numpy() for c in ("vx", "vy", "vz", "wx", "wy", "wz", "gripper")], axis=1)
+    assert np.abs(np.array(read["states"]) - state[rows]).max() <= 1e-6
+    assert np.abs(np.array(read["actions"]) - action[rows]).max() <= 1e-6
+    for key, column in (("observation.images.wrist", "image"), ("observation.images.scene", "image_scene")):
+        expected = _rgb_means([table.column(column)[r].as_py() for r in rows])
+        assert np.abs(np.array(cameras[key]["means"]) - expected).max() < 0.02  # each frame the row's own
