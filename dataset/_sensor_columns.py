@@ -32,11 +32,11 @@ class SensorColumn(NamedTuple):
     type: pa.DataType
 
 
-def table_columns(inputs: Sequence[Any], source: npt.NDArray[np.int64], index: npt.NDArray[np.int64]) -> dict[str, Any]:
-    """The sensor columns of the rows (input `source`, frame `index`), in the first input's column order.
+def same_columns(inputs: Sequence[Any]) -> list[str]:
+    """The sensor columns every input has (a shard's rows all have the same columns).
 
     Raises:
-        DatasetError: inputs that do not all have the same columns, or a row before a column's first value.
+        DatasetError: inputs with different sensor columns, naming two of them.
     """
     names = list(inputs[0].sensor_columns) if inputs else []
     for d in inputs[1:]:
@@ -45,6 +45,16 @@ def table_columns(inputs: Sequence[Any], source: npt.NDArray[np.int64], index: n
                 f"{d.path} has the sensor columns {list(d.sensor_columns) or 'none'}, {inputs[0].path} "
                 f"{names or 'none'}: slice inputs with the same sensors together"
             )
+    return names
+
+
+def table_columns(inputs: Sequence[Any], source: npt.NDArray[np.int64], index: npt.NDArray[np.int64]) -> dict[str, Any]:
+    """The sensor columns of the rows (input `source`, frame `index`), in the first input's column order.
+
+    Raises:
+        DatasetError: inputs that do not all have the same columns, or a row before a column's first value.
+    """
+    names = same_columns(inputs)
     out: dict[str, Any] = {}
     for name in names:
         picked: list[Any] = [None] * len(source)

@@ -395,6 +395,7 @@ def _read_inputs(
         if not inputs:
             raise DatasetError("every input is a deploy session and --no-corrections leaves their corrections out")
     inputs.sort(key=lambda d: d.start_ns)
+    sensor_columns.same_columns(inputs)  # before anything is written
     return inputs
 
 

@@ -18,6 +18,7 @@ import numpy.typing as npt
 import pyarrow as pa
 
 from .._sensor_columns import SensorColumn
+from ..errors import DatasetError
 from ._sensors import OPENING_NAME, WRENCH_NAMES, Found, camera_name
 
 WRENCH_COLUMNS = tuple(f"wrench_{n}" for n in WRENCH_NAMES)  # the shard's wrench columns (docs/dataset.md)
@@ -93,6 +94,8 @@ def sensor_columns(
     cameras = []
     for key, images in frames.cameras.items():
         name = camera_name(key)
+        if f"image_{name}" in out:
+            raise DatasetError(f"{key} and another camera feature both make the shard column image_{name}")
         out[f"image_{name}"] = SensorColumn(stamps, images, pa.binary())
         out[f"image_{name}_stamp_ns"] = SensorColumn(stamps, stamps - _camera_ages(record, frames, name), pa.int64())
         cameras.append(_camera_entry(record, name, shapes[key]))

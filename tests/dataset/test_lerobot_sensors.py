@@ -229,3 +229,24 @@ def test_a_row_without_a_wrench_value_is_refused_and_nothing_is_written(sensors:
         export_lerobot(ExportConfig(bad, tmp_path / "out", "lerobot"))
     assert "wrench_fz has no value in 1 rows; LeRobot has no missing values" in str(err.value)
     assert "\n" not in str(err.value) and sorted(p.name for p in tmp_path.iterdir()) == ["bad"]
+
+
+def test_lerobot_image_picks_the_camera_of_image_and_the_wrist_becomes_a_named_column(
+    trips: dict[str, tuple[Path, Shard]], tmp_path: Path
+) -> None:
+    root, ours = trips["images"]
+    config = SliceConfig((root,), tmp_path, (1000.0,), lerobot_image=SCENE)
+    (summary,) = slice_sessions(config, warn=lambda _: None)
+    swapped = Shard(summary.path, verify=True)
+    assert swapped.table(["image"]).column("image").to_pylist() == ours.table(["image_scene"]).column(0).to_pylist()
+    assert swapped.table(["image_wrist"]).column(0).to_pylist() == ours.table(["image"]).column(0).to_pylist()
+    assert [c["name"] for c in swapped.manifest["sensors"]["cameras"]] == ["wrist"]
+
+
+def test_inputs_with_other_sensors_are_refused_together(trips: dict[str, tuple[Path, Shard]], tmp_path: Path) -> None:
+    from tests._lerobot import VIDEO
+
+    with pytest.raises(DatasetError) as err:
+        slice_sessions(SliceConfig((trips["images"][0], VIDEO), tmp_path / "out", (1000.0,)), warn=lambda _: None)
+    assert "slice inputs with the same sensors together" in str(err.value) and "\n" not in str(err.value)
+    assert not (tmp_path / "out").exists()
