@@ -8,8 +8,8 @@ tools/make_lerobot_fixture.py for the venv):
 `LeRobotDataset("demotape/check", root=DIR)` with its default tolerance (1e-4 s), then every frame read
 (`ds[i]`, which decodes the frame of every camera): the counts, fps, each episode's length and task, every
 action and state with the names LeRobot lists for them, and per camera (`cameras`) how many frames decoded,
-their shapes, each frame's mean and the range of the pixels (`camera`, `image_*` and `pixel_range`: the first
-camera's, as before). tests/dataset/test_lerobot_real.py
+their shapes, each frame's mean and its 8 x 8 pixel block means (`thumbs`), and the range of the pixels
+(`camera`, `image_*` and `pixel_range`: the first camera's, as before). tests/dataset/test_lerobot_real.py
 runs it (opt-in: `-m lerobot`).
 """
 
@@ -20,10 +20,21 @@ import json
 import os
 from pathlib import Path
 
+BLOCK = 8  # the side of the pixel blocks `thumbs` averages [px]
+
 
 def _vector_names(ds: object, key: str) -> list[str] | None:
     feature = ds.meta.features.get(key)  # type: ignore[attr-defined]
     return list(feature["names"]) if feature and feature.get("names") else None
+
+
+def _thumb(image: object) -> list:
+    """The frame (C x H x W in [0, 1]) averaged over BLOCK x BLOCK pixel blocks, RGB, as nested lists."""
+    import torch
+
+    c, h, w = image.shape  # type: ignore[attr-defined]
+    pooled = torch.nn.functional.adaptive_avg_pool2d(image.float(), (h // BLOCK, w // BLOCK))  # type: ignore[attr-defined]
+    return [[round(float(v), 5) for v in row] for row in pooled.reshape(c, -1)]
 
 
 def main() -> None:
@@ -37,7 +48,8 @@ def main() -> None:
     cameras = list(ds.meta.camera_keys)
     camera = cameras[0]
     actions, states, episodes, frame_index = [], [], [], []
-    per_camera: dict[str, dict[str, list]] = {k: {"means": [], "shapes": [], "lows": [], "highs": []} for k in cameras}
+    keys = ("means", "shapes", "lows", "highs", "thumbs")
+    per_camera: dict[str, dict[str, list]] = {k: {v: [] for v in keys} for k in cameras}
     for i in range(len(ds)):
         item = ds[i]  # decodes every camera's frame at the item's timestamp
         for key in cameras:
@@ -46,6 +58,7 @@ def main() -> None:
             per_camera[key]["shapes"].append(tuple(image.shape))
             per_camera[key]["lows"].append(float(image.min()))
             per_camera[key]["highs"].append(float(image.max()))
+            per_camera[key]["thumbs"].append(_thumb(image))
         actions.append([float(v) for v in item["action"]])
         if "observation.state" in item:
             states.append([float(v) for v in item["observation.state"]])
@@ -66,6 +79,7 @@ def main() -> None:
                         "shapes": sorted(set(c["shapes"])),
                         "means": c["means"],
                         "pixel_range": [min(c["lows"]), max(c["highs"])],
+                        "thumbs": c["thumbs"],
                     }
                     for key, c in per_camera.items()
                 },

@@ -71,10 +71,35 @@ def sensors(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return sensor_shard(session, tmp_path_factory.mktemp("sensor-shard"))
 
 
-def _rgb_means(jpegs: list[bytes]) -> np.ndarray:
+def _thumb(rgb: np.ndarray) -> np.ndarray:
+    """A frame (H x W x 3 uint8 RGB) as LeRobot's check reports it: in [0, 1], 8 x 8 block means, (3, pixels)."""
+    h, w = rgb.shape[0] // 8, rgb.shape[1] // 8
+    return (rgb / 255.0).reshape(h, 8, w, 8, 3).mean(axis=(1, 3)).reshape(-1, 3).T
+
+
+def _jpeg_thumb(jpeg: bytes) -> np.ndarray:
     import cv2
 
-    return np.array([cv2.imdecode(np.frombuffer(j, np.uint8), cv2.IMREAD_COLOR).mean() / 255.0 for j in jpegs])
+    return _thumb(cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR)[..., ::-1])
+
+
+def _video_thumbs(path: Path) -> np.ndarray:
+    """Every frame of an mp4, decoded in order (PyAV), as `_thumb`s."""
+    import av
+
+    with av.open(str(path)) as container:
+        return np.stack([_thumb(f.to_ndarray(format="rgb24")) for f in container.decode(video=0)])
+
+
+def _is_its_rows_frame(thumbs: list, jpegs: list[bytes]) -> float:
+    """The share of frames LeRobot decoded whose nearest recorded frame, of those 6 rows either side, is
+    their own row's (a frame decoded at the wrong time is nearer another)."""
+    hits = []
+    for k in range(6, len(jpegs) - 6):
+        window = jpegs[k - 6 : k + 7]
+        off = [np.abs(np.array(thumbs[k]) - _jpeg_thumb(j)).mean() for j in window]
+        hits.append(window[int(np.argmin(off))] == jpegs[k])
+    return float(np.mean(hits))
 
 
 @pytest.mark.parametrize("images", [False, True], ids=["video", "images"])
@@ -105,5 +130,11 @@ def test_lerobot_loads_a_two_camera_export_with_the_wrench_in_its_state(
     assert np.abs(np.array(read["states"]) - state[rows]).max() <= 1e-6
     assert np.abs(np.array(read["actions"]) - action[rows]).max() <= 1e-6
     for key, column in (("observation.images.wrist", "image"), ("observation.images.scene", "image_scene")):
-        expected = _rgb_means([table.column(column)[r].as_py() for r in rows])
-        assert np.abs(np.array(cameras[key]["means"]) - expected).max() < 0.02  # each frame the row's own
+        jpegs = [table.column(column)[r].as_py() for r in rows]
+        thumbs = np.array(cameras[key]["thumbs"])
+        assert np.abs(thumbs - np.stack([_jpeg_thumb(j) for j in jpegs])).max() < (0.02 if images else 0.2)
+        if images:  # the recorded JPEGs: each frame LeRobot read is its row's own
+            assert _is_its_rows_frame(cameras[key]["thumbs"], jpegs) > 0.9
+        else:  # frame k at timestamp k / fps is the mp4's k-th frame (which test_lerobot_sensors ties to row k)
+            mp4 = tmp_path / "lerobot" / f"videos/{key}/chunk-000/file-000.mp4"
+            assert np.abs(thumbs - _video_thumbs(mp4)).max() < 1e-3
