@@ -27,7 +27,7 @@ from demotape.recorder.edits import EditLog, unknown_demos
 from demotape.recorder.read import MAX_STAMP_NS, RawMessage, decode_messages
 from demotape.robot.task.spec import Task
 
-from ._sensor_columns import SensorColumn
+from ._sensor_input import SensorInput
 from .errors import DatasetError
 from .task import legacy_task, session_task
 
@@ -66,8 +66,7 @@ class InputData:
             for inputs without demotape metadata.
         scene_stamps, scenes: a varied session's `/scene` messages (the scene in force from each stamp on,
             `robot.Scene.to_dict()`); empty for every other input.
-        sensor_columns: the shard columns of its sensors beyond the wrist camera (`_sensor_columns`), by name.
-        sensors: the manifest's `sensors` entry those columns make; None for an input without any.
+        sensors: its sensors beyond the wrist camera (other cameras, wrench, gripper), None where it has none.
     """
 
     path: Path
@@ -95,8 +94,7 @@ class InputData:
     task: Task = field(default_factory=legacy_task)
     scene_stamps: npt.NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     scenes: list[dict[str, Any]] = field(default_factory=list)
-    sensor_columns: dict[str, SensorColumn] = field(default_factory=dict)
-    sensors: dict[str, Any] | None = None
+    sensors: SensorInput | None = None
 
     def scene_at(self, stamp: int) -> dict[str, Any] | None:
         """The scene in force at `stamp` (the latest `/scene` at or before it), or None."""

@@ -329,7 +329,7 @@ def _shard(
         sources=[_source_entry(d, frames, rows, s) for s, d in enumerate(inputs)],
         # Left out without varied sessions: a shard of unvaried sessions reads as before.
         scenes=_demo_scenes(inputs, frames, rows) if any(d.scenes for d in inputs) else None,
-        extra={"sensors": sensors} if (sensors := sensor_columns.sensors_entry(inputs)) is not None else {},
+        extra={"sensors": sensors} if (sensors := sensor_columns.sensors_entry(inputs, table)) is not None else {},
     )
     return table, manifest
 
@@ -395,7 +395,7 @@ def _read_inputs(
         if not inputs:
             raise DatasetError("every input is a deploy session and --no-corrections leaves their corrections out")
     inputs.sort(key=lambda d: d.start_ns)
-    sensor_columns.same_columns(inputs)  # before anything is written
+    sensor_columns.same_sensors(inputs)  # before anything is written
     return inputs
 
 

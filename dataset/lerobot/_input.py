@@ -17,7 +17,7 @@ from ..errors import DatasetError
 from ..task import entry_task, legacy_task
 from . import _read as read
 from . import _spec as spec
-from ._sensor_input import SensorFrames, read_record, sensor_columns
+from ._import_sensors import SensorFrames, read_record, read_sensors
 from ._sensors import Found, find_parts
 
 
@@ -67,13 +67,11 @@ def _task(path: Path) -> Task:
 
 def _frames(
     path: Path, info: dict[str, Any], episodes: pa.Table, data: pa.Table, keys: list[str], stamps: np.ndarray
-) -> tuple[SensorFrames, dict[str, list[int]]]:
-    """The frames the sensor columns are built from, and the other cameras' feature shapes."""
-    feats = info["features"]
+) -> SensorFrames:
+    """What the sensors are read from (the action left empty: the caller has it)."""
     state = _vectors(data, spec.STATE_KEY) if spec.STATE_KEY in data.column_names else None
     cameras = {k: _images(path, info, k, episodes, data) for k in keys}
-    frames = SensorFrames(stamps, data.column("episode_index").to_numpy(), state, np.zeros((data.num_rows, 0)), cameras)
-    return frames, {k: list(feats[k]["shape"]) for k in keys}
+    return SensorFrames(stamps, data.column("episode_index").to_numpy(), state, np.zeros((data.num_rows, 0)), cameras)
 
 
 def _columns(feats: dict[str, Any], action_key: str, cameras: list[str], found: Found, flag: bool) -> list[str]:
@@ -114,8 +112,8 @@ def read_lerobot(path: Path, image_flag: str | None = None, action_flag: str | N
     stamps, button_stamps, button_on = _clock(episode, data.column("timestamp").to_numpy(), info["fps"])
     images = _images(path, info, image_key, episodes, data)
     action = _vectors(data, action_key)
-    frames, shapes = _frames(path, info, episodes, data, others, stamps)
-    extra, sensors = sensor_columns(found, frames._replace(action=action), shapes, read_record(path, spec.DEMOTAPE))
+    frames = _frames(path, info, episodes, data, others, stamps)._replace(action=action)
+    sensors = read_sensors(found, frames, read_record(path, spec.DEMOTAPE))
     bad = sum(im is None for im in images)
     warnings = [] if is_pose or state is None else [f"{spec.STATE_KEY} is not the ee pose {spec.STATE_NAMES}; no pose"]
     warnings += [f"{bad} images do not decode; dropped"] * (bad > 0)
@@ -142,6 +140,5 @@ def read_lerobot(path: Path, image_flag: str | None = None, action_flag: str | N
         warnings=warnings,
         corrections=data.column(spec.INTERVENTION_KEY).to_numpy(zero_copy_only=False).astype(bool) if flag else None,
         task=_task(path),
-        sensor_columns=extra,
         sensors=sensors,
     )

@@ -180,7 +180,8 @@ def test_export_then_slice_gives_every_column_back(
     assert np.array_equal(_columns(back, values), _columns(original, values)[rows])  # bit for bit
     ages = ("stamp_ns", "image_scene_stamp_ns")
     old_age, new_age = (np.diff(_columns(s, ages), axis=1)[:, 0] for s in (original, back))
-    assert np.array_equal(new_age, old_age[rows])  # each scene frame as old at its row as it was recorded
+    # each scene frame as old at its row as it was recorded, to the import clock's rounding (float32 timestamps)
+    assert np.abs(new_age - old_age[rows]).max() < 1000 and np.ptp(old_age) > 30e6
     assert back.table_columns() == original.table_columns()
     for column in ("image", "image_scene"):
         old = original.table([column]).column(column).to_pylist()
@@ -248,5 +249,26 @@ def test_inputs_with_other_sensors_are_refused_together(trips: dict[str, tuple[P
 
     with pytest.raises(DatasetError) as err:
         slice_sessions(SliceConfig((trips["images"][0], VIDEO), tmp_path / "out", (1000.0,)), warn=lambda _: None)
-    assert "slice inputs with the same sensors together" in str(err.value) and "\n" not in str(err.value)
+    assert "inputs differ in their sensors: " in str(err.value) and "slice them into separate shards" in str(err.value)
+    assert "\n" not in str(err.value)
     assert not (tmp_path / "out").exists()
+
+
+def test_an_old_camera_frame_at_an_episode_s_start_stays_in_its_episode() -> None:
+    from demotape.dataset.lerobot._import_sensors import SensorFrames, read_sensors
+    from demotape.dataset.lerobot._sensors import find_parts
+
+    period = 33_333_333
+    stamps = np.array([0, period, 2 * period, 5 * period, 6 * period], np.int64)  # two episodes, 2 periods apart
+    frames = SensorFrames(
+        stamps, np.array([0, 0, 0, 1, 1]), None, np.zeros((5, 6)), {SCENE: [b"a", b"a", b"b", b"c", b"c"]}
+    )
+    ages = [0, period, 0, 3 * period, 4 * period]  # a 5 Hz camera: the new episode's first frame 100 ms old
+    record = {"episodes": [{"stamp_ns": [10, 20, 30], "camera_stamp_ns": {"scene": [10, 20 - ages[1], 30]}}]}
+    record["episodes"].append({"stamp_ns": [40, 50], "camera_stamp_ns": {"scene": [40 - ages[3], 50 - ages[4]]}})
+    sensors = read_sensors(find_parts(None, None), frames, record)
+    assert sensors is not None and list(sensors.cameras) == ["scene"]
+    camera = sensors.cameras["scene"].stamps
+    assert camera[:3].tolist() == [0, 0, 2 * period]  # the recorded ages, in the first episode
+    assert camera[3] == camera[4] == 2 * period + 1  # not before the first episode's last frame
+    assert np.all(np.diff(camera) >= 0)
