@@ -134,8 +134,10 @@ def _rig_tolerant() -> Iterator[None]:
 def sensor_shard(
     session_path: Path, out_dir: Path, wrench: bool = True, gripper: bool = True, **slice_kw: object
 ) -> Path:
-    """The session sliced whole by today's slicer, with the sensor columns added."""
+    """The session sliced whole, with the sensor columns: added here where the slicer does not write them yet."""
     config = SliceConfig((session_path,), out_dir, (1000.0,), **slice_kw)  # type: ignore[arg-type]
     with _rig_tolerant():
         (summary,) = slice_sessions(config, warn=lambda line: None)
+    if "sensors" in Shard(summary.path).manifest:  # a slicer that writes the sensor columns itself
+        return summary.path
     return add_sensor_columns(summary.path, session_path, wrench, gripper)
