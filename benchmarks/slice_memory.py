@@ -21,7 +21,6 @@ two hours (60 files) peaked at 420 MB in 100.7 s.
 from __future__ import annotations
 
 import argparse
-import json
 import resource
 import shutil
 import subprocess
@@ -40,7 +39,6 @@ SESSION_MINUTES = 2.0  # each recorded session's length
 def _record(out: Path, seconds: float, seed: int) -> Path:
     """One sensor session: the wrist and `scene` cameras at 224 px, the wrench and the gripper."""
     sys.path.insert(0, str(ROOT))
-    from demotape.dataset import DatasetError, session_task
     from demotape.recorder.loop import LoopConfig
     from demotape.recorder.plan import SessionPlan, task_workspace
     from demotape.robot import ScriptedTeacher, SimConfig, TeacherSource, load_task
@@ -53,11 +51,6 @@ def _record(out: Path, seconds: float, seed: int) -> Path:
     with SensorSim(config, start_ns=time.time_ns(), task=task) as sim:
         teacher = ScriptedTeacher(sim, workspace, task.goal, task.teacher_config(), seed=seed)
         plan = SessionPlan.new(out, "teleop").for_sim(sim, workspace, seed)
-        try:
-            session_task(plan.metadata)
-        except DatasetError:  # a task reader without the rig keys yet: the spec without them (the sensors' own
-            spec = {k: v for k, v in json.loads(plan.metadata["task_spec"]).items() if k != "camera"}  # keys stay)
-            plan = plan.with_metadata(task_spec=json.dumps(spec))
         done = plan.run(sim, TeacherSource(teacher), workspace, LoopConfig(round(seconds * config.rate_hz)))
     return done.path
 

@@ -135,7 +135,7 @@ def print_shard(summary: dict[str, Any]) -> None:
     _out.print("twist mean " + "  ".join(f"{n} {v:+.4f}" for n, v in zip(TWIST_AXES, s["twist_mean"], strict=True)))
     _out.print("twist std  " + "  ".join(f"{n} {v:.4f}" for n, v in zip(TWIST_AXES, s["twist_std"], strict=True)))
     if s.get("sensors"):
-        _print_sensors(s["sensors"])
+        _print_shard_sensors(s["sensors"])
     for src in s["sources"]:
         _out.print(
             f"source {src['path']} ({src['kind']}, session {src['session_id'][:8]}, {src['frames_used']} frames)",
@@ -143,7 +143,7 @@ def print_shard(summary: dict[str, Any]) -> None:
         )
 
 
-def _print_sensors(sensors: dict[str, Any]) -> None:
+def _print_shard_sensors(sensors: dict[str, Any]) -> None:
     """A shard's sensors beyond the wrist camera (the manifest's `sensors`), a line each."""
     for c in sensors.get("cameras", []):
         where = f"{c.get('mount')} mount, {c.get('fovy_deg')} deg"
@@ -264,7 +264,7 @@ def print_info(info: dict[str, Any]) -> None:
         table.add_row(name, t["schema"] or "-", str(t["count"]), _fmt(t["rate_hz"], ".2f"), _fmt(t["max_gap_s"], ".3f"))
     _out.print(table)
     if info.get("sensors"):
-        _print_sensors(info["sensors"])
+        _print_session_sensors(info["sensors"])
     for name, values in info["metadata"].items():
         meta = Table(title=f"metadata {name}", show_header=False)
         meta.add_column("key", style="bold")
@@ -276,7 +276,7 @@ def print_info(info: dict[str, Any]) -> None:
         _out.print(f"attachment {att['name']} ({att['media_type']}, {att['size']} bytes)")
 
 
-def _print_sensors(sensors: dict[str, Any]) -> None:
+def _print_session_sensors(sensors: dict[str, Any]) -> None:
     """`info`'s sensors table: each camera, the wrench and the gripper with their counts and rates."""
     table = Table(title="sensors")
     for col in ("sensor", "topic", "count", "rate (Hz)", "declared (Hz)", "max gap (s)"):

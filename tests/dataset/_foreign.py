@@ -7,7 +7,6 @@ copies it message by message through an `Alter` (which may drop, change or add m
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -16,14 +15,11 @@ from mcap.reader import make_reader
 from mcap.writer import Writer
 from rosbags.typesys import Stores, get_typestore
 
-from demotape.dataset import DatasetError, session_task
-
 TYPES = get_typestore(Stores.ROS2_HUMBLE)
 SCENE_IMAGE = "/camera/scene/image/compressed"
 SCENE_INFO = "/camera/scene/camera_info"
 WRIST_IMAGE = "/camera/image/compressed"
 WRENCH = "/wrench"
-_RIG_KEYS = ("camera", "tool", "wrench", "physics")
 
 
 class Message(NamedTuple):
@@ -53,18 +49,6 @@ def with_stamp(msg: Any, stamp: int) -> Any:
     return msg
 
 
-def _readable(metadata: dict[str, str]) -> dict[str, str]:
-    """The session metadata with a task spec the task reader reads: the contract stores the rig keys
-    ([[camera]], [tool], [wrench], physics) that the spec reader learns in #44's robot part; until it does, they
-    are left out of the copy's `task_spec` (the `cameras` and `wrench` keys still say what the sensors are)."""
-    try:
-        session_task(metadata)
-        return metadata
-    except DatasetError:
-        spec = {k: v for k, v in json.loads(metadata["task_spec"]).items() if k not in _RIG_KEYS}
-        return {**metadata, "task_spec": json.dumps(spec)}
-
-
 def messages(path: Path) -> Iterator[tuple[Message, str, bytes]]:
     """A session's messages in file order, decoded by rosbags: (message, schema encoding, schema text)."""
     with open(path, "rb") as f:
@@ -86,9 +70,8 @@ def rewrite(
         w = Writer(out)
         w.start(profile="ros2", library="foreign-test-writer")
         for name, record in records.items():
-            if name == "demotape.session":
-                record = _readable(record)
-                record = meta(record) if meta is not None else record
+            if name == "demotape.session" and meta is not None:
+                record = meta(record)
             w.add_metadata(name, record)
         channels: dict[str, int] = {}
         for m, encoding, text in messages(src):

@@ -139,7 +139,11 @@ def test_slice_refuses_a_session_whose_second_camera_never_sends_a_frame(recorde
 def test_slice_refuses_inputs_that_differ_in_their_sensors(
     recorded: Path, tmp_path: Path, ros2_mcap: Callable[..., Path]
 ) -> None:
-    plain = ros2_mcap(frames=90, button=[(0, True)], session_id="b" * 32)
+    from demotape.recorder import read_session
+
+    # the same task as the sensor session's (its spec lists the camera), so it is the sensors that differ
+    task_spec = read_session(recorded, ()).session["task_spec"]
+    plain = ros2_mcap(frames=90, button=[(0, True)], session_id="b" * 32, metadata={"task_spec": task_spec})
     with pytest.raises(DatasetError, match="inputs differ in their sensors"):
         slice_sessions(SliceConfig((plain, rewrite(recorded, tmp_path / "s.mcap")), tmp_path / "out", (1.0,)))
     assert not (tmp_path / "out").exists()
@@ -243,7 +247,8 @@ def test_a_broken_frame_of_a_second_camera_gives_way_to_the_whole_one_before(rec
     table = Shard(tmp_path / "out" / "cup-10").table(["stamp_ns", "image_scene_stamp_ns"])
     stamps, scene = (np.array(table.column(c).to_pylist()) for c in ("stamp_ns", "image_scene_stamp_ns"))
     (bad,) = broken
-    after = (stamps >= bad) & (stamps < bad + 1e9 / SCENE_CAMERA.rate_hz)
+    # in integer ns: a float sum at ~1.8e18 ns rounds to 256 ns and would let the next frame's rows in
+    after = (stamps >= bad) & (stamps < bad + round(1e9 / SCENE_CAMERA.rate_hz))
     assert after.any() and bad not in scene
     older = bad - scene[after]  # the frame before: one period (66.7 ms) older
     assert np.all((older > 0.9e9 / SCENE_CAMERA.rate_hz) & (older < 1.1e9 / SCENE_CAMERA.rate_hz))
