@@ -15,7 +15,7 @@ import pyarrow.parquet as pq
 
 from ..errors import DatasetError
 from . import _spec as spec
-from ._sensors import GRIPPER_NAME, OPENING_NAME, Component, Layout
+from ._sensors import GRIPPER_NAME, OPENING_NAME, Component, ExportLayout
 from ._video import GOP, PIX_FMT, SVTAV1_PRESET, VideoWriter
 
 _ARROW = {"float32": pa.float32(), "float64": pa.float64(), "int64": pa.int64(), "bool": pa.bool_()}
@@ -70,7 +70,7 @@ def _state_text(names: list[str]) -> str:
 
 def features(
     images: bool,
-    layout: Layout,
+    layout: ExportLayout,
     sizes: dict[str, tuple[int, int]],
     intervention: bool,
     fps: int,
@@ -146,7 +146,7 @@ def frame_table(
     start: int,
     feats: dict[str, Any],
     fps: int,
-    layout: Layout,
+    layout: ExportLayout,
 ) -> pa.Table:
     """One episode's rows of the data file: shard rows `rows`, as frames 0... of `episode` from index `start`."""
     taken = shard.take(pa.array(rows))

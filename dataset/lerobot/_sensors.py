@@ -51,7 +51,7 @@ class Camera(NamedTuple):
     stamp_column: str | None = None
 
 
-class Layout(NamedTuple):
+class ExportLayout(NamedTuple):
     """What an export writes beyond the defaults.
 
     Attributes:
@@ -86,7 +86,7 @@ def _columns(entry: Any, what: str, count: int) -> list[str]:
     return columns
 
 
-def export_layout(sensors: Any, pose: bool, columns: list[str]) -> Layout:
+def export_layout(sensors: Any, pose: bool, columns: list[str]) -> ExportLayout:
     """The layout of a shard's export.
 
     Args:
@@ -122,7 +122,7 @@ def export_layout(sensors: Any, pose: bool, columns: list[str]) -> Layout:
     missing = [c for c in needed if c not in columns]
     if missing:
         raise DatasetError(f"the shard has no column {', '.join(missing)} (its manifest's sensors name them)")
-    return Layout(tuple(cameras), tuple(state), tuple(action), sensors)
+    return ExportLayout(tuple(cameras), tuple(state), tuple(action), sensors)
 
 
 class Found(NamedTuple):

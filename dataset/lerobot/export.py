@@ -31,7 +31,7 @@ from ..shard import Shard
 from . import _spec as spec
 from ._files import EpisodeFiles, decode_jpeg, features, frame_table, info_json, tasks_table
 from ._grid import choose_fps, on_grid
-from ._sensors import GRIPPER_NAME, OPENING_NAME, WRENCH_NAMES, Layout, export_layout
+from ._sensors import GRIPPER_NAME, OPENING_NAME, WRENCH_NAMES, ExportLayout, export_layout
 from ._stats import episode_columns, image_sample, image_stats, sample_positions, vector_stats
 
 I64 = npt.NDArray[np.int64]
@@ -149,7 +149,7 @@ def _write_episodes(
     tmp: Path,
     table: pa.Table,
     plan: _Plan,
-    layout: Layout,
+    layout: ExportLayout,
     feats: dict[str, Any],
     config: ExportConfig,
     task: str,
@@ -219,7 +219,7 @@ def _write_meta(
     pq.write_table(pa.table(columns), path)
 
 
-def _vector_records(layout: Layout) -> dict[str, Any]:
+def _vector_records(layout: ExportLayout) -> dict[str, Any]:
     """meta/demotape.json's `action` and `state` (what each component is), and `sensors` where the shard has
     any: the manifest's entry, each camera with its feature key."""
     action: dict[str, Any] = {"key": spec.ACTION_KEY, "names": [p.name for p in layout.action], "frame": "tool0"}
@@ -243,7 +243,7 @@ def _vector_records(layout: Layout) -> dict[str, Any]:
 
 
 def _demotape_json(
-    config: ExportConfig, shard: Shard, table: pa.Table, plan: _Plan, report: LeRobotExportReport, layout: Layout
+    config: ExportConfig, shard: Shard, table: pa.Table, plan: _Plan, report: LeRobotExportReport, layout: ExportLayout
 ) -> dict[str, Any]:
     """meta/demotape.json: where the dataset came from, what each feature means, what was resampled."""
     stamps = table.column("stamp_ns").to_numpy()
@@ -284,7 +284,7 @@ def _demotape_json(
     }
 
 
-def _camera_stamps(table: pa.Table, layout: Layout, rows: I64) -> dict[str, Any]:
+def _camera_stamps(table: pa.Table, layout: ExportLayout, rows: I64) -> dict[str, Any]:
     """An episode's `camera_stamp_ns`: each other camera's frame capture times [ns] (none without cameras)."""
     named = [c for c in layout.cameras if c.stamp_column is not None]
     if not named:
@@ -354,7 +354,7 @@ def _size(jpeg: bytes | None) -> tuple[int, int]:
     return int(height), int(width)
 
 
-def _refuse_missing_values(shard: Shard, table: pa.Table, layout: Layout) -> None:
+def _refuse_missing_values(shard: Shard, table: pa.Table, layout: ExportLayout) -> None:
     """LeRobot has no missing values: a camera frame or a state or action value a row lacks is refused.
 
     Raises:
@@ -372,7 +372,7 @@ def _refuse_missing_values(shard: Shard, table: pa.Table, layout: Layout) -> Non
 
 
 def _report(
-    final: Path, table: pa.Table, plan: _Plan, feats: dict[str, Any], config: ExportConfig, layout: Layout
+    final: Path, table: pa.Table, plan: _Plan, feats: dict[str, Any], config: ExportConfig, layout: ExportLayout
 ) -> LeRobotExportReport:
     frames = sum(len(r) for r in plan.rows)
     offsets = np.concatenate(plan.offsets) if plan.offsets else np.zeros(0, np.int64)
