@@ -17,12 +17,13 @@ from ..geometry import quat_xyzw_from_matrix
 from ..task.load import Task, load_task
 from ..task.scene import Scene
 from ..types import FloatArray, JointState, Observation, Pose, Twist, clamp_twist
-from ._mjcf import world_mjcf, yaw_quat
+from ._mjcf import DynamicWorld, world_mjcf, yaw_quat
 
 if TYPE_CHECKING:
-    from ..task.rig import CameraSpec
+    from ..task.rig import CameraSpec, WrenchSpec
     from ._cameras import SimCameras
     from ._look import SceneLook
+    from .physics import Physics
 
 
 @dataclass(frozen=True)
@@ -98,11 +99,16 @@ def _import_mujoco() -> Any:
 class SimRobot:
     """The simulated UR5e-like arm with an eye-in-hand camera, implementing `robot.protocol.Robot`.
 
-    The world is kinematic: a commanded twist becomes joint velocities through damped-least-squares
-    differential IK, clamped to the joint speed and position limits, integrated over one control period.
-    The session clock starts at `start_ns` and advances exactly one period per `command`. The scene is the
-    task's (default: the cup task); every scene object is a mocap body the teacher may move. With
+    A kinematic task's world is kinematic: a commanded twist becomes joint velocities through damped-least-
+    squares differential IK, clamped to the joint speed and position limits, integrated over one control
+    period. The session clock starts at `start_ns` and advances exactly one period per `command`. The scene is
+    the task's (default: the cup task); every scene object is a mocap body the teacher may move. With
     `scene_slots` (or a task with `[variation]`) the scene can change (`apply_scene`: robot/sim/_look.py).
+
+    A dynamic task's world (`physics = "dynamic"`) steps MuJoCo at 500 Hz under the loop, the arm on a
+    speedL-like joint servo, the objects on free joints, the task's tool on the flange and its wrist sensor
+    sampled every few steps (robot/sim/physics.py, which also lists what the sim does not model); `seed`
+    seeds the sensor's noise.
     """
 
     def __init__(
@@ -111,10 +117,13 @@ class SimRobot:
         start_ns: int = 0,
         task: Task | None = None,
         scene_slots: int | None = None,
+        seed: int = 0,
     ) -> None:
         self.task = task or load_task()
         if not self.task.sim:
             raise RobotError(f"task {self.task.name} has no sim scene (sim = false): run it on a real arm")
+        if not self.task.dynamic and (self.task.tool is not None or self.task.wrench is not None):
+            raise RobotError(f'task {self.task.name}: a [tool] or [wrench] needs physics = "dynamic"')
         self.config = (config or SimConfig()).resolved(self.task)
         mujoco = _import_mujoco()
         self._mj = mujoco
@@ -128,6 +137,7 @@ class SimRobot:
             self.task.objects,
             scene_slots,
             self.task.cameras,
+            DynamicWorld(self.task.tool, self.task.wrench is not None) if self.task.dynamic else None,
         )
         self.model = mujoco.MjModel.from_xml_string(self.mjcf)
         self.data = mujoco.MjData(self.model)
@@ -139,6 +149,7 @@ class SimRobot:
         self._site = self.model.site("flange").id
         self._camera = self.model.camera("eye_in_hand").id
         self._mocap = {o.name: int(self.model.body(o.name).mocapid[0]) for o in self.task.objects}
+        self._free = {n: int(self.model.body(n).id) for n, m in self._mocap.items() if m < 0}  # on free joints
         self._yaw = {o.name: math.radians(o.yaw_deg) for o in self.task.objects}
         self._target = self.task.goal.target
         self._limits = np.array(JOINT_LIMITS, dtype=np.float64)
@@ -153,11 +164,16 @@ class SimRobot:
             self._cameras = SimCameras(self.model, self.task.cameras, self._renderer_of)
         self._start_ns = int(start_ns)
         self._tick = 0
+        self._physics: Physics | None = None
         self.set_joints(self.config.home_joints)
         for obj in self.task.objects:
             self.set_object(obj.name, obj.position, math.radians(obj.yaw_deg))
         assert self.config.target_xy is not None
         self.place_target(self.config.target_xy)
+        if self.task.dynamic:
+            from .physics import Physics
+
+            self._physics = Physics(mujoco, self.model, self.data, self.task, self._start_ns, seed)
 
     # -- protocol -------------------------------------------------------------------------------------
 
@@ -185,6 +201,32 @@ class SimRobot:
         """The task's cameras beyond the wrist camera (`[[camera]]`), whose frames `observe` holds."""
         return self.task.cameras
 
+    @property
+    def has_wrench(self) -> bool:
+        """True where the task has a wrist force/torque sensor (`Observation.wrench` holds its samples)."""
+        return self._physics is not None and self._physics.sensor is not None
+
+    @property
+    def wrench_spec(self) -> WrenchSpec | None:
+        """The wrist sensor's settings (rate, noise, bias, drift, range), None without one."""
+        return self.task.wrench if self.has_wrench else None
+
+    @property
+    def has_gripper(self) -> bool:
+        """True where the task's tool is a gripper (`Observation.gripper` its opening, `grip` its command)."""
+        return self._physics is not None and self._physics.has_gripper
+
+    def grip(self, command: float) -> None:
+        """Sets the gripper's command, 0 open to 1 closed (held until the next; nothing without a gripper)."""
+        if self._physics is not None:
+            self._physics.grip(command)
+
+    @property
+    def physics(self) -> Physics | None:
+        """The dynamic world's stepping (sim-only access: the true contact wrench, the step count), None in a
+        kinematic world."""
+        return self._physics
+
     def observe(self) -> Observation:
         """Renders the cameras (each other camera when due) and reads the pose and joints at the current tick."""
         now = self.now_ns()
@@ -194,12 +236,21 @@ class SimRobot:
             ee_pose=self.ee_pose(),
             joints=self.joint_state(),
             cameras={} if self._cameras is None else self._cameras.frames(self.data, now),
+            wrench=() if self._physics is None else self._physics.take_samples(),
+            gripper=None if self._physics is None else self._physics.opening(),
         )
 
     def command(self, twist: Twist) -> Twist:
         """Applies an end-effector-frame twist for one period; returns the twist after speed clamps."""
         applied = self.clamp_twist(twist)
         qdot = self._ik(applied.as_array())
+        if self._physics is not None:  # the servo follows it over the tick's physics steps
+            from .physics import steps_at
+
+            self._physics.run(qdot, steps_at(self._tick + 1, self.config.rate_hz))
+            self._forward()
+            self._tick += 1
+            return applied
         dt = 1.0 / self.config.rate_hz
         q = self.data.qpos[: len(JOINT_NAMES)]
         q_new = np.clip(q + qdot * dt, self._limits[:, 0], self._limits[:, 1])
@@ -234,7 +285,9 @@ class SimRobot:
         q_arr = np.asarray(q, dtype=np.float64).reshape(len(JOINT_NAMES))
         self.data.qpos[: len(JOINT_NAMES)] = np.clip(q_arr, self._limits[:, 0], self._limits[:, 1])
         self._qvel = np.zeros(len(JOINT_NAMES))
-        self._forward()
+        if self._physics is not None:
+            self._physics.hold()
+        self._teleported()
 
     def joints_at_limit(self, margin_rad: float) -> list[str]:
         """The names of the joints within `margin_rad` of a limit."""
@@ -271,16 +324,33 @@ class SimRobot:
             self._forward()
 
     def set_object(self, name: str, xy: tuple[float, float] | FloatArray, yaw_rad: float | None = None) -> None:
-        """Puts a scene object on the table at (x, y) [m], base frame, turned by `yaw_rad` (None: as it was)."""
+        """Puts a scene object on the table at (x, y) [m], base frame, turned by `yaw_rad` (None: as it was); in a
+        dynamic world an object on a free joint is put there at rest, upright."""
+        if name in self._free:
+            yaw = self.object_pose(name)[1] if yaw_rad is None else float(yaw_rad)
+            self._yaw[name] = yaw
+            joint = int(self.model.body_jntadr[self._free[name]])
+            qpos, dof = int(self.model.jnt_qposadr[joint]), int(self.model.jnt_dofadr[joint])
+            self.data.qpos[qpos : qpos + 7] = [float(xy[0]), float(xy[1]), 0.0, *yaw_quat(yaw)]
+            self.data.qvel[dof : dof + 6] = 0.0
+            self._teleported()
+            return
         mocap = self._mocap[name]
         self.data.mocap_pos[mocap] = [float(xy[0]), float(xy[1]), 0.0]
         if yaw_rad is not None:
             self._yaw[name] = float(yaw_rad)
             self.data.mocap_quat[mocap] = yaw_quat(float(yaw_rad))
-        self._forward()
+        self._teleported()
 
     def object_pose(self, name: str) -> tuple[FloatArray, float]:
-        """A scene object's base centre on the table [m] and its yaw [rad] (privileged: the teacher's eyes)."""
+        """A scene object's base centre on the table [m] and its yaw [rad] (privileged: the teacher's eyes); in a
+        dynamic world an object on a free joint is where the physics has it, its yaw its turn about the vertical."""
+        if name in self._free:
+            if self._physics is None:  # being placed: its yaw is the one just set
+                return np.array(self.data.xpos[self._free[name]], dtype=np.float64), self._yaw[name]
+            w, x, y, z = self.data.xquat[self._free[name]]
+            yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+            return np.array(self.data.xpos[self._free[name]], dtype=np.float64), float(yaw)
         return np.array(self.data.mocap_pos[self._mocap[name]], dtype=np.float64), self._yaw[name]
 
     def place_target(self, xy: tuple[float, float] | FloatArray, yaw_rad: float | None = None) -> None:
@@ -289,11 +359,11 @@ class SimRobot:
 
     def target_position(self) -> FloatArray:
         """The target object's base centre on the table [m], base frame (privileged: the teacher's eyes)."""
-        return np.array(self.data.mocap_pos[self._mocap[self._target]], dtype=np.float64)
+        return self.object_pose(self._target)[0]
 
     def target_yaw(self) -> float:
         """The target object's turn about the vertical [rad]."""
-        return self._yaw[self._target]
+        return self.object_pose(self._target)[1]
 
     def ee_rotation(self) -> FloatArray:
         """The flange's 3x3 rotation in the base frame (columns: its x, y, z axes)."""
@@ -313,7 +383,7 @@ class SimRobot:
         return JointState(
             names=JOINT_NAMES,
             position=tuple(float(v) for v in self.data.qpos[: len(JOINT_NAMES)]),
-            velocity=tuple(float(v) for v in self._qvel),
+            velocity=tuple(float(v) for v in (self._qvel if self._physics is None else self.data.qvel[:6])),
         )
 
     def render(self) -> np.ndarray:
@@ -370,6 +440,13 @@ class SimRobot:
         for flag in (mj.mjtRndFlag.mjRND_SHADOW, mj.mjtRndFlag.mjRND_REFLECTION, mj.mjtRndFlag.mjRND_SKYBOX):
             renderer.scene.flags[flag] = 0
         return renderer
+
+    def _teleported(self) -> None:
+        """Brings the data up to date after a teleport: in a dynamic world every stage (contacts, sensors)."""
+        if self.task.dynamic:
+            self._mj.mj_forward(self.model, self.data)
+        else:
+            self._forward()
 
     def _forward(self) -> None:
         # Kinematics alone leave the Jacobian's motion subspaces (cdof, from comPos) and the camera pose
