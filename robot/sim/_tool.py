@@ -33,15 +33,17 @@ FINGER_FULL_FORCE_M = 0.01
 # 0.02 is a rigid one): a few millimetres of give under tens of newtons, which makes a contact's force build up
 # over a control tick rather than jump (robot/sim/poke.py measures by how much).
 _CONTACT = 'friction="1.0 0.005 0.0001" solref="0.1 1" priority="2"'
+# A gripper's fingers are rigid pads: soft ones would sink into what they squeeze.
+_FINGER_CONTACT = 'friction="1.0 0.005 0.0001" priority="2"'
 
 
 def _f(x: float) -> str:
     return f"{x:.6g}"
 
 
-def _geom(kind: str, rgba: str, mass: float, **attrs: str) -> str:
+def _geom(kind: str, rgba: str, mass: float, contact: str = _CONTACT, **attrs: str) -> str:
     extra = " ".join(f'{k}="{v}"' for k, v in attrs.items())
-    return f'<geom type="{kind}" {extra} mass="{_f(mass)}" rgba="{rgba}" {_CONTACT} {COLLIDE}/>'
+    return f'<geom type="{kind}" {extra} mass="{_f(mass)}" rgba="{rgba}" {contact} {COLLIDE}/>'
 
 
 def _adapter(tool: ToolSpec, rgba: str, mass: float) -> str:
@@ -100,13 +102,14 @@ def _gripper(tool: ToolSpec, rgba: str) -> str:
             "box",
             rgba,
             0.15 * tool.mass,
+            _FINGER_CONTACT,
             size=f"{_f(tool.radius)} 0.012 {_f(half_len)}",
             pos=f"{_f(side * tool.radius)} 0 0",
         )
         fingers.append(
             f'<body name="{name}" pos="0 {y} {_f(finger_top + half_len)}" gravcomp="1">'
             f'<joint name="{name}" type="slide" axis="{_f(side)} 0 0" range="0 {_f(tool.stroke / 2)}" '
-            f'damping="2" armature="0.01"/>{box}</body>'
+            f'damping="1" armature="0.02"/>{box}</body>'
         )
     return _adapter(tool, rgba, 0.2 * tool.mass) + palm + "".join(fingers)
 
@@ -130,7 +133,7 @@ def gripper_actuators(tool: ToolSpec | None) -> str:
     out = []
     for name in FINGERS:
         out.append(
-            f'<position name="{name}" joint="{name}" kp="{_f(kp)}" kv="{_f(0.05 * kp)}" '
+            f'<position name="{name}" joint="{name}" kp="{_f(kp)}" kv="{_f(0.005 * kp)}" '
             f'ctrlrange="0 {_f(tool.stroke / 2)}" forcelimited="true" '
             f'forcerange="{_f(-tool.grip_force)} {_f(tool.grip_force)}"/>'
         )

@@ -32,8 +32,9 @@ from ._wrist import WristSensor
 
 STEP_HZ = 500.0
 STEP_NS = 2_000_000
-# The joint acceleration limit [rad/s^2]: the most a UR's speedJ/speedL accepts (ur_rtde's
-# UR_JOINT_ACCELERATION_MAX). A lower one makes the arm overshoot a force limit by more than a tick's worth.
+# The joint acceleration limit [rad/s^2], as the UR ROS driver's MoveIt joint limits set it for every joint
+# (ur_rtde accepts up to 40): a lower one stops the arm later (a force limit's overshoot grows), a higher one
+# presses harder in the tick the drive turns (the inertia feed-forward).
 JOINT_ACCEL = 10.0
 N_ARM = len(JOINT_NAMES)
 
