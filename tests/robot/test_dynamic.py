@@ -18,12 +18,14 @@ from demotape.robot.sim import link_poses
 from demotape.robot.sim._mjcf import world_mjcf
 from demotape.robot.sim.physics import steps_at
 from demotape.robot.task.rig import ToolSpec, WrenchSpec
+from demotape.robot.task.spec import Task
 
 SMALL = SimConfig(camera_width=32, camera_height=32)
 
 
-def dynamic_cup(tool: ToolSpec | None = None, wrench: WrenchSpec | None = WrenchSpec()) -> object:
-    return dataclasses.replace(load_task("cup"), physics="dynamic", tool=tool or ToolSpec("probe"), wrench=wrench)
+def dynamic_cup(tool: ToolSpec | None = None) -> Task:
+    """The cup task, dynamic, with a tool (a probe) and the default wrist sensor."""
+    return dataclasses.replace(load_task("cup"), physics="dynamic", tool=tool or ToolSpec("probe"), wrench=WrenchSpec())
 
 
 def test_a_tick_steps_until_the_sim_time_reaches_the_ticks_time_without_drift() -> None:

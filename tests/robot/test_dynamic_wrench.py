@@ -26,11 +26,11 @@ def task_with(tool: ToolSpec, wrench: WrenchSpec = QUIET, extra: tuple[SceneObje
     return dataclasses.replace(cup, physics="dynamic", tool=tool, wrench=wrench, objects=(*cup.objects, *extra))
 
 
-def settle(sim: SimRobot, ticks: int, twist: Twist = Twist()) -> np.ndarray:
+def settle(sim: SimRobot, ticks: int, twist: Twist | None = None) -> np.ndarray:
     """Runs `ticks` ticks; the wrench samples of the last tick, as an array."""
     for _ in range(ticks):
         sim.observe()
-        sim.command(twist)
+        sim.command(twist or Twist())
     return np.array([s.wrench.as_array() for s in sim.observe().wrench])
 
 
