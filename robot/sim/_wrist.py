@@ -15,6 +15,11 @@ from ._tool import FT_SITE, TOOL_BODY
 NS_PER_MINUTE = 60_000_000_000
 
 
+def _cross(a: FloatArray, b: FloatArray) -> FloatArray:
+    """a x b of two 3-vectors (np.cross costs more than the rest of a sample)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 class WristSensor:
     """Reads the wrench the world exerts on the tool, in `tool0`, torque about its origin.
 
@@ -57,7 +62,7 @@ class WristSensor:
         weight = rot.T @ self._weight
         com = rot.T @ (d.subtree_com[self._body] - d.site_xpos[self._site])
         force = -d.sensordata[self._force : self._force + 3] - weight
-        torque = -d.sensordata[self._torque : self._torque + 3] - np.cross(com, weight)
+        torque = -d.sensordata[self._torque : self._torque + 3] - _cross(com, weight)
         return np.concatenate([force, torque])
 
     def sample(self, stamp_ns: int) -> WrenchSample:

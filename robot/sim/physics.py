@@ -63,7 +63,7 @@ class Physics:
         # The setpoint stays within the error at which each joint's servo saturates at its torque limit: more
         # would be windup (a real UR faults on such a following error).
         self._max_error = np.array(JOINT_TORQUE_NM) / np.array(SERVO_KP)
-        self._limits = np.array(JOINT_LIMITS, dtype=np.float64)
+        self._lo, self._hi = np.array(JOINT_LIMITS, dtype=np.float64).T.copy()
         self._q_ref = np.array(data.qpos[:N_ARM], dtype=np.float64)
         self._v = np.zeros(N_ARM)
         self.steps = 0
@@ -107,8 +107,8 @@ class Physics:
                 dv *= lim / peak
             self._v += dv
             q = data.qpos[:N_ARM]
-            ref = np.clip(self._q_ref + self._v * TIMESTEP_S, self._limits[:, 0], self._limits[:, 1])
-            self._q_ref = np.clip(ref, q - self._max_error, q + self._max_error)
+            ref = np.minimum(np.maximum(self._q_ref + self._v * TIMESTEP_S, self._lo), self._hi)
+            self._q_ref = np.minimum(np.maximum(ref, q - self._max_error), q + self._max_error)
             data.ctrl[:N_ARM] = self._q_ref + self._kv_over_kp * self._v
             self._feed_forward(dv / TIMESTEP_S)
             mj.mj_step(model, data)  # its sensors and contacts are the state of step n, before integrating

@@ -130,15 +130,7 @@ class SimRobot:
         variation = self.task.variation
         if variation is not None or scene_slots is not None:  # a world scene variation can change
             scene_slots = max(scene_slots or 0, 0 if variation is None else variation.max_distractors)
-        self.mjcf = world_mjcf(
-            self.config.camera_width,
-            self.config.camera_height,
-            self.config.fovy_deg,
-            self.task.objects,
-            scene_slots,
-            self.task.cameras,
-            DynamicWorld(self.task.tool, self.task.wrench is not None) if self.task.dynamic else None,
-        )
+        self.mjcf = self._world(scene_slots)
         self.model = mujoco.MjModel.from_xml_string(self.mjcf)
         self.data = mujoco.MjData(self.model)
         self._look: SceneLook | None = None
@@ -174,6 +166,15 @@ class SimRobot:
             from .physics import Physics
 
             self._physics = Physics(mujoco, self.model, self.data, self.task, self._start_ns, seed)
+
+    def _world(self, scene_slots: int | None) -> str:
+        """The MJCF of the task's world at this config's camera (a dynamic task's with its tool and sensor)."""
+        task = self.task
+        dynamic = DynamicWorld(task.tool, task.wrench is not None) if task.dynamic else None
+        cfg = self.config
+        return world_mjcf(
+            cfg.camera_width, cfg.camera_height, cfg.fovy_deg, task.objects, scene_slots, task.cameras, dynamic
+        )
 
     # -- protocol -------------------------------------------------------------------------------------
 
