@@ -48,7 +48,7 @@ def soak(minutes: float, seed: int, out: Path) -> dict[str, float]:
         allowance = one_tick_allowance_n(sim, LIMIT)
     workspace = dataclasses.replace(load_workspace(None), force=LIMIT)
     ticks = round(minutes * 60 * CONFIG.rate_hz)
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     with SimRobot(CONFIG, start_ns=0, task=task, seed=seed) as sim:
         start_over_table(sim, clearance_m=0.03)
         poker = RandomPoker(sim, seed, LIMIT)
@@ -56,7 +56,7 @@ def soak(minutes: float, seed: int, out: Path) -> dict[str, float]:
         done = run_session(
             sim, poker, workspace, out / "soak.mcap", (*topics.TELEOP_TOPICS, *sensors), {}, LoopConfig(ticks)
         )
-    wall = time.perf_counter() - start
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu
     events = read_session(out / "soak.mcap", [topics.EVENTS]).topics[topics.EVENTS.name]
     logged = [s for s, p in zip(events.stamps, events.payloads, strict=True) if json.loads(p)["kind"] == "force_limit"]
     peaks = np.array(poker.peaks_n)
@@ -71,8 +71,39 @@ def soak(minutes: float, seed: int, out: Path) -> dict[str, float]:
         "force_limit_events": float(len(logged)),
         "retreats_unlogged": float(len(set(poker.retreat_starts) - {int(s) for s in logged})),
         "wall_s": wall,
+        "cpu_s": cpu,
         "tick_ms": float(np.median(done.stats.tick_s) * 1e3),
     }
+
+
+def tick_against_bare(ticks: int = 300) -> tuple[float, float]:
+    """CPU ms per tick of a 224 px wrist + 224 px world camera dynamic sim with a gripper and the wrist sensor
+    (observe: both renders, the wrench samples, the opening; command: IK, 16-17 steps, servo, sensor), and of
+    bare MuJoCo doing the same steps and renders, in the same process."""
+    import mujoco
+
+    from demotape.robot import Twist
+    from demotape.robot.task.rig import CameraSpec
+
+    scene = CameraSpec("scene", "world", (1.0, 0.6, 0.6), (0.45, 0.0, 0.05))
+    task = dataclasses.replace(soak_task(), tool=ToolSpec("gripper"), cameras=(scene,))
+    rng = np.random.default_rng(0)
+    twists = [Twist.from_array(rng.uniform(-1, 1, 6) * [0.05, 0.05, 0.05, 0.2, 0.2, 0.2]) for _ in range(ticks)]
+    with SimRobot(SimConfig(), task=task) as sim:
+        sim.observe()
+        start = time.process_time()
+        for twist in twists:
+            sim.observe()
+            sim.command(twist)
+        tick = (time.process_time() - start) / ticks
+        start = time.process_time()
+        for k in range(ticks):
+            for _ in range(17 if k % 3 else 16):
+                mujoco.mj_step(sim.model, sim.data)
+            sim.render()
+            sim.render_camera("scene")
+        bare = (time.process_time() - start) / ticks
+    return tick * 1e3, bare * 1e3
 
 
 def main() -> int:
@@ -89,7 +120,13 @@ def main() -> int:
     print(f"over limit + allowance {r['ticks_over_limit_plus_allowance']:.0f}")
     print(f"retreats {r['retreats']:.0f}; force_limit events logged {r['force_limit_events']:.0f}", end="; ")
     print(f"unlogged {r['retreats_unlogged']:.0f}")
-    print(f"wall time {r['wall_s']:.1f} s; median tick {r['tick_ms']:.2f} ms (32 px camera)")
+    print(f"wall time {r['wall_s']:.1f} s (CPU {r['cpu_s']:.1f} s); median tick {r['tick_ms']:.2f} ms (32 px camera)")
+    tick, bare = tick_against_bare()
+    print(
+        f"224 px two-camera dynamic tick {tick:.2f} ms against bare MuJoCo stepping + the same renders {bare:.2f} ms:",
+        end=" ",
+    )
+    print(f"{tick / bare:.2f}x (goal <= 1.3x)")
     held = r["ticks_over_limit_plus_allowance"] == 0 and r["retreats_unlogged"] == 0
     print("force limit held" if held else "FORCE LIMIT PASSED")
     return 0 if held else 1

@@ -27,7 +27,7 @@ JOINT_TORQUE_NM = (150.0, 150.0, 150.0, 28.0, 28.0, 28.0)
 # The joint servos' stiffness [N m/rad] and damping [N m s/rad], and each joint's reflected motor inertia
 # [kg m^2] (armature): the servo tracks a setpoint and its velocity (robot/sim/physics.py).
 SERVO_KP = (1000.0, 1000.0, 700.0, 100.0, 100.0, 100.0)
-SERVO_KV = (50.0, 50.0, 35.0, 3.5, 3.5, 3.5)
+SERVO_KV = (30.0, 30.0, 20.0, 2.0, 2.0, 2.0)
 ARMATURE = (0.3, 0.3, 0.2, 0.1, 0.1, 0.1)
 # The table's friction; an object's own (priority 1) wins its contacts with the table and the tool.
 TABLE_FRICTION = "0.6 0.005 0.0001"

@@ -32,10 +32,11 @@ from ._wrist import WristSensor
 
 STEP_HZ = 500.0
 STEP_NS = 2_000_000
-# The joint acceleration limit [rad/s^2], as the UR ROS driver's MoveIt joint limits set it for every joint
-# (ur_rtde accepts up to 40): a lower one stops the arm later (a force limit's overshoot grows), a higher one
-# presses harder in the tick the drive turns (the inertia feed-forward).
-JOINT_ACCEL = 10.0
+# The joint acceleration limit [rad/s^2]: half the most a UR's speedJ/speedL accepts (ur_rtde's
+# UR_JOINT_ACCELERATION_MAX, 40). The arm stops from its top speed within a control tick (a force limit's retreat
+# takes hold in the tick after it is asked for); lower (the UR MoveIt configuration's conservative 5-10) stops
+# it later, and the force keeps climbing past what one tick's drive adds (robot/sim/poke.py measures that).
+JOINT_ACCEL = 20.0
 N_ARM = len(JOINT_NAMES)
 
 

@@ -13,7 +13,7 @@ from ..errors import RobotError
 from ..safety import ForceLimit
 from ..types import FloatArray, Observation, Twist
 from .physics import Physics
-from .robot import SimRobot
+from .robot import SimConfig, SimRobot
 
 
 class RandomPoker:
@@ -97,12 +97,13 @@ def start_over_table(sim: SimRobot, xy: tuple[float, float] = (0.45, 0.12), clea
     sim.set_joints(sim.solve_ik(np.array([xy[0], xy[1], length + clearance_m]), rot))
 
 
-def one_tick_allowance_n(sim: SimRobot, limit: ForceLimit, ticks: int = 8) -> float:
+def one_tick_allowance_n(sim: SimRobot, limit: ForceLimit, ticks: int = 6) -> float:
     """One control tick's worth of contact force [N], measured: the largest rise of the true contact force's
-    per-tick peak over one tick when the tool, pressed on the table to the limit and backing off at the retreat
-    speed (the loop's retreat), is driven into it at the arm's top speed with no limit (the linear top speed
-    along the tool or 27 degrees off it, alone and with the top angular speed about any flange axis on top: 35
-    drives); and when it lands on the table from 4 cm above at the top linear speed.
+    per-tick peak from one tick to the next when the tool, pressed on the table to the limit, is driven into it
+    at the arm's top speed every other tick, backing off at the retreat speed in between (the most often the
+    loop's force limit lets a drive resume: the retreat's tick, then the drive again), with no limit; over 35
+    top-speed drives (the linear top speed along the tool or 27 degrees off it, alone and with the top angular
+    speed about any flange axis on top); and when the tool lands on the table from 4 cm above at the top speed.
 
     The sim is left where the last press left it.
     """
@@ -110,25 +111,33 @@ def one_tick_allowance_n(sim: SimRobot, limit: ForceLimit, ticks: int = 8) -> fl
     if physics is None:
         raise RobotError("one_tick_allowance_n needs a dynamic sim")
     cfg, physics.watch_contacts = sim.config, True
-    before = 0.0
     worst = _approach_rise_n(sim, physics, ticks)
     start_over_table(sim)
     start = np.array(sim.data.qpos[:6])
-    for lin, ang in _top_twists(cfg.max_linear_speed, cfg.max_angular_speed):
+    press, back = Twist(0, 0, 0.02), Twist(0, 0, -limit.retreat_speed)
+    rng = np.random.default_rng(0)
+    drives = _top_twists(cfg.max_linear_speed, cfg.max_angular_speed) + _random_twists(rng, cfg, 40)
+    for lin, ang in drives:
+        drive = Twist.from_array(np.concatenate([lin, ang]))
         sim.set_joints(start)
-        physics.contact_peak_n = 0.0
-        for _ in range(300):  # press slowly up to the limit
-            sim.command(Twist(0, 0, 0.02))
-            if physics.contact_peak_n >= limit.max_force:
-                break
-        for _ in range(2):  # back off at the retreat speed
-            sim.command(Twist(0, 0, -limit.retreat_speed))
-        before, physics.contact_peak_n = physics.contact_peak_n, 0.0
-        for _ in range(ticks):
-            sim.command(Twist.from_array(np.concatenate([lin, ang])))
-            worst = max(worst, physics.contact_peak_n - before)
-            before, physics.contact_peak_n = physics.contact_peak_n, 0.0
+        peaks = _peaks(sim, [press] * 300, until_n=limit.max_force)
+        peaks += _peaks(sim, [back, drive] * ticks)  # the drive resumed every other tick, as soon as it may
+        worst = max(worst, float(np.max(np.diff(peaks))))
     return worst
+
+
+def _peaks(sim: SimRobot, twists: list[Twist], until_n: float = math.inf) -> list[float]:
+    """Commands `twists` one a tick; each tick's peak contact force [N] (stopping at the first over `until_n`)."""
+    physics = sim.physics
+    assert physics is not None
+    out = []
+    for twist in twists:
+        physics.contact_peak_n = 0.0
+        sim.command(twist)
+        out.append(physics.contact_peak_n)
+        if out[-1] >= until_n:
+            break
+    return out
 
 
 def _top_twists(linear: float, angular: float) -> list[tuple[FloatArray, FloatArray]]:
@@ -143,6 +152,19 @@ def _top_twists(linear: float, angular: float) -> list[tuple[FloatArray, FloatAr
             if axis >= 0:
                 ang[axis % 3] = angular if axis < 3 else -angular
             out.append((lin, ang))
+    return out
+
+
+def _random_twists(rng: np.random.Generator, cfg: SimConfig, n: int) -> list[tuple[FloatArray, FloatArray]]:
+    """`n` random top-speed drives (flange frame): the top linear speed within 60 degrees of the tool's axis,
+    a random angular velocity of up to the top angular speed."""
+    out = []
+    while len(out) < n:
+        lin = rng.normal(0.0, 1.0, 3)
+        lin /= np.linalg.norm(lin)
+        if lin[2] < 0.5:
+            continue
+        out.append((lin * cfg.max_linear_speed, _ball(rng) * cfg.max_angular_speed))
     return out
 
 
