@@ -30,12 +30,13 @@ from demotape.robot import SimConfig, SimRobot, load_task, load_workspace
 from demotape.robot.safety import ForceLimit
 from demotape.robot.sim.poke import RandomPoker, one_tick_allowance_n, start_over_table
 from demotape.robot.task.rig import ToolSpec, WrenchSpec
+from demotape.robot.task.spec import Task
 
 LIMIT = ForceLimit(max_force=30.0)
 CONFIG = SimConfig(camera_width=32, camera_height=32)
 
 
-def soak_task():  # type: ignore[no-untyped-def]
+def soak_task() -> Task:
     """The cup task, dynamic, with a 20 cm probe and the default wrist sensor."""
     cup = load_task("cup")
     return dataclasses.replace(cup, physics="dynamic", tool=ToolSpec("probe", length=0.2), wrench=WrenchSpec())

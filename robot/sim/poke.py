@@ -158,7 +158,7 @@ def _top_twists(linear: float, angular: float) -> list[tuple[FloatArray, FloatAr
 def _random_twists(rng: np.random.Generator, cfg: SimConfig, n: int) -> list[tuple[FloatArray, FloatArray]]:
     """`n` random top-speed drives (flange frame): the top linear speed within 60 degrees of the tool's axis,
     a random angular velocity of up to the top angular speed."""
-    out = []
+    out: list[tuple[FloatArray, FloatArray]] = []
     while len(out) < n:
         lin = rng.normal(0.0, 1.0, 3)
         lin /= np.linalg.norm(lin)
