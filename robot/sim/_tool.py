@@ -5,9 +5,9 @@ force/torque sensor's site sits.
 What the wrist camera sees of it: the camera stays on the flange's axis (0, 0, 0.031) looking along +z, so a
 tool on that axis would fill the middle of every image. As a real wrist camera is mounted beside the tool, the
 tool's axis is `TOOL_OFFSET_M` off the flange's axis towards the flange's +y, which is down in the wrist image:
-an adapter plate behind the camera's plane carries it, and the camera sees the tool's last few centimetres (a
-12 cm probe's last 3 cm and its ball, a pusher's paddle, a gripper's fingertips) as a strip along the bottom
-of the image, the middle of the view free.
+an adapter plate behind the camera's plane carries it, and the camera sees the tool's far end (a 12 cm probe's
+last 3 cm and its ball, a pusher's paddle, a gripper's palm, which hides its fingers) as a shape along the
+bottom of the image, the middle of the view free (tests/robot/test_dynamic.py checks it for each kind).
 """
 
 from __future__ import annotations
