@@ -6,8 +6,8 @@ What the wrist camera sees of it: the camera stays on the flange's axis (0, 0, 0
 tool on that axis would fill the middle of every image. As a real wrist camera is mounted beside the tool, the
 tool's axis is `TOOL_OFFSET_M` off the flange's axis towards the flange's +y, which is down in the wrist image:
 an adapter plate behind the camera's plane carries it, and the camera sees the tool's far end (a 12 cm probe's
-last 3 cm and its ball, a pusher's paddle, a gripper's palm, which hides its fingers) as a shape along the
-bottom of the image, the middle of the view free (tests/robot/test_dynamic.py checks it for each kind).
+last 3 cm and its ball, a pusher's paddle, a gripper's fingertips and what they hold) along the bottom of the
+image, the middle of the view free (tests/robot/test_dynamic.py checks it for each kind).
 """
 
 from __future__ import annotations
@@ -23,7 +23,8 @@ TOOL_BODY = "tool"
 FT_SITE = "ft"
 COLLIDE = 'contype="1" conaffinity="1"'
 FINGERS = ("finger_left", "finger_right")
-# The palm's height along z [m] (a gripper's fingers hang from its front face).
+# The palm's height along z [m]: it sits behind the camera's plane, beside the flange plate, and the fingers
+# hang from its front face (the flange plate's).
 PALM_HEIGHT_M = 0.03
 # The finger servo reaches its full force `grip_force` this far from its target [m] (an object that stops the
 # fingers 1 cm short of closed is squeezed with the whole grip force).
@@ -86,7 +87,7 @@ def _pusher(tool: ToolSpec, rgba: str) -> str:
 def _gripper(tool: ToolSpec, rgba: str) -> str:
     """A palm across the flange's x and two fingers closing along it; each finger's slide joint is how far its
     inner face is from the tool's axis, 0 (closed) to stroke / 2."""
-    y, palm_z = _f(TOOL_OFFSET_M), TOOL_BASE_M + PALM_HEIGHT_M / 2
+    y, palm_z = _f(TOOL_OFFSET_M), TOOL_BASE_M - PALM_HEIGHT_M / 2  # behind the camera's plane
     palm = _geom(
         "box",
         rgba,
@@ -94,7 +95,7 @@ def _gripper(tool: ToolSpec, rgba: str) -> str:
         size=f"{_f(tool.width / 2)} 0.02 {_f(PALM_HEIGHT_M / 2)}",
         pos=f"0 {y} {_f(palm_z)}",
     )
-    finger_top = TOOL_BASE_M + PALM_HEIGHT_M
+    finger_top = TOOL_BASE_M
     half_len = max(tool.length - finger_top, 0.01) / 2
     fingers = []
     for name, side in zip(FINGERS, (-1.0, 1.0), strict=True):
