@@ -103,7 +103,9 @@ def one_tick_allowance_n(sim: SimRobot, limit: ForceLimit, ticks: int = 6) -> fl
     at the arm's top speed every other tick, backing off at the retreat speed in between (the most often the
     loop's force limit lets a drive resume: the retreat's tick, then the drive again), with no limit; over 35
     top-speed drives (the linear top speed along the tool or 27 degrees off it, alone and with the top angular
-    speed about any flange axis on top); and when the tool lands on the table from 4 cm above at the top speed.
+    speed about any flange axis on top) with the flange looking straight down and tilted 29 degrees four ways,
+    and 40 random top-speed drives looking down; and when the tool lands on the table from 4 cm above at the
+    top speed. A tilted tool turns the angular speed into the tip's speed into the table, so tilts matter.
 
     The sim is left where the last press left it.
     """
@@ -112,17 +114,16 @@ def one_tick_allowance_n(sim: SimRobot, limit: ForceLimit, ticks: int = 6) -> fl
         raise RobotError("one_tick_allowance_n needs a dynamic sim")
     cfg, physics.watch_contacts = sim.config, True
     worst = _approach_rise_n(sim, physics, ticks)
-    start_over_table(sim)
-    start = np.array(sim.data.qpos[:6])
     press, back = Twist(0, 0, 0.02), Twist(0, 0, -limit.retreat_speed)
-    rng = np.random.default_rng(0)
-    drives = _top_twists(cfg.max_linear_speed, cfg.max_angular_speed) + _random_twists(rng, cfg, 40)
-    for lin, ang in drives:
-        drive = Twist.from_array(np.concatenate([lin, ang]))
-        sim.set_joints(start)
-        peaks = _peaks(sim, [press] * 300, until_n=limit.max_force)
-        peaks += _peaks(sim, [back, drive] * ticks)  # the drive resumed every other tick, as soon as it may
-        worst = max(worst, float(np.max(np.diff(peaks))))
+    grid = _top_twists(cfg.max_linear_speed, cfg.max_angular_speed)
+    for i, start in enumerate(_tilted_starts(sim)):
+        drives = grid + (_random_twists(np.random.default_rng(0), cfg, 40) if i == 0 else [])
+        for lin, ang in drives:
+            sim.set_joints(start)
+            peaks = _peaks(sim, [press] * 300, until_n=limit.max_force)
+            drive = Twist.from_array(np.concatenate([lin, ang]))
+            peaks += _peaks(sim, [back, drive] * ticks)  # the drive resumed every other tick, as soon as it may
+            worst = max(worst, float(np.max(np.diff(peaks))))
     return worst
 
 
@@ -153,6 +154,28 @@ def _top_twists(linear: float, angular: float) -> list[tuple[FloatArray, FloatAr
                 ang[axis % 3] = angular if axis < 3 else -angular
             out.append((lin, ang))
     return out
+
+
+def _tilted_starts(sim: SimRobot, tilt_rad: float = 0.5) -> list[FloatArray]:
+    """Joint positions with the tool's tip 5 mm over the table, the flange looking down and tilted by
+    `tilt_rad` about the base's +-x and +-y (the first straight down)."""
+    from ..geometry import rotvec_to_matrix
+
+    start_over_table(sim)
+    down, tip = sim.ee_rotation(), sim.ee_position() + sim.ee_rotation() @ _tip(sim)
+    out = [np.array(sim.data.qpos[:6])]
+    for rotvec in ((tilt_rad, 0, 0), (-tilt_rad, 0, 0), (0, tilt_rad, 0), (0, -tilt_rad, 0)):
+        rot = rotvec_to_matrix(np.array(rotvec, dtype=np.float64)) @ down
+        out.append(sim.solve_ik(tip - rot @ _tip(sim), rot))
+    return out
+
+
+def _tip(sim: SimRobot) -> FloatArray:
+    """The tool's tip in the flange frame [m] (its axis is off the flange's: robot/sim/_tool.py)."""
+    from ._tool import TOOL_OFFSET_M
+
+    length = 0.0 if sim.task.tool is None else sim.task.tool.length
+    return np.array([0.0, TOOL_OFFSET_M, length])
 
 
 def _random_twists(rng: np.random.Generator, cfg: SimConfig, n: int) -> list[tuple[FloatArray, FloatArray]]:

@@ -49,8 +49,8 @@ def poke(path: Path, seed: int, down: float, limit: ForceLimit | None, ticks: in
 
 
 def test_without_the_limit_the_same_policies_press_far_past_the_limit_plus_a_tick(tmp_path: Path) -> None:
-    poker = poke(tmp_path / "free.mcap", seed=0, down=0.6, limit=None)
-    assert 20.0 < allowance() < 200.0
+    poker = poke(tmp_path / "free.mcap", seed=0, down=0.6, limit=None, ticks=360)
+    assert 20.0 < allowance() < 300.0
     assert max(poker.peaks_n) > 2 * (LIMIT.max_force + allowance())  # the property below is not vacuous
 
 
