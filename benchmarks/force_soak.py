@@ -92,18 +92,21 @@ def tick_against_bare(ticks: int = 300) -> tuple[float, float]:
     twists = [Twist.from_array(rng.uniform(-1, 1, 6) * [0.05, 0.05, 0.05, 0.2, 0.2, 0.2]) for _ in range(ticks)]
     with SimRobot(SimConfig(), task=task) as sim:
         sim.observe()
-        start = time.process_time()
-        for twist in twists:
-            sim.observe()
-            sim.command(twist)
-        tick = (time.process_time() - start) / ticks
-        start = time.process_time()
-        for k in range(ticks):
-            for _ in range(17 if k % 3 else 16):
-                mujoco.mj_step(sim.model, sim.data)
-            sim.render()
-            sim.render_camera("scene")
-        bare = (time.process_time() - start) / ticks
+        ticks_s, bare_s = [], []
+        for block in range(6):  # interleaved blocks, the medians: a shared machine's load hits both alike
+            start = time.process_time()
+            for twist in twists[block::6]:
+                sim.observe()
+                sim.command(twist)
+            ticks_s.append((time.process_time() - start) / len(twists[block::6]))
+            start = time.process_time()
+            for k in range(len(twists[block::6])):
+                for _ in range(17 if k % 3 else 16):
+                    mujoco.mj_step(sim.model, sim.data)
+                sim.render()
+                sim.render_camera("scene")
+            bare_s.append((time.process_time() - start) / len(twists[block::6]))
+        tick, bare = float(np.median(ticks_s)), float(np.median(bare_s))
     return tick * 1e3, bare * 1e3
 
 
