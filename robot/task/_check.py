@@ -365,7 +365,7 @@ def build_task(raw: dict[str, Any], where: str, base_dir: Path | None, stored: b
     if variation is not None and goal is not None:
         check_target_scale(variation, goal, where, errors)
     recipe = _recipe(r.get("recipe", None), where, errors)
-    tool = read_tool(r.get("tool", None), where, errors)
+    tool = read_tool(r.get("tool", None), where, errors, physics, sim)
     wrench = read_wrench(r.get("wrench", None), where, errors, physics)
     cameras = read_cameras(r)
     if wrench is not None or "wrench" not in raw:  # a bad [wrench] is its own lines

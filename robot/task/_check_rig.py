@@ -4,7 +4,8 @@ the objects' `mass`, `friction` and `fixed`; one line per bad value, as the rest
 
 The keys each need the world they are meaningful in: `[wrench]` and the objects' physical keys need
 `physics = "dynamic"` (a kinematic world has no forces); `[safety.force]` needs a force sensor (`[wrench]`, in a
-sim task). A `[tool]` is allowed in a kinematic world: it is drawn on the flange, and nothing collides.
+sim task). A `[tool]` in a sim task needs a dynamic world too (the sim builds the tool there only); a real arm's
+task (`sim = false`) may describe its tool whatever `physics` says.
 """
 
 from __future__ import annotations
@@ -44,14 +45,17 @@ def read_physics(r: _Reader) -> Any:
     return r.choice("physics", PHYSICS[0], PHYSICS)
 
 
-def read_tool(raw: Any, where: str, errors: list[str]) -> ToolSpec | None:
-    """`[tool]`, or None without one (or with a bad value, reported)."""
+def read_tool(raw: Any, where: str, errors: list[str], physics: Any = "dynamic", sim: Any = True) -> ToolSpec | None:
+    """`[tool]`, or None without one (or with a bad value, reported). In a sim task it needs a dynamic world
+    (the sim builds the tool only there); a real arm's task (`sim = false`) may describe its tool anyway."""
     if raw is None:
         return None
     n0 = len(errors)
     r = _Reader(where, errors, raw, "tool.", TOOL_KEYS)
     if r.absent:
         return None
+    if physics == "kinematic" and sim:
+        r.bad("", _MISSING, DYNAMIC_ONLY)
     d = ToolSpec("probe")
     kind = r.choice("kind", _MISSING, TOOL_KINDS)
     values: dict[str, Any] = {

@@ -17,6 +17,8 @@ ROOT = Path(__file__).resolve().parents[2]
 TOUCH = ROOT / "examples" / "tasks" / "touch.toml"
 GRIP = ROOT / "examples" / "tasks" / "grip.toml"
 TOUCH_TEXT, GRIP_TEXT, CUP = TOUCH.read_text(), GRIP.read_text(), builtin_text("cup")
+_TOOL_AT = TOUCH_TEXT.index("[tool]\n")
+TOUCH_TOOL = TOUCH_TEXT[_TOOL_AT : TOUCH_TEXT.index("\n\n", _TOOL_AT) + 2]  # its [tool] table
 DYNAMIC_ONLY = 'needs physics = "dynamic" (a kinematic world has no masses, friction or contact forces)'
 
 
@@ -130,7 +132,8 @@ BAD = [
     pytest.param(
         _touch('physics = "dynamic"', 'physics = "kinematic"')
         .replace("mass = 0.2 ", "", 1)
-        .replace("friction = 0.8 ", "", 1),
+        .replace("friction = 0.8 ", "", 1)
+        .replace(TOUCH_TOOL, "", 1),  # the tool's own line: test_a_tool_needs_a_dynamic_sim
         "wrench: " + DYNAMIC_ONLY,
         id="wrench-physics-kinematic",
     ),
@@ -445,13 +448,15 @@ def test_today_s_tasks_have_none_of_the_new_keys(name: str) -> None:
     assert all(not {"mass", "friction", "fixed"} & set(o) for o in stored["scene"]["object"])
 
 
-def test_a_tool_is_allowed_in_a_kinematic_world_and_a_real_arm_task_s_force_limit_needs_no_sim_sensor(
-    tmp_path: Path,
-) -> None:
+def test_a_tool_needs_a_dynamic_sim_and_a_real_arm_task_s_force_limit_needs_no_sim_sensor(tmp_path: Path) -> None:
     path = tmp_path / "drawn.toml"
     path.write_text(_cup("[goal]", '[tool]\nkind = "probe"\n\n[goal]'))
-    task = load_task(path)
-    assert task.physics == "kinematic" and task.tool == ToolSpec("probe")
+    with pytest.raises(TaskError) as err:
+        load_task(path)
+    assert err.value.lines == [f"{path}: tool: {DYNAMIC_ONLY}"]
+    # a real arm's task may describe its tool whatever physics says
+    path.write_text(_cup('name = "cup"\n', 'name = "cup"\nsim = false\n') + '[tool]\nkind = "probe"\n')
+    assert load_task(path).tool == ToolSpec("probe")
     # sim = false: the arm reads the UR's own TCP wrench, so [safety.force] needs no [wrench].
     real = "[safety]\n[[safety.sphere]]\ncenter = [0.0, 0.0, 0.1625]\nradius = 0.8\n[safety.force]\nmax_force = 20\n"
     path.write_text(_cup('name = "cup"\n', 'name = "cup"\nsim = false\n') + real)
