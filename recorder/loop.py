@@ -180,12 +180,14 @@ def _stopped(last: Command) -> Command:
     return Command(recording=last.recording, policy=None if last.policy is None else Twist())
 
 
-def _apply(robot: Robot, workspace: Workspace, obs: Observation, command: Command) -> tuple[Twist, Twist]:
+def _apply(
+    robot: Robot, workspace: Workspace, obs: Observation, command: Command, retreat: Twist | None
+) -> tuple[Twist, Twist]:
     """A tick on a fresh frame: the safety twist, and the twist the robot applied for the source's command (a
     non-finite drive is applied as zero twist; the safety twist always). While the wrist wrench is over the
-    workspace's force limit, the safety twist holds the retreat and is applied alone: the drive is left out."""
+    workspace's force limit (`retreat`: `_retreat`), the safety twist holds the retreat and is applied alone:
+    the drive is left out."""
     safety = workspace.safety_twist(obs.ee_pose)
-    retreat = _retreat(workspace, obs)
     if retreat is not None:
         safety = safety + retreat
         return safety, robot.command(safety)
@@ -226,11 +228,11 @@ class _Sensors:
                 grip(self._gripper)
         return self._gripper
 
-    def events(self, obs: Observation) -> tuple[Event, ...]:
-        """A `force_limit` event where a retreat starts this tick."""
+    def events(self, obs: Observation, retreat: Twist | None) -> tuple[Event, ...]:
+        """A `force_limit` event where a retreat (`_retreat`'s, this tick) starts."""
         if self._force is None:
             return ()
-        over = self._force.retreat(obs.wrench) is not None
+        over = retreat is not None
         started, self._retreating = over and not self._retreating, over
         if not started:
             return ()
@@ -279,11 +281,12 @@ class _Ticker:
         sensors = self._sensors
         command = _stopped(self._last) if stale else self._source.act(obs)
         gripper = sensors.gripper(robot, obs, command, stale)  # before the arm moves: both act this period
+        retreat = _retreat(self._workspace, obs)
         if stale:  # an old frame stops the arm, but the force limit still backs it off
-            retreat = _retreat(self._workspace, obs) or Twist()
-            safety, applied = retreat, robot.command(retreat)
+            safety = retreat or Twist()
+            applied = robot.command(safety)
         else:
-            safety, applied = _apply(robot, self._workspace, obs, command)
+            safety, applied = _apply(robot, self._workspace, obs, command, retreat)
         self._last = command
         new_frame = obs.stamp_ns != self._last_frame_ns  # a frame is recorded once, when it arrives
         self._last_frame_ns = obs.stamp_ns
@@ -301,7 +304,7 @@ class _Ticker:
                 policy=command.policy,
                 image_stamp=obs.stamp_ns,
                 intervention=command.takeover if self._intervention else None,
-                events=_events(self._source, robot) + sensors.events(obs),
+                events=_events(self._source, robot) + sensors.events(obs, retreat),
                 jpeg=obs.jpeg if new_frame else None,
                 scene=scene_now,
                 wrench=obs.wrench,

@@ -179,9 +179,15 @@ class ForceLimit:
         sample furthest over. The wrench is what the world exerts on the tool, so moving along it backs off."""
         if not samples:
             return None
-        worst = max(samples, key=lambda s: self.over(s.wrench)).wrench
-        if not all(math.isfinite(v) for v in worst) or self.over(worst) <= 1.0:
+        w = np.array([s.wrench for s in samples], dtype=np.float64).reshape(-1, 6)
+        over = np.maximum(
+            np.linalg.norm(w[:, :3], axis=1) / self.max_force, np.linalg.norm(w[:, 3:], axis=1) / self.max_torque
+        )
+        over = np.where(np.isfinite(over), over, -1.0)  # a sample that is not a number backs nothing off
+        k = int(np.argmax(over))
+        if over[k] <= 1.0:
             return None
+        worst = samples[k].wrench
         f, t = worst.force, worst.torque
         lin = f / max(float(np.linalg.norm(f)), 1e-12) * self.retreat_speed
         ang = np.zeros(3)
