@@ -28,8 +28,9 @@ def record_rig_session(
     seed: int = 0,
 ) -> Path:
     """Records the scripted teacher in the cup task with these cameras and tool (its `tool` metadata) on a
-    `SensorSim`; returns the session's path."""
-    task = replace(load_task("cup"), cameras=cameras, tool=tool)
+    `SensorSim`; returns the session's path. With a tool the world is dynamic (the sim builds a tool only
+    there); `SensorSim`'s synthetic wrench and opening stand in for the sensors either way."""
+    task = replace(load_task("cup"), cameras=cameras, tool=tool, physics="kinematic" if tool is None else "dynamic")
     workspace = task_workspace(task, None)
     config = SimConfig(camera_width=size, camera_height=size)
     with SensorSim(config, start_ns=time.time_ns(), task=task) as sim:
