@@ -26,6 +26,7 @@ from ._check_rig import (
     read_tool,
     read_wrench,
 )
+from ._check_stages import Rig, read_stages
 from ._check_variation import check_target_scale, read_variation
 from ._reader import _MISSING, NAME, _is_number, _Reader
 from .goal import GoalSpec
@@ -348,7 +349,7 @@ def build_task(raw: dict[str, Any], where: str, base_dir: Path | None, stored: b
     """A validated task from its TOML layout (see module docstring); raises TaskError with every bad value."""
     errors: list[str] = []
     top = {"format_version", "name", "description", "sim", "home_joints", "scene", "goal", "start", "safety"}
-    top |= {"variation", "recipe", "physics", "tool", "wrench", "camera"}
+    top |= {"variation", "recipe", "physics", "tool", "wrench", "camera", "stage"}
     r = _Reader(where, errors, raw, "", top | {"poses", "source"})
     name, description, sim, home = _header(r)
     physics = read_physics(r)
@@ -370,12 +371,13 @@ def build_task(raw: dict[str, Any], where: str, base_dir: Path | None, stored: b
     cameras = read_cameras(r)
     if wrench is not None or "wrench" not in raw:  # a bad [wrench] is its own lines
         check_force_sensor(safety, wrench, sim, where, errors)
+    stages = read_stages(r, Rig(names, tool, wrench, sim, set(raw), (TABLE_X, TABLE_Y)), _goal)
     if errors:
         raise TaskError(errors)
-    assert goal is not None and start is not None and cameras is not None
+    assert goal is not None and start is not None and cameras is not None and stages is not None
     kept = tuple(o for o in objects if o is not None)
     source = where if not stored else str(raw.get("source") or where)
-    rig = {"physics": physics, "tool": tool, "wrench": wrench, "cameras": cameras}
+    rig = {"physics": physics, "tool": tool, "wrench": wrench, "cameras": cameras, "stages": stages}
     task = Task(name, description, kept, goal, start, poses, safety, home, sim, source, variation, recipe, **rig)
     # The whole task's checks, once each value is known to be good.
     if goal.mirror:

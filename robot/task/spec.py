@@ -16,6 +16,7 @@ from ..errors import RobotError
 from .goal import GoalSpec
 from .rig import CameraSpec, ToolSpec, WrenchSpec
 from .scene import VariationSpec
+from .stages import Stage, stage_to_dict
 
 TASK_FORMAT_VERSION = 1
 DEFAULT_TASK = "cup"
@@ -171,6 +172,8 @@ class Task:
         tool: the tool on the flange (`[tool]`), or None: the camera alone.
         wrench: the wrist force/torque sensor (`[wrench]`, dynamic tasks), or None: no sensor.
         cameras: the cameras other than the wrist camera (`[[camera]]`).
+        stages: the trial's stages in order (`[[stage]]`, robot/task/stages.py), or (): the one stage is
+            `goal` (`world.task_stages`).
     """
 
     name: str
@@ -189,6 +192,7 @@ class Task:
     tool: ToolSpec | None = None
     wrench: WrenchSpec | None = None
     cameras: tuple[CameraSpec, ...] = ()
+    stages: tuple[Stage, ...] = ()
 
     @property
     def dynamic(self) -> bool:
@@ -310,4 +314,6 @@ def task_to_dict(task: Task) -> dict[str, Any]:
         out["wrench"] = task.wrench.to_dict()
     if task.cameras:
         out["camera"] = [c.to_dict() for c in task.cameras]
+    if task.stages:
+        out["stage"] = [stage_to_dict(s) for s in task.stages]
     return out
