@@ -75,6 +75,7 @@ class Physics:
             self.sensor = WristSensor(model, data, task.wrench, start_ns, seed)
             self._every = round(STEP_HZ / task.wrench.rate_hz)
         self._samples: list[WrenchSample] = []
+        self.last_sample: WrenchSample | None = None  # the sensor's latest reading (the goal test's wrench)
         self.tool = task.tool
         self._fingers = [int(model.joint(f).qposadr[0]) for f in FINGERS] if self.has_gripper else []
         self._finger_ctrl = [int(model.actuator(f).id) for f in FINGERS] if self.has_gripper else []
@@ -115,7 +116,8 @@ class Physics:
             mj.mj_step(model, data)  # its sensors and contacts are the state of step n, before integrating
             if self._every and n % self._every == 0:
                 assert self.sensor is not None
-                self._samples.append(self.sensor.sample(self._start_ns + n * STEP_NS))
+                self.last_sample = self.sensor.sample(self._start_ns + n * STEP_NS)
+                self._samples.append(self.last_sample)
             if self.watch_contacts:
                 force = float(np.linalg.norm(self.contact_wrench()[:3]))
                 self.contact_peak_n = max(self.contact_peak_n, force)

@@ -21,6 +21,7 @@ from ._mjcf import DynamicWorld, world_mjcf, yaw_quat
 
 if TYPE_CHECKING:
     from ..task.rig import CameraSpec, WrenchSpec
+    from ..task.world import WorldState
     from ._cameras import SimCameras
     from ._look import SceneLook
     from .physics import Physics
@@ -353,6 +354,17 @@ class SimRobot:
             yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
             return np.array(self.data.xpos[self._free[name]], dtype=np.float64), float(yaw)
         return np.array(self.data.mocap_pos[self._mocap[name]], dtype=np.float64), self._yaw[name]
+
+    def world_state(self) -> WorldState:
+        """The privileged snapshot the goal test reads (`robot.task.world.stage_met`): robot/sim/_world_state.py."""
+        from ..task.world import ObjectPose
+        from ._world_state import world_state
+
+        poses = {}
+        for obj in self.task.objects:
+            (x, y, z), yaw = self.object_pose(obj.name)
+            poses[obj.name] = ObjectPose((float(x), float(y), float(z)), float(yaw))
+        return world_state(self.model, self.data, poses, self.ee_pose(), self._physics)
 
     def place_target(self, xy: tuple[float, float] | FloatArray, yaw_rad: float | None = None) -> None:
         """Puts the task's target object (the cup task's cup) on the table at (x, y) [m], base frame."""
