@@ -3,7 +3,8 @@
 A pure function of a world snapshot (`WorldState`: what the sim knows, privileged: `SimRobot.world_state()`),
 so the teacher, `demotape check` and deployment share it: `stage_met(stage, task, world)` says whether a
 stage's goal holds now, and `StageTracker` steps through the stages in order on a stream of (stamp, world),
-each goal held for its `hold_s`, each stage within its `time_limit_s`. Nothing here imports a simulator.
+each goal held for its `hold_s` (`goal.hold_ticks`), each stage within its `time_limit_s`. Nothing here
+imports a simulator.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..types import Pose, Wrench
-from .goal import GoalSpec, at_goal
+from .goal import GoalSpec, at_goal, hold_ticks
 from .spec import SceneObject, Task
 from .stages import ForceGoal, PlaceGoal, Stage
 
@@ -137,26 +138,31 @@ class StageRecord:
 class StageTracker:
     """Steps through a task's stages in order on a stream of (stamp_ns, world).
 
-    The first stage starts at the first stamp; a stage ends (and the next starts) at the stamp where its goal
-    has held at every update since some stamp at least `hold_s` earlier (a hold of 0: the first stamp it
-    holds). A stage that has not ended more than `time_limit_s` after its start fails the run, which stops
+    The stream comes at `rate_hz`, one snapshot a tick. The first stage starts at the first stamp; a stage
+    ends (and the next starts, tested on the same snapshot) at the update where its goal has held for
+    `goal.hold_ticks(hold_s, rate_hz)` updates in a row, the one hold rule the teacher's demo and a deploy
+    trial end on (12 at 30 Hz for 0.4 s; at least one: a hold of 0 ends on the first update it holds). A
+    stage that has not ended more than `time_limit_s` after its start (stamps) fails the run, which stops
     there (`failed`, `stopped_at`). The run is `done` when the last stage has ended.
 
     Args:
         task: the task (its objects, for a place goal inside another object).
+        rate_hz: the stream's rate [Hz] (the control rate).
         stages: the stages (default: `task_stages(task)`).
     """
 
     task: Task
+    rate_hz: float
     stages: tuple[Stage, ...] = ()
     records: list[StageRecord] = field(default_factory=list)
     current: int = 0
     failed: bool = False
-    _since: int | None = None
+    _held: int = 0
 
     def __post_init__(self) -> None:
         self.stages = self.stages or task_stages(self.task)
         self.records = [StageRecord(s.name) for s in self.stages]
+        self._needed = [max(1, hold_ticks(s.hold_s, self.rate_hz)) for s in self.stages]
 
     @property
     def done(self) -> bool:
@@ -181,13 +187,13 @@ class StageTracker:
             if record.start_ns is None:
                 record.start_ns = stamp_ns
             if stage_met(stage, self.task, world):
-                self._since = stamp_ns if self._since is None else self._since
-                if stamp_ns - self._since >= round(stage.hold_s * 1e9):
-                    record.end_ns, self._since = stamp_ns, None
+                self._held += 1
+                if self._held >= self._needed[self.current]:
+                    record.end_ns, self._held = stamp_ns, 0
                     self.current += 1
                     continue  # the next stage starts now and is tested on the same snapshot
             else:
-                self._since = None
+                self._held = 0
             limit = stage.time_limit_s
             if limit is not None and stamp_ns - record.start_ns > round(limit * 1e9):
                 self.failed = True

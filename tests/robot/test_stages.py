@@ -179,36 +179,51 @@ PLACED_AND_PRESSED = world(wrench=Wrench(fz=-10.0), touching=TOUCH)
 MS = 1_000_000
 
 
-def test_the_tracker_steps_through_the_stages_in_order_each_held_its_hold() -> None:
-    t = StageTracker(STACK, (A, B))
-    assert t.update(0, PRESSED) is A  # B's goal holds, but A comes first: A holds too here, from 0
-    assert t.update(400 * MS, PLACED) is A
-    assert t.update(500 * MS, PLACED) is B  # A held 0.5 s: B starts now
-    assert t.records[0].end_ns == 500 * MS and t.records[1].start_ns == 500 * MS
-    assert t.update(600 * MS, PLACED_AND_PRESSED) is B
-    assert t.update(1500 * MS, PLACED_AND_PRESSED) is B
-    assert t.update(1600 * MS, PLACED_AND_PRESSED) is None and t.done and not t.failed
-    assert [(r.name, r.start_ns, r.end_ns) for r in t.records] == [("a", 0, 500 * MS), ("b", 500 * MS, 1600 * MS)]
+def _feed(t: StageTracker, worlds: list[WorldState], start_ms: int = 0) -> list[str | None]:
+    """Feeds `worlds` at 10 Hz from `start_ms`; the stage name after each update (None: done or failed)."""
+    out = []
+    for i, w in enumerate(worlds):
+        stage = t.update((start_ms + 100 * i) * MS, w)
+        out.append(None if stage is None else stage.name)
+    return out
+
+
+def test_the_tracker_steps_through_the_stages_in_order_each_held_its_hold_ticks() -> None:
+    # At 10 Hz a 0.5 s hold is 5 updates in a row (goal.hold_ticks), 1 s is 10.
+    t = StageTracker(STACK, 10.0, (A, B))
+    assert t.update(0, PRESSED) is A  # B's goal holds too, but A comes first (and A holds here: 1 of 5)
+    assert _feed(t, [PLACED] * 4, 100) == ["a", "a", "a", "b"]  # A's 5th update at 400 ms: B starts then
+    assert t.records[0].end_ns == 400 * MS and t.records[1].start_ns == 400 * MS
+    assert _feed(t, [PLACED_AND_PRESSED] * 10, 500) == ["b"] * 9 + [None]  # B's 10th at 1400 ms
+    assert t.done and not t.failed and t.stage is None and t.stopped_at is None
+    assert [(r.name, r.start_ns, r.end_ns) for r in t.records] == [("a", 0, 400 * MS), ("b", 400 * MS, 1400 * MS)]
 
 
 def test_a_broken_hold_starts_again_and_a_stage_past_its_time_limit_fails_the_run_there() -> None:
-    t = StageTracker(STACK, (A, B))
-    t.update(0, PLACED)
-    t.update(300 * MS, AWAY)  # the hold breaks
-    t.update(400 * MS, PLACED)
-    assert t.update(800 * MS, PLACED) is A  # held 0.4 s since 400 ms
-    assert t.update(900 * MS, PLACED) is B
-    assert t.update(2900 * MS, AWAY) is B  # 2.0 s into B: at its limit, not past it
+    t = StageTracker(STACK, 10.0, (A, B))
+    assert _feed(t, [PLACED] * 4 + [AWAY] + [PLACED] * 5) == ["a"] * 9 + ["b"]  # 4, broken, then 5: at 900 ms
+    assert t.records[1].start_ns == 900 * MS
+    assert _feed(t, [AWAY] * 20, 1000) == ["b"] * 20  # 2.0 s into B at 2900 ms: at its limit, not past it
     assert t.update(2901 * MS, AWAY) is None
     assert t.failed and not t.done and t.stopped_at == "b" and t.records[1].end_ns is None
     assert t.update(3000 * MS, PLACED_AND_PRESSED) is None and t.stopped_at == "b"  # a failed run stays failed
 
 
+def test_the_one_stage_of_today_s_task_ends_on_the_teacher_s_hold_ticks() -> None:
+    cup = load_task("cup")
+    t = StageTracker(cup, 30.0)
+    assert [s.name for s in t.stages] == ["goal"] and t.stage is not None and t.stopped_at is None
+    x, y = cup.target.position
+    at = cup.goal.aim(np.array([x, y, 0.0]))
+    w = WorldState({"cup": ObjectPose((x, y, 0.0), 0.0)}, Pose(*(float(v) for v in at), 1.0, 0.0, 0.0, 0.0))
+    ends = [t.update(round(k * 1e9 / 30), w) for k in range(12)]
+    assert ends[:11] == [t.stages[0]] * 11 and ends[11] is None  # hold_ticks(0.4, 30) = 12
+
+
 def test_a_hold_of_zero_ends_a_stage_on_its_first_snapshot_and_the_next_is_tested_on_it() -> None:
     now = Stage("now", PlaceGoal("cube", center=(0.45, 0.0), size=(0.05, 0.05), hold_s=0.0))
     also = Stage("also", ForceGoal("tray", 8.0, 12.0, hold_s=0.0))
-    t = StageTracker(STACK, (now, also))
-    assert t.update(7, PLACED_AND_PRESSED) is None and t.done
-    assert [(r.start_ns, r.end_ns) for r in t.records] == [(7, 7), (7, 7)]
-    one = StageTracker(load_task("cup"))
-    assert [s.name for s in one.stages] == ["goal"] and one.stage is not None and one.stopped_at is None
+    t = StageTracker(STACK, 30.0, (now, also))
+    assert t.update(7, AWAY) is now  # a hold of 0 still needs the goal once
+    assert t.update(8, PLACED_AND_PRESSED) is None and t.done
+    assert [(r.start_ns, r.end_ns) for r in t.records] == [(7, 8), (8, 8)]
