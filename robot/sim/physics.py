@@ -37,6 +37,10 @@ STEP_NS = 2_000_000
 # takes hold in the tick after it is asked for); lower (the UR MoveIt configuration's conservative 5-10) stops
 # it later, and the force keeps climbing past what one tick's drive adds (robot/sim/poke.py measures that).
 JOINT_ACCEL = 20.0
+# How fast each finger's setpoint moves to its command [m/s]: a parallel gripper closes at a bounded speed
+# (Robotiq's 2F-85: 20-150 mm/s); a setpoint that jumped would drive the fingers through a small object in one
+# 2 ms step.
+FINGER_SPEED = 0.1
 N_ARM = len(JOINT_NAMES)
 
 
@@ -83,7 +87,10 @@ class Physics:
         self._site = int(model.site(FT_SITE).id)
         self.watch_contacts = False
         self.contact_peak_n = 0.0
+        self._finger_target = 0.0  # each finger's commanded position [m] (its setpoint moves there: FINGER_SPEED)
         self.grip(0.0)
+        for act in self._finger_ctrl:
+            data.ctrl[act] = self._finger_target  # a gripper starts at its command
         data.ctrl[:N_ARM] = self._q_ref
 
     @property
@@ -113,6 +120,8 @@ class Physics:
             self._q_ref = np.minimum(np.maximum(ref, q - self._max_error), q + self._max_error)
             data.ctrl[:N_ARM] = self._q_ref + self._kv_over_kp * self._v
             self._feed_forward(dv / TIMESTEP_S)
+            if self._finger_ctrl:
+                self._move_fingers()
             mj.mj_step(model, data)  # its sensors and contacts are the state of step n, before integrating
             if self._every and n % self._every == 0:
                 assert self.sensor is not None
@@ -143,8 +152,14 @@ class Physics:
             return
         assert self.tool is not None
         c = min(1.0, max(0.0, float(command))) if math.isfinite(command) else 0.0
+        self._finger_target = (1.0 - c) * self.tool.stroke / 2
+
+    def _move_fingers(self) -> None:
+        """One physics step of the fingers' setpoints towards their command, at most FINGER_SPEED."""
+        step = FINGER_SPEED * TIMESTEP_S
         for act in self._finger_ctrl:
-            self.data.ctrl[act] = (1.0 - c) * self.tool.stroke / 2
+            now = float(self.data.ctrl[act])
+            self.data.ctrl[act] = now + min(step, max(-step, self._finger_target - now))
 
     def opening(self) -> float | None:
         """The measured opening between the fingers [m] (None without a gripper)."""

@@ -41,9 +41,8 @@ def grasped() -> dict[str, WorldState]:
         sim.set_joints(sim.solve_ik(np.array([0.45, 0.05, 0.135]), DOWN))
         _wait(sim, 5)
         out["open"] = sim.world_state()
-        for k in range(1, 21):  # closed over 20 ticks: an instant close drives the fingers through the cube
-            sim.grip(min(1.0, 0.05 * k))
-            sim.command(Twist())
+        sim.grip(1.0)  # closed at once: the fingers' setpoints move at the gripper's speed, not through the cube
+        _wait(sim, 20)
         out["closed"] = sim.world_state()
         _wait(sim, 20, Twist(vz=-0.1))  # up: the flange's -z, 0.1 m/s for 2/3 s
         _wait(sim, 10)
@@ -89,3 +88,10 @@ def test_a_kinematic_cup_task_reports_the_cup_s_pose_and_no_contacts() -> None:
         assert w.flange == sim.ee_pose()
         (goal,) = task_stages(cup)
         assert stage_met(goal, cup, w) is False  # the camera at home, not above the cup
+
+
+def test_a_gripper_commanded_closed_at_once_stops_on_the_cube(grasped: dict[str, WorldState]) -> None:
+    # 0.1 m/s a finger (robot/sim/physics.py, FINGER_SPEED): 1 cm each in 0.1 s, then the cube's 4 cm stops them
+    # (the pads pressed in a few mm by the grip force); a setpoint that jumped drove them through it (~3 mm open)
+    closed = grasped["closed"]
+    assert closed.gripper is not None and 0.03 < closed.gripper < 0.04 and closed.held == {"cube"}
