@@ -19,6 +19,7 @@ from .config import RecordConfig
 from .discard import DiscardingSource, KeyPresses
 from .loop import LoopConfig, LoopStats, SessionOutcome
 from .plan import SessionPlan, task_workspace
+from .stage_events import StageEvents
 from .tick import TickObserver
 
 
@@ -73,9 +74,11 @@ def record_session(
         source = DiscardingSource(TeacherSource(teacher), plan.path, plan.session_id, keys)
         ending = _DemoInProgress(teacher, ticks_total)
         ticks_most = ticks_total + ending.grace_ticks(sim_config.rate_hz)
+        # a staged task's demos have their stage changes on /events (recorder/stage_events.py)
+        driver = StageEvents(source, task, sim.world_state, sim_config.rate_hz) if task.stages else source
         done = plan.run(
             sim,
-            source,
+            driver,
             workspace,
             LoopConfig(ticks_most, realtime=config.realtime, speed=config.speed),
             compression=config.compression,
