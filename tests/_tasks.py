@@ -111,3 +111,29 @@ def write_task_session(path: Path, task: Task, frames: int = 12, target_yaw_deg:
                 w.add_message(ids["/teleop/recording"], s, ros2.bool_msg(True), s)
         w.finish()
     return path
+
+
+def refused(text: str, tmp_path: Path) -> tuple[Path, list[str]]:
+    """A spec's text written to tmp_path/spec.toml and loaded: (the file, the lines its TaskError holds).
+
+    Raises:
+        AssertionError: the spec loaded.
+    """
+    from demotape.robot.task.load import TaskError
+
+    path = tmp_path / "spec.toml"
+    path.write_text(text)
+    try:
+        load_task(path)
+    except TaskError as err:
+        return path, err.lines
+    raise AssertionError(f"{path} loaded; it was to be refused")
+
+
+def tasks_check(text: str, tmp_path: Path) -> tuple[Path, int]:
+    """A spec's text written to tmp_path/spec.toml and checked by `demotape tasks check`: (the file, exit code)."""
+    from demotape.cli import main
+
+    path = tmp_path / "spec.toml"
+    path.write_text(text)
+    return path, main(["tasks", "check", str(path)])

@@ -12,6 +12,7 @@ import pytest
 from demotape.cli import main
 from demotape.robot.task.load import TaskError, builtin_names, load_task, task_from_dict
 from demotape.robot.task.stages import GraspGoal, PlaceGoal, Stage
+from tests._tasks import refused, tasks_check
 
 ROOT = Path(__file__).resolve().parents[2]
 STACK = ROOT / "examples" / "tasks" / "stack.toml"
@@ -181,20 +182,16 @@ BAD = [
 def test_a_bad_stage_value_is_one_line_naming_the_file_the_key_and_what_is_valid(
     text: str, line: str, tmp_path: Path
 ) -> None:
-    path = tmp_path / "spec.toml"
-    path.write_text(text)
-    with pytest.raises(TaskError) as caught:
-        load_task(path)
-    assert caught.value.lines == [f"{path}: {line}"]
+    path, lines = refused(text, tmp_path)
+    assert lines == [f"{path}: {line}"]
 
 
 @pytest.mark.parametrize(("text", "line"), BAD[::5])
 def test_tasks_check_prints_that_line_and_fails(
     text: str, line: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    path = tmp_path / "spec.toml"
-    path.write_text(text)
-    assert main(["tasks", "check", str(path)]) == 1
+    path, code = tasks_check(text, tmp_path)
+    assert code == 1
     out, err = capsys.readouterr()
     assert out == "" and err == f"{path}: {line}\n"
 
