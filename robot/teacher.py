@@ -32,6 +32,8 @@ from .config import TeacherConfig
 from .geometry import axis_angle, draw_start, rotation_between, rotvec_to_matrix
 from .safety import Workspace
 from .sim.robot import SimRobot
+from .skills.base import SkillContext, SkillStep
+from .skills.run import StagedRun
 from .task.goal import GoalFrame, GoalSpec, _clean, at_goal, hold_ticks
 from .task.load import Task, load_task
 from .task.scene import Scene
@@ -55,12 +57,14 @@ class TeacherAction(NamedTuple):
         recording: the record button.
         disturbance: the DART push to add to the applied command (zero unless `perturb` > 0).
         discard: the discard button: the teacher gave up on the demo it just ended (it timed out).
+        gripper: the gripper command, 0 open .. 1 closed (None: a task without a gripper).
     """
 
     twist: Twist
     recording: bool
     disturbance: Twist = Twist()
     discard: bool = False
+    gripper: float | None = None
 
 
 def start_base(goal: GoalSpec, frame: GoalFrame, home_rot: FloatArray) -> FloatArray:
@@ -121,6 +125,17 @@ class ScriptedTeacher:
         self._phase_ticks = 0
         self._hold_ticks = 0
         self._hold_needed = hold_ticks(self.config.goal_hold_s, sim.rate_hz)  # a demo ends after these at the goal
+        self._staged = bool(sim.task.stages)  # a demo taught stage by stage (robot/skills/)
+        self._run: StagedRun | None = None
+        self._grip: float | None = 0.0 if sim.has_gripper else None
+        self._obs: Observation | None = None
+        self._ctx = SkillContext(
+            sim.task,
+            sim.rate_hz,
+            self._rng,
+            sim.ee_rotation,
+            lambda: tuple(s.wrench for s in (self._obs.wrench if self._obs is not None else ())),
+        )
         self._begin_reposition(first=True)
 
     # -- the per-tick decision ------------------------------------------------------------------------
@@ -128,6 +143,8 @@ class ScriptedTeacher:
     def act(self, obs: Observation) -> TeacherAction:
         """The joystick twist and button state for this tick, given what the robot reports."""
         self._phase_ticks += 1
+        if self._staged:
+            return self._act_staged(obs)
         if self.phase is Phase.REPOSITION:
             if self._phase_ticks * self._dt >= self._reposition_len:
                 self._begin_demo()
@@ -149,6 +166,34 @@ class ScriptedTeacher:
             self._begin_reposition(gave_up=True)
             return TeacherAction(Twist(), False, discard=True)
         return TeacherAction(self._joystick(), True, self._disturbance())
+
+    def _act_staged(self, obs: Observation) -> TeacherAction:
+        """`act` for a staged task: between demos the arm rises before the scene is reset (the block, the cube put
+        back at random by the person) and goes to its start; in a demo each stage is taught by its skill
+        (robot/skills/) until every stage's goal has held in order (the button released a tick later, so the
+        session's stage events see the last stage end), a stage runs out of time, or the task's time limit."""
+        self._obs = obs
+        if self.phase is Phase.REPOSITION:
+            if self._phase_ticks * self._dt >= self._reposition_len and self._start_pos is not None:
+                self._begin_demo()
+                self._run = StagedRun(self.sim.task, self.sim.rate_hz)
+            else:
+                return TeacherAction(self._reposition_twist(), False, gripper=self._grip)
+        assert self._run is not None
+        if self._run.done:  # the last stage ended on the tick before
+            self.demos_succeeded += 1
+            self._begin_reposition()
+            return TeacherAction(Twist(), False, gripper=self._grip)
+        step = self._run.step(obs.stamp_ns, self.sim.world_state(), self._ctx)
+        if step is None and self._run.done:
+            return TeacherAction(Twist(), True, gripper=self._grip)
+        limit = self.sim.task.goal.time_limit_s or self.config.demo_timeout_s
+        if step is None or self._phase_ticks * self._dt >= limit:
+            self._begin_reposition(gave_up=True)
+            return TeacherAction(Twist(), False, discard=True, gripper=self._grip)
+        if step.gripper is not None and self._grip is not None:
+            self._grip = float(step.gripper)
+        return TeacherAction(self._steer(step), True, self._disturbance(), gripper=self._grip)
 
     def servo(self, fresh: bool = False) -> Twist:
         """The demonstration stick towards the goal for this tick, without the phase machine: what the
@@ -178,8 +223,25 @@ class ScriptedTeacher:
             self._rehome_if_needed(gave_up)
         lo, hi = cfg.reposition_s
         self._reposition_len = float(self._rng.uniform(lo, hi))
+        if self._staged:
+            # The arm rises above the target first, then the person resets the scene (_reset_staged).
+            self._grip = None if self._grip is None else 0.0
+            self._lift_to = None if first else float(self.aim()[2])
+            self._start_pos = None
+            if first:
+                self._reset_staged(first=True)
+            return
         if not first and self._rng.random() < cfg.move_target_probability:
             # The human picks the objects up and puts them down elsewhere.
+            self._move_objects()
+        if self._scene_rng is not None:
+            self._new_scene()
+        self._start_pos, self._start_rot = self._sample_start()
+
+    def _reset_staged(self, first: bool = False) -> None:
+        """A staged task's scene put back between demos, with the arm above it: every movable object moved (the
+        last demo moved them into their goals), a new scene drawn where the task varies, a start sampled."""
+        if not first:
             self._move_objects()
         if self._scene_rng is not None:
             self._new_scene()
@@ -283,14 +345,17 @@ class ScriptedTeacher:
 
     # -- the two controllers --------------------------------------------------------------------------
 
-    def _pose_error_ee(self, target_pos: FloatArray, target_rot: FloatArray | None) -> FloatArray:
-        """Position and orientation error to a target, in the current end-effector frame."""
+    def _pose_error_ee(
+        self, target_pos: FloatArray, target_rot: FloatArray | None, view: FloatArray | None = None
+    ) -> FloatArray:
+        """Position and orientation error to a target, in the current end-effector frame; with `target_rot` None
+        only the camera axis turned onto `view` (default: the goal's view), the yaw kept."""
         rot = self.sim.ee_rotation()
         lin = rot.T @ (target_pos - self.sim.ee_position())
         if target_rot is None:
             # Only the tilt matters for the goal: turn the camera axis onto the view, keep the yaw.
             axis = rot[:, 2]
-            down = self.frame().view
+            down = self.frame().view if view is None else view
             cross = np.cross(axis, down)
             sin = float(np.linalg.norm(cross))
             angle = math.atan2(sin, float(np.dot(axis, down)))
@@ -300,8 +365,22 @@ class ScriptedTeacher:
         return np.concatenate([lin, rot.T @ ang_world])
 
     def _reposition_twist(self) -> Twist:
-        """A brisk, clean move to the sampled start pose (the human positioning the arm)."""
-        err = self._pose_error_ee(self._start_pos, self._start_rot)
+        """A brisk, clean move to the sampled start pose (the human positioning the arm); in a staged task the arm
+        first rises straight up to above the target, where the scene is reset."""
+        if self._staged and self._start_pos is None:
+            here = self.sim.ee_position()
+            assert self._lift_to is not None
+            if here[2] >= self._lift_to - 0.01:
+                self._reset_staged()
+            else:
+                up = np.array([here[0], here[1], self._lift_to])
+                return self._brisk(self._pose_error_ee(up, self.sim.ee_rotation()))
+        assert self._start_pos is not None
+        return self._brisk(self._pose_error_ee(self._start_pos, self._start_rot))
+
+    @staticmethod
+    def _brisk(err: FloatArray) -> Twist:
+        """The repositioning twist for a pose error in the end-effector frame."""
         lin, ang = 2.0 * err[:3], 2.0 * err[3:]
         lin *= min(1.0, 0.2 / max(float(np.linalg.norm(lin)), 1e-12))
         ang *= min(1.0, 0.8 / max(float(np.linalg.norm(ang)), 1e-12))
@@ -317,12 +396,25 @@ class ScriptedTeacher:
         scale = np.array([cfg.max_linear] * 3 + [cfg.max_angular] * 3)
         return Twist.from_array(np.clip(self._push, -1.0, 1.0) * scale)
 
-    def _joystick(self) -> Twist:
-        """The demo command: a delayed, lagging, noisy, dead-zoned, saturating 6-axis stick."""
+    def _steer(self, step: SkillStep) -> Twist:
+        """The joystick steered to a skill's intent (its linear speed capped at `step.speed`)."""
+        if step.rotation is None and step.view is None:
+            err = self._pose_error_ee(step.position, self.sim.ee_rotation())
+        else:
+            err = self._pose_error_ee(step.position, step.rotation, step.view)
+        return self._joystick(err, step.speed)
+
+    def _joystick(self, error: FloatArray | None = None, speed: float | None = None) -> Twist:
+        """The demo command: a delayed, lagging, noisy, dead-zoned, saturating 6-axis stick, steered to the pose
+        `error` (end-effector frame; default: the goal's aim), its full-stick linear speed `speed` [m/s] where
+        given (default: the teacher's)."""
         cfg = self.config
-        self._seen.append(self._pose_error_ee(self.aim(), self.goal.rotation(self.frame())))
+        if error is None:
+            error = self._pose_error_ee(self.aim(), self.goal.rotation(self.frame()))
+        self._seen.append(error)
         err = self._seen[0]  # what the teacher reacts to: the view `reaction_delay_s` ago
-        scale = np.array([cfg.max_linear] * 3 + [cfg.max_angular] * 3)
+        linear = cfg.max_linear if speed is None else min(cfg.max_linear, speed)
+        scale = np.array([linear] * 3 + [cfg.max_angular] * 3)
         gains = np.array([cfg.gain_linear] * 3 + [cfg.gain_angular] * 3)
         wanted = np.clip(gains * err / scale, -1.0, 1.0)
         alpha = 1.0 if cfg.stick_lag_s == 0 else min(1.0, self._dt / cfg.stick_lag_s)
@@ -375,7 +467,7 @@ class TeacherSource:
     def act(self, obs: Observation) -> Command:
         """The teacher's stick and button (and its DART push, applied but not recorded as the command)."""
         a = self.teacher.act(obs)
-        return Command(a.twist, a.recording, discard=a.discard, disturbance=a.disturbance)
+        return Command(a.twist, a.recording, discard=a.discard, disturbance=a.disturbance, gripper=a.gripper)
 
     def poll_events(self) -> list[Event]:
         """The teacher's events (the loop records them on /events)."""

@@ -8,6 +8,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from demotape.recorder import RecordConfig, read_session, record_session
 from demotape.recorder.stage_events import StageEvents
@@ -84,6 +85,7 @@ def test_a_demo_that_ends_or_runs_out_of_time_says_where_it_stopped() -> None:
     assert timed[3:] == [(23, "stage_stopped", "again")]  # 16 ticks = 0.533 s > 0.5 s after tick 7
 
 
+@pytest.mark.xfail(strict=True, reason="the scripted teacher's grasp skill lands with #45's pick-place teacher")
 def test_a_recording_of_a_staged_task_records_its_stage_changes(tmp_path: Path) -> None:
     done = record_session(RecordConfig(out_dir=tmp_path, minutes=0.25, camera_size=32, task=str(STACK)))
     events = read_session(done.path).topics["/events"]
