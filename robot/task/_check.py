@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import RobotError
+from ..safety import ForceLimit
 from ._check_geometry import check_geometry, check_mirror
 from ._check_rig import (
     check_force,
@@ -371,7 +372,10 @@ def build_task(raw: dict[str, Any], where: str, base_dir: Path | None, stored: b
     cameras = read_cameras(r)
     if wrench is not None or "wrench" not in raw:  # a bad [wrench] is its own lines
         check_force_sensor(safety, wrench, sim, where, errors)
-    stages = read_stages(r, Rig(names, tool, wrench, sim, set(raw), (TABLE_X, TABLE_Y)), _goal)
+    force = safety.get("force") if isinstance(safety, dict) else None
+    limit = force.get("max_force", ForceLimit.max_force) if isinstance(force, dict) else None
+    max_force = float(limit) if isinstance(limit, int | float) else None
+    stages = read_stages(r, Rig(names, tool, wrench, sim, set(raw), (TABLE_X, TABLE_Y), max_force), _goal)
     if errors:
         raise TaskError(errors)
     assert goal is not None and start is not None and cameras is not None and stages is not None

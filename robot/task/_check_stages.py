@@ -33,7 +33,8 @@ Span = tuple[float, float]
 class Rig:
     """What the stages' goals need of the rest of the spec: the scene's object names, the tool and the sensor
     (None where absent or bad: `given` says which tables the spec has), whether it is a sim task, and the
-    table's top (x, y ranges [m], base frame)."""
+    table's top (x, y ranges [m], base frame), and the force limit's largest force [N] (`[safety.force]`
+    max_force; None without one)."""
 
     def __init__(
         self,
@@ -43,9 +44,10 @@ class Rig:
         sim: Any,
         given: set[str],
         table: tuple[Span, Span],
+        max_force: float | None = None,
     ) -> None:
         self.names, self.tool, self.wrench, self.sim, self.given = names, tool, wrench, sim, given
-        self.table = table
+        self.table, self.max_force = table, max_force
 
 
 def read_stages(
@@ -136,6 +138,13 @@ def _force(s: _Reader, rig: Rig) -> ForceGoal | None:
             s.table["max_n"],
             f"must be at most wrench.range_force = {rig.wrench.range_force:g} N (the sensor saturates there, "
             "so a larger force is never read)",
+        )
+    if rig.max_force is not None and lo is not None and lo >= rig.max_force:
+        s.bad(
+            "min_n",
+            s.table["min_n"],
+            f"must be below safety.force.max_force = {rig.max_force:g} N (the force limit retreats before the tool "
+            "presses that hard)",
         )
     if rig.sim and rig.wrench is None and "wrench" not in rig.given:
         s.bad("kind", "force", "needs a wrist force/torque sensor to read the force: a [wrench] table")

@@ -100,6 +100,12 @@ BAD = [
         id="force-above-the-sensor-s-range",
     ),
     pytest.param(
+        _press("min_n = 8\nmax_n = 12", "min_n = 32\nmax_n = 40"),
+        "stage[3].min_n = 32: must be below safety.force.max_force = 30 N (the force limit retreats before the tool "
+        "presses that hard)",
+        id="force-beyond-the-force-limit",
+    ),
+    pytest.param(
         _press("min_n = 8", "min_n = 0"), "stage[3].min_n = 0: must be a number in (0, 5000] N", id="force-min-zero"
     ),
     pytest.param(
