@@ -102,6 +102,7 @@ def _place(s: _Reader, rig: Rig) -> PlaceGoal | None:
         "tolerance_m": s.number("tolerance_m", d.tolerance_m, 0.0, 0.2, " m"),
         "yaw_deg": s.number("yaw_deg", None, -180.0, 180.0, " deg"),
         "yaw_tolerance_deg": s.number("yaw_tolerance_deg", d.yaw_tolerance_deg, 0.0, 180.0, " deg", open_lo=True),
+        "yaw_symmetry": s.integer("yaw_symmetry", None, 1, 12),
         "hold_s": s.number("hold_s", d.hold_s, 0.0, 10.0, " s"),
     }
     region = "center and size (a rectangle on the table) or inside (another scene object's footprint)"

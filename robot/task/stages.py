@@ -31,6 +31,9 @@ class PlaceGoal:
         yaw_deg: the object's turn about the vertical that counts [deg] (None: any turn counts).
         yaw_tolerance_deg: largest difference from `yaw_deg` [deg].
         hold_s: how long the goal must hold [s].
+        yaw_symmetry: the object looks the same turned by every 360 / yaw_symmetry degrees about the vertical
+            (a square block: 4, a rectangular one: 2), so the yaw is compared with the nearest of those turns of
+            `yaw_deg` (None: no symmetry, one turn counts).
     """
 
     target: str
@@ -41,6 +44,7 @@ class PlaceGoal:
     yaw_deg: float | None = None
     yaw_tolerance_deg: float = 15.0
     hold_s: float = 0.4
+    yaw_symmetry: int | None = None
 
 
 @dataclass(frozen=True)

@@ -61,9 +61,11 @@ class WorldState:
     held: frozenset[str] = frozenset()
 
 
-def _angle_deg(a_rad: float, b_deg: float) -> float:
-    """|a - b| wrapped into [0, 180] [deg]."""
-    d = (math.degrees(a_rad) - b_deg + 180.0) % 360.0 - 180.0
+def _angle_deg(a_rad: float, b_deg: float, symmetry: int | None = None) -> float:
+    """|a - b| [deg], wrapped into [0, 180], or with an n-fold `symmetry` to the nearest of b's turns by
+    360 / n degrees (into [0, 180 / n])."""
+    period = 360.0 / (symmetry or 1)
+    d = (math.degrees(a_rad) - b_deg + period / 2) % period - period / 2
     return abs(d)
 
 
@@ -95,7 +97,7 @@ def _place_met(goal: PlaceGoal, task: Task, world: WorldState) -> bool:
         inside = abs(x - goal.center[0]) <= half_x and abs(y - goal.center[1]) <= half_y and z <= REST_M
     if not inside:
         return False
-    return goal.yaw_deg is None or _angle_deg(at.yaw_rad, goal.yaw_deg) <= goal.yaw_tolerance_deg
+    return goal.yaw_deg is None or _angle_deg(at.yaw_rad, goal.yaw_deg, goal.yaw_symmetry) <= goal.yaw_tolerance_deg
 
 
 def _force_met(goal: ForceGoal, world: WorldState) -> bool:

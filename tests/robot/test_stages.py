@@ -86,6 +86,25 @@ def test_a_place_yaw_counts_within_its_tolerance_across_the_half_turn(
     assert met(free, world((0.5, 0.1, 0.0), math.radians(cube_deg)))
 
 
+@pytest.mark.parametrize(
+    ("symmetry", "cube_deg", "inside"),
+    [
+        (4, 90.0 - 15.0 + EPS, True),  # a square block: 90 degrees is the same block, 15 off it counts
+        (4, 90.0 - 15.0 - EPS, False),
+        (4, -104.0, True),  # 14 off -90
+        (4, 45.0, False),  # the farthest from every turn
+        (2, 180.0 - 14.0, True),  # a rectangular one: only the half turn is the same
+        (2, 90.0, False),
+        (None, 90.0, False),
+    ],
+)
+def test_a_place_yaw_with_symmetry_counts_to_the_nearest_equivalent_turn(
+    symmetry: int | None, cube_deg: float, inside: bool
+) -> None:
+    goal = PlaceGoal("cube", center=(0.5, 0.1), size=(0.1, 0.06), yaw_deg=0.0, yaw_symmetry=symmetry)
+    assert met(goal, world((0.5, 0.1, 0.0), math.radians(cube_deg))) is inside
+
+
 ON_TRAY = PlaceGoal("cube", inside="tray", tolerance_m=0.01)  # the tray: 16 cm square, half 8 cm, 1 cm over
 
 

@@ -42,7 +42,9 @@ PROBE_TOOL = _cut(TEXT, "[tool]", "# The wrist force/torque sensor").replace(
     "# The wrist force/torque sensor", PROBE + "# The wrist force/torque sensor", 1
 )
 NO_WRENCH = _cut(_cut(_press(), "[wrench]", "# A camera fixed"), "# Above 30 N", "# The paper's protocol")
-PLACE_KEYS = "hold_s, inside, kind, name, size, target, time_limit_s, tolerance_m, yaw_deg, yaw_tolerance_deg"
+PLACE_KEYS = (
+    "hold_s, inside, kind, name, size, target, time_limit_s, tolerance_m, yaw_deg, yaw_symmetry, yaw_tolerance_deg"
+)
 BAD = [
     pytest.param(
         _stack('target = "cube"\nlift_m', 'target = "block"\nlift_m'),
@@ -98,6 +100,11 @@ BAD = [
         "stage[3].max_n = 80: must be at most wrench.range_force = 50 N (the sensor saturates there, so a larger "
         "force is never read)",
         id="force-above-the-sensor-s-range",
+    ),
+    pytest.param(
+        _stack('inside = "tray"', 'inside = "tray"\nyaw_symmetry = 0'),
+        "stage[2].yaw_symmetry = 0: must be an integer in [1, 12]",
+        id="yaw-symmetry-zero",
     ),
     pytest.param(
         _press("min_n = 8\nmax_n = 12", "min_n = 32\nmax_n = 40"),
