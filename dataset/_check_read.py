@@ -28,6 +28,7 @@ from demotape.robot import GoalSpec
 
 from ._check_frames import frame_hash, thumbnails
 from ._check_sensor_read import SENSOR_SPECS, SensorTracks, read_sensor_tracks
+from ._check_stage_read import StageTrack, read_stage_track
 from ._write import POSE_COLUMNS, TWIST_COLUMNS
 from .errors import DatasetError
 from .task import session_goal
@@ -50,7 +51,8 @@ class Finding(NamedTuple):
             `pairing`, `idle`, `idle_demo`, `outlier_duration`, `outlier_path`, `outlier_jerk`,
             `goal_not_reached`, `wrong_way`, `incomplete`, `no_metadata`, `no_summary`, `shard_files`; a named
             camera's `frozen`, `gap`, `rate_sag`, `camera_skew`, `camera_silent`; the wrench's `wrench_stale`,
-            `wrench_saturated`, `wrench_drift`, `wrench_nonfinite`: docs/dataset.md, "Checking sensors").
+            `wrench_saturated`, `wrench_drift`, `wrench_nonfinite`: docs/dataset.md, "Checking sensors"; a staged
+            task's `stage_not_reached`, `no_stage_events`, `low_stage_success`: docs/cli.md, "demotape check").
         detail: one line for a person.
         demo: the demo it lies in (None: outside demos, or the whole input).
         start_s: where it starts, after the input's first stamp [s] (None: the whole input or demo).
@@ -103,6 +105,8 @@ class CheckInput:
             an identity quaternion, what recordings without a turned target hold).
         sensors: a session's named cameras and wrench (`_check_sensor_read`), None where it has none (and for
             shards).
+        stages: a staged task's session's stages per demo from its events (`_check_stage_read`); None for a task
+            without stages (and for shards).
     """
 
     path: Path
@@ -129,6 +133,7 @@ class CheckInput:
     recorded: list[tuple[int, int]] = field(default_factory=list)
     target_yaw: F64 = field(default_factory=lambda: np.zeros(0))
     sensors: SensorTracks | None = None
+    stages: StageTrack | None = None
 
     def seconds(self, stamp: int) -> float:
         """A stamp as seconds after the input's first [s]."""
@@ -200,12 +205,14 @@ def read_session(path: Path, config: CheckConfig) -> CheckInput:
     try:
         # A corrupt message is skipped: the slicer skips it too. Images are kept by type too, for the named
         # cameras' (and how late each frame was logged); camera_info, for a camera that sends no image.
-        rec = recorder.read_session(path, (*_SPECS, *SENSOR_SPECS), by_type=_BY_TYPE)
+        rec = recorder.read_session(path, (*_SPECS, *SENSOR_SPECS, topics.EVENTS), by_type=_BY_TYPE)
     except RecorderError as err:
         raise DatasetError(str(err)) from err
     if not len(rec.topics[topics.IMAGE.name]):
         raise DatasetError(f"{path}: no images on {topics.IMAGE.name}: nothing to check")
-    return _session_input(path, config, rec)
+    c = _session_input(path, config, rec)
+    c.stages = read_stage_track(rec, rec.session, c.recorded, c.edits, str(path))
+    return c
 
 
 def _session_input(path: Path, config: CheckConfig, rec: SessionRead) -> CheckInput:

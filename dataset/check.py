@@ -2,8 +2,9 @@
 remove what it found (`--fix-suggest`); `demotape demos`: a session's demos with their quality flags.
 
 The rules are in `_check_rules.py`, their thresholds in `recorder.config.CheckConfig` (shared with teleop's
-live camera warnings); the sensors' (named cameras, the wrench) in `_check_sensors.py`. A session's edits are
-applied first: what a drop or trim already removed is not reported again.
+live camera warnings); the sensors' (named cameras, the wrench) in `_check_sensors.py`; a staged task's stages
+(its sessions' stage events) in `_check_stages.py`. A session's edits are applied first: what a drop or trim
+already removed is not reported again.
 """
 
 from __future__ import annotations
@@ -22,6 +23,8 @@ from demotape.recorder.edits import removed_intervals
 from ._check_read import CheckInput, Finding, read_session, read_shard
 from ._check_rules import RULES, demo_measures
 from ._check_sensors import SENSOR_RULES
+from ._check_stage_read import StageTrack
+from ._check_stages import STAGE_RULES, stage_summary
 from .errors import DatasetError
 
 
@@ -34,6 +37,8 @@ class InputReport(NamedTuple):
         session_id: its session id.
         demos: one row per demo as recorded (see `demo_rows`).
         findings: what was found, in the order of the rules.
+        stages: a staged task's session's stage summary (`stage_summary`); None for a task without stages and
+            for shards.
     """
 
     path: Path
@@ -41,6 +46,12 @@ class InputReport(NamedTuple):
     session_id: str
     demos: list[dict[str, Any]]
     findings: list[Finding]
+    stages: dict[str, Any] | None = None
+
+    @property
+    def label(self) -> str:
+        """The input as the report names it: a session's file name, a shard's name and source session."""
+        return self.path.name if self.kind == "session" else f"{self.path.name}:{self.session_id[:8]}"
 
 
 class CheckReport(NamedTuple):
@@ -60,18 +71,22 @@ class CheckReport(NamedTuple):
             "clean": self.clean,
             "findings": sum(len(r.findings) for r in self.inputs),
             "thresholds": self.config.to_dict(),
-            "inputs": [
-                {
-                    "path": str(r.path),
-                    "kind": r.kind,
-                    "session_id": r.session_id,
-                    "demos": r.demos,
-                    "findings": [f._asdict() for f in r.findings],
-                }
-                for r in self.inputs
-            ],
+            "inputs": [_input_dict(r) for r in self.inputs],
             "fix_suggest": fix_commands(self),
         }
+
+
+def _input_dict(r: InputReport) -> dict[str, Any]:
+    out: dict[str, Any] = {
+        "path": str(r.path),
+        "kind": r.kind,
+        "session_id": r.session_id,
+        "demos": r.demos,
+        "findings": [f._asdict() for f in r.findings],
+    }
+    if r.stages is not None:  # a staged task's session only: every other input's object is as it was
+        out["stages"] = r.stages
+    return out
 
 
 def read_inputs(path: Path, config: CheckConfig) -> list[CheckInput]:
@@ -112,8 +127,23 @@ def demo_rows(c: CheckInput, findings: Sequence[Finding]) -> list[dict[str, Any]
             )
         else:
             row.update(kept_s=0.0, frames=0, speed_mps=None, path_m=None, jerk=None)
+        if c.stages is not None:
+            row["stages"] = _demo_stages(c.stages, k)
         rows.append(row)
     return rows
+
+
+def _demo_stages(track: StageTrack, k: int) -> dict[str, Any]:
+    """A staged session's demo row's `stages`: finished, the stages done with their time [s], where it
+    stopped (None: finished) and whether it ran out of time there."""
+    d = track.demos[k]
+    return {
+        "finished": d.finished,
+        "done": [{"stage": name, "seconds": s} for name, s in d.done],
+        "stopped_at": d.stopped_at,
+        "out_of_time": d.out_of_time,
+        "events": d.events,
+    }
 
 
 def check(paths: Sequence[str | Path], config: CheckConfig | None = None) -> CheckReport:
@@ -133,9 +163,10 @@ def check(paths: Sequence[str | Path], config: CheckConfig | None = None) -> Che
         for c in read_inputs(Path(path), config):
             findings = list(c.findings)
             if len(c.frames):
-                for rule in (*RULES, *SENSOR_RULES):
+                for rule in (*RULES, *SENSOR_RULES, *STAGE_RULES):
                     findings += _not_removed(c, rule(c, config))
-            out.append(InputReport(c.path, c.kind, c.session_id, demo_rows(c, findings), findings))
+            stages = stage_summary(c.stages) if c.stages is not None else None
+            out.append(InputReport(c.path, c.kind, c.session_id, demo_rows(c, findings), findings, stages))
     return CheckReport(out, config)
 
 
@@ -207,3 +238,31 @@ def fix_commands(report: CheckReport) -> list[str]:
         if drops:
             out.insert(len(out), f"demotape demos drop {path} {' '.join(drops)}")
     return out
+
+
+def stage_lines(label: str, summary: dict[str, Any]) -> list[str]:
+    """`check`'s text for one input's stage summary: a headline, then one line per stage.
+
+    Args:
+        label: the input, as the findings table names it.
+        summary: `stage_summary`'s.
+    """
+    s = summary
+    head = f"stages of {label} ({', '.join(s['stages'])}):"
+    if not s["judged"]:
+        return [f"{head} no stage events in its {s['demos']} demos: not judged"]
+    share = f"{s['share']:.0%}"
+    lines = [
+        f"{head} {s['finished']} of {s['judged']} demos reached every stage ({share}); "
+        f"{s['dropped']} dropped; kept: {s['kept_finished']} of {s['kept']}"
+    ]
+    width = max(len(name) for name in s["stages"])
+    for row in s["per_stage"]:
+        line = f"  {row['stage']:<{width}}  reached by {row['reached']} of {s['judged']}"
+        if row["median_s"] is not None:
+            line += f", median {row['median_s']:.2f} s"
+        if row["stopped"]:
+            timed = f" ({row['out_of_time']} out of time)" if row["out_of_time"] else ""
+            line += f"; {row['stopped']} stopped here{timed}"
+        lines.append(line)
+    return lines

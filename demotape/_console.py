@@ -358,17 +358,19 @@ def print_demos(report: Any) -> None:
 
 
 def print_check(report: Any) -> None:
-    """Prints `dataset.check`'s findings as one table, then a one-line verdict."""
+    """Prints `dataset.check`'s findings as one table, a staged task's sessions' stage summaries, then a
+    one-line verdict."""
+    from demotape.dataset.check import stage_lines
+
     n = sum(len(r.findings) for r in report.inputs)
     if n:
         table = Table(title="check")
         for col in ("input", "check", "demo", "from (s)", "to (s)", "what"):
             table.add_column(col, justify="right" if col in ("demo", "from (s)", "to (s)") else "left")
         for r in report.inputs:
-            label = r.path.name if r.kind == "session" else f"{r.path.name}:{r.session_id[:8]}"
             for f in r.findings:
                 table.add_row(
-                    label,
+                    r.label,
                     f.check,
                     "-" if f.demo is None else str(f.demo),
                     _num(f.start_s, ".2f"),
@@ -376,6 +378,9 @@ def print_check(report: Any) -> None:
                     f.detail,
                 )
         _out.print(table)
+    for r in report.inputs:
+        for line in stage_lines(r.label, r.stages) if r.stages is not None else ():
+            _out.print(line, highlight=False, markup=False, soft_wrap=True)
     inputs = len(report.inputs)
     verdict = f"{n} findings in {sum(1 for r in report.inputs if r.findings)} of {inputs} inputs" if n else "clean"
     _err.print(f"check: {verdict} ({inputs} input{'' if inputs == 1 else 's'})")

@@ -148,6 +148,8 @@ class CheckConfig:
         outlier_ratio: ... and at least this many times (or this fraction of) the median.
         min_demos: outliers are looked for in sessions with at least this many demos.
         min_kept_s: `--fix-suggest` drops a demo rather than trim it to less than this [s].
+        min_stage_success: a staged task's session whose demos reach every stage less often than this share
+            (dropped demos included) is reported [0-1].
     """
 
     frozen_s: float = 0.5
@@ -165,6 +167,7 @@ class CheckConfig:
     outlier_ratio: float = 2.0
     min_demos: int = 6
     min_kept_s: float = 1.0
+    min_stage_success: float = 0.95
 
     def __post_init__(self) -> None:
         for name in ("frozen_s", "rate_window_s", "max_gap_s", "max_jitter_ms", "idle_s", "outlier_z"):
@@ -181,6 +184,8 @@ class CheckConfig:
             raise RecorderError(f"CheckConfig.jitter_fraction must be in [0, 1), got {self.jitter_fraction}")
         if not self.outlier_ratio >= 1:
             raise RecorderError(f"CheckConfig.outlier_ratio must be >= 1, got {self.outlier_ratio}")
+        if not 0 <= self.min_stage_success <= 1:
+            raise RecorderError(f"CheckConfig.min_stage_success must be in [0, 1], got {self.min_stage_success}")
         if self.min_demos < 3:
             raise RecorderError(f"CheckConfig.min_demos must be >= 3, got {self.min_demos}")
 
