@@ -29,9 +29,11 @@ Fault = Callable[[str, int, int, Any], list[tuple[int, bytes]] | None]
 SEC = 1_000_000_000
 
 
-def rewrite(src: Path, dst: Path, fault: Fault) -> Path:
+def rewrite(
+    src: Path, dst: Path, fault: Fault, metadata: Callable[[str, dict[str, str]], dict[str, str]] | None = None
+) -> Path:
     """Copies every record of `src` into `dst` (schemas, channels, metadata, attachments), passing each message
-    through `fault` (None keeps it as it is)."""
+    through `fault` (None keeps it as it is) and each metadata record's (name, values) through `metadata`."""
     with open(src, "rb") as f, open(dst, "wb") as out:
         reader = make_reader(f)
         summary = reader.get_summary()
@@ -44,7 +46,8 @@ def rewrite(src: Path, dst: Path, fault: Fault) -> Path:
             for c in summary.channels.values()
         }
         for record in reader.iter_metadata():
-            writer.add_metadata(record.name, record.metadata)
+            values = dict(record.metadata)
+            writer.add_metadata(record.name, values if metadata is None else metadata(record.name, values))
         counts: dict[str, int] = {}
         for schema, channel, message in reader.iter_messages(log_time_order=False):
             k = counts.get(channel.topic, 0)
