@@ -1,5 +1,7 @@
 """A deployment's report.json: success and time to goal per pose and overall, and every trial's outcome; under
-conditions (`deploy --conditions`) also success per condition, and a report.md table of it."""
+conditions (`deploy --conditions`) also success per condition, and a report.md table of it; for a task with
+`[[stage]]`s also success and median time per stage and where failed trials stopped (lab/_stage_report.py),
+and report.md's tables of them."""
 
 from __future__ import annotations
 
@@ -13,6 +15,7 @@ from demotape.robot import StartPose
 from demotape.robot import Task as TaskSpec
 
 from ._sim_trial import TrialResult
+from ._stage_report import stage_markdown, stage_report
 from .conditions import Condition
 from .config import DeployConfig
 
@@ -25,7 +28,7 @@ def finish(
     conditions: list[Condition] | None = None,
 ) -> dict[str, Any]:
     """The report of `results` (in any order) in condition, pose and trial order, written to out_dir/report.json
-    (and, under conditions, out_dir/report.md)."""
+    (and, under conditions or for a staged task, out_dir/report.md)."""
     names = [None] if conditions is None else [c.name for c in conditions]
     order = {
         (c, p.name, t): (j * len(poses) + k) * config.trials + t
@@ -35,6 +38,9 @@ def finish(
     }
     ordered = sorted(results, key=lambda r: order[(r.condition, r.pose, r.trial)])
     report = _report(config, task, poses, ordered)
+    if task.stages:
+        report.update(stage_report(task, poses, ordered))
+    markdown = []
     if conditions is not None:
         report["conditions"] = [
             {
@@ -45,7 +51,11 @@ def finish(
             }
             for c in conditions
         ]
-        write_text_atomic(config.out_dir / "report.md", _markdown(config, report))
+        markdown.append(_markdown(config, report))
+    if task.stages:
+        markdown.append(stage_markdown(config, task, report))
+    if markdown:
+        write_text_atomic(config.out_dir / "report.md", "\n".join(markdown))
     write_text_atomic(config.out_dir / "report.json", json.dumps(report, indent=2) + "\n")
     return report
 
@@ -62,9 +72,12 @@ def _summary(rs: list[TrialResult]) -> dict[str, Any]:
 
 def _trial(r: TrialResult) -> dict[str, Any]:
     d = {**r._asdict(), "path": str(r.path)}
-    for key in ("condition", "final_yaw_deg", "stalled_s"):  # left out where None: reports read as before them
+    # Left out where None: reports read as before them (a task without stages has no stages, nor stopped_at).
+    for key in ("condition", "final_yaw_deg", "stalled_s", "stages", "stopped_at", "stopped_by"):
         if d[key] is None:
             del d[key]
+    if r.stages is not None:
+        d["stages"] = [s._asdict() for s in r.stages]
     return d
 
 

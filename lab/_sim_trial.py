@@ -5,7 +5,8 @@ robot's speed limits; a non-finite policy output becomes zero twist (and is coun
 teacher's goal test held for its hold time, within the timeout. A trial whose camera has stood still away
 from the goal for `DeployConfig.stall_s` ends there as a failure (lab/stall.py: it could not have reached
 the goal), unless someone may take over. lab/_judge.py judges each tick and gives the verdict; the session
-is assembled by the recorder's `SessionPlan`.
+is assembled by the recorder's `SessionPlan`. A task with `[[stage]]`s is judged on the world's state as each
+tick is imaged (`StageJudge`): every stage's goal held in order, each within its time limit.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import json
 import math
 import time
 import zlib
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -23,8 +25,11 @@ import numpy as np
 from demotape.recorder import LoopConfig, LoopStats, SessionPlan, task_workspace
 from demotape.recorder.tick import TickObserver
 from demotape.robot import (
+    Command,
     CommandSource,
+    Event,
     GoalSpec,
+    Observation,
     PolicySource,
     RobotError,
     SimConfig,
@@ -37,9 +42,10 @@ from demotape.robot.geometry import rotvec_to_matrix
 from demotape.robot.takeover import TakeoverRule, TakeoverSource, TeacherTakeover
 from demotape.robot.task.goal import GoalError, _clean
 from demotape.robot.task.spec import StartPose, Task
+from demotape.robot.task.world import WorldState
 from demotape.robot.teacher import start_base
 
-from ._judge import TrialJudge
+from ._judge import StageJudge, StageOutcome, TrialJudge
 from ._policy import DeployedPolicy, deploy_task, policy_info
 from .conditions import Condition
 from .config import DeployConfig
@@ -65,6 +71,9 @@ class TrialResult(NamedTuple):
     condition: str | None = None  # the deployment condition's name (deploy --conditions), or None
     final_yaw_deg: float | None = None  # the camera x axis's angle from the goal's, where the goal fixes the yaw
     stalled_s: float | None = None  # when the stall rule ended the trial [s of session clock], or None
+    stages: tuple[StageOutcome, ...] | None = None  # a staged task's stages, in order; None without stages
+    stopped_at: str | None = None  # the stage a failed trial of a staged task stopped at
+    stopped_by: str | None = None  # and why: "time_limit" (the stage's), "stall" or "timeout" (the trial's)
 
 
 def _start_pose(sim: SimRobot, goal: GoalSpec, pose: StartPose, jitter: np.ndarray) -> tuple[Any, Any]:
@@ -154,6 +163,7 @@ def _operator(
     if config.takeover is None:
         return None
     if config.takeover == "teacher":
+        refuse_teacher_takeover(sim.task)
         seed_int = int(np.random.default_rng(seed).integers(2**31))
         return TeacherTakeover(sim, workspace, goal, seed=seed_int)
     from demotape.robot.devices.input_mapping import load_mapping
@@ -164,6 +174,58 @@ def _operator(
     except RobotError as err:
         raise LabError(str(err)) from err
     return DeviceSource(device, mapping)
+
+
+def refuse_teacher_takeover(task: Task) -> None:
+    """Raises LabError for a staged task: the scripted teacher's takeover servos the `[goal]` view only.
+
+    Raises:
+        LabError: `task` has `[[stage]]`s.
+    """
+    if task.stages:
+        raise LabError(
+            f"--takeover teacher (and DAgger) cannot serve task {task.name!r}: the scripted teacher takes over "
+            "towards the [goal] view only, not its [[stage]]s; deploy it without --takeover, or with a person's "
+            "gamepad or spacemouse"
+        )
+
+
+class _Watched:
+    """A trial's command source, passed through, that takes the world's state as each tick is imaged (before
+    the source acts and the arm moves): what `StageJudge` judges a staged trial on, as the recorder's stage
+    events do. A stale tick (the source not asked) is judged on the world after it."""
+
+    def __init__(self, source: CommandSource, sim: SimRobot, judge: StageJudge) -> None:
+        self._source, self._sim, self.judge = source, sim, judge
+        self._taken: tuple[int, WorldState] | None = None
+
+    def act(self, obs: Observation) -> Command:
+        self._taken = (self._sim.now_ns(), self._sim.world_state())
+        return self._source.act(obs)
+
+    def poll_events(self) -> list[Event]:
+        poll = getattr(self._source, "poll_events", None)
+        return list(poll()) if poll is not None else []
+
+    def done(self) -> bool:
+        """Judges this tick (the loop's `until`); True ends the trial."""
+        taken, self._taken = self._taken, None
+        if taken is None:
+            taken = (self._sim.now_ns(), self._sim.world_state())
+        return self.judge.done(*taken)
+
+
+def _judging(
+    task: Task, sim: SimRobot, source: CommandSource, stall_s: float | None
+) -> tuple[TrialJudge | StageJudge, CommandSource, Callable[[Observation, Command], bool]]:
+    """A trial's judge, the source its loop runs and the loop's `until`: the camera's goal test on each tick's
+    pose, or for a staged task its stages on the world as each tick is imaged (the source `_Watched`)."""
+    if task.stages:
+        staged = StageJudge(task, sim.rate_hz, stall_s)
+        watched = _Watched(source, sim, staged)
+        return staged, watched, lambda _obs, _command: watched.done()
+    judge = TrialJudge.in_sim(sim, task.goal, stall_s)
+    return judge, source, lambda obs, _command: judge.done(obs.ee_pose)
 
 
 def _set_up(
@@ -205,7 +267,7 @@ class _Report:
     def __init__(
         self,
         sim: SimRobot,
-        judge: TrialJudge,
+        judge: TrialJudge | StageJudge,
         policy: PolicySource,
         pose: StartPose,
         trial: int,
@@ -236,8 +298,20 @@ class _Report:
             "pose": self.pose.name,
             "trial": self.trial,
             **({} if self.condition is None else {"condition": self.condition.name}),
+            **self._stages(),
         }
         return {"outcome": json.dumps(outcome)}
+
+    def _stages(self) -> dict[str, Any]:
+        """A staged trial's stages and where it stopped, as its outcome and report hold them (nothing without
+        stages: such outcomes read as before them)."""
+        judge = self.judge
+        if not isinstance(judge, StageJudge):
+            return {}
+        out: dict[str, Any] = {"stages": [s._asdict() for s in judge.stages()]}
+        if judge.stopped_at is not None:
+            out.update(stopped_at=judge.stopped_at, stopped_by=judge.stopped_by)
+        return out
 
     def result(self, stats: LoopStats, path: Path) -> TrialResult:
         """The trial's result, for the deployment's report."""
@@ -259,7 +333,14 @@ class _Report:
             condition=None if self.condition is None else self.condition.name,
             final_yaw_deg=final.yaw_deg if self.sim.task.goal.yaw_matters else None,
             stalled_s=verdict.stalled_s,
+            **self._result_stages(),
         )
+
+    def _result_stages(self) -> dict[str, Any]:
+        judge = self.judge
+        if not isinstance(judge, StageJudge):
+            return {}
+        return {"stages": judge.stages(), "stopped_at": judge.stopped_at, "stopped_by": judge.stopped_by}
 
 
 def run_trial(
@@ -298,7 +379,7 @@ def run_trial(
         operator = _operator(config, sim, workspace, task.goal, trial_seed, device)
         source = policy_source if operator is None else TakeoverSource(policy_source, operator)
         # The stall rule is off while someone may take over: a person moves the arm on.
-        judge = TrialJudge.in_sim(sim, task.goal, config.stall_s if operator is None else None)
+        judge, source, until = _judging(task, sim, source, config.stall_s if operator is None else None)
         report = _Report(sim, judge, policy_source, pose, trial, condition)
         keys = _metadata(config, policy, pose, trial, condition)
         plan = plan.for_sim(sim, workspace, config.seed).with_metadata(**keys)
@@ -307,7 +388,7 @@ def run_trial(
             source,
             workspace,
             _loop(config, task.goal, sim.rate_hz),
-            until=lambda obs, _command: judge.done(obs.ee_pose),
+            until=until,
             summary=report.summary,
             observer=observer,
         )

@@ -1,4 +1,5 @@
-"""The study's results files: results.json, results.md (tables) and success_vs_minutes.png."""
+"""The study's results files: results.json, results.md (tables; a staged task's success per stage too) and
+success_vs_minutes.png."""
 
 from __future__ import annotations
 
@@ -177,6 +178,7 @@ def write_results(
         *_shard_lines(rows),
         "",
         "The paper reports success lowest at 4 minutes, rising with demo time, and 100% at 16 and 20.",
+        *_stage_lines(rows),
         *_condition_lines(config, rows, sets),
         *(dagger_lines(rows, dagger, config.correction_weight) if dagger else []),
         "",
@@ -263,6 +265,33 @@ def _shard_lines(rows: list[dict[str, Any]]) -> list[str]:
             f"{_success(r.get('holdout'))} | {_per_seed(r, 'holdout')} | "
             f"{'-' if paper is None else f'{100 * paper:.0f}%'} |"
         )
+    return lines
+
+
+def _stage_lines(rows: list[dict[str, Any]]) -> list[str]:
+    """results.md's table of a staged task: per shard and pose set, the success of each stage (its goal held,
+    after the stages before it) and of every stage (the overall success); nothing without stages."""
+    staged = [r for r in rows if r.get("stages")]
+    if not staged:
+        return []
+    names = list(dict.fromkeys(n for r in staged for cells in r["stages"].values() for n in cells))
+    lines = [
+        "",
+        "## Success per stage",
+        "",
+        "The share of trials whose stage's goal held, after the stages before it, mean over the seeds with the "
+        "range; a trial succeeds when every stage's has (the success above).",
+        "",
+        f"| training set | demo time (min) | poses | {' | '.join(names)} | every stage |",
+        "|---|---|---|" + "---|" * (len(names) + 1),
+    ]
+    for r in staged:
+        for key, label in (("default", "default"), ("holdout", "held-out")):
+            cells = r["stages"].get(key)
+            if cells is None:
+                continue
+            per = " | ".join(_success(cells.get(n)) for n in names)
+            lines.append(f"| {r['name']} | {_minutes(r['minutes'])} | {label} | {per} | {_success(r.get(key))} |")
     return lines
 
 

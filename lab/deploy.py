@@ -2,7 +2,8 @@
 
 At 30 Hz of session clock: image -> policy -> t_network; t_final = t_network + t_safety, clamped to the
 robot's speed limits; a non-finite policy output becomes zero twist (and is counted). Success is the
-teacher's goal test held for its hold time, within the timeout.
+teacher's goal test held for its hold time, within the timeout; for a task with `[[stage]]`s, every stage's goal
+held in order (lab/_judge.py: `StageJudge`).
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from demotape.robot import Task as TaskSpec
 from ._deploy_report import finish
 from ._policy import DeployedPolicy, deploy_task, given_task
 from ._robot_trial import deploy_on_robot
-from ._sim_trial import TrialResult, refuse_unreachable, run_trial, unreachable_starts
+from ._sim_trial import TrialResult, refuse_teacher_takeover, refuse_unreachable, run_trial, unreachable_starts
 from ._trials import remember, trial_spec, trial_tasks
 from .conditions import Condition, load_conditions
 from .config import DeployConfig
@@ -112,6 +113,8 @@ def _prepare(config: DeployConfig, expect_poses: int | None) -> _Prepared:
     except TrainerError as err:
         raise LabError(str(err)) from err
     task_spec = deploy_task(config, policy)
+    if config.takeover == "teacher":
+        refuse_teacher_takeover(task_spec)
     poses = load_poses(config.poses, task_spec)
     conditions = None if config.conditions is None else load_conditions(config.conditions, task_spec)
     if expect_poses is not None and expect_poses != len(poses):

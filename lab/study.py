@@ -27,7 +27,8 @@ from demotape.recorder import RecordConfig, record_session
 from demotape.robot import TaskError, TeacherConfig, load_task
 
 from ._dagger import run_dagger
-from ._sim_trial import refuse_unreachable, unreachable_starts
+from ._sim_trial import refuse_teacher_takeover, refuse_unreachable, unreachable_starts
+from ._stage_report import stage_outcome, stages_over_seeds
 from ._stages import Stages
 from ._study_conditions import check_conditions, condition_cells, condition_outcome, over_seeds
 from ._study_report import write_results
@@ -182,6 +183,8 @@ def _row(shard_path: Path, minutes: float, runs: list[dict[str, Any]]) -> dict[s
             row[key] = cell
     if any("conditions" in r for r in runs):
         row["conditions"] = condition_cells(runs)
+    if any("stages" in r for r in runs):  # a staged task's success per stage (nothing without stages)
+        row["stages"] = stages_over_seeds(runs)
     return row
 
 
@@ -226,6 +229,8 @@ def experiment(config: ExperimentConfig, say: Callable[[str], None] = print) -> 
     A task that fails twice on a worker (ray, or local processes) is reported in results.md and results.json
     with its error, and the shards and seeds it leaves out have no result there; in this process it raises."""
     started = time.monotonic()
+    if config.dagger:
+        refuse_teacher_takeover(_task(config))  # before anything is recorded, not after the first training
     condition_sets = check_conditions(config, _task(config))  # a bad spec or condition: refused before writing
     _check_starts(config)
     config.out_dir.mkdir(parents=True, exist_ok=True)
@@ -252,6 +257,8 @@ def experiment(config: ExperimentConfig, say: Callable[[str], None] = print) -> 
                     outcome.setdefault("conditions", {})[key.split("/", 1)[1]] = condition_outcome(got)
                 elif (n, s) == (i, seed) and got is not None:
                     outcome[key] = got["overall"]
+                    if (per_stage := stage_outcome(got)) is not None:
+                        outcome.setdefault("stages", {})[key] = per_stage
             runs.append(outcome)
         rows.append(_row(shard_path, minutes, runs))
     dagger_rows = _dagger_rounds(config, shards, stages, say) if config.dagger else []
