@@ -200,10 +200,12 @@ class _Watched:
         self._taken: tuple[int, WorldState] | None = None
 
     def act(self, obs: Observation) -> Command:
+        """The source's command; the world taken first, as imaged."""
         self._taken = (self._sim.now_ns(), self._sim.world_state())
         return self._source.act(obs)
 
     def poll_events(self) -> list[Event]:
+        """The source's own events (a takeover's)."""
         poll = getattr(self._source, "poll_events", None)
         return list(poll()) if poll is not None else []
 

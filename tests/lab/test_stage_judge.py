@@ -70,7 +70,8 @@ class _Run:
     """Feeds a judge the world of each tick as the trial does: taken as the tick is imaged, then the arm moves."""
 
     def __init__(self, sim: SimRobot, judge: StageJudge) -> None:
-        self.sim, self.judge, self.ticks, self.ended_at = sim, judge, 0, None
+        self.sim, self.judge, self.ticks = sim, judge, 0
+        self.ended_at: int | None = None  # the tick `done` first said True
 
     def wait(self, ticks: int, twist: Twist = STILL) -> None:
         for _ in range(ticks):
@@ -110,11 +111,12 @@ def test_a_pick_and_place_by_hand_meets_the_stages_in_order_and_succeeds() -> No
     assert verdict.success and verdict.stalled_s is None and run.judge.stopped_at is None
     assert run.judge.stopped_by is None
     view, lift, place = run.judge.stages()
+    assert view.time_s is not None and lift.time_s is not None and place.time_s is not None and run.ended_at
     assert view == StageOutcome("above-cube", "view", True, pytest.approx(5 / 30))
-    assert lift.reached and 50 / 30 < lift.time_s < 60 / 30  # type: ignore[operator]
-    assert place.reached and place.kind == "place" and 100 / 30 < place.time_s < 120 / 30  # type: ignore[operator]
+    assert lift.reached and 50 / 30 < lift.time_s < 60 / 30
+    assert place.reached and place.kind == "place" and 100 / 30 < place.time_s < 120 / 30
     # The stages' times add up to the trial's: the first starts at its first tick, each next where one ended.
-    assert view.time_s + lift.time_s + place.time_s == pytest.approx((run.ended_at - 1) / 30)  # type: ignore[operator]
+    assert view.time_s + lift.time_s + place.time_s == pytest.approx((run.ended_at - 1) / 30)
 
 
 def test_a_cube_put_in_its_region_at_a_known_tick_ends_the_stage_its_hold_later() -> None:

@@ -75,10 +75,11 @@ def test_a_camera_brought_down_through_both_views_succeeds_with_each_stage_timed
     assert result.time_to_goal_s == pytest.approx(result.steps / 30) and result.stalled_s is None
     assert result.stages is not None and [s.name for s in result.stages] == ["above-cube", "nearer"]
     above, nearer = result.stages
+    assert above.time_s is not None and nearer.time_s is not None
     assert above.reached and above.time_s == pytest.approx(5 / 30)  # held from the first tick: 6 ticks
     # 6 to 10 cm down at 5 cm/s (the start's noise: 1 cm), then its 6 ticks: the trial ends there.
-    assert nearer.reached and 1.0 < nearer.time_s < 2.3  # type: ignore[operator]
-    assert above.time_s + nearer.time_s == pytest.approx((result.steps - 1) / 30)  # type: ignore[operator]
+    assert nearer.reached and 1.0 < nearer.time_s < 2.3
+    assert above.time_s + nearer.time_s == pytest.approx((result.steps - 1) / 30)
     outcome = _outcome(result)
     assert outcome["success"] is True and "stopped_at" not in outcome
     assert outcome["stages"] == [s._asdict() for s in result.stages]
@@ -138,7 +139,9 @@ def test_the_deploy_report_gives_success_and_time_per_stage_and_where_failed_tri
         "success_rate": pytest.approx(2 / 3),
         "median_time_s": pytest.approx(5 / 30),
     }
-    assert nearer["successes"] == 1 and nearer["median_time_s"] == pytest.approx(results[2].stages[1].time_s)  # type: ignore[index]
+    success = results[2]
+    assert success.success and success.stages is not None
+    assert nearer["successes"] == 1 and nearer["median_time_s"] == pytest.approx(success.stages[1].time_s)
     assert report["overall"]["successes"] == 1 and report["overall"]["stalled"] == 2
     assert report["stopped_at"] == {
         "overall": {"above-cube": 1, "nearer": 1},
@@ -163,10 +166,12 @@ def test_a_study_of_a_staged_task_tables_success_per_stage_per_shard(trials: Tri
     config.out_dir.mkdir()
     seed0 = finish(config, task, [AT, FAR], results)
     seed1 = finish(config, task, [AT, FAR], results[:2])  # no success: nearer 0 of 2
-    runs = [
+    runs: list[dict[str, Any]] = [
         {"seed": s, "policy": "p.pt", "default": r["overall"], "stages": {"default": stage_outcome(r)}}
         for s, r in ((0, seed0), (1, seed1))
     ]
+    runs[0].update(holdout=seed1["overall"])  # one seed deployed from the held-out poses too
+    runs[0]["stages"]["holdout"] = stage_outcome(seed1)
     row = _row(tmp_path / "shards" / "stack-part-4", 4.0, runs)
     assert row["stages"]["default"]["nearer"] == {
         "successes": 1,
@@ -180,7 +185,10 @@ def test_a_study_of_a_staged_task_tables_success_per_stage_per_shard(trials: Tri
     write_results(ExperimentConfig(study, task="cup", minutes=(4.0,)), [row], {"record": 1.0})
     md = (study / "results.md").read_text()
     assert "| training set | demo time (min) | poses | above-cube | nearer | every stage |" in md
-    assert ("| stack-part-4 | 4 | default | 58% (3/5; 50-67%) | 17% (1/5; 0-33%) | 17% (1/5; 0-33%) |") in md
+    assert (
+        "| stack-part-4 | 4 | default | 58% (3/5; 50-67%) | 17% (1/5; 0-33%) | 17% (1/5; 0-33%) |\n"
+        "| stack-part-4 | 4 | held-out | 50% (1/2; 50-50%) | 0% (0/2; 0-0%) | 0% (0/2; 0-0%) |\n"
+    ) in md
     saved = json.loads((study / "results.json").read_text())
     assert saved["rows"][0]["stages"] == json.loads(json.dumps(row["stages"]))
 
