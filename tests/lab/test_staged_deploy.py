@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from demotape.lab import DeployConfig, ExperimentConfig, LabError, run_trial
+from demotape.lab import DeployConfig, ExperimentConfig, LabError, experiment, run_trial
 from demotape.lab._deploy_report import _trial, finish
 from demotape.lab._sim_trial import TrialResult
 from demotape.lab._stage_report import stage_outcome
@@ -22,7 +22,7 @@ from demotape.recorder.info import inspect_mcap
 from demotape.robot import load_task
 from demotape.robot.task.spec import StartPose, Task
 
-from .test_stage_judge import ABOVE, STACK, staged
+from .test_stage_judge import ABOVE, STACK, STACK_PATH, staged
 
 # A view of the cube 8 cm nearer than the above-cube view (the [goal]'s): the camera's way down from the start.
 NEARER = (
@@ -200,5 +200,10 @@ def test_a_task_without_stages_reports_as_before_and_teacher_takeover_refuses_a_
     assert not {"stages", "stopped_at", "stopped_by"} & set(_trial(result)) & set(_outcome(result))
     report = finish(_config(tmp_path / "cup"), cup, [FAR], [result])
     assert not {"stages", "stopped_at"} & set(report) and not (tmp_path / "cup" / "report.md").exists()
-    with pytest.raises(LabError, match=r"^--takeover teacher \(and DAgger\) cannot serve task 'stack'.*\[\[stage\]\]s"):
+    refusal = r"^--takeover teacher \(and DAgger\) cannot serve task 'stack'.*\[\[stage\]\]s"
+    with pytest.raises(LabError, match=refusal):
         run_trial(_config(tmp_path / "t", takeover="teacher"), _Fixed(STACK, STILL), AT, 0)
+    study = ExperimentConfig(tmp_path / "study", task=str(STACK_PATH), minutes=(4.0,), dagger=1)
+    with pytest.raises(LabError, match=refusal):
+        experiment(study, say=lambda line: None)
+    assert not study.out_dir.exists()  # refused before anything was recorded
