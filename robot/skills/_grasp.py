@@ -60,8 +60,8 @@ def nearest_face_yaw(object_yaw: float, flange_rot: FloatArray) -> float:
     """The closing axis's yaw [rad] square to one of a box's four side faces turned `object_yaw` [rad]: the one
     nearest the flange's x axis now (the least turn of the wrist)."""
     now = math.atan2(float(flange_rot[1, 0]), float(flange_rot[0, 0]))
-    turns = [object_yaw + k * math.pi / 2 for k in range(-4, 5)]
-    return min(turns, key=lambda yaw: abs(_wrap(yaw - now)))
+    quarter = math.pi / 2
+    return now + (object_yaw - now + quarter / 2) % quarter - quarter / 2
 
 
 def flange_for(tip: FloatArray, rot: FloatArray, tool: ToolSpec) -> FloatArray:
