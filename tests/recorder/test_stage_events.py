@@ -85,12 +85,13 @@ def test_a_demo_that_ends_or_runs_out_of_time_says_where_it_stopped() -> None:
     assert timed[3:] == [(23, "stage_stopped", "again")]  # 16 ticks = 0.533 s > 0.5 s after tick 7
 
 
-@pytest.mark.xfail(strict=True, reason="the scripted teacher's grasp skill lands with #45's pick-place teacher")
 def test_a_recording_of_a_staged_task_records_its_stage_changes(tmp_path: Path) -> None:
     done = record_session(RecordConfig(out_dir=tmp_path, minutes=0.25, camera_size=32, task=str(STACK)))
-    events = read_session(done.path).topics["/events"]
-    kinds = [json.loads(p)["kind"] for p in events.payloads]
-    staged = [k for k in kinds if k.startswith("stage_")]
-    # the scripted teacher reaches the view of the cube; it does not grasp (a later issue's teachers do)
-    assert staged[:4] == ["stage_start", "stage_done", "stage_start", "stage_stopped"]
-    assert done.demos >= 1
+    events = [json.loads(p) for p in read_session(done.path).topics["/events"].payloads]
+    staged = [(e["kind"], e["message"].split(" in ")[0]) for e in events if e["kind"].startswith("stage_")]
+    # the scripted teacher looks at the cube, grasps and lifts it, puts it on the tray: each stage done in order
+    demo = [("stage_start", "above-cube"), ("stage_done", "above-cube"), ("stage_start", "lift")]
+    demo += [("stage_done", "lift"), ("stage_start", "on-tray"), ("stage_done", "on-tray")]
+    assert done.demos >= 1 and staged[:6] == demo
+    times = [float(e["message"].split(" in ")[1].removesuffix(" s")) for e in events if e["kind"] == "stage_done"]
+    assert all(0.0 < t < 40.0 for t in times)  # each within its stage's time limit
