@@ -40,7 +40,7 @@ CLOSE_S = 1.0  # a close that holds nothing after this long missed [s]
 LOST_TICKS = 3  # the object not held for this many ticks in a row: it slipped out
 
 
-class Phase(Enum):
+class GraspPhase(Enum):
     """Where the grasp is."""
 
     APPROACH = "approach"
@@ -101,7 +101,7 @@ class Grasper:
 
     def __init__(self, target: SceneObject, tool: ToolSpec, lift_to: float) -> None:
         self.target, self.tool, self.lift_to = target, tool, lift_to
-        self.phase = Phase.APPROACH
+        self.phase = GraspPhase.APPROACH
         self.retries = 0  # approaches started again (knocked, missed, slipped)
         self._rot: FloatArray | None = None
         self._aim = np.zeros(2)
@@ -117,21 +117,21 @@ class Grasper:
     @property
     def lifted(self) -> bool:
         """The object is held and its base has come within 1 cm of `lift_to`."""
-        return self.phase is Phase.LIFT and self._lost == 0 and self._lifted
+        return self.phase is GraspPhase.LIFT and self._lost == 0 and self._lifted
 
     def step(self, ctx: SkillContext, world: WorldState) -> SkillStep:
         """The intent for this tick."""
         self._ticks += 1
         phase = {
-            Phase.APPROACH: self._approach,
-            Phase.DESCEND: self._descend,
-            Phase.CLOSE: self._close,
-            Phase.LIFT: self._lift,
-            Phase.REOPEN: self._reopen,
+            GraspPhase.APPROACH: self._approach,
+            GraspPhase.DESCEND: self._descend,
+            GraspPhase.CLOSE: self._close,
+            GraspPhase.LIFT: self._lift,
+            GraspPhase.REOPEN: self._reopen,
         }[self.phase]
         return phase(ctx, world)
 
-    def _go(self, phase: Phase) -> None:
+    def _go(self, phase: GraspPhase) -> None:
         self.phase, self._ticks, self._settled, self._lost = phase, 0, 0, 0
 
     def _object(self, world: WorldState) -> tuple[FloatArray, float]:
@@ -169,7 +169,7 @@ class Grasper:
             target = np.array([here[0], here[1], over[2]])  # up first, clear of the object, then across
         elif float(np.linalg.norm(here - over)) < AT_M and turn_deg(ctx.ee_rotation(), self._rot) < AT_DEG:
             self._seen = (pos, yaw)
-            self._go(Phase.DESCEND)
+            self._go(GraspPhase.DESCEND)
         return SkillStep(target, self._rot, gripper=0.0)
 
     def _descend(self, ctx: SkillContext, world: WorldState) -> SkillStep:
@@ -179,13 +179,13 @@ class Grasper:
         turned = math.degrees(abs(_wrap(yaw - self._seen[1])))
         if moved > BUMPED_M or turned > TURNED_DEG:
             self.retries += 1
-            self._go(Phase.APPROACH)  # knocked it: up, and aim again where it is now
+            self._go(GraspPhase.APPROACH)  # knocked it: up, and aim again where it is now
             return self._approach(ctx, world)
         down = flange_for(self._tip_over(world, GRIP_Z_M), self._rot, self.tool)
         if float(np.linalg.norm(world.flange.position - down)) < 0.005:
             self._hold = down
             self._opening = world.gripper
-            self._go(Phase.CLOSE)
+            self._go(GraspPhase.CLOSE)
         return SkillStep(down, self._rot, gripper=0.0, speed=DESCEND_SPEED)
 
     def _close(self, ctx: SkillContext, world: WorldState) -> SkillStep:
@@ -196,10 +196,10 @@ class Grasper:
         if self.target.name in world.held and self._settled >= SETTLED_TICKS:
             pos, _ = self._object(world)
             self._rise = float(world.flange.position[2] - pos[2])
-            self._go(Phase.LIFT)
+            self._go(GraspPhase.LIFT)
         elif self._ticks > CLOSE_S * ctx.rate_hz or (self._settled >= SETTLED_TICKS and opening < 0.005):
             self.retries += 1
-            self._go(Phase.REOPEN)  # closed on nothing
+            self._go(GraspPhase.REOPEN)  # closed on nothing
         return SkillStep(self._hold, self._rot, gripper=1.0)
 
     def _lift(self, ctx: SkillContext, world: WorldState) -> SkillStep:
@@ -208,7 +208,7 @@ class Grasper:
         if self._lost >= LOST_TICKS:
             self.retries += 1
             self._lifted = False
-            self._go(Phase.REOPEN)  # it slipped out
+            self._go(GraspPhase.REOPEN)  # it slipped out
             return self._reopen(ctx, world)
         if pos[2] >= self.lift_to - 0.01:
             self._lifted = True
@@ -224,5 +224,5 @@ class Grasper:
         up = np.array([here[0], here[1], max(float(top[2]), float(here[2]))])
         opened = world.gripper is None or world.gripper >= self.tool.stroke - 0.005
         if opened and here[2] >= top[2] - 0.01:
-            self._go(Phase.APPROACH)
+            self._go(GraspPhase.APPROACH)
         return SkillStep(up, self._rot, gripper=0.0)

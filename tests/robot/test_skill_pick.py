@@ -18,12 +18,12 @@ from demotape.robot.sim.robot import SimRobot
 from demotape.robot.skills import skill_for
 from demotape.robot.skills._grasp import (
     Grasper,
+    GraspPhase,
     down_rotation,
     flange_for,
     nearest_face_yaw,
     tip_of,
 )
-from demotape.robot.skills._grasp import Phase as GraspPhase
 from demotape.robot.skills.pick import CarrySkill, GraspSkill, PlaceSkill
 from demotape.robot.skills.view import ViewSkill
 from demotape.robot.task.load import load_task

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import re
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -71,7 +72,7 @@ def test_the_teacher_teaches_each_stage_in_order_and_ends_after_the_last(tmp_pat
 
 
 def test_a_stage_without_a_skill_is_refused_naming_it(tmp_path: Path) -> None:
-    task = load_task(STACK)
+    task = replace(load_task(STACK), tool=None)  # a grasp is taught with a gripper only (robot/skills/pick.py)
     lift = next(s for s in task.stages if s.kind == "grasp")
-    with pytest.raises(RobotError, match="no scripted teacher for stage 'lift' \\(kind grasp, tool gripper\\)"):
+    with pytest.raises(RobotError, match="no scripted teacher for stage 'lift' \\(kind grasp, tool none\\)"):
         skill_for(lift, task)
