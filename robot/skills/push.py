@@ -103,7 +103,7 @@ class PushSkill:
 
     def _plan(self, world: WorldState) -> None:
         """The line from the block through the region's centre, the paddle's face normal, the start of a push."""
-        c, yaw = self._block(world)
+        c = self._block(world)[0]
         self.origin, self.line = c, _flat(self._center(world) - c)
         self.normal = self.line
         if self.goal.yaw_deg is not None:
