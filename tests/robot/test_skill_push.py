@@ -58,7 +58,8 @@ def _demo(task: Task, seed: int, nudge: tuple[float, float, float] | None = None
         sim.set_joints(sim.solve_ik(over, paddle_rotation(np.array([1.0, 0.0, 0.0]))))
         teacher = ScriptedTeacher(sim, ws, task.goal, config, seed=seed)
         descents, low, force, ticks = 0, False, 0, 0
-        for ticks in range(1, 40 * 30):
+        while ticks < 40 * 30:  # 40 s at most
+            ticks += 1
             obs = sim.observe()
             action = teacher.act(obs)
             if teacher.phase is Phase.REPOSITION:
