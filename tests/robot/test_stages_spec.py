@@ -251,7 +251,7 @@ def test_the_example_loads_its_stages_and_comes_back_equal_through_the_stored_la
     assert task_from_dict(other.to_dict()) == other and other.digest() != task.digest()
 
 
-@pytest.mark.parametrize("name", ["cup", "cup-varied", "mug", "shelf"])  # today's: the new ones have stages
+@pytest.mark.parametrize("name", ["cup", "cup-varied", "mug", "shelf"])  # the built-ins before #45
 def test_today_s_tasks_have_no_stage_in_their_stored_layout(name: str) -> None:
     task = load_task(name)
     assert task.stages == () and "stage" not in task.to_dict()

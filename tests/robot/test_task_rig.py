@@ -435,7 +435,7 @@ def test_each_key_changes_the_digest(tmp_path: Path) -> None:
     assert len(digests) == 6
 
 
-@pytest.mark.parametrize("name", ["cup", "cup-varied", "mug", "shelf"])  # today's: the new ones have stages
+@pytest.mark.parametrize("name", ["cup", "cup-varied", "mug", "shelf"])  # the built-ins before #45
 def test_today_s_tasks_have_none_of_the_new_keys(name: str) -> None:
     task = load_task(name)
     assert (task.physics, task.tool, task.wrench, task.cameras) == ("kinematic", None, None, ())
