@@ -115,6 +115,7 @@ class ScriptedTeacher:
         delay_ticks = round(self.config.reaction_delay_s * sim.rate_hz)
         self._seen: deque[FloatArray] = deque(maxlen=delay_ticks + 1)
         self._stick = np.zeros(6)
+        self._linear = self.config.max_linear  # the full-stick linear speed the stick's deflection is of [m/s]
         self._push = np.zeros(6)
         self._home_rot = sim.ee_rotation()
         self.phase = Phase.REPOSITION
@@ -180,6 +181,8 @@ class ScriptedTeacher:
             else:
                 return TeacherAction(self._reposition_twist(), False, gripper=self._grip)
         assert self._run is not None
+        if self._redraw_ticks is not None and self._phase_ticks % self._redraw_ticks == 0:
+            self._new_scene()  # as in an unstaged demo: shown from the next tick's frame on
         if self._run.done:  # the last stage ended on the tick before
             self.demos_succeeded += 1
             self._begin_reposition()
@@ -414,6 +417,11 @@ class ScriptedTeacher:
         self._seen.append(error)
         err = self._seen[0]  # what the teacher reacts to: the view `reaction_delay_s` ago
         linear = cfg.max_linear if speed is None else min(cfg.max_linear, speed)
+        if linear != self._linear:
+            # A new full-stick speed (a skill slowing near contact, the next stage's at full speed): the hand keeps
+            # the arm's speed, not the stick's deflection (a jump of a few mm/s into a contact is a force spike).
+            self._stick[:3] *= self._linear / linear
+            self._linear = linear
         scale = np.array([linear] * 3 + [cfg.max_angular] * 3)
         gains = np.array([cfg.gain_linear] * 3 + [cfg.gain_angular] * 3)
         wanted = np.clip(gains * err / scale, -1.0, 1.0)

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from demotape.cli import main
-from demotape.robot.task.load import TaskError, builtin_names, load_task, task_from_dict
+from demotape.robot.task.load import TaskError, load_task, task_from_dict
 from demotape.robot.task.stages import GraspGoal, PlaceGoal, Stage
 from tests._tasks import refused, tasks_check
 
@@ -238,7 +238,7 @@ def test_the_example_loads_its_stages_and_comes_back_equal_through_the_stored_la
     assert task_from_dict(other.to_dict()) == other and other.digest() != task.digest()
 
 
-@pytest.mark.parametrize("name", builtin_names())
+@pytest.mark.parametrize("name", ["cup", "cup-varied", "mug", "shelf"])  # the contact tasks have them
 def test_today_s_tasks_have_no_stage_in_their_stored_layout(name: str) -> None:
     task = load_task(name)
     assert task.stages == () and "stage" not in task.to_dict()

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from demotape.cli import main
-from demotape.robot.task.load import TaskError, builtin_names, builtin_text, load_task, task_from_dict
+from demotape.robot.task.load import TaskError, builtin_text, load_task, task_from_dict
 from demotape.robot.task.rig import CameraSpec, ToolSpec, WrenchSpec
 from tests._tasks import refused, tasks_check
 
@@ -435,7 +435,7 @@ def test_each_key_changes_the_digest(tmp_path: Path) -> None:
     assert len(digests) == 6
 
 
-@pytest.mark.parametrize("name", builtin_names())
+@pytest.mark.parametrize("name", ["cup", "cup-varied", "mug", "shelf"])  # the contact tasks have them
 def test_today_s_tasks_have_none_of_the_new_keys(name: str) -> None:
     task = load_task(name)
     assert (task.physics, task.tool, task.wrench, task.cameras) == ("kinematic", None, None, ())
