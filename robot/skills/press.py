@@ -54,7 +54,7 @@ LET_GO_M = 0.015  # letting go, the tip rises this far off the face before the c
 LIFT_PER_S = 3.0  # letting go, the most speed [m/s] per metre the tip has risen [1/s]: off the face, briskly
 
 
-class Phase(Enum):
+class PressPhase(Enum):
     """Where the person is in pressing."""
 
     OVER = "over"  # coming over the face, the tip HOVER_M above it
@@ -107,7 +107,7 @@ class PressSkill:
         self._face_xy, self._face_z, self._face_r = top_face(obj)
         length = 0.0 if task.tool is None else task.tool.length
         self._tip = np.array([0.0, TOOL_OFFSET_M, length])  # the tip in the flange frame [m]
-        self.phase = Phase.OVER
+        self.phase = PressPhase.OVER
         self.aim_n = (self.goal.min_n + self.goal.max_n) / 2
         self._aim_xy = np.zeros(2)
         self.lifts = 0  # how often the person lifted off to come over the face again
@@ -118,7 +118,7 @@ class PressSkill:
         self.aim_n = float(ctx.rng.uniform(lo + 0.4 * (hi - lo), lo + 0.6 * (hi - lo)))
         spread = np.clip(ctx.rng.normal(0.0, AIM_SPREAD_M, 2), -2 * AIM_SPREAD_M, 2 * AIM_SPREAD_M)
         self._aim_xy = np.asarray(spread, dtype=np.float64)
-        self.phase = Phase.OVER
+        self.phase = PressPhase.OVER
 
     def face_point(self, world: WorldState) -> FloatArray:
         """Where the tip should come down [m], base frame: the face's centre where the target stands now, off by
@@ -136,12 +136,12 @@ class PressSkill:
         face = self.face_point(world)
         force = force_n(ctx.wrench(), world.wrench)
         self.phase = self._next_phase(world, tip, face, force)
-        if self.phase is Phase.LIFT:
+        if self.phase is PressPhase.LIFT:
             want = np.array([tip[0], tip[1], face[2] + HOVER_M])
             return self._flange_at(want, rot, flange, tip)
-        if self.phase is Phase.OVER:
+        if self.phase is PressPhase.OVER:
             return self._flange_at(face + np.array([0.0, 0.0, HOVER_M]), rot, flange, tip)
-        if self.phase is Phase.DOWN:
+        if self.phase is PressPhase.DOWN:
             height = max(0.0, float(tip[2] - face[2]))
             speed = max(TOUCH_SPEED, SLOW_PER_S * height)
             return self._flange_at(face - np.array([0.0, 0.0, BELOW_M]), rot, flange, tip, speed)
@@ -151,25 +151,25 @@ class PressSkill:
         want = np.array([face[0], face[1], tip[2] - PRESS_M_PER_N * short])
         return self._flange_at(want, rot, flange, tip, PRESS_SPEED)
 
-    def _next_phase(self, world: WorldState, tip: FloatArray, face: FloatArray, force: float) -> Phase:
+    def _next_phase(self, world: WorldState, tip: FloatArray, face: FloatArray, force: float) -> PressPhase:
         """The phase for this tick from what the person sees: the tip against the face, the force, the contact."""
         on = self.goal.target in world.touching
         off_face = math.hypot(*(tip[:2] - face[:2])) > self._face_r + OFF_FACE_M
         pushed = force > self.goal.max_n + OVER_N or (force > OVER_N and not on)
         phase = self.phase
-        if phase in (Phase.DOWN, Phase.PRESS) and (pushed or (off_face and tip[2] < face[2] + HOVER_M / 2)):
+        if phase in (PressPhase.DOWN, PressPhase.PRESS) and (pushed or (off_face and tip[2] < face[2] + HOVER_M / 2)):
             self.lifts += 1
-            return Phase.LIFT
-        if phase is Phase.LIFT:
-            return Phase.OVER if tip[2] >= face[2] + 0.8 * HOVER_M else phase
-        if phase is Phase.OVER and math.hypot(*(tip[:2] - face[:2])) < 0.006 and tip[2] < face[2] + 1.4 * HOVER_M:
-            return Phase.DOWN
-        if phase is Phase.DOWN and on:
-            return Phase.PRESS
-        if phase is Phase.DOWN and math.hypot(*(tip[:2] - face[:2])) > 0.015:
-            return Phase.OVER
-        if phase is Phase.PRESS and not on and force < 0.5:
-            return Phase.DOWN  # lost the contact: come down again
+            return PressPhase.LIFT
+        if phase is PressPhase.LIFT:
+            return PressPhase.OVER if tip[2] >= face[2] + 0.8 * HOVER_M else phase
+        if phase is PressPhase.OVER and math.hypot(*(tip[:2] - face[:2])) < 0.006 and tip[2] < face[2] + 1.4 * HOVER_M:
+            return PressPhase.DOWN
+        if phase is PressPhase.DOWN and on:
+            return PressPhase.PRESS
+        if phase is PressPhase.DOWN and math.hypot(*(tip[:2] - face[:2])) > 0.015:
+            return PressPhase.OVER
+        if phase is PressPhase.PRESS and not on and force < 0.5:
+            return PressPhase.DOWN  # lost the contact: come down again
         return phase
 
     def _flange_at(

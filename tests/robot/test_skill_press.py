@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from demotape.robot import ScriptedTeacher, SimConfig, SimRobot, load_task
-from demotape.robot.skills.press import Phase as PressPhase
+from demotape.robot.skills.press import PressPhase
 from demotape.robot.skills.press import PressSkill, force_n, top_face
 from demotape.robot.task._check import parse_task
 from demotape.robot.task.load import Task, builtin_text
