@@ -320,8 +320,9 @@ def _goal_distance(c: CheckInput, stamp: int) -> tuple[float, bool] | None:
 
 def goal(c: CheckInput, config: CheckConfig) -> list[Finding]:
     """Sim sessions: demos whose kept part ends outside the goal test; `wrong_way` when it also ends further
-    from the goal than it started."""
-    if c.goal is None or not len(c.target_t) or not len(c.pose_t):
+    from the goal than it started. Not for a staged task: its demos end at its last stage (a cube let go in a
+    bin, a button let go), not at the `[goal]`'s view, and the stage rules judge them (_check_stages.py)."""
+    if c.goal is None or c.stages is not None or not len(c.target_t) or not len(c.pose_t):
         return []
     out = []
     for d in c.demos:

@@ -1,7 +1,9 @@
-"""`demotape check` on a staged task's sessions: a real recording of examples/tasks/stack.toml (the scripted
-teacher servos the view stage only, so each demo finishes "above-cube" and ends at "lift"), and rewrites of
-its /events where every demo finishes every stage, where one runs out of time, and where none were recorded
-(an older recorder's session); a task without stages checks as before."""
+"""`demotape check` on a staged task's sessions: a real recording of examples/tasks/stack.toml with its "lift"
+stage's time limit cut to 1 s (a grasp takes the teacher about 9 s), so the teacher finishes "above-cube", runs
+out of time at "lift" and discards each demo, and rewrites of its /events (without the discards, which live in
+the edits beside the file) where every demo finishes every stage, where one runs out of time, where the demos
+just end at lift, and where none were recorded (an older recorder's session); a task without stages checks as
+before."""
 
 from __future__ import annotations
 
@@ -25,7 +27,7 @@ ROOT = Path(__file__).resolve().parents[2]
 STACK = ROOT / "examples" / "tasks" / "stack.toml"
 STAGE_CHECKS = {"stage_not_reached", "no_stage_events", "low_stage_success"}
 # The recording's demos as its /events say (seed 2): "above-cube" done in these times [s], each ends at "lift".
-VIEW_S = (2.767, 1.8, 2.133)
+VIEW_S = (2.767, 2.233, 0.967)
 # Frames compared by their bytes only (no 1/8-scale decode): the stage rules do not look at frames.
 FAST = CheckConfig(frozen_diff=0)
 SCENE = topics.camera_image("scene").name
@@ -33,10 +35,22 @@ HEAD = "(above-cube, lift, on-tray):"
 
 
 @pytest.fixture(scope="module")
-def staged(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """36 s of the stack task at 32 px: three demos."""
+def recorded(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """36 s of the stack task, its lift stage limited to 1 s, at 32 px: three demos, each discarded at lift."""
     out = tmp_path_factory.mktemp("stack")
-    return record_session(RecordConfig(out_dir=out, minutes=0.6, seed=2, camera_size=32, task=str(STACK))).path
+    spec = STACK.read_text()
+    lift = spec.index('name = "lift"')
+    limit = spec.index("time_limit_s = 30.0", lift)
+    task = out / "stack-short-lift.toml"
+    task.write_text(spec[:limit] + "time_limit_s = 1.0" + spec[limit + len("time_limit_s = 30.0") :])
+    return record_session(RecordConfig(out_dir=out, minutes=0.6, seed=2, camera_size=32, task=str(task))).path
+
+
+@pytest.fixture(scope="module")
+def staged(recorded: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The recording as it is, without the teacher's discards (they live beside it): three kept demos, each
+    stopped at lift where its limit ran out, as the demos a person ended there."""
+    return rewrite(recorded, tmp_path_factory.mktemp("kept") / recorded.name, lambda *_: None)
 
 
 @pytest.fixture(scope="module")
@@ -122,14 +136,14 @@ def test_a_real_staged_session_reports_where_each_demo_stopped(
         "kept": 3,
         "kept_finished": 0,
         "per_stage": [
-            {"stage": "above-cube", "reached": 3, "median_s": 2.133, "stopped": 0, "out_of_time": 0},
+            {"stage": "above-cube", "reached": 3, "median_s": 2.233, "stopped": 0, "out_of_time": 0},
             {"stage": "lift", "reached": 0, "median_s": None, "stopped": 3, "out_of_time": 0},
             {"stage": "on-tray", "reached": 0, "median_s": None, "stopped": 0, "out_of_time": 0},
         ],
     }
     assert r.demos[1]["stages"] == {
         "finished": False,
-        "done": [{"stage": "above-cube", "seconds": 1.8}],
+        "done": [{"stage": "above-cube", "seconds": 2.233}],
         "stopped_at": "lift",
         "out_of_time": False,
         "events": 4,
@@ -143,7 +157,7 @@ def test_a_real_staged_session_reports_where_each_demo_stopped(
     assert "stage_not_reached" in printed and "low_stage_success" not in printed
     assert printed.splitlines()[-4:] == [
         f"stages of {staged.name} {HEAD} 0 of 3 demos reached every stage (0%); 0 dropped; kept: 0 of 3",
-        "  above-cube  reached by 3 of 3, median 2.13 s",
+        "  above-cube  reached by 3 of 3, median 2.23 s",
         "  lift        reached by 0 of 3; 3 stopped here",
         "  on-tray     reached by 0 of 3",
     ]
@@ -155,7 +169,7 @@ def test_demos_that_finish_every_stage_pass(staged: Path, ends: list[int], tmp_p
     assert _stage_findings(report) == []
     assert _lines(report) == [
         f"stages of {done.name} {HEAD} 3 of 3 demos reached every stage (100%); 0 dropped; kept: 3 of 3",
-        "  above-cube  reached by 3 of 3, median 2.13 s",
+        "  above-cube  reached by 3 of 3, median 2.23 s",
         "  lift        reached by 3 of 3, median 1.25 s",
         "  on-tray     reached by 3 of 3, median 2.50 s",
     ]
@@ -163,14 +177,14 @@ def test_demos_that_finish_every_stage_pass(staged: Path, ends: list[int], tmp_p
 
 def test_a_demo_out_of_time_and_the_share_threshold(mixed: Path) -> None:
     report = check([mixed], FAST)
-    timed = "ran out of time at lift (stage 2 of 3), past its 30 s limit: above-cube done in 2.13 s"
+    timed = "ran out of time at lift (stage 2 of 3), past its 1 s limit: above-cube done in 0.97 s"
     assert _stage_findings(report) == [
         ("stage_not_reached", 2, timed, True),
         ("low_stage_success", None, "2 of 3 demos reached every stage (67%), below 95%", False),
     ]
     assert _lines(report) == [
         f"stages of {mixed.name} {HEAD} 2 of 3 demos reached every stage (67%); 0 dropped; kept: 2 of 3",
-        "  above-cube  reached by 3 of 3, median 2.13 s",
+        "  above-cube  reached by 3 of 3, median 2.23 s",
         "  lift        reached by 2 of 3, median 1.38 s; 1 stopped here (1 out of time)",
         "  on-tray     reached by 2 of 3, median 2.50 s",
     ]
@@ -224,10 +238,24 @@ def test_a_task_without_stages_is_checked_as_before(staged: Path, report: CheckR
 
     plain = check([rewrite(staged, tmp_path / "plain.mcap", lambda *_: None, unstaged)], FAST).inputs[0]
     assert plain.stages is None and "stages" not in CheckReport([plain], FAST).to_dict()["inputs"][0]
-    # the findings and demo rows are the staged file's, less what the stages added
+    # the findings and demo rows are the staged file's, less what the stages added, and with the [goal]'s test
+    # at each demo's end, which a staged task leaves to its stages (these demos end at lift, below the view)
     (r,) = report.inputs
-    assert plain.findings == [f for f in r.findings if f.check not in STAGE_CHECKS]
+    goal = [f for f in plain.findings if f.check == "goal_not_reached"]
+    assert [f.demo for f in goal] == [0, 1, 2] and not any(f.check == "goal_not_reached" for f in r.findings)
+    assert [f for f in plain.findings if f not in goal] == [f for f in r.findings if f.check not in STAGE_CHECKS]
+    flags = [[*(x for x in row["flags"] if x not in STAGE_CHECKS), "goal_not_reached"] for row in r.demos]
     assert plain.demos == [
-        {k: v for k, v in row.items() if k != "stages"} | {"flags": [x for x in row["flags"] if x not in STAGE_CHECKS]}
-        for row in r.demos
+        {k: v for k, v in row.items() if k != "stages"} | {"flags": f} for row, f in zip(r.demos, flags, strict=True)
     ]
+
+
+def test_the_teacher_s_discards_at_a_stage_s_time_limit_count_as_dropped(recorded: Path) -> None:
+    report = check([recorded], FAST)
+    (r,) = report.inputs
+    assert _stage_findings(report) == [
+        ("low_stage_success", None, "0 of 3 demos reached every stage (0%), below 95%", False)
+    ]
+    assert r.stages is not None and (r.stages["dropped"], r.stages["kept"]) == (3, 0)
+    assert [row["status"] for row in r.demos] == ["dropped"] * 3
+    assert [row["stages"]["stopped_at"] for row in r.demos] == ["lift"] * 3
