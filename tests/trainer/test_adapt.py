@@ -4,6 +4,7 @@ the mirror runs only where the goal says it is mirror-symmetric (a recipe's is o
 
 from __future__ import annotations
 
+import re
 from dataclasses import replace
 from pathlib import Path
 
@@ -12,6 +13,7 @@ import pytest
 from demotape.cli import build_parser, main
 from demotape.cli.trainer import train_settings
 from demotape.dataset import Shard
+from demotape.robot import load_task
 from demotape.trainer import RECIPES, Policy, TrainConfig, TrainerError, train
 from demotape.trainer.adapt import adapt_to_task
 from tests._tasks import yaw_task
@@ -108,3 +110,16 @@ def test_mirror_asked_for_on_a_task_without_goal_mirror_is_refused(
     code = main(["train", str(toy_shard), "--out", str(tmp_path / "run"), "--mirror"])
     assert code == 2 and "train this shard without --mirror" in capsys.readouterr().err
     assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.parametrize(("name", "tool"), [("push", "pusher"), ("press", "probe"), ("pick-place", "gripper")])
+def test_a_task_with_a_tool_trains_without_quarter_turns(name: str, tool: str, tmp_path: Path) -> None:
+    task = load_task(name)
+    assert not task.goal.yaw_matters  # the goal alone would keep them: the tool in the image does not
+    said: list[str] = []
+    fixed, adapted = adapt_to_task(RECIPES["fast"].train_config(tmp_path, tmp_path / "run"), task, said.append)
+    why = f"task {name} has a tool ({tool}) fixed in the wrist image; a quarter turn would show it where it never is"
+    assert not fixed.rotate90 and adapted["rotate90"].startswith(f"off: {why}")
+    assert said == [f"rotate90 off (the recipe's quarter-turn augmentation): {adapted['rotate90'][5:]}"]
+    with pytest.raises(TrainerError, match=re.escape(f"rotate90 was asked for, but {why}")):
+        adapt_to_task(TrainConfig(tmp_path, tmp_path / "run", rotate90=True), task, said.append)
