@@ -138,21 +138,27 @@ def wrench_stale(c: CheckInput, config: CheckConfig) -> list[Finding]:
     return out
 
 
-def _clipped(s: SensorTracks) -> tuple[npt.NDArray[np.bool_], str]:
-    """Per sample, whether it is saturated; and the rule used, for the message."""
+def _clipped(s: SensorTracks) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.float64], str]:
+    """Per sample, whether it is saturated; the per-axis scale that saturates; and the rule used, for the
+    message."""
     w = s.wrench
     rf, rt = s.wrench_spec.get("range_force"), s.wrench_spec.get("range_torque")
     if isinstance(rf, int | float) and isinstance(rt, int | float) and rf > 0 and rt > 0:
         limit = np.array([rf] * 3 + [rt] * 3) * RANGE_FRACTION
-        return np.any(np.abs(w) >= limit, axis=1), f"at the sensor's range ({rf:g} N, {rt:g} N m)"
-    large = np.abs(w) >= np.array([CLIP_FORCE_N] * 3 + [CLIP_TORQUE_NM] * 3)
+        return np.any(np.abs(w) >= limit, axis=1), limit, f"at the sensor's range ({rf:g} N, {rt:g} N m)"
+    scale = np.array([CLIP_FORCE_N] * 3 + [CLIP_TORQUE_NM] * 3, dtype=np.float64)
+    large = np.abs(w) >= scale
     same = np.r_[np.zeros((1, 6), dtype=bool), w[1:] == w[:-1]]
     flagged = np.zeros(len(w), dtype=bool)
     for axis in range(6):
         for a, b in _runs(large[:, axis] & (same[:, axis] | np.r_[same[1:, axis], False])):
             if b - a + 1 >= CLIP_SAMPLES:
                 flagged[a : b + 1] = True
-    return flagged, f"held at one large value ({CLIP_SAMPLES}+ identical samples; the range is not in the metadata)"
+    return (
+        flagged,
+        scale,
+        f"held at one large value ({CLIP_SAMPLES}+ identical samples; the range is not in the metadata)",
+    )
 
 
 def wrench_saturated(c: CheckInput, config: CheckConfig) -> list[Finding]:
@@ -161,12 +167,12 @@ def wrench_saturated(c: CheckInput, config: CheckConfig) -> list[Finding]:
     s = _wrench(c)
     if s is None or s.wrench_t is None or not len(s.wrench):
         return []
-    flagged, rule = _clipped(s)
+    flagged, scale, rule = _clipped(s)
     out = []
     for a, b in _runs(flagged & np.all(np.isfinite(s.wrench), axis=1)):
         ta, tb = int(s.wrench_t[a]), int(s.wrench_t[b])
         peak = s.wrench[a : b + 1]
-        axis = int(np.argmax(np.abs(peak).max(axis=0) / np.array([1.0] * 3 + [0.1] * 3)))
+        axis = int(np.argmax(np.abs(peak).max(axis=0) / scale))  # the axis nearest its range: the one saturated
         name, unit = topics.WRENCH.columns[axis], "N" if axis < 3 else "N m"
         value = float(peak[np.argmax(np.abs(peak[:, axis])), axis])
         detail = (

@@ -107,7 +107,8 @@ def test_a_wrench_stale_for_a_second_is_flagged(recorded: Path, tmp_path: Path) 
 def test_a_saturated_wrench_is_flagged_at_the_sensors_range(recorded: Path, tmp_path: Path) -> None:
     def pressed(m: Message, first: int) -> list[Message]:
         if m.topic == WRENCH and between(m, first, 16.0, 16.5):
-            return [_set(m, (*BIAS[:2], -50.0, *BIAS[3:]))]
+            # fz at the range, tx large but inside its own (a push's impact, as push.toml records them): fz named
+            return [_set(m, (*BIAS[:2], -50.0, -6.0, *BIAS[4:]))]
         return [m]
 
     (f,) = findings(recorded, tmp_path, pressed)
