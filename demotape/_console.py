@@ -197,6 +197,8 @@ def print_deploy(report: dict[str, Any]) -> None:
             _fmt(row["mean_time_to_goal_s"], ".1f"),
         )
     _out.print(table)
+    if "stages" in report:  # a staged task: how far the trials got (report.md has it per start pose)
+        _print_stages(report)
     if "conditions" in report:  # deploy --conditions: every pose under each condition
         by = Table(title="per condition (report.md)")
         for col in ("condition", "trials", "successes", "success rate", "mean time to goal (s)"):
@@ -219,6 +221,29 @@ def print_deploy(report: dict[str, Any]) -> None:
             f"{overall['trials_with_takeover']} of {overall['trials']} trials, {overall['takeover_s']:.1f} s of "
             "corrections (record button on: `demotape slice` picks them up)"
         )
+
+
+def _print_stages(report: dict[str, Any]) -> None:
+    """A staged task's deployment: per stage, the trials that reached its goal, its median time, and how many
+    failed trials stopped there; then why they stopped."""
+    stopped = report["stopped_at"]["overall"]
+    table = Table(title="per stage (report.md: per start pose)")
+    for col in ("stage", "kind", "reached", "success rate", "median time (s)", "stopped here"):
+        table.add_column(col, justify="left" if col in ("stage", "kind") else "right")
+    for row in report["stages"]:
+        rate = "-" if row["success_rate"] is None else f"{100 * row['success_rate']:.0f}%"
+        table.add_row(
+            row["stage"],
+            row["kind"],
+            f"{row['successes']} of {row['trials']}",
+            rate,
+            _fmt(row["median_time_s"], ".1f"),
+            str(stopped.get(row["stage"], 0)),
+        )
+    _out.print(table)
+    said = [f"{n} by {key.replace('_', ' ')}" for key, n in report["stopped_at"]["why"].items() if n]
+    if said:
+        _out.print(f"failed trials stopped: {', '.join(said)}")
 
 
 def warn_line(line: str) -> None:

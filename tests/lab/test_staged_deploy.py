@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from demotape._console import print_deploy
 from demotape.lab import DeployConfig, ExperimentConfig, LabError, experiment, run_trial
 from demotape.lab._deploy_report import _trial, finish
 from demotape.lab._sim_trial import TrialResult
@@ -158,6 +159,16 @@ def test_the_deploy_report_gives_success_and_time_per_stage_and_where_failed_tri
     assert "| every stage | | 1/3 | 33% | |" in md
     assert "| at-goal | 1 | 0 | 1 |\n| far | 1 | 1 | 0 |\n| all | 2 | 1 | 1 |" in md
     assert "Stopped by: a stage's time limit 0, the stall rule 2, the trial's timeout 0." in md
+
+
+def test_deploy_prints_the_stage_table(trials: Trials, capsys: pytest.CaptureFixture[str]) -> None:
+    config, task, results = trials
+    report = finish(config, task, [AT, FAR], results)
+    print_deploy(report)
+    lines = [" ".join(line.replace("│", " ").split()) for line in capsys.readouterr().out.splitlines()]
+    nearer = report["stages"][1]["median_time_s"]
+    assert "above-cube view 2 of 3 67% 0.2 1" in lines and f"nearer view 1 of 3 33% {nearer:.1f} 1" in lines
+    assert "failed trials stopped: 2 by stall" in lines
 
 
 def test_a_study_of_a_staged_task_tables_success_per_stage_per_shard(trials: Trials, tmp_path: Path) -> None:
