@@ -154,5 +154,5 @@ class TakeoverSource:
                 else Event("takeover_end", "handed back to the policy")
             )
         if o.takeover:
-            return Command(o.teleop, True, policy=p.policy, takeover=True)
-        return Command(policy=p.policy)
+            return Command(o.teleop, True, policy=p.policy, takeover=True, gripper=o.gripper)
+        return Command(policy=p.policy, gripper=p.gripper)  # a policy's gripper command, where it gives one
