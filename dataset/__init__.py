@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING
 from demotape._lazy import exports
 
 if TYPE_CHECKING:
+    from ._sensor_columns import GRIPPER_COLUMN
     from ._views import CHANNEL_ORDERS, Augment, mirror_twist, rotate_twist
     from .config import ExportConfig, SliceConfig
     from .errors import DatasetError
@@ -34,6 +35,7 @@ __all__ = [
     "DatasetError",
     "ExportConfig",
     "FORMAT_VERSION",
+    "GRIPPER_COLUMN",
     "IMAGENET_MEAN",
     "IMAGENET_STD",
     "LeRobotExportReport",

@@ -1,5 +1,5 @@
 """One split of a shard as `ShardDataset` holds it: its rows (corrections repeated as weighted), their JPEG
-bytes as one flat buffer, and which way is down at each row."""
+bytes as one flat buffer, which way is down at each row, and each row's gripper label."""
 
 from __future__ import annotations
 
@@ -9,6 +9,7 @@ import pyarrow as pa
 
 from demotape.robot import down_in_flange
 
+from ._sensor_columns import GRIPPER_COLUMN
 from ._write import TWIST_COLUMNS
 from .errors import DatasetError
 from .shard import Shard
@@ -52,3 +53,30 @@ def down_vectors(shard: Shard, table: pa.Table, poses: list[str], split: str) ->
             "which way is down (down_input) comes from it: record with the arm's pose, or train without it"
         )
     return down_in_flange(quats).astype(np.float32)
+
+
+def gripper_column(shard: Shard, opted_in: bool) -> list[str]:
+    """The column a `ShardDataset` with `gripper` reads besides its own: `gripper`.
+
+    Raises:
+        DatasetError: `opted_in` (other cameras or the state: their action holds the gripper already), or the
+            shard has no gripper column.
+    """
+    if opted_in:
+        raise DatasetError("gripper adds the wrist camera's gripper label: with cameras or state the action has it")
+    if GRIPPER_COLUMN not in shard.table_columns():
+        raise DatasetError(f"{shard.path} has no {GRIPPER_COLUMN!r} column (a session with a gripper gives one)")
+    return [GRIPPER_COLUMN]
+
+
+def gripper_labels(shard: Shard, table: pa.Table, split: str) -> npt.NDArray[np.float32]:
+    """The rows' gripper commands (0 open .. 1 closed), as recorded.
+
+    Raises:
+        DatasetError: a row without a finite command.
+    """
+    values = table.column(GRIPPER_COLUMN).to_numpy(zero_copy_only=False).astype(np.float32)
+    missing = int((~np.isfinite(values)).sum())
+    if missing:
+        raise DatasetError(f"{shard.path}: {missing} of {len(values)} {split} rows have no gripper command")
+    return values

@@ -23,7 +23,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ._sensor_rows import SensorRows, decode_cameras, refuse_views, sensor_columns
-from ._split_rows import down_vectors, jpeg_buffer, split_rows
+from ._split_rows import down_vectors, gripper_column, gripper_labels, jpeg_buffer, split_rows
 from ._thread_batches import ThreadBatches
 from ._views import CHANNEL_ORDERS, Augment, mirror_twist, mirror_vectors, rotate_twist, shift_colours, turn_vectors
 from ._write import POSE_COLUMNS, TWIST_COLUMNS
@@ -139,6 +139,9 @@ class ShardDataset:
         With `cameras` or `state`, the action is the twist then, where the shard has a gripper, the gripper
         command normalised by its training rows' stats (`action_names`; 6 or 7 components); `rotate90`, `mirror`
         and `down` are the wrist camera's alone and are refused with them.
+        gripper: the targets also carry the shard's `gripper` command after the twist (0 open .. 1 closed, as
+            recorded: not normalised), left as it is by `rotate90` and `mirror` (a turned view holds the same grasp);
+            refused with `cameras` or `state` (their action has it) and on a shard without the column.
     """
 
     def __init__(
@@ -157,6 +160,7 @@ class ShardDataset:
         down: bool = False,
         cameras: tuple[str, ...] | None = None,
         state: bool = False,
+        gripper: bool = False,
     ) -> None:
         self.shard = shard if isinstance(shard, Shard) else Shard(shard)
         _check_options(correction_weight, split, image_size)
@@ -166,7 +170,8 @@ class ShardDataset:
             refuse_views(rotate90, mirror, down)
             columns = sensor_columns(self.shard, cameras, state)
         extra = [] if columns is None else [c for c in columns.read() if c != "image"]
-        table, self.corrections = split_rows(self.shard, split, correction_weight, poses + extra)
+        grip = gripper_column(self.shard, columns is not None) if gripper else []
+        table, self.corrections = split_rows(self.shard, split, correction_weight, poses + extra + grip)
         self._offsets, self._blob = jpeg_buffer(table)
         twists = np.stack([table.column(c).to_numpy() for c in TWIST_COLUMNS], axis=1).astype(np.float32)
         meta = self.shard.meta
@@ -175,6 +180,7 @@ class ShardDataset:
         self.twists = twists  # physical units [m/s, rad/s]
         self.downs = down_vectors(self.shard, table, poses, split) if down else None
         self._targets = (twists - self.twist_mean) / self.twist_std
+        self.grippers = gripper_labels(self.shard, table, split) if gripper else None  # in [0, 1]
         self.image_size = image_size
         self.augment = augment
         self.rotate90 = rotate90
@@ -316,14 +322,15 @@ class ShardDataset:
         flips: npt.NDArray[np.bool_] | None = None,
     ) -> npt.NDArray[np.float32]:
         """The normalised twists of rows `indices`, mirrored where `flips` and then turned by `quarter_turns`,
-        as their images are."""
+        as their images are (then each row's gripper label with `gripper`)."""
         flips = np.zeros(len(indices), dtype=bool) if flips is None else flips
         if self._sensors is not None:  # the action: the twist, then the gripper where the shard has one
             return self._sensors.actions(self._targets[indices], indices)
-        if not quarter_turns.any() and not flips.any():
-            return self._targets[indices]
-        physical = rotate_twist(mirror_twist(self.twists[indices], flips), quarter_turns)
-        return ((physical - self.twist_mean) / self.twist_std).astype(np.float32)
+        twists = self._targets[indices]
+        if quarter_turns.any() or flips.any():
+            physical = rotate_twist(mirror_twist(self.twists[indices], flips), quarter_turns)
+            twists = ((physical - self.twist_mean) / self.twist_std).astype(np.float32)
+        return twists if self.grippers is None else np.concatenate([twists, self.grippers[indices, None]], axis=1)
 
     def down_pairs(self) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float32]]:
         """Every (down vector, normalised twist) pair the split shows, each row under each view it may be
@@ -337,7 +344,7 @@ class ShardDataset:
             for flip in (False, True) if self.mirror else (False,):
                 turns, flips = np.full(len(rows), turn, dtype=np.int64), np.full(len(rows), flip)
                 downs.append(self._turned_downs(rows, turns, flips))
-                targets.append(self.targets(rows, turns, flips))
+                targets.append(self.targets(rows, turns, flips)[:, :6])  # the twist's, without a gripper label
         return np.concatenate(downs), np.concatenate(targets)
 
     def __getitem__(self, index: int) -> tuple[Any, Any]:
