@@ -57,7 +57,8 @@ def plot_curve(out: Path, rows: list[dict[str, float]]) -> None:
     epochs = [r["epoch"] for r in rows]
     ax.plot(epochs, [r["train_loss"] for r in rows], "o-", label="train")
     ax.plot(epochs, [r["val_loss"] for r in rows], "s-", label="validation")
-    ax.set(xlabel="epoch", ylabel="MSE (normalised twist)", title=f"{out.name}: loss", yscale="log")
+    loss = "MSE (normalised twist)" + (" + gripper cross-entropy" if "val_gripper_bce" in rows[-1] else "")
+    ax.set(xlabel="epoch", ylabel=loss, title=f"{out.name}: loss", yscale="log")
     ax.grid(True, alpha=0.3)
     ax.legend()
     fig.tight_layout()

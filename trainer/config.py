@@ -56,6 +56,9 @@ class ModelConfig:
             `model.down_terms`), fitted the same way: a level view's tilt correction is a product (the down
             vector's part along the view times its direction across it: on the shelf the linear fit explains
             nothing of wx, wy and this one 24%), and the cup's command bends at larger tilts (61% -> 74%).
+        gripper: a 7th output beside the twist, the gripper command's logit (sigmoid: 0 open .. 1 closed). Not a
+            setting: `train` gives it to a run whose shard has a `gripper` column (a session with a gripper),
+            trained with a binary cross-entropy beside the twist's MSE (docs/trainer.md, "The gripper").
     """
 
     arch: str = "resnet18"
@@ -69,6 +72,7 @@ class ModelConfig:
     down_input: bool = False
     down_linear: bool = False
     down_quadratic: bool = False
+    gripper: bool = False
 
     def __post_init__(self) -> None:
         if self.down_linear and not self.down_input:
@@ -94,8 +98,12 @@ class ModelConfig:
             raise TrainerError(f"ModelConfig.dropout must be in [0, 1), got {self.dropout}")
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain values."""
-        return asdict(self)
+        """Plain values; `gripper` only where it is set, so that a checkpoint of a model without the gripper output
+        holds the dict it held before there was one (and a demotape from before it reads that checkpoint)."""
+        d = asdict(self)
+        if not self.gripper:
+            del d["gripper"]
+        return d
 
 
 @dataclass(frozen=True)
@@ -225,8 +233,8 @@ class TrainConfig:
             raise TrainerError(f"TrainConfig.from_recipe names no TrainConfig field: {', '.join(unknown)}")
         self.model_config()  # validates arch, image size, widths
 
-    def model_config(self) -> ModelConfig:
-        """The architecture this config trains."""
+    def model_config(self, gripper: bool = False) -> ModelConfig:
+        """The architecture this config trains (`gripper`: with the gripper output its shard asks for)."""
         return ModelConfig(
             self.arch,
             self.image_size,
@@ -238,6 +246,7 @@ class TrainConfig:
             down_input=self.down_input,
             down_linear=self.down_linear,
             down_quadratic=self.down_quadratic,
+            gripper=gripper,
         )
 
     def to_dict(self) -> dict[str, Any]:

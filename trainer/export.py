@@ -38,14 +38,15 @@ def _inputs(policy: Policy, n: int = 4, seed: int = 0) -> tuple[torch.Tensor, ..
 def export_onnx(checkpoint: str | Path, out: str | Path, force: bool = False) -> ExportReport:
     """Writes the policy as ONNX: input `image` (Bx3xSxS float32, ImageNet-normalised RGB; and `down`, Bx3,
     which way is down in the end-effector frame, for a policy that takes it), output `twist` (Bx6, physical
-    units); the image size and twist stats go in the model's metadata.
+    units; for a policy with a gripper output `action`, Bx7: the twist, then the gripper command in [0, 1]); the
+    image size and what the input and output are go in the model's metadata.
 
     Raises:
         TrainerError: an unreadable checkpoint, an output that exists (without force) or has no directory, or
             an export that differs from torch beyond 1e-4.
     """
     out = check_output(out, force)
-    policy = Policy.load(checkpoint)
+    policy = Policy.load(checkpoint, runtime="torch")  # the torch model is what is exported and checked against
     x = _inputs(policy)
     tmp = out.with_name(out.name + ".tmp")
     try:
@@ -67,14 +68,14 @@ def export_onnx(checkpoint: str | Path, out: str | Path, force: bool = False) ->
 
 def _write_onnx(policy: Policy, x: tuple[torch.Tensor, ...], tmp: Path, onnx: Any, onnxruntime: Any) -> float:
     """Writes the ONNX model with its metadata to `tmp`; returns its largest difference from torch."""
-    names = ["image", "down"][: len(x)]
+    names, output = ["image", "down"][: len(x)], policy.output_name
     torch.onnx.export(
         policy.model,
         x,
         str(tmp),
         input_names=names,
-        output_names=["twist"],
-        dynamic_axes={**{name: {0: "batch"} for name in names}, "twist": {0: "batch"}},
+        output_names=[output],
+        dynamic_axes={**{name: {0: "batch"} for name in names}, output: {0: "batch"}},
         opset_version=17,
         dynamo=False,
     )
@@ -83,14 +84,15 @@ def _write_onnx(policy: Policy, x: tuple[torch.Tensor, ...], tmp: Path, onnx: An
         "demotape.image_size": str(policy.image_size),
         "demotape.input": "RGB, ImageNet mean/std"
         + ("; down: which way is down in the end-effector frame (unit 3-vector)" if policy.needs_down else ""),
-        "demotape.output": "twist vx vy vz wx wy wz, end-effector frame, m/s rad/s",
+        "demotape.output": "twist vx vy vz wx wy wz, end-effector frame, m/s rad/s"
+        + ("; then gripper: the gripper command, 0 open .. 1 closed" if policy.has_gripper else ""),
         "demotape.checkpoint": json.dumps({k: policy.meta.get(k) for k in ("shard", "epoch", "val_loss")}),
     }
     for key, value in meta.items():
         model.metadata_props.add(key=key, value=value)
     onnx.save(model, str(tmp))
     session = onnxruntime.InferenceSession(str(tmp), providers=["CPUExecutionProvider"])
-    got = session.run(["twist"], {name: t.numpy() for name, t in zip(names, x, strict=True)})[0]
+    got = session.run([output], {name: t.numpy() for name, t in zip(names, x, strict=True)})[0]
     with torch.inference_mode():
         want = policy.model(*x).numpy()
     return float(np.max(np.abs(got - want)))
@@ -99,7 +101,7 @@ def _write_onnx(policy: Policy, x: tuple[torch.Tensor, ...], tmp: Path, onnx: An
 def export_torchscript(checkpoint: str | Path, out: str | Path, force: bool = False) -> ExportReport:
     """Writes the policy as TorchScript (same input and output as the ONNX export)."""
     out = check_output(out, force)
-    policy = Policy.load(checkpoint)
+    policy = Policy.load(checkpoint, runtime="torch")  # the torch model is what is exported and checked against
     x = _inputs(policy)
     with torch.inference_mode():
         traced = torch.jit.trace(policy.model, x)

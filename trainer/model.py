@@ -1,5 +1,6 @@
 """The paper's twist regressor: a ResNet trunk without its pooling and classifier, then a 1x1 channel
-reduction, flatten, new fully connected layers and 6 outputs, the end-effector twist (vx, vy, vz, wx, wy, wz).
+reduction, flatten, new fully connected layers and 6 outputs, the end-effector twist (vx, vy, vz, wx, wy, wz);
+on a task with a gripper a 7th, the gripper command's logit (`ModelConfig.gripper`).
 
 Defaults and why (docs/trainer.md): 32 reduction channels keep the flattened feature small (32 x 7 x 7 =
 1568 at 224 px) while keeping the spatial layout that says where the cup is, which global pooling would
@@ -14,9 +15,12 @@ from torch import nn
 from .config import ModelConfig
 from .resnet import ResNet
 
+GRIPPER_OUTPUTS = 7  # the twist's 6, then the gripper command's logit
+
 
 class TwistNet(nn.Module):
-    """Image (B x 3 x S x S, ImageNet-normalised RGB) -> normalised twist (B x 6); with `config.down_input`,
+    """Image (B x 3 x S x S, ImageNet-normalised RGB) -> normalised twist (B x 6; with `config.gripper` B x 7, the
+    gripper command's logit last: its output layer is 7 wide, the rest as without it); with `config.down_input`,
     also which way is down in the camera's frame (B x 3), joined to the image's features before the head (and,
     with `config.down_linear`, mapped linearly onto the twist beside it, by itself or with its products,
     `down_terms`)."""
@@ -37,7 +41,7 @@ class TwistNet(nn.Module):
             nn.Linear(config.reduce_channels * cells + (3 if config.down_input else 0), config.hidden),
             nn.ReLU(inplace=True),
             nn.Dropout(config.dropout),
-            nn.Linear(config.hidden, 6),
+            nn.Linear(config.hidden, GRIPPER_OUTPUTS if config.gripper else 6),
         )
         if config.down_linear:
             # Zero here, so the net is the one without it; `train` starts it at the least-squares fit of the
@@ -55,8 +59,12 @@ class TwistNet(nn.Module):
         if down is None:
             raise ValueError("this TwistNet takes which way is down in the camera's frame too (down_input)")
         down = down.to(features.dtype)
-        twist = self.head[1:](torch.cat([self.head[0](features), down], dim=1))
-        return twist + self.down_twist(self.down_path_inputs(down)) if self.config.down_linear else twist
+        out = self.head[1:](torch.cat([self.head[0](features), down], dim=1))
+        if not self.config.down_linear:
+            return out
+        tilt = self.down_twist(self.down_path_inputs(down))  # onto the twist alone, never the gripper's logit
+        # The config, not the output's shape, says which: a traced export keeps no Python test on a tensor.
+        return torch.cat([out[:, :6] + tilt, out[:, 6:]], dim=1) if self.config.gripper else out + tilt
 
     def down_path_inputs(self, down: torch.Tensor) -> torch.Tensor:
         """What the down path (`down_twist`) maps onto the twist: the down vectors, with `down_quadratic` their

@@ -1,4 +1,5 @@
-"""The Policy API: a trained TwistNet as a function from camera image to twist, in physical units."""
+"""The Policy API: a trained TwistNet as a function from camera image to twist, in physical units (and, for a
+net with a gripper output, the gripper command in [0, 1] after it)."""
 
 from __future__ import annotations
 
@@ -20,20 +21,27 @@ from .model import TwistNet
 
 
 class PhysicalTwistNet(nn.Module):
-    """TwistNet with the shard's de-normalisation built in: normalised image -> twist [m/s, rad/s]."""
+    """TwistNet with the shard's de-normalisation built in: normalised image -> twist [m/s, rad/s] (B x 6); with
+    a gripper output (`ModelConfig.gripper`) B x 7, the sigmoid of its logit last: the gripper command in [0, 1]
+    (0 open .. 1 closed)."""
 
     def __init__(self, net: TwistNet, mean: Sequence[float], std: Sequence[float]) -> None:
         super().__init__()
         self.net = net
+        self.gripper = net.config.gripper
         self.register_buffer("mean", torch.tensor(mean, dtype=torch.float32))
         self.register_buffer("std", torch.tensor(std, dtype=torch.float32))
 
     def forward(self, x: torch.Tensor, down: torch.Tensor | None = None) -> torch.Tensor:
-        return self.net(x, down) * self.std + self.mean
+        out = self.net(x, down)
+        if not self.gripper:
+            return out * self.std + self.mean
+        return torch.cat([out[:, :6] * self.std + self.mean, torch.sigmoid(out[:, 6:])], dim=1)
 
 
 class MeanTwist(nn.Module):
-    """An ensemble's policy net: the mean of its members' `PhysicalTwistNet` twists [m/s, rad/s]."""
+    """An ensemble's policy net: the mean of its members' `PhysicalTwistNet` twists [m/s, rad/s] (and of their
+    gripper commands, where they have a gripper output)."""
 
     def __init__(self, members: Sequence[PhysicalTwistNet]) -> None:
         super().__init__()
@@ -60,8 +68,9 @@ def _physical(where: str | Path, data: dict[str, Any]) -> tuple[PhysicalTwistNet
 
 
 class _Uint8Input(nn.Module):
-    """Bx S x S x 3 uint8 RGB -> the wrapped model's twist: the ImageNet normalisation inside the graph, so ONNX
-    Runtime takes the camera's bytes as they are (one fused pass instead of numpy's float copies)."""
+    """Bx S x S x 3 uint8 RGB -> the wrapped model's output (the twist, and the gripper command where it has one):
+    the ImageNet normalisation inside the graph, so ONNX Runtime takes the camera's bytes as they are (one fused
+    pass instead of numpy's float copies)."""
 
     scale: torch.Tensor
     shift: torch.Tensor
@@ -86,7 +95,8 @@ def best_runtime() -> str:
 
 
 class Policy:
-    """A trained policy: `policy(image)` -> (vx, vy, vz, wx, wy, wz) in the end-effector frame.
+    """A trained policy: `policy(image)` -> (vx, vy, vz, wx, wy, wz) in the end-effector frame, then, for a policy
+    trained on a shard with a gripper (`has_gripper`), the gripper command in [0, 1] (0 open .. 1 closed).
 
     Load with `Policy.load(RUN_DIR/model.pt)`. Images are HxWx3 uint8 RGB of any size: the policy resizes
     and normalises them exactly as training did. `model` is the torch module (BatchNorm as trained);
@@ -131,8 +141,8 @@ class Policy:
             (rgb, torch.zeros(1, 3)) if self.needs_down else (rgb,),
             buffer,  # type: ignore[arg-type]  # a file object is accepted too
             input_names=names,
-            output_names=["twist"],
-            dynamic_axes={**{name: {0: "batch"} for name in names}, "twist": {0: "batch"}},
+            output_names=[self.output_name],
+            dynamic_axes={**{name: {0: "batch"} for name in names}, self.output_name: {0: "batch"}},
             opset_version=17,
             dynamo=False,
         )
@@ -172,8 +182,8 @@ class Policy:
         if not isinstance(members, list) or len(members) < 2 or not all(isinstance(m, dict) for m in members):
             raise TrainerError(f"{path}: an ensemble checkpoint must hold 2 or more members")
         built = [_physical(f"{path} member {i}", m) for i, m in enumerate(members)]
-        if len({config.image_size for _, config in built}) > 1 or len({c.down_input for _, c in built}) > 1:
-            raise TrainerError(f"{path}: its members differ in image size or inputs")
+        if len({(c.image_size, c.down_input, c.gripper) for _, c in built}) > 1:
+            raise TrainerError(f"{path}: its members differ in image size, inputs or outputs")
         model = MeanTwist([net for net, _ in built]).to(device)
         meta = {k: v for k, v in members[0].items() if k != "state_dict"}
         meta["members"] = member_info(data)
@@ -184,6 +194,22 @@ class Policy:
         """Whether the policy also takes which way is down in the camera's frame (`ModelConfig.down_input`):
         `policy(image, down)`, with `down` from the arm's pose (`demotape.robot.Pose.down`)."""
         return bool(self.meta.get("model", {}).get("down_input", False))
+
+    @property
+    def has_gripper(self) -> bool:
+        """Whether the policy also gives the gripper command (`ModelConfig.gripper`): its output is then 7
+        floats, the twist and the command in [0, 1]."""
+        return bool(self.meta.get("model", {}).get("gripper", False))
+
+    @property
+    def outputs(self) -> int:
+        """How many floats the policy gives per image: 6 (the twist), 7 with the gripper command."""
+        return 7 if self.has_gripper else 6
+
+    @property
+    def output_name(self) -> str:
+        """The ONNX graph's output: `twist` (B x 6), or `action` (B x 7: the twist, then the gripper command)."""
+        return "action" if self.has_gripper else "twist"
 
     def _downs(self, downs: Any, n: int) -> torch.Tensor | None:
         if not self.needs_down:
@@ -213,22 +239,23 @@ class Policy:
     def batch(
         self, images: Sequence[npt.NDArray[np.uint8]] | npt.NDArray[np.uint8], downs: Any = None
     ) -> npt.NDArray[np.float64]:
-        """Twists for many images at once: N x 6 float64 [m/s, rad/s] (offline replay); `downs` (N x 3) where
-        the policy takes which way is down (`needs_down`)."""
+        """Twists for many images at once: N x 6 float64 [m/s, rad/s] (offline replay; N x 7 with the gripper
+        command last where `has_gripper`); `downs` (N x 3) where the policy takes which way is down (`needs_down`)."""
         if len(images) == 0:
-            return np.zeros((0, 6))
+            return np.zeros((0, self.outputs))
         down = self._downs(downs, len(images))
         if self._session is not None:
             feed = {"rgb": np.stack(self._resized(images))}
             if down is not None:
                 feed["down"] = down.numpy()
-            return np.asarray(self._session.run(["twist"], feed)[0], dtype=np.float64)
+            return np.asarray(self._session.run([self.output_name], feed)[0], dtype=np.float64)
         x = self.preprocess(images)
         with torch.inference_mode():
             out = self._fused(x, None if down is None else down.to(self.device))
         return out.cpu().numpy().astype(np.float64)
 
     def __call__(self, image: npt.NDArray[np.uint8], down: Any = None) -> npt.NDArray[np.float64]:
-        """The twist for one HxWx3 uint8 RGB image: a float64 array of 6 [m/s, rad/s]; `down` (3 numbers, the
-        arm's `Pose.down`) where the policy takes which way is down."""
+        """The twist for one HxWx3 uint8 RGB image: a float64 array of 6 [m/s, rad/s] (7 where `has_gripper`:
+        then the gripper command in [0, 1]); `down` (3 numbers, the arm's `Pose.down`) where the policy takes which
+        way is down."""
         return self.batch([image], None if down is None else [down])[0]

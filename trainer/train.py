@@ -1,4 +1,5 @@
-"""`demotape train`: fit the paper's TwistNet on a shard; seeded, resumable, data-parallel under torchrun."""
+"""`demotape train`: fit the paper's TwistNet on a shard (with a gripper output where the shard has a gripper);
+seeded, resumable, data-parallel under torchrun."""
 
 from __future__ import annotations
 
@@ -19,6 +20,7 @@ from demotape.dataset import DatasetError, Shard, ShardDataset, make_loader
 from demotape.robot import TWIST_AXES
 
 from . import checkpoint
+from ._loss import action_loss, evaluate, forward, shard_has_gripper
 from ._run_dir import check_run_dir, plot_curve, prepare_run_dir, write_metrics
 from .adapt import adapt_to_task
 from .config import BEST, LAST, ModelConfig, TrainConfig
@@ -71,14 +73,14 @@ def _filled(model: Any) -> Any:
         return model
 
 
-def _build_model(config: TrainConfig, say: Callable[[str], None]) -> TwistNet:
-    model = TwistNet(config.model_config())
+def _build_model(config: TrainConfig, architecture: ModelConfig, say: Callable[[str], None]) -> TwistNet:
+    model = TwistNet(architecture)
     if config.init_from is not None:
         state = checkpoint.load(config.init_from)
-        if _filled(state.get("model")) != config.model_config().to_dict():
+        if _filled(state.get("model")) != architecture.to_dict():
             raise TrainerError(
                 f"--init-from {config.init_from}: its model ({state.get('model')}) is not the one this run trains "
-                f"({config.model_config().to_dict()}); a warm start needs the same architecture and image size"
+                f"({architecture.to_dict()}); a warm start needs the same architecture and image size"
             )
         model.load_state_dict(state["state_dict"])
         say(f"starting from {config.init_from} (epoch {state.get('epoch')} of its run)")
@@ -151,58 +153,10 @@ def _autocast(config: TrainConfig, device: torch.device) -> Any:
     return torch.autocast(device.type, dtype=torch.bfloat16, enabled=config.precision == "bf16")
 
 
-def _forward(model: nn.Module, inputs: Any) -> torch.Tensor:
-    """The model on a batch's input: images, or (images, downs) for a model that takes which way is down."""
-    return model(*inputs) if isinstance(inputs, tuple) else model(inputs)
-
-
-def _evaluate(model: nn.Module, loader: Any, std: torch.Tensor, precision: Any) -> tuple[float, list[float]]:
-    """Mean normalised MSE and per-axis MAE in physical units over a loader."""
-    model.eval()
-    total, count = 0.0, 0
-    abs_err = torch.zeros(6)
-    with torch.inference_mode():
-        for inputs, targets in loader:
-            with precision:
-                pred = _forward(model, inputs).float()
-            total += float(nn.functional.mse_loss(pred, targets, reduction="sum")) / 6
-            abs_err += ((pred - targets).abs() * std.to(pred.device)).sum(dim=0).cpu()
-            count += len(targets)
-    if count == 0:
-        return float("nan"), [float("nan")] * 6
-    return total / count, (abs_err / count).tolist()
-
-
 def _unwrap(model: nn.Module) -> nn.Module:
     """The model inside DistributedDataParallel: rank 0 alone evaluates and saves it, and the wrapper's
     forward would wait for the other ranks to join a buffer broadcast."""
     return model.module if isinstance(model, nn.parallel.DistributedDataParallel) else model
-
-
-def _payload(
-    config: TrainConfig,
-    shard: Shard,
-    scale: list[float],
-    model: nn.Module,
-    epoch: int,
-    val_loss: float,
-    adapted: dict[str, str],
-) -> dict[str, Any]:
-    raw = _unwrap(model)
-    return {
-        "demotape_version": __version__,
-        "model": config.model_config().to_dict(),
-        "train": config.to_dict(),
-        "image_size": config.image_size,
-        "twist_mean": shard.meta.twist["mean"],  # as stored: the checkpoint keeps the list
-        "twist_std": scale,
-        "shard": checkpoint.shard_record(shard),
-        "task": shard.task_entry,
-        "adapted": adapted,
-        "epoch": epoch,
-        "val_loss": val_loss,
-        "state_dict": {k: v.detach().cpu() for k, v in raw.state_dict().items()},
-    }
 
 
 class _Data(NamedTuple):
@@ -214,6 +168,25 @@ class _Data(NamedTuple):
     scale: list[float]  # the twist's normalisation per axis
     train: ShardDataset
     val: ShardDataset
+    architecture: ModelConfig  # the config's, with the gripper output where the shard has a gripper
+
+
+def _payload(config: TrainConfig, data: _Data, model: nn.Module, epoch: int, val_loss: float) -> dict[str, Any]:
+    raw = _unwrap(model)
+    return {
+        "demotape_version": __version__,
+        "model": data.architecture.to_dict(),
+        "train": config.to_dict(),
+        "image_size": config.image_size,
+        "twist_mean": data.shard.meta.twist["mean"],  # as stored: the checkpoint keeps the list
+        "twist_std": data.scale,
+        "shard": checkpoint.shard_record(data.shard),
+        "task": data.shard.task_entry,
+        "adapted": data.adapted,
+        "epoch": epoch,
+        "val_loss": val_loss,
+        "state_dict": {k: v.detach().cpu() for k, v in raw.state_dict().items()},
+    }
 
 
 def _load_data(config: TrainConfig, say: Callable[[str], None]) -> _Data:
@@ -225,6 +198,7 @@ def _load_data(config: TrainConfig, say: Callable[[str], None]) -> _Data:
         raise TrainerError(str(err)) from err
     config, adapted = adapt_to_task(config, task, say)
     try:
+        gripper = shard_has_gripper(shard)
         augment = _augment() if config.augment else None
         scale = target_scale(list(shard.meta.twist_std), config.target_scale)
         train_ds = ShardDataset(
@@ -240,9 +214,16 @@ def _load_data(config: TrainConfig, say: Callable[[str], None]) -> _Data:
             mirror=config.mirror,
             channel_shuffle=config.channel_shuffle,
             down=config.down_input,
+            gripper=gripper,
         )
         val_ds = ShardDataset(
-            shard, "val", config.image_size, cache=config.cache_images, twist_std=scale, down=config.down_input
+            shard,
+            "val",
+            config.image_size,
+            cache=config.cache_images,
+            twist_std=scale,
+            down=config.down_input,
+            gripper=gripper,
         )
     except DatasetError as err:
         raise TrainerError(str(err)) from err
@@ -250,7 +231,9 @@ def _load_data(config: TrainConfig, say: Callable[[str], None]) -> _Data:
         raise TrainerError(f"{shard.path} has no training rows")
     if len(val_ds) == 0:
         say(f"{shard.name} has no validation demos: best model chosen by training loss")
-    return _Data(config, adapted, shard, scale, train_ds, val_ds)
+    if gripper:
+        say(f"{shard.name} has a gripper: the model gets a 7th output, the gripper command (cross-entropy)")
+    return _Data(config, adapted, shard, scale, train_ds, val_ds, config.model_config(gripper))
 
 
 def _loaders(config: TrainConfig, data: _Data, device: torch.device, dist: _Dist) -> tuple[Any, Any]:
@@ -273,7 +256,7 @@ def _loaders(config: TrainConfig, data: _Data, device: torch.device, dist: _Dist
 
 def _placed_model(config: TrainConfig, data: _Data, device: torch.device, say: Callable[[str], None]) -> nn.Module:
     """The network built (or loaded) and, for a fresh down path, fitted, on its device in its memory layout."""
-    net = _build_model(config, say)
+    net = _build_model(config, data.architecture, say)
     if config.down_linear and config.init_from is None and not config.resume:
         _fit_down_twist(net, data.train, say)
     model: nn.Module = net.to(device)
@@ -318,21 +301,19 @@ def _close_epoch(
     writes the metrics and the loss curve."""
     epoch = int(row["epoch"])
     std = torch.tensor(data.scale, dtype=torch.float32)
-    val_loss, mae = (
-        _evaluate(_unwrap(model), val_loader, std, _autocast(config, device))
+    val_loss, mae, gripper = (
+        evaluate(_unwrap(model), val_loader, std, _autocast(config, device))
         if len(data.val)
-        else (row["train_loss"], [math.nan] * 6)
+        else (row["train_loss"], [math.nan] * 6, {})
     )
-    row.update(val_loss=val_loss, **{f"val_mae_{a}": m for a, m in zip(TWIST_AXES, mae, strict=True)})
+    row.update(val_loss=val_loss, **{f"val_mae_{a}": m for a, m in zip(TWIST_AXES, mae, strict=True)}, **gripper)
     run.rows.append(row)
     if not math.isfinite(val_loss):
         say(f"epoch {epoch}: validation loss is {val_loss}: the model diverged (try a lower --lr)")
     elif val_loss < run.best[0]:
         run.best = (val_loss, epoch)
-        checkpoint.save(
-            config.out_dir / BEST, _payload(config, data.shard, data.scale, model, epoch, val_loss, data.adapted)
-        )
-    last = _payload(config, data.shard, data.scale, model, epoch, val_loss, data.adapted)
+        checkpoint.save(config.out_dir / BEST, _payload(config, data, model, epoch, val_loss))
+    last = _payload(config, data, model, epoch, val_loss)
     last.update(
         optimizer=run.optimizer.state_dict(),
         scheduler=run.scheduler.state_dict(),
@@ -415,8 +396,8 @@ def _epoch(
         waited += time.perf_counter() - tick
         optimizer.zero_grad(set_to_none=True)
         with _autocast(config, targets.device):
-            pred = _forward(model, inputs)
-        loss = nn.functional.mse_loss(pred.float(), targets)
+            pred = forward(model, inputs)
+        loss = action_loss(pred.float(), targets)
         loss.backward()
         optimizer.step()
         total += float(loss.detach()) * len(targets)

@@ -1,4 +1,5 @@
-"""A learnable toy shard: a bright square whose horizontal position is the twist's vx (and -vy)."""
+"""A learnable toy shard: a bright square whose horizontal position is the twist's vx (and -vy); with a gripper,
+the gripper command closed where the background is light."""
 
 from __future__ import annotations
 
@@ -18,10 +19,17 @@ PERIOD = round(1e9 / 30)
 
 
 def write_toy_session(
-    path: Path, frames: int = 240, size: int = 64, seed: int = 0, metadata: dict[str, str] | None = None
+    path: Path,
+    frames: int = 240,
+    size: int = 64,
+    seed: int = 0,
+    metadata: dict[str, str] | None = None,
+    gripper: bool = False,
 ) -> Path:
     """A demotape-like session: demos of 30 frames with 6-frame pauses; vx = square position - 0.5 (`metadata`:
-    more `demotape.session` keys, e.g. a task's)."""
+    more `demotape.session` keys, e.g. a task's). With `gripper`, each frame's background is light or dark (drawn
+    after the square, so the draws without it are today's) and /gripper/command says closed (1) where it is light,
+    open (0) where dark."""
     rng = np.random.default_rng(seed)
     t = ros2.typestore().types
     with open(path, "wb") as f:
@@ -33,16 +41,20 @@ def write_toy_session(
             ("/camera/image/compressed", "sensor_msgs/msg/CompressedImage"),
             ("/teleop/twist", "geometry_msgs/msg/TwistStamped"),
             ("/teleop/recording", "std_msgs/msg/Bool"),
+            *((("/gripper/command", "std_msgs/msg/Float64"),) if gripper else ()),
         ):
             schema = w.register_schema(msgtype, "ros2msg", ros2.schema_text(msgtype))
             ids[topic] = w.register_channel(topic, "cdr", schema)
         for k in range(frames):
             s = 1_000_000_000_000 + k * PERIOD
             p = float(rng.uniform())
-            image = np.full((size, size, 3), 60, np.uint8)
+            closed = gripper and bool(rng.uniform() < 0.5)
+            image = np.full((size, size, 3), 150 if closed else 60, np.uint8)
             col = int(p * (size - 12))
             image[size // 2 - 6 : size // 2 + 6, col : col + 12] = 255
             jpeg = cv2.imencode(".jpg", image)[1].tobytes()
+            if gripper:
+                w.add_message(ids["/gripper/command"], s, ros2.float64_msg(float(closed)), s)
             w.add_message(ids["/camera/image/compressed"], s, ros2.compressed_image(s, "cam", jpeg), s)
             w.add_message(ids["/teleop/twist"], s, ros2.twist_stamped(s, "tool0", Twist(p - 0.5, 0.5 - p)), s)
             if k % 36 in (0, 30):
@@ -67,4 +79,13 @@ def yaw_shard(tmp_path_factory: pytest.TempPathFactory) -> Path:
     tmp = tmp_path_factory.mktemp("toy-yaw")
     session = write_toy_session(tmp / "toy.mcap", frames=120, metadata=session_keys(yaw_task()))
     (summary,) = slice_sessions(SliceConfig((session,), tmp, (1.0,), name="yaw", val_fraction=0.25))
+    return summary.path
+
+
+@pytest.fixture(scope="session")
+def grip_shard(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The toy shard of a session with a gripper: its `gripper` column closed (1) on a light background."""
+    tmp = tmp_path_factory.mktemp("toy-grip")
+    session = write_toy_session(tmp / "toy.mcap", gripper=True)
+    (summary,) = slice_sessions(SliceConfig((session,), tmp, (1.0,), name="grip", val_fraction=0.25))
     return summary.path
