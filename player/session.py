@@ -208,14 +208,16 @@ def decode_rgb(jpegs: list[bytes]) -> list[npt.NDArray[np.uint8]]:
 def run_policy(
     policy: Any, session: SessionData, frames: npt.NDArray[np.int64] | None = None, batch: int = 64
 ) -> npt.NDArray[np.float64]:
-    """The policy's twist (N x 6, physical units) for the given camera frames (all by default)."""
+    """The policy's twist (N x 6, physical units) for the given camera frames (all by default); a policy's gripper
+    command (its 7th output, where it has one) is not part of it."""
     index = np.arange(len(session.images)) if frames is None else frames
     downs = _downs(session) if getattr(policy, "needs_down", False) else None
     out = np.zeros((len(index), 6))
     for a in range(0, len(index), batch):
         part = index[a : a + batch]
         images = decode_rgb([session.images[i] for i in part])
-        out[a : a + len(part)] = policy.batch(images) if downs is None else policy.batch(images, downs[part])
+        got = policy.batch(images) if downs is None else policy.batch(images, downs[part])
+        out[a : a + len(part)] = got[:, :6]
     return out
 
 
