@@ -8,7 +8,6 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from demotape.recorder import RecordConfig, read_session, record_session
 from demotape.recorder.stage_events import StageEvents

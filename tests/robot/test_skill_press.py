@@ -13,13 +13,12 @@ import numpy as np
 import pytest
 
 from demotape.robot import ScriptedTeacher, SimConfig, SimRobot, load_task
-from demotape.robot.skills.press import PressPhase
-from demotape.robot.skills.press import PressSkill, force_n, top_face
+from demotape.robot.skills.press import PressPhase, PressSkill, force_n, top_face
 from demotape.robot.task._check import parse_task
 from demotape.robot.task.load import Task, builtin_text
+from demotape.robot.task.scene import Distractor, Scene
 from demotape.robot.task.world import stage_met
 from demotape.robot.teacher import Phase
-from demotape.robot.task.scene import Distractor, Scene
 from demotape.robot.types import Twist, Wrench
 
 TEXT = builtin_text("press")
