@@ -390,13 +390,17 @@ class ScriptedTeacher:
         return Twist.from_array(np.concatenate([lin, ang]))
 
     def _disturbance(self) -> Twist:
-        """The DART push for this tick: an Ornstein-Uhlenbeck process with std `perturb` of full stick."""
+        """The DART push for this tick: an Ornstein-Uhlenbeck process with std `perturb` of full stick, of the
+        stick's full speed now: where a skill slows it near a contact (a press at 4 mm/s, not the teacher's
+        5 cm/s), the push slows with it, its turn too (30% of the teacher's full stick, linear or angular,
+        jabbed or levered a pressed probe past the press goal's range in every demo)."""
         cfg = self.config
         if cfg.perturb == 0:
             return Twist()
         a = self._dt / cfg.perturb_tau_s
         self._push += -a * self._push + cfg.perturb * math.sqrt(2.0 * a) * self._rng.normal(0.0, 1.0, 6)
-        scale = np.array([cfg.max_linear] * 3 + [cfg.max_angular] * 3)
+        slowed = self._linear / cfg.max_linear  # 1 outside a skill's slower stick: the unstaged tasks' push
+        scale = np.array([self._linear] * 3 + [cfg.max_angular * slowed] * 3)
         return Twist.from_array(np.clip(self._push, -1.0, 1.0) * scale)
 
     def _steer(self, step: SkillStep) -> Twist:

@@ -48,12 +48,13 @@ def _task() -> Task:
     return task
 
 
-def _demo(seed: int, on_tick: Callable[[SimRobot, PressSkill], None] | None = None) -> Demo:
-    """Runs the teacher from its first reposition (3 s) through its first demo, as the record loop does."""
+def _demo(seed: int, on_tick: Callable[[SimRobot, PressSkill], None] | None = None, perturb: float = 0.0) -> Demo:
+    """Runs the teacher from its first reposition (3 s) through its first demo, as the record loop does (with
+    the study's DART push where `perturb` is given)."""
     task = _task()
     ws = task.workspace()
     assert ws.force is not None
-    cfg = replace(task.teacher_config(), reposition_s=(3.0, 3.0))
+    cfg = replace(task.teacher_config(), reposition_s=(3.0, 3.0), perturb=perturb)
     with SimRobot(SimConfig(camera_width=32, camera_height=32), task=task) as sim:
         teacher = ScriptedTeacher(sim, ws, task.goal, cfg, seed=seed)
         demo: Demo | None = None
@@ -108,6 +109,16 @@ def test_the_skill_presses_the_button_into_the_range_holds_it_and_lets_go(seed: 
     assert len(demo.held_n) >= 29 and min(demo.held_n) >= 6.0 and max(demo.held_n) <= 14.0
     assert demo.retreats == 0 and demo.peak_n < 25.0 and demo.lifts == 0
     assert demo.scenes > 10  # the varied scene redrawn every half second of the demo
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_the_study_s_dart_push_slows_with_the_press_and_the_force_still_holds(seed: int) -> None:
+    """`demotape experiment` records with perturb 0.3: of the teacher's full stick (5 cm/s, 0.25 rad/s) it
+    pushed or levered the pressed tip past 14 N in every demo; of the press's own (4 mm/s) the goal holds."""
+    demo = _demo(seed, perturb=0.3)
+    assert demo.done, demo
+    assert len(demo.held_n) >= 29 and min(demo.held_n) >= 6.0 and max(demo.held_n) <= 14.0
+    assert demo.retreats == 0
 
 
 def test_the_button_moved_from_under_the_tip_the_skill_lifts_comes_over_it_and_presses_again() -> None:
