@@ -76,6 +76,14 @@ def _unchanged(c: CheckInput, config: CheckConfig) -> list[tuple[int, int]]:
     return runs
 
 
+def _same_bytes_until(c: CheckInput, a: int, b: int) -> int:
+    """The last frame in [a, b] whose bytes are frame `a`'s, from `a` on without a break."""
+    k = a
+    while k < b and c.hashes[k + 1] == c.hashes[a]:
+        k += 1
+    return k
+
+
 def _moving_from(c: CheckInput, a: int, b: int) -> int:
     """The first stamp in [a, b] from which the flange moves (a step over 0.1 mm); b when it does not."""
     inside = np.flatnonzero((c.pose_t >= a) & (c.pose_t <= b))
@@ -84,12 +92,25 @@ def _moving_from(c: CheckInput, a: int, b: int) -> int:
     return int(c.pose_t[inside[moving[0]]]) if len(moving) else b
 
 
+def _featureless(c: CheckInput, a: int, config: CheckConfig) -> bool:
+    """Whether frame `a` shows a plain surface and nothing else (its 1/8-scale grey image's standard deviation
+    under `frozen_flat_std` grey levels): a view that moving cannot change. A varied scene's plain table
+    fills the wrist camera between demos (press: 0.9 s while the flange moved 18 cm, each thumbnail 0.4-0.5 off
+    the last), and only a camera that sends the same bytes again is frozen there."""
+    return c.thumbs is not None and float(c.thumbs[a].std()) < config.frozen_flat_std
+
+
 def frozen(c: CheckInput, config: CheckConfig) -> list[Finding]:
     """Camera frames unchanged for longer than `frozen_s` while the flange moved `frozen_motion_m` or more (the
-    finding starts where the flange starts to move: before that an unchanged view is right)."""
+    finding starts where the flange starts to move: before that an unchanged view is right). Near-equal frames
+    of a featureless view (`_featureless`) are not unchanged: only identical bytes are."""
     out = []
     has_pose = len(c.pose_t) > 1
     for a, b in _unchanged(c, config):
+        if _featureless(c, a, config):
+            b = _same_bytes_until(c, a, b)
+            if b == a:
+                continue
         t_a, t_b = int(c.frames[a]), int(c.frames[b])
         if has_pose:
             t_a = _moving_from(c, t_a, t_b)

@@ -134,6 +134,9 @@ class CheckConfig:
             absolute value count as unchanged (0: only identical JPEG bytes do) [grey levels, 0-255].
         frozen_motion_m: the flange must move at least this far during a stretch of unchanged frames for them
             to be frozen rather than a robot at rest [m].
+        frozen_flat_std: a frame whose 1/8-scale grey image is within this of its mean everywhere (standard
+            deviation) shows a plain surface, which moving does not change: there only identical JPEG bytes
+            count as unchanged [grey levels, 0-255].
         min_rate_fraction: a camera rate below this fraction of the configured one over `rate_window_s` is a
             sag.
         rate_window_s: the window the camera rate is measured over [s].
@@ -155,6 +158,7 @@ class CheckConfig:
     frozen_s: float = 0.5
     frozen_diff: float = 0.5
     frozen_motion_m: float = 0.005
+    frozen_flat_std: float = 2.0
     min_rate_fraction: float = 0.8
     rate_window_s: float = 1.0
     max_gap_s: float = 0.2
@@ -174,7 +178,7 @@ class CheckConfig:
             value = getattr(self, name)
             if not (value > 0 and math.isfinite(value)):
                 raise RecorderError(f"CheckConfig.{name} must be > 0, got {value}")
-        for name in ("frozen_diff", "frozen_motion_m", "idle_speed", "idle_angular", "min_kept_s"):
+        for name in ("frozen_diff", "frozen_motion_m", "frozen_flat_std", "idle_speed", "idle_angular", "min_kept_s"):
             value = getattr(self, name)
             if not (value >= 0 and math.isfinite(value)):
                 raise RecorderError(f"CheckConfig.{name} must be >= 0, got {value}")

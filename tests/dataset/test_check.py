@@ -11,6 +11,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import cv2
 import numpy as np
 import pytest
 from mcap.reader import make_reader
@@ -21,6 +22,7 @@ from demotape.dataset import SliceConfig, slice_sessions
 from demotape.dataset.check import check, fix_commands
 from demotape.recorder import RecordConfig, RecorderError, RecordResult, record_session, ros2, topics
 from demotape.recorder import session as session_module
+from demotape.recorder.config import CheckConfig
 from demotape.recorder.curate import session_demos
 from demotape.robot import Command, TeacherSource, Twist
 
@@ -258,3 +260,32 @@ def test_thresholds_are_one_config() -> None:
         CheckConfig(frozen_s=0)
     assert dataclasses.asdict(CheckConfig())["max_gap_s"] == 0.2
     assert np.isclose(CheckConfig().min_rate_fraction, 0.8)
+
+
+def _plain(demos: Any, grey: int | None) -> Fault:
+    """Demo 0's frames from 1 to 2 s replaced by a plain grey view, a fresh JPEG of it each frame with one grey
+    level of noise (a live camera over a plain table), or, with `grey` None, its first frame's bytes again."""
+    rng = np.random.default_rng(0)
+    held: dict[str, bytes] = {}
+
+    def fault(topic: str, k: int, t: int, msg: Any) -> list[tuple[int, bytes]] | None:
+        if topic != topics.IMAGE.name or not _inside(t, demos, 0, 1.0, 2.0):
+            return None
+        image = np.clip(120 + rng.normal(0.0, 1.0, (64, 64, 3)), 0, 255).astype(np.uint8)
+        jpeg = cv2.imencode(".jpg", image)[1].tobytes()
+        data = jpeg if grey is not None else held.setdefault("jpeg", jpeg)
+        return [(t, _image(msg, data=data))]
+
+    return fault
+
+
+def test_a_moving_view_of_a_plain_surface_is_not_frozen_unless_its_bytes_repeat(
+    clean: Path, demos: Any, tmp_path: Path
+) -> None:
+    live = check([rewrite(clean, tmp_path / "plain.mcap", _plain(demos, 120))]).inputs[0]
+    assert "frozen" not in {f.check for f in live.findings}  # thumbnails within 0.5 of each other, and flat
+    stuck = check([rewrite(clean, tmp_path / "stuck.mcap", _plain(demos, None))]).inputs[0]
+    (f,) = [f for f in stuck.findings if f.check == "frozen"]
+    assert f.demo == 0 and f.start_s is not None and f.end_s is not None and f.end_s - f.start_s > 0.5
+    textured = CheckConfig(frozen_flat_std=0)  # every view textured: near-equal thumbnails are unchanged
+    assert "frozen" in {f.check for f in check([tmp_path / "plain.mcap"], textured).inputs[0].findings}
