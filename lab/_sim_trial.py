@@ -23,6 +23,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from demotape.recorder import LoopConfig, LoopStats, SessionPlan, task_workspace
+from demotape.recorder.stage_events import StageAnnouncer
 from demotape.recorder.tick import TickObserver
 from demotape.robot import (
     Command,
@@ -191,30 +192,40 @@ def refuse_teacher_takeover(task: Task) -> None:
 
 
 class _Watched:
-    """A trial's command source, passed through, that takes the world's state as each tick is imaged (before
-    the source acts and the arm moves): what `StageJudge` judges a staged trial on, as the recorder's stage
-    events do. A stale tick (the source not asked) is judged on the world after it."""
+    """A trial's command source, passed through, that judges the world's state as each tick is imaged (before
+    the source acts and the arm moves): `StageJudge` on a staged trial, as the recorder's stage events track a
+    demo, and the trial's stage changes said on /events as a recorded demo's are (`StageAnnouncer`: in the
+    tick they happen, where a person reads them in Rerun beside the frames). A stale tick (the source not
+    asked) is judged on the world after it."""
 
     def __init__(self, source: CommandSource, sim: SimRobot, judge: StageJudge) -> None:
         self._source, self._sim, self.judge = source, sim, judge
-        self._taken: tuple[int, WorldState] | None = None
+        self._verdict: bool | None = None
+        self._announcer = StageAnnouncer()
 
     def act(self, obs: Observation) -> Command:
-        """The source's command; the world taken first, as imaged."""
-        self._taken = (self._sim.now_ns(), self._sim.world_state())
+        """The source's command; the world judged first, as imaged."""
+        self._verdict = self._judge(self._sim.now_ns(), self._sim.world_state())
         return self._source.act(obs)
 
     def poll_events(self) -> list[Event]:
-        """The source's own events (a takeover's)."""
+        """The source's own events (a takeover's), then the trial's stage changes."""
         poll = getattr(self._source, "poll_events", None)
-        return list(poll()) if poll is not None else []
+        return [*(poll() if poll is not None else ()), *self._announcer.take()]
 
     def done(self) -> bool:
-        """Judges this tick (the loop's `until`); True ends the trial."""
-        taken, self._taken = self._taken, None
-        if taken is None:
-            taken = (self._sim.now_ns(), self._sim.world_state())
-        return self.judge.done(*taken)
+        """This tick's verdict (the loop's `until`); True ends the trial."""
+        verdict, self._verdict = self._verdict, None
+        return self._judge(self._sim.now_ns(), self._sim.world_state()) if verdict is None else verdict
+
+    def _judge(self, stamp_ns: int, world: WorldState) -> bool:
+        tracker = self.judge.tracker
+        before = tracker.current
+        ended = self.judge.done(stamp_ns, world)
+        self._announcer.updated(tracker, before)
+        if ended and self.judge.stalled:
+            self._announcer.stopped(tracker)
+        return ended
 
 
 def _judging(

@@ -11,6 +11,8 @@ from typing import Any
 
 import numpy as np
 import pytest
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
 
 from demotape._console import print_deploy
 from demotape.lab import DeployConfig, ExperimentConfig, LabError, experiment, run_trial
@@ -69,6 +71,14 @@ def _outcome(result: TrialResult) -> dict[str, Any]:
     return dict(json.loads(inspect_mcap(result.path)["metadata"]["demotape.summary"]["outcome"]))
 
 
+def _stage_events(result: TrialResult) -> list[tuple[str, str]]:
+    """The trial session's stage events, (kind, message), read back with the mcap reader."""
+    with open(result.path, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        said = [json.loads(msg.data) for *_, msg in reader.iter_decoded_messages(topics=["/events"])]
+    return [(e["kind"], e["message"]) for e in said if e["kind"].startswith("stage_")]
+
+
 def test_a_camera_brought_down_through_both_views_succeeds_with_each_stage_timed(tmp_path: Path) -> None:
     task = staged(NEARER)
     result = run_trial(_config(tmp_path, stall_s=1.0), _Fixed(task, DOWN), AT, 0)
@@ -84,6 +94,12 @@ def test_a_camera_brought_down_through_both_views_succeeds_with_each_stage_timed
     outcome = _outcome(result)
     assert outcome["success"] is True and "stopped_at" not in outcome
     assert outcome["stages"] == [s._asdict() for s in result.stages]
+    assert _stage_events(result) == [  # as a recorded demo's, in the tick each happened
+        ("stage_start", "above-cube"),
+        ("stage_done", f"above-cube in {above.time_s:.3f} s"),
+        ("stage_start", "nearer"),
+        ("stage_done", f"nearer in {nearer.time_s:.3f} s"),
+    ]
 
 
 def test_an_arm_at_rest_stalls_at_the_stage_it_cannot_reach_and_without_the_rule_runs_out(tmp_path: Path) -> None:
@@ -96,6 +112,8 @@ def test_an_arm_at_rest_stalls_at_the_stage_it_cannot_reach_and_without_the_rule
     assert stalled.stages[1].time_s is None
     outcome = _outcome(stalled)
     assert outcome["stopped_at"] == "lift" and outcome["stopped_by"] == "stall"
+    assert [kind for kind, _ in _stage_events(stalled)] == ["stage_start", "stage_done", "stage_start", "stage_stopped"]
+    assert _stage_events(stalled)[-1] == ("stage_stopped", "lift")
     timeout = run_trial(_config(tmp_path / "b", stall_s=None, timeout_s=2.0), still, AT, 0)
     assert timeout.steps == 60 and (timeout.stopped_at, timeout.stopped_by) == ("lift", "timeout")
     far = run_trial(_config(tmp_path / "c", stall_s=1.0), still, FAR, 0)
