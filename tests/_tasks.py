@@ -137,3 +137,16 @@ def tasks_check(text: str, tmp_path: Path) -> tuple[Path, int]:
     path = tmp_path / "spec.toml"
     path.write_text(text)
     return path, main(["tasks", "check", str(path)])
+
+
+def view_stage(
+    name: str, standoff_m: float, min_m: float, max_m: float, hold_s: float = 0.2, time_limit_s: float | None = None
+) -> str:
+    """A `[[stage]]` table (TOML text) of kind view: the camera looking straight down at the cube's top centre
+    (stack.toml's cube, 4 cm tall) from `standoff_m`, within [`min_m`, `max_m`]."""
+    limit = "" if time_limit_s is None else f"time_limit_s = {time_limit_s}\n"
+    return (
+        f'\n[[stage]]\nname = "{name}"\nkind = "view"\ntarget = "cube"\npoint = [0.0, 0.0, 0.04]\n'
+        f"view = [0.0, 0.0, -1.0]\nstandoff_m = {standoff_m}\nmin_standoff_m = {min_m}\nmax_standoff_m = {max_m}\n"
+        f"hold_s = {hold_s}\n{limit}"
+    )

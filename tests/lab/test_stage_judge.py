@@ -19,6 +19,7 @@ from demotape.robot.task.load import load_task, task_from_dict
 from demotape.robot.task.spec import Task
 from demotape.robot.task.stages import ForceGoal, GraspGoal, Stage
 from demotape.robot.types import Twist
+from tests._tasks import view_stage
 
 ROOT = Path(__file__).resolve().parents[2]
 STACK_PATH = ROOT / "examples" / "tasks" / "stack.toml"
@@ -39,18 +40,7 @@ def staged(stages_toml: str, name: str = "stack-part") -> Task:
     return task_from_dict(raw)
 
 
-ABOVE = """
-[[stage]]
-name = "above-cube"
-kind = "view"
-target = "cube"
-point = [0.0, 0.0, 0.04]
-view = [0.0, 0.0, -1.0]
-standoff_m = 0.25
-min_standoff_m = 0.15
-max_standoff_m = 0.35
-hold_s = 0.2
-"""
+ABOVE = view_stage("above-cube", 0.25, 0.15, 0.35)
 ASIDE = (
     ABOVE
     + """

@@ -24,26 +24,12 @@ from demotape.lab.study import _row
 from demotape.recorder.info import inspect_mcap
 from demotape.robot import load_task
 from demotape.robot.task.spec import StartPose, Task
+from tests._tasks import view_stage
 
 from .test_stage_judge import ABOVE, STACK, STACK_PATH, staged
 
 # A view of the cube 8 cm nearer than the above-cube view (the [goal]'s): the camera's way down from the start.
-NEARER = (
-    ABOVE
-    + """
-[[stage]]
-name = "nearer"
-kind = "view"
-target = "cube"
-point = [0.0, 0.0, 0.04]
-view = [0.0, 0.0, -1.0]
-standoff_m = 0.17
-min_standoff_m = 0.14
-max_standoff_m = 0.19
-hold_s = 0.2
-time_limit_s = 10.0
-"""
-)
+NEARER = ABOVE + view_stage("nearer", 0.17, 0.14, 0.19, time_limit_s=10.0)
 AT = StartPose("at-goal", (0.0, 0.0, 0.0))  # the flange at the [goal] view, the above-cube stage's
 FAR = StartPose("far", (0.15, 0.0, 0.0))  # 15 cm across the view: no stage's goal holds
 

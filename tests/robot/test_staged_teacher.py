@@ -15,36 +15,13 @@ from demotape.recorder import RecordConfig, read_session, record_session
 from demotape.robot import RobotError
 from demotape.robot.skills import skill_for
 from demotape.robot.task.load import load_task
+from tests._tasks import view_stage
 
 ROOT = Path(__file__).resolve().parents[2]
 STACK = ROOT / "examples" / "tasks" / "stack.toml"
 
 # Two view stages in a row: the camera 30 cm above the cube, then 20 cm above it.
-VIEWS = """
-[[stage]]
-name = "high"
-kind = "view"
-target = "cube"
-point = [0.0, 0.0, 0.04]
-view = [0.0, 0.0, -1.0]
-standoff_m = 0.3
-min_standoff_m = 0.27
-max_standoff_m = 0.33
-hold_s = 0.2
-time_limit_s = 25.0
-
-[[stage]]
-name = "low"
-kind = "view"
-target = "cube"
-point = [0.0, 0.0, 0.04]
-view = [0.0, 0.0, -1.0]
-standoff_m = 0.2
-min_standoff_m = 0.17
-max_standoff_m = 0.23
-hold_s = 0.2
-time_limit_s = 25.0
-"""
+VIEWS = view_stage("high", 0.3, 0.27, 0.33, time_limit_s=25.0) + view_stage("low", 0.2, 0.17, 0.23, time_limit_s=25.0)
 
 
 def _views_task(tmp_path: Path) -> Path:
