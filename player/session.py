@@ -205,20 +205,28 @@ def decode_rgb(jpegs: list[bytes]) -> list[npt.NDArray[np.uint8]]:
         raise PlayerError("a camera frame is not a decodable JPEG") from None
 
 
-def run_policy(
+def policy_outputs(
     policy: Any, session: SessionData, frames: npt.NDArray[np.int64] | None = None, batch: int = 64
 ) -> npt.NDArray[np.float64]:
-    """The policy's twist (N x 6, physical units) for the given camera frames (all by default); a policy's gripper
-    command (its 7th output, where it has one) is not part of it."""
+    """The policy's output for the given camera frames (all by default): N x 6, the twist in physical units, or
+    N x 7 for a policy with a gripper output (`Policy.outputs`), its command in [0, 1] last."""
     index = np.arange(len(session.images)) if frames is None else frames
     downs = _downs(session) if getattr(policy, "needs_down", False) else None
-    out = np.zeros((len(index), 6))
+    out = np.zeros((len(index), int(getattr(policy, "outputs", 6))))
     for a in range(0, len(index), batch):
         part = index[a : a + batch]
         images = decode_rgb([session.images[i] for i in part])
         got = policy.batch(images) if downs is None else policy.batch(images, downs[part])
-        out[a : a + len(part)] = got[:, :6]
+        out[a : a + len(part)] = got[:, : out.shape[1]]
     return out
+
+
+def run_policy(
+    policy: Any, session: SessionData, frames: npt.NDArray[np.int64] | None = None, batch: int = 64
+) -> npt.NDArray[np.float64]:
+    """The policy's twist (N x 6, physical units) for the given camera frames (all by default); a policy's gripper
+    command (its 7th output, where it has one) is not part of it (`policy_outputs` has it)."""
+    return policy_outputs(policy, session, frames, batch)[:, :6]
 
 
 def _downs(session: SessionData) -> npt.NDArray[np.float64]:

@@ -20,7 +20,7 @@ from demotape.robot import TWIST_AXES
 from . import scene
 from .errors import PlayerError
 from .rr import break_gaps, new_recording, rerun, save_rrd, show
-from .sensors import Layout, layout, log_sensors
+from .sensors import GRIPPER_COMMAND, Layout, layout, log_sensors
 from .session import Series, SessionData
 
 # Fixed names and colours (and line widths: the applied twist is drawn wide and pale under the others, which it
@@ -42,6 +42,7 @@ UNITS = dict(zip(TWIST_AXES, 3 * ("m/s",) + 3 * ("rad/s",), strict=True))
 EVENTS = "events"
 LEARN, ADVICE = "learn/curve", "learn/advice"  # a live view beside --learn
 BUTTON = "recording"
+POLICY_GRIPPER = f"{GRIPPER_COMMAND}/policy"  # under the recorded command: the same plot shows both
 
 
 def twist_path(axis: str, source: str) -> str:
@@ -234,6 +235,13 @@ def _log_twists(rr: Any, rec: Any, session: SessionData, twists: dict[str, Serie
             )
 
 
+def _log_policy_gripper(rr: Any, rec: Any, session: SessionData, command: npt.NDArray[np.float64]) -> None:
+    """A gripper policy's command per camera frame, in the gripper command's plot beside the recorded one."""
+    rec.log(POLICY_GRIPPER, rr.SeriesLines(names=["policy"], colors=[SOURCES["policy"]]), static=True)
+    columns = rr.Scalars.columns(scalars=command)
+    rr.send_columns(POLICY_GRIPPER, indexes=_times(rr, session, session.image_stamps), columns=columns, recording=rec)
+
+
 def _log_world(rr: Any, rec: Any, session: SessionData, arm: bool) -> None:
     rr.send_columns(
         scene.IMAGE,
@@ -335,25 +343,29 @@ def _image_size(session: SessionData) -> tuple[int, int]:
 
 
 def log_session(
-    rec: Any, session: SessionData, policy_twists: npt.NDArray[np.float64] | None = None, arm: bool = True
+    rec: Any, session: SessionData, policy_out: npt.NDArray[np.float64] | None = None, arm: bool = True
 ) -> None:
-    """Logs a session (and a policy's twist per camera frame, if given) into a Rerun recording.
+    """Logs a session (and a policy's output per camera frame, if given) into a Rerun recording.
 
     Args:
         rec: the recording stream.
         session: the session.
-        policy_twists: N x 6, one per camera frame.
+        policy_out: N x 6 (the twist) or N x 7 (and the gripper command), one per camera frame
+            (`session.policy_outputs`): the twist beside the teacher's in the twist plots, a gripper command
+            beside the recorded one in the gripper's (`POLICY_GRIPPER`).
         arm: draw the arm from the joint states (when the session has them).
     """
     rr = rerun()
     twists = dict(session.twists)
-    if policy_twists is not None:
-        twists["policy"] = Series(session.image_stamps, np.asarray(policy_twists, dtype=np.float64))
+    if policy_out is not None:
+        twists["policy"] = Series(session.image_stamps, np.asarray(policy_out[:, :6], dtype=np.float64))
     log_static(rec, session.metadata, _image_size(session), arm=arm and session.joints is not None)
     _log_world(rr, rec, session, arm)
     _log_twists(rr, rec, session, twists)
     _log_button(rr, rec, session)
     log_sensors(rr, rec, session, lambda stamps: _times(rr, session, stamps))
+    if policy_out is not None and policy_out.shape[1] > 6:
+        _log_policy_gripper(rr, rec, session, policy_out[:, 6])
 
 
 def view(
@@ -386,12 +398,12 @@ def view(
             f"{path} is a directory: a deploy run's or a study's view is the lab's, demotape.lab.view "
             "(the `demotape view` command takes either)"
         )
-    from .session import load_session, run_policy
+    from .session import load_session, policy_outputs
 
     if out is not None and out.exists():  # before the (slow) reading and policy run
         raise PlayerError(f"{out} exists; choose another name or delete it")
     session = load_session(path, joints=arm)
-    policy_twists = None
+    policy_out = None
     if policy_path is not None:
         from demotape.trainer import Policy, TrainerError
 
@@ -399,12 +411,12 @@ def view(
             policy = Policy.load(policy_path)
         except TrainerError as err:
             raise PlayerError(str(err)) from err
-        policy_twists = run_policy(policy, session)
+        policy_out = policy_outputs(policy, session)
     rec = new_recording("session", session.session_id)
     bp = session_blueprint(sensors=layout(session))
 
     def fill() -> None:
-        log_session(rec, session, policy_twists, arm=arm)
+        log_session(rec, session, policy_out, arm=arm)
 
     if out is None:
         show(rec, bp, fill, spawn, serve)

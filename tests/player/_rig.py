@@ -8,10 +8,13 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+import torch
+
 from demotape.recorder.loop import LoopConfig
 from demotape.recorder.plan import SessionPlan, task_workspace
 from demotape.robot import ScriptedTeacher, SimConfig, TeacherSource, load_task
 from demotape.robot.task.rig import CameraSpec, ToolSpec
+from demotape.trainer import checkpoint
 from tests._sensors import SensorSim
 
 # A camera on the flange beside the wrist camera, looking along the tool, and a gripper on the flange.
@@ -38,3 +41,16 @@ def record_rig_session(
         plan = SessionPlan.new(out_dir, "teleop").for_sim(sim, workspace, seed)
         done = plan.run(sim, TeacherSource(teacher), workspace, LoopConfig(round(seconds * config.rate_hz)))
     return done.path
+
+
+def with_gripper_output(policy_path: Path, out: Path) -> Path:
+    """The policy with a 7th output beside its twist (a gripper command): its head's last layer widened by one
+    row, the six twist rows as trained, so its twist is the 6-output policy's to the last bit."""
+    data = checkpoint.load(policy_path)
+    state = dict(data["state_dict"])
+    weight, bias = state["head.4.weight"], state["head.4.bias"]
+    state["head.4.weight"] = torch.cat([weight, torch.full((1, weight.shape[1]), 0.01)])
+    state["head.4.bias"] = torch.cat([bias, torch.tensor([0.5])])
+    payload = {k: v for k, v in data.items() if k not in ("format_version", "kind")}
+    checkpoint.save(out, {**payload, "model": {**data["model"], "gripper": True}, "state_dict": state})
+    return out

@@ -7,13 +7,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import torch
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
 from demotape.player import PlayerError, ReplayConfig, replay
 from demotape.recorder import RecordResult
-from demotape.trainer import Policy, checkpoint
+from demotape.trainer import Policy
+from tests.player._rig import with_gripper_output
 
 
 def _read(path: Path, topics: list[str]) -> dict[str, list[tuple[int, object]]]:
@@ -138,25 +138,12 @@ def test_replay_legends_name_their_entities(session: RecordResult, policy_path: 
             assert names[f"/replay/{axis}/{source}"] == [source]  # the entity says teleop, so does the legend
 
 
-def _with_gripper_output(policy_path: Path, out: Path) -> Path:
-    """The policy with a 7th output beside its twist (a gripper command): its head's last layer widened by one
-    row, the six twist rows as trained, so its twist is the 6-output policy's to the last bit."""
-    data = checkpoint.load(policy_path)
-    state = dict(data["state_dict"])
-    weight, bias = state["head.4.weight"], state["head.4.bias"]
-    state["head.4.weight"] = torch.cat([weight, torch.full((1, weight.shape[1]), 0.01)])
-    state["head.4.bias"] = torch.cat([bias, torch.tensor([0.5])])
-    payload = {k: v for k, v in data.items() if k not in ("format_version", "kind")}
-    checkpoint.save(out, {**payload, "model": {**data["model"], "gripper": True}, "state_dict": state})
-    return out
-
-
 def test_replay_of_a_policy_with_a_gripper_compares_its_twist(
     session: RecordResult, policy_path: Path, tmp_path: Path
 ) -> None:
     """A 7-output policy replays against the teacher's twist as the 6-output one does: the gripper command is not
     compared (the report and /policy/twist are the twist's alone)."""
-    gripper = _with_gripper_output(policy_path, tmp_path / "gripper.pt")
+    gripper = with_gripper_output(policy_path, tmp_path / "gripper.pt")
     assert Policy.load(gripper).outputs == 7
     plain = replay(ReplayConfig((session.path,), policy_path, tmp_path / "plain"))
     got = replay(ReplayConfig((session.path,), gripper, tmp_path / "gripper"))

@@ -22,7 +22,7 @@ from demotape.recorder import RecordResult
 from demotape.robot.types import WRENCH_AXES
 from tests._rrd import components, rows, verify
 from tests._sensors import SCENE_CAMERA, wrench_at
-from tests.player._rig import GRIPPER, HAND_CAMERA
+from tests.player._rig import GRIPPER, HAND_CAMERA, with_gripper_output
 
 
 def _messages(path: Path, topic: str) -> list[tuple[int, Any]]:
@@ -209,3 +209,19 @@ def test_a_camera_without_frames_and_a_wrench_with_nan_still_view(sensor_session
     np.testing.assert_allclose(pinhole, [[fx, 0, cx], [0, fy, cy], [0, 0, 1]], rtol=1e-6)
     _, fz = _timed(tmp_path / "d.rrd", "/wrench/force_N/fz", "Scalars:scalars")
     assert np.isnan(np.ravel(fz)[10:20]).all() and np.isfinite(np.ravel(fz)[20:]).all()
+
+
+def test_a_gripper_policy_s_command_is_plotted_beside_the_recorded_one(
+    sensor_session: Path, policy_path: Path, tmp_path: Path
+) -> None:
+    gripper = with_gripper_output(policy_path, tmp_path / "gripper.pt")
+    out = view(sensor_session, policy_path=gripper, save=tmp_path / "g.rrd")
+    assert out is not None
+    verify(out)
+    frames = len(load_session(sensor_session).images)
+    _, command = _timed(out, "/gripper/command/policy", "Scalars:scalars")
+    values = np.ravel(command)
+    assert len(values) == frames and ((values > 0) & (values < 1)).all()  # a sigmoid, one per camera frame
+    assert "/gripper/command" in rows(out)  # the recorded command, the same plot (its origin) as the policy's
+    plain = view(sensor_session, policy_path=policy_path, save=tmp_path / "p.rrd")
+    assert plain is not None and "/gripper/command/policy" not in rows(plain)
