@@ -11,7 +11,7 @@ shard's held-back demos and, in the sim, the closed-loop success on the task's p
   has improved by less than `plateau` (relative) over the last `stable` checkpoints. That says the policy stopped
   learning from the new demos, not that it succeeds: the advice says so.
 
-Every estimate's success carries a 90% Wilson interval, as 18 trials say little more than that.
+Every estimate's success carries its 95% Wilson interval (lab/stats.py), as 18 trials say little more than that.
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ from dataclasses import asdict, dataclass
 from typing import Any, NamedTuple
 
 from .errors import LabError
+from .stats import rate
 
 
 @dataclass(frozen=True)
@@ -79,21 +80,9 @@ class Advice(NamedTuple):
         return "enough" if self.enough else "keep going"
 
 
-def wilson(successes: int, trials: int, z: float = 1.645) -> tuple[float, float]:
-    """The Wilson score interval of a success rate (z = 1.645: 90%); (0, 1) without trials."""
-    if trials <= 0:
-        return 0.0, 1.0
-    p = successes / trials
-    denom = 1 + z * z / trials
-    centre = (p + z * z / (2 * trials)) / denom
-    half = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / denom
-    return max(0.0, centre - half), min(1.0, centre + half)
-
-
 def _rate(e: Estimate) -> str:
     assert e.successes is not None
-    lo, hi = wilson(e.successes, e.trials)
-    return f"{e.successes}/{e.trials} (90% {100 * lo:.0f}-{100 * hi:.0f}%)"
+    return rate(e.successes, e.trials)
 
 
 def _good(e: Estimate, rule: AdviceRule) -> bool:

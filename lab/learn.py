@@ -22,7 +22,8 @@ from typing import Any
 
 from demotape._io import write_text_atomic
 
-from .advice import Advice, Estimate, advise, enough_at, wilson
+from .advice import Advice, Estimate, advise, enough_at
+from .stats import wilson
 from .config import DeployConfig, LearnConfig
 from .errors import LabError
 
@@ -184,7 +185,7 @@ class Learner:
         return {
             "successes": k,
             "trials": n,
-            "interval_90": [round(lo, 4), round(hi, 4)],
+            "interval_95": [round(lo, 4), round(hi, 4)],
             "estimate_s": round(time.perf_counter() - start, 2),
             "report": str(out / "report.json"),
         }

@@ -200,10 +200,10 @@ class LiveView:
         if checkpoint.get("val_loss") is not None:
             rec.log(f"{LEARN}/val_loss", rr.Scalars(float(checkpoint["val_loss"])))
         if checkpoint.get("trials"):
-            lo, hi = checkpoint["interval_90"]
+            lo, hi = checkpoint["interval_95"]
             rec.log(f"{LEARN}/success", rr.Scalars(checkpoint["successes"] / checkpoint["trials"]))
-            rec.log(f"{LEARN}/success_90_low", rr.Scalars(float(lo)))
-            rec.log(f"{LEARN}/success_90_high", rr.Scalars(float(hi)))
+            rec.log(f"{LEARN}/success_95_low", rr.Scalars(float(lo)))
+            rec.log(f"{LEARN}/success_95_high", rr.Scalars(float(hi)))
         level = "INFO" if checkpoint["advice"] == "enough" else "DEBUG"
         rec.log(ADVICE, rr.TextLog(f"{checkpoint['minutes']:g} min: {checkpoint['reason']}", level=level))
         rec.disable_timeline("demo_minutes")  # the ticks after it log on the session clock alone

@@ -11,7 +11,7 @@ import math
 
 import pytest
 
-from demotape.lab.advice import AdviceRule, Estimate, advise, enough_at, wilson
+from demotape.lab.advice import AdviceRule, Estimate, advise, enough_at
 from demotape.lab.errors import LabError
 
 
@@ -35,7 +35,7 @@ def test_the_reason_is_one_line_that_says_what_it_saw() -> None:
     wait = advise(_curve([12, 17]))
     assert not wait.enough and wait.word == "keep going"
     assert wait.reason == (
-        "success 17/18 (90% 79-99%) at 4 min; needs >= 17/18 for 2 checkpoints in a row; 1 of 2 in a row so far: "
+        "success 17/18 (95% 74-99%) at 4 min; needs >= 17/18 for 2 checkpoints in a row; 1 of 2 in a row so far: "
         "keep going"
     )
     assert "\n" not in wait.reason and "in a row so far" not in advise(_curve([17, 12])).reason
@@ -58,17 +58,6 @@ def test_a_rule_outside_its_range_and_an_empty_curve_are_refused() -> None:
             AdviceRule(**bad)  # type: ignore[arg-type]
     with pytest.raises(LabError, match="no checkpoint yet"):
         advise([])
-
-
-def test_wilson_interval_matches_the_formula_and_covers_the_rate() -> None:
-    lo, hi = wilson(17, 18)
-    assert (round(lo, 3), round(hi, 3)) == (0.785, 0.988)  # by hand: centre 0.8864, half 0.1012 (z = 1.645)
-    assert wilson(0, 0) == (0.0, 1.0)
-    for k in range(19):
-        lo, hi = wilson(k, 18)
-        assert 0.0 <= lo <= k / 18 <= hi <= 1.0
-        assert math.isclose(lo, 1 - wilson(18 - k, 18)[1], abs_tol=1e-12)
-    assert wilson(34, 36)[1] - wilson(34, 36)[0] < wilson(17, 18)[1] - wilson(17, 18)[0]
 
 
 def _passes(p: float, trials: int = 18, need: int = 17) -> float:

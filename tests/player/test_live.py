@@ -51,7 +51,7 @@ def test_served_session_streams_its_entities_to_a_client(tmp_path: Path) -> None
         config = TeleopConfig(out_dir=tmp_path, minutes=60 / 30 / 60, realtime=False, camera_size=64)
         result = teleop_session(config, device=ScriptedPad(SCRIPT), observer=view)
         # Two checkpoints of a learner beside it (`--learn`): the curve and the advice panels.
-        common = {"val_loss": 0.4, "successes": 15, "trials": 18, "interval_90": [0.64, 0.93]}
+        common = {"val_loss": 0.4, "successes": 15, "trials": 18, "interval_95": [0.64, 0.93]}
         view.learned({"minutes": 2.0, **common, "advice": "keep going", "reason": "success 15/18 ...: keep going"})
         view.learned({"minutes": 4.0, **common, "val_loss": None, "advice": "enough", "reason": "...: enough"})
         view.close()
@@ -80,4 +80,4 @@ def test_served_session_streams_its_entities_to_a_client(tmp_path: Path) -> None
     assert rows.get("/world/ee") == 60 and "/world/workspace" not in rows  # no workspace given here
     assert rows.get("/events", 0) >= 5  # device lost / back, demo start / end / start
     assert rows.get("/learn/curve/val_loss") == 1 and rows.get("/learn/curve/success") == 2
-    assert rows.get("/learn/curve/success_90_low") == 2 and rows.get("/learn/advice") == 2
+    assert rows.get("/learn/curve/success_95_low") == 2 and rows.get("/learn/advice") == 2
