@@ -23,9 +23,9 @@ from typing import Any
 from demotape._io import write_text_atomic
 
 from .advice import Advice, Estimate, advise, enough_at
-from .stats import wilson
 from .config import DeployConfig, LearnConfig
 from .errors import LabError
+from .stats import wilson
 
 LEARN_JSON = "learn.json"
 FORMAT_VERSION = 1
