@@ -186,14 +186,14 @@ def print_replay(report: dict[str, Any]) -> None:
 def print_deploy(report: dict[str, Any]) -> None:
     """Success rate and time to goal per start pose and overall."""
     table = Table(title="closed-loop deployment")
-    for col in ("pose", "trials", "successes", "success rate", "mean time to goal (s)"):
+    for col in ("pose", "trials", "successes", "success rate", "95% interval", "mean time to goal (s)"):
         table.add_column(col, justify="left" if col == "pose" else "right")
     for row in [*report["poses"], {"pose": "overall", **report["overall"]}]:
         table.add_row(
             row["pose"],
             str(row["trials"]),
             str(row["successes"]),
-            f"{100 * row['success_rate']:.0f}%",
+            *_rate_cells(row["successes"], row["trials"]),
             _fmt(row["mean_time_to_goal_s"], ".1f"),
         )
     _out.print(table)
@@ -201,15 +201,14 @@ def print_deploy(report: dict[str, Any]) -> None:
         _print_stages(report)
     if "conditions" in report:  # deploy --conditions: every pose under each condition
         by = Table(title="per condition (report.md)")
-        for col in ("condition", "trials", "successes", "success rate", "mean time to goal (s)"):
+        for col in ("condition", "trials", "successes", "success rate", "95% interval", "mean time to goal (s)"):
             by.add_column(col, justify="left" if col == "condition" else "right")
         for row in report["conditions"]:
-            rate = "-" if row["success_rate"] is None else f"{100 * row['success_rate']:.0f}%"
             by.add_row(
                 row["condition"],
                 str(row["trials"]),
                 str(row["successes"]),
-                rate,
+                *_rate_cells(row["successes"], row["trials"]),
                 _fmt(row["mean_time_to_goal_s"], ".1f"),
             )
         _out.print(by)
@@ -223,20 +222,26 @@ def print_deploy(report: dict[str, Any]) -> None:
         )
 
 
+def _rate_cells(successes: int, trials: int) -> tuple[str, str]:
+    """A success rate and its 95% Wilson interval as two table cells (lab/stats.py: 215/216 is 99.5%)."""
+    from demotape.lab.stats import interval_text, percent
+
+    return percent(successes, trials), interval_text(successes, trials)
+
+
 def _print_stages(report: dict[str, Any]) -> None:
     """A staged task's deployment: per stage, the trials that reached its goal, its median time, and how many
     failed trials stopped there; then why they stopped."""
     stopped = report["stopped_at"]["overall"]
     table = Table(title="per stage (report.md: per start pose)")
-    for col in ("stage", "kind", "reached", "success rate", "median time (s)", "stopped here"):
+    for col in ("stage", "kind", "reached", "success rate", "95% interval", "median time (s)", "stopped here"):
         table.add_column(col, justify="left" if col in ("stage", "kind") else "right")
     for row in report["stages"]:
-        rate = "-" if row["success_rate"] is None else f"{100 * row['success_rate']:.0f}%"
         table.add_row(
             row["stage"],
             row["kind"],
             f"{row['successes']} of {row['trials']}",
-            rate,
+            *_rate_cells(row["successes"], row["trials"]),
             _fmt(row["median_time_s"], ".1f"),
             str(stopped.get(row["stage"], 0)),
         )

@@ -6,9 +6,11 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from .stats import rate
+
 
 def _frac(cell: dict[str, Any] | None) -> str:
-    return "-" if cell is None else f"{cell['successes']}/{cell['trials']}"
+    return "-" if cell is None else rate(cell["successes"], cell["trials"])
 
 
 def dagger_lines(bc_rows: list[dict[str, Any]], dagger: list[dict[str, Any]], weight: float) -> list[str]:

@@ -18,6 +18,7 @@ from ._sim_trial import TrialResult
 from ._stage_report import stage_markdown, stage_report
 from .conditions import Condition
 from .config import DeployConfig
+from .stats import interval_field, rate
 
 
 def finish(
@@ -62,10 +63,12 @@ def finish(
 
 def _summary(rs: list[TrialResult]) -> dict[str, Any]:
     times = [r.time_to_goal_s for r in rs if r.time_to_goal_s is not None]
+    successes = sum(r.success for r in rs)
     return {
         "trials": len(rs),
-        "successes": sum(r.success for r in rs),
-        "success_rate": sum(r.success for r in rs) / len(rs) if rs else None,
+        "successes": successes,
+        "success_rate": successes / len(rs) if rs else None,
+        "interval_95": interval_field(successes, len(rs)),
         "mean_time_to_goal_s": float(np.mean(times)) if times else None,
     }
 
@@ -108,7 +111,7 @@ def _markdown(config: DeployConfig, report: dict[str, Any]) -> str:
         "",
         f"Policy `{config.policy}`, {len(report['poses'])} poses x {config.trials} trials per condition.",
         "",
-        "| condition | what | successes | mean final offset | mean time to goal |",
+        "| condition | what | successes (95% interval) | mean final offset | mean time to goal |",
         "|---|---|---|---|---|",
     ]
     rows = [*report["conditions"], {"condition": "all", "description": "every condition", **report["overall"]}]
@@ -117,7 +120,8 @@ def _markdown(config: DeployConfig, report: dict[str, Any]) -> str:
         offset = float(np.mean([t["final_offset_m"] for t in kept])) * 100 if kept else float("nan")
         ttg = row["mean_time_to_goal_s"]
         lines.append(
-            f"| {row['condition']} | {row['description']} | {row['successes']}/{row['trials']} | {offset:.1f} cm | "
+            f"| {row['condition']} | {row['description']} | {rate(row['successes'], row['trials'])} | "
+            f"{offset:.1f} cm | "
             f"{'-' if ttg is None else f'{ttg:.1f} s'} |"
         )
     return "\n".join(lines) + "\n"

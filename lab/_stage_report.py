@@ -13,6 +13,7 @@ from demotape.robot import Task as TaskSpec
 from ._sim_trial import TrialResult
 from ._study_conditions import over_seeds
 from .config import DeployConfig
+from .stats import interval_field, interval_text, percent
 
 WHY = (("time_limit", "a stage's time limit"), ("stall", "the stall rule"), ("timeout", "the trial's timeout"))
 
@@ -30,6 +31,7 @@ def _stage_cells(task: TaskSpec, results: list[TrialResult]) -> list[dict[str, A
                 "trials": len(results),
                 "successes": reached,
                 "success_rate": reached / len(results) if results else None,
+                "interval_95": interval_field(reached, len(results)),
                 "median_time_s": statistics.median(times) if times else None,
             }
         )
@@ -55,7 +57,7 @@ def stage_report(task: TaskSpec, poses: list[StartPose], results: list[TrialResu
 
 
 def _rate(successes: int, trials: int) -> str:
-    return f"{100 * successes / trials:.0f}%" if trials else "-"
+    return f"{percent(successes, trials)} ({interval_text(successes, trials)})" if trials else "-"
 
 
 def stage_markdown(config: DeployConfig, task: TaskSpec, report: dict[str, Any]) -> str:
@@ -70,7 +72,7 @@ def stage_markdown(config: DeployConfig, task: TaskSpec, report: dict[str, Any])
         "has held, in order; a stage's time runs from its start (the end of the stage before) to its end, its "
         "median over the trials that reached it.",
         "",
-        "| stage | kind | reached | success | median time |",
+        "| stage | kind | reached | success (95% interval) | median time |",
         "|---|---|---|---|---|",
     ]
     for s in report["stages"]:

@@ -9,6 +9,7 @@ from demotape.robot import Task as TaskSpec
 
 from .conditions import load_conditions
 from .config import ExperimentConfig, condition_set_name
+from .stats import interval_field
 
 
 def check_conditions(config: ExperimentConfig, task: TaskSpec) -> list[dict[str, Any]]:
@@ -40,13 +41,16 @@ def condition_outcome(report: dict[str, Any]) -> dict[str, Any]:
 
 
 def over_seeds(cells: list[dict[str, Any]]) -> dict[str, Any] | None:
-    """Successes and trials summed over the seeds, the success rate's mean and range (None: no seed)."""
+    """Successes and trials summed over the seeds with their 95% Wilson interval, the success rate's mean and
+    range over the seeds (None: no seed)."""
     rates = [c["success_rate"] for c in cells]
     if not rates:
         return None
+    successes, trials = sum(c["successes"] for c in cells), sum(c["trials"] for c in cells)
     return {
-        "successes": sum(c["successes"] for c in cells),
-        "trials": sum(c["trials"] for c in cells),
+        "successes": successes,
+        "trials": trials,
+        "interval_95": interval_field(successes, trials),
         "success_rate_mean": sum(rates) / len(rates),
         "success_rate_min": min(rates),
         "success_rate_max": max(rates),

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -13,8 +14,10 @@ from demotape.trainer import Recipe
 from demotape.trainer.adapt import adapt_to_task
 
 from ._dagger_report import dagger_lines, plot_dagger
+from ._study_plot import plot_success
 from .config import ExperimentConfig
 from .presets import MEMBER_SEED_STEP, Preset, task_recipe
+from .stats import interval_text, percent, share_percent
 
 # Table I of Cosgun et al.; the paper's text gives success only as "lowest at 4 minutes, rising, 100% at 16 and 20".
 PAPER_IMAGES: dict[float, int] = {4: 672, 8: 1306, 12: 1997, 16: 2686, 20: 3399}
@@ -43,16 +46,44 @@ def _relative_rows(rows: list[dict[str, Any]], study: Path) -> list[dict[str, An
     return out
 
 
+RESULTS_VERSION = 2
+"""results.json's format: 2 added `format_version`, `trials` (every deployed trial's outcome), `settings` as the
+runs trained (the task's adaptations applied) and `asked` (the preset's where they differ); 1 had none of them."""
+
+TRIAL_FIELDS = ("pose", "trial", "success", "final_offset_m", "time_to_goal_s", "stopped_at")
+
+
+def trial_outcomes(shard: str, seed: int, key: str, report: dict[str, Any]) -> list[dict[str, Any]]:
+    """One deployment's trials as results.json's `trials` rows: which shard, training seed, pose set (`poses`:
+    "default", "holdout") and condition (`condition_set`, `condition`, under a condition set) they ran, and
+    each trial's outcome. Any subset of a study can be recounted from them, and `compare` pairs them."""
+    where: dict[str, Any] = {"shard": shard, "seed": seed}
+    if key.startswith("conditions/"):
+        where |= {"poses": "default", "condition_set": key.split("/", 1)[1]}
+    else:
+        where["poses"] = key
+    rows = []
+    for t in report["trials"]:
+        row = {**where, **{f: t[f] for f in TRIAL_FIELDS if f in t}}
+        if "condition" in t:
+            row["condition"] = t["condition"]
+        rows.append(row)
+    return rows
+
+
 def _minutes(value: float) -> int | float:
     return int(value) if float(value).is_integer() else value
 
 
 def _success(cell: dict[str, Any] | None) -> str:
-    """'mean% (successes/trials; min-max%)' over the seeds."""
+    """'pooled% (successes/trials, 95% interval; seeds min-max%)': the trials of every seed together, their
+    Wilson interval (lab/stats.py), and the range of the seeds' own rates."""
     if cell is None:
         return "-"
-    spread = f"{100 * cell['success_rate_min']:.0f}-{100 * cell['success_rate_max']:.0f}%"
-    return f"{100 * cell['success_rate_mean']:.0f}% ({cell['successes']}/{cell['trials']}; {spread})"
+    k, n = cell["successes"], cell["trials"]
+    low, high = (share_percent(cell[f"success_rate_{end}"]) for end in ("min", "max"))
+    seeds = f"seeds {low}" if low == high else f"seeds {low.rstrip('%')}-{high}"
+    return f"{percent(k, n)} ({k}/{n}, 95% {interval_text(k, n)}; {seeds})"
 
 
 def _per_seed(row: dict[str, Any], key: str) -> str:
@@ -80,17 +111,29 @@ def stage_table(times: dict[str, float]) -> list[str]:
     return lines
 
 
-def _spatial_augmentations(config: ExperimentConfig, recipe: Recipe) -> str:
-    """The recipe's spatial augmentations as the trainer runs them on the study's task (`adapt_to_task`: the
-    quarter turn off where the goal fixes the yaw, the mirror only where the goal is mirror-symmetric); the
-    header says what was trained rather than name the recipe's settings."""
+def _as_trained(config: ExperimentConfig) -> tuple[Recipe, dict[str, Any]]:
+    """The recipe as the trainer runs it on the study's task (`adapt_to_task`: the quarter turn off where the
+    task rules it out, the mirror only where the goal is mirror-symmetric), and what the preset asked for where
+    that differs (field -> the asked value)."""
     from demotape.robot import load_task
 
+    recipe = config.settings().recipe
     trained, _ = adapt_to_task(recipe.train_config(Path(), Path()), load_task(config.task), lambda line: None)
+    ran = {f: getattr(trained, f) for f in ("rotate90", "mirror", "augment") if hasattr(recipe, f)}
+    asked = {f: getattr(recipe, f) for f, v in ran.items() if getattr(recipe, f) != v}
+    return replace(recipe, **ran), asked
+
+
+def _spatial_augmentations(config: ExperimentConfig) -> str:
+    """The recipe's spatial augmentations as they were trained (`_as_trained`); the header says what was
+    trained rather than name the recipe's settings."""
+    trained, asked = _as_trained(config)
     out = ""
-    if recipe.rotate90:
-        turns = "quarter-turn augmentation"
-        out = f", {turns}" if trained.rotate90 else f", no {turns} (the recipe's, off: the task's goal fixes the yaw)"
+    turns = "quarter-turn augmentation"
+    if trained.rotate90:
+        out = f", {turns}"
+    elif asked.get("rotate90"):
+        out = f", no {turns} (the recipe's, off: the task rules it out)"
     if trained.mirror:
         out += ", mirror augmentation (the task's goal is mirror-symmetric)"
     if trained.augment:
@@ -161,17 +204,19 @@ def write_results(
     failures: list[dict[str, str]] | None = None,
     condition_sets: list[dict[str, Any]] | None = None,
     wall_s: float | None = None,
+    trials: list[dict[str, Any]] | None = None,
 ) -> None:
     """Writes out_dir/results.json, results.md and success_vs_minutes.png (each atomically); with DAgger
     rounds, their table in results.md and dagger_vs_bc.png; `failures` are the tasks that failed on a worker
     ({"task", "error"}), listed in both; `condition_sets` (`_study_conditions.check_conditions`) get a table
     each in results.md and their entry in results.json (and a curve in the plot); `wall_s` is this run's wall
-    clock, from the command to its results (a resumed study's earlier runs are not in it). The paths in them
-    are relative to the study directory (`in_study`)."""
+    clock, from the command to its results (a resumed study's earlier runs are not in it); `trials` every
+    deployed trial's outcome (`trial_outcomes`). The paths in them are relative to the study directory
+    (`in_study`)."""
     out = config.out_dir
     task = in_study(config.task, out)
     sets = [{**c, "ref": in_study(c["ref"], out)} for c in condition_sets or []]
-    results = _results_json(config, task, rows, times, dagger, failures, sets, wall_s)
+    results = _results_json(config, task, rows, times, dagger, failures, sets, wall_s, trials)
     write_text_atomic(out / "results.json", json.dumps(results, indent=2) + "\n")
     lines = [
         *_header_lines(config, task),
@@ -192,7 +237,7 @@ def write_results(
         "",  # a blank line after the table: notes appended below it stay out of it
     ]
     write_text_atomic(out / "results.md", "\n".join(lines))
-    _plot(config, rows)
+    plot_success(config, rows, PAPER_SUCCESS)
     if dagger:
         plot_dagger(out, rows, dagger)
 
@@ -206,13 +251,17 @@ def _results_json(
     failures: list[dict[str, str]] | None,
     sets: list[dict[str, Any]],
     wall_s: float | None,
+    trials: list[dict[str, Any]] | None,
 ) -> dict[str, Any]:
     """results.json's content, its paths relative to the study directory."""
     out = config.out_dir
+    trained, asked = _as_trained(config)
     results = {
+        "format_version": RESULTS_VERSION,
         "task": task,
         "preset": config.preset,
-        "settings": config.settings().to_dict(),
+        "settings": replace(config.settings(), recipe=trained).to_dict(),
+        "asked": asked,
         "task_recipe": task_recipe(config.task),
         "seeds": config.train_seeds(),
         "trials_per_pose": config.trials,
@@ -221,6 +270,7 @@ def _results_json(
         "stage_seconds": times,
         "wall_clock_s": None if wall_s is None else round(wall_s, 1),
         "failures": failures or [],
+        "trials": trials or [],
     }
     if sets:  # left out without them: a study without conditions writes what it did before them
         results["condition_sets"] = sets
@@ -240,10 +290,11 @@ def _header_lines(config: ExperimentConfig, task: str) -> list[str]:
         "",
         f"Scripted teacher in the MuJoCo sim (DART push {s.perturb:g} of full stick); {r.image_size} px, ResNet-18 "
         f"width {r.base_width}, output stride {r.output_stride}, {r.epochs} epochs, {r.precision}"
-        f"{_spatial_augmentations(config, r)}; slices at {s.fps:g} images per second of "
+        f"{_spatial_augmentations(config)}; slices at {s.fps:g} images per second of "
         f"recorded time; each policy ({_policy_kind(s)}) deployed from 9 start poses x "
         f"{config.trials} trials{_stall(config)}. {len(seeds)} training seed{'s' if len(seeds) > 1 else ''} per shard "
-        f"({', '.join(map(str, seeds))}); success is the mean over them, with the range.{_changed(config)}",
+        f"({', '.join(map(str, seeds))}); success is every seed's trials pooled, with its 95% Wilson interval "
+        f"and the range of the seeds' own rates.{_changed(config)}",
         "",
     ]
 
@@ -279,8 +330,8 @@ def _stage_lines(rows: list[dict[str, Any]]) -> list[str]:
         "",
         "## Success per stage",
         "",
-        "The share of trials whose stage's goal held, after the stages before it, mean over the seeds with the "
-        "range; a trial succeeds when every stage's has (the success above).",
+        "The share of trials whose stage's goal held, after the stages before it, pooled over the seeds with its "
+        "95% interval and the seeds' range; a trial succeeds when every stage's has (the success above).",
         "",
         f"| training set | demo time (min) | poses | {' | '.join(names)} | every stage |",
         "|---|---|---|" + "---|" * (len(names) + 1),
@@ -312,8 +363,8 @@ def _condition_lines(
             "",
             f"The policies of the {shown}-minute shards deployed again from the default poses x {config.trials} "
             f"trials under each condition of `{s['ref']}`, one condition at a time (unchanged scene: the default "
-            "poses' column above); success is the mean over the seeds, with the range. A held-out set is never "
-            "used to choose anything.",
+            "poses' column above); success pooled over the seeds, its 95% interval and the seeds' range. A "
+            "held-out set is never used to choose anything.",
             "",
             f"| training set | demo time (min) | unchanged scene | {' | '.join(names)} | all conditions |",
             "|---|---|---|" + "---|" * (len(names) + 1),
@@ -332,19 +383,6 @@ def _condition_lines(
     return lines
 
 
-def _plot_conditions(ax: Any, rows: list[dict[str, Any]]) -> None:
-    """A curve per condition set: success over all its conditions, mean and range over the seeds."""
-    names = list(dict.fromkeys(name for r in rows for name in r.get("conditions", {})))
-    for name, style in zip(names, ("d:", "v-.", "x:", "P-."), strict=False):
-        cells = [(r["minutes"], r["conditions"][name]["overall"]) for r in rows if name in r.get("conditions", {})]
-        mean = [100 * c["success_rate_mean"] for _, c in cells]
-        low = [m - 100 * c["success_rate_min"] for m, (_, c) in zip(mean, cells, strict=True)]
-        high = [100 * c["success_rate_max"] - m for m, (_, c) in zip(mean, cells, strict=True)]
-        ax.errorbar(
-            [m for m, _ in cells], mean, yerr=[low, high], fmt=style, capsize=4, label=f"all conditions of {name}"
-        )
-
-
 def _failure_lines(failures: list[dict[str, str]]) -> list[str]:
     if not failures:
         return []
@@ -359,37 +397,3 @@ def _failure_lines(failures: list[dict[str, str]]) -> list[str]:
     ]
     lines += [f"| {f['task']} | {f['error'].replace('|', '/')} |" for f in failures]
     return [*lines, ""]
-
-
-def _plot(config: ExperimentConfig, rows: list[dict[str, Any]]) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6, 4), dpi=100)
-    for key, style, label in (("default", "o-", "default poses"), ("holdout", "^--", "held-out poses")):
-        have = [r for r in rows if key in r]
-        if not have:
-            continue
-        mean = [100 * r[key]["success_rate_mean"] for r in have]
-        low = [m - 100 * r[key]["success_rate_min"] for m, r in zip(mean, have, strict=True)]
-        high = [100 * r[key]["success_rate_max"] - m for m, r in zip(mean, have, strict=True)]
-        ax.errorbar([r["minutes"] for r in have], mean, yerr=[low, high], fmt=style, capsize=4, label=label)
-    _plot_conditions(ax, rows)
-    paper = [100 * v for v in PAPER_SUCCESS.values()]
-    # Hollow and larger, so the paper's points stay visible where a curve passes through them.
-    ax.plot(list(PAPER_SUCCESS), paper, "s", markersize=12, markerfacecolor="none", markeredgewidth=1.5, label="paper")
-    ax.set(
-        xlabel="demonstration time (min)",
-        ylabel="success rate (%), mean and range over seeds",
-        ylim=(-5, 105),
-        title=f"success vs demo minutes ({config.preset}, {config.seeds} seed{'s' if config.seeds > 1 else ''})",
-    )
-    ax.grid(True, alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
-    tmp = config.out_dir / ".success_vs_minutes.png"
-    fig.savefig(tmp)
-    plt.close(fig)
-    os.replace(tmp, config.out_dir / "success_vs_minutes.png")

@@ -43,7 +43,12 @@ def percent(successes: int, trials: int) -> str:
     nothing to print as neither 100% nor 0% (215/216: "99.5%", 17/18: "94%"); "-" without trials."""
     if trials <= 0:
         return "-"
-    return f"{_whole(100 * successes / trials, exact=successes in (0, trials))}%"
+    return share_percent(successes / trials)
+
+
+def share_percent(share: float) -> str:
+    """A share in [0, 1] as `percent` prints it, where only the share is known (a seed's rate in results)."""
+    return f"{_whole(100 * share, exact=share in (0.0, 1.0))}%"
 
 
 def interval_text(successes: int, trials: int, confidence: float = CONFIDENCE) -> str:
@@ -70,3 +75,8 @@ def _whole(value: float, exact: bool) -> str:
         if exact or float(text) not in (0.0, 100.0):
             return text
     return f"{value:g}"
+
+
+def interval_field(successes: int, trials: int) -> list[float]:
+    """The interval as report.json and results.json write it, under `interval_95`: [low, high], 4 decimals."""
+    return [round(bound, 4) for bound in wilson(successes, trials)]

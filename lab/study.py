@@ -31,7 +31,7 @@ from ._sim_trial import refuse_teacher_takeover, refuse_unreachable, unreachable
 from ._stage_report import stage_outcome, stages_over_seeds
 from ._stages import Stages
 from ._study_conditions import check_conditions, condition_cells, condition_outcome, over_seeds
-from ._study_report import write_results
+from ._study_report import trial_outcomes, write_results
 from ._study_train import plan_training, trained, weights
 from ._trials import trial_tasks
 from .conditions import load_conditions
@@ -246,13 +246,15 @@ def experiment(config: ExperimentConfig, say: Callable[[str], None] = print) -> 
             say(f"    done: {task.key} ({stages.times[task.key]:.0f} s)")
 
     failed = run_tasks(tasks, config.executor, done, say)
-    rows = []
+    rows, trials = [], []
     for i, (shard_path, minutes) in enumerate(zip(shards, config.minutes, strict=True)):
         runs = []
         for seed in config.train_seeds():
             outcome: dict[str, Any] = {"seed": seed, "policy": str(weights(config, shard_path.name, seed))}
             for n, s, key, report in planned:
                 got = results.get(report.key) if isinstance(report, Need) else report
+                if (n, s) == (i, seed) and got is not None:
+                    trials += trial_outcomes(shard_path.name, seed, key, got)
                 if (n, s) == (i, seed) and got is not None and key.startswith("conditions/"):
                     outcome.setdefault("conditions", {})[key.split("/", 1)[1]] = condition_outcome(got)
                 elif (n, s) == (i, seed) and got is not None:
@@ -264,7 +266,7 @@ def experiment(config: ExperimentConfig, say: Callable[[str], None] = print) -> 
     dagger_rows = _dagger_rounds(config, shards, stages, say) if config.dagger else []
     say("5/5 writing results.md, results.json, success_vs_minutes.png")
     wall_s = time.monotonic() - started
-    write_results(config, rows, stages.times, dagger_rows, _failures(failed), condition_sets, wall_s)
+    write_results(config, rows, stages.times, dagger_rows, _failures(failed), condition_sets, wall_s, trials)
     return rows
 
 

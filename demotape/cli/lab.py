@@ -297,11 +297,13 @@ def _experiment(args: argparse.Namespace) -> int:
 
     executor = ExecutorConfig(**values(args, ExecutorConfig))
     config = ExperimentConfig(**values(args, ExperimentConfig), executor=executor)
+    from demotape.lab.stats import rate
+
     rows = experiment(config, say=lambda line: print(line, file=sys.stderr))
     for r in rows:
-        rates = [f"{what} {100 * r[key]['success_rate_mean']:.0f}%" for key, what in _POSE_SETS if key in r]
+        rates = [f"{what} {rate(r[key]['successes'], r[key]['trials'])}" for key, what in _POSE_SETS if key in r]
         rates += [
-            f"conditions {name} {100 * cell['overall']['success_rate_mean']:.0f}%"
+            f"conditions {name} {rate(cell['overall']['successes'], cell['overall']['trials'])}"
             for name, cell in r.get("conditions", {}).items()
         ]
         images = "" if r["images"] is None else f"{r['images']} images, "

@@ -36,6 +36,7 @@ def _measured(results: dict[str, Any], study: Path) -> str:
     """results.json without what differs between two runs of one study (wall times, loop rates, its directory
     in paths) and as the study would be without conditions (their parts left out)."""
     results = {k: v for k, v in results.items() if k not in ("condition_sets", "stage_seconds", "wall_clock_s")}
+    results["trials"] = [t for t in results["trials"] if "condition_set" not in t]
     for row in results["rows"]:
         row.pop("conditions", None)
         for run in row["seeds"]:
@@ -76,11 +77,19 @@ def test_experiment_reports_success_per_condition_and_a_rerun_skips_finished_dep
     assert "| training set | demo time (min) | unchanged scene | dim | busy | all conditions |" in section
     assert (
         "| cup-0.3 | 0.3 | " in section
-        and "/8; " in section
+        and "/8, 95% " in section  # every cell: pooled rate (k/8, its interval; the seeds' range)
+        and "; seeds " in section
         and "| busy | a distractor and a noisy camera |" in section
     )
     report = json.loads((study / "deploy" / "cup-0.3" / "seed-1" / "conditions-lab" / "report.json").read_text())
     assert [c["condition"] for c in report["conditions"]] == ["dim", "busy"]
+    # Every trial's outcome is in results.json: any cell recounts from them.
+    kept = [t for t in results["trials"] if t["seed"] == 1 and t.get("condition_set") == "lab"]
+    assert [(t["condition"], t["pose"], t["trial"]) for t in kept] == [
+        (r["condition"], r["pose"], r["trial"]) for r in report["trials"]
+    ]
+    assert sum(t["success"] for t in kept if t["condition"] == "dim") == report["conditions"][0]["successes"]
+    assert results["format_version"] == 2 and {t["poses"] for t in kept} == {"default"}
     assert "deploy/cup-0.3/seed-1/conditions-lab" in results["stage_seconds"]
 
     files = _trial_files(study)
@@ -174,7 +183,7 @@ def test_the_command_line_passes_the_sets_and_prints_success_per_set(
     from demotape.cli import main
 
     got: list[ExperimentConfig] = []
-    cell = {"success_rate_mean": 0.5}
+    cell = {"success_rate_mean": 0.5, "successes": 9, "trials": 18}
     row = {"name": "cup-16", "images": 10, "default": cell, "conditions": {"holdout": {"overall": cell}}}
 
     def fake(config: ExperimentConfig, say: Any) -> list[dict[str, Any]]:
@@ -184,4 +193,5 @@ def test_the_command_line_passes_the_sets_and_prints_success_per_set(
     monkeypatch.setattr(demotape.lab, "experiment", fake)
     assert main(["experiment", "--out", str(tmp_path), "--conditions", "default, holdout"]) == 0
     assert got[0].conditions == ("default", "holdout")
-    assert "cup-16: 10 images, success 50%, conditions holdout 50%" in capsys.readouterr().out
+    said = capsys.readouterr().out
+    assert "cup-16: 10 images, success 9/18 (95% 29-71%), conditions holdout 9/18 (95% 29-71%)" in said

@@ -142,6 +142,7 @@ def test_the_deploy_report_gives_success_and_time_per_stage_and_where_failed_tri
         "trials": 3,
         "successes": 2,
         "success_rate": pytest.approx(2 / 3),
+        "interval_95": [0.2077, 0.9385],  # Wilson, 95%
         "median_time_s": pytest.approx(5 / 30),
     }
     success = results[2]
@@ -158,9 +159,9 @@ def test_the_deploy_report_gives_success_and_time_per_stage_and_where_failed_tri
     assert trial["stopped_at"] == "nearer" and trial["stages"][0]["reached"] is True
     md = (config.out_dir / "report.md").read_text()
     assert md.startswith("# Deployment of task `stack-part`, stage by stage\n")
-    assert "| above-cube | view | 2/3 | 67% | 0.2 s |" in md
-    assert f"| nearer | view | 1/3 | 33% | {nearer['median_time_s']:.1f} s |" in md
-    assert "| every stage | | 1/3 | 33% | |" in md
+    assert "| above-cube | view | 2/3 | 67% (21-94%) | 0.2 s |" in md
+    assert f"| nearer | view | 1/3 | 33% (6-79%) | {nearer['median_time_s']:.1f} s |" in md
+    assert "| every stage | | 1/3 | 33% (6-79%) | |" in md
     assert "| at-goal | 1 | 0 | 1 |\n| far | 1 | 1 | 0 |\n| all | 2 | 1 | 1 |" in md
     assert "Stopped by: a stage's time limit 0, the stall rule 2, the trial's timeout 0." in md
 
@@ -171,7 +172,9 @@ def test_deploy_prints_the_stage_table(trials: Trials, capsys: pytest.CaptureFix
     print_deploy(report)
     lines = [" ".join(line.replace("│", " ").split()) for line in capsys.readouterr().out.splitlines()]
     nearer = report["stages"][1]["median_time_s"]
-    assert "above-cube view 2 of 3 67% 0.2 1" in lines and f"nearer view 1 of 3 33% {nearer:.1f} 1" in lines
+    assert (
+        "above-cube view 2 of 3 67% 21-94% 0.2 1" in lines and f"nearer view 1 of 3 33% 6-79% {nearer:.1f} 1" in lines
+    )
     assert "failed trials stopped: 2 by stall" in lines
 
 
@@ -192,6 +195,7 @@ def test_a_study_of_a_staged_task_tables_success_per_stage_per_shard(trials: Tri
         "successes": 1,
         "trials": 5,
         "success_rate_mean": pytest.approx(1 / 6),
+        "interval_95": [0.0362, 0.6245],  # the seeds' trials pooled: 1 of 5
         "success_rate_min": 0.0,
         "success_rate_max": pytest.approx(1 / 3),
     }
@@ -201,8 +205,12 @@ def test_a_study_of_a_staged_task_tables_success_per_stage_per_shard(trials: Tri
     md = (study / "results.md").read_text()
     assert "| training set | demo time (min) | poses | above-cube | nearer | every stage |" in md
     assert (
-        "| stack-part-4 | 4 | default | 58% (3/5; 50-67%) | 17% (1/5; 0-33%) | 17% (1/5; 0-33%) |\n"
-        "| stack-part-4 | 4 | held-out | 50% (1/2; 50-50%) | 0% (0/2; 0-0%) | 0% (0/2; 0-0%) |\n"
+        # Pooled over the seeds (3 of 5 is 60%; the mean of the seeds' 50% and 67% would be 58%), its Wilson
+        # interval, and the seeds' range.
+        "| stack-part-4 | 4 | default | 60% (3/5, 95% 23-88%; seeds 50-67%) | 20% (1/5, 95% 4-62%; seeds 0-33%) "
+        "| 20% (1/5, 95% 4-62%; seeds 0-33%) |\n"
+        "| stack-part-4 | 4 | held-out | 50% (1/2, 95% 9-91%; seeds 50%) | 0% (0/2, 95% 0-66%; seeds 0%) "
+        "| 0% (0/2, 95% 0-66%; seeds 0%) |\n"
     ) in md
     saved = json.loads((study / "results.json").read_text())
     assert saved["rows"][0]["stages"] == json.loads(json.dumps(row["stages"]))

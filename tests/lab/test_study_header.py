@@ -8,12 +8,12 @@ from pathlib import Path
 import pytest
 
 from demotape.lab import LabError
-from demotape.lab._study_report import _changed, _spatial_augmentations
+from demotape.lab._study_report import _as_trained, _changed, _spatial_augmentations
 from demotape.lab.config import ExperimentConfig
 from demotape.lab.presets import parse_overrides
 from demotape.trainer import RECIPES
 
-OFF = ", no quarter-turn augmentation (the recipe's, off: the task's goal fixes the yaw)"
+OFF = ", no quarter-turn augmentation (the recipe's, off: the task rules it out)"
 
 
 @pytest.mark.parametrize(
@@ -26,7 +26,24 @@ OFF = ", no quarter-turn augmentation (the recipe's, off: the task's goal fixes 
     ],
 )
 def test_the_header_says_what_trained(task: str, recipe: str, said: str, tmp_path: Path) -> None:
-    assert _spatial_augmentations(ExperimentConfig(tmp_path, task=task), RECIPES[recipe]) == said
+    assert _spatial_augmentations(ExperimentConfig(tmp_path, task=task, preset=recipe)) == said
+
+
+@pytest.mark.parametrize(
+    ("task", "ran", "asked"),
+    [
+        ("cup", {"rotate90": True, "mirror": False}, {"mirror": True}),  # the cup's goal is not mirror-symmetric
+        ("shelf", {"rotate90": True, "mirror": True}, {}),
+        ("mug", {"rotate90": False, "mirror": True}, {"rotate90": True}),  # the mug's handle fixes the yaw
+        ("push", {"rotate90": False, "mirror": False}, {"rotate90": True, "mirror": True}),  # a pusher in view
+    ],
+)
+def test_results_settings_say_what_trained_and_asked_what_the_preset_asked(
+    task: str, ran: dict[str, bool], asked: dict[str, bool], tmp_path: Path
+) -> None:
+    trained, differs = _as_trained(ExperimentConfig(tmp_path, task=task))
+    assert {f: getattr(trained, f) for f in ran} == ran and differs == asked
+    assert RECIPES["fast"].rotate90 and RECIPES["fast"].mirror  # what the preset asks for every task
 
 
 def test_a_lever_set_on_the_command_line_reaches_the_recipe_and_the_header(tmp_path: Path) -> None:
@@ -36,7 +53,7 @@ def test_a_lever_set_on_the_command_line_reaches_the_recipe_and_the_header(tmp_p
     s = config.settings()
     assert s.recipe.augment and s.recipe.epochs == 30 and s.perturb == 0.2
     assert s.train_config(tmp_path, tmp_path).augment
-    assert _spatial_augmentations(config, s.recipe) == ", quarter-turn augmentation, photometric augmentation"
+    assert _spatial_augmentations(config) == ", quarter-turn augmentation, photometric augmentation"
     assert _changed(config) == " Changed from the fast preset: augment=true, epochs=30, perturb=0.2."
     assert _changed(ExperimentConfig(tmp_path)) == ""
 
