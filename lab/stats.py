@@ -2,7 +2,8 @@
 
 A success rate is printed with its Wilson score interval at 95% unless a caller asks for another level
 (`CONFIDENCE`): 18 trials say little more than "between 74% and 99%", and the interval says so. A rate that is not
-all or nothing never prints as 100% or 0%: 215/216 is 99.5%, not 100%.
+all or nothing never prints as 100% or 0%: 215/216 is 99.5%, not 100%. Two recipes on the same trials are told
+apart by the exact McNemar test, and the trials that would tell them apart are sized here too.
 """
 
 from __future__ import annotations
@@ -70,3 +71,43 @@ def _whole(value: float, exact: bool) -> str:
         if exact or float(text) not in (0.0, 100.0):
             return text
     return f"{value:g}"
+
+
+POWER = 0.8
+"""The power `trials_needed` sizes a study for: 4 in 5 studies of that size would show the difference."""
+
+
+def mcnemar(only_a: int, only_b: int) -> float:
+    """The exact two-sided McNemar p-value of paired outcomes: under no difference, each of the `only_a + only_b`
+    discordant pairs is A's or B's with probability 1/2, so the smaller count is binomial(only_a + only_b, 1/2);
+    p is twice its tail, at most 1 (1 without discordant pairs)."""
+    if only_a < 0 or only_b < 0:
+        raise ValueError(f"discordant counts must be >= 0, not {only_a} and {only_b}")
+    n = only_a + only_b
+    tail = sum(math.comb(n, i) for i in range(min(only_a, only_b) + 1)) / 2**n
+    return min(1.0, 2 * tail)
+
+
+def paired_trials_needed(discordant: float, difference: float, confidence: float = CONFIDENCE) -> int:
+    """Paired trials that would show `difference` (B - A) at `confidence` with power POWER, by the normal
+    approximation for paired proportions (Connor 1987): n = (z_a sqrt(psi) + z_b sqrt(psi - d^2))^2 / d^2,
+    psi the share of discordant pairs (taken as at least |d|: fewer discordant pairs cannot make d)."""
+    d = abs(difference)
+    if d <= 0:
+        raise ValueError("the difference to detect must not be 0")
+    psi = min(1.0, max(discordant, d))
+    z_a, z_b = z_score(confidence), NormalDist().inv_cdf(POWER)
+    return math.ceil((z_a * math.sqrt(psi) + z_b * math.sqrt(max(psi - d * d, 0.0))) ** 2 / (d * d))
+
+
+def unpaired_trials_needed(p_a: float, p_b: float, confidence: float = CONFIDENCE) -> int:
+    """Trials of each of A and B that would show the difference between success rates `p_a` and `p_b` at
+    `confidence` with power POWER, unpaired (the two-proportion normal approximation; Fleiss, "Statistical
+    methods for rates and proportions", 3rd ed., eq. 4.14 without continuity correction)."""
+    d = abs(p_b - p_a)
+    if d <= 0:
+        raise ValueError("the difference to detect must not be 0")
+    mean = (p_a + p_b) / 2
+    z_a, z_b = z_score(confidence), NormalDist().inv_cdf(POWER)
+    spread = z_a * math.sqrt(2 * mean * (1 - mean)) + z_b * math.sqrt(p_a * (1 - p_a) + p_b * (1 - p_b))
+    return math.ceil(spread**2 / (d * d))

@@ -7,7 +7,16 @@ import math
 
 import pytest
 
-from demotape.lab.stats import interval_text, percent, rate, wilson, z_score
+from demotape.lab.stats import (
+    interval_text,
+    mcnemar,
+    paired_trials_needed,
+    percent,
+    rate,
+    unpaired_trials_needed,
+    wilson,
+    z_score,
+)
 
 
 @pytest.mark.parametrize(
@@ -55,3 +64,33 @@ def test_the_printed_rate_is_the_count_and_its_interval() -> None:
     assert rate(0, 18) == "0/18 (95% 0-18%)"
     assert rate(215, 216) == "215/216 (95% 97-99.9%)"
     assert rate(17, 18, confidence=0.90) == "17/18 (90% 79-99%)"
+
+
+@pytest.mark.parametrize(
+    ("only_a", "only_b", "p"),
+    # By hand: twice the binomial(n, 1/2) tail at the smaller count. b=1, c=7: 2 * (1 + 8) / 256.
+    [
+        (1, 7, 2 * (1 + 8) / 256),
+        (7, 1, 2 * (1 + 8) / 256),
+        (0, 5, 2 / 32),
+        (3, 3, 1.0),
+        (0, 0, 1.0),
+        (2, 10, 2 * 79 / 4096),
+    ],
+)
+def test_mcnemar_is_the_exact_binomial_tail_of_the_discordant_pairs(only_a: int, only_b: int, p: float) -> None:
+    assert math.isclose(mcnemar(only_a, only_b), p, rel_tol=1e-12)
+
+
+def test_trials_needed_grow_as_the_difference_shrinks_and_match_the_textbook() -> None:
+    # Fleiss 4.14 without correction, p1 0.6, p2 0.8 at 95%/80%: (1.96 sqrt(0.42) + 0.8416 sqrt(0.4))^2 / 0.04.
+    assert unpaired_trials_needed(0.6, 0.8) == math.ceil(
+        (1.959964 * math.sqrt(0.42) + 0.841621 * math.sqrt(0.4)) ** 2 / 0.04
+    )
+    # Connor's paired size with psi 0.2, d 0.1: (1.96 sqrt(0.2) + 0.8416 sqrt(0.19))^2 / 0.01 -> 155.
+    assert paired_trials_needed(0.2, 0.1) == 155
+    assert paired_trials_needed(0.2, 0.05) > paired_trials_needed(0.2, 0.1)
+    assert paired_trials_needed(0.0, 0.05) == paired_trials_needed(0.05, 0.05)  # psi is at least |d|
+    assert unpaired_trials_needed(0.9, 0.95) > unpaired_trials_needed(0.6, 0.8)
+    with pytest.raises(ValueError, match="not be 0"):
+        paired_trials_needed(0.1, 0.0)
