@@ -74,12 +74,16 @@ def count_replicates(
     rng = np.random.default_rng(seed)
     ka, na, kb, nb = (np.asarray(x, dtype=np.int64) for x in (a_successes, a_trials, b_successes, b_trials))
     n = na.sum(-1)
-    pa, pb = ka / np.maximum(na, 1), kb / np.maximum(nb, 1)
+    # A cell's trials are drawn again from its rate with a share of one success and one failure added to each
+    # side (Agresti & Caffo 2000), the share its trials' of the side's: 108/108 is not taken to never fail, which
+    # would make 104/108 look surely worse (Fisher's exact p is 0.12).
+    share = na / np.maximum(na.sum((-2, -1), keepdims=True), 1)
+    pa, pb = (ka + share) / (na + 2 * share), (kb + share) / (nb + 2 * share)
     means = (kb.sum(-1) - ka.sum(-1)) / n
     within = (_cell_var(pa, na) + _cell_var(pb, nb)).sum(-1) / n**2
     pick, coef = _seeds(means, n, within, reps, rng)
-    noise = (_cell_noise(rng, _take_cells(pb, pick), _take_cells(nb, pick))
-             - _cell_noise(rng, _take_cells(pa, pick), _take_cells(na, pick))) / _take(n, pick)  # fmt: skip
+    drawn_b = _cell_noise(rng, _take_cells(pb, pick), _take_cells(nb, pick))
+    noise = (drawn_b - _cell_noise(rng, _take_cells(pa, pick), _take_cells(na, pick))) / _take(n, pick)
     return _pool(means, n, pick, coef, noise)
 
 
@@ -134,6 +138,6 @@ def _cell_var(p: Array, n: NDArray[np.integer]) -> Array:
 
 
 def _cell_noise(rng: np.random.Generator, p: Array, n: NDArray[np.integer]) -> Array:
-    """Each cell's success count drawn again, less its own, scaled to the unbiased variance; summed over cells."""
+    """Each cell's success count drawn again, less its mean, scaled to the unbiased variance; summed over cells."""
     draws = rng.binomial(n, p) - n * p
     return (draws * np.sqrt(n / np.maximum(n - 1, 1))).sum(-1)
