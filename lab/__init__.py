@@ -1,7 +1,7 @@
 """The lab room: the application layer above the player. Closed-loop deployment (sim trials and a real-arm
 trial, pose sets, reports), the executor (task model, process pool, Ray), the study (presets, stages, DAgger,
-results), the learner and its advisor (`advise`, `record --learn`), the deploy and study views, and the
-quickstart. It may import every room; nothing imports it."""
+results), the learner and its advisor (`advise`, `record --learn`), two recipes compared (`compare`), the deploy
+and study views, and the quickstart. It may import every room; nothing imports it."""
 
 from __future__ import annotations
 
@@ -12,7 +12,8 @@ from demotape._lazy import exports
 if TYPE_CHECKING:
     from ._sim_trial import TrialResult, run_trial
     from .advice import AdviceRule, advise, enough_at
-    from .config import DeployConfig, ExperimentConfig, LearnConfig, QuickstartConfig
+    from .compare import Comparison, compare
+    from .config import CompareConfig, DeployConfig, ExperimentConfig, LearnConfig, QuickstartConfig
     from .deploy import deploy
     from .errors import LabError
     from .executor.jobs import ExecutorConfig, Failed, Job, Need
@@ -28,6 +29,8 @@ if TYPE_CHECKING:
 __all__ = [
     "AdviceRule",
     "Artifact",
+    "CompareConfig",
+    "Comparison",
     "DEFAULT_POSES",
     "DeployConfig",
     "ExecutorConfig",
@@ -46,6 +49,7 @@ __all__ = [
     "TrialResult",
     "advise",
     "advise_sessions",
+    "compare",
     "deploy",
     "enough_at",
     "experiment",

@@ -14,6 +14,7 @@ from demotape.trainer.errors import TrainerError
 from .errors import LabError
 from .executor.jobs import ExecutorConfig
 from .presets import PRESETS, Preset, task_preset
+from .stats import CONFIDENCE
 
 if TYPE_CHECKING:
     pass
@@ -229,6 +230,50 @@ def condition_set_name(ref: str) -> str:
     """A condition set's name in a study's results and folders: the set or condition name itself, or a
     condition file's name without `.toml` (`lab/cup-lab.toml` -> "cup-lab")."""
     return Path(ref).stem if ref.endswith(".toml") or "/" in ref else ref
+
+
+DETECT = 0.05
+"""The difference in success `compare` sizes "N more trials" for when A and B came out level: 5 points, about
+one trial in 18 of the paper's protocol."""
+
+
+@dataclass(frozen=True)
+class CompareConfig:
+    """Settings of `demotape compare` (docs/lab.md, "Comparing two recipes").
+
+    Attributes:
+        a: the first deploy run or study (its directory, report.json or results.json).
+        b: the second, of the same task, on the same trials.
+        shard: compare this shard alone (None: every shard both have, pooled, and each apart).
+        minutes: compare the shard of this many demo minutes alone.
+        poses: compare this pose set alone ("default", "holdout"; None: every one both have).
+        conditions: compare this condition set alone ("none": the trials without conditions; None: all).
+        confidence: the level of the difference's interval.
+        detect: the difference in success to size "N more trials" for when A and B came out level.
+        seed: seeds the bootstrap (the same seed, the same output).
+        reps: bootstrap replicates.
+    """
+
+    a: Path
+    b: Path
+    shard: str | None = None
+    minutes: float | None = None
+    poses: str | None = None
+    conditions: str | None = None
+    confidence: float = CONFIDENCE
+    detect: float = DETECT
+    seed: int = 0
+    reps: int = 4000
+
+    def __post_init__(self) -> None:
+        if not 0.5 <= self.confidence < 1:
+            raise LabError(f"CompareConfig.confidence must be in [0.5, 1), got {self.confidence}")
+        if not 0 < self.detect <= 1:
+            raise LabError(f"CompareConfig.detect must be in (0, 1], got {self.detect}")
+        if self.reps < 100:
+            raise LabError(f"CompareConfig.reps must be >= 100, got {self.reps}")
+        if self.shard is not None and self.minutes is not None:
+            raise LabError("CompareConfig: give shard or minutes, not both")
 
 
 @dataclass(frozen=True)

@@ -51,10 +51,11 @@ def test_the_commands_users_type_today_are_all_there() -> None:
     expected |= {"dataset export", "check", "demos"}
     expected |= {f"demos {c}" for c in ("list", "drop", "trim", "keep", "undo")}
     expected |= {"ensemble", "export", "view", "replay", "deploy", "quickstart", "experiment", "advise"}
+    expected |= {"compare"}
     expected |= {"tasks", "tasks list", "tasks show", "tasks check"}
     assert set(COMMANDS) == expected
     derived = {"record", "teleop", "slice", "dataset export", "train", "replay", "deploy", "quickstart"}
-    assert set(DERIVED) == derived | {"experiment", "check", "advise"}
+    assert set(DERIVED) == derived | {"experiment", "check", "advise", "compare"}
 
 
 @pytest.mark.parametrize("command", sorted(DERIVED))

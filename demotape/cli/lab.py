@@ -1,4 +1,5 @@
-"""`demotape deploy`, `quickstart`, `experiment`: closed-loop trials, the whole pipeline, the paper's study."""
+"""`demotape deploy`, `quickstart`, `experiment`, `advise`, `compare` (cli/compare.py): closed-loop trials, the whole
+pipeline, the paper's study, the learner, two recipes told apart."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ from demotape.lab.executor.jobs import EXECUTORS, ExecutorConfig
 from demotape.lab.presets import PRESETS, parse_overrides
 from demotape.lab.stall import STALL_DEG, STALL_M
 
+from . import compare
 from ._fields import TASK_SPEC, Flag, add_flags, positive_float, values
 from .recorder import add_view_mode_arguments, live_view
 from .robot import ROBOT_FLAGS, WORKSPACE
@@ -163,6 +165,7 @@ def register(sub: Any) -> None:
     _add_quickstart(sub)
     _add_experiment(sub)
     _add_advise(sub)
+    compare.register(sub)
 
 
 def _add_deploy(sub: Any) -> None:
