@@ -12,7 +12,7 @@ import pytest
 
 from demotape.cli import main
 from demotape.lab._bootstrap import count_replicates, paired_replicates, percentile_interval
-from demotape.lab.compare import A_BETTER, B_BETTER, NO_DIFFERENCE, compare
+from demotape.lab.compare import A_BETTER, B_BETTER, NO_DIFFERENCE, Pairs, compare
 from demotape.lab.config import CompareConfig
 from demotape.lab.errors import LabError
 
@@ -213,3 +213,16 @@ def test_a_few_discordant_pairs_or_a_perfect_side_are_not_a_difference(tmp_path:
         (tmp_path / f"{name}-counts" / "results.json").write_text(json.dumps(study))
     o = compare(CompareConfig(tmp_path / "a-counts", tmp_path / "b-counts")).overall
     assert (o.a.successes, o.b.successes, o.a.trials) == (108, 104, 108) and o.verdict == NO_DIFFERENCE
+
+
+def test_a_study_without_format_2_pairs_from_its_deploy_folder(tmp_path: Path) -> None:
+    """A study that kept its deploy/ reports is paired trial by trial, its seed and shard read off the folders."""
+    for name, outcomes in (("a", [True, False] * 3), ("b", [True] * 6)):
+        study = tmp_path / name
+        for seed in (0, 1):
+            _report(study / "deploy" / "shelf-16" / f"seed-{seed}" / "default", outcomes, seed=seed)
+        rows = [{"name": "shelf-16", "minutes": 16.0, "seeds": []}]
+        (study / "results.json").write_text(json.dumps({"task": "shelf", "trials_per_pose": 2, "rows": rows}))
+    got = compare(CompareConfig(tmp_path / "a", tmp_path / "b"))
+    assert got.paired and got.deployments == ("shelf-16 default poses",)
+    assert got.overall.pairs == Pairs(both=6, only_a=0, only_b=6, neither=0) and got.overall.seeds == 2
