@@ -16,7 +16,9 @@ def print_compare(result: Any) -> None:
     o = result.overall
     _out.print(f"A: {result.a}\nB: {result.b}\ntask {result.task}: {', '.join(result.deployments)}")
     if o.pairs is not None:
-        pairs = Table(title=f"paired outcomes ({o.a.trials} trials, {o.seeds} training seeds)")
+        pairs = Table(
+            title=f"paired outcomes ({o.a.trials} trials, {o.seeds} training seed{'' if o.seeds == 1 else 's'})"
+        )
         for col in ("", "B succeeds", "B fails"):
             pairs.add_column(col, justify="left" if not col else "right")
         pairs.add_row("A succeeds", f"both {o.pairs.both}", f"only A {o.pairs.only_a}")
