@@ -23,6 +23,7 @@ if TYPE_CHECKING:
     from .poses import DEFAULT_POSES, HOLDOUT_POSES, load_poses
     from .presets import PRESETS, Preset
     from .quickstart import Artifact, quickstart
+    from .rule import DecisionRule, load_rule
     from .study import experiment, plan
     from .view import view
 
@@ -32,6 +33,7 @@ __all__ = [
     "CompareConfig",
     "Comparison",
     "DEFAULT_POSES",
+    "DecisionRule",
     "DeployConfig",
     "ExecutorConfig",
     "ExperimentConfig",
@@ -54,6 +56,7 @@ __all__ = [
     "enough_at",
     "experiment",
     "load_poses",
+    "load_rule",
     "plan",
     "quickstart",
     "run_tasks",

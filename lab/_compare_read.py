@@ -79,6 +79,7 @@ class Source:
         minutes: each shard's demo minutes.
         trials: every trial's outcome by key; None where only counts were kept.
         cells: each deployment's counts (from `trials` where they were kept).
+        rule: the decision rule a lever study stored before it ran (lab/rule.py; None: none).
     """
 
     path: Path
@@ -87,6 +88,7 @@ class Source:
     minutes: dict[str, float]
     trials: dict[TrialKey, Outcome] | None
     cells: dict[CellKey, Cell]
+    rule: dict[str, Any] | None = None
 
 
 def read_source(path: Path) -> Source:
@@ -143,7 +145,7 @@ def _study_source(file: Path, results: dict[str, Any]) -> Source:
     settings.update({k: results[k] for k in ("timeout_s", "stall_s") if k in results})
     trials = _study_trials(file, results)
     cells = cells_of(trials) if trials is not None else _study_cells(rows)
-    return Source(file, _study_task(results, minutes), settings, minutes, trials, cells)
+    return Source(file, _study_task(results, minutes), settings, minutes, trials, cells, results.get("rule"))
 
 
 def _study_task(results: dict[str, Any], minutes: dict[str, float]) -> str:

@@ -14,6 +14,7 @@ from demotape.trainer import Recipe
 from demotape.trainer.adapt import adapt_to_task
 
 from ._dagger_report import dagger_lines, plot_dagger
+from ._study_baseline import baseline_lines
 from ._study_plot import plot_success
 from .config import ExperimentConfig
 from .presets import MEMBER_SEED_STEP, Preset, task_recipe
@@ -48,7 +49,8 @@ def _relative_rows(rows: list[dict[str, Any]], study: Path) -> list[dict[str, An
 
 RESULTS_VERSION = 2
 """results.json's format: 2 added `format_version`, `trials` (every deployed trial's outcome), `settings` as the
-runs trained (the task's adaptations applied) and `asked` (the preset's where they differ); 1 had none of them."""
+runs trained (the task's adaptations applied) and `asked` (the preset's where they differ), `timeout_s`, and
+with `--rule` / `--baseline` `rule` and `baseline`; 1 had none of them."""
 
 TRIAL_FIELDS = ("pose", "trial", "success", "final_offset_m", "time_to_goal_s", "stopped_at")
 
@@ -174,6 +176,14 @@ def _policy_kind(s: Preset) -> str:
     )
 
 
+def _pose_count(config: ExperimentConfig) -> int:
+    from demotape.robot import load_task
+
+    from .poses import load_poses
+
+    return len(load_poses(config.poses, load_task(config.task)))
+
+
 def _stall(config: ExperimentConfig) -> str:
     if config.stall_s is None:
         return " (each failed trial run to its timeout)"
@@ -205,18 +215,26 @@ def write_results(
     condition_sets: list[dict[str, Any]] | None = None,
     wall_s: float | None = None,
     trials: list[dict[str, Any]] | None = None,
+    rule: dict[str, Any] | None = None,
+    baseline: dict[str, Any] | None = None,
 ) -> None:
     """Writes out_dir/results.json, results.md and success_vs_minutes.png (each atomically); with DAgger
     rounds, their table in results.md and dagger_vs_bc.png; `failures` are the tasks that failed on a worker
     ({"task", "error"}), listed in both; `condition_sets` (`_study_conditions.check_conditions`) get a table
     each in results.md and their entry in results.json (and a curve in the plot); `wall_s` is this run's wall
     clock, from the command to its results (a resumed study's earlier runs are not in it); `trials` every
-    deployed trial's outcome (`trial_outcomes`). The paths in them are relative to the study directory
-    (`in_study`)."""
+    deployed trial's outcome (`trial_outcomes`); `rule` the decision rule as stored and `baseline` the
+    comparison with the baseline study (lab/_study_baseline.py), each a section. The paths in them are
+    relative to the study directory (`in_study`)."""
     out = config.out_dir
     task = in_study(config.task, out)
     sets = [{**c, "ref": in_study(c["ref"], out)} for c in condition_sets or []]
     results = _results_json(config, task, rows, times, dagger, failures, sets, wall_s, trials)
+    if rule is not None:
+        results["rule"] = rule
+    if baseline is not None:
+        baseline = {**baseline, "study": in_study(baseline["study"], out)}
+        results["baseline"] = baseline
     write_text_atomic(out / "results.json", json.dumps(results, indent=2) + "\n")
     lines = [
         *_header_lines(config, task),
@@ -226,6 +244,7 @@ def write_results(
         *_stage_lines(rows),
         *_condition_lines(config, rows, sets),
         *(dagger_lines(rows, dagger, config.correction_weight) if dagger else []),
+        *baseline_lines(baseline, rule),
         "",
         *_failure_lines(failures or []),
         "## Where the time went",
@@ -265,6 +284,7 @@ def _results_json(
         "task_recipe": task_recipe(config.task),
         "seeds": config.train_seeds(),
         "trials_per_pose": config.trials,
+        "timeout_s": config.timeout_s,
         "stall_s": config.stall_s,
         "rows": _relative_rows(rows, out),
         "stage_seconds": times,
@@ -291,7 +311,7 @@ def _header_lines(config: ExperimentConfig, task: str) -> list[str]:
         f"Scripted teacher in the MuJoCo sim (DART push {s.perturb:g} of full stick); {r.image_size} px, ResNet-18 "
         f"width {r.base_width}, output stride {r.output_stride}, {r.epochs} epochs, {r.precision}"
         f"{_spatial_augmentations(config)}; slices at {s.fps:g} images per second of "
-        f"recorded time; each policy ({_policy_kind(s)}) deployed from 9 start poses x "
+        f"recorded time; each policy ({_policy_kind(s)}) deployed from {_pose_count(config)} start poses x "
         f"{config.trials} trials{_stall(config)}. {len(seeds)} training seed{'s' if len(seeds) > 1 else ''} per shard "
         f"({', '.join(map(str, seeds))}); success is every seed's trials pooled, with its 95% Wilson interval "
         f"and the range of the seeds' own rates.{_changed(config)}",

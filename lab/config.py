@@ -168,6 +168,10 @@ class ExperimentConfig:
         dagger_trials: collection trials per round (one per start pose drawn like the demos').
         dagger_minutes: the shards DAgger starts from (empty: all).
         correction_weight: how many times a correction row counts in DAgger retraining (TrainConfig).
+        baseline: the study this one's lever is measured against (A; this study is B): results.md and
+            results.json get `compare`'s verdict of the two, on every trial both ran (None: none).
+        rule: a decision rule file (lab/rule.py: which trials decide, what verdict adopts the lever), stored in
+            the study before its first stage and applied against `baseline` (None: none).
         executor: where the stages run (this process, local processes, or Ray) and what each asks for.
     """
 
@@ -189,9 +193,13 @@ class ExperimentConfig:
     dagger_trials: int = 18
     dagger_minutes: tuple[float, ...] = ()
     correction_weight: float = 1.0
+    baseline: Path | None = None
+    rule: Path | None = None
     executor: ExecutorConfig = field(default_factory=ExecutorConfig)
 
     def __post_init__(self) -> None:
+        if self.baseline is not None and Path(self.baseline).resolve() == Path(self.out_dir).resolve():
+            raise LabError(f"ExperimentConfig.baseline {self.baseline} is the study itself: name another study")
         if self.preset not in PRESETS:
             raise LabError(f"unknown preset {self.preset!r}; choose from {', '.join(PRESETS)}")
         if self.seeds < 1:

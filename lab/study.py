@@ -30,6 +30,7 @@ from ._dagger import run_dagger
 from ._sim_trial import refuse_teacher_takeover, refuse_unreachable, unreachable_starts
 from ._stage_report import stage_outcome, stages_over_seeds
 from ._stages import Stages
+from ._study_baseline import against_baseline, take_rule
 from ._study_conditions import check_conditions, condition_cells, condition_outcome, over_seeds
 from ._study_report import trial_outcomes, write_results
 from ._study_train import plan_training, trained, weights
@@ -234,6 +235,7 @@ def experiment(config: ExperimentConfig, say: Callable[[str], None] = print) -> 
     condition_sets = check_conditions(config, _task(config))  # a bad spec or condition: refused before writing
     _check_starts(config)
     config.out_dir.mkdir(parents=True, exist_ok=True)
+    rule = take_rule(config)  # before the first stage: the rule came before the result
     stages = Stages(config.out_dir)
     tasks, shards, planned = plan(config, say)
     results: dict[str, Any] = {}
@@ -266,7 +268,10 @@ def experiment(config: ExperimentConfig, say: Callable[[str], None] = print) -> 
     dagger_rows = _dagger_rounds(config, shards, stages, say) if config.dagger else []
     say("5/5 writing results.md, results.json, success_vs_minutes.png")
     wall_s = time.monotonic() - started
-    write_results(config, rows, stages.times, dagger_rows, _failures(failed), condition_sets, wall_s, trials)
+    written = (config, rows, stages.times, dagger_rows, _failures(failed), condition_sets, wall_s, trials)
+    write_results(*written, rule=rule)
+    if config.baseline is not None:  # compared once results.json is there: compare reads it
+        write_results(*written, rule=rule, baseline=against_baseline(config, rule))
     return rows
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 from typing import Any
 
 from demotape.lab.config import DETECT, CompareConfig
@@ -40,7 +41,8 @@ def register(sub: Any) -> None:
         "did not run the same trials. Prints the 2x2 table of paired outcomes, the exact McNemar test on the "
         "discordant pairs, the difference in success (B - A) with a bootstrap interval over training seeds and "
         "the trials within them, mean final offset and time to goal side by side, and a verdict: 'B is better' "
-        "or 'A is better' where the interval leaves out 0, else 'no difference shown' and about how many more "
+        "or 'A is better' where the interval leaves out 0 (and, with pairs, McNemar's p is under 1 - the "
+        "confidence), else 'no difference shown' and about how many more "
         "trials (or training seeds) would show one. A study that kept only counts is compared from its counts, "
         "unpaired, and says so. Every shard both have, pooled, and each apart. Exit code 0 whatever the verdict; "
         "2 where A and B cannot be paired.",
@@ -51,6 +53,13 @@ def register(sub: Any) -> None:
         "  demotape compare s1 s2 --minutes 16 --poses holdout          one shard's held-out poses\n",
     )
     add_flags(p, CompareConfig, COMPARE)
+    p.add_argument(
+        "--rule",
+        metavar="FILE",
+        type=Path,
+        help="a decision rule to apply (lab/rule.py: adopt_if and the trials that decide); without it, the rule B "
+        "stored before it ran (`experiment --rule`), if any. Prints the decision after the verdict",
+    )
     p.add_argument("--json", action="store_true", help="print the comparison as one JSON object")
     p.set_defaults(func=_compare)
 
@@ -58,10 +67,15 @@ def register(sub: Any) -> None:
 def _compare(args: argparse.Namespace) -> int:
     from demotape._console_compare import print_compare
     from demotape.lab.compare import compare
+    from demotape.lab.rule import applied_rule
 
-    result = compare(CompareConfig(**values(args, CompareConfig)))
+    config = CompareConfig(**values(args, CompareConfig))
+    result = compare(config)
+    decision = applied_rule(config, args.rule)
     if args.json:
-        print(json.dumps(result.to_dict(), indent=2))
-    else:
-        print_compare(result)
+        print(json.dumps({**result.to_dict(), "decision": decision and decision.to_dict()}, indent=2))
+        return 0
+    print_compare(result)
+    if decision is not None:
+        print(f"rule: {decision.rule}: {decision.sentence}: {'adopt' if decision.adopt else 'do not adopt'} B")
     return 0

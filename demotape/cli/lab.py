@@ -126,6 +126,14 @@ EXPERIMENT = (
     Flag("dagger_trials", metavar="T"),
     Flag("dagger_minutes", metavar="M,M,..."),
     Flag("correction_weight", metavar="W"),
+    Flag("baseline", metavar="DIR"),
+    Flag(
+        "rule",
+        metavar="FILE",
+        help='a decision rule (TOML: adopt_if = "better" or "no worse", and the minutes, poses and conditions '
+        "that decide; docs/lab.md, 'Comparing two recipes'), stored in the study before its first stage and "
+        "applied against --baseline in results.md",
+    ),
 )
 ADVISE = (
     Flag("out_dir", "--out", metavar="DIR"),
@@ -212,8 +220,8 @@ def _add_experiment(sub: Any) -> None:
         "TASK-4 ... TASK-20, trains one policy per shard and seed, deploys each from the task's default poses x 2 "
         "trials (the 16- and 20-minute ones also from its held-out poses and, with --conditions, under each "
         "condition of the given condition sets), and "
-        "writes DIR/results.md (the Table I analog, success per shard as mean and range over the seeds beside the "
-        "paper's, the wall time of each stage), results.json and success_vs_minutes.png. Resumable: a rerun skips "
+        "writes DIR/results.md (the Table I analog, success per shard pooled over the seeds with its 95% interval "
+        "and the seeds' range, beside the paper's, the wall time of each stage; with --baseline, compare's verdict), results.json and success_vs_minutes.png. Resumable: a rerun skips "
         "finished stages. Reproducible: the same command and --seed give the same study, trial for trial.",
     )
     add_flags(p, ExperimentConfig, EXPERIMENT)
