@@ -221,7 +221,8 @@ def _add_experiment(sub: Any) -> None:
         "trials (the 16- and 20-minute ones also from its held-out poses and, with --conditions, under each "
         "condition of the given condition sets), and "
         "writes DIR/results.md (the Table I analog, success per shard pooled over the seeds with its 95% interval "
-        "and the seeds' range, beside the paper's, the wall time of each stage; with --baseline, compare's verdict), results.json and success_vs_minutes.png. Resumable: a rerun skips "
+        "and the seeds' range, beside the paper's, the wall time of each stage; with --baseline, compare's "
+        "verdict), results.json and success_vs_minutes.png. Resumable: a rerun skips "
         "finished stages. Reproducible: the same command and --seed give the same study, trial for trial.",
     )
     add_flags(p, ExperimentConfig, EXPERIMENT)

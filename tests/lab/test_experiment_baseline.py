@@ -63,7 +63,7 @@ def test_a_lever_study_stores_its_rule_first_and_reports_the_comparison(
 
     # A rule changed after the study began is refused, before anything runs again.
     rule.write_text(RULE.replace("no worse", "better"))
-    with pytest.raises(LabError, match="started under another rule .* start a new study"):
+    with pytest.raises(LabError, match=r"started under another rule .* start a new study"):
         experiment(lever, say=lambda line: None)
     assert json.loads((tmp_path / "lever" / "rule.json").read_text()) == stored
 
