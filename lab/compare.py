@@ -12,7 +12,7 @@ a study kept only counts, the same comparison runs on the counts, unpaired, and 
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from statistics import NormalDist
 from typing import Any
 
@@ -116,6 +116,8 @@ def compare(config: CompareConfig) -> Comparison:
             deployment in common; trials or counts that differ between A and B (the first difference named).
     """
     a, b = read_source(config.a), read_source(config.b)
+    if config.seeds is not None:
+        a, b = _only_seeds(a, "A", config.seeds), _only_seeds(b, "B", config.seeds)
     notes = _same_task(a, b)
     groups = _common_groups(a, b, config)
     paired = a.trials is not None and b.trials is not None
@@ -159,6 +161,19 @@ def _group_text(g: Group) -> str:
     shard, poses, conditions = g
     text = f"{shard + ' ' if shard else ''}{poses} poses"
     return text + (f" under conditions {conditions}" if conditions else "")
+
+
+def _only_seeds(source: Source, side: str, seeds: tuple[int, ...]) -> Source:
+    """`source` with the trials of `seeds` alone; refuses a seed it does not have. The other seeds' trials are
+    left out on both sides alike, so what is compared is still the same trials."""
+    have = sorted({k.seed for k in source.cells})
+    missing = [s for s in seeds if s not in have]
+    if missing:
+        listed = ", ".join(str(s) for s in have) or "none"
+        raise LabError(f"{side} has no training seed {missing[0]}; it has seeds {listed}")
+    trials = None if source.trials is None else {k: v for k, v in source.trials.items() if k.cell.seed in seeds}
+    cells = {k: v for k, v in source.cells.items() if k.seed in seeds}
+    return replace(source, trials=trials, cells=cells)
 
 
 def _same_task(a: Source, b: Source) -> list[str]:

@@ -248,6 +248,8 @@ class CompareConfig:
         minutes: compare the shard of this many demo minutes alone.
         poses: compare this pose set alone ("default", "holdout"; None: every one both have).
         conditions: compare this condition set alone ("none": the trials without conditions; None: all).
+        seeds: compare these training seeds alone, each of which both sides must have (None: every seed; a
+            screen stopped after seed 0 against a 3-seed study: (0,)).
         confidence: the level of the difference's interval.
         detect: the difference in success to size "N more trials" for when A and B came out level.
         seed: seeds the bootstrap (the same seed, the same output).
@@ -260,6 +262,7 @@ class CompareConfig:
     minutes: float | None = None
     poses: str | None = None
     conditions: str | None = None
+    seeds: tuple[int, ...] | None = None
     confidence: float = CONFIDENCE
     detect: float = DETECT
     seed: int = 0
@@ -274,6 +277,8 @@ class CompareConfig:
             raise LabError(f"CompareConfig.reps must be >= 100, got {self.reps}")
         if self.shard is not None and self.minutes is not None:
             raise LabError("CompareConfig: give shard or minutes, not both")
+        if self.seeds is not None and (not self.seeds or len(set(self.seeds)) < len(self.seeds)):
+            raise LabError(f"CompareConfig.seeds must name one or more distinct seeds, got {self.seeds}")
 
 
 @dataclass(frozen=True)

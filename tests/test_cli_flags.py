@@ -40,7 +40,7 @@ def _sample(annotation: Any) -> tuple[str, type | tuple[type, ...]]:
         return str(typing.get_args(base)[0]), str
     if typing.get_origin(base) is tuple:
         item = typing.get_args(base)[0]
-        return ("4,8", tuple) if item is float else ("a,b", tuple) if item is str else ("a", Path)
+        return {float: ("4,8", tuple), str: ("a,b", tuple), int: ("0,1", tuple)}.get(item, ("a", Path))
     if typing.get_origin(base) is dict:  # FIELD=VALUE pairs (experiment --set)
         return "augment=true", dict
     return {int: ("3", int), float: ("2", float), Path: ("x", Path)}.get(base, ("x", str))

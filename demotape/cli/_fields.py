@@ -86,6 +86,17 @@ def minutes_list(text: str) -> tuple[float, ...]:
     return values
 
 
+def int_list(text: str) -> tuple[int, ...]:
+    """`0,1` -> (0, 1): one or more integers (training seeds)."""
+    try:
+        seeds = tuple(int(x) for x in text.split(",") if x.strip())
+    except ValueError:
+        seeds = ()
+    if not seeds:
+        raise argparse.ArgumentTypeError(f"expected comma-separated training seeds like 0,1, got {text!r}")
+    return seeds
+
+
 def names_list(text: str) -> tuple[str, ...]:
     """`default,holdout` -> ("default", "holdout"): one or more names or paths."""
     names = tuple(x.strip() for x in text.split(",") if x.strip())
@@ -120,7 +131,7 @@ def _parser_of(annotation: Any) -> tuple[Callable[[str], Any] | None, Sequence[A
         return str, typing.get_args(base)
     if typing.get_origin(base) is tuple:
         item = typing.get_args(base)[0]
-        return (minutes_list if item is float else names_list if item is str else Path), None
+        return {float: minutes_list, str: names_list, int: int_list}.get(item, Path), None
     if base is bool:
         return None, None
     return base if base in (int, float, str, Path) else str, None

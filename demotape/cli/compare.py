@@ -18,6 +18,7 @@ COMPARE = (
     Flag("minutes", metavar="M"),
     Flag("poses", metavar="SET"),
     Flag("conditions", metavar="SET|none"),
+    Flag("seeds", metavar="S,S,..."),
     Flag("confidence", metavar="C"),
     Flag(
         "detect",

@@ -226,3 +226,21 @@ def test_a_study_without_format_2_pairs_from_its_deploy_folder(tmp_path: Path) -
     got = compare(CompareConfig(tmp_path / "a", tmp_path / "b"))
     assert got.paired and got.deployments == ("shelf-16 default poses",)
     assert got.overall.pairs == Pairs(both=6, only_a=0, only_b=6, neither=0) and got.overall.seeds == 2
+
+
+def test_seeds_compares_a_screen_with_its_pair_and_still_refuses_a_seed_one_side_lacks(tmp_path: Path) -> None:
+    """A screen stopped after seed 0 against a 3-seed study is refused as it is (other trials) and compared, with
+    `seeds`, on seed 0's trials alone; a seed either side lacks is named."""
+    full = _study(tmp_path / "a", {(s, "default"): [True] * 6 for s in range(3)})
+    screen = _study(tmp_path / "b", {(0, "default"): [True, False] * 3})
+    with pytest.raises(LabError, match="A has seed 1, shelf-16, default poses, pose close-1, trial 0; B does not"):
+        compare(CompareConfig(full, screen))
+    got = compare(CompareConfig(full, screen, seeds=(0,)))
+    assert got.overall.seeds == 1 and (got.overall.a.trials, got.overall.b.successes) == (6, 3)
+    with pytest.raises(LabError, match="B has no training seed 1; it has seeds 0"):
+        compare(CompareConfig(full, screen, seeds=(0, 1)))
+    with pytest.raises(LabError, match=r"CompareConfig\.seeds must name one or more distinct seeds"):
+        CompareConfig(full, screen, seeds=(0, 0))
+    counts = compare(CompareConfig(RESULTS / "tasks/shelf", RESULTS / "tasks/shelf-epochs30", seeds=(0,)))
+    assert (counts.overall.a.successes, counts.overall.b.successes, counts.overall.a.trials) == (36, 34, 36)
+    assert main(["compare", str(full), str(screen), "--seeds", "0", "--json"]) == 0
