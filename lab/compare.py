@@ -118,7 +118,9 @@ def compare(config: CompareConfig) -> Comparison:
     a, b = read_source(config.a), read_source(config.b)
     if config.seeds is not None:
         a, b = _only_seeds(a, "A", config.seeds), _only_seeds(b, "B", config.seeds)
-    notes = _same_task(a, b)
+    if config.other_task:
+        a, b = _by_minutes(a), _by_minutes(b)
+    notes = _same_task(a, b, config.other_task)
     groups = _common_groups(a, b, config)
     paired = a.trials is not None and b.trials is not None
     if paired:
@@ -176,11 +178,35 @@ def _only_seeds(source: Source, side: str, seeds: tuple[int, ...]) -> Source:
     return replace(source, trials=trials, cells=cells)
 
 
-def _same_task(a: Source, b: Source) -> list[str]:
-    """Refuses two tasks or two trial settings; notes a setting one side did not record."""
-    if a.task != b.task:
-        raise LabError(f"A ran task {a.task} and B task {b.task}: compare two runs of one task")
+def _by_minutes(source: Source) -> Source:
+    """`source` with each shard named by its demo minutes ("20 min"), so two tasks' shards pair
+    (`CompareConfig.other_task`); a deploy run, which has no shard, as it is."""
+
+    def label(shard: str | None) -> str | None:
+        return None if shard is None else f"{source.minutes[shard]:g} min"
+
+    def cell(k: CellKey) -> CellKey:
+        return k._replace(shard=label(k.shard))
+
+    trials = None if source.trials is None else {k._replace(cell=cell(k.cell)): v for k, v in source.trials.items()}
+    minutes = {label(s) or "": m for s, m in source.minutes.items()}
+    return replace(source, trials=trials, cells={cell(k): v for k, v in source.cells.items()}, minutes=minutes)
+
+
+def _same_task(a: Source, b: Source, other_task: bool = False) -> list[str]:
+    """Refuses two tasks (unless `other_task`: then noted) or two trial settings; notes a setting one side did
+    not record."""
     notes = []
+    if a.task != b.task and not other_task:
+        raise LabError(
+            f"A ran task {a.task} and B task {b.task}: compare two runs of one task (--other-task for two tasks "
+            "whose trials are the same, a task and its varied version)"
+        )
+    if a.task != b.task:
+        notes.append(
+            f"A ran task {a.task} and B task {b.task} (--other-task): shards paired by demo minutes; the pairing "
+            "means the same trials only where both tasks start from the same poses under the same conditions"
+        )
     for key in ("trials", "timeout_s", "stall_s"):
         if key in a.settings and key in b.settings and a.settings[key] != b.settings[key]:
             raise LabError(f"A ran {key} {a.settings[key]} and B {key} {b.settings[key]}: not the same trials")

@@ -262,6 +262,9 @@ class CompareConfig:
         detect: the difference in success to size "N more trials" for when A and B came out level.
         seed: seeds the bootstrap (the same seed, the same output).
         reps: bootstrap replicates.
+        other_task: compare runs of two tasks whose trials are the same (a task and its varied version, from
+            one pose set under one condition set: the clean cup's policy against cup-varied's), their shards
+            paired by demo minutes; every other key must still match.
     """
 
     a: Path
@@ -275,6 +278,7 @@ class CompareConfig:
     detect: float = DETECT
     seed: int = 0
     reps: int = 4000
+    other_task: bool = False
 
     def __post_init__(self) -> None:
         if not 0.5 <= self.confidence < 1:

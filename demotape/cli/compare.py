@@ -29,6 +29,7 @@ COMPARE = (
     ),
     Flag("seed"),
     Flag("reps", metavar="N"),
+    Flag("other_task"),
 )
 
 

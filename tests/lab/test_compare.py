@@ -244,3 +244,21 @@ def test_seeds_compares_a_screen_with_its_pair_and_still_refuses_a_seed_one_side
     counts = compare(CompareConfig(RESULTS / "tasks/shelf", RESULTS / "tasks/shelf-epochs30", seeds=(0,)))
     assert (counts.overall.a.successes, counts.overall.b.successes, counts.overall.a.trials) == (36, 34, 36)
     assert main(["compare", str(full), str(screen), "--seeds", "0", "--json"]) == 0
+
+
+def test_two_tasks_pair_only_when_asked_and_then_by_demo_minutes(tmp_path: Path) -> None:
+    """The clean task's policy against its varied version's: refused as two tasks, paired with other_task, the
+    shards (shelf-16, shelf-varied-16) matched by their minutes."""
+    clean = _study(tmp_path / "clean", {(0, "default"): [True, False, False, False, True, False]})
+    varied = _study(tmp_path / "varied", {(0, "default"): [True, True, True, True, True, False]})
+    results = json.loads((varied / "results.json").read_text())
+    results["task"] = "shelf-varied"
+    results["rows"][0]["name"] = "shelf-varied-16"
+    results["trials"] = [{**t, "shard": "shelf-varied-16"} for t in results["trials"]]
+    (varied / "results.json").write_text(json.dumps(results))
+    with pytest.raises(LabError, match=r"A ran task shelf and B task shelf-varied: .* \(--other-task"):
+        compare(CompareConfig(clean, varied))
+    got = compare(CompareConfig(clean, varied, other_task=True))
+    assert got.paired and got.overall.pairs == Pairs(both=2, only_a=0, only_b=3, neither=1)
+    assert got.deployments == ("16 min default poses",) and any("--other-task" in n for n in got.notes)
+    assert compare(CompareConfig(clean, varied, other_task=True, minutes=16.0)).overall.pairs == got.overall.pairs
