@@ -10,6 +10,7 @@ from demotape._lazy import exports
 if TYPE_CHECKING:
     from ._sensor_columns import GRIPPER_COLUMN
     from ._views import CHANNEL_ORDERS, Augment, mirror_twist, rotate_twist
+    from .chunks import ChunkDataset, chunk_state, demo_chunks, shard_cameras, shard_has_wrench
     from .config import ExportConfig, SliceConfig
     from .errors import DatasetError
     from .lerobot._read import describe_lerobot
@@ -32,6 +33,7 @@ if TYPE_CHECKING:
 __all__ = [
     "Augment",
     "CHANNEL_ORDERS",
+    "ChunkDataset",
     "DatasetError",
     "ExportConfig",
     "FORMAT_VERSION",
@@ -47,7 +49,9 @@ __all__ = [
     "ShardManifest",
     "ShardSummary",
     "SliceConfig",
+    "chunk_state",
     "decode_image",
+    "demo_chunks",
     "describe_lerobot",
     "export_lerobot",
     "make_loader",
@@ -57,6 +61,8 @@ __all__ = [
     "resize_square",
     "rotate_twist",
     "session_task",
+    "shard_cameras",
+    "shard_has_wrench",
     "slice_sessions",
     "twist_in_force",
 ]

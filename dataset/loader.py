@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Iterator
 from pathlib import Path
-from typing import Any, Literal, NamedTuple
+from typing import TYPE_CHECKING, Any, Literal, NamedTuple
 
 import cv2
 import numpy as np
@@ -29,6 +29,9 @@ from ._views import CHANNEL_ORDERS, Augment, mirror_twist, mirror_vectors, rotat
 from ._write import POSE_COLUMNS, TWIST_COLUMNS
 from .errors import DatasetError
 from .shard import Shard
+
+if TYPE_CHECKING:
+    from .chunks import ChunkDataset
 
 IMAGENET_MEAN = np.array([0.485, 0.456, 0.406], dtype=np.float32)
 IMAGENET_STD = np.array([0.229, 0.224, 0.225], dtype=np.float32)
@@ -409,7 +412,7 @@ class ShardLoader:
         self._seed = seed
 
     @property
-    def dataset(self) -> ShardDataset:
+    def dataset(self) -> ShardDataset | ChunkDataset:
         """The dataset being loaded."""
         return self.loader.dataset
 
@@ -428,16 +431,17 @@ class ShardLoader:
 
     def __iter__(self) -> Iterator[tuple[Any, Any]]:
         for inputs, twists in self.loader:
-            images, downs = inputs if isinstance(inputs, tuple) else (inputs, None)
+            # The images, then what else the model takes: the down vectors, the states, a chunk's wrenches.
+            images, *rest = inputs if isinstance(inputs, tuple) else (inputs,)
             if self.device is not None:
                 images, twists = images.to(self.device, non_blocking=True), twists.to(self.device, non_blocking=True)
-                downs = None if downs is None else downs.to(self.device, non_blocking=True)
+                rest = [x.to(self.device, non_blocking=True) for x in rest]
             images = normalize_batch(images) if self.normalize else images
-            yield (images if downs is None else (images, downs)), twists
+            yield ((images, *rest) if rest else images), twists
 
 
 def make_loader(
-    dataset: ShardDataset,
+    dataset: ShardDataset | ChunkDataset,
     batch_size: int = 32,
     shuffle: bool = True,
     workers: int = 2,
@@ -452,7 +456,7 @@ def make_loader(
     """Batches of `dataset` decoded by `workers` worker processes or threads, seeded.
 
     Args:
-        dataset: the shard split to load.
+        dataset: the shard split to load (a `ChunkDataset` for a chunking policy).
         batch_size: images per batch.
         shuffle: reshuffle every epoch (seeded by `seed`).
         workers: decoding processes or threads; 0 decodes in this process.

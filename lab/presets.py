@@ -3,7 +3,7 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -59,7 +59,7 @@ class Preset:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain values, flat: the recipe's fields beside the study's (results.json's `settings`)."""
-        return {**asdict(self.recipe), **{name: getattr(self, name) for name in STUDY_FIELDS}}
+        return {**self.recipe.to_dict(), **{name: getattr(self, name) for name in STUDY_FIELDS}}
 
     def weights(self, run: Path) -> Path:
         """The checkpoint of a run directory this preset deploys."""

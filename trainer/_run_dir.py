@@ -46,8 +46,8 @@ def write_metrics(out: Path, rows: list[dict[str, float]]) -> None:
     os.replace(tmp, out / METRICS)
 
 
-def plot_curve(out: Path, rows: list[dict[str, float]]) -> None:
-    """The training and validation loss per epoch, as a PNG."""
+def plot_curve(out: Path, rows: list[dict[str, float]], loss: str | None = None) -> None:
+    """The training and validation loss per epoch, as a PNG (`loss`: what it is, the regressor's MSE by default)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -57,7 +57,7 @@ def plot_curve(out: Path, rows: list[dict[str, float]]) -> None:
     epochs = [r["epoch"] for r in rows]
     ax.plot(epochs, [r["train_loss"] for r in rows], "o-", label="train")
     ax.plot(epochs, [r["val_loss"] for r in rows], "s-", label="validation")
-    loss = "MSE (normalised twist)" + (" + gripper cross-entropy" if "val_gripper_bce" in rows[-1] else "")
+    loss = (loss or "MSE (normalised twist)") + (" + gripper cross-entropy" if "val_gripper_bce" in rows[-1] else "")
     ax.set(xlabel="epoch", ylabel=loss, title=f"{out.name}: loss", yscale="log")
     ax.grid(True, alpha=0.3)
     ax.legend()

@@ -8,6 +8,7 @@ from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any
 
+from .chunk_config import ALL_CAMERAS, CHUNK_DEFAULTS, check_chunk_settings
 from .errors import TrainerError
 
 # A run directory's files: the best checkpoint by validation loss, the last epoch's (resumable), the loss
@@ -170,6 +171,17 @@ class TrainConfig:
             does not say it is mirror-symmetric), the trainer turns it off,
             says why and records it in the checkpoint's `adapted`; a setting asked for explicitly that the task
             rules out is refused.
+        policy: the policy family: "regressor" (the paper's TwistNet, one wrist image -> one twist: the default)
+            or "chunk" (every camera, the state and the wrench -> the next `chunk` actions; docs/trainer.md, "The
+            chunk policy"). The fields below are the chunk policy's; a regressor run refuses them changed.
+        chunk: K, the actions the chunk policy gives per tick (this tick's and the next K - 1).
+        cameras: the cameras the chunk policy reads: "all" (every camera the shard has, the wrist camera first)
+            or their names.
+        state_input: the chunk policy reads the flange pose (and the gripper opening where the shard has one).
+        wrench_input: it reads the wrist wrench: None where the shard has one, True (refused on a shard without),
+            False never.
+        wrench_history: H, the ticks of wrench it reads (the latest H rows' samples, oldest first).
+        shared_trunk: one image trunk for every camera (True) or one per camera.
     """
 
     shard: Path
@@ -205,6 +217,13 @@ class TrainConfig:
     down_quadratic: bool = False
     correction_weight: float = 1.0
     from_recipe: tuple[str, ...] = ()
+    policy: str = "regressor"
+    chunk: int = 20
+    cameras: str | tuple[str, ...] = ALL_CAMERAS
+    state_input: bool = True
+    wrench_input: bool | None = None
+    wrench_history: int = 8
+    shared_trunk: bool = True
 
     def __post_init__(self) -> None:
         if self.epochs < 1 or self.batch_size < 1:
@@ -231,6 +250,9 @@ class TrainConfig:
         unknown = sorted(set(self.from_recipe) - {f.name for f in fields(self)})
         if unknown:
             raise TrainerError(f"TrainConfig.from_recipe names no TrainConfig field: {', '.join(unknown)}")
+        if not isinstance(self.cameras, str):
+            object.__setattr__(self, "cameras", tuple(self.cameras))
+        check_chunk_settings(self)
         self.model_config()  # validates arch, image size, widths
 
     def model_config(self, gripper: bool = False) -> ModelConfig:
@@ -250,9 +272,14 @@ class TrainConfig:
         )
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain values."""
+        """Plain values; a regressor run's without the chunk policy's fields."""
         d = asdict(self)
         for key in ("shard", "out_dir", "pretrained", "init_from"):
             d[key] = None if d[key] is None else str(d[key])
         d["from_recipe"] = list(self.from_recipe)
+        if self.policy == "regressor":  # a regressor run's record, as it was before the chunk policy
+            for key in ("policy", *CHUNK_DEFAULTS):
+                del d[key]
+        elif not isinstance(self.cameras, str):
+            d["cameras"] = list(self.cameras)
         return d

@@ -36,6 +36,7 @@ class Recipe:
         down_input: the policy also takes which way is down in the camera's frame (the arm's tilt).
         down_linear: with down_input, the down vector also reaches the twist through a linear map of its own.
         down_quadratic: with down_linear, that map also takes the down vector's six products.
+        policy: the policy family, "regressor" (the paper's) or "chunk" (docs/trainer.md, "The chunk policy").
     """
 
     image_size: int
@@ -54,10 +55,19 @@ class Recipe:
     down_input: bool = False
     down_linear: bool = False
     down_quadratic: bool = False
+    policy: str = "regressor"
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain values; a regressor recipe's without `policy`, as recipes were before the chunk policy (so what a
+        study and a run record of one is unchanged)."""
+        d = asdict(self)
+        if self.policy == "regressor":
+            del d["policy"]
+        return d
 
     def settings(self) -> dict[str, Any]:
         """The TrainConfig fields this recipe sets, images cached (every epoch after the first skips the decode)."""
-        return {**asdict(self), "cache_images": True}
+        return {**self.to_dict(), "cache_images": True}
 
     def train_config(self, shard: Path, out_dir: Path, **changes: Any) -> TrainConfig:
         """The TrainConfig of this recipe; `changes` are TrainConfig fields to set besides (seed, resume, or
@@ -85,6 +95,17 @@ RECIPES = {
         # Where the task's goal is mirror-symmetric (goal.mirror): the yaw tasks' counterpart of the quarter
         # turn, which they cannot use (docs/results/tasks: the mug without it).
         mirror=True,
+    ),
+    # The chunk policy at the fast recipe's size: every camera, the state and the wrench, the next 20 actions
+    # (docs/trainer.md, "The chunk policy"); no quarter turns or mirror, which only the wrist view follows.
+    "chunk": Recipe(
+        image_size=96,
+        epochs=20,
+        base_width=32,
+        output_stride=16,
+        precision="auto",
+        target_scale="group",
+        policy="chunk",
     ),
     # As the paper: 224 px, the full ResNet-18 (7 x 7 cells), 30 epochs; meant for a GPU.
     "paper": Recipe(image_size=224, epochs=30),

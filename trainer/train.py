@@ -1,5 +1,6 @@
-"""`demotape train`: fit the paper's TwistNet on a shard (with a gripper output where the shard has a gripper);
-seeded, resumable, data-parallel under torchrun."""
+"""`demotape train`: fit the paper's TwistNet on a shard (with a gripper output where the shard has a gripper), or
+the chunk policy (`TrainConfig.policy = "chunk"`, `_chunk_train.py`); seeded, resumable, data-parallel under
+torchrun."""
 
 from __future__ import annotations
 
@@ -16,13 +17,17 @@ import torch
 from torch import nn
 
 from demotape._version import __version__
-from demotape.dataset import DatasetError, Shard, ShardDataset, make_loader
+from demotape.dataset import ChunkDataset, DatasetError, Shard, ShardDataset, make_loader
 from demotape.robot import TWIST_AXES
 
 from . import checkpoint
+from ._chunk_loss import chunk_loss, evaluate_chunks
+from ._chunk_train import chunk_data, chunk_record
 from ._loss import action_loss, evaluate, forward, shard_has_gripper
 from ._run_dir import check_run_dir, plot_curve, prepare_run_dir, write_metrics
 from .adapt import adapt_to_task
+from .chunk_config import ChunkModelConfig
+from .chunk_model import ChunkNet
 from .config import BEST, LAST, ModelConfig, TrainConfig
 from .errors import TrainerError
 from .model import TwistNet
@@ -73,8 +78,10 @@ def _filled(model: Any) -> Any:
         return model
 
 
-def _build_model(config: TrainConfig, architecture: ModelConfig, say: Callable[[str], None]) -> TwistNet:
-    model = TwistNet(architecture)
+def _build_model(
+    config: TrainConfig, architecture: ModelConfig | ChunkModelConfig, say: Callable[[str], None]
+) -> TwistNet | ChunkNet:
+    model = ChunkNet(architecture) if isinstance(architecture, ChunkModelConfig) else TwistNet(architecture)
     if config.init_from is not None:
         state = checkpoint.load(config.init_from)
         if _filled(state.get("model")) != architecture.to_dict():
@@ -89,7 +96,10 @@ def _build_model(config: TrainConfig, architecture: ModelConfig, say: Callable[[
         say("training from scratch: no --pretrained ImageNet weights given")
         return model
     try:
-        loaded = load_torchvision_weights(model.trunk, checkpoint.load_pretrained(config.pretrained))
+        weights = checkpoint.load_pretrained(config.pretrained)
+        trunks = model.trunks if isinstance(model, ChunkNet) else [model.trunk]
+        for trunk in trunks:  # every camera's trunk, where each has its own
+            loaded = load_torchvision_weights(trunk, weights)
     except ValueError as err:
         raise TrainerError(f"{config.pretrained}: {err}") from None
     say(f"loaded {len(loaded)} trunk tensors from {config.pretrained}; new layers start random")
@@ -166,9 +176,12 @@ class _Data(NamedTuple):
     adapted: dict[str, str]
     shard: Shard
     scale: list[float]  # the twist's normalisation per axis
-    train: ShardDataset
-    val: ShardDataset
-    architecture: ModelConfig  # the config's, with the gripper output where the shard has a gripper
+    train: ShardDataset | ChunkDataset
+    val: ShardDataset | ChunkDataset
+    architecture: ModelConfig | ChunkModelConfig  # the config's, with the gripper output where the shard has one
+    loss: Callable[[torch.Tensor, torch.Tensor], torch.Tensor] = action_loss
+    evaluate: Callable[..., tuple[float, list[float], dict[str, float]]] = evaluate
+    record: dict[str, Any] | None = None  # what the checkpoint keeps besides (the chunk policy's family, inputs)
 
 
 def _payload(config: TrainConfig, data: _Data, model: nn.Module, epoch: int, val_loss: float) -> dict[str, Any]:
@@ -185,6 +198,7 @@ def _payload(config: TrainConfig, data: _Data, model: nn.Module, epoch: int, val
         "adapted": data.adapted,
         "epoch": epoch,
         "val_loss": val_loss,
+        **(data.record or {}),
         "state_dict": {k: v.detach().cpu() for k, v in raw.state_dict().items()},
     }
 
@@ -196,6 +210,8 @@ def _load_data(config: TrainConfig, say: Callable[[str], None]) -> _Data:
         task = shard.task()
     except DatasetError as err:
         raise TrainerError(str(err)) from err
+    if config.policy == "chunk":
+        return _chunk_data(config, shard, say)
     config, adapted = adapt_to_task(config, task, say)
     try:
         gripper = shard_has_gripper(shard)
@@ -236,6 +252,29 @@ def _load_data(config: TrainConfig, say: Callable[[str], None]) -> _Data:
     return _Data(config, adapted, shard, scale, train_ds, val_ds, config.model_config(gripper))
 
 
+def _chunk_data(config: TrainConfig, shard: Shard, say: Callable[[str], None]) -> _Data:
+    """A chunk run's shard, read (`_chunk_train.chunk_data`)."""
+    scale = target_scale(list(shard.meta.twist_std), config.target_scale)
+    read = chunk_data(config, shard, scale, say)
+    if len(read.train) == 0:
+        raise TrainerError(f"{shard.path} has no training rows")
+    if len(read.val) == 0:
+        say(f"{shard.name} has no validation demos: best model chosen by training loss")
+    record = chunk_record(read.train, read.architecture)
+    return _Data(
+        read.config,
+        read.adapted,
+        shard,
+        scale,
+        read.train,
+        read.val,
+        read.architecture,
+        chunk_loss,
+        evaluate_chunks,
+        record,
+    )
+
+
 def _loaders(config: TrainConfig, data: _Data, device: torch.device, dist: _Dist) -> tuple[Any, Any]:
     """The training loader (shuffled, this rank's part) and the validation loader."""
     train_loader = make_loader(
@@ -257,7 +296,11 @@ def _loaders(config: TrainConfig, data: _Data, device: torch.device, dist: _Dist
 def _placed_model(config: TrainConfig, data: _Data, device: torch.device, say: Callable[[str], None]) -> nn.Module:
     """The network built (or loaded) and, for a fresh down path, fitted, on its device in its memory layout."""
     net = _build_model(config, data.architecture, say)
-    if config.down_linear and config.init_from is None and not config.resume:
+    fresh = config.init_from is None and not config.resume
+    if isinstance(net, ChunkNet) and isinstance(data.train, ChunkDataset) and fresh:
+        d = data.train
+        net.set_input_stats(d.state_mean, d.state_std, d.wrench_mean, d.wrench_std)
+    if config.down_linear and fresh and isinstance(net, TwistNet) and isinstance(data.train, ShardDataset):
         _fit_down_twist(net, data.train, say)
     model: nn.Module = net.to(device)
     if config.precision == "bf16":
@@ -302,7 +345,7 @@ def _close_epoch(
     epoch = int(row["epoch"])
     std = torch.tensor(data.scale, dtype=torch.float32)
     val_loss, mae, gripper = (
-        evaluate(_unwrap(model), val_loader, std, _autocast(config, device))
+        data.evaluate(_unwrap(model), val_loader, std, _autocast(config, device))
         if len(data.val)
         else (row["train_loss"], [math.nan] * 6, {})
     )
@@ -324,7 +367,7 @@ def _close_epoch(
     )
     checkpoint.save(config.out_dir / LAST, last)
     write_metrics(config.out_dir, run.rows)
-    plot_curve(config.out_dir, run.rows)
+    plot_curve(config.out_dir, run.rows, "L1 (normalised twist chunk)" if config.policy == "chunk" else None)
 
 
 def train(
@@ -360,7 +403,7 @@ def train(
     if dist.world > 1:
         model = nn.parallel.DistributedDataParallel(model)
     for epoch in range(run.start_epoch, config.epochs + 1):
-        row = _epoch(model, train_loader, run.optimizer, config, epoch, progress if dist.rank == 0 else None)
+        row = _epoch(model, train_loader, run.optimizer, config, epoch, progress if dist.rank == 0 else None, data.loss)
         run.scheduler.step()
         if dist.rank == 0:
             _close_epoch(config, data, run, model, row, val_loader, device, say)
@@ -384,6 +427,7 @@ def _epoch(
     config: TrainConfig,
     epoch: int,
     progress: Callable[[str, int, int], None] | None,
+    loss_of: Callable[[torch.Tensor, torch.Tensor], torch.Tensor] = action_loss,
 ) -> dict[str, float]:
     """One pass over the training split; returns its metrics row (loss, timing, data wait share)."""
     model.train()
@@ -397,7 +441,7 @@ def _epoch(
         optimizer.zero_grad(set_to_none=True)
         with _autocast(config, targets.device):
             pred = forward(model, inputs)
-        loss = action_loss(pred.float(), targets)
+        loss = loss_of(pred.float(), targets)
         loss.backward()
         optimizer.step()
         total += float(loss.detach()) * len(targets)
