@@ -44,6 +44,9 @@ def make_ensemble(members: Sequence[str | Path], out: str | Path, force: bool = 
         raise TrainerError(f"an ensemble needs at least 2 member checkpoints, got {len(members)}")
     out = checkpoint.check_output(out, force)
     loaded = [checkpoint.load(path) for path in members]
+    chunked = [str(path) for path, data in zip(members, loaded, strict=True) if data.get("policy") == "chunk"]
+    if chunked:
+        raise TrainerError(f"{chunked[0]} is a chunk policy: an ensemble joins regressor runs only (so far)")
     first = loaded[0]
     for path, data in zip(members[1:], loaded[1:], strict=True):
         for what, mine, theirs in _shared(data, first):

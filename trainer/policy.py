@@ -1,9 +1,12 @@
 """The Policy API: a trained TwistNet as a function from camera image to twist, in physical units (and, for a
-net with a gripper output, the gripper command in [0, 1] after it)."""
+net with a gripper output, the gripper command in [0, 1] after it); and the one call every policy family answers,
+`policy.act(PolicyInput)` -> a chunk of actions (the regressor's a chunk of one; the chunk policy's,
+`chunk_policy.py`, the next K)."""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -18,6 +21,32 @@ from . import checkpoint
 from .config import AUTO, RUNTIMES, ModelConfig
 from .errors import TrainerError
 from .model import TwistNet
+
+
+@dataclass(frozen=True)
+class PolicyInput:
+    """What a policy reads at one control tick (`Policy.act`); each policy reads the parts it was trained on
+    (`ChunkPolicy.cameras`, `needs_state`, `wrench_history`; the regressor the wrist image, and the pose where it
+    takes which way is down).
+
+    Attributes:
+        images: camera name -> its newest frame, HxWx3 uint8 RGB of any size (resized as in training); the
+            wrist camera is "wrist" (`demotape.robot.Observation.image`), the others by their names
+            (`Observation.cameras`).
+        pose: the flange (`tool0`) pose in the robot base frame: x, y, z [m], then the orientation's quaternion
+            x, y, z, w (`demotape.robot.Pose`'s order, ROS's and the shard's pose_q* columns'; MuJoCo's puts w
+            first); it need not be unit length, and q and -q are the same input.
+        gripper_opening: the gripper's measured opening [m] (`Observation.gripper`), None without a gripper.
+        wrench: the wrist wrench of the latest ticks, oldest first, N x 6: fx, fy, fz [N], tx, ty, tz [N m], the
+            world on the tool in `tool0`, the tool's weight taken off (the tick's latest `/wrench` sample, as a
+            shard's row holds it: `Observation.latest_wrench`); None without a sensor. A policy reads its last H
+            rows, the first repeated where there are fewer (a trial's first ticks, as training fills a demo's).
+    """
+
+    images: Mapping[str, npt.NDArray[np.uint8]]
+    pose: Sequence[float] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+    gripper_opening: float | None = None
+    wrench: Any = None
 
 
 class PhysicalTwistNet(nn.Module):
@@ -168,6 +197,10 @@ class Policy:
         data = checkpoint.load(path, kinds=(checkpoint.KIND, checkpoint.ENSEMBLE_KIND))
         if data["kind"] == checkpoint.ENSEMBLE_KIND:
             return cls._load_ensemble(path, data, device, runtime)
+        if data.get("policy") == "chunk":
+            from .chunk_policy import ChunkPolicy
+
+            return ChunkPolicy.from_checkpoint(path, data, device, runtime)
         model, config = _physical(path, data)
         meta = {k: v for k, v in data.items() if k != "state_dict"}
         return cls(model.to(device), config.image_size, meta, torch.device(device), runtime)
@@ -188,6 +221,33 @@ class Policy:
         meta = {k: v for k, v in members[0].items() if k != "state_dict"}
         meta["members"] = member_info(data)
         return cls(model, built[0][1].image_size, meta, torch.device(device), runtime)
+
+    @property
+    def family(self) -> str:
+        """The policy family: "regressor" (the paper's, this class) or "chunk" (`ChunkPolicy`)."""
+        return str(self.meta.get("policy", "regressor"))
+
+    @property
+    def chunk(self) -> int:
+        """The actions `act` gives per tick: 1 (this tick's twist)."""
+        return 1
+
+    def act(self, inputs: PolicyInput) -> npt.NDArray[np.float64]:
+        """This tick's action as a chunk of one: 1 x 6 float64 [m/s, rad/s] (1 x 7 with the gripper command), from
+        the wrist image (and the pose's `down` where the policy takes it), the call every policy family answers.
+
+        Raises:
+            TrainerError: no wrist image.
+        """
+        from demotape.robot import Pose
+        from demotape.robot.task.rig import WRIST_CAMERA
+
+        if WRIST_CAMERA not in inputs.images:
+            raise TrainerError(
+                f"this policy reads the wrist camera; the input has: {', '.join(inputs.images) or 'none'}"
+            )
+        down = Pose(*inputs.pose).down if self.needs_down else None
+        return self(inputs.images[WRIST_CAMERA], down)[None]
 
     @property
     def needs_down(self) -> bool:
