@@ -112,7 +112,6 @@ def _matrix(table: pa.Table, columns: Sequence[str]) -> npt.NDArray[np.float64]:
 
 def _stats(values: npt.NDArray[Any], floor: Sequence[float]) -> tuple[F32, F32]:
     """Mean and std per column, each std at least its `floor`."""
-    values = values.reshape(len(values), -1)
     least = np.asarray(floor[: values.shape[1]], dtype=np.float64)
     if not len(values):
         return np.zeros(values.shape[1], np.float32), np.ones(values.shape[1], np.float32)
@@ -230,8 +229,9 @@ class ChunkDataset:
         fit = table.filter(train) if train.any() else table
         states = self._states(fit, poses, opening, "train")
         self.state_mean, self.state_std = _stats(states, STATE_STD_FLOOR)
+        # Without the wrench: zeros and ones, what a net that reads none keeps in its buffers.
         self.wrench_mean, self.wrench_std = _stats(
-            _matrix(fit, wrench) if wrench else np.zeros((0, 0)), WRENCH_STD_FLOOR
+            _matrix(fit, wrench) if wrench else np.zeros((0, 6)), WRENCH_STD_FLOOR
         )
 
     def _states(self, table: pa.Table, poses: list[str], opening: list[str], split: str) -> F32:

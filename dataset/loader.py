@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Iterator
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Literal, NamedTuple
+from typing import Any, Literal, NamedTuple
 
 import cv2
 import numpy as np
@@ -24,14 +24,11 @@ import numpy.typing as npt
 
 from ._sensor_rows import SensorRows, decode_cameras, refuse_views, sensor_columns
 from ._split_rows import down_vectors, gripper_column, gripper_labels, jpeg_buffer, split_rows
-from ._thread_batches import ThreadBatches
+from ._thread_batches import Rows, ThreadBatches
 from ._views import CHANNEL_ORDERS, Augment, mirror_twist, mirror_vectors, rotate_twist, shift_colours, turn_vectors
 from ._write import POSE_COLUMNS, TWIST_COLUMNS
 from .errors import DatasetError
 from .shard import Shard
-
-if TYPE_CHECKING:
-    from .chunks import ChunkDataset
 
 IMAGENET_MEAN = np.array([0.485, 0.456, 0.406], dtype=np.float32)
 IMAGENET_STD = np.array([0.229, 0.224, 0.225], dtype=np.float32)
@@ -412,7 +409,7 @@ class ShardLoader:
         self._seed = seed
 
     @property
-    def dataset(self) -> ShardDataset | ChunkDataset:
+    def dataset(self) -> ShardDataset | Rows:
         """The dataset being loaded."""
         return self.loader.dataset
 
@@ -431,7 +428,6 @@ class ShardLoader:
 
     def __iter__(self) -> Iterator[tuple[Any, Any]]:
         for inputs, twists in self.loader:
-            # The images, then what else the model takes: the down vectors, the states, a chunk's wrenches.
             images, *rest = inputs if isinstance(inputs, tuple) else (inputs,)
             if self.device is not None:
                 images, twists = images.to(self.device, non_blocking=True), twists.to(self.device, non_blocking=True)
@@ -441,7 +437,7 @@ class ShardLoader:
 
 
 def make_loader(
-    dataset: ShardDataset | ChunkDataset,
+    dataset: ShardDataset | Rows,
     batch_size: int = 32,
     shuffle: bool = True,
     workers: int = 2,

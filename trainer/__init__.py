@@ -8,17 +8,16 @@ from typing import TYPE_CHECKING
 from demotape._lazy import exports
 
 if TYPE_CHECKING:
-    from .chunk_config import ChunkModelConfig
     from .chunk_model import ChunkNet
-    from .chunk_policy import ChunkPolicy
     from .chunking import OpenLoop, TemporalEnsemble, ensemble_weights, temporal_ensemble
-    from .config import ModelConfig, TrainConfig
+    from .config import ChunkModelConfig, ModelConfig, TrainConfig
     from .ensemble import make_ensemble
     from .errors import TrainerError
     from .export import ExportReport, export_onnx, export_torchscript
     from .model import TwistNet
     from .optimize import fuse_batchnorm
-    from .policy import MeanTwist, PhysicalTwistNet, Policy, PolicyInput
+    from .policy import ChunkPolicy, MeanTwist, PhysicalTwistNet, Policy
+    from .policy_input import PolicyInput
     from .recipes import RECIPES, Recipe, recipe
     from .resnet import ResNet, load_torchvision_weights
     from .train import TrainResult, train

@@ -13,8 +13,7 @@ import numpy as np
 from demotape.dataset import ChunkDataset, DatasetError, Shard, shard_cameras, shard_has_wrench
 
 from ._loss import shard_has_gripper
-from .chunk_config import ALL_CAMERAS, WRIST_ONLY, ChunkModelConfig
-from .config import TrainConfig
+from .config import ALL_CAMERAS, WRIST_ONLY, ChunkModelConfig, TrainConfig
 from .errors import TrainerError
 
 

@@ -21,7 +21,7 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
-from .chunk_config import ChunkModelConfig
+from .config import ChunkModelConfig
 from .resnet import ResNet
 
 

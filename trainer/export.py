@@ -39,8 +39,9 @@ def _inputs(policy: Policy, n: int = 4, seed: int = 0) -> tuple[torch.Tensor, ..
 def _graph(policy: Policy) -> tuple[nn.Module, tuple[torch.Tensor, ...], list[str]]:
     """What an export traces: the policy's torch module on its named inputs, and example inputs. A chunk policy's
     takes one image per camera (`image_NAME`, B x 3 x S x S ImageNet-normalised), `state` and `wrench` where it
-    reads them (`chunk_policy.feed_names`); the regressor's `image` and, where it takes it, `down`."""
-    from .chunk_policy import ChunkPolicy, NamedFeeds, example_feeds, feed_names
+    reads them (`_chunk_feeds.feed_names`); the regressor's `image` and, where it takes it, `down`."""
+    from ._chunk_feeds import NamedFeeds, example_feeds, feed_names
+    from .policy import ChunkPolicy
 
     if isinstance(policy, ChunkPolicy):
         module = NamedFeeds(policy.model, policy.config, uint8=False).eval()
@@ -51,7 +52,7 @@ def _graph(policy: Policy) -> tuple[nn.Module, tuple[torch.Tensor, ...], list[st
 
 def _meta(policy: Policy) -> dict[str, str]:
     """What the exported file's metadata says its inputs and output are."""
-    from .chunk_policy import ChunkPolicy
+    from .policy import ChunkPolicy
 
     grip = "; then gripper: the gripper command, 0 open .. 1 closed" if policy.has_gripper else ""
     checkpoint = json.dumps({k: policy.meta.get(k) for k in ("shard", "epoch", "val_loss")})

@@ -1,12 +1,11 @@
 """The Policy API: a trained TwistNet as a function from camera image to twist, in physical units (and, for a
 net with a gripper output, the gripper command in [0, 1] after it); and the one call every policy family answers,
 `policy.act(PolicyInput)` -> a chunk of actions (the regressor's a chunk of one; the chunk policy's,
-`chunk_policy.py`, the next K)."""
+`ChunkPolicy`, the next K)."""
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -15,38 +14,15 @@ import numpy.typing as npt
 import torch
 from torch import nn
 
-from demotape.dataset import normalize_image, resize_square
+from demotape.dataset import normalize_batch, normalize_image, resize_square
 
 from . import checkpoint
-from .config import AUTO, RUNTIMES, ModelConfig
+from ._chunk_feeds import NamedFeeds, chunk_arrays, example_feeds, feed_names, onnx_bytes
+from .chunk_model import ChunkNet, PhysicalChunkNet
+from .config import AUTO, RUNTIMES, ChunkModelConfig, ModelConfig
 from .errors import TrainerError
 from .model import TwistNet
-
-
-@dataclass(frozen=True)
-class PolicyInput:
-    """What a policy reads at one control tick (`Policy.act`); each policy reads the parts it was trained on
-    (`ChunkPolicy.cameras`, `needs_state`, `wrench_history`; the regressor the wrist image, and the pose where it
-    takes which way is down).
-
-    Attributes:
-        images: camera name -> its newest frame, HxWx3 uint8 RGB of any size (resized as in training); the
-            wrist camera is "wrist" (`demotape.robot.Observation.image`), the others by their names
-            (`Observation.cameras`).
-        pose: the flange (`tool0`) pose in the robot base frame: x, y, z [m], then the orientation's quaternion
-            x, y, z, w (`demotape.robot.Pose`'s order, ROS's and the shard's pose_q* columns'; MuJoCo's puts w
-            first); it need not be unit length, and q and -q are the same input.
-        gripper_opening: the gripper's measured opening [m] (`Observation.gripper`), None without a gripper.
-        wrench: the wrist wrench of the latest ticks, oldest first, N x 6: fx, fy, fz [N], tx, ty, tz [N m], the
-            world on the tool in `tool0`, the tool's weight taken off (the tick's latest `/wrench` sample, as a
-            shard's row holds it: `Observation.latest_wrench`); None without a sensor. A policy reads its last H
-            rows, the first repeated where there are fewer (a trial's first ticks, as training fills a demo's).
-    """
-
-    images: Mapping[str, npt.NDArray[np.uint8]]
-    pose: Sequence[float] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
-    gripper_opening: float | None = None
-    wrench: Any = None
+from .policy_input import PolicyInput
 
 
 class PhysicalTwistNet(nn.Module):
@@ -198,8 +174,6 @@ class Policy:
         if data["kind"] == checkpoint.ENSEMBLE_KIND:
             return cls._load_ensemble(path, data, device, runtime)
         if data.get("policy") == "chunk":
-            from .chunk_policy import ChunkPolicy
-
             return ChunkPolicy.from_checkpoint(path, data, device, runtime)
         model, config = _physical(path, data)
         meta = {k: v for k, v in data.items() if k != "state_dict"}
@@ -319,3 +293,114 @@ class Policy:
         then the gripper command in [0, 1]); `down` (3 numbers, the arm's `Pose.down`) where the policy takes which
         way is down."""
         return self.batch([image], None if down is None else [down])[0]
+
+
+class ChunkPolicy(Policy):
+    """A trained chunk policy (`TrainConfig.policy = "chunk"`): `policy.act(PolicyInput)` -> K x 6 float64, the
+    next K twists [m/s, rad/s] in the end-effector frame from this tick on (K x 7 with `has_gripper`: the gripper
+    command in [0, 1] last). Load with `Policy.load`; `cameras`, `needs_state`, `wrench_history` say what its
+    `PolicyInput` must hold. It reads several inputs, so `policy(image)` and `batch(images)` refuse; `act` is
+    the one call every policy answers."""
+
+    def __init__(
+        self,
+        model: PhysicalChunkNet,
+        config: ChunkModelConfig,
+        meta: dict[str, Any],
+        device: torch.device,
+        runtime: str = AUTO,
+    ) -> None:
+        self.config = config
+        super().__init__(model, config.image_size, meta, device, runtime)  # type: ignore[arg-type]
+
+    @property
+    def chunk(self) -> int:
+        """K, the actions `act` gives per tick."""
+        return self.config.chunk
+
+    @property
+    def cameras(self) -> tuple[str, ...]:
+        """The cameras it reads, by name, every one needed in `PolicyInput.images`."""
+        return self.config.cameras
+
+    @property
+    def needs_state(self) -> bool:
+        """Whether it reads the flange pose (and the gripper opening, where it was trained with one)."""
+        return self.config.state_dim > 0
+
+    @property
+    def wrench_history(self) -> int:
+        """H, the ticks of wrench it reads (0: none)."""
+        return self.config.wrench_history
+
+    @property
+    def output_name(self) -> str:
+        """Its ONNX graph's output: `action`, B x K x 6 (B x K x 7 with the gripper command)."""
+        return "action"
+
+    def _onnx_session(self) -> Any:
+        try:
+            import onnxruntime
+        except ImportError:
+            raise TrainerError("runtime onnxruntime needs the onnxruntime package") from None
+        names = feed_names(self.config, "rgb_")
+        graph = onnx_bytes(
+            NamedFeeds(self._fused, self.config, uint8=True), self.config, example_feeds(self.config, 1, True), names
+        )
+        options = onnxruntime.SessionOptions()
+        options.intra_op_num_threads = torch.get_num_threads()
+        options.inter_op_num_threads = 1  # one graph, run op by op: a second pool would only contend
+        return onnxruntime.InferenceSession(graph, options, providers=["CPUExecutionProvider"])
+
+    def act(self, inputs: PolicyInput) -> npt.NDArray[np.float64]:
+        """The next K actions from this tick's inputs: K x 6 twists [m/s, rad/s], end-effector frame (K x 7 with the
+        gripper command in [0, 1] last).
+
+        Raises:
+            TrainerError: the input lacks what the policy reads (`_chunk_feeds.chunk_arrays`).
+        """
+        a = chunk_arrays(self.config, inputs, lambda image: self._resized([image])[0])
+        feeds = [a.images[:, c] for c in range(len(self.cameras))]
+        feeds += [a.states] * self.needs_state + [a.wrenches] * bool(self.wrench_history)
+        if self._session is not None:
+            names = feed_names(self.config, "rgb_")
+            return np.asarray(self._session.run(["action"], dict(zip(names, feeds, strict=True)))[0][0], np.float64)
+        images = normalize_batch(torch.from_numpy(a.images).permute(0, 1, 4, 2, 3).to(self.device))
+        with torch.inference_mode():
+            out = self._fused(
+                images, torch.from_numpy(a.states).to(self.device), torch.from_numpy(a.wrenches).to(self.device)
+            )
+        return out[0].cpu().numpy().astype(np.float64)
+
+    def batch(self, images: Any, downs: Any = None) -> npt.NDArray[np.float64]:
+        """Refused: a chunk policy reads a `PolicyInput` per tick (`act`)."""
+        raise TrainerError("a chunk policy reads every camera, the state and the wrench: call policy.act(PolicyInput)")
+
+    def __call__(self, image: Any, down: Any = None) -> npt.NDArray[np.float64]:
+        """Refused: a chunk policy reads a `PolicyInput` per tick (`act`)."""
+        raise TrainerError("a chunk policy reads every camera, the state and the wrench: call policy.act(PolicyInput)")
+
+    @classmethod
+    def from_checkpoint(cls, path: str | Path, data: Mapping[str, Any], device: str, runtime: str) -> ChunkPolicy:
+        """A chunk run's checkpoint dict (`Policy.load` reads the file and hands it over).
+
+        Raises:
+            TrainerError: weights that do not fit the recorded architecture, or twist statistics that are not 6
+                numbers each.
+        """
+        try:
+            model = dict(data["model"])
+            config = ChunkModelConfig(**{**model, "cameras": tuple(model["cameras"])})
+            net = ChunkNet(config)
+            net.load_state_dict(data["state_dict"])
+        except (KeyError, TypeError, RuntimeError) as err:
+            detail = " ".join(str(err).split())[:200]
+            raise TrainerError(f"{path}: weights do not match the recorded chunk architecture: {detail}") from None
+        stats = [data.get(key) for key in ("twist_mean", "twist_std")]
+        if not all(isinstance(v, list) and len(v) == 6 for v in stats):
+            raise TrainerError(f"{path}: twist_mean and twist_std must hold 6 numbers each: not a usable checkpoint")
+        physical = PhysicalChunkNet(net, *stats).to(device)  # type: ignore[arg-type]
+        meta = {k: v for k, v in data.items() if k != "state_dict"}
+        if runtime == AUTO:
+            runtime = best_runtime() if torch.device(device).type == "cpu" else "torch"
+        return cls(physical, config, meta, torch.device(device), runtime)

@@ -26,9 +26,8 @@ from ._chunk_train import chunk_data, chunk_record
 from ._loss import action_loss, evaluate, forward, shard_has_gripper
 from ._run_dir import check_run_dir, plot_curve, prepare_run_dir, write_metrics
 from .adapt import adapt_to_task
-from .chunk_config import ChunkModelConfig
 from .chunk_model import ChunkNet
-from .config import BEST, LAST, ModelConfig, TrainConfig
+from .config import BEST, LAST, ChunkModelConfig, ModelConfig, TrainConfig
 from .errors import TrainerError
 from .model import TwistNet
 from .resnet import load_torchvision_weights

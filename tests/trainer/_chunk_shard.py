@@ -4,7 +4,8 @@ Demos of 30 frames with 6-frame pauses, as `write_toy_session`'s. Within a demo 
 image (its column p = p0 + 0.01 j at the demo's j-th frame) and another across the scene camera's (q = q0 +
 0.01 j), so vx = p - 0.5 follows the wrist image, vy = q - 0.5 the scene's, and the next frames' twists follow
 from this one's; fz is -4 N while the gripper is closed (from the demo's 15th frame on) and 0 before: the
-gripper command is told by the wrench and by nothing in the images. The flange pose drifts along x.
+gripper command is told by the wrench and by nothing in the images. The flange drifts along x, and its y is
+0.1 q0: each demo's own, so the splits' pose statistics differ.
 """
 
 from __future__ import annotations
@@ -66,7 +67,7 @@ def write_chunk_session(path: Path, frames: int = 216, size: int = 64, seed: int
             w.add_message(ids["/wrench"], s, ros2.wrench_stamped(s, "tool0", wrench), s)
             w.add_message(ids["/gripper/command"], s, ros2.float64_msg(float(closed)), s)
             w.add_message(ids["/gripper/state"], s, ros2.named_joint(s, "gripper", 0.02 if closed else 0.08), s)
-            pose = Pose(0.4 + 0.001 * j, 0.0, 0.3, 1.0, 0.0, 0.0, 0.0)
+            pose = Pose(0.4 + 0.001 * j, 0.1 * q0, 0.3, 1.0, 0.0, 0.0, 0.0)
             w.add_message(ids["/robot/ee_pose"], s, ros2.pose_stamped(s, "base", pose), s)
             w.add_message(
                 ids["/camera/scene/image/compressed"], s, ros2.compressed_image(s, "scene", _frame(q, size, 90)), s

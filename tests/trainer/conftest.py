@@ -89,3 +89,17 @@ def grip_shard(tmp_path_factory: pytest.TempPathFactory) -> Path:
     session = write_toy_session(tmp / "toy.mcap", gripper=True)
     (summary,) = slice_sessions(SliceConfig((session,), tmp, (1.0,), name="grip", val_fraction=0.25))
     return summary.path
+
+
+@pytest.fixture(scope="session")
+def chunk_shard(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A 64-px shard with a second camera (`scene`), the wrench and a gripper: 6 demos of 30 frames, 2 held out
+    (`tests/trainer/_chunk_shard.py` says what is learnable from what)."""
+    from tests.trainer._chunk_shard import write_chunk_session
+
+    tmp = tmp_path_factory.mktemp("toy-chunk")
+    session = write_chunk_session(tmp / "chunk.mcap")
+    (summary,) = slice_sessions(
+        SliceConfig((session,), tmp, (1.0,), name="chunk", val_fraction=0.25), warn=lambda line: None
+    )
+    return summary.path
