@@ -63,7 +63,9 @@ def register(sub: Any) -> None:
         "--preset",
         choices=tuple(RECIPES),
         help="start from a recipe's settings (demotape.trainer.recipes; fast: 96 px, half-width ResNet-18 with "
-        "layer4 dilated, bf16, quarter turns, group scales, 20 epochs; paper: 224 px ResNet-18, 30 epochs), images "
+        "layer4 dilated, bf16, quarter turns, group scales, 20 epochs; chunk: the fast trunk in the chunk policy, "
+        "every camera, the state and the wrench in, the next 20 actions out; paper: 224 px ResNet-18, 30 epochs), "
+        "images "
         "cached; the shard's task [recipe] applies over it (docs/tasks.md) and any flag given explicitly wins "
         "(default: none, TrainConfig's defaults)",
     )
