@@ -111,13 +111,14 @@ def train_one(policy: str, shard: Path, out: Path, epochs: int, precision: str) 
 
 
 def training(epochs: int, frames: int, precision: str) -> None:
-    from demotape.dataset import SliceConfig, slice_sessions
+    from demotape.dataset import Shard, SliceConfig, slice_sessions
     from tests.trainer._chunk_shard import write_chunk_session
 
     with tempfile.TemporaryDirectory() as tmp:
         session = write_chunk_session(Path(tmp) / "chunk.mcap", frames=frames, size=224)
         config = SliceConfig((session,), Path(tmp), (10.0,), name="bench", val_fraction=0.25)
         (summary,) = slice_sessions(config, warn=lambda line: None)
+        rows = Shard(summary.path).meta.frames_train
         got = {}
         for policy in ("regressor", "chunk"):
             cmd = [sys.executable, __file__, "--train-one", policy, str(summary.path), str(Path(tmp) / policy),
@@ -125,7 +126,7 @@ def training(epochs: int, frames: int, precision: str) -> None:
             got[policy] = json.loads(
                 subprocess.run(cmd, check=True, capture_output=True, text=True).stdout.splitlines()[-1]
             )
-    print(f"\ntraining, 2 threads, {summary.frames} rows at 96 px, images cached, precision {precision} "
+    print(f"\ntraining, 2 threads, {rows} training rows at 96 px, images cached, precision {precision} "
           f"(epochs 2..{epochs}):")  # fmt: skip
     for policy, r in got.items():
         ratio = got["regressor"]["images_per_s"] / r["images_per_s"]
@@ -141,13 +142,15 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=432, help="session ticks (36 per demo)")
     parser.add_argument("--precision", default="auto", choices=("fp32", "bf16", "auto"))
     parser.add_argument("--skip-training", action="store_true")
+    parser.add_argument("--skip-inference", action="store_true")
     parser.add_argument("--train-one", nargs=3, metavar=("POLICY", "SHARD", "OUT"), help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.train_one:
         policy, shard, out = args.train_one
         train_one(policy, Path(shard), Path(out), args.epochs, args.precision)
         return
-    inference(args.threads, args.iterations)
+    if not args.skip_inference:
+        inference(args.threads, args.iterations)
     if not args.skip_training:
         training(args.epochs, args.frames, args.precision)
 
