@@ -24,7 +24,7 @@ import numpy.typing as npt
 
 from ._sensor_rows import SensorRows, decode_cameras, refuse_views, sensor_columns
 from ._split_rows import down_vectors, gripper_column, gripper_labels, jpeg_buffer, split_rows
-from ._thread_batches import ThreadBatches
+from ._thread_batches import Rows, ThreadBatches
 from ._views import CHANNEL_ORDERS, Augment, mirror_twist, mirror_vectors, rotate_twist, shift_colours, turn_vectors
 from ._write import POSE_COLUMNS, TWIST_COLUMNS
 from .errors import DatasetError
@@ -409,7 +409,7 @@ class ShardLoader:
         self._seed = seed
 
     @property
-    def dataset(self) -> ShardDataset:
+    def dataset(self) -> ShardDataset | Rows:
         """The dataset being loaded."""
         return self.loader.dataset
 
@@ -428,16 +428,16 @@ class ShardLoader:
 
     def __iter__(self) -> Iterator[tuple[Any, Any]]:
         for inputs, twists in self.loader:
-            images, downs = inputs if isinstance(inputs, tuple) else (inputs, None)
+            images, *rest = inputs if isinstance(inputs, tuple) else (inputs,)
             if self.device is not None:
                 images, twists = images.to(self.device, non_blocking=True), twists.to(self.device, non_blocking=True)
-                downs = None if downs is None else downs.to(self.device, non_blocking=True)
+                rest = [x.to(self.device, non_blocking=True) for x in rest]
             images = normalize_batch(images) if self.normalize else images
-            yield (images if downs is None else (images, downs)), twists
+            yield ((images, *rest) if rest else images), twists
 
 
 def make_loader(
-    dataset: ShardDataset,
+    dataset: ShardDataset | Rows,
     batch_size: int = 32,
     shuffle: bool = True,
     workers: int = 2,
@@ -452,7 +452,7 @@ def make_loader(
     """Batches of `dataset` decoded by `workers` worker processes or threads, seeded.
 
     Args:
-        dataset: the shard split to load.
+        dataset: the shard split to load (a `ChunkDataset` for a chunking policy).
         batch_size: images per batch.
         shuffle: reshuffle every epoch (seeded by `seed`).
         workers: decoding processes or threads; 0 decodes in this process.
