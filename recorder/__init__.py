@@ -9,7 +9,7 @@ from demotape._lazy import exports
 if TYPE_CHECKING:
     from .config import RecordConfig
     from .errors import RecorderError
-    from .loop import LoopConfig, LoopStats, SessionOutcome, run_loop, run_session
+    from .loop import LoopConfig, LoopRun, LoopStats, run_loop
     from .plan import (
         FORMAT_VERSION,
         SessionPlan,
@@ -24,14 +24,17 @@ if TYPE_CHECKING:
     from .read import SessionRead, TopicRead, read_session
     from .reader import McapMessage, McapStream
     from .session import RecordResult, record_session
-    from .tick import Tick, TickObserver, TickWriter
+    from .session_run import SessionOutcome, SessionRun, run_session
+    from .tick import DroppedTicks, Tick, TickObserver, TickSink, TickWriter
     from .topics import DEFAULT_JPEG_QUALITY, SESSION_METADATA, SUMMARY_METADATA, TopicSpec
     from .writer import SessionWriter
 
 __all__ = [
     "DEFAULT_JPEG_QUALITY",
+    "DroppedTicks",
     "FORMAT_VERSION",
     "LoopConfig",
+    "LoopRun",
     "LoopStats",
     "McapMessage",
     "McapStream",
@@ -43,9 +46,11 @@ __all__ = [
     "SessionOutcome",
     "SessionPlan",
     "SessionRead",
+    "SessionRun",
     "SessionWriter",
     "Tick",
     "TickObserver",
+    "TickSink",
     "TickWriter",
     "TopicRead",
     "TopicSpec",

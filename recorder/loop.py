@@ -3,17 +3,17 @@ robot -> recorder.
 
 `record` (the scripted teacher), `teleop` (a person's device), `deploy` (a policy, optionally with an operator
 ready to take over) and every robot backend are configurations of `run_loop`; none has a loop of its own.
-The loop runs on the calling thread; encoding and writing run on the TickWriter's thread.
+The loop runs on the calling thread; encoding and writing run on the TickWriter's thread. `LoopRun` is the loop
+one tick at a time, for a caller that steps it itself (a Gymnasium env); `run_loop` drives one to its end.
 """
 
 from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass, replace
-from pathlib import Path
-from typing import Any, Literal, NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -22,9 +22,7 @@ from demotape.robot.jpeg import jpeg_decode
 from demotape.robot.types import CameraFrame
 
 from .errors import RecorderError
-from .tick import Tick, TickObserver, TickWriter
-from .topics import DEFAULT_JPEG_QUALITY, IMAGE, SUMMARY_METADATA, TopicSpec
-from .writer import SessionWriter
+from .tick import Tick, TickSink
 
 
 @dataclass(frozen=True)
@@ -105,7 +103,7 @@ class _Frames:
     """The camera frames as the source sees them: as they came or, with `LoopConfig.frames_as_recorded`, as the
     session records them (each new frame encoded once, at the session's JPEG quality, and decoded)."""
 
-    def __init__(self, pipe: TickWriter, as_recorded: bool) -> None:
+    def __init__(self, pipe: TickSink, as_recorded: bool) -> None:
         self._pipe, self._as_recorded = pipe, as_recorded
         self._last: Observation | None = None  # the last frame as recorded
         self._others: dict[str, CameraFrame] = {}  # the other cameras' last frames as recorded
@@ -253,7 +251,7 @@ class _Ticker:
         robot: Robot,
         source: CommandSource,
         workspace: Workspace,
-        pipe: TickWriter,
+        pipe: TickSink,
         config: LoopConfig,
         target: Callable[[], tuple[float, ...]] | None,
         scene: Callable[[], str | None] | None,
@@ -269,15 +267,20 @@ class _Ticker:
         self._last_frame_ns: int | None = None
         self._sensors = _Sensors(workspace)
 
-    def run(self) -> tuple[Observation, Command, bool]:
-        """Runs one tick and hands it to the writer; returns what the source saw, the command run and whether
-        the tick was stale (its newest frame older than `max_image_age_s`: zero twist, the source not asked)."""
+    def capture(self) -> _Seen:
+        """The next tick's capture: the robot observed once, its frames as the source sees them, the target and
+        scene as imaged (before anything acts) and whether the frame is stale (older than `max_image_age_s`)."""
         robot = self._robot
         obs = self._frames.shown(robot.observe())
         now = robot.now_ns()
-        target_now = self._target() if self._target is not None else None  # as imaged, before anything acts
+        target_now = self._target() if self._target is not None else None
         scene_now = self._scene() if self._scene is not None else None
-        stale = now - obs.stamp_ns > self._max_age_ns
+        return _Seen(obs, now, target_now, scene_now, now - obs.stamp_ns > self._max_age_ns)
+
+    def run(self, seen: _Seen) -> tuple[Command, bool]:
+        """Runs the captured tick and hands it to the writer; returns the command run and whether the tick was
+        stale (zero twist, the source not asked)."""
+        robot, obs, stale = self._robot, seen.obs, seen.stale
         sensors = self._sensors
         command = _stopped(self._last) if stale else self._source.act(obs)
         gripper = sensors.gripper(robot, obs, command, stale)  # before the arm moves: both act this period
@@ -292,7 +295,7 @@ class _Ticker:
         self._last_frame_ns = obs.stamp_ns
         self._pipe.put(
             Tick(
-                now,
+                seen.now_ns,
                 obs.image if new_frame else None,
                 obs.ee_pose,
                 obs.joints,
@@ -300,27 +303,107 @@ class _Ticker:
                 safety,
                 applied,
                 command.recording,
-                target_now,
+                seen.target,
                 policy=command.policy,
                 image_stamp=obs.stamp_ns,
                 intervention=command.takeover if self._intervention else None,
                 events=_events(self._source, robot) + sensors.events(obs, retreat),
                 jpeg=obs.jpeg if new_frame else None,
-                scene=scene_now,
+                scene=seen.scene,
                 wrench=obs.wrench,
                 cameras=sensors.new_frames(obs),
                 gripper_command=gripper,
                 gripper_opening=obs.gripper,
             )
         )
-        return obs, command, stale
+        return command, stale
+
+
+class _Seen(NamedTuple):
+    """One tick's capture (`_Ticker.capture`): the observation as the source sees it, the tick's stamp [ns],
+    the target and scene as imaged, and whether the frame is stale."""
+
+    obs: Observation
+    now_ns: int
+    target: tuple[float, ...] | None
+    scene: str | None
+    stale: bool
+
+
+class LoopRun:
+    """The control loop's ticks one at a time: `capture` the next tick's observation, then `tick` runs it
+    (source, safety, robot, writer) and says whether the loop is over (`until`, or `max_ticks`).
+
+    `run_loop` drives one to the end; a caller that steps the loop itself (lab/gym: a Gymnasium env, whose
+    `step` is handed the action for the observation it returned last) drives its own, so its ticks are the
+    same ticks. See `run_loop` for the arguments.
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        source: CommandSource,
+        workspace: Workspace,
+        pipe: TickSink,
+        config: LoopConfig,
+        *,
+        target: Callable[[], tuple[float, ...]] | None = None,
+        until: Callable[[Observation, Command], bool] | None = None,
+        scene: Callable[[], str | None] | None = None,
+    ) -> None:
+        self.config = config
+        self._ticker = _Ticker(robot, source, workspace, pipe, config, target, scene)
+        self._tally, self._until = _Tally(), until
+        self._tick_s = np.zeros(config.max_ticks)
+        self._seen: _Seen | None = None
+        self._capture_s = 0.0
+        self.stopped_by_until = False
+        self._start = time.perf_counter()
+
+    @property
+    def ticks(self) -> int:
+        """Ticks run."""
+        return self._tally.ticks
+
+    @property
+    def over(self) -> bool:
+        """True once `until` ended the loop or it ran `max_ticks`."""
+        return self.stopped_by_until or self._tally.ticks >= self.config.max_ticks
+
+    def capture(self) -> Observation:
+        """Observes the next tick (once per tick): what the source will be shown."""
+        t0 = time.perf_counter()
+        self._seen = self._ticker.capture()
+        self._capture_s = time.perf_counter() - t0
+        return self._seen.obs
+
+    def tick(self) -> bool:
+        """Runs the captured tick; True when the loop is over.
+
+        Raises:
+            RecorderError: no tick captured, or the loop is over.
+        """
+        if self._seen is None or self.over:
+            raise RecorderError("LoopRun.tick: " + ("the loop is over" if self.over else "capture() the tick first"))
+        t0 = time.perf_counter()
+        seen, self._seen = self._seen, None
+        command, stale = self._ticker.run(seen)
+        self._tally.add(command, stale)
+        self._tick_s[self._tally.ticks - 1] = self._capture_s + time.perf_counter() - t0
+        if self._until is not None and self._until(seen.obs, command):
+            self.stopped_by_until = True
+        return self.over
+
+    def stats(self, interrupted: bool = False) -> LoopStats:
+        """What the loop did so far (`interrupted`: a KeyboardInterrupt, or a caller that gave up on it)."""
+        return self._tally.stats(time.perf_counter() - self._start, self._tick_s, interrupted, self.stopped_by_until)
 
 
 def run_loop(
     robot: Robot,
     source: CommandSource,
     workspace: Workspace,
-    pipe: TickWriter,
+    pipe: TickSink,
     config: LoopConfig,
     *,
     target: Callable[[], tuple[float, ...]] | None = None,
@@ -342,86 +425,22 @@ def run_loop(
         progress: called as progress(ticks_done, max_ticks) every 30 ticks.
         scene: the scene as imaged, JSON (a varied sim scene: recorded on /scene at each change).
     """
-    tick_s = np.zeros(config.max_ticks)
-    tally, ticker = _Tally(), _Ticker(robot, source, workspace, pipe, config, target, scene)
-    interrupted = stopped = False
-    start = time.perf_counter()
+    run = LoopRun(robot, source, workspace, pipe, config, target=target, until=until, scene=scene)
+    return drive(run, robot, progress)
+
+
+def drive(run: LoopRun, robot: Robot, progress: Callable[[int, int], None] | None = None) -> LoopStats:
+    """Runs `run`'s ticks to its end (or Ctrl-C), paced as its config says; its stats then."""
+    config = run.config
     pacer = _Pacer(robot, config)
+    interrupted = False
     try:
-        while tally.ticks < config.max_ticks:
-            t0 = time.perf_counter()
-            obs, command, stale = ticker.run()
-            tally.add(command, stale)
-            tick_s[tally.ticks - 1] = time.perf_counter() - t0
+        while not run.over:
+            run.capture()
+            run.tick()
             pacer.wait()
-            if progress is not None and (tally.ticks % 30 == 0 or tally.ticks == config.max_ticks):
-                progress(tally.ticks, config.max_ticks)
-            if until is not None and until(obs, command):
-                stopped = True
-                break
+            if progress is not None and (run.ticks % 30 == 0 or run.ticks == config.max_ticks):
+                progress(run.ticks, config.max_ticks)
     except KeyboardInterrupt:
         interrupted = True
-    return tally.stats(time.perf_counter() - start, tick_s, interrupted, stopped)
-
-
-class SessionOutcome(NamedTuple):
-    """A finished session file and what its loop did."""
-
-    path: Path
-    frames: int
-    stats: LoopStats
-
-
-def run_session(
-    robot: Robot,
-    source: CommandSource,
-    workspace: Workspace,
-    path: Path,
-    topics: Iterable[TopicSpec],
-    metadata: Mapping[str, Mapping[str, str]],
-    loop: LoopConfig,
-    *,
-    attachments: Iterable[tuple[str, str, bytes]] = (),
-    compression: Literal["zstd", "lz4", "none"] = "zstd",
-    jpeg_quality: int = DEFAULT_JPEG_QUALITY,
-    observer: TickObserver | None = None,
-    target: Callable[[], tuple[float, ...]] | None = None,
-    until: Callable[[Observation, Command], bool] | None = None,
-    progress: Callable[[int, int], None] | None = None,
-    summary: Callable[[LoopStats], Mapping[str, str]] | None = None,
-    scene: Callable[[], str | None] | None = None,
-    opened: Callable[[Path], None] | None = None,
-) -> SessionOutcome:
-    """One session file around one loop: opens the writer, runs `run_loop`, writes the summary record
-    (frames, recorded and total time, takeovers, how it ended, plus `summary(stats)`), closes the file.
-
-    A KeyboardInterrupt ends the loop early and the file is still finished (`stats.interrupted`); any other
-    error still leaves a complete file, with what was captured, before it propagates. `opened` is told the
-    growing file's path (`NAME.mcap.part`) before the first tick.
-    """
-    with SessionWriter(path, topics, metadata, attachments, compression=compression) as w:
-        if opened is not None:
-            opened(w.part_path)
-        cameras = {c.name: c for c in getattr(robot, "cameras", ())}
-        pipe = TickWriter(w, jpeg_quality, observer, cameras)
-        try:
-            stats = run_loop(
-                robot, source, workspace, pipe, loop, target=target, until=until, progress=progress, scene=scene
-            )
-        finally:
-            pipe.join()
-        frames = w.counts[IMAGE.name]
-        rate = robot.rate_hz
-        record = {
-            "frames": str(frames),
-            "recorded_s": f"{stats.recorded_ticks / rate:.3f}",
-            "duration_s": f"{stats.ticks / rate:.3f}",
-            "takeovers": str(stats.takeovers),
-            "takeover_s": f"{stats.takeover_ticks / rate:.3f}",
-            "stale_image_ticks": str(stats.stale_ticks),
-            "ended": "interrupted" if stats.interrupted else "complete",
-        }
-        if summary is not None:
-            record.update(summary(stats))
-        w.add_metadata(SUMMARY_METADATA, record)
-    return SessionOutcome(path, frames, stats)
+    return run.stats(interrupted)

@@ -3,7 +3,8 @@ world and the target's pose, for every kind of session (`record`, `teleop`, `dep
 
 A caller opens a plan (`SessionPlan.new`: the output folder made, a session id, the start time), builds its
 robot (a sim's clock starts at the plan's `start_ns`), completes the plan for that robot (`for_sim`,
-`for_robot`), adds its stage's metadata keys (`with_metadata`) and runs it (`run`: one `run_session`).
+`for_robot`), adds its stage's metadata keys (`with_metadata`) and runs it (`run`: one `run_session`), or opens
+it around a loop it steps itself (`open`: a `SessionRun`).
 """
 
 from __future__ import annotations
@@ -34,7 +35,8 @@ from demotape.robot import (
 )
 
 from .errors import RecorderError
-from .loop import LoopConfig, LoopStats, SessionOutcome, run_session
+from .loop import LoopConfig, LoopStats
+from .session_run import SessionOutcome, SessionRun, run_session
 from .tick import TickObserver
 from .topics import (
     DEFAULT_JPEG_QUALITY,
@@ -265,6 +267,33 @@ class SessionPlan:
     def with_metadata(self, **keys: str) -> SessionPlan:
         """The plan with the stage's own `demotape.session` keys added (JSON strings: its config, ...)."""
         return replace(self, metadata={**self.metadata, **keys})
+
+    def open(
+        self,
+        robot: Robot,
+        source: CommandSource,
+        workspace: Workspace,
+        loop: LoopConfig,
+        *,
+        jpeg_quality: int = DEFAULT_JPEG_QUALITY,
+        until: Callable[[Observation, Command], bool] | None = None,
+    ) -> SessionRun:
+        """The session's file around a loop its caller steps (`SessionRun`: enter it, step its `loop`, then
+        `finish` it): what `run` records, one tick at a time."""
+        return SessionRun(
+            robot,
+            source,
+            workspace,
+            self.path,
+            self.topics,
+            {SESSION_METADATA: dict(self.metadata)},
+            loop,
+            attachments=self.attachments,
+            jpeg_quality=jpeg_quality,
+            target=self.target,
+            until=until,
+            scene=self.scene,
+        )
 
     def run(
         self,

@@ -17,8 +17,9 @@ from demotape.robot import Command, Observation, Phase, ScriptedTeacher, SimConf
 
 from .config import RecordConfig
 from .discard import DiscardingSource, KeyPresses
-from .loop import LoopConfig, LoopStats, SessionOutcome
+from .loop import LoopConfig, LoopStats
 from .plan import SessionPlan, task_workspace
+from .session_run import SessionOutcome
 from .stage_events import StageEvents
 from .tick import TickObserver
 

@@ -18,9 +18,10 @@ from demotape.robot.devices import DeviceSource, InputDevice, load_mapping, open
 
 from .config import MAX_MINUTES, TeleopConfig
 from .discard import DiscardingSource, KeyPresses
-from .loop import LoopConfig, LoopStats, SessionOutcome
+from .loop import LoopConfig, LoopStats
 from .monitor import CameraMonitor, chain
 from .plan import SessionPlan, task_workspace
+from .session_run import SessionOutcome
 from .tick import TickObserver
 
 

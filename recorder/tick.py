@@ -11,7 +11,7 @@ import json
 import queue
 import threading
 from collections.abc import Callable, Mapping
-from typing import NamedTuple
+from typing import NamedTuple, Protocol
 
 import numpy as np
 
@@ -79,6 +79,40 @@ class Tick(NamedTuple):
 # Called on the writer thread after each tick is written, with the tick and its JPEG bytes (None when the
 # tick has no new frame): how a live view sees the session without slowing the control loop.
 TickObserver = Callable[[Tick, bytes | None], None]
+
+
+class TickSink(Protocol):
+    """Where the loop hands its ticks (`TickWriter`, or `DroppedTicks` for a loop that records nothing), and
+    what encodes a frame as the session records it."""
+
+    jpeg_quality: int
+
+    def encode(self, image: np.ndarray) -> bytes:
+        """A frame as this session records it: JPEG bytes at its quality."""
+        ...
+
+    def put(self, tick: Tick) -> None:
+        """Takes one tick."""
+        ...
+
+
+class DroppedTicks:
+    """A sink that records nothing but encodes frames as a session at `jpeg_quality` would: a stepped loop run
+    without a session file (a Gymnasium env without `record_to`) still shows its source the frames a recorded
+    one does, so its ticks are the recorded loop's."""
+
+    def __init__(self, jpeg_quality: int) -> None:
+        self.jpeg_quality = jpeg_quality
+
+    def encode(self, image: np.ndarray) -> bytes:
+        """A frame as a session at this quality records it."""
+        try:
+            return jpeg_encode(image, self.jpeg_quality)
+        except RobotError as err:
+            raise RecorderError(str(err)) from None
+
+    def put(self, tick: Tick) -> None:
+        """Drops the tick."""
 
 
 class TickWriter:

@@ -11,8 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from demotape.recorder.loop import LoopConfig, run_session
+from demotape.recorder.loop import LoopConfig
 from demotape.recorder.read import read_session
+from demotape.recorder.session_run import run_session
 from demotape.recorder.topics import SESSION_METADATA, TELEOP_TOPICS, WRENCH
 from demotape.robot import Command, JointState, Observation, Pose, Twist, load_workspace
 from demotape.robot.safety import ForceLimit
