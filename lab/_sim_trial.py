@@ -12,13 +12,11 @@ tick is imaged (`StageJudge`): every stage's goal held in order, each within its
 from __future__ import annotations
 
 import json
-import math
 import time
-import zlib
-from collections.abc import Callable
-from dataclasses import replace
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 
@@ -39,15 +37,21 @@ from demotape.robot import (
     goal_error,
 )
 from demotape.robot.devices.gamepad import InputDevice
-from demotape.robot.geometry import rotvec_to_matrix
 from demotape.robot.takeover import TakeoverRule, TakeoverSource, TeacherTakeover
-from demotape.robot.task.goal import GoalError, _clean
+from demotape.robot.task.goal import GoalError
 from demotape.robot.task.spec import StartPose, Task
 from demotape.robot.task.world import WorldState
-from demotape.robot.teacher import start_base
 
 from ._judge import StageJudge, StageOutcome, TrialJudge
 from ._policy import DeployedPolicy, deploy_task, policy_info
+from ._trial_start import (  # noqa: F401 (_start_pose: the tests' and tools' way in)
+    _start_pose,
+    refuse_unreachable,
+    set_up,
+    trial_jitter,
+    trial_seed,
+    unreachable_starts,
+)
 from .conditions import Condition
 from .config import DeployConfig
 from .errors import LabError
@@ -77,77 +81,23 @@ class TrialResult(NamedTuple):
     stopped_by: str | None = None  # and why: "time_limit" (the stage's), "stall" or "timeout" (the trial's)
 
 
-def _start_pose(sim: SimRobot, goal: GoalSpec, pose: StartPose, jitter: np.ndarray) -> tuple[Any, Any]:
-    """The start position [m] and rotation of a pose: its offset from the goal and its tilt about the goal's
-    x and y (the goal frame), its yaw about the optical axis, from the arm at home (sim) turned onto the view."""
-    frame = goal.frame(sim.target_position(), sim.target_yaw())
-    o = np.asarray(pose.offset, dtype=np.float64)
-    position = goal.aim(sim.target_position(), sim.target_yaw()) + (o[0] * frame.u + o[1] * frame.v + o[2] * frame.up)
-    position = position + jitter[:3]
-    tx, ty = math.radians(pose.tilt[0] + jitter[3]), math.radians(pose.tilt[1] + jitter[4])
-    tilt = _clean(tx * frame.u + ty * frame.v)
-    yaw = _clean(frame.up * math.radians(pose.yaw + jitter[5]))
-    base = start_base(goal, frame, sim.ee_rotation())
-    return position, np.asarray(rotvec_to_matrix(tilt) @ rotvec_to_matrix(yaw) @ base)
-
-
-def trial_jitter(seed: int, pose_name: str, trial: int) -> np.ndarray:
-    """A trial's start noise: 1 cm on the position and 2 degrees on the tilts and the yaw (std), seeded by the
-    deploy seed, the pose's name and the trial (crc32, not hash(): str hashes change per process)."""
-    rng = np.random.default_rng(_trial_seed(seed, pose_name, trial))
-    return np.concatenate([rng.normal(0, 0.01, 3), rng.normal(0, 2.0, 3)])  # [m], [deg]
-
-
-def _trial_seed(seed: int, pose_name: str, trial: int) -> list[int]:
-    return [seed, zlib.crc32(pose_name.encode()), trial]
-
-
-def unreachable_starts(
-    task: Task, poses: list[StartPose], seed: int, trials: int, target_xy: tuple[float, float] | None = None
-) -> list[str]:
-    """One line for each pose x trial of a deployment (seed `seed`) whose start, with that trial's noise, has
-    no joint solution: checked before anything runs, so a study does not stop at its first deployment after
-    its training. Solving is what the trial does first, without the render (a few ms each)."""
-    lines = []
-    for pose in poses:
-        xy = target_xy if pose.target_xy is None else pose.target_xy
-        with SimRobot(SimConfig(camera_width=16, camera_height=16, target_xy=xy), start_ns=0, task=task) as sim:
-            for trial in range(trials):
-                target, rotation = _start_pose(sim, task.goal, pose, trial_jitter(seed, pose.name, trial))
-                try:
-                    sim.solve_ik(target, rotation)
-                except RobotError as err:
-                    lines.append(f"start pose {pose.name}, trial {trial} (deploy seed {seed}): {err}")
-    return lines
-
-
-def refuse_unreachable(lines: list[str]) -> None:
-    """Raises LabError naming the first unreachable start (and how many more) when `lines` has any.
-
-    Raises:
-        LabError: some start has no joint solution.
-    """
-    if lines:
-        more = f" (and {len(lines) - 1} more)" if len(lines) > 1 else ""
-        raise LabError(
-            f"{lines[0]}{more}; nothing was run: move the pose's offset nearer the goal or its tilt and yaw "
-            "nearer zero (the task's [[poses.*]], docs/tasks.md)"
-        )
-
-
-def _metadata(
-    config: DeployConfig, policy: DeployedPolicy, pose: StartPose, trial: int, condition: Condition | None
-) -> dict[str, str]:
-    """A deploy session's own `demotape.session` keys: its config, policy, trial, who may take over, condition."""
+def _metadata(config: DeployConfig, policy: DeployedPolicy) -> dict[str, str]:
+    """A deploy session's own `demotape.session` keys: its config, policy and who may take over (its trial and
+    condition: `trial_keys`, which every trial's session has)."""
     meta = {
         "deploy_config": json.dumps(config.to_dict()),
         "policy": json.dumps(policy_info(config, policy)),
-        "trial": json.dumps({"pose": pose.to_dict(), "trial": trial}),
     }
     if config.takeover == "teacher":
         meta["takeover"] = json.dumps({"by": "teacher", "rule": TakeoverRule().to_dict()})
     elif config.takeover is not None:
         meta["takeover"] = json.dumps({"by": "person", "device": config.takeover, "name": config.takeover_device})
+    return meta
+
+
+def trial_keys(pose: StartPose, trial: int, condition: Condition | None) -> dict[str, str]:
+    """The `demotape.session` keys every trial's session has, whatever ran it: its trial and its condition."""
+    meta = {"trial": json.dumps({"pose": pose.to_dict(), "trial": trial})}
     if condition is not None:
         meta["condition"] = json.dumps(condition.to_dict())
     return meta
@@ -241,27 +191,7 @@ def _judging(
     return judge, source, lambda obs, _command: judge.done(obs.ee_pose)
 
 
-def _set_up(
-    sim: SimRobot,
-    goal: GoalSpec,
-    pose: StartPose,
-    jitter: np.ndarray,
-    trial_seed: list[int],
-    condition: Condition | None,
-) -> None:
-    """Shows the condition's scene (its camera noise seeded by the trial) and puts the arm at the trial's start:
-    the pose with the trial's noise (`trial_jitter`)."""
-    if condition is not None:  # its own stream: the trial's other draws stay as without conditions
-        noise_seed = int(np.random.default_rng([*trial_seed, 0x5CE7E]).integers(2**31))
-        sim.apply_scene(replace(condition.scene, seed=noise_seed))
-    target, rotation = _start_pose(sim, goal, pose, jitter)
-    try:
-        sim.set_joints(sim.solve_ik(target, rotation))
-    except RobotError as err:
-        raise LabError(f"start pose {pose.name}: {err}") from None
-
-
-def _loop(config: DeployConfig, goal: GoalSpec, rate_hz: float) -> LoopConfig:
+def _loop(config: TrialSettings, goal: GoalSpec, rate_hz: float) -> LoopConfig:
     """A trial's loop: until its timeout (the task's time limit unless the config says), as `config` paces it."""
     timeout_s = config.timeout_s if config.timeout_s is not None else goal.time_limit_s
     return LoopConfig(
@@ -356,6 +286,88 @@ class _Report:
         return {"stages": judge.stages(), "stopped_at": judge.stopped_at, "stopped_by": judge.stopped_by}
 
 
+class TrialSettings(Protocol):
+    """What a sim trial takes from its stage's settings: `DeployConfig`'s fields of these names, or the
+    Gymnasium env's (lab/gym `GymConfig`), which mean the same."""
+
+    @property
+    def seed(self) -> int: ...
+    @property
+    def camera_size(self) -> int: ...
+    @property
+    def target_xy(self) -> tuple[float, float] | None: ...
+    @property
+    def timeout_s(self) -> float | None: ...
+    @property
+    def max_image_age_s(self) -> float: ...
+    @property
+    def workspace(self) -> Path | None: ...
+    @property
+    def paced(self) -> bool: ...
+
+
+class OpenTrial(NamedTuple):
+    """A sim trial at its start (`open_trial`): the sim set up, the task, its safety workspace, the trial's
+    seed (deploy seed, pose, trial), its loop, and which trial it is."""
+
+    sim: SimRobot
+    task: Task
+    workspace: Workspace
+    seed: list[int]
+    loop: LoopConfig
+    pose: StartPose
+    trial: int
+    condition: Condition | None
+
+
+@contextmanager
+def open_trial(
+    settings: TrialSettings, task: Task, pose: StartPose, trial: int, condition: Condition | None
+) -> Iterator[OpenTrial]:
+    """The sim of one trial, its condition's scene shown and the arm at the trial's start (`set_up`), open
+    while the caller runs it: `run_trial` to its end, the Gymnasium env a step at a time.
+
+    Raises:
+        LabError: a bad workspace file, or a start with no joint solution.
+    """
+    try:
+        workspace = task_workspace(task, settings.workspace)
+    except RobotError as err:
+        raise LabError(str(err)) from err
+    sim_config = SimConfig(
+        camera_width=settings.camera_size,
+        camera_height=settings.camera_size,
+        target_xy=settings.target_xy if pose.target_xy is None else pose.target_xy,
+    )
+    slots = None if condition is None else len(condition.scene.distractors)
+    seed = trial_seed(settings.seed, pose.name, trial)
+    with SimRobot(sim_config, start_ns=time.time_ns(), task=task, scene_slots=slots) as sim:
+        set_up(sim, task.goal, pose, trial_jitter(settings.seed, pose.name, trial), seed, condition)
+        yield OpenTrial(sim, task, workspace, seed, _loop(settings, task.goal, sim.rate_hz), pose, trial, condition)
+
+
+class JudgedTrial(NamedTuple):
+    """A trial's loop as judged (`judge_trial`): the source the loop runs, its `until`, and the trial's report."""
+
+    source: CommandSource
+    until: Callable[[Observation, Command], bool]
+    report: _Report
+
+
+def judge_trial(trial: OpenTrial, source: CommandSource, policy: PolicySource, stall_s: float | None) -> JudgedTrial:
+    """`source` judged tick by tick (`_judging`) and the report of `policy`'s trial (`policy`: the
+    `PolicySource` in `source`, whose non-finite outputs it counts)."""
+    judge, watched, until = _judging(trial.task, trial.sim, source, stall_s)
+    return JudgedTrial(watched, until, _Report(trial.sim, judge, policy, trial.pose, trial.trial, trial.condition))
+
+
+def trial_plan(trial: OpenTrial, out_dir: Path, seed: int, keys: dict[str, str]) -> SessionPlan:
+    """A trial's deploy session in `out_dir`: the sim's keys and world (`seed` the deploy seed), the trial's
+    (`trial_keys`), then the stage's own `keys`."""
+    plan = SessionPlan.new(out_dir, "deploy").for_sim(trial.sim, trial.workspace, seed)
+    return plan.with_metadata(**{**keys, **trial_keys(trial.pose, trial.trial, trial.condition)})
+
+
 def run_trial(
     config: DeployConfig,
     policy: DeployedPolicy,
@@ -373,38 +385,22 @@ def run_trial(
         condition: the scene change the trial runs under (its camera noise seeded by the trial), or None.
     """
     task = deploy_task(config, policy)
-    try:
-        workspace = task_workspace(task, config.workspace)
-    except RobotError as err:
-        raise LabError(str(err)) from err
-    trial_seed = _trial_seed(config.seed, pose.name, trial)
-    jitter = trial_jitter(config.seed, pose.name, trial)
-    plan = SessionPlan.new(config.out_dir, "deploy")
-    sim_config = SimConfig(
-        camera_width=config.camera_size,
-        camera_height=config.camera_size,
-        target_xy=config.target_xy if pose.target_xy is None else pose.target_xy,
-    )
-    slots = None if condition is None else len(condition.scene.distractors)
-    with SimRobot(sim_config, start_ns=time.time_ns(), task=task, scene_slots=slots) as sim:
-        _set_up(sim, task.goal, pose, jitter, trial_seed, condition)
+    with open_trial(config, task, pose, trial, condition) as opened:
         policy_source = PolicySource(policy)
-        operator = _operator(config, sim, workspace, task.goal, trial_seed, device)
+        operator = _operator(config, opened.sim, opened.workspace, task.goal, opened.seed, device)
         source = policy_source if operator is None else TakeoverSource(policy_source, operator)
         # The stall rule is off while someone may take over: a person moves the arm on.
-        judge, source, until = _judging(task, sim, source, config.stall_s if operator is None else None)
-        report = _Report(sim, judge, policy_source, pose, trial, condition)
-        keys = _metadata(config, policy, pose, trial, condition)
-        plan = plan.for_sim(sim, workspace, config.seed).with_metadata(**keys)
+        judged = judge_trial(opened, source, policy_source, config.stall_s if operator is None else None)
+        plan = trial_plan(opened, config.out_dir, config.seed, _metadata(config, policy))
         done = plan.run(
-            sim,
-            source,
-            workspace,
-            _loop(config, task.goal, sim.rate_hz),
-            until=until,
-            summary=report.summary,
+            opened.sim,
+            judged.source,
+            opened.workspace,
+            opened.loop,
+            until=judged.until,
+            summary=judged.report.summary,
             observer=observer,
         )
         if done.stats.interrupted:
             raise KeyboardInterrupt
-        return report.result(done.stats, done.path)
+        return judged.report.result(done.stats, done.path)

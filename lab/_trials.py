@@ -94,6 +94,17 @@ def report_task(
     return finish(config, deploy_task(config, _policy(config)), poses, list(results), conditions)
 
 
+def trial_order(
+    poses: list[StartPose], trials: int, conditions: list[Condition] | None = None
+) -> list[tuple[Condition | None, StartPose, int]]:
+    """A deployment's trials in its order, as (condition, pose, trial): each condition in turn (None: none),
+    each pose, its trials 0 .. trials - 1. The Gymnasium env's episodes run in this order, so its episode k
+    is deploy's trial k."""
+    return [
+        (c, pose, k) for c in ([None] if conditions is None else conditions) for pose in poses for k in range(trials)
+    ]
+
+
 def trial_tasks(
     config: DeployConfig,
     poses: list[StartPose],
@@ -107,22 +118,17 @@ def trial_tasks(
     """Every (pose, trial) of `config` as a task of 1 core and `threads` inference threads, then the report
     task `name` (also each trial's stage); `policy` is the trained weights (or the task that makes them).
     With `conditions`, every (condition, pose, trial), keyed `name/CONDITION/POSE/TRIAL`."""
-    runs: list[tuple[str, Condition | None]] = (
-        [("", None)] if conditions is None else [(f"{c.name}/", c) for c in conditions]
-    )
     trials = [
         Job(
-            f"{name}/{prefix}{pose.name}/{k}",
+            f"{name}/{'' if condition is None else condition.name + '/'}{pose.name}/{k}",
             trial_task,
             # The policy apart: a Need (the training task's result) is resolved only as a task's own argument.
             (TrialSpec(config=config, pose=pose, trial=k, condition=condition), policy),
             stage=name,
             threads=threads,
-            note=note if not (j or i or k) else None,
+            note=note if not n else None,
         )
-        for j, (prefix, condition) in enumerate(runs)
-        for i, pose in enumerate(poses)
-        for k in range(config.trials)
+        for n, (condition, pose, k) in enumerate(trial_order(poses, config.trials, conditions))
     ]
     needs = tuple(Need(t.key) for t in trials)
     if conditions is None:
