@@ -11,8 +11,9 @@ TORCH  := torch==2.13.0
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check $(TORCH)
-# ray too: the executor tests run a Ray local cluster (they skip, saying why, where Ray is missing).
-	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[dev,ray]'
+# ray too: the executor tests run a Ray local cluster (they skip, saying why, where Ray is missing); gym: the
+# Gymnasium env tests (tests/lab/test_gym.py).
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[dev,ray,gym]'
 	@touch $(STAMP)
 
 ## demo: the quickstart: record, slice, train, deploy, replay and view on the sim default (a few minutes)

@@ -70,7 +70,7 @@ class TrialResult(NamedTuple):
     nonfinite_outputs: int
     stale_image_ticks: int
     loop_hz: float
-    path: Path
+    path: Path | None  # the trial's session; None: a Gymnasium episode not recorded (lab/gym)
     takeovers: int = 0
     takeover_s: float = 0.0
     condition: str | None = None  # the deployment condition's name (deploy --conditions), or None
@@ -193,14 +193,18 @@ def _judging(
 
 def _loop(config: TrialSettings, goal: GoalSpec, rate_hz: float) -> LoopConfig:
     """A trial's loop: until its timeout (the task's time limit unless the config says), as `config` paces it."""
-    timeout_s = config.timeout_s if config.timeout_s is not None else goal.time_limit_s
     return LoopConfig(
-        round(timeout_s * rate_hz),
+        trial_ticks(config.timeout_s, goal, rate_hz),
         realtime=config.paced,
         max_image_age_s=config.max_image_age_s,
         intervention=True,
         frames_as_recorded=True,  # the policy sees what the trainer learned from: the recorded JPEG
     )
+
+
+def trial_ticks(timeout_s: float | None, goal: GoalSpec, rate_hz: float) -> int:
+    """The most ticks a trial runs: its timeout [s] (None: the task's goal.time_limit_s) at `rate_hz` [Hz]."""
+    return round((timeout_s if timeout_s is not None else goal.time_limit_s) * rate_hz)
 
 
 class _Report:
@@ -256,7 +260,7 @@ class _Report:
             out.update(stopped_at=judge.stopped_at, stopped_by=judge.stopped_by)
         return out
 
-    def result(self, stats: LoopStats, path: Path) -> TrialResult:
+    def result(self, stats: LoopStats, path: Path | None) -> TrialResult:
         """The trial's result, for the deployment's report."""
         verdict, final = self.judge.verdict(stats), self._final()
         return TrialResult(

@@ -87,7 +87,7 @@ def report_task(
     with `clean`, first removes the trial files of attempts that did not finish (a worker killed mid-trial) so
     the folder holds the report's trials only."""
     if clean:
-        kept = {Path(r.path).name for r in results}
+        kept = {Path(r.path).name for r in results if r.path is not None}
         for stray in config.out_dir.glob("deploy-*.mcap*"):
             if stray.name not in kept:
                 stray.unlink()

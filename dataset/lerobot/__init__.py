@@ -9,12 +9,15 @@ from demotape._lazy import exports
 
 if TYPE_CHECKING:
     from ._read import describe_lerobot
+    from ._sensors import camera_key, vector_names
     from .export import LeRobotExportReport, export_lerobot
 
 __all__ = [
     "LeRobotExportReport",
+    "camera_key",
     "describe_lerobot",
     "export_lerobot",
+    "vector_names",
 ]
 
 __getattr__, __dir__ = exports(__name__, __file__)

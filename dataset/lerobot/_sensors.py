@@ -67,6 +67,14 @@ class ExportLayout(NamedTuple):
     sensors: dict[str, Any] | None
 
 
+def vector_names(wrench: bool, gripper: bool) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """The names of an export's `observation.state` and `action` components, in order, for a rig with or
+    without a wrist wrench and a gripper: what `export_layout` writes for such a shard, for a reader (a
+    Gymnasium env's `agent_pos`, lab/gym) that must lay its vectors out the same way."""
+    state = (*POSE_COLUMNS, *(WRENCH_NAMES if wrench else ()), *((OPENING_NAME,) if gripper else ()))
+    return state, (*TWIST_AXES, *((GRIPPER_NAME,) if gripper else ()))
+
+
 def camera_key(name: str) -> str:
     """The LeRobot feature of camera `name` (`observation.images.<name>`)."""
     return f"{spec.CAMERA_PREFIX}{name}"
