@@ -39,6 +39,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/infer_speed.py
 	$(BIN)/python benchmarks/train_speed.py
 	$(BIN)/python benchmarks/view_speed.py
+	$(BIN)/python benchmarks/gym_step.py
 
 clean:
 	rm -rf $(VENV) recordings quickstart .pytest_cache
