@@ -40,6 +40,9 @@ class GymConfig:
         workspace: a safety workspace TOML (None: the task's own).
         max_image_age_s: a tick whose frame is older than this commands zero twist [s] (as deploy).
         record_to: every episode recorded as a deploy session in this folder (None: none recorded).
+        seed_is_episode: `reset(seed=k)` runs episode k of `seed` (deploy's trial k) instead of episode 0 of
+            seed k: for a caller that seeds every episode afresh (lerobot-eval seeds its rollouts
+            start_seed, start_seed + 1, ...), so its episodes are deploy's trials in order.
     """
 
     task: str = "cup"
@@ -54,6 +57,7 @@ class GymConfig:
     workspace: Path | None = None
     max_image_age_s: float = _DEPLOY.max_image_age_s
     record_to: Path | None = None
+    seed_is_episode: bool = False
 
     def __post_init__(self) -> None:
         if self.trials < 1:

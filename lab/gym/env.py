@@ -80,15 +80,23 @@ class DemotapeEnv(gym.Env):
         self._frame: np.ndarray | None = None
 
     @property
+    def task_description(self) -> str:
+        """The task's one-line description (what LeRobot's evaluation hands a language-conditioned policy)."""
+        return self.task.description
+
+    @property
     def _name(self) -> str:
         return self.spec.id if self.spec is not None else f"demotape/{self.task.name}"
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
-        """Starts the next episode: with `seed`, the first trial of `deploy --seed seed`; without, the trial
-        after the last (wrapping round after the last trial)."""
+        """Starts the next episode: with `seed`, the first trial of `deploy --seed seed` (with
+        `seed_is_episode`, trial `seed` of the config's seed); without, the trial after the last (wrapping
+        round after the last trial)."""
         super().reset(seed=seed)
         self._close_episode()
-        if seed is not None:
+        if seed is not None and self.config.seed_is_episode:
+            self._index = int(seed)
+        elif seed is not None:
             self._seed, self._index = int(seed), 0
         else:
             self._index += 1

@@ -184,3 +184,17 @@ def test_recorded_episodes_are_deploy_sessions_an_abandoned_one_finished(tmp_pat
         assert session["seed"] == "3" and outcome["pose"] == trial["pose"]["name"]
         ended[trial["trial"]] = (summary["ended"], summary["frames"])
     assert ended == {0: ("interrupted", "1"), 1: ("complete", "15")}
+
+
+def test_with_seed_is_episode_a_seed_picks_deploys_trial_of_the_configs_seed() -> None:
+    plain = gym.make("demotape/cup-v0", camera_size=32, seed=5)
+    by_seed = gym.make("demotape/cup-v0", camera_size=32, seed=5, seed_is_episode=True)
+    plain.reset(seed=5)
+    for k in range(1, 4):
+        expected = plain.reset()
+        got = by_seed.reset(seed=k)
+        assert (got[1]["pose"], got[1]["trial"], got[1]["seed"]) == (expected[1]["pose"], expected[1]["trial"], 5)
+        np.testing.assert_array_equal(got[0]["agent_pos"], expected[0]["agent_pos"])
+    assert by_seed.unwrapped.task_description == load_task("cup").description
+    plain.close()
+    by_seed.close()
