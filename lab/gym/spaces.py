@@ -31,7 +31,7 @@ PIXELS, STATE = "pixels", "agent_pos"  # the observation's keys: LeRobot's gym e
 _REACH_M = 2.0  # |x|, |y|, |z| of the flange [m]: the UR5e reaches 0.85 m from its base
 
 
-class Layout(NamedTuple):
+class EnvLayout(NamedTuple):
     """What a task's env observes and takes: its cameras' names and sizes (height, width), the state's and
     the action's component names, and the action's bounds."""
 
@@ -44,7 +44,7 @@ class Layout(NamedTuple):
     gripper: bool
 
 
-def layout(task: Task, camera_size: int) -> Layout:
+def layout(task: Task, camera_size: int) -> EnvLayout:
     """The env layout of `task` with its wrist camera at `camera_size` [px]."""
     wrench = task.dynamic and task.wrench is not None
     gripper = task.dynamic and task.tool is not None and task.tool.has_gripper
@@ -53,10 +53,10 @@ def layout(task: Task, camera_size: int) -> Layout:
     sim = SimConfig()
     top = [sim.max_linear_speed] * 3 + [sim.max_angular_speed] * 3
     low, high = np.array([-v for v in top] + [0.0] * gripper), np.array(top + [1.0] * gripper)
-    return Layout(cameras, state, action, low, high, wrench, gripper)
+    return EnvLayout(cameras, state, action, low, high, wrench, gripper)
 
 
-def observation_space(task: Task, where: Layout) -> Any:
+def observation_space(task: Task, where: EnvLayout) -> Any:
     """The observation's `spaces.Dict` (see the module's docstring)."""
     spaces = gymnasium().spaces
     pixels = spaces.Dict({name: spaces.Box(0, 255, (h, w, 3), np.uint8) for name, (h, w) in where.cameras.items()})
@@ -73,12 +73,12 @@ def observation_space(task: Task, where: Layout) -> Any:
     return spaces.Dict({PIXELS: pixels, STATE: state})
 
 
-def action_space(where: Layout) -> Any:
+def action_space(where: EnvLayout) -> Any:
     """The action's Box: each twist component within the sim's speed limit, the gripper within [0, 1]."""
     return gymnasium().spaces.Box(where.low, where.high, dtype=np.float64)
 
 
-def observe(obs: Observation, where: Layout) -> dict[str, Any]:
+def observe(obs: Observation, where: EnvLayout) -> dict[str, Any]:
     """The env's observation of one tick's `obs` (as the loop's source sees it), every array new."""
     pixels = {WRIST_CAMERA: np.array(obs.image, dtype=np.uint8)}
     pixels.update({name: np.array(frame.image, dtype=np.uint8) for name, frame in obs.cameras.items()})
@@ -91,7 +91,7 @@ def observe(obs: Observation, where: Layout) -> dict[str, Any]:
     return {PIXELS: pixels, STATE: np.array(state, dtype=np.float64)}
 
 
-def check_action(action: Any, where: Layout, env_id: str) -> np.ndarray:
+def check_action(action: Any, where: EnvLayout, env_id: str) -> np.ndarray:
     """`action` as float64, or an error naming what is wrong with it.
 
     Raises:
