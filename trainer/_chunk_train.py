@@ -67,7 +67,7 @@ def _wrist_only_off(config: TrainConfig, say: Callable[[str], None]) -> tuple[Tr
         adapted[key] = "off: the chunk policy reads other cameras, the state and future actions, which do not follow it"
     if on:
         say(f"{', '.join(on)} off (the recipe's): the chunk policy's other inputs and future actions would not follow")
-        config = replace(config, **dict.fromkeys(on, False))
+        config = replace(config, **dict.fromkeys(on, False))  # type: ignore[arg-type]  # switches, all bool
     return config, adapted
 
 

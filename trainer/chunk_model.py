@@ -52,7 +52,7 @@ class ChunkNet(nn.Module):
         )
         for trunk in self.trunks:
             del trunk.fc, trunk.avgpool  # as TwistNet's
-        out_channels = self.trunks[0].out_channels
+        out_channels = int(self.trunks[0].out_channels)  # type: ignore[arg-type]  # an int attribute of ResNet
         self.reduces = nn.ModuleList(_reduction(out_channels, config.reduce_channels) for _ in range(trunks))
         self.image_features = config.reduce_channels * (config.image_size // config.output_stride) ** 2
         sensed = config.state_dim + 6 * config.wrench_history
@@ -97,10 +97,10 @@ class ChunkNet(nn.Module):
         """B x C x 3 x S x S -> B x (C x F): each camera's reduced feature map, flattened, in camera order."""
         cameras = len(self.config.cameras)
         if self.config.shared_trunk:  # every camera's image in one batch through the one trunk
-            x = self.reduces[0](self.trunks[0].features(images.flatten(0, 1)))
+            x = self.reduces[0](self.trunks[0].features(images.flatten(0, 1)))  # type: ignore[operator]
             return x.reshape(-1, cameras * self.image_features)
         parts = [
-            reduce(trunk.features(images[:, c])).flatten(1)
+            reduce(trunk.features(images[:, c])).flatten(1)  # type: ignore[operator]
             for c, (trunk, reduce) in enumerate(zip(self.trunks, self.reduces, strict=True))
         ]
         return torch.cat(parts, dim=1)

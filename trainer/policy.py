@@ -360,7 +360,7 @@ class ChunkPolicy(Policy):
             TrainerError: the input lacks what the policy reads (`_chunk_feeds.chunk_arrays`).
         """
         a = chunk_arrays(self.config, inputs, lambda image: self._resized([image])[0])
-        feeds = [a.images[:, c] for c in range(len(self.cameras))]
+        feeds: list[npt.NDArray[Any]] = [a.images[:, c] for c in range(len(self.cameras))]
         feeds += [a.states] * self.needs_state + [a.wrenches] * bool(self.wrench_history)
         if self._session is not None:
             names = feed_names(self.config, "rgb_")

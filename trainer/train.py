@@ -98,7 +98,7 @@ def _build_model(
         weights = checkpoint.load_pretrained(config.pretrained)
         trunks = model.trunks if isinstance(model, ChunkNet) else [model.trunk]
         for trunk in trunks:  # every camera's trunk, where each has its own
-            loaded = load_torchvision_weights(trunk, weights)
+            loaded = load_torchvision_weights(trunk, weights)  # type: ignore[arg-type]  # ModuleList items: ResNet
     except ValueError as err:
         raise TrainerError(f"{config.pretrained}: {err}") from None
     say(f"loaded {len(loaded)} trunk tensors from {config.pretrained}; new layers start random")
