@@ -97,7 +97,10 @@ def test_any_command_is_clamped_to_the_speed_limits_and_keeps_its_direction(
             assert not got.any()
             continue
         unit = asked / scale / np.linalg.norm(asked / scale)  # no overflow for huge finite commands
-        np.testing.assert_allclose(got, unit * min(limit, scale * np.linalg.norm(asked / scale)), rtol=1e-9)
+        # atol: a subnormal component (1e-313) keeps only a few bits, so its relative error is large; 1e-15 m/s
+        # (rad/s) is far below anything physical.
+        want = unit * min(limit, scale * np.linalg.norm(asked / scale))
+        np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-15)
 
 
 def test_joint_speed_limit_holds(sim: SimRobot) -> None:
