@@ -19,6 +19,8 @@ from demotape.recorder.tick import TickObserver
 from demotape.robot import (
     Event,
     Observation,
+    ObservationPolicy,
+    PolicyFn,
     PolicySource,
     Robot,
     RobotError,
@@ -30,7 +32,7 @@ from demotape.robot import (
     workspace_path,
 )
 
-from ._policy import DeployedPolicy, deploy_task, policy_info
+from ._policy import DeployedPolicy, check_family, deploy_task, policy_info, resolved, trial_policy
 from .config import DeployConfig
 from .errors import LabError
 
@@ -83,11 +85,14 @@ class _LoggedRobot:
         return got
 
 
-def _warm_up(policy: DeployedPolicy, robot: Robot) -> None:
+def _warm_up(policy: PolicyFn | ObservationPolicy, robot: Robot) -> None:
     """Calls the policy once on the arm's view: a policy's first call is slow (allocation, thread pools); made
-    before the loop, it cannot trip the arm's watchdog."""
+    before the loop, it cannot trip the arm's watchdog (a chunk policy's runner forgets the call: its source
+    resets it)."""
     first = robot.observe()
-    if getattr(policy, "needs_down", False):
+    if isinstance(policy, ObservationPolicy):
+        policy.observe(first)
+    elif getattr(policy, "needs_down", False):
         policy(first.image, first.ee_pose.down)
     else:
         policy(first.image)
@@ -140,8 +145,9 @@ def run_robot_trial(
         policy=json.dumps(policy_info(config, policy)),
         trial=json.dumps({"start": "where the operator left the arm", "trial": 0}),
     )
-    _warm_up(policy, robot)
-    source = PolicySource(policy)
+    runs = trial_policy(config, policy)
+    _warm_up(runs, robot)
+    source = PolicySource(runs)
     log = _LoggedRobot(robot)
 
     verdict: list[bool | None] = [None]
@@ -194,6 +200,8 @@ def deploy_on_robot(
         policy = Policy.load(config.policy, runtime=config.runtime)
     except (RobotError, TrainerError) as err:
         raise LabError(str(err)) from err
+    check_family(config, policy)
+    config = resolved(config, policy)
     try:
         config.out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as err:

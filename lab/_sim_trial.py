@@ -43,7 +43,7 @@ from demotape.robot.task.spec import StartPose, Task
 from demotape.robot.task.world import WorldState
 
 from ._judge import StageJudge, StageOutcome, TrialJudge
-from ._policy import DeployedPolicy, deploy_task, policy_info
+from ._policy import DeployedPolicy, deploy_task, policy_info, trial_policy
 from ._trial_start import (  # noqa: F401 (_start_pose: the tests' and tools' way in)
     _start_pose,
     refuse_unreachable,
@@ -390,7 +390,7 @@ def run_trial(
     """
     task = deploy_task(config, policy)
     with open_trial(config, task, pose, trial, condition) as opened:
-        policy_source = PolicySource(policy)
+        policy_source = PolicySource(trial_policy(config, policy))
         operator = _operator(config, opened.sim, opened.workspace, task.goal, opened.seed, device)
         source = policy_source if operator is None else TakeoverSource(policy_source, operator)
         # The stall rule is off while someone may take over: a person moves the arm on.

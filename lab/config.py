@@ -6,9 +6,10 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal, get_args
 
 from demotape.robot.config import BACKENDS, as_stored, check_camera_size
+from demotape.trainer.chunking import ACT_M
 from demotape.trainer.errors import TrainerError
 
 from .errors import LabError
@@ -23,6 +24,10 @@ STAGES = "stages.json"  # a study's wall time per stage
 
 
 TAKEOVERS = (None, "teacher", "gamepad", "spacemouse")
+ChunkExecution = Literal["ensemble", "open-loop"]  # trainer/chunking.py: TemporalEnsemble, OpenLoop
+CHUNK_EXECUTIONS: tuple[str, ...] = get_args(ChunkExecution)
+OPEN_LOOP_STEPS = 10  # of a chunk's actions before the next is asked for: a third of a second at 30 Hz
+CHUNK_FIELDS = ("chunk_execution", "open_loop_steps", "ensemble_m")
 
 
 def _check_stall(owner: str, stall_s: float | None) -> None:
@@ -74,6 +79,12 @@ class DeployConfig:
             colour, distractors, camera) and report success per condition: a set of the task's built-in
             condition file ("default", "holdout"), one condition of it by name, or a condition TOML file (its
             default set); None: the task's own scene (docs/lab.md, "Conditions").
+        chunk_execution: how a chunk policy's chunks become one action per tick: "ensemble" (ACT's temporal
+            ensembling: the policy every tick, each tick's action the weighted mean of every chunk covering it)
+            or "open-loop" (a chunk's first open_loop_steps actions, then the next chunk); None: "ensemble".
+            Refused, like the two below, for a regressor policy (it gives one action per tick).
+        open_loop_steps: the actions of a chunk executed open-loop before the policy is asked again (None: 10).
+        ensemble_m: ACT's ensembling rate m, weights exp(-m i) with i = 0 the oldest chunk's (None: 0.01).
     """
 
     policy: Path
@@ -100,8 +111,12 @@ class DeployConfig:
     task: str | None = None
     force_task: bool = False
     conditions: str | None = None
+    chunk_execution: ChunkExecution | None = None
+    open_loop_steps: int | None = None
+    ensemble_m: float | None = None
 
     def __post_init__(self) -> None:
+        self._check_chunk()
         if self.trials < 1:
             raise LabError(f"DeployConfig.trials must be >= 1, got {self.trials}")
         if self.timeout_s is not None and not (self.timeout_s > 0 and math.isfinite(self.timeout_s)):
@@ -123,6 +138,34 @@ class DeployConfig:
         if self.robot != "sim" and self.conditions is not None:
             raise LabError("DeployConfig.conditions are sim scenes: a real arm runs in the room it is in")
 
+    def _check_chunk(self) -> None:
+        if self.chunk_execution not in (None, *CHUNK_EXECUTIONS):
+            raise LabError(
+                f"DeployConfig.chunk_execution must be one of {', '.join(CHUNK_EXECUTIONS)} or None, "
+                f"got {self.chunk_execution!r}"
+            )
+        if self.open_loop_steps is not None and (isinstance(self.open_loop_steps, bool) or self.open_loop_steps < 1):
+            raise LabError(f"DeployConfig.open_loop_steps must be >= 1, got {self.open_loop_steps}")
+        if self.ensemble_m is not None and not math.isfinite(self.ensemble_m):
+            raise LabError(f"DeployConfig.ensemble_m must be a finite number, got {self.ensemble_m}")
+        execution = self.chunk_execution or CHUNK_EXECUTIONS[0]
+        if self.open_loop_steps is not None and execution != "open-loop":
+            raise LabError(f"DeployConfig.open_loop_steps is open-loop execution's: chunk_execution is {execution!r}")
+        if self.ensemble_m is not None and execution != "ensemble":
+            raise LabError(f"DeployConfig.ensemble_m is temporal ensembling's: chunk_execution is {execution!r}")
+
+    @property
+    def chunk_given(self) -> bool:
+        """Whether any chunk execution field is set (a regressor's deployment refuses them)."""
+        return any(getattr(self, name) is not None for name in CHUNK_FIELDS)
+
+    def chunk_settings(self) -> dict[str, Any]:
+        """How a chunk policy runs, defaults filled in: {"execution": "ensemble", "m": M} or {"execution":
+        "open-loop", "steps": N} (a chunk policy's session metadata and report hold it)."""
+        if (self.chunk_execution or CHUNK_EXECUTIONS[0]) == "open-loop":
+            return {"execution": "open-loop", "steps": self.open_loop_steps or OPEN_LOOP_STEPS}
+        return {"execution": "ensemble", "m": ACT_M if self.ensemble_m is None else self.ensemble_m}
+
     @property
     def paced(self) -> bool:
         """Whether trials run in real time."""
@@ -133,8 +176,9 @@ class DeployConfig:
         d = as_stored(asdict(self))
         for key in ("policy", "out_dir", "poses", "workspace", "takeover_map", "robot_config"):
             d[key] = None if d[key] is None else str(d[key])
-        if d["conditions"] is None:  # left out: a deployment without conditions records what it did before them
-            del d["conditions"]
+        for key in ("conditions", *CHUNK_FIELDS):
+            if d[key] is None:  # left out: a deployment without them records what it did before them
+                del d[key]
         return d
 
 

@@ -16,7 +16,7 @@ from demotape.robot import Robot, RobotError, StartPose
 from demotape.robot import Task as TaskSpec
 
 from ._deploy_report import finish
-from ._policy import DeployedPolicy, deploy_task, given_task
+from ._policy import DeployedPolicy, check_family, deploy_task, given_task, resolved
 from ._robot_trial import deploy_on_robot
 from ._sim_trial import TrialResult, refuse_teacher_takeover, refuse_unreachable, run_trial, unreachable_starts
 from ._trials import remember, trial_spec, trial_tasks
@@ -64,6 +64,7 @@ def deploy(
     if config.robot != "sim" or robot is not None:
         return deploy_on_robot(config, robot, progress, observer, judge)
     prepared = _prepare(config, expect_poses)
+    config = prepared.config  # a chunk policy's execution written out
     executor = executor or ExecutorConfig(workers=config.workers)
     remember(config, prepared.policy)  # trials run in this process use it as it is
     threads = 1 if executor.kind == "ray" else threads_per_worker(executor.workers or 1)
@@ -92,6 +93,7 @@ def deploy(
 class _Prepared(NamedTuple):
     """What a sim deployment runs, read and checked before any trial starts."""
 
+    config: DeployConfig
     policy: DeployedPolicy
     task: TaskSpec
     poses: list[StartPose]
@@ -112,6 +114,8 @@ def _prepare(config: DeployConfig, expect_poses: int | None) -> _Prepared:
         policy = Policy.load(config.policy, runtime=config.runtime)
     except TrainerError as err:
         raise LabError(str(err)) from err
+    check_family(config, policy)
+    config = resolved(config, policy)
     task_spec = deploy_task(config, policy)
     if config.takeover == "teacher":
         refuse_teacher_takeover(task_spec)
@@ -124,7 +128,7 @@ def _prepare(config: DeployConfig, expect_poses: int | None) -> _Prepared:
         config.out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as err:
         raise LabError(f"cannot create {config.out_dir}: {err.strerror}") from None
-    return _Prepared(policy, task_spec, poses, conditions)
+    return _Prepared(config, policy, task_spec, poses, conditions)
 
 
 def _run_here(

@@ -16,7 +16,7 @@ if TYPE_CHECKING:
     from .hardware.camera import CameraConfig, Frame, OpenCVCamera
     from .hardware.ur import RtdeLink, UrRobot, connect_rtde
     from .hardware.ur_config import UrConfig, load_ur_config
-    from .policy_source import PolicyFn, PolicySource
+    from .policy_source import ObservationPolicy, PolicyFn, PolicySource
     from .protocol import Robot
     from .safety import Cylinder, Plane, Sphere, TiltLimit, Workspace, load_workspace
     from .sim.robot import SimConfig, SimRobot
@@ -45,6 +45,7 @@ __all__ = [
     "JointState",
     "Light",
     "Observation",
+    "ObservationPolicy",
     "OpenCVCamera",
     "Phase",
     "Plane",

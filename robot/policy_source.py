@@ -1,13 +1,15 @@
 """A learned policy as the control loop's command source, beside the teacher, device and takeover sources.
 
-The policy comes in through `PolicyFn`: anything that maps one camera image to a twist, or to a twist and a
-gripper command. The trainer's `Policy` is one; robot/ never imports it (nor torch), so the world side stays
-free of the learning side.
+The policy comes in one of two shapes. `PolicyFn` maps one camera image to a twist, or to a twist and a gripper
+command (the trainer's regressor `Policy` is one). `ObservationPolicy` reads the whole `Observation` (every
+camera, the pose, the gripper, the wrench) and may keep state between ticks (a chunk policy's adapter keeps the
+chunks it was given and the wrench history), so it is told when a trial starts. robot/ never imports the
+trainer (nor torch), so the world side stays free of the learning side.
 """
 
 from __future__ import annotations
 
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
@@ -24,27 +26,47 @@ class PolicyFn(Protocol):
     def __call__(self, image: np.ndarray) -> FloatArray: ...
 
 
-class PolicySource:
-    """A policy as the loop's command source: image -> twist (and, from a 7-float output, the gripper command,
-    clipped to [0, 1]); a non-finite output becomes a zero twist that leaves the gripper as it is (counted).
+@runtime_checkable
+class ObservationPolicy(Protocol):
+    """A policy that reads each tick's whole `Observation`: `observe(obs)` -> 6 or 7 floats, as `PolicyFn`'s
+    output (the twist [m/s, rad/s], end-effector frame, then the gripper command where it has one). It is asked
+    once per tick the loop acts on (not on a stale tick), in order; `reset()` forgets what earlier ticks told
+    it, for a new trial."""
 
-    A deploy loop shows it each frame as the session records it (`recorder.LoopConfig.frames_as_recorded`),
-    which is how the trainer saw its demos.
+    def observe(self, obs: Observation) -> FloatArray: ...
+
+    def reset(self) -> None: ...
+
+
+class PolicySource:
+    """A policy as the loop's command source: its output -> twist (and, from a 7-float output, the gripper
+    command, clipped to [0, 1]); a non-finite output becomes a zero twist that leaves the gripper as it is
+    (counted). An `ObservationPolicy` is reset here: a source is one trial's.
+
+    A deploy loop shows it each frame as the session records it (`recorder.LoopConfig.frames_as_recorded`, every
+    camera's), which is how the trainer saw its demos.
 
     Attributes:
-        policy: the image-to-twist function.
+        policy: the image-to-twist function, or the policy of the whole observation.
         nonfinite: how many ticks the policy gave a non-finite output (commanded as zero twist instead).
     """
 
-    def __init__(self, policy: PolicyFn) -> None:
+    def __init__(self, policy: PolicyFn | ObservationPolicy) -> None:
         self.policy = policy
         self.nonfinite = 0
+        if isinstance(policy, ObservationPolicy):
+            policy.reset()
+
+    def _output(self, obs: Observation) -> FloatArray:
+        policy = self.policy
+        if isinstance(policy, ObservationPolicy):
+            return policy.observe(obs)
+        if getattr(policy, "needs_down", False):
+            return policy(obs.image, obs.ee_pose.down)  # type: ignore[call-arg]
+        return policy(obs.image)
 
     def act(self, obs: Observation) -> Command:
-        if getattr(self.policy, "needs_down", False):
-            out = self.policy(obs.image, obs.ee_pose.down)  # type: ignore[call-arg]
-        else:
-            out = self.policy(obs.image)
+        out = self._output(obs)
         if not np.all(np.isfinite(out)):
             self.nonfinite += 1
             return Command(policy=Twist())

@@ -9,6 +9,7 @@ from demotape._lazy import exports
 
 if TYPE_CHECKING:
     from .chunk_model import ChunkNet
+    from .chunk_runner import ChunkRunner
     from .chunking import OpenLoop, TemporalEnsemble, ensemble_weights, temporal_ensemble
     from .config import ChunkModelConfig, ModelConfig, TrainConfig
     from .ensemble import make_ensemble
@@ -17,7 +18,7 @@ if TYPE_CHECKING:
     from .model import TwistNet
     from .optimize import fuse_batchnorm
     from .policy import ChunkPolicy, MeanTwist, PhysicalTwistNet, Policy
-    from .policy_input import PolicyInput
+    from .policy_input import PolicyInput, observed_input
     from .recipes import RECIPES, Recipe, recipe
     from .resnet import ResNet, load_torchvision_weights
     from .train import TrainResult, train
@@ -26,6 +27,7 @@ __all__ = [
     "ChunkModelConfig",
     "ChunkNet",
     "ChunkPolicy",
+    "ChunkRunner",
     "ExportReport",
     "MeanTwist",
     "ModelConfig",
@@ -47,6 +49,7 @@ __all__ = [
     "fuse_batchnorm",
     "load_torchvision_weights",
     "make_ensemble",
+    "observed_input",
     "recipe",
     "temporal_ensemble",
     "train",

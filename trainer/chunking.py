@@ -4,8 +4,9 @@ and then ask again (`OpenLoop`), or ask every tick and average what every chunk 
 it, older ones weighted more (`TemporalEnsemble`, `temporal_ensemble`). Pure: ticks are integers (a control
 loop's), chunks K x A arrays (`ChunkPolicy.act`), nothing here knows a robot or a clock.
 
-Both answer the same three calls, so a control loop takes either: `wants(tick)` (run the policy this tick?),
-`add(tick, chunk)` (the chunk it gave, its first action for `tick`) and `action(tick)`.
+Both answer the same calls, so a control loop takes either: `wants(tick)` (run the policy this tick?),
+`add(tick, chunk)` (the chunk it gave, its first action for `tick`), `action(tick)`, and `reset()` (a new trial:
+its tick 0 owes nothing to the last trial's chunks).
 """
 
 from __future__ import annotations
@@ -61,6 +62,10 @@ class TemporalEnsemble:
         self.m = m
         self._chunks: list[tuple[int, F64]] = []
 
+    def reset(self) -> None:
+        """Forgets every chunk (a new trial)."""
+        self._chunks = []
+
     def wants(self, tick: int) -> bool:
         """Always: every tick adds a chunk."""
         del tick
@@ -93,6 +98,10 @@ class OpenLoop:
             raise TrainerError(f"OpenLoop.steps must be >= 1, got {steps}")
         self.steps = steps
         self._chunk: tuple[int, F64] | None = None
+
+    def reset(self) -> None:
+        """Forgets the chunk (a new trial)."""
+        self._chunk = None
 
     def wants(self, tick: int) -> bool:
         """Whether the policy must run at `tick`: no chunk yet, or this chunk's n actions (or all it has) are spent."""

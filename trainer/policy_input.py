@@ -4,10 +4,13 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
+
+if TYPE_CHECKING:
+    from demotape.robot import Observation
 
 
 @dataclass(frozen=True)
@@ -34,3 +37,19 @@ class PolicyInput:
     pose: Sequence[float] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
     gripper_opening: float | None = None
     wrench: Any = None
+
+
+def observed_input(obs: Observation, wrench: npt.ArrayLike | None = None) -> PolicyInput:
+    """One tick's `Observation` as a policy's input, the mapping the docstring of `PolicyInput` gives: the wrist
+    frame as "wrist", every other camera's newest frame by its name, the flange pose (x, y, z, qx, qy, qz, qw),
+    the gripper's opening.
+
+    Args:
+        obs: the tick's observation (the frames as the session records them, in a deploy loop).
+        wrench: the wrench history the caller kept, N x 6 oldest first (`ChunkRunner`: each tick's
+            `Observation.latest_wrench`); None without a sensor.
+    """
+    from demotape.robot.task.rig import WRIST_CAMERA
+
+    images = {WRIST_CAMERA: obs.image, **{name: frame.image for name, frame in obs.cameras.items()}}
+    return PolicyInput(images, tuple(float(v) for v in obs.ee_pose), obs.gripper, wrench)

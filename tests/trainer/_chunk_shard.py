@@ -43,15 +43,26 @@ def _frame(position: float, size: int, background: int) -> bytes:
     return cv2.imencode(".jpg", image)[1].tobytes()
 
 
-def write_chunk_session(path: Path, frames: int = 216, size: int = 64, seed: int = 0) -> Path:
-    """Writes the session (see the module docstring) to `path`; 216 frames are 6 demos."""
+def write_chunk_session(
+    path: Path,
+    frames: int = 216,
+    size: int = 64,
+    seed: int = 0,
+    gripper: bool = True,
+    metadata: dict[str, str] | None = None,
+) -> Path:
+    """Writes the session (see the module docstring) to `path`; 216 frames are 6 demos; without `gripper`, no
+    gripper topics (the push task's sensors: a wrist and a scene camera, the wrench); `metadata`: more
+    `demotape.session` keys (a task's: `tests._tasks.session_keys`)."""
     rng = np.random.default_rng(seed)
     with open(path, "wb") as f:
         w = Writer(f)
         w.start(profile="ros2", library="toy")
-        w.add_metadata("demotape.session", {"session_id": f"{seed + 7:032d}", "format_version": "2"})
+        w.add_metadata(
+            "demotape.session", {"session_id": f"{seed + 7:032d}", "format_version": "2", **(metadata or {})}
+        )
         ids = {}
-        for topic, msgtype in _TOPICS:
+        for topic, msgtype in _TOPICS if gripper else [t for t in _TOPICS if not t[0].startswith("/gripper")]:
             schema = w.register_schema(msgtype, "ros2msg", ros2.schema_text(msgtype))
             ids[topic] = w.register_channel(topic, "cdr", schema)
         p0 = q0 = 0.0
@@ -65,8 +76,9 @@ def write_chunk_session(path: Path, frames: int = 216, size: int = 64, seed: int
             w.add_message(ids["/wrench"], s - PERIOD // 2, ros2.wrench_stamped(s - PERIOD // 2, "tool0", Wrench()), s)
             wrench = Wrench(fz=-4.0 if closed else 0.0, tx=0.01 * j)
             w.add_message(ids["/wrench"], s, ros2.wrench_stamped(s, "tool0", wrench), s)
-            w.add_message(ids["/gripper/command"], s, ros2.float64_msg(float(closed)), s)
-            w.add_message(ids["/gripper/state"], s, ros2.named_joint(s, "gripper", 0.02 if closed else 0.08), s)
+            if gripper:
+                w.add_message(ids["/gripper/command"], s, ros2.float64_msg(float(closed)), s)
+                w.add_message(ids["/gripper/state"], s, ros2.named_joint(s, "gripper", 0.02 if closed else 0.08), s)
             pose = Pose(0.4 + 0.001 * j, 0.1 * q0, 0.3, 1.0, 0.0, 0.0, 0.0)
             w.add_message(ids["/robot/ee_pose"], s, ros2.pose_stamped(s, "base", pose), s)
             w.add_message(
