@@ -18,6 +18,7 @@ import numpy.typing as npt
 from demotape.dataset import twist_in_force
 from demotape.robot import TWIST_AXES
 
+from ._chunks import chunk_panels, log_chunks, policy_chunks
 from .config import ReplayConfig
 from .errors import PlayerError
 from .session import SessionData, load_session, run_policy
@@ -28,6 +29,11 @@ AXES = TWIST_AXES
 COMPARED = (
     "the policy's twist (vx, vy, vz, wx, wy, wz) from the wrist camera's frame with the teacher's /teleop/twist "
     "in force at that frame"
+)
+COMPARED_CHUNK = (
+    "the chunk policy's first action's twist (vx, vy, vz, wx, wy, wz), from every camera it reads, the pose and "
+    "the wrench history as recorded up to the frame, with the teacher's /teleop/twist in force at that frame; its "
+    "whole chunk is in replay.rrd under policy/chunk/AXIS"
 )
 
 
@@ -52,6 +58,7 @@ class Frames(NamedTuple):
     demo: npt.NDArray[np.int64]
     teacher: npt.NDArray[np.float64]  # N x 6
     policy: npt.NDArray[np.float64]  # N x 6
+    chunks: npt.NDArray[np.float64] | None = None  # a chunk policy's N x K x A (its row 0's twist is `policy`)
 
 
 def teacher_frames(
@@ -172,9 +179,25 @@ def _shard_sessions(path: Path) -> list[tuple[SessionData, npt.NDArray[np.int64]
     return out
 
 
+def _chunk_frames(session: SessionData, index: Any, demo: Any, teacher: Any, policy: Any) -> Frames:
+    """A chunk policy's replayed frames: its whole chunk per frame, its first action's twist compared; frames the
+    deploy loop would not have asked it on (before the wrench sensor's first sample) are left out."""
+    chunks = policy_chunks(policy, session, index)
+    ok = np.all(np.isfinite(chunks[:, 0, :6]), axis=1)
+    if not ok.any():
+        raise PlayerError(f"{session.path}: no frame gives the chunk policy what it reads")
+    return Frames(session, index[ok], demo[ok], teacher[ok], chunks[ok, 0, :6], chunks[ok])
+
+
 def _gather(config: ReplayConfig, policy: Any) -> list[Frames]:
     frames = []
+    chunk = policy.family == "chunk"
     for path in config.sessions:
+        if Path(path).is_dir() and chunk:
+            raise PlayerError(
+                f"{path} is a shard: a chunk policy reads every camera, the pose and the wrench of each tick, which "
+                "a shard's replay does not gather; replay the recorded sessions instead"
+            )
         if Path(path).is_dir():
             for session, demo in _shard_sessions(Path(path)):
                 index = np.arange(len(session.images))
@@ -186,7 +209,10 @@ def _gather(config: ReplayConfig, policy: Any) -> list[Frames]:
         index, demo, teacher = teacher_frames(session)
         if len(index) == 0:
             raise PlayerError(f"{path} has no recorded (button-on) frames with a teacher twist")
-        frames.append(Frames(session, index, demo, teacher, run_policy(policy, session, index)))
+        if chunk:
+            frames.append(_chunk_frames(session, index, demo, teacher, policy))
+        else:
+            frames.append(Frames(session, index, demo, teacher, run_policy(policy, session, index)))
     return frames
 
 
@@ -210,16 +236,24 @@ def _report(
     report = {
         "format_version": 1,
         "kind": "demotape.replay",
-        "policy": {"path": str(config.policy), "shard": policy.meta.get("shard"), "epoch": policy.meta.get("epoch")},
+        "policy": _policy_entry(config, policy),
         "window_s": config.window_s,
         "frame_error": "|dv| / rms(teacher v) + |dw| / rms(teacher w), per session",
-        "compared": COMPARED,
+        "compared": COMPARED_CHUNK if policy.family == "chunk" else COMPARED,
         "not_compared": sorted({t for f in frames for t in sensor_topics(f.session)}),
         **metrics(teacher, pol),
         "sessions": sessions,
         "worst_windows": worst_windows(frames, errors, config.window_s, config.top),
     }
     return report, errors
+
+
+def _policy_entry(config: ReplayConfig, policy: Any) -> dict[str, Any]:
+    """The report's `policy`: its checkpoint, shard and epoch; a chunk policy's family, chunk and cameras too."""
+    entry = {"path": str(config.policy), "shard": policy.meta.get("shard"), "epoch": policy.meta.get("epoch")}
+    if policy.family == "chunk":
+        entry.update(family="chunk", chunk=policy.chunk, cameras=list(policy.cameras))
+    return entry
 
 
 def _write_policy_mcap(path: Path, frames: list[Frames], config: ReplayConfig) -> None:
@@ -244,22 +278,24 @@ def _write_policy_mcap(path: Path, frames: list[Frames], config: ReplayConfig) -
             w.write(topics.POLICY_TWIST.name, stamp, ros2.twist_stamped(stamp, topics.EE_FRAME, Twist(*twist)))
 
 
-def replay_blueprint() -> Any:
+def replay_blueprint(chunk: bool = False) -> Any:
     """The replay layout: the six axes (policy vs teleop, units in the titles), the frame error and the worst
-    windows as a table."""
+    windows as a table; with `chunk`, a row of a chunk policy's whole chunk per axis below."""
     import rerun.blueprint as rrb
 
     from .view import twist_panels
 
-    return rrb.Blueprint(
-        rrb.Vertical(
-            rrb.Horizontal(*twist_panels("replay")),
-            rrb.Horizontal(
-                rrb.TimeSeriesView(name="frame error [1]", origin="replay/error"),
-                rrb.TextDocumentView(name="worst windows", origin="replay/worst_table"),
-            ),
-            row_shares=[3, 1],
+    rows = [
+        rrb.Horizontal(*twist_panels("replay")),
+        rrb.Horizontal(
+            rrb.TimeSeriesView(name="frame error [1]", origin="replay/error"),
+            rrb.TextDocumentView(name="worst windows", origin="replay/worst_table"),
         ),
+    ]
+    if chunk:
+        rows.append(rrb.Horizontal(*chunk_panels()))
+    return rrb.Blueprint(
+        rrb.Vertical(*rows, row_shares=[3, 1, 1][: len(rows)]),
         rrb.BlueprintPanel(state="collapsed"),
         rrb.SelectionPanel(state="collapsed"),
         rrb.TimePanel(state="collapsed"),
@@ -282,7 +318,7 @@ def _write_rrd(path: Path, frames: list[Frames], errors: list[npt.NDArray[np.flo
 
     rr = rerun()
     rec = new_recording("replay", "replay")
-    rec.save(str(path), default_blueprint=replay_blueprint())
+    rec.save(str(path), default_blueprint=replay_blueprint(chunk=any(f.chunks is not None for f in frames)))
     for axis in AXES:
         for source in ("teleop", "policy"):
             rec.log(
@@ -309,6 +345,9 @@ def _write_rrd(path: Path, frames: list[Frames], errors: list[npt.NDArray[np.flo
                     recording=rec,
                 )
         rr.send_columns("replay/error", indexes=times, columns=rr.Scalars.columns(scalars=values[:, 12]), recording=rec)
+        if f.chunks is not None:
+            at = f.session.image_stamps[f.frame].astype("datetime64[ns]")
+            log_chunks(rr, rec, [rr.TimeColumn("session_time", timestamp=at)], f.chunks)
     worst = report["worst_windows"]
     rec.log("replay/worst_table", rr.TextDocument(_worst_table(report), media_type=rr.MediaType.MARKDOWN), static=True)
     if worst:

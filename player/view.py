@@ -18,6 +18,7 @@ import numpy.typing as npt
 from demotape.robot import TWIST_AXES
 
 from . import scene
+from ._chunks import log_chunks, policy_chunks
 from .errors import PlayerError
 from .rr import break_gaps, new_recording, rerun, save_rrd, show
 from .sensors import GRIPPER_COMMAND, Layout, layout, log_sensors
@@ -343,7 +344,11 @@ def _image_size(session: SessionData) -> tuple[int, int]:
 
 
 def log_session(
-    rec: Any, session: SessionData, policy_out: npt.NDArray[np.float64] | None = None, arm: bool = True
+    rec: Any,
+    session: SessionData,
+    policy_out: npt.NDArray[np.float64] | None = None,
+    arm: bool = True,
+    chunks: npt.NDArray[np.float64] | None = None,
 ) -> None:
     """Logs a session (and a policy's output per camera frame, if given) into a Rerun recording.
 
@@ -354,6 +359,8 @@ def log_session(
             (`session.policy_outputs`): the twist beside the teacher's in the twist plots, a gripper command
             beside the recorded one in the gripper's (`POLICY_GRIPPER`).
         arm: draw the arm from the joint states (when the session has them).
+        chunks: a chunk policy's whole chunk per camera frame, N x K x A (`_chunks.policy_chunks`; its first
+            action is `policy_out`), logged under `_chunks.CHUNK`.
     """
     rr = rerun()
     twists = dict(session.twists)
@@ -366,6 +373,8 @@ def log_session(
     log_sensors(rr, rec, session, lambda stamps: _times(rr, session, stamps))
     if policy_out is not None and policy_out.shape[1] > 6:
         _log_policy_gripper(rr, rec, session, policy_out[:, 6])
+    if chunks is not None:
+        log_chunks(rr, rec, _times(rr, session, session.image_stamps), chunks)
 
 
 def view(
@@ -380,7 +389,8 @@ def view(
 
     Args:
         path: a session MCAP.
-        policy_path: a checkpoint whose twist is shown per frame (sessions only).
+        policy_path: a checkpoint whose twist is shown per frame (sessions only; a chunk policy's whole chunk too,
+            under `policy/chunk/AXIS`).
         save: the .rrd to write.
         spawn: open a viewer instead.
         serve: serve over gRPC instead.
@@ -403,7 +413,7 @@ def view(
     if out is not None and out.exists():  # before the (slow) reading and policy run
         raise PlayerError(f"{out} exists; choose another name or delete it")
     session = load_session(path, joints=arm)
-    policy_out = None
+    policy_out = chunks = None
     if policy_path is not None:
         from demotape.trainer import Policy, TrainerError
 
@@ -411,12 +421,16 @@ def view(
             policy = Policy.load(policy_path)
         except TrainerError as err:
             raise PlayerError(str(err)) from err
-        policy_out = policy_outputs(policy, session)
+        if policy.family == "chunk":
+            chunks = policy_chunks(policy, session)
+            policy_out = chunks[:, 0]
+        else:
+            policy_out = policy_outputs(policy, session)
     rec = new_recording("session", session.session_id)
     bp = session_blueprint(sensors=layout(session))
 
     def fill() -> None:
-        log_session(rec, session, policy_out, arm=arm)
+        log_session(rec, session, policy_out, arm=arm, chunks=chunks)
 
     if out is None:
         show(rec, bp, fill, spawn, serve)
