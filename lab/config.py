@@ -188,7 +188,7 @@ class ExperimentConfig:
 
     Attributes:
         out_dir: the study directory (recordings/, shards/, runs/, deploy/, results.*, stages.json).
-        preset: "fast" or "paper".
+        preset: "fast", "paper" or "chunk" (the chunk policy, docs/trainer.md).
         minutes: the shards' demo minutes.
         task: the task taught and tested: a built-in name (`demotape tasks`) or a task TOML (docs/tasks.md).
         poses: deployment start poses: a pose file, or one of the task's named sets (None is "default").

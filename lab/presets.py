@@ -18,6 +18,8 @@ if TYPE_CHECKING:
 
 
 STUDY_FIELDS = ("fps", "perturb", "checkpoint", "members")  # a Preset's own fields, beside its recipe's
+CHUNK_FIELDS = ("chunk_execution", "open_loop_steps", "ensemble_m")  # a chunk preset's own: how its trials act
+CHUNK_DEFAULTS: dict[str, Any] = {"chunk_execution": "ensemble", "open_loop_steps": 10, "ensemble_m": 0.01}
 MAX_MEMBERS = 8
 MEMBER_SEED_STEP = 1000  # member k of training seed s trains with seed s + 1000 k: no study's seeds reach it
 
@@ -35,6 +37,9 @@ class Preset:
             epoch; the final one gives every shard the same training.
         members: training runs per training seed, deployed as one policy, their mean twist (`make_ensemble`);
             member k trains with the seed + `MEMBER_SEED_STEP` * k (member 0: a single-run study's run).
+        chunk_execution, open_loop_steps, ensemble_m: how a chunk policy's trials turn its chunks into actions
+            (`DeployConfig`'s fields of the same names: "ensemble" with ACT's rate m, or "open-loop" with n
+            steps); a chunk preset's alone (`recipe.policy == "chunk"`).
     """
 
     recipe: Recipe
@@ -42,16 +47,27 @@ class Preset:
     perturb: float = 0.3
     checkpoint: str = "last"
     members: int = 1
+    chunk_execution: str = CHUNK_DEFAULTS["chunk_execution"]
+    open_loop_steps: int = CHUNK_DEFAULTS["open_loop_steps"]
+    ensemble_m: float = CHUNK_DEFAULTS["ensemble_m"]
 
     def __post_init__(self) -> None:
         if self.checkpoint not in CHECKPOINTS:
             raise LabError(f"Preset.checkpoint must be 'last' or 'best', got {self.checkpoint!r}")
         if not 1 <= self.members <= MAX_MEMBERS:
             raise LabError(f"Preset.members must be 1 to {MAX_MEMBERS} training runs per seed, got {self.members}")
+        if self.recipe.policy != "chunk":
+            changed = [f for f in CHUNK_FIELDS if getattr(self, f) != CHUNK_DEFAULTS[f]]
+            if changed:
+                raise LabError(f"Preset.{changed[0]} is a chunk policy's setting: use --preset chunk")
+        elif self.members > 1:
+            raise LabError("Preset.members: an ensemble of chunk policies is not supported yet; members must be 1")
+        if self.chunk_execution not in ("ensemble", "open-loop"):
+            raise LabError(f"Preset.chunk_execution must be 'ensemble' or 'open-loop', got {self.chunk_execution!r}")
 
     def with_changes(self, changes: dict[str, Any]) -> Preset:
         """This preset with some fields changed, recipe fields and study fields named alike (flat)."""
-        unknown = set(changes) - set(RECIPE_FIELDS) - set(STUDY_FIELDS)
+        unknown = set(changes) - set(RECIPE_FIELDS) - set(STUDY_FIELDS) - set(CHUNK_FIELDS)
         if unknown:
             raise LabError(f"unknown preset field(s) {', '.join(sorted(unknown))}")
         recipe = replace(self.recipe, **{k: v for k, v in changes.items() if k in RECIPE_FIELDS})
@@ -59,7 +75,16 @@ class Preset:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain values, flat: the recipe's fields beside the study's (results.json's `settings`)."""
-        return {**self.recipe.to_dict(), **{name: getattr(self, name) for name in STUDY_FIELDS}}
+        own = STUDY_FIELDS + (CHUNK_FIELDS if self.recipe.policy == "chunk" else ())
+        return {**self.recipe.to_dict(), **{name: getattr(self, name) for name in own}}
+
+    def deploy_fields(self) -> dict[str, Any]:
+        """The `DeployConfig` fields of this preset's trials: a chunk policy's execution and its one setting
+        (a regressor's: none, so its trials are what they were)."""
+        if self.recipe.policy != "chunk":
+            return {}
+        setting = "open_loop_steps" if self.chunk_execution == "open-loop" else "ensemble_m"
+        return {"chunk_execution": self.chunk_execution, setting: getattr(self, setting)}
 
     def weights(self, run: Path) -> Path:
         """The checkpoint of a run directory this preset deploys."""
@@ -75,6 +100,9 @@ PRESETS = {
     "fast": Preset(RECIPES["fast"]),
     # As the paper: its recipe (224 px, the full ResNet-18, 30 epochs; a GPU), no DART push.
     "paper": Preset(RECIPES["paper"], fps=16.6, perturb=0.0),
+    # The chunk policy (every camera, the state and the wrench; 20 future actions) at the fast recipe's size,
+    # its trials under ACT's temporal ensembling (docs/trainer.md, "The chunk policy").
+    "chunk": Preset(RECIPES["chunk"]),
 }
 
 
@@ -85,7 +113,7 @@ def parse_overrides(text: str) -> dict[str, Any]:
     Raises:
         LabError: not FIELD=VALUE pairs, an unknown field, or a value its field's type does not read.
     """
-    example = PRESETS["fast"].to_dict()
+    example = {**PRESETS["fast"].to_dict(), **PRESETS["chunk"].to_dict()}
     out: dict[str, Any] = {}
     for part in (p.strip() for p in text.split(",")):
         name, sep, raw = part.partition("=")

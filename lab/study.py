@@ -142,6 +142,7 @@ def _deploy(
         camera_size=224,
         task=config.task,
         conditions=conditions,
+        **config.settings().deploy_fields(),
     )
     key = f"deploy/{name}/seed-{seed}/{where}"
     note = f"4/5 deploying {label}: {config.trials} trials per pose" + ("" if conditions is None else " and condition")

@@ -18,11 +18,11 @@ TINY = {"epochs": 1, "base_width": 8, "image_size": 64}
 RULE = 'adopt_if = "no worse"\nminutes = 0.3\nposes = "default"\n'
 
 
-def _config(tmp_path: Path, name: str, **kwargs: Any) -> ExperimentConfig:
+def _config(tmp_path: Path, name: str, overrides: dict[str, Any] | None = None, **kwargs: Any) -> ExperimentConfig:
     poses = tmp_path / "poses.json"
     poses.write_text(POSES)
     base: dict[str, Any] = dict(minutes=(0.3,), holdout_poses=None, poses=poses, trials=1, timeout_s=1.0)
-    return ExperimentConfig(tmp_path / name, overrides=TINY, **{**base, **kwargs})
+    return ExperimentConfig(tmp_path / name, overrides={**TINY, **(overrides or {})}, **{**base, **kwargs})
 
 
 def test_a_lever_study_stores_its_rule_first_and_reports_the_comparison(
@@ -101,3 +101,26 @@ def test_a_bad_rule_is_one_line(text: str, said: str, tmp_path: Path) -> None:
     with pytest.raises(LabError, match=said) as err:
         load_rule(tmp_path / "rule.toml")
     assert "\n" not in str(err.value)
+
+
+def test_a_chunk_study_trains_chunk_policies_and_deploys_them_as_its_preset_says(tmp_path: Path) -> None:
+    """`experiment --preset chunk --set chunk_execution=open-loop,open_loop_steps=5` at tiny size: the runs are
+    chunk policies, their trials run open-loop 5 steps, and results.json says so."""
+    from demotape.lab.presets import parse_overrides
+
+    changes = parse_overrides("chunk_execution=open-loop,open_loop_steps=5")
+    experiment(_config(tmp_path, "chunk", changes, preset="chunk"), say=lambda line: None)
+    results = json.loads((tmp_path / "chunk" / "results.json").read_text())
+    assert results["settings"]["policy"] == "chunk" and results["settings"]["chunk_execution"] == "open-loop"
+    report = json.loads((tmp_path / "chunk" / "deploy" / "cup-0.3" / "seed-0" / "poses" / "report.json").read_text())
+    assert report["config"]["chunk_execution"] == "open-loop" and report["config"]["open_loop_steps"] == 5
+    assert "ensemble_m" not in report["config"] or report["config"]["ensemble_m"] is None
+
+
+def test_a_chunk_setting_without_the_chunk_preset_or_with_an_ensemble_is_refused(tmp_path: Path) -> None:
+    with pytest.raises(LabError, match="chunk_execution is a chunk policy's setting: use --preset chunk"):
+        ExperimentConfig(tmp_path, overrides={"chunk_execution": "open-loop"})
+    with pytest.raises(LabError, match="an ensemble of chunk policies is not supported"):
+        ExperimentConfig(tmp_path, preset="chunk", overrides={"members": 2})
+    with pytest.raises(LabError, match="must be 'ensemble' or 'open-loop'"):
+        ExperimentConfig(tmp_path, preset="chunk", overrides={"chunk_execution": "sometimes"})
